@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.22)
+project(jetswarm VERSION 0.1.0 LANGUAGES CXX)
+
+# Table of contents: shared/ (what every part links), firmware/ (swarm-fw and its
+# control library), sim/ (swarm-sim), broker/ (swarm-broker), vision/ (swarm-vision).
+# Dependency rules are in docs/ARCHITECTURE.md.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(JETSWARM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(JETSWARM_WERROR "Treat warnings as errors" ON)
+option(JETSWARM_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(JETSWARM_FIRMWARE_ONLY "Build only shared/ and firmware/ (the cross build)" OFF)
+
+include(cmake/JetswarmWarnings.cmake)
+include(cmake/JetswarmTesting.cmake)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(doctest REQUIRED)
+
+enable_testing()
+
+add_subdirectory(shared)
+add_subdirectory(firmware)
+if(NOT JETSWARM_FIRMWARE_ONLY)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)
+    add_subdirectory(sim)
+  endif()
+  foreach(part broker vision)
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+      add_subdirectory(${part})
+    endif()
+  endforeach()
+endif()
+add_subdirectory(tests)

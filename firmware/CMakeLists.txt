@@ -1,0 +1,18 @@
+# firmware/control: pure control laws (geometry + Eigen only: no ZeroMQ, no I2C, no clock, no OpenCV).
+add_library(jetswarm_control STATIC
+  control/wheels.cpp
+  control/tracking.cpp
+  control/limit_cycle.cpp
+  control/formation.cpp
+  control/leader.cpp
+  control/robot.cpp)
+add_library(jetswarm::control ALIAS jetswarm_control)
+target_include_directories(jetswarm_control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/control/include)
+target_link_libraries(jetswarm_control PUBLIC jetswarm::geometry)
+jetswarm_target(jetswarm_control)
+
+foreach(part drivers app)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+    add_subdirectory(${part})
+  endif()
+endforeach()

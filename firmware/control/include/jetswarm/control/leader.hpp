@@ -1,0 +1,56 @@
+// The leader's controller: track a line or polyline reference (Kanayama), or go to a goal and go
+// around obstacles by the limit cycle.
+#pragma once
+
+#include <optional>
+#include <span>
+#include <variant>
+
+#include "jetswarm/control/limit_cycle.hpp"
+#include "jetswarm/control/tracking.hpp"
+
+namespace jetswarm::control {
+
+struct GoalTask {
+  Vec2 goal;
+  double speed_mps = 0.1;
+};
+
+/// What the leader does: nothing, track a time-parametrised reference, or go to a goal.
+using LeaderTask = std::variant<std::monostate, LineReference, PolylineReference, GoalTask>;
+
+struct LeaderParams {
+  TrackingGains tracking;
+  GoalGains goal;
+  LimitCycleParams avoidance;
+};
+
+class LeaderController {
+ public:
+  explicit LeaderController(LeaderParams params = {});
+
+  /// Sets a new task; `start_time_s` is t = 0 of a reference.
+  void set_task(LeaderTask task, double start_time_s);
+
+  struct Output {
+    Twist twist;
+    std::optional<Reference> reference;  // for line and polyline tasks
+    TrackingError error;                 // against that reference
+    AvoidanceOutput avoidance;           // for goal tasks
+    bool goal_reached = false;
+    bool unreachable = false;
+  };
+  Output update(const Pose2& self, double time_s, std::span<const Circle> obstacles);
+
+  const LeaderTask& task() const { return task_; }
+  const LeaderParams& params() const { return params_; }
+
+ private:
+  LeaderParams params_;
+  LeaderTask task_;
+  double start_time_s_ = 0.0;
+  LimitCycleAvoider avoider_;
+  bool reached_ = false;
+};
+
+}  // namespace jetswarm::control

@@ -1,0 +1,74 @@
+// Limit-cycle obstacle avoidance (paper eqs 12-24, with the fixes of DESIGN 3.2).
+#pragma once
+
+#include <span>
+#include <vector>
+
+#include "jetswarm/geometry.hpp"
+
+namespace jetswarm::control {
+
+/// An obstacle's body: a circle on the floor.
+struct Circle {
+  Vec2 center;
+  double radius_m = 0.0;
+};
+
+struct LimitCycleParams {
+  double robot_radius_m = 0.1;         // the paper's r_robot: the avoidance radius, not necessarily the body
+  double delta_m = 0.1;                // the paper's delta: clearance kept beyond robot + obstacle
+  double k_mu = 2.0;                   // mu = k_mu / r_v^2 (the paper's mu = 1 orbits too wide in metres)
+  double entry_margin_m = 0.05;        // covers v / w_max + v * latency so the turn starts in time
+  double lookahead_m = 2.0;            // obstacles farther than this along the path are ignored
+  double min_goal_clearance_m = 0.02;  // a goal inside an orbit shrinks r_v to leave it this far outside
+};
+
+/// Obstacles whose free gap is below min_gap_m become their enclosing circle, repeated until
+/// none overlap (DESIGN 3.2: without merging, nearest-first switching chatters and collides).
+std::vector<Circle> merge_obstacles(std::span<const Circle> obstacles, double min_gap_m);
+
+/// The limit-cycle field around an orbit of radius r_v centred at the origin:
+/// f = (s y + mu x g, -s x + mu y g), g = r_v^2 - x^2 - y^2. s = +1 clockwise.
+struct FieldSample {
+  double heading_rad;      // theta_r = atan2(f_y, f_x)
+  double curvature_per_m;  // w_r / v along the robot's actual heading (analytic, no differentiation)
+};
+FieldSample limit_cycle_field(const Vec2& p_rel_m, double heading_rad, double orbit_radius_m, double mu, int direction);
+
+struct AvoidanceOutput {
+  bool active = false;       // false: drive straight to the target
+  double heading_rad = 0.0;  // reference heading (field or straight line)
+  double curvature_per_m = 0.0;
+  Circle orbit;              // the orbit being followed when active (radius r_v)
+  int direction = 0;         // +1 clockwise, -1 counter-clockwise, 0 when inactive
+  bool unreachable = false;  // target inside an obstacle, or a dead end after reversing once
+};
+
+/// Decides, each control step, whether an obstacle disturbs the straight path to the target and
+/// gives the reference heading. Stateful (latched obstacle and direction), but pure: no clock, no I/O.
+class LimitCycleAvoider {
+ public:
+  explicit LimitCycleAvoider(LimitCycleParams params = {}) : params_(params) {}
+
+  AvoidanceOutput update(const Pose2& robot, const Vec2& target, std::span<const Circle> obstacles);
+  void reset();
+  int reversals() const { return reversals_; }
+  const LimitCycleParams& params() const { return params_; }
+  void set_params(const LimitCycleParams& p) { params_ = p; }
+
+ private:
+  AvoidanceOutput straight(const Pose2& robot, const Vec2& target) const;
+  AvoidanceOutput follow(const Pose2& robot, const Vec2& target);
+
+  LimitCycleParams params_;
+  bool active_ = false;
+  Circle cluster_;  // the (merged) obstacle body being avoided
+  double orbit_radius_m_ = 0.0;
+  int direction_ = 0;
+  double last_angle_rad_ = 0.0;
+  double swept_rad_ = 0.0;  // signed angle swept around the obstacle since entry
+  int reversals_ = 0;
+  bool unreachable_ = false;
+};
+
+}  // namespace jetswarm::control

@@ -1,0 +1,103 @@
+// One robot's whole control step, as swarm-fw and swarm-sim run it: pose prediction through the
+// camera latency, staleness checks, the leader or follower law, wheel mapping. Pure: time is an input.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+
+#include "jetswarm/control/formation.hpp"
+#include "jetswarm/control/leader.hpp"
+#include "jetswarm/control/wheels.hpp"
+
+namespace jetswarm::control {
+
+struct RobotParams {
+  double half_separation_m = 0.06;  // r in V_L = v - w r
+  double max_wheel_speed_mps = 0.5;
+  double offset_d_m = 0.05;       // the follower's offset point P = p + d e(theta)
+  double pose_timeout_s = 0.4;    // own pose older than this: stop (DESIGN 4)
+  double leader_timeout_s = 0.4;  // a leader's pose or state older than this: stop
+  double max_prediction_s = 0.2;  // predict through gaps up to this
+};
+
+enum class Mode : std::uint8_t {
+  Idle,
+  Tracking,     // leader on a line / polyline reference
+  GoingToGoal,  // leader, straight to the goal
+  Avoiding,     // leader on a limit cycle
+  GoalReached,
+  Unreachable,        // leader stopped: goal inside an obstacle or a dead end
+  Formation,          // follower
+  FormationFallback,  // follower, l-l handed over to l-psi
+  Stale,              // stopped: own pose or a leader's data too old
+  Estop,
+};
+const char* to_string(Mode m);
+
+/// A pose as measured by the camera, stamped at capture.
+struct PoseStamped {
+  Pose2 pose;
+  double capture_time_s = 0.0;
+};
+
+/// What the robot knows of another robot: its camera pose and its last published state.
+struct NeighbourInput {
+  int id = 0;
+  std::optional<PoseStamped> pose;
+  Twist applied;  // from its state message
+  std::optional<double> state_time_s;
+};
+
+struct RobotInput {
+  double time_s = 0.0;
+  std::optional<PoseStamped> self;
+  std::span<const NeighbourInput> neighbours;
+  std::span<const Circle> obstacles;
+  bool estop = false;
+};
+
+struct RobotOutput {
+  WheelCommand wheels;  // wheels.applied is what the state message publishes
+  Mode mode = Mode::Idle;
+  double pose_age_s = 0.0;
+  Pose2 estimate;                    // own pose predicted to time_s
+  std::optional<Vec2> target_point;  // follower: where its offset point should be
+  LeaderController::Output leader;   // leader details (reference, errors, avoidance)
+};
+
+class RobotController {
+ public:
+  RobotController(int id, RobotParams robot, LeaderParams leader, FormationGains gains);
+
+  int id() const { return id_; }
+  /// Leader task (used when this robot is the formation's leader, or when there is no formation).
+  void set_leader_task(LeaderTask task, double start_time_s);
+  /// This robot's place in the formation: leader, follower, or not in it (idle).
+  void set_formation(const Formation& formation);
+
+  RobotOutput step(const RobotInput& in);
+
+ private:
+  Pose2 predict_self(const PoseStamped& m, double now_s) const;
+  void remember(double time_s, const Twist& applied);
+
+  int id_;
+  RobotParams robot_;
+  LeaderController leader_;
+  FormationGains gains_;
+  bool is_leader_ = true;
+  std::optional<FollowerController> follower_;
+  std::optional<double> last_step_s_;
+  // Applied twists of the last steps, for predicting the pose through the camera latency.
+  struct Applied {
+    double time_s;
+    Twist twist;
+  };
+  std::array<Applied, 64> history_{};
+  std::size_t history_len_ = 0;
+  std::size_t history_head_ = 0;
+};
+
+}  // namespace jetswarm::control

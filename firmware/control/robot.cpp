@@ -1,0 +1,112 @@
+#include "jetswarm/control/robot.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace jetswarm::control {
+
+const char* to_string(Mode m) {
+  switch (m) {
+    case Mode::Idle: return "idle";
+    case Mode::Tracking: return "tracking";
+    case Mode::GoingToGoal: return "going_to_goal";
+    case Mode::Avoiding: return "avoiding";
+    case Mode::GoalReached: return "goal_reached";
+    case Mode::Unreachable: return "unreachable";
+    case Mode::Formation: return "formation";
+    case Mode::FormationFallback: return "formation_fallback";
+    case Mode::Stale: return "stale";
+    case Mode::Estop: return "estop";
+  }
+  return "unknown";
+}
+
+RobotController::RobotController(int id, RobotParams robot, LeaderParams leader, FormationGains gains)
+    : id_(id), robot_(robot), leader_(leader), gains_(gains) {}
+
+void RobotController::set_leader_task(LeaderTask task, double start_time_s) {
+  leader_.set_task(std::move(task), start_time_s);
+}
+
+void RobotController::set_formation(const Formation& formation) {
+  follower_.reset();
+  is_leader_ = formation.leader_id == id_;
+  if (const FollowerSpec* spec = formation.find(id_)) follower_.emplace(*spec, gains_, robot_.offset_d_m);
+}
+
+void RobotController::remember(double time_s, const Twist& applied) {
+  history_[history_head_] = {time_s, applied};
+  history_head_ = (history_head_ + 1) % history_.size();
+  history_len_ = std::min(history_len_ + 1, history_.size());
+}
+
+Pose2 RobotController::predict_self(const PoseStamped& m, double now_s) const {
+  // Integrate the applied twists from the capture time to now, oldest first (each held until the next).
+  Pose2 p = m.pose;
+  double t = m.capture_time_s;
+  for (std::size_t k = 0; k < history_len_; ++k) {
+    const std::size_t idx = (history_head_ + history_.size() - history_len_ + k) % history_.size();
+    const double start = history_[idx].time_s;
+    const double end = k + 1 < history_len_ ? history_[(idx + 1) % history_.size()].time_s : now_s;
+    const double from = std::max(start, t);
+    const double to = std::min(end, now_s);
+    if (to > from) {
+      p = integrate_unicycle(p, history_[idx].twist, to - from);
+      t = to;
+    }
+  }
+  return p;
+}
+
+RobotOutput RobotController::step(const RobotInput& in) {
+  RobotOutput out;
+  const double dt = last_step_s_ ? std::clamp(in.time_s - *last_step_s_, 0.0, 0.1) : 0.0;
+  last_step_s_ = in.time_s;
+  auto finish = [&](Mode mode, const Twist& cmd) {
+    out.mode = mode;
+    out.wheels = to_wheels(cmd, robot_.half_separation_m, robot_.max_wheel_speed_mps);
+    remember(in.time_s, out.wheels.applied);
+    return out;
+  };
+
+  if (in.estop) return finish(Mode::Estop, {});
+  if (!in.self) return finish(Mode::Stale, {});
+  out.pose_age_s = in.time_s - in.self->capture_time_s;
+  if (out.pose_age_s > robot_.pose_timeout_s || out.pose_age_s < -robot_.pose_timeout_s) return finish(Mode::Stale, {});
+  out.estimate = predict_self(*in.self, in.time_s);
+
+  if (follower_) {
+    const std::vector<int> ids = follower_->spec().leaders();
+    std::array<LeaderState, 2> leaders{};
+    for (std::size_t k = 0; k < ids.size(); ++k) {
+      const auto it = std::find_if(in.neighbours.begin(), in.neighbours.end(),
+                                   [&](const NeighbourInput& n) { return n.id == ids[k]; });
+      if (it == in.neighbours.end() || !it->pose || !it->state_time_s) return finish(Mode::Stale, {});
+      const double pose_age = in.time_s - it->pose->capture_time_s;
+      const double state_age = in.time_s - *it->state_time_s;
+      if (pose_age > robot_.leader_timeout_s || state_age > robot_.leader_timeout_s) return finish(Mode::Stale, {});
+      // Predict the leader through the camera latency with the twist it says it applies.
+      const double horizon = std::clamp(pose_age, 0.0, robot_.max_prediction_s);
+      leaders[k] = {integrate_unicycle(it->pose->pose, it->applied, horizon), it->applied};
+    }
+    const auto f = follower_->update(out.estimate, std::span(leaders.data(), ids.size()), dt);
+    out.target_point = f.target_point;
+    return finish(f.fallback ? Mode::FormationFallback : Mode::Formation, f.twist);
+  }
+  if (!is_leader_) return finish(Mode::Idle, {});
+
+  out.leader = leader_.update(out.estimate, in.time_s, in.obstacles);
+  Mode mode = Mode::Idle;
+  if (out.leader.reference) {
+    mode = Mode::Tracking;
+  } else if (out.leader.unreachable) {
+    mode = Mode::Unreachable;
+  } else if (out.leader.goal_reached) {
+    mode = Mode::GoalReached;
+  } else if (std::holds_alternative<GoalTask>(leader_.task())) {
+    mode = out.leader.avoidance.active ? Mode::Avoiding : Mode::GoingToGoal;
+  }
+  return finish(mode, out.leader.twist);
+}
+
+}  // namespace jetswarm::control

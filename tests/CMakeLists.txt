@@ -1,0 +1,17 @@
+# One doctest executable per library; the simulator's scenario tests run the shipped scenarios.
+add_jetswarm_test(test_control
+  SOURCES control/test_main.cpp control/test_wheels.cpp control/test_tracking.cpp
+          control/test_limit_cycle.cpp control/test_formation.cpp control/test_robot.cpp
+  LIBS jetswarm::control)
+add_jetswarm_test(test_config SOURCES config/test_config.cpp LIBS jetswarm::config)
+
+if(NOT JETSWARM_FIRMWARE_ONLY)
+  if(TARGET jetswarm_sim)
+    add_jetswarm_test(test_sim SOURCES sim/test_sim.cpp LIBS jetswarm::sim TIMEOUT 600)
+  endif()
+endif()
+foreach(part bus broker)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+    add_subdirectory(${part})
+  endif()
+endforeach()

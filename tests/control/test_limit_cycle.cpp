@@ -1,0 +1,119 @@
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "jetswarm/control/leader.hpp"
+#include "jetswarm/control/limit_cycle.hpp"
+
+using namespace jetswarm;
+using namespace jetswarm::control;
+
+TEST_CASE("limit-cycle field: the orbit r_v is invariant and s = +1 turns clockwise") {
+  const double rv = 0.5;
+  const FieldSample f = limit_cycle_field({rv, 0.0}, 0.0, rv, 1.0 / (rv * rv), +1);
+  CHECK(f.heading_rad == doctest::Approx(-kPi / 2));  // at +x, clockwise means heading -y
+  const FieldSample ccw = limit_cycle_field({rv, 0.0}, 0.0, rv, 1.0 / (rv * rv), -1);
+  CHECK(ccw.heading_rad == doctest::Approx(kPi / 2));
+}
+
+TEST_CASE("limit-cycle curvature on the orbit is 1 / r_v (analytic, along the field)") {
+  const double rv = 0.8;
+  const double a = 0.7;
+  const Vec2 p = rv * unit(a);
+  const double heading = a - kPi / 2;  // clockwise tangent
+  const FieldSample f = limit_cycle_field(p, heading, rv, 2.0 / (rv * rv), +1);
+  CHECK(std::abs(f.curvature_per_m) == doctest::Approx(1.0 / rv).epsilon(1e-9));
+}
+
+TEST_CASE("overlapping obstacles merge into their enclosing circle") {
+  const std::vector<Circle> obs{{{0.0, 0.0}, 0.2}, {{0.5, 0.0}, 0.2}};
+  const auto merged = merge_obstacles(obs, 0.3);  // gap 0.1 < 0.3
+  REQUIRE(merged.size() == 1);
+  CHECK(merged[0].radius_m == doctest::Approx(0.45));
+  CHECK(merged[0].center.x() == doctest::Approx(0.25));
+  CHECK(merge_obstacles(obs, 0.05).size() == 2);  // gap 0.1 >= 0.05: kept apart
+}
+
+namespace {
+struct Run {
+  double min_gap_m = 1e9;  // smallest distance to an obstacle centre minus its radius
+  bool reached = false;
+  double time_s = 0.0;
+};
+
+Run drive(Pose2 robot, Vec2 goal, std::vector<Circle> obstacles, LimitCycleParams lc, double speed = 0.1) {
+  LeaderParams params;
+  params.avoidance = lc;
+  LeaderController leader(params);
+  leader.set_task(GoalTask{goal, speed}, 0.0);
+  Run run;
+  for (double t = 0.0; t < 300.0 && !run.reached; t += 0.01) {
+    const auto out = leader.update(robot, t, obstacles);
+    run.reached = out.goal_reached;
+    run.time_s = t;
+    robot = integrate_unicycle(robot, out.twist, 0.01);
+    for (const auto& o : obstacles)
+      run.min_gap_m = std::min(run.min_gap_m, (robot.position() - o.center).norm() - o.radius_m);
+  }
+  return run;
+}
+}  // namespace
+
+TEST_CASE("leader goes around the paper's obstacle (simulation c) and keeps its clearance") {
+  LimitCycleParams lc;
+  lc.robot_radius_m = 0.1;
+  lc.delta_m = 0.8;
+  const Run run = drive({3.0, 6.0, kPi / 4}, {5.5, 7.4}, {{{4.4, 7.2}, 0.2}}, lc, 0.1);
+  CHECK(run.reached);
+  // Robot centre stays at least r_robot + 0.9 delta from the obstacle's body.
+  CHECK(run.min_gap_m >= lc.robot_radius_m + 0.9 * lc.delta_m);
+}
+
+TEST_CASE("two overlapping obstacles on the path are passed without chattering or collision") {
+  LimitCycleParams lc;
+  lc.robot_radius_m = 0.08;
+  lc.delta_m = 0.1;
+  const Run run = drive({0.0, 0.0, 0.0}, {3.0, 0.05}, {{{1.4, 0.1}, 0.2}, {{1.7, -0.15}, 0.2}}, lc);
+  CHECK(run.reached);
+  CHECK(run.min_gap_m > lc.robot_radius_m);
+}
+
+TEST_CASE("a goal inside an obstacle's orbit is reached by shrinking the orbit, not orbited forever") {
+  LimitCycleParams lc;
+  lc.robot_radius_m = 0.1;
+  lc.delta_m = 0.3;
+  const Run run = drive({0.0, 0.0, 0.0}, {1.0 + 0.45, 0.0}, {{{1.0, 0.0}, 0.2}}, lc);
+  CHECK(run.reached);
+  CHECK(run.min_gap_m > lc.robot_radius_m);
+}
+
+TEST_CASE("a goal inside the obstacle itself is reported unreachable and the leader stops") {
+  LeaderController leader;
+  leader.set_task(GoalTask{{1.0, 0.0}, 0.1}, 0.0);
+  const std::vector<Circle> obs{{{1.0, 0.0}, 0.3}};
+  const auto out = leader.update({0.0, 0.0, 0.0}, 0.0, obs);
+  CHECK(out.unreachable);
+  CHECK(out.twist.v_mps == 0.0);
+  CHECK(out.twist.w_radps == 0.0);
+}
+
+TEST_CASE("a robot that starts inside a safety circle first leaves it") {
+  LimitCycleParams lc;
+  lc.robot_radius_m = 0.1;
+  lc.delta_m = 0.3;
+  LimitCycleAvoider avoider(lc);
+  const std::vector<Circle> obs{{{0.0, 0.0}, 0.2}};
+  Pose2 robot{0.35, 0.0, kPi};  // inside r_v = 0.6, facing the obstacle, goal beyond it
+  const Vec2 goal{-2.0, 0.0};
+  double max_dist = 0.0;
+  for (int k = 0; k < 3000; ++k) {
+    const auto a = avoider.update(robot, goal, obs);
+    const GoalCommand c =
+        go_to_goal(robot, a.heading_rad, a.curvature_per_m, (goal - robot.position()).norm(), 0.1, {});
+    robot = integrate_unicycle(robot, c.twist, 0.01);
+    max_dist = std::max(max_dist, robot.position().norm());
+    CHECK(robot.position().norm() > 0.2 + 0.05);  // never into the body
+  }
+  CHECK(max_dist > 0.55);
+}

@@ -1,0 +1,76 @@
+#include <doctest/doctest.h>
+
+#include <vector>
+
+#include "jetswarm/control/robot.hpp"
+
+using namespace jetswarm;
+using namespace jetswarm::control;
+
+namespace {
+RobotController leader_going_east() {
+  RobotController c(1, RobotParams{}, LeaderParams{}, FormationGains{});
+  c.set_leader_task(GoalTask{{5.0, 0.0}, 0.1}, 0.0);
+  return c;
+}
+}  // namespace
+
+TEST_CASE("a fresh pose drives; the same pose older than the timeout stops the wheels") {
+  RobotController c = leader_going_east();
+  RobotInput in;
+  in.time_s = 1.0;
+  in.self = PoseStamped{{0, 0, 0}, 0.95};
+  const RobotOutput moving = c.step(in);
+  CHECK(moving.mode == Mode::GoingToGoal);
+  CHECK(moving.wheels.left_mps > 0.0);
+  in.time_s = 1.5;  // pose now 0.55 s old > 0.4 s
+  const RobotOutput stale = c.step(in);
+  CHECK(stale.mode == Mode::Stale);
+  CHECK(stale.wheels.left_mps == 0.0);
+  CHECK(stale.wheels.right_mps == 0.0);
+}
+
+TEST_CASE("no pose at all and e-stop both command exact zero") {
+  RobotController c = leader_going_east();
+  RobotInput in;
+  in.time_s = 1.0;
+  CHECK(c.step(in).mode == Mode::Stale);
+  in.self = PoseStamped{{0, 0, 0}, 1.0};
+  in.estop = true;
+  const RobotOutput out = c.step(in);
+  CHECK(out.mode == Mode::Estop);
+  CHECK(out.wheels.applied.v_mps == 0.0);
+}
+
+TEST_CASE("the own pose is predicted through the camera latency with the applied commands") {
+  RobotController c = leader_going_east();
+  RobotInput in;
+  in.self = PoseStamped{{0, 0, 0}, 0.0};
+  double v = 0.0;
+  for (int k = 0; k <= 5; ++k) {  // 50 Hz steps, all on the same (ageing) capture
+    in.time_s = 0.02 * k;
+    v = c.step(in).wheels.applied.v_mps;
+  }
+  in.time_s = 0.12;
+  const RobotOutput out = c.step(in);
+  // The estimate moved forward by what the robot commanded since the capture (~0.1 m/s for 0.12 s).
+  CHECK(out.estimate.x_m == doctest::Approx(v * 0.12).epsilon(0.05));
+}
+
+TEST_CASE("a follower whose leader's state is stale stops") {
+  RobotController c(2, RobotParams{}, LeaderParams{}, FormationGains{});
+  Formation f;
+  f.leader_id = 1;
+  f.followers.push_back({2, LPsiSpec{1, 0.3, kPi, BearingFrame::Leader}});
+  c.set_formation(f);
+  std::vector<NeighbourInput> n{{1, PoseStamped{{0, 0, 0}, 1.0}, {0.1, 0.0}, 1.0}};
+  RobotInput in;
+  in.time_s = 1.0;
+  in.self = PoseStamped{{-0.5, 0, 0}, 1.0};
+  in.neighbours = n;
+  CHECK(c.step(in).mode == Mode::Formation);
+  n[0].state_time_s = 0.5;  // 0.5 s old
+  const RobotOutput out = c.step(in);
+  CHECK(out.mode == Mode::Stale);
+  CHECK(out.wheels.left_mps == 0.0);
+}
