@@ -15,3 +15,9 @@ foreach(part bus broker)
     add_subdirectory(${part})
   endif()
 endforeach()
+
+if(TARGET swarm-sim)
+  add_test(NAME swarm_sim_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim/cli_test.sh $<TARGET_FILE:swarm-sim>
+                                      ${PROJECT_SOURCE_DIR})
+  set_tests_properties(swarm_sim_cli PROPERTIES TIMEOUT 120)
+endif()

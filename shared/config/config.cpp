@@ -161,6 +161,28 @@ std::optional<std::vector<double>> ConfigNode::optional_numbers(std::string_view
   return numbers(key, count);
 }
 
+std::vector<std::vector<double>> ConfigNode::number_rows(std::string_view key, std::size_t columns) const {
+  const toml::node* n = require(key);
+  const auto* arr = n->as_array();
+  const std::string shape = "an array of [" + std::to_string(columns) + " numbers] arrays";
+  if (arr == nullptr) fail(key, "must be " + shape + ", got " + type_name(*n));
+  std::vector<std::vector<double>> out;
+  for (std::size_t i = 0; i < arr->size(); ++i) {
+    const auto* row = (*arr)[i].as_array();
+    const std::string where = "element " + std::to_string(i);
+    if (row == nullptr || row->size() != columns)
+      fail(key, where + " must be an array of " + std::to_string(columns) + " numbers");
+    std::vector<double> r;
+    for (std::size_t j = 0; j < columns; ++j) {
+      const auto v = as_number((*row)[j]);
+      if (!v || !std::isfinite(*v)) fail(key, where + " must hold finite numbers");
+      r.push_back(*v);
+    }
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
 std::int64_t ConfigNode::integer(std::string_view key) const {
   const toml::node* n = require(key);
   const auto v = n->value_exact<std::int64_t>();

@@ -45,6 +45,8 @@ class ConfigNode {
   double non_negative(std::string_view key, double fallback) const;
   std::vector<double> numbers(std::string_view key, std::size_t count) const;  // fixed-size array
   std::optional<std::vector<double>> optional_numbers(std::string_view key, std::size_t count) const;
+  /// An array of fixed-size number arrays, e.g. waypoints = [[0, 0], [1, 0.5]].
+  std::vector<std::vector<double>> number_rows(std::string_view key, std::size_t columns) const;
   std::int64_t integer(std::string_view key) const;
   std::int64_t integer(std::string_view key, std::int64_t fallback) const;
   std::vector<std::int64_t> integers(std::string_view key) const;

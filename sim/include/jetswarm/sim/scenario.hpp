@@ -1,0 +1,70 @@
+// A simulation scenario: robots, the leader's task, the formation, obstacles and every parameter.
+// Loaded from TOML (docs/SCENARIOS.md); every error names the file, the key and what was wrong.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "jetswarm/control/robot.hpp"
+
+namespace jetswarm::sim {
+
+struct RobotSetup {
+  int id = 0;
+  Pose2 start;
+  double left_gain = 1.0;  // actual wheel speed / commanded (wheel-gain error of the real motors)
+  double right_gain = 1.0;
+};
+
+struct CameraModel {
+  double rate_hz = 60.0;
+  double latency_s = 0.0;          // capture to delivery at the robots
+  double noise_xy_m = 0.0;         // Gaussian sigma per axis
+  double noise_heading_rad = 0.0;  // Gaussian sigma
+  double drop_probability = 0.0;   // a frame lost for everyone
+};
+
+struct Timing {
+  double physics_rate_hz = 1000.0;
+  double control_rate_hz = 50.0;
+  double state_rate_hz = 20.0;  // how often each robot publishes its state
+  double bus_delay_s = 0.01;    // publish to delivery of a state message
+};
+
+struct Scoring {
+  double start_s = 10.0;             // formation and tracking errors are scored from here
+  double settle_threshold_m = 0.02;  // formation_settle_time_s: every error below this from then on
+  double moving_above_mps = 0.01;    // formation_rms_moving_error_m: leader faster than this
+  double linger_after_goal_s = 5.0;  // keep simulating this long after the goal is reached
+};
+
+struct Scenario {
+  std::string name;
+  std::string file;
+  std::uint64_t seed = 1;
+  double duration_s = 60.0;
+  Timing timing;
+  CameraModel camera;
+  Scoring scoring;
+  double body_radius_m = 0.07;  // the bodies used for collision metrics (not the avoidance radius)
+  control::RobotParams robot;
+  control::LeaderParams leader_params;
+  control::FormationGains formation_gains;
+  std::vector<RobotSetup> robots;
+  int leader_id = 0;
+  control::LeaderTask task;
+  std::optional<control::Formation> formation;
+  std::string formation_name;  // preset name or "custom"
+  std::vector<control::Circle> obstacles;
+
+  const RobotSetup* robot_by_id(int id) const;
+};
+
+/// Loads and validates a scenario. Throws ConfigError ("FILE:LINE:COL: KEY: problem") on any fault.
+Scenario load_scenario(const std::string& path);
+/// Same, from text (tests); source_name stands in for the file name.
+Scenario parse_scenario(const std::string& text, const std::string& source_name);
+
+}  // namespace jetswarm::sim

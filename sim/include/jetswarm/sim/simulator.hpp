@@ -1,0 +1,91 @@
+// swarm-sim's engine: exact unicycle integration at the physics rate, the firmware's own control
+// step (control::RobotController) at the control rate, a camera with rate, latency, noise and drops,
+// and state messages with the bus's rate and delay. Robots see each other only through those.
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <random>
+#include <vector>
+
+#include "jetswarm/sim/scenario.hpp"
+
+namespace jetswarm::sim {
+
+/// One recorded instant (ground truth, at the control rate).
+struct Sample {
+  double t_s = 0.0;
+  struct Robot {
+    Pose2 truth;
+    Twist applied;          // what the controller published as applied
+    double left_mps = 0.0;  // commanded wheel speeds
+    double right_mps = 0.0;
+    control::Mode mode = control::Mode::Idle;
+  };
+  std::vector<Robot> robots;      // in Scenario::robots order
+  double leader_speed_mps = 0.0;  // the leader's true speed
+  std::optional<control::Reference> reference;
+  std::optional<control::TrackingError> tracking;  // truth against the reference
+  struct Follower {
+    int id = 0;
+    double error_m = 0.0;  // |P_j - target point| from the leaders' true poses
+    Vec2 target;
+    std::vector<double> l_m;      // distance of P_j from each leader's axle centre
+    std::vector<double> l_set_m;  // its set point
+    double psi_rad = 0.0;         // l-psi only: measured and set bearing (world bearing for world frame)
+    double psi_set_rad = 0.0;
+  };
+  std::vector<Follower> followers;  // in Formation::followers order
+};
+
+struct Metrics {
+  bool goal_reached = false;
+  std::optional<double> time_to_goal_s;
+  std::optional<double> final_goal_error_m;
+  std::optional<double> tracking_rms_error_m;
+  std::optional<double> tracking_max_error_m;
+  std::optional<double> tracking_max_heading_error_rad;
+  std::optional<double> formation_settle_time_s;
+  std::optional<double> formation_rms_error_m;
+  std::optional<double> formation_max_error_m;
+  std::optional<double> formation_rms_moving_error_m;
+  double min_obstacle_clearance_m = 0.0;  // body to body; negative means a collision
+  double min_leader_obstacle_clearance_m = 0.0;
+  double min_robot_separation_m = 0.0;  // axle centres
+  int collisions = 0;
+  int robot_obstacle_collisions = 0;
+  int robot_robot_collisions = 0;
+  bool leader_unreachable = false;
+  double simulated_s = 0.0;
+  struct PerFollower {
+    int id;
+    double rms_error_m;
+    double max_error_m;
+  };
+  std::vector<PerFollower> followers;
+};
+
+struct Result {
+  std::vector<Sample> samples;
+  Metrics metrics;
+};
+
+struct RunOptions {
+  bool record = true;  // keep every sample (the benchmark turns this off)
+  /// Called now and then with the simulated time; return false to stop early.
+  std::function<bool(double t_s)> progress;
+};
+
+class Simulator {
+ public:
+  explicit Simulator(const Scenario& scenario);
+  Result run(const RunOptions& options = {});
+
+ private:
+  Scenario sc_;
+};
+
+/// Computes the metrics of a recorded run (exposed for tests).
+Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples);
+
+}  // namespace jetswarm::sim

@@ -1,0 +1,120 @@
+// swarm-sim: runs jetswarm's control code on simulated robots.
+#include <sys/wait.h>
+#include <unistd.h>
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+
+#include "jetswarm/config.hpp"
+#include "jetswarm/log.hpp"
+#include "jetswarm/sim/report.hpp"
+
+namespace {
+
+// Runs the plotting script with Debian's Python (matplotlib); returns its exit status.
+int run_plotter(const std::string& dir) {
+  const char* env = std::getenv("JETSWARM_PLOT_SCRIPT");
+  const std::string script = env != nullptr ? env : JETSWARM_PLOT_SCRIPT;
+  const std::string python = "/usr/bin/python3";
+  if (!std::filesystem::exists(script) || !std::filesystem::exists(python)) {
+    spdlog::warn("plots skipped: {} or {} not found", script, python);
+    return -1;
+  }
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execl(python.c_str(), python.c_str(), script.c_str(), dir.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
+  if (pid < 0 || waitpid(pid, &status, 0) < 0) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "swarm-sim: runs jetswarm's own control code on simulated robots and writes a report.\n"
+      "Example: swarm-sim run scenarios/paper_d_swarm_obstacle.toml --out out/d"};
+  app.require_subcommand(1);
+  std::string log_level = "info";
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off");
+
+  auto* run = app.add_subcommand("run", "simulate a scenario and write DIR/trajectories.csv, metrics.json, *.png");
+  std::string scenario_path;
+  std::string out_dir;
+  bool no_plots = false;
+  std::optional<std::uint64_t> seed;
+  std::optional<double> duration;
+  run->add_option("scenario", scenario_path, "scenario file (TOML, see docs/SCENARIOS.md)")->required();
+  run->add_option("--out", out_dir, "report directory (created if missing)")->required();
+  run->add_flag("--no-plots", no_plots, "write only the CSV and JSON files");
+  run->add_option("--seed", seed, "override the scenario's random seed");
+  run->add_option("--duration", duration, "override the scenario's duration_s")->check(CLI::PositiveNumber);
+
+  auto* check = app.add_subcommand("check", "load and validate scenario files, print what they contain");
+  std::vector<std::string> check_paths;
+  check->add_option("scenarios", check_paths, "scenario files")->required();
+
+  CLI11_PARSE(app, argc, argv);
+  if (!jetswarm::setup_logging("swarm-sim", log_level)) {
+    std::fprintf(stderr, "swarm-sim: unknown --log-level '%s'\n", log_level.c_str());
+    return 2;
+  }
+
+  if (*check) {
+    int bad = 0;
+    for (const auto& p : check_paths) {
+      try {
+        const auto sc = jetswarm::sim::load_scenario(p);
+        std::printf("%s: ok: '%s', %zu robots, %zu obstacles, formation %s\n", p.c_str(), sc.name.c_str(),
+                    sc.robots.size(), sc.obstacles.size(), sc.formation ? sc.formation_name.c_str() : "none");
+      } catch (const jetswarm::ConfigError& e) {
+        std::fprintf(stderr, "swarm-sim: %s\n", e.what());
+        bad = 1;
+      }
+    }
+    return bad;
+  }
+
+  jetswarm::sim::Scenario sc;
+  try {
+    sc = jetswarm::sim::load_scenario(scenario_path);
+  } catch (const jetswarm::ConfigError& e) {
+    std::fprintf(stderr, "swarm-sim: %s\n", e.what());
+    return 1;
+  }
+  if (seed) sc.seed = *seed;
+  if (duration) sc.duration_s = *duration;
+
+  spdlog::info("running '{}': {} robots, {:.0f} s simulated", sc.name, sc.robots.size(), sc.duration_s);
+  const auto wall0 = std::chrono::steady_clock::now();
+  auto last_report = wall0;
+  jetswarm::sim::RunOptions options;
+  options.progress = [&](double t_s) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_report > std::chrono::seconds(2)) {
+      spdlog::info("simulated {:.0f} / {:.0f} s", t_s, sc.duration_s);
+      last_report = now;
+    }
+    return true;
+  };
+  jetswarm::sim::Simulator sim(sc);
+  const auto result = sim.run(options);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  const auto& m = result.metrics;
+  spdlog::info("done: {:.1f} s simulated in {:.2f} s wall ({:.0f}x real time)", m.simulated_s, wall_s,
+               m.simulated_s / std::max(wall_s, 1e-9));
+
+  const std::string err = jetswarm::sim::write_report(out_dir, sc, result);
+  if (!err.empty()) {
+    std::fprintf(stderr, "swarm-sim: %s\n", err.c_str());
+    return 1;
+  }
+  if (!no_plots && run_plotter(out_dir) != 0) spdlog::warn("plotting failed; CSV and JSON are complete");
+  std::fputs(jetswarm::sim::metrics_json(sc, m).c_str(), stdout);
+  std::printf("report: %s\n", std::filesystem::absolute(out_dir).c_str());
+  return 0;
+}

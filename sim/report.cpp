@@ -1,0 +1,158 @@
+#include "jetswarm/sim/report.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace jetswarm::sim {
+
+namespace {
+
+using nlohmann::json;
+
+json opt(const std::optional<double>& v) { return v && std::isfinite(*v) ? json(*v) : json(nullptr); }
+json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+std::string write_atomically(const std::filesystem::path& path, const std::string& content) {
+  const std::filesystem::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return "cannot write " + tmp.string();
+    out << content;
+    out.flush();
+    if (!out) return "failed writing " + tmp.string();
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return "cannot rename " + tmp.string() + " to " + path.string() + ": " + ec.message();
+  return {};
+}
+
+std::string trajectories_csv(const Scenario& sc, const Result& r) {
+  std::ostringstream os;
+  os.precision(9);
+  os << "t_s";
+  for (const auto& rb : sc.robots) {
+    const std::string p = "r" + std::to_string(rb.id) + "_";
+    os << ',' << p << "x_m," << p << "y_m," << p << "heading_rad," << p << "v_mps," << p << "w_radps," << p
+       << "left_mps," << p << "right_mps," << p << "mode";
+  }
+  os << ",leader_speed_mps,ref_x_m,ref_y_m,ref_heading_rad,track_e1_m,track_e2_m,track_e3_rad";
+  if (sc.formation) {
+    for (const auto& f : sc.formation->followers) {
+      const std::string p = "f" + std::to_string(f.id) + "_";
+      os << ',' << p << "error_m," << p << "target_x_m," << p << "target_y_m";
+      for (int l : f.leaders()) os << ',' << p << "l" << l << "_m," << p << "l" << l << "_set_m";
+      if (std::holds_alternative<control::LPsiSpec>(f.law)) os << ',' << p << "psi_rad," << p << "psi_set_rad";
+    }
+  }
+  os << '\n';
+  for (const auto& s : r.samples) {
+    os << s.t_s;
+    for (const auto& rb : s.robots)
+      os << ',' << rb.truth.x_m << ',' << rb.truth.y_m << ',' << rb.truth.heading_rad << ',' << rb.applied.v_mps << ','
+         << rb.applied.w_radps << ',' << rb.left_mps << ',' << rb.right_mps << ',' << control::to_string(rb.mode);
+    os << ',' << s.leader_speed_mps;
+    if (s.reference && s.tracking) {
+      os << ',' << s.reference->pose.x_m << ',' << s.reference->pose.y_m << ',' << s.reference->pose.heading_rad << ','
+         << s.tracking->along_m << ',' << s.tracking->lateral_m << ',' << s.tracking->heading_rad;
+    } else {
+      os << ",,,,,,";
+    }
+    for (std::size_t j = 0; j < s.followers.size(); ++j) {
+      const auto& f = s.followers[j];
+      os << ',' << f.error_m << ',' << f.target.x() << ',' << f.target.y();
+      for (std::size_t k = 0; k < f.l_m.size(); ++k) os << ',' << f.l_m[k] << ',' << f.l_set_m[k];
+      if (std::holds_alternative<control::LPsiSpec>(sc.formation->followers[j].law))
+        os << ',' << f.psi_rad << ',' << f.psi_set_rad;
+    }
+    os << '\n';
+  }
+  return os.str();
+}
+
+std::string scene_json(const Scenario& sc) {
+  json j;
+  j["name"] = sc.name;
+  j["scenario_file"] = sc.file;
+  j["leader_id"] = sc.leader_id;
+  j["body_radius_m"] = sc.body_radius_m;
+  j["offset_d_m"] = sc.robot.offset_d_m;
+  j["formation"] = sc.formation_name;
+  json robots = json::array();
+  for (const auto& r : sc.robots)
+    robots.push_back({{"id", r.id}, {"start", {r.start.x_m, r.start.y_m, r.start.heading_rad}}});
+  j["robots"] = robots;
+  json obstacles = json::array();
+  const auto& a = sc.leader_params.avoidance;
+  for (const auto& o : sc.obstacles)
+    obstacles.push_back({{"center_m", {o.center.x(), o.center.y()}},
+                         {"radius_m", o.radius_m},
+                         {"safety_radius_m", a.robot_radius_m + o.radius_m + a.delta_m}});
+  j["obstacles"] = obstacles;
+  j["goal_m"] = nullptr;
+  if (const auto* g = std::get_if<control::GoalTask>(&sc.task)) j["goal_m"] = {g->goal.x(), g->goal.y()};
+  if (const auto* p = std::get_if<control::PolylineReference>(&sc.task)) {
+    json w = json::array();
+    for (const auto& v : p->waypoints()) w.push_back({v.x(), v.y()});
+    j["waypoints_m"] = w;
+  }
+  json followers = json::array();
+  if (sc.formation) {
+    for (const auto& f : sc.formation->followers)
+      followers.push_back({{"id", f.id},
+                           {"law", std::holds_alternative<control::LPsiSpec>(f.law) ? "lpsi" : "ll"},
+                           {"leaders", f.leaders()}});
+  }
+  j["followers"] = followers;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace
+
+std::string metrics_json(const Scenario& sc, const Metrics& m) {
+  json j;
+  j["scenario"] = sc.name;
+  j["goal_reached"] = m.goal_reached;
+  j["time_to_goal_s"] = opt(m.time_to_goal_s);
+  j["final_goal_error_m"] = opt(m.final_goal_error_m);
+  j["tracking_rms_error_m"] = opt(m.tracking_rms_error_m);
+  j["tracking_max_error_m"] = opt(m.tracking_max_error_m);
+  j["tracking_max_heading_error_rad"] = opt(m.tracking_max_heading_error_rad);
+  j["formation_settle_time_s"] = opt(m.formation_settle_time_s);
+  j["formation_rms_error_m"] = opt(m.formation_rms_error_m);
+  j["formation_max_error_m"] = opt(m.formation_max_error_m);
+  j["formation_rms_moving_error_m"] = opt(m.formation_rms_moving_error_m);
+  j["scoring_start_s"] = sc.scoring.start_s;
+  j["min_obstacle_clearance_m"] = num(m.min_obstacle_clearance_m);
+  j["min_leader_obstacle_clearance_m"] = num(m.min_leader_obstacle_clearance_m);
+  j["min_robot_separation_m"] = num(m.min_robot_separation_m);
+  j["collisions"] = m.collisions;
+  j["robot_obstacle_collisions"] = m.robot_obstacle_collisions;
+  j["robot_robot_collisions"] = m.robot_robot_collisions;
+  j["leader_unreachable"] = m.leader_unreachable;
+  j["simulated_s"] = m.simulated_s;
+  json f = json::array();
+  for (const auto& pf : m.followers)
+    f.push_back({{"id", pf.id}, {"rms_error_m", pf.rms_error_m}, {"max_error_m", pf.max_error_m}});
+  j["followers"] = f;
+  return j.dump(2) + "\n";
+}
+
+std::string write_report(const std::string& dir, const Scenario& sc, const Result& r) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return "cannot create " + dir + ": " + ec.message();
+  const std::filesystem::path d(dir);
+  for (const auto& [name, content] : {std::pair<const char*, std::string>{"trajectories.csv", trajectories_csv(sc, r)},
+                                      {"scene.json", scene_json(sc)},
+                                      {"metrics.json", metrics_json(sc, r.metrics)}}) {
+    const std::string err = write_atomically(d / name, content);
+    if (!err.empty()) return err;
+  }
+  return {};
+}
+
+}  // namespace jetswarm::sim

@@ -1,0 +1,177 @@
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <string>
+
+#include "jetswarm/config.hpp"
+#include "jetswarm/sim/simulator.hpp"
+
+using namespace jetswarm;
+using namespace jetswarm::sim;
+
+namespace {
+
+std::string scenario_path(const std::string& name) { return std::string(JETSWARM_SOURCE_DIR) + "/scenarios/" + name; }
+
+Metrics run(const std::string& name) {
+  const Scenario sc = load_scenario(scenario_path(name));
+  return Simulator(sc).run().metrics;
+}
+
+std::string error_of(const std::string& text) {
+  try {
+    (void)parse_scenario(text, "bad.toml");
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+const std::string kMinimal = R"(
+duration_s = 10
+[[robots]]
+id = 1
+start = [0, 0, 0]
+[[robots]]
+id = 2
+start = [-0.3, 0, 0]
+[leader]
+id = 1
+task = "goal"
+goal_m = [1, 0]
+speed_mps = 0.05
+)";
+
+}  // namespace
+
+// Noise-free paper scenarios (Section 5.1): the issue's bar is 1 mm / 0.01 rad tracking,
+// 5 mm formation error over the scoring window, the goal reached, and the leader's clearance
+// at least 0.9 delta (the paper's orbit keeps delta beyond robot + obstacle).
+
+TEST_CASE("paper (a): the tracking error converges below 1 mm and 0.01 rad") {
+  const Metrics m = run("paper_a_single_tracking.toml");
+  REQUIRE(m.tracking_rms_error_m.has_value());
+  CHECK(*m.tracking_max_error_m < 1e-3);
+  CHECK(*m.tracking_max_heading_error_rad < 0.01);
+}
+
+TEST_CASE("paper (b): the triangle reaches its set points and the leader its goal") {
+  const Metrics m = run("paper_b_triangle_tracking.toml");
+  CHECK(m.goal_reached);
+  REQUIRE(m.formation_max_error_m.has_value());
+  CHECK(*m.formation_max_error_m < 0.005);
+  REQUIRE(m.formation_settle_time_s.has_value());
+}
+
+TEST_CASE("paper (c): the leader goes around the obstacle keeping 0.9 delta and reaches the goal") {
+  const Metrics m = run("paper_c_leader_obstacle.toml");
+  CHECK(m.goal_reached);
+  CHECK(*m.final_goal_error_m < 0.03);
+  CHECK(m.min_leader_obstacle_clearance_m >= 0.9 * 0.8);
+  CHECK(m.collisions == 0);
+}
+
+TEST_CASE("paper (d): the formation goes around the obstacle, holds within 5 mm, and nobody touches it") {
+  const Metrics m = run("paper_d_swarm_obstacle.toml");
+  CHECK(m.goal_reached);
+  CHECK(*m.formation_max_error_m < 0.005);
+  CHECK(m.min_leader_obstacle_clearance_m >= 0.9 * 0.5);
+  CHECK(m.min_obstacle_clearance_m > 0.0);
+  CHECK(m.robot_obstacle_collisions == 0);
+}
+
+TEST_CASE("paper (d) with noise, 60 ms latency, 30 Hz camera and +-10 % wheel gains: moving formation within 1 cm") {
+  const Metrics m = run("paper_d_swarm_obstacle_noisy.toml");
+  CHECK(m.goal_reached);
+  CHECK_FALSE(m.leader_unreachable);
+  REQUIRE(m.formation_rms_moving_error_m.has_value());
+  CHECK(*m.formation_rms_moving_error_m < 0.01);
+  CHECK(m.min_obstacle_clearance_m > 0.0);
+  CHECK(m.robot_obstacle_collisions == 0);
+}
+
+TEST_CASE("experiments (Section 5.2): triangle, horizontal and vertical lines form from arbitrary positions") {
+  for (const char* name :
+       {"experiment_triangle.toml", "experiment_horizontal_line.toml", "experiment_vertical_line.toml"}) {
+    CAPTURE(name);
+    const Metrics m = run(name);
+    REQUIRE(m.formation_settle_time_s.has_value());
+    CHECK(*m.formation_settle_time_s < 40.0);
+    CHECK(*m.formation_max_error_m < 0.005);
+  }
+}
+
+TEST_CASE("horizontal line: all three robots' offset points end at the same y") {
+  const Scenario sc = load_scenario(scenario_path("experiment_horizontal_line.toml"));
+  const Result r = Simulator(sc).run();
+  const auto& last = r.samples.back();
+  const double y1 = last.robots[0].truth.y_m;  // the leader's axle centre
+  for (std::size_t j = 0; j < last.followers.size(); ++j)
+    CHECK(last.followers[j].target.y() == doctest::Approx(y1).epsilon(1e-9));
+}
+
+TEST_CASE("the same seed gives the same run; another seed another noise draw") {
+  Scenario sc = load_scenario(scenario_path("paper_d_swarm_obstacle_noisy.toml"));
+  sc.duration_s = 30.0;
+  const Metrics a = Simulator(sc).run().metrics;
+  const Metrics b = Simulator(sc).run().metrics;
+  sc.seed = 2;
+  const Metrics c = Simulator(sc).run().metrics;
+  CHECK(*a.formation_rms_error_m == *b.formation_rms_error_m);
+  CHECK(*a.formation_rms_error_m != *c.formation_rms_error_m);
+}
+
+TEST_CASE("with wheel bias, a goal right behind an obstacle is still reached: no endless orbit") {
+  Scenario sc = parse_scenario(kMinimal, "inline.toml");
+  sc.robots.resize(1);
+  sc.robots[0].left_gain = 1.2;
+  sc.robots[0].right_gain = 0.8;
+  sc.task = control::GoalTask{{2.0, 0.0}, 0.1};
+  sc.obstacles = {{{1.2, 0.0}, 0.3}};
+  sc.leader_params.avoidance.delta_m = 0.2;
+  sc.duration_s = 200.0;
+  const Metrics m = Simulator(sc).run().metrics;
+  CHECK(m.goal_reached);
+  CHECK(m.min_obstacle_clearance_m > 0.0);
+}
+
+TEST_CASE("a goal inside an obstacle stops the leader and is reported") {
+  Scenario sc = parse_scenario(kMinimal, "inline.toml");
+  sc.robots.resize(1);
+  sc.task = control::GoalTask{{2.0, 0.0}, 0.1};
+  sc.obstacles = {{{2.0, 0.0}, 0.3}};
+  const Result r = Simulator(sc).run();
+  CHECK(r.metrics.leader_unreachable);
+  CHECK_FALSE(r.metrics.goal_reached);
+  CHECK(r.metrics.min_obstacle_clearance_m > 0.0);
+  CHECK(r.samples.back().robots[0].applied.v_mps == 0.0);
+}
+
+TEST_CASE("a stale camera (every frame dropped) keeps every wheel at exact zero") {
+  Scenario sc = parse_scenario(kMinimal, "inline.toml");
+  sc.camera.drop_probability = 0.999999;
+  const Result r = Simulator(sc).run();
+  for (const auto& s : r.samples)
+    for (const auto& rb : s.robots) REQUIRE(rb.left_mps == 0.0);
+}
+
+// Bad scenario files: the message names the file, the key and what was wrong.
+TEST_CASE("bad scenarios are rejected with file, key and problem") {
+  CHECK(error_of("[[robots]]\nid = 1\nstart = [0, 0, 0]\n") == "bad.toml:1:1: duration_s: missing (required)");
+  CHECK(error_of("duration_s = \"long\"\n") == "bad.toml:1:14: duration_s: must be a number, got a string");
+  CHECK(error_of(kMinimal + "[camera]\nnoise_xy_m = nan\n").find("camera.noise_xy_m: must be finite") !=
+        std::string::npos);
+  CHECK(error_of(kMinimal + "[[obstacles]]\ncenter_m = [1, 1]\nradius_m = -0.2\n")
+            .find("obstacles[0].radius_m: must be > 0, got -0.2") != std::string::npos);
+  CHECK(error_of(kMinimal + "[formation]\n[[formation.followers]]\nid = 2\nlaw = \"lpsi\"\nleader = 9\nl_m = 0.3\n"
+                            "psi_deg = 180\n")
+            .find("formation: follower 2 follows unknown robot 9") != std::string::npos);
+  CHECK(error_of(kMinimal + "[formation]\npreset = \"triangle\"\nspacing_m = 0.3\n").find("exactly 3 robots") !=
+        std::string::npos);
+  CHECK(error_of(kMinimal + "speed = 3\n").find("speed: unknown key") != std::string::npos);
+  CHECK(error_of(kMinimal + "[[robots]]\nid = 2\nstart = [1, 1, 0]\n").find("robots[2].id: robot id 2 is used twice") !=
+        std::string::npos);
+  CHECK(error_of(std::string(kMinimal).replace(kMinimal.find("\"goal\""), 6, "\"fly\"")).find("leader.task") !=
+        std::string::npos);
+}
