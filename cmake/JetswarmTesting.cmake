@@ -1,5 +1,5 @@
 # add_jetswarm_test(NAME SOURCES file... [LIBS lib...] [LABELS label...] [TIMEOUT s])
-# One doctest executable per library; each test case becomes a ctest entry.
+# One doctest executable per library; each test case becomes a ctest entry (doctest_discover_tests).
 include(${doctest_DIR}/doctest.cmake OPTIONAL RESULT_VARIABLE _doctest_cmake)
 
 function(add_jetswarm_test name)
@@ -13,6 +13,14 @@ function(add_jetswarm_test name)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 120)
   endif()
-  add_test(NAME ${name} COMMAND ${name} --no-version)
-  set_tests_properties(${name} PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}")
+  set(props TIMEOUT ${T_TIMEOUT})
+  if(T_LABELS)
+    list(APPEND props LABELS "${T_LABELS}")
+  endif()
+  if(_doctest_cmake)
+    doctest_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES ${props})
+  else()
+    add_test(NAME ${name} COMMAND ${name} --no-version)
+    set_tests_properties(${name} PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}")
+  endif()
 endfunction()
