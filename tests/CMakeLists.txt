@@ -21,3 +21,7 @@ if(TARGET swarm-sim)
                                       ${PROJECT_SOURCE_DIR})
   set_tests_properties(swarm_sim_cli PROPERTIES TIMEOUT 120)
 endif()
+
+if(JETSWARM_BENCHMARKS AND TARGET jetswarm_sim)
+  add_subdirectory(bench)
+endif()

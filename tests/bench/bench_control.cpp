@@ -1,0 +1,91 @@
+// Benchmarks: one control step per robot (the firmware's RobotController::step) and simulator speed.
+// Run by scripts/bench; figures go to docs/PERFORMANCE.md.
+#include <benchmark/benchmark.h>
+
+#include <vector>
+
+#include "jetswarm/control/robot.hpp"
+#include "jetswarm/sim/simulator.hpp"
+
+using namespace jetswarm;
+using namespace jetswarm::control;
+
+namespace {
+
+// A follower step: l-psi (robot 2) or l-l (robot 3) of the paper's triangle, leaders moving.
+void follower_step(benchmark::State& state, int id) {
+  const std::vector<int> ids{1, 2, 3};
+  const Formation f = *formation_preset("triangle", ids, 0.3, 0.05, nullptr);
+  RobotController c(id, RobotParams{}, LeaderParams{}, FormationGains{});
+  c.set_formation(f);
+  std::vector<NeighbourInput> n{{1, PoseStamped{{0.0, 0.0, 0.2}, 0.0}, {0.1, 0.05}, 0.0},
+                                {2, PoseStamped{{-0.2, -0.25, 0.1}, 0.0}, {0.1, 0.0}, 0.0},
+                                {3, PoseStamped{{-0.3, 0.05, 0.3}, 0.0}, {0.1, 0.0}, 0.0}};
+  RobotInput in;
+  in.self = n[static_cast<std::size_t>(id - 1)].pose;
+  in.neighbours = n;
+  double t = 0.0;
+  for (auto _ : state) {
+    t += 0.02;
+    in.time_s = t;
+    in.self->capture_time_s = t - 0.06;  // 60 ms camera latency: prediction runs
+    n[0].pose->capture_time_s = n[1].pose->capture_time_s = t - 0.06;
+    n[0].state_time_s = n[1].state_time_s = t - 0.02;
+    benchmark::DoNotOptimize(c.step(in));
+  }
+}
+
+void BM_ControlStep_FollowerLPsi(benchmark::State& s) { follower_step(s, 2); }
+void BM_ControlStep_FollowerLL(benchmark::State& s) { follower_step(s, 3); }
+
+// The leader going to a goal past an obstacle, on the limit cycle.
+void BM_ControlStep_LeaderLimitCycle(benchmark::State& state) {
+  RobotController c(1, RobotParams{}, LeaderParams{}, FormationGains{});
+  c.set_leader_task(GoalTask{{3.0, 0.1}, 0.1}, 0.0);
+  const std::vector<Circle> obstacles{{{1.5, 0.0}, 0.3}, {{1.7, 0.5}, 0.2}, {{4.0, 2.0}, 0.3}};
+  RobotInput in;
+  in.obstacles = obstacles;
+  in.self = PoseStamped{{0.9, -0.2, 0.3}, 0.0};
+  double t = 0.0;
+  for (auto _ : state) {
+    t += 0.02;
+    in.time_s = t;
+    in.self->capture_time_s = t - 0.06;
+    benchmark::DoNotOptimize(c.step(in));
+  }
+}
+
+// N robots in a column (each follows the one ahead, l-psi) behind a leader going to a goal;
+// 1 kHz physics, 50 Hz control, 60 Hz camera, 10 s simulated per iteration.
+void BM_Simulator(benchmark::State& state) {
+  const auto n = static_cast<int>(state.range(0));
+  sim::Scenario sc;
+  sc.duration_s = 10.0;
+  sc.leader_id = 1;
+  std::vector<int> ids;
+  for (int i = 1; i <= n; ++i) {
+    sc.robots.push_back({i, {-0.3 * (i - 1), 0.0, 0.0}, 1.0, 1.0});
+    ids.push_back(i);
+  }
+  sc.task = GoalTask{{50.0, 0.0}, 0.1};
+  if (n > 1) sc.formation = formation_preset("column", ids, 0.3, sc.robot.offset_d_m, nullptr);
+  sc.camera.noise_xy_m = 0.005;
+  sim::RunOptions options;
+  options.record = false;
+  for (auto _ : state) {
+    sim::Simulator simulator(sc);
+    benchmark::DoNotOptimize(simulator.run(options));
+  }
+  state.counters["sim_s_per_wall_s"] =
+      benchmark::Counter(sc.duration_s * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["robots"] = n;
+}
+
+}  // namespace
+
+BENCHMARK(BM_ControlStep_FollowerLPsi);
+BENCHMARK(BM_ControlStep_FollowerLL);
+BENCHMARK(BM_ControlStep_LeaderLimitCycle);
+BENCHMARK(BM_Simulator)->Arg(3)->Arg(30)->Arg(300)->Unit(benchmark::kMillisecond);
+
+BENCHMARK_MAIN();
