@@ -1,0 +1,14 @@
+# broker/: swarm-broker (XSUB/XPUB proxy + last-value cache) over a library, and its benchmark.
+add_library(jetswarm_broker STATIC broker.cpp latched_store.cpp)
+add_library(jetswarm::broker ALIAS jetswarm_broker)
+target_include_directories(jetswarm_broker PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(jetswarm_broker PUBLIC jetswarm::bus PRIVATE jetswarm::bus_wire)
+jetswarm_target(jetswarm_broker)
+
+add_executable(swarm-broker main.cpp)
+target_link_libraries(swarm-broker PRIVATE jetswarm::broker jetswarm::config jetswarm::log CLI11::CLI11)
+jetswarm_target(swarm-broker)
+
+add_executable(swarm-broker-bench bench/bench.cpp)
+target_link_libraries(swarm-broker-bench PRIVATE jetswarm::broker jetswarm::log CLI11::CLI11)
+jetswarm_target(swarm-broker-bench)

@@ -1,0 +1,74 @@
+// swarm-broker: an XSUB (frontend, publishers connect) to XPUB (backend, subscribers connect)
+// proxy with a last-value cache for the latched topics (cmd/*, obstacles), persisted to a file,
+// per-topic statistics on stats/broker, and optional CURVE authentication. It routes by topic and
+// never decodes a payload it forwards.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "jetswarm/bus/messages.hpp"
+#include "jetswarm/bus/result.hpp"
+
+namespace jetswarm::broker {
+
+struct CurveServerConfig {
+  std::string secret_z85;                       // the broker's secret key
+  std::vector<std::string> allowed_public_z85;  // clients allowed to publish or subscribe
+};
+
+struct BrokerConfig {
+  std::string frontend = "tcp://*:5555";
+  std::string backend = "tcp://*:5556";
+  std::optional<std::string> state_file;  // latched messages persisted here and reloaded at start
+  std::optional<CurveServerConfig> curve;
+  int subscriber_hwm = 10000;                   // messages queued per subscriber before the broker drops for it
+  int publisher_hwm = 10000;                    // messages queued from publishers
+  std::int64_t max_message_bytes = 256 * 1024;  // larger frames close the publisher's connection
+  std::chrono::milliseconds stats_period{1000};
+  std::chrono::milliseconds persist_min_interval{200};  // bounds disk writes under a command flood
+  std::size_t max_latched_topics = 256;
+  std::size_t max_counted_topics = 4096;  // beyond this, statistics go under "(other)"
+};
+
+/// The latched topics and their last payloads, by topic.
+using LatchedMap = std::map<std::string, bus::Buffer, std::less<>>;
+
+/// Reads a state file. A missing file is an empty cache; an unreadable or malformed one is an
+/// error naming the file.
+bus::Result<LatchedMap> load_latched(const std::string& path);
+/// Writes atomically: a temporary file in the same directory, fsync, rename over `path`.
+bus::Result<bus::Ok> save_latched(const std::string& path, const LatchedMap& latched);
+
+class Broker {
+ public:
+  /// Binds both sockets and loads the state file. Errors (bind failure, bad state file, bad CURVE
+  /// keys) come back as a message for the operator.
+  static bus::Result<std::unique_ptr<Broker>> create(const BrokerConfig& config);
+  ~Broker();
+  Broker(const Broker&) = delete;
+  Broker& operator=(const Broker&) = delete;
+
+  /// Routes until `stop` becomes true (checked at least every 100 ms); then persists and returns.
+  void run(const std::atomic<bool>& stop);
+
+  /// Endpoints actually bound (ports filled in when binding to port 0 or '*').
+  const std::string& frontend_endpoint() const;
+  const std::string& backend_endpoint() const;
+  /// The broker's CURVE public key (empty without CURVE).
+  const std::string& public_key() const;
+
+  struct Impl;
+
+ private:
+  explicit Broker(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace jetswarm::broker

@@ -1,0 +1,76 @@
+// The last-value cache on disk: a LatchedState FlatBuffer (schema: shared/bus/schema/jetswarm.fbs).
+#include <fcntl.h>
+#include <flatbuffers/flatbuffers.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+
+#include "jetswarm/broker/broker.hpp"
+#include "jetswarm_generated.h"
+
+namespace jetswarm::broker {
+
+namespace w = jetswarm::wire;
+using bus::Result;
+
+Result<LatchedMap> load_latched(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    if (errno == ENOENT) return LatchedMap{};
+    return Result<LatchedMap>::failure(path + ": cannot read the state file: " + std::strerror(errno));
+  }
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::vector<std::uint64_t> aligned((bytes.size() + 7) / 8 + 1);
+  std::memcpy(const_cast<std::uint64_t*>(aligned.data()), bytes.data(), bytes.size());
+  const auto* data = reinterpret_cast<const std::uint8_t*>(aligned.data());
+  flatbuffers::Verifier verifier(data, bytes.size());
+  const std::string hint = " (delete it to start with an empty cache; the e-stop is served engaged anyway)";
+  if (bytes.size() < 8 || !verifier.VerifyBuffer<w::LatchedState>(nullptr))
+    return Result<LatchedMap>::failure(path + ": not a swarm-broker state file, or truncated" + hint);
+  const auto* state = flatbuffers::GetRoot<w::LatchedState>(data);
+  if (state->protocol()->major_version() != bus::kProtocolMajor)
+    return Result<LatchedMap>::failure(path + ": written by protocol major version " +
+                                       std::to_string(state->protocol()->major_version()) + hint);
+  LatchedMap latched;
+  if (state->entries()) {
+    for (const auto* e : *state->entries())
+      latched[e->topic()->str()] = bus::Buffer(e->payload()->begin(), e->payload()->end());
+  }
+  return latched;
+}
+
+Result<bus::Ok> save_latched(const std::string& path, const LatchedMap& latched) {
+  flatbuffers::FlatBufferBuilder fbb(1024);
+  std::vector<flatbuffers::Offset<w::LatchedEntry>> entries;
+  for (const auto& [topic, payload] : latched)
+    entries.push_back(w::CreateLatchedEntry(fbb, fbb.CreateString(topic), fbb.CreateVector(payload)));
+  const w::ProtocolVersion version(bus::kProtocolMajor, bus::kProtocolMinor);
+  fbb.Finish(w::CreateLatchedState(fbb, &version, fbb.CreateVector(entries)));
+
+  // Same directory, so rename() is atomic: a crash leaves either the old or the new file.
+  const std::string tmp = path + ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return Result<bus::Ok>::failure(tmp + ": " + std::strerror(errno));
+  const auto* p = fbb.GetBufferPointer();
+  std::size_t left = fbb.GetSize();
+  while (left > 0) {
+    const ssize_t n = ::write(fd, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const std::string err = std::strerror(errno);
+      ::close(fd);
+      return Result<bus::Ok>::failure(tmp + ": " + err);
+    }
+    p += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) return Result<bus::Ok>::failure(tmp + ": " + std::strerror(errno));
+  if (::rename(tmp.c_str(), path.c_str()) != 0)
+    return Result<bus::Ok>::failure(path + ": rename: " + std::strerror(errno));
+  return bus::Ok{};
+}
+
+}  // namespace jetswarm::broker

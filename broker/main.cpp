@@ -1,0 +1,122 @@
+// swarm-broker: routes every jetswarm topic between publishers and subscribers (see --help).
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <iostream>
+
+#include "jetswarm/broker/broker.hpp"
+#include "jetswarm/bus/curve.hpp"
+#include "jetswarm/config.hpp"
+#include "jetswarm/log.hpp"
+
+namespace {
+std::atomic<bool> g_stop{false};
+extern "C" void on_signal(int) { g_stop.store(true); }
+
+int fail(const std::string& message) {
+  std::cerr << "swarm-broker: " << message << "\n";
+  return 1;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  using jetswarm::broker::BrokerConfig;
+  BrokerConfig config;
+  std::string config_file, state_file, curve_secret_file, allowed_file, log_level = "info", keygen_out;
+  bool print_endpoints = false;
+
+  CLI::App app{
+      "swarm-broker: the jetswarm message broker.\n"
+      "Publishers (swarm-vision, swarm-sim, swarm-fw, swarmctl) connect to the frontend; subscribers\n"
+      "connect to the backend. Topics are routed by prefix without decoding. The latest cmd/* and\n"
+      "obstacles messages are cached and replayed to every new subscriber (and kept in --state across\n"
+      "restarts); cmd/estop is always served ENGAGED after start until an operator resumes.\n"
+      "Per-topic counts are published on stats/broker once a second. Protocol: docs/PROTOCOL.md.\n"
+      "Examples:\n"
+      "  swarm-broker                                   # tcp://*:5555 (frontend) and tcp://*:5556 (backend)\n"
+      "  swarm-broker --state /var/lib/jetswarm/broker.state\n"
+      "  swarm-broker keygen --out broker               # writes broker.pub and broker.key\n"
+      "  swarm-broker --curve-secret broker.key --allowed-clients clients.txt"};
+  app.add_option("--config", config_file,
+                 "TOML file with any of: frontend, backend, state, curve_secret, allowed_clients, subscriber_hwm, "
+                 "publisher_hwm, log_level (command-line options override it)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--frontend", config.frontend, "endpoint publishers connect to")->capture_default_str();
+  app.add_option("--backend", config.backend, "endpoint subscribers connect to")->capture_default_str();
+  app.add_option("--state", state_file, "file the latched messages are persisted to and reloaded from");
+  app.add_option("--curve-secret", curve_secret_file, "broker's CURVE secret key file (from 'keygen'); enables CURVE");
+  app.add_option("--allowed-clients", allowed_file, "file of allowed client public keys, one per line (with CURVE)");
+  app.add_option("--subscriber-hwm", config.subscriber_hwm, "messages queued per subscriber before dropping")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--publisher-hwm", config.publisher_hwm, "messages queued from publishers")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off")->capture_default_str();
+  app.add_flag("--print-endpoints", print_endpoints,
+               "print 'frontend EP' and 'backend EP' (ports resolved) on stdout once bound; for scripts and tests");
+  auto* keygen = app.add_subcommand("keygen", "write a new CURVE key pair to PREFIX.pub and PREFIX.key, then exit");
+  keygen->add_option("--out", keygen_out, "path prefix of the two files")->required();
+  CLI11_PARSE(app, argc, argv);
+
+  if (!jetswarm::setup_logging("swarm-broker", log_level)) return fail("unknown --log-level '" + log_level + "'");
+
+  if (*keygen) {
+    const auto keys = jetswarm::bus::generate_keypair();
+    if (!keys) return fail(keys.error());
+    const auto written = jetswarm::bus::write_keypair(keygen_out, keys.value());
+    if (!written) return fail(written.error());
+    std::cout << "wrote " << written.value()[0] << " (public) and " << written.value()[1] << " (secret)\n";
+    return 0;
+  }
+
+  if (!config_file.empty()) {
+    try {
+      const auto node = jetswarm::ConfigNode::parse_file(config_file);
+      node.allow_only({"frontend", "backend", "state", "curve_secret", "allowed_clients", "subscriber_hwm",
+                       "publisher_hwm", "log_level"});
+      const auto given = [&](const char* opt) { return app.count(opt) > 0; };
+      if (!given("--frontend")) config.frontend = node.string("frontend", config.frontend);
+      if (!given("--backend")) config.backend = node.string("backend", config.backend);
+      if (!given("--state")) state_file = node.string("state", state_file);
+      if (!given("--curve-secret")) curve_secret_file = node.string("curve_secret", curve_secret_file);
+      if (!given("--allowed-clients")) allowed_file = node.string("allowed_clients", allowed_file);
+      if (!given("--subscriber-hwm"))
+        config.subscriber_hwm = static_cast<int>(node.integer("subscriber_hwm", config.subscriber_hwm));
+      if (!given("--publisher-hwm"))
+        config.publisher_hwm = static_cast<int>(node.integer("publisher_hwm", config.publisher_hwm));
+      if (!given("--log-level")) log_level = node.string("log_level", log_level);
+      if (config.subscriber_hwm <= 0 || config.publisher_hwm <= 0) node.fail("subscriber_hwm", "HWMs must be > 0");
+      if (!jetswarm::setup_logging("swarm-broker", log_level))
+        node.fail("log_level", "unknown level '" + log_level + "'");
+    } catch (const jetswarm::ConfigError& e) {
+      return fail(e.what());
+    }
+  }
+
+  if (!state_file.empty()) config.state_file = state_file;
+  if (curve_secret_file.empty() != allowed_file.empty())
+    return fail("CURVE needs both --curve-secret and --allowed-clients");
+  if (!curve_secret_file.empty()) {
+    const auto secret = jetswarm::bus::read_key_file(curve_secret_file);
+    if (!secret) return fail(secret.error());
+    const auto allowed = jetswarm::bus::read_key_list(allowed_file);
+    if (!allowed) return fail(allowed.error());
+    config.curve = jetswarm::broker::CurveServerConfig{secret.value(), allowed.value()};
+  }
+
+  auto broker = jetswarm::broker::Broker::create(config);
+  if (!broker) return fail(broker.error());
+  if (print_endpoints) {
+    std::cout << "frontend " << broker.value()->frontend_endpoint() << "\nbackend "
+              << broker.value()->backend_endpoint() << std::endl;
+  }
+  if (config.curve) spdlog::info("CURVE on; broker public key {}", broker.value()->public_key());
+
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  broker.value()->run(g_stop);
+  return 0;
+}

@@ -1,0 +1,134 @@
+#include "jetswarm/bus/client.hpp"
+
+namespace jetswarm::bus {
+
+void apply_options(zmq::socket_t& socket, const SocketOptions& options) {
+  socket.set(zmq::sockopt::sndhwm, options.send_hwm);
+  socket.set(zmq::sockopt::rcvhwm, options.receive_hwm);
+  socket.set(zmq::sockopt::linger, 0);  // a stopping process must not hang on undelivered messages
+  socket.set(zmq::sockopt::reconnect_ivl, options.reconnect_ivl_ms);
+  socket.set(zmq::sockopt::reconnect_ivl_max, options.reconnect_ivl_max_ms);
+  if (options.curve) {
+    socket.set(zmq::sockopt::curve_serverkey, options.curve->server_public_z85);
+    socket.set(zmq::sockopt::curve_publickey, options.curve->public_z85);
+    socket.set(zmq::sockopt::curve_secretkey, options.curve->secret_z85);
+  }
+}
+
+namespace {
+std::string attach(zmq::socket_t& socket, const std::string& endpoint, bool bind) {
+  if (bind) {
+    socket.bind(endpoint);
+    return socket.get(zmq::sockopt::last_endpoint);
+  }
+  socket.connect(endpoint);
+  return endpoint;
+}
+}  // namespace
+
+Publisher::Publisher(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options)
+    : socket_(context, zmq::socket_type::pub) {
+  apply_options(socket_, options);
+  endpoint_ = attach(socket_, endpoint, options.bind);
+}
+
+bool Publisher::publish_raw(std::string_view topic, Bytes payload) {
+  const auto first =
+      socket_.send(zmq::buffer(topic.data(), topic.size()), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+  if (!first) return false;
+  // Once the first frame is accepted the second always is: ZeroMQ queues multipart messages atomically.
+  return socket_.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait).has_value();
+}
+
+bool Publisher::publish(const Message& message) {
+  const Buffer payload = encode(message);
+  return publish_raw(topic_of(message), payload);
+}
+
+std::string Publisher::endpoint() const { return endpoint_; }
+
+Subscriber::Subscriber(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options)
+    : socket_(context, zmq::socket_type::sub) {
+  apply_options(socket_, options);
+  endpoint_ = attach(socket_, endpoint, options.bind);
+}
+
+void Subscriber::subscribe(std::string_view prefix) { socket_.set(zmq::sockopt::subscribe, prefix); }
+void Subscriber::unsubscribe(std::string_view prefix) { socket_.set(zmq::sockopt::unsubscribe, prefix); }
+
+std::string Subscriber::endpoint() const { return endpoint_; }
+
+std::optional<Subscriber::Raw> Subscriber::read_one(bool wait, std::chrono::milliseconds timeout) {
+  if (wait) {
+    zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
+    if (zmq::poll(&item, 1, timeout) == 0) return std::nullopt;
+  }
+  Raw raw;
+  if (!socket_.recv(raw.topic, zmq::recv_flags::dontwait)) return std::nullopt;
+  bool bad = false;
+  if (!raw.topic.more()) {
+    bad = true;
+  } else {
+    (void)socket_.recv(raw.payload);  // the rest of a multipart message is already here
+    while (raw.payload.more()) {      // more than two frames: drain and reject
+      bad = true;
+      zmq::message_t extra;
+      (void)socket_.recv(extra);
+      if (!extra.more()) break;
+    }
+  }
+  if (bad) {
+    rejections_.record(raw.topic.to_string_view(), {RejectReason::bad_framing, "", "expected [topic, payload]"});
+    return Raw{};  // empty topic marks "consumed, nothing usable"
+  }
+  return raw;
+}
+
+std::optional<Subscriber::Raw> Subscriber::receive_raw(std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    auto raw = read_one(true, std::max(left, std::chrono::milliseconds(0)));
+    if (!raw) return std::nullopt;
+    if (raw->topic.size() > 0 || raw->payload.size() > 0) return raw;
+    if (left.count() <= 0) return std::nullopt;
+  }
+}
+
+std::optional<Received> Subscriber::receive(std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    auto raw = receive_raw(std::max(left, std::chrono::milliseconds(0)));
+    if (!raw) return std::nullopt;
+    const auto topic = raw->topic.to_string_view();
+    auto decoded = decode_message(topic, {static_cast<const std::uint8_t*>(raw->payload.data()), raw->payload.size()});
+    if (decoded) return Received{std::string(topic), std::move(decoded).value()};
+    rejections_.record(topic, decoded.error());
+    if (left.count() <= 0) return std::nullopt;
+  }
+}
+
+Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::size_t max_drain) {
+  Latest latest;
+  bool wait = true;
+  for (std::size_t i = 0; i < max_drain; ++i) {
+    auto raw = read_one(wait, timeout);
+    if (!raw) break;
+    wait = false;  // after the first message only take what is already queued
+    if (raw->topic.size() == 0 && raw->payload.size() == 0) continue;
+    const auto topic = raw->topic.to_string_view();
+    auto decoded = decode_message(topic, {static_cast<const std::uint8_t*>(raw->payload.data()), raw->payload.size()});
+    if (!decoded) {
+      rejections_.record(topic, decoded.error());
+      continue;
+    }
+    // A later valid message replaces an earlier one; a later invalid one leaves the earlier valid.
+    latest.insert_or_assign(std::string(topic), std::move(decoded).value());
+  }
+  return latest;
+}
+
+}  // namespace jetswarm::bus

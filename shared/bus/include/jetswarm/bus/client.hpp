@@ -1,0 +1,116 @@
+// Publisher and Subscriber: RAII over cppzmq sockets, typed publish, prefix subscriptions, and a
+// poll that hands back only the newest message per topic. ZeroMQ reconnects by itself; high-water
+// marks bound every queue, so a slow reader drops old messages instead of growing memory.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <zmq.hpp>
+
+#include "jetswarm/bus/messages.hpp"
+#include "jetswarm/bus/rejections.hpp"
+
+namespace jetswarm::bus {
+
+/// Default broker endpoints (swarm-broker's defaults, seen from a client on the same host).
+inline constexpr std::string_view kDefaultFrontend = "tcp://127.0.0.1:5555";
+inline constexpr std::string_view kDefaultBackend = "tcp://127.0.0.1:5556";
+
+/// A client's CURVE keys (Z85) and the server's public key it trusts.
+struct CurveClientKeys {
+  std::string public_z85;
+  std::string secret_z85;
+  std::string server_public_z85;
+};
+
+struct SocketOptions {
+  int send_hwm = 1000;     // messages queued per peer before PUB drops
+  int receive_hwm = 1000;  // messages queued before SUB drops (the newest survive in poll_latest)
+  int reconnect_ivl_ms = 100;
+  int reconnect_ivl_max_ms = 2000;
+  std::optional<CurveClientKeys> curve;
+  /// Bind instead of connect: for a direct link without a broker (tests, the benchmark).
+  bool bind = false;
+};
+
+/// Publishes on one socket (connects to the broker's frontend by default). Not thread-safe: one
+/// Publisher per thread.
+class Publisher {
+ public:
+  Publisher(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options = {});
+
+  /// Sends [topic, payload]. Never blocks: at the high-water mark ZeroMQ drops the message and
+  /// this returns false.
+  bool publish_raw(std::string_view topic, Bytes payload);
+  /// Encodes `message` and publishes it on its topic (topic_of).
+  bool publish(const Message& message);
+
+  /// The endpoint actually bound (with the port filled in when binding to port 0 or '*').
+  std::string endpoint() const;
+  zmq::socket_t& socket() { return socket_; }
+
+ private:
+  zmq::socket_t socket_;
+  std::string endpoint_;
+};
+
+/// One received message that passed decoding.
+struct Received {
+  std::string topic;
+  Message message;
+};
+
+/// Newest valid message per full topic name.
+using Latest = std::map<std::string, Message, std::less<>>;
+
+/// The newest `T` under `topic` in a poll_latest() result, or nullptr.
+template <class T>
+const T* find(const Latest& latest, std::string_view topic) {
+  const auto it = latest.find(topic);
+  return it == latest.end() ? nullptr : std::get_if<T>(&it->second);
+}
+
+/// Subscribes by topic prefix on one socket (connects to the broker's backend by default). Every
+/// message is decoded; rejected ones are counted and logged (rejections()) and never returned.
+class Subscriber {
+ public:
+  Subscriber(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options = {});
+
+  /// Subscribes to every topic starting with `prefix` (use the helpers in topics.hpp, which end
+  /// ids with '/').
+  void subscribe(std::string_view prefix);
+  void unsubscribe(std::string_view prefix);
+
+  struct Raw {
+    zmq::message_t topic;
+    zmq::message_t payload;
+  };
+  /// The next [topic, payload] as received, undecoded; nullopt after `timeout` (or a bad frame
+  /// count, which is counted as bad_framing).
+  std::optional<Raw> receive_raw(std::chrono::milliseconds timeout);
+  /// The next message that decodes, waiting at most `timeout` in total.
+  std::optional<Received> receive(std::chrono::milliseconds timeout);
+  /// Waits up to `timeout` for a message, then drains everything queued (at most `max_drain`) and
+  /// returns the newest valid message of each topic. Empty after a timeout.
+  Latest poll_latest(std::chrono::milliseconds timeout, std::size_t max_drain = 100000);
+
+  const RejectionLog& rejections() const { return rejections_; }
+  std::string endpoint() const;
+  zmq::socket_t& socket() { return socket_; }
+
+ private:
+  std::optional<Raw> read_one(bool wait, std::chrono::milliseconds timeout);
+  zmq::socket_t socket_;
+  std::string endpoint_;
+  RejectionLog rejections_{"bus subscriber"};
+};
+
+/// Applies HWMs, reconnect intervals and CURVE client keys to a socket (for code that makes its
+/// own sockets, e.g. the broker's benchmark).
+void apply_options(zmq::socket_t& socket, const SocketOptions& options);
+
+}  // namespace jetswarm::bus

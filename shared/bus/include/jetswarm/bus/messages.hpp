@@ -1,0 +1,258 @@
+// Decoded messages (what control code sees) and their encode/decode to the FlatBuffers wire format
+// (shared/bus/schema/jetswarm.fbs). Decoding verifies the buffer, the protocol's major version and
+// every number's range, and returns an error naming the field instead of a message that is wrong.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+#include "jetswarm/bus/result.hpp"
+#include "jetswarm/bus/topics.hpp"
+#include "jetswarm/geometry.hpp"
+
+namespace jetswarm::bus {
+
+/// Protocol version written into every message (mirrors ProtocolMajor/ProtocolMinor in the schema).
+inline constexpr std::uint16_t kProtocolMajor = 1;
+inline constexpr std::uint16_t kProtocolMinor = 0;
+
+/// Bounds the decoder enforces (docs/PROTOCOL.md, "Validation"): a lab floor, a JetBot's speeds.
+inline constexpr double kMaxCoordinate_m = 1000.0;
+inline constexpr double kMaxSpeed_mps = 10.0;
+inline constexpr double kMaxTurnRate_radps = 100.0;
+inline constexpr std::size_t kMaxRobots = 4096;
+inline constexpr std::size_t kMaxListLength = 65536;
+inline constexpr std::size_t kMaxStringLength = 1024;
+
+using Bytes = std::span<const std::uint8_t>;
+using Buffer = std::vector<std::uint8_t>;
+
+inline Bytes as_bytes(std::string_view s) { return {reinterpret_cast<const std::uint8_t*>(s.data()), s.size()}; }
+
+// ---- payloads -----------------------------------------------------------------------------------
+
+struct RobotPose {
+  std::uint16_t id = 0;
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double heading_rad = 0.0;  // decoded into (-pi, pi]
+  double quality = 0.0;      // 0..1
+  bool lost = false;         // not seen in this frame; pose is the last known one
+};
+
+/// `poses`: every robot in one camera frame.
+struct Poses {
+  std::uint64_t frame_seq = 0;
+  double capture_time_s = 0.0;  // publisher's monotonic clock
+  std::vector<RobotPose> robots;
+};
+
+/// `pose/<id>/`.
+struct SinglePose {
+  std::uint64_t frame_seq = 0;
+  double capture_time_s = 0.0;
+  RobotPose pose;
+};
+
+struct Circle {
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double radius_m = 0.0;
+};
+
+/// `obstacles` (latched).
+struct Obstacles {
+  double stamp_s = 0.0;
+  std::vector<Circle> circles;
+};
+
+enum class Mode : std::uint8_t {
+  idle,
+  tracking,
+  going_to_goal,
+  avoiding,
+  goal_reached,
+  unreachable,
+  formation,
+  formation_fallback,
+  stale,
+  estop,
+};
+std::string_view to_string(Mode mode);
+
+/// Command sequence numbers a robot echoes: the last of each command it applied.
+struct CommandSeqs {
+  std::uint64_t formation = 0;
+  std::uint64_t goal = 0;
+  std::uint64_t path = 0;
+  std::uint64_t params = 0;
+  std::uint64_t estop = 0;
+};
+
+/// `state/<id>/`.
+struct RobotState {
+  std::uint16_t id = 0;
+  double stamp_s = 0.0;
+  Mode mode = Mode::idle;
+  Pose2 pose;             // estimate control used, world frame
+  double v_mps = 0.0;     // applied (after saturation)
+  double w_radps = 0.0;   // applied (after saturation)
+  double left_mps = 0.0;  // applied wheel speeds
+  double right_mps = 0.0;
+  double pose_age_s = 0.0;          // >= 0; finite (send a large value, e.g. 1e9, before the first pose)
+  std::optional<double> battery_v;  // nullopt: the board has no monitor
+  std::string last_error;
+  std::string firmware_version;
+  double loop_period_mean_s = 0.0;
+  double loop_period_max_s = 0.0;
+  std::uint64_t loop_overruns = 0;
+  CommandSeqs echoed;
+};
+
+/// `wheels/<id>/`.
+struct Wheels {
+  std::uint16_t id = 0;
+  double stamp_s = 0.0;
+  double left_mps = 0.0;
+  double right_mps = 0.0;
+};
+
+enum class FormationLaw : std::uint8_t { l_psi, l_l };
+enum class BearingFrame : std::uint8_t { leader, world };
+
+/// One follower's controller and set points (DESIGN.md 3.3).
+struct FollowerSpec {
+  std::uint16_t id = 0;
+  FormationLaw law = FormationLaw::l_psi;
+  std::vector<std::uint16_t> leaders;  // l-psi: 1; l-l: 2
+  std::vector<double> l_m;             // same count as leaders, each > 0
+  double psi_rad = 0.0;                // l-psi only
+  BearingFrame frame = BearingFrame::leader;
+  std::int8_t side = 1;  // l-l: sign of S, -1 or +1
+};
+
+/// `cmd/formation`: a preset (non-empty name, spacing_m > 0) or explicit followers, never both.
+struct FormationCmd {
+  std::uint64_t seq = 0;
+  std::uint16_t leader_id = 0;
+  std::string preset;
+  double spacing_m = 0.0;
+  std::vector<FollowerSpec> followers;
+};
+
+/// `cmd/goal`.
+struct GoalCmd {
+  std::uint64_t seq = 0;
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double speed_mps = 0.0;  // > 0
+};
+
+struct Waypoint {
+  double x_m = 0.0;
+  double y_m = 0.0;
+};
+
+/// `cmd/path`: at least one waypoint.
+struct PathCmd {
+  std::uint64_t seq = 0;
+  std::vector<Waypoint> waypoints;
+  double speed_mps = 0.0;  // > 0
+};
+
+struct Param {
+  std::string key;
+  double value = 0.0;
+};
+
+/// `cmd/params`.
+struct ParamsCmd {
+  std::uint64_t seq = 0;
+  std::vector<Param> params;
+};
+
+/// `cmd/estop`: engaged = false is the resume.
+struct EstopCmd {
+  std::uint64_t seq = 0;
+  bool engaged = true;
+};
+
+struct TopicStats {
+  std::string topic;
+  std::uint64_t messages = 0;
+  std::uint64_t bytes = 0;
+  double messages_per_s = 0.0;
+  double bytes_per_s = 0.0;
+};
+
+/// `stats/broker`.
+struct BrokerStats {
+  double stamp_s = 0.0;
+  double uptime_s = 0.0;
+  std::uint32_t subscribers = 0;
+  std::uint32_t publishers = 0;
+  std::vector<TopicStats> topics;
+};
+
+/// Any decoded payload; the alternative matches the topic's TopicKind.
+using Message = std::variant<Poses, SinglePose, Obstacles, RobotState, Wheels, FormationCmd, GoalCmd, PathCmd,
+                             ParamsCmd, EstopCmd, BrokerStats>;
+
+// ---- errors -------------------------------------------------------------------------------------
+
+/// Why a message was rejected. Each has its own counter (RejectionLog).
+enum class RejectReason : std::uint8_t {
+  unknown_topic,        // not a topic of docs/PROTOCOL.md
+  bad_framing,          // not exactly [topic, payload]
+  corrupt,              // FlatBuffers verifier failed: truncated, corrupt, or required field missing
+  wrong_major_version,  // protocol.major_version differs from ours
+  not_finite,           // NaN or infinity where a number is required
+  out_of_range,         // a number, count, enum or string outside its documented bounds
+  topic_mismatch,       // topic id differs from the payload's id (state/3/ carrying id 4)
+};
+inline constexpr std::size_t kRejectReasonCount = 7;
+std::string_view to_string(RejectReason reason);
+
+struct DecodeError {
+  RejectReason reason = RejectReason::corrupt;
+  std::string field;   // e.g. "robots[2].quality"; "" when the whole payload is at fault
+  std::string detail;  // e.g. "1.5 not in [0, 1]"
+  /// "out_of_range: robots[2].quality: 1.5 not in [0, 1]".
+  std::string message() const;
+};
+
+template <class T>
+using Decoded = Result<T, DecodeError>;
+
+// ---- encode / decode ----------------------------------------------------------------------------
+
+Buffer encode(const Poses& m);
+Buffer encode(const SinglePose& m);
+Buffer encode(const Obstacles& m);
+Buffer encode(const RobotState& m);
+Buffer encode(const Wheels& m);
+Buffer encode(const FormationCmd& m);
+Buffer encode(const GoalCmd& m);
+Buffer encode(const PathCmd& m);
+Buffer encode(const ParamsCmd& m);
+Buffer encode(const EstopCmd& m);
+Buffer encode(const BrokerStats& m);
+/// Encodes whichever alternative `m` holds.
+Buffer encode(const Message& m);
+
+/// Decodes one payload type; T is one of Message's alternatives. Does not look at the topic.
+template <class T>
+Decoded<T> decode(Bytes payload);
+
+/// Decodes a payload by its topic, and checks that a per-robot topic's id matches the payload's.
+Decoded<Message> decode_message(std::string_view topic, Bytes payload);
+
+/// The topic a message is published on (its id decides it for per-robot payloads).
+std::string topic_of(const Message& m);
+
+}  // namespace jetswarm::bus
