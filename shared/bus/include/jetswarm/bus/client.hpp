@@ -35,6 +35,13 @@ struct SocketOptions {
   std::optional<CurveClientKeys> curve;
   /// Bind instead of connect: for a direct link without a broker (tests, the benchmark).
   bool bind = false;
+
+  /// Defaults, but binding (designated initialisers would trip -Wmissing-field-initializers).
+  static SocketOptions bound() {
+    SocketOptions o;
+    o.bind = true;
+    return o;
+  }
 };
 
 /// Publishes on one socket (connects to the broker's frontend by default). Not thread-safe: one

@@ -1,0 +1,495 @@
+// swarm-broker over real ZeroMQ sockets on 127.0.0.1 with ephemeral ports. Most tests run the
+// broker in a thread (its own context); the process tests run the swarm-broker binary.
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "jetswarm/broker/broker.hpp"
+#include "jetswarm/bus/client.hpp"
+#include "jetswarm/bus/curve.hpp"
+#include "process.hpp"
+
+using namespace jetswarm::bus;
+using namespace std::chrono_literals;
+using jetswarm::broker::Broker;
+using jetswarm::broker::BrokerConfig;
+namespace fs = std::filesystem;
+
+namespace {
+
+BrokerConfig loopback() {
+  BrokerConfig c;
+  c.frontend = "tcp://127.0.0.1:*";
+  c.backend = "tcp://127.0.0.1:*";
+  return c;
+}
+
+/// A broker running in a thread until destroyed.
+class RunningBroker {
+ public:
+  explicit RunningBroker(const BrokerConfig& config = loopback()) {
+    auto b = Broker::create(config);
+    REQUIRE_MESSAGE(b.ok(), (b.ok() ? "" : b.error()));
+    broker_ = std::move(b).value();
+    thread_ = std::thread([this] { broker_->run(stop_); });
+  }
+  ~RunningBroker() {
+    stop_ = true;
+    thread_.join();
+  }
+  std::string frontend() const { return broker_->frontend_endpoint(); }
+  std::string backend() const { return broker_->backend_endpoint(); }
+  const std::string& public_key() const { return broker_->public_key(); }
+
+ private:
+  std::unique_ptr<Broker> broker_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+/// A fresh directory under the system temp dir, removed at the end of the test.
+struct TempDir {
+  fs::path path =
+      fs::temp_directory_path() / ("jetswarm-broker-test-" + std::to_string(getpid()) + "-" +
+                                   std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
+  TempDir() { fs::create_directories(path); }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+/// Receives until `pred` holds for a message (returned) or the timeout passes.
+template <class Pred>
+std::optional<Received> receive_until(Subscriber& sub, Pred pred, std::chrono::milliseconds timeout = 5s) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (auto r = sub.receive(20ms); r && pred(*r)) return r;
+  }
+  return std::nullopt;
+}
+
+/// Publishes `m` every 20 ms until `sub` receives a message on its topic (connections and
+/// subscriptions take a moment to propagate: ZeroMQ's "slow joiner").
+std::optional<Received> publish_until_received(Publisher& pub, Subscriber& sub, const Message& m,
+                                               std::chrono::milliseconds timeout = 5s) {
+  const std::string topic = topic_of(m);
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    pub.publish(m);
+    if (auto r = sub.receive(20ms); r && r->topic == topic) return r;
+  }
+  return std::nullopt;
+}
+
+bool is_goal(const Received& r, std::uint64_t seq) {
+  const auto* g = std::get_if<GoalCmd>(&r.message);
+  return g && g->seq == seq;
+}
+
+std::uint64_t goal_seq(const Received& r) { return std::get<GoalCmd>(r.message).seq; }
+
+}  // namespace
+
+TEST_CASE("the broker routes each topic to the subscribers of its prefix") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Publisher pub(ctx, broker.frontend());
+  Subscriber robot1(ctx, broker.backend());
+  robot1.subscribe(state_topic(1));
+  Subscriber all_states(ctx, broker.backend());
+  all_states.subscribe(kStatePrefix);
+
+  RobotState s1;
+  s1.id = 1;
+  RobotState s10;
+  s10.id = 10;
+  REQUIRE(publish_until_received(pub, robot1, s1));
+  REQUIRE(publish_until_received(pub, all_states, s10));
+  pub.publish(s10);
+  pub.publish(s1);
+  // robot1 sees only state/1/, never state/10/.
+  const auto r = receive_until(
+      robot1, [](const Received&) { return true; }, 2s);
+  REQUIRE(r);
+  CHECK(r->topic == "state/1/");
+  CHECK(receive_until(
+      all_states, [](const Received& m) { return m.topic == "state/1/"; }, 2s));
+}
+
+TEST_CASE("a subscriber that joins late gets the latched command before any newer one") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber watcher(ctx, broker.backend());
+  watcher.subscribe(kGoalTopic);
+  // Once the watcher has seq 1 the broker has cached it (it caches before forwarding).
+  REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 2.4, 3.4, 0.1}));
+
+  Subscriber late(ctx, broker.backend());
+  late.subscribe(kCommandPrefix);
+  const auto first = receive_until(late, [](const Received& r) { return r.topic == "cmd/goal"; });
+  REQUIRE(first);
+  CHECK(goal_seq(*first) == 1);
+
+  op.publish(GoalCmd{2, 1.0, 1.0, 0.1});
+  const auto second = receive_until(late, [](const Received& r) { return r.topic == "cmd/goal"; });
+  REQUIRE(second);
+  CHECK(goal_seq(*second) == 2);
+}
+
+TEST_CASE("a subscriber joining while commands change never gets an older one after a newer one") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber watcher(ctx, broker.backend());
+  watcher.subscribe(kGoalTopic);
+  REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 0, 0, 0.1}));
+  Subscriber late(ctx, broker.backend());
+  late.subscribe(kGoalTopic);
+  for (std::uint64_t seq = 2; seq <= 300; ++seq) op.publish(GoalCmd{seq, 0, 0, 0.1});
+  std::uint64_t last = 0;
+  int received = 0;
+  while (auto r = late.receive(500ms)) {
+    if (r->topic != "cmd/goal") continue;
+    CHECK(goal_seq(*r) >= last);  // equal is the replay of the value just forwarded
+    last = goal_seq(*r);
+    ++received;
+  }
+  CHECK(received > 0);
+  CHECK(last == 300);
+}
+
+TEST_CASE("re-subscribing replays the latched state again (XPUB_VERBOSE)") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber robot(ctx, broker.backend());
+  robot.subscribe(kGoalTopic);
+  REQUIRE(publish_until_received(op, robot, GoalCmd{4, 0, 0, 0.1}));
+  robot.unsubscribe(kGoalTopic);
+  robot.subscribe(kGoalTopic);
+  CHECK(receive_until(
+      robot, [](const Received& r) { return is_goal(r, 4); }, 3s));
+}
+
+TEST_CASE("a broker that starts without state serves the e-stop engaged") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Subscriber robot(ctx, broker.backend());
+  robot.subscribe(kEstopTopic);
+  const auto r = receive_until(robot, [](const Received& m) { return m.topic == "cmd/estop"; });
+  REQUIRE(r);
+  CHECK(std::get<EstopCmd>(r->message).engaged);
+}
+
+TEST_CASE("latched state persists across a broker restart, with the e-stop engaged again") {
+  TempDir dir;
+  auto config = loopback();
+  config.state_file = (dir.path / "broker.state").string();
+  std::uint64_t resumed_seq = 0;
+  {
+    RunningBroker broker(config);
+    zmq::context_t ctx;
+    Publisher op(ctx, broker.frontend());
+    Subscriber watcher(ctx, broker.backend());
+    watcher.subscribe(kCommandPrefix);
+    watcher.subscribe(kObstaclesTopic);
+    REQUIRE(publish_until_received(op, watcher, GoalCmd{7, 2.0, 3.0, 0.1}));
+    REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {{4.4, 7.2, 0.2}}}));
+    const auto resume = publish_until_received(op, watcher, EstopCmd{11, false});
+    REQUIRE(resume);
+    resumed_seq = std::get<EstopCmd>(resume->message).seq;
+  }  // stopping persists
+  REQUIRE(fs::exists(config.state_file.value()));
+  CHECK_FALSE(fs::exists(config.state_file.value() + ".tmp"));
+
+  RunningBroker restarted(config);
+  zmq::context_t ctx;
+  Subscriber robot(ctx, restarted.backend());
+  robot.subscribe(kCommandPrefix);
+  robot.subscribe(kObstaclesTopic);
+  std::optional<GoalCmd> goal;
+  std::optional<EstopCmd> estop;
+  std::optional<Obstacles> obstacles;
+  const auto deadline = std::chrono::steady_clock::now() + 5s;
+  while ((!goal || !estop || !obstacles) && std::chrono::steady_clock::now() < deadline) {
+    auto r = robot.receive(50ms);
+    if (!r) continue;
+    if (auto* g = std::get_if<GoalCmd>(&r->message)) goal = *g;
+    if (auto* e = std::get_if<EstopCmd>(&r->message)) estop = *e;
+    if (auto* o = std::get_if<Obstacles>(&r->message)) obstacles = *o;
+  }
+  REQUIRE(goal);
+  CHECK(goal->seq == 7);
+  REQUIRE(obstacles);
+  CHECK(obstacles->circles.at(0).x_m == 4.4);
+  REQUIRE(estop);
+  CHECK(estop->engaged);                 // the persisted resume is not trusted across a restart
+  CHECK(estop->seq == resumed_seq + 1);  // and the new seq shows robots it is a new command
+}
+
+TEST_CASE("a malformed state file stops the broker with a message naming the file") {
+  TempDir dir;
+  const auto path = (dir.path / "broker.state").string();
+  std::ofstream(path) << "this is not a flatbuffer at all";
+  auto config = loopback();
+  config.state_file = path;
+  const auto b = Broker::create(config);
+  REQUIRE_FALSE(b.ok());
+  CHECK(b.error().find(path) != std::string::npos);
+}
+
+TEST_CASE("save_latched writes atomically and load_latched reads back the same bytes") {
+  TempDir dir;
+  const auto path = (dir.path / "s").string();
+  CHECK(jetswarm::broker::load_latched(path).value().empty());  // missing file: empty cache
+  jetswarm::broker::LatchedMap m{{"cmd/goal", encode(GoalCmd{1, 0, 0, 0.1})}, {"cmd/x", {1, 2, 3}}};
+  REQUIRE(jetswarm::broker::save_latched(path, m).ok());
+  const auto back = jetswarm::broker::load_latched(path);
+  REQUIRE(back.ok());
+  CHECK(back.value() == m);
+}
+
+TEST_CASE("stats/broker reports per-topic counts and the subscriber count once a second") {
+  auto config = loopback();
+  config.stats_period = 200ms;
+  RunningBroker broker(config);
+  zmq::context_t ctx;
+  Publisher pub(ctx, broker.frontend());
+  Subscriber sub(ctx, broker.backend());
+  sub.subscribe(kPosesTopic);
+  sub.subscribe(kBrokerStatsTopic);
+  REQUIRE(publish_until_received(pub, sub, Poses{1, 1.0, {}}));
+  for (int i = 0; i < 9; ++i) pub.publish(Poses{2, 1.0, {}});
+  const auto r = receive_until(sub, [](const Received& m) {
+    const auto* s = std::get_if<BrokerStats>(&m.message);
+    if (!s) return false;
+    for (const auto& t : s->topics)
+      if (t.topic == "poses" && t.messages >= 10) return true;
+    return false;
+  });
+  REQUIRE(r);
+  const auto& stats = std::get<BrokerStats>(r->message);
+  CHECK(stats.subscribers >= 1);
+  CHECK(stats.publishers >= 1);
+  CHECK(stats.uptime_s > 0.0);
+}
+
+TEST_CASE("a subscriber that stops reading does not delay the others") {
+  auto config = loopback();
+  config.subscriber_hwm = 1000;
+  RunningBroker broker(config);
+  zmq::context_t ctx;
+  SocketOptions small;
+  small.receive_hwm = 100;
+  Subscriber stalled(ctx, broker.backend(), small);
+  stalled.subscribe(kStatePrefix);
+  SocketOptions roomy;
+  roomy.receive_hwm = 10000;
+  Subscriber fast(ctx, broker.backend(), roomy);
+  fast.subscribe(kStatePrefix);
+  SocketOptions big;
+  big.send_hwm = 100000;
+  Publisher pub(ctx, broker.frontend(), big);
+  RobotState s;
+  s.id = 3;
+  s.last_error = std::string(900, 'x');  // ~1 KiB messages fill the stalled path's buffers quickly
+  REQUIRE(publish_until_received(pub, fast, s));
+  REQUIRE(stalled.receive(2s));  // connected and subscribed; from here on it never reads
+
+  constexpr std::uint64_t kCount = 20000;  // ~20 MB, far beyond the stalled path's HWMs and socket buffers
+  std::uint64_t received = 0;
+  std::uint64_t last = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::thread sender([&] {
+    for (std::uint64_t i = 1; i <= kCount; ++i) {
+      s.loop_overruns = i;  // a counter the reader can check
+      pub.publish(s);
+      if (i % 100 == 0) std::this_thread::sleep_for(5ms);  // ~20k msg/s, ~20 MB/s: what a reader can take
+    }
+  });
+  while (last < kCount) {
+    auto r = fast.receive(3s);
+    if (!r) break;
+    ++received;
+    last = std::get<RobotState>(r->message).loop_overruns;
+  }
+  sender.join();
+  const auto took = std::chrono::steady_clock::now() - t0;
+  CHECK(last == kCount);
+  CHECK(received >= kCount * 99 / 100);  // the fast path drops (almost) nothing
+  CHECK(took < 20s);
+  // The stalled reader's path really did overflow: the broker dropped for it alone.
+  std::uint64_t stalled_got = 0;
+  while (stalled.receive_raw(200ms)) ++stalled_got;
+  CHECK(stalled_got < kCount / 2);
+  MESSAGE("fast subscriber: " << received << " of " << kCount << " in " << std::chrono::duration<double>(took).count()
+                              << " s; stalled one kept " << stalled_got);
+}
+
+TEST_CASE("with CURVE on, a client with the wrong key gets nothing and can inject nothing") {
+  const auto server = generate_keypair().value();
+  const auto good = generate_keypair().value();
+  const auto wrong = generate_keypair().value();
+  auto config = loopback();
+  config.curve = jetswarm::broker::CurveServerConfig{server.secret_z85, {good.public_z85}};
+  RunningBroker broker(config);
+  CHECK(broker.public_key() == server.public_z85);
+
+  SocketOptions good_opts;
+  good_opts.curve = CurveClientKeys{good.public_z85, good.secret_z85, server.public_z85};
+  SocketOptions wrong_opts;
+  wrong_opts.curve = CurveClientKeys{wrong.public_z85, wrong.secret_z85, server.public_z85};
+  zmq::context_t ctx;
+  Publisher good_pub(ctx, broker.frontend(), good_opts);
+  Subscriber good_sub(ctx, broker.backend(), good_opts);
+  good_sub.subscribe(kCommandPrefix);
+  Publisher wrong_pub(ctx, broker.frontend(), wrong_opts);
+  Subscriber wrong_sub(ctx, broker.backend(), wrong_opts);
+  wrong_sub.subscribe("");
+  Subscriber plain_sub(ctx, broker.backend());  // no CURVE at all
+  plain_sub.subscribe("");
+
+  REQUIRE(publish_until_received(good_pub, good_sub, GoalCmd{1, 0, 0, 0.1}));
+  const auto until = std::chrono::steady_clock::now() + 1500ms;
+  while (std::chrono::steady_clock::now() < until) {
+    wrong_pub.publish(GoalCmd{666, 9, 9, 0.1});
+    good_pub.publish(GoalCmd{2, 0, 0, 0.1});
+    if (auto r = good_sub.receive(20ms)) CHECK_FALSE(is_goal(*r, 666));
+    CHECK_FALSE(wrong_sub.receive(0ms));
+    CHECK_FALSE(plain_sub.receive(0ms));
+  }
+  // Not even the latched replay (the e-stop, the goal) reaches an unauthenticated subscriber.
+  CHECK_FALSE(wrong_sub.receive(300ms));
+  CHECK_FALSE(plain_sub.receive(10ms));
+}
+
+// ---- the swarm-broker binary ---------------------------------------------------------------------
+
+namespace {
+struct BrokerProcess {
+  jetswarm::test::Process proc;
+  std::string frontend;
+  std::string backend;
+  explicit BrokerProcess(std::vector<std::string> extra)
+      : proc([&] {
+          std::vector<std::string> argv = {SWARM_BROKER_PATH, "--frontend",        "tcp://127.0.0.1:*",
+                                           "--backend",       "tcp://127.0.0.1:*", "--print-endpoints"};
+          argv.insert(argv.end(), extra.begin(), extra.end());
+          return argv;
+        }()) {
+    for (int i = 0; i < 2; ++i) {
+      const auto line = proc.read_line(10s);
+      if (!line) break;
+      if (line->starts_with("frontend ")) frontend = line->substr(9);
+      if (line->starts_with("backend ")) backend = line->substr(8);
+    }
+  }
+};
+}  // namespace
+
+TEST_CASE("swarm-broker stops cleanly on SIGTERM and SIGINT, persisting the latched state") {
+  for (const int sig : {SIGTERM, SIGINT}) {
+    TempDir dir;
+    const auto state = (dir.path / "b.state").string();
+    BrokerProcess b({"--state", state});
+    REQUIRE_FALSE(b.frontend.empty());
+    {
+      zmq::context_t ctx;
+      Publisher op(ctx, b.frontend);
+      Subscriber watcher(ctx, b.backend);
+      watcher.subscribe(kGoalTopic);
+      REQUIRE(publish_until_received(op, watcher, GoalCmd{5, 1, 1, 0.1}));
+    }
+    kill(b.proc.pid(), sig);
+    const auto code = b.proc.wait_exit(10s);
+    REQUIRE(code);
+    CHECK(*code == 0);
+    const auto latched = jetswarm::broker::load_latched(state);
+    REQUIRE(latched.ok());
+    CHECK(latched.value().contains("cmd/goal"));
+    CHECK(b.proc.stderr_text().find("stopped") != std::string::npos);
+  }
+}
+
+TEST_CASE("swarm-broker refuses a missing or malformed key file with a message naming it") {
+  TempDir dir;
+  const auto missing = (dir.path / "nope.key").string();
+  const auto clients = (dir.path / "clients.txt").string();
+  std::ofstream(clients) << "# allowed\n" << generate_keypair().value().public_z85 << "\n";
+  {
+    BrokerProcess b({"--curve-secret", missing, "--allowed-clients", clients});
+    const auto code = b.proc.wait_exit(10s);
+    REQUIRE(code);
+    CHECK(*code != 0);
+    CHECK(b.proc.stderr_text().find(missing) != std::string::npos);
+  }
+  const auto bad = (dir.path / "bad.key").string();
+  std::ofstream(bad) << "tooshort\n";
+  {
+    BrokerProcess b({"--curve-secret", bad, "--allowed-clients", clients});
+    const auto code = b.proc.wait_exit(10s);
+    REQUIRE(code);
+    CHECK(*code != 0);
+    CHECK(b.proc.stderr_text().find(bad + ":1") != std::string::npos);
+  }
+  const auto config = (dir.path / "broker.toml").string();
+  std::ofstream(config) << "frontend = \"tcp://127.0.0.1:*\"\nbakend = \"x\"\n";
+  {
+    BrokerProcess b({"--config", config});
+    const auto code = b.proc.wait_exit(10s);
+    REQUIRE(code);
+    CHECK(*code != 0);
+    CHECK(b.proc.stderr_text().find("bakend") != std::string::npos);
+  }
+}
+
+TEST_CASE("swarm-broker keygen writes a key pair the broker accepts") {
+  TempDir dir;
+  const auto prefix = (dir.path / "broker").string();
+  jetswarm::test::Process keygen({SWARM_BROKER_PATH, "keygen", "--out", prefix});
+  const auto code = keygen.wait_exit(10s);
+  REQUIRE(code);
+  CHECK(*code == 0);
+  const auto secret = read_key_file(prefix + ".key");
+  const auto pub = read_key_file(prefix + ".pub");
+  REQUIRE(secret.ok());
+  REQUIRE(pub.ok());
+  CHECK(public_key_of(secret.value()).value() == pub.value());
+  CHECK((fs::status(prefix + ".key").permissions() & fs::perms::others_read) == fs::perms::none);
+}
+
+TEST_CASE("a stalled subscriber does not grow the broker's memory beyond its high-water marks") {
+#if defined(__SANITIZE_ADDRESS__)
+  MESSAGE("skipped under AddressSanitizer: its quarantine keeps freed memory resident");
+  return;
+#else
+  BrokerProcess b({"--subscriber-hwm", "1000", "--log-level", "warn"});
+  REQUIRE_FALSE(b.backend.empty());
+  zmq::context_t ctx;
+  SocketOptions small;
+  small.receive_hwm = 1000;
+  Subscriber stalled(ctx, b.backend, small);
+  stalled.subscribe(kStatePrefix);
+  SocketOptions big;
+  big.send_hwm = 100000;
+  Publisher pub(ctx, b.frontend, big);
+  RobotState s;
+  s.id = 1;
+  s.last_error = std::string(1000, 'x');
+  REQUIRE(publish_until_received(pub, stalled, s));
+  std::this_thread::sleep_for(200ms);
+  const long before_kib = b.proc.rss_kib();
+  for (int i = 0; i < 100000; ++i) {  // ~110 MB through the broker towards a reader that never reads
+    pub.publish(s);
+    if (i % 1000 == 0) std::this_thread::sleep_for(5ms);
+  }
+  std::this_thread::sleep_for(1s);
+  const long after_kib = b.proc.rss_kib();
+  MESSAGE("broker RSS " << before_kib << " KiB -> " << after_kib << " KiB");
+  // Bound: 1000 queued messages of ~1.1 KB plus socket buffers and allocator slack, far below the
+  // 110 MB an unbounded queue would hold.
+  CHECK(after_kib - before_kib < 40 * 1024);
+#endif
+}

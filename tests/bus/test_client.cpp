@@ -1,0 +1,114 @@
+// Publisher and Subscriber over real ZeroMQ sockets on loopback, linked directly (no broker).
+#include <doctest/doctest.h>
+
+#include <thread>
+
+#include "jetswarm/bus/client.hpp"
+
+using namespace jetswarm::bus;
+using namespace std::chrono_literals;
+
+namespace {
+
+/// Publishes `m` until the subscriber sees a message on `topic` (PUB/SUB drops messages sent
+/// before the subscription arrives: the "slow joiner"). Every wait is bounded.
+std::optional<Received> publish_until_received(Publisher& pub, Subscriber& sub, const Message& m,
+                                               std::string_view topic, std::chrono::milliseconds timeout = 5s) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    pub.publish(m);
+    if (auto r = sub.receive(20ms); r && r->topic == topic) return r;
+  }
+  return std::nullopt;
+}
+
+struct Link {
+  zmq::context_t ctx;
+  Subscriber sub{ctx, "tcp://127.0.0.1:*", SocketOptions::bound()};
+  Publisher pub{ctx, sub.endpoint()};
+};
+
+}  // namespace
+
+TEST_CASE("a subscriber receives typed messages on the topics it subscribed to") {
+  Link link;
+  link.sub.subscribe(state_topic(1));
+  RobotState s;
+  s.id = 1;
+  s.v_mps = 0.2;
+  const auto r = publish_until_received(link.pub, link.sub, s, "state/1/");
+  REQUIRE(r);
+  const auto* got = std::get_if<RobotState>(&r->message);
+  REQUIRE(got);
+  CHECK(got->v_mps == 0.2);
+}
+
+TEST_CASE("a subscription to state/1/ never delivers state/10/") {
+  Link link;
+  link.sub.subscribe(state_topic(1));
+  RobotState one;
+  one.id = 1;
+  RobotState ten;
+  ten.id = 10;
+  REQUIRE(publish_until_received(link.pub, link.sub, one, "state/1/"));
+  for (int i = 0; i < 50; ++i) link.pub.publish(ten);
+  link.pub.publish(one);
+  // Everything arrives in order on one connection, so once the final state/1/ is here every
+  // state/10/ sent before it would have been too.
+  for (;;) {
+    const auto r = link.sub.receive(2s);
+    REQUIRE(r);
+    CHECK(r->topic == "state/1/");
+    if (r->topic == "state/1/") break;
+  }
+  CHECK_FALSE(link.sub.receive(50ms));
+}
+
+TEST_CASE("poll_latest drains the backlog and returns only the newest message of each topic") {
+  Link link;
+  link.sub.subscribe(kPosesTopic);
+  link.sub.subscribe(kGoalTopic);
+  REQUIRE(publish_until_received(link.pub, link.sub, Poses{0, 0.0, {}}, "poses"));
+  for (std::uint64_t i = 1; i <= 200; ++i) link.pub.publish(Poses{i, static_cast<double>(i), {}});
+  link.pub.publish(GoalCmd{5, 1, 1, 0.1});
+  link.pub.publish(Poses{201, 201.0, {}});
+  std::this_thread::sleep_for(100ms);  // let the backlog arrive
+  const auto latest = link.sub.poll_latest(1s);
+  REQUIRE(latest.size() == 2);
+  const auto* poses = find<Poses>(latest, kPosesTopic);
+  REQUIRE(poses);
+  CHECK(poses->frame_seq == 201);
+  REQUIRE(find<GoalCmd>(latest, kGoalTopic));
+  CHECK(find<GoalCmd>(latest, kGoalTopic)->seq == 5);
+  CHECK(link.sub.poll_latest(20ms).empty());  // nothing left, and the wait is bounded
+}
+
+TEST_CASE("rejected messages are counted per reason and never returned") {
+  Link link;
+  link.sub.subscribe("");
+  REQUIRE(publish_until_received(link.pub, link.sub, GoalCmd{1, 0, 0, 0.1}, "cmd/goal"));
+  const std::string garbage = "not a flatbuffer";
+  link.pub.publish_raw("cmd/goal", as_bytes(garbage));               // corrupt
+  link.pub.publish_raw("cmd/dance", encode(GoalCmd{1, 0, 0, 0.1}));  // unknown topic
+  link.pub.publish_raw("cmd/goal", encode(GoalCmd{1, 0, 0, -1.0}));  // out of range
+  link.pub.socket().send(zmq::str_buffer("cmd/goal"));               // one frame only
+  link.pub.publish(GoalCmd{2, 0, 0, 0.1});
+  const auto r = link.sub.receive(2s);
+  REQUIRE(r);
+  CHECK(std::get<GoalCmd>(r->message).seq == 2);
+  CHECK(link.sub.rejections().count(RejectReason::corrupt) == 1);
+  CHECK(link.sub.rejections().count(RejectReason::unknown_topic) == 1);
+  CHECK(link.sub.rejections().count(RejectReason::out_of_range) == 1);
+  CHECK(link.sub.rejections().count(RejectReason::bad_framing) == 1);
+}
+
+TEST_CASE("receive returns nothing after its timeout when nobody publishes") {
+  zmq::context_t ctx;
+  Subscriber sub(ctx, "tcp://127.0.0.1:*", SocketOptions::bound());
+  sub.subscribe("");
+  const auto t0 = std::chrono::steady_clock::now();
+  CHECK_FALSE(sub.receive(50ms));
+  const auto waited = std::chrono::steady_clock::now() - t0;
+  CHECK(waited >= 45ms);
+  CHECK(waited < 1s);
+}

@@ -1,0 +1,316 @@
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+#include <flatbuffers/flatbuffers.h>
+
+#include <cmath>
+#include <limits>
+
+#include "jetswarm/bus/messages.hpp"
+#include "jetswarm/bus/rejections.hpp"
+#include "jetswarm/bus/topics.hpp"
+#include "jetswarm_generated.h"
+
+using namespace jetswarm::bus;
+namespace w = jetswarm::wire;
+
+namespace {
+
+Poses sample_poses() {
+  Poses p;
+  p.frame_seq = 42;
+  p.capture_time_s = 1234.5;
+  p.robots = {{1, 0.5, 1.25, 0.3, 0.9, false}, {2, -2.0, 3.0, -3.0, 0.1, true}};
+  return p;
+}
+
+RobotState sample_state() {
+  RobotState s;
+  s.id = 7;
+  s.stamp_s = 99.25;
+  s.mode = Mode::formation_fallback;
+  s.pose = {1.0, 2.0, 0.5};
+  s.v_mps = 0.12;
+  s.w_radps = -0.4;
+  s.left_mps = 0.1;
+  s.right_mps = 0.14;
+  s.pose_age_s = 0.05;
+  s.battery_v = 11.9;
+  s.last_error = "i2c: NACK at 0x60";
+  s.firmware_version = "0.1.0";
+  s.loop_period_mean_s = 0.02;
+  s.loop_period_max_s = 0.031;
+  s.loop_overruns = 3;
+  s.echoed = {1, 2, 3, 4, 5};
+  return s;
+}
+
+template <class T>
+T round_trip(const T& m) {
+  const auto buf = encode(m);
+  auto d = decode<T>(buf);
+  REQUIRE_MESSAGE(d.ok(), (d.ok() ? "" : d.error().message()));
+  return d.value();
+}
+
+template <class T>
+DecodeError rejection(const T& m) {
+  const auto buf = encode(m);
+  const auto d = decode<T>(buf);
+  REQUIRE_FALSE(d.ok());
+  return d.error();
+}
+
+}  // namespace
+
+TEST_CASE("topic helpers end ids with '/' so that state/1/ is not a prefix of state/10/") {
+  CHECK(state_topic(1) == "state/1/");
+  CHECK(pose_topic(65535) == "pose/65535/");
+  CHECK(wheels_topic(0) == "wheels/0/");
+  CHECK_FALSE(state_topic(10).starts_with(state_topic(1)));
+  CHECK(state_topic(10).starts_with(kStatePrefix));
+}
+
+TEST_CASE("parse_topic accepts the documented topics and nothing else") {
+  CHECK(parse_topic("poses")->kind == TopicKind::poses);
+  CHECK(parse_topic("cmd/estop")->kind == TopicKind::estop);
+  const auto s = parse_topic("state/12/");
+  REQUIRE(s);
+  CHECK(s->kind == TopicKind::state);
+  CHECK(*s->id == 12);
+  for (const char* bad : {"state/1", "state/01/", "state//", "state/1/x", "state/65536/", "state/-1/", "cmd/dance",
+                          "pose", "", "posesx", "stats/broker/"})
+    CHECK_MESSAGE(!parse_topic(bad), bad);
+  CHECK(is_latched("cmd/goal"));
+  CHECK(is_latched("obstacles"));
+  CHECK_FALSE(is_latched("poses"));
+  CHECK_FALSE(is_latched("state/1/"));
+}
+
+TEST_CASE("every payload survives encode then decode") {
+  const auto p = round_trip(sample_poses());
+  CHECK(p.frame_seq == 42);
+  CHECK(p.capture_time_s == 1234.5);
+  REQUIRE(p.robots.size() == 2);
+  CHECK(p.robots[1].id == 2);
+  CHECK(p.robots[1].x_m == -2.0);
+  CHECK(p.robots[1].heading_rad == -3.0);
+  CHECK(p.robots[1].lost);
+  CHECK(p.robots[0].quality == 0.9);
+
+  const auto sp = round_trip(SinglePose{5, 1.5, {3, 1, 2, 0.1, 1.0, false}});
+  CHECK(sp.pose.id == 3);
+  CHECK(sp.frame_seq == 5);
+
+  const auto o = round_trip(Obstacles{2.0, {{4.4, 7.2, 0.2}, {1, 1, 0.5}}});
+  REQUIRE(o.circles.size() == 2);
+  CHECK(o.circles[0].radius_m == 0.2);
+
+  const auto s = round_trip(sample_state());
+  CHECK(s.id == 7);
+  CHECK(s.mode == Mode::formation_fallback);
+  CHECK(s.pose.y_m == 2.0);
+  CHECK(s.w_radps == -0.4);
+  CHECK(s.battery_v == 11.9);
+  CHECK(s.last_error == "i2c: NACK at 0x60");
+  CHECK(s.firmware_version == "0.1.0");
+  CHECK(s.loop_overruns == 3);
+  CHECK(s.echoed.estop == 5);
+  CHECK(s.echoed.formation == 1);
+
+  auto no_battery = sample_state();
+  no_battery.battery_v.reset();
+  CHECK_FALSE(round_trip(no_battery).battery_v.has_value());
+
+  const auto wh = round_trip(Wheels{4, 10.0, 0.2, -0.1});
+  CHECK(wh.right_mps == -0.1);
+
+  FormationCmd f;
+  f.seq = 9;
+  f.leader_id = 1;
+  f.followers = {{2, FormationLaw::l_psi, {1}, {0.3}, 1.3 * jetswarm::kPi - 2 * jetswarm::kPi, BearingFrame::leader, 1},
+                 {3, FormationLaw::l_l, {1, 2}, {0.3, 0.3}, 0.0, BearingFrame::world, -1}};
+  const auto fd = round_trip(f);
+  REQUIRE(fd.followers.size() == 2);
+  CHECK(fd.followers[1].law == FormationLaw::l_l);
+  CHECK(fd.followers[1].leaders == std::vector<std::uint16_t>{1, 2});
+  CHECK(fd.followers[1].side == -1);
+  CHECK(fd.followers[1].frame == BearingFrame::world);
+  const auto preset = round_trip(FormationCmd{10, 1, "triangle", 0.4, {}});
+  CHECK(preset.preset == "triangle");
+  CHECK(preset.spacing_m == 0.4);
+
+  const auto g = round_trip(GoalCmd{3, 2.4, 3.4, 0.1});
+  CHECK(g.x_m == 2.4);
+  const auto path = round_trip(PathCmd{4, {{0, 0}, {1, 1}, {2, 0}}, 0.15});
+  CHECK(path.waypoints.size() == 3);
+  const auto par = round_trip(ParamsCmd{5, {{"tracking.k1", 2.0}, {"limits.v_max_mps", 0.3}}});
+  REQUIRE(par.params.size() == 2);
+  CHECK(par.params[1].key == "limits.v_max_mps");
+  CHECK(round_trip(EstopCmd{6, false}).engaged == false);
+  CHECK(round_trip(EstopCmd{7, true}).engaged == true);
+
+  BrokerStats st{1.0, 2.0, 3, 4, {{"poses", 10, 2000, 30.0, 6000.0}}};
+  const auto std = round_trip(st);
+  CHECK(std.subscribers == 3);
+  CHECK(std.topics.at(0).bytes == 2000);
+}
+
+TEST_CASE("decode_message picks the payload by topic and checks the id in the topic") {
+  const auto buf = encode(sample_state());
+  const auto ok = decode_message(state_topic(7), buf);
+  REQUIRE(ok.ok());
+  CHECK(std::holds_alternative<RobotState>(ok.value()));
+
+  const auto wrong = decode_message(state_topic(8), buf);
+  REQUIRE_FALSE(wrong.ok());
+  CHECK(wrong.error().reason == RejectReason::topic_mismatch);
+
+  const auto unknown = decode_message("cmd/dance", buf);
+  REQUIRE_FALSE(unknown.ok());
+  CHECK(unknown.error().reason == RejectReason::unknown_topic);
+  CHECK(topic_of(Message(sample_state())) == "state/7/");
+}
+
+TEST_CASE("an absent e-stop field reads as engaged: a half-written resume never releases the robots") {
+  flatbuffers::FlatBufferBuilder fbb;
+  const w::ProtocolVersion v(kProtocolMajor, kProtocolMinor);
+  w::EstopCmdBuilder b(fbb);
+  b.add_protocol(&v);
+  b.add_seq(1);
+  fbb.Finish(b.Finish());
+  const auto d = decode<EstopCmd>({fbb.GetBufferPointer(), fbb.GetSize()});
+  REQUIRE(d.ok());
+  CHECK(d->engaged);
+}
+
+TEST_CASE("a message of another major version is rejected but a newer minor is accepted") {
+  for (const std::uint16_t major : {std::uint16_t(kProtocolMajor + 1), std::uint16_t(0)}) {
+    flatbuffers::FlatBufferBuilder fbb;
+    const w::ProtocolVersion v(major, 0);
+    fbb.Finish(w::CreateGoalCmd(fbb, &v, 1, 1.0, 1.0, 0.1));
+    const auto d = decode<GoalCmd>({fbb.GetBufferPointer(), fbb.GetSize()});
+    REQUIRE_FALSE(d.ok());
+    CHECK(d.error().reason == RejectReason::wrong_major_version);
+    CHECK(d.error().field == "protocol.major_version");
+  }
+  flatbuffers::FlatBufferBuilder fbb;
+  const w::ProtocolVersion v(kProtocolMajor, kProtocolMinor + 5);
+  fbb.Finish(w::CreateGoalCmd(fbb, &v, 1, 1.0, 1.0, 0.1));
+  CHECK(decode<GoalCmd>({fbb.GetBufferPointer(), fbb.GetSize()}).ok());
+}
+
+TEST_CASE("truncated, corrupt, empty or version-less payloads fail verification") {
+  const auto buf = encode(sample_state());
+  // (Cutting only trailing alignment padding would still verify, and rightly so.)
+  for (std::size_t n :
+       {std::size_t(0), std::size_t(3), std::size_t(8), buf.size() / 4, buf.size() / 2, 3 * buf.size() / 4}) {
+    const auto d = decode<RobotState>(Bytes(buf.data(), n));
+    CHECK_MESSAGE(!d.ok(), n);
+    if (!d.ok()) CHECK_MESSAGE(d.error().reason == RejectReason::corrupt, n);
+  }
+  auto bad = buf;
+  bad[0] = 0xff;  // root offset far outside the buffer
+  bad[1] = 0xff;
+  CHECK(decode<RobotState>(bad).error().reason == RejectReason::corrupt);
+
+  flatbuffers::FlatBufferBuilder fbb;  // required `protocol` missing
+  w::GoalCmdBuilder b(fbb);
+  b.add_seq(1);
+  fbb.Finish(b.Finish());
+  CHECK(decode<GoalCmd>({fbb.GetBufferPointer(), fbb.GetSize()}).error().reason == RejectReason::corrupt);
+}
+
+TEST_CASE("a misaligned frame decodes (ZeroMQ small frames live at any address)") {
+  const auto buf = encode(sample_poses());
+  std::vector<std::uint8_t> shifted(buf.size() + 1);
+  std::copy(buf.begin(), buf.end(), shifted.begin() + 1);
+  const auto d = decode<Poses>(Bytes(shifted.data() + 1, buf.size()));
+  REQUIRE(d.ok());
+  CHECK(d->robots.size() == 2);
+}
+
+TEST_CASE("NaN and infinity are rejected with the field named") {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  auto p = sample_poses();
+  p.robots[1].y_m = nan;
+  auto e = rejection(p);
+  CHECK(e.reason == RejectReason::not_finite);
+  CHECK(e.field == "robots[1].y_m");
+
+  auto s = sample_state();
+  s.v_mps = inf;
+  e = rejection(s);
+  CHECK(e.reason == RejectReason::not_finite);
+  CHECK(e.field == "v_mps");
+
+  s = sample_state();
+  s.battery_v = inf;  // NaN means "no monitor"; infinity is still wrong
+  CHECK(rejection(s).field == "battery_v");
+
+  CHECK(rejection(GoalCmd{1, nan, 0, 0.1}).field == "x_m");
+  CHECK(rejection(ParamsCmd{1, {{"a", 1.0}, {"b", nan}}}).field == "params[1].value");
+  CHECK(rejection(Poses{1, nan, {}}).field == "capture_time_s");
+}
+
+TEST_CASE("out-of-range numbers, counts, enums and shapes are rejected with the field named") {
+  auto p = sample_poses();
+  p.robots[0].quality = 1.5;
+  auto e = rejection(p);
+  CHECK(e.reason == RejectReason::out_of_range);
+  CHECK(e.field == "robots[0].quality");
+  CHECK(e.message() == "out_of_range: robots[0].quality: 1.5 not in [0, 1]");
+
+  p = sample_poses();
+  p.robots[1].id = 1;
+  CHECK(rejection(p).field == "robots[1].id");  // duplicate
+  p = sample_poses();
+  p.robots[0].x_m = 5000.0;
+  CHECK(rejection(p).field == "robots[0].x_m");
+
+  auto s = sample_state();
+  s.mode = static_cast<Mode>(200);
+  CHECK(rejection(s).field == "mode");
+  s = sample_state();
+  s.pose_age_s = -1.0;
+  CHECK(rejection(s).field == "pose_age_s");
+  s = sample_state();
+  s.last_error = std::string(2000, 'x');
+  CHECK(rejection(s).field == "last_error");
+
+  CHECK(rejection(GoalCmd{1, 0, 0, 0.0}).field == "speed_mps");
+  CHECK(rejection(GoalCmd{1, 0, 0, -0.1}).field == "speed_mps");
+  CHECK(rejection(PathCmd{1, {}, 0.1}).field == "waypoints");
+  CHECK(rejection(Obstacles{0, {{0, 0, 0.0}}}).field == "circles[0].radius_m");
+  CHECK(rejection(Wheels{1, 0, 11.0, 0}).field == "left_mps");
+  CHECK(rejection(ParamsCmd{1, {{"", 1.0}}}).field == "params[0].key");
+
+  CHECK(rejection(FormationCmd{1, 1, "", 0.0, {}}).field == "preset");  // neither
+  CHECK(rejection(FormationCmd{1, 1, "triangle", 0.0, {}}).field == "spacing_m");
+  FormationCmd f{1, 1, "", 0, {{2, FormationLaw::l_l, {1}, {0.3}, 0, BearingFrame::leader, 1}}};
+  CHECK(rejection(f).field == "followers[0].leaders");
+  f.followers[0] = {2, FormationLaw::l_psi, {1}, {-0.3}, 0, BearingFrame::leader, 1};
+  CHECK(rejection(f).field == "followers[0].l_m[0]");
+  f.followers[0] = {2, FormationLaw::l_psi, {1}, {0.3}, 0, BearingFrame::leader, 0};
+  CHECK(rejection(f).field == "followers[0].side");
+  f.followers[0] = {2, static_cast<FormationLaw>(7), {1}, {0.3}, 0, BearingFrame::leader, 1};
+  CHECK(rejection(f).field == "followers[0].law");
+}
+
+TEST_CASE("headings arrive unwrapped by up to one turn and decode wrapped") {
+  auto p = sample_poses();
+  p.robots[0].heading_rad = 1.5 * jetswarm::kPi;
+  CHECK(round_trip(p).robots[0].heading_rad == doctest::Approx(-0.5 * jetswarm::kPi).epsilon(1e-12));
+  p.robots[0].heading_rad = 7.0;
+  CHECK(rejection(p).field == "robots[0].heading_rad");
+}
+
+TEST_CASE("the rejection log counts every reason separately") {
+  RejectionLog log("test", std::chrono::hours(1));
+  for (int i = 0; i < 5; ++i) log.record("x", {RejectReason::corrupt, "", ""});
+  log.record("y", {RejectReason::not_finite, "v_mps", "nan"});
+  CHECK(log.count(RejectReason::corrupt) == 5);
+  CHECK(log.count(RejectReason::not_finite) == 1);
+  CHECK(log.count(RejectReason::out_of_range) == 0);
+  CHECK(log.total() == 6);
+}
