@@ -213,10 +213,11 @@ TEST_CASE("truncated, corrupt, empty or version-less payloads fail verification"
   bad[1] = 0xff;
   CHECK(decode<RobotState>(bad).error().reason == RejectReason::corrupt);
 
-  flatbuffers::FlatBufferBuilder fbb;  // required `protocol` missing
-  w::GoalCmdBuilder b(fbb);
-  b.add_seq(1);
-  fbb.Finish(b.Finish());
+  // Required `protocol` missing; built by hand because the generated builder asserts on it.
+  flatbuffers::FlatBufferBuilder fbb;
+  const auto start = fbb.StartTable();
+  fbb.AddElement<std::uint64_t>(w::GoalCmd::VT_SEQ, 1, 0);
+  fbb.Finish(flatbuffers::Offset<w::GoalCmd>(fbb.EndTable(start)));
   CHECK(decode<GoalCmd>({fbb.GetBufferPointer(), fbb.GetSize()}).error().reason == RejectReason::corrupt);
 }
 

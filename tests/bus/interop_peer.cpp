@@ -1,0 +1,49 @@
+// The C++ side of the Python interop test (test_interop.py):
+//   bus_interop_peer publish-poses FRONTEND SECONDS   publish known poses every 20 ms
+//   bus_interop_peer expect-goal BACKEND SEQ SECONDS  exit 0 once cmd/goal with SEQ arrives, 1 on timeout
+#include <iostream>
+#include <string>
+#include <thread>
+
+#include "jetswarm/bus/client.hpp"
+
+using namespace jetswarm::bus;
+using namespace std::chrono_literals;
+
+int main(int argc, char** argv) {
+  if (argc < 4) {
+    std::cerr << "usage: bus_interop_peer publish-poses FRONTEND SECONDS | expect-goal BACKEND SEQ SECONDS\n";
+    return 2;
+  }
+  const std::string mode = argv[1];
+  zmq::context_t ctx;
+  if (mode == "publish-poses") {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(std::stoi(argv[3]));
+    Publisher pub(ctx, argv[2]);
+    for (std::uint64_t seq = 1; std::chrono::steady_clock::now() < until; ++seq) {
+      pub.publish(Poses{seq, 100.5, {{1, 0.5, 1.25, 0.3, 0.9, false}, {2, -2.0, 3.0, -3.0, 0.1, true}}});
+      std::this_thread::sleep_for(20ms);
+    }
+    return 0;
+  }
+  if (mode == "expect-goal" && argc >= 5) {
+    const std::uint64_t want = std::stoull(argv[3]);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(std::stoi(argv[4]));
+    Subscriber sub(ctx, argv[2]);
+    sub.subscribe(kGoalTopic);
+    while (std::chrono::steady_clock::now() < until) {
+      const auto r = sub.receive(50ms);
+      if (!r) continue;
+      const auto& g = std::get<GoalCmd>(r->message);
+      if (g.seq == want) {
+        std::cout << "goal " << g.seq << " " << g.x_m << " " << g.y_m << " " << g.speed_mps << std::endl;
+        return 0;
+      }
+    }
+    std::cerr << "bus_interop_peer: no cmd/goal with seq " << want << " (rejected: " << sub.rejections().total()
+              << ")\n";
+    return 1;
+  }
+  std::cerr << "bus_interop_peer: unknown mode '" << mode << "'\n";
+  return 2;
+}
