@@ -5,7 +5,8 @@ add_library(jetswarm_control STATIC
   control/limit_cycle.cpp
   control/formation.cpp
   control/leader.cpp
-  control/robot.cpp)
+  control/robot.cpp
+  control/safety.cpp)
 add_library(jetswarm::control ALIAS jetswarm_control)
 target_include_directories(jetswarm_control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/control/include)
 target_link_libraries(jetswarm_control PUBLIC jetswarm::geometry)

@@ -69,8 +69,10 @@ int main(int argc, char** argv) {
     for (const auto& p : check_paths) {
       try {
         const auto sc = jetswarm::sim::load_scenario(p);
-        std::printf("%s: ok: '%s', %zu robots, %zu obstacles, formation %s\n", p.c_str(), sc.name.c_str(),
-                    sc.robots.size(), sc.obstacles.size(), sc.formation ? sc.formation_name.c_str() : "none");
+        std::printf("%s: ok: '%s', %zu robots, %zu groups, %zu obstacles, %zu events, formation %s, safety filter %s\n",
+                    p.c_str(), sc.name.c_str(), sc.robots.size(), sc.groups.size(), sc.obstacles.size(),
+                    sc.events.size(), sc.groups[0].formation ? sc.groups[0].formation_name.c_str() : "none",
+                    sc.robot.safety.enabled ? "on" : "off");
       } catch (const jetswarm::ConfigError& e) {
         std::fprintf(stderr, "swarm-sim: %s\n", e.what());
         bad = 1;

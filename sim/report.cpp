@@ -1,5 +1,6 @@
 #include "jetswarm/sim/report.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -30,7 +31,32 @@ std::string write_atomically(const std::filesystem::path& path, const std::strin
   return {};
 }
 
+// Columns per follower: the union over the run (events can change a follower's law and leaders).
+struct FollowerColumns {
+  int id;
+  std::vector<int> leaders;
+  bool psi = false;
+};
+
+std::vector<FollowerColumns> follower_columns(const Result& r) {
+  std::vector<FollowerColumns> cols;
+  for (const auto& s : r.samples) {
+    for (const auto& f : s.followers) {
+      auto it = std::find_if(cols.begin(), cols.end(), [&](const FollowerColumns& c) { return c.id == f.id; });
+      if (it == cols.end()) {
+        cols.push_back({f.id, {}, false});
+        it = cols.end() - 1;
+      }
+      for (int l : f.leaders)
+        if (std::find(it->leaders.begin(), it->leaders.end(), l) == it->leaders.end()) it->leaders.push_back(l);
+      it->psi = it->psi || f.l_set_m.size() == 1;
+    }
+  }
+  return cols;
+}
+
 std::string trajectories_csv(const Scenario& sc, const Result& r) {
+  const std::vector<FollowerColumns> cols = follower_columns(r);
   std::ostringstream os;
   os.precision(9);
   os << "t_s";
@@ -40,13 +66,11 @@ std::string trajectories_csv(const Scenario& sc, const Result& r) {
        << "left_mps," << p << "right_mps," << p << "mode";
   }
   os << ",leader_speed_mps,ref_x_m,ref_y_m,ref_heading_rad,track_e1_m,track_e2_m,track_e3_rad";
-  if (sc.formation) {
-    for (const auto& f : sc.formation->followers) {
-      const std::string p = "f" + std::to_string(f.id) + "_";
-      os << ',' << p << "error_m," << p << "target_x_m," << p << "target_y_m";
-      for (int l : f.leaders()) os << ',' << p << "l" << l << "_m," << p << "l" << l << "_set_m";
-      if (std::holds_alternative<control::LPsiSpec>(f.law)) os << ',' << p << "psi_rad," << p << "psi_set_rad";
-    }
+  for (const auto& c : cols) {
+    const std::string p = "f" + std::to_string(c.id) + "_";
+    os << ',' << p << "error_m," << p << "target_x_m," << p << "target_y_m";
+    for (int l : c.leaders) os << ',' << p << "l" << l << "_m," << p << "l" << l << "_set_m";
+    if (c.psi) os << ',' << p << "psi_rad," << p << "psi_set_rad";
   }
   os << '\n';
   for (const auto& s : r.samples) {
@@ -54,33 +78,59 @@ std::string trajectories_csv(const Scenario& sc, const Result& r) {
     for (const auto& rb : s.robots)
       os << ',' << rb.truth.x_m << ',' << rb.truth.y_m << ',' << rb.truth.heading_rad << ',' << rb.applied.v_mps << ','
          << rb.applied.w_radps << ',' << rb.left_mps << ',' << rb.right_mps << ',' << control::to_string(rb.mode);
-    os << ',' << s.leader_speed_mps;
+    os << ',' << (s.leader_speed_mps.empty() ? 0.0 : s.leader_speed_mps[0]);
     if (s.reference && s.tracking) {
       os << ',' << s.reference->pose.x_m << ',' << s.reference->pose.y_m << ',' << s.reference->pose.heading_rad << ','
          << s.tracking->along_m << ',' << s.tracking->lateral_m << ',' << s.tracking->heading_rad;
     } else {
       os << ",,,,,,";
     }
-    for (std::size_t j = 0; j < s.followers.size(); ++j) {
-      const auto& f = s.followers[j];
-      os << ',' << f.error_m << ',' << f.target.x() << ',' << f.target.y();
-      for (std::size_t k = 0; k < f.l_m.size(); ++k) os << ',' << f.l_m[k] << ',' << f.l_set_m[k];
-      if (std::holds_alternative<control::LPsiSpec>(sc.formation->followers[j].law))
-        os << ',' << f.psi_rad << ',' << f.psi_set_rad;
+    // A follower not in a formation at this instant, or not following that leader now: empty cells.
+    for (const auto& c : cols) {
+      const auto it =
+          std::find_if(s.followers.begin(), s.followers.end(), [&](const Sample::Follower& f) { return f.id == c.id; });
+      if (it == s.followers.end()) {
+        os << ",,,";
+      } else {
+        os << ',' << it->error_m << ',' << it->target.x() << ',' << it->target.y();
+      }
+      for (int l : c.leaders) {
+        std::size_t k = it == s.followers.end() ? 0 : it->leaders.size();
+        if (it != s.followers.end())
+          k = static_cast<std::size_t>(std::find(it->leaders.begin(), it->leaders.end(), l) - it->leaders.begin());
+        if (it != s.followers.end() && k < it->leaders.size()) {
+          os << ',' << it->l_m[k] << ',' << it->l_set_m[k];
+        } else {
+          os << ",,";
+        }
+      }
+      if (c.psi) {
+        if (it != s.followers.end() && it->l_set_m.size() == 1) {
+          os << ',' << it->psi_rad << ',' << it->psi_set_rad;
+        } else {
+          os << ",,";
+        }
+      }
     }
     os << '\n';
   }
   return os.str();
 }
 
+json goal_of(const control::LeaderTask& task) {
+  if (const auto* g = std::get_if<control::GoalTask>(&task)) return {g->goal.x(), g->goal.y()};
+  return nullptr;
+}
+
 std::string scene_json(const Scenario& sc) {
   json j;
   j["name"] = sc.name;
   j["scenario_file"] = sc.file;
-  j["leader_id"] = sc.leader_id;
+  j["leader_id"] = sc.groups[0].leader_id;
   j["body_radius_m"] = sc.body_radius_m;
   j["offset_d_m"] = sc.robot.offset_d_m;
-  j["formation"] = sc.formation_name;
+  j["safety_distance_m"] = sc.robot.safety.enabled ? json(sc.robot.safety.safety_distance_m) : json(nullptr);
+  j["formation"] = sc.groups[0].formation_name;
   json robots = json::array();
   for (const auto& r : sc.robots)
     robots.push_back({{"id", r.id}, {"start", {r.start.x_m, r.start.y_m, r.start.heading_rad}}});
@@ -92,21 +142,31 @@ std::string scene_json(const Scenario& sc) {
                          {"radius_m", o.radius_m},
                          {"safety_radius_m", a.robot_radius_m + o.radius_m + a.delta_m}});
   j["obstacles"] = obstacles;
-  j["goal_m"] = nullptr;
-  if (const auto* g = std::get_if<control::GoalTask>(&sc.task)) j["goal_m"] = {g->goal.x(), g->goal.y()};
-  if (const auto* p = std::get_if<control::PolylineReference>(&sc.task)) {
+  j["goal_m"] = goal_of(sc.groups[0].task);
+  if (const auto* p = std::get_if<control::PolylineReference>(&sc.groups[0].task)) {
     json w = json::array();
     for (const auto& v : p->waypoints()) w.push_back({v.x(), v.y()});
     j["waypoints_m"] = w;
   }
+  json groups = json::array();
   json followers = json::array();
-  if (sc.formation) {
-    for (const auto& f : sc.formation->followers)
+  for (const auto& g : sc.groups) {
+    groups.push_back({{"leader_id", g.leader_id}, {"goal_m", goal_of(g.task)}, {"formation", g.formation_name}});
+    if (!g.formation) continue;
+    for (const auto& f : g.formation->followers)
       followers.push_back({{"id", f.id},
                            {"law", std::holds_alternative<control::LPsiSpec>(f.law) ? "lpsi" : "ll"},
                            {"leaders", f.leaders()}});
   }
+  j["groups"] = groups;
   j["followers"] = followers;
+  json events = json::array();
+  for (const auto& e : sc.events)
+    events.push_back({{"at_s", e.at_s},
+                      {"group", e.group},
+                      {"formation", e.formation ? json(e.formation_name) : json(nullptr)},
+                      {"goal_m", e.task ? goal_of(*e.task) : json(nullptr)}});
+  j["events"] = events;
   return j.dump(2) + "\n";
 }
 
@@ -133,6 +193,9 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   j["robot_obstacle_collisions"] = m.robot_obstacle_collisions;
   j["robot_robot_collisions"] = m.robot_robot_collisions;
   j["leader_unreachable"] = m.leader_unreachable;
+  j["deadlock_recoveries"] = m.deadlock_recoveries;
+  j["safety_filter"] = sc.robot.safety.enabled;
+  j["safety_distance_m"] = sc.robot.safety.safety_distance_m;
   j["simulated_s"] = m.simulated_s;
   json f = json::array();
   for (const auto& pf : m.followers)

@@ -1,5 +1,6 @@
 #include "jetswarm/sim/scenario.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 
@@ -90,49 +91,50 @@ void load_robots(const ConfigNode& root, Scenario& s) {
   if (s.robots.empty()) root.fail("robots", "at least one robot is needed");
 }
 
-void load_leader(const ConfigNode& root, Scenario& s) {
-  const ConfigNode l = root.table("leader");
-  l.allow_only({"id", "task", "goal_m", "speed_mps", "start_m", "heading_deg", "heading_rad", "waypoints_m", "tracking",
-                "goal"});
-  s.leader_id = robot_id(l, "id", l.integer("id"));
-  if (s.robot_by_id(s.leader_id) == nullptr)
-    l.fail("id", "leader " + std::to_string(s.leader_id) + " is not one of the [[robots]]");
+control::LeaderTask load_task(const ConfigNode& l) {
   const std::string task = l.string("task");
-  if (task == "goal") {
-    s.task = control::GoalTask{point(l, "goal_m"), l.positive("speed_mps")};
-  } else if (task == "line") {
-    s.task = control::LineReference{point(l, "start_m"), angle_rad(l, "heading_deg", "heading_rad", 0.0),
-                                    l.positive("speed_mps")};
-  } else if (task == "path") {
+  if (task == "goal") return control::GoalTask{point(l, "goal_m"), l.positive("speed_mps")};
+  if (task == "line")
+    return control::LineReference{point(l, "start_m"), angle_rad(l, "heading_deg", "heading_rad", 0.0),
+                                  l.positive("speed_mps")};
+  if (task == "path") {
     std::vector<Vec2> wps;
     for (const auto& row : l.number_rows("waypoints_m", 2)) wps.emplace_back(row[0], row[1]);
     if (wps.size() < 2) l.fail("waypoints_m", "a path needs at least 2 waypoints");
-    s.task = control::PolylineReference(std::move(wps), l.positive("speed_mps"));
-  } else if (task == "idle") {
-    s.task = std::monostate{};
-  } else {
-    l.fail("task", "must be one of: goal, line, path, idle; got '" + task + "'");
+    return control::PolylineReference(std::move(wps), l.positive("speed_mps"));
   }
+  if (task == "idle") return std::monostate{};
+  l.fail("task", "must be one of: goal, line, path, idle; got '" + task + "'");
+}
+
+void load_leader(const ConfigNode& l, Scenario& s, Group& g) {
+  l.allow_only({"id", "task", "goal_m", "speed_mps", "start_m", "heading_deg", "heading_rad", "waypoints_m", "tracking",
+                "goal"});
+  g.leader_id = robot_id(l, "id", l.integer("id"));
+  if (s.robot_by_id(g.leader_id) == nullptr)
+    l.fail("id", "leader " + std::to_string(g.leader_id) + " is not one of the [[robots]]");
+  g.task = load_task(l);
   if (const auto t = l.find_table("tracking")) {
     t->allow_only({"k1_per_s", "k2_per_m2", "k3_per_m"});
-    auto& g = s.leader_params.tracking;
-    g.k1_per_s = t->positive("k1_per_s", g.k1_per_s);
-    g.k2_per_m2 = t->positive("k2_per_m2", g.k2_per_m2);
-    g.k3_per_m = t->positive("k3_per_m", g.k3_per_m);
+    auto& k = s.leader_params.tracking;
+    k.k1_per_s = t->positive("k1_per_s", k.k1_per_s);
+    k.k2_per_m2 = t->positive("k2_per_m2", k.k2_per_m2);
+    k.k3_per_m = t->positive("k3_per_m", k.k3_per_m);
   }
   if (const auto t = l.find_table("goal")) {
     t->allow_only({"k_rho_per_s", "k_alpha_per_s", "tolerance_m"});
-    auto& g = s.leader_params.goal;
-    g.k_rho_per_s = t->positive("k_rho_per_s", g.k_rho_per_s);
-    g.k_alpha_per_s = t->positive("k_alpha_per_s", g.k_alpha_per_s);
-    g.tolerance_m = t->positive("tolerance_m", g.tolerance_m);
+    auto& k = s.leader_params.goal;
+    k.k_rho_per_s = t->positive("k_rho_per_s", k.k_rho_per_s);
+    k.k_alpha_per_s = t->positive("k_alpha_per_s", k.k_alpha_per_s);
+    k.tolerance_m = t->positive("tolerance_m", k.tolerance_m);
   }
 }
 
 void load_avoidance(const ConfigNode& root, Scenario& s) {
   auto& a = s.leader_params.avoidance;
   if (const auto t = root.find_table("avoidance")) {
-    t->allow_only({"robot_radius_m", "delta_m", "k_mu", "entry_margin_m", "lookahead_m"});
+    t->allow_only({"robot_radius_m", "delta_m", "k_mu", "entry_margin_m", "lookahead_m", "formation_footprint"});
+    a.use_formation_footprint = t->boolean("formation_footprint", a.use_formation_footprint);
     a.robot_radius_m = t->positive("robot_radius_m", a.robot_radius_m);
     a.delta_m = t->non_negative("delta_m", a.delta_m);
     a.k_mu = t->positive("k_mu", a.k_mu);
@@ -158,43 +160,48 @@ std::vector<int> leader_list(const ConfigNode& f) {
   return out;
 }
 
-void load_formation(const ConfigNode& root, Scenario& s) {
-  const auto ft = root.find_table("formation");
-  if (!ft) return;
-  ft->allow_only({"preset", "spacing_m", "followers", "order", "gains"});
-  if (const auto g = ft->find_table("gains")) {
-    g->allow_only({"k_l_per_s", "k_psi_per_s", "ki_l_per_s2", "ki_psi_per_s2", "integral_limit_l_mps",
-                   "integral_limit_psi_radps", "ll_switch_below", "ll_resume_above"});
-    auto& k = s.formation_gains;
-    k.k_l_per_s = g->positive("k_l_per_s", k.k_l_per_s);
-    k.k_psi_per_s = g->positive("k_psi_per_s", k.k_psi_per_s);
-    k.ki_l_per_s2 = g->non_negative("ki_l_per_s2", k.ki_l_per_s2);
-    k.ki_psi_per_s2 = g->non_negative("ki_psi_per_s2", k.ki_psi_per_s2);
-    k.integral_limit_l_mps = g->non_negative("integral_limit_l_mps", k.integral_limit_l_mps);
-    k.integral_limit_psi_radps = g->non_negative("integral_limit_psi_radps", k.integral_limit_psi_radps);
-    k.ll_switch_below = g->positive("ll_switch_below", k.ll_switch_below);
-    k.ll_resume_above = g->positive("ll_resume_above", k.ll_resume_above);
-    if (k.ll_resume_above < k.ll_switch_below) g->fail("ll_resume_above", "must be >= ll_switch_below (hysteresis)");
-  }
+void load_formation_gains(const ConfigNode& g, Scenario& s) {
+  g.allow_only({"k_l_per_s", "k_psi_per_s", "ki_l_per_s2", "ki_psi_per_s2", "integral_limit_l_mps",
+                "integral_limit_psi_radps", "ll_switch_below", "ll_resume_above"});
+  auto& k = s.formation_gains;
+  k.k_l_per_s = g.positive("k_l_per_s", k.k_l_per_s);
+  k.k_psi_per_s = g.positive("k_psi_per_s", k.k_psi_per_s);
+  k.ki_l_per_s2 = g.non_negative("ki_l_per_s2", k.ki_l_per_s2);
+  k.ki_psi_per_s2 = g.non_negative("ki_psi_per_s2", k.ki_psi_per_s2);
+  k.integral_limit_l_mps = g.non_negative("integral_limit_l_mps", k.integral_limit_l_mps);
+  k.integral_limit_psi_radps = g.non_negative("integral_limit_psi_radps", k.integral_limit_psi_radps);
+  k.ll_switch_below = g.positive("ll_switch_below", k.ll_switch_below);
+  k.ll_resume_above = g.positive("ll_resume_above", k.ll_resume_above);
+  if (k.ll_resume_above < k.ll_switch_below) g.fail("ll_resume_above", "must be >= ll_switch_below (hysteresis)");
+}
+
+// A [formation] table (preset, followers or shape) for the group led by leader_id.
+// default_ids: the robots a preset places when the table gives no `order`.
+std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario& s, int leader_id,
+                                                 const std::vector<int>& default_ids) {
+  ft.allow_only({"preset", "spacing_m", "followers", "order", "gains"});
+  if (const auto g = ft.find_table("gains")) load_formation_gains(*g, s);
   const double d = s.robot.offset_d_m;
-  if (ft->has("preset")) {
-    if (ft->has("followers")) ft->fail("followers", "give either preset or [[formation.followers]], not both");
-    s.formation_name = ft->string("preset");
+  Formation form;
+  form.leader_id = leader_id;
+  std::string name;
+  if (ft.has("preset")) {
+    if (ft.has("followers")) ft.fail("followers", "give either preset or [[formation.followers]], not both");
+    name = ft.string("preset");
     std::vector<int> ids;
-    if (ft->has("order")) {
-      for (auto v : ft->integers("order")) ids.push_back(robot_id(*ft, "order", v));
-      if (ids.empty() || ids.front() != s.leader_id) ft->fail("order", "must begin with the leader's id");
+    if (ft.has("order")) {
+      for (auto v : ft.integers("order")) ids.push_back(robot_id(ft, "order", v));
+      if (ids.empty() || ids.front() != leader_id) ft.fail("order", "must begin with the leader's id");
     } else {
-      ids.push_back(s.leader_id);
-      for (const auto& r : s.robots)
-        if (r.id != s.leader_id) ids.push_back(r.id);
+      ids = default_ids;
     }
     std::string err;
-    s.formation = control::formation_preset(s.formation_name, ids, ft->positive("spacing_m"), d, &err);
-    if (!s.formation) ft->fail("preset", err);
+    auto f = control::formation_preset(name, ids, ft.positive("spacing_m"), d, &err);
+    if (!f) ft.fail("preset", err);
+    form = *f;
   } else {
-    s.formation_name = "custom";
-    const auto list = ft->tables("followers");
+    name = "custom";
+    const auto list = ft.tables("followers");
     bool any_offset = false;
     bool all_offset = true;
     for (const auto& f : list) {
@@ -202,9 +209,7 @@ void load_formation(const ConfigNode& root, Scenario& s) {
       all_offset = all_offset && f.has("offset_m");
     }
     if (any_offset && !all_offset)
-      ft->fail("followers", "either every follower gives offset_m (a shape in the leader frame) or none does");
-    Formation form;
-    form.leader_id = s.leader_id;
+      ft.fail("followers", "either every follower gives offset_m (a shape in the leader frame) or none does");
     if (all_offset && !list.empty()) {
       std::vector<control::ShapeSlot> slots;
       for (const auto& f : list) {
@@ -216,7 +221,7 @@ void load_formation(const ConfigNode& root, Scenario& s) {
         if (slot.leaders.size() > 2) f.fail("leaders", "one leader (l-psi) or two (l-l)");
         slots.push_back(slot);
       }
-      form = control::formation_from_shape(s.leader_id, slots, d);
+      form = control::formation_from_shape(leader_id, slots, d);
     } else {
       for (const auto& f : list) {
         f.allow_only({"id", "law", "leader", "leaders", "l_m", "psi_deg", "psi_rad", "frame", "side"});
@@ -227,8 +232,8 @@ void load_formation(const ConfigNode& root, Scenario& s) {
           LPsiSpec lp;
           lp.leader = robot_id(f, "leader", f.integer("leader"));
           lp.l_m = f.positive("l_m");
-          lp.psi_rad = wrap_angle(angle_rad(f, "psi_deg", "psi_rad", 0.0));
           if (!f.has("psi_deg") && !f.has("psi_rad")) f.fail("psi_deg", "missing (required: psi_deg or psi_rad)");
+          lp.psi_rad = wrap_angle(angle_rad(f, "psi_deg", "psi_rad", 0.0));
           const std::string frame = f.string("frame", "leader");
           if (frame != "leader" && frame != "world") f.fail("frame", "must be \"leader\" or \"world\"");
           lp.frame = frame == "world" ? BearingFrame::World : BearingFrame::Leader;
@@ -245,12 +250,102 @@ void load_formation(const ConfigNode& root, Scenario& s) {
         form.followers.push_back(spec);
       }
     }
-    s.formation = form;
   }
   std::vector<int> ids;
   for (const auto& r : s.robots) ids.push_back(r.id);
-  const std::string problem = control::validate(*s.formation, ids);
-  if (!problem.empty()) ft->fail("", problem);
+  const std::string problem = control::validate(form, ids);
+  if (!problem.empty()) ft.fail("", problem);
+  return {form, name};
+}
+
+void load_groups(const ConfigNode& root, Scenario& s) {
+  if (root.has("groups")) {
+    if (root.has("leader") || root.has("formation"))
+      root.fail("groups", "give either [[groups]] or a top-level [leader] / [formation], not both");
+    const auto list = root.tables("groups");
+    if (list.empty()) root.fail("groups", "at least one group is needed");
+    for (const auto& gt : list) {
+      gt.allow_only({"leader", "formation"});
+      Group g;
+      load_leader(gt.table("leader"), s, g);
+      if (const auto ft = gt.find_table("formation")) {
+        if (ft->has("preset") && !ft->has("order"))
+          ft->fail("order", "a preset in a [[groups]] entry needs `order` (the group's robot ids, leader first)");
+        auto [f, name] = load_formation(*ft, s, g.leader_id, {});
+        g.formation = f;
+        g.formation_name = name;
+      }
+      s.groups.push_back(std::move(g));
+    }
+  } else {
+    Group g;
+    load_leader(root.table("leader"), s, g);
+    if (const auto ft = root.find_table("formation")) {
+      std::vector<int> ids{g.leader_id};
+      for (const auto& r : s.robots)
+        if (r.id != g.leader_id) ids.push_back(r.id);
+      auto [f, name] = load_formation(*ft, s, g.leader_id, ids);
+      g.formation = f;
+      g.formation_name = name;
+    }
+    s.groups.push_back(std::move(g));
+  }
+  // Every robot belongs to at most one group.
+  std::set<int> seen;
+  for (const auto& g : s.groups) {
+    for (int id : g.members()) {
+      if (!seen.insert(id).second) {
+        const std::string key = root.has("groups") ? "groups" : "formation";
+        root.fail(key, "robot " + std::to_string(id) + " is in two groups");
+      }
+    }
+  }
+}
+
+void load_events(const ConfigNode& root, Scenario& s) {
+  for (const auto& e : root.optional_tables("events")) {
+    e.allow_only({"at_s", "group", "formation", "task", "goal_m", "speed_mps", "start_m", "heading_deg", "heading_rad",
+                  "waypoints_m"});
+    Event ev;
+    ev.at_s = e.non_negative("at_s", 0.0);
+    if (!e.has("at_s")) e.fail("at_s", "missing (required)");
+    const auto gi = e.integer("group", 0);
+    if (gi < 0 || static_cast<std::size_t>(gi) >= s.groups.size())
+      e.fail("group", "no group " + std::to_string(gi) + " (groups are numbered from 0)");
+    ev.group = static_cast<std::size_t>(gi);
+    const Group& g = s.groups[ev.group];
+    if (const auto ft = e.find_table("formation")) {
+      auto [f, name] = load_formation(*ft, s, g.leader_id, g.members());
+      ev.formation = f;
+      ev.formation_name = name;
+    }
+    if (e.has("task")) ev.task = load_task(e);
+    if (!ev.formation && !ev.task)
+      e.fail("", "an event changes a formation or a task: give [events.formation] or task");
+    s.events.push_back(std::move(ev));
+  }
+  std::stable_sort(s.events.begin(), s.events.end(), [](const Event& a, const Event& b) { return a.at_s < b.at_s; });
+}
+
+void load_safety(const ConfigNode& root, Scenario& s) {
+  auto& p = s.robot.safety;
+  p.body_radius_m = s.body_radius_m;
+  const auto t = root.find_table("safety");
+  if (!t) return;
+  t->allow_only({"enabled", "safety_distance_m", "obstacle_margin_m", "barrier_gain", "range_m", "projection_d_m",
+                 "arena_m", "stall_time_s", "recover_time_s"});
+  p.enabled = t->boolean("enabled", p.enabled);
+  p.safety_distance_m = t->positive("safety_distance_m", p.safety_distance_m);
+  p.obstacle_margin_m = t->non_negative("obstacle_margin_m", p.obstacle_margin_m);
+  p.barrier_gain = t->positive("barrier_gain", p.barrier_gain);
+  p.range_m = t->positive("range_m", p.range_m);
+  p.projection_d_m = t->positive("projection_d_m", p.projection_d_m);
+  p.stall_time_s = t->positive("stall_time_s", p.stall_time_s);
+  p.recover_time_s = t->positive("recover_time_s", p.recover_time_s);
+  if (const auto a = t->optional_numbers("arena_m", 4)) {
+    if (!((*a)[2] > (*a)[0]) || !((*a)[3] > (*a)[1])) t->fail("arena_m", "must be [x_min, y_min, x_max, y_max]");
+    p.arena = control::Arena{{(*a)[0], (*a)[1]}, {(*a)[2], (*a)[3]}};
+  }
 }
 
 void load_scoring(const ConfigNode& root, Scenario& s) {
@@ -265,7 +360,7 @@ void load_scoring(const ConfigNode& root, Scenario& s) {
 
 Scenario from_root(const ConfigNode& root, const std::string& file) {
   root.allow_only({"name", "seed", "duration_s", "body_radius_m", "timing", "camera", "robot", "robots", "leader",
-                   "avoidance", "obstacles", "formation", "scoring"});
+                   "avoidance", "obstacles", "formation", "groups", "events", "safety", "scoring"});
   Scenario s;
   s.file = file;
   s.name = root.string("name", file);
@@ -278,14 +373,22 @@ Scenario from_root(const ConfigNode& root, const std::string& file) {
   load_camera(root, s);
   load_robot_params(root, s);
   load_robots(root, s);
-  load_leader(root, s);
+  load_safety(root, s);
+  load_groups(root, s);
   load_avoidance(root, s);
-  load_formation(root, s);
+  load_events(root, s);
   load_scoring(root, s);
   return s;
 }
 
 }  // namespace
+
+std::vector<int> Group::members() const {
+  std::vector<int> ids{leader_id};
+  if (formation)
+    for (const auto& f : formation->followers) ids.push_back(f.id);
+  return ids;
+}
 
 const RobotSetup* Scenario::robot_by_id(int id) const {
   for (const auto& r : robots)

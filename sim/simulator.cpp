@@ -4,6 +4,7 @@
 #include <cmath>
 #include <deque>
 #include <limits>
+#include <map>
 
 namespace jetswarm::sim {
 
@@ -37,10 +38,12 @@ struct Ticker {
   }
 };
 
-Sample::Follower follower_sample(const control::FollowerSpec& spec, const Scenario& sc, const std::vector<Pose2>& truth,
-                                 const std::vector<std::size_t>& index_of) {
+Sample::Follower follower_sample(const control::FollowerSpec& spec, std::size_t group, const Scenario& sc,
+                                 const std::vector<Pose2>& truth, const std::vector<std::size_t>& index_of) {
   Sample::Follower f;
   f.id = spec.id;
+  f.group = group;
+  f.leaders = spec.leaders();
   const double d = sc.robot.offset_d_m;
   const Pose2& self = truth[index_of[static_cast<std::size_t>(spec.id)]];
   std::vector<Pose2> leaders;
@@ -80,16 +83,27 @@ Result Simulator::run(const RunOptions& options) {
   std::vector<Pose2> truth;
   for (const auto& r : sc.robots) {
     controllers.emplace_back(r.id, sc.robot, sc.leader_params, sc.formation_gains);
-    if (sc.formation) controllers.back().set_formation(*sc.formation);
-    if (r.id == sc.leader_id) controllers.back().set_leader_task(sc.task, 0.0);
+    controllers.back().set_formation(control::Formation{-1, {}});  // not in a group: idle
     truth.push_back(r.start);
   }
-  // A scenario without a formation: only the leader moves.
-  if (!sc.formation) {
-    control::Formation alone;
-    alone.leader_id = sc.leader_id;
-    for (auto& c : controllers) c.set_formation(alone);
+  // Each group's current formation (a formation of the leader alone when none is given).
+  std::vector<control::Formation> formations;
+  auto apply_formation = [&](std::size_t g, const control::Formation& f) {
+    for (int id : sc.groups[g].members()) controllers[index_of[static_cast<std::size_t>(id)]].set_formation(f);
+    for (const auto& fs : f.followers) controllers[index_of[static_cast<std::size_t>(fs.id)]].set_formation(f);
+    formations[g] = f;
+  };
+  std::vector<std::size_t> leader_of_group;
+  for (std::size_t g = 0; g < sc.groups.size(); ++g) {
+    const Group& grp = sc.groups[g];
+    formations.push_back(control::Formation{grp.leader_id, {}});
+    apply_formation(g, grp.formation ? *grp.formation : control::Formation{grp.leader_id, {}});
+    leader_of_group.push_back(index_of[static_cast<std::size_t>(grp.leader_id)]);
+    controllers[leader_of_group.back()].set_leader_task(grp.task, 0.0);
   }
+  std::vector<control::LeaderTask> tasks;
+  for (const auto& grp : sc.groups) tasks.push_back(grp.task);
+  std::size_t next_event = 0;
 
   const double dt = 1.0 / sc.timing.physics_rate_hz;
   const double control_period = 1.0 / sc.timing.control_rate_hz;
@@ -112,11 +126,23 @@ Result Simulator::run(const RunOptions& options) {
   std::vector<control::WheelCommand> wheels(n);
 
   Result result;
-  const std::size_t leader_index = index_of[static_cast<std::size_t>(sc.leader_id)];
-  std::optional<double> goal_time;
+  const std::size_t leader_index = leader_of_group[0];
+  std::vector<std::optional<double>> goal_time(sc.groups.size());
+  int deadlocks = 0;
   const auto steps = static_cast<long long>(std::ceil(sc.duration_s / dt));
   for (long long k = 0; k <= steps; ++k) {
     const double t = static_cast<double>(k) * dt;
+
+    // Operator events: a group's new formation or task.
+    while (next_event < sc.events.size() && sc.events[next_event].at_s <= t + 1e-12) {
+      const Event& ev = sc.events[next_event++];
+      if (ev.formation) apply_formation(ev.group, *ev.formation);
+      if (ev.task) {
+        tasks[ev.group] = *ev.task;
+        goal_time[ev.group].reset();
+        controllers[leader_of_group[ev.group]].set_leader_task(*ev.task, t);
+      }
+    }
 
     // Camera: capture the truth with noise; deliver after the latency (one message for all robots).
     if (camera.due(t) && uniform(rng) >= sc.camera.drop_probability) {
@@ -148,9 +174,12 @@ Result Simulator::run(const RunOptions& options) {
       in.self = neighbours[i].pose;
       in.neighbours = neighbours;
       in.obstacles = sc.obstacles;
+      const int before = outputs[i].safety.deadlocks;
       outputs[i] = controllers[i].step(in);
       wheels[i] = outputs[i].wheels;
-      if (i == leader_index && !goal_time && outputs[i].mode == control::Mode::GoalReached) goal_time = t;
+      deadlocks += outputs[i].safety.deadlocks - before;
+      for (std::size_t g = 0; g < leader_of_group.size(); ++g)
+        if (leader_of_group[g] == i && !goal_time[g] && outputs[i].mode == control::Mode::GoalReached) goal_time[g] = t;
     }
     for (std::size_t i = 0; i < n; ++i) {
       if (state_tick[i].due(t))
@@ -163,18 +192,21 @@ Result Simulator::run(const RunOptions& options) {
       for (std::size_t i = 0; i < n; ++i)
         s.robots.push_back(
             {truth[i], outputs[i].wheels.applied, wheels[i].left_mps, wheels[i].right_mps, outputs[i].mode});
-      const auto& lr = sc.robots[leader_index];
-      s.leader_speed_mps =
-          std::abs(control::from_wheels(lr.left_gain * wheels[leader_index].left_mps,
-                                        lr.right_gain * wheels[leader_index].right_mps, sc.robot.half_separation_m)
-                       .v_mps);
+      for (std::size_t li : leader_of_group) {
+        const auto& lr = sc.robots[li];
+        s.leader_speed_mps.push_back(
+            std::abs(control::from_wheels(lr.left_gain * wheels[li].left_mps, lr.right_gain * wheels[li].right_mps,
+                                          sc.robot.half_separation_m)
+                         .v_mps));
+      }
+      s.deadlocks = deadlocks;
       if (const auto& ref = outputs[leader_index].leader.reference) {
         s.reference = ref;
         s.tracking = control::tracking_error(truth[leader_index], ref->pose);
       }
-      if (sc.formation)
-        for (const auto& spec : sc.formation->followers)
-          s.followers.push_back(follower_sample(spec, sc, truth, index_of));
+      for (std::size_t g = 0; g < formations.size(); ++g)
+        for (const auto& spec : formations[g].followers)
+          s.followers.push_back(follower_sample(spec, g, sc, truth, index_of));
       result.samples.push_back(std::move(s));
     }
 
@@ -186,7 +218,15 @@ Result Simulator::run(const RunOptions& options) {
       truth[i] = integrate_unicycle(truth[i], actual, dt);
     }
 
-    if (goal_time && t >= *goal_time + sc.scoring.linger_after_goal_s) break;
+    // Stop once every group that has a goal reached it (and nothing more is scheduled).
+    bool all_done = next_event >= sc.events.size();
+    std::optional<double> last_goal;
+    for (std::size_t g = 0; g < tasks.size(); ++g) {
+      if (!std::holds_alternative<control::GoalTask>(tasks[g])) continue;
+      all_done = all_done && goal_time[g].has_value();
+      if (goal_time[g]) last_goal = std::max(last_goal.value_or(0.0), *goal_time[g]);
+    }
+    if (all_done && last_goal && t >= *last_goal + sc.scoring.linger_after_goal_s) break;
     if (options.progress && k % 10000 == 0 && !options.progress(t)) break;
   }
   if (options.record) result.metrics = compute_metrics(sc, result.samples);
@@ -197,31 +237,52 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   Metrics m;
   if (samples.empty()) return m;
   const std::size_t n = sc.robots.size();
-  std::size_t leader_index = 0;
-  for (std::size_t i = 0; i < n; ++i)
-    if (sc.robots[i].id == sc.leader_id) leader_index = i;
+  auto index_of = [&](int id) {
+    for (std::size_t i = 0; i < n; ++i)
+      if (sc.robots[i].id == id) return i;
+    return std::size_t{0};
+  };
   m.simulated_s = samples.back().t_s;
+  m.deadlock_recoveries = samples.back().deadlocks;
 
-  // Goal.
-  if (const auto* goal = std::get_if<control::GoalTask>(&sc.task)) {
-    for (const auto& s : samples) {
-      if (s.robots[leader_index].mode == control::Mode::GoalReached) {
-        m.goal_reached = true;
-        m.time_to_goal_s = s.t_s;
-        break;
+  // Goals: every group's final task (after events) must be reached.
+  std::vector<control::LeaderTask> tasks;
+  for (const auto& g : sc.groups) tasks.push_back(g.task);
+  for (const auto& ev : sc.events)
+    if (ev.task) tasks[ev.group] = *ev.task;
+  double last_event_s = 0.0;
+  for (const auto& ev : sc.events) last_event_s = std::max(last_event_s, ev.at_s);
+  bool all_reached = true;
+  bool any_goal = false;
+  for (std::size_t g = 0; g < sc.groups.size(); ++g) {
+    const std::size_t li = index_of(sc.groups[g].leader_id);
+    std::optional<Vec2> end;
+    if (const auto* goal = std::get_if<control::GoalTask>(&tasks[g])) end = goal->goal;
+    if (const auto* poly = std::get_if<control::PolylineReference>(&tasks[g])) end = poly->waypoints().back();
+    if (!end) continue;
+    any_goal = true;
+    const double err = (samples.back().robots[li].truth.position() - *end).norm();
+    m.final_goal_error_m = std::max(m.final_goal_error_m.value_or(0.0), err);
+    std::optional<double> reached_at;
+    if (std::holds_alternative<control::GoalTask>(tasks[g])) {
+      for (const auto& s : samples) {
+        if (s.t_s >= last_event_s && s.robots[li].mode == control::Mode::GoalReached) {
+          reached_at = s.t_s;
+          break;
+        }
       }
+    } else if (err < 0.02) {
+      reached_at = std::get<control::PolylineReference>(tasks[g]).duration_s();
     }
-    m.final_goal_error_m = (samples.back().robots[leader_index].truth.position() - goal->goal).norm();
-  } else if (const auto* poly = std::get_if<control::PolylineReference>(&sc.task)) {
-    const Vec2 end = poly->waypoints().back();
-    m.final_goal_error_m = (samples.back().robots[leader_index].truth.position() - end).norm();
-    m.goal_reached = *m.final_goal_error_m < 0.02;
-    if (m.goal_reached) m.time_to_goal_s = poly->duration_s();
+    all_reached = all_reached && reached_at.has_value();
+    if (reached_at) m.time_to_goal_s = std::max(m.time_to_goal_s.value_or(0.0), *reached_at);
+    for (const auto& s : samples)
+      m.leader_unreachable = m.leader_unreachable || s.robots[li].mode == control::Mode::Unreachable;
   }
-  for (const auto& s : samples)
-    m.leader_unreachable = m.leader_unreachable || s.robots[leader_index].mode == control::Mode::Unreachable;
+  m.goal_reached = any_goal && all_reached;
+  if (!m.goal_reached) m.time_to_goal_s.reset();
 
-  // Tracking (line and polyline references), after the scoring start.
+  // Tracking (group 0's line and polyline references), after the scoring start.
   double sum2 = 0.0;
   double worst = 0.0;
   double worst_heading = 0.0;
@@ -240,49 +301,52 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
     m.tracking_max_heading_error_rad = worst_heading;
   }
 
-  // Formation.
-  if (sc.formation && !sc.formation->followers.empty()) {
-    const std::size_t nf = sc.formation->followers.size();
-    std::optional<double> last_above;
-    double all2 = 0.0;
-    double all_max = 0.0;
-    std::size_t all_n = 0;
-    double mov2 = 0.0;
-    std::size_t mov_n = 0;
-    std::vector<double> f2(nf, 0.0);
-    std::vector<double> fmax(nf, 0.0);
-    for (const auto& s : samples) {
-      for (std::size_t j = 0; j < nf; ++j) {
-        const double e = s.followers[j].error_m;
-        if (e >= sc.scoring.settle_threshold_m) last_above = s.t_s;
-        if (s.t_s < sc.scoring.start_s) continue;
-        all2 += e * e;
-        all_max = std::max(all_max, e);
-        ++all_n;
-        f2[j] += e * e;
-        fmax[j] = std::max(fmax[j], e);
-        if (s.leader_speed_mps > sc.scoring.moving_above_mps) {
-          mov2 += e * e;
-          ++mov_n;
-        }
+  // Formation: pooled over every follower of every group; per follower by id.
+  std::optional<double> last_above;
+  bool any_follower = false;
+  double all2 = 0.0;
+  double all_max = 0.0;
+  std::size_t all_n = 0;
+  double mov2 = 0.0;
+  std::size_t mov_n = 0;
+  std::map<int, std::pair<double, std::size_t>> per2;
+  std::map<int, double> permax;
+  for (const auto& s : samples) {
+    for (const auto& f : s.followers) {
+      any_follower = true;
+      const double e = f.error_m;
+      if (e >= sc.scoring.settle_threshold_m) last_above = s.t_s;
+      if (s.t_s < sc.scoring.start_s) continue;
+      all2 += e * e;
+      all_max = std::max(all_max, e);
+      ++all_n;
+      per2[f.id].first += e * e;
+      ++per2[f.id].second;
+      permax[f.id] = std::max(permax[f.id], e);
+      if (s.leader_speed_mps[f.group] > sc.scoring.moving_above_mps) {
+        mov2 += e * e;
+        ++mov_n;
       }
     }
+  }
+  if (any_follower) {
     if (!last_above) {
       m.formation_settle_time_s = 0.0;
-    } else if (*last_above < samples.back().t_s) {
+    } else if (*last_above < samples.back().t_s && samples.size() > 1) {
       m.formation_settle_time_s = *last_above + (samples[1].t_s - samples[0].t_s);
     }
-    if (all_n > 0) {
-      m.formation_rms_error_m = std::sqrt(all2 / static_cast<double>(all_n));
-      m.formation_max_error_m = all_max;
-      const double per = static_cast<double>(all_n / nf);
-      for (std::size_t j = 0; j < nf; ++j)
-        m.followers.push_back({sc.formation->followers[j].id, std::sqrt(f2[j] / per), fmax[j]});
-    }
-    if (mov_n > 0) m.formation_rms_moving_error_m = std::sqrt(mov2 / static_cast<double>(mov_n));
   }
+  if (all_n > 0) {
+    m.formation_rms_error_m = std::sqrt(all2 / static_cast<double>(all_n));
+    m.formation_max_error_m = all_max;
+    for (const auto& [id, acc] : per2)
+      m.followers.push_back({id, std::sqrt(acc.first / static_cast<double>(acc.second)), permax[id]});
+  }
+  if (mov_n > 0) m.formation_rms_moving_error_m = std::sqrt(mov2 / static_cast<double>(mov_n));
 
   // Clearances and collisions (bodies by body_radius_m), counted as entries into contact.
+  std::vector<char> is_leader(n, 0);
+  for (const auto& g : sc.groups) is_leader[index_of(g.leader_id)] = 1;
   m.min_obstacle_clearance_m = std::numeric_limits<double>::infinity();
   m.min_leader_obstacle_clearance_m = std::numeric_limits<double>::infinity();
   m.min_robot_separation_m = std::numeric_limits<double>::infinity();
@@ -295,7 +359,7 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
       for (std::size_t o = 0; o < sc.obstacles.size(); ++o) {
         const double gap = (p - sc.obstacles[o].center).norm() - sc.obstacles[o].radius_m - body;
         m.min_obstacle_clearance_m = std::min(m.min_obstacle_clearance_m, gap);
-        if (i == leader_index) m.min_leader_obstacle_clearance_m = std::min(m.min_leader_obstacle_clearance_m, gap);
+        if (is_leader[i] != 0) m.min_leader_obstacle_clearance_m = std::min(m.min_leader_obstacle_clearance_m, gap);
         char& was = touching_obstacle[i * sc.obstacles.size() + o];
         if (gap < 0.0 && was == 0) ++m.robot_obstacle_collisions;
         was = gap < 0.0 ? 1 : 0;

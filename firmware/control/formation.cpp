@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <map>
 #include <set>
 
 namespace jetswarm::control {
@@ -226,6 +227,26 @@ Formation formation_from_shape(int leader_id, std::span<const ShapeSlot> slots, 
     f.followers.push_back(spec);
   }
   return f;
+}
+
+Footprint formation_footprint(const Formation& f, double d_m, double body_radius_m) {
+  // Place every robot at its target with the leader at the origin facing +x.
+  std::map<int, Pose2> placed{{f.leader_id, Pose2{}}};
+  Footprint fp;
+  for (const auto& spec : f.followers) {
+    std::vector<Pose2> leaders;
+    for (int l : spec.leaders()) {
+      const auto it = placed.find(l);
+      if (it == placed.end()) return fp;  // invalid order: validate() reports it
+      leaders.push_back(it->second);
+    }
+    const Vec2 target = target_point(spec, leaders);
+    const Vec2 axle = target - Vec2(d_m, 0.0);
+    placed[spec.id] = {axle.x(), axle.y(), 0.0};
+    fp.left_m = std::max(fp.left_m, axle.y() + body_radius_m);
+    fp.right_m = std::max(fp.right_m, -axle.y() + body_radius_m);
+  }
+  return fp;
 }
 
 namespace {

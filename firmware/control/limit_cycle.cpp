@@ -69,9 +69,15 @@ AvoidanceOutput LimitCycleAvoider::straight(const Pose2& robot, const Vec2& targ
   return out;
 }
 
+double LimitCycleAvoider::orbit_radius(const Circle& cluster, int direction) const {
+  const double footprint = direction < 0 ? params_.footprint_left_m : params_.footprint_right_m;
+  return params_.robot_radius_m + cluster.radius_m + params_.delta_m + footprint;
+}
+
 AvoidanceOutput LimitCycleAvoider::update(const Pose2& robot, const Vec2& target, std::span<const Circle> obstacles) {
   const LimitCycleParams& p = params_;
-  const std::vector<Circle> clusters = merge_obstacles(obstacles, 2.0 * (p.robot_radius_m + p.delta_m));
+  const double footprint = std::max(p.footprint_left_m, p.footprint_right_m);
+  const std::vector<Circle> clusters = merge_obstacles(obstacles, 2.0 * (p.robot_radius_m + p.delta_m + footprint));
   const Vec2 r = robot.position();
 
   if (active_) {
@@ -97,7 +103,7 @@ AvoidanceOutput LimitCycleAvoider::update(const Pose2& robot, const Vec2& target
   double nearest = std::numeric_limits<double>::infinity();
   const Circle* hit = nullptr;
   for (const auto& c : clusters) {
-    const double rv = p.robot_radius_m + c.radius_m + p.delta_m;
+    const double rv = orbit_radius(c, cross(target - r, c.center - r) > 0.0 ? -1 : 1);
     const double centre_dist = (c.center - r).norm();
     const bool inside = centre_dist < rv;
     const auto seg = distance_to_segment(c.center, r, target);
@@ -127,7 +133,7 @@ AvoidanceOutput LimitCycleAvoider::follow(const Pose2& robot, const Vec2& target
   const Vec2 rel = r - cluster_.center;
 
   // A target inside the orbit must not make the robot orbit forever: shrink r_v (DESIGN 3.2).
-  double rv = p.robot_radius_m + cluster_.radius_m + p.delta_m;
+  double rv = orbit_radius(cluster_, direction_);
   const double target_dist = (target - cluster_.center).norm();
   if (target_dist < rv + p.min_goal_clearance_m) {
     rv = target_dist - p.min_goal_clearance_m;

@@ -22,7 +22,7 @@ const char* to_string(Mode m) {
 }
 
 RobotController::RobotController(int id, RobotParams robot, LeaderParams leader, FormationGains gains)
-    : id_(id), robot_(robot), leader_(leader), gains_(gains) {}
+    : id_(id), robot_(robot), leader_(leader), gains_(gains), safety_(robot.safety) {}
 
 void RobotController::set_leader_task(LeaderTask task, double start_time_s) {
   leader_.set_task(std::move(task), start_time_s);
@@ -32,6 +32,13 @@ void RobotController::set_formation(const Formation& formation) {
   follower_.reset();
   is_leader_ = formation.leader_id == id_;
   if (const FollowerSpec* spec = formation.find(id_)) follower_.emplace(*spec, gains_, robot_.offset_d_m);
+  if (is_leader_ && leader_.params().avoidance.use_formation_footprint) {
+    const Footprint fp = formation_footprint(formation, robot_.offset_d_m, robot_.safety.body_radius_m);
+    LimitCycleParams lc = leader_.params().avoidance;
+    lc.footprint_left_m = fp.left_m;
+    lc.footprint_right_m = fp.right_m;
+    leader_.set_avoidance(lc);
+  }
 }
 
 void RobotController::remember(double time_s, const Twist& applied) {
@@ -64,7 +71,23 @@ RobotOutput RobotController::step(const RobotInput& in) {
   last_step_s_ = in.time_s;
   auto finish = [&](Mode mode, const Twist& cmd) {
     out.mode = mode;
-    out.wheels = to_wheels(cmd, robot_.half_separation_m, robot_.max_wheel_speed_mps);
+    out.nominal = cmd;
+    Twist safe = cmd;
+    const bool moving_mode = mode != Mode::Estop && mode != Mode::Stale && mode != Mode::Idle;
+    if (moving_mode && robot_.safety.enabled) {
+      others_.clear();
+      for (const auto& n : in.neighbours) {
+        if (n.id == id_ || !n.pose) continue;
+        const double age = in.time_s - n.pose->capture_time_s;
+        if (age > robot_.leader_timeout_s) continue;
+        const bool state_fresh = n.state_time_s && in.time_s - *n.state_time_s <= robot_.leader_timeout_s;
+        const Twist motion = state_fresh ? n.applied : Twist{};
+        others_.push_back(integrate_unicycle(n.pose->pose, motion, std::clamp(age, 0.0, robot_.max_prediction_s)));
+      }
+      out.safety = safety_.filter(out.estimate, cmd, others_, in.obstacles, in.time_s);
+      safe = out.safety.twist;
+    }
+    out.wheels = to_wheels(safe, robot_.half_separation_m, robot_.max_wheel_speed_mps);
     remember(in.time_s, out.wheels.applied);
     return out;
   };

@@ -61,14 +61,15 @@ void BM_Simulator(benchmark::State& state) {
   const auto n = static_cast<int>(state.range(0));
   sim::Scenario sc;
   sc.duration_s = 10.0;
-  sc.leader_id = 1;
+  sc.groups.resize(1);
+  sc.groups[0].leader_id = 1;
   std::vector<int> ids;
   for (int i = 1; i <= n; ++i) {
     sc.robots.push_back({i, {-0.3 * (i - 1), 0.0, 0.0}, 1.0, 1.0});
     ids.push_back(i);
   }
-  sc.task = GoalTask{{50.0, 0.0}, 0.1};
-  if (n > 1) sc.formation = formation_preset("column", ids, 0.3, sc.robot.offset_d_m, nullptr);
+  sc.groups[0].task = GoalTask{{50.0, 0.0}, 0.1};
+  if (n > 1) sc.groups[0].formation = formation_preset("column", ids, 0.3, sc.robot.offset_d_m, nullptr);
   sc.camera.noise_xy_m = 0.005;
   sim::RunOptions options;
   options.record = false;

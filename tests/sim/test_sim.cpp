@@ -127,7 +127,7 @@ TEST_CASE("with wheel bias, a goal right behind an obstacle is still reached: no
   sc.robots.resize(1);
   sc.robots[0].left_gain = 1.2;
   sc.robots[0].right_gain = 0.8;
-  sc.task = control::GoalTask{{2.0, 0.0}, 0.1};
+  sc.groups[0].task = control::GoalTask{{2.0, 0.0}, 0.1};
   sc.obstacles = {{{1.2, 0.0}, 0.3}};
   sc.leader_params.avoidance.delta_m = 0.2;
   sc.duration_s = 200.0;
@@ -139,7 +139,7 @@ TEST_CASE("with wheel bias, a goal right behind an obstacle is still reached: no
 TEST_CASE("a goal inside an obstacle stops the leader and is reported") {
   Scenario sc = parse_scenario(kMinimal, "inline.toml");
   sc.robots.resize(1);
-  sc.task = control::GoalTask{{2.0, 0.0}, 0.1};
+  sc.groups[0].task = control::GoalTask{{2.0, 0.0}, 0.1};
   sc.obstacles = {{{2.0, 0.0}, 0.3}};
   const Result r = Simulator(sc).run();
   CHECK(r.metrics.leader_unreachable);

@@ -40,6 +40,25 @@ struct Scoring {
   double linger_after_goal_s = 5.0;  // keep simulating this long after the goal is reached
 };
 
+/// One formation with its own leader and task (several groups can share the floor).
+struct Group {
+  int leader_id = 0;
+  control::LeaderTask task;
+  std::optional<control::Formation> formation;
+  std::string formation_name;  // preset name or "custom"
+  /// The group's robot ids, leader first.
+  std::vector<int> members() const;
+};
+
+/// A change during the run: a group's new formation and/or new goal from at_s on.
+struct Event {
+  double at_s = 0.0;
+  std::size_t group = 0;
+  std::optional<control::Formation> formation;
+  std::string formation_name;
+  std::optional<control::LeaderTask> task;
+};
+
 struct Scenario {
   std::string name;
   std::string file;
@@ -53,10 +72,8 @@ struct Scenario {
   control::LeaderParams leader_params;
   control::FormationGains formation_gains;
   std::vector<RobotSetup> robots;
-  int leader_id = 0;
-  control::LeaderTask task;
-  std::optional<control::Formation> formation;
-  std::string formation_name;  // preset name or "custom"
+  std::vector<Group> groups;  // at least one; groups[0] comes from [leader] and [formation]
+  std::vector<Event> events;  // sorted by at_s
   std::vector<control::Circle> obstacles;
 
   const RobotSetup* robot_by_id(int id) const;

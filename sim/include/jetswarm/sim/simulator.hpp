@@ -22,12 +22,14 @@ struct Sample {
     double right_mps = 0.0;
     control::Mode mode = control::Mode::Idle;
   };
-  std::vector<Robot> robots;      // in Scenario::robots order
-  double leader_speed_mps = 0.0;  // the leader's true speed
-  std::optional<control::Reference> reference;
+  std::vector<Robot> robots;                       // in Scenario::robots order
+  std::vector<double> leader_speed_mps;            // each group's leader's true speed
+  std::optional<control::Reference> reference;     // group 0's leader
   std::optional<control::TrackingError> tracking;  // truth against the reference
   struct Follower {
     int id = 0;
+    std::size_t group = 0;
+    std::vector<int> leaders;
     double error_m = 0.0;  // |P_j - target point| from the leaders' true poses
     Vec2 target;
     std::vector<double> l_m;      // distance of P_j from each leader's axle centre
@@ -35,7 +37,8 @@ struct Sample {
     double psi_rad = 0.0;         // l-psi only: measured and set bearing (world bearing for world frame)
     double psi_set_rad = 0.0;
   };
-  std::vector<Follower> followers;  // in Formation::followers order
+  std::vector<Follower> followers;  // every group's followers, in formation order
+  int deadlocks = 0;                // deadlock recoveries so far, all robots
 };
 
 struct Metrics {
@@ -55,6 +58,7 @@ struct Metrics {
   int collisions = 0;
   int robot_obstacle_collisions = 0;
   int robot_robot_collisions = 0;
+  int deadlock_recoveries = 0;
   bool leader_unreachable = false;
   double simulated_s = 0.0;
   struct PerFollower {

@@ -152,6 +152,14 @@ Formation formation_from_shape(int leader_id, std::span<const ShapeSlot> slots, 
 std::optional<Formation> formation_preset(const std::string& name, std::span<const int> ids, double spacing_m,
                                           double d_m, std::string* error);
 
+/// How far the formation's bodies reach beyond the leader's axle centre to its left and right (leader
+/// frame, headings aligned), for the leader's limit cycle to go around obstacles with the whole formation.
+struct Footprint {
+  double left_m = 0.0;
+  double right_m = 0.0;
+};
+Footprint formation_footprint(const Formation& f, double d_m, double body_radius_m);
+
 /// The names formation_preset accepts.
 std::span<const char* const> preset_names();
 

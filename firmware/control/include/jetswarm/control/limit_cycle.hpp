@@ -21,6 +21,11 @@ struct LimitCycleParams {
   double entry_margin_m = 0.05;        // covers v / w_max + v * latency so the turn starts in time
   double lookahead_m = 2.0;            // obstacles farther than this along the path are ignored
   double min_goal_clearance_m = 0.02;  // a goal inside an orbit shrinks r_v to leave it this far outside
+  // The formation's extent beyond the leader on each side (set from the formation's shape), added to
+  // r_v on the side that faces the obstacle so that the formation goes around as a whole.
+  bool use_formation_footprint = true;
+  double footprint_left_m = 0.0;
+  double footprint_right_m = 0.0;
 };
 
 /// Obstacles whose free gap is below min_gap_m become their enclosing circle, repeated until
@@ -58,6 +63,8 @@ class LimitCycleAvoider {
 
  private:
   AvoidanceOutput straight(const Pose2& robot, const Vec2& target) const;
+  /// r_v for a cluster when circled in `direction` (-1: obstacle on the left, counter-clockwise).
+  double orbit_radius(const Circle& cluster, int direction) const;
   AvoidanceOutput follow(const Pose2& robot, const Vec2& target);
 
   LimitCycleParams params_;

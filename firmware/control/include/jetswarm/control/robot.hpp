@@ -6,9 +6,11 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <vector>
 
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/control/leader.hpp"
+#include "jetswarm/control/safety.hpp"
 #include "jetswarm/control/wheels.hpp"
 
 namespace jetswarm::control {
@@ -20,6 +22,7 @@ struct RobotParams {
   double pose_timeout_s = 0.4;    // own pose older than this: stop (DESIGN 4)
   double leader_timeout_s = 0.4;  // a leader's pose or state older than this: stop
   double max_prediction_s = 0.2;  // predict through gaps up to this
+  SafetyParams safety;            // the filter every command passes last
 };
 
 enum class Mode : std::uint8_t {
@@ -65,6 +68,8 @@ struct RobotOutput {
   Pose2 estimate;                    // own pose predicted to time_s
   std::optional<Vec2> target_point;  // follower: where its offset point should be
   LeaderController::Output leader;   // leader details (reference, errors, avoidance)
+  SafetyFilter::Output safety;       // what the safety filter did
+  Twist nominal;                     // the law's command before the filter
 };
 
 class RobotController {
@@ -89,6 +94,8 @@ class RobotController {
   FormationGains gains_;
   bool is_leader_ = true;
   std::optional<FollowerController> follower_;
+  SafetyFilter safety_;
+  std::vector<Pose2> others_;  // scratch: neighbours' predicted poses (capacity kept between steps)
   std::optional<double> last_step_s_;
   // Applied twists of the last steps, for predicting the pose through the camera latency.
   struct Applied {

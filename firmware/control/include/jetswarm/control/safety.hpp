@@ -1,0 +1,74 @@
+// The last stage of every robot's command: a minimally invasive safety filter (safety barrier
+// certificates on the robot's offset point; Wang, Ames, Egerstedt 2017; DESIGN 3.5), with
+// deadlock detection and recovery.
+#pragma once
+
+#include <optional>
+#include <span>
+
+#include "jetswarm/control/limit_cycle.hpp"
+
+namespace jetswarm::control {
+
+/// An axis-aligned arena the robots must stay inside.
+struct Arena {
+  Vec2 min_m;
+  Vec2 max_m;
+};
+
+struct SafetyParams {
+  bool enabled = true;
+  double safety_distance_m = 0.16;  // D_s: smallest allowed distance between two axle centres
+  double body_radius_m = 0.07;      // kept from obstacle bodies and the arena's walls
+  double obstacle_margin_m = 0.02;  // extra clearance from obstacle bodies
+  // gamma in dh/dt >= -gamma h (1/s). A linear class-K function: DESIGN 3.5 suggests h^3, which at
+  // these distances (h ~ 1e-3 m^2) lets robots approach so slowly that they hover far outside D_s.
+  double barrier_gain = 4.0;
+  double range_m = 1.0;  // neighbours and obstacles farther than this are ignored
+  // The barrier acts on the point projection_d_m ahead of each axle centre (the unicycle's velocity
+  // there is any 2-D vector). Small keeps tight formations feasible (the point separation must be
+  // D_s + 2 d); large turns less sharply.
+  double projection_d_m = 0.01;
+  std::optional<Arena> arena;
+  // Deadlock: the filter holds the robot (|u| < stall_ratio |u_nominal|) while the nominal command
+  // asks to move, for longer than stall_time_s: steer the nominal command sideways for recover_time_s.
+  double stall_ratio = 0.2;
+  double stall_min_speed_mps = 0.01;
+  double stall_time_s = 2.0;
+  double recover_time_s = 2.0;
+};
+
+class SafetyFilter {
+ public:
+  explicit SafetyFilter(SafetyParams params = {}) : params_(params) {}
+
+  struct Output {
+    Twist twist;
+    bool modified = false;    // the nominal command was changed
+    bool infeasible = false;  // no safe command: stopped
+    bool recovering = false;  // deadlock recovery under way
+    int deadlocks = 0;        // recoveries started so far
+  };
+
+  /// `others` are the other robots' axle-centre poses (predicted to now).
+  Output filter(const Pose2& self, const Twist& nominal, std::span<const Pose2> others,
+                std::span<const Circle> obstacles, double time_s);
+
+  const SafetyParams& params() const { return params_; }
+
+ private:
+  SafetyParams params_;
+  std::optional<double> stalled_since_s_;
+  std::optional<double> recover_until_s_;
+  int deadlocks_ = 0;
+};
+
+/// Minimises |u - u_nominal| subject to a_k . u <= b_k (2-D, few constraints): the nominal point,
+/// the projections on each line and the pairwise vertices, the nearest feasible one. nullopt if none.
+struct HalfPlane {
+  Vec2 a;
+  double b;
+};
+std::optional<Vec2> project_onto_half_planes(const Vec2& nominal, std::span<const HalfPlane> constraints);
+
+}  // namespace jetswarm::control

@@ -1,0 +1,134 @@
+#include "jetswarm/control/safety.hpp"
+
+#include <Eigen/Geometry>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace jetswarm::control {
+
+namespace {
+
+constexpr double kSlack = 1e-9;
+
+bool feasible(const Vec2& u, std::span<const HalfPlane> cs) {
+  for (const auto& c : cs)
+    if (c.a.dot(u) > c.b + kSlack * (1.0 + std::abs(c.b))) return false;
+  return true;
+}
+
+}  // namespace
+
+std::optional<Vec2> project_onto_half_planes(const Vec2& nominal, std::span<const HalfPlane> cs) {
+  if (feasible(nominal, cs)) return nominal;
+  std::optional<Vec2> best;
+  double best_d2 = std::numeric_limits<double>::infinity();
+  auto consider = [&](const Vec2& u) {
+    const double d2 = (u - nominal).squaredNorm();
+    if (d2 < best_d2 && feasible(u, cs)) {
+      best = u;
+      best_d2 = d2;
+    }
+  };
+  for (const auto& c : cs) {
+    const double n2 = c.a.squaredNorm();
+    if (n2 < 1e-18) continue;
+    const double excess = c.a.dot(nominal) - c.b;
+    if (excess > 0.0) consider(nominal - (excess / n2) * c.a);
+  }
+  for (std::size_t i = 0; i < cs.size(); ++i) {
+    for (std::size_t j = i + 1; j < cs.size(); ++j) {
+      const double det = cross(cs[i].a, cs[j].a);
+      if (std::abs(det) < 1e-12) continue;
+      // Solve [a_i; a_j] u = [b_i; b_j].
+      const Vec2 u((cs[i].b * cs[j].a.y() - cs[j].b * cs[i].a.y()) / det,
+                   (cs[i].a.x() * cs[j].b - cs[j].a.x() * cs[i].b) / det);
+      consider(u);
+    }
+  }
+  return best;
+}
+
+SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nominal, std::span<const Pose2> others,
+                                          std::span<const Circle> obstacles, double time_s) {
+  const SafetyParams& p = params_;
+  const double d_m = p.projection_d_m;
+  Output out;
+  out.twist = nominal;
+  out.deadlocks = deadlocks_;
+  if (!p.enabled) return out;
+
+  // Offset point P = p + d e(theta) and its velocity u = T(theta) (v, w): invertible for d > 0.
+  const double c = std::cos(self.heading_rad);
+  const double s = std::sin(self.heading_rad);
+  const Vec2 pt = self.offset_point(d_m);
+  Vec2 u_nom(c * nominal.v_mps - d_m * s * nominal.w_radps, s * nominal.v_mps + d_m * c * nominal.w_radps);
+
+  const bool recovering = recover_until_s_ && time_s < *recover_until_s_;
+  if (recovering) {
+    // Deadlock recovery: turn the nominal request 60 degrees to the right (every robot the same way,
+    // so two robots facing each other pass on their right).
+    u_nom = Eigen::Rotation2Dd(-kPi / 3.0) * u_nom;
+  } else {
+    recover_until_s_.reset();
+  }
+
+  std::vector<HalfPlane> cs;
+  // Robots: |P_i - P_j| >= D_s + 2d keeps the axle centres D_s apart; each robot takes half (DESIGN 3.5).
+  const double ds = p.safety_distance_m + 2.0 * d_m;
+  for (const auto& o : others) {
+    const Vec2 diff = pt - o.offset_point(d_m);
+    if (diff.norm() > p.range_m + ds) continue;
+    const double h = diff.squaredNorm() - ds * ds;
+    cs.push_back({-2.0 * diff, 0.5 * p.barrier_gain * h});
+  }
+  // Obstacles: |P - c| >= R + body + d + margin keeps the body out; the robot takes it all.
+  for (const auto& ob : obstacles) {
+    const Vec2 diff = pt - ob.center;
+    const double r = ob.radius_m + p.body_radius_m + d_m + p.obstacle_margin_m;
+    if (diff.norm() > p.range_m + r) continue;
+    const double h = diff.squaredNorm() - r * r;
+    cs.push_back({-2.0 * diff, p.barrier_gain * h});
+  }
+  // Arena walls: linear barriers on P's distance to each wall.
+  if (p.arena) {
+    const double inset = p.body_radius_m + d_m;
+    const double k = 2.0;  // 1/s: the approach speed allowed per metre from the wall
+    cs.push_back({{-1.0, 0.0}, k * (pt.x() - p.arena->min_m.x() - inset)});
+    cs.push_back({{1.0, 0.0}, k * (p.arena->max_m.x() - inset - pt.x())});
+    cs.push_back({{0.0, -1.0}, k * (pt.y() - p.arena->min_m.y() - inset)});
+    cs.push_back({{0.0, 1.0}, k * (p.arena->max_m.y() - inset - pt.y())});
+  }
+
+  const auto u = project_onto_half_planes(u_nom, cs);
+  if (!u) {
+    out.twist = {};
+    out.infeasible = true;
+    out.modified = true;
+    return out;
+  }
+  if (!recovering && (*u - u_nom).squaredNorm() < 1e-18) return out;  // already safe: untouched
+
+  out.modified = true;
+  out.recovering = recovering;
+  out.twist = {c * u->x() + s * u->y(), (-s * u->x() + c * u->y()) / d_m};
+
+  // Deadlock: held back by the filter while asked to move.
+  const double nominal_speed = u_nom.norm();
+  const bool stalled =
+      !recovering && nominal_speed > p.stall_min_speed_mps && u->norm() < p.stall_ratio * nominal_speed;
+  if (!stalled) {
+    stalled_since_s_.reset();
+  } else if (!stalled_since_s_) {
+    stalled_since_s_ = time_s;
+  } else if (time_s - *stalled_since_s_ > p.stall_time_s) {
+    stalled_since_s_.reset();
+    recover_until_s_ = time_s + p.recover_time_s;
+    ++deadlocks_;
+  }
+  out.deadlocks = deadlocks_;
+  return out;
+}
+
+}  // namespace jetswarm::control
