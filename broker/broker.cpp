@@ -57,8 +57,8 @@ struct Broker::Impl {
   Clock::time_point last_stats = started;
   std::uint64_t dropped_latched = 0;
 
-  void on_frontend();
-  void on_backend();
+  bool on_frontend();  // false when nothing was waiting
+  bool on_backend();
   void on_zap();
   void on_monitor(PeerCounter& peers);
   void publish_stats(Clock::time_point now);
@@ -87,9 +87,9 @@ void Broker::Impl::send_latched(const std::string& topic, const bus::Buffer& pay
   backend.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait);
 }
 
-void Broker::Impl::on_frontend() {
+bool Broker::Impl::on_frontend() {
   auto frames = recv_multipart(frontend);
-  if (frames.empty()) return;
+  if (frames.empty()) return false;
   const std::string_view topic = frames[0].to_string_view();
   std::size_t bytes = 0;
   for (const auto& f : frames) bytes += f.size();
@@ -121,16 +121,17 @@ void Broker::Impl::on_frontend() {
         i + 1 < frames.size() ? zmq::send_flags::sndmore | zmq::send_flags::dontwait : zmq::send_flags::dontwait;
     backend.send(frames[i], flags);
   }
+  return true;
 }
 
-void Broker::Impl::on_backend() {
+bool Broker::Impl::on_backend() {
   auto frames = recv_multipart(backend);
-  if (frames.empty()) return;
+  if (frames.empty()) return false;
   // Subscription messages: 0x01 + prefix (subscribe) or 0x00 + prefix (unsubscribe). XPUB_VERBOSE
   // passes every subscribe, also repeats, so a re-subscribing robot gets the replay too.
   // They are not forwarded: the frontend subscribes to everything (see create()).
   const auto& sub = frames[0];
-  if (sub.size() < 1 || *static_cast<const std::uint8_t*>(sub.data()) != 1) return;
+  if (sub.size() < 1 || *static_cast<const std::uint8_t*>(sub.data()) != 1) return true;
   const std::string_view prefix = sub.to_string_view().substr(1);
   std::size_t replayed = 0;
   for (const auto& [topic, payload] : latched) {
@@ -140,6 +141,7 @@ void Broker::Impl::on_backend() {
     }
   }
   spdlog::debug("subscription '{}': replayed {} latched message(s)", prefix, replayed);
+  return true;
 }
 
 void Broker::Impl::on_zap() {
@@ -331,10 +333,12 @@ void Broker::run(const std::atomic<bool>& stop) {
     }
     // Bounded batches so the subscription side and the stats timer are never starved by a flood.
     if (items[1].revents & ZMQ_POLLIN) {
-      for (int i = 0; i < 1000 && (m.backend.get(zmq::sockopt::events) & ZMQ_POLLIN); ++i) m.on_backend();
+      for (int i = 0; i < 1000 && m.on_backend(); ++i) {
+      }
     }
     if (items[0].revents & ZMQ_POLLIN) {
-      for (int i = 0; i < 1000 && (m.frontend.get(zmq::sockopt::events) & ZMQ_POLLIN); ++i) m.on_frontend();
+      for (int i = 0; i < 1000 && m.on_frontend(); ++i) {
+      }
     }
     if (items[2].revents & ZMQ_POLLIN) m.on_monitor(m.publishers);
     if (items[3].revents & ZMQ_POLLIN) m.on_monitor(m.subscribers);

@@ -59,12 +59,14 @@ void Subscriber::unsubscribe(std::string_view prefix) { socket_.set(zmq::sockopt
 std::string Subscriber::endpoint() const { return endpoint_; }
 
 std::optional<Subscriber::Raw> Subscriber::read_one(bool wait, std::chrono::milliseconds timeout) {
-  if (wait) {
+  Raw raw;
+  // Try first, poll only when nothing is queued: under load that saves a poll per message.
+  if (!socket_.recv(raw.topic, zmq::recv_flags::dontwait)) {
+    if (!wait) return std::nullopt;
     zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
     if (zmq::poll(&item, 1, timeout) == 0) return std::nullopt;
+    if (!socket_.recv(raw.topic, zmq::recv_flags::dontwait)) return std::nullopt;
   }
-  Raw raw;
-  if (!socket_.recv(raw.topic, zmq::recv_flags::dontwait)) return std::nullopt;
   bool bad = false;
   if (!raw.topic.more()) {
     bad = true;

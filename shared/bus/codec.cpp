@@ -148,6 +148,8 @@ E enum_value(int raw, int max, const Field& f) {
 
 template <class Table>
 const Table* verified_root(Bytes payload, std::vector<std::uint64_t>& aligned) {
+  if (payload.size() < 8)  // root offset + vtable offset: nothing shorter can be a table
+    reject(RejectReason::corrupt, Field{""}, "payload of " + std::to_string(payload.size()) + " bytes is truncated");
   const std::uint8_t* data = payload.data();
   // FlatBuffers reads scalars in place; a ZeroMQ frame may sit at any address (small frames live
   // inside zmq_msg_t), so copy to 8-byte aligned storage when needed.
@@ -157,7 +159,7 @@ const Table* verified_root(Bytes payload, std::vector<std::uint64_t>& aligned) {
     data = reinterpret_cast<const std::uint8_t*>(aligned.data());
   }
   flatbuffers::Verifier verifier(data, payload.size(), /*max_depth=*/16, /*max_tables=*/100000);
-  if (payload.size() < 8 || !verifier.VerifyBuffer<Table>(nullptr))
+  if (!verifier.VerifyBuffer<Table>(nullptr))
     reject(RejectReason::corrupt, Field{""},
            "flatbuffers verifier failed (truncated, corrupt or missing required field)");
   const Table* t = flatbuffers::GetRoot<Table>(data);
@@ -166,6 +168,23 @@ const Table* verified_root(Bytes payload, std::vector<std::uint64_t>& aligned) {
     reject(RejectReason::wrong_major_version, Field{"protocol.major_version"},
            std::to_string(major) + ", this reader speaks " + std::to_string(kProtocolMajor));
   return t;
+}
+
+// The verifier checks a vector of structs for bounds but not for the structs' own alignment, so
+// a crafted buffer can place 8-byte fields at 4-byte boundaries: copy each element out instead
+// of reading it in place (found by fuzz_decode).
+template <class S>
+S element(const flatbuffers::Vector<const S*>* v, std::size_t i) {
+  S s;
+  std::memcpy(static_cast<void*>(&s), v->Data() + i * sizeof(S), sizeof(S));
+  return s;
+}
+
+/// The same for a vector of doubles (fuzz_decode found an l_m vector at a 4-byte boundary).
+double element(const flatbuffers::Vector<double>* v, std::size_t i) {
+  double d;
+  std::memcpy(&d, v->Data() + i * sizeof(double), sizeof d);
+  return flatbuffers::EndianScalar(d);
 }
 
 RobotPose robot_pose(const w::RobotPose& p, std::string_view list, std::size_t i) {
@@ -195,7 +214,7 @@ struct Decoder<Poses> {
     m.robots.reserve(n);
     std::set<std::uint16_t> ids;
     for (std::size_t i = 0; i < n; ++i) {
-      m.robots.push_back(robot_pose(*t->robots()->Get(static_cast<flatbuffers::uoffset_t>(i)), "robots", i));
+      m.robots.push_back(robot_pose(element(t->robots(), i), "robots", i));
       if (!ids.insert(m.robots.back().id).second)
         reject(RejectReason::out_of_range, {"id", "robots", i}, "duplicate id " + std::to_string(m.robots.back().id));
     }
@@ -223,9 +242,9 @@ struct Decoder<Obstacles> {
     m.stamp_s = stamp(t->stamp_s(), {"stamp_s"});
     const std::size_t n = count(t->circles(), kMaxListLength, {"circles"});
     for (std::size_t i = 0; i < n; ++i) {
-      const auto* c = t->circles()->Get(static_cast<flatbuffers::uoffset_t>(i));
-      m.circles.push_back({coordinate(c->x_m(), {"x_m", "circles", i}), coordinate(c->y_m(), {"y_m", "circles", i}),
-                           positive(c->radius_m(), kMaxCoordinate_m, {"radius_m", "circles", i})});
+      const auto c = element(t->circles(), i);
+      m.circles.push_back({coordinate(c.x_m(), {"x_m", "circles", i}), coordinate(c.y_m(), {"y_m", "circles", i}),
+                           positive(c.radius_m(), kMaxCoordinate_m, {"radius_m", "circles", i})});
     }
     return m;
   }
@@ -297,8 +316,7 @@ struct Decoder<FormationCmd> {
                std::to_string(nd) + " separations, the law needs " + std::to_string(want));
       for (std::size_t k = 0; k < want; ++k) {
         s.leaders.push_back(f->leaders()->Get(static_cast<flatbuffers::uoffset_t>(k)));
-        s.l_m.push_back(positive(f->l_m()->Get(static_cast<flatbuffers::uoffset_t>(k)), kMaxCoordinate_m,
-                                 {"", "l_m", k, "followers", i}));
+        s.l_m.push_back(positive(element(f->l_m(), k), kMaxCoordinate_m, {"", "l_m", k, "followers", i}));
       }
       s.psi_rad = in_range(f->psi_rad(), -2.0 * kPi, 2.0 * kPi, {"psi_rad", "followers", i});
       s.frame = enum_value<BearingFrame>(static_cast<int>(f->frame()), static_cast<int>(w::BearingFrame_MAX),
@@ -330,9 +348,9 @@ struct Decoder<PathCmd> {
     const std::size_t n = count(t->waypoints(), kMaxListLength, {"waypoints"});
     if (n == 0) reject(RejectReason::out_of_range, {"waypoints"}, "a path needs at least one waypoint");
     for (std::size_t i = 0; i < n; ++i) {
-      const auto* p = t->waypoints()->Get(static_cast<flatbuffers::uoffset_t>(i));
+      const auto p = element(t->waypoints(), i);
       m.waypoints.push_back(
-          {coordinate(p->x_m(), {"x_m", "waypoints", i}), coordinate(p->y_m(), {"y_m", "waypoints", i})});
+          {coordinate(p.x_m(), {"x_m", "waypoints", i}), coordinate(p.y_m(), {"y_m", "waypoints", i})});
     }
     m.speed_mps = positive(t->speed_mps(), kMaxSpeed_mps, {"speed_mps"});
     return m;

@@ -14,3 +14,36 @@ if(TARGET swarm-broker)
     TIMEOUT 60 ENVIRONMENT "PYTHONPATH=${JETSWARM_BUS_PYTHON_DIR}")
   add_dependencies(bus_interop_peer jetswarm_bus_schema)
 endif()
+
+# Fuzzing the decoders: libFuzzer needs clang, while the main build uses g++, so the fuzz binary
+# is compiled by a custom command from the codec's own sources (which need no ZeroMQ or spdlog).
+add_executable(bus_fuzz_seeds fuzz_seeds.cpp)
+target_link_libraries(bus_fuzz_seeds PRIVATE jetswarm::bus)
+jetswarm_target(bus_fuzz_seeds)
+
+find_program(JETSWARM_CLANGXX NAMES clang++ clang++-14)
+set(fuzz_test "test_bus: fuzz the decoders (libFuzzer, 1000000 runs)")
+if(JETSWARM_CLANGXX)
+  set(fuzz_bin ${CMAKE_CURRENT_BINARY_DIR}/fuzz_decode)
+  set(bus_dir ${PROJECT_SOURCE_DIR}/shared/bus)
+  add_custom_command(
+    OUTPUT ${fuzz_bin}
+    COMMAND ${JETSWARM_CLANGXX} -std=c++20 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+            -I${bus_dir}/include -I${PROJECT_SOURCE_DIR}/shared/geometry/include -I${JETSWARM_BUS_GENERATED_DIR}
+            -isystem /usr/include/eigen3
+            ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp -o ${fuzz_bin}
+    DEPENDS fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp ${bus_dir}/include/jetswarm/bus/messages.hpp
+            ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h
+    COMMENT "clang++ -fsanitize=fuzzer fuzz_decode")
+  add_custom_target(bus_fuzz_decode ALL DEPENDS ${fuzz_bin})
+  add_dependencies(bus_fuzz_decode jetswarm_bus_schema)
+  set(corpus ${CMAKE_CURRENT_BINARY_DIR}/fuzz_corpus)
+  # A fresh corpus from the seeds each run, a fixed seed, a bounded number of runs and a time cap.
+  add_test(NAME ${fuzz_test}
+    COMMAND sh -c "rm -rf '${corpus}' && mkdir -p '${corpus}' && '$<TARGET_FILE:bus_fuzz_seeds>' '${corpus}' && \
+'${fuzz_bin}' -runs=1000000 -max_total_time=60 -seed=1 -max_len=4096 -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix='${CMAKE_CURRENT_BINARY_DIR}/fuzz-' '${corpus}'")
+  set_tests_properties(${fuzz_test} PROPERTIES TIMEOUT 150 LABELS "fuzz")
+else()
+  add_test(NAME ${fuzz_test} COMMAND sh -c "echo 'clang++ not found: fuzz test skipped'; exit 77")
+  set_tests_properties(${fuzz_test} PROPERTIES SKIP_RETURN_CODE 77)
+endif()

@@ -1,0 +1,24 @@
+// libFuzzer target for the decoders (built with clang: -fsanitize=fuzzer,address,undefined).
+// Input: one byte choosing the topic, then the payload. Properties: decoding never crashes or
+// reads out of bounds, and whatever decodes re-encodes into something that decodes again.
+#include <cstddef>
+#include <cstdint>
+
+#include "jetswarm/bus/messages.hpp"
+
+namespace {
+constexpr const char* kTopics[] = {"poses",         "pose/1/",  "obstacles", "state/1/",  "wheels/1/",   "cmd/formation",
+                                   "cmd/goal",      "cmd/path", "cmd/params", "cmd/estop", "stats/broker", "cmd/unknown"};
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  if (size < 1) return 0;
+  const char* topic = kTopics[data[0] % (sizeof kTopics / sizeof kTopics[0])];
+  const auto decoded = jetswarm::bus::decode_message(topic, {data + 1, size - 1});
+  if (decoded) {
+    const auto again = jetswarm::bus::decode_message(jetswarm::bus::topic_of(decoded.value()),
+                                                     jetswarm::bus::encode(decoded.value()));
+    if (!again) __builtin_trap();
+  }
+  return 0;
+}
