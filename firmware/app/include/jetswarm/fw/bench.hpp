@@ -1,0 +1,57 @@
+// The bench-test commands of swarm-fw (i2c scan, motor set/stop/sweep, battery). Each returns an exit
+// status and prints for a person; motor commands stop the motors at their end and on SIGINT/SIGTERM.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "jetswarm/fw/motor_hardware.hpp"
+#include "jetswarm/fw/robot_config.hpp"
+
+namespace jetswarm::fw {
+
+/// The options every subcommand shares (set on the top-level command line).
+struct GlobalOptions {
+  std::string config_path;     // robot config (TOML); empty: defaults (adafruit on bus 1)
+  std::string board;           // overrides [board].type
+  std::optional<int> bus;      // overrides [board].bus
+  std::optional<int> address;  // overrides [board].address
+  bool i2c_trace = false;
+  bool dry_run = false;
+  std::string log_level = "warn";
+};
+
+/// Exit statuses.
+constexpr int kExitOk = 0;
+constexpr int kExitFailed = 1;         // hardware or I2C error
+constexpr int kExitUsage = 2;          // bad arguments or config
+constexpr int kExitInterrupted = 130;  // SIGINT / SIGTERM (motors stopped)
+
+/// The config file's [board] with the command-line overrides applied. Throws ConfigError for a bad file
+/// and std::invalid_argument for a bad override.
+BoardConfig resolve_board_config(const GlobalOptions& options);
+
+/// Hardware options for the global options: dry run, and a stdout trace sink for --i2c-trace.
+HardwareOptions hardware_options(const GlobalOptions& options);
+
+struct MotorSetArgs {
+  double left = 0.0;  // duty -1..1, or m/s with mps
+  double right = 0.0;
+  double duration_s = 2.0;
+  bool mps = false;
+};
+
+struct SweepArgs {
+  std::string wheel = "both";  // left, right or both (one after the other)
+  double max_duty = 0.5;
+  int steps = 5;  // per quarter ramp (0 -> max)
+  double step_s = 0.3;
+};
+
+int i2c_scan(const GlobalOptions& options, std::optional<int> bus);
+int motor_set(const GlobalOptions& options, const MotorSetArgs& args);
+int motor_stop(const GlobalOptions& options);
+int motor_sweep(const GlobalOptions& options, const SweepArgs& args);
+int battery(const GlobalOptions& options);
+
+}  // namespace jetswarm::fw
