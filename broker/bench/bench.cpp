@@ -44,10 +44,10 @@ double percentile(std::vector<double>& v, double q) {
   return v[k];
 }
 
-/// Publishes from one PUB socket per robot, spreading each robot's sends evenly over the period;
+/// Publishes from one PUB socket per robot (sharing the subscriber's context: on 2 cores every
+/// extra I/O thread shows in the tail), spreading each robot's sends evenly over the period;
 /// the subscriber decodes every message (as a real client would) and records its latency.
-Figures run(const Options& o, const std::string& pub_endpoint, Subscriber& sub) {
-  zmq::context_t ctx(1);
+Figures run(const Options& o, zmq::context_t& ctx, const std::string& pub_endpoint, Subscriber& sub) {
   std::vector<std::unique_ptr<Publisher>> pubs;
   for (int i = 0; i < o.robots; ++i) pubs.push_back(std::make_unique<Publisher>(ctx, pub_endpoint));
 
@@ -188,7 +188,7 @@ int main(int argc, char** argv) {
     so.receive_hwm = 100000;
     Subscriber sub(ctx, b.value()->backend_endpoint(), so);
     sub.subscribe(kStatePrefix);
-    via_broker = run(o, b.value()->frontend_endpoint(), sub);
+    via_broker = run(o, ctx, b.value()->frontend_endpoint(), sub);
     stop = true;
     broker_thread.join();
   }
@@ -199,7 +199,7 @@ int main(int argc, char** argv) {
     so.receive_hwm = 100000;
     Subscriber sub(ctx, "tcp://127.0.0.1:*", so);
     sub.subscribe(kStatePrefix);
-    direct = run(o, sub.endpoint(), sub);
+    direct = run(o, ctx, sub.endpoint(), sub);
   }
   print("broker", via_broker);
   print("direct", direct);
