@@ -7,8 +7,8 @@
 #include "jetswarm/bus/messages.hpp"
 
 namespace {
-constexpr const char* kTopics[] = {"poses",         "pose/1/",  "obstacles", "state/1/",  "wheels/1/",   "cmd/formation",
-                                   "cmd/goal",      "cmd/path", "cmd/params", "cmd/estop", "stats/broker", "cmd/unknown"};
+constexpr const char* kTopics[] = {"poses",    "pose/1/",  "obstacles",  "state/1/",  "wheels/1/",    "cmd/formation",
+                                   "cmd/goal", "cmd/path", "cmd/params", "cmd/estop", "stats/broker", "cmd/unknown"};
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -16,8 +16,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const char* topic = kTopics[data[0] % (sizeof kTopics / sizeof kTopics[0])];
   const auto decoded = jetswarm::bus::decode_message(topic, {data + 1, size - 1});
   if (decoded) {
-    const auto again = jetswarm::bus::decode_message(jetswarm::bus::topic_of(decoded.value()),
-                                                     jetswarm::bus::encode(decoded.value()));
+    const auto again =
+        jetswarm::bus::decode_message(jetswarm::bus::topic_of(decoded.value()), jetswarm::bus::encode(decoded.value()));
     if (!again) __builtin_trap();
   }
   return 0;
