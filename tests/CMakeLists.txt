@@ -2,6 +2,7 @@
 add_jetswarm_test(test_control
   SOURCES control/test_main.cpp control/test_wheels.cpp control/test_tracking.cpp
           control/test_limit_cycle.cpp control/test_formation.cpp control/test_robot.cpp
+          control/test_safety.cpp
   LIBS jetswarm::control)
 add_jetswarm_test(test_config SOURCES config/test_config.cpp LIBS jetswarm::config)
 

@@ -78,6 +78,9 @@ RobotOutput RobotController::step(const RobotInput& in) {
       others_.clear();
       for (const auto& n : in.neighbours) {
         if (n.id == id_ || !n.pose) continue;
+        // Far robots cannot constrain this step: skip them before the (trigonometric) prediction.
+        const double reach = robot_.safety.range_m + robot_.safety.safety_distance_m + 0.5;
+        if ((n.pose->pose.position() - out.estimate.position()).squaredNorm() > reach * reach) continue;
         const double age = in.time_s - n.pose->capture_time_s;
         if (age > robot_.leader_timeout_s) continue;
         const bool state_fresh = n.state_time_s && in.time_s - *n.state_time_s <= robot_.leader_timeout_s;

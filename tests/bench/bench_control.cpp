@@ -2,6 +2,7 @@
 // Run by scripts/bench; figures go to docs/PERFORMANCE.md.
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <vector>
 
 #include "jetswarm/control/robot.hpp"
@@ -55,6 +56,26 @@ void BM_ControlStep_LeaderLimitCycle(benchmark::State& state) {
   }
 }
 
+// The safety filter alone, with N neighbours in range (placed around the robot, most constraints
+// active), and one obstacle; the nominal command drives into the crowd.
+void BM_SafetyFilter(benchmark::State& state) {
+  const auto n = static_cast<int>(state.range(0));
+  std::vector<Pose2> others;
+  for (int k = 0; k < n; ++k) {
+    const double a = 2.0 * kPi * k / n;
+    const double r = 0.2 + 0.02 * (k % 5);
+    others.push_back({r * std::cos(a) + 0.05, r * std::sin(a), a});
+  }
+  const std::vector<Circle> obstacles{{{0.5, 0.0}, 0.2}};
+  SafetyFilter f;
+  double t = 0.0;
+  for (auto _ : state) {
+    t += 0.02;
+    benchmark::DoNotOptimize(f.filter({0.0, 0.0, 0.0}, {0.2, 0.5}, others, obstacles, t));
+  }
+  state.counters["neighbours"] = n;
+}
+
 // N robots in a column (each follows the one ahead, l-psi) behind a leader going to a goal;
 // 1 kHz physics, 50 Hz control, 60 Hz camera, 10 s simulated per iteration.
 void BM_Simulator(benchmark::State& state) {
@@ -87,6 +108,7 @@ void BM_Simulator(benchmark::State& state) {
 BENCHMARK(BM_ControlStep_FollowerLPsi);
 BENCHMARK(BM_ControlStep_FollowerLL);
 BENCHMARK(BM_ControlStep_LeaderLimitCycle);
+BENCHMARK(BM_SafetyFilter)->Arg(3)->Arg(30);
 BENCHMARK(BM_Simulator)->Arg(3)->Arg(30)->Arg(300)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

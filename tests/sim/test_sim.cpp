@@ -175,3 +175,61 @@ TEST_CASE("bad scenarios are rejected with file, key and problem") {
   CHECK(error_of(std::string(kMinimal).replace(kMinimal.find("\"goal\""), 6, "\"fly\"")).find("leader.task") !=
         std::string::npos);
 }
+
+// Beyond the paper (safety filter, footprint, groups, formation switching): every scenario ends with
+// no collision, robots at least the safety distance apart (less 1 cm), no body in an obstacle, goal reached.
+TEST_CASE("safety scenarios: no collision, safety distance kept, goal reached") {
+  for (const char* name : {"safety_wide_formation.toml", "safety_two_obstacles.toml", "safety_groups_crossing.toml",
+                           "safety_column_to_wedge.toml", "paper_d_swarm_obstacle_safe.toml"}) {
+    CAPTURE(name);
+    const Scenario sc = load_scenario(scenario_path(name));
+    REQUIRE(sc.robot.safety.enabled);
+    const Metrics m = Simulator(sc).run().metrics;
+    CHECK(m.goal_reached);
+    CHECK(m.collisions == 0);
+    CHECK(m.min_robot_separation_m >= sc.robot.safety.safety_distance_m - 0.01);
+    if (!sc.obstacles.empty()) CHECK(m.min_obstacle_clearance_m > 0.0);
+  }
+}
+
+TEST_CASE("the wide formation: the paper's method (no filter, no footprint) drives a follower into the obstacle") {
+  Scenario sc = load_scenario(scenario_path("safety_wide_formation.toml"));
+  sc.robot.safety.enabled = false;
+  sc.leader_params.avoidance.use_formation_footprint = false;
+  const Metrics m = Simulator(sc).run().metrics;
+  CHECK(m.robot_obstacle_collisions > 0);
+  CHECK(m.min_obstacle_clearance_m < 0.0);
+  CHECK(m.min_leader_obstacle_clearance_m > 0.0);  // the leader itself went around
+}
+
+TEST_CASE("the wide formation with the filter but without the footprint: the filter alone keeps it out") {
+  Scenario sc = load_scenario(scenario_path("safety_wide_formation.toml"));
+  sc.leader_params.avoidance.use_formation_footprint = false;
+  const Metrics m = Simulator(sc).run().metrics;
+  CHECK(m.robot_obstacle_collisions == 0);
+  CHECK(m.min_obstacle_clearance_m > 0.0);
+  CHECK(m.goal_reached);
+}
+
+TEST_CASE("the paper's scenarios (a)-(c) run with the safety filter on and still meet their figures") {
+  for (const char* name :
+       {"paper_a_single_tracking.toml", "paper_b_triangle_tracking.toml", "paper_c_leader_obstacle.toml"}) {
+    CAPTURE(name);
+    CHECK(load_scenario(scenario_path(name)).robot.safety.enabled);
+  }
+  // The figures themselves are the paper (a)-(c) test cases above.
+}
+
+TEST_CASE("groups: a preset inside [[groups]] needs its order, and a robot cannot be in two groups") {
+  const std::string robots =
+      "duration_s = 10\n[[robots]]\nid = 1\nstart = [0, 0, 0]\n[[robots]]\nid = 2\nstart = [1, 0, 0]\n"
+      "[[robots]]\nid = 3\nstart = [2, 0, 0]\n";
+  CHECK(error_of(robots +
+                 "[[groups]]\n[groups.leader]\nid = 1\ntask = \"idle\"\n[groups.formation]\npreset = \"column\"\n"
+                 "spacing_m = 0.3\n")
+            .find("needs `order`") != std::string::npos);
+  CHECK(error_of(robots +
+                 "[[groups]]\n[groups.leader]\nid = 1\ntask = \"idle\"\n[groups.formation]\npreset = \"column\"\n"
+                 "spacing_m = 0.3\norder = [1, 2]\n[[groups]]\n[groups.leader]\nid = 2\ntask = \"idle\"\n")
+            .find("robot 2 is in two groups") != std::string::npos);
+}

@@ -1,0 +1,136 @@
+#include <doctest/doctest.h>
+
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include "jetswarm/control/robot.hpp"
+#include "jetswarm/control/safety.hpp"
+
+using namespace jetswarm;
+using namespace jetswarm::control;
+
+TEST_CASE("half-plane projection: feasible nominal is returned unchanged, else the nearest feasible point") {
+  const std::array<HalfPlane, 1> one{HalfPlane{{1.0, 0.0}, 0.5}};  // u_x <= 0.5
+  CHECK(project_onto_half_planes({0.2, 1.0}, one)->x() == 0.2);
+  const auto p = project_onto_half_planes({2.0, 1.0}, one);
+  CHECK(p->x() == doctest::Approx(0.5));
+  CHECK(p->y() == doctest::Approx(1.0));
+  // A corner: u_x <= 0.5 and u_y <= 0.25 -> nearest point to (2, 1) is the vertex.
+  const std::array<HalfPlane, 2> two{HalfPlane{{1.0, 0.0}, 0.5}, HalfPlane{{0.0, 1.0}, 0.25}};
+  const auto v = project_onto_half_planes({2.0, 1.0}, two);
+  CHECK(v->x() == doctest::Approx(0.5));
+  CHECK(v->y() == doctest::Approx(0.25));
+  // Contradictory: u_x <= -1 and -u_x <= -1 (u_x >= 1).
+  const std::array<HalfPlane, 2> none{HalfPlane{{1.0, 0.0}, -1.0}, HalfPlane{{-1.0, 0.0}, -1.0}};
+  CHECK_FALSE(project_onto_half_planes({0.0, 0.0}, none).has_value());
+}
+
+TEST_CASE("a safe command passes the filter untouched") {
+  SafetyFilter f;
+  const std::vector<Pose2> others{{3.0, 3.0, 0.0}};
+  const std::vector<Circle> obstacles{{{-3.0, 0.0}, 0.3}};
+  const Twist nominal{0.2, 0.7};
+  const auto out = f.filter({0.0, 0.0, 0.0}, nominal, others, obstacles, 0.0);
+  CHECK_FALSE(out.modified);
+  CHECK(out.twist.v_mps == nominal.v_mps);
+  CHECK(out.twist.w_radps == nominal.w_radps);
+}
+
+namespace {
+// Two robots driving straight at each other, each filtering its own command.
+double head_on_min_distance(double offset_y, int* deadlocks, double* worst_goal_error) {
+  SafetyParams p;
+  std::array<SafetyFilter, 2> filters{SafetyFilter(p), SafetyFilter(p)};
+  std::array<Pose2, 2> pose{Pose2{0.0, 0.0, 0.0}, Pose2{2.0, offset_y, kPi}};
+  const std::array<Vec2, 2> goal{Vec2{2.0, offset_y}, Vec2{0.0, 0.0}};
+  double min_d = 1e9;
+  for (int k = 0; k < 6000; ++k) {  // 120 s at 50 Hz
+    const double t = 0.02 * k;
+    std::array<Twist, 2> u{};
+    for (int i = 0; i < 2; ++i) {
+      const Vec2 to = goal[static_cast<std::size_t>(i)] - pose[static_cast<std::size_t>(i)].position();
+      const auto g = go_to_goal(pose[static_cast<std::size_t>(i)], std::atan2(to.y(), to.x()), 0.0, to.norm(), 0.2, {});
+      const std::array<Pose2, 1> other{pose[static_cast<std::size_t>(1 - i)]};
+      u[static_cast<std::size_t>(i)] =
+          filters[static_cast<std::size_t>(i)].filter(pose[static_cast<std::size_t>(i)], g.twist, other, {}, t).twist;
+    }
+    for (std::size_t i = 0; i < 2; ++i) pose[i] = integrate_unicycle(pose[i], to_wheels(u[i], 0.06, 0.5).applied, 0.02);
+    min_d = std::min(min_d, (pose[0].position() - pose[1].position()).norm());
+  }
+  *worst_goal_error = std::max((pose[0].position() - goal[0]).norm(), (pose[1].position() - goal[1]).norm());
+  *deadlocks =
+      filters[0].filter(pose[0], {}, {}, {}, 200.0).deadlocks + filters[1].filter(pose[1], {}, {}, {}, 200.0).deadlocks;
+  return min_d;
+}
+}  // namespace
+
+TEST_CASE("two robots swapping places head-on keep the safety distance and both arrive") {
+  int deadlocks = 0;
+  double goal_error = 0.0;
+  const double min_d = head_on_min_distance(0.0, &deadlocks, &goal_error);
+  MESSAGE("deadlock recoveries: " << deadlocks);
+  CHECK(min_d >= SafetyParams{}.safety_distance_m - 0.01);
+  CHECK(goal_error < 0.05);
+}
+
+TEST_CASE("a goal right behind an obstacle, without the limit cycle: the stall is detected and broken") {
+  SafetyFilter f;
+  const std::vector<Circle> obstacles{{{1.0, 0.0}, 0.3}};
+  Pose2 robot{0.0, 0.0, 0.0};
+  const Vec2 goal{2.0, 0.0};
+  double min_gap = 1e9;
+  int deadlocks = 0;
+  for (int k = 0; k < 6000; ++k) {
+    const Vec2 to = goal - robot.position();
+    const auto g = go_to_goal(robot, std::atan2(to.y(), to.x()), 0.0, to.norm(), 0.2, {});
+    const auto out = f.filter(robot, g.twist, {}, obstacles, 0.02 * k);
+    deadlocks = out.deadlocks;
+    robot = integrate_unicycle(robot, to_wheels(out.twist, 0.06, 0.5).applied, 0.02);
+    min_gap = std::min(min_gap, (robot.position() - obstacles[0].center).norm() - 0.3 - SafetyParams{}.body_radius_m);
+  }
+  CHECK(min_gap > 0.0);
+  CHECK(deadlocks >= 1);
+  CHECK((robot.position() - goal).norm() < 0.05);
+}
+
+TEST_CASE("a robot driven straight at an obstacle never touches it") {
+  SafetyFilter f;
+  const std::vector<Circle> obstacles{{{1.0, 0.0}, 0.3}};
+  Pose2 robot{0.0, 0.0, 0.0};
+  double min_gap = 1e9;
+  for (int k = 0; k < 1000; ++k) {
+    const auto out = f.filter(robot, {0.3, 0.0}, {}, obstacles, 0.02 * k);
+    robot = integrate_unicycle(robot, out.twist, 0.02);
+    min_gap = std::min(min_gap, (robot.position() - obstacles[0].center).norm() - 0.3 - SafetyParams{}.body_radius_m);
+  }
+  CHECK(min_gap > 0.0);
+  CHECK(min_gap < 0.05);  // it got close: the filter is not simply stopping far away
+}
+
+TEST_CASE("squeezed between two robots closer than the safety distance: no safe command, stop") {
+  SafetyFilter f;
+  const std::vector<Pose2> others{{0.1, 0.0, kPi}, {-0.1, 0.0, 0.0}};
+  const auto out = f.filter({0.0, 0.0, 0.0}, {0.2, 0.0}, others, {}, 0.0);
+  CHECK(out.infeasible);
+  CHECK(out.twist.v_mps == 0.0);
+  CHECK(out.twist.w_radps == 0.0);
+}
+
+TEST_CASE("the arena's walls hold a robot inside") {
+  SafetyParams p;
+  p.arena = Arena{{0.0, 0.0}, {2.0, 2.0}};
+  SafetyFilter f(p);
+  Pose2 robot{1.0, 1.0, 0.0};
+  for (int k = 0; k < 1000; ++k)
+    robot = integrate_unicycle(robot, f.filter(robot, {0.3, 0.0}, {}, {}, 0.02 * k).twist, 0.02);
+  CHECK(robot.x_m < 2.0 - p.body_radius_m);
+}
+
+TEST_CASE("the leader's orbit grows by the formation's footprint on the obstacle's side") {
+  const std::array<int, 3> ids{1, 2, 3};
+  const Formation f = *formation_preset("abreast", ids, 0.5, 0.05, nullptr);
+  const Footprint fp = formation_footprint(f, 0.05, 0.07);
+  CHECK(fp.left_m == doctest::Approx(0.57));
+  CHECK(fp.right_m == doctest::Approx(0.57));
+}
