@@ -24,7 +24,7 @@ struct Options {
   int robots = 300;
   double rate_hz = 100.0;
   double seconds = 10.0;
-  double warmup_s = 1.0;
+  double warmup_s = 0.5;
 };
 
 struct Figures {
@@ -47,12 +47,14 @@ double percentile(std::vector<double>& v, double q) {
 /// Publishes from one PUB socket per robot (sharing the subscriber's context: on 2 cores every
 /// extra I/O thread shows in the tail), spreading each robot's sends evenly over the period;
 /// the subscriber decodes every message (as a real client would) and records its latency.
-Figures run(const Options& o, zmq::context_t& ctx, const std::string& pub_endpoint, Subscriber& sub) {
-  std::vector<std::unique_ptr<Publisher>> pubs;
+using Publishers = std::vector<std::unique_ptr<Publisher>>;
+
+/// Connects one PUB per robot and waits until each one's messages arrive (ZeroMQ's slow joiner),
+/// so the measured windows hold only steady-state traffic.
+Publishers connect(const Options& o, zmq::context_t& ctx, const std::string& pub_endpoint, Subscriber& sub) {
+  Publishers pubs;
   for (int i = 0; i < o.robots; ++i) pubs.push_back(std::make_unique<Publisher>(ctx, pub_endpoint));
 
-  // Wait until every robot's connection carries messages (ZeroMQ's slow joiner), so the measured
-  // window holds only steady-state traffic.
   std::vector<bool> seen(static_cast<std::size_t>(o.robots), false);
   int seen_count = 0;
   const auto connect_deadline = Clock::now() + 10s;
@@ -73,14 +75,18 @@ Figures run(const Options& o, zmq::context_t& ctx, const std::string& pub_endpoi
   }
   while (sub.receive(50ms)) {
   }  // drain
+  return pubs;
+}
 
-  Figures f;
+/// One measured window of `seconds` after `warmup_s`; latencies are appended to `latencies_us`.
+void measure(const Options& o, double seconds, Publishers& pubs, Subscriber& sub, Figures& f,
+             std::vector<double>& latencies_us) {
   std::atomic<bool> done{false};
   std::atomic<std::uint64_t> expected{0};
   const auto start = Clock::now();
   const auto measure_from =
       start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.warmup_s));
-  const auto end = measure_from + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.seconds));
+  const auto end = measure_from + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
   std::thread sender([&] {
     const double period_s = 1.0 / o.rate_hz;
     const double slot_s = period_s / o.robots;
@@ -109,8 +115,6 @@ Figures run(const Options& o, zmq::context_t& ctx, const std::string& pub_endpoi
     done = true;
   });
 
-  std::vector<double> latencies_us;
-  latencies_us.reserve(static_cast<std::size_t>(o.robots * o.rate_hz * (o.seconds + 1)));
   const double measure_from_s = std::chrono::duration<double>(measure_from.time_since_epoch()).count();
   while (!done || Clock::now() < end + 200ms) {
     auto raw = sub.receive_raw(20ms);
@@ -127,14 +131,16 @@ Figures run(const Options& o, zmq::context_t& ctx, const std::string& pub_endpoi
     latencies_us.push_back((t - stamp) * 1e6);
   }
   sender.join();
-  f.expected = expected;
+  f.expected += expected;
   f.received = latencies_us.size();
-  f.seconds = o.seconds;
+  f.seconds += seconds;
+}
+
+void summarise(Figures& f, std::vector<double>& latencies_us) {
   f.p50_us = percentile(latencies_us, 0.50);
   f.p99_us = percentile(latencies_us, 0.99);
   f.p999_us = percentile(latencies_us, 0.999);
   f.max_us = latencies_us.empty() ? 0.0 : *std::max_element(latencies_us.begin(), latencies_us.end());
-  return f;
 }
 
 void print(const char* name, const Figures& f) {
@@ -150,60 +156,71 @@ void print(const char* name, const Figures& f) {
 
 int main(int argc, char** argv) {
   Options o;
+  int rounds = 5;
   CLI::App app{
       "swarm-broker-bench: latency and throughput of swarm-broker on loopback, beside a direct PUB->SUB link.\n"
       "Each simulated robot has its own PUB socket and publishes state/<id>/ at --rate-hz; one subscriber\n"
-      "receives and decodes them all. Prints p50/p99/max publisher-to-subscriber latency and messages/s."};
+      "receives and decodes them all. The broker and direct runs alternate in --rounds windows so both see\n"
+      "the same background load. Prints p50/p99/max publisher-to-subscriber latency and messages/s."};
   app.add_option("--robots", o.robots, "simulated robots (one PUB socket each)")
       ->capture_default_str()
-      ->check(CLI::Range(1, 4000));
+      ->check(CLI::Range(1, 2000));
   app.add_option("--rate-hz", o.rate_hz, "state messages per robot per second")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  app.add_option("--seconds", o.seconds, "measured duration of each run")
+  app.add_option("--seconds", o.seconds, "measured duration of each of the two setups, in total")
       ->capture_default_str()
       ->check(CLI::Range(0.5, 25.0));
-  app.add_option("--warmup", o.warmup_s, "seconds of load before measuring")
+  app.add_option("--rounds", rounds, "alternating windows per setup")->capture_default_str()->check(CLI::Range(1, 50));
+  app.add_option("--warmup", o.warmup_s, "seconds of load before each window is measured")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 5.0));
   CLI11_PARSE(app, argc, argv);
   jetswarm::setup_logging("swarm-broker-bench", "warn");
 
-  std::printf("%d robots x %.0f Hz = %.0f msg/s offered, %.1f s measured per run after %.1f s warm-up\n", o.robots,
-              o.rate_hz, o.robots * o.rate_hz, o.seconds, o.warmup_s);
-  Figures via_broker;
+  jetswarm::broker::BrokerConfig c;
+  c.frontend = "tcp://127.0.0.1:*";
+  c.backend = "tcp://127.0.0.1:*";
+  auto b = jetswarm::broker::Broker::create(c);
+  if (!b) {
+    std::fprintf(stderr, "swarm-broker-bench: %s\n", b.error().c_str());
+    return 1;
+  }
+  std::atomic<bool> stop{false};
+  std::thread broker_thread([&] { b.value()->run(stop); });
   {
-    jetswarm::broker::BrokerConfig c;
-    c.frontend = "tcp://127.0.0.1:*";
-    c.backend = "tcp://127.0.0.1:*";
-    auto b = jetswarm::broker::Broker::create(c);
-    if (!b) {
-      std::fprintf(stderr, "swarm-broker-bench: %s\n", b.error().c_str());
-      return 1;
-    }
-    std::atomic<bool> stop{false};
-    std::thread broker_thread([&] { b.value()->run(stop); });
+    // Publishers and subscribers share one context: on 2 cores every extra I/O thread shows in the tail.
     zmq::context_t ctx(1);
     SocketOptions so;
     so.receive_hwm = 100000;
-    Subscriber sub(ctx, b.value()->backend_endpoint(), so);
-    sub.subscribe(kStatePrefix);
-    via_broker = run(o, ctx, b.value()->frontend_endpoint(), sub);
-    stop = true;
-    broker_thread.join();
+    Subscriber via_broker_sub(ctx, b.value()->backend_endpoint(), so);
+    via_broker_sub.subscribe(kStatePrefix);
+    SocketOptions bound = SocketOptions::bound();
+    bound.receive_hwm = 100000;
+    Subscriber direct_sub(ctx, "tcp://127.0.0.1:*", bound);
+    direct_sub.subscribe(kStatePrefix);
+    auto via_broker_pubs = connect(o, ctx, b.value()->frontend_endpoint(), via_broker_sub);
+    auto direct_pubs = connect(o, ctx, direct_sub.endpoint(), direct_sub);
+
+    std::printf(
+        "%d robots x %.0f Hz = %.0f msg/s offered; %d alternating rounds of %.1f s per setup, %.1f s warm-up each\n",
+        o.robots, o.rate_hz, o.robots * o.rate_hz, rounds, o.seconds / rounds, o.warmup_s);
+    Figures via_broker;
+    Figures direct;
+    std::vector<double> broker_us;
+    std::vector<double> direct_us;
+    for (int r = 0; r < rounds; ++r) {
+      measure(o, o.seconds / rounds, via_broker_pubs, via_broker_sub, via_broker, broker_us);
+      measure(o, o.seconds / rounds, direct_pubs, direct_sub, direct, direct_us);
+    }
+    summarise(via_broker, broker_us);
+    summarise(direct, direct_us);
+    print("broker", via_broker);
+    print("direct", direct);
+    std::printf("ratio    broker/direct: p50 %.2f  p99 %.2f  max %.2f\n", via_broker.p50_us / direct.p50_us,
+                via_broker.p99_us / direct.p99_us, via_broker.max_us / direct.max_us);
   }
-  Figures direct;
-  {
-    zmq::context_t ctx(1);
-    SocketOptions so = SocketOptions::bound();
-    so.receive_hwm = 100000;
-    Subscriber sub(ctx, "tcp://127.0.0.1:*", so);
-    sub.subscribe(kStatePrefix);
-    direct = run(o, ctx, sub.endpoint(), sub);
-  }
-  print("broker", via_broker);
-  print("direct", direct);
-  std::printf("ratio    broker/direct: p50 %.2f  p99 %.2f  max %.2f\n", via_broker.p50_us / direct.p50_us,
-              via_broker.p99_us / direct.p99_us, via_broker.max_us / direct.max_us);
+  stop = true;
+  broker_thread.join();
   return 0;
 }
