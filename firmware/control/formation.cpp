@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <set>
 
@@ -229,24 +230,56 @@ Formation formation_from_shape(int leader_id, std::span<const ShapeSlot> slots, 
   return f;
 }
 
-Footprint formation_footprint(const Formation& f, double d_m, double body_radius_m) {
+std::map<int, Vec2> formation_shape(const Formation& f, double d_m) {
   // Place every robot at its target with the leader at the origin facing +x.
-  std::map<int, Pose2> placed{{f.leader_id, Pose2{}}};
-  Footprint fp;
+  std::map<int, Vec2> axle{{f.leader_id, Vec2::Zero()}};
   for (const auto& spec : f.followers) {
     std::vector<Pose2> leaders;
     for (int l : spec.leaders()) {
-      const auto it = placed.find(l);
-      if (it == placed.end()) return fp;  // invalid order: validate() reports it
-      leaders.push_back(it->second);
+      const auto it = axle.find(l);
+      if (it == axle.end()) return axle;  // invalid order: validate() reports it
+      leaders.push_back({it->second.x(), it->second.y(), 0.0});
     }
-    const Vec2 target = target_point(spec, leaders);
-    const Vec2 axle = target - Vec2(d_m, 0.0);
-    placed[spec.id] = {axle.x(), axle.y(), 0.0};
-    fp.left_m = std::max(fp.left_m, axle.y() + body_radius_m);
-    fp.right_m = std::max(fp.right_m, -axle.y() + body_radius_m);
+    axle[spec.id] = target_point(spec, leaders) - Vec2(d_m, 0.0);
+  }
+  return axle;
+}
+
+Footprint formation_footprint(const Formation& f, double d_m, double body_radius_m) {
+  Footprint fp;
+  for (const auto& [id, p] : formation_shape(f, d_m)) {
+    if (id == f.leader_id) continue;
+    fp.left_m = std::max(fp.left_m, p.y() + body_radius_m);
+    fp.right_m = std::max(fp.right_m, -p.y() + body_radius_m);
   }
   return fp;
+}
+
+std::optional<FollowerSpec> reattach_spec(const Formation& f, int self, std::span<const LiveRobot> live,
+                                          const Vec2& self_position, double d_m) {
+  // Robots that follow `self`, directly or not, must not become its leader (no cycles).
+  std::set<int> below{self};
+  for (const auto& spec : f.followers)
+    for (int l : spec.leaders())
+      if (below.count(l) != 0U) below.insert(spec.id);
+  const std::map<int, Vec2> shape = formation_shape(f, d_m);
+  const auto self_shape = shape.find(self);
+  if (self_shape == shape.end()) return std::nullopt;
+  const LiveRobot* best = nullptr;
+  double best_d2 = std::numeric_limits<double>::infinity();
+  for (const auto& r : live) {
+    if (below.count(r.id) != 0U || shape.count(r.id) == 0U) continue;
+    const double d2 = (r.position - self_position).squaredNorm();
+    if (d2 < best_d2) {
+      best_d2 = d2;
+      best = &r;
+    }
+  }
+  if (best == nullptr) return std::nullopt;
+  // Set points from the shape: the follower's offset point relative to the new leader's axle centre.
+  const Vec2 rel = self_shape->second + Vec2(d_m, 0.0) - shape.at(best->id);
+  if (rel.norm() < 1e-6) return std::nullopt;
+  return FollowerSpec{self, LPsiSpec{best->id, rel.norm(), std::atan2(rel.y(), rel.x()), BearingFrame::Leader}};
 }
 
 namespace {

@@ -28,8 +28,15 @@ void RobotController::set_leader_task(LeaderTask task, double start_time_s) {
   leader_.set_task(std::move(task), start_time_s);
 }
 
+bool RobotController::fresh(const NeighbourInput& n, double now_s) const {
+  return n.pose && n.state_time_s && now_s - n.pose->capture_time_s <= robot_.leader_timeout_s &&
+         now_s - *n.state_time_s <= robot_.leader_timeout_s;
+}
+
 void RobotController::set_formation(const Formation& formation) {
+  formation_ = formation;
   follower_.reset();
+  reattached_.reset();
   is_leader_ = formation.leader_id == id_;
   if (const FollowerSpec* spec = formation.find(id_)) follower_.emplace(*spec, gains_, robot_.offset_d_m);
   if (is_leader_ && leader_.params().avoidance.use_formation_footprint) {
@@ -102,22 +109,41 @@ RobotOutput RobotController::step(const RobotInput& in) {
   out.estimate = predict_self(*in.self, in.time_s);
 
   if (follower_) {
-    const std::vector<int> ids = follower_->spec().leaders();
     std::array<LeaderState, 2> leaders{};
-    for (std::size_t k = 0; k < ids.size(); ++k) {
-      const auto it = std::find_if(in.neighbours.begin(), in.neighbours.end(),
-                                   [&](const NeighbourInput& n) { return n.id == ids[k]; });
-      if (it == in.neighbours.end() || !it->pose || !it->state_time_s) return finish(Mode::Stale, {});
-      const double pose_age = in.time_s - it->pose->capture_time_s;
-      const double state_age = in.time_s - *it->state_time_s;
-      if (pose_age > robot_.leader_timeout_s || state_age > robot_.leader_timeout_s) return finish(Mode::Stale, {});
-      // Predict the leader through the camera latency with the twist it says it applies.
-      const double horizon = std::clamp(pose_age, 0.0, robot_.max_prediction_s);
-      leaders[k] = {integrate_unicycle(it->pose->pose, it->applied, horizon), it->applied};
+    // Fills `leaders` for a spec; false when any of its leaders' pose or state is missing or stale.
+    auto gather = [&](const FollowerSpec& spec) {
+      const std::vector<int> ids = spec.leaders();
+      for (std::size_t k = 0; k < ids.size(); ++k) {
+        const auto it = std::find_if(in.neighbours.begin(), in.neighbours.end(),
+                                     [&](const NeighbourInput& n) { return n.id == ids[k]; });
+        if (it == in.neighbours.end() || !fresh(*it, in.time_s)) return false;
+        // Predict the leader through the camera latency with the twist it says it applies.
+        const double horizon = std::clamp(in.time_s - it->pose->capture_time_s, 0.0, robot_.max_prediction_s);
+        leaders[k] = {integrate_unicycle(it->pose->pose, it->applied, horizon), it->applied};
+      }
+      return true;
+    };
+    FollowerController* active = &*follower_;
+    if (gather(follower_->spec())) {
+      reattached_.reset();
+    } else {
+      // A leader is lost: re-attach (l-psi) to the nearest live robot of the formation instead of stopping.
+      if (!reattached_ || !gather(reattached_->spec())) {
+        reattached_.reset();
+        std::vector<LiveRobot> live;
+        for (const auto& n : in.neighbours)
+          if (n.id != id_ && fresh(n, in.time_s)) live.push_back({n.id, n.pose->pose.position()});
+        const auto spec = reattach_spec(formation_, id_, live, out.estimate.position(), robot_.offset_d_m);
+        if (!spec) return finish(Mode::Stale, {});
+        reattached_.emplace(*spec, gains_, robot_.offset_d_m);
+        if (!gather(reattached_->spec())) return finish(Mode::Stale, {});
+      }
+      active = &*reattached_;
+      out.reattached_to = reattached_->spec().leaders().front();
     }
-    const auto f = follower_->update(out.estimate, std::span(leaders.data(), ids.size()), dt);
+    const auto f = active->update(out.estimate, std::span(leaders.data(), active->spec().leaders().size()), dt);
     out.target_point = f.target_point;
-    return finish(f.fallback ? Mode::FormationFallback : Mode::Formation, f.twist);
+    return finish(f.fallback || out.reattached_to ? Mode::FormationFallback : Mode::Formation, f.twist);
   }
   if (!is_leader_) return finish(Mode::Idle, {});
 

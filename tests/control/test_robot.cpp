@@ -74,3 +74,61 @@ TEST_CASE("a follower whose leader's state is stale stops") {
   CHECK(out.mode == Mode::Stale);
   CHECK(out.wheels.left_mps == 0.0);
 }
+
+TEST_CASE("a follower whose leader is lost re-attaches to the nearest live robot of its formation") {
+  const std::vector<int> ids{1, 2, 3};
+  const Formation f = *formation_preset("triangle", ids, 0.3, 0.05, nullptr);
+  RobotController c3(3, RobotParams{}, LeaderParams{}, FormationGains{});
+  c3.set_formation(f);
+  // Robot 2 (one of robot 3's two l-l leaders) has gone silent: its state is 2 s old.
+  std::vector<NeighbourInput> n{{1, PoseStamped{{0, 0, 0}, 10.0}, {0.05, 0.0}, 10.0},
+                                {2, PoseStamped{{-0.25, -0.25, 0}, 10.0}, {0.05, 0.0}, 8.0}};
+  RobotInput in;
+  in.time_s = 10.0;
+  in.self = PoseStamped{{-0.3, 0.05, 0}, 10.0};
+  in.neighbours = n;
+  const RobotOutput out = c3.step(in);
+  CHECK(out.mode == Mode::FormationFallback);
+  REQUIRE(out.reattached_to.has_value());
+  CHECK(*out.reattached_to == 1);
+  CHECK(out.wheels.applied.v_mps != 0.0);
+  // Its target is where the triangle puts it relative to robot 1 (the shape), not wherever it stands.
+  const auto shape = formation_shape(f, 0.05);
+  REQUIRE(out.target_point.has_value());
+  CHECK((*out.target_point - (shape.at(3) + Vec2(0.05, 0.0))).norm() < 1e-9);
+
+  // When robot 2 is back, robot 3 returns to its own l-l law.
+  n[1].state_time_s = 10.0;
+  in.time_s = 10.02;
+  CHECK(c3.step(in).mode == Mode::Formation);
+}
+
+TEST_CASE("a follower never re-attaches to a robot that follows it: with no other live robot it stops") {
+  const std::vector<int> ids{1, 2, 3};
+  const Formation f = *formation_preset("triangle", ids, 0.3, 0.05, nullptr);
+  RobotController c2(2, RobotParams{}, LeaderParams{}, FormationGains{});
+  c2.set_formation(f);
+  // The leader (1) is lost; robot 3 is live but follows robot 2.
+  std::vector<NeighbourInput> n{{1, PoseStamped{{0, 0, 0}, 8.0}, {0.05, 0.0}, 8.0},
+                                {3, PoseStamped{{-0.3, 0.05, 0}, 10.0}, {0.05, 0.0}, 10.0}};
+  RobotInput in;
+  in.time_s = 10.0;
+  in.self = PoseStamped{{-0.25, -0.25, 0}, 10.0};
+  in.neighbours = n;
+  const RobotOutput out = c2.step(in);
+  CHECK(out.mode == Mode::Stale);
+  CHECK(out.wheels.left_mps == 0.0);
+  CHECK(out.wheels.right_mps == 0.0);
+}
+
+TEST_CASE("a formation change switches the role without a restart") {
+  const std::vector<int> ids{1, 2, 3};
+  RobotController c(2, RobotParams{}, LeaderParams{}, FormationGains{});
+  c.set_formation(*formation_preset("triangle", ids, 0.3, 0.05, nullptr));
+  CHECK(c.is_follower());
+  CHECK_FALSE(c.is_leader());
+  const std::vector<int> new_ids{2, 1, 3};
+  c.set_formation(*formation_preset("column", new_ids, 0.3, 0.05, nullptr));
+  CHECK(c.is_leader());
+  CHECK_FALSE(c.is_follower());
+}

@@ -2,6 +2,7 @@
 // followers on the offset point P = p + d e(theta) (paper eqs 25-35, re-derived in DESIGN 3.3).
 #pragma once
 
+#include <map>
 #include <optional>
 #include <span>
 #include <string>
@@ -159,6 +160,19 @@ struct Footprint {
   double right_m = 0.0;
 };
 Footprint formation_footprint(const Formation& f, double d_m, double body_radius_m);
+
+/// Every robot's axle centre in the leader's frame with the formation at its set points.
+std::map<int, Vec2> formation_shape(const Formation& f, double d_m);
+
+/// A robot whose pose and state are fresh.
+struct LiveRobot {
+  int id = 0;
+  Vec2 position;
+};
+/// A follower whose leader is lost re-attaches (l-psi) to the nearest live robot of its formation that
+/// does not follow it, directly or not, with set points from the formation's shape. nullopt: none.
+std::optional<FollowerSpec> reattach_spec(const Formation& f, int self, std::span<const LiveRobot> live,
+                                          const Vec2& self_position, double d_m);
 
 /// The names formation_preset accepts.
 std::span<const char* const> preset_names();

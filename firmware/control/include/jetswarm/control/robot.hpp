@@ -67,6 +67,7 @@ struct RobotOutput {
   double pose_age_s = 0.0;
   Pose2 estimate;                    // own pose predicted to time_s
   std::optional<Vec2> target_point;  // follower: where its offset point should be
+  std::optional<int> reattached_to;  // follower: the robot it follows while its own leader is lost
   LeaderController::Output leader;   // leader details (reference, errors, avoidance)
   SafetyFilter::Output safety;       // what the safety filter did
   Twist nominal;                     // the law's command before the filter
@@ -79,8 +80,11 @@ class RobotController {
   int id() const { return id_; }
   /// Leader task (used when this robot is the formation's leader, or when there is no formation).
   void set_leader_task(LeaderTask task, double start_time_s);
-  /// This robot's place in the formation: leader, follower, or not in it (idle).
+  /// This robot's place in the formation: leader, follower, or not in it (idle). A formation change
+  /// switches the role without a restart.
   void set_formation(const Formation& formation);
+  bool is_leader() const { return is_leader_; }
+  bool is_follower() const { return follower_.has_value(); }
 
   RobotOutput step(const RobotInput& in);
 
@@ -93,7 +97,11 @@ class RobotController {
   LeaderController leader_;
   FormationGains gains_;
   bool is_leader_ = true;
+  bool fresh(const NeighbourInput& n, double now_s) const;
+
+  Formation formation_;
   std::optional<FollowerController> follower_;
+  std::optional<FollowerController> reattached_;  // while a leader is lost
   SafetyFilter safety_;
   std::vector<Pose2> others_;  // scratch: neighbours' predicted poses (capacity kept between steps)
   std::optional<double> last_step_s_;
