@@ -116,7 +116,7 @@ void measure(const Options& o, double seconds, Publishers& pubs, Subscriber& sub
   });
 
   const double measure_from_s = std::chrono::duration<double>(measure_from.time_since_epoch()).count();
-  while (!done || Clock::now() < end + 200ms) {
+  while (!done || Clock::now() < end + 1s) {  // 1 s for stragglers: late is measured, not lost
     auto raw = sub.receive_raw(20ms);
     if (!raw) {
       if (done) break;
