@@ -3,6 +3,7 @@ add_library(jetswarm_fw_cli STATIC
   robot_config.cpp
   motor_hardware.cpp
   stop_signal.cpp
+  sd_notify.cpp
   bench.cpp
   cli.cpp)
 add_library(jetswarm::fw_cli ALIAS jetswarm_fw_cli)
@@ -11,7 +12,14 @@ target_link_libraries(jetswarm_fw_cli PUBLIC jetswarm::drivers jetswarm::config 
 target_compile_definitions(jetswarm_fw_cli PRIVATE JETSWARM_VERSION="${PROJECT_VERSION}")
 jetswarm_target(jetswarm_fw_cli)
 
+# The control loop: RobotApp (bus messages -> control::RobotController -> state) and `swarm-fw run`.
+add_library(jetswarm_fw_app STATIC robot_app.cpp run.cpp)
+add_library(jetswarm::fw_app ALIAS jetswarm_fw_app)
+target_include_directories(jetswarm_fw_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(jetswarm_fw_app PUBLIC jetswarm::fw_cli jetswarm::control jetswarm::bus)
+jetswarm_target(jetswarm_fw_app)
+
 add_executable(swarm-fw main.cpp)
-target_link_libraries(swarm-fw PRIVATE jetswarm::fw_cli)
+target_link_libraries(swarm-fw PRIVATE jetswarm::fw_cli jetswarm::fw_app)
 jetswarm_target(swarm-fw)
 install(TARGETS swarm-fw RUNTIME DESTINATION bin)

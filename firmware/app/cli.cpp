@@ -37,6 +37,9 @@ std::string version_string() {
 
 void add_global_options(CLI::App& app, CliContext& ctx) {
   app.fallthrough();  // inherited by subcommands: `swarm-fw motor stop --dry-run` works too
+  app.footer(
+      "Global options (--config, --board, --bus, --address, --dry-run, --i2c-trace) go before or after the "
+      "subcommand; swarm-fw --help lists them. Bench test walk-through: docs/HARDWARE.md.");
   app.set_version_flag("--version", version_string(), "print the version and the target architecture");
   auto& g = ctx.global;
   app.add_option("-c,--config", g.config_path, "robot config (TOML; its [board] table), e.g. /etc/jetswarm/robot.toml")

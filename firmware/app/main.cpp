@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include "jetswarm/fw/cli.hpp"
+#include "jetswarm/fw/run.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -19,6 +20,7 @@ int main(int argc, char** argv) {
   jetswarm::fw::add_i2c_command(app, context);
   jetswarm::fw::add_motor_command(app, context);
   jetswarm::fw::add_battery_command(app, context);
+  jetswarm::fw::add_run_command(app, context);
   CLI11_PARSE(app, argc, argv);
   return jetswarm::fw::run_action(context);
 }

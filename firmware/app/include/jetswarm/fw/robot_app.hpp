@@ -1,0 +1,111 @@
+// The firmware's control core between the bus and the wheels: it keeps the newest poses, states,
+// obstacles and commands, and at each step runs control::RobotController (the same code as swarm-sim)
+// and builds the state message. No sockets, no clock, no I2C: the run loop passes time and messages in.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "jetswarm/bus/messages.hpp"
+#include "jetswarm/control/robot.hpp"
+
+namespace jetswarm::fw {
+
+/// Maps the camera PC's capture timestamps into this robot's monotonic clock.
+/// `shared`: the same clock (one host: swarm-sim world, tests). `estimate`: offset = the smallest
+/// (arrival - capture) over a sliding window, which absorbs the smallest network latency (a few ms).
+class ClockSync {
+ public:
+  enum class Mode { shared, estimate };
+  explicit ClockSync(Mode mode = Mode::shared, double window_s = 10.0) : mode_(mode), window_s_(window_s) {}
+  /// Records one capture stamp that arrived at local time now_s.
+  void observe(double capture_remote_s, double now_s);
+  double to_local(double remote_s) const;
+  std::optional<double> offset_s() const;
+  Mode mode() const { return mode_; }
+
+ private:
+  Mode mode_;
+  double window_s_;
+  std::deque<std::pair<double, double>> samples_;  // (arrival, arrival - capture)
+};
+
+struct RobotAppConfig {
+  int id = 1;
+  control::RobotParams robot;
+  control::LeaderParams leader;
+  control::FormationGains gains;
+  ClockSync::Mode clock = ClockSync::Mode::shared;
+  double state_min_rate_hz = 10.0;  // publish at least this often, and whenever something changes
+  double pose_gate_sigma_m = 0.01;  // own-pose jumps beyond v_max dt + 3 sigma are rejected (twice)
+  std::string firmware_version;
+};
+
+/// Why a command was refused (kept in the state's last_error).
+class RobotApp {
+ public:
+  explicit RobotApp(RobotAppConfig config);
+
+  /// Takes in one decoded message that arrived at local time now_s.
+  void on_message(const bus::Message& message, double now_s);
+
+  struct Step {
+    control::RobotOutput output;
+    bus::RobotState state;
+    bool publish_state = false;  // changed, or the minimum rate is due
+  };
+  /// One control step at local time now_s.
+  Step step(double now_s);
+
+  /// Loop health, reported in the state message.
+  void record_cycle(double period_s, bool overrun);
+  /// A fault the loop wants operators to see (I2C error, ...).
+  void set_error(std::string error) { last_error_ = std::move(error); }
+  void set_battery(std::optional<double> volts) { battery_v_ = volts; }
+
+  bool estop() const { return estop_; }
+  int id() const { return config_.id; }
+  const control::RobotController& controller() const { return controller_; }
+  std::uint64_t rejected_pose_jumps() const { return rejected_jumps_; }
+
+ private:
+  void apply_formation(const bus::FormationCmd& cmd);
+  void apply_params(const bus::ParamsCmd& cmd, double now_s);
+
+  RobotAppConfig config_;
+  control::RobotController controller_;
+  ClockSync clock_;
+  std::map<int, control::NeighbourInput> neighbours_;
+  std::vector<control::NeighbourInput> neighbour_list_;
+  std::vector<control::Circle> obstacles_;
+  std::optional<control::PoseStamped> self_;
+  int jump_rejections_in_row_ = 0;
+  std::uint64_t rejected_jumps_ = 0;
+  bool estop_ = true;  // until an operator resumes: robots never drive off at power-on
+  bus::CommandSeqs echoed_;
+  std::string last_error_;
+  std::optional<double> battery_v_;
+  std::vector<int> seen_ids_;
+  std::optional<double> last_publish_s_;
+  std::optional<bus::RobotState> last_state_;
+  double period_sum_s_ = 0.0;
+  std::uint64_t periods_ = 0;
+  double period_max_s_ = 0.0;
+  std::uint64_t overruns_ = 0;
+};
+
+/// The control library's formation for a command (a preset over `members`, leader first, or the
+/// explicit followers). An error message instead when it does not apply.
+struct FormationOrError {
+  std::optional<control::Formation> formation;
+  std::string error;
+};
+FormationOrError to_formation(const bus::FormationCmd& cmd, const std::vector<int>& members, double d_m);
+
+bus::Mode to_bus(control::Mode m);
+
+}  // namespace jetswarm::fw

@@ -1,0 +1,35 @@
+// `swarm-fw run`: the robot's control loop over the bus (docs/HARDWARE.md, docs/ARCHITECTURE.md).
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "jetswarm/bus/client.hpp"
+#include "jetswarm/fw/cli.hpp"
+#include "jetswarm/fw/robot_app.hpp"
+#include "jetswarm/fw/robot_config.hpp"
+
+namespace jetswarm::fw {
+
+/// Everything `swarm-fw run` reads from the robot's config file.
+struct RunConfig {
+  RobotAppConfig app;
+  BoardConfig board;
+  std::string frontend = std::string(bus::kDefaultFrontend);  // the broker's XSUB (we publish there)
+  std::string backend = std::string(bus::kDefaultBackend);    // the broker's XPUB (we subscribe there)
+  std::string wheels_endpoint;  // sim board: where wheels/<id>/ go (default: the frontend)
+  std::optional<bus::CurveClientKeys> curve;
+  double control_rate_hz = 50.0;
+  double watchdog_s = 0.2;  // the wheels stop when the loop has not run for this long
+};
+
+/// Reads a robot config (firmware/app/robot.example.toml). Throws ConfigError naming file, line and key.
+RunConfig load_run_config(const std::string& path);
+
+/// The loop: subscribe, step at control_rate_hz and at every new pose, drive the wheels, publish the state,
+/// until SIGINT/SIGTERM (or `max_duration_s`). Every way out stops the motors. Returns an exit status.
+int run_robot(const RunConfig& config, const GlobalOptions& global, std::optional<double> max_duration_s = {});
+
+void add_run_command(CLI::App& app, CliContext& context);
+
+}  // namespace jetswarm::fw

@@ -1,0 +1,245 @@
+#include "jetswarm/fw/robot_app.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <spdlog/spdlog.h>
+
+namespace jetswarm::fw {
+
+void ClockSync::observe(double capture_remote_s, double now_s) {
+  if (mode_ == Mode::shared) return;
+  const double offset = now_s - capture_remote_s;
+  // Monotonic deque of minima over the window: O(1) amortised.
+  while (!samples_.empty() && samples_.back().second >= offset) samples_.pop_back();
+  samples_.emplace_back(now_s, offset);
+  while (samples_.size() > 1 && samples_.front().first < now_s - window_s_) samples_.pop_front();
+}
+
+std::optional<double> ClockSync::offset_s() const {
+  if (mode_ == Mode::shared) return 0.0;
+  if (samples_.empty()) return std::nullopt;
+  return samples_.front().second;
+}
+
+double ClockSync::to_local(double remote_s) const { return remote_s + offset_s().value_or(0.0); }
+
+bus::Mode to_bus(control::Mode m) {
+  switch (m) {
+    case control::Mode::Idle: return bus::Mode::idle;
+    case control::Mode::Tracking: return bus::Mode::tracking;
+    case control::Mode::GoingToGoal: return bus::Mode::going_to_goal;
+    case control::Mode::Avoiding: return bus::Mode::avoiding;
+    case control::Mode::GoalReached: return bus::Mode::goal_reached;
+    case control::Mode::Unreachable: return bus::Mode::unreachable;
+    case control::Mode::Formation: return bus::Mode::formation;
+    case control::Mode::FormationFallback: return bus::Mode::formation_fallback;
+    case control::Mode::Stale: return bus::Mode::stale;
+    case control::Mode::Estop: return bus::Mode::estop;
+  }
+  return bus::Mode::idle;
+}
+
+FormationOrError to_formation(const bus::FormationCmd& cmd, const std::vector<int>& members, double d_m) {
+  FormationOrError out;
+  if (!cmd.preset.empty()) {
+    std::vector<int> ids{cmd.leader_id};
+    for (int id : members)
+      if (id != cmd.leader_id) ids.push_back(id);
+    out.formation = control::formation_preset(cmd.preset, ids, cmd.spacing_m, d_m, &out.error);
+    return out;
+  }
+  control::Formation f;
+  f.leader_id = cmd.leader_id;
+  for (const auto& s : cmd.followers) {
+    control::FollowerSpec spec;
+    spec.id = s.id;
+    if (s.law == bus::FormationLaw::l_psi) {
+      if (s.leaders.size() != 1 || s.l_m.size() != 1) {
+        out.error = "follower " + std::to_string(s.id) + ": l-psi needs one leader and one l";
+        return out;
+      }
+      spec.law = control::LPsiSpec{s.leaders[0], s.l_m[0], wrap_angle(s.psi_rad),
+                                   s.frame == bus::BearingFrame::world ? control::BearingFrame::World
+                                                                       : control::BearingFrame::Leader};
+    } else {
+      if (s.leaders.size() != 2 || s.l_m.size() != 2) {
+        out.error = "follower " + std::to_string(s.id) + ": l-l needs two leaders and two l";
+        return out;
+      }
+      spec.law = control::LLSpec{s.leaders[0], s.leaders[1], s.l_m[0], s.l_m[1], s.side >= 0 ? 1 : -1};
+    }
+    f.followers.push_back(spec);
+  }
+  out.formation = f;
+  return out;
+}
+
+RobotApp::RobotApp(RobotAppConfig config)
+    : config_(std::move(config)),
+      controller_(config_.id, config_.robot, config_.leader, config_.gains),
+      clock_(config_.clock) {
+  controller_.set_formation(control::Formation{-1, {}});  // no role until the operator sets a formation
+}
+
+void RobotApp::on_message(const bus::Message& message, double now_s) {
+  if (const auto* p = std::get_if<bus::Poses>(&message)) {
+    clock_.observe(p->capture_time_s, now_s);
+    const double capture = clock_.to_local(p->capture_time_s);
+    for (const auto& r : p->robots) {
+      if (std::find(seen_ids_.begin(), seen_ids_.end(), r.id) == seen_ids_.end()) {
+        seen_ids_.push_back(r.id);
+        std::sort(seen_ids_.begin(), seen_ids_.end());
+      }
+      if (r.lost) continue;  // flagged lost: keep the last pose and let it age
+      const control::PoseStamped stamped{{r.x_m, r.y_m, r.heading_rad}, capture};
+      if (r.id == config_.id) {
+        // Gate jumps larger than v_max dt + 3 sigma (DESIGN 4); a jump seen three times in a row is real.
+        if (self_) {
+          const double dt = std::max(capture - self_->capture_time_s, 0.0);
+          const double allowed = config_.robot.max_wheel_speed_mps * dt + 3.0 * config_.pose_gate_sigma_m;
+          if ((stamped.pose.position() - self_->pose.position()).norm() > allowed && jump_rejections_in_row_ < 2) {
+            ++jump_rejections_in_row_;
+            ++rejected_jumps_;
+            continue;
+          }
+        }
+        jump_rejections_in_row_ = 0;
+        self_ = stamped;
+      }
+      auto& n = neighbours_[r.id];
+      n.id = r.id;
+      n.pose = stamped;
+    }
+  } else if (const auto* s = std::get_if<bus::RobotState>(&message)) {
+    if (s->id == config_.id) return;
+    auto& n = neighbours_[s->id];
+    n.id = s->id;
+    n.applied = {s->v_mps, s->w_radps};
+    n.state_time_s = now_s;  // the sender's clock is not ours: freshness is judged on arrival
+  } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
+    obstacles_.clear();
+    for (const auto& c : o->circles) obstacles_.push_back({{c.x_m, c.y_m}, c.radius_m});
+  } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
+    apply_formation(*f);
+  } else if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
+    controller_.set_leader_task(control::GoalTask{{g->x_m, g->y_m}, g->speed_mps}, now_s);
+    echoed_.goal = g->seq;
+  } else if (const auto* path = std::get_if<bus::PathCmd>(&message)) {
+    std::vector<Vec2> wps;
+    if (self_) wps.push_back(self_->pose.position());  // start from where the robot is
+    for (const auto& w : path->waypoints) wps.emplace_back(w.x_m, w.y_m);
+    if (wps.size() >= 2) controller_.set_leader_task(control::PolylineReference(std::move(wps), path->speed_mps), now_s);
+    echoed_.path = path->seq;
+  } else if (const auto* params = std::get_if<bus::ParamsCmd>(&message)) {
+    apply_params(*params, now_s);
+  } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
+    // Latched: only an explicit resume (engaged = false) clears it.
+    if (e->engaged != estop_) spdlog::warn("e-stop {}", e->engaged ? "ENGAGED" : "released (resume)");
+    estop_ = e->engaged;
+    echoed_.estop = e->seq;
+  }
+}
+
+void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
+  std::vector<int> members = seen_ids_;
+  if (std::find(members.begin(), members.end(), config_.id) == members.end()) members.push_back(config_.id);
+  std::sort(members.begin(), members.end());
+  FormationOrError f = to_formation(cmd, members, config_.robot.offset_d_m);
+  if (f.formation) {
+    std::vector<int> known = members;
+    for (const auto& s : f.formation->followers)
+      for (int l : s.leaders())
+        if (std::find(known.begin(), known.end(), l) == known.end()) known.push_back(l);
+    known.push_back(f.formation->leader_id);
+    for (const auto& s : f.formation->followers) known.push_back(s.id);
+    f.error = control::validate(*f.formation, known);
+  }
+  if (!f.error.empty()) {
+    last_error_ = "cmd/formation " + std::to_string(cmd.seq) + " refused: " + f.error;
+    spdlog::error("{}", last_error_);
+    return;
+  }
+  controller_.set_formation(*f.formation);
+  echoed_.formation = cmd.seq;
+  spdlog::info("formation {} (seq {}): {}", cmd.preset.empty() ? std::string("custom") : cmd.preset, cmd.seq,
+               controller_.is_leader() ? "leader" : controller_.is_follower() ? "follower" : "not in it");
+}
+
+void RobotApp::apply_params(const bus::ParamsCmd& cmd, double /*now_s*/) {
+  // Gains a user tunes live; the rest stays in the config file.
+  control::FormationGains g = config_.gains;
+  std::string unknown;
+  for (const auto& p : cmd.params) {
+    if (p.key == "k_l_per_s" && p.value > 0) {
+      g.k_l_per_s = p.value;
+    } else if (p.key == "k_psi_per_s" && p.value > 0) {
+      g.k_psi_per_s = p.value;
+    } else if (p.key == "ki_l_per_s2" && p.value >= 0) {
+      g.ki_l_per_s2 = p.value;
+    } else if (p.key == "ki_psi_per_s2" && p.value >= 0) {
+      g.ki_psi_per_s2 = p.value;
+    } else {
+      unknown += (unknown.empty() ? "" : ", ") + p.key;
+    }
+  }
+  if (!unknown.empty()) {
+    last_error_ = "cmd/params " + std::to_string(cmd.seq) + ": unknown key or bad value: " + unknown;
+    spdlog::warn("{}", last_error_);
+  }
+  config_.gains = g;
+  controller_.set_gains(g);
+  echoed_.params = cmd.seq;
+}
+
+void RobotApp::record_cycle(double period_s, bool overrun) {
+  period_sum_s_ += period_s;
+  ++periods_;
+  period_max_s_ = std::max(period_max_s_, period_s);
+  if (overrun) ++overruns_;
+}
+
+RobotApp::Step RobotApp::step(double now_s) {
+  neighbour_list_.clear();
+  for (const auto& [id, n] : neighbours_) neighbour_list_.push_back(n);
+  control::RobotInput in;
+  in.time_s = now_s;
+  in.self = self_;
+  in.neighbours = neighbour_list_;
+  in.obstacles = obstacles_;
+  in.estop = estop_;
+
+  Step out;
+  out.output = controller_.step(in);
+  bus::RobotState& s = out.state;
+  s.id = static_cast<std::uint16_t>(config_.id);
+  s.stamp_s = now_s;
+  s.mode = to_bus(out.output.mode);
+  s.pose = out.output.estimate;
+  s.v_mps = out.output.wheels.applied.v_mps;
+  s.w_radps = out.output.wheels.applied.w_radps;
+  s.left_mps = out.output.wheels.left_mps;
+  s.right_mps = out.output.wheels.right_mps;
+  s.pose_age_s = self_ ? std::clamp(now_s - self_->capture_time_s, 0.0, 1e9) : 1e9;
+  s.battery_v = battery_v_;
+  s.last_error = last_error_;
+  s.firmware_version = config_.firmware_version;
+  s.loop_period_mean_s = periods_ > 0 ? period_sum_s_ / static_cast<double>(periods_) : 0.0;
+  s.loop_period_max_s = period_max_s_;
+  s.loop_overruns = overruns_;
+  s.echoed = echoed_;
+
+  const bool changed = !last_state_ || last_state_->mode != s.mode ||
+                       std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
+                       std::abs(last_state_->w_radps - s.w_radps) > 1e-4 || last_state_->last_error != s.last_error ||
+                       last_state_->echoed.formation != s.echoed.formation ||
+                       last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop;
+  const bool due = !last_publish_s_ || now_s - *last_publish_s_ >= 1.0 / config_.state_min_rate_hz;
+  out.publish_state = changed || due;
+  if (out.publish_state) {
+    last_publish_s_ = now_s;
+    last_state_ = s;
+  }
+  return out;
+}
+
+}  // namespace jetswarm::fw
