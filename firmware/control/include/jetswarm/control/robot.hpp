@@ -84,6 +84,11 @@ class RobotController {
   /// switches the role without a restart.
   void set_formation(const Formation& formation);
   bool is_leader() const { return is_leader_; }
+  /// New formation gains (operator tuning); the follower's law restarts with them.
+  void set_gains(const FormationGains& gains) {
+    gains_ = gains;
+    set_formation(Formation(formation_));
+  }
   bool is_follower() const { return follower_.has_value(); }
 
   RobotOutput step(const RobotInput& in);
