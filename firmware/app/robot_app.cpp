@@ -1,8 +1,8 @@
 #include "jetswarm/fw/robot_app.hpp"
 
+#include <spdlog/spdlog.h>
 #include <algorithm>
 #include <cmath>
-#include <spdlog/spdlog.h>
 
 namespace jetswarm::fw {
 
@@ -58,9 +58,9 @@ FormationOrError to_formation(const bus::FormationCmd& cmd, const std::vector<in
         out.error = "follower " + std::to_string(s.id) + ": l-psi needs one leader and one l";
         return out;
       }
-      spec.law = control::LPsiSpec{s.leaders[0], s.l_m[0], wrap_angle(s.psi_rad),
-                                   s.frame == bus::BearingFrame::world ? control::BearingFrame::World
-                                                                       : control::BearingFrame::Leader};
+      spec.law = control::LPsiSpec{
+          s.leaders[0], s.l_m[0], wrap_angle(s.psi_rad),
+          s.frame == bus::BearingFrame::world ? control::BearingFrame::World : control::BearingFrame::Leader};
     } else {
       if (s.leaders.size() != 2 || s.l_m.size() != 2) {
         out.error = "follower " + std::to_string(s.id) + ": l-l needs two leaders and two l";
@@ -128,7 +128,8 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     std::vector<Vec2> wps;
     if (self_) wps.push_back(self_->pose.position());  // start from where the robot is
     for (const auto& w : path->waypoints) wps.emplace_back(w.x_m, w.y_m);
-    if (wps.size() >= 2) controller_.set_leader_task(control::PolylineReference(std::move(wps), path->speed_mps), now_s);
+    if (wps.size() >= 2)
+      controller_.set_leader_task(control::PolylineReference(std::move(wps), path->speed_mps), now_s);
     echoed_.path = path->seq;
   } else if (const auto* params = std::get_if<bus::ParamsCmd>(&message)) {
     apply_params(*params, now_s);
@@ -162,7 +163,9 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
   controller_.set_formation(*f.formation);
   echoed_.formation = cmd.seq;
   spdlog::info("formation {} (seq {}): {}", cmd.preset.empty() ? std::string("custom") : cmd.preset, cmd.seq,
-               controller_.is_leader() ? "leader" : controller_.is_follower() ? "follower" : "not in it");
+               controller_.is_leader()     ? "leader"
+               : controller_.is_follower() ? "follower"
+                                           : "not in it");
 }
 
 void RobotApp::apply_params(const bus::ParamsCmd& cmd, double /*now_s*/) {
@@ -228,12 +231,12 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.loop_overruns = overruns_;
   s.echoed = echoed_;
 
-  const bool changed = !last_state_ || last_state_->mode != s.mode ||
-                       std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
+  const bool changed = !last_state_ || last_state_->mode != s.mode || std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
                        std::abs(last_state_->w_radps - s.w_radps) > 1e-4 || last_state_->last_error != s.last_error ||
                        last_state_->echoed.formation != s.echoed.formation ||
                        last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop;
-  const bool due = !last_publish_s_ || now_s - *last_publish_s_ >= 1.0 / config_.state_min_rate_hz;
+  // 1 ms of slack: a 50 Hz loop's ticks never quite add up to the period in floating point.
+  const bool due = !last_publish_s_ || now_s - *last_publish_s_ >= 1.0 / config_.state_min_rate_hz - 1e-3;
   out.publish_state = changed || due;
   if (out.publish_state) {
     last_publish_s_ = now_s;

@@ -1,9 +1,6 @@
 #include "jetswarm/fw/run.hpp"
 
-#include <sys/socket.h>
-#include <sys/un.h>
-#include <unistd.h>
-
+#include <spdlog/spdlog.h>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -12,7 +9,6 @@
 #include <cstring>
 #include <exception>
 #include <mutex>
-#include <spdlog/spdlog.h>
 #include <thread>
 
 #include "jetswarm/bus/curve.hpp"
@@ -20,6 +16,7 @@
 #include "jetswarm/config.hpp"
 #include "jetswarm/fw/bench.hpp"
 #include "jetswarm/fw/motor_hardware.hpp"
+#include "jetswarm/fw/sd_notify.hpp"
 #include "jetswarm/fw/stop_signal.hpp"
 
 namespace jetswarm::fw {
@@ -51,22 +48,6 @@ class SimBoard final : public drivers::WheelDrive {
   int id_;
   double max_mps_;
 };
-
-// systemd's sd_notify protocol without libsystemd: one datagram to $NOTIFY_SOCKET.
-void sd_notify(const char* state) {
-  const char* path = std::getenv("NOTIFY_SOCKET");
-  if (path == nullptr || path[0] == '\0') return;
-  const int fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-  if (fd < 0) return;
-  sockaddr_un addr{};
-  addr.sun_family = AF_UNIX;
-  const std::size_t len = std::min(std::strlen(path), sizeof(addr.sun_path) - 1);
-  std::memcpy(addr.sun_path, path, len);
-  if (addr.sun_path[0] == '@') addr.sun_path[0] = '\0';  // abstract namespace
-  const auto addr_len = static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + len);
-  (void)::sendto(fd, state, std::strlen(state), MSG_NOSIGNAL, reinterpret_cast<const sockaddr*>(&addr), addr_len);
-  ::close(fd);
-}
 
 // Serialises every motor call between the loop and the watchdog, and stops on every way out.
 class GuardedDrive {
@@ -172,8 +153,8 @@ RunConfig load_run_config(const std::string& path) {
   auto& p = c.app.robot;
   if (const auto t = root.find_table("control")) {
     t->allow_only({"rate_hz", "state_min_rate_hz", "watchdog_s", "half_separation_m", "max_wheel_speed_mps",
-                   "offset_d_m", "pose_timeout_s", "leader_timeout_s", "max_prediction_s", "k_l_per_s",
-                   "k_psi_per_s", "ki_l_per_s2", "ki_psi_per_s2", "robot_radius_m", "delta_m"});
+                   "offset_d_m", "pose_timeout_s", "leader_timeout_s", "max_prediction_s", "k_l_per_s", "k_psi_per_s",
+                   "ki_l_per_s2", "ki_psi_per_s2", "robot_radius_m", "delta_m"});
     c.control_rate_hz = t->positive("rate_hz", c.control_rate_hz);
     c.app.state_min_rate_hz = t->positive("state_min_rate_hz", c.app.state_min_rate_hz);
     if (c.app.state_min_rate_hz < 10.0) t->fail("state_min_rate_hz", "must be at least 10 (followers need it)");
@@ -245,9 +226,9 @@ int run_robot(const RunConfig& cfg, const GlobalOptions& global, std::optional<d
 
   RobotApp app(app_cfg);
   Watchdog watchdog(guarded, cfg.watchdog_s);
-  spdlog::info("robot {} on {} board: subscribing at {}, publishing at {}; e-stop engaged until resumed",
-               cfg.app.id, board_kind_name(cfg.board.kind), cfg.backend, cfg.frontend);
-  sd_notify("READY=1");
+  spdlog::info("robot {} on {} board: subscribing at {}, publishing at {}; e-stop engaged until resumed", cfg.app.id,
+               board_kind_name(cfg.board.kind), cfg.backend, cfg.frontend);
+  (void)sd_notify("READY=1");
 
   const double period = 1.0 / cfg.control_rate_hz;
   const double start = monotonic_s();
@@ -286,7 +267,7 @@ int run_robot(const RunConfig& cfg, const GlobalOptions& global, std::optional<d
       i2c_failures = 0;
     }
     watchdog.kick();
-    sd_notify("WATCHDOG=1");
+    (void)sd_notify("WATCHDOG=1");
     if (step.publish_state) pub.publish(step.state);
 
     const double cycle = now - last_step;
@@ -295,7 +276,7 @@ int run_robot(const RunConfig& cfg, const GlobalOptions& global, std::optional<d
     app.record_cycle(cycle, overrun);
     if (now >= next) next = std::max(next + period, now);  // never try to catch up a backlog of ticks
   }
-  sd_notify("STOPPING=1");
+  (void)sd_notify("STOPPING=1");
   (void)guarded.stop();
   // Tell the others we are gone: a final state with the wheels at zero.
   RobotApp::Step last = app.step(monotonic_s());

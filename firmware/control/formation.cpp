@@ -295,6 +295,11 @@ std::optional<Formation> formation_preset(const std::string& name, std::span<con
     if (error != nullptr) *error = msg;
     return std::nullopt;
   };
+  if (std::find(kPresets.begin(), kPresets.end(), name) == kPresets.end()) {
+    std::string list;
+    for (const char* p : kPresets) list += (list.empty() ? "" : ", ") + std::string(p);
+    return fail("unknown formation preset '" + name + "' (known: " + list + ")");
+  }
   if (ids.empty()) return fail("a formation needs at least the leader");
   if (!(spacing_m > 0.0)) return fail("spacing must be > 0");
   Formation f;
