@@ -120,11 +120,17 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     obstacles_.clear();
     for (const auto& c : o->circles) obstacles_.push_back({{c.x_m, c.y_m}, c.radius_m});
   } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
-    apply_formation(*f);
+    // Latched commands are replayed (resubscription, broker restart): the same seq again is a no-op.
+    // A lower seq is a new command (a restarted operator tool), so only equality is skipped.
+    if (!have_formation_ || f->seq != echoed_.formation) apply_formation(*f);
   } else if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
+    if (have_task_ && g->seq == echoed_.goal) return;
     controller_.set_leader_task(control::GoalTask{{g->x_m, g->y_m}, g->speed_mps}, now_s);
     echoed_.goal = g->seq;
+    have_task_ = true;
   } else if (const auto* path = std::get_if<bus::PathCmd>(&message)) {
+    if (have_task_ && path->seq == echoed_.path) return;
+    have_task_ = true;
     std::vector<Vec2> wps;
     if (self_) wps.push_back(self_->pose.position());  // start from where the robot is
     for (const auto& w : path->waypoints) wps.emplace_back(w.x_m, w.y_m);
@@ -132,6 +138,8 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
       controller_.set_leader_task(control::PolylineReference(std::move(wps), path->speed_mps), now_s);
     echoed_.path = path->seq;
   } else if (const auto* params = std::get_if<bus::ParamsCmd>(&message)) {
+    if (have_params_ && params->seq == echoed_.params) return;
+    have_params_ = true;
     apply_params(*params, now_s);
   } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
     // Latched: only an explicit resume (engaged = false) clears it.
@@ -162,6 +170,7 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
   }
   controller_.set_formation(*f.formation);
   echoed_.formation = cmd.seq;
+  have_formation_ = true;
   spdlog::info("formation {} (seq {}): {}", cmd.preset.empty() ? std::string("custom") : cmd.preset, cmd.seq,
                controller_.is_leader()     ? "leader"
                : controller_.is_follower() ? "follower"

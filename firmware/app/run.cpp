@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -241,7 +242,13 @@ int run_robot(const RunConfig& cfg, const GlobalOptions& global, std::optional<d
     if (max_duration_s && now0 - start > *max_duration_s) break;
     // Wait for messages until the next tick; a new pose wakes the loop at once.
     const auto wait = std::chrono::milliseconds(static_cast<long>(std::max(0.0, (next - now0) * 1e3)));
-    const bus::Latest latest = sub.poll_latest(wait);
+    bus::Latest latest;
+    try {
+      latest = sub.poll_latest(wait);
+    } catch (const zmq::error_t& e) {
+      if (e.num() != EINTR) throw;  // the motors stop on the way out (GuardedDrive)
+      continue;                     // a signal: the loop condition sees the stop request
+    }
     const double now = monotonic_s();
     bool new_pose = false;
     for (const auto& [topic, message] : latest) {

@@ -5,3 +5,12 @@ if(TARGET swarm-fw)
                                      ${PROJECT_SOURCE_DIR})
   set_tests_properties(swarm_fw_cli PROPERTIES TIMEOUT 60 LABELS fw)
 endif()
+
+# swarm-fw, swarm-broker and the test as three processes on loopback.
+if(TARGET swarm-fw AND TARGET swarm-broker)
+  add_jetswarm_test(test_fw_process SOURCES test_fw_process.cpp LIBS jetswarm::bus jetswarm::control LABELS fw
+                    TIMEOUT 60)
+  target_compile_definitions(test_fw_process PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
+                                                     SWARM_FW_PATH="$<TARGET_FILE:swarm-fw>")
+  add_dependencies(test_fw_process swarm-broker swarm-fw)
+endif()

@@ -87,6 +87,9 @@ class RobotApp {
   std::uint64_t rejected_jumps_ = 0;
   bool estop_ = true;  // until an operator resumes: robots never drive off at power-on
   bus::CommandSeqs echoed_;
+  bool have_formation_ = false;
+  bool have_task_ = false;
+  bool have_params_ = false;
   std::string last_error_;
   std::optional<double> battery_v_;
   std::vector<int> seen_ids_;
