@@ -10,6 +10,7 @@
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/sim/report.hpp"
+#include "jetswarm/sim/world.hpp"
 
 namespace {
 
@@ -58,6 +59,17 @@ int main(int argc, char** argv) {
   std::vector<std::string> check_paths;
   check->add_option("scenarios", check_paths, "scenario files")->required();
 
+  auto* world = app.add_subcommand(
+      "world", "be the floor and the camera for real swarm-fw processes (sim board) through a running swarm-broker");
+  std::string world_scenario;
+  jetswarm::sim::WorldOptions world_opt;
+  world->add_option("scenario", world_scenario, "scenario file: robots, start poses, camera, obstacles")->required();
+  world->add_option("--frontend", world_opt.frontend, "the broker's frontend (we publish poses there)");
+  world->add_option("--backend", world_opt.backend, "the broker's backend (we read wheels/<id>/ there)");
+  world->add_option("--duration", world_opt.duration_s, "stop after this many seconds (default: until Ctrl-C)");
+  world->add_option("--robot-configs", world_opt.robot_configs_dir,
+                    "write a swarm-fw config per robot (sim board, these endpoints) into this folder first");
+
   CLI11_PARSE(app, argc, argv);
   if (!jetswarm::setup_logging("swarm-sim", log_level)) {
     std::fprintf(stderr, "swarm-sim: unknown --log-level '%s'\n", log_level.c_str());
@@ -79,6 +91,15 @@ int main(int argc, char** argv) {
       }
     }
     return bad;
+  }
+
+  if (*world) {
+    try {
+      return jetswarm::sim::run_world(jetswarm::sim::load_scenario(world_scenario), world_opt);
+    } catch (const jetswarm::ConfigError& e) {
+      std::fprintf(stderr, "swarm-sim: %s\n", e.what());
+      return 1;
+    }
   }
 
   jetswarm::sim::Scenario sc;

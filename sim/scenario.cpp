@@ -49,7 +49,8 @@ void load_timing(const ConfigNode& root, Scenario& s) {
 void load_camera(const ConfigNode& root, Scenario& s) {
   const auto c = root.find_table("camera");
   if (!c) return;
-  c->allow_only({"rate_hz", "latency_s", "noise_xy_m", "noise_heading_deg", "drop_probability"});
+  c->allow_only({"rate_hz", "latency_s", "noise_xy_m", "noise_heading_deg", "drop_probability", "jitter_s"});
+  s.camera.jitter_s = c->non_negative("jitter_s", 0.0);
   s.camera.rate_hz = c->positive("rate_hz", s.camera.rate_hz);
   s.camera.latency_s = c->non_negative("latency_s", s.camera.latency_s);
   s.camera.noise_xy_m = c->non_negative("noise_xy_m", s.camera.noise_xy_m);

@@ -24,6 +24,7 @@ struct CameraModel {
   double noise_xy_m = 0.0;         // Gaussian sigma per axis
   double noise_heading_rad = 0.0;  // Gaussian sigma
   double drop_probability = 0.0;   // a frame lost for everyone
+  double jitter_s = 0.0;           // extra delivery delay, uniform in [0, jitter_s] (world mode)
 };
 
 struct Timing {
