@@ -1,0 +1,27 @@
+# vision/: swarm-vision (overhead camera -> robot poses and obstacles) and swarm-calibrate, over the
+# jetswarm_vision library that the simulator's rendered mode also links. OpenCV from Debian.
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs videoio highgui aruco)
+
+add_library(jetswarm_vision STATIC
+  src/camera.cpp src/config.cpp src/render.cpp src/pipeline.cpp src/calibration.cpp src/capture.cpp)
+add_library(jetswarm::vision ALIAS jetswarm_vision)
+target_include_directories(jetswarm_vision PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# OpenCV's imported targets carry their include directory as SYSTEM, so -Werror does not reach its headers.
+target_link_libraries(jetswarm_vision
+  PUBLIC jetswarm::bus jetswarm::geometry opencv_core opencv_imgproc opencv_calib3d opencv_videoio
+  PRIVATE jetswarm::config opencv_aruco opencv_imgcodecs spdlog::spdlog)
+jetswarm_target(jetswarm_vision)
+
+add_executable(swarm-vision apps/swarm_vision.cpp)
+target_link_libraries(swarm-vision PRIVATE jetswarm::vision jetswarm::log CLI11::CLI11 opencv_highgui opencv_imgcodecs)
+jetswarm_target(swarm-vision)
+
+add_executable(swarm-calibrate apps/swarm_calibrate.cpp)
+target_link_libraries(swarm-calibrate PRIVATE jetswarm::vision jetswarm::config jetswarm::log CLI11::CLI11
+                                              opencv_highgui opencv_imgcodecs opencv_aruco)
+jetswarm_target(swarm-calibrate)
+
+# The benchmark behind scripts/bench-vision (never a timed test).
+add_executable(swarm-vision-bench bench/vision_bench.cpp)
+target_link_libraries(swarm-vision-bench PRIVATE jetswarm::vision jetswarm::log CLI11::CLI11 opencv_imgcodecs)
+jetswarm_target(swarm-vision-bench)

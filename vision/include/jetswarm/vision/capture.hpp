@@ -1,0 +1,88 @@
+// Frame sources (a V4L2 camera, a video file, a folder of images) and the capture thread that stamps
+// each frame with the host's steady clock the moment it arrives. A camera that disappears is
+// reported and reopened; it never ends the program.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "jetswarm/vision/camera.hpp"
+
+namespace jetswarm::vision {
+
+/// Seconds on std::chrono::steady_clock (CLOCK_MONOTONIC): the clock every capture stamp uses.
+double monotonic_s();
+
+enum class SourceKind : std::uint8_t { camera, video_file, image_folder };
+
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  /// Opens (or reopens) the source; an error names it.
+  virtual Result<Ok> open() = 0;
+  /// The next frame; false at the end of a file or folder, or when a camera stops delivering.
+  virtual bool read(cv::Mat& frame) = 0;
+  virtual void close() = 0;
+  virtual SourceKind kind() const = 0;
+  virtual std::string describe() const = 0;
+};
+
+/// "0" or "/dev/video0": a V4L2 camera (asked for width x height at fps); a folder: its images in
+/// name order; anything else: a video file.
+std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int height, double fps);
+
+struct CapturedFrame {
+  cv::Mat bgr;
+  double capture_time_s = 0.0;
+  std::uint64_t index = 0;  // frames read from the source so far (gaps mean drops)
+};
+
+struct CaptureStats {
+  std::uint64_t frames = 0;
+  std::uint64_t dropped = 0;  // overwritten before the consumer took them (live cameras only)
+  std::uint64_t reopens = 0;
+};
+
+struct CaptureOptions {
+  double replay_fps = 30.0;  // files and folders are read at this pace (0: as fast as consumed)
+  bool loop = false;         // files and folders start again at the end
+  double reopen_delay_s = 1.0;
+};
+
+/// Reads a source in its own thread. Live cameras: the newest frame wins (the consumer never works
+/// on a stale frame). Files and folders: no frame is dropped.
+class CaptureThread {
+ public:
+  CaptureThread(std::unique_ptr<FrameSource> source, const CaptureOptions& options);
+  ~CaptureThread();
+  CaptureThread(const CaptureThread&) = delete;
+  CaptureThread& operator=(const CaptureThread&) = delete;
+
+  /// The next frame, or nullopt after `timeout_s` or once a file or folder has ended (see finished()).
+  std::optional<CapturedFrame> next(double timeout_s);
+  /// True when a file or folder has been read to its end (and loop is off) and every frame taken.
+  bool finished() const;
+  void stop();
+  CaptureStats stats() const;
+
+ private:
+  void run();
+  std::unique_ptr<FrameSource> source_;
+  CaptureOptions options_;
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::optional<CapturedFrame> slot_;
+  CaptureStats stats_;
+  bool ended_ = false;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace jetswarm::vision

@@ -1,0 +1,202 @@
+#include "jetswarm/vision/capture.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+#include <vector>
+
+namespace jetswarm::vision {
+
+double monotonic_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+namespace {
+
+class CameraSource final : public FrameSource {
+ public:
+  CameraSource(std::string spec, int width, int height, double fps)
+      : spec_(std::move(spec)), width_(width), height_(height), fps_(fps) {}
+  Result<Ok> open() override {
+    cap_.release();
+    const bool is_index = !spec_.empty() && std::all_of(spec_.begin(), spec_.end(), ::isdigit);
+    const bool ok = is_index ? cap_.open(std::stoi(spec_), cv::CAP_V4L2) : cap_.open(spec_, cv::CAP_V4L2);
+    if (!ok)
+      return Result<Ok>::failure("camera " + spec_ + ": cannot open (unplugged, busy, or no permission: group video?)");
+    cap_.set(cv::CAP_PROP_FRAME_WIDTH, width_);
+    cap_.set(cv::CAP_PROP_FRAME_HEIGHT, height_);
+    cap_.set(cv::CAP_PROP_FPS, fps_);
+    cap_.set(cv::CAP_PROP_BUFFERSIZE, 1);  // the newest frame, not one queued in the driver
+    return Ok{};
+  }
+  bool read(cv::Mat& frame) override { return cap_.read(frame) && !frame.empty(); }
+  void close() override { cap_.release(); }
+  SourceKind kind() const override { return SourceKind::camera; }
+  std::string describe() const override { return "camera " + spec_; }
+
+ private:
+  std::string spec_;
+  int width_;
+  int height_;
+  double fps_;
+  cv::VideoCapture cap_;
+};
+
+class VideoSource final : public FrameSource {
+ public:
+  explicit VideoSource(std::string path) : path_(std::move(path)) {}
+  Result<Ok> open() override {
+    if (!cap_.open(path_))
+      return Result<Ok>::failure("video " + path_ + ": cannot open (missing, or a codec OpenCV lacks)");
+    return Ok{};
+  }
+  bool read(cv::Mat& frame) override { return cap_.read(frame) && !frame.empty(); }
+  void close() override { cap_.release(); }
+  SourceKind kind() const override { return SourceKind::video_file; }
+  std::string describe() const override { return "video " + path_; }
+
+ private:
+  std::string path_;
+  cv::VideoCapture cap_;
+};
+
+class FolderSource final : public FrameSource {
+ public:
+  explicit FolderSource(std::string dir) : dir_(std::move(dir)) {}
+  Result<Ok> open() override {
+    files_.clear();
+    next_ = 0;
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator(dir_, ec)) {
+      std::string ext = e.path().extension().string();
+      std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+      if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff")
+        files_.push_back(e.path().string());
+    }
+    if (ec) return Result<Ok>::failure("folder " + dir_ + ": " + ec.message());
+    if (files_.empty()) return Result<Ok>::failure("folder " + dir_ + ": no images (.png, .jpg, .bmp, .tif)");
+    std::sort(files_.begin(), files_.end());
+    return Ok{};
+  }
+  bool read(cv::Mat& frame) override {
+    while (next_ < files_.size()) {
+      frame = cv::imread(files_[next_++], cv::IMREAD_COLOR);
+      if (!frame.empty()) return true;
+      spdlog::warn("{}: not an image, skipped", files_[next_ - 1]);
+    }
+    return false;
+  }
+  void close() override {}
+  SourceKind kind() const override { return SourceKind::image_folder; }
+  std::string describe() const override { return "folder " + dir_ + " (" + std::to_string(files_.size()) + " images)"; }
+
+ private:
+  std::string dir_;
+  std::vector<std::string> files_;
+  std::size_t next_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int height, double fps) {
+  const bool is_index = !spec.empty() && std::all_of(spec.begin(), spec.end(), ::isdigit);
+  if (is_index || spec.starts_with("/dev/video")) return std::make_unique<CameraSource>(spec, width, height, fps);
+  if (std::filesystem::is_directory(spec)) return std::make_unique<FolderSource>(spec);
+  return std::make_unique<VideoSource>(spec);
+}
+
+CaptureThread::CaptureThread(std::unique_ptr<FrameSource> source, const CaptureOptions& options)
+    : source_(std::move(source)), options_(options) {
+  thread_ = std::thread([this] { run(); });
+}
+
+CaptureThread::~CaptureThread() { stop(); }
+
+void CaptureThread::stop() {
+  stop_ = true;
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void CaptureThread::run() {
+  const bool live = source_->kind() == SourceKind::camera;
+  bool open = false;
+  std::uint64_t index = 0;
+  auto next_due = std::chrono::steady_clock::now();
+  const auto sleep_s = [this](double s) {
+    std::unique_lock lock(mutex_);
+    cv_.wait_for(lock, std::chrono::duration<double>(s), [this] { return stop_.load(); });
+  };
+  while (!stop_) {
+    if (!open) {
+      const auto r = source_->open();
+      if (!r) {
+        if (!live) {
+          spdlog::error("{}", r.error());
+          break;
+        }
+        spdlog::warn("{}; retrying in {:.1f} s", r.error(), options_.reopen_delay_s);
+        sleep_s(options_.reopen_delay_s);
+        continue;
+      }
+      if (stats_.reopens > 0 || index > 0) spdlog::info("{}: open again", source_->describe());
+      open = true;
+    }
+    if (!live && options_.replay_fps > 0) {
+      std::this_thread::sleep_until(next_due);
+      next_due += std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+          std::chrono::duration<double>(1.0 / options_.replay_fps));
+    }
+    cv::Mat frame;
+    if (!source_->read(frame)) {
+      source_->close();
+      open = false;
+      if (live) {
+        spdlog::error("{}: stopped delivering frames (unplugged?); reopening", source_->describe());
+        std::lock_guard lock(mutex_);
+        ++stats_.reopens;
+        continue;
+      }
+      if (options_.loop) continue;
+      break;
+    }
+    CapturedFrame f{std::move(frame), monotonic_s(), ++index};
+    std::unique_lock lock(mutex_);
+    if (!live) cv_.wait(lock, [this] { return !slot_ || stop_; });
+    if (slot_) ++stats_.dropped;
+    slot_ = std::move(f);
+    ++stats_.frames;
+    lock.unlock();
+    cv_.notify_all();
+  }
+  std::lock_guard lock(mutex_);
+  ended_ = true;
+  cv_.notify_all();
+}
+
+std::optional<CapturedFrame> CaptureThread::next(double timeout_s) {
+  std::unique_lock lock(mutex_);
+  cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [this] { return slot_.has_value() || ended_; });
+  if (!slot_) return std::nullopt;
+  auto f = std::move(slot_);
+  slot_.reset();
+  lock.unlock();
+  cv_.notify_all();
+  return f;
+}
+
+bool CaptureThread::finished() const {
+  std::lock_guard lock(mutex_);
+  return ended_ && !slot_;
+}
+
+CaptureStats CaptureThread::stats() const {
+  std::lock_guard lock(mutex_);
+  return stats_;
+}
+
+}  // namespace jetswarm::vision

@@ -1,0 +1,532 @@
+#include "jetswarm/vision/pipeline.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <opencv2/aruco.hpp>
+#include <opencv2/imgproc.hpp>
+#include <optional>
+
+namespace jetswarm::vision {
+
+bus::Poses FrameResult::poses_message() const {
+  bus::Poses m;
+  m.frame_seq = frame_seq;
+  m.capture_time_s = capture_time_s;
+  m.robots = poses;
+  return m;
+}
+
+bus::Obstacles FrameResult::obstacles_message() const {
+  bus::Obstacles m;
+  m.stamp_s = capture_time_s;
+  m.circles = obstacles;
+  return m;
+}
+
+int aruco_dictionary_id(const std::string& name) {
+  static const std::map<std::string, int, std::less<>> kDicts = {
+      {"DICT_4X4_50", cv::aruco::DICT_4X4_50},   {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
+      {"DICT_4X4_250", cv::aruco::DICT_4X4_250}, {"DICT_5X5_50", cv::aruco::DICT_5X5_50},
+      {"DICT_5X5_100", cv::aruco::DICT_5X5_100}, {"DICT_6X6_50", cv::aruco::DICT_6X6_50},
+      {"DICT_6X6_250", cv::aruco::DICT_6X6_250}, {"DICT_ARUCO_ORIGINAL", cv::aruco::DICT_ARUCO_ORIGINAL},
+  };
+  const auto it = kDicts.find(name);
+  return it == kDicts.end() ? -1 : it->second;
+}
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct Blob {
+  cv::Point2d centroid_px;  // full-resolution image coordinates
+  double area_px = 0.0;
+};
+
+struct Track {
+  bool active = false;  // detected within lost_after_s: gate jumps, search a window
+  bool ever_seen = false;
+  Pose2 pose;
+  double vx_mps = 0.0;
+  double vy_mps = 0.0;
+  double w_radps = 0.0;
+  double last_seen_s = 0.0;
+  double quality = 0.0;
+  double ppm = 0.0;  // image scale near the robot at tag height
+};
+
+// One way of explaining two blobs as robot `robot`.
+struct Candidate {
+  std::size_t robot = 0;
+  Pose2 pose;
+  double quality = 0.0;
+  double score = 0.0;  // lower is better
+  cv::Point2d front_px;
+  cv::Point2d back_px;
+};
+
+}  // namespace
+
+struct Pipeline::Impl {
+  VisionConfig cfg;
+  FloorMapper mapper;
+  std::vector<Track> tracks;
+  PipelineStats stats;
+  std::vector<cv::Rect> windows;
+  std::vector<bus::Circle> obstacles;
+  bool obstacles_known = false;
+  std::uint64_t seq = 0;
+  std::uint64_t last_full_seq = 0;
+  std::uint64_t last_obstacle_seq = 0;
+  bool always_full = false;
+  double tag_radius_m = 0.0;
+  cv::Mat kernel;
+  cv::Mat grow_kernel;
+  cv::Ptr<cv::aruco::Dictionary> dictionary;
+  cv::Ptr<cv::aruco::DetectorParameters> aruco_params;
+  // Scratch buffers reused across frames (no allocation in steady state).
+  cv::Mat hsv, mask, labels, cc_stats, cc_centroids, small, small_hsv;
+
+  Impl(const CameraModel& camera, const FloorFrame& floor, const VisionConfig& config)
+      : cfg(config), mapper(camera, floor), tracks(config.robots.size()) {
+    tag_radius_m = 0.5 * cfg.tags.diameter_m;
+    grow_kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
+    if (cfg.tracking.morph_kernel_px > 0)
+      kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE,
+                                         cv::Size(cfg.tracking.morph_kernel_px, cfg.tracking.morph_kernel_px));
+    if (cfg.tags.kind == TagKind::aruco) {
+      const int id = aruco_dictionary_id(cfg.tags.aruco_dictionary);
+      dictionary = cv::aruco::getPredefinedDictionary(id < 0 ? cv::aruco::DICT_4X4_50 : id);
+      aruco_params = cv::aruco::DetectorParameters::create();
+      aruco_params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+    }
+  }
+
+  cv::Rect image_rect() const { return {0, 0, mapper.camera().image_size.width, mapper.camera().image_size.height}; }
+
+  double ppm_at(const Vec2& p) const { return mapper.pixels_per_metre(p, cfg.tags.height_m); }
+
+  // Blobs of one colour inside `roi` of the HSV window `hsv_roi` (whose top-left is roi.tl()).
+  // Blobs touching the window's edge are cut off, so their centroid would be biased: dropped.
+  // At full resolution (bgr_roi given) each centroid is then refined with chroma weights (below).
+  void blobs(const cv::Mat& hsv_roi, cv::Rect roi, const TagColor& color, double expected_area_px, double scale,
+             std::vector<Blob>& out, const cv::Mat& bgr_roi = cv::Mat()) {
+    out.clear();
+    hsv_mask(hsv_roi, color.hsv, mask);
+    if (!kernel.empty()) cv::morphologyEx(mask, mask, cv::MORPH_OPEN, kernel);
+    const int n = cv::connectedComponentsWithStats(mask, labels, cc_stats, cc_centroids, 8, CV_32S);
+    for (int i = 1; i < n; ++i) {
+      const int* s = cc_stats.ptr<int>(i);
+      const double area = s[cv::CC_STAT_AREA] * scale * scale;
+      if (area < 0.3 * expected_area_px || area > 3.0 * expected_area_px) continue;
+      if (s[cv::CC_STAT_LEFT] == 0 || s[cv::CC_STAT_TOP] == 0 ||
+          s[cv::CC_STAT_LEFT] + s[cv::CC_STAT_WIDTH] >= mask.cols ||
+          s[cv::CC_STAT_TOP] + s[cv::CC_STAT_HEIGHT] >= mask.rows)
+        continue;
+      // Image moments of the binary blob (paper eq 2): centroid = (m10 / m00, m01 / m00).
+      const double* c = cc_centroids.ptr<double>(i);
+      cv::Point2d centroid(c[0], c[1]);
+      if (!bgr_roi.empty()) centroid = refine(bgr_roi, hsv_roi, color.hsv, i, s, centroid);
+      out.push_back(
+          {{roi.x + centroid.x * scale + 0.5 * (scale - 1.0), roi.y + centroid.y * scale + 0.5 * (scale - 1.0)}, area});
+    }
+  }
+
+  // The binary blob's centroid moves by a tenth of a pixel with sensor noise on its boundary (a
+  // degree of heading at 23 px tag spacing). Weighting by chroma (max - min of B, G, R), which is
+  // linear in how much of a pixel the tag covers when the tag is blurred into a grey or dark
+  // surround, uses the whole edge profile instead of one threshold crossing.
+  cv::Point2d refine(const cv::Mat& bgr_roi, const cv::Mat& hsv_roi, const HsvRange& range, int label, const int* st,
+                     cv::Point2d fallback) {
+    constexpr int kGrow = 3;  // px: covers the blur (sigma up to 1.2 px) beyond the threshold boundary
+    const cv::Rect box = cv::Rect(st[cv::CC_STAT_LEFT] - kGrow, st[cv::CC_STAT_TOP] - kGrow,
+                                  st[cv::CC_STAT_WIDTH] + 2 * kGrow, st[cv::CC_STAT_HEIGHT] + 2 * kGrow) &
+                         cv::Rect(0, 0, bgr_roi.cols, bgr_roi.rows);
+    cv::Mat region = labels(box) == label;
+    cv::dilate(region, region, grow_kernel);
+    // Hue within the colour's range widened a little: a neighbouring tag's fringe never counts.
+    HsvRange wide = range;
+    wide.hue_min = (range.hue_min + 180 - 6) % 180;
+    wide.hue_max = (range.hue_max + 6) % 180;
+    double sw = 0.0, sx = 0.0, sy = 0.0;
+    for (int y = 0; y < box.height; ++y) {
+      const auto* m = region.ptr<unsigned char>(y);
+      const auto* b = bgr_roi.ptr<cv::Vec3b>(box.y + y) + box.x;
+      const auto* h = hsv_roi.ptr<cv::Vec3b>(box.y + y) + box.x;
+      for (int x = 0; x < box.width; ++x) {
+        if (m[x] == 0) continue;
+        const bool hue_ok = wide.wraps() ? (h[x][0] >= wide.hue_min || h[x][0] <= wide.hue_max)
+                                         : (h[x][0] >= wide.hue_min && h[x][0] <= wide.hue_max);
+        if (!hue_ok) continue;
+        const int hi = std::max({b[x][0], b[x][1], b[x][2]});
+        const int lo = std::min({b[x][0], b[x][1], b[x][2]});
+        const double w = std::max(0, hi - lo - kChromaFloor);
+        sw += w;
+        sx += w * (box.x + x);
+        sy += w * (box.y + y);
+      }
+    }
+    if (sw <= 0.0) return fallback;
+    return {sx / sw, sy / sw};
+  }
+  static constexpr int kChromaFloor = 25;  // grey-level chroma of noise on the grey floor and dark body
+
+  // Robot pose from its two tag centres (paper eqs 3-6): midpoint, atan2 and the mounting offset.
+  std::optional<Candidate> pair(std::size_t robot, const Blob& front, const Blob& back, double expected_area_px) {
+    const cv::Point2d px[2] = {front.centroid_px, back.centroid_px};
+    const auto floor = mapper.to_floor(px, cfg.tags.height_m);
+    if (!floor[0] || !floor[1]) return std::nullopt;
+    const Vec2 d = *floor[0] - *floor[1];
+    const double spacing_error = std::abs(d.norm() - cfg.tags.spacing_m);
+    if (spacing_error > cfg.tags.spacing_tolerance_m) return std::nullopt;
+    Candidate c;
+    c.robot = robot;
+    c.pose.heading_rad = wrap_angle(std::atan2(d.y(), d.x()) + cfg.tags.angle_offset_rad);
+    const Vec2 centre = 0.5 * (*floor[0] + *floor[1]) - cfg.tags.center_ahead_m * unit(c.pose.heading_rad);
+    c.pose.x_m = centre.x();
+    c.pose.y_m = centre.y();
+    const auto area_fit = [&](double a) { return std::min(a / expected_area_px, expected_area_px / a); };
+    c.quality = std::clamp((1.0 - spacing_error / cfg.tags.spacing_tolerance_m) *
+                               std::min(area_fit(front.area_px), area_fit(back.area_px)),
+                           0.0, 1.0);
+    c.score = spacing_error / cfg.tags.spacing_tolerance_m;
+    c.front_px = front.centroid_px;
+    c.back_px = back.centroid_px;
+    return c;
+  }
+
+  // The tracker's gate: a detection farther than the robot can have moved since it was last seen is
+  // a false one (another robot's tags, a reflection).
+  bool plausible(const Track& t, const Pose2& p, double now_s) const {
+    if (!t.active) return true;
+    const double dt = std::max(0.0, now_s - t.last_seen_s);
+    const double dist = std::hypot(p.x_m - t.pose.x_m, p.y_m - t.pose.y_m);
+    const double turn = std::abs(wrap_angle(p.heading_rad - t.pose.heading_rad));
+    return dist <= cfg.tracking.max_speed_mps * dt + cfg.tracking.jump_margin_m &&
+           turn <= cfg.tracking.max_turn_rate_radps * dt + cfg.tracking.jump_margin_rad;
+  }
+
+  Pose2 predict(const Track& t, double now_s) const {
+    const double dt = now_s - t.last_seen_s;
+    return {t.pose.x_m + t.vx_mps * dt, t.pose.y_m + t.vy_mps * dt, wrap_angle(t.pose.heading_rad + t.w_radps * dt)};
+  }
+
+  // Full-resolution search for robot `robot` in `roi`: every front/back blob pair that fits.
+  void search_window(const cv::Mat& bgr, std::size_t robot, cv::Rect roi, double ppm, double now_s,
+                     std::vector<Candidate>& out) {
+    roi &= image_rect();
+    if (roi.width < 4 || roi.height < 4) return;
+    windows.push_back(roi);
+    ++stats.window_searches;
+    cv::cvtColor(bgr(roi), hsv, cv::COLOR_BGR2HSV);
+    const double expected_area = kPi * tag_radius_m * tag_radius_m * ppm * ppm;
+    std::vector<Blob> fronts;
+    std::vector<Blob> backs;
+    const auto& r = cfg.robots[robot];
+    const cv::Mat bgr_roi = bgr(roi);
+    blobs(hsv, roi, cfg.color(r.front), expected_area, 1.0, fronts, bgr_roi);
+    blobs(hsv, roi, cfg.color(r.back), expected_area, 1.0, backs, bgr_roi);
+    for (const auto& f : fronts)
+      for (const auto& b : backs)
+        if (auto c = pair(robot, f, b, expected_area)) {
+          if (!plausible(tracks[robot], c->pose, now_s)) {
+            ++stats.rejected_jumps;
+            continue;
+          }
+          if (tracks[robot].active) {
+            const Pose2 p = predict(tracks[robot], now_s);
+            c->score += std::hypot(c->pose.x_m - p.x_m, c->pose.y_m - p.y_m) / cfg.tags.spacing_m;
+          }
+          out.push_back(*c);
+        }
+  }
+
+  cv::Rect window_around(const std::vector<cv::Point2d>& px, double margin_px) const {
+    double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
+    for (const auto& p : px) {
+      x0 = std::min(x0, p.x), y0 = std::min(y0, p.y), x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+    }
+    return cv::Rect(
+        cv::Point(static_cast<int>(std::floor(x0 - margin_px)), static_cast<int>(std::floor(y0 - margin_px))),
+        cv::Point(static_cast<int>(std::ceil(x1 + margin_px)) + 1, static_cast<int>(std::ceil(y1 + margin_px)) + 1));
+  }
+
+  // Greedy assignment, best score first: each robot at most once, each blob at most once.
+  void assign(std::vector<Candidate>& cands, std::vector<std::optional<Candidate>>& found) {
+    std::sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.score < b.score; });
+    std::vector<cv::Point2d> used;
+    const auto is_used = [&](cv::Point2d p) {
+      return std::any_of(used.begin(), used.end(), [&](cv::Point2d u) { return cv::norm(u - p) < 1.0; });
+    };
+    for (const auto& c : cands) {
+      if (found[c.robot] || is_used(c.front_px) || is_used(c.back_px)) continue;
+      found[c.robot] = c;
+      used.push_back(c.front_px);
+      used.push_back(c.back_px);
+    }
+  }
+
+  void make_small(const cv::Mat& bgr) {
+    const int s = cfg.tracking.acquisition_scale;
+    if (s > 1)
+      cv::resize(bgr, small, cv::Size(bgr.cols / s, bgr.rows / s), 0, 0, cv::INTER_AREA);
+    else
+      small = bgr;
+    cv::cvtColor(small, small_hsv, cv::COLOR_BGR2HSV);
+  }
+
+  // Acquisition: coarse blobs of every colour a missing robot wears on the reduced image, candidate
+  // pairs by spacing, each confirmed by a full-resolution window search.
+  void acquire(const cv::Mat& bgr, double now_s, std::vector<std::optional<Candidate>>& found) {
+    const double s = cfg.tracking.acquisition_scale;
+    const Vec2 mid(0, 0);
+    const cv::Point2d centre_px(bgr.cols / 2.0, bgr.rows / 2.0);
+    const auto centre_floor = mapper.to_floor(centre_px, cfg.tags.height_m).value_or(mid);
+    const double ppm = ppm_at(centre_floor);
+    const double expected_area = kPi * tag_radius_m * tag_radius_m * ppm * ppm;
+    std::map<std::string, std::vector<Blob>, std::less<>> by_color;
+    const cv::Rect small_roi(0, 0, small_hsv.cols, small_hsv.rows);
+    std::vector<Candidate> cands;
+    for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
+      if (found[i]) continue;
+      const auto& r = cfg.robots[i];
+      for (const auto& name : {r.front, r.back}) {
+        if (by_color.contains(name)) continue;
+        // Wide area bounds: the scale varies over the image (distortion, tilt).
+        blobs(small_hsv, small_roi, cfg.color(name), expected_area, s, by_color[name]);
+      }
+      const auto& fronts = by_color[r.front];
+      const auto& backs = by_color[r.back];
+      std::vector<cv::Point2d> px;
+      for (const auto& f : fronts) px.push_back(f.centroid_px);
+      for (const auto& b : backs) px.push_back(b.centroid_px);
+      const auto fl = mapper.to_floor(px, cfg.tags.height_m);
+      for (std::size_t a = 0; a < fronts.size(); ++a) {
+        for (std::size_t b = 0; b < backs.size(); ++b) {
+          const auto& pf = fl[a];
+          const auto& pb = fl[fronts.size() + b];
+          if (!pf || !pb) continue;
+          // Coarse centroids are good to about a pixel of the reduced image: a looser spacing test.
+          if (std::abs((*pf - *pb).norm() - cfg.tags.spacing_m) > 2.0 * cfg.tags.spacing_tolerance_m + s / ppm)
+            continue;
+          const double local_ppm = ppm_at(0.5 * (*pf + *pb));
+          const double margin = (tag_radius_m + cfg.tracking.window_margin_m) * local_ppm;
+          search_window(bgr, i, window_around({fronts[a].centroid_px, backs[b].centroid_px}, margin), local_ppm, now_s,
+                        cands);
+        }
+      }
+    }
+    assign(cands, found);
+  }
+
+  void find_obstacles() {
+    const double s = cfg.tracking.acquisition_scale;
+    hsv_mask(small_hsv, cfg.color(cfg.obstacles.color).hsv, mask);
+    if (!kernel.empty()) cv::morphologyEx(mask, mask, cv::MORPH_OPEN, kernel);
+    std::vector<std::vector<cv::Point>> contours;
+    cv::findContours(mask, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+    std::vector<bus::Circle> found;
+    for (const auto& c : contours) {
+      if (c.size() < 3) continue;
+      std::vector<cv::Point2d> px;
+      for (const auto& p : c) px.emplace_back(p.x * s + 0.5 * (s - 1.0), p.y * s + 0.5 * (s - 1.0));
+      const auto fl = mapper.to_floor(px, cfg.obstacles.height_m);
+      std::vector<cv::Point2f> poly;
+      for (const auto& p : fl)
+        if (p) poly.emplace_back(static_cast<float>(p->x()), static_cast<float>(p->y()));
+      if (poly.size() < 3) continue;
+      const cv::Moments m = cv::moments(poly);
+      if (m.m00 <= 0) continue;
+      // The contour runs through the centres of the boundary pixels: half a (reduced) pixel inside.
+      const double ppm = mapper.pixels_per_metre(Vec2(m.m10 / m.m00, m.m01 / m.m00), cfg.obstacles.height_m);
+      const double radius = std::sqrt(m.m00 / kPi) + 0.5 * s / ppm;
+      if (radius < cfg.obstacles.min_radius_m) continue;
+      found.push_back({m.m10 / m.m00, m.m01 / m.m00, radius});
+    }
+    std::sort(found.begin(), found.end(), [](const bus::Circle& a, const bus::Circle& b) {
+      return std::tie(a.x_m, a.y_m) < std::tie(b.x_m, b.y_m);
+    });
+    obstacles_changed_ = !obstacles_known || !same(found, obstacles);
+    if (obstacles_changed_) obstacles = found;
+    obstacles_known = true;
+  }
+  bool obstacles_changed_ = false;
+
+  bool same(const std::vector<bus::Circle>& a, const std::vector<bus::Circle>& b) const {
+    if (a.size() != b.size()) return false;
+    for (const auto& x : a) {
+      const bool matched = std::any_of(b.begin(), b.end(), [&](const bus::Circle& y) {
+        return std::hypot(x.x_m - y.x_m, x.y_m - y.y_m) <= cfg.obstacles.change_m &&
+               std::abs(x.radius_m - y.radius_m) <= cfg.obstacles.change_m;
+      });
+      if (!matched) return false;
+    }
+    return true;
+  }
+
+  void detect_aruco(const cv::Mat& bgr, double now_s, std::vector<std::optional<Candidate>>& found) {
+    std::vector<int> ids;
+    std::vector<std::vector<cv::Point2f>> corners;
+    cv::aruco::detectMarkers(bgr, dictionary, corners, ids, aruco_params);
+    windows.push_back(image_rect());
+    for (std::size_t k = 0; k < ids.size(); ++k) {
+      for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
+        if (cfg.robots[i].aruco_id != ids[k]) continue;
+        std::vector<cv::Point2d> px(corners[k].begin(), corners[k].end());
+        const auto fl = mapper.to_floor(px, cfg.tags.height_m);
+        if (!fl[0] || !fl[1] || !fl[2] || !fl[3]) continue;
+        // Corners: top-left, top-right, bottom-right, bottom-left; the marker's x axis is the heading.
+        const Vec2 x_axis = (*fl[1] - *fl[0]) + (*fl[2] - *fl[3]);
+        const Vec2 centre = 0.25 * (*fl[0] + *fl[1] + *fl[2] + *fl[3]);
+        Candidate c;
+        c.robot = i;
+        c.pose.heading_rad = wrap_angle(std::atan2(x_axis.y(), x_axis.x()) + cfg.tags.angle_offset_rad);
+        const Vec2 axle = centre - cfg.tags.center_ahead_m * unit(c.pose.heading_rad);
+        c.pose.x_m = axle.x();
+        c.pose.y_m = axle.y();
+        const double side = 0.25 * ((*fl[1] - *fl[0]).norm() + (*fl[2] - *fl[1]).norm() + (*fl[3] - *fl[2]).norm() +
+                                    (*fl[0] - *fl[3]).norm());
+        c.quality = std::clamp(1.0 - std::abs(side - cfg.tags.aruco_size_m) / (0.2 * cfg.tags.aruco_size_m), 0.0, 1.0);
+        if (!plausible(tracks[i], c.pose, now_s)) {
+          ++stats.rejected_jumps;
+          continue;
+        }
+        found[i] = c;
+      }
+    }
+  }
+
+  FrameResult process(const cv::Mat& bgr, double now_s) {
+    const auto t0 = std::chrono::steady_clock::now();
+    FrameResult out;
+    out.frame_seq = ++seq;
+    out.capture_time_s = now_s;
+    windows.clear();
+    ++stats.frames;
+    const std::size_t n = cfg.robots.size();
+    std::vector<std::optional<Candidate>> found(n);
+
+    // Tracks unseen for longer than lost_after_s are dropped before searching: no window, no gate.
+    bool dropped_now = false;
+    for (auto& t : tracks) {
+      if (t.active && now_s - t.last_seen_s > cfg.tracking.lost_after_s) {
+        t.active = false;
+        dropped_now = true;
+        ++stats.tracks_dropped;
+      }
+    }
+    bool full = false;
+    if (cfg.tags.kind == TagKind::aruco) {
+      detect_aruco(bgr, now_s, found);
+      full = true;
+    } else {
+      // Tracking: a window around each robot's predicted tags.
+      if (!always_full) {
+        std::vector<Candidate> cands;
+        for (std::size_t i = 0; i < n; ++i) {
+          auto& t = tracks[i];
+          if (!t.active) continue;
+          const Pose2 p = predict(t, now_s);
+          const Vec2 centre = p.position() + cfg.tags.center_ahead_m * unit(p.heading_rad);
+          const Vec2 along = 0.5 * cfg.tags.spacing_m * unit(p.heading_rad - cfg.tags.angle_offset_rad);
+          const cv::Point3d tags3[2] = {{centre.x() + along.x(), centre.y() + along.y(), cfg.tags.height_m},
+                                        {centre.x() - along.x(), centre.y() - along.y(), cfg.tags.height_m}};
+          const auto px = mapper.to_pixels(tags3);
+          const double dt = std::max(0.0, now_s - t.last_seen_s);
+          // Room for the tag, the prediction's error (a fraction of the distance it could travel) and a margin.
+          const double margin_m = tag_radius_m + cfg.tracking.window_margin_m + 0.5 * cfg.tracking.max_speed_mps * dt;
+          search_window(bgr, i, window_around(px, margin_m * t.ppm), t.ppm, now_s, cands);
+        }
+        assign(cands, found);
+      }
+      bool missing = false;
+      bool tracked_missing = false;  // a robot with a track fell out of its window: look at once
+      for (std::size_t i = 0; i < n; ++i) {
+        missing = missing || !found[i];
+        tracked_missing = tracked_missing || (!found[i] && tracks[i].active);
+      }
+      const bool obstacles_due =
+          !cfg.obstacles.color.empty() &&
+          (!obstacles_known || seq - last_obstacle_seq >= static_cast<std::uint64_t>(cfg.obstacles.period_frames));
+      const bool search_due =
+          missing && (always_full || last_full_seq == 0 || tracked_missing || dropped_now ||
+                      seq - last_full_seq >= static_cast<std::uint64_t>(cfg.tracking.reacquire_period_frames));
+      if (search_due || obstacles_due || always_full) make_small(bgr);
+      if (search_due || always_full) {
+        acquire(bgr, now_s, found);
+        last_full_seq = seq;
+        full = true;
+      }
+      obstacles_changed_ = false;
+      if (obstacles_due || (always_full && !cfg.obstacles.color.empty())) {
+        find_obstacles();
+        last_obstacle_seq = seq;
+      }
+    }
+    if (full) ++stats.full_frame_searches;
+
+    // Tracker update.
+    out.poses.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      auto& t = tracks[i];
+      bus::RobotPose rp;
+      rp.id = cfg.robots[i].id;
+      if (found[i]) {
+        const Pose2& p = found[i]->pose;
+        const double dt = now_s - t.last_seen_s;
+        if (t.active && dt > 1e-6) {
+          const double a = cfg.tracking.velocity_smoothing;
+          t.vx_mps = a * (p.x_m - t.pose.x_m) / dt + (1 - a) * t.vx_mps;
+          t.vy_mps = a * (p.y_m - t.pose.y_m) / dt + (1 - a) * t.vy_mps;
+          t.w_radps = a * wrap_angle(p.heading_rad - t.pose.heading_rad) / dt + (1 - a) * t.w_radps;
+        } else {
+          t.vx_mps = t.vy_mps = t.w_radps = 0.0;
+        }
+        if (!t.active || t.ppm <= 0.0) t.ppm = ppm_at(p.position());
+        t.pose = p;
+        t.active = t.ever_seen = true;
+        t.last_seen_s = now_s;
+        t.quality = found[i]->quality;
+        ++stats.detections;
+        rp.quality = t.quality;
+        rp.lost = false;
+      } else {
+        const double age = now_s - t.last_seen_s;
+        rp.lost = true;
+        rp.quality = t.ever_seen ? t.quality * std::clamp(1.0 - age / cfg.tracking.lost_after_s, 0.0, 1.0) : 0.0;
+      }
+      rp.x_m = t.pose.x_m;
+      rp.y_m = t.pose.y_m;
+      rp.heading_rad = t.pose.heading_rad;
+      out.poses.push_back(rp);
+    }
+    out.obstacles = obstacles;
+    out.obstacles_changed = obstacles_changed_;
+    out.full_frame_search = full;
+    out.process_time_s = seconds_since(t0);
+    return out;
+  }
+};
+
+Pipeline::Pipeline(const CameraModel& camera, const FloorFrame& floor, const VisionConfig& config)
+    : impl_(std::make_unique<Impl>(camera, floor, config)) {}
+Pipeline::~Pipeline() = default;
+Pipeline::Pipeline(Pipeline&&) noexcept = default;
+Pipeline& Pipeline::operator=(Pipeline&&) noexcept = default;
+
+FrameResult Pipeline::process(const cv::Mat& bgr, double capture_time_s) { return impl_->process(bgr, capture_time_s); }
+void Pipeline::set_always_full_frame(bool on) { impl_->always_full = on; }
+void Pipeline::reset() {
+  for (auto& t : impl_->tracks) t.active = false;
+  impl_->last_full_seq = 0;
+}
+const PipelineStats& Pipeline::stats() const { return impl_->stats; }
+const FloorMapper& Pipeline::mapper() const { return impl_->mapper; }
+const VisionConfig& Pipeline::config() const { return impl_->cfg; }
+const std::vector<cv::Rect>& Pipeline::last_windows() const { return impl_->windows; }
+
+}  // namespace jetswarm::vision
