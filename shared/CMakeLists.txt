@@ -1,4 +1,27 @@
 # shared/: geometry, config, logging (and the bus, when present). Depends on nothing of ours.
+
+# The static cross build (cross/): Debian ships spdlog, fmt and toml++ as shared libraries only, so there they
+# are used header-only (jetswarm::spdlog, jetswarm::toml name whichever form this build uses).
+option(JETSWARM_HEADER_ONLY_DEPS "Use spdlog, fmt and toml++ header-only (the static cross build)" ${CMAKE_CROSSCOMPILING})
+add_library(jetswarm_spdlog INTERFACE)
+add_library(jetswarm::spdlog ALIAS jetswarm_spdlog)
+add_library(jetswarm_toml INTERFACE)
+add_library(jetswarm::toml ALIAS jetswarm_toml)
+if(JETSWARM_HEADER_ONLY_DEPS)
+  find_package(fmt REQUIRED)
+  find_package(Threads REQUIRED)
+  # spdlog without SPDLOG_COMPILED_LIB is header-only; with external fmt, header-only too (FMT_HEADER_ONLY).
+  target_compile_definitions(jetswarm_spdlog INTERFACE SPDLOG_FMT_EXTERNAL)
+  target_include_directories(jetswarm_spdlog SYSTEM INTERFACE
+                             $<TARGET_PROPERTY:spdlog::spdlog_header_only,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(jetswarm_spdlog INTERFACE fmt::fmt-header-only Threads::Threads)
+  target_compile_definitions(jetswarm_toml INTERFACE TOML_HEADER_ONLY=1)
+  target_include_directories(jetswarm_toml SYSTEM INTERFACE
+                             $<TARGET_PROPERTY:tomlplusplus::tomlplusplus,INTERFACE_INCLUDE_DIRECTORIES>)
+else()
+  target_link_libraries(jetswarm_spdlog INTERFACE spdlog::spdlog)
+  target_link_libraries(jetswarm_toml INTERFACE tomlplusplus::tomlplusplus)
+endif()
 add_library(jetswarm_geometry INTERFACE)
 add_library(jetswarm::geometry ALIAS jetswarm_geometry)
 target_include_directories(jetswarm_geometry INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/geometry/include)
@@ -7,13 +30,13 @@ target_link_libraries(jetswarm_geometry INTERFACE Eigen3::Eigen)
 add_library(jetswarm_config STATIC config/config.cpp)
 add_library(jetswarm::config ALIAS jetswarm_config)
 target_include_directories(jetswarm_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/config/include)
-target_link_libraries(jetswarm_config PUBLIC tomlplusplus::tomlplusplus)
+target_link_libraries(jetswarm_config PUBLIC jetswarm::toml)
 jetswarm_target(jetswarm_config)
 
 add_library(jetswarm_log STATIC log/log.cpp)
 add_library(jetswarm::log ALIAS jetswarm_log)
 target_include_directories(jetswarm_log PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/log/include)
-target_link_libraries(jetswarm_log PUBLIC spdlog::spdlog)
+target_link_libraries(jetswarm_log PUBLIC jetswarm::spdlog)
 jetswarm_target(jetswarm_log)
 
 foreach(part bus)

@@ -2,6 +2,12 @@
 # client library every process uses to talk through swarm-broker.
 find_package(FlatBuffers REQUIRED)
 find_package(cppzmq REQUIRED)
+# flatc runs on the build machine: a cross build's arm64 FlatBuffers package has no usable flatc for it.
+if(CMAKE_CROSSCOMPILING OR NOT TARGET flatbuffers::flatc)
+  find_program(JETSWARM_FLATC flatc REQUIRED)
+else()
+  set(JETSWARM_FLATC flatbuffers::flatc)
+endif()
 
 set(JETSWARM_BUS_SCHEMA ${CMAKE_CURRENT_SOURCE_DIR}/schema/jetswarm.fbs CACHE INTERNAL "")
 set(JETSWARM_BUS_GENERATED_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated CACHE INTERNAL "")
@@ -9,12 +15,12 @@ set(JETSWARM_BUS_PYTHON_DIR ${CMAKE_CURRENT_BINARY_DIR}/python CACHE INTERNAL ""
 
 add_custom_command(
   OUTPUT ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h
-  COMMAND flatbuffers::flatc --cpp -o ${JETSWARM_BUS_GENERATED_DIR} ${JETSWARM_BUS_SCHEMA}
+  COMMAND ${JETSWARM_FLATC} --cpp -o ${JETSWARM_BUS_GENERATED_DIR} ${JETSWARM_BUS_SCHEMA}
   DEPENDS ${JETSWARM_BUS_SCHEMA}
   COMMENT "flatc --cpp jetswarm.fbs")
 add_custom_command(
   OUTPUT ${JETSWARM_BUS_PYTHON_DIR}/jetswarm/wire/Poses.py
-  COMMAND flatbuffers::flatc --python -o ${JETSWARM_BUS_PYTHON_DIR} ${JETSWARM_BUS_SCHEMA}
+  COMMAND ${JETSWARM_FLATC} --python -o ${JETSWARM_BUS_PYTHON_DIR} ${JETSWARM_BUS_SCHEMA}
   DEPENDS ${JETSWARM_BUS_SCHEMA}
   COMMENT "flatc --python jetswarm.fbs")
 add_custom_target(jetswarm_bus_schema DEPENDS
@@ -26,7 +32,7 @@ add_dependencies(jetswarm_bus jetswarm_bus_schema)
 target_include_directories(jetswarm_bus
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${JETSWARM_BUS_GENERATED_DIR})
-target_link_libraries(jetswarm_bus PUBLIC jetswarm::geometry cppzmq spdlog::spdlog PRIVATE flatbuffers::flatbuffers)
+target_link_libraries(jetswarm_bus PUBLIC jetswarm::geometry cppzmq jetswarm::spdlog PRIVATE flatbuffers::flatbuffers)
 jetswarm_target(jetswarm_bus)
 
 # The generated C++ header, for the broker's own state file (it stores payloads it never decodes).

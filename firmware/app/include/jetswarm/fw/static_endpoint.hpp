@@ -1,0 +1,21 @@
+// Broker endpoints for the static swarm-fw (the Jetson build, docs/DEPLOY.md).
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include "jetswarm/bus/result.hpp"
+
+namespace jetswarm::fw {
+
+/// The endpoint with its host name replaced by the address the hosts file gives it. A statically linked swarm-fw
+/// carries its own glibc and cannot load the system's NSS modules (mDNS `.local` names, systemd-resolved), so a
+/// name is looked up here, in the hosts file only, and never reaches getaddrinfo. IP addresses, `*` and
+/// non-tcp endpoints pass unchanged; a name that is not in the file is an error saying what to do.
+bus::Result<std::string> resolve_endpoint_host(std::string_view endpoint, const std::string& hosts_file = "/etc/hosts");
+
+/// True when this program is statically linked (no dynamic section): then names must go through
+/// resolve_endpoint_host.
+bool statically_linked();
+
+}  // namespace jetswarm::fw
