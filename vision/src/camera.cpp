@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <ctime>
+#include <filesystem>
 #include <opencv2/calib3d.hpp>
 
 namespace jetswarm::vision {
@@ -25,6 +26,7 @@ bool valid_distortion_count(std::size_t n) { return n == 0 || n == 4 || n == 5 |
 }  // namespace
 
 Result<CameraModel> load_camera_model(const std::string& path) {
+  if (!std::filesystem::is_regular_file(path)) return Result<CameraModel>::failure(path + ": no such file");
   cv::FileStorage fs;
   try {
     if (!fs.open(path, cv::FileStorage::READ)) return Result<CameraModel>::failure(path + ": cannot open");
@@ -95,6 +97,7 @@ FloorFrame FloorFrame::looking_down(double x_m, double y_m, double height_m, dou
 }
 
 Result<FloorFrame> load_floor_frame(const std::string& path) {
+  if (!std::filesystem::is_regular_file(path)) return Result<FloorFrame>::failure(path + ": no such file");
   cv::FileStorage fs;
   try {
     if (!fs.open(path, cv::FileStorage::READ)) return Result<FloorFrame>::failure(path + ": cannot open");
