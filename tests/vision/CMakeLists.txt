@@ -4,3 +4,12 @@ add_jetswarm_test(test_vision
   SOURCES test_main.cpp test_pipeline.cpp test_camera.cpp
   LIBS jetswarm::vision
   LABELS vision TIMEOUT 300)
+
+# swarm-vision, swarm-broker and the test as three processes on loopback.
+if(TARGET swarm-broker)
+  add_jetswarm_test(test_vision_process SOURCES test_process.cpp LIBS jetswarm::vision jetswarm::bus opencv_imgcodecs
+                    LABELS vision TIMEOUT 120)
+  target_compile_definitions(test_vision_process PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
+                                                         SWARM_VISION_PATH="$<TARGET_FILE:swarm-vision>")
+  add_dependencies(test_vision_process swarm-broker swarm-vision)
+endif()

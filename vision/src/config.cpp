@@ -125,12 +125,16 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     cfg.camera.width = in_range(*cam, "width", cam->integer("width", cfg.camera.width), 16, 16384);
     cfg.camera.height = in_range(*cam, "height", cam->integer("height", cfg.camera.height), 16, 16384);
     cfg.camera.fps = cam->positive("fps", cfg.camera.fps);
-    if (cfg.camera.source.find('/') != std::string::npos && !cfg.camera.source.starts_with("/dev/"))
+    // A file or folder named relative to the config is found from wherever swarm-vision runs.
+    const bool is_index = std::all_of(cfg.camera.source.begin(), cfg.camera.source.end(), ::isdigit);
+    if (!is_index && !cfg.camera.source.starts_with("/dev/") &&
+        std::filesystem::exists(resolve(cfg.camera.source, base_dir)))
       cfg.camera.source = resolve(cfg.camera.source, base_dir);
   }
   if (const auto b = root.find_table("bus")) {
-    b->allow_only({"frontend", "per_robot_topics"});
+    b->allow_only({"frontend", "backend", "per_robot_topics"});
     cfg.frontend = b->string("frontend", cfg.frontend);
+    cfg.backend = b->string("backend", cfg.backend);
     cfg.per_robot_topics = b->boolean("per_robot_topics", false);
   }
   if (const auto t = root.find_table("tags")) {
@@ -177,7 +181,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
   std::set<std::uint16_t> ids;
   std::set<std::pair<std::string, std::string>> pairs;
   std::set<int> markers;
-  for (const auto& r : root.tables("robots")) {
+  for (const auto& r : root.optional_tables("robots")) {
     r.allow_only({"id", "front", "back", "aruco_id"});
     RobotTags tags;
     tags.id = static_cast<std::uint16_t>(in_range(r, "id", r.integer("id"), 0, 65535));

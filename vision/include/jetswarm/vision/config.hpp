@@ -101,8 +101,9 @@ struct CameraConfig {
 
 struct VisionConfig {
   CameraConfig camera;
-  std::string frontend = "tcp://127.0.0.1:5555";
-  bool per_robot_topics = false;  // also publish pose/<id>/
+  std::string frontend = "tcp://127.0.0.1:5555";  // the broker's, for publishing
+  std::string backend = "tcp://127.0.0.1:5556";   // for --show, which draws the operator's goal
+  bool per_robot_topics = false;                  // also publish pose/<id>/
   TagGeometry tags;
   std::map<std::string, TagColor, std::less<>> colors;  // every colour the config uses, resolved
   std::vector<RobotTags> robots;

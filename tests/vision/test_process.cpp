@@ -1,0 +1,148 @@
+// swarm-vision as a process: a real swarm-broker, rendered frames replayed from a folder, and the
+// test subscribing to what comes out.
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "../broker/process.hpp"
+#include "jetswarm/bus/client.hpp"
+#include "jetswarm/vision/render.hpp"
+#include "scene.hpp"
+
+using namespace std::chrono_literals;
+using namespace jetswarm;
+using namespace jetswarm::vision;
+namespace scene = jetswarm::vision::test;
+using jetswarm::test::Process;
+
+namespace {
+
+struct Broker {
+  Process proc{{SWARM_BROKER_PATH, "--frontend", "tcp://127.0.0.1:*", "--backend", "tcp://127.0.0.1:*",
+                "--print-endpoints", "--log-level", "warn"}};
+  std::string frontend;
+  std::string backend;
+  Broker() {
+    for (int i = 0; i < 2; ++i) {
+      const auto line = proc.read_line(10s);
+      if (!line) break;
+      if (line->starts_with("frontend ")) frontend = line->substr(9);
+      if (line->starts_with("backend ")) backend = line->substr(8);
+    }
+  }
+};
+
+std::filesystem::path fresh_dir(const std::string& name) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("jetswarm-vision-proc-" + std::to_string(::getpid())) / name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+// A config folder: vision.toml, camera.yml, floor.yml and frames/ with `count` rendered frames of a
+// robot driving along x at 0.3 m/s (30 fps) and one obstacle.
+std::filesystem::path make_run(int count) {
+  const auto dir = fresh_dir("run");
+  const auto camera = scene::camera_720p();
+  const auto floor = scene::floor_frame();
+  REQUIRE(save_camera_model(camera, (dir / "camera.yml").string()));
+  REQUIRE(save_floor_frame(floor, (dir / "floor.yml").string()));
+  std::ofstream(dir / "vision.toml")
+      << "[camera]\nsource = \"frames\"\ncalibration = \"camera.yml\"\nfloor = \"floor.yml\"\n"
+      << "fps = 30\n"
+      << scene::kConfigText;
+  std::filesystem::create_directories(dir / "frames");
+  const auto cfg = scene::config();
+  const Renderer renderer(camera, floor);
+  RenderOptions o = RenderOptions::from_config(cfg);
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.8;
+  const std::vector<RenderedObstacle> obstacles = {{1.8, 1.5, 0.12}};
+  for (int i = 0; i < count; ++i) {
+    const std::vector<RenderedRobot> robots = {{1, 0.5 + 0.01 * i, 0.8, 0.0}};
+    o.seed = static_cast<std::uint64_t>(i + 1);
+    char name[32];
+    std::snprintf(name, sizeof name, "%05d.png", i);
+    cv::imwrite((dir / "frames" / name).string(), renderer.render(robots, obstacles, o));
+  }
+  return dir;
+}
+
+}  // namespace
+
+TEST_CASE("swarm-vision publishes every frame's poses and the latched obstacles through swarm-broker") {
+  const int count = 45;
+  const auto dir = make_run(count);
+  Broker broker;
+  REQUIRE_FALSE(broker.frontend.empty());
+  zmq::context_t ctx(1);
+  bus::Subscriber sub(ctx, broker.backend);
+  sub.subscribe(bus::kPosesTopic);
+  sub.subscribe(bus::kObstaclesTopic);
+  std::this_thread::sleep_for(200ms);  // the subscription reaches the broker before frames flow
+
+  Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend,
+                  "--log-level", "warn"});
+  std::vector<bus::Poses> poses;
+  std::optional<bus::Obstacles> obstacles;
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (std::chrono::steady_clock::now() < deadline && vision.running()) {
+    if (auto m = sub.receive(200ms)) {
+      if (const auto* p = std::get_if<bus::Poses>(&m->message)) poses.push_back(*p);
+      if (const auto* ob = std::get_if<bus::Obstacles>(&m->message)) obstacles = *ob;
+    }
+    if (vision.wait_exit(0ms)) break;
+  }
+  while (auto m = sub.receive(300ms))
+    if (const auto* p = std::get_if<bus::Poses>(&m->message)) poses.push_back(*p);
+  REQUIRE(vision.wait_exit(5s) == 0);
+  const auto summary = vision.read_line(1s);
+  REQUIRE(summary);
+  MESSAGE(*summary);
+  CHECK(summary->starts_with("frames 45 "));
+
+  // A late connection may lose the first frames (ZeroMQ's slow joiner), never later ones.
+  REQUIRE(poses.size() >= count - 5);
+  for (std::size_t i = 1; i < poses.size(); ++i) {
+    CHECK(poses[i].frame_seq == poses[i - 1].frame_seq + 1);
+    CHECK(poses[i].capture_time_s > poses[i - 1].capture_time_s);
+  }
+  const double now_s = std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  CHECK(poses.back().capture_time_s < now_s);  // the same host's monotonic clock
+  CHECK(poses.back().capture_time_s > now_s - 30.0);
+  for (const auto& p : poses) {
+    REQUIRE(p.robots.size() == 3);
+    const auto& r1 = p.robots[0];
+    CHECK(r1.id == 1);
+    CHECK_FALSE(r1.lost);
+    const double truth_x = 0.5 + 0.01 * static_cast<double>(p.frame_seq - 1);
+    CHECK(std::abs(r1.x_m - truth_x) < 0.005);
+    CHECK(std::abs(r1.y_m - 0.8) < 0.005);
+    CHECK(p.robots[1].lost);  // robots 2 and 3 are configured but absent: flagged
+    CHECK(p.robots[2].lost);
+  }
+  REQUIRE(obstacles);
+  REQUIRE(obstacles->circles.size() == 1);
+  CHECK(std::hypot(obstacles->circles[0].x_m - 1.8, obstacles->circles[0].y_m - 1.5) < 0.01);
+}
+
+TEST_CASE("swarm-vision explains a bad config and exits with 2") {
+  const auto dir = fresh_dir("bad");
+  std::ofstream(dir / "vision.toml") << "[camera]\ncalibration = \"camera.yml\"\nfloor = \"floor.yml\"\n"
+                                     << "[[robots]]\nid = 1\nfront = \"red\"\nback = \"red\"\n";
+  Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string()});
+  REQUIRE(vision.wait_exit(10s) == 2);
+  const auto err = vision.stderr_text();
+  CHECK(err.find("vision.toml:7") != std::string::npos);
+  CHECK(err.find("same colour as front") != std::string::npos);
+
+  std::ofstream(dir / "vision.toml") << "[camera]\ncalibration = \"camera.yml\"\nfloor = \"floor.yml\"\n";
+  Process missing({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string()});
+  REQUIRE(missing.wait_exit(10s) == 2);
+  CHECK(missing.stderr_text().find("camera.yml: no such file") != std::string::npos);
+}
