@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 #include <zmq.h>
 
+#include <filesystem>
 #include <set>
 #include <unordered_map>
 #include <zmq.hpp>
@@ -235,14 +236,25 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       impl->latched = std::move(loaded).value();
       spdlog::info("loaded {} latched message(s) from {}", impl->latched.size(), *config.state_file);
     }
-    // Whatever was stored, the e-stop starts engaged: robots must not drive off when the broker
-    // (or the lab) powers up, until an operator resumes. The seq moves past the stored one so a
-    // robot that echoes seqs shows it got this message.
-    std::uint64_t estop_seq = 0;
+    // The e-stop: as it was set when the broker restarts quickly (a crash; robots resume once poses
+    // flow again), engaged otherwise (the lab powering up: robots must not drive off until an operator
+    // resumes). The seq moves past the stored one so a robot that echoes seqs shows it got this message.
+    std::optional<bus::EstopCmd> stored;
     if (const auto it = impl->latched.find(bus::kEstopTopic); it != impl->latched.end()) {
-      if (const auto old = bus::decode<bus::EstopCmd>(it->second)) estop_seq = old->seq + 1;
+      if (auto old = bus::decode<bus::EstopCmd>(it->second)) stored = old.value();
     }
-    impl->latched[std::string(bus::kEstopTopic)] = bus::encode(bus::EstopCmd{estop_seq, true});
+    bool recent = false;
+    if (config.state_file && config.estop_resume_window.count() > 0) {
+      std::error_code ec;
+      const auto written = std::filesystem::last_write_time(*config.state_file, ec);
+      recent = !ec && std::filesystem::file_time_type::clock::now() - written <= config.estop_resume_window;
+    }
+    const bool engaged = !(stored && recent && !stored->engaged);
+    const std::uint64_t estop_seq = stored ? stored->seq + 1 : 0;
+    impl->latched[std::string(bus::kEstopTopic)] = bus::encode(bus::EstopCmd{estop_seq, engaged});
+    if (!engaged)
+      spdlog::warn("restarted within {} s of the last state: e-stop stays released",
+                   config.estop_resume_window.count());
     impl->dirty = true;
 
     for (zmq::socket_t* s : {&impl->frontend, &impl->backend}) {

@@ -43,6 +43,11 @@ int main(int argc, char** argv) {
   app.add_option("--frontend", config.frontend, "endpoint publishers connect to")->capture_default_str();
   app.add_option("--backend", config.backend, "endpoint subscribers connect to")->capture_default_str();
   app.add_option("--state", state_file, "file the latched messages are persisted to and reloaded from");
+  int estop_window_s = 30;
+  app.add_option("--estop-resume-window", estop_window_s,
+                 "restarted within this many seconds of the last state write, serve the e-stop as it was; "
+                 "later (a power-up), serve it engaged. 0: always engaged")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--curve-secret", curve_secret_file, "broker's CURVE secret key file (from 'keygen'); enables CURVE");
   app.add_option("--allowed-clients", allowed_file, "file of allowed client public keys, one per line (with CURVE)");
   app.add_option("--subscriber-hwm", config.subscriber_hwm, "messages queued per subscriber before dropping")
@@ -94,6 +99,7 @@ int main(int argc, char** argv) {
   }
 
   if (!state_file.empty()) config.state_file = state_file;
+  config.estop_resume_window = std::chrono::seconds(estop_window_s);
   if (curve_secret_file.empty() != allowed_file.empty())
     return fail("CURVE needs both --curve-secret and --allowed-clients");
   if (!curve_secret_file.empty()) {

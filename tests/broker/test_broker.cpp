@@ -183,10 +183,11 @@ TEST_CASE("a broker that starts without state serves the e-stop engaged") {
   CHECK(std::get<EstopCmd>(r->message).engaged);
 }
 
-TEST_CASE("latched state persists across a broker restart, with the e-stop engaged again") {
+TEST_CASE("latched state persists across a broker restart, with the e-stop engaged again after a pause") {
   TempDir dir;
   auto config = loopback();
   config.state_file = (dir.path / "broker.state").string();
+  config.estop_resume_window = 0s;  // as if the restart came long after the last write (a power-up)
   std::uint64_t resumed_seq = 0;
   {
     RunningBroker broker(config);
@@ -227,6 +228,36 @@ TEST_CASE("latched state persists across a broker restart, with the e-stop engag
   REQUIRE(estop);
   CHECK(estop->engaged);                 // the persisted resume is not trusted across a restart
   CHECK(estop->seq == resumed_seq + 1);  // and the new seq shows robots it is a new command
+}
+
+TEST_CASE("a broker restarted quickly (a crash) serves the e-stop as it was set: released stays released") {
+  TempDir dir;
+  auto config = loopback();
+  config.state_file = (dir.path / "broker.state").string();
+  {
+    RunningBroker broker(config);
+    zmq::context_t ctx;
+    Publisher op(ctx, broker.frontend());
+    Subscriber watcher(ctx, broker.backend());
+    watcher.subscribe(kCommandPrefix);
+    // Until the resume itself comes back (the first estop the watcher sees is the broker's replay).
+    bool released = false;
+    const auto deadline = std::chrono::steady_clock::now() + 5s;
+    while (!released && std::chrono::steady_clock::now() < deadline) {
+      op.publish(EstopCmd{11, false});
+      if (auto r = watcher.receive(20ms))
+        if (const auto* e = std::get_if<EstopCmd>(&r->message)) released = !e->engaged;
+    }
+    REQUIRE(released);
+  }
+  RunningBroker restarted(config);
+  zmq::context_t ctx;
+  Subscriber robot(ctx, restarted.backend());
+  robot.subscribe(kEstopTopic);
+  const auto r = receive_until(robot, [](const Received& m) { return m.topic == "cmd/estop"; });
+  REQUIRE(r);
+  CHECK_FALSE(std::get<EstopCmd>(r->message).engaged);
+  CHECK(std::get<EstopCmd>(r->message).seq == 12);
 }
 
 TEST_CASE("a malformed state file stops the broker with a message naming the file") {

@@ -27,6 +27,10 @@ struct BrokerConfig {
   std::string frontend = "tcp://*:5555";
   std::string backend = "tcp://*:5556";
   std::optional<std::string> state_file;  // latched messages persisted here and reloaded at start
+  // A broker restarted within this time of its state file's last write (a crash, systemd's restart)
+  // serves the e-stop as it was set, so robots resume once poses flow again; after a longer pause (the
+  // lab powering up) it serves the e-stop engaged until an operator resumes. 0: always engaged.
+  std::chrono::seconds estop_resume_window{30};
   std::optional<CurveServerConfig> curve;
   int subscriber_hwm = 10000;                   // messages queued per subscriber before the broker drops for it
   int publisher_hwm = 10000;                    // messages queued from publishers
