@@ -9,6 +9,8 @@
 
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
+#include "jetswarm/mcap/reader.hpp"
+#include "jetswarm/sim/bus_report.hpp"
 #include "jetswarm/sim/report.hpp"
 #include "jetswarm/sim/world.hpp"
 
@@ -58,6 +60,8 @@ int main(int argc, char** argv) {
   auto* check = app.add_subcommand("check", "load and validate scenario files, print what they contain");
   std::vector<std::string> check_paths;
   check->add_option("scenarios", check_paths, "scenario files")->required();
+  bool check_leader = false;
+  check->add_flag("--leader", check_leader, "print only the (first group's) leader id of the scenario");
 
   auto* world = app.add_subcommand(
       "world", "be the floor and the camera for real swarm-fw processes (sim board) through a running swarm-broker");
@@ -67,8 +71,28 @@ int main(int argc, char** argv) {
   world->add_option("--frontend", world_opt.frontend, "the broker's frontend (we publish poses there)");
   world->add_option("--backend", world_opt.backend, "the broker's backend (we read wheels/<id>/ there)");
   world->add_option("--duration", world_opt.duration_s, "stop after this many seconds (default: until Ctrl-C)");
+  std::optional<double> world_drop;
+  std::optional<double> world_jitter;
+  world->add_option("--drop", world_drop, "override the camera's drop_probability (0..1)")
+      ->check(CLI::Range(0.0, 0.99));
+  world->add_option("--jitter", world_jitter, "override the camera's jitter_s (extra delay, uniform 0..S)")
+      ->check(CLI::NonNegativeNumber);
   world->add_option("--robot-configs", world_opt.robot_configs_dir,
                     "write a swarm-fw config per robot (sim board, these endpoints) into this folder first");
+
+  auto* report = app.add_subcommand(
+      "report", "the report (CSV, metrics, plots) of a recording of the bus (swarm-record's MCAP file)");
+  std::string recording;
+  std::string report_scenario;
+  std::string report_out;
+  bool report_no_plots = false;
+  report->add_option("recording", recording, "MCAP file written by swarm-record")->required();
+  report
+      ->add_option("--scenario", report_scenario,
+                   "the scenario the robots ran (robots, formation, obstacles, goal) for the metrics")
+      ->required();
+  report->add_option("--out", report_out, "report directory (created if missing)")->required();
+  report->add_flag("--no-plots", report_no_plots, "write only the CSV and JSON files");
 
   CLI11_PARSE(app, argc, argv);
   if (!jetswarm::setup_logging("swarm-sim", log_level)) {
@@ -81,6 +105,10 @@ int main(int argc, char** argv) {
     for (const auto& p : check_paths) {
       try {
         const auto sc = jetswarm::sim::load_scenario(p);
+        if (check_leader) {
+          std::printf("%d\n", sc.groups.at(0).leader_id);
+          continue;
+        }
         std::printf("%s: ok: '%s', %zu robots, %zu groups, %zu obstacles, %zu events, formation %s, safety filter %s\n",
                     p.c_str(), sc.name.c_str(), sc.robots.size(), sc.groups.size(), sc.obstacles.size(),
                     sc.events.size(), sc.groups[0].formation ? sc.groups[0].formation_name.c_str() : "none",
@@ -93,9 +121,49 @@ int main(int argc, char** argv) {
     return bad;
   }
 
+  if (*report) {
+    jetswarm::sim::Scenario rsc;
+    try {
+      rsc = jetswarm::sim::load_scenario(report_scenario);
+    } catch (const jetswarm::ConfigError& e) {
+      std::fprintf(stderr, "swarm-sim: %s\n", e.what());
+      return 1;
+    }
+    auto reader = jetswarm::mcap::Reader::open(recording);
+    if (!reader) {
+      std::fprintf(stderr, "swarm-sim: %s\n", reader.error().c_str());
+      return 1;
+    }
+    std::vector<jetswarm::sim::BusRecord> records;
+    while (auto m = reader.value().next())
+      records.push_back({std::string(m->topic), m->log_time_ns, {m->payload.begin(), m->payload.end()}});
+    if (!reader.value().problem().empty()) spdlog::warn("{}: {}", recording, reader.value().problem());
+    jetswarm::sim::Result r;
+    r.samples = jetswarm::sim::samples_from_bus(rsc, records);
+    if (r.samples.empty()) {
+      std::fprintf(stderr, "swarm-sim: %s has no poses (sim/truth or poses topic)\n", recording.c_str());
+      return 1;
+    }
+    r.metrics = jetswarm::sim::compute_metrics(rsc, r.samples);
+    spdlog::info("{}: {} messages, {} pose frames, {:.1f} s", recording, records.size(), r.samples.size(),
+                 r.metrics.simulated_s);
+    const std::string err = jetswarm::sim::write_report(report_out, rsc, r);
+    if (!err.empty()) {
+      std::fprintf(stderr, "swarm-sim: %s\n", err.c_str());
+      return 1;
+    }
+    if (!report_no_plots && run_plotter(report_out) != 0) spdlog::warn("plotting failed; CSV and JSON are complete");
+    std::fputs(jetswarm::sim::metrics_json(rsc, r.metrics).c_str(), stdout);
+    std::printf("report: %s\n", std::filesystem::absolute(report_out).c_str());
+    return 0;
+  }
+
   if (*world) {
     try {
-      return jetswarm::sim::run_world(jetswarm::sim::load_scenario(world_scenario), world_opt);
+      jetswarm::sim::Scenario wsc = jetswarm::sim::load_scenario(world_scenario);
+      if (world_drop) wsc.camera.drop_probability = *world_drop;
+      if (world_jitter) wsc.camera.jitter_s = *world_jitter;
+      return jetswarm::sim::run_world(wsc, world_opt);
     } catch (const jetswarm::ConfigError& e) {
       std::fprintf(stderr, "swarm-sim: %s\n", e.what());
       return 1;

@@ -65,6 +65,15 @@ Sample::Follower follower_sample(const control::FollowerSpec& spec, std::size_t 
 
 }  // namespace
 
+Sample::Follower measure_follower(const control::FollowerSpec& spec, std::size_t group, const Scenario& sc,
+                                  const std::vector<Pose2>& truth) {
+  int max_id = 0;
+  for (const auto& r : sc.robots) max_id = std::max(max_id, r.id);
+  std::vector<std::size_t> index_of(static_cast<std::size_t>(max_id) + 1, 0);
+  for (std::size_t i = 0; i < sc.robots.size(); ++i) index_of[static_cast<std::size_t>(sc.robots[i].id)] = i;
+  return follower_sample(spec, group, sc, truth, index_of);
+}
+
 Simulator::Simulator(const Scenario& scenario) : sc_(scenario) {}
 
 Result Simulator::run(const RunOptions& options) {

@@ -64,7 +64,7 @@ int deliver(const Options& o, const bus::Message& cmd, std::uint64_t seq) {
   const double start = wall_s();
   // Discovery: without --robots, confirm with every robot heard in the first second.
   const double discover_until = start + (expected.empty() ? 1.0 : 0.0);
-  double next_publish = start;
+  double next_publish = start + 0.2;  // let the new connection to the broker settle: a first send is often lost
   std::set<int> confirmed;
   while (!g_stop.load() && wall_s() - start < o.timeout_s) {
     if (wall_s() >= next_publish) {

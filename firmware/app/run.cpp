@@ -237,6 +237,7 @@ int run_robot(const RunConfig& cfg, const GlobalOptions& global, std::optional<d
   double last_step = start;
   int exit_code = kExitOk;
   int i2c_failures = 0;
+  bus::Mode last_mode = bus::Mode::idle;
   while (!stop_requested()) {
     const double now0 = monotonic_s();
     if (max_duration_s && now0 - start > *max_duration_s) break;
@@ -258,6 +259,10 @@ int run_robot(const RunConfig& cfg, const GlobalOptions& global, std::optional<d
     if (now < next && !new_pose) continue;
 
     RobotApp::Step step = app.step(now);
+    if (step.state.mode != last_mode) {  // every transition in the log, for operators and the fault tests
+      spdlog::info("mode {} -> {}", bus::to_string(last_mode), bus::to_string(step.state.mode));
+      last_mode = step.state.mode;
+    }
     const auto& w = step.output.wheels;
     const bool finite = std::isfinite(w.left_mps) && std::isfinite(w.right_mps);
     const auto result = finite ? guarded.set(w.left_mps, w.right_mps) : guarded.stop();

@@ -89,6 +89,11 @@ class Simulator {
   Scenario sc_;
 };
 
+/// One follower's formation figures from its leaders' and its own true poses (`truth` in
+/// Scenario::robots order).
+Sample::Follower measure_follower(const control::FollowerSpec& spec, std::size_t group, const Scenario& sc,
+                                  const std::vector<Pose2>& truth);
+
 /// Computes the metrics of a recorded run (exposed for tests).
 Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples);
 
