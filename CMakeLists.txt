@@ -16,13 +16,13 @@ option(JETSWARM_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(JETSWARM_FIRMWARE_ONLY "Build only shared/ and firmware/ (the cross build)" OFF)
 
 include(cmake/JetswarmWarnings.cmake)
-include(cmake/JetswarmTesting.cmake)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(doctest REQUIRED)
+include(cmake/JetswarmTesting.cmake)  # after doctest: it uses doctest_discover_tests
 
 enable_testing()
 

@@ -18,6 +18,7 @@
 #include "jetswarm/fw/bench.hpp"
 #include "jetswarm/fw/motor_hardware.hpp"
 #include "jetswarm/fw/sd_notify.hpp"
+#include "jetswarm/fw/static_endpoint.hpp"
 #include "jetswarm/fw/stop_signal.hpp"
 
 namespace jetswarm::fw {
@@ -186,7 +187,20 @@ RunConfig load_run_config(const std::string& path) {
   return c;
 }
 
-int run_robot(const RunConfig& cfg, const GlobalOptions& global, std::optional<double> max_duration_s) {
+int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s) {
+  RunConfig cfg = cfg_in;
+  if (statically_linked()) {
+    // The static (Jetson) build cannot use the system's NSS: names come from /etc/hosts only (docs/DEPLOY.md).
+    for (std::string* ep : {&cfg.frontend, &cfg.backend, &cfg.wheels_endpoint}) {
+      if (ep->empty()) continue;
+      auto resolved = resolve_endpoint_host(*ep);
+      if (!resolved) {
+        spdlog::error("{}", resolved.error());
+        return kExitUsage;
+      }
+      *ep = resolved.value();
+    }
+  }
   RobotAppConfig app_cfg = cfg.app;
   app_cfg.firmware_version = version_string();
   zmq::context_t context(1);
