@@ -140,20 +140,28 @@ Result<RecordSummary> run_recording(const RecordOptions& options, const std::ato
     return std::string(buf);
   };
 
-  say("recording " + options.backend + " -> " + options.out + " (Ctrl-C or SIGTERM stops and closes the file)");
-  while (!stop.load() && Clock::now() < deadline) {
+  // Receives one message (waiting up to `timeout`) and records it. False when nothing came;
+  // an error when the socket or the file failed. A signal interrupting the wait is "nothing came".
+  std::string error;
+  const auto take_one = [&](std::chrono::milliseconds timeout) {
     std::optional<bus::Subscriber::Raw> raw;
     try {
-      raw = sub->receive_raw(std::chrono::milliseconds(100));
+      raw = sub->receive_raw(timeout);
     } catch (const zmq::error_t& e) {
-      if (e.num() != EINTR) return Failure::failure("receiving from " + options.backend + ": " + e.what());
-      continue;  // the stop signal interrupted the wait: the loop condition sees it
+      if (e.num() != EINTR) error = "receiving from " + options.backend + ": " + e.what();
+      return false;
     }
-    if (raw) {
-      const std::string_view topic(static_cast<const char*>(raw->topic.data()), raw->topic.size());
-      const mcap::Bytes payload(static_cast<const std::uint8_t*>(raw->payload.data()), raw->payload.size());
-      if (auto r = recorder.record(topic, payload, realtime_ns()); !r) return Failure::failure(r.error());
-    }
+    if (!raw) return false;
+    const std::string_view topic(static_cast<const char*>(raw->topic.data()), raw->topic.size());
+    const mcap::Bytes payload(static_cast<const std::uint8_t*>(raw->payload.data()), raw->payload.size());
+    if (auto r = recorder.record(topic, payload, realtime_ns()); !r) error = r.error();
+    return error.empty();
+  };
+
+  say("recording " + options.backend + " -> " + options.out + " (Ctrl-C or SIGTERM stops and closes the file)");
+  while (!stop.load() && Clock::now() < deadline) {
+    take_one(std::chrono::milliseconds(100));
+    if (!error.empty()) return Failure::failure(error);
     if (auto r = writer.flush_due(realtime_ns()); !r) return Failure::failure(r.error());
     const auto now = Clock::now();
     if (!warned_silent && writer.stats().messages == 0 && now - start > std::chrono::seconds(5)) {
@@ -165,6 +173,11 @@ Result<RecordSummary> run_recording(const RecordOptions& options, const std::ato
       next_progress = now + seconds(options.progress_interval_s);
     }
   }
+  // What already arrived is recorded before closing (bounded: a flooding bus cannot hold the stop).
+  const auto drain_until = Clock::now() + std::chrono::seconds(1);
+  while (Clock::now() < drain_until && take_one(std::chrono::milliseconds(0))) {
+  }
+  if (!error.empty()) return Failure::failure(error);
   if (auto r = writer.close(); !r) return Failure::failure(r.error());
   say("closed " + options.out + ": " + progress_line());
   return RecordSummary{writer.stats(), elapsed()};
