@@ -7,9 +7,10 @@ add_jetswarm_test(test_vision
 
 # swarm-vision, swarm-broker and the test as three processes on loopback.
 if(TARGET swarm-broker)
-  add_jetswarm_test(test_vision_process SOURCES test_process.cpp LIBS jetswarm::vision jetswarm::bus opencv_imgcodecs
+  add_jetswarm_test(test_vision_process SOURCES test_process.cpp LIBS jetswarm::vision jetswarm::bus opencv_imgcodecs opencv_calib3d
                     LABELS vision TIMEOUT 120)
   target_compile_definitions(test_vision_process PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
-                                                         SWARM_VISION_PATH="$<TARGET_FILE:swarm-vision>")
-  add_dependencies(test_vision_process swarm-broker swarm-vision)
+                                                         SWARM_VISION_PATH="$<TARGET_FILE:swarm-vision>"
+                                                         SWARM_CALIBRATE_PATH="$<TARGET_FILE:swarm-calibrate>")
+  add_dependencies(test_vision_process swarm-broker swarm-vision swarm-calibrate)
 endif()

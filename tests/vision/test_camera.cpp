@@ -173,3 +173,39 @@ TEST_CASE("board sizes parse as COLSxROWS") {
   CHECK_FALSE(parse_board_size("1x6"));
   CHECK_FALSE(parse_board_size("9x6x2"));
 }
+
+TEST_CASE("the floor frame from ArUco markers laid at known floor positions puts floor points back within 2 mm") {
+  const auto camera = test::camera_720p();
+  const auto floor = test::floor_frame();
+  // Four 0.15 m markers near the arena's corners, drawn as flat "robots" at height 0 facing +x.
+  RenderOptions o;
+  o.tags.height_m = 0.0;
+  o.tags.aruco_size_m = 0.15;
+  o.body_radius_m = 0.15;
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.7;
+  std::vector<FloorMarker> markers = {{3, {0.3, 0.3}}, {7, {2.2, 0.3}}, {11, {2.2, 1.7}}, {19, {0.3, 1.7}}};
+  std::vector<RenderedRobot> drawn;
+  for (const auto& m : markers) {
+    drawn.push_back({static_cast<std::uint16_t>(m.id), m.centre_m.x(), m.centre_m.y(), 0.0});
+    o.looks[static_cast<std::uint16_t>(m.id)].aruco_id = m.id;
+  }
+  const cv::Mat img = Renderer(camera, floor).render(drawn, {}, o);
+  const auto pts = aruco_floor_points(img, markers, 0.15, "DICT_4X4_50");
+  REQUIRE_MESSAGE(pts, (pts ? "" : pts.error()));
+  CHECK(pts->size() == 16);
+  const auto est = estimate_floor_frame(camera, pts.value());
+  REQUIRE(est);
+  const FloorMapper truth(camera, floor);
+  const FloorMapper mapper(camera, est->floor);
+  double worst_m = 0.0;
+  for (double x = 0.1; x <= 2.4; x += 0.2)
+    for (double y = 0.1; y <= 1.9; y += 0.2) {
+      const auto got = mapper.to_floor(truth.to_pixel(Vec2(x, y), 0.1), 0.1);
+      REQUIRE(got);
+      worst_m = std::max(worst_m, (*got - Vec2(x, y)).norm());
+    }
+  MESSAGE("worst floor error from ArUco markers " << worst_m * 1000.0 << " mm");
+  CHECK(worst_m < 0.002);
+  CHECK_FALSE(aruco_floor_points(img, markers, 0.15, "DICT_NOPE"));
+}

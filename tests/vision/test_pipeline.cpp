@@ -234,3 +234,24 @@ TEST_CASE("obstacles become circles in metres, published when they change") {
     changed |= pipeline.process(w.renderer.render(robots, obstacles, o), i * 0.033).obstacles_changed;
   CHECK(changed);
 }
+
+TEST_CASE("ArUco tags: one marker per robot gives its id and heading") {
+  auto& w = world();
+  VisionConfig cfg = vision::test::config();
+  cfg.tags.kind = TagKind::aruco;
+  cfg.tags.aruco_size_m = 0.08;
+  for (std::size_t i = 0; i < cfg.robots.size(); ++i) cfg.robots[i].aruco_id = static_cast<int>(10 + i);
+  Pipeline pipeline(w.camera, w.floor, cfg);
+  RenderOptions o = RenderOptions::from_config(cfg);
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.8;
+  const std::vector<RenderedRobot> robots = {{1, 0.5, 0.5, 0.4}, {2, 1.3, 1.1, -2.0}, {3, 2.1, 1.6, 3.0}};
+  const auto r = pipeline.process(w.renderer.render(robots, {}, o), 0.0);
+  for (const auto& truth : robots) {
+    const auto& p = pose_of(r, truth.id);
+    CAPTURE(truth.id);
+    REQUIRE_FALSE(p.lost);
+    CHECK(std::hypot(p.x_m - truth.x_m, p.y_m - truth.y_m) < 0.005);
+    CHECK(heading_error_deg(p.heading_rad, truth.heading_rad) < 1.0);
+  }
+}

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "../broker/process.hpp"
@@ -145,4 +146,46 @@ TEST_CASE("swarm-vision explains a bad config and exits with 2") {
   Process missing({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string()});
   REQUIRE(missing.wait_exit(10s) == 2);
   CHECK(missing.stderr_text().find("camera.yml: no such file") != std::string::npos);
+}
+
+TEST_CASE("swarm-calibrate intrinsics on rendered chessboard photos writes a camera file within 1 %") {
+  const auto dir = fresh_dir("chessboards");
+  const auto truth = scene::camera_720p();
+  const Renderer renderer(truth, scene::floor_frame());
+  RenderOptions o;
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.6;
+  o.supersampling = 2;
+  std::vector<std::string> argv = {SWARM_CALIBRATE_PATH, "intrinsics", "--board", "9x6",
+                                   "--square",           "0.03",       "--out",   (dir / "camera.yml").string()};
+  int n = 0;
+  for (const double gx : {-1.0, 0.0, 1.0})
+    for (const double gy : {-1.0, 0.0, 1.0}) {
+      const double z = 0.6;
+      const cv::Vec3d rvec(0.4 * (gy == 0.0 ? 1.0 : gy), 0.4 * (gx == 0.0 ? -1.0 : -gx), 0.1 * gx);
+      cv::Matx33d r;
+      cv::Rodrigues(rvec, r);
+      const cv::Vec3d tvec = cv::Vec3d(gx * 0.36 * z, gy * 0.23 * z, z) - r * cv::Vec3d(0.12, 0.075, 0.0);
+      o.seed = static_cast<std::uint64_t>(++n);
+      const auto path = (dir / ("view" + std::to_string(n) + ".png")).string();
+      cv::imwrite(path, renderer.render_chessboard(10, 7, 0.03, rvec, tvec, o));
+      argv.push_back(path);
+    }
+  Process cal(argv);
+  REQUIRE(cal.wait_exit(60s) == 0);
+  const auto cam = load_camera_model((dir / "camera.yml").string());
+  REQUIRE(cam);
+  for (int i = 0; i < 2; ++i) {
+    CHECK(cam->camera_matrix(i, i) == doctest::Approx(truth.camera_matrix(i, i)).epsilon(0.01));
+    CHECK(cam->camera_matrix(i, 2) == doctest::Approx(truth.camera_matrix(i, 2)).epsilon(0.01));
+  }
+  std::string out;
+  while (auto line = cal.read_line(100ms)) out += *line + "\n";
+  CHECK(out.find("[9/9]") != std::string::npos);  // progress per image
+  CHECK(out.find("warning: fewer than 10 views") != std::string::npos);
+
+  Process bad(
+      {SWARM_CALIBRATE_PATH, "intrinsics", "--board", "9by6", "--square", "0.03", "--out", "x.yml", argv.back()});
+  CHECK(bad.wait_exit(10s) == 2);
+  CHECK(bad.stderr_text().find("COLSxROWS") != std::string::npos);
 }

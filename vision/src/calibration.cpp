@@ -2,9 +2,12 @@
 
 #include <cmath>
 #include <cstdio>
+#include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
+
+#include "jetswarm/vision/pipeline.hpp"
 
 namespace jetswarm::vision {
 
@@ -100,6 +103,33 @@ Result<IntrinsicsResult> calibrate_intrinsics(const std::vector<std::vector<cv::
   }
   if (views.size() < 10)
     out.warnings.emplace_back("fewer than 10 views: 15-25 at varied tilts give a stable calibration");
+  return out;
+}
+
+Result<std::vector<FloorCorrespondence>> aruco_floor_points(const cv::Mat& image,
+                                                            const std::vector<FloorMarker>& markers, double size_m,
+                                                            const std::string& dictionary) {
+  using R = Result<std::vector<FloorCorrespondence>>;
+  const int dict_id = aruco_dictionary_id(dictionary);
+  if (dict_id < 0) return R::failure("unknown ArUco dictionary '" + dictionary + "' (e.g. DICT_4X4_50)");
+  const auto dict = cv::aruco::getPredefinedDictionary(dict_id);
+  auto params = cv::aruco::DetectorParameters::create();
+  params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+  std::vector<int> ids;
+  std::vector<std::vector<cv::Point2f>> corners;
+  cv::aruco::detectMarkers(image, dict, corners, ids, params);
+  std::vector<FloorCorrespondence> out;
+  const double h = 0.5 * size_m;
+  for (std::size_t k = 0; k < ids.size(); ++k) {
+    for (const auto& m : markers) {
+      if (m.id != ids[k]) continue;
+      // Corners as OpenCV returns them: top-left, top-right, bottom-right, bottom-left.
+      const Vec2 offsets[4] = {{-h, h}, {h, h}, {h, -h}, {-h, -h}};
+      for (int c = 0; c < 4; ++c)
+        out.push_back({m.centre_m + offsets[c], 0.0, cv::Point2d(corners[k][static_cast<std::size_t>(c)])});
+    }
+  }
+  if (out.empty()) return R::failure("none of the listed ArUco markers was found in the image");
   return out;
 }
 

@@ -102,7 +102,7 @@ struct Pipeline::Impl {
       const int id = aruco_dictionary_id(cfg.tags.aruco_dictionary);
       dictionary = cv::aruco::getPredefinedDictionary(id < 0 ? cv::aruco::DICT_4X4_50 : id);
       aruco_params = cv::aruco::DetectorParameters::create();
-      aruco_params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+      aruco_params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_CONTOUR;
     }
   }
 
@@ -380,7 +380,9 @@ struct Pipeline::Impl {
         const auto fl = mapper.to_floor(px, cfg.tags.height_m);
         if (!fl[0] || !fl[1] || !fl[2] || !fl[3]) continue;
         // Corners: top-left, top-right, bottom-right, bottom-left; the marker's x axis is the heading.
-        const Vec2 x_axis = (*fl[1] - *fl[0]) + (*fl[2] - *fl[3]);
+        // All four edges: the two along x, and the two along y turned by -90 degrees (y = x turned +90).
+        const auto turn_cw = [](const Vec2& v) { return Vec2(v.y(), -v.x()); };
+        const Vec2 x_axis = (*fl[1] - *fl[0]) + (*fl[2] - *fl[3]) + turn_cw(*fl[0] - *fl[3]) + turn_cw(*fl[1] - *fl[2]);
         const Vec2 centre = 0.25 * (*fl[0] + *fl[1] + *fl[2] + *fl[3]);
         Candidate c;
         c.robot = i;

@@ -1,5 +1,7 @@
 #include "jetswarm/vision/render.hpp"
 
+#include "jetswarm/vision/pipeline.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <opencv2/aruco.hpp>
@@ -195,15 +197,18 @@ cv::Mat Renderer::render(std::span<const RenderedRobot> robots, std::span<const 
     const cv::Vec3f body = f3(o.body_bgr), fc = f3(look ? look->front_bgr : o.body_bgr),
                     bc = f3(look ? look->back_bgr : o.body_bgr);
     cv::Mat marker;
+    int cells = 6;
     if (look && look->aruco_id >= 0) {
-      const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50);
-      cv::aruco::drawMarker(dict, look->aruco_id, 6, marker, 1);  // 4x4 bits + 1-bit black border
+      const int dict_id = aruco_dictionary_id(o.tags.aruco_dictionary);
+      const auto dict = cv::aruco::getPredefinedDictionary(dict_id < 0 ? cv::aruco::DICT_4X4_50 : dict_id);
+      cells = dict->markerSize + 2;
+      cv::aruco::drawMarker(dict, look->aruco_id, cells, marker, 1);  // the bits + a 1-cell black border
     }
     const double half = 0.5 * o.tags.aruco_size_m;
     const Vec2 centre_axle(rb.x_m, rb.y_m);
     const Vec2 heading_u = unit(rb.heading_rad);
     const Vec2 heading_v = unit(rb.heading_rad + 0.5 * kPi);
-    const double white_half = half * 8.0 / 6.0;  // a white quiet zone one cell wide around the marker
+    const double white_half = half * (cells + 2.0) / cells;  // a white quiet zone one cell wide around the marker
     im.trace(linear, top, im.box(top, rb.x_m, rb.y_m, o.body_radius_m), ss,
              [&](double u, double v) -> std::optional<cv::Vec3f> {
                const Vec2 p(u, v);
@@ -213,8 +218,8 @@ cv::Mat Renderer::render(std::span<const RenderedRobot> robots, std::span<const 
                  const Vec2 d = p - centre;
                  const double mx = d.dot(heading_u), my = d.dot(heading_v);
                  if (std::abs(mx) <= half && std::abs(my) <= half) {
-                   const int col = std::clamp(static_cast<int>((mx + half) / (2 * half) * 6), 0, 5);
-                   const int row = std::clamp(static_cast<int>((half - my) / (2 * half) * 6), 0, 5);
+                   const int col = std::clamp(static_cast<int>((mx + half) / (2 * half) * cells), 0, cells - 1);
+                   const int row = std::clamp(static_cast<int>((half - my) / (2 * half) * cells), 0, cells - 1);
                    const float g = marker.at<unsigned char>(row, col);
                    return cv::Vec3f(g, g, g);
                  }

@@ -34,4 +34,17 @@ struct IntrinsicsResult {
 Result<IntrinsicsResult> calibrate_intrinsics(const std::vector<std::vector<cv::Point2f>>& views,
                                               const ChessboardSpec& board, cv::Size image_size);
 
+/// An ArUco marker laid flat on the floor: its centre, with the marker's x axis (left to right as
+/// printed) along the floor's +x and its top edge toward +y.
+struct FloorMarker {
+  int id = 0;
+  Vec2 centre_m;
+};
+
+/// Floor correspondences (four corners per marker) from the markers found in `image`; markers not
+/// in `markers` are ignored. An error when fewer than one listed marker is found or the dictionary is unknown.
+Result<std::vector<FloorCorrespondence>> aruco_floor_points(const cv::Mat& image,
+                                                            const std::vector<FloorMarker>& markers, double size_m,
+                                                            const std::string& dictionary);
+
 }  // namespace jetswarm::vision
