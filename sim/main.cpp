@@ -73,6 +73,8 @@ int main(int argc, char** argv) {
   world->add_option("--duration", world_opt.duration_s, "stop after this many seconds (default: until Ctrl-C)");
   std::optional<double> world_drop;
   std::optional<double> world_jitter;
+  std::optional<double> world_latency;
+  world->add_option("--latency", world_latency, "override the camera's latency_s")->check(CLI::NonNegativeNumber);
   world->add_option("--drop", world_drop, "override the camera's drop_probability (0..1)")
       ->check(CLI::Range(0.0, 0.99));
   world->add_option("--jitter", world_jitter, "override the camera's jitter_s (extra delay, uniform 0..S)")
@@ -163,6 +165,7 @@ int main(int argc, char** argv) {
       jetswarm::sim::Scenario wsc = jetswarm::sim::load_scenario(world_scenario);
       if (world_drop) wsc.camera.drop_probability = *world_drop;
       if (world_jitter) wsc.camera.jitter_s = *world_jitter;
+      if (world_latency) wsc.camera.latency_s = *world_latency;
       return jetswarm::sim::run_world(wsc, world_opt);
     } catch (const jetswarm::ConfigError& e) {
       std::fprintf(stderr, "swarm-sim: %s\n", e.what());

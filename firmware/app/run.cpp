@@ -11,6 +11,7 @@
 #include <exception>
 #include <mutex>
 #include <thread>
+#include <vector>
 
 #include "jetswarm/bus/curve.hpp"
 #include "jetswarm/bus/topics.hpp"
@@ -113,6 +114,33 @@ class Watchdog {
 };
 
 GuardedDrive* g_terminate_drive = nullptr;
+
+// Percentiles of a bounded number of latency samples (the newest 100000 kept).
+class LatencyStats {
+ public:
+  void add(double s) {
+    if (samples_.size() < kMax) {
+      samples_.push_back(s);
+    } else {
+      samples_[next_++ % kMax] = s;
+    }
+  }
+  std::string summary() {
+    if (samples_.empty()) return "none";
+    std::vector<double> v = samples_;
+    std::sort(v.begin(), v.end());
+    auto pct = [&](double p) {
+      return v[std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size())))];
+    };
+    return fmt::format("n={} p50={:.3f} ms p99={:.3f} ms max={:.3f} ms", v.size(), pct(0.5) * 1e3, pct(0.99) * 1e3,
+                       v.back() * 1e3);
+  }
+
+ private:
+  static constexpr std::size_t kMax = 100000;
+  std::vector<double> samples_;
+  std::size_t next_ = 0;
+};
 
 std::optional<bus::CurveClientKeys> load_curve(const ConfigNode& b) {
   if (!b.has("curve_secret_key_file")) return std::nullopt;
@@ -252,6 +280,8 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   int exit_code = kExitOk;
   int i2c_failures = 0;
   bus::Mode last_mode = bus::Mode::idle;
+  LatencyStats latency_pose;
+  LatencyStats latency_tick;
   while (!stop_requested()) {
     const double now0 = monotonic_s();
     if (max_duration_s && now0 - start > *max_duration_s) break;
@@ -280,6 +310,10 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     const auto& w = step.output.wheels;
     const bool finite = std::isfinite(w.left_mps) && std::isfinite(w.right_mps);
     const auto result = finite ? guarded.set(w.left_mps, w.right_mps) : guarded.stop();
+    // End-to-end latency, capture -> wheel command written, on the shared clock (docs/PERFORMANCE.md):
+    // steps woken by a new pose apart from those that waited for the loop's tick.
+    if (const auto capture = app.own_capture_time_s(); capture && step.output.mode != control::Mode::Stale)
+      (new_pose ? latency_pose : latency_tick).add(monotonic_s() - *capture);
     if (!result) {
       ++i2c_failures;
       app.set_error(result.error().message);
@@ -311,6 +345,8 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   pub.publish(last.state);
   std::set_terminate(previous_terminate);
   g_terminate_drive = nullptr;
+  spdlog::info("latency capture->wheels, steps on a new pose: {}; on the loop's tick: {}", latency_pose.summary(),
+               latency_tick.summary());
   spdlog::info("robot {} stopped (motors off)", cfg.app.id);
   return stop_requested() && exit_code == kExitOk ? kExitOk : exit_code;
 }

@@ -71,6 +71,10 @@ class RobotApp {
   int id() const { return config_.id; }
   const control::RobotController& controller() const { return controller_; }
   std::uint64_t rejected_pose_jumps() const { return rejected_jumps_; }
+  /// Capture time (this robot's clock) of the own pose control last used, if any.
+  std::optional<double> own_capture_time_s() const {
+    return self_ ? std::optional<double>(self_->capture_time_s) : std::nullopt;
+  }
 
  private:
   void apply_formation(const bus::FormationCmd& cmd);
