@@ -114,10 +114,10 @@ struct Pipeline::Impl {
   // Blobs touching the window's edge are cut off, so their centroid would be biased: dropped.
   // At full resolution (bgr_roi given) each centroid is then refined with chroma weights (below).
   void blobs(const cv::Mat& hsv_roi, cv::Rect roi, const TagColor& color, double expected_area_px, double scale,
-             std::vector<Blob>& out, const cv::Mat& bgr_roi = cv::Mat()) {
+             std::vector<Blob>& out, const cv::Mat& bgr_roi = cv::Mat(), bool open = true) {
     out.clear();
     hsv_mask(hsv_roi, color.hsv, mask);
-    if (!kernel.empty()) cv::morphologyEx(mask, mask, cv::MORPH_OPEN, kernel);
+    if (open && !kernel.empty()) cv::morphologyEx(mask, mask, cv::MORPH_OPEN, kernel);
     const int n = cv::connectedComponentsWithStats(mask, labels, cc_stats, cc_centroids, 8, CV_32S);
     for (int i = 1; i < n; ++i) {
       const int* s = cc_stats.ptr<int>(i);
@@ -270,13 +270,82 @@ struct Pipeline::Impl {
     }
   }
 
-  void make_small(const cv::Mat& bgr) {
+  // The whole-frame pass, on an image acquisition_scale times smaller: one mask of every saturated,
+  // bright enough pixel, one labelling, then each blob's colour by a vote of its pixels. One pass
+  // for all colours, where thresholding colour by colour would cost a pass each.
+  std::map<std::string, std::vector<Blob>, std::less<>> coarse_tags;
+  std::vector<int> coarse_obstacles;  // labels in small_labels of obstacle-coloured blobs
+  cv::Mat small_labels, small_stats, small_centroids;
+  std::vector<const TagColor*> used_colors;
+
+  void coarse_pass(const cv::Mat& bgr) {
     const int s = cfg.tracking.acquisition_scale;
     if (s > 1)
       cv::resize(bgr, small, cv::Size(bgr.cols / s, bgr.rows / s), 0, 0, cv::INTER_AREA);
     else
       small = bgr;
     cv::cvtColor(small, small_hsv, cv::COLOR_BGR2HSV);
+    if (used_colors.empty())
+      for (const auto& [name, c] : cfg.colors) used_colors.push_back(&c);
+    int sat_min = 255, val_min = 255;
+    for (const auto* c : used_colors) {
+      sat_min = std::min(sat_min, c->hsv.sat_min);
+      val_min = std::min(val_min, c->hsv.val_min);
+    }
+    // No opening here: at this scale a tag near the image's corners is only 4-5 px across and would
+    // not survive it; the area test below removes specks, and the full-resolution window cleans up.
+    cv::inRange(small_hsv, cv::Scalar(0, sat_min, val_min), cv::Scalar(179, 255, 255), mask);
+    const int n = cv::connectedComponentsWithStats(mask, small_labels, small_stats, small_centroids, 8, CV_32S);
+    coarse_tags.clear();
+    coarse_obstacles.clear();
+    const cv::Point2d centre_px(bgr.cols / 2.0, bgr.rows / 2.0);
+    const double ppm = ppm_at(mapper.to_floor(centre_px, cfg.tags.height_m).value_or(Vec2(0, 0)));
+    const double expected_area = kPi * tag_radius_m * tag_radius_m * ppm * ppm;
+    std::vector<int> votes(used_colors.size());
+    for (int i = 1; i < n; ++i) {
+      const int* st = small_stats.ptr<int>(i);
+      const int area = st[cv::CC_STAT_AREA];
+      std::fill(votes.begin(), votes.end(), 0);
+      for (int y = st[cv::CC_STAT_TOP]; y < st[cv::CC_STAT_TOP] + st[cv::CC_STAT_HEIGHT]; ++y) {
+        const int* lab = small_labels.ptr<int>(y);
+        const auto* h = small_hsv.ptr<cv::Vec3b>(y);
+        for (int x = st[cv::CC_STAT_LEFT]; x < st[cv::CC_STAT_LEFT] + st[cv::CC_STAT_WIDTH]; ++x) {
+          if (lab[x] != i) continue;
+          for (std::size_t c = 0; c < used_colors.size(); ++c)
+            votes[c] += used_colors[c]->hsv.contains(h[x][0], h[x][1], h[x][2]) ? 1 : 0;
+        }
+      }
+      const auto best = static_cast<std::size_t>(std::max_element(votes.begin(), votes.end()) - votes.begin());
+      const double full_area = area * static_cast<double>(s * s);
+      bool mixed = false;  // a second colour holds a fair share of the blob: two tags run together
+      for (std::size_t c = 0; c < votes.size(); ++c) mixed = mixed || (c != best && 7 * votes[c] >= area);
+      if (mixed || 2 * votes[best] < area ||
+          (full_area > 3.0 * expected_area && used_colors[best]->name != cfg.obstacles.color)) {
+        // Two tags run together at this scale (a robot near the image's corners, where distortion
+        // squeezes the gap between them): threshold colour by colour in this blob's box.
+        const cv::Rect box = cv::Rect(st[cv::CC_STAT_LEFT] - 2, st[cv::CC_STAT_TOP] - 2, st[cv::CC_STAT_WIDTH] + 4,
+                                      st[cv::CC_STAT_HEIGHT] + 4) &
+                             cv::Rect(0, 0, small_hsv.cols, small_hsv.rows);
+        const cv::Rect offset(box.x * s, box.y * s, box.width * s, box.height * s);
+        std::vector<Blob> parts;
+        for (std::size_t c = 0; c < used_colors.size(); ++c) {
+          if (votes[c] == 0 || used_colors[c]->name == cfg.obstacles.color) continue;
+          blobs(small_hsv(box), offset, *used_colors[c], 0.5 * expected_area, s, parts, cv::Mat(), false);
+          auto& dst = coarse_tags[used_colors[c]->name];
+          dst.insert(dst.end(), parts.begin(), parts.end());
+        }
+        continue;
+      }
+      const TagColor& color = *used_colors[best];
+      if (color.name == cfg.obstacles.color) {
+        coarse_obstacles.push_back(i);
+        continue;
+      }
+      // Loose bounds: the image scale falls to about 0.65 of the centre's in the corners (distortion, tilt).
+      if (full_area < 0.15 * expected_area || full_area > 3.0 * expected_area) continue;
+      const double* c = small_centroids.ptr<double>(i);
+      coarse_tags[color.name].push_back({{c[0] * s + 0.5 * (s - 1.0), c[1] * s + 0.5 * (s - 1.0)}, full_area});
+    }
   }
 
   // Acquisition: coarse blobs of every colour a missing robot wears on the reduced image, candidate
@@ -288,19 +357,18 @@ struct Pipeline::Impl {
     const auto centre_floor = mapper.to_floor(centre_px, cfg.tags.height_m).value_or(mid);
     const double ppm = ppm_at(centre_floor);
     const double expected_area = kPi * tag_radius_m * tag_radius_m * ppm * ppm;
-    std::map<std::string, std::vector<Blob>, std::less<>> by_color;
-    const cv::Rect small_roi(0, 0, small_hsv.cols, small_hsv.rows);
+    (void)expected_area;
     std::vector<Candidate> cands;
+    const std::vector<Blob> none;
+    const auto tags_of = [&](const std::string& name) -> const std::vector<Blob>& {
+      const auto it = coarse_tags.find(name);
+      return it == coarse_tags.end() ? none : it->second;
+    };
     for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
       if (found[i]) continue;
       const auto& r = cfg.robots[i];
-      for (const auto& name : {r.front, r.back}) {
-        if (by_color.contains(name)) continue;
-        // Wide area bounds: the scale varies over the image (distortion, tilt).
-        blobs(small_hsv, small_roi, cfg.color(name), expected_area, s, by_color[name]);
-      }
-      const auto& fronts = by_color[r.front];
-      const auto& backs = by_color[r.back];
+      const auto& fronts = tags_of(r.front);
+      const auto& backs = tags_of(r.back);
       std::vector<cv::Point2d> px;
       for (const auto& f : fronts) px.push_back(f.centroid_px);
       for (const auto& b : backs) px.push_back(b.centroid_px);
@@ -325,10 +393,15 @@ struct Pipeline::Impl {
 
   void find_obstacles() {
     const double s = cfg.tracking.acquisition_scale;
-    hsv_mask(small_hsv, cfg.color(cfg.obstacles.color).hsv, mask);
-    if (!kernel.empty()) cv::morphologyEx(mask, mask, cv::MORPH_OPEN, kernel);
     std::vector<std::vector<cv::Point>> contours;
-    cv::findContours(mask, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+    for (const int label : coarse_obstacles) {
+      const int* st = small_stats.ptr<int>(label);
+      const cv::Rect box(st[cv::CC_STAT_LEFT], st[cv::CC_STAT_TOP], st[cv::CC_STAT_WIDTH], st[cv::CC_STAT_HEIGHT]);
+      const cv::Mat region = small_labels(box) == label;
+      std::vector<std::vector<cv::Point>> outer;
+      cv::findContours(region, outer, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE, box.tl());
+      for (auto& c : outer) contours.push_back(std::move(c));
+    }
     std::vector<bus::Circle> found;
     for (const auto& c : contours) {
       if (c.size() < 3) continue;
@@ -457,7 +530,7 @@ struct Pipeline::Impl {
       const bool search_due =
           missing && (always_full || last_full_seq == 0 || tracked_missing || dropped_now ||
                       seq - last_full_seq >= static_cast<std::uint64_t>(cfg.tracking.reacquire_period_frames));
-      if (search_due || obstacles_due || always_full) make_small(bgr);
+      if (search_due || obstacles_due || always_full) coarse_pass(bgr);
       if (search_due || always_full) {
         acquire(bgr, now_s, found);
         last_full_seq = seq;
