@@ -71,6 +71,8 @@ int main(int argc, char** argv) {
   world->add_option("--frontend", world_opt.frontend, "the broker's frontend (we publish poses there)");
   world->add_option("--backend", world_opt.backend, "the broker's backend (we read wheels/<id>/ there)");
   world->add_option("--duration", world_opt.duration_s, "stop after this many seconds (default: until Ctrl-C)");
+  world->add_flag("--render", world_opt.render,
+                  "draw each camera frame and detect the robots with the real vision pipeline (swarm-vision's)");
   std::optional<double> world_drop;
   std::optional<double> world_jitter;
   std::optional<double> world_latency;

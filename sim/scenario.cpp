@@ -76,7 +76,7 @@ void load_robot_params(const ConfigNode& root, Scenario& s) {
 void load_robots(const ConfigNode& root, Scenario& s) {
   std::set<int> ids;
   for (const auto& r : root.tables("robots")) {
-    r.allow_only({"id", "start", "wheel_gain"});
+    r.allow_only({"id", "start", "wheel_gain", "wheel_dead_band", "wheel_max_mps", "half_separation_m"});
     RobotSetup rs;
     rs.id = robot_id(r, "id", r.integer("id"));
     if (!ids.insert(rs.id).second) r.fail("id", "robot id " + std::to_string(rs.id) + " is used twice");
@@ -87,6 +87,18 @@ void load_robots(const ConfigNode& root, Scenario& s) {
       rs.left_gain = (*g)[0];
       rs.right_gain = (*g)[1];
     }
+    if (const auto d = r.optional_numbers("wheel_dead_band", 2)) {
+      for (const double v : *d)
+        if (!(v >= 0.0 && v < 1.0)) r.fail("wheel_dead_band", "dead bands are duties in [0, 1)");
+      rs.left_dead_band_duty = (*d)[0];
+      rs.right_dead_band_duty = (*d)[1];
+    }
+    if (const auto m = r.optional_numbers("wheel_max_mps", 2)) {
+      if (!((*m)[0] > 0.0) || !((*m)[1] > 0.0)) r.fail("wheel_max_mps", "top speeds must be > 0");
+      rs.left_max_mps = (*m)[0];
+      rs.right_max_mps = (*m)[1];
+    }
+    if (r.has("half_separation_m")) rs.half_separation_m = r.positive("half_separation_m");
     s.robots.push_back(rs);
   }
   if (s.robots.empty()) root.fail("robots", "at least one robot is needed");

@@ -1,9 +1,11 @@
 #include "jetswarm/sim/world.hpp"
 
 #include <spdlog/spdlog.h>
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +13,9 @@
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/wheels.hpp"
+#ifdef JETSWARM_WITH_RENDER
+#include "jetswarm/sim/rendered_camera.hpp"
+#endif
 
 namespace jetswarm::sim {
 
@@ -35,21 +40,48 @@ void World::set_wheels(int id, double left_mps, double right_mps, double now_s) 
     if (sc_.robots[i].id == id) wheels_[i] = {left_mps, right_mps, now_s};
 }
 
+double motor_speed_mps(double duty, double gain, double dead_band_duty, double max_mps) {
+  const double above = std::min(std::abs(duty), 1.0) - dead_band_duty;
+  if (!(above > 0.0)) return 0.0;
+  return std::copysign(std::min(kMotorMpsPerDuty * gain * above, max_mps), duty);
+}
+
+void World::set_wheel_duties(int id, double left_duty, double right_duty, double now_s) {
+  for (std::size_t i = 0; i < sc_.robots.size(); ++i)
+    if (sc_.robots[i].id == id) wheels_[i] = {left_duty, right_duty, now_s, true};
+}
+
 void World::advance_to(double now_s) {
   const double dt = now_s - now_s_;
   if (dt <= 0.0) return;
   for (std::size_t i = 0; i < truth_.size(); ++i) {
     const auto& r = sc_.robots[i];
     const bool silent = now_s - wheels_[i].stamp_s > wheel_timeout_s;
-    const double l = silent ? 0.0 : r.left_gain * wheels_[i].left_mps;
-    const double rr = silent ? 0.0 : r.right_gain * wheels_[i].right_mps;
-    truth_[i] = integrate_unicycle(truth_[i], control::from_wheels(l, rr, sc_.robot.half_separation_m), dt);
+    const auto& w = wheels_[i];
+    double l = 0.0;
+    double rr = 0.0;
+    if (!silent && w.duties) {
+      l = motor_speed_mps(w.left_mps, r.left_gain, r.left_dead_band_duty, r.left_max_mps);
+      rr = motor_speed_mps(w.right_mps, r.right_gain, r.right_dead_band_duty, r.right_max_mps);
+    } else if (!silent) {
+      l = r.left_gain * w.left_mps;
+      rr = r.right_gain * w.right_mps;
+    }
+    const double half_separation_m = r.half_separation_m.value_or(sc_.robot.half_separation_m);
+    truth_[i] = integrate_unicycle(truth_[i], control::from_wheels(l, rr, half_separation_m), dt);
   }
   now_s_ = now_s;
 }
 
 std::vector<World::Frame> World::frames_due(double now_s) {
   const auto& cam = sc_.camera;
+  // A camera does not queue the frames a slow host missed (--render on a loaded machine): skip them.
+  if (next_capture_s_ < now_s - 2.0 / cam.rate_hz) {
+    const auto missed = static_cast<std::uint64_t>((now_s - next_capture_s_) * cam.rate_hz);
+    dropped_ += missed;
+    frame_seq_ += missed;
+    next_capture_s_ += static_cast<double>(missed) / cam.rate_hz;
+  }
   while (next_capture_s_ <= now_s) {
     // Captured "now" (the caller advances the world in small steps, so the truth is at most one step old).
     const double capture = next_capture_s_;
@@ -139,6 +171,20 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
   bus::Subscriber sub(ctx, opt.backend);
   sub.subscribe(bus::kWheelsPrefix);
 
+#ifdef JETSWARM_WITH_RENDER
+  std::unique_ptr<RenderedCamera> camera;
+  if (opt.render) {
+    camera = std::make_unique<RenderedCamera>(sc);
+    spdlog::info("--render: {}; poses come from the vision pipeline", camera->describe());
+  }
+#else
+  if (opt.render) {
+    spdlog::error("--render needs the vision library (OpenCV); this build has none");
+    return 2;
+  }
+#endif
+  double render_sum_s = 0.0;
+  double detect_sum_s = 0.0;
   const double start = monotonic_s();
   World world(sc, start);
   double next_obstacles = start;
@@ -158,19 +204,41 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
     }
     const double now = monotonic_s();
     for (const auto& [topic, msg] : latest)
-      if (const auto* w = std::get_if<bus::Wheels>(&msg)) world.set_wheels(w->id, w->left_mps, w->right_mps, now);
+      if (const auto* w = std::get_if<bus::Wheels>(&msg)) {
+        if (w->left_duty && w->right_duty) {
+          world.set_wheel_duties(w->id, *w->left_duty, *w->right_duty, now);
+        } else {
+          world.set_wheels(w->id, w->left_mps, w->right_mps, now);
+        }
+      }
     world.advance_to(now);
     for (auto& f : world.frames_due(now)) {
+#ifdef JETSWARM_WITH_RENDER
+      if (camera) {
+        f.measured = camera->capture(f.truth);
+        render_sum_s += camera->last_render_time_s();
+        detect_sum_s += camera->last_process_time_s();
+        if (camera->obstacles_changed()) pub.publish(camera->obstacles());
+      }
+#endif
       pub.publish(f.measured);
       pub.publish_raw(kTruthTopic, bus::encode(f.truth));
       ++frames;
     }
     if (now >= next_obstacles) {  // latched by the broker; repeated so a broker restart gets it again
+#ifdef JETSWARM_WITH_RENDER
+      pub.publish(camera ? camera->obstacles() : world.obstacles(now));
+#else
       pub.publish(world.obstacles(now));
+#endif
       next_obstacles = now + 1.0;
     }
     if (now >= next_report) {
       spdlog::info("world: {:.0f} s, {} frames published, {} dropped", now - start, frames, world.frames_dropped());
+      if (opt.render && frames > 0)
+        spdlog::info("render {:.1f} ms, detect {:.2f} ms per frame (mean)",
+                     1e3 * render_sum_s / static_cast<double>(frames),
+                     1e3 * detect_sum_s / static_cast<double>(frames));
       next_report = now + 5.0;
     }
   }

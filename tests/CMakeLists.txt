@@ -11,7 +11,7 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
     add_jetswarm_test(test_sim SOURCES sim/test_sim.cpp LIBS jetswarm::sim TIMEOUT 600)
   endif()
 endif()
-foreach(part bus broker drivers fw vision cross deploy system record)
+foreach(part bus broker drivers fw calibration vision cross deploy system record)
   if(JETSWARM_FIRMWARE_ONLY AND NOT part MATCHES "^(drivers|fw|cross|deploy)$")
     continue()  # a firmware-only (cross) build has only the firmware's tests
   endif()
@@ -29,3 +29,6 @@ endif()
 if(JETSWARM_BENCHMARKS AND TARGET jetswarm_sim)
   add_subdirectory(bench)
 endif()
+
+# Guards the test harness itself: no test case name that ctest's discovery would split.
+add_test(NAME test_names COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_test_names.sh)

@@ -123,6 +123,13 @@ TEST_CASE("every payload survives encode then decode") {
 
   const auto wh = round_trip(Wheels{4, 10.0, 0.2, -0.1});
   CHECK(wh.right_mps == -0.1);
+  CHECK_FALSE(wh.left_duty.has_value());  // 1.0 senders: no duties, the world uses the speeds
+  Wheels with_duties{4, 10.0, 0.2, -0.1};
+  with_duties.left_duty = 0.55;
+  with_duties.right_duty = -0.3;
+  const auto whd = round_trip(with_duties);
+  CHECK(whd.left_duty == 0.55);
+  CHECK(whd.right_duty == -0.3);
 
   FormationCmd f;
   f.seq = 9;
@@ -284,6 +291,13 @@ TEST_CASE("out-of-range numbers, counts, enums and shapes are rejected with the 
   CHECK(rejection(PathCmd{1, {}, 0.1}).field == "waypoints");
   CHECK(rejection(Obstacles{0, {{0, 0, 0.0}}}).field == "circles[0].radius_m");
   CHECK(rejection(Wheels{1, 0, 11.0, 0}).field == "left_mps");
+  Wheels duty{1, 0, 0.1, 0.1};
+  duty.left_duty = 1.5;
+  duty.right_duty = 0.5;
+  CHECK(rejection(duty).field == "left_duty");
+  duty.left_duty = 0.5;
+  duty.right_duty.reset();
+  CHECK(rejection(duty).field == "right_duty");  // both or neither
   CHECK(rejection(ParamsCmd{1, {{"", 1.0}}}).field == "params[0].key");
 
   CHECK(rejection(FormationCmd{1, 1, "", 0.0, {}}).field == "preset");  // neither

@@ -52,7 +52,7 @@ TEST_CASE("a syntax error gives line and column") {
   CHECK(e.rfind("x.toml:", 0) == 0);
 }
 
-TEST_CASE("integers are accepted as numbers; fixed-size arrays are checked") {
+TEST_CASE("integers are accepted as numbers, fixed-size arrays are checked") {
   const ConfigNode n = ConfigNode::parse_text("p = [1, 2.5]\n", "x.toml");
   const auto v = n.numbers("p", 2);
   CHECK(v[0] == 1.0);

@@ -15,7 +15,7 @@ RobotController leader_going_east() {
 }
 }  // namespace
 
-TEST_CASE("a fresh pose drives; the same pose older than the timeout stops the wheels") {
+TEST_CASE("a fresh pose drives, the same pose older than the timeout stops the wheels") {
   RobotController c = leader_going_east();
   RobotInput in;
   in.time_s = 1.0;

@@ -78,7 +78,7 @@ TEST_CASE("adafruit: brake mode puts both inputs high at zero (TB6612 short brak
   CHECK(r.writes() == fake::str(expected));
 }
 
-TEST_CASE("a reversed wheel turns the other way for the same command; the other wheel is unchanged") {
+TEST_CASE("a reversed wheel turns the other way for the same command, the other wheel is unchanged") {
   BoardRig r(BoardType::adafruit, {Polarity::reversed, Polarity::stock, ZeroMode::coast});
   REQUIRE(r.board.set_wheels(0.5, 0.5).ok());
   const std::vector<ChannelWrite> expected = {{8, 0, 2048},  {9, 0, 4096},  {10, 4096, 0},
@@ -86,7 +86,7 @@ TEST_CASE("a reversed wheel turns the other way for the same command; the other 
   CHECK(r.writes() == fake::str(expected));
 }
 
-TEST_CASE("waveshare: positive PWMs ch1 (ch0 low) and ch2 (ch3 low); negative PWMs ch0 and ch3") {
+TEST_CASE("waveshare: positive PWMs ch1 (ch0 low) and ch2 (ch3 low), negative PWMs ch0 and ch3") {
   BoardRig r(BoardType::waveshare);
   REQUIRE(r.board.set_wheels(0.5, 0.75).ok());
   CHECK(r.writes() == fake::str({{0, 0, 4096}, {1, 0, 2048}, {3, 0, 4096}, {2, 0, 3072}}));

@@ -147,7 +147,7 @@ TEST_CASE("a formation that does not apply is refused, the old one kept, and the
   CHECK(s.output.wheels.left_mps > 0.0);  // still driving under the old formation
 }
 
-TEST_CASE("an own-pose jump larger than the robot can move is rejected; a persistent one is accepted") {
+TEST_CASE("an own-pose jump larger than the robot can move is rejected, a persistent one is accepted") {
   RobotApp app = driving_leader(0.0);
   app.on_message(poses_at(0.033, {pose(1, 3.0, 0, 0)}), 0.033);  // 3 m in 33 ms
   CHECK(app.rejected_pose_jumps() == 1);

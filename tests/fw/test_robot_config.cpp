@@ -100,7 +100,7 @@ TEST_CASE("the shipped example config loads") {
   CHECK(c.left.dead_band_duty == 0.12);
 }
 
-TEST_CASE("command-line overrides replace the config; a new board without --address gets its own address") {
+TEST_CASE("command-line overrides replace the config, a new board without --address gets its own address") {
   GlobalOptions o;
   o.config_path = JETSWARM_SOURCE_DIR "/firmware/app/robot.example.toml";
   o.board = "waveshare-hat";

@@ -87,7 +87,7 @@ std::map<std::string, int> count_topics(const std::string& path, bool& complete)
 
 }  // namespace
 
-TEST_CASE("swarm-record: --help explains it; a bad endpoint or an unwritable file fail clearly") {
+TEST_CASE("swarm-record: --help explains it, a bad endpoint or an unwritable file fail clearly") {
   {
     Process p({SWARM_RECORD_PATH, "--help"});
     std::string out;

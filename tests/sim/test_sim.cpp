@@ -111,7 +111,7 @@ TEST_CASE("horizontal line: all three robots' offset points end at the same y") 
     CHECK(last.followers[j].target.y() == doctest::Approx(y1).epsilon(1e-9));
 }
 
-TEST_CASE("the same seed gives the same run; another seed another noise draw") {
+TEST_CASE("the same seed gives the same run, another seed another noise draw") {
   Scenario sc = load_scenario(scenario_path("paper_d_swarm_obstacle_noisy.toml"));
   sc.duration_s = 30.0;
   const Metrics a = Simulator(sc).run().metrics;

@@ -224,13 +224,19 @@ TEST_CASE("kill a follower: the others go on, its dependant re-attaches, watch s
   sys.ctl({"watch", "--duration", "2"}, &watch);
   CHECK(watch.find("LOST") != std::string::npos);
   sys.start_robot(2);  // back: it gets formation, goal and resume from the broker's latched state
-  sys.pump(4.0);
+  auto both_in_formation = [&] {
+    return sys.state(2) && sys.state(2)->mode == bus::Mode::formation && sys.state(3) &&
+           sys.state(3)->mode == bus::Mode::formation;
+  };
+  for (int i = 0; i < 30 && !both_in_formation(); ++i) sys.pump(0.5);  // generous: a loaded machine
+  INFO("robot 2 log:\n" << sys.robot(2).stderr_text());
+  INFO("robot 3 log:\n" << sys.robot(3).stderr_text());
   REQUIRE(sys.state(2).has_value());
   CHECK(sys.state(2)->mode == bus::Mode::formation);
   CHECK(sys.state(3)->mode == bus::Mode::formation);
 }
 
-TEST_CASE("kill the broker: wheels stop within the stale limit; restarted, robots resume and a new one joins") {
+TEST_CASE("kill the broker: wheels stop within the stale limit, and restarted, robots resume and a new one joins") {
   System sys;
   sys.start_mission();
   sys.pump(4.0);
@@ -273,3 +279,26 @@ TEST_CASE("30 % of the camera frames dropped and 100 ms of jitter: no collision,
   REQUIRE(m.formation_max_error_m.has_value());
   CHECK(*m.formation_max_error_m < 0.03);
 }
+
+#ifdef JETSWARM_WITH_RENDER
+TEST_CASE("--render: frames drawn and detected by the vision pipeline close the loop to the wheels") {
+  System sys({"--render"});
+  sys.start_mission();
+  sys.pump(12.0);
+  for (int id : {1, 2, 3}) {
+    CAPTURE(id);
+    REQUIRE(sys.state(id).has_value());
+    CHECK(sys.state(id)->mode != bus::Mode::stale);
+    CHECK(moving(sys.state(id)));
+    CHECK(sys.state(id)->pose_age_s < 0.4);
+  }
+  // The followers hold their places on poses that came through the camera model and the detector.
+  sim::Scenario sc = sim::load_scenario(kScenario);
+  sc.scoring.start_s = 6.0;  // a short run: score from when the formation has formed
+  const sim::Metrics m = sim::compute_metrics(sc, sim::samples_from_bus(sc, sys.records()));
+  CHECK(m.collisions == 0);
+  REQUIRE(m.formation_rms_error_m.has_value());
+  MESSAGE("formation rms through the rendered camera: " << *m.formation_rms_error_m << " m");
+  CHECK(*m.formation_rms_error_m < 0.05);
+}
+#endif

@@ -16,7 +16,20 @@ struct RobotSetup {
   Pose2 start;
   double left_gain = 1.0;  // actual wheel speed / commanded (wheel-gain error of the real motors)
   double right_gain = 1.0;
+  // The motor model the world applies to a robot that sends duties (bus::Wheels.left_duty): wheel speed =
+  // kMotorMpsPerDuty * gain * (|duty| - dead band), zero inside the dead band, at most the top speed.
+  double left_dead_band_duty = 0.0;
+  double right_dead_band_duty = 0.0;
+  double left_max_mps = 1e9;  // top speed (unlimited by default)
+  double right_max_mps = 1e9;
+  /// The robot's true half wheel separation (default: [robot] half_separation_m, what its firmware assumes).
+  std::optional<double> half_separation_m;
 };
+
+/// The world's nominal motor: m/s per unit duty above the dead band at wheel_gain 1. It equals the
+/// firmware's uncalibrated default (drivers::WheelCalibration), so an uncalibrated robot on a motor without
+/// dead band drives as the m/s path does.
+inline constexpr double kMotorMpsPerDuty = 0.5;
 
 struct CameraModel {
   double rate_hz = 60.0;

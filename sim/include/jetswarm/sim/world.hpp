@@ -15,6 +15,9 @@
 
 namespace jetswarm::sim {
 
+/// The motor model: signed wheel speed for a signed duty (zero inside the dead band, capped at max_mps).
+double motor_speed_mps(double duty, double gain, double dead_band_duty, double max_mps);
+
 /// The simulator-only topic with the true poses (a `Poses` payload) at each capture.
 inline constexpr std::string_view kTruthTopic = "sim/truth";
 
@@ -25,6 +28,8 @@ class World {
 
   /// A robot's wheel command (from wheels/<id>/), held until the next one.
   void set_wheels(int id, double left_mps, double right_mps, double now_s);
+  /// A robot's duties (-1..1, from wheels/<id>/ since protocol 1.1), through the robot's motor model.
+  void set_wheel_duties(int id, double left_duty, double right_duty, double now_s);
   /// Integrates every robot from the last call to now (exact arcs, piecewise constant wheels). A robot
   /// whose last command is older than wheel_timeout_s stops, as a robot whose software died would
   /// if its board stopped the motors.
@@ -51,6 +56,7 @@ class World {
     double left_mps = 0.0;
     double right_mps = 0.0;
     double stamp_s = -1e9;
+    bool duties = false;  // left/right are duties for the motor model, not m/s
   };
   std::vector<WheelCmd> wheels_;
   double now_s_;
@@ -68,6 +74,7 @@ struct WorldOptions {
   std::string backend = "tcp://127.0.0.1:5556";
   std::optional<double> duration_s;  // default: run until SIGINT/SIGTERM
   std::string robot_configs_dir;     // write one swarm-fw config per robot here (sim board), then run
+  bool render = false;               // draw frames and detect the robots with the vision pipeline
 };
 
 /// Runs the world in real time on the bus until stopped. Returns an exit status.
