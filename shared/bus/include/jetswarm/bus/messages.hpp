@@ -19,7 +19,7 @@ namespace jetswarm::bus {
 
 /// Protocol version written into every message (mirrors ProtocolMajor/ProtocolMinor in the schema).
 inline constexpr std::uint16_t kProtocolMajor = 1;
-inline constexpr std::uint16_t kProtocolMinor = 0;
+inline constexpr std::uint16_t kProtocolMinor = 1;
 
 /// Bounds the decoder enforces (docs/PROTOCOL.md, "Validation"): a lab floor, a JetBot's speeds.
 inline constexpr double kMaxCoordinate_m = 1000.0;
@@ -120,6 +120,9 @@ struct Wheels {
   double stamp_s = 0.0;
   double left_mps = 0.0;
   double right_mps = 0.0;
+  /// Since 1.1: the duties (-1..1) behind those speeds, both or neither; the sim world's motor model uses them.
+  std::optional<double> left_duty = std::nullopt;  // initialised: Wheels{id, stamp, l, r} stays warning-free
+  std::optional<double> right_duty = std::nullopt;
 };
 
 enum class FormationLaw : std::uint8_t { l_psi, l_l };
