@@ -1,0 +1,73 @@
+// The capture thread: stamps, a camera that disappears and comes back, replay that drops nothing.
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+
+#include "jetswarm/vision/capture.hpp"
+
+using namespace jetswarm::vision;
+
+namespace {
+
+// A live camera that cannot be opened at first, then delivers frames, then goes away once.
+class FlakyCamera final : public FrameSource {
+ public:
+  std::atomic<int> opens{0};
+  Result<Ok> open() override {
+    if (++opens <= 2) return Result<Ok>::failure("camera fake: cannot open");
+    return Ok{};
+  }
+  bool read(cv::Mat& frame) override {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    if (++reads_ == 10) return false;  // unplugged
+    frame = cv::Mat(4, 4, CV_8UC3, cv::Scalar(reads_ % 256, 0, 0));
+    return true;
+  }
+  void close() override {}
+  SourceKind kind() const override { return SourceKind::camera; }
+  std::string describe() const override { return "camera fake"; }
+
+ private:
+  int reads_ = 0;
+};
+
+}  // namespace
+
+TEST_CASE("a camera that fails to open and later disappears is reopened; frames keep coming") {
+  auto cam = std::make_unique<FlakyCamera>();
+  auto* view = cam.get();
+  CaptureOptions o;
+  o.reopen_delay_s = 0.02;
+  CaptureThread capture(std::move(cam), o);
+  double last_stamp = 0.0;
+  int got = 0;
+  for (int i = 0; i < 200 && got < 20; ++i) {
+    if (auto f = capture.next(0.1)) {
+      CHECK(f->capture_time_s > last_stamp);
+      CHECK(f->capture_time_s <= monotonic_s());
+      last_stamp = f->capture_time_s;
+      ++got;
+    }
+  }
+  CHECK(got == 20);
+  CHECK(view->opens >= 4);  // two failures, the first open, and the reopen after the unplug
+  CHECK(capture.stats().reopens >= 1);
+  CHECK_FALSE(capture.finished());
+}
+
+TEST_CASE("a folder replays every image in name order, then ends") {
+  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-vision-capture-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  for (int i = 0; i < 5; ++i)
+    cv::imwrite((dir / ("f" + std::to_string(i) + ".png")).string(), cv::Mat(8, 8, CV_8UC3, cv::Scalar(i * 10, 0, 0)));
+  CaptureOptions o;
+  o.replay_fps = 0.0;
+  CaptureThread capture(make_source(dir.string(), 0, 0, 0), o);
+  std::vector<int> seen;
+  while (auto f = capture.next(2.0)) seen.push_back(f->bgr.at<cv::Vec3b>(0, 0)[0]);
+  CHECK(seen == std::vector<int>{0, 10, 20, 30, 40});
+  CHECK(capture.finished());
+  CHECK(capture.stats().dropped == 0);
+}
