@@ -57,8 +57,9 @@ struct RenderOptions {
   static RenderOptions from_config(const VisionConfig& config);
 };
 
-/// Renders frames for one camera. Building it traces every pixel's ray once (about 0.1 s at
-/// 1280x720); keep one and call render() per frame.
+/// Renders frames for one camera. Building it traces every pixel's ray once (about 0.1-0.4 s at
+/// 1280x720); keep one and call render() per frame. Not thread-safe (it caches a noise bank): one
+/// Renderer per thread.
 class Renderer {
  public:
   Renderer(const CameraModel& camera, const FloorFrame& floor);
