@@ -1,0 +1,30 @@
+# swarm-dashboard: the operator's web page. jetswarm_dashboard is the server (validation, access,
+# coalescing, command confirmation; testable without a browser); the page (dashboard/web/, plain
+# JavaScript modules, no build step) is compiled into the library as bytes.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)  # Debian's libcpp-httplib-dev (0.11); GLOBAL: tests use it too
+find_package(nlohmann_json REQUIRED)
+
+set(web_files index.html app.js map.js plots.js style.css)
+list(JOIN web_files "," web_files_arg)  # a ';' would split the command line
+set(web_paths ${web_files})
+list(TRANSFORM web_paths PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/web/)
+add_custom_command(
+  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/assets.cpp
+  COMMAND ${CMAKE_COMMAND} -DOUTPUT=${CMAKE_CURRENT_BINARY_DIR}/assets.cpp -DWEB_DIR=${CMAKE_CURRENT_SOURCE_DIR}/web
+          -DFILES=${web_files_arg} -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_assets.cmake
+  DEPENDS ${web_paths} ${CMAKE_CURRENT_SOURCE_DIR}/embed_assets.cmake
+  COMMENT "embed dashboard/web"
+  VERBATIM)
+
+add_library(jetswarm_dashboard STATIC src/validate.cpp src/access.cpp src/commands.cpp src/live_state.cpp
+                                      src/server.cpp ${CMAKE_CURRENT_BINARY_DIR}/assets.cpp)
+add_library(jetswarm::dashboard ALIAS jetswarm_dashboard)
+target_include_directories(jetswarm_dashboard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus PRIVATE jetswarm::control spdlog::spdlog nlohmann_json::nlohmann_json
+                                                                      PkgConfig::HTTPLIB)
+jetswarm_target(jetswarm_dashboard)
+
+add_executable(swarm-dashboard main.cpp)
+target_link_libraries(swarm-dashboard PRIVATE jetswarm::dashboard jetswarm::log CLI11::CLI11)
+jetswarm_target(swarm-dashboard)

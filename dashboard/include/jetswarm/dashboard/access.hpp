@@ -1,0 +1,38 @@
+// Who may do what: the access token and the rules for each kind of endpoint.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include "jetswarm/bus/result.hpp"
+
+namespace jetswarm::dashboard {
+
+enum class Endpoint {
+  asset,    // the page, its script and style: no data in them
+  watch,    // the live stream and the state snapshot
+  command,  // formation, goal, path, params, resume
+  estop,    // anyone who can open the page may stop the robots
+};
+
+struct AccessPolicy {
+  std::optional<std::string> token;  // nullopt: every endpoint open (--no-token, a bench only)
+  bool protect_watch = false;        // the stream and state need the token too
+};
+
+/// The token a request presented: "Authorization: Bearer <t>" or, for the stream (EventSource cannot
+/// set headers), the query parameter `token`. Empty when none.
+std::string presented_token(std::string_view authorization_header, std::string_view token_query);
+
+/// True when `presented` may use `endpoint` under `policy`. Compares in constant time.
+bool allowed(const AccessPolicy& policy, Endpoint endpoint, std::string_view presented);
+
+/// Reads a token file: its first line without surrounding whitespace. Refuses a missing or
+/// unreadable file, an empty token and one shorter than 8 characters, naming the file.
+bus::Result<std::string> read_token_file(const std::string& path);
+
+/// Checks a token given on the command line (same rules as a file's).
+bus::Result<std::string> check_token(std::string token, std::string_view source);
+
+}  // namespace jetswarm::dashboard

@@ -1,0 +1,90 @@
+// What the page shows, coalesced: the newest message of every topic the dashboard follows, turned
+// into one JSON snapshot on demand. The bus thread only overwrites (never waits for a browser); each
+// event stream takes the newest snapshot when it is ready for one, at most `rate_hz` times a second,
+// so a slow browser skips states instead of backing anything up.
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "jetswarm/bus/messages.hpp"
+
+namespace jetswarm::dashboard {
+
+struct LiveOptions {
+  double offset_d_m = 0.05;         // robots' offset point, for formation distances and set points
+  double link_stale_after_s = 0.5;  // no state for this long: link "stale"
+  double link_lost_after_s = 2.0;   // ... and "lost"
+  double safety_margin_m = 0.1;     // drawn around obstacles (the avoidance's robot radius)
+};
+
+/// One snapshot and the version of the state it was made from.
+struct Snapshot {
+  std::uint64_t version = 0;
+  std::shared_ptr<const std::string> json;
+};
+
+class LiveState {
+ public:
+  explicit LiveState(LiveOptions options = {});
+
+  /// Takes one received message (arrival time `now_s`, the dashboard's monotonic clock).
+  void apply(const bus::Message& message, double now_s);
+  /// Extra JSON merged into every snapshot under "commands" (the tracker's report).
+  void set_commands_json(std::string json);
+
+  /// Bumped by every apply(); a stream sends when it changed.
+  std::uint64_t version() const;
+  /// The snapshot of the current version (made once per version, shared by every stream).
+  Snapshot snapshot(double now_s);
+  /// Waits until version() > `after` or `timeout_s` passed or stop() was called; the version then.
+  std::uint64_t wait_newer(std::uint64_t after, double timeout_s);
+  /// Wakes every waiter for good (server shutdown).
+  void stop();
+  bool stopped() const;
+
+  /// Robot ids heard so far (poses or state), sorted.
+  std::vector<int> known_robots() const;
+  /// Robots whose state arrived within link_lost_after_s of `now_s`: those that must confirm a command.
+  std::vector<int> live_robots(double now_s) const;
+
+  /// How many apply() calls so far (the coalescing ratio is this over the snapshots sent).
+  std::uint64_t messages_applied() const;
+
+ private:
+  struct RobotEntry {
+    std::optional<bus::RobotPose> pose;
+    double pose_rx_s = 0.0;
+    std::optional<bus::RobotState> state;
+    double state_rx_s = 0.0;
+  };
+  std::string make_json(double now_s) const;
+
+  LiveOptions options_;
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  bool stopped_ = false;
+  std::uint64_t version_ = 0;
+  std::uint64_t applied_ = 0;
+  std::map<int, RobotEntry> robots_;
+  std::optional<bus::Poses> poses_;
+  std::optional<bus::Obstacles> obstacles_;
+  std::optional<bus::FormationCmd> formation_;
+  std::optional<bus::GoalCmd> goal_;
+  std::optional<bus::PathCmd> path_;
+  std::string task_;  // "goal" or "path": the newer of the two
+  std::optional<bus::ParamsCmd> params_;
+  std::optional<bus::EstopCmd> estop_;
+  std::optional<bus::BrokerStats> broker_;
+  double broker_rx_s = 0.0;
+  std::string commands_json_ = "[]";
+  Snapshot cached_;
+};
+
+}  // namespace jetswarm::dashboard

@@ -1,0 +1,65 @@
+// swarm-dashboard's server: a bus client (states, poses, obstacles, commands, broker stats in; the
+// operator's commands out) and an HTTP server for the page, its live event stream and the command
+// endpoints. The HTTP pool has room for every allowed event stream plus `spare_workers`, so open
+// streams can never hold up a request (the e-stop above all): a stream beyond `max_streams` gets 503.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "jetswarm/dashboard/access.hpp"
+#include "jetswarm/dashboard/commands.hpp"
+#include "jetswarm/dashboard/live_state.hpp"
+#include "jetswarm/dashboard/validate.hpp"
+
+namespace jetswarm::dashboard {
+
+struct ServerOptions {
+  std::string frontend = "tcp://127.0.0.1:5555";  // commands are published here
+  std::string backend = "tcp://127.0.0.1:5556";   // everything else is read here
+  std::string host = "127.0.0.1";
+  int port = 8080;  // 0: any free port (port() tells which)
+  AccessPolicy access;
+  int max_streams = 8;
+  int spare_workers = 8;    // workers never taken by a stream
+  double stream_hz = 30.0;  // the most snapshots a second one stream gets
+  Limits limits;
+  LiveOptions live;
+  CommandOptions commands;
+};
+
+class Server {
+ public:
+  explicit Server(ServerOptions options);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  /// Binds, starts the bus and HTTP threads. Returns an error message (bad address, port in use).
+  bus::Result<bus::Ok> start();
+  /// The bound HTTP port.
+  int port() const;
+  /// Stops both threads (also from a signal-watching thread); idempotent.
+  void stop();
+  /// Blocks until stop().
+  void wait();
+
+  std::uint64_t published() const { return tracker_.published(); }
+
+ private:
+  struct Impl;
+  void bus_loop();
+  ServerOptions options_;
+  LiveState live_;
+  CommandTracker tracker_;
+  std::unique_ptr<Impl> impl_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<int> streams_{0};
+  std::thread bus_thread_;
+  std::thread http_thread_;
+  int port_ = 0;
+};
+
+}  // namespace jetswarm::dashboard

@@ -1,0 +1,153 @@
+#include "jetswarm/dashboard/commands.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <nlohmann/json.hpp>
+
+namespace jetswarm::dashboard {
+
+namespace {
+
+std::uint64_t echoed(const bus::RobotState& s, std::string_view topic) {
+  if (topic == bus::kFormationTopic) return s.echoed.formation;
+  if (topic == bus::kGoalTopic) return s.echoed.goal;
+  if (topic == bus::kPathTopic) return s.echoed.path;
+  if (topic == bus::kParamsTopic) return s.echoed.params;
+  return s.echoed.estop;
+}
+
+std::uint64_t& seq_of(bus::Message& m) {
+  return std::visit(
+      [](auto& c) -> std::uint64_t& {
+        if constexpr (requires { c.seq; }) {
+          return c.seq;
+        } else {
+          static thread_local std::uint64_t not_a_command = 0;  // submit() is given commands only
+          return not_a_command;
+        }
+      },
+      m);
+}
+
+}  // namespace
+
+std::string_view to_string(CommandStatus status) {
+  switch (status) {
+    case CommandStatus::pending: return "pending";
+    case CommandStatus::confirmed: return "confirmed";
+    case CommandStatus::timed_out: return "timed_out";
+    case CommandStatus::superseded: return "superseded";
+    case CommandStatus::no_robots: return "no_robots";
+  }
+  return "?";
+}
+
+CommandTracker::CommandTracker(CommandOptions options) : options_(options) {}
+
+std::uint64_t CommandTracker::next_seq() {
+  const auto ms = static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count());
+  last_seq_ = std::max(ms, last_seq_ + 1);
+  return last_seq_;
+}
+
+Submitted CommandTracker::submit(bus::Message command, std::vector<int> expected, double now_s) {
+  std::lock_guard lock(mutex_);
+  Entry e;
+  e.seq = next_seq();
+  seq_of(command) = e.seq;
+  e.topic = bus::topic_of(command);
+  e.message = std::move(command);
+  std::sort(expected.begin(), expected.end());
+  e.expected = std::move(expected);
+  e.created_s = now_s;
+  e.next_publish_s = now_s;
+  for (auto& old : entries_) {
+    if (old.topic == e.topic && old.status == CommandStatus::pending) {
+      old.status = CommandStatus::superseded;
+      old.finished_s = now_s;
+    }
+  }
+  Submitted out{e.seq, e.topic, e.expected};
+  entries_.push_front(std::move(e));
+  std::size_t finished = 0;
+  for (auto it = entries_.begin(); it != entries_.end();) {
+    if (it->status != CommandStatus::pending && ++finished > options_.keep_finished) {
+      it = entries_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  return out;
+}
+
+std::vector<bus::Message> CommandTracker::due(double now_s) {
+  std::lock_guard lock(mutex_);
+  std::vector<bus::Message> out;
+  for (auto& e : entries_) {
+    if (e.status != CommandStatus::pending) continue;
+    if (now_s - e.created_s > options_.timeout_s) {
+      e.status = e.expected.empty() ? CommandStatus::no_robots : CommandStatus::timed_out;
+      e.finished_s = now_s;
+      continue;
+    }
+    if (now_s < e.next_publish_s) continue;
+    out.push_back(e.message);
+    ++published_;
+    e.next_publish_s = now_s + (e.topic == bus::kEstopTopic ? options_.estop_repeat_every_s : options_.repeat_every_s);
+  }
+  // Oldest first: a newer command on another topic must not be overtaken by an older one.
+  std::reverse(out.begin(), out.end());
+  return out;
+}
+
+void CommandTracker::on_state(const bus::RobotState& state) {
+  std::lock_guard lock(mutex_);
+  for (auto& e : entries_) {
+    if (e.status != CommandStatus::pending) continue;
+    if (!std::binary_search(e.expected.begin(), e.expected.end(), static_cast<int>(state.id))) continue;
+    if (echoed(state, e.topic) == e.seq) {
+      e.confirmed.insert(state.id);
+      e.last_error.erase(state.id);
+    } else if (!state.last_error.empty()) {
+      e.last_error[state.id] = state.last_error;
+    }
+    if (e.confirmed.size() == e.expected.size()) {
+      e.status = CommandStatus::confirmed;
+    }
+  }
+}
+
+std::string CommandTracker::report_json(double now_s) const {
+  std::lock_guard lock(mutex_);
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& e : entries_) {
+    nlohmann::json robots = nlohmann::json::array();
+    for (int id : e.expected) {
+      nlohmann::json r = {{"id", id}, {"confirmed", e.confirmed.count(id) != 0U}};
+      if (const auto it = e.last_error.find(id); it != e.last_error.end()) r["error"] = it->second;
+      robots.push_back(r);
+    }
+    list.push_back({{"seq", e.seq},
+                    {"topic", e.topic},
+                    {"status", to_string(e.status)},
+                    {"age_s", now_s - e.created_s},
+                    {"robots", robots}});
+  }
+  return list.dump();
+}
+
+std::uint64_t CommandTracker::published() const {
+  std::lock_guard lock(mutex_);
+  return published_;
+}
+
+std::optional<CommandStatus> CommandTracker::status(std::uint64_t seq) const {
+  std::lock_guard lock(mutex_);
+  for (const auto& e : entries_)
+    if (e.seq == seq) return e.status;
+  return std::nullopt;
+}
+
+}  // namespace jetswarm::dashboard

@@ -1,0 +1,286 @@
+#include "jetswarm/dashboard/live_state.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "jetswarm/control/formation.hpp"
+
+namespace jetswarm::dashboard {
+
+using nlohmann::json;
+
+namespace {
+
+// The firmware's expansion of a formation command (firmware/app/robot_app.cpp): a preset with the
+// leader first and every other robot seen in `poses` by id, or the explicit followers.
+std::optional<control::Formation> expand(const bus::FormationCmd& cmd, const std::vector<int>& seen, double d_m) {
+  if (!cmd.preset.empty()) {
+    std::vector<int> ids{cmd.leader_id};
+    for (int id : seen)
+      if (id != cmd.leader_id) ids.push_back(id);
+    return control::formation_preset(cmd.preset, ids, cmd.spacing_m, d_m, nullptr);
+  }
+  control::Formation f;
+  f.leader_id = cmd.leader_id;
+  for (const auto& s : cmd.followers) {
+    control::FollowerSpec c;
+    c.id = s.id;
+    if (s.law == bus::FormationLaw::l_psi && s.leaders.size() == 1 && s.l_m.size() == 1)
+      c.law = control::LPsiSpec{
+          s.leaders[0], s.l_m[0], s.psi_rad,
+          s.frame == bus::BearingFrame::world ? control::BearingFrame::World : control::BearingFrame::Leader};
+    else if (s.leaders.size() == 2 && s.l_m.size() == 2)
+      c.law = control::LLSpec{s.leaders[0], s.leaders[1], s.l_m[0], s.l_m[1], s.side};
+    else
+      return std::nullopt;
+    f.followers.push_back(c);
+  }
+  return f;
+}
+
+json pose_json(double x, double y, double h) { return {{"x_m", x}, {"y_m", y}, {"heading_rad", h}}; }
+
+}  // namespace
+
+LiveState::LiveState(LiveOptions options) : options_(options) {}
+
+void LiveState::apply(const bus::Message& message, double now_s) {
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto* p = std::get_if<bus::Poses>(&message)) {
+      for (const auto& r : p->robots) {
+        auto& e = robots_[r.id];
+        e.pose = r;
+        e.pose_rx_s = now_s;
+      }
+      poses_ = *p;
+    } else if (const auto* s = std::get_if<bus::RobotState>(&message)) {
+      auto& e = robots_[s->id];
+      e.state = *s;
+      e.state_rx_s = now_s;
+    } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
+      obstacles_ = *o;
+    } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
+      formation_ = *f;
+    } else if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
+      if (!goal_ || goal_->seq != g->seq) task_ = "goal";  // a replay of the same goal is not news
+      goal_ = *g;
+    } else if (const auto* path = std::get_if<bus::PathCmd>(&message)) {
+      if (!path_ || path_->seq != path->seq) task_ = "path";
+      path_ = *path;
+    } else if (const auto* params = std::get_if<bus::ParamsCmd>(&message)) {
+      params_ = *params;
+    } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
+      estop_ = *e;
+    } else if (const auto* b = std::get_if<bus::BrokerStats>(&message)) {
+      broker_ = *b;
+      broker_rx_s = now_s;
+    } else {
+      return;  // not shown
+    }
+    ++version_;
+    ++applied_;
+  }
+  changed_.notify_all();
+}
+
+void LiveState::set_commands_json(std::string json_text) {
+  {
+    std::lock_guard lock(mutex_);
+    if (json_text == commands_json_) return;
+    commands_json_ = std::move(json_text);
+    ++version_;
+  }
+  changed_.notify_all();
+}
+
+std::uint64_t LiveState::version() const {
+  std::lock_guard lock(mutex_);
+  return version_;
+}
+
+Snapshot LiveState::snapshot(double now_s) {
+  std::lock_guard lock(mutex_);
+  if (!cached_.json || cached_.version != version_)
+    cached_ = {version_, std::make_shared<const std::string>(make_json(now_s))};
+  return cached_;
+}
+
+std::uint64_t LiveState::wait_newer(std::uint64_t after, double timeout_s) {
+  std::unique_lock lock(mutex_);
+  changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return stopped_ || version_ > after; });
+  return version_;
+}
+
+void LiveState::stop() {
+  {
+    std::lock_guard lock(mutex_);
+    stopped_ = true;
+  }
+  changed_.notify_all();
+}
+
+bool LiveState::stopped() const {
+  std::lock_guard lock(mutex_);
+  return stopped_;
+}
+
+std::vector<int> LiveState::known_robots() const {
+  std::lock_guard lock(mutex_);
+  std::vector<int> ids;
+  for (const auto& [id, e] : robots_) ids.push_back(id);
+  return ids;
+}
+
+std::vector<int> LiveState::live_robots(double now_s) const {
+  std::lock_guard lock(mutex_);
+  std::vector<int> ids;
+  for (const auto& [id, e] : robots_)
+    if (e.state && now_s - e.state_rx_s < options_.link_lost_after_s) ids.push_back(id);
+  return ids;
+}
+
+std::uint64_t LiveState::messages_applied() const {
+  std::lock_guard lock(mutex_);
+  return applied_;
+}
+
+std::string LiveState::make_json(double now_s) const {
+  json j;
+  j["t_s"] = now_s;
+  j["version"] = version_;
+  j["offset_d_m"] = options_.offset_d_m;
+  j["safety_margin_m"] = options_.safety_margin_m;
+
+  json robots = json::array();
+  std::vector<int> seen;
+  std::map<int, Pose2> pose_of;  // the newest camera pose of each robot, else its own estimate
+  for (const auto& [id, e] : robots_) {
+    json r;
+    r["id"] = id;
+    if (e.pose) {
+      r["pose"] = pose_json(e.pose->x_m, e.pose->y_m, e.pose->heading_rad);
+      r["lost"] = e.pose->lost;
+      r["pose_rx_age_s"] = now_s - e.pose_rx_s;
+      pose_of[id] = {e.pose->x_m, e.pose->y_m, e.pose->heading_rad};
+      seen.push_back(id);
+    } else if (e.state) {
+      r["pose"] = pose_json(e.state->pose.x_m, e.state->pose.y_m, e.state->pose.heading_rad);
+      r["lost"] = true;
+      pose_of[id] = e.state->pose;
+    }
+    if (e.state) {
+      const auto& s = *e.state;
+      const double age = now_s - e.state_rx_s;
+      r["state_age_s"] = age;
+      r["link"] = age < options_.link_stale_after_s ? "ok" : age < options_.link_lost_after_s ? "stale" : "lost";
+      r["mode"] = bus::to_string(s.mode);
+      r["v_mps"] = s.v_mps;
+      r["w_radps"] = s.w_radps;
+      r["pose_age_s"] = s.pose_age_s;
+      r["battery_v"] = s.battery_v ? json(*s.battery_v) : json(nullptr);
+      r["last_error"] = s.last_error;
+      r["firmware_version"] = s.firmware_version;
+      r["loop_period_max_s"] = s.loop_period_max_s;
+      r["loop_overruns"] = s.loop_overruns;
+      r["echoed"] = {{"formation", s.echoed.formation},
+                     {"goal", s.echoed.goal},
+                     {"path", s.echoed.path},
+                     {"params", s.echoed.params},
+                     {"estop", s.echoed.estop}};
+    } else {
+      r["link"] = "none";
+    }
+    robots.push_back(r);
+  }
+  j["robots"] = robots;
+
+  json obstacles = json::array();
+  if (obstacles_)
+    for (const auto& c : obstacles_->circles)
+      obstacles.push_back({{"x_m", c.x_m}, {"y_m", c.y_m}, {"radius_m", c.radius_m}});
+  j["obstacles"] = obstacles;
+
+  j["goal"] = goal_
+                  ? json{{"seq", goal_->seq}, {"x_m", goal_->x_m}, {"y_m", goal_->y_m}, {"speed_mps", goal_->speed_mps}}
+                  : json(nullptr);
+  if (path_) {
+    json wps = json::array();
+    for (const auto& w : path_->waypoints) wps.push_back({w.x_m, w.y_m});
+    j["path"] = {{"seq", path_->seq}, {"waypoints", wps}, {"speed_mps", path_->speed_mps}};
+  } else {
+    j["path"] = nullptr;
+  }
+  j["task"] = task_;
+  j["estop"] = estop_ ? json{{"seq", estop_->seq}, {"engaged", estop_->engaged}} : json(nullptr);
+  if (params_) {
+    json p = json::object();
+    for (const auto& kv : params_->params) p[kv.key] = kv.value;
+    j["params"] = {{"seq", params_->seq}, {"values", p}};
+  } else {
+    j["params"] = nullptr;
+  }
+
+  // The formation: its set points around the leader as it stands now, and each follower's distances
+  // to its leaders against their set points (what the page plots).
+  j["formation"] = nullptr;
+  if (formation_) {
+    json f = {{"seq", formation_->seq},
+              {"leader_id", formation_->leader_id},
+              {"preset", formation_->preset},
+              {"spacing_m", formation_->spacing_m}};
+    const double d = options_.offset_d_m;
+    const auto expanded = expand(*formation_, seen, d);
+    json setpoints = json::array();
+    json distances = json::array();
+    if (expanded && pose_of.count(expanded->leader_id) != 0U) {
+      const Pose2 leader = pose_of.at(expanded->leader_id);
+      std::map<int, Pose2> ideal{{expanded->leader_id, leader}};  // set-point poses, headings aligned
+      for (const auto& spec : expanded->followers) {
+        std::vector<Pose2> leaders;
+        for (int l : spec.leaders())
+          if (ideal.count(l) != 0U) leaders.push_back(ideal.at(l));
+        if (leaders.size() != spec.leaders().size()) continue;
+        const Vec2 target = control::target_point(spec, leaders);  // the follower's offset point
+        const Vec2 axle = target - d * unit(leader.heading_rad);
+        ideal[spec.id] = {axle.x(), axle.y(), leader.heading_rad};
+        setpoints.push_back({{"id", spec.id}, {"x_m", axle.x()}, {"y_m", axle.y()}, {"leaders", spec.leaders()}});
+        // Measured as control does: from each leader's axle centre to the follower's offset point.
+        const auto self = pose_of.find(spec.id);
+        std::vector<double> set_m;
+        if (const auto* lp = std::get_if<control::LPsiSpec>(&spec.law)) set_m = {lp->l_m};
+        if (const auto* ll = std::get_if<control::LLSpec>(&spec.law)) set_m = {ll->l_ik_m, ll->l_jk_m};
+        const auto ids = spec.leaders();
+        for (std::size_t k = 0; k < ids.size() && k < set_m.size(); ++k) {
+          json dj = {{"follower", spec.id}, {"leader", ids[k]}, {"set_m", set_m[k]}, {"l_m", nullptr}};
+          const auto lp = pose_of.find(ids[k]);
+          if (self != pose_of.end() && lp != pose_of.end())
+            dj["l_m"] = (self->second.offset_point(d) - lp->second.position()).norm();
+          distances.push_back(dj);
+        }
+      }
+    }
+    f["setpoints"] = setpoints;
+    f["distances"] = distances;
+    j["formation"] = f;
+  }
+
+  if (broker_) {
+    double rate = 0.0;
+    for (const auto& t : broker_->topics) rate += t.messages_per_s;
+    j["broker"] = {{"uptime_s", broker_->uptime_s},
+                   {"subscribers", broker_->subscribers},
+                   {"publishers", broker_->publishers},
+                   {"messages_per_s", rate},
+                   {"age_s", now_s - broker_rx_s}};
+  } else {
+    j["broker"] = nullptr;
+  }
+  j["commands"] = json::parse(commands_json_, nullptr, false);
+  // A robot's last_error is free text: never let a byte that is not UTF-8 break the stream.
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+}  // namespace jetswarm::dashboard

@@ -1,0 +1,249 @@
+// jetswarm_dashboard without a browser or a socket: what a request may carry, who may send it, and
+// how the live state coalesces and commands are confirmed.
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "jetswarm/dashboard/access.hpp"
+#include "jetswarm/dashboard/commands.hpp"
+#include "jetswarm/dashboard/live_state.hpp"
+#include "jetswarm/dashboard/validate.hpp"
+
+using namespace jetswarm;
+using namespace jetswarm::dashboard;
+using nlohmann::json;
+
+namespace {
+
+const std::vector<int> kRobots{1, 2, 3};
+const Limits kLimits;
+
+template <class T>
+int status_of(const Checked<T>& r) {
+  return r ? 0 : r.error().status;
+}
+template <class T>
+std::string message_of(const Checked<T>& r) {
+  return r ? "" : r.error().message;
+}
+
+bus::RobotState state(int id, double x, double y, double heading) {
+  bus::RobotState s;
+  s.id = static_cast<std::uint16_t>(id);
+  s.pose = {x, y, heading};
+  s.mode = bus::Mode::formation;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("a goal inside the bounds becomes a GoalCmd, malformed or out of range is a 4xx naming the field") {
+  const auto ok = parse_goal(R"({"x_m": 5.8, "y_m": 8.0, "speed_mps": 0.12})", kLimits);
+  REQUIRE(ok);
+  CHECK(ok->x_m == 5.8);
+  CHECK(ok->y_m == 8.0);
+  CHECK(ok->speed_mps == 0.12);
+
+  CHECK(status_of(parse_goal("{\"x_m\": 1,", kLimits)) == 400);
+  CHECK(status_of(parse_goal("[1, 2]", kLimits)) == 400);
+  CHECK(message_of(parse_goal(R"({"x_m": 1, "speed_mps": 0.1})", kLimits)).find("y_m") != std::string::npos);
+  CHECK(status_of(parse_goal(R"({"x_m": "1", "y_m": 1, "speed_mps": 0.1})", kLimits)) == 400);
+  CHECK(status_of(parse_goal(R"({"x_m": 1e6, "y_m": 1, "speed_mps": 0.1})", kLimits)) == 422);
+  CHECK(status_of(parse_goal(R"({"x_m": 1, "y_m": 1, "speed_mps": 0})", kLimits)) == 422);
+  CHECK(status_of(parse_goal(R"({"x_m": 1, "y_m": 1, "speed_mps": 3})", kLimits)) == 422);  // > max_speed 1
+  CHECK(message_of(parse_goal(R"({"x_m": 1, "y_m": 1, "speed_mps": -1})", kLimits)).find("speed_mps") !=
+        std::string::npos);
+}
+
+TEST_CASE("a path needs at least one [x, y] waypoint within the bounds") {
+  const auto ok = parse_path(R"({"waypoints": [[1, 2], {"x_m": 3, "y_m": 4}], "speed_mps": 0.1})", kLimits);
+  REQUIRE(ok);
+  REQUIRE(ok->waypoints.size() == 2);
+  CHECK(ok->waypoints[1].y_m == 4.0);
+  CHECK(status_of(parse_path(R"({"waypoints": [], "speed_mps": 0.1})", kLimits)) == 400);
+  CHECK(status_of(parse_path(R"({"waypoints": [[1]], "speed_mps": 0.1})", kLimits)) == 400);
+  CHECK(status_of(parse_path(R"({"waypoints": [[1, 2000]], "speed_mps": 0.1})", kLimits)) == 422);
+  CHECK(
+      message_of(parse_path(R"({"waypoints": [[1, 2], [1, 2000]], "speed_mps": 0.1})", kLimits)).find("waypoints[1]") !=
+      std::string::npos);
+}
+
+TEST_CASE("params: only the gains the firmware knows, each finite and within its bounds") {
+  const auto ok = parse_params(R"({"params": {"k_l_per_s": 1.5, "ki_l_per_s2": 0}})", kLimits);
+  REQUIRE(ok);
+  CHECK(ok->params.size() == 2);
+  CHECK(status_of(parse_params(R"({"params": {"k_l_per_s": 0}})", kLimits)) == 422);  // must be > 0
+  CHECK(status_of(parse_params(R"({"params": {"ki_l_per_s2": -0.1}})", kLimits)) == 422);
+  CHECK(status_of(parse_params(R"({"params": {"k_l_per_s": 1e9}})", kLimits)) == 422);
+  CHECK(message_of(parse_params(R"({"params": {"tracking.k9": 1}})", kLimits)).find("unknown parameter") !=
+        std::string::npos);
+  CHECK(status_of(parse_params(R"({"params": {}})", kLimits)) == 400);
+  CHECK(status_of(parse_params(R"({"params": {"k_l_per_s": null}})", kLimits)) == 400);
+}
+
+TEST_CASE("formation: a preset checked with the firmware's own expansion, for robots heard on the bus") {
+  const auto ok = parse_formation(R"({"leader": 1, "preset": "triangle", "spacing_m": 0.3})", kRobots, kLimits);
+  REQUIRE(ok);
+  CHECK(ok->leader_id == 1);
+  CHECK(ok->preset == "triangle");
+  CHECK(ok->followers.empty());
+  CHECK(message_of(parse_formation(R"({"leader": 7, "preset": "column", "spacing_m": 0.3})", kRobots, kLimits))
+            .find("unknown robot 7") != std::string::npos);
+  CHECK(status_of(parse_formation(R"({"leader": 1, "preset": "circle", "spacing_m": 0.3})", kRobots, kLimits)) == 422);
+  CHECK(status_of(parse_formation(R"({"leader": 1, "preset": "column", "spacing_m": -1})", kRobots, kLimits)) == 422);
+  // triangle needs exactly three robots: with two heard it is refused here, not by the robots
+  const std::vector<int> two{1, 2};
+  CHECK(message_of(parse_formation(R"({"leader": 1, "preset": "triangle", "spacing_m": 0.3})", two, kLimits))
+            .find("exactly 3") != std::string::npos);
+  CHECK(status_of(parse_formation(R"({"leader": 1})", kRobots, kLimits)) == 400);  // neither
+  CHECK(status_of(parse_formation(R"({"leader": 1, "preset": "column", "spacing_m": 0.3, "followers": []})", kRobots,
+                                  kLimits)) == 400);  // both
+}
+
+TEST_CASE("formation: explicit followers, with leader counts, laws, sides and the graph checked") {
+  const char* paper = R"({"leader": 1, "followers": [
+      {"id": 2, "law": "lpsi", "leaders": [1], "l_m": [0.15], "psi_rad": 2.365, "frame": "leader"},
+      {"id": 3, "law": "ll", "leaders": [1, 2], "l_m": [0.15, 0.296], "side": 1}]})";
+  const auto ok = parse_formation(paper, kRobots, kLimits);
+  REQUIRE(ok);
+  REQUIRE(ok->followers.size() == 2);
+  CHECK(ok->followers[1].law == bus::FormationLaw::l_l);
+  CHECK(ok->followers[1].leaders == std::vector<std::uint16_t>{1, 2});
+
+  auto with = [](const std::string& follower) {
+    return parse_formation(R"({"leader": 1, "followers": [)" + follower + "]}", kRobots, kLimits);
+  };
+  CHECK(status_of(with(R"({"id": 2, "law": "ll", "leaders": [1], "l_m": [0.2]})")) == 400);
+  CHECK(status_of(with(R"({"id": 2, "law": "lpsi", "leaders": [1], "l_m": [0], "psi_rad": 0})")) == 422);
+  CHECK(status_of(with(R"({"id": 2, "law": "lpsi", "leaders": [1], "l_m": [0.2], "psi_rad": 9})")) == 422);
+  CHECK(status_of(with(R"({"id": 3, "law": "ll", "leaders": [1, 2], "l_m": [0.2, 0.2], "side": 0})")) == 422);
+  CHECK(message_of(with(R"({"id": 9, "law": "lpsi", "leaders": [1], "l_m": [0.2], "psi_rad": 0})"))
+            .find("followers[0]: unknown robot 9") != std::string::npos);
+  CHECK(status_of(with(R"({"id": 2, "law": "warp", "leaders": [1], "l_m": [0.2]})")) == 400);
+  // the leader cannot follow (control::validate)
+  CHECK(status_of(with(R"({"id": 1, "law": "lpsi", "leaders": [2], "l_m": [0.2], "psi_rad": 0})")) == 422);
+}
+
+TEST_CASE("access: commands need the token, the e-stop never does, watching only when protected") {
+  AccessPolicy open_watch{std::string("s3cret-token"), false};
+  CHECK(allowed(open_watch, Endpoint::estop, ""));
+  CHECK(allowed(open_watch, Endpoint::asset, ""));
+  CHECK(allowed(open_watch, Endpoint::watch, ""));
+  CHECK_FALSE(allowed(open_watch, Endpoint::command, ""));
+  CHECK_FALSE(allowed(open_watch, Endpoint::command, "s3cret-tokeN"));
+  CHECK_FALSE(allowed(open_watch, Endpoint::command, "s3cret-token-and-more"));
+  CHECK(allowed(open_watch, Endpoint::command, "s3cret-token"));
+
+  AccessPolicy closed{std::string("s3cret-token"), true};
+  CHECK_FALSE(allowed(closed, Endpoint::watch, ""));
+  CHECK(allowed(closed, Endpoint::watch, "s3cret-token"));
+  CHECK(allowed(closed, Endpoint::estop, ""));
+
+  AccessPolicy none{std::nullopt, false};  // --no-token
+  CHECK(allowed(none, Endpoint::command, ""));
+
+  CHECK(presented_token("Bearer abc123", "") == "abc123");
+  CHECK(presented_token("", "fromquery") == "fromquery");
+  CHECK(presented_token("Basic abc", "") == "");
+  CHECK_FALSE(check_token("short", "--token"));
+  CHECK_FALSE(check_token("has a space", "--token"));
+  CHECK(check_token("  long-enough\n", "--token").value() == "long-enough");
+  CHECK(read_token_file("/nonexistent/token").error().find("/nonexistent/token") != std::string::npos);
+}
+
+TEST_CASE("live state coalesces: a burst of messages is one new version, the snapshot holds only the newest") {
+  LiveState live;
+  const auto v0 = live.version();
+  for (int k = 0; k < 1000; ++k) {
+    bus::Poses p;
+    p.frame_seq = static_cast<std::uint64_t>(k);
+    p.robots = {{1, 0.001 * k, 2.0, 0.0, 1.0, false}};
+    live.apply(p, 10.0 + 0.001 * k);
+  }
+  // A stream that woke once sees the newest state, not a backlog of 1000.
+  CHECK(live.wait_newer(v0, 0.1) > v0);
+  const auto snap = live.snapshot(11.0);
+  const json j = json::parse(*snap.json);
+  REQUIRE(j["robots"].size() == 1);
+  CHECK(j["robots"][0]["pose"]["x_m"].get<double>() == doctest::Approx(0.999));
+  // The same version is served from the cache: every stream shares one string.
+  CHECK(live.snapshot(11.0).json == snap.json);
+  CHECK(live.messages_applied() == 1000);
+}
+
+TEST_CASE("live state: link age, battery unknown as null, set points and distances of the formation") {
+  LiveOptions o;
+  o.offset_d_m = 0.05;
+  LiveState live(o);
+  // Leader 1 at the origin heading +x; robot 2 should be l = 0.2 behind (psi = pi, leader frame).
+  bus::Poses p;
+  p.robots = {{1, 0.0, 0.0, 0.0, 1.0, false}, {2, -0.3, 0.0, 0.0, 1.0, false}};
+  live.apply(p, 100.0);
+  live.apply(state(1, 0.0, 0.0, 0.0), 100.0);
+  bus::FormationCmd f;
+  f.seq = 5;
+  f.leader_id = 1;
+  f.followers.push_back({2, bus::FormationLaw::l_psi, {1}, {0.2}, kPi, bus::BearingFrame::leader, 1});
+  live.apply(f, 100.0);
+  const json j = json::parse(*live.snapshot(101.0).json);
+  const auto& r1 = j["robots"][0];
+  CHECK(r1["link"] == "stale");  // 1 s without state
+  CHECK(r1["battery_v"].is_null());
+  CHECK(j["robots"][1]["link"] == "none");  // pose only, no state yet
+  const auto& sp = j["formation"]["setpoints"];
+  REQUIRE(sp.size() == 1);
+  // Offset point at (-0.2, 0) => axle centre d behind it.
+  CHECK(sp[0]["x_m"].get<double>() == doctest::Approx(-0.25));
+  CHECK(sp[0]["y_m"].get<double>() == doctest::Approx(0.0));
+  const auto& d = j["formation"]["distances"];
+  REQUIRE(d.size() == 1);
+  CHECK(d[0]["set_m"].get<double>() == doctest::Approx(0.2));
+  CHECK(d[0]["l_m"].get<double>() == doctest::Approx(0.25));  // offset point of 2 at -0.25
+}
+
+TEST_CASE("commands are repeated until every expected robot echoes the seq") {
+  CommandOptions o;
+  o.repeat_every_s = 0.5;
+  o.timeout_s = 5.0;
+  CommandTracker t(o);
+  const auto sub = t.submit(bus::GoalCmd{0, 1.0, 2.0, 0.1}, {1, 2}, 0.0);
+  CHECK(sub.topic == "cmd/goal");
+  CHECK(sub.seq > 0);
+  auto first = t.due(0.0);
+  REQUIRE(first.size() == 1);
+  CHECK(std::get<bus::GoalCmd>(first[0]).seq == sub.seq);
+  CHECK(t.due(0.2).empty());      // not yet time to repeat
+  CHECK(t.due(0.6).size() == 1);  // repeated
+  auto s1 = state(1, 0, 0, 0);
+  s1.echoed.goal = sub.seq;
+  t.on_state(s1);
+  CHECK(t.status(sub.seq) == CommandStatus::pending);
+  auto s2 = state(2, 0, 0, 0);
+  s2.last_error = "cmd/goal refused";
+  t.on_state(s2);
+  const json report = json::parse(t.report_json(1.0));
+  CHECK(report[0]["robots"][1]["error"] == "cmd/goal refused");
+  s2.echoed.goal = sub.seq;
+  t.on_state(s2);
+  CHECK(t.status(sub.seq) == CommandStatus::confirmed);
+  CHECK(t.due(2.0).empty());  // confirmed: no more repeats
+  CHECK(t.published() == 2);
+}
+
+TEST_CASE("a new command supersedes a pending one on its topic, an unconfirmed one times out") {
+  CommandTracker t;
+  const auto stop = t.submit(bus::EstopCmd{0, true}, {1}, 0.0);
+  const auto go = t.submit(bus::EstopCmd{0, false}, {1}, 0.1);
+  CHECK(go.seq > stop.seq);  // robots take any new seq, but it also counts up
+  CHECK(t.status(stop.seq) == CommandStatus::superseded);
+  const auto due = t.due(0.1);
+  REQUIRE(due.size() == 1);  // only the resume goes out: repeating the stop would undo it
+  CHECK_FALSE(std::get<bus::EstopCmd>(due[0]).engaged);
+  CHECK(t.due(10.0).empty());
+  CHECK(t.status(go.seq) == CommandStatus::timed_out);
+  const auto nobody = t.submit(bus::GoalCmd{0, 1, 1, 0.1}, {}, 20.0);
+  CHECK(t.due(20.0).size() == 1);
+  t.due(30.0);
+  CHECK(t.status(nobody.seq) == CommandStatus::no_robots);
+}

@@ -1,0 +1,337 @@
+// The dashboard's HTTP surface with a real server on an ephemeral loopback port. The bus is faked
+// without a broker: the test binds the sockets the dashboard connects to, so it sees exactly what
+// the dashboard publishes, and three fake robots echo the commands' seq numbers.
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+
+// Eigen (through the bus) before httplib.h: its <resolv.h> defines a macro `_res` that breaks Eigen.
+#include "jetswarm/bus/client.hpp"
+#include "jetswarm/dashboard/server.hpp"
+
+#include <arpa/inet.h>
+#include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+using namespace std::chrono_literals;
+using namespace jetswarm;
+using nlohmann::json;
+
+namespace {
+
+const std::string kToken = "test-token-0123456789";
+
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// Robots 1..3 on a bus of their own: publish their state at 50 Hz, echo every command they receive.
+class FakeSwarm {
+ public:
+  FakeSwarm()
+      : states_(ctx_, "tcp://127.0.0.1:*", bus::SocketOptions::bound()),
+        commands_(ctx_, "tcp://127.0.0.1:*", bus::SocketOptions::bound()) {
+    commands_.subscribe(bus::kCommandPrefix);
+    thread_ = std::thread([this] { run(); });
+  }
+  ~FakeSwarm() {
+    stop_ = true;
+    thread_.join();
+  }
+  std::string backend() const { return states_.endpoint(); }     // the dashboard reads here
+  std::string frontend() const { return commands_.endpoint(); }  // ... and publishes here
+  std::vector<bus::Message> received() const {
+    std::lock_guard lock(mutex_);
+    return received_;
+  }
+  void clear() {
+    std::lock_guard lock(mutex_);
+    received_.clear();
+  }
+  std::atomic<bool> echo{true};
+
+ private:
+  void run() {
+    bus::CommandSeqs echoed;
+    while (!stop_) {
+      while (auto r = commands_.receive(0ms)) {
+        std::lock_guard lock(mutex_);
+        received_.push_back(r->message);
+        if (!echo) continue;
+        std::visit(
+            [&](const auto& c) {
+              using T = std::decay_t<decltype(c)>;
+              if constexpr (std::is_same_v<T, bus::GoalCmd>) echoed.goal = c.seq;
+              if constexpr (std::is_same_v<T, bus::EstopCmd>) echoed.estop = c.seq;
+              if constexpr (std::is_same_v<T, bus::FormationCmd>) echoed.formation = c.seq;
+              if constexpr (std::is_same_v<T, bus::ParamsCmd>) echoed.params = c.seq;
+              if constexpr (std::is_same_v<T, bus::PathCmd>) echoed.path = c.seq;
+            },
+            r->message);
+      }
+      for (int id : {1, 2, 3}) {
+        bus::RobotState s;
+        s.id = static_cast<std::uint16_t>(id);
+        s.pose = {static_cast<double>(id), 1.0, 0.0};
+        s.pose_age_s = 0.03;
+        s.echoed = echoed;
+        states_.publish(s);
+      }
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+  zmq::context_t ctx_{1};
+  bus::Publisher states_;
+  bus::Subscriber commands_;
+  mutable std::mutex mutex_;
+  std::vector<bus::Message> received_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+struct Fixture {
+  FakeSwarm swarm;
+  std::unique_ptr<dashboard::Server> server;
+  std::unique_ptr<httplib::Client> http;
+
+  explicit Fixture(bool protect_watch = false) {
+    dashboard::ServerOptions o;
+    o.frontend = swarm.frontend();
+    o.backend = swarm.backend();
+    o.port = 0;
+    o.access.token = kToken;
+    o.access.protect_watch = protect_watch;
+    o.max_streams = 3;
+    o.spare_workers = 4;
+    server = std::make_unique<dashboard::Server>(o);
+    const auto started = server->start();
+    REQUIRE_MESSAGE(started, (started ? "" : started.error()));
+    http = std::make_unique<httplib::Client>("127.0.0.1", server->port());
+    http->set_connection_timeout(2s);
+    http->set_read_timeout(5s);
+    // Until the dashboard has heard all three robots (ZeroMQ connects in the background).
+    const double until = now_s() + 10.0;
+    while (now_s() < until) {
+      auto r = http->Get("/api/state", auth());
+      if (r && r->status == 200 && json::parse(r->body)["robots"].size() == 3) return;
+      std::this_thread::sleep_for(50ms);
+    }
+    FAIL("the dashboard did not hear the three fake robots within 10 s");
+  }
+  static httplib::Headers auth(const std::string& token = kToken) { return {{"Authorization", "Bearer " + token}}; }
+  httplib::Result post(const std::string& path, const std::string& body, const httplib::Headers& headers = auth()) {
+    return http->Post(path.c_str(), headers, body, "application/json");
+  }
+  // The command's status once it is no longer pending (or "pending" after 5 s).
+  std::string await_status(std::uint64_t seq) {
+    const double until = now_s() + 5.0;
+    while (now_s() < until) {
+      auto r = http->Get("/api/commands", auth());
+      REQUIRE(r);
+      for (const auto& c : json::parse(r->body))
+        if (c["seq"] == seq && c["status"] != "pending") return c["status"];
+      std::this_thread::sleep_for(50ms);
+    }
+    return "pending";
+  }
+};
+
+// A raw socket with one GET on it, for holding event streams open.
+struct RawStream {
+  int fd = -1;
+  explicit RawStream(int port, const std::string& path = "/api/stream") {
+    fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    const std::string req = "GET " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
+    REQUIRE(send(fd, req.data(), req.size(), 0) == static_cast<ssize_t>(req.size()));
+    timeval tv{0, 200000};
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  }
+  ~RawStream() { close(fd); }
+  // Everything received within `seconds`.
+  std::string read_for(double seconds) {
+    std::string text;
+    const double until = now_s() + seconds;
+    char buf[65536];
+    while (now_s() < until) {
+      const ssize_t n = recv(fd, buf, sizeof buf, 0);
+      if (n > 0) text.append(buf, static_cast<std::size_t>(n));
+      if (n == 0) break;
+    }
+    return text;
+  }
+};
+
+std::size_t count(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("the page and its assets are served from the binary, with their content types") {
+  Fixture f;
+  auto page = f.http->Get("/");
+  REQUIRE(page);
+  CHECK(page->status == 200);
+  CHECK(page->get_header_value("Content-Type").starts_with("text/html"));
+  CHECK(page->body.find("E-STOP") != std::string::npos);
+  auto js = f.http->Get("/app.js");
+  REQUIRE(js);
+  CHECK(js->get_header_value("Content-Type").starts_with("text/javascript"));
+  auto missing = f.http->Get("/nothing-here");
+  REQUIRE(missing);
+  CHECK(missing->status == 404);
+}
+
+TEST_CASE("commands without the token, or with a wrong one, get 401 and publish nothing") {
+  Fixture f;
+  f.swarm.clear();
+  const std::string goal = R"({"x_m": 1, "y_m": 2, "speed_mps": 0.1})";
+  for (const auto& headers : {httplib::Headers{}, Fixture::auth("wrong-token-000")}) {
+    for (const std::string path : {"/api/goal", "/api/formation", "/api/path", "/api/params", "/api/resume"}) {
+      CAPTURE(path);
+      auto r = f.post(path, goal, headers);
+      REQUIRE(r);
+      CHECK(r->status == 401);
+      CHECK(json::parse(r->body)["error"].get<std::string>().find("token") != std::string::npos);
+    }
+  }
+  std::this_thread::sleep_for(300ms);
+  CHECK(f.server->published() == 0);
+  CHECK(f.swarm.received().empty());
+}
+
+TEST_CASE("malformed bodies, unknown robots and out-of-range numbers get 4xx with a message, nothing published") {
+  Fixture f;
+  f.swarm.clear();
+  struct Case {
+    std::string path, body;
+    int status;
+  };
+  const std::vector<Case> cases = {
+      {"/api/goal", "{not json", 400},
+      {"/api/goal", R"({"x_m": 1, "y_m": 2})", 400},
+      {"/api/goal", R"({"x_m": 1, "y_m": 2, "speed_mps": 50})", 422},
+      {"/api/goal", R"({"x_m": 1e9, "y_m": 2, "speed_mps": 0.1})", 422},
+      {"/api/path", R"({"waypoints": "here", "speed_mps": 0.1})", 400},
+      {"/api/params", R"({"params": {"k_l_per_s": -1}})", 422},
+      {"/api/params", R"({"params": {"max_speed": 1}})", 422},
+      {"/api/formation", R"({"leader": 9, "preset": "column", "spacing_m": 0.3})", 422},
+      {"/api/formation", R"({"leader": 1, "preset": "column", "spacing_m": 0})", 422},
+      {"/api/formation", R"({"leader": 1, "followers": [{"id": 8, "law": "lpsi", "leaders": [1], "l_m": [0.2],
+                            "psi_rad": 0}]})",
+       422},
+  };
+  for (const auto& c : cases) {
+    CAPTURE(c.path);
+    CAPTURE(c.body);
+    auto r = f.post(c.path, c.body);
+    REQUIRE(r);
+    CHECK(r->status == c.status);
+    const json j = json::parse(r->body, nullptr, false);
+    REQUIRE(j.is_object());
+    CHECK_FALSE(j["error"].get<std::string>().empty());
+  }
+  auto big = f.post("/api/goal", std::string(100 * 1024, ' '));  // beyond the 64 KiB body limit
+  REQUIRE(big);
+  CHECK(big->status == 413);
+  std::this_thread::sleep_for(300ms);
+  CHECK(f.server->published() == 0);
+  CHECK(f.swarm.received().empty());
+}
+
+TEST_CASE("the e-stop needs no token, goes out at once and is confirmed by every robot") {
+  Fixture f;
+  f.swarm.clear();
+  const double t0 = now_s();
+  auto r = f.post("/api/estop", "", {});
+  REQUIRE(r);
+  REQUIRE(r->status == 202);
+  const auto reply = json::parse(r->body);
+  CHECK(reply["topic"] == "cmd/estop");
+  CHECK(reply["expected"] == json::array({1, 2, 3}));
+  const auto seq = reply["seq"].get<std::uint64_t>();
+  // On the bus within 100 ms of the request (the bus thread polls every 5 ms).
+  bool seen = false;
+  double seen_after_s = 0.0;
+  while (!seen && now_s() - t0 < 2.0) {
+    for (const auto& m : f.swarm.received())
+      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged) seen = true;
+    seen_after_s = now_s() - t0;
+    std::this_thread::sleep_for(2ms);
+  }
+  REQUIRE(seen);
+  CHECK(seen_after_s < 0.1);
+  CHECK(f.await_status(seq) == "confirmed");
+  // Resume: the token, then engaged = false.
+  auto denied = f.post("/api/resume", "", {});
+  REQUIRE(denied);
+  CHECK(denied->status == 401);
+  auto resumed = f.post("/api/resume", "");
+  REQUIRE(resumed);
+  REQUIRE(resumed->status == 202);
+  CHECK(f.await_status(json::parse(resumed->body)["seq"].get<std::uint64_t>()) == "confirmed");
+}
+
+TEST_CASE("a valid goal and a preset formation are published and confirmed by every robot") {
+  Fixture f;
+  auto r = f.post("/api/goal", R"({"x_m": 1.5, "y_m": 2.5, "speed_mps": 0.12})");
+  REQUIRE(r);
+  REQUIRE(r->status == 202);
+  CHECK(f.await_status(json::parse(r->body)["seq"].get<std::uint64_t>()) == "confirmed");
+  auto form = f.post("/api/formation", R"({"leader": 1, "preset": "triangle", "spacing_m": 0.3})");
+  REQUIRE(form);
+  CHECK(form->status == 202);
+}
+
+TEST_CASE(
+    "the stream: at most 30 snapshots a second however fast the bus is, 503 beyond the cap, e-stop still served") {
+  Fixture f;
+  RawStream first(f.server->port());
+  const std::string one_second = first.read_for(1.0);
+  CHECK(one_second.find("text/event-stream") != std::string::npos);
+  const auto events = count(one_second, "\ndata: ");
+  MESSAGE(events << " snapshots in 1 s while the fake robots publish 150 states/s");
+  CHECK(events >= 10);  // generous: a loaded CI machine
+  CHECK(events <= 32);  // 30 Hz and a little slack for the first
+  // Fill the allowed streams; the next one is refused, and the e-stop still gets through at once.
+  RawStream second(f.server->port());
+  RawStream third(f.server->port());
+  CHECK(second.read_for(0.3).find("data: ") != std::string::npos);
+  CHECK(third.read_for(0.3).find("data: ") != std::string::npos);
+  RawStream fourth(f.server->port());
+  CHECK(fourth.read_for(0.5).starts_with("HTTP/1.1 503"));
+  const double t0 = now_s();
+  auto r = f.post("/api/estop", "", {});
+  REQUIRE(r);
+  CHECK(r->status == 202);
+  CHECK(now_s() - t0 < 0.5);
+}
+
+TEST_CASE("with --protect-watch the stream and state need the token (also as ?token= for EventSource)") {
+  Fixture f(true);
+  auto anon = f.http->Get("/api/state");
+  REQUIRE(anon);
+  CHECK(anon->status == 401);
+  auto q = f.http->Get(("/api/state?token=" + kToken).c_str());
+  REQUIRE(q);
+  CHECK(q->status == 200);
+  RawStream denied(f.server->port());
+  CHECK(denied.read_for(0.3).starts_with("HTTP/1.1 401"));
+  auto page = f.http->Get("/");  // the page itself carries no data
+  REQUIRE(page);
+  CHECK(page->status == 200);
+  auto stop = f.post("/api/estop", "", {});  // and the e-stop stays open to anyone
+  REQUIRE(stop);
+  CHECK(stop->status == 202);
+}
