@@ -282,13 +282,18 @@ template <>
 struct Decoder<Wheels> {
   static Wheels run(Bytes b, std::vector<std::uint64_t>& tmp) {
     const auto* t = verified_root<w::Wheels>(b, tmp);
-    Wheels m{t->id(), stamp(t->stamp_s(), {"stamp_s"}), speed(t->left_mps(), {"left_mps"}),
-             speed(t->right_mps(), {"right_mps"}), std::nullopt, std::nullopt};
+    Wheels m{t->id(),
+             stamp(t->stamp_s(), {"stamp_s"}),
+             speed(t->left_mps(), {"left_mps"}),
+             speed(t->right_mps(), {"right_mps"}),
+             std::nullopt,
+             std::nullopt};
     // NaN is "not sent" (older senders); a duty comes with its partner or not at all.
     const bool has_left = !std::isnan(t->left_duty());
     const bool has_right = !std::isnan(t->right_duty());
     if (has_left != has_right)
-      reject(RejectReason::out_of_range, {has_left ? "right_duty" : "left_duty"}, "left_duty and right_duty go together");
+      reject(RejectReason::out_of_range, {has_left ? "right_duty" : "left_duty"},
+             "left_duty and right_duty go together");
     if (has_left) {
       m.left_duty = in_range(t->left_duty(), -1.0, 1.0, {"left_duty"});
       m.right_duty = in_range(t->right_duty(), -1.0, 1.0, {"right_duty"});
