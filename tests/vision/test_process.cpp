@@ -189,3 +189,34 @@ TEST_CASE("swarm-calibrate intrinsics on rendered chessboard photos writes a cam
   CHECK(bad.wait_exit(10s) == 2);
   CHECK(bad.stderr_text().find("COLSxROWS") != std::string::npos);
 }
+
+TEST_CASE("swarm-calibrate floor from a points file writes a floor frame that maps the points back") {
+  const auto dir = fresh_dir("floor");
+  const auto camera = scene::camera_720p();
+  REQUIRE(save_camera_model(camera, (dir / "camera.yml").string()));
+  const FloorMapper truth(camera, scene::floor_frame());
+  {
+    std::ofstream marks(dir / "marks.toml");
+    for (const auto& p : {Vec2(0, 0), Vec2(2.5, 0), Vec2(2.5, 2), Vec2(0, 2), Vec2(1.25, 1)}) {
+      const auto px = truth.to_pixel(p, 0.0);
+      marks << "[[points]]\nx_m = " << p.x() << "\ny_m = " << p.y() << "\nu_px = " << px.x << "\nv_px = " << px.y
+            << "\n";
+    }
+  }
+  Process cal({SWARM_CALIBRATE_PATH, "floor", "--calibration", (dir / "camera.yml").string(), "--points",
+               (dir / "marks.toml").string(), "--out", (dir / "floor.yml").string()});
+  REQUIRE(cal.wait_exit(20s) == 0);
+  const auto floor = load_floor_frame((dir / "floor.yml").string());
+  REQUIRE(floor);
+  const FloorMapper got(camera, floor.value());
+  const auto back = got.to_floor(truth.to_pixel(Vec2(1.7, 0.4), 0.1), 0.1);
+  REQUIRE(back);
+  CHECK((*back - Vec2(1.7, 0.4)).norm() < 0.002);
+
+  std::ofstream(dir / "three.toml") << "[[points]]\nx_m = 0\ny_m = 0\nu_px = 1\nv_px = 1\n[[points]]\nx_m = 1\ny_m = "
+                                       "0\nu_px = 9\nv_px = 1\n[[points]]\nx_m = 0\ny_m = 1\nu_px = 1\nv_px = 9\n";
+  Process few({SWARM_CALIBRATE_PATH, "floor", "--calibration", (dir / "camera.yml").string(), "--points",
+               (dir / "three.toml").string(), "--out", (dir / "x.yml").string()});
+  CHECK(few.wait_exit(20s) == 2);
+  CHECK(few.stderr_text().find("at least 4") != std::string::npos);
+}
