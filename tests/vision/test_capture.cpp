@@ -35,7 +35,7 @@ class FlakyCamera final : public FrameSource {
 
 }  // namespace
 
-TEST_CASE("a camera that fails to open and later disappears is reopened; frames keep coming") {
+TEST_CASE("a camera that fails to open and later disappears is reopened, and frames keep coming") {
   auto cam = std::make_unique<FlakyCamera>();
   auto* view = cam.get();
   CaptureOptions o;
