@@ -2,6 +2,7 @@
 // control loop (run). Each is registered by one add_*_command call; the work is in jetswarm_fw_cli.
 #include <CLI/CLI.hpp>
 
+#include "jetswarm/fw/calibrate.hpp"
 #include "jetswarm/fw/cli.hpp"
 #include "jetswarm/fw/run.hpp"
 
@@ -21,6 +22,7 @@ int main(int argc, char** argv) {
   jetswarm::fw::add_motor_command(app, context);
   jetswarm::fw::add_battery_command(app, context);
   jetswarm::fw::add_run_command(app, context);
+  jetswarm::fw::add_calibrate_command(app, context);
   CLI11_PARSE(app, argc, argv);
   return jetswarm::fw::run_action(context);
 }

@@ -4,3 +4,6 @@ if(TARGET jetswarm_sim_world)
   add_jetswarm_test(test_calibration SOURCES test_calibration.cpp
                     LIBS jetswarm::calibration jetswarm::sim jetswarm::sim_world jetswarm::control TIMEOUT 300)
 endif()
+# swarm-fw's side (its own binary: the sim world and swarm-fw's CLI both define a signal handler symbol).
+add_jetswarm_test(test_run_calibration SOURCES test_run_calibration.cpp LIBS jetswarm::calibration jetswarm::fw_app
+                  LABELS fw)

@@ -1,0 +1,219 @@
+#include "jetswarm/fw/calibrate.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <filesystem>
+#include <memory>
+
+#include "jetswarm/bus/topics.hpp"
+#include "jetswarm/calibration/calibration_file.hpp"
+#include "jetswarm/fw/motor_hardware.hpp"
+#include "jetswarm/fw/stop_signal.hpp"
+
+namespace jetswarm::fw {
+
+namespace {
+
+double monotonic_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// The programme's Rig over the bus: duties to the motor board (or, on the sim board, to wheels/<id>/ for
+// the world's motor model), own poses from `poses`, and the latched e-stop.
+class BusRig final : public calibration::Rig {
+ public:
+  BusRig(const RunConfig& cfg, bus::Subscriber& sub, bus::Publisher* wheels_pub, MotorHardware* hardware)
+      : cfg_(cfg), sub_(sub), wheels_pub_(wheels_pub), hardware_(hardware), clock_(cfg.app.clock) {}
+  ~BusRig() override { stop(); }
+
+  bool drive(double left, double right, double duration_s) override {
+    if (!set(left, right)) return false;
+    const double until = monotonic_s() + duration_s;
+    while (true) {
+      if (stop_requested()) return fail("interrupted (SIGINT/SIGTERM)");
+      const double left_s = until - monotonic_s();
+      if (left_s <= 0.0) return true;
+      bus::Latest latest;
+      try {
+        latest = sub_.poll_latest(std::chrono::milliseconds(std::max(1L, std::lround(left_s * 1e3))));
+      } catch (const zmq::error_t& e) {
+        if (e.num() != EINTR) return fail(std::string("bus: ") + e.what());
+        continue;  // a signal: the next pass sees the stop request
+      }
+      const double now = monotonic_s();
+      if (const auto* e = bus::find<bus::EstopCmd>(latest, bus::kEstopTopic); e != nullptr && e->engaged)
+        return fail("e-stop engaged (release it with swarmctl and run swarm-fw calibrate again)");
+      if (const auto* p = bus::find<bus::Poses>(latest, bus::kPosesTopic)) {
+        clock_.observe(p->capture_time_s, now);
+        for (const auto& r : p->robots) {
+          if (r.id != cfg_.app.id || r.lost) continue;
+          newest_ = calibration::PoseSample{clock_.to_local(p->capture_time_s), {r.x_m, r.y_m, r.heading_rad}};
+        }
+      }
+    }
+  }
+  std::optional<calibration::PoseSample> newest_pose() const override { return newest_; }
+  double now_s() const override { return monotonic_s(); }
+  void stop() override {
+    if (hardware_ != nullptr) {
+      (void)hardware_->stop();
+    } else {
+      (void)set(0.0, 0.0);
+    }
+  }
+  std::string interruption() const override { return why_; }
+
+ private:
+  bool fail(std::string why) {
+    why_ = std::move(why);
+    stop();
+    return false;
+  }
+  bool set(double left, double right) {
+    if (hardware_ != nullptr) {
+      const auto r = hardware_->board().set_wheels(left, right);
+      if (!r) return fail("motor board: " + r.error().message);
+      return true;
+    }
+    bus::Wheels w;
+    w.id = static_cast<std::uint16_t>(cfg_.app.id);
+    w.stamp_s = monotonic_s();
+    // The m/s the config's calibration expects for these duties (for plots); the world uses the duties.
+    auto mps = [](double duty, const drivers::WheelCalibration& c) {
+      const double above = std::max(0.0, std::abs(duty) - c.dead_band_duty);
+      return std::clamp(std::copysign(c.gain_mps_per_duty * above, duty), -bus::kMaxSpeed_mps, bus::kMaxSpeed_mps);
+    };
+    w.left_mps = mps(left, cfg_.board.left);
+    w.right_mps = mps(right, cfg_.board.right);
+    w.left_duty = left;
+    w.right_duty = right;
+    wheels_pub_->publish(w);  // dropped at the high-water mark: the next step sends a newer one
+    return true;
+  }
+
+  const RunConfig& cfg_;
+  bus::Subscriber& sub_;
+  bus::Publisher* wheels_pub_;
+  MotorHardware* hardware_;
+  ClockSync clock_;
+  std::optional<calibration::PoseSample> newest_;
+  std::string why_ = "interrupted";
+};
+
+std::string local_time() {
+  const std::time_t t = std::time(nullptr);
+  char buf[64];
+  std::strftime(buf, sizeof buf, "%Y-%m-%d %H:%M:%S %z", std::localtime(&t));
+  return buf;
+}
+
+}  // namespace
+
+int calibrate_robot(const RunConfig& cfg, const GlobalOptions& global, const CalibrateArgs& args) {
+  const std::string out_path = args.out_path.empty() ? calibration::kDefaultCalibrationPath : args.out_path;
+  zmq::context_t context(1);
+  bus::SocketOptions options;
+  options.curve = cfg.curve;
+  bus::Subscriber sub(context, cfg.backend, options);
+  sub.subscribe(bus::kPosesTopic);
+  sub.subscribe(bus::kEstopTopic);
+
+  std::unique_ptr<MotorHardware> hardware;
+  std::unique_ptr<bus::Publisher> wheels_pub;
+  if (cfg.board.kind == BoardKind::sim) {
+    wheels_pub = std::make_unique<bus::Publisher>(
+        context, cfg.wheels_endpoint.empty() ? cfg.frontend : cfg.wheels_endpoint, options);
+  } else {
+    auto opened = MotorHardware::open(cfg.board, hardware_options(global));
+    if (!opened) {
+      spdlog::error("{}", opened.error().message);
+      return kExitFailed;
+    }
+    hardware = std::move(opened.value());
+  }
+
+  calibration::ProgrammeConfig programme;
+  programme.area_width_m = args.area_width_m;
+  programme.area_height_m = args.area_height_m;
+  if (args.center_x_m && args.center_y_m) programme.area_center_m = Vec2{*args.center_x_m, *args.center_y_m};
+  programme.max_duty = args.max_duty;
+  programme.prior_half_separation_m = cfg.app.robot.half_separation_m;
+  programme.pose_timeout_s = std::min(programme.pose_timeout_s, cfg.app.robot.pose_timeout_s);
+
+  std::printf(
+      "swarm-fw calibrate: robot %d on the %s board; spins and straight runs inside %.2f m x %.2f m "
+      "(Ctrl-C stops)\n",
+      cfg.app.id, std::string(board_kind_name(cfg.board.kind)).c_str(), args.area_width_m, args.area_height_m);
+  std::fflush(stdout);
+  calibration::Outcome out;
+  {
+    BusRig rig(cfg, sub, wheels_pub.get(), hardware.get());
+    out = calibration::calibrate_to_file(
+        rig, programme, out_path,
+        "swarm-fw calibrate, robot " + std::to_string(cfg.app.id) + ", " + local_time() + "\n" + version_string());
+  }  // the rig stops the motors
+  std::fputs(calibration::report(out).c_str(), stdout);
+  if (!out.ok) {
+    std::fprintf(stderr, "swarm-fw calibrate: %s; %s left as it was\n", out.error.c_str(), out_path.c_str());
+    return stop_requested() ? kExitInterrupted : kExitFailed;
+  }
+  std::printf("written to %s (the previous one, if any, kept as %s.bak)\n", out_path.c_str(), out_path.c_str());
+  return kExitOk;
+}
+
+std::optional<calibration::CalibrationFile> load_run_calibration(const std::string& configured_path,
+                                                                 const std::string& default_path) {
+  if (!configured_path.empty()) return calibration::load_calibration_file(configured_path);
+  std::error_code ec;
+  if (std::filesystem::exists(default_path, ec)) return calibration::load_calibration_file(default_path);
+  return std::nullopt;
+}
+
+void apply_calibration(const calibration::CalibrationFile& file, RunConfig& config) {
+  config.board.left = file.left;
+  config.board.right = file.right;
+  config.app.robot.half_separation_m = file.half_separation_m;
+}
+
+void add_calibrate_command(CLI::App& app, CliContext& ctx) {
+  auto args = std::make_shared<CalibrateArgs>();
+  auto* cal = app.add_subcommand("calibrate",
+                                 "measure each wheel's gain, dead band and top speed and the wheel separation with "
+                                 "the camera (robot in view, broker running; needs --config); writes the "
+                                 "calibration file");
+  cal->add_option("-o,--out", args->out_path, "calibration file to write")
+      ->default_str(calibration::kDefaultCalibrationPath);
+  cal->add_option("--area-width", args->area_width_m, "metres of floor the robot may use along world x")
+      ->capture_default_str()
+      ->check(CLI::Range(0.5, 10.0));
+  cal->add_option("--area-height", args->area_height_m, "metres along world y")
+      ->capture_default_str()
+      ->check(CLI::Range(0.5, 10.0));
+  cal->add_option("--center-x", args->center_x_m, "the area's centre, world x (default: the start position)");
+  cal->add_option("--center-y", args->center_y_m, "the area's centre, world y");
+  cal->add_option("--max-duty", args->max_duty, "largest duty the programme commands")
+      ->capture_default_str()
+      ->check(CLI::Range(0.3, 1.0));
+  cal->callback([&ctx, args] {
+    ctx.action = [&ctx, args] {
+      if (ctx.global.config_path.empty()) {
+        std::fprintf(stderr, "swarm-fw calibrate: --config FILE is required (the robot's id, bus and board)\n");
+        return kExitUsage;
+      }
+      if (args->center_x_m.has_value() != args->center_y_m.has_value()) {
+        std::fprintf(stderr, "swarm-fw calibrate: give both --center-x and --center-y, or neither\n");
+        return kExitUsage;
+      }
+      RunConfig cfg = load_run_config(ctx.global.config_path);
+      cfg.board = resolve_board_config(ctx.global);
+      return calibrate_robot(cfg, ctx.global, *args);
+    };
+  });
+}
+
+}  // namespace jetswarm::fw
