@@ -239,6 +239,7 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.loop_period_max_s = period_max_s_;
   s.loop_overruns = overruns_;
   s.echoed = echoed_;
+  s.deadlock_recoveries = static_cast<std::uint32_t>(out.output.safety.deadlocks);
 
   const bool changed = !last_state_ || last_state_->mode != s.mode || std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
                        std::abs(last_state_->w_radps - s.w_radps) > 1e-4 || last_state_->last_error != s.last_error ||

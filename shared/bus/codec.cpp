@@ -274,6 +274,7 @@ struct Decoder<RobotState> {
     m.loop_period_max_s = in_range(t->loop_period_max_s(), 0.0, 1e6, {"loop_period_max_s"});
     m.loop_overruns = t->loop_overruns();
     m.echoed = {t->formation_seq(), t->goal_seq(), t->path_seq(), t->params_seq(), t->estop_seq()};
+    m.deadlock_recoveries = t->deadlock_recoveries();
     return m;
   }
 };
@@ -530,7 +531,7 @@ Buffer encode(const RobotState& m) {
                             m.left_mps, m.right_mps, m.pose_age_s,
                             m.battery_v.value_or(std::numeric_limits<double>::quiet_NaN()), err, fw,
                             m.loop_period_mean_s, m.loop_period_max_s, m.loop_overruns, m.echoed.formation,
-                            m.echoed.goal, m.echoed.path, m.echoed.params, m.echoed.estop));
+                            m.echoed.goal, m.echoed.path, m.echoed.params, m.echoed.estop, m.deadlock_recoveries));
   return finish(fbb);
 }
 

@@ -180,3 +180,15 @@ TEST_CASE("a robot config with a bad value is refused with the key named") {
   CHECK(ok.frontend == "tcp://127.0.0.1:7000");
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("the state carries the safety filter's deadlock counter, and it survives the wire") {
+  RobotApp app = driving_leader(0.0);
+  const auto s = app.step(0.02);
+  CHECK(s.state.deadlock_recoveries == 0);
+  bus::RobotState st = s.state;
+  st.deadlock_recoveries = 3;
+  const auto buf = bus::encode(st);
+  const auto back = bus::decode<bus::RobotState>(bus::Bytes(buf.data(), buf.size()));
+  REQUIRE(back.ok());
+  CHECK(back.value().deadlock_recoveries == 3);
+}

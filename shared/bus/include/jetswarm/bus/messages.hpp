@@ -111,6 +111,7 @@ struct RobotState {
   double loop_period_mean_s = 0.0;
   double loop_period_max_s = 0.0;
   std::uint64_t loop_overruns = 0;
+  std::uint32_t deadlock_recoveries = 0;  // since 1.1: the safety filter's deadlock recoveries since start
   CommandSeqs echoed;
 };
 
