@@ -82,6 +82,7 @@ bus::Result<bus::Ok> Server::start() {
     };
     http.Get(path, serve);
     if (path == "/index.html") http.Get("/", serve);
+    if (path == "/favicon.svg") http.Get("/favicon.ico", serve);  // browsers ask for it regardless
   }
 
   http.Get("/api/state", [this, permit](const httplib::Request& req, httplib::Response& res) {

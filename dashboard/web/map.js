@@ -36,7 +36,8 @@ export class ArenaMap {
       let t = this.trails.get(r.id);
       if (!t) this.trails.set(r.id, (t = []));
       const last = t[t.length - 1];
-      if (!last || Math.hypot(last[1] - r.pose.x_m, last[2] - r.pose.y_m) > 0.005) t.push([now, r.pose.x_m, r.pose.y_m]);
+      // 2 cm between trail points: the camera noise (5 mm) would otherwise draw a zigzag
+      if (!last || Math.hypot(last[1] - r.pose.x_m, last[2] - r.pose.y_m) > 0.02) t.push([now, r.pose.x_m, r.pose.y_m]);
       while (t.length && t[0][0] < now - TRAIL_S) t.shift();
     }
     this.grow(snap);
@@ -46,7 +47,8 @@ export class ArenaMap {
   // that rescales every frame is hard to click on).
   grow(snap) {
     const pts = [];
-    for (const r of snap.robots) if (r.pose) pts.push([r.pose.x_m, r.pose.y_m, 0.4]);
+    // a metre around each robot: room to click a goal beside the swarm
+    for (const r of snap.robots) if (r.pose) pts.push([r.pose.x_m, r.pose.y_m, 1.0]);
     for (const o of snap.obstacles) pts.push([o.x_m, o.y_m, o.radius_m + snap.safety_margin_m + 0.2]);
     if (snap.goal) pts.push([snap.goal.x_m, snap.goal.y_m, 0.4]);
     if (snap.path) for (const [x, y] of snap.path.waypoints) pts.push([x, y, 0.3]);
