@@ -108,7 +108,7 @@ try {
   log(`leader ${leaderId}: ${d0.toFixed(2)} m -> ${d1.toFixed(2)} m from the goal, heading error ${(headingErr * 180 / Math.PI).toFixed(0)} deg, mode ${s1.robots.find((r) => r.id === leaderId).mode}`);
   if (!(d0 - d1 > 0.25 || d1 < 0.15)) fail('the leader did not close in on the clicked goal');
   if (!(headingErr < Math.PI / 4 || d1 < 0.15)) fail('the leader is not heading to the clicked goal');
-  await page.screenshot({ path: join(shots, 'dashboard.png') });
+  await page.screenshot({ path: join(shots, 'dashboard.png'), fullPage: true });
   log('mark screenshot');
 
   // 3. The space bar e-stops, wherever the focus is (here: on the Resume button, the worst place).
