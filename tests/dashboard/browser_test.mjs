@@ -43,6 +43,14 @@ async function allMove(page, m, ms) {
 
 const profile = mkdtempSync(join(tmpdir(), 'jetswarm-chromium-'));
 let context;
+// Our own bound, below the harness's 150 s: close chromium ourselves rather than be SIGKILLed and
+// leave it running.
+const watchdog = setTimeout(async () => {
+  log('FAIL the browser script ran over 120 s');
+  if (context) await context.close().catch(() => {});
+  rmSync(profile, { recursive: true, force: true });
+  process.exit(1);
+}, 120000);
 try {
   context = await chromium.launchPersistentContext(profile, {
     executablePath: '/usr/bin/chromium',
@@ -139,6 +147,7 @@ try {
   log(`FAIL ${e.message}`);
   process.exitCode = 1;
 } finally {
+  clearTimeout(watchdog);
   if (context) await context.close().catch(() => {});
   rmSync(profile, { recursive: true, force: true });
 }
