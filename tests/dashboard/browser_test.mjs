@@ -48,7 +48,7 @@ let context;
 const watchdog = setTimeout(async () => {
   log('FAIL the browser script ran over 120 s');
   if (context) await context.close().catch(() => {});
-  rmSync(profile, { recursive: true, force: true });
+  rmSync(profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });  // chromium may still be writing
   process.exit(1);
 }, 120000);
 try {
@@ -149,5 +149,5 @@ try {
 } finally {
   clearTimeout(watchdog);
   if (context) await context.close().catch(() => {});
-  rmSync(profile, { recursive: true, force: true });
+  rmSync(profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });  // chromium may still be writing
 }
