@@ -26,9 +26,7 @@ std::string write_hosts(const std::string& text) {
 }
 }  // namespace
 
-TEST_CASE("given this libzmq, CURVE is built in"){
-    CHECK(zmq_has("curve") == 1),
-}
+TEST_CASE("given this libzmq, CURVE is built in") { CHECK(zmq_has("curve") == 1); }
 
 TEST_CASE("given CURVE keys on both ends, a message crosses loopback encrypted and authenticated") {
   const auto server = jetswarm::bus::generate_keypair();

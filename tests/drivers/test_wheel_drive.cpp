@@ -19,9 +19,7 @@ WheelCalibration cal() {
 }
 }  // namespace
 
-TEST_CASE("zero speed is exact zero duty"){
-    CHECK(duty_for_speed(0.0, cal()) == 0.0),
-}
+TEST_CASE("zero speed is exact zero duty") { CHECK(duty_for_speed(0.0, cal()) == 0.0); }
 
 TEST_CASE("speeds below stop_below_mps are exact zero, not a duty that only makes the motor whine") {
   CHECK(duty_for_speed(0.009, cal()) == 0.0);
