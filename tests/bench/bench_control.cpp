@@ -86,7 +86,10 @@ void BM_Simulator(benchmark::State& state) {
   sc.groups[0].leader_id = 1;
   std::vector<int> ids;
   for (int i = 1; i <= n; ++i) {
-    sc.robots.push_back({i, {-0.3 * (i - 1), 0.0, 0.0}, 1.0, 1.0});
+    sim::RobotSetup r;
+    r.id = i;
+    r.start = {-0.3 * (i - 1), 0.0, 0.0};
+    sc.robots.push_back(r);
     ids.push_back(i);
   }
   sc.groups[0].task = GoalTask{{50.0, 0.0}, 0.1};

@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -26,6 +27,8 @@ class Process {
     unlink(path);
     pid_ = fork();
     if (pid_ == 0) {
+      // The child dies with the test: a test that crashes must not leave brokers and robots running.
+      prctl(PR_SET_PDEATHSIG, SIGKILL);
       dup2(out[1], 1);
       dup2(err_, 2);
       std::vector<char*> args;
