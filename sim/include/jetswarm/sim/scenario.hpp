@@ -23,7 +23,7 @@ struct RobotSetup {
   double left_max_mps = 1e9;  // top speed (unlimited by default)
   double right_max_mps = 1e9;
   /// The robot's true half wheel separation (default: [robot] half_separation_m, what its firmware assumes).
-  std::optional<double> half_separation_m;
+  std::optional<double> half_separation_m = std::nullopt;
 };
 
 /// The world's nominal motor: m/s per unit duty above the dead band at wheel_gain 1. It equals the
