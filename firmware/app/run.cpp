@@ -17,6 +17,7 @@
 #include "jetswarm/bus/topics.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/fw/bench.hpp"
+#include "jetswarm/fw/calibrate.hpp"
 #include "jetswarm/fw/motor_hardware.hpp"
 #include "jetswarm/fw/sd_notify.hpp"
 #include "jetswarm/fw/static_endpoint.hpp"
@@ -33,13 +34,17 @@ double monotonic_s() {
 // The `sim` board: no hardware; the wheel speeds go on the bus (wheels/<id>/) for swarm-sim's world.
 class SimBoard final : public drivers::WheelDrive {
  public:
-  SimBoard(bus::Publisher& pub, int id, double max_mps) : pub_(pub), id_(id), max_mps_(max_mps) {}
+  SimBoard(bus::Publisher& pub, int id, double max_mps, drivers::WheelCalibration left, drivers::WheelCalibration right)
+      : pub_(pub), id_(id), max_mps_(max_mps), left_(left), right_(right) {}
   drivers::Result<> set_wheel_speeds(double left_mps, double right_mps) override {
     bus::Wheels w;
     w.id = static_cast<std::uint16_t>(id_);
     w.stamp_s = monotonic_s();
     w.left_mps = std::clamp(left_mps, -max_mps_, max_mps_);
     w.right_mps = std::clamp(right_mps, -max_mps_, max_mps_);
+    // The duties a real board would get, for the world's motor model (dead band, gain, top speed).
+    w.left_duty = drivers::duty_for_speed(w.left_mps, left_);
+    w.right_duty = drivers::duty_for_speed(w.right_mps, right_);
     pub_.publish(w);  // at the high-water mark ZeroMQ drops it; the next cycle sends a newer one
     return {};
   }
@@ -50,6 +55,8 @@ class SimBoard final : public drivers::WheelDrive {
   bus::Publisher& pub_;
   int id_;
   double max_mps_;
+  drivers::WheelCalibration left_;
+  drivers::WheelCalibration right_;
 };
 
 // Serialises every motor call between the loop and the watchdog, and stops on every way out.
@@ -164,7 +171,8 @@ RunConfig load_run_config(const std::string& path) {
   root.allow_only({"robot", "bus", "control", "formation", "safety", "board"});
   RunConfig c;
   const ConfigNode r = root.table("robot");
-  r.allow_only({"id", "clock"});
+  r.allow_only({"id", "clock", "calibration"});
+  c.calibration_path = r.string("calibration", "");
   const auto id = r.integer("id");
   if (id < 0 || id > 65535) r.fail("id", "robot ids are 0..65535, got " + std::to_string(id));
   c.app.id = static_cast<int>(id);
@@ -247,7 +255,8 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   if (cfg.board.kind == BoardKind::sim) {
     wheels_pub = std::make_unique<bus::Publisher>(
         context, cfg.wheels_endpoint.empty() ? cfg.frontend : cfg.wheels_endpoint, options);
-    sim_board = std::make_unique<SimBoard>(*wheels_pub, cfg.app.id, app_cfg.robot.max_wheel_speed_mps);
+    sim_board = std::make_unique<SimBoard>(*wheels_pub, cfg.app.id, app_cfg.robot.max_wheel_speed_mps, cfg.board.left,
+                                           cfg.board.right);
     drive = sim_board.get();
   } else {
     auto opened = MotorHardware::open(cfg.board, hardware_options(global));
@@ -365,6 +374,14 @@ void add_run_command(CLI::App& app, CliContext& ctx) {
       }
       RunConfig cfg = load_run_config(ctx.global.config_path);
       cfg.board = resolve_board_config(ctx.global);
+      // The wheel calibration (swarm-fw calibrate): named in the config, or the robot's default file. A sim
+      // robot uses only one its config names, so a real robot's file on a development PC never reaches it.
+      if (const auto cal = load_run_calibration(cfg.calibration_path, cfg.board.kind == BoardKind::sim
+                                                                          ? std::string()
+                                                                          : calibration::kDefaultCalibrationPath)) {
+        apply_calibration(*cal, cfg);
+        spdlog::info("wheel calibration applied");
+      }
       return run_robot(cfg, ctx.global, duration);
     };
   });

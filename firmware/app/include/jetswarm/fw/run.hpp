@@ -20,7 +20,8 @@ struct RunConfig {
   std::string wheels_endpoint;  // sim board: where wheels/<id>/ go (default: the frontend)
   std::optional<bus::CurveClientKeys> curve;
   double control_rate_hz = 50.0;
-  double watchdog_s = 0.2;  // the wheels stop when the loop has not run for this long
+  double watchdog_s = 0.2;       // the wheels stop when the loop has not run for this long
+  std::string calibration_path;  // [robot] calibration: the wheel calibration file (swarm-fw calibrate)
 };
 
 /// Reads a robot config (firmware/app/robot.example.toml). Throws ConfigError naming file, line and key.
