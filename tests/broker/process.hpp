@@ -124,4 +124,26 @@ class Process {
   std::optional<int> exit_code_;
 };
 
+/// swarm-broker on ephemeral loopback ports, with the endpoints it printed (--print-endpoints). Empty
+/// endpoints mean it did not start: check them before use.
+struct BrokerProcess {
+  std::string frontend;
+  std::string backend;
+  Process proc;
+  explicit BrokerProcess(const std::string& broker_path, const std::vector<std::string>& extra = {})
+      : proc([&] {
+          std::vector<std::string> argv = {broker_path, "--frontend",        "tcp://127.0.0.1:*",
+                                           "--backend", "tcp://127.0.0.1:*", "--print-endpoints"};
+          argv.insert(argv.end(), extra.begin(), extra.end());
+          return argv;
+        }()) {
+    for (int i = 0; i < 2; ++i) {
+      const auto line = proc.read_line(std::chrono::seconds(10));
+      if (!line) break;
+      if (line->starts_with("frontend ")) frontend = line->substr(9);
+      if (line->starts_with("backend ")) backend = line->substr(8);
+    }
+  }
+};
+
 }  // namespace jetswarm::test

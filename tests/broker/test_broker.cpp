@@ -399,24 +399,9 @@ TEST_CASE("with CURVE on, a client with the wrong key gets nothing and can injec
 // ---- the swarm-broker binary ---------------------------------------------------------------------
 
 namespace {
-struct BrokerProcess {
-  jetswarm::test::Process proc;
-  std::string frontend;
-  std::string backend;
-  explicit BrokerProcess(std::vector<std::string> extra)
-      : proc([&] {
-          std::vector<std::string> argv = {SWARM_BROKER_PATH, "--frontend",        "tcp://127.0.0.1:*",
-                                           "--backend",       "tcp://127.0.0.1:*", "--print-endpoints"};
-          argv.insert(argv.end(), extra.begin(), extra.end());
-          return argv;
-        }()) {
-    for (int i = 0; i < 2; ++i) {
-      const auto line = proc.read_line(10s);
-      if (!line) break;
-      if (line->starts_with("frontend ")) frontend = line->substr(9);
-      if (line->starts_with("backend ")) backend = line->substr(8);
-    }
-  }
+struct BrokerProcess : jetswarm::test::BrokerProcess {
+  explicit BrokerProcess(const std::vector<std::string>& extra)
+      : jetswarm::test::BrokerProcess(SWARM_BROKER_PATH, extra) {}
 };
 }  // namespace
 

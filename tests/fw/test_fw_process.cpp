@@ -23,25 +23,10 @@ double monotonic_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-struct Broker {
-  test::Process proc{{SWARM_BROKER_PATH, "--frontend", "tcp://127.0.0.1:*", "--backend", "tcp://127.0.0.1:*",
-                      "--print-endpoints", "--log-level", "warn"}};
-  std::string frontend;
-  std::string backend;
-  Broker() {
-    for (int i = 0; i < 2; ++i) {
-      const auto line = proc.read_line(10s);
-      if (!line) break;
-      if (line->starts_with("frontend ")) frontend = line->substr(9);
-      if (line->starts_with("backend ")) backend = line->substr(8);
-    }
-  }
-};
-
 }  // namespace
 
 TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the broker dies") {
-  Broker broker;
+  test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
   REQUIRE_FALSE(broker.frontend.empty());
   REQUIRE_FALSE(broker.backend.empty());
 

@@ -35,19 +35,8 @@ struct TempDir {
   }
 };
 
-struct BrokerProcess {
-  Process proc{
-      {SWARM_BROKER_PATH, "--frontend", "tcp://127.0.0.1:*", "--backend", "tcp://127.0.0.1:*", "--print-endpoints"}};
-  std::string frontend, backend;
-  BrokerProcess() {
-    for (int i = 0; i < 2; ++i) {
-      const auto line = proc.read_line(10s);
-      if (!line) break;
-      if (line->starts_with("frontend ")) frontend = line->substr(9);
-      if (line->starts_with("backend ")) backend = line->substr(8);
-    }
-    REQUIRE_FALSE(backend.empty());
-  }
+struct BrokerProcess : jetswarm::test::BrokerProcess {
+  BrokerProcess() : jetswarm::test::BrokerProcess(SWARM_BROKER_PATH) { REQUIRE_FALSE(backend.empty()); }
 };
 
 // Reads the recorder's stdout until a line contains `what` (the lines seen go to `seen_lines`).

@@ -22,21 +22,6 @@ using jetswarm::test::Process;
 
 namespace {
 
-struct Broker {
-  Process proc{{SWARM_BROKER_PATH, "--frontend", "tcp://127.0.0.1:*", "--backend", "tcp://127.0.0.1:*",
-                "--print-endpoints", "--log-level", "warn"}};
-  std::string frontend;
-  std::string backend;
-  Broker() {
-    for (int i = 0; i < 2; ++i) {
-      const auto line = proc.read_line(10s);
-      if (!line) break;
-      if (line->starts_with("frontend ")) frontend = line->substr(9);
-      if (line->starts_with("backend ")) backend = line->substr(8);
-    }
-  }
-};
-
 std::filesystem::path fresh_dir(const std::string& name) {
   const auto dir =
       std::filesystem::temp_directory_path() / ("jetswarm-vision-proc-" + std::to_string(::getpid())) / name;
@@ -79,7 +64,7 @@ std::filesystem::path make_run(int count) {
 TEST_CASE("swarm-vision publishes every frame's poses and the latched obstacles through swarm-broker") {
   const int count = 45;
   const auto dir = make_run(count);
-  Broker broker;
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
   REQUIRE_FALSE(broker.frontend.empty());
   zmq::context_t ctx(1);
   bus::Subscriber sub(ctx, broker.backend);
