@@ -1,4 +1,12 @@
 # One doctest executable per library; the simulator's scenario tests run the shipped scenarios.
+#
+# Labels that decide where a test runs (scripts/test):
+#   system        starts the whole system (broker, world, robots): every stage runs these alone, after
+#                 the others, so they never share the 2 cores with another test.
+#   release-only  its point is timing (a loop keeping up in real time: rendered camera, drops and jitter)
+#                 or it drives a browser: a Debug + ASan build on a shared core cannot show that, so the
+#                 sanitizer stage leaves it to the release stage. Lifetimes and faults of the real
+#                 processes (tests/system/test_system.cpp) run under the sanitizers too.
 add_jetswarm_test(test_control
   SOURCES control/test_main.cpp control/test_wheels.cpp control/test_tracking.cpp
           control/test_limit_cycle.cpp control/test_formation.cpp control/test_robot.cpp

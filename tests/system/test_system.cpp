@@ -1,186 +1,13 @@
-// The whole system across processes on loopback: swarm-broker, swarm-sim world, three swarm-fw on the
-// sim board, swarmctl; faults injected by killing processes and degrading the camera. Every wait is
-// bounded; timing bounds are generous (the figures themselves come from the benchmarks).
+// The whole system across processes: faults injected by killing processes and by the e-stop. These
+// exercise the real processes' lifetimes, so the sanitizer stage runs them too (alone, label system).
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
-#include <doctest/doctest.h>
+#include <algorithm>
+#include <cstdio>
 
-#include <chrono>
-#include <csignal>
-#include <ctime>
-#include <filesystem>
-#include <fstream>
-#include <map>
-#include <memory>
-#include <thread>
+#include "system.hpp"
 
-#include "../broker/process.hpp"
-#include "jetswarm/bus/client.hpp"
-#include "jetswarm/sim/bus_report.hpp"
-#include "jetswarm/sim/world.hpp"
-
-using namespace std::chrono_literals;
 using namespace jetswarm;
-namespace fs = std::filesystem;
-
-namespace {
-
-const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
-
-double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
-
-// The whole system; the test talks to it through the broker like any operator tool.
-class System {
- public:
-  explicit System(std::vector<std::string> world_extra = {})
-      : dir_(fs::temp_directory_path() /
-             ("jetswarm-system-" + std::to_string(::getpid()) + "-" + std::to_string(counter_++))) {
-    fs::create_directories(dir_);
-    start_broker("tcp://127.0.0.1:*", "tcp://127.0.0.1:*");
-    std::vector<std::string> world = {SWARM_SIM_PATH, "world",           kScenario,
-                                      "--frontend",   frontend_,         "--backend",
-                                      backend_,       "--robot-configs", (dir_ / "robots").string()};
-    world.insert(world.end(), world_extra.begin(), world_extra.end());
-    world_ = std::make_unique<test::Process>(world);
-    for (int i = 0; i < 100 && !fs::exists(dir_ / "robots" / "robot_3.toml"); ++i) std::this_thread::sleep_for(50ms);
-    for (int id : {1, 2, 3}) start_robot(id);
-    observer_ = std::make_unique<bus::Subscriber>(ctx_, backend_);
-    operator_ = std::make_unique<bus::Publisher>(ctx_, frontend_);  // connected early: no slow-joiner loss
-    for (std::string_view t : {bus::kStatePrefix, bus::kWheelsPrefix, std::string_view(sim::kTruthTopic)})
-      observer_->subscribe(t);
-  }
-  ~System() {
-    robots_.clear();
-    world_.reset();
-    broker_.reset();
-    fs::remove_all(dir_);
-  }
-
-  void start_broker(const std::string& fe, const std::string& be) {
-    broker_ = std::make_unique<test::Process>(
-        std::vector<std::string>{SWARM_BROKER_PATH, "--frontend", fe, "--backend", be, "--print-endpoints", "--state",
-                                 (dir_ / "broker.state").string(), "--log-level", "warn"});
-    for (int i = 0; i < 2; ++i) {
-      const auto line = broker_->read_line(10s);
-      REQUIRE(line.has_value());
-      if (line->starts_with("frontend ")) frontend_ = line->substr(9);
-      if (line->starts_with("backend ")) backend_ = line->substr(8);
-    }
-  }
-  void kill_broker() {
-    kill(broker_->pid(), SIGKILL);
-    broker_->wait_exit(5s);
-  }
-  void restart_broker() { start_broker(frontend_, backend_); }  // the same ports, the persisted state
-
-  void start_robot(int id) {
-    robots_[id] = std::make_unique<test::Process>(std::vector<std::string>{
-        SWARM_FW_PATH, "--config", (dir_ / "robots" / ("robot_" + std::to_string(id) + ".toml")).string(),
-        "--log-level", "info", "run"});
-  }
-  void kill_robot(int id) {
-    kill(robots_.at(id)->pid(), SIGKILL);
-    robots_.at(id)->wait_exit(5s);
-  }
-  test::Process& robot(int id) { return *robots_.at(id); }
-  void publish(const bus::Message& m) { operator_->publish(m); }
-
-  // swarmctl as the operator runs it; true when every robot confirmed.
-  bool ctl(std::vector<std::string> args, std::string* out = nullptr) {
-    std::vector<std::string> argv = {SWARMCTL_PATH, "--frontend", frontend_, "--backend", backend_};
-    argv.insert(argv.end(), args.begin(), args.end());
-    test::Process p(argv);
-    std::string text;
-    while (auto line = p.read_line(30s)) text += *line + "\n";
-    const auto code = p.wait_exit(30s);
-    if (out != nullptr) *out = text + p.stderr_text();
-    return code && *code == 0;
-  }
-  void start_mission() {
-    REQUIRE(ctl({"formation", "--scenario", kScenario}));
-    REQUIRE(ctl({"goal", "--scenario", kScenario}));
-    REQUIRE(ctl({"resume"}));
-  }
-
-  // Reads the bus for `seconds`, keeping every record and the newest state and wheels per robot.
-  void pump(double seconds) {
-    const double until = now_s() + seconds;
-    while (now_s() < until) {
-      auto raw = observer_->receive_raw(10ms);
-      if (!raw) continue;
-      const std::string topic = raw->topic.to_string();
-      const auto* data = static_cast<const std::uint8_t*>(raw->payload.data());
-      records_.push_back({topic, 0, {data, data + raw->payload.size()}});
-      const bus::Bytes bytes(data, raw->payload.size());
-      if (topic.starts_with(bus::kStatePrefix)) {
-        if (auto s = bus::decode<bus::RobotState>(bytes)) states_[s.value().id] = {s.value(), now_s()};
-      } else if (topic.starts_with(bus::kWheelsPrefix)) {
-        if (auto w = bus::decode<bus::Wheels>(bytes)) wheels_[w.value().id].push_back({w.value(), now_s()});
-      }
-    }
-  }
-  std::optional<bus::RobotState> state(int id) const {
-    const auto it = states_.find(id);
-    return it == states_.end() ? std::nullopt : std::optional(it->second.first);
-  }
-  // Wheel messages of robot id received after t.
-  std::vector<bus::Wheels> wheels_after(int id, double t) const {
-    std::vector<bus::Wheels> out;
-    const auto it = wheels_.find(id);
-    if (it == wheels_.end()) return out;
-    for (const auto& [w, at] : it->second)
-      if (at > t) out.push_back(w);
-    return out;
-  }
-  std::optional<double> first_zero_wheels_after(int id, double t) const {
-    const auto it = wheels_.find(id);
-    if (it == wheels_.end()) return std::nullopt;
-    for (const auto& [w, at] : it->second)
-      if (at > t && w.left_mps == 0.0 && w.right_mps == 0.0) return at;
-    return std::nullopt;
-  }
-  const std::vector<sim::BusRecord>& records() const { return records_; }
-
- private:
-  static inline int counter_ = 0;
-  fs::path dir_;
-  zmq::context_t ctx_{1};
-  std::string frontend_;
-  std::string backend_;
-  std::unique_ptr<test::Process> broker_;
-  std::unique_ptr<test::Process> world_;
-  std::map<int, std::unique_ptr<test::Process>> robots_;
-  std::unique_ptr<bus::Subscriber> observer_;
-  std::unique_ptr<bus::Publisher> operator_;
-  std::map<int, std::pair<bus::RobotState, double>> states_;
-  std::map<int, std::vector<std::pair<bus::Wheels, double>>> wheels_;
-  std::vector<sim::BusRecord> records_;
-};
-
-bool moving(const std::optional<bus::RobotState>& s) { return s && std::abs(s->v_mps) > 0.01; }
-
-// The wall-clock time (seconds of the day) of the first log line of a process mentioning `text`.
-std::optional<double> log_time_of(const std::string& log, const std::string& text) {
-  for (std::size_t at = 0; (at = log.find(text, at)) != std::string::npos; ++at) {
-    const std::size_t line = log.rfind('\n', at);
-    const std::size_t start = line == std::string::npos ? 0 : line + 1;
-    int h = 0;
-    int m = 0;
-    double s = 0.0;
-    if (std::sscanf(log.c_str() + start, "%d:%d:%lf", &h, &m, &s) == 3) return h * 3600.0 + m * 60.0 + s;
-  }
-  return std::nullopt;
-}
-
-double wall_time_of_day() {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t tt = std::chrono::system_clock::to_time_t(now);
-  std::tm local{};
-  localtime_r(&tt, &local);
-  const double frac = std::chrono::duration<double>(now.time_since_epoch()).count() - static_cast<double>(tt);
-  return local.tm_hour * 3600.0 + local.tm_min * 60.0 + local.tm_sec + frac;
-}
-
-}  // namespace
+using namespace jetswarm::test;
 
 TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves until resume") {
   System sys;
@@ -193,11 +20,15 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
   sys.pump(1.0);
   REQUIRE(sys.ctl({"estop"}));
   sys.pump(1.0);
+  double slowest_s = 0.0;
   for (int id : {1, 2, 3}) {
     CAPTURE(id);
     const auto zero = sys.first_zero_wheels_after(id, t_estop);
     REQUIRE(zero.has_value());
+    // 200 ms: the e-stop's requirement (docs/SAFETY.md). The robot's loop runs at 50 Hz and on every
+    // message, so 20 ms is typical; the rest is the margin for a loaded 2-core machine.
     CHECK(*zero - t_estop < 0.2);
+    slowest_s = std::max(slowest_s, *zero - t_estop);
     // Once zero, zero: nothing after the stop moves.
     bool after_zero = false;
     for (const auto& w : sys.wheels_after(id, *zero))
@@ -205,6 +36,10 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
     CHECK_FALSE(after_zero);
     CHECK(sys.state(id)->mode == bus::Mode::estop);
   }
+  std::printf(
+      "FAULT_ROW|e-stop published on the bus (3 robots moving)|each robot's control step (exact zero, latched)|%.3f "
+      "s\n",
+      slowest_s);
   REQUIRE(sys.ctl({"resume"}));
   sys.pump(2.0);
   for (int id : {1, 2, 3}) CHECK(moving(sys.state(id)));
@@ -245,13 +80,17 @@ TEST_CASE("kill the broker: wheels stop within the stale limit, and restarted, r
   const double killed_at = wall_time_of_day();
   sys.kill_broker();
   std::this_thread::sleep_for(1500ms);
+  double slowest_s = 0.0;
   for (int id : {1, 2}) {
     CAPTURE(id);
-    // The firmware logs each mode change with its wall-clock time: it went stale within the limit.
+    // The firmware logs each mode change with its wall-clock time: it went stale within the limit
+    // (pose_timeout_s 0.4 s) plus 0.3 s for a loaded machine (a frame in flight, the loop's period).
     const auto stale_at = log_time_of(sys.robot(id).stderr_text(), "-> stale");
     REQUIRE(stale_at.has_value());
     CHECK(*stale_at - killed_at < 0.4 + 0.3);
+    slowest_s = std::max(slowest_s, *stale_at - killed_at);
   }
+  std::printf("FAULT_ROW|broker killed (-9)|each robot's stale-pose stop (pose_timeout_s = 0.4 s)|%.3f s\n", slowest_s);
   sys.restart_broker();
   sys.start_robot(3);
   sys.pump(5.0);
@@ -264,41 +103,3 @@ TEST_CASE("kill the broker: wheels stop within the stale limit, and restarted, r
   CHECK(sys.state(3)->echoed.formation != 0);  // robot 3 got the formation from the persisted state
   CHECK(sys.state(3)->echoed.goal != 0);
 }
-
-TEST_CASE("30 % of the camera frames dropped and 100 ms of jitter: no collision, formation within 3 cm") {
-  System sys({"--drop", "0.3", "--jitter", "0.1"});
-  sys.start_mission();
-  sys.pump(45.0);  // the leader reaches the goal in about 40 s at 0.12 m/s
-  const sim::Scenario sc = sim::load_scenario(kScenario);
-  const auto samples = sim::samples_from_bus(sc, sys.records());
-  REQUIRE(samples.size() > 100);
-  const sim::Metrics m = sim::compute_metrics(sc, samples);
-  MESSAGE("formation max " << *m.formation_max_error_m << " m, rms " << *m.formation_rms_error_m << " m");
-  CHECK(m.collisions == 0);
-  CHECK(m.min_obstacle_clearance_m > 0.0);
-  REQUIRE(m.formation_max_error_m.has_value());
-  CHECK(*m.formation_max_error_m < 0.03);
-}
-
-#ifdef JETSWARM_WITH_RENDER
-TEST_CASE("--render: frames drawn and detected by the vision pipeline close the loop to the wheels") {
-  System sys({"--render"});
-  sys.start_mission();
-  sys.pump(12.0);
-  for (int id : {1, 2, 3}) {
-    CAPTURE(id);
-    REQUIRE(sys.state(id).has_value());
-    CHECK(sys.state(id)->mode != bus::Mode::stale);
-    CHECK(moving(sys.state(id)));
-    CHECK(sys.state(id)->pose_age_s < 0.4);
-  }
-  // The followers hold their places on poses that came through the camera model and the detector.
-  sim::Scenario sc = sim::load_scenario(kScenario);
-  sc.scoring.start_s = 6.0;  // a short run: score from when the formation has formed
-  const sim::Metrics m = sim::compute_metrics(sc, sim::samples_from_bus(sc, sys.records()));
-  CHECK(m.collisions == 0);
-  REQUIRE(m.formation_rms_error_m.has_value());
-  MESSAGE("formation rms through the rendered camera: " << *m.formation_rms_error_m << " m");
-  CHECK(*m.formation_rms_error_m < 0.05);
-}
-#endif

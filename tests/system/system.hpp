@@ -1,0 +1,186 @@
+// The whole system across processes on loopback for the system tests: swarm-broker, swarm-sim world,
+// three swarm-fw on the sim board, swarmctl. Every wait is bounded. Times that a test must bound are
+// taken from the processes' own stamps (wheel stamps, log times), never from how fast the test reads.
+#pragma once
+
+#include <doctest/doctest.h>
+
+#include <chrono>
+#include <csignal>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <thread>
+
+#include "../broker/process.hpp"
+#include "jetswarm/bus/client.hpp"
+#include "jetswarm/sim/bus_report.hpp"
+#include "jetswarm/sim/world.hpp"
+
+namespace jetswarm::test {
+
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+inline const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
+
+inline double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// The whole system; the test talks to it through the broker like any operator tool.
+class System {
+ public:
+  explicit System(std::vector<std::string> world_extra = {})
+      : dir_(fs::temp_directory_path() /
+             ("jetswarm-system-" + std::to_string(::getpid()) + "-" + std::to_string(counter_++))) {
+    fs::create_directories(dir_);
+    start_broker("tcp://127.0.0.1:*", "tcp://127.0.0.1:*");
+    std::vector<std::string> world = {SWARM_SIM_PATH, "world",           kScenario,
+                                      "--frontend",   frontend_,         "--backend",
+                                      backend_,       "--robot-configs", (dir_ / "robots").string()};
+    world.insert(world.end(), world_extra.begin(), world_extra.end());
+    world_ = std::make_unique<test::Process>(world);
+    for (int i = 0; i < 100 && !fs::exists(dir_ / "robots" / "robot_3.toml"); ++i) std::this_thread::sleep_for(50ms);
+    for (int id : {1, 2, 3}) start_robot(id);
+    observer_ = std::make_unique<bus::Subscriber>(ctx_, backend_);
+    operator_ = std::make_unique<bus::Publisher>(ctx_, frontend_);  // connected early: no slow-joiner loss
+    for (std::string_view t : {bus::kStatePrefix, bus::kWheelsPrefix, std::string_view(sim::kTruthTopic)})
+      observer_->subscribe(t);
+  }
+  ~System() {
+    robots_.clear();
+    world_.reset();
+    broker_.reset();
+    fs::remove_all(dir_);
+  }
+
+  void start_broker(const std::string& fe, const std::string& be) {
+    broker_ = std::make_unique<test::Process>(
+        std::vector<std::string>{SWARM_BROKER_PATH, "--frontend", fe, "--backend", be, "--print-endpoints", "--state",
+                                 (dir_ / "broker.state").string(), "--log-level", "warn"});
+    for (int i = 0; i < 2; ++i) {
+      const auto line = broker_->read_line(10s);
+      REQUIRE(line.has_value());
+      if (line->starts_with("frontend ")) frontend_ = line->substr(9);
+      if (line->starts_with("backend ")) backend_ = line->substr(8);
+    }
+  }
+  void kill_broker() {
+    kill(broker_->pid(), SIGKILL);
+    broker_->wait_exit(5s);
+  }
+  void restart_broker() { start_broker(frontend_, backend_); }  // the same ports, the persisted state
+
+  void start_robot(int id) {
+    robots_[id] = std::make_unique<test::Process>(std::vector<std::string>{
+        SWARM_FW_PATH, "--config", (dir_ / "robots" / ("robot_" + std::to_string(id) + ".toml")).string(),
+        "--log-level", "info", "run"});
+  }
+  void kill_robot(int id) {
+    kill(robots_.at(id)->pid(), SIGKILL);
+    robots_.at(id)->wait_exit(5s);
+  }
+  test::Process& robot(int id) { return *robots_.at(id); }
+  void publish(const bus::Message& m) { operator_->publish(m); }
+
+  // swarmctl as the operator runs it; true when every robot confirmed.
+  bool ctl(std::vector<std::string> args, std::string* out = nullptr) {
+    std::vector<std::string> argv = {SWARMCTL_PATH, "--frontend", frontend_, "--backend", backend_};
+    argv.insert(argv.end(), args.begin(), args.end());
+    test::Process p(argv);
+    std::string text;
+    while (auto line = p.read_line(30s)) text += *line + "\n";
+    const auto code = p.wait_exit(30s);
+    if (out != nullptr) *out = text + p.stderr_text();
+    return code && *code == 0;
+  }
+  void start_mission() {
+    REQUIRE(ctl({"formation", "--scenario", kScenario}));
+    REQUIRE(ctl({"goal", "--scenario", kScenario}));
+    REQUIRE(ctl({"resume"}));
+  }
+
+  // Reads the bus for `seconds`, keeping every record and the newest state and wheels per robot.
+  void pump(double seconds) {
+    const double until = now_s() + seconds;
+    while (now_s() < until) {
+      auto raw = observer_->receive_raw(10ms);
+      if (!raw) continue;
+      const std::string topic = raw->topic.to_string();
+      const auto* data = static_cast<const std::uint8_t*>(raw->payload.data());
+      records_.push_back({topic, 0, {data, data + raw->payload.size()}});
+      const bus::Bytes bytes(data, raw->payload.size());
+      if (topic.starts_with(bus::kStatePrefix)) {
+        if (auto s = bus::decode<bus::RobotState>(bytes)) states_[s.value().id] = {s.value(), now_s()};
+      } else if (topic.starts_with(bus::kWheelsPrefix)) {
+        if (auto w = bus::decode<bus::Wheels>(bytes)) wheels_[w.value().id].push_back({w.value(), now_s()});
+      }
+    }
+  }
+  std::optional<bus::RobotState> state(int id) const {
+    const auto it = states_.find(id);
+    return it == states_.end() ? std::nullopt : std::optional(it->second.first);
+  }
+  // Wheel messages of robot id stamped (by the robot) after t.
+  std::vector<bus::Wheels> wheels_after(int id, double t) const {
+    std::vector<bus::Wheels> out;
+    const auto it = wheels_.find(id);
+    if (it == wheels_.end()) return out;
+    for (const auto& [w, at] : it->second)
+      if (w.stamp_s > t) out.push_back(w);
+    return out;
+  }
+  // The robot's own stamp (its monotonic clock, the same clock as now_s() on this host) of its first
+  // zero wheel command stamped after t: how fast the robot reacted, not how fast the test read it.
+  std::optional<double> first_zero_wheels_after(int id, double t) const {
+    const auto it = wheels_.find(id);
+    if (it == wheels_.end()) return std::nullopt;
+    for (const auto& [w, at] : it->second)
+      if (w.stamp_s > t && w.left_mps == 0.0 && w.right_mps == 0.0) return w.stamp_s;
+    return std::nullopt;
+  }
+  const std::vector<sim::BusRecord>& records() const { return records_; }
+
+ private:
+  static inline int counter_ = 0;
+  fs::path dir_;
+  zmq::context_t ctx_{1};
+  std::string frontend_;
+  std::string backend_;
+  std::unique_ptr<test::Process> broker_;
+  std::unique_ptr<test::Process> world_;
+  std::map<int, std::unique_ptr<test::Process>> robots_;
+  std::unique_ptr<bus::Subscriber> observer_;
+  std::unique_ptr<bus::Publisher> operator_;
+  std::map<int, std::pair<bus::RobotState, double>> states_;
+  std::map<int, std::vector<std::pair<bus::Wheels, double>>> wheels_;
+  std::vector<sim::BusRecord> records_;
+};
+
+inline bool moving(const std::optional<bus::RobotState>& s) { return s && std::abs(s->v_mps) > 0.01; }
+
+// The wall-clock time (seconds of the day) of the first log line of a process mentioning `text`.
+inline std::optional<double> log_time_of(const std::string& log, const std::string& text) {
+  for (std::size_t at = 0; (at = log.find(text, at)) != std::string::npos; ++at) {
+    const std::size_t line = log.rfind('\n', at);
+    const std::size_t start = line == std::string::npos ? 0 : line + 1;
+    int h = 0;
+    int m = 0;
+    double s = 0.0;
+    if (std::sscanf(log.c_str() + start, "%d:%d:%lf", &h, &m, &s) == 3) return h * 3600.0 + m * 60.0 + s;
+  }
+  return std::nullopt;
+}
+
+inline double wall_time_of_day() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t tt = std::chrono::system_clock::to_time_t(now);
+  std::tm local{};
+  localtime_r(&tt, &local);
+  const double frac = std::chrono::duration<double>(now.time_since_epoch()).count() - static_cast<double>(tt);
+  return local.tm_hour * 3600.0 + local.tm_min * 60.0 + local.tm_sec + frac;
+}
+
+}  // namespace jetswarm::test
+
