@@ -11,7 +11,9 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(JETSWARM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(JETSWARM_WERROR "Treat warnings as errors" ON)
+# Off for users and packagers (a new compiler's false positive must not break their build); scripts/test,
+# and so CI, turns it on.
+option(JETSWARM_WERROR "Treat warnings as errors" OFF)
 option(JETSWARM_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(JETSWARM_FIRMWARE_ONLY "Build only shared/ and firmware/ (the cross build)" OFF)
 
