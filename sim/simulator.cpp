@@ -6,6 +6,9 @@
 #include <limits>
 #include <map>
 
+#include "jetswarm/drivers/wheel_drive.hpp"
+#include "jetswarm/sim/floor.hpp"
+
 namespace jetswarm::sim {
 
 namespace {
@@ -14,12 +17,6 @@ using control::NeighbourInput;
 using control::PoseStamped;
 using control::RobotController;
 using control::RobotInput;
-
-struct Frame {
-  double deliver_s;
-  double capture_s;
-  std::vector<Pose2> poses;
-};
 
 struct StateMsg {
   double deliver_s;
@@ -79,22 +76,21 @@ Simulator::Simulator(const Scenario& scenario) : sc_(scenario) {}
 Result Simulator::run(const RunOptions& options) {
   const Scenario& sc = sc_;
   const std::size_t n = sc.robots.size();
-  std::mt19937_64 rng(sc.seed);
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  std::uniform_real_distribution<double> uniform(0.0, 1.0);
-
   int max_id = 0;
   for (const auto& r : sc.robots) max_id = std::max(max_id, r.id);
   std::vector<std::size_t> index_of(static_cast<std::size_t>(max_id) + 1, 0);
   for (std::size_t i = 0; i < n; ++i) index_of[static_cast<std::size_t>(sc.robots[i].id)] = i;
 
+  // The floor and the camera: the same World that `swarm-sim world` runs behind the bus.
+  World world(sc, 0.0);
+  const std::vector<Pose2>& truth = world.truth();
   std::vector<RobotController> controllers;
-  std::vector<Pose2> truth;
   for (const auto& r : sc.robots) {
     controllers.emplace_back(r.id, sc.robot, sc.leader_params, sc.formation_gains);
     controllers.back().set_formation(control::Formation{-1, {}});  // not in a group: idle
-    truth.push_back(r.start);
   }
+  // Every robot is uncalibrated on the sim board, as the robot configs `swarm-sim world` writes.
+  const drivers::WheelCalibration uncalibrated{};
   // Each group's current formation (a formation of the leader alone when none is given).
   std::vector<control::Formation> formations;
   auto apply_formation = [&](std::size_t g, const control::Formation& f) {
@@ -116,7 +112,6 @@ Result Simulator::run(const RunOptions& options) {
 
   const double dt = 1.0 / sc.timing.physics_rate_hz;
   const double control_period = 1.0 / sc.timing.control_rate_hz;
-  Ticker camera{1.0 / sc.camera.rate_hz, 0.0};
   Ticker record{control_period, 0.0};
   std::vector<Ticker> control_tick;
   std::vector<Ticker> state_tick;
@@ -127,7 +122,6 @@ Result Simulator::run(const RunOptions& options) {
     state_tick.push_back({1.0 / sc.timing.state_rate_hz, phase});
   }
 
-  std::deque<Frame> frames_in_flight;
   std::vector<std::deque<StateMsg>> states_in_flight(n);
   std::vector<NeighbourInput> neighbours(n);
   for (std::size_t i = 0; i < n; ++i) neighbours[i].id = sc.robots[i].id;
@@ -153,18 +147,12 @@ Result Simulator::run(const RunOptions& options) {
       }
     }
 
-    // Camera: capture the truth with noise; deliver after the latency (one message for all robots).
-    if (camera.due(t) && uniform(rng) >= sc.camera.drop_probability) {
-      Frame f{t + sc.camera.latency_s, t, {}};
-      for (const auto& p : truth)
-        f.poses.push_back({p.x_m + sc.camera.noise_xy_m * gauss(rng), p.y_m + sc.camera.noise_xy_m * gauss(rng),
-                           wrap_angle(p.heading_rad + sc.camera.noise_heading_rad * gauss(rng))});
-      frames_in_flight.push_back(std::move(f));
-    }
-    while (!frames_in_flight.empty() && frames_in_flight.front().deliver_s <= t + 1e-12) {
-      const Frame& f = frames_in_flight.front();
-      for (std::size_t i = 0; i < n; ++i) neighbours[i].pose = PoseStamped{f.poses[i], f.capture_s};
-      frames_in_flight.pop_front();
+    // Camera: the world's frames due now (one message for all robots, in Scenario::robots order).
+    for (const auto& f : world.frames_due(t)) {
+      for (std::size_t i = 0; i < n; ++i) {
+        const auto& m = f.measured.robots[i];
+        neighbours[i].pose = PoseStamped{{m.x_m, m.y_m, m.heading_rad}, f.measured.capture_time_s};
+      }
     }
     for (std::size_t i = 0; i < n; ++i) {
       auto& q = states_in_flight[i];
@@ -186,6 +174,10 @@ Result Simulator::run(const RunOptions& options) {
       const int before = outputs[i].safety.deadlocks;
       outputs[i] = controllers[i].step(in);
       wheels[i] = outputs[i].wheels;
+      // What a robot on the sim board sends: the world's motor model turns the duties into wheel speeds.
+      const auto sent = drivers::sim_board_wheels(wheels[i].left_mps, wheels[i].right_mps, sc.robot.max_wheel_speed_mps,
+                                                  uncalibrated, uncalibrated);
+      world.set_wheel_duties(sc.robots[i].id, sent.left_duty, sent.right_duty, t);
       deadlocks += outputs[i].safety.deadlocks - before;
       for (std::size_t g = 0; g < leader_of_group.size(); ++g)
         if (leader_of_group[g] == i && !goal_time[g] && outputs[i].mode == control::Mode::GoalReached) goal_time[g] = t;
@@ -201,13 +193,7 @@ Result Simulator::run(const RunOptions& options) {
       for (std::size_t i = 0; i < n; ++i)
         s.robots.push_back(
             {truth[i], outputs[i].wheels.applied, wheels[i].left_mps, wheels[i].right_mps, outputs[i].mode});
-      for (std::size_t li : leader_of_group) {
-        const auto& lr = sc.robots[li];
-        s.leader_speed_mps.push_back(
-            std::abs(control::from_wheels(lr.left_gain * wheels[li].left_mps, lr.right_gain * wheels[li].right_mps,
-                                          sc.robot.half_separation_m)
-                         .v_mps));
-      }
+      for (std::size_t li : leader_of_group) s.leader_speed_mps.push_back(std::abs(world.twist(li).v_mps));
       s.deadlocks = deadlocks;
       if (const auto& ref = outputs[leader_index].leader.reference) {
         s.reference = ref;
@@ -219,13 +205,8 @@ Result Simulator::run(const RunOptions& options) {
       result.samples.push_back(std::move(s));
     }
 
-    // World: the wheels perform the command times their gain error; exact arc integration.
-    for (std::size_t i = 0; i < n; ++i) {
-      const auto& r = sc.robots[i];
-      const Twist actual = control::from_wheels(r.left_gain * wheels[i].left_mps, r.right_gain * wheels[i].right_mps,
-                                                sc.robot.half_separation_m);
-      truth[i] = integrate_unicycle(truth[i], actual, dt);
-    }
+    // World: the wheels perform the duties through each robot's motor model; exact arc integration.
+    world.advance_to(t + dt);
 
     // Stop once every group that has a goal reached it (and nothing more is scheduled).
     bool all_done = next_event >= sc.events.size();

@@ -37,14 +37,8 @@ class SimBoard final : public drivers::WheelDrive {
   SimBoard(bus::Publisher& pub, int id, double max_mps, drivers::WheelCalibration left, drivers::WheelCalibration right)
       : pub_(pub), id_(id), max_mps_(max_mps), left_(left), right_(right) {}
   drivers::Result<> set_wheel_speeds(double left_mps, double right_mps) override {
-    bus::Wheels w;
-    w.id = static_cast<std::uint16_t>(id_);
-    w.stamp_s = monotonic_s();
-    w.left_mps = std::clamp(left_mps, -max_mps_, max_mps_);
-    w.right_mps = std::clamp(right_mps, -max_mps_, max_mps_);
-    // The duties a real board would get, for the world's motor model (dead band, gain, top speed).
-    w.left_duty = drivers::duty_for_speed(w.left_mps, left_);
-    w.right_duty = drivers::duty_for_speed(w.right_mps, right_);
+    const auto s = drivers::sim_board_wheels(left_mps, right_mps, max_mps_, left_, right_);
+    bus::Wheels w{static_cast<std::uint16_t>(id_), monotonic_s(), s.left_mps, s.right_mps, s.left_duty, s.right_duty};
     pub_.publish(w);  // at the high-water mark ZeroMQ drops it; the next cycle sends a newer one
     return {};
   }

@@ -28,6 +28,16 @@ double max_speed_mps(const WheelCalibration& c) {
   return c.gain_mps_per_duty * (c.max_duty - c.dead_band_duty) / (1.0 + c.trim);
 }
 
+SimBoardWheels sim_board_wheels(double left_mps, double right_mps, double max_mps, const WheelCalibration& left,
+                                const WheelCalibration& right) {
+  SimBoardWheels w;
+  w.left_mps = std::clamp(left_mps, -max_mps, max_mps);
+  w.right_mps = std::clamp(right_mps, -max_mps, max_mps);
+  w.left_duty = duty_for_speed(w.left_mps, left);
+  w.right_duty = duty_for_speed(w.right_mps, right);
+  return w;
+}
+
 double CalibratedMotorBoard::max_wheel_speed_mps() const {
   return std::min(max_speed_mps(left_), max_speed_mps(right_));
 }

@@ -98,7 +98,10 @@ TEST_CASE("experiments (Section 5.2): triangle, horizontal and vertical lines fo
     const Metrics m = run(name);
     REQUIRE(m.formation_settle_time_s.has_value());
     CHECK(*m.formation_settle_time_s < 40.0);
-    CHECK(*m.formation_max_error_m < 0.005);
+    // 6 mm: the robots send what the firmware sends, exact zero below stop_below_mps = 5 mm/s (DESIGN 5:
+    // small commands only make the motors whine), so a follower converging at k_l = 1 /s stops about
+    // 5 mm short of its set point with the leader at rest. The paper measured 4 cm.
+    CHECK(*m.formation_max_error_m < 0.006);
   }
 }
 
@@ -232,4 +235,49 @@ TEST_CASE("groups: a preset inside [[groups]] needs its order, and a robot canno
                  "[[groups]]\n[groups.leader]\nid = 1\ntask = \"idle\"\n[groups.formation]\npreset = \"column\"\n"
                  "spacing_m = 0.3\norder = [1, 2]\n[[groups]]\n[groups.leader]\nid = 2\ntask = \"idle\"\n")
             .find("robot 2 is in two groups") != std::string::npos);
+}
+
+// One floor: `swarm-sim run` drives the robots through the same World as `swarm-sim world`, so the
+// scenario's motor model and true geometry reach the paper-figure runs too.
+TEST_CASE("run mode: a wheel's top speed in the motor model bends the leader's path") {
+  const Scenario plain = parse_scenario(kMinimal, "plain.toml");
+  // Robot 1's right wheel tops out at 0.02 m/s: asked 0.05 m/s straight on, it must curve right.
+  std::string capped_text = kMinimal;
+  capped_text.replace(capped_text.find("start = [0, 0, 0]"), 17, "start = [0, 0, 0]\nwheel_max_mps = [1.0, 0.02]");
+  const Scenario capped = parse_scenario(capped_text, "capped.toml");
+  const auto straight = Simulator(plain).run().samples;
+  const auto bent = Simulator(capped).run().samples;
+  REQUIRE(!straight.empty());
+  REQUIRE(!bent.empty());
+  const double straight_progress_m = straight.back().robots[0].truth.x_m;
+  const double bent_progress_m = bent.back().robots[0].truth.x_m;
+  MESSAGE("leader after 10 s: " << straight_progress_m << " m unlimited, " << bent_progress_m << " m capped");
+  CHECK(straight_progress_m > 0.4);                    // 0.05 m/s for 10 s, minus the start
+  CHECK(bent_progress_m < 0.6 * straight_progress_m);  // the capped wheel holds it back (0.02 of 0.05)
+}
+
+TEST_CASE("run mode: a dead band larger than the commanded duty keeps the robot still") {
+  std::string text = kMinimal;
+  // 0.05 m/s is duty 0.1 uncalibrated; a dead band of 0.3 swallows it (the firmware does not know).
+  text.replace(text.find("start = [0, 0, 0]"), 17, "start = [0, 0, 0]\nwheel_dead_band = [0.3, 0.3]");
+  const auto samples = Simulator(parse_scenario(text, "dead.toml")).run().samples;
+  REQUIRE(!samples.empty());
+  CHECK(samples.back().robots[0].truth.x_m == doctest::Approx(0.0).epsilon(1e-12));
+  CHECK(samples.back().robots[0].left_mps > 0.0);  // it was asked to move
+}
+
+TEST_CASE("run mode: the robot's true wheel separation differs from the firmware's and it turns differently") {
+  std::string text = kMinimal;
+  text.replace(text.find("goal_m = [1, 0]"), 15, "goal_m = [0.5, 0.5]");
+  Scenario nominal = parse_scenario(text, "nominal.toml");
+  std::string wide = text;
+  wide.replace(wide.find("start = [0, 0, 0]"), 17, "start = [0, 0, 0]\nhalf_separation_m = 0.09");
+  Scenario truly_wide = parse_scenario(wide, "wide.toml");
+  const auto a = Simulator(nominal).run().samples;
+  const auto b = Simulator(truly_wide).run().samples;
+  REQUIRE(a.size() > 50);
+  REQUIRE(b.size() > 50);
+  // Early in the turn toward the goal the wider robot turns more slowly for the same wheel speeds.
+  const std::size_t k = 25;  // 0.5 s at the 50 Hz record rate
+  CHECK(std::abs(b[k].robots[0].truth.heading_rad) < std::abs(a[k].robots[0].truth.heading_rad));
 }

@@ -26,7 +26,9 @@ namespace fs = std::filesystem;
 
 inline const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
 
-inline double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+inline double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 // The whole system; the test talks to it through the broker like any operator tool.
 class System {
@@ -183,4 +185,3 @@ inline double wall_time_of_day() {
 }
 
 }  // namespace jetswarm::test
-

@@ -28,6 +28,18 @@ double duty_for_speed(double speed_mps, const WheelCalibration& cal);
 /// The speed max_duty gives: gain (max_duty - dead_band) / (1 + trim).
 double max_speed_mps(const WheelCalibration& cal);
 
+/// What the `sim` board sends for a wheel-speed request (bus::Wheels): both speeds clamped to
+/// +-max_mps, and the duties a real board would get for them, for the simulated floor's motor model.
+/// swarm-fw's sim board and swarm-sim run's robots both send this, so both simulators see one robot.
+struct SimBoardWheels {
+  double left_mps = 0.0;
+  double right_mps = 0.0;
+  double left_duty = 0.0;
+  double right_duty = 0.0;
+};
+SimBoardWheels sim_board_wheels(double left_mps, double right_mps, double max_mps, const WheelCalibration& left,
+                                const WheelCalibration& right);
+
 /// What the control loop commands: the real board (CalibratedMotorBoard) or, in firmware/app, the sim
 /// board that publishes the speeds instead.
 class WheelDrive {
