@@ -56,9 +56,11 @@ TEST_CASE("paper (a): the tracking error converges below 1 mm and 0.01 rad") {
   CHECK(*m.tracking_max_heading_error_rad < 0.01);
 }
 
-TEST_CASE("paper (b): the triangle reaches its set points and the leader its goal") {
+TEST_CASE("paper (b): the triangle reaches its set points and the leader tracks its line to the target") {
   const Metrics m = run("paper_b_triangle_tracking.toml");
   CHECK(m.goal_reached);
+  REQUIRE(m.tracking_max_error_m.has_value());
+  CHECK(*m.tracking_max_error_m < 1e-3);
   REQUIRE(m.formation_max_error_m.has_value());
   CHECK(*m.formation_max_error_m < 0.005);
   REQUIRE(m.formation_settle_time_s.has_value());
@@ -82,13 +84,36 @@ TEST_CASE("paper (d): the formation goes around the obstacle, holds within 5 mm,
 }
 
 TEST_CASE("paper (d) with noise, 60 ms latency, 30 Hz camera and +-10 % wheel gains: moving formation within 1 cm") {
-  const Metrics m = run("paper_d_swarm_obstacle_noisy.toml");
+  const Metrics m = run("paper_d_swarm_obstacle_noisy_improved.toml");  // with integral action
   CHECK(m.goal_reached);
   CHECK_FALSE(m.leader_unreachable);
   REQUIRE(m.formation_rms_moving_error_m.has_value());
   CHECK(*m.formation_rms_moving_error_m < 0.01);
   CHECK(m.min_obstacle_clearance_m > 0.0);
   CHECK(m.robot_obstacle_collisions == 0);
+}
+
+TEST_CASE(
+    "paper (d) under noise and wheel bias: the paper's laws settle off their set points, integral action halves it") {
+  const Metrics paper = run("paper_d_swarm_obstacle_noisy.toml");
+  const Metrics ours = run("paper_d_swarm_obstacle_noisy_improved.toml");
+  REQUIRE(paper.formation_rms_moving_error_m.has_value());
+  REQUIRE(ours.formation_rms_moving_error_m.has_value());
+  MESSAGE("moving formation rms: paper's laws " << *paper.formation_rms_moving_error_m << " m, with integral action "
+                                                << *ours.formation_rms_moving_error_m << " m");
+  CHECK(paper.goal_reached);
+  // DESIGN 3.3: +-10 % wheel gains leave the paper's laws (no integral action) 1-3 cm off behind a moving leader.
+  CHECK(*paper.formation_rms_moving_error_m > 0.005);
+  CHECK(*ours.formation_rms_moving_error_m < 0.5 * *paper.formation_rms_moving_error_m);
+}
+
+TEST_CASE("paper (d): the paper's leader orbits at r_v, ours widens the orbit by the formation's footprint") {
+  const Metrics paper = run("paper_d_swarm_obstacle.toml");
+  const Metrics ours = run("paper_d_swarm_obstacle_improved.toml");
+  // r_v = r_robot + r_obstacle + delta = 1.0 m from the centre: 1.0 - 0.4 - 0.07 (body) = 0.53 m of clearance.
+  // 2 cm: the limit cycle converges onto r_v from outside, so the closest approach is a little beyond it.
+  CHECK(std::abs(paper.min_leader_obstacle_clearance_m - 0.53) < 0.02);
+  CHECK(ours.min_leader_obstacle_clearance_m > paper.min_leader_obstacle_clearance_m + 0.1);
 }
 
 TEST_CASE("experiments (Section 5.2): triangle, horizontal and vertical lines form from arbitrary positions") {
@@ -110,8 +135,15 @@ TEST_CASE("horizontal line: all three robots' offset points end at the same y") 
   const Result r = Simulator(sc).run();
   const auto& last = r.samples.back();
   const double y1 = last.robots[0].truth.y_m;  // the leader's axle centre
-  for (std::size_t j = 0; j < last.followers.size(); ++j)
-    CHECK(last.followers[j].target.y() == doctest::Approx(y1).epsilon(1e-9));
+  REQUIRE(last.followers.size() == 2);
+  for (const auto& f : last.followers) {
+    CAPTURE(f.id);
+    // Where each follower's offset point ended, not its set point: within the 6 mm the robots settle in
+    // (exact zero below 5 mm/s, see the experiments case above).
+    const std::size_t index = f.id == sc.robots[1].id ? 1 : 2;
+    const double y_end = last.robots[index].truth.offset_point(sc.robot.offset_d_m).y();
+    CHECK(std::abs(y_end - y1) < 0.006);
+  }
 }
 
 TEST_CASE("the same seed gives the same run, another seed another noise draw") {
@@ -214,13 +246,27 @@ TEST_CASE("the wide formation with the filter but without the footprint: the fil
   CHECK(m.goal_reached);
 }
 
-TEST_CASE("the paper's scenarios (a)-(c) run with the safety filter on and still meet their figures") {
-  for (const char* name :
-       {"paper_a_single_tracking.toml", "paper_b_triangle_tracking.toml", "paper_c_leader_obstacle.toml"}) {
-    CAPTURE(name);
-    CHECK(load_scenario(scenario_path(name)).robot.safety.enabled);
-  }
-  // The figures themselves are the paper (a)-(c) test cases above.
+TEST_CASE("the paper's scenarios (a)-(c) with the safety filter on still meet their figures") {
+  Scenario a = load_scenario(scenario_path("paper_a_single_tracking.toml"));
+  a.robot.safety.enabled = true;  // one robot, no obstacle: the filter must leave it untouched
+  const Metrics ma = Simulator(a).run().metrics;
+  REQUIRE(ma.tracking_max_error_m.has_value());
+  CHECK(*ma.tracking_max_error_m < 1e-3);
+  CHECK(*ma.tracking_max_heading_error_rad < 0.01);
+
+  const Scenario b = load_scenario(scenario_path("paper_b_triangle_tracking_improved.toml"));
+  REQUIRE(b.robot.safety.enabled);
+  const Metrics mb = Simulator(b).run().metrics;
+  CHECK(mb.goal_reached);
+  CHECK(*mb.formation_max_error_m < 0.005);
+  CHECK(mb.collisions == 0);  // the paper's method lets bodies touch while the triangle forms; the filter does not
+
+  const Scenario c = load_scenario(scenario_path("paper_c_leader_obstacle_improved.toml"));
+  REQUIRE(c.robot.safety.enabled);
+  const Metrics mc = Simulator(c).run().metrics;
+  CHECK(mc.goal_reached);
+  CHECK(*mc.final_goal_error_m < 0.03);
+  CHECK(mc.min_leader_obstacle_clearance_m >= 0.9 * 0.8);
 }
 
 TEST_CASE("groups: a preset inside [[groups]] needs its order, and a robot cannot be in two groups") {
