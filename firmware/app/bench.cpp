@@ -8,6 +8,8 @@
 #include <vector>
 
 #include "jetswarm/drivers/ina219.hpp"
+#include "jetswarm/drivers/linux_i2c_bus.hpp"
+#include "jetswarm/drivers/pca9685.hpp"
 #include "jetswarm/fw/stop_signal.hpp"
 
 namespace jetswarm::fw {
@@ -192,8 +194,77 @@ int motor_set(const GlobalOptions& o, const MotorSetArgs& a) {
   return finish(*hw, completed ? kExitOk : kExitInterrupted, "done: motors stopped");
 }
 
+StopTargets stop_targets_without_config(const GlobalOptions& o) {
+  StopTargets t;
+  // The bus: --bus, else the file's [board].bus when that one key reads as a bus number, else bus 1.
+  if (o.bus && *o.bus >= 0 && *o.bus <= 255) {
+    t.bus = *o.bus;
+  } else if (!o.config_path.empty()) {
+    try {
+      const auto root = ConfigNode::parse_file(o.config_path);
+      if (const auto board = root.find_table("board"); board && board->has("bus")) {
+        const auto bus = board->integer("bus");
+        if (bus >= 0 && bus <= 255) t.bus = static_cast<int>(bus);
+      }
+    } catch (const ConfigError&) {  // unreadable: the default bus
+    }
+  }
+  // The chips: --address, else the --board's own address, else both JetBot boards' PCA9685s.
+  if (o.address && *o.address >= 0x03 && *o.address <= 0x77) {
+    t.addresses = {static_cast<std::uint8_t>(*o.address)};
+  } else if (const auto kind = parse_board_kind(o.board); kind && hardware_type(*kind)) {
+    t.addresses = {drivers::default_address(*hardware_type(*kind))};
+  } else {
+    t.addresses = {drivers::default_address(drivers::BoardType::adafruit),
+                   drivers::default_address(drivers::BoardType::waveshare_hat)};
+  }
+  return t;
+}
+
+int stop_without_config(const GlobalOptions& o, const std::string& problem) {
+  const StopTargets t = stop_targets_without_config(o);
+  std::unique_ptr<drivers::I2cBus> bus;
+  if (o.dry_run) {
+    auto emulated = std::make_unique<drivers::EmulatedI2cBus>(t.bus);
+    for (auto a : t.addresses) emulated->attach(a, std::make_shared<drivers::EmulatedPca9685>());
+    bus = std::move(emulated);
+  } else if (auto linux_bus = drivers::LinuxI2cBus::open(t.bus, {}); linux_bus.ok()) {
+    bus = std::move(linux_bus).value();
+  } else {
+    std::fprintf(stderr, "swarm-fw: motor stop: %s\n", linux_bus.error().message.c_str());
+  }
+  if (bus) {
+    if (auto trace = hardware_options(o).trace) bus->set_trace(trace);
+    for (auto a : t.addresses) {
+      auto r = drivers::Pca9685(*bus, a).all_off();
+      if (r.ok()) {
+        std::printf("motors stopped (PCA9685 at 0x%02x on %s: every output full off)\n", static_cast<unsigned>(a),
+                    bus->name().c_str());
+      } else {
+        std::fprintf(stderr, "swarm-fw: motor stop at 0x%02x: %s\n", static_cast<unsigned>(a),
+                     r.error().message.c_str());
+      }
+    }
+  }
+  std::fflush(stdout);
+  std::fprintf(stderr, "swarm-fw: %s\n", problem.c_str());
+  std::fprintf(stderr,
+               "swarm-fw: motor stop used no config: full off written to the board on the command line or the "
+               "JetBot boards' addresses; fix the config\n");
+  return kExitUsage;
+}
+
 int motor_stop(const GlobalOptions& o) {
-  const BoardConfig c = resolve_board_config(o);
+  // The stop after a crash and at boot: it must not depend on a valid config (a typo in any table, a
+  // missing file). On any config problem it stops without one, then reports the problem.
+  BoardConfig c;
+  try {
+    c = resolve_board_config(o);
+  } catch (const ConfigError& e) {
+    return stop_without_config(o, e.what());
+  } catch (const std::invalid_argument& e) {
+    return stop_without_config(o, e.what());
+  }
   // No chip init: ALL_LED full off works in any state, and this runs after crashes and at boot.
   auto hw = open_motors(o, c, false);
   if (!hw) return kExitFailed;

@@ -4,7 +4,7 @@
 # its own ioctl(I2C_SMBUS) call is wrapped too.
 add_jetswarm_test(test_drivers
   SOURCES test_main.cpp fake_i2c_dev.cpp test_linux_i2c_bus.cpp test_pca9685.cpp test_motor_board.cpp
-          test_wheel_drive.cpp test_ina219.cpp
-  LIBS jetswarm::drivers
+          test_wheel_drive.cpp test_ina219.cpp test_motor_stop.cpp
+  LIBS jetswarm::drivers jetswarm::fw_cli
   LABELS drivers)
 target_link_options(test_drivers PRIVATE -Wl,--wrap=open -Wl,--wrap=ioctl -Wl,--wrap=close)

@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "jetswarm/fw/motor_hardware.hpp"
 #include "jetswarm/fw/robot_config.hpp"
@@ -50,7 +51,17 @@ struct SweepArgs {
 
 int i2c_scan(const GlobalOptions& options, std::optional<int> bus);
 int motor_set(const GlobalOptions& options, const MotorSetArgs& args);
+/// ALL_LED full off. On any config problem (TOML error, unknown key, missing file, bad --board) it still
+/// writes full off, to stop_targets_without_config, then reports the problem and returns kExitUsage.
 int motor_stop(const GlobalOptions& options);
+
+/// Where motor stop writes when the config cannot be used: bus --bus, else the file's [board].bus if that
+/// key alone reads, else 1; address --address, else --board's own, else 0x60 and 0x40 (both JetBot boards).
+struct StopTargets {
+  int bus = 1;
+  std::vector<std::uint8_t> addresses;
+};
+StopTargets stop_targets_without_config(const GlobalOptions& options);
 int motor_sweep(const GlobalOptions& options, const SweepArgs& args);
 int battery(const GlobalOptions& options);
 

@@ -1,0 +1,109 @@
+// `swarm-fw motor stop` (fw::motor_stop) down to the system calls: whatever is wrong with the config, it
+// writes ALL_LED full off to the PCA9685s through the real LinuxI2cBus, then reports the problem (exit 2).
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "jetswarm/drivers/pca9685.hpp"
+#include "jetswarm/fw/bench.hpp"
+#include "rig.hpp"
+
+using namespace jetswarm;
+
+namespace {
+
+const std::vector<fake::RegWrite> kAllOff = {{0xFA, 0x00}, {0xFB, 0x00}, {0xFC, 0x00}, {0xFD, 0x10}};
+
+// Both JetBot boards' PCA9685s (adafruit/waveshare 0x60, waveshare-hat 0x40) on /dev/i2c-<bus>, each with
+// a wheel running, as a crashed swarm-fw leaves them.
+struct TwoBoards {
+  std::shared_ptr<drivers::EmulatedPca9685> at60 = std::make_shared<drivers::EmulatedPca9685>();
+  std::shared_ptr<drivers::EmulatedPca9685> at40 = std::make_shared<drivers::EmulatedPca9685>();
+  explicit TwoBoards(int bus_number = 1) {
+    auto& d = fake::I2cDevices::instance();
+    d.reset();
+    d.add_bus(bus_number);
+    d.attach(bus_number, 0x60, at60);
+    d.attach(bus_number, 0x40, at40);
+    auto bus = drivers::LinuxI2cBus::open(bus_number, {});
+    REQUIRE(bus.ok());
+    REQUIRE(drivers::Pca9685(*bus.value(), 0x60).set_duty(8, 0.5).ok());
+    REQUIRE(drivers::Pca9685(*bus.value(), 0x40).set_duty(0, 0.5).ok());
+    REQUIRE(at60->duty(8) == 0.5);
+    d.clear_transfers();
+  }
+  bool all_off() const {
+    for (int ch = 0; ch < 16; ++ch)
+      if (at60->duty(ch) != 0.0 || at40->duty(ch) != 0.0) return false;
+    return true;
+  }
+};
+
+struct TempConfig {
+  std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("jetswarm-stop-" + std::to_string(::getpid()) + ".toml");
+  explicit TempConfig(const std::string& text) { std::ofstream(path) << text; }
+  ~TempConfig() { std::filesystem::remove(path); }
+};
+
+}  // namespace
+
+TEST_CASE("motor stop with a TOML error in the config still writes full off to both JetBot boards, exit 2") {
+  TwoBoards boards;
+  TempConfig cfg("[robot]\nid = 1\n[control\nrate_hz = 50\n");  // a syntax error in another table
+  fw::GlobalOptions o;
+  o.config_path = cfg.path.string();
+  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(boards.all_off());
+  CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
+  CHECK(fake::I2cDevices::instance().writes(0x40) == kAllOff);
+}
+
+TEST_CASE("motor stop with an unknown [board] key stops on the bus the file names, exit 2") {
+  TwoBoards boards(7);
+  TempConfig cfg("[board]\ntype = \"waveshare\"\nbus = 7\nfrequency = 1600\n");
+  fw::GlobalOptions o;
+  o.config_path = cfg.path.string();
+  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(boards.all_off());
+  CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
+}
+
+TEST_CASE("motor stop with a missing config file still writes full off, exit 2") {
+  TwoBoards boards;
+  fw::GlobalOptions o;
+  o.config_path = "/nonexistent/jetswarm/robot.toml";
+  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(boards.all_off());
+}
+
+TEST_CASE("motor stop with a bad config and --board stops only that board's chip") {
+  TwoBoards boards;
+  TempConfig cfg("[board]\ntype = \"jetbot\"\n");
+  fw::GlobalOptions o;
+  o.config_path = cfg.path.string();
+  o.board = "waveshare-hat";
+  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(fake::I2cDevices::instance().writes(0x40) == kAllOff);
+  CHECK(fake::I2cDevices::instance().writes(0x60).empty());
+  CHECK(boards.at40->duty(0) == 0.0);
+}
+
+TEST_CASE("motor stop with an unknown --board and no config stops both JetBot boards, exit 2") {
+  TwoBoards boards;
+  fw::GlobalOptions o;
+  o.board = "jetbot";
+  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(boards.all_off());
+}
+
+TEST_CASE("motor stop with a good config writes ALL_LED off to its board only, exit 0") {
+  TwoBoards boards;
+  TempConfig cfg("[board]\ntype = \"adafruit\"\n");
+  fw::GlobalOptions o;
+  o.config_path = cfg.path.string();
+  CHECK(fw::motor_stop(o) == fw::kExitOk);
+  CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
+  CHECK(fake::I2cDevices::instance().writes(0x40).empty());
+}
