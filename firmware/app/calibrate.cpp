@@ -189,14 +189,18 @@ void add_calibrate_command(CLI::App& app, CliContext& ctx) {
   cal->add_option("-o,--out", args->out_path, "calibration file to write")
       ->default_str(calibration::kDefaultCalibrationPath);
   cal->add_option("--area-width", args->area_width_m, "metres of floor the robot may use along world x")
+      ->check(finite_number())
       ->capture_default_str()
       ->check(CLI::Range(0.5, 10.0));
   cal->add_option("--area-height", args->area_height_m, "metres along world y")
+      ->check(finite_number())
       ->capture_default_str()
       ->check(CLI::Range(0.5, 10.0));
-  cal->add_option("--center-x", args->center_x_m, "the area's centre, world x (default: the start position)");
-  cal->add_option("--center-y", args->center_y_m, "the area's centre, world y");
+  cal->add_option("--center-x", args->center_x_m, "the area's centre, world x (default: the start position)")
+      ->check(finite_number());
+  cal->add_option("--center-y", args->center_y_m, "the area's centre, world y")->check(finite_number());
   cal->add_option("--max-duty", args->max_duty, "largest duty the programme commands")
+      ->check(finite_number())
       ->capture_default_str()
       ->check(CLI::Range(0.3, 1.0));
   cal->callback([&ctx, args] {

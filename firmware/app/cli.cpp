@@ -1,6 +1,8 @@
 #include "jetswarm/fw/cli.hpp"
 
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <stdexcept>
 
 #include "jetswarm/config.hpp"
@@ -35,6 +37,29 @@ std::string version_string() {
   return std::string("swarm-fw ") + JETSWARM_VERSION + " (" + arch + ", " + compiler + ")";
 }
 
+CLI::Validator finite_number() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (end == text.c_str()) return {};  // not a number at all: CLI11's conversion says so
+        if (!std::isfinite(v)) return "must be a finite number, got " + text;
+        return {};
+      },
+      "");
+}
+
+int parse_and_run(CLI::App& app, CliContext& ctx, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version exit 0; every other parse error is bad input: exit 2 as documented (CLI11's
+    // own codes, 101-114, are not).
+    return app.exit(e) == 0 ? kExitOk : kExitUsage;
+  }
+  return run_action(ctx);
+}
+
 void add_global_options(CLI::App& app, CliContext& ctx) {
   app.fallthrough();  // inherited by subcommands: `swarm-fw motor stop --dry-run` works too
   app.footer(
@@ -42,10 +67,10 @@ void add_global_options(CLI::App& app, CliContext& ctx) {
       "subcommand; swarm-fw --help lists them. Bench test walk-through: docs/HARDWARE.md.");
   app.set_version_flag("--version", version_string(), "print the version and the target architecture");
   auto& g = ctx.global;
-  app.add_option("-c,--config", g.config_path, "robot config (TOML; its [board] table), e.g. /etc/jetswarm/robot.toml")
-      ->check(CLI::ExistingFile);
-  app.add_option("--board", g.board, "override [board].type: adafruit, waveshare, waveshare-hat or sim")
-      ->check(CLI::IsMember({"adafruit", "waveshare", "waveshare-hat", "sim"}));
+  // No parse-time checks on --config and --board: `motor stop` must run whatever they say (it stops without
+  // a config and then reports the problem); the commands check them when they load the config.
+  app.add_option("-c,--config", g.config_path, "robot config (TOML; its [board] table), e.g. /etc/jetswarm/robot.toml");
+  app.add_option("--board", g.board, "override [board].type: adafruit, waveshare, waveshare-hat or sim");
   app.add_option("--bus", g.bus, "override [board].bus: the N of /dev/i2c-N (Jetson Nano: 1, Orin Nano: 7)");
   app.add_option("--address", g.address, "override [board].address, e.g. 0x60");
   app.add_flag("--i2c-trace", g.i2c_trace, "print every I2C transfer: W <bus> 0x<addr> 0x<reg> 0x<value>");
@@ -72,9 +97,14 @@ void add_motor_command(CLI::App& app, CliContext& ctx) {
   auto* set =
       motor->add_subcommand("set", "run both wheels at fixed duties (or m/s with --mps) for a while, then stop");
   set->add_option("-l,--left", set_args->left, "left wheel: duty -1..1 (positive: forward), or m/s with --mps")
-      ->required();
-  set->add_option("-r,--right", set_args->right, "right wheel: duty -1..1, or m/s with --mps")->required();
-  set->add_option("-d,--duration", set_args->duration_s, "seconds to run before stopping")->capture_default_str();
+      ->required()
+      ->check(finite_number());
+  set->add_option("-r,--right", set_args->right, "right wheel: duty -1..1, or m/s with --mps")
+      ->required()
+      ->check(finite_number());
+  set->add_option("-d,--duration", set_args->duration_s, "seconds to run before stopping")
+      ->capture_default_str()
+      ->check(finite_number());
   set->add_flag("--mps", set_args->mps, "--left/--right are wheel speeds in m/s, through the config's calibration");
   set->callback([&ctx, set_args] { ctx.action = [&ctx, set_args] { return motor_set(ctx.global, *set_args); }; });
 
@@ -86,9 +116,13 @@ void add_motor_command(CLI::App& app, CliContext& ctx) {
                                       "ramp each wheel forward and back, printing each step (check "
                                       "direction and dead band; lift the robot first)");
   sweep->add_option("--wheel", sweep_args->wheel, "left, right or both")->capture_default_str();
-  sweep->add_option("--max", sweep_args->max_duty, "largest duty of the ramp")->capture_default_str();
+  sweep->add_option("--max", sweep_args->max_duty, "largest duty of the ramp")
+      ->capture_default_str()
+      ->check(finite_number());
   sweep->add_option("--steps", sweep_args->steps, "steps from 0 to --max")->capture_default_str();
-  sweep->add_option("--step-duration", sweep_args->step_s, "seconds per step")->capture_default_str();
+  sweep->add_option("--step-duration", sweep_args->step_s, "seconds per step")
+      ->capture_default_str()
+      ->check(finite_number());
   sweep->callback(
       [&ctx, sweep_args] { ctx.action = [&ctx, sweep_args] { return motor_sweep(ctx.global, *sweep_args); }; });
 }

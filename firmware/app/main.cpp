@@ -23,6 +23,5 @@ int main(int argc, char** argv) {
   jetswarm::fw::add_battery_command(app, context);
   jetswarm::fw::add_run_command(app, context);
   jetswarm::fw::add_calibrate_command(app, context);
-  CLI11_PARSE(app, argc, argv);
-  return jetswarm::fw::run_action(context);
+  return jetswarm::fw::parse_and_run(app, context, argc, argv);
 }

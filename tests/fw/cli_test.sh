@@ -101,7 +101,33 @@ rc=$?
 check "a duty outside -1..1 exits 2 with a message" "[[ $rc -eq 2 ]] && grep -q -- '-1..1' '$work/bad1'"
 "$fw" --dry-run motor set --left 0.2 >"$work/bad2" 2>&1
 rc=$?
-check "a missing --right exits non-zero naming it" "[[ $rc -ne 0 ]] && grep -q -- '--right' '$work/bad2'"
+check "a missing --right exits 2 naming it" "[[ $rc -eq 2 ]] && grep -q -- '--right' '$work/bad2'"
+# exit_codes_are_the_documented_ones (issue 13 item 13): CLI11's own 101-114 were returned for bad input.
+"$fw" --no-such-option motor stop >"$work/bad2b" 2>&1
+rc=$?
+check "an unknown option exits 2" "[[ $rc -eq 2 ]]"
+"$fw" --bus abc --dry-run motor stop >"$work/bad2c" 2>&1
+rc=$?
+check "a malformed --bus exits 2" "[[ $rc -eq 2 ]]"
+# nan_refused_by_every_numeric_option (issue 13 item 13)
+while read -r args; do
+  # shellcheck disable=SC2086
+  "$fw" --dry-run $args >"$work/nan" 2>&1
+  rc=$?
+  check "NaN/inf refused with exit 2: $args" "[[ $rc -eq 2 ]] && grep -qi 'finite' '$work/nan'"
+done <<'X'
+motor set -l nan -r 0
+motor set -l 0 -r inf
+motor set -l 0 -r 0 -d nan
+motor sweep --max nan
+motor sweep --step-duration nan
+run --duration nan
+calibrate --area-width nan
+calibrate --area-height nan
+calibrate --max-duty nan
+calibrate --center-x nan --center-y 0
+calibrate --center-x 0 --center-y -inf
+X
 "$fw" --board jetbot motor stop >"$work/bad3" 2>&1
 rc=$?
 check "an unknown board exits non-zero listing the boards" "[[ $rc -ne 0 ]] && grep -q 'waveshare-hat' '$work/bad3'"
@@ -112,6 +138,20 @@ printf '[board]\ntype = "jetbot"\n' >"$work/bad.toml"
 "$fw" --config "$work/bad.toml" --dry-run motor stop >"$work/bad5" 2>&1
 rc=$?
 check "a bad config exits 2 naming file, line and key" "[[ $rc -eq 2 ]] && grep -q 'bad.toml:2:8: board.type' '$work/bad5'"
+# motor_stop_with_any_config_problem_still_writes_full_off (issue 13 item 2): the stop after a crash and at
+# boot never depends on a valid config.
+for bad in 'type = "jetbot"' 'frequency = 1600' '[board' 'missing'; do
+  if [[ $bad == missing ]]; then cfg="$work/none.toml"; else printf '[board]\n%s\n' "$bad" >"$work/bad6.toml"; cfg="$work/bad6.toml"; fi
+  "$fw" --config "$cfg" --dry-run --i2c-trace motor stop >"$work/bad6" 2>"$work/bad6.err"
+  rc=$?
+  check "motor stop with a bad config ($bad) writes ALL_LED full off at 0x60 and 0x40, then exits 2 naming the problem" \
+    "[[ $rc -eq 2 ]] && grep -qx 'W 1 0x60 0xfd 0x10' '$work/bad6' && grep -qx 'W 1 0x40 0xfd 0x10' '$work/bad6' && grep -q \"\$(basename $cfg)\" '$work/bad6.err'"
+done
+printf '[board]\nbus = 7\nfrequency = 1600\n' >"$work/bad7.toml"
+"$fw" --config "$work/bad7.toml" --dry-run --i2c-trace --board waveshare-hat motor stop >"$work/bad7" 2>&1
+rc=$?
+check "motor stop with a bad config and --board stops that board only, on the file's bus" \
+  "[[ $rc -eq 2 ]] && grep -qx 'W 7 0x40 0xfd 0x10' '$work/bad7' && ! grep -q '0x60' '$work/bad7'"
 
 if [[ ! -e /dev/i2c-99 ]]; then
   "$fw" --bus 99 motor stop >"$work/nobus" 2>&1

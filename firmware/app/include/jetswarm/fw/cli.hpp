@@ -26,6 +26,13 @@ void add_i2c_command(CLI::App& app, CliContext& context);
 void add_motor_command(CLI::App& app, CliContext& context);
 void add_battery_command(CLI::App& app, CliContext& context);
 
+/// A check for every floating-point option: CLI11 reads "nan" and "inf" as numbers; this refuses them.
+CLI::Validator finite_number();
+
+/// Parses the command line and runs the chosen action. --help and --version exit 0; any parse error
+/// (unknown option, missing or malformed value, NaN) prints CLI11's message and exits 2 (kExitUsage).
+int parse_and_run(CLI::App& app, CliContext& context, int argc, char** argv);
+
 /// Sets up logging and the SIGINT/SIGTERM handlers, runs the action, and turns config and argument
 /// errors into a message and exit status 2.
 int run_action(CliContext& context);
