@@ -6,13 +6,31 @@
 
 namespace jetswarm::fw {
 
-void ClockSync::observe(double capture_remote_s, double now_s) {
-  if (mode_ == Mode::shared) return;
+bool ClockSync::observe(double capture_remote_s, double now_s) {
+  if (mode_ == Mode::shared) {
+    // One clock: a stamp from the future is wrong (a pose from then would never go stale).
+    const bool ok = capture_remote_s <= now_s + kOutlierBound_s;
+    if (!ok) ++outliers_;
+    return ok;
+  }
   const double offset = now_s - capture_remote_s;
+  recent_.push_back(offset);
+  if (recent_.size() > kMedianSamples) recent_.pop_front();
+  std::vector<double> sorted(recent_.begin(), recent_.end());
+  const auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
+  std::nth_element(sorted.begin(), mid, sorted.end());
+  const double median = *mid;
+  // Samples the median has left behind (an outlier that came first, the clock before a step) go.
+  std::erase_if(samples_, [&](const auto& s) { return std::abs(s.second - median) > kOutlierBound_s; });
+  if (std::abs(offset - median) > kOutlierBound_s) {
+    ++outliers_;
+    return false;
+  }
   // Monotonic deque of minima over the window: O(1) amortised.
   while (!samples_.empty() && samples_.back().second >= offset) samples_.pop_back();
   samples_.emplace_back(now_s, offset);
   while (samples_.size() > 1 && samples_.front().first < now_s - window_s_) samples_.pop_front();
+  return true;
 }
 
 std::optional<double> ClockSync::offset_s() const {
@@ -83,13 +101,15 @@ RobotApp::RobotApp(RobotAppConfig config)
 
 void RobotApp::on_message(const bus::Message& message, double now_s) {
   if (const auto* p = std::get_if<bus::Poses>(&message)) {
-    clock_.observe(p->capture_time_s, now_s);
+    if (!clock_.observe(p->capture_time_s, now_s)) {
+      if (clock_.outliers() % 100 == 1)
+        spdlog::warn("poses stamped {:.3f} refused: the capture clock is far from its recent offset ({} so far)",
+                     p->capture_time_s, clock_.outliers());
+      return;
+    }
     const double capture = clock_.to_local(p->capture_time_s);
     for (const auto& r : p->robots) {
-      if (std::find(seen_ids_.begin(), seen_ids_.end(), r.id) == seen_ids_.end()) {
-        seen_ids_.push_back(r.id);
-        std::sort(seen_ids_.begin(), seen_ids_.end());
-      }
+      last_seen_s_[r.id] = now_s;
       if (r.lost) continue;  // flagged lost: keep the last pose and let it age
       const control::PoseStamped stamped{{r.x_m, r.y_m, r.heading_rad}, capture};
       if (r.id == config_.id) {
@@ -110,6 +130,7 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
       n.id = r.id;
       n.pose = stamped;
     }
+    forget_unseen(now_s);
   } else if (const auto* s = std::get_if<bus::RobotState>(&message)) {
     if (s->id == config_.id) return;
     auto& n = neighbours_[s->id];
@@ -142,15 +163,57 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     have_params_ = true;
     apply_params(*params, now_s);
   } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
-    // Latched: only an explicit resume (engaged = false) clears it.
-    if (e->engaged != estop_) spdlog::warn("e-stop {}", e->engaged ? "ENGAGED" : "released (resume)");
-    estop_ = e->engaged;
-    echoed_.estop = e->seq;
+    on_estop(*e);
   }
 }
 
+void RobotApp::forget_unseen(double now_s) {
+  // A robot no pose has mentioned for forget_robot_s is gone (or was a stray id): it leaves the preset
+  // members and the neighbours, so it cannot take a formation slot or hold anyone back until a restart.
+  for (auto it = last_seen_s_.begin(); it != last_seen_s_.end();) {
+    if (now_s - it->second > config_.forget_robot_s) {
+      spdlog::info("robot {} not seen for {:.0f} s: forgotten", it->first, now_s - it->second);
+      neighbours_.erase(it->first);
+      it = last_seen_s_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  std::erase_if(neighbours_, [&](const auto& kv) {  // states alone, from robots no pose names
+    return !last_seen_s_.contains(kv.first) &&
+           (!kv.second.state_time_s || now_s - *kv.second.state_time_s > config_.forget_robot_s);
+  });
+}
+
+std::vector<int> RobotApp::known_robots() const {
+  std::vector<int> ids;
+  for (const auto& [id, t] : last_seen_s_) ids.push_back(id);
+  return ids;  // std::map: sorted
+}
+
+void RobotApp::on_estop(const bus::EstopCmd& e) {
+  // Latched: only a resume (engaged = false) clears it, and only one sent after this robot started
+  // (docs/PROTOCOL.md section 4). The first word heard since start is the broker's replay of the past,
+  // and a release repeating the last word heard (the same seq, or seq + 1: the copy a restarted broker
+  // serves) is that replay again. An engage always applies.
+  const bool replay = !last_estop_heard_ || (!last_estop_heard_->engaged &&
+                                             (e.seq == last_estop_heard_->seq || e.seq == last_estop_heard_->seq + 1));
+  last_estop_heard_ = e;
+  if (!e.engaged && replay) {
+    if (estop_ && !waiting_logged_) {
+      spdlog::warn("e-stop release seq {} ignored: a replay from before this robot started; waiting for a new resume",
+                   e.seq);
+      waiting_logged_ = true;
+    }
+    return;
+  }
+  if (e.engaged != estop_) spdlog::warn("e-stop {} (seq {})", e.engaged ? "ENGAGED" : "released (resume)", e.seq);
+  estop_ = e.engaged;
+  echoed_.estop = e.seq;
+}
+
 void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
-  std::vector<int> members = seen_ids_;
+  std::vector<int> members = known_robots();
   if (std::find(members.begin(), members.end(), config_.id) == members.end()) members.push_back(config_.id);
   std::sort(members.begin(), members.end());
   FormationOrError f = to_formation(cmd, members, config_.robot.offset_d_m);
@@ -164,10 +227,11 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
     f.error = control::validate(*f.formation, known);
   }
   if (!f.error.empty()) {
-    last_error_ = "cmd/formation " + std::to_string(cmd.seq) + " refused: " + f.error;
-    spdlog::error("{}", last_error_);
+    set_error("formation", "cmd/formation " + std::to_string(cmd.seq) + " refused: " + f.error);
+    spdlog::error("cmd/formation {} refused: {}", cmd.seq, f.error);
     return;
   }
+  clear_error("formation");
   controller_.set_formation(*f.formation);
   echoed_.formation = cmd.seq;
   have_formation_ = true;
@@ -195,12 +259,24 @@ void RobotApp::apply_params(const bus::ParamsCmd& cmd, double /*now_s*/) {
     }
   }
   if (!unknown.empty()) {
-    last_error_ = "cmd/params " + std::to_string(cmd.seq) + ": unknown key or bad value: " + unknown;
-    spdlog::warn("{}", last_error_);
+    set_error("params", "cmd/params " + std::to_string(cmd.seq) + ": unknown key or bad value: " + unknown);
+    spdlog::warn("cmd/params {}: unknown key or bad value: {}", cmd.seq, unknown);
+  } else {
+    clear_error("params");
   }
   config_.gains = g;
   controller_.set_gains(g);
   echoed_.params = cmd.seq;
+}
+
+void RobotApp::set_error(const std::string& source, std::string message) { errors_[source] = std::move(message); }
+
+void RobotApp::clear_error(const std::string& source) { errors_.erase(source); }
+
+std::string RobotApp::last_error() const {
+  std::string out;
+  for (const auto& [source, message] : errors_) out += (out.empty() ? "" : "; ") + message;
+  return out;
 }
 
 void RobotApp::record_cycle(double period_s, bool overrun) {
@@ -233,7 +309,7 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.right_mps = out.output.wheels.right_mps;
   s.pose_age_s = self_ ? std::clamp(now_s - self_->capture_time_s, 0.0, 1e9) : 1e9;
   s.battery_v = battery_v_;
-  s.last_error = last_error_;
+  s.last_error = last_error();
   s.firmware_version = config_.firmware_version;
   s.loop_period_mean_s = periods_ > 0 ? period_sum_s_ / static_cast<double>(periods_) : 0.0;
   s.loop_period_max_s = period_max_s_;

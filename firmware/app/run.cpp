@@ -1,6 +1,11 @@
 #include "jetswarm/fw/run.hpp"
 
 #include <spdlog/spdlog.h>
+#include <sys/mman.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <cerrno>
 #include <chrono>
@@ -9,7 +14,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <exception>
+#include <functional>
 #include <mutex>
+#include <new>
 #include <thread>
 #include <vector>
 
@@ -168,7 +175,9 @@ std::optional<bus::CurveClientKeys> load_curve(const ConfigNode& b) {
 
 RunConfig load_run_config(const std::string& path) {
   const ConfigNode root = ConfigNode::parse_file(path);
-  root.allow_only({"robot", "bus", "control", "formation", "safety", "board"});
+  // No [formation]: the operator sets formations on the bus (swarmctl formation); the formation gains
+  // are [control] keys. A table nothing reads must not be accepted as if it did something.
+  root.allow_only({"robot", "bus", "control", "safety", "board"});
   RunConfig c;
   const ConfigNode r = root.table("robot");
   r.allow_only({"id", "clock", "calibration"});
@@ -191,18 +200,28 @@ RunConfig load_run_config(const std::string& path) {
   auto& p = c.app.robot;
   if (const auto t = root.find_table("control")) {
     t->allow_only({"rate_hz", "state_min_rate_hz", "watchdog_s", "half_separation_m", "max_wheel_speed_mps",
-                   "offset_d_m", "pose_timeout_s", "leader_timeout_s", "max_prediction_s", "k_l_per_s", "k_psi_per_s",
-                   "ki_l_per_s2", "ki_psi_per_s2", "robot_radius_m", "delta_m"});
-    c.control_rate_hz = t->positive("rate_hz", c.control_rate_hz);
+                   "offset_d_m", "pose_timeout_s", "leader_timeout_s", "max_prediction_s", "forget_robot_s",
+                   "k_l_per_s", "k_psi_per_s", "ki_l_per_s2", "ki_psi_per_s2", "robot_radius_m", "delta_m"});
+    // The stops' timeouts are capped: a huge value (1e300) would switch the stop off.
+    auto at_most = [&](std::string_view key, double value, double max, const char* why) {
+      if (value > max) t->fail(key, fmt::format("must be at most {} ({})", max, why));
+      return value;
+    };
+    c.control_rate_hz = at_most("rate_hz", t->positive("rate_hz", c.control_rate_hz), 1000.0, "Hz");
     c.app.state_min_rate_hz = t->positive("state_min_rate_hz", c.app.state_min_rate_hz);
     if (c.app.state_min_rate_hz < 10.0) t->fail("state_min_rate_hz", "must be at least 10 (followers need it)");
-    c.watchdog_s = t->positive("watchdog_s", c.watchdog_s);
+    c.watchdog_s = at_most("watchdog_s", t->positive("watchdog_s", c.watchdog_s), kMaxStopTimeout_s,
+                           "s: the wheels must stop soon after the loop stalls");
     p.half_separation_m = t->positive("half_separation_m", p.half_separation_m);
     p.max_wheel_speed_mps = t->positive("max_wheel_speed_mps", p.max_wheel_speed_mps);
     p.offset_d_m = t->positive("offset_d_m", p.offset_d_m);
-    p.pose_timeout_s = t->positive("pose_timeout_s", p.pose_timeout_s);
-    p.leader_timeout_s = t->positive("leader_timeout_s", p.leader_timeout_s);
-    p.max_prediction_s = t->non_negative("max_prediction_s", p.max_prediction_s);
+    p.pose_timeout_s = at_most("pose_timeout_s", t->positive("pose_timeout_s", p.pose_timeout_s), kMaxStopTimeout_s,
+                               "s: the stale stop");
+    p.leader_timeout_s = at_most("leader_timeout_s", t->positive("leader_timeout_s", p.leader_timeout_s),
+                                 kMaxStopTimeout_s, "s: the stale stop");
+    p.max_prediction_s = at_most("max_prediction_s", t->non_negative("max_prediction_s", p.max_prediction_s),
+                                 kMaxStopTimeout_s, "s: predicting further is guessing");
+    c.app.forget_robot_s = at_most("forget_robot_s", t->positive("forget_robot_s", c.app.forget_robot_s), 3600.0, "s");
     auto& g = c.app.gains;
     g.k_l_per_s = t->positive("k_l_per_s", g.k_l_per_s);
     g.k_psi_per_s = t->positive("k_psi_per_s", g.k_psi_per_s);
@@ -223,20 +242,29 @@ RunConfig load_run_config(const std::string& path) {
   return c;
 }
 
-int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s) {
-  RunConfig cfg = cfg_in;
-  if (statically_linked()) {
-    // The static (Jetson) build cannot use the system's NSS: names come from /etc/hosts only (docs/DEPLOY.md).
-    for (std::string* ep : {&cfg.frontend, &cfg.backend, &cfg.wheels_endpoint}) {
-      if (ep->empty()) continue;
-      auto resolved = resolve_endpoint_host(*ep);
-      if (!resolved) {
-        spdlog::error("{}", resolved.error());
-        return kExitUsage;
-      }
-      *ep = resolved.value();
+namespace {
+
+// The static (Jetson) build cannot use the system's NSS: names come from /etc/hosts only (docs/DEPLOY.md).
+bool resolve_endpoints(RunConfig& cfg) {
+  if (!statically_linked()) return true;
+  for (std::string* ep : {&cfg.frontend, &cfg.backend, &cfg.wheels_endpoint}) {
+    if (ep->empty()) continue;
+    auto resolved = resolve_endpoint_host(*ep);
+    if (!resolved) {
+      spdlog::error("{}", resolved.error());
+      return false;
     }
+    *ep = resolved.value();
   }
+  return true;
+}
+
+}  // namespace
+
+int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s,
+              const std::function<void()>& on_tick) {
+  RunConfig cfg = cfg_in;
+  if (!resolve_endpoints(cfg)) return kExitUsage;
   RobotAppConfig app_cfg = cfg.app;
   app_cfg.firmware_version = version_string();
   zmq::context_t context(1);
@@ -325,7 +353,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
       (new_pose ? latency_pose : latency_tick).add(monotonic_s() - *capture);
     if (!result) {
       ++i2c_failures;
-      app.set_error(result.error().message);
+      app.set_error("i2c", result.error().message);
       spdlog::error("{}", result.error().message);
       (void)guarded.stop();
       if (i2c_failures >= 3) {  // each call already retried; three failed cycles in a row: give up, stopped
@@ -333,9 +361,11 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
         break;
       }
     } else {
+      if (i2c_failures > 0) app.clear_error("i2c");
       i2c_failures = 0;
     }
     watchdog.kick();
+    if (on_tick) on_tick();
     (void)sd_notify("WATCHDOG=1");
     if (step.publish_state) pub.publish(step.state);
 
@@ -360,12 +390,169 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   return stop_requested() && exit_code == kExitOk ? kExitOk : exit_code;
 }
 
+namespace {
+
+// The child's heartbeat, in memory shared with the supervisor: monotonic nanoseconds of its last tick.
+struct Heartbeat {
+  std::atomic<std::int64_t> last_ns{0};
+};
+static_assert(std::atomic<std::int64_t>::is_always_lock_free, "the heartbeat is shared between processes");
+
+std::int64_t monotonic_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+// What the supervisor writes when the loop stalls or dies: the motor board (ALL_LED full off, no chip
+// init) or, for the sim board, zero wheels on the bus. Opened before the child starts driving.
+class StopPath {
+ public:
+  static std::unique_ptr<StopPath> open(const RunConfig& cfg, const GlobalOptions& global) {
+    auto p = std::unique_ptr<StopPath>(new StopPath());
+    if (cfg.board.kind == BoardKind::sim) {
+      bus::SocketOptions options;
+      options.curve = cfg.curve;
+      p->context_ = std::make_unique<zmq::context_t>(1);
+      p->pub_ = std::make_unique<bus::Publisher>(
+          *p->context_, cfg.wheels_endpoint.empty() ? cfg.frontend : cfg.wheels_endpoint, options);
+      p->sim_ = std::make_unique<SimBoard>(*p->pub_, cfg.app.id, cfg.app.robot.max_wheel_speed_mps, cfg.board.left,
+                                           cfg.board.right);
+      return p;
+    }
+    auto options = hardware_options(global);
+    options.init = false;
+    auto hw = MotorHardware::open(cfg.board, options);
+    if (!hw) {
+      spdlog::error("supervisor: {}", hw.error().message);
+      return nullptr;
+    }
+    p->hardware_ = std::move(hw.value());
+    return p;
+  }
+  drivers::Result<> stop() { return sim_ ? sim_->stop() : hardware_->stop(); }
+
+ private:
+  StopPath() = default;
+  std::unique_ptr<zmq::context_t> context_;
+  std::unique_ptr<bus::Publisher> pub_;
+  std::unique_ptr<SimBoard> sim_;
+  std::unique_ptr<MotorHardware> hardware_;
+};
+
+int exit_status(int wait_status) {
+  return WIFEXITED(wait_status) ? WEXITSTATUS(wait_status) : 128 + WTERMSIG(wait_status);
+}
+
+}  // namespace
+
+int supervise_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s) {
+  RunConfig cfg = cfg_in;
+  if (!resolve_endpoints(cfg)) return kExitUsage;
+  void* shared = ::mmap(nullptr, sizeof(Heartbeat), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  if (shared == MAP_FAILED) {
+    spdlog::error("supervisor: mmap: {}", std::strerror(errno));
+    return kExitFailed;
+  }
+  auto* heartbeat = new (shared) Heartbeat();
+  const pid_t parent = ::getpid();
+  std::fflush(nullptr);
+  const pid_t child = ::fork();
+  if (child < 0) {
+    spdlog::error("supervisor: fork: {}", std::strerror(errno));
+    return kExitFailed;
+  }
+  if (child == 0) {
+    // The control loop. If the supervisor dies, SIGTERM: the loop stops the motors itself and exits.
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != parent) request_stop();
+    // systemd hears from the supervisor only (NotifyAccess=main): it pings while this loop ticks.
+    ::unsetenv("NOTIFY_SOCKET");
+    ::unsetenv("WATCHDOG_USEC");
+    ::unsetenv("WATCHDOG_PID");
+    const int code = run_robot(cfg, global, max_duration_s,
+                               [heartbeat] { heartbeat->last_ns.store(monotonic_ns(), std::memory_order_relaxed); });
+    spdlog::default_logger()->flush();
+    std::fflush(nullptr);
+    ::_exit(code);
+  }
+
+  spdlog::info("supervisor: control loop is pid {}; motors stopped if it is silent for {:.0f} ms or exits", child,
+               cfg.watchdog_s * 1e3);
+  auto stop_path = StopPath::open(cfg, global);
+  if (!stop_path) {  // no way to stop the motors from here: do not let the loop drive them
+    ::kill(child, SIGKILL);
+    ::waitpid(child, nullptr, 0);
+    return kExitFailed;
+  }
+  auto stop_motors = [&](const char* why) {
+    const auto r = stop_path->stop();
+    if (r.ok()) {
+      spdlog::warn("supervisor: {}: motors stopped", why);
+    } else {
+      spdlog::error("supervisor: {}: stopping the motors failed: {}", why, r.error().message);
+    }
+  };
+  const auto limit_ns = static_cast<std::int64_t>(cfg.watchdog_s * 1e9);
+  bool ready = false;
+  std::int64_t last_notify_ns = 0;
+  std::optional<std::int64_t> term_sent_ns;
+  for (;;) {
+    int status = 0;
+    const pid_t r = ::waitpid(child, &status, WNOHANG);
+    if (r == child) {
+      const int code = exit_status(status);
+      if (code != kExitOk)
+        stop_motors(fmt::format("control loop exited with status {}", code).c_str());
+      else
+        (void)stop_path->stop();  // it stopped them itself; once more costs nothing
+      (void)sd_notify("STOPPING=1");
+      return code;
+    }
+    const std::int64_t now = monotonic_ns();
+    if (stop_requested() && !term_sent_ns) {  // SIGTERM/SIGINT: the loop stops the motors and exits
+      ::kill(child, SIGTERM);
+      term_sent_ns = now;
+    }
+    const std::int64_t last = heartbeat->last_ns.load(std::memory_order_relaxed);
+    const bool silent = last != 0 && now - last > limit_ns;
+    const bool term_overdue = term_sent_ns && now - *term_sent_ns > 3'000'000'000;
+    if (silent || term_overdue) {
+      // Hung (SIGSTOP, a stuck thread, a loop that ended without exiting): kill it so it can never write
+      // again, then stop the motors. Written again once it is gone, in case it wrote in between.
+      ::kill(child, SIGKILL);
+      const std::string why = silent ? fmt::format("control loop silent for {:.0f} ms (limit {:.0f} ms): killed",
+                                                   static_cast<double>(now - last) / 1e6, cfg.watchdog_s * 1e3)
+                                     : std::string("control loop did not exit 3 s after SIGTERM: killed");
+      stop_motors(why.c_str());
+      ::waitpid(child, nullptr, 0);
+      (void)stop_path->stop();
+      (void)sd_notify("STOPPING=1");
+      return kExitFailed;
+    }
+    if (last != 0 && !ready) {
+      (void)sd_notify("READY=1");
+      ready = true;
+    }
+    if (ready && now - last_notify_ns > 50'000'000) {  // the loop is alive: tell systemd's watchdog
+      (void)sd_notify("WATCHDOG=1");
+      last_notify_ns = now;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
 void add_run_command(CLI::App& app, CliContext& ctx) {
   auto* run = app.add_subcommand("run",
                                  "the control loop: poses from the broker, leader or follower control, the wheels, "
                                  "state published (needs --config with a [robot] id)");
   static std::optional<double> duration;
-  run->add_option("--duration", duration, "stop after this many seconds (tests)")->check(CLI::PositiveNumber);
+  static bool supervise = false;
+  run->add_option("--duration", duration, "stop after this many seconds (tests)")
+      ->check(finite_number())
+      ->check(CLI::PositiveNumber);
+  run->add_flag("--supervise", supervise,
+                "run the loop in a child process and stop the motors from this one when the loop is silent for "
+                "[control] watchdog_s or exits (a hung or killed loop cannot stop them itself)");
   run->callback([&ctx] {
     ctx.action = [&ctx] {
       if (ctx.global.config_path.empty()) {
@@ -382,7 +569,7 @@ void add_run_command(CLI::App& app, CliContext& ctx) {
         apply_calibration(*cal, cfg);
         spdlog::info("wheel calibration applied");
       }
-      return run_robot(cfg, ctx.global, duration);
+      return supervise ? supervise_robot(cfg, ctx.global, duration) : run_robot(cfg, ctx.global, duration);
     };
   });
 }

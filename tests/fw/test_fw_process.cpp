@@ -3,12 +3,17 @@
 // that killing the broker does not hide what the wheels do).
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
@@ -21,6 +26,88 @@ namespace {
 
 double monotonic_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// A broker, a wheels subscriber the sim board sends to, and a robot config for swarm-fw on the sim board.
+struct SimRig {
+  test::BrokerProcess broker{SWARM_BROKER_PATH, {"--log-level", "warn"}};
+  zmq::context_t ctx{1};
+  bus::Subscriber wheels{ctx, "tcp://127.0.0.1:*", bus::SocketOptions::bound()};
+  std::unique_ptr<bus::Publisher> pub;
+  std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("jetswarm-fw-rig-" + std::to_string(::getpid()));
+  std::string config = (dir / "robot.toml").string();
+  std::uint64_t seq = 0;
+
+  SimRig() {
+    REQUIRE_FALSE(broker.frontend.empty());
+    wheels.subscribe(bus::kWheelsPrefix);
+    pub = std::make_unique<bus::Publisher>(ctx, broker.frontend);
+    std::filesystem::create_directories(dir);
+    std::ofstream(config) << "[robot]\nid = 1\n[bus]\nfrontend = \"" << broker.frontend << "\"\nbackend = \""
+                          << broker.backend << "\"\nwheels_endpoint = \"" << wheels.endpoint()
+                          << "\"\n[board]\ntype = \"sim\"\n[control]\nrate_hz = 50\n";
+  }
+  ~SimRig() { std::filesystem::remove_all(dir); }
+
+  double last_pose_s = 0.0;
+  void publish_pose() {
+    bus::Poses p;
+    p.capture_time_s = last_pose_s = monotonic_s();
+    bus::RobotPose r;
+    r.id = 1;
+    r.quality = 1.0;
+    p.robots = {r};
+    pub->publish(p);
+  }
+  // Poses, a leader's goal and a resume (a new seq each time) until the wheels turn; false after 10 s.
+  bool drive_until_moving() {
+    bus::FormationCmd formation;
+    formation.seq = 1;
+    formation.leader_id = 1;
+    formation.preset = "column";
+    formation.spacing_m = 0.3;
+    int moving = 0;
+    const double t_end = monotonic_s() + 10.0;
+    while (moving < 10 && monotonic_s() < t_end) {
+      publish_pose();
+      pub->publish(formation);
+      pub->publish(bus::GoalCmd{1, 1.0, 0.5, 0.1});
+      pub->publish(bus::EstopCmd{1000 * ++seq, false});
+      const double until = monotonic_s() + 0.033;
+      while (monotonic_s() < until)
+        if (auto m = wheels.receive(5ms))
+          if (const auto* w = std::get_if<bus::Wheels>(&m->message); w && w->right_mps > 0.0) ++moving;
+    }
+    return moving >= 10;
+  }
+  // The stamp of the first zero-wheels message stamped after t0 (poses keep flowing); nullopt after 3 s.
+  std::optional<double> zero_wheels_after(double t0, bool poses = true) {
+    const double t_end = monotonic_s() + 3.0;
+    double next_pose = 0.0;
+    while (monotonic_s() < t_end) {
+      if (poses && monotonic_s() >= next_pose) {
+        publish_pose();
+        next_pose = monotonic_s() + 0.033;
+      }
+      if (auto m = wheels.receive(5ms))
+        if (const auto* w = std::get_if<bus::Wheels>(&m->message))
+          if (w->stamp_s > t0 && w->left_mps == 0.0 && w->right_mps == 0.0) return w->stamp_s;
+    }
+    return std::nullopt;
+  }
+};
+
+// The pid of the control loop a `run --supervise` started, from its log line.
+std::optional<pid_t> loop_pid(const test::Process& p) {
+  const double t_end = monotonic_s() + 5.0;
+  while (monotonic_s() < t_end) {
+    const std::string err = p.stderr_text();
+    if (const auto at = err.find("control loop is pid "); at != std::string::npos)
+      return static_cast<pid_t>(std::stol(err.substr(at + 20)));
+    std::this_thread::sleep_for(10ms);
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -49,7 +136,6 @@ TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the
   formation.preset = "column";
   formation.spacing_m = 0.3;
   const bus::GoalCmd goal{1, 1.0, 0.5, 0.1};  // ahead and to the left: the right wheel must be faster
-  const bus::EstopCmd resume{1, false};
   auto publish_pose = [&] {
     bus::Poses p;
     p.capture_time_s = monotonic_s();  // one host: the same monotonic clock
@@ -61,13 +147,14 @@ TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the
   };
 
   // Run for 3 s at 30 Hz; the commands are latched by the broker, repeated until the robot echoes them.
+  // A (re)started robot ignores the first e-stop word it hears: each resume here has a new seq.
   std::optional<bus::Wheels> last;
   const double t_end = monotonic_s() + 3.0;
-  while (monotonic_s() < t_end) {
+  for (std::uint64_t k = 1; monotonic_s() < t_end; ++k) {
     publish_pose();
     pub.publish(formation);
     pub.publish(goal);
-    pub.publish(resume);
+    pub.publish(bus::EstopCmd{1000 * k, false});
     const double until = monotonic_s() + 0.033;
     while (monotonic_s() < until)
       if (auto m = wheels.receive(5ms))
@@ -108,4 +195,189 @@ TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the
   CHECK(*code == 0);
   CHECK(fw.stderr_text().find("motors off") != std::string::npos);
   std::filesystem::remove_all(dir);
+}
+
+// issue 13 item 3: a hung swarm-fw freezes its own watchdog; the supervisor (another process) stops the
+// motors within 0.5 s of the loop's last tick. Times from the stamps: SIGSTOP sent (this process) to the
+// supervisor's zero-wheels message (its stamp), both on this host's monotonic clock.
+TEST_CASE("robot hung by SIGSTOP: the supervisor stops the wheels within 0.5 s") {
+  SimRig rig;
+  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
+  const auto child = loop_pid(fw);
+  REQUIRE(child.has_value());
+  REQUIRE(rig.drive_until_moving());
+  const double t_stop = monotonic_s();
+  REQUIRE(kill(*child, SIGSTOP) == 0);
+  const auto t_zero = rig.zero_wheels_after(t_stop);
+  REQUIRE(t_zero.has_value());
+  const double dt = *t_zero - t_stop;
+  MESSAGE("wheels at zero " << dt * 1e3 << " ms after SIGSTOP");
+  // The supervisor's limit is [control] watchdog_s (0.2 s) plus its 5 ms poll: 0.5 s is the requirement.
+  CHECK(dt < 0.5);
+  std::printf(
+      "FAULT_ROW|robot hung (SIGSTOP)|swarm-fw run --supervise: the parent sees no heartbeat for "
+      "watchdog_s 0.2 s, kills the loop, writes full off|%.3f s\n",
+      dt);
+  const auto code = fw.wait_exit(5s);
+  REQUIRE(code.has_value());
+  CHECK(*code == 1);  // a failure: systemd restarts it, and it comes up e-stopped
+  CHECK(fw.stderr_text().find("silent for") != std::string::npos);
+}
+
+TEST_CASE("robot killed by SIGKILL: the supervisor stops the wheels within 0.5 s") {
+  SimRig rig;
+  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
+  const auto child = loop_pid(fw);
+  REQUIRE(child.has_value());
+  REQUIRE(rig.drive_until_moving());
+  const double t_kill = monotonic_s();
+  REQUIRE(kill(*child, SIGKILL) == 0);
+  const auto t_zero = rig.zero_wheels_after(t_kill);
+  REQUIRE(t_zero.has_value());
+  const double dt = *t_zero - t_kill;
+  MESSAGE("wheels at zero " << dt * 1e3 << " ms after kill -9");
+  CHECK(dt < 0.5);  // the supervisor's waitpid poll is 5 ms
+  std::printf(
+      "FAULT_ROW|robot killed (-9)|swarm-fw run --supervise: the parent reaps the loop, writes full "
+      "off (systemd: ExecStopPost=swarm-fw motor stop)|%.3f s\n",
+      dt);
+  const auto code = fw.wait_exit(5s);
+  REQUIRE(code.has_value());
+  CHECK(*code == 128 + SIGKILL);
+}
+
+TEST_CASE("a supervised robot stops cleanly on SIGTERM") {
+  SimRig rig;
+  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
+  REQUIRE(loop_pid(fw).has_value());
+  REQUIRE(rig.drive_until_moving());
+  REQUIRE(kill(fw.pid(), SIGTERM) == 0);
+  const auto code = fw.wait_exit(5s);
+  REQUIRE(code.has_value());
+  CHECK(*code == 0);
+  CHECK(fw.stderr_text().find("motors off") != std::string::npos);
+}
+
+// The same fault under systemd (swarm-fw.service without --supervise, or a hung supervisor): this test
+// plays systemd's part with the unit's numbers. It is $NOTIFY_SOCKET with WatchdogSec=300ms; when no
+// WATCHDOG=1 came for 300 ms it kills the process (WatchdogSignal=SIGKILL) and runs ExecStopPost
+// (swarm-fw motor stop). Measured from SIGSTOP to the ALL_LED full-off write in the stop's trace.
+TEST_CASE("robot hung by SIGSTOP under systemd's watchdog: ExecStopPost stops the motors within 0.5 s") {
+  SimRig rig;
+  std::ofstream(rig.config) << "[robot]\nid = 1\n[bus]\nfrontend = \"" << rig.broker.frontend << "\"\nbackend = \""
+                            << rig.broker.backend << "\"\n[board]\ntype = \"adafruit\"\n";
+  const std::string notify_path = (rig.dir / "notify").string();
+  const int sock = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  REQUIRE(sock >= 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", notify_path.c_str());
+  REQUIRE(::bind(sock, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0);
+  const double watchdog_sec = 0.3;  // scripts/systemd/swarm-fw.service WatchdogSec=300ms
+  ::setenv("NOTIFY_SOCKET", notify_path.c_str(), 1);
+  ::setenv("WATCHDOG_USEC", "300000", 1);
+  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--dry-run", "--log-level", "info", "run"});
+  ::unsetenv("NOTIFY_SOCKET");
+  ::unsetenv("WATCHDOG_USEC");
+
+  // Receives one datagram, waiting at most `timeout_s`; the text, or empty.
+  auto receive = [&](double timeout_s) {
+    pollfd p{sock, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(timeout_s * 1e3)) <= 0) return std::string();
+    char buf[256];
+    const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
+    return std::string(buf, n > 0 ? static_cast<std::size_t>(n) : 0);
+  };
+  bool ready = false;
+  for (int i = 0; i < 500 && !ready; ++i) ready = receive(0.1).find("READY=1") != std::string::npos;
+  REQUIRE(ready);
+  int pings = 0;
+  double last_ping = monotonic_s();
+  const double t_ping_end = monotonic_s() + 1.0;
+  double worst_gap = 0.0;
+  while (monotonic_s() < t_ping_end)
+    if (receive(0.1).find("WATCHDOG=1") != std::string::npos) {
+      ++pings;
+      worst_gap = std::max(worst_gap, monotonic_s() - last_ping);
+      last_ping = monotonic_s();
+    }
+  MESSAGE(pings << " WATCHDOG=1 in 1 s, longest gap " << worst_gap * 1e3 << " ms");
+  CHECK(worst_gap < watchdog_sec / 2);  // sd_notify at least twice per WatchdogSec
+
+  const double t_stop = monotonic_s();
+  REQUIRE(kill(fw.pid(), SIGSTOP) == 0);
+  // systemd's watchdog: WatchdogSec after the last ping, with nothing heard since.
+  double last = t_stop;
+  while (monotonic_s() - last < watchdog_sec)
+    if (receive(0.01).find("WATCHDOG=1") != std::string::npos) last = monotonic_s();
+  REQUIRE(kill(fw.pid(), SIGKILL) == 0);
+  REQUIRE(fw.wait_exit(2s).has_value());
+  test::Process stop_post({SWARM_FW_PATH, "--config", rig.config, "--dry-run", "--i2c-trace", "motor", "stop"});
+  std::optional<double> t_off;
+  for (int i = 0; i < 20 && !t_off; ++i)
+    if (auto line = stop_post.read_line(100ms); line && *line == "W 1 0x60 0xfd 0x10") t_off = monotonic_s();
+  REQUIRE(t_off.has_value());
+  const double dt = *t_off - t_stop;
+  MESSAGE("ALL_LED full off written " << dt * 1e3 << " ms after SIGSTOP");
+  CHECK(dt < 0.5);
+  std::printf(
+      "FAULT_ROW|robot hung (SIGSTOP), systemd path|WatchdogSec=300ms, WatchdogSignal=SIGKILL, "
+      "ExecStopPost=swarm-fw motor stop|%.3f s\n",
+      dt);
+  CHECK(stop_post.wait_exit(2s) == 0);
+  ::close(sock);
+}
+
+TEST_CASE("stale pose (the camera stops): the wheels stop within the stale limit") {
+  SimRig rig;
+  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run"});
+  REQUIRE(rig.drive_until_moving());
+  const double t_last = rig.last_pose_s;  // the capture stamp of the last pose; none after it
+  const auto t_zero = rig.zero_wheels_after(t_last, false);
+  REQUIRE(t_zero.has_value());
+  const double dt = *t_zero - t_last;
+  MESSAGE("wheels at zero " << dt * 1e3 << " ms after the last pose's capture");
+  CHECK(dt < control::RobotParams{}.pose_timeout_s + 0.1);  // the limit plus a few 20 ms control periods
+  std::printf(
+      "FAULT_ROW|stale pose (no pose after a capture)|the robot's stale stop: own pose older than "
+      "pose_timeout_s 0.4 s|%.3f s\n",
+      dt);
+}
+
+// issue 13 item 11: a restarted robot drove off on the broker's latched release 0.14 s after it started.
+TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, and drives on a new resume") {
+  SimRig rig;
+  {
+    test::Process first({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run"});
+    REQUIRE(rig.drive_until_moving());
+    kill(first.pid(), SIGKILL);
+    REQUIRE(first.wait_exit(5s).has_value());
+  }
+  test::Process again({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run"});
+  // Poses, formation and goal as before; the broker replays the latched release; no operator resumes.
+  bus::FormationCmd formation;
+  formation.seq = 1;
+  formation.leader_id = 1;
+  formation.preset = "column";
+  formation.spacing_m = 0.3;
+  int messages = 0;
+  int moving = 0;
+  const double t_end = monotonic_s() + 3.0;
+  while (monotonic_s() < t_end) {
+    rig.publish_pose();
+    rig.pub->publish(formation);
+    rig.pub->publish(bus::GoalCmd{1, 1.0, 0.5, 0.1});
+    const double until = monotonic_s() + 0.033;
+    while (monotonic_s() < until)
+      if (auto m = rig.wheels.receive(5ms))
+        if (const auto* w = std::get_if<bus::Wheels>(&m->message)) {
+          ++messages;
+          if (w->left_mps != 0.0 || w->right_mps != 0.0) ++moving;
+        }
+  }
+  INFO("robot log:\n" << again.stderr_text());
+  CHECK(messages > 50);  // it runs (50 Hz)...
+  CHECK(moving == 0);    // ...with its wheels at zero
+  CHECK(again.stderr_text().find("waiting for a new resume") != std::string::npos);
+  CHECK(rig.drive_until_moving());  // an operator's resume sent now releases it
 }

@@ -2,6 +2,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
@@ -40,13 +41,20 @@ bus::FormationCmd column(int leader, std::uint64_t seq) {
   return f;
 }
 
+// What a started robot hears from a broker that just started (its latched e-stop word), then an
+// operator's resume: the release it waits for.
+void resume(RobotApp& app, double t) {
+  app.on_message(bus::EstopCmd{0, true}, t);
+  app.on_message(bus::EstopCmd{1, false}, t);
+}
+
 // Robot 1 alone as leader, a goal 1 m ahead, the e-stop released: it drives.
 RobotApp driving_leader(double t0) {
   RobotApp app(RobotAppConfig{});
   app.on_message(poses_at(t0, {pose(1, 0, 0, 0)}), t0);
   app.on_message(column(1, 1), t0);
   app.on_message(bus::GoalCmd{1, 1.0, 0.0, 0.1}, t0);
-  app.on_message(bus::EstopCmd{1, false}, t0);
+  resume(app, t0);
   return app;
 }
 
@@ -60,7 +68,7 @@ TEST_CASE("at power-on the e-stop is engaged: nothing moves until an explicit re
   const auto s = app.step(0.01);
   CHECK(s.state.mode == bus::Mode::estop);
   CHECK(s.output.wheels.left_mps == 0.0);
-  app.on_message(bus::EstopCmd{1, false}, 0.02);
+  resume(app, 0.02);
   CHECK(app.step(0.03).output.wheels.left_mps > 0.0);
 }
 
@@ -101,7 +109,7 @@ TEST_CASE("capture stamps from a camera PC whose clock is 1234.5 s ahead: the es
   const double offset = 1234.5;
   app.on_message(column(1, 1), 0.0);
   app.on_message(bus::GoalCmd{1, 1.0, 0.0, 0.1}, 0.0);
-  app.on_message(bus::EstopCmd{1, false}, 0.0);
+  resume(app, 0.0);
   for (int k = 0; k < 30; ++k) {
     const double now = 0.033 * k;
     app.on_message(poses_at(now + offset - 0.005, {pose(1, 0, 0, 0)}), now);  // 5 ms in flight
@@ -112,7 +120,7 @@ TEST_CASE("capture stamps from a camera PC whose clock is 1234.5 s ahead: the es
   // The same stream read as if the clocks were shared is a pose from the future: not trusted, stopped.
   RobotApp shared(RobotAppConfig{});
   shared.on_message(column(1, 1), 0.0);
-  shared.on_message(bus::EstopCmd{1, false}, 0.0);
+  resume(shared, 0.0);
   shared.on_message(poses_at(offset, {pose(1, 0, 0, 0)}), 0.0);
   CHECK(shared.step(0.01).state.mode == bus::Mode::stale);
 }
@@ -122,7 +130,7 @@ TEST_CASE("a formation change switches the role without a restart, and the state
   cfg.id = 2;
   RobotApp app(cfg);
   app.on_message(poses_at(0.0, {pose(1, 0, 0, 0), pose(2, -0.4, 0, 0)}), 0.0);
-  app.on_message(bus::EstopCmd{1, false}, 0.0);
+  resume(app, 0.0);
   app.on_message(column(1, 7), 0.0);
   CHECK(app.controller().is_follower());
   auto s = app.step(0.01);
@@ -191,4 +199,150 @@ TEST_CASE("the state carries the safety filter's deadlock counter, and it surviv
   const auto back = bus::decode<bus::RobotState>(bus::Bytes(buf.data(), buf.size()));
   REQUIRE(back.ok());
   CHECK(back.value().deadlock_recoveries == 3);
+}
+
+// issue 13 item 4: one pose stamped 1 h in the future made the offset estimate (the window's minimum)
+// 1 h off, so every pose looked 1 h old and the robot stopped for the whole 10 s window.
+TEST_CASE(
+    "clock outlier: poses stamped 1 h in the future and 1 h in the past stop the robot for less than one stale limit") {
+  RobotAppConfig cfg;
+  cfg.clock = ClockSync::Mode::estimate;
+  const double camera_ahead = 1234.5;
+  RobotApp app(cfg);
+  app.on_message(column(1, 1), 0.0);
+  app.on_message(bus::GoalCmd{1, 1.0, 0.0, 0.1}, 0.0);
+  resume(app, 0.0);
+  app.on_message(poses_at(camera_ahead - 0.005, {pose(1, 0, 0, 0)}), 0.0);
+  const double limit = cfg.robot.pose_timeout_s;
+  double stale_since = -1.0;
+  double longest_stale = 0.0;
+  int frame = 0;
+  for (int k = 1; k <= 250; ++k) {  // 5 s at 50 Hz, a camera frame every 33 ms, 5 ms in flight
+    const double now = 0.02 * k;
+    while (0.033 * (frame + 1) <= now) {
+      ++frame;
+      const double t_frame = 0.033 * frame;
+      double stamp = t_frame + camera_ahead - 0.005;
+      if (frame == 30) stamp += 3600.0;  // 1 h in the future
+      if (frame == 90) stamp -= 3600.0;  // 1 h in the past
+      app.on_message(poses_at(stamp, {pose(1, 0, 0, 0)}), t_frame);
+    }
+    const auto s = app.step(now);
+    const bool stopped = s.output.wheels.left_mps == 0.0 && s.output.wheels.right_mps == 0.0;
+    if (stopped && stale_since < 0) stale_since = now;
+    if (!stopped && stale_since >= 0) stale_since = -1.0;
+    if (stale_since >= 0) longest_stale = std::max(longest_stale, now - stale_since + 0.02);
+  }
+  MESSAGE("longest stop " << longest_stale << " s");
+  CHECK(longest_stale < limit);
+  std::printf(
+      "FAULT_ROW|clock outlier (one pose stamped 1 h ahead, one 1 h behind; clock = estimate)|nothing "
+      "should: the offset median refuses both poses (longest stop)|%.3f s\n",
+      longest_stale);
+}
+
+TEST_CASE("clock offset: a real clock step (the camera PC restarted) is followed once the median agrees") {
+  ClockSync c(ClockSync::Mode::estimate);
+  for (int k = 0; k < 30; ++k) CHECK(c.observe(100.0 + 0.033 * k, 0.033 * k + 0.005));
+  REQUIRE(c.offset_s().has_value());
+  CHECK(*c.offset_s() == doctest::Approx(-100.0 + 0.005));
+  int refused = 0;
+  for (int k = 30; k < 60; ++k) refused += c.observe(5.0 + 0.033 * k, 0.033 * k + 0.005) ? 0 : 1;
+  CHECK(refused <= static_cast<int>(ClockSync::kMedianSamples / 2) + 1);
+  CHECK(*c.offset_s() == doctest::Approx(-5.0 + 0.005));
+}
+
+// issue 13 item 11: a restarted robot drove off on the broker's latched release 0.14 s after it started.
+TEST_CASE("restarted robot: the latched release it hears first does not release it, a new resume does") {
+  RobotApp app(RobotAppConfig{});
+  app.on_message(poses_at(0.0, {pose(1, 0, 0, 0)}), 0.0);
+  app.on_message(column(1, 1), 0.0);
+  app.on_message(bus::GoalCmd{1, 1.0, 0.0, 0.1}, 0.0);
+  app.on_message(bus::EstopCmd{5000, false}, 0.0);  // the broker's replay: released before we started
+  app.on_message(bus::EstopCmd{5000, false}, 0.1);  // replayed again (another subscription)
+  app.on_message(bus::EstopCmd{5001, false}, 0.2);  // a broker restarted within its resume window
+  app.on_message(poses_at(0.2, {pose(1, 0, 0, 0)}), 0.2);
+  auto s = app.step(0.21);
+  CHECK(s.state.mode == bus::Mode::estop);
+  CHECK(s.output.wheels.left_mps == 0.0);
+  CHECK(s.state.echoed.estop == 0);                 // nothing applied
+  app.on_message(bus::EstopCmd{9000, false}, 0.3);  // an operator's resume, sent after the start
+  s = app.step(0.31);
+  CHECK(s.state.mode == bus::Mode::going_to_goal);
+  CHECK(s.state.echoed.estop == 9000);
+}
+
+TEST_CASE("broker blip: a driving robot keeps driving, an e-stopped one stays stopped") {
+  RobotApp driving = driving_leader(0.0);                      // heard {0, engaged}, {1, released}
+  driving.on_message(bus::EstopCmd{2, false}, 0.1);            // the restarted broker's copy
+  driving.on_message(poses_at(0.1, {pose(1, 0, 0, 0)}), 0.1);  // poses flow again
+  CHECK(driving.step(0.11).state.mode == bus::Mode::going_to_goal);
+  RobotApp stopped = driving_leader(0.0);
+  stopped.on_message(bus::EstopCmd{7, true}, 0.05);
+  stopped.on_message(bus::EstopCmd{8, true}, 0.1);  // the restarted broker's copy of the engage
+  stopped.on_message(poses_at(0.1, {pose(1, 0, 0, 0)}), 0.1);
+  CHECK(stopped.step(0.11).state.mode == bus::Mode::estop);
+}
+
+// issue 13 item 10: a robot remembered every id ever seen in a pose, so one stray id (a misread
+// marker) took a slot in every preset until a restart: robot 4 would follow the phantom 3 and stop.
+TEST_CASE("stray robot id: forgotten after forget_robot_s without poses, presets use the robots still seen") {
+  RobotAppConfig cfg;
+  cfg.id = 4;
+  RobotApp app(cfg);
+  app.on_message(poses_at(0.0, {pose(1, 0, 0, 0), pose(3, 5, 5, 0), pose(4, -0.3, 0, 0)}), 0.0);
+  CHECK(app.known_robots() == std::vector<int>{1, 3, 4});
+  app.on_message(bus::RobotState{}, 0.0);  // a state from robot 0, which no pose names
+  const double forget = cfg.forget_robot_s;
+  for (double t = 0.1; t < forget + 1.0; t += 0.1)
+    app.on_message(poses_at(t, {pose(1, 0, 0, 0), pose(4, -0.3, 0, 0)}), t);
+  CHECK(app.known_robots() == std::vector<int>{1, 4});
+  app.on_message(column(1, 5), forget + 1.0);
+  const auto s = app.step(forget + 1.0);
+  CHECK(s.state.echoed.formation == 5);
+  CHECK(s.state.last_error.empty());
+  CHECK(app.controller().is_follower());
+  // The column over {1, 4}: robot 4 follows robot 1 (over {1, 3, 4} it would follow the phantom 3).
+  const auto f = to_formation(column(1, 5), app.known_robots(), cfg.robot.offset_d_m);
+  REQUIRE(f.formation.has_value());
+  REQUIRE(f.formation->followers.size() == 1);
+  CHECK(f.formation->followers[0].leaders() == std::vector<int>{1});
+}
+
+// issue 13 item 13: a [formation] table with unknown keys was accepted (nothing reads it), and
+// pose_timeout_s = 1e300 switched the stale stop off.
+TEST_CASE("robot config: a [formation] table, an uncapped timeout and NaN are refused naming file and key") {
+  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-fw-cfg13-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto path = (dir / "robot.toml").string();
+  std::ofstream(path) << "[robot]\nid = 3\n[formation]\npreset = \"wedge\"\nspacingg = 0.3\n";
+  CHECK_THROWS_WITH_AS(load_run_config(path), doctest::Contains("robot.toml:3:1: formation: unknown key"), ConfigError);
+  for (const char* key : {"pose_timeout_s", "leader_timeout_s", "watchdog_s", "max_prediction_s"}) {
+    std::ofstream(path) << "[robot]\nid = 3\n[control]\n" << key << " = 1e300\n";
+    const std::string expected = std::string("control.") + key + ": must be at most 2";
+    CHECK_THROWS_WITH_AS(load_run_config(path), doctest::Contains(expected.c_str()), ConfigError);
+    std::ofstream(path) << "[robot]\nid = 3\n[control]\n" << key << " = nan\n";
+    CHECK_THROWS_AS(load_run_config(path), ConfigError);
+  }
+  std::ofstream(path) << "[robot]\nid = 3\n[control]\npose_timeout_s = 2.0\nforget_robot_s = 30\n";
+  const RunConfig ok = load_run_config(path);
+  CHECK(ok.app.robot.pose_timeout_s == 2.0);
+  CHECK(ok.app.forget_robot_s == 30.0);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("last_error is cleared when the fault clears: a refused formation, then one that applies") {
+  RobotApp app = driving_leader(0.0);
+  bus::FormationCmd bad = column(1, 9);
+  bad.preset = "hexagon";
+  app.on_message(bad, 0.01);
+  CHECK(app.step(0.02).state.last_error.find("hexagon") != std::string::npos);
+  app.set_error("i2c", "i2c bus 1: EREMOTEIO");
+  CHECK(app.step(0.03).state.last_error.find("EREMOTEIO") != std::string::npos);
+  app.on_message(column(1, 10), 0.04);
+  auto s = app.step(0.05);
+  CHECK(s.state.echoed.formation == 10);
+  CHECK(s.state.last_error == "i2c bus 1: EREMOTEIO");
+  app.clear_error("i2c");
+  CHECK(app.step(0.06).state.last_error.empty());
 }

@@ -18,20 +18,30 @@ namespace jetswarm::fw {
 /// Maps the camera PC's capture timestamps into this robot's monotonic clock.
 /// `shared`: the same clock (one host: swarm-sim world, tests). `estimate`: offset = the smallest
 /// (arrival - capture) over a sliding window, which absorbs the smallest network latency (a few ms).
+/// Outliers are refused: a sample whose offset is more than kOutlierBound_s from the median of the last
+/// kMedianSamples offsets never enters the window (one pose stamped 1 h ahead must not make every pose
+/// look 1 h old for the whole window), and samples the median has left behind are dropped, so a real
+/// clock step (the camera PC restarted) is followed once half the recent samples agree on it.
 class ClockSync {
  public:
   enum class Mode { shared, estimate };
+  static constexpr std::size_t kMedianSamples = 15;  // half a second of poses at 30 Hz
+  static constexpr double kOutlierBound_s = 0.25;    // also: how far in the future a shared stamp may be
   explicit ClockSync(Mode mode = Mode::shared, double window_s = 10.0) : mode_(mode), window_s_(window_s) {}
-  /// Records one capture stamp that arrived at local time now_s.
-  void observe(double capture_remote_s, double now_s);
+  /// Records one capture stamp that arrived at local time now_s. False for an outlier: the caller
+  /// ignores that message's poses.
+  bool observe(double capture_remote_s, double now_s);
   double to_local(double remote_s) const;
   std::optional<double> offset_s() const;
   Mode mode() const { return mode_; }
+  std::uint64_t outliers() const { return outliers_; }
 
  private:
   Mode mode_;
   double window_s_;
-  std::deque<std::pair<double, double>> samples_;  // (arrival, arrival - capture)
+  std::deque<std::pair<double, double>> samples_;  // (arrival, arrival - capture), offsets increasing
+  std::deque<double> recent_;                      // the newest offsets, outliers included
+  std::uint64_t outliers_ = 0;
 };
 
 struct RobotAppConfig {
@@ -42,6 +52,7 @@ struct RobotAppConfig {
   ClockSync::Mode clock = ClockSync::Mode::shared;
   double state_min_rate_hz = 10.0;  // publish at least this often, and whenever something changes
   double pose_gate_sigma_m = 0.01;  // own-pose jumps beyond v_max dt + 3 sigma are rejected (twice)
+  double forget_robot_s = 5.0;      // a robot no pose named for this long leaves presets and neighbours
   std::string firmware_version;
 };
 
@@ -63,11 +74,17 @@ class RobotApp {
 
   /// Loop health, reported in the state message.
   void record_cycle(double period_s, bool overrun);
-  /// A fault the loop wants operators to see (I2C error, ...).
-  void set_error(std::string error) { last_error_ = std::move(error); }
+  /// A fault operators should see in the state's last_error, by source ("i2c", "formation", "params"),
+  /// until that source clears it (the I2C writes work again, a formation or params command applies).
+  void set_error(const std::string& source, std::string message);
+  void clear_error(const std::string& source);
+  /// The faults not yet cleared, joined with "; " (empty: none).
+  std::string last_error() const;
   void set_battery(std::optional<double> volts) { battery_v_ = volts; }
 
   bool estop() const { return estop_; }
+  /// The robots poses named in the last forget_robot_s, sorted: a formation preset's members.
+  std::vector<int> known_robots() const;
   int id() const { return config_.id; }
   const control::RobotController& controller() const { return controller_; }
   std::uint64_t rejected_pose_jumps() const { return rejected_jumps_; }
@@ -77,6 +94,8 @@ class RobotApp {
   }
 
  private:
+  void on_estop(const bus::EstopCmd& cmd);
+  void forget_unseen(double now_s);
   void apply_formation(const bus::FormationCmd& cmd);
   void apply_params(const bus::ParamsCmd& cmd, double now_s);
 
@@ -89,14 +108,21 @@ class RobotApp {
   std::optional<control::PoseStamped> self_;
   int jump_rejections_in_row_ = 0;
   std::uint64_t rejected_jumps_ = 0;
-  bool estop_ = true;  // until an operator resumes: robots never drive off at power-on
+  // Engaged at start, and a (re)started robot waits for a resume sent after it started: the first
+  // cmd/estop it hears (the broker's latched replay, from before it started) never releases it, nor does a
+  // release repeating the last word heard (the same seq, or seq + 1: a restarted broker's copy of it).
+  // Any other release (a new operator resume) does; an engage always applies. A robot that did not
+  // restart keeps its state across a broker blip (the replays repeat what it already has).
+  bool estop_ = true;
+  std::optional<bus::EstopCmd> last_estop_heard_;
+  bool waiting_logged_ = false;
   bus::CommandSeqs echoed_;
   bool have_formation_ = false;
   bool have_task_ = false;
   bool have_params_ = false;
-  std::string last_error_;
+  std::map<std::string, std::string> errors_;  // source -> message
   std::optional<double> battery_v_;
-  std::vector<int> seen_ids_;
+  std::map<int, double> last_seen_s_;  // robot id -> local time a pose message last named it
   std::optional<double> last_publish_s_;
   std::optional<bus::RobotState> last_state_;
   double period_sum_s_ = 0.0;

@@ -1,6 +1,7 @@
 // `swarm-fw run`: the robot's control loop over the bus (docs/HARDWARE.md, docs/ARCHITECTURE.md).
 #pragma once
 
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -10,6 +11,9 @@
 #include "jetswarm/fw/robot_config.hpp"
 
 namespace jetswarm::fw {
+
+/// The largest [control] pose_timeout_s, leader_timeout_s, max_prediction_s and watchdog_s accepted.
+constexpr double kMaxStopTimeout_s = 2.0;
 
 /// Everything `swarm-fw run` reads from the robot's config file.
 struct RunConfig {
@@ -29,7 +33,16 @@ RunConfig load_run_config(const std::string& path);
 
 /// The loop: subscribe, step at control_rate_hz and at every new pose, drive the wheels, publish the state,
 /// until SIGINT/SIGTERM (or `max_duration_s`). Every way out stops the motors. Returns an exit status.
-int run_robot(const RunConfig& config, const GlobalOptions& global, std::optional<double> max_duration_s = {});
+/// `on_tick` runs once per control step (the supervisor's heartbeat).
+int run_robot(const RunConfig& config, const GlobalOptions& global, std::optional<double> max_duration_s = {},
+              const std::function<void()>& on_tick = {});
+
+/// `swarm-fw run --supervise`: forks; the child runs run_robot, this process holds a stop path of its own
+/// (the board, ALL_LED full off; or zero wheels on the bus for the sim board) and writes it the moment the
+/// child's loop has been silent for watchdog_s (SIGSTOP, a stuck thread: the child is killed first) or the
+/// child dies. It alone talks to systemd (READY=1, WATCHDOG=1 while the loop ticks). Returns the child's
+/// exit status, or kExitFailed after a stall.
+int supervise_robot(const RunConfig& config, const GlobalOptions& global, std::optional<double> max_duration_s = {});
 
 void add_run_command(CLI::App& app, CliContext& context);
 
