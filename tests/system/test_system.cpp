@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <csignal>
+#include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -138,6 +139,15 @@ class System {
       if (at > t && w.left_mps == 0.0 && w.right_mps == 0.0) return at;
     return std::nullopt;
   }
+  // The stamp (the robot's clock, this host's monotonic clock) of its first zero-wheels message stamped
+  // after t: for waits the test spends blocked (swarmctl), when receive times say nothing.
+  std::optional<double> first_zero_wheels_stamp_after(int id, double t) const {
+    const auto it = wheels_.find(id);
+    if (it == wheels_.end()) return std::nullopt;
+    for (const auto& [w, at] : it->second)
+      if (w.stamp_s > t && w.left_mps == 0.0 && w.right_mps == 0.0) return w.stamp_s;
+    return std::nullopt;
+  }
   const std::vector<sim::BusRecord>& records() const { return records_; }
 
  private:
@@ -208,6 +218,24 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
   REQUIRE(sys.ctl({"resume"}));
   sys.pump(2.0);
   for (int id : {1, 2, 3}) CHECK(moving(sys.state(id)));
+
+  // swarmctl estop as an operator types it: from the process start to every wheel at zero (wheel stamps).
+  const double t_ctl = now_s();
+  REQUIRE(sys.ctl({"estop"}));
+  sys.pump(0.5);
+  double worst = 0.0;
+  for (int id : {1, 2, 3}) {
+    CAPTURE(id);
+    const auto zero = sys.first_zero_wheels_stamp_after(id, t_ctl);
+    REQUIRE(zero.has_value());
+    worst = std::max(worst, *zero - t_ctl);
+  }
+  MESSAGE("swarmctl estop: every wheel at zero " << worst * 1e3 << " ms after swarmctl started");
+  CHECK(worst < 1.0);  // generous: a process start on a loaded machine; the figure goes to docs/SAFETY.md
+  std::printf(
+      "FAULT_ROW|e-stop from swarmctl (process start to the last wheel at zero, 3 robots)|the robots' "
+      "e-stop (cmd/estop, latched)|%.3f s\n",
+      worst);
 }
 
 TEST_CASE("kill a follower: the others go on, its dependant re-attaches, watch shows it lost, it rejoins") {
@@ -223,7 +251,12 @@ TEST_CASE("kill a follower: the others go on, its dependant re-attaches, watch s
   std::string watch;
   sys.ctl({"watch", "--duration", "2"}, &watch);
   CHECK(watch.find("LOST") != std::string::npos);
-  sys.start_robot(2);  // back: it gets formation, goal and resume from the broker's latched state
+  sys.start_robot(2);  // back: it gets formation and goal from the broker's latched state
+  // ... but not the latched resume: a restarted robot waits, e-stopped, for an operator's new one.
+  for (int i = 0; i < 20 && !(sys.state(2) && sys.state(2)->mode == bus::Mode::estop); ++i) sys.pump(0.5);
+  REQUIRE(sys.state(2).has_value());
+  CHECK(sys.state(2)->mode == bus::Mode::estop);
+  REQUIRE(sys.ctl({"resume"}));
   auto both_in_formation = [&] {
     return sys.state(2) && sys.state(2)->mode == bus::Mode::formation && sys.state(3) &&
            sys.state(3)->mode == bus::Mode::formation;
@@ -244,6 +277,7 @@ TEST_CASE("kill the broker: wheels stop within the stale limit, and restarted, r
   sys.kill_robot(3);  // robot 3 will start only after the broker's restart
   const double killed_at = wall_time_of_day();
   sys.kill_broker();
+  double worst_stale = 0.0;
   std::this_thread::sleep_for(1500ms);
   for (int id : {1, 2}) {
     CAPTURE(id);
@@ -251,16 +285,27 @@ TEST_CASE("kill the broker: wheels stop within the stale limit, and restarted, r
     const auto stale_at = log_time_of(sys.robot(id).stderr_text(), "-> stale");
     REQUIRE(stale_at.has_value());
     CHECK(*stale_at - killed_at < 0.4 + 0.3);
+    worst_stale = std::max(worst_stale, *stale_at - killed_at);
   }
+  std::printf(
+      "FAULT_ROW|broker killed (-9) while driving|each robot's stale stop (no pose for pose_timeout_s "
+      "0.4 s)|%.3f s\n",
+      worst_stale);
   sys.restart_broker();
   sys.start_robot(3);
   sys.pump(5.0);
-  for (int id : {1, 2, 3}) {
+  // Robots 1 and 2 kept their state across the blip and drive on; robot 3 started since: it waits.
+  for (int id : {1, 2}) {
     CAPTURE(id);
     REQUIRE(sys.state(id).has_value());
     CHECK(sys.state(id)->mode != bus::Mode::stale);
     CHECK(moving(sys.state(id)));
   }
+  REQUIRE(sys.state(3).has_value());
+  CHECK(sys.state(3)->mode == bus::Mode::estop);
+  REQUIRE(sys.ctl({"resume"}));
+  sys.pump(3.0);
+  CHECK(moving(sys.state(3)));
   CHECK(sys.state(3)->echoed.formation != 0);  // robot 3 got the formation from the persisted state
   CHECK(sys.state(3)->echoed.goal != 0);
 }
