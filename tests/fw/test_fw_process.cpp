@@ -246,6 +246,32 @@ TEST_CASE("robot killed by SIGKILL: the supervisor stops the wheels within 0.5 s
   CHECK(*code == 128 + SIGKILL);
 }
 
+TEST_CASE("robot supervisor killed by SIGKILL: the loop gets SIGTERM and stops the wheels itself") {
+  SimRig rig;
+  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
+  const auto child = loop_pid(fw);
+  REQUIRE(child.has_value());
+  REQUIRE(rig.drive_until_moving());
+  const double t_kill = monotonic_s();
+  REQUIRE(kill(fw.pid(), SIGKILL) == 0);
+  const auto t_zero = rig.zero_wheels_after(t_kill);
+  REQUIRE(t_zero.has_value());
+  const double dt = *t_zero - t_kill;
+  MESSAGE("wheels at zero " << dt * 1e3 << " ms after kill -9 of the supervisor");
+  CHECK(dt < 0.5);  // PR_SET_PDEATHSIG delivers SIGTERM at once; the loop polls its stop flag each step
+  std::printf(
+      "FAULT_ROW|robot supervisor killed (-9)|the loop itself (SIGTERM from PR_SET_PDEATHSIG; systemd: "
+      "ExecStopPost=swarm-fw motor stop)|%.3f s\n",
+      dt);
+  // The loop exits by itself (no orphan left driving).
+  bool gone = false;
+  for (int i = 0; i < 300 && !gone; ++i) {
+    gone = kill(*child, 0) != 0;
+    std::this_thread::sleep_for(10ms);
+  }
+  CHECK(gone);
+}
+
 TEST_CASE("a supervised robot stops cleanly on SIGTERM") {
   SimRig rig;
   test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
