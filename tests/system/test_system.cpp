@@ -43,6 +43,24 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
   REQUIRE(sys.ctl({"resume"}));
   sys.pump(2.0);
   for (int id : {1, 2, 3}) CHECK(moving(sys.state(id)));
+
+  // swarmctl estop as an operator types it: from the process start to every wheel at zero (wheel stamps).
+  const double t_ctl = now_s();
+  REQUIRE(sys.ctl({"estop"}));
+  sys.pump(0.5);
+  double worst = 0.0;
+  for (int id : {1, 2, 3}) {
+    CAPTURE(id);
+    const auto zero = sys.first_zero_wheels_after(id, t_ctl);
+    REQUIRE(zero.has_value());
+    worst = std::max(worst, *zero - t_ctl);
+  }
+  MESSAGE("swarmctl estop: every wheel at zero " << worst * 1e3 << " ms after swarmctl started");
+  CHECK(worst < 1.0);  // generous: a process start on a loaded machine; the figure goes to docs/SAFETY.md
+  std::printf(
+      "FAULT_ROW|e-stop from swarmctl (process start to the last wheel at zero, 3 robots)|the robots' "
+      "e-stop (cmd/estop, latched)|%.3f s\n",
+      worst);
 }
 
 TEST_CASE("kill a follower: the others go on, its dependant re-attaches, watch shows it lost, it rejoins") {
@@ -58,7 +76,12 @@ TEST_CASE("kill a follower: the others go on, its dependant re-attaches, watch s
   std::string watch;
   sys.ctl({"watch", "--duration", "2"}, &watch);
   CHECK(watch.find("LOST") != std::string::npos);
-  sys.start_robot(2);  // back: it gets formation, goal and resume from the broker's latched state
+  sys.start_robot(2);  // back: it gets formation and goal from the broker's latched state
+  // ... but not the latched resume: a restarted robot waits, e-stopped, for an operator's new one.
+  for (int i = 0; i < 20 && !(sys.state(2) && sys.state(2)->mode == bus::Mode::estop); ++i) sys.pump(0.5);
+  REQUIRE(sys.state(2).has_value());
+  CHECK(sys.state(2)->mode == bus::Mode::estop);
+  REQUIRE(sys.ctl({"resume"}));
   auto both_in_formation = [&] {
     return sys.state(2) && sys.state(2)->mode == bus::Mode::formation && sys.state(3) &&
            sys.state(3)->mode == bus::Mode::formation;
@@ -94,12 +117,18 @@ TEST_CASE("kill the broker: wheels stop within the stale limit, and restarted, r
   sys.restart_broker();
   sys.start_robot(3);
   sys.pump(5.0);
-  for (int id : {1, 2, 3}) {
+  // Robots 1 and 2 kept their state across the blip and drive on; robot 3 started since: it waits.
+  for (int id : {1, 2}) {
     CAPTURE(id);
     REQUIRE(sys.state(id).has_value());
     CHECK(sys.state(id)->mode != bus::Mode::stale);
     CHECK(moving(sys.state(id)));
   }
+  REQUIRE(sys.state(3).has_value());
+  CHECK(sys.state(3)->mode == bus::Mode::estop);
+  REQUIRE(sys.ctl({"resume"}));
+  sys.pump(3.0);
+  CHECK(moving(sys.state(3)));
   CHECK(sys.state(3)->echoed.formation != 0);  // robot 3 got the formation from the persisted state
   CHECK(sys.state(3)->echoed.goal != 0);
 }
