@@ -310,7 +310,13 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     // subscriptions then only matter to the backend's filtering.
     const std::uint8_t all = 1;
     impl->frontend.send(zmq::buffer(&all, 1));
-    impl->persist(Clock::now(), true);
+    // Written once now, so a state file that cannot be written is the operator's error at start,
+    // not a log line at the first command.
+    if (config.state_file) {
+      if (const auto r = save_latched(*config.state_file, impl->latched); !r)
+        return R::failure("cannot write the state file: " + r.error());
+      impl->dirty = false;
+    }
   } catch (const zmq::error_t& e) {
     return R::failure(std::string("ZeroMQ: ") + e.what());
   }

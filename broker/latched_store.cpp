@@ -5,6 +5,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 
@@ -17,12 +18,21 @@ namespace w = jetswarm::wire;
 using bus::Result;
 
 Result<LatchedMap> load_latched(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    return Result<LatchedMap>::failure(path +
+                                       ": is a directory; --state names the file to keep the latched messages in");
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     if (errno == ENOENT) return LatchedMap{};
     return Result<LatchedMap>::failure(path + ": cannot read the state file: " + std::strerror(errno));
   }
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string bytes;
+  try {
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  } catch (const std::exception& e) {  // libstdc++'s filebuf throws on a read error (EISDIR, EIO)
+    return Result<LatchedMap>::failure(path + ": cannot read the state file: " + e.what());
+  }
   const std::vector<std::uint64_t> aligned((bytes.size() + 7) / 8 + 1);
   std::memcpy(const_cast<std::uint64_t*>(aligned.data()), bytes.data(), bytes.size());
   const auto* data = reinterpret_cast<const std::uint8_t*>(aligned.data());

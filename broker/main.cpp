@@ -12,6 +12,10 @@ namespace {
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int) { g_stop.store(true); }
 
+bool valid_log_level(const std::string& level) {
+  return spdlog::level::from_str(level) != spdlog::level::off || level == "off";
+}
+
 int fail(const std::string& message) {
   std::cerr << "swarm-broker: " << message << "\n";
   return 1;
@@ -63,8 +67,6 @@ int main(int argc, char** argv) {
   keygen->add_option("--out", keygen_out, "path prefix of the two files")->required();
   CLI11_PARSE(app, argc, argv);
 
-  if (!jetswarm::setup_logging("swarm-broker", log_level)) return fail("unknown --log-level '" + log_level + "'");
-
   if (*keygen) {
     const auto keys = jetswarm::bus::generate_keypair();
     if (!keys) return fail(keys.error());
@@ -91,12 +93,13 @@ int main(int argc, char** argv) {
         config.publisher_hwm = static_cast<int>(node.integer("publisher_hwm", config.publisher_hwm));
       if (!given("--log-level")) log_level = node.string("log_level", log_level);
       if (config.subscriber_hwm <= 0 || config.publisher_hwm <= 0) node.fail("subscriber_hwm", "HWMs must be > 0");
-      if (!jetswarm::setup_logging("swarm-broker", log_level))
-        node.fail("log_level", "unknown level '" + log_level + "'");
+      if (!valid_log_level(log_level)) node.fail("log_level", "unknown level '" + log_level + "'");
     } catch (const jetswarm::ConfigError& e) {
       return fail(e.what());
     }
   }
+  // Once, after the config file: spdlog refuses (throws) a second logger of the same name.
+  if (!jetswarm::setup_logging("swarm-broker", log_level)) return fail("unknown log level '" + log_level + "'");
 
   if (!state_file.empty()) config.state_file = state_file;
   config.estop_resume_window = std::chrono::seconds(estop_window_s);

@@ -509,3 +509,41 @@ TEST_CASE("a stalled subscriber does not grow the broker's memory beyond its hig
   CHECK(after_kib - before_kib < 40 * 1024);
 #endif
 }
+
+TEST_CASE("swarm-broker --config with a valid file starts and stops cleanly (it aborted: logging set up twice)") {
+  TempDir dir;
+  const auto config = (dir.path / "broker.toml").string();
+  std::ofstream(config) << "frontend = \"tcp://127.0.0.1:*\"\nbackend = \"tcp://127.0.0.1:*\"\nlog_level = \"debug\"\n"
+                        << "state = \"" << (dir.path / "b.state").string() << "\"\nsubscriber_hwm = 5000\n";
+  BrokerProcess b({"--config", config});
+  REQUIRE_MESSAGE(!b.frontend.empty(), b.proc.stderr_text());
+  CHECK(b.proc.running());
+  kill(b.proc.pid(), SIGTERM);
+  const auto code = b.proc.wait_exit(10s);
+  REQUIRE(code);
+  CHECK(*code == 0);
+  CHECK(fs::exists(dir.path / "b.state"));
+}
+
+TEST_CASE("swarm-broker refuses a bad log_level in --config with exit 1 and the key named") {
+  TempDir dir;
+  const auto config = (dir.path / "broker.toml").string();
+  std::ofstream(config) << "log_level = \"loud\"\n";
+  BrokerProcess b({"--config", config});
+  const auto code = b.proc.wait_exit(10s);
+  REQUIRE(code);
+  CHECK(*code == 1);
+  CHECK(b.proc.stderr_text().find("log_level") != std::string::npos);
+}
+
+TEST_CASE("swarm-broker --state naming a directory exits 1 with a message (it aborted)") {
+  TempDir dir;
+  for (const auto& state : {dir.path.string(), (dir.path / "no-such-dir" / "b.state").string()}) {
+    BrokerProcess b({"--state", state});
+    const auto code = b.proc.wait_exit(10s);
+    REQUIRE(code);
+    CHECK(*code == 1);
+    const auto err = b.proc.stderr_text();
+    CHECK_MESSAGE(err.find(state) != std::string::npos, err);
+  }
+}
