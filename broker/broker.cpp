@@ -52,6 +52,9 @@ struct Broker::Impl {
 
   LatchedMap latched;
   bool dirty = false;
+  // What the state file holds for cmd/estop since the last successful write: an engaged e-stop is
+  // written (fsync'd) before it is forwarded whenever the file may still say released (issue 13).
+  bool persisted_estop_engaged = false;
   Clock::time_point last_persist{};
   std::unordered_map<std::string, TopicCounter> counters;
   Clock::time_point started = Clock::now();
@@ -68,6 +71,14 @@ struct Broker::Impl {
 };
 
 namespace {
+
+/// The cached e-stop's word; a missing or undecodable one counts as released (not proven engaged).
+bool estop_engaged(const LatchedMap& latched) {
+  const auto it = latched.find(bus::kEstopTopic);
+  if (it == latched.end()) return false;
+  const auto e = bus::decode<bus::EstopCmd>(it->second);
+  return e && e.value().engaged;
+}
 
 std::vector<zmq::message_t> recv_multipart(zmq::socket_t& s) {
   std::vector<zmq::message_t> frames;
@@ -113,6 +124,10 @@ bool Broker::Impl::on_frontend() {
       const auto* p = static_cast<const std::uint8_t*>(frames[1].data());
       slot.assign(p, p + frames[1].size());
       dirty = true;
+      if (topic == bus::kEstopTopic && !persisted_estop_engaged) {
+        const auto e = bus::decode<bus::EstopCmd>({p, frames[1].size()});
+        if (e && e.value().engaged) persist(Clock::now(), true);
+      }
     } else if (dropped_latched++ % 1000 == 0) {
       spdlog::warn("latched-topic table full ({} topics): '{}' forwarded but not cached", latched.size(), topic);
     }
@@ -223,6 +238,7 @@ void Broker::Impl::persist(Clock::time_point now, bool force) {
     return;
   }
   dirty = false;
+  persisted_estop_engaged = estop_engaged(latched);
 }
 
 Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
@@ -316,6 +332,7 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       if (const auto r = save_latched(*config.state_file, impl->latched); !r)
         return R::failure("cannot write the state file: " + r.error());
       impl->dirty = false;
+      impl->persisted_estop_engaged = engaged;
     }
   } catch (const zmq::error_t& e) {
     return R::failure(std::string("ZeroMQ: ") + e.what());

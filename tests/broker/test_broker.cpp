@@ -547,3 +547,63 @@ TEST_CASE("swarm-broker --state naming a directory exits 1 with a message (it ab
     CHECK_MESSAGE(err.find(state) != std::string::npos, err);
   }
 }
+
+TEST_CASE("an engaged e-stop survives a broker killed right after forwarding it (it came back released)") {
+  TempDir dir;
+  const auto state = (dir.path / "b.state").string();
+  constexpr int kRepeats = 5;
+  int engaged_after_restart = 0;
+  double worst_restart_s = 0.0;
+  std::uint64_t seq = 100;
+  std::optional<BrokerProcess> b;
+  b.emplace(std::vector<std::string>{"--state", state, "--log-level", "warn"});
+  for (int round = 0; round < kRepeats; ++round) {
+    REQUIRE_FALSE(b->frontend.empty());
+    zmq::context_t ctx;
+    Publisher op(ctx, b->frontend);
+    Subscriber watcher(ctx, b->backend);
+    watcher.subscribe(kEstopTopic);
+    // The release, until it comes back (the first e-stop seen may be the broker's replay).
+    const auto released = [&](const Received& r) {
+      const auto* e = std::get_if<EstopCmd>(&r.message);
+      return e && !e->engaged && e->seq == seq;
+    };
+    bool got_release = false;
+    const auto until = std::chrono::steady_clock::now() + 5s;
+    while (!got_release && std::chrono::steady_clock::now() < until) {
+      op.publish(EstopCmd{seq, false});
+      if (auto r = watcher.receive(20ms)) got_release = released(*r);
+    }
+    REQUIRE(got_release);
+    // The engage at once, well within the old 200 ms persist interval; killed as soon as it is forwarded.
+    ++seq;
+    op.publish(EstopCmd{seq, true});
+    const auto engaged = receive_until(watcher, [&](const Received& r) {
+      const auto* e = std::get_if<EstopCmd>(&r.message);
+      return e && e->engaged && e->seq == seq;
+    });
+    REQUIRE(engaged);
+    kill(b->proc.pid(), SIGKILL);
+    REQUIRE(b->proc.wait_exit(5s));
+    ++seq;
+
+    const auto restart = std::chrono::steady_clock::now();
+    b.emplace(std::vector<std::string>{"--state", state, "--log-level", "warn"});
+    REQUIRE_FALSE(b->frontend.empty());
+    Subscriber robot(ctx, b->backend);
+    robot.subscribe(kEstopTopic);
+    const auto served = receive_until(robot, [](const Received& r) { return r.topic == "cmd/estop"; });
+    REQUIRE(served);
+    worst_restart_s =
+        std::max(worst_restart_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - restart).count());
+    if (std::get<EstopCmd>(served->message).engaged) ++engaged_after_restart;
+    seq = std::get<EstopCmd>(served->message).seq + 1;
+  }
+  CHECK(engaged_after_restart == kRepeats);
+  char row[200];
+  std::snprintf(row, sizeof row,
+                "FAULT_ROW|broker killed right after an e-stop|the e-stop, on disk before it is forwarded: the "
+                "restarted broker serves it engaged (%d/%d)|%.2f s",
+                engaged_after_restart, kRepeats, worst_restart_s);
+  std::printf("%s\n", row);
+}
