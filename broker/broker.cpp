@@ -3,12 +3,14 @@
 #include <spdlog/spdlog.h>
 #include <zmq.h>
 
+#include <array>
 #include <filesystem>
 #include <set>
 #include <unordered_map>
 #include <zmq.hpp>
 
 #include "jetswarm/bus/curve.hpp"
+#include "jetswarm/bus/rejections.hpp"
 #include "jetswarm/bus/topics.hpp"
 
 namespace jetswarm::broker {
@@ -19,6 +21,18 @@ using Clock = std::chrono::steady_clock;
 namespace {
 
 double seconds(Clock::time_point t) { return std::chrono::duration<double>(t.time_since_epoch()).count(); }
+
+/// The topics the broker latches: a fixed set (docs/PROTOCOL.md, section 4), so no client can grow
+/// it or crowd the real commands out with invented ones.
+constexpr std::array<std::string_view, 6> kLatchedTopics = {
+    bus::kObstaclesTopic, bus::kFormationTopic, bus::kGoalTopic, bus::kPathTopic, bus::kParamsTopic, bus::kEstopTopic};
+
+/// Index in kLatchedTopics, or -1.
+int latched_slot(std::string_view topic) {
+  for (std::size_t i = 0; i < kLatchedTopics.size(); ++i)
+    if (topic == kLatchedTopics[i]) return static_cast<int>(i);
+  return -1;
+}
 
 struct TopicCounter {
   std::uint64_t messages = 0;
@@ -59,7 +73,9 @@ struct Broker::Impl {
   std::unordered_map<std::string, TopicCounter> counters;
   Clock::time_point started = Clock::now();
   Clock::time_point last_stats = started;
-  std::uint64_t dropped_latched = 0;
+  // Latched topics whose payload did not decode (garbage, truncated, NaN, out of range) and cmd/
+  // topics outside the fixed set: forwarded, never latched, counted and logged at most once a second.
+  bus::RejectionLog rejected{"swarm-broker latched cache"};
 
   bool on_frontend();  // false when nothing was waiting
   bool on_backend();
@@ -68,6 +84,7 @@ struct Broker::Impl {
   void publish_stats(Clock::time_point now);
   void persist(Clock::time_point now, bool force);
   void send_latched(const std::string& topic, const bus::Buffer& payload);
+  void latch(std::string_view topic, const std::vector<zmq::message_t>& frames);
 };
 
 namespace {
@@ -99,6 +116,31 @@ void Broker::Impl::send_latched(const std::string& topic, const bus::Buffer& pay
   backend.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait);
 }
 
+void Broker::Impl::latch(std::string_view topic, const std::vector<zmq::message_t>& frames) {
+  if (latched_slot(topic) < 0) {
+    rejected.record(topic,
+                    {bus::RejectReason::unknown_topic, "", "not a latched command topic: forwarded, not cached"});
+    return;
+  }
+  if (frames.size() != 2) {
+    rejected.record(topic, {bus::RejectReason::bad_framing, "", "not [topic, payload]: forwarded, not cached"});
+    return;
+  }
+  const bus::Bytes payload{static_cast<const std::uint8_t*>(frames[1].data()), frames[1].size()};
+  // Only what the bus library's decoder accepts replaces the last good value.
+  const auto decoded = bus::decode_message(topic, payload);
+  if (!decoded) {
+    rejected.record(topic, decoded.error());
+    return;
+  }
+  // Cached before forwarding, so a replay triggered by a subscription processed later never sends an
+  // older value after this one.
+  latched[std::string(topic)].assign(payload.begin(), payload.end());
+  dirty = true;
+  if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value()); e && e->engaged && !persisted_estop_engaged)
+    persist(Clock::now(), true);
+}
+
 bool Broker::Impl::on_frontend() {
   auto frames = recv_multipart(frontend);
   if (frames.empty()) return false;
@@ -115,23 +157,7 @@ bool Broker::Impl::on_frontend() {
   ++it->second.messages;
   it->second.bytes += bytes;
 
-  if (frames.size() == 2 && bus::is_latched(topic)) {
-    const auto cached = latched.find(topic);
-    if (cached != latched.end() || latched.size() < config.max_latched_topics) {
-      // Cached before forwarding, so a replay triggered by a subscription processed later never
-      // sends an older value after this one.
-      auto& slot = latched[std::string(topic)];
-      const auto* p = static_cast<const std::uint8_t*>(frames[1].data());
-      slot.assign(p, p + frames[1].size());
-      dirty = true;
-      if (topic == bus::kEstopTopic && !persisted_estop_engaged) {
-        const auto e = bus::decode<bus::EstopCmd>({p, frames[1].size()});
-        if (e && e.value().engaged) persist(Clock::now(), true);
-      }
-    } else if (dropped_latched++ % 1000 == 0) {
-      spdlog::warn("latched-topic table full ({} topics): '{}' forwarded but not cached", latched.size(), topic);
-    }
-  }
+  if (bus::is_latched(topic)) latch(topic, frames);
   for (std::size_t i = 0; i < frames.size(); ++i) {
     const auto flags =
         i + 1 < frames.size() ? zmq::send_flags::sndmore | zmq::send_flags::dontwait : zmq::send_flags::dontwait;
@@ -249,7 +275,16 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     if (config.state_file) {
       auto loaded = load_latched(*config.state_file);
       if (!loaded) return R::failure(loaded.error());
-      impl->latched = std::move(loaded).value();
+      for (auto& [topic, payload] : loaded.value()) {
+        // A state file written before the cache validated may hold junk: it is not served.
+        if (latched_slot(topic) < 0) {
+          spdlog::warn("{}: dropped '{}': not a latched topic", *config.state_file, topic);
+        } else if (const auto d = bus::decode_message(topic, payload); !d) {
+          spdlog::warn("{}: dropped '{}': {}", *config.state_file, topic, d.error().message());
+        } else {
+          impl->latched[topic] = std::move(payload);
+        }
+      }
       spdlog::info("loaded {} latched message(s) from {}", impl->latched.size(), *config.state_file);
     }
     // The e-stop: as it was set when the broker restarts quickly (a crash; robots resume once poses

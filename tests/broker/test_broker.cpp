@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <thread>
 
 #include "jetswarm/broker/broker.hpp"
@@ -396,6 +397,113 @@ TEST_CASE("with CURVE on, a client with the wrong key gets nothing and can injec
   CHECK_FALSE(plain_sub.receive(10ms));
 }
 
+namespace {
+/// Publishes on `topic` via `pub`, then an Obstacles sentinel, and waits until `watcher` (subscribed to
+/// obstacles) has it: everything published before the sentinel has then passed the broker.
+void flush_through(Publisher& pub, Subscriber& watcher, double sentinel) {
+  REQUIRE(publish_until_received(pub, watcher, Obstacles{sentinel, {}}));
+}
+
+Buffer truncated(const Message& m) {
+  auto b = encode(m);
+  b.resize(b.size() / 2);
+  return b;
+}
+
+/// The latched goals a fresh subscriber to "cmd/" receives within `window` (the replay), and the
+/// number of messages on cmd/ topics outside the fixed set.
+std::pair<std::vector<std::uint64_t>, int> replayed_goals(const std::string& backend,
+                                                          std::chrono::milliseconds window) {
+  zmq::context_t ctx;
+  Subscriber late(ctx, backend);
+  late.subscribe(kCommandPrefix);
+  zmq::socket_t raw(ctx, zmq::socket_type::sub);
+  raw.set(zmq::sockopt::subscribe, "cmd/");
+  raw.connect(backend);
+  std::vector<std::uint64_t> goals;
+  int junk = 0;
+  const auto until = std::chrono::steady_clock::now() + window;
+  while (std::chrono::steady_clock::now() < until) {
+    if (auto r = late.receive(10ms); r && std::holds_alternative<GoalCmd>(r->message)) goals.push_back(goal_seq(*r));
+    zmq::message_t topic;
+    while (raw.recv(topic, zmq::recv_flags::dontwait)) {
+      if (!parse_topic(topic.to_string_view())) ++junk;
+      zmq::message_t rest;
+      while (topic.more() && raw.recv(rest, zmq::recv_flags::dontwait) && rest.more()) {
+      }
+    }
+  }
+  return {goals, junk};
+}
+}  // namespace
+
+TEST_CASE("garbage, truncated or NaN commands never replace the last good latched one, nor persist") {
+  TempDir dir;
+  auto config = loopback();
+  config.state_file = (dir.path / "broker.state").string();
+  {
+    RunningBroker broker(config);
+    zmq::context_t ctx;
+    Publisher op(ctx, broker.frontend());
+    Subscriber watcher(ctx, broker.backend());
+    watcher.subscribe(kGoalTopic);
+    watcher.subscribe(kObstaclesTopic);
+    REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 2.0, 3.0, 0.1}));
+    const std::string garbage = "not a flatbuffer at all";
+    const auto nan = std::numeric_limits<double>::quiet_NaN();
+    for (int i = 0; i < 20; ++i) {
+      op.publish_raw(kGoalTopic, as_bytes(garbage));
+      op.publish_raw(kGoalTopic, truncated(GoalCmd{2, 1.0, 1.0, 0.1}));
+      op.publish(GoalCmd{3, nan, 1.0, 0.1});
+      op.publish(GoalCmd{4, 1e9, 1.0, 0.1});  // beyond the lab floor's bound
+      op.publish_raw(kGoalTopic, {});
+      op.publish_raw(kEstopTopic, as_bytes(garbage));
+    }
+    flush_through(op, watcher, 1.0);
+    const auto [goals, junk] = replayed_goals(broker.backend(), 500ms);
+    REQUIRE_FALSE(goals.empty());
+    for (const auto g : goals) CHECK(g == 1);
+  }
+  const auto stored = jetswarm::broker::load_latched(*config.state_file);
+  REQUIRE(stored.ok());
+  REQUIRE(stored.value().contains("cmd/goal"));
+  const auto goal = decode<GoalCmd>(stored.value().at("cmd/goal"));
+  REQUIRE(goal.ok());
+  CHECK(goal.value().seq == 1);
+  RunningBroker restarted(config);
+  const auto [goals, junk] = replayed_goals(restarted.backend(), 500ms);
+  REQUIRE_FALSE(goals.empty());
+  CHECK(goals.front() == 1);
+}
+
+TEST_CASE("hundreds of junk cmd topics are forwarded but never latched, and the real ones still are") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber watcher(ctx, broker.backend());
+  watcher.subscribe(kObstaclesTopic);
+  Subscriber junk_watcher(ctx, broker.backend());
+  junk_watcher.subscribe("cmd/junk");
+  const auto payload = encode(GoalCmd{9, 0, 0, 0.1});
+  bool joined = false;  // until a junk topic comes through (the subscription has propagated)
+  for (int i = 0; i < 250 && !joined; ++i) {
+    op.publish_raw("cmd/junk/", payload);
+    joined = junk_watcher.receive_raw(20ms).has_value();
+  }
+  REQUIRE(joined);
+  for (int i = 0; i < 300; ++i) op.publish_raw("cmd/junk" + std::to_string(i) + "/", payload);
+  op.publish(GoalCmd{5, 1.0, 1.0, 0.1});
+  flush_through(op, watcher, 2.0);
+  int forwarded = 0;
+  while (auto r = junk_watcher.receive_raw(50ms))
+    if (r->topic.to_string_view().starts_with("cmd/junk")) ++forwarded;
+  CHECK(forwarded == 300);  // forwarded (the receivers' library rejects them), not dropped by the broker
+  const auto [goals, junk] = replayed_goals(broker.backend(), 500ms);
+  REQUIRE_FALSE(goals.empty());
+  CHECK(goals.front() == 5);
+  CHECK(junk == 0);
+}
+
 // ---- the swarm-broker binary ---------------------------------------------------------------------
 
 namespace {
@@ -606,4 +714,30 @@ TEST_CASE("an engaged e-stop survives a broker killed right after forwarding it 
                 "restarted broker serves it engaged (%d/%d)|%.2f s",
                 engaged_after_restart, kRepeats, worst_restart_s);
   std::printf("%s\n", row);
+}
+
+TEST_CASE("swarm-broker logs rejected latched commands at most once a second per reason, with a count") {
+  BrokerProcess b({"--log-level", "info"});
+  REQUIRE_FALSE(b.frontend.empty());
+  double flood_s = 0.0;
+  {
+    zmq::context_t ctx;
+    Publisher op(ctx, b.frontend);
+    Subscriber watcher(ctx, b.backend);
+    watcher.subscribe(kObstaclesTopic);
+    REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {}}));
+    const std::string garbage = "garbage";
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < 1000; ++i) op.publish_raw(kGoalTopic, as_bytes(garbage));
+    flush_through(op, watcher, 2.0);
+    flood_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  kill(b.proc.pid(), SIGTERM);
+  REQUIRE(b.proc.wait_exit(10s));
+  const auto err = b.proc.stderr_text();
+  int lines = 0;
+  for (std::size_t at = 0; (at = err.find("rejected 'cmd/goal'", at)) != std::string::npos; ++at) ++lines;
+  CHECK(lines >= 1);
+  // One line per second of flood at most (+1 for the first, +1 for a second boundary crossed).
+  CHECK(lines <= 2 + static_cast<int>(flood_s));
 }

@@ -1,7 +1,8 @@
 // swarm-broker: an XSUB (frontend, publishers connect) to XPUB (backend, subscribers connect)
 // proxy with a last-value cache for the latched topics (cmd/*, obstacles), persisted to a file,
-// per-topic statistics on stats/broker, and optional CURVE authentication. It routes by topic and
-// never decodes a payload it forwards.
+// per-topic statistics on stats/broker, and optional CURVE authentication. It routes by topic; the
+// only payloads it decodes are those of the latched topics (a fixed set: obstacles and the five
+// cmd/ topics), so that only messages the bus library accepts are cached and persisted.
 #pragma once
 
 #include <atomic>
@@ -37,8 +38,7 @@ struct BrokerConfig {
   std::int64_t max_message_bytes = 256 * 1024;  // larger frames close the publisher's connection
   std::chrono::milliseconds stats_period{1000};
   std::chrono::milliseconds persist_min_interval{200};  // bounds disk writes under a command flood
-  std::size_t max_latched_topics = 256;
-  std::size_t max_counted_topics = 4096;  // beyond this, statistics go under "(other)"
+  std::size_t max_counted_topics = 4096;                // beyond this, statistics go under "(other)"
 };
 
 /// The latched topics and their last payloads, by topic.
