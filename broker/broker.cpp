@@ -4,8 +4,11 @@
 #include <zmq.h>
 
 #include <array>
+#include <condition_variable>
 #include <filesystem>
+#include <mutex>
 #include <set>
+#include <thread>
 #include <unordered_map>
 #include <zmq.hpp>
 
@@ -26,12 +29,36 @@ double seconds(Clock::time_point t) { return std::chrono::duration<double>(t.tim
 /// it or crowd the real commands out with invented ones.
 constexpr std::array<std::string_view, 6> kLatchedTopics = {
     bus::kObstaclesTopic, bus::kFormationTopic, bus::kGoalTopic, bus::kPathTopic, bus::kParamsTopic, bus::kEstopTopic};
+constexpr std::size_t kEstopSlot = 5;
+static_assert(kLatchedTopics[kEstopSlot] == bus::kEstopTopic);
 
 /// Index in kLatchedTopics, or -1.
 int latched_slot(std::string_view topic) {
   for (std::size_t i = 0; i < kLatchedTopics.size(); ++i)
     if (topic == kLatchedTopics[i]) return static_cast<int>(i);
   return -1;
+}
+
+/// One latched topic's last valid payload. Replaced in place: no allocation while the size does not grow.
+struct Slot {
+  bool present = false;
+  bus::Buffer payload;
+  Clock::time_point last_replay{};
+};
+using Slots = std::array<Slot, kLatchedTopics.size()>;
+
+LatchedMap to_map(const Slots& slots) {
+  LatchedMap m;
+  for (std::size_t i = 0; i < slots.size(); ++i)
+    if (slots[i].present) m.emplace(std::string(kLatchedTopics[i]), slots[i].payload);
+  return m;
+}
+
+/// The cached e-stop's word; a missing or undecodable one counts as released (not proven engaged).
+bool estop_engaged(const Slots& slots) {
+  if (!slots[kEstopSlot].present) return false;
+  const auto e = bus::decode<bus::EstopCmd>(slots[kEstopSlot].payload);
+  return e && e.value().engaged;
 }
 
 struct TopicCounter {
@@ -41,12 +68,115 @@ struct TopicCounter {
   std::uint64_t bytes_at_last_stats = 0;
 };
 
+/// Looks up counters by std::string_view: no std::string is built per forwarded message.
+struct TopicHash {
+  using is_transparent = void;
+  std::size_t operator()(std::string_view s) const noexcept { return std::hash<std::string_view>{}(s); }
+};
+using Counters = std::unordered_map<std::string, TopicCounter, TopicHash, std::equal_to<>>;
+
 /// Counts connected peers of one socket from its monitor events (accepted until disconnected,
 /// keyed by file descriptor).
 struct PeerCounter {
   const char* role;  // "publisher", "subscriber"
   zmq::socket_t monitor;
   std::set<std::uint32_t> peers;
+};
+
+/// At most one log line per period; says how many were held back.
+class LogLimit {
+ public:
+  explicit LogLimit(std::chrono::milliseconds period = std::chrono::seconds(1)) : period_(period) {}
+  /// True when a line may be logged now; `suppressed` is then the number held back since the last one.
+  bool allow(Clock::time_point now, std::uint64_t& suppressed) {
+    ++total_;
+    if (logged_ && now - last_ < period_) {
+      ++held_;
+      return false;
+    }
+    suppressed = held_;
+    held_ = 0;
+    last_ = now;
+    logged_ = true;
+    return true;
+  }
+  std::uint64_t total() const { return total_; }
+
+ private:
+  std::chrono::milliseconds period_;
+  Clock::time_point last_{};
+  bool logged_ = false;
+  std::uint64_t held_ = 0;
+  std::uint64_t total_ = 0;
+};
+
+/// Writes the state file off the forwarding thread. Every snapshot carries a generation, and a write
+/// never replaces a newer one on disk: the synchronous write of an engaged e-stop (write_now, on the
+/// forwarding thread) may overtake a snapshot the writer thread still holds.
+class Persister {
+ public:
+  explicit Persister(std::string path) : path_(std::move(path)), thread_([this] { run(); }) {}
+  ~Persister() {
+    {
+      std::lock_guard lock(queue_mutex_);
+      stop_ = true;
+    }
+    wake_.notify_one();
+    thread_.join();
+  }
+  Persister(const Persister&) = delete;
+  Persister& operator=(const Persister&) = delete;
+
+  /// Returns at once; the writer thread writes the newest snapshot submitted.
+  void submit(LatchedMap snapshot, std::uint64_t generation) {
+    {
+      std::lock_guard lock(queue_mutex_);
+      pending_ = std::move(snapshot);
+      pending_generation_ = generation;
+    }
+    wake_.notify_one();
+  }
+  /// Written and fsync'd when it returns (unless a newer generation is already on disk).
+  Result<bus::Ok> write_now(const LatchedMap& snapshot, std::uint64_t generation) {
+    std::lock_guard lock(file_mutex_);
+    if (generation <= written_) return bus::Ok{};
+    auto r = save_latched(path_, snapshot);
+    if (r) written_ = generation;
+    return r;
+  }
+
+ private:
+  void run() {
+    LogLimit errors;
+    for (;;) {
+      std::optional<LatchedMap> snapshot;
+      std::uint64_t generation = 0;
+      {
+        std::unique_lock lock(queue_mutex_);
+        wake_.wait(lock, [&] { return pending_ || stop_; });
+        if (!pending_) return;  // stopping, nothing left
+        snapshot = std::move(pending_);
+        pending_.reset();
+        generation = pending_generation_;
+      }
+      if (const auto r = write_now(*snapshot, generation); !r) {
+        std::uint64_t held = 0;
+        // Retried with the next change; the final write at shutdown is synchronous.
+        if (errors.allow(Clock::now(), held))
+          spdlog::error("cannot persist the latched state: {} ({} more not logged)", r.error(), held);
+      }
+    }
+  }
+
+  std::string path_;
+  std::mutex queue_mutex_;
+  std::condition_variable wake_;
+  std::optional<LatchedMap> pending_;
+  std::uint64_t pending_generation_ = 0;
+  bool stop_ = false;
+  std::mutex file_mutex_;
+  std::uint64_t written_ = 0;
+  std::thread thread_;
 };
 
 }  // namespace
@@ -64,38 +194,42 @@ struct Broker::Impl {
   std::string public_key;
   std::set<std::string> allowed_clients;  // raw 32-byte keys
 
-  LatchedMap latched;
-  bool dirty = false;
-  // What the state file holds for cmd/estop since the last successful write: an engaged e-stop is
-  // written (fsync'd) before it is forwarded whenever the file may still say released (issue 13).
-  bool persisted_estop_engaged = false;
-  Clock::time_point last_persist{};
-  std::unordered_map<std::string, TopicCounter> counters;
+  Slots latched;
+  std::size_t latched_bytes = 0;
+  std::uint64_t generation = 1;  // of the latched set; bumped on every change
+  std::uint64_t submitted = 0;   // the generation last handed to the persister
+  Clock::time_point last_submit{};
+  // True only after the state file was written (fsync'd) with the e-stop engaged, and no snapshot with
+  // a release was submitted since: then an engaged e-stop need not be written before forwarding.
+  bool estop_engaged_on_disk = false;
+  std::unique_ptr<Persister> persister;
+  std::uint32_t replay_pending = 0;  // a bit per slot: to be replayed (coalesced, see flush_replays)
+
+  Counters counters;
   Clock::time_point started = Clock::now();
   Clock::time_point last_stats = started;
   // Latched topics whose payload did not decode (garbage, truncated, NaN, out of range) and cmd/
   // topics outside the fixed set: forwarded, never latched, counted and logged at most once a second.
   bus::RejectionLog rejected{"swarm-broker latched cache"};
+  LogLimit over_bytes_log;
+  LogLimit refused_log;    // CURVE: clients refused by ZAP
+  LogLimit handshake_log;  // handshake failures from the monitors
+
+  zmq::message_t topic_frame;  // reused for every message: the forwarding path allocates nothing itself
+  zmq::message_t payload_frame;
 
   bool on_frontend();  // false when nothing was waiting
   bool on_backend();
   void on_zap();
   void on_monitor(PeerCounter& peers);
   void publish_stats(Clock::time_point now);
-  void persist(Clock::time_point now, bool force);
-  void send_latched(const std::string& topic, const bus::Buffer& payload);
-  void latch(std::string_view topic, const std::vector<zmq::message_t>& frames);
+  void persist(Clock::time_point now);
+  void persist_now(const char* why);
+  void flush_replays(Clock::time_point now);
+  void latch(std::string_view topic, bool two_frames);
 };
 
 namespace {
-
-/// The cached e-stop's word; a missing or undecodable one counts as released (not proven engaged).
-bool estop_engaged(const LatchedMap& latched) {
-  const auto it = latched.find(bus::kEstopTopic);
-  if (it == latched.end()) return false;
-  const auto e = bus::decode<bus::EstopCmd>(it->second);
-  return e && e.value().engaged;
-}
 
 std::vector<zmq::message_t> recv_multipart(zmq::socket_t& s) {
   std::vector<zmq::message_t> frames;
@@ -111,79 +245,107 @@ std::vector<zmq::message_t> recv_multipart(zmq::socket_t& s) {
 
 }  // namespace
 
-void Broker::Impl::send_latched(const std::string& topic, const bus::Buffer& payload) {
-  backend.send(zmq::buffer(topic), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
-  backend.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait);
-}
-
-void Broker::Impl::latch(std::string_view topic, const std::vector<zmq::message_t>& frames) {
-  if (latched_slot(topic) < 0) {
+void Broker::Impl::latch(std::string_view topic, bool two_frames) {
+  const int index = latched_slot(topic);
+  if (index < 0) {
     rejected.record(topic,
                     {bus::RejectReason::unknown_topic, "", "not a latched command topic: forwarded, not cached"});
     return;
   }
-  if (frames.size() != 2) {
+  if (!two_frames) {
     rejected.record(topic, {bus::RejectReason::bad_framing, "", "not [topic, payload]: forwarded, not cached"});
     return;
   }
-  const bus::Bytes payload{static_cast<const std::uint8_t*>(frames[1].data()), frames[1].size()};
+  const bus::Bytes payload{static_cast<const std::uint8_t*>(payload_frame.data()), payload_frame.size()};
   // Only what the bus library's decoder accepts replaces the last good value.
   const auto decoded = bus::decode_message(topic, payload);
   if (!decoded) {
     rejected.record(topic, decoded.error());
     return;
   }
+  auto& slot = latched[static_cast<std::size_t>(index)];
+  const std::size_t new_total = latched_bytes - (slot.present ? slot.payload.size() : 0) + payload.size();
+  if (new_total > config.max_latched_bytes) {
+    std::uint64_t held = 0;
+    if (over_bytes_log.allow(Clock::now(), held))
+      spdlog::warn(
+          "latched store full: '{}' of {} bytes would make {} > {} bytes: forwarded, not cached ({} more "
+          "not logged)",
+          topic, payload.size(), new_total, config.max_latched_bytes, held);
+    return;
+  }
   // Cached before forwarding, so a replay triggered by a subscription processed later never sends an
   // older value after this one.
-  latched[std::string(topic)].assign(payload.begin(), payload.end());
-  dirty = true;
-  if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value()); e && e->engaged && !persisted_estop_engaged)
-    persist(Clock::now(), true);
+  slot.payload.assign(payload.begin(), payload.end());
+  slot.present = true;
+  latched_bytes = new_total;
+  ++generation;
+  if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value()); e && e->engaged && !estop_engaged_on_disk)
+    persist_now("engaged e-stop");
 }
 
 bool Broker::Impl::on_frontend() {
-  auto frames = recv_multipart(frontend);
-  if (frames.empty()) return false;
-  const std::string_view topic = frames[0].to_string_view();
-  std::size_t bytes = 0;
-  for (const auto& f : frames) bytes += f.size();
+  if (!frontend.recv(topic_frame, zmq::recv_flags::dontwait)) return false;
+  bool more = topic_frame.more();
+  const bool has_payload = more && frontend.recv(payload_frame, zmq::recv_flags::dontwait).has_value();
+  more = has_payload && payload_frame.more();
+  const std::string_view topic = topic_frame.to_string_view();
+  const std::size_t bytes = topic_frame.size() + (has_payload ? payload_frame.size() : 0);
 
-  auto it = counters.find(std::string(topic));
+  auto it = counters.find(topic);
   if (it == counters.end()) {
     // A bounded table: a client inventing topics must not grow the broker's memory.
-    const std::string key = counters.size() < config.max_counted_topics ? std::string(topic) : "(other)";
-    it = counters.try_emplace(key).first;
+    it = counters.size() < config.max_counted_topics ? counters.try_emplace(std::string(topic)).first
+                                                     : counters.try_emplace("(other)").first;
   }
   ++it->second.messages;
   it->second.bytes += bytes;
 
-  if (bus::is_latched(topic)) latch(topic, frames);
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    const auto flags =
-        i + 1 < frames.size() ? zmq::send_flags::sndmore | zmq::send_flags::dontwait : zmq::send_flags::dontwait;
-    backend.send(frames[i], flags);
+  if (bus::is_latched(topic)) latch(topic, has_payload && !more);
+  // Frames are handed to libzmq as they are (send moves the message: no copy of the payload).
+  if (!has_payload) {
+    backend.send(topic_frame, zmq::send_flags::dontwait);
+    return true;
+  }
+  backend.send(topic_frame, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+  backend.send(payload_frame, more ? zmq::send_flags::sndmore | zmq::send_flags::dontwait : zmq::send_flags::dontwait);
+  while (more) {  // more than two frames: not a jetswarm message, forwarded all the same
+    if (!frontend.recv(payload_frame, zmq::recv_flags::dontwait)) break;
+    more = payload_frame.more();
+    it->second.bytes += payload_frame.size();
+    backend.send(payload_frame,
+                 more ? zmq::send_flags::sndmore | zmq::send_flags::dontwait : zmq::send_flags::dontwait);
   }
   return true;
 }
 
 bool Broker::Impl::on_backend() {
-  auto frames = recv_multipart(backend);
-  if (frames.empty()) return false;
+  zmq::message_t sub;
+  if (!backend.recv(sub, zmq::recv_flags::dontwait)) return false;
   // Subscription messages: 0x01 + prefix (subscribe) or 0x00 + prefix (unsubscribe). XPUB_VERBOSE
   // passes every subscribe, also repeats, so a re-subscribing robot gets the replay too.
   // They are not forwarded: the frontend subscribes to everything (see create()).
-  const auto& sub = frames[0];
   if (sub.size() < 1 || *static_cast<const std::uint8_t*>(sub.data()) != 1) return true;
   const std::string_view prefix = sub.to_string_view().substr(1);
-  std::size_t replayed = 0;
-  for (const auto& [topic, payload] : latched) {
-    if (std::string_view(topic).starts_with(prefix)) {
-      send_latched(topic, payload);
-      ++replayed;
-    }
-  }
-  spdlog::debug("subscription '{}': replayed {} latched message(s)", prefix, replayed);
+  for (std::size_t i = 0; i < latched.size(); ++i)
+    if (latched[i].present && kLatchedTopics[i].starts_with(prefix)) replay_pending |= 1u << i;
   return true;
+}
+
+void Broker::Impl::flush_replays(Clock::time_point now) {
+  // Coalesced: each latched topic goes out at most once per replay interval, however many
+  // subscriptions asked for it, so a subscription flood costs at most one message per latched topic
+  // per interval to each subscriber (issue 13 item 5). A subscriber waits at most one interval.
+  for (std::size_t i = 0; i < latched.size(); ++i) {
+    if (!(replay_pending & (1u << i))) continue;
+    auto& slot = latched[i];
+    if (now - slot.last_replay < config.replay_min_interval) continue;
+    const auto topic = kLatchedTopics[i];
+    backend.send(zmq::buffer(topic.data(), topic.size()), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+    backend.send(zmq::buffer(slot.payload.data(), slot.payload.size()), zmq::send_flags::dontwait);
+    slot.last_replay = now;
+    replay_pending &= ~(1u << i);
+  }
 }
 
 void Broker::Impl::on_zap() {
@@ -201,7 +363,10 @@ void Broker::Impl::on_zap() {
     zmq_z85_encode(z85, static_cast<const std::uint8_t*>(frames[6].data()), 32);
     who = z85;
   }
-  if (!allowed) spdlog::warn("refused client {} from {} ({})", who, frames[3].to_string(), mechanism);
+  std::uint64_t held = 0;
+  if (!allowed && refused_log.allow(Clock::now(), held))
+    spdlog::warn("refused client {} from {} ({}); {} more refusals not logged, {} in total", who, frames[3].to_string(),
+                 mechanism, held, refused_log.total());
   const std::string status = allowed ? "200" : "400";
   const std::string text = allowed ? "OK" : "key not allowed";
   zap.send(zmq::buffer(version), zmq::send_flags::sndmore);
@@ -221,12 +386,15 @@ void Broker::Impl::on_monitor(PeerCounter& peers) {
   std::memcpy(&fd, static_cast<const char*>(frames[0].data()) + 2, 4);
   if (event == ZMQ_EVENT_ACCEPTED) {
     peers.peers.insert(fd);
-    spdlog::info("{} joined ({} connected)", peers.role, peers.peers.size());
+    spdlog::debug("{} joined ({} connected)", peers.role, peers.peers.size());
   } else if (event == ZMQ_EVENT_DISCONNECTED && peers.peers.erase(fd) > 0) {
-    spdlog::info("{} left ({} connected)", peers.role, peers.peers.size());
+    spdlog::debug("{} left ({} connected)", peers.role, peers.peers.size());
   } else if (event == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH || event == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL ||
              event == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL) {
-    spdlog::info("{} handshake failed (event {}, value {})", peers.role, event, fd);
+    std::uint64_t held = 0;
+    if (handshake_log.allow(Clock::now(), held))
+      spdlog::info("{} handshake failed (event {}, value {}); {} more not logged, {} in total", peers.role, event, fd,
+                   held, handshake_log.total());
   }
 }
 
@@ -250,21 +418,28 @@ void Broker::Impl::publish_stats(Clock::time_point now) {
   }
   last_stats = now;
   const auto payload = bus::encode(stats);
-  const std::string topic(bus::kBrokerStatsTopic);
-  backend.send(zmq::buffer(topic), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+  const auto topic = bus::kBrokerStatsTopic;
+  backend.send(zmq::buffer(topic.data(), topic.size()), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
   backend.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait);
 }
 
-void Broker::Impl::persist(Clock::time_point now, bool force) {
-  if (!dirty || !config.state_file) return;
-  if (!force && now - last_persist < config.persist_min_interval) return;
-  last_persist = now;
-  if (const auto r = save_latched(*config.state_file, latched); !r) {
-    spdlog::error("cannot persist the latched state: {}", r.error());  // retried on the next change
+void Broker::Impl::persist(Clock::time_point now) {
+  if (!persister || generation == submitted || now - last_submit < config.persist_min_interval) return;
+  // A snapshot of at most max_latched_bytes, copied here; written and fsync'd by the writer thread.
+  persister->submit(to_map(latched), generation);
+  submitted = generation;
+  last_submit = now;
+  if (!estop_engaged(latched)) estop_engaged_on_disk = false;  // the file may hold the release any moment now
+}
+
+void Broker::Impl::persist_now(const char* why) {
+  if (!persister) return;
+  if (const auto r = persister->write_now(to_map(latched), generation); !r) {
+    spdlog::error("cannot persist the latched state ({}): {}", why, r.error());
     return;
   }
-  dirty = false;
-  persisted_estop_engaged = estop_engaged(latched);
+  submitted = generation;
+  estop_engaged_on_disk = estop_engaged(latched);
 }
 
 Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
@@ -275,24 +450,34 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     if (config.state_file) {
       auto loaded = load_latched(*config.state_file);
       if (!loaded) return R::failure(loaded.error());
+      std::size_t kept = 0;
       for (auto& [topic, payload] : loaded.value()) {
         // A state file written before the cache validated may hold junk: it is not served.
-        if (latched_slot(topic) < 0) {
+        const int index = latched_slot(topic);
+        if (index < 0) {
           spdlog::warn("{}: dropped '{}': not a latched topic", *config.state_file, topic);
         } else if (const auto d = bus::decode_message(topic, payload); !d) {
           spdlog::warn("{}: dropped '{}': {}", *config.state_file, topic, d.error().message());
+        } else if (impl->latched_bytes + payload.size() > config.max_latched_bytes) {
+          spdlog::warn("{}: dropped '{}': the latched store is bounded to {} bytes", *config.state_file, topic,
+                       config.max_latched_bytes);
         } else {
-          impl->latched[topic] = std::move(payload);
+          auto& slot = impl->latched[static_cast<std::size_t>(index)];
+          impl->latched_bytes += payload.size();
+          slot.payload = std::move(payload);
+          slot.present = true;
+          ++kept;
         }
       }
-      spdlog::info("loaded {} latched message(s) from {}", impl->latched.size(), *config.state_file);
+      spdlog::info("loaded {} latched message(s) from {}", kept, *config.state_file);
     }
     // The e-stop: as it was set when the broker restarts quickly (a crash; robots resume once poses
     // flow again), engaged otherwise (the lab powering up: robots must not drive off until an operator
     // resumes). The seq moves past the stored one so a robot that echoes seqs shows it got this message.
     std::optional<bus::EstopCmd> stored;
-    if (const auto it = impl->latched.find(bus::kEstopTopic); it != impl->latched.end()) {
-      if (auto old = bus::decode<bus::EstopCmd>(it->second)) stored = old.value();
+    auto& estop = impl->latched[kEstopSlot];
+    if (estop.present) {
+      if (auto old = bus::decode<bus::EstopCmd>(estop.payload)) stored = old.value();
     }
     bool recent = false;
     if (config.state_file && config.estop_resume_window.count() > 0) {
@@ -302,11 +487,13 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     }
     const bool engaged = !(stored && recent && !stored->engaged);
     const std::uint64_t estop_seq = stored ? stored->seq + 1 : 0;
-    impl->latched[std::string(bus::kEstopTopic)] = bus::encode(bus::EstopCmd{estop_seq, engaged});
+    if (estop.present) impl->latched_bytes -= estop.payload.size();
+    estop.payload = bus::encode(bus::EstopCmd{estop_seq, engaged});
+    estop.present = true;
+    impl->latched_bytes += estop.payload.size();
     if (!engaged)
       spdlog::warn("restarted within {} s of the last state: e-stop stays released",
                    config.estop_resume_window.count());
-    impl->dirty = true;
 
     for (zmq::socket_t* s : {&impl->frontend, &impl->backend}) {
       s->set(zmq::sockopt::linger, 0);
@@ -321,6 +508,10 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       if (!pub) return R::failure("CURVE secret key: " + pub.error());
       impl->public_key = pub.value();
       for (const auto& k : config.curve->allowed_public_z85) {
+        if (k == config.curve->secret_z85)
+          return R::failure(
+              "the CURVE secret key is also listed as an allowed client's public key: a public key "
+              "given as the broker's secret?");
         std::uint8_t raw[32];
         if (k.size() != 40 || !zmq_z85_decode(raw, k.c_str()))
           return R::failure("allowed client key '" + k + "' is not Z85");
@@ -364,10 +555,11 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     // Written once now, so a state file that cannot be written is the operator's error at start,
     // not a log line at the first command.
     if (config.state_file) {
-      if (const auto r = save_latched(*config.state_file, impl->latched); !r)
+      impl->persister = std::make_unique<Persister>(*config.state_file);
+      if (const auto r = impl->persister->write_now(to_map(impl->latched), impl->generation); !r)
         return R::failure("cannot write the state file: " + r.error());
-      impl->dirty = false;
-      impl->persisted_estop_engaged = engaged;
+      impl->submitted = impl->generation;
+      impl->estop_engaged_on_disk = engaged;
     }
   } catch (const zmq::error_t& e) {
     return R::failure(std::string("ZeroMQ: ") + e.what());
@@ -396,7 +588,8 @@ void Broker::run(const std::atomic<bool>& stop) {
   };
   while (!stop.load()) {
     try {
-      zmq::poll(items, std::chrono::milliseconds(20));
+      // Short while a replay waits for its interval; otherwise the stop flag's 100 ms bound.
+      zmq::poll(items, m.replay_pending ? std::chrono::milliseconds(2) : std::chrono::milliseconds(20));
     } catch (const zmq::error_t& e) {
       if (e.num() == EINTR) continue;  // a signal: the loop condition decides
       throw;
@@ -414,10 +607,12 @@ void Broker::run(const std::atomic<bool>& stop) {
     if (items[3].revents & ZMQ_POLLIN) m.on_monitor(m.subscribers);
     if (items[4].revents & ZMQ_POLLIN) m.on_zap();
     const auto now = Clock::now();
+    if (m.replay_pending) m.flush_replays(now);
     if (now - m.last_stats >= m.config.stats_period) m.publish_stats(now);
-    m.persist(now, false);
+    m.persist(now);
   }
-  m.persist(Clock::now(), true);
+  m.persist_now("shutdown");
+  m.persister.reset();
   spdlog::info("stopped");
 }
 

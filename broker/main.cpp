@@ -1,7 +1,10 @@
 // swarm-broker: routes every jetswarm topic between publishers and subscribers (see --help).
 #include <CLI/CLI.hpp>
 #include <csignal>
+#include <fstream>
 #include <iostream>
+#include <iterator>
+#include <optional>
 
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/curve.hpp"
@@ -14,6 +17,16 @@ extern "C" void on_signal(int) { g_stop.store(true); }
 
 bool valid_log_level(const std::string& level) {
   return spdlog::level::from_str(level) != spdlog::level::off || level == "off";
+}
+
+/// A public key file given as the secret (any 40-character Z85 string is a valid key, so the broker
+/// would start, and no client could connect): keygen's PREFIX.pub, or a file with its header.
+std::optional<std::string> looks_like_public_key(const std::string& path) {
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (path.ends_with(".pub") || text.find("CURVE public key") != std::string::npos)
+    return path + ": this is a public key; --curve-secret takes the secret key ('keygen' writes it to PREFIX.key)";
+  return std::nullopt;
 }
 
 int fail(const std::string& message) {
@@ -108,6 +121,7 @@ int main(int argc, char** argv) {
   if (!curve_secret_file.empty()) {
     const auto secret = jetswarm::bus::read_key_file(curve_secret_file);
     if (!secret) return fail(secret.error());
+    if (const auto why = looks_like_public_key(curve_secret_file)) return fail(*why);
     const auto allowed = jetswarm::bus::read_key_list(allowed_file);
     if (!allowed) return fail(allowed.error());
     config.curve = jetswarm::broker::CurveServerConfig{secret.value(), allowed.value()};

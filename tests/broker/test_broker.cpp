@@ -3,9 +3,15 @@
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+#include <sys/stat.h>
+
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <sstream>
 #include <thread>
 
 #include "jetswarm/broker/broker.hpp"
@@ -504,6 +510,158 @@ TEST_CASE("hundreds of junk cmd topics are forwarded but never latched, and the 
   CHECK(junk == 0);
 }
 
+TEST_CASE("a state write that blocks does not stop forwarding (persisting is off the forwarding thread)") {
+  std::signal(SIGPIPE, SIG_IGN);  // the drain below may close the FIFO under a writer
+  TempDir dir;
+  auto config = loopback();
+  config.state_file = (dir.path / "broker.state").string();
+  const std::string fifo = *config.state_file + ".tmp";
+  std::atomic<bool> drain{false};
+  std::thread drainer;
+  {
+    RunningBroker broker(config);
+    // The broker writes FILE.tmp, then renames it: a FIFO there makes every write block in open()
+    // until someone reads, as a hung disk would.
+    REQUIRE(mkfifo(fifo.c_str(), 0600) == 0);
+    zmq::context_t ctx;
+    Publisher op(ctx, broker.frontend());
+    Subscriber robot(ctx, broker.backend());
+    robot.subscribe(kPosesTopic);
+    robot.subscribe(kGoalTopic);
+    REQUIRE(publish_until_received(op, robot, GoalCmd{1, 0, 0, 0.1}));
+    std::this_thread::sleep_for(2 * config.persist_min_interval);  // the writer is now blocked on the FIFO
+    int poses = 0;
+    for (std::uint64_t k = 0; k < 50; ++k) {
+      op.publish(GoalCmd{k + 2, 0, 0, 0.1});  // more latched changes while the write hangs
+      op.publish(Poses{k, 1.0, {}});
+      if (receive_until(
+              robot, [&](const Received& r) { return r.topic == "poses"; }, 1s))
+        ++poses;
+    }
+    CHECK(poses == 50);
+    // Unblock the writer (and the final write at shutdown): read the FIFO until the broker has stopped.
+    drain = true;
+    drainer = std::thread([&] {
+      char buf[4096];
+      while (drain) {
+        const int fd = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK);
+        if (fd >= 0) {
+          std::this_thread::sleep_for(5ms);
+          while (::read(fd, buf, sizeof buf) > 0) {
+          }
+          ::close(fd);
+        }
+        std::this_thread::sleep_for(1ms);
+      }
+    });
+  }
+  drain = false;
+  drainer.join();
+}
+
+TEST_CASE("the latched store is bounded in bytes: a larger message is forwarded, not cached") {
+  auto config = loopback();
+  config.max_latched_bytes = 4096;
+  RunningBroker broker(config);
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber watcher(ctx, broker.backend());
+  watcher.subscribe(kObstaclesTopic);
+  REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {{1.0, 1.0, 0.1}}}));
+  Obstacles big{2.0, {}};
+  for (int i = 0; i < 400; ++i) big.circles.push_back({0.01 * i, 1.0, 0.1});
+  REQUIRE(encode(big).size() > config.max_latched_bytes);
+  op.publish(big);
+  const auto forwarded = receive_until(watcher, [](const Received& r) {
+    const auto* o = std::get_if<Obstacles>(&r.message);
+    return o && o->stamp_s == 2.0;
+  });
+  CHECK(forwarded);
+  Subscriber late(ctx, broker.backend());
+  late.subscribe(kObstaclesTopic);
+  const auto replayed = receive_until(late, [](const Received& r) { return r.topic == "obstacles"; });
+  REQUIRE(replayed);
+  CHECK(std::get<Obstacles>(replayed->message).stamp_s == 1.0);
+}
+
+TEST_CASE("a subscription flood costs each subscriber at most one replay per latched topic per interval") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber observer(ctx, broker.backend());
+  observer.subscribe(kGoalTopic);
+  REQUIRE(publish_until_received(op, observer, GoalCmd{3, 0, 0, 0.1}));
+  while (observer.receive(100ms)) {
+  }
+  zmq::socket_t flooder(ctx, zmq::socket_type::sub);
+  flooder.set(zmq::sockopt::linger, 0);
+  flooder.connect(broker.backend());
+  for (int i = 0; i < 300; ++i) {
+    flooder.set(zmq::sockopt::subscribe, "cmd/");
+    flooder.set(zmq::sockopt::unsubscribe, "cmd/");
+  }
+  flooder.set(zmq::sockopt::subscribe, "cmd/");
+  std::vector<std::chrono::steady_clock::time_point> replays;
+  const auto until = std::chrono::steady_clock::now() + 1500ms;
+  while (std::chrono::steady_clock::now() < until)
+    if (auto r = observer.receive(20ms); r && is_goal(*r, 3)) replays.push_back(std::chrono::steady_clock::now());
+  bool flooder_got_it = false;
+  zmq::message_t m;
+  while (flooder.recv(m, zmq::recv_flags::dontwait))
+    if (m.to_string_view() == "cmd/goal") flooder_got_it = true;
+  CHECK(flooder_got_it);  // the new subscription is still served
+  REQUIRE_FALSE(replays.empty());
+  // Spaced by the replay interval (20 ms): over the span seen, at most span / interval + 1 replays,
+  // where the old broker sent one per subscribe message (about 300 within a few milliseconds).
+  const double span_s = std::chrono::duration<double>(replays.back() - replays.front()).count();
+  MESSAGE(replays.size() << " replays over " << span_s << " s");
+  CHECK(static_cast<double>(replays.size()) <= span_s / 0.020 + 2.0);
+  CHECK(replays.size() < 30);
+}
+
+TEST_CASE("CURVE refusals are logged at most once a second, with the count") {
+  std::ostringstream log;
+  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(log);
+  spdlog::default_logger()->sinks().push_back(sink);
+  const auto server = generate_keypair().value();
+  const auto good = generate_keypair().value();
+  auto config = loopback();
+  config.curve = jetswarm::broker::CurveServerConfig{server.secret_z85, {good.public_z85}};
+  double flood_s = 0;
+  {
+    RunningBroker broker(config);
+    zmq::context_t ctx;
+    const auto start = std::chrono::steady_clock::now();
+    std::vector<std::unique_ptr<Publisher>> strangers;
+    for (int i = 0; i < 40; ++i) {
+      const auto wrong = generate_keypair().value();
+      SocketOptions o;
+      o.curve = CurveClientKeys{wrong.public_z85, wrong.secret_z85, server.public_z85};
+      strangers.push_back(std::make_unique<Publisher>(ctx, broker.frontend(), o));
+    }
+    std::this_thread::sleep_for(1s);  // each stranger retries every reconnect interval (100 ms)
+    flood_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    strangers.clear();
+  }
+  auto& sinks = spdlog::default_logger()->sinks();
+  sinks.erase(std::find(sinks.begin(), sinks.end(), sink));
+  const std::string text = log.str();
+  int lines = 0;
+  for (std::size_t at = 0; (at = text.find("refused client", at)) != std::string::npos; ++at) ++lines;
+  CHECK(lines >= 1);
+  CHECK(lines <= 2 + static_cast<int>(flood_s));  // one per second of flood, +1 first, +1 boundary
+  CHECK(text.find("in total") != std::string::npos);
+}
+
+TEST_CASE("a broker secret key that is also listed as an allowed client's public key is refused") {
+  const auto keys = generate_keypair().value();
+  auto config = loopback();
+  config.curve = jetswarm::broker::CurveServerConfig{keys.secret_z85, {keys.secret_z85}};
+  const auto b = Broker::create(config);
+  REQUIRE_FALSE(b.ok());
+  CHECK(b.error().find("public key") != std::string::npos);
+}
+
 // ---- the swarm-broker binary ---------------------------------------------------------------------
 
 namespace {
@@ -740,4 +898,18 @@ TEST_CASE("swarm-broker logs rejected latched commands at most once a second per
   CHECK(lines >= 1);
   // One line per second of flood at most (+1 for the first, +1 for a second boundary crossed).
   CHECK(lines <= 2 + static_cast<int>(flood_s));
+}
+
+TEST_CASE("swarm-broker refuses a public key file given as --curve-secret") {
+  TempDir dir;
+  const auto prefix = (dir.path / "broker").string();
+  REQUIRE(write_keypair(prefix, generate_keypair().value()).ok());
+  const auto clients = (dir.path / "clients.txt").string();
+  std::ofstream(clients) << generate_keypair().value().public_z85 << "\n";
+  BrokerProcess b({"--curve-secret", prefix + ".pub", "--allowed-clients", clients});
+  const auto code = b.proc.wait_exit(10s);
+  REQUIRE(code);
+  CHECK(*code == 1);
+  const auto err = b.proc.stderr_text();
+  CHECK_MESSAGE(err.find("public key") != std::string::npos, err);
 }

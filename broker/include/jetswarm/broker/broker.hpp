@@ -38,7 +38,12 @@ struct BrokerConfig {
   std::int64_t max_message_bytes = 256 * 1024;  // larger frames close the publisher's connection
   std::chrono::milliseconds stats_period{1000};
   std::chrono::milliseconds persist_min_interval{200};  // bounds disk writes under a command flood
-  std::size_t max_counted_topics = 4096;                // beyond this, statistics go under "(other)"
+  // The latched store (at most the six latched topics) holds at most this many payload bytes; a
+  // message that would exceed it is forwarded but not cached (logged at most once a second).
+  std::size_t max_latched_bytes = 1024 * 1024;
+  // A latched topic is replayed at most once per interval, however many subscriptions ask for it.
+  std::chrono::milliseconds replay_min_interval{20};
+  std::size_t max_counted_topics = 4096;  // beyond this, statistics go under "(other)"
 };
 
 /// The latched topics and their last payloads, by topic.
