@@ -183,6 +183,8 @@ class Persister {
 
 struct Broker::Impl {
   BrokerConfig config;
+  // One I/O thread: with the forwarding thread that is one core each on a 2-core robot host; more I/O
+  // threads only add wake-ups and cache traffic at these rates (docs/PERFORMANCE.md, broker settings).
   zmq::context_t context{1};
   zmq::socket_t zap{context, zmq::socket_type::rep};
   zmq::socket_t frontend{context, zmq::socket_type::xsub};
@@ -523,6 +525,9 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     impl->frontend.set(zmq::sockopt::rcvhwm, config.publisher_hwm);
     impl->frontend.set(zmq::sockopt::maxmsgsize, config.max_message_bytes);
     impl->backend.set(zmq::sockopt::sndhwm, config.subscriber_hwm);
+    // A subscriber that cannot keep up loses messages at its high-water mark; it never holds up the
+    // broker or the other subscribers (XPUB_NODROP would block the send).
+    impl->backend.set(zmq::sockopt::xpub_nodrop, 0);
     impl->backend.set(zmq::sockopt::xpub_verbose, 1);
 
     const auto monitor = [&](zmq::socket_t& s, PeerCounter& peers, const char* name) {

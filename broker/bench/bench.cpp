@@ -438,6 +438,12 @@ int main(int argc, char** argv) {
   if (broker_path.empty())
     broker_path = (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "swarm-broker").string();
   jetswarm::setup_logging("swarm-broker-bench", "error");
+  // 300 robots x 4 setups: over a thousand sockets and both ends of their TCP connections.
+  rlimit files{};
+  if (getrlimit(RLIMIT_NOFILE, &files) == 0 && files.rlim_cur < files.rlim_max) {
+    files.rlim_cur = files.rlim_max;
+    setrlimit(RLIMIT_NOFILE, &files);
+  }
   const auto state_dir = std::filesystem::temp_directory_path() / ("swarm-broker-bench-" + std::to_string(getpid()));
   std::filesystem::create_directories(state_dir);
 
@@ -445,6 +451,7 @@ int main(int argc, char** argv) {
     o.robots = robots;
     // Publishers and subscribers share one context: on 2 cores every extra I/O thread shows in the tail.
     zmq::context_t ctx(1);
+    ctx.set(zmq::ctxopt::max_sockets, 16384);
     std::unique_ptr<ZmqProxy> proxy;
     std::unique_ptr<InProcessBroker> broker, flooded_broker;
     std::unique_ptr<BrokerChild> child;

@@ -33,8 +33,11 @@ struct BrokerConfig {
   // lab powering up) it serves the e-stop engaged until an operator resumes. 0: always engaged.
   std::chrono::seconds estop_resume_window{30};
   std::optional<CurveServerConfig> curve;
-  int subscriber_hwm = 10000;                   // messages queued per subscriber before the broker drops for it
-  int publisher_hwm = 10000;                    // messages queued from publishers
+  // Messages queued per subscriber before the broker drops for it, and from each publisher. 10 000 is
+  // about 0.3 s of a robot's full subscription at 300 robots x 100 Hz, below the stale-pose stop:
+  // a deeper queue would only deliver poses the robot must discard (docs/PERFORMANCE.md).
+  int subscriber_hwm = 10000;
+  int publisher_hwm = 10000;
   std::int64_t max_message_bytes = 256 * 1024;  // larger frames close the publisher's connection
   std::chrono::milliseconds stats_period{1000};
   std::chrono::milliseconds persist_min_interval{200};  // bounds disk writes under a command flood
