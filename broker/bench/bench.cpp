@@ -404,7 +404,7 @@ int main(int argc, char** argv) {
   int rounds = 5;
   std::vector<int> robot_counts;
   std::vector<std::string> setups = {"direct", "proxy", "broker", "broker-process"};
-  std::string broker_path;
+  std::string broker_path, baseline_path;
   std::string topic = "pose";
   double flood_rate = 100.0;
   CLI::App app{
@@ -424,7 +424,8 @@ int main(int argc, char** argv) {
   app.add_option("--warmup", o.warmup_s, "seconds of load before each window is measured")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 5.0));
-  app.add_option("--setups", setups, "any of: direct proxy broker broker-process broker+flood")->capture_default_str();
+  app.add_option("--setups", setups, "any of: direct proxy broker broker-process broker+flood baseline-process")
+      ->capture_default_str();
   app.add_option("--topic", topic, "pose (pose/<id>/, SinglePose) or state (state/<id>/, RobotState)")
       ->capture_default_str()
       ->check(CLI::IsMember({"pose", "state"}));
@@ -432,6 +433,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(1.0, 100000.0));
   app.add_option("--broker-path", broker_path, "swarm-broker binary (default: next to this one)");
+  app.add_option("--baseline-path", baseline_path,
+                 "another swarm-broker binary (e.g. an older build) for the baseline-process setup");
   CLI11_PARSE(app, argc, argv);
   o.pose = topic == "pose";
   if (robot_counts.empty()) robot_counts = {o.robots};
@@ -454,7 +457,7 @@ int main(int argc, char** argv) {
     ctx.set(zmq::ctxopt::max_sockets, 16384);
     std::unique_ptr<ZmqProxy> proxy;
     std::unique_ptr<InProcessBroker> broker, flooded_broker;
-    std::unique_ptr<BrokerChild> child;
+    std::unique_ptr<BrokerChild> child, baseline;
     std::unique_ptr<Flood> flood;
     std::vector<std::unique_ptr<Setup>> all;
     SocketOptions so;
@@ -485,15 +488,21 @@ int main(int argc, char** argv) {
           sub_ep = flooded_broker->backend;
           flood = std::make_unique<Flood>(pub_ep, sub_ep, flood_rate);
           s->flood = flood.get();
-        } else if (name == "broker-process") {
-          child = std::make_unique<BrokerChild>(broker_path);
-          if (child->frontend.empty()) {
-            std::fprintf(stderr, "swarm-broker-bench: could not start %s\n", broker_path.c_str());
+        } else if (name == "broker-process" || name == "baseline-process") {
+          const auto& path = name == "broker-process" ? broker_path : baseline_path;
+          auto& proc = name == "broker-process" ? child : baseline;
+          if (path.empty()) {
+            std::fprintf(stderr, "swarm-broker-bench: baseline-process needs --baseline-path\n");
+            return 2;
+          }
+          proc = std::make_unique<BrokerChild>(path);
+          if (proc->frontend.empty()) {
+            std::fprintf(stderr, "swarm-broker-bench: could not start %s\n", path.c_str());
             return 1;
           }
-          pub_ep = child->frontend;
-          sub_ep = child->backend;
-          s->broker_pid = child->pid();
+          pub_ep = proc->frontend;
+          sub_ep = proc->backend;
+          s->broker_pid = proc->pid();
         } else {
           std::fprintf(stderr, "swarm-broker-bench: unknown setup '%s'\n", name.c_str());
           return 2;
