@@ -539,6 +539,10 @@ TEST_CASE("a state write that blocks does not stop forwarding (persisting is off
         ++poses;
     }
     CHECK(poses == 50);
+    // ... while the writer was indeed stuck: the file still holds what create() wrote, no goal.
+    const auto on_disk = jetswarm::broker::load_latched(*config.state_file);
+    REQUIRE(on_disk.ok());
+    CHECK_FALSE(on_disk.value().contains("cmd/goal"));
     // Unblock the writer (and the final write at shutdown): read the FIFO until the broker has stopped.
     drain = true;
     drainer = std::thread([&] {
