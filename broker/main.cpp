@@ -1,7 +1,10 @@
 // swarm-broker: routes every jetswarm topic between publishers and subscribers (see --help).
 #include <CLI/CLI.hpp>
 #include <csignal>
+#include <fstream>
 #include <iostream>
+#include <iterator>
+#include <optional>
 
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/curve.hpp"
@@ -11,6 +14,20 @@
 namespace {
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int) { g_stop.store(true); }
+
+bool valid_log_level(const std::string& level) {
+  return spdlog::level::from_str(level) != spdlog::level::off || level == "off";
+}
+
+/// A public key file given as the secret (any 40-character Z85 string is a valid key, so the broker
+/// would start, and no client could connect): keygen's PREFIX.pub, or a file with its header.
+std::optional<std::string> looks_like_public_key(const std::string& path) {
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (path.ends_with(".pub") || text.find("CURVE public key") != std::string::npos)
+    return path + ": this is a public key; --curve-secret takes the secret key ('keygen' writes it to PREFIX.key)";
+  return std::nullopt;
+}
 
 int fail(const std::string& message) {
   std::cerr << "swarm-broker: " << message << "\n";
@@ -63,8 +80,6 @@ int main(int argc, char** argv) {
   keygen->add_option("--out", keygen_out, "path prefix of the two files")->required();
   CLI11_PARSE(app, argc, argv);
 
-  if (!jetswarm::setup_logging("swarm-broker", log_level)) return fail("unknown --log-level '" + log_level + "'");
-
   if (*keygen) {
     const auto keys = jetswarm::bus::generate_keypair();
     if (!keys) return fail(keys.error());
@@ -91,12 +106,13 @@ int main(int argc, char** argv) {
         config.publisher_hwm = static_cast<int>(node.integer("publisher_hwm", config.publisher_hwm));
       if (!given("--log-level")) log_level = node.string("log_level", log_level);
       if (config.subscriber_hwm <= 0 || config.publisher_hwm <= 0) node.fail("subscriber_hwm", "HWMs must be > 0");
-      if (!jetswarm::setup_logging("swarm-broker", log_level))
-        node.fail("log_level", "unknown level '" + log_level + "'");
+      if (!valid_log_level(log_level)) node.fail("log_level", "unknown level '" + log_level + "'");
     } catch (const jetswarm::ConfigError& e) {
       return fail(e.what());
     }
   }
+  // Once, after the config file: spdlog refuses (throws) a second logger of the same name.
+  if (!jetswarm::setup_logging("swarm-broker", log_level)) return fail("unknown log level '" + log_level + "'");
 
   if (!state_file.empty()) config.state_file = state_file;
   config.estop_resume_window = std::chrono::seconds(estop_window_s);
@@ -105,6 +121,7 @@ int main(int argc, char** argv) {
   if (!curve_secret_file.empty()) {
     const auto secret = jetswarm::bus::read_key_file(curve_secret_file);
     if (!secret) return fail(secret.error());
+    if (const auto why = looks_like_public_key(curve_secret_file)) return fail(*why);
     const auto allowed = jetswarm::bus::read_key_list(allowed_file);
     if (!allowed) return fail(allowed.error());
     config.curve = jetswarm::broker::CurveServerConfig{secret.value(), allowed.value()};

@@ -3,8 +3,15 @@
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+#include <sys/stat.h>
+
+#include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <sstream>
 #include <thread>
 
 #include "jetswarm/broker/broker.hpp"
@@ -396,6 +403,269 @@ TEST_CASE("with CURVE on, a client with the wrong key gets nothing and can injec
   CHECK_FALSE(plain_sub.receive(10ms));
 }
 
+namespace {
+/// Publishes on `topic` via `pub`, then an Obstacles sentinel, and waits until `watcher` (subscribed to
+/// obstacles) has it: everything published before the sentinel has then passed the broker.
+void flush_through(Publisher& pub, Subscriber& watcher, double sentinel) {
+  REQUIRE(publish_until_received(pub, watcher, Obstacles{sentinel, {}}));
+}
+
+Buffer truncated(const Message& m) {
+  auto b = encode(m);
+  b.resize(b.size() / 2);
+  return b;
+}
+
+/// The latched goals a fresh subscriber to "cmd/" receives within `window` (the replay), and the
+/// number of messages on cmd/ topics outside the fixed set.
+std::pair<std::vector<std::uint64_t>, int> replayed_goals(const std::string& backend,
+                                                          std::chrono::milliseconds window) {
+  zmq::context_t ctx;
+  Subscriber late(ctx, backend);
+  late.subscribe(kCommandPrefix);
+  zmq::socket_t raw(ctx, zmq::socket_type::sub);
+  raw.set(zmq::sockopt::subscribe, "cmd/");
+  raw.connect(backend);
+  std::vector<std::uint64_t> goals;
+  int junk = 0;
+  const auto until = std::chrono::steady_clock::now() + window;
+  while (std::chrono::steady_clock::now() < until) {
+    if (auto r = late.receive(10ms); r && std::holds_alternative<GoalCmd>(r->message)) goals.push_back(goal_seq(*r));
+    zmq::message_t topic;
+    while (raw.recv(topic, zmq::recv_flags::dontwait)) {
+      if (!parse_topic(topic.to_string_view())) ++junk;
+      zmq::message_t rest;
+      while (topic.more() && raw.recv(rest, zmq::recv_flags::dontwait) && rest.more()) {
+      }
+    }
+  }
+  return {goals, junk};
+}
+}  // namespace
+
+TEST_CASE("garbage, truncated or NaN commands never replace the last good latched one, nor persist") {
+  TempDir dir;
+  auto config = loopback();
+  config.state_file = (dir.path / "broker.state").string();
+  {
+    RunningBroker broker(config);
+    zmq::context_t ctx;
+    Publisher op(ctx, broker.frontend());
+    Subscriber watcher(ctx, broker.backend());
+    watcher.subscribe(kGoalTopic);
+    watcher.subscribe(kObstaclesTopic);
+    REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 2.0, 3.0, 0.1}));
+    const std::string garbage = "not a flatbuffer at all";
+    const auto nan = std::numeric_limits<double>::quiet_NaN();
+    for (int i = 0; i < 20; ++i) {
+      op.publish_raw(kGoalTopic, as_bytes(garbage));
+      op.publish_raw(kGoalTopic, truncated(GoalCmd{2, 1.0, 1.0, 0.1}));
+      op.publish(GoalCmd{3, nan, 1.0, 0.1});
+      op.publish(GoalCmd{4, 1e9, 1.0, 0.1});  // beyond the lab floor's bound
+      op.publish_raw(kGoalTopic, {});
+      op.publish_raw(kEstopTopic, as_bytes(garbage));
+    }
+    flush_through(op, watcher, 1.0);
+    const auto [goals, junk] = replayed_goals(broker.backend(), 500ms);
+    REQUIRE_FALSE(goals.empty());
+    for (const auto g : goals) CHECK(g == 1);
+  }
+  const auto stored = jetswarm::broker::load_latched(*config.state_file);
+  REQUIRE(stored.ok());
+  REQUIRE(stored.value().contains("cmd/goal"));
+  const auto goal = decode<GoalCmd>(stored.value().at("cmd/goal"));
+  REQUIRE(goal.ok());
+  CHECK(goal.value().seq == 1);
+  RunningBroker restarted(config);
+  const auto [goals, junk] = replayed_goals(restarted.backend(), 500ms);
+  REQUIRE_FALSE(goals.empty());
+  CHECK(goals.front() == 1);
+}
+
+TEST_CASE("hundreds of junk cmd topics are forwarded but never latched, and the real ones still are") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber watcher(ctx, broker.backend());
+  watcher.subscribe(kObstaclesTopic);
+  Subscriber junk_watcher(ctx, broker.backend());
+  junk_watcher.subscribe("cmd/junk");
+  const auto payload = encode(GoalCmd{9, 0, 0, 0.1});
+  bool joined = false;  // until a junk topic comes through (the subscription has propagated)
+  for (int i = 0; i < 250 && !joined; ++i) {
+    op.publish_raw("cmd/junk/", payload);
+    joined = junk_watcher.receive_raw(20ms).has_value();
+  }
+  REQUIRE(joined);
+  for (int i = 0; i < 300; ++i) op.publish_raw("cmd/junk" + std::to_string(i) + "/", payload);
+  op.publish(GoalCmd{5, 1.0, 1.0, 0.1});
+  flush_through(op, watcher, 2.0);
+  int forwarded = 0;
+  while (auto r = junk_watcher.receive_raw(50ms))
+    if (r->topic.to_string_view().starts_with("cmd/junk")) ++forwarded;
+  CHECK(forwarded == 300);  // forwarded (the receivers' library rejects them), not dropped by the broker
+  const auto [goals, junk] = replayed_goals(broker.backend(), 500ms);
+  REQUIRE_FALSE(goals.empty());
+  CHECK(goals.front() == 5);
+  CHECK(junk == 0);
+}
+
+TEST_CASE("a state write that blocks does not stop forwarding (persisting is off the forwarding thread)") {
+  std::signal(SIGPIPE, SIG_IGN);  // the drain below may close the FIFO under a writer
+  TempDir dir;
+  auto config = loopback();
+  config.state_file = (dir.path / "broker.state").string();
+  const std::string fifo = *config.state_file + ".tmp";
+  std::atomic<bool> drain{false};
+  std::thread drainer;
+  {
+    RunningBroker broker(config);
+    // The broker writes FILE.tmp, then renames it: a FIFO there makes every write block in open()
+    // until someone reads, as a hung disk would.
+    REQUIRE(mkfifo(fifo.c_str(), 0600) == 0);
+    zmq::context_t ctx;
+    Publisher op(ctx, broker.frontend());
+    Subscriber robot(ctx, broker.backend());
+    robot.subscribe(kPosesTopic);
+    robot.subscribe(kGoalTopic);
+    REQUIRE(publish_until_received(op, robot, GoalCmd{1, 0, 0, 0.1}));
+    std::this_thread::sleep_for(2 * config.persist_min_interval);  // the writer is now blocked on the FIFO
+    int poses = 0;
+    for (std::uint64_t k = 0; k < 50; ++k) {
+      op.publish(GoalCmd{k + 2, 0, 0, 0.1});  // more latched changes while the write hangs
+      op.publish(Poses{k, 1.0, {}});
+      if (receive_until(
+              robot, [&](const Received& r) { return r.topic == "poses"; }, 1s))
+        ++poses;
+    }
+    CHECK(poses == 50);
+    // ... while the writer was indeed stuck: the file still holds what create() wrote, no goal.
+    const auto on_disk = jetswarm::broker::load_latched(*config.state_file);
+    REQUIRE(on_disk.ok());
+    CHECK_FALSE(on_disk.value().contains("cmd/goal"));
+    // Unblock the writer (and the final write at shutdown): read the FIFO until the broker has stopped.
+    drain = true;
+    drainer = std::thread([&] {
+      char buf[4096];
+      while (drain) {
+        const int fd = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK);
+        if (fd >= 0) {
+          std::this_thread::sleep_for(5ms);
+          while (::read(fd, buf, sizeof buf) > 0) {
+          }
+          ::close(fd);
+        }
+        std::this_thread::sleep_for(1ms);
+      }
+    });
+  }
+  drain = false;
+  drainer.join();
+}
+
+TEST_CASE("the latched store is bounded in bytes: a larger message is forwarded, not cached") {
+  auto config = loopback();
+  config.max_latched_bytes = 4096;
+  RunningBroker broker(config);
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber watcher(ctx, broker.backend());
+  watcher.subscribe(kObstaclesTopic);
+  REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {{1.0, 1.0, 0.1}}}));
+  Obstacles big{2.0, {}};
+  for (int i = 0; i < 400; ++i) big.circles.push_back({0.01 * i, 1.0, 0.1});
+  REQUIRE(encode(big).size() > config.max_latched_bytes);
+  op.publish(big);
+  const auto forwarded = receive_until(watcher, [](const Received& r) {
+    const auto* o = std::get_if<Obstacles>(&r.message);
+    return o && o->stamp_s == 2.0;
+  });
+  CHECK(forwarded);
+  Subscriber late(ctx, broker.backend());
+  late.subscribe(kObstaclesTopic);
+  const auto replayed = receive_until(late, [](const Received& r) { return r.topic == "obstacles"; });
+  REQUIRE(replayed);
+  CHECK(std::get<Obstacles>(replayed->message).stamp_s == 1.0);
+}
+
+TEST_CASE("a subscription flood costs each subscriber at most one replay per latched topic per interval") {
+  RunningBroker broker;
+  zmq::context_t ctx;
+  Publisher op(ctx, broker.frontend());
+  Subscriber observer(ctx, broker.backend());
+  observer.subscribe(kGoalTopic);
+  REQUIRE(publish_until_received(op, observer, GoalCmd{3, 0, 0, 0.1}));
+  while (observer.receive(100ms)) {
+  }
+  zmq::socket_t flooder(ctx, zmq::socket_type::sub);
+  flooder.set(zmq::sockopt::linger, 0);
+  flooder.connect(broker.backend());
+  for (int i = 0; i < 300; ++i) {
+    flooder.set(zmq::sockopt::subscribe, "cmd/");
+    flooder.set(zmq::sockopt::unsubscribe, "cmd/");
+  }
+  flooder.set(zmq::sockopt::subscribe, "cmd/");
+  std::vector<std::chrono::steady_clock::time_point> replays;
+  const auto until = std::chrono::steady_clock::now() + 1500ms;
+  while (std::chrono::steady_clock::now() < until)
+    if (auto r = observer.receive(20ms); r && is_goal(*r, 3)) replays.push_back(std::chrono::steady_clock::now());
+  bool flooder_got_it = false;
+  zmq::message_t m;
+  while (flooder.recv(m, zmq::recv_flags::dontwait))
+    if (m.to_string_view() == "cmd/goal") flooder_got_it = true;
+  CHECK(flooder_got_it);  // the new subscription is still served
+  REQUIRE_FALSE(replays.empty());
+  // Spaced by the replay interval (20 ms): over the span seen, at most span / interval + 1 replays,
+  // where the old broker sent one per subscribe message (about 300 within a few milliseconds).
+  const double span_s = std::chrono::duration<double>(replays.back() - replays.front()).count();
+  MESSAGE(replays.size() << " replays over " << span_s << " s");
+  CHECK(static_cast<double>(replays.size()) <= span_s / 0.020 + 2.0);
+  CHECK(replays.size() < 30);
+}
+
+TEST_CASE("CURVE refusals are logged at most once a second, with the count") {
+  std::ostringstream log;
+  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(log);
+  spdlog::default_logger()->sinks().push_back(sink);
+  const auto server = generate_keypair().value();
+  const auto good = generate_keypair().value();
+  auto config = loopback();
+  config.curve = jetswarm::broker::CurveServerConfig{server.secret_z85, {good.public_z85}};
+  double flood_s = 0;
+  {
+    RunningBroker broker(config);
+    zmq::context_t ctx;
+    const auto start = std::chrono::steady_clock::now();
+    std::vector<std::unique_ptr<Publisher>> strangers;
+    for (int i = 0; i < 40; ++i) {
+      const auto wrong = generate_keypair().value();
+      SocketOptions o;
+      o.curve = CurveClientKeys{wrong.public_z85, wrong.secret_z85, server.public_z85};
+      strangers.push_back(std::make_unique<Publisher>(ctx, broker.frontend(), o));
+    }
+    std::this_thread::sleep_for(1s);  // each stranger retries every reconnect interval (100 ms)
+    flood_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    strangers.clear();
+  }
+  auto& sinks = spdlog::default_logger()->sinks();
+  sinks.erase(std::find(sinks.begin(), sinks.end(), sink));
+  const std::string text = log.str();
+  int lines = 0;
+  for (std::size_t at = 0; (at = text.find("refused client", at)) != std::string::npos; ++at) ++lines;
+  CHECK(lines >= 1);
+  CHECK(lines <= 2 + static_cast<int>(flood_s));  // one per second of flood, +1 first, +1 boundary
+  CHECK(text.find("in total") != std::string::npos);
+}
+
+TEST_CASE("a broker secret key that is also listed as an allowed client's public key is refused") {
+  const auto keys = generate_keypair().value();
+  auto config = loopback();
+  config.curve = jetswarm::broker::CurveServerConfig{keys.secret_z85, {keys.secret_z85}};
+  const auto b = Broker::create(config);
+  REQUIRE_FALSE(b.ok());
+  CHECK(b.error().find("public key") != std::string::npos);
+}
+
 // ---- the swarm-broker binary ---------------------------------------------------------------------
 
 namespace {
@@ -508,4 +778,142 @@ TEST_CASE("a stalled subscriber does not grow the broker's memory beyond its hig
   // 110 MB an unbounded queue would hold.
   CHECK(after_kib - before_kib < 40 * 1024);
 #endif
+}
+
+TEST_CASE("swarm-broker --config with a valid file starts and stops cleanly (it aborted: logging set up twice)") {
+  TempDir dir;
+  const auto config = (dir.path / "broker.toml").string();
+  std::ofstream(config) << "frontend = \"tcp://127.0.0.1:*\"\nbackend = \"tcp://127.0.0.1:*\"\nlog_level = \"debug\"\n"
+                        << "state = \"" << (dir.path / "b.state").string() << "\"\nsubscriber_hwm = 5000\n";
+  BrokerProcess b({"--config", config});
+  REQUIRE_MESSAGE(!b.frontend.empty(), b.proc.stderr_text());
+  CHECK(b.proc.running());
+  kill(b.proc.pid(), SIGTERM);
+  const auto code = b.proc.wait_exit(10s);
+  REQUIRE(code);
+  CHECK(*code == 0);
+  CHECK(fs::exists(dir.path / "b.state"));
+}
+
+TEST_CASE("swarm-broker refuses a bad log_level in --config with exit 1 and the key named") {
+  TempDir dir;
+  const auto config = (dir.path / "broker.toml").string();
+  std::ofstream(config) << "log_level = \"loud\"\n";
+  BrokerProcess b({"--config", config});
+  const auto code = b.proc.wait_exit(10s);
+  REQUIRE(code);
+  CHECK(*code == 1);
+  CHECK(b.proc.stderr_text().find("log_level") != std::string::npos);
+}
+
+TEST_CASE("swarm-broker --state naming a directory exits 1 with a message (it aborted)") {
+  TempDir dir;
+  for (const auto& state : {dir.path.string(), (dir.path / "no-such-dir" / "b.state").string()}) {
+    BrokerProcess b({"--state", state});
+    const auto code = b.proc.wait_exit(10s);
+    REQUIRE(code);
+    CHECK(*code == 1);
+    const auto err = b.proc.stderr_text();
+    CHECK_MESSAGE(err.find(state) != std::string::npos, err);
+  }
+}
+
+TEST_CASE("an engaged e-stop survives a broker killed right after forwarding it (it came back released)") {
+  TempDir dir;
+  const auto state = (dir.path / "b.state").string();
+  constexpr int kRepeats = 5;
+  int engaged_after_restart = 0;
+  double worst_restart_s = 0.0;
+  std::uint64_t seq = 100;
+  std::optional<BrokerProcess> b;
+  b.emplace(std::vector<std::string>{"--state", state, "--log-level", "warn"});
+  for (int round = 0; round < kRepeats; ++round) {
+    REQUIRE_FALSE(b->frontend.empty());
+    zmq::context_t ctx;
+    Publisher op(ctx, b->frontend);
+    Subscriber watcher(ctx, b->backend);
+    watcher.subscribe(kEstopTopic);
+    // The release, until it comes back (the first e-stop seen may be the broker's replay).
+    const auto released = [&](const Received& r) {
+      const auto* e = std::get_if<EstopCmd>(&r.message);
+      return e && !e->engaged && e->seq == seq;
+    };
+    bool got_release = false;
+    const auto until = std::chrono::steady_clock::now() + 5s;
+    while (!got_release && std::chrono::steady_clock::now() < until) {
+      op.publish(EstopCmd{seq, false});
+      if (auto r = watcher.receive(20ms)) got_release = released(*r);
+    }
+    REQUIRE(got_release);
+    // The engage at once, well within the old 200 ms persist interval; killed as soon as it is forwarded.
+    ++seq;
+    op.publish(EstopCmd{seq, true});
+    const auto engaged = receive_until(watcher, [&](const Received& r) {
+      const auto* e = std::get_if<EstopCmd>(&r.message);
+      return e && e->engaged && e->seq == seq;
+    });
+    REQUIRE(engaged);
+    kill(b->proc.pid(), SIGKILL);
+    REQUIRE(b->proc.wait_exit(5s));
+    ++seq;
+
+    const auto restart = std::chrono::steady_clock::now();
+    b.emplace(std::vector<std::string>{"--state", state, "--log-level", "warn"});
+    REQUIRE_FALSE(b->frontend.empty());
+    Subscriber robot(ctx, b->backend);
+    robot.subscribe(kEstopTopic);
+    const auto served = receive_until(robot, [](const Received& r) { return r.topic == "cmd/estop"; });
+    REQUIRE(served);
+    worst_restart_s =
+        std::max(worst_restart_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - restart).count());
+    if (std::get<EstopCmd>(served->message).engaged) ++engaged_after_restart;
+    seq = std::get<EstopCmd>(served->message).seq + 1;
+  }
+  CHECK(engaged_after_restart == kRepeats);
+  char row[200];
+  std::snprintf(row, sizeof row,
+                "FAULT_ROW|broker killed right after an e-stop|the e-stop, on disk before it is forwarded: the "
+                "restarted broker serves it engaged (%d/%d)|%.2f s",
+                engaged_after_restart, kRepeats, worst_restart_s);
+  std::printf("%s\n", row);
+}
+
+TEST_CASE("swarm-broker logs rejected latched commands at most once a second per reason, with a count") {
+  BrokerProcess b({"--log-level", "info"});
+  REQUIRE_FALSE(b.frontend.empty());
+  double flood_s = 0.0;
+  {
+    zmq::context_t ctx;
+    Publisher op(ctx, b.frontend);
+    Subscriber watcher(ctx, b.backend);
+    watcher.subscribe(kObstaclesTopic);
+    REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {}}));
+    const std::string garbage = "garbage";
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < 1000; ++i) op.publish_raw(kGoalTopic, as_bytes(garbage));
+    flush_through(op, watcher, 2.0);
+    flood_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  kill(b.proc.pid(), SIGTERM);
+  REQUIRE(b.proc.wait_exit(10s));
+  const auto err = b.proc.stderr_text();
+  int lines = 0;
+  for (std::size_t at = 0; (at = err.find("rejected 'cmd/goal'", at)) != std::string::npos; ++at) ++lines;
+  CHECK(lines >= 1);
+  // One line per second of flood at most (+1 for the first, +1 for a second boundary crossed).
+  CHECK(lines <= 2 + static_cast<int>(flood_s));
+}
+
+TEST_CASE("swarm-broker refuses a public key file given as --curve-secret") {
+  TempDir dir;
+  const auto prefix = (dir.path / "broker").string();
+  REQUIRE(write_keypair(prefix, generate_keypair().value()).ok());
+  const auto clients = (dir.path / "clients.txt").string();
+  std::ofstream(clients) << generate_keypair().value().public_z85 << "\n";
+  BrokerProcess b({"--curve-secret", prefix + ".pub", "--allowed-clients", clients});
+  const auto code = b.proc.wait_exit(10s);
+  REQUIRE(code);
+  CHECK(*code == 1);
+  const auto err = b.proc.stderr_text();
+  CHECK_MESSAGE(err.find("public key") != std::string::npos, err);
 }

@@ -1,7 +1,8 @@
 // swarm-broker: an XSUB (frontend, publishers connect) to XPUB (backend, subscribers connect)
 // proxy with a last-value cache for the latched topics (cmd/*, obstacles), persisted to a file,
-// per-topic statistics on stats/broker, and optional CURVE authentication. It routes by topic and
-// never decodes a payload it forwards.
+// per-topic statistics on stats/broker, and optional CURVE authentication. It routes by topic; the
+// only payloads it decodes are those of the latched topics (a fixed set: obstacles and the five
+// cmd/ topics), so that only messages the bus library accepts are cached and persisted.
 #pragma once
 
 #include <atomic>
@@ -32,12 +33,19 @@ struct BrokerConfig {
   // lab powering up) it serves the e-stop engaged until an operator resumes. 0: always engaged.
   std::chrono::seconds estop_resume_window{30};
   std::optional<CurveServerConfig> curve;
-  int subscriber_hwm = 10000;                   // messages queued per subscriber before the broker drops for it
-  int publisher_hwm = 10000;                    // messages queued from publishers
+  // Messages queued per subscriber before the broker drops for it, and from each publisher. 10 000 is
+  // about 0.3 s of a robot's full subscription at 300 robots x 100 Hz, below the stale-pose stop:
+  // a deeper queue would only deliver poses the robot must discard (docs/PERFORMANCE.md).
+  int subscriber_hwm = 10000;
+  int publisher_hwm = 10000;
   std::int64_t max_message_bytes = 256 * 1024;  // larger frames close the publisher's connection
   std::chrono::milliseconds stats_period{1000};
   std::chrono::milliseconds persist_min_interval{200};  // bounds disk writes under a command flood
-  std::size_t max_latched_topics = 256;
+  // The latched store (at most the six latched topics) holds at most this many payload bytes; a
+  // message that would exceed it is forwarded but not cached (logged at most once a second).
+  std::size_t max_latched_bytes = 1024 * 1024;
+  // A latched topic is replayed at most once per interval, however many subscriptions ask for it.
+  std::chrono::milliseconds replay_min_interval{20};
   std::size_t max_counted_topics = 4096;  // beyond this, statistics go under "(other)"
 };
 
