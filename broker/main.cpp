@@ -129,17 +129,18 @@ int main(int argc, char** argv) {
 
   auto broker = jetswarm::broker::Broker::create(config);
   if (!broker) return fail(broker.error());
-  if (print_endpoints) {
-    std::cout << "frontend " << broker.value()->frontend_endpoint() << "\nbackend "
-              << broker.value()->backend_endpoint() << std::endl;
-  }
-  if (config.curve) spdlog::info("CURVE on; broker public key {}", broker.value()->public_key());
-
+  // Handlers before the endpoints are printed: whoever reads them may stop the broker at once, and a
+  // SIGTERM that arrives before the handler would end it without persisting (exit 143).
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+  if (print_endpoints) {
+    std::cout << "frontend " << broker.value()->frontend_endpoint() << "\nbackend "
+              << broker.value()->backend_endpoint() << std::endl;
+  }
+  if (config.curve) spdlog::info("CURVE on; broker public key {}", broker.value()->public_key());
   broker.value()->run(g_stop);
   return 0;
 }
