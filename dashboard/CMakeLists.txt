@@ -17,11 +17,19 @@ add_custom_command(
   COMMENT "embed dashboard/web"
   VERBATIM)
 
+# The rules every operator tool checks its commands with (the dashboard here, swarmctl too).
+add_library(jetswarm_command_checks STATIC checks/commands.cpp)
+add_library(jetswarm::command_checks ALIAS jetswarm_command_checks)
+target_include_directories(jetswarm_command_checks PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/checks/include)
+target_link_libraries(jetswarm_command_checks PUBLIC jetswarm::bus PRIVATE jetswarm::control jetswarm::model)
+# (checks/cli.hpp is header-only and needs CLI11 in whoever includes it.)
+jetswarm_target(jetswarm_command_checks)
+
 add_library(jetswarm_dashboard STATIC src/validate.cpp src/access.cpp src/commands.cpp src/live_state.cpp
                                       src/server.cpp ${CMAKE_CURRENT_BINARY_DIR}/assets.cpp)
 add_library(jetswarm::dashboard ALIAS jetswarm_dashboard)
 target_include_directories(jetswarm_dashboard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus PRIVATE jetswarm::control spdlog::spdlog nlohmann_json::nlohmann_json
+target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_checks PRIVATE jetswarm::model jetswarm::control spdlog::spdlog nlohmann_json::nlohmann_json
                                                                       PkgConfig::HTTPLIB)
 jetswarm_target(jetswarm_dashboard)
 

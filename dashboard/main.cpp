@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <thread>
 
+#include "jetswarm/checks/cli.hpp"
 #include "jetswarm/dashboard/server.hpp"
 #include "jetswarm/log.hpp"
 
@@ -58,23 +59,31 @@ int main(int argc, char** argv) {
   app.add_option("--max-streams", o.max_streams, "open live views allowed at once (more get 503)")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
+  app.add_option("--max-connections", o.max_connections,
+                 "connections served at once, a thread each (idle ones close after 2 s)")
+      ->check(CLI::Range(16, 65536))
+      ->capture_default_str();
   app.add_option("--stream-hz", o.stream_hz, "most updates a second per live view")
-      ->check(CLI::Range(1.0, 60.0))
+      ->check(checks::finite_in(1.0, 60.0))
       ->capture_default_str();
   app.add_option("--max-speed", o.limits.max_speed_mps, "fastest goal or path speed accepted, m/s")
-      ->check(CLI::Range(0.01, 10.0))
+      ->check(checks::finite_in(0.01, 10.0))
       ->capture_default_str();
   app.add_option("--offset-d", o.live.offset_d_m, "the robots' offset point d, m (their offset_d_m)")
-      ->check(CLI::Range(0.001, 1.0))
+      ->check(checks::finite_in(0.001, 1.0))
       ->capture_default_str();
   app.add_option("--safety-margin", o.live.safety_margin_m, "drawn around each obstacle, m (avoidance radius)")
-      ->check(CLI::Range(0.0, 5.0))
+      ->check(checks::finite_in(0.0, 5.0))
       ->capture_default_str();
   app.add_option("--confirm-timeout", o.commands.timeout_s, "seconds a command is repeated awaiting confirmation")
-      ->check(CLI::Range(0.5, 60.0))
+      ->check(checks::finite_in(0.5, 60.0))
       ->capture_default_str();
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return checks::exit_status(app, e);  // 2 for bad input (docs/DASHBOARD.md), not CLI11's 100+
+  }
 
   if (!setup_logging("swarm-dashboard", log_level)) {
     std::fprintf(stderr, "swarm-dashboard: unknown --log-level '%s'\n", log_level.c_str());

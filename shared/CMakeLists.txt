@@ -1,4 +1,4 @@
-# shared/: geometry, config, logging (and the bus, when present). Depends on nothing of ours.
+# shared/: geometry, config, logging, the parameter model (and the bus, when present). Depends on nothing of ours.
 
 # The static cross build (cross/): Debian ships spdlog, fmt and toml++ as shared libraries only, so there they
 # are used header-only (jetswarm::spdlog, jetswarm::toml name whichever form this build uses).
@@ -38,6 +38,12 @@ add_library(jetswarm::log ALIAS jetswarm_log)
 target_include_directories(jetswarm_log PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/log/include)
 target_link_libraries(jetswarm_log PUBLIC jetswarm::spdlog)
 jetswarm_target(jetswarm_log)
+
+# The live-tunable parameters' table (the first part of jetswarm::model): the standard library only.
+add_library(jetswarm_model STATIC model/params.cpp)
+add_library(jetswarm::model ALIAS jetswarm_model)
+target_include_directories(jetswarm_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/model/include)
+jetswarm_target(jetswarm_model)
 
 foreach(part bus)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)

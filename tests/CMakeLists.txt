@@ -11,7 +11,7 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
     add_jetswarm_test(test_sim SOURCES sim/test_sim.cpp LIBS jetswarm::sim TIMEOUT 600)
   endif()
 endif()
-foreach(part bus broker drivers fw calibration vision cross deploy system record dashboard)
+foreach(part model bus broker drivers fw calibration vision cross deploy system record dashboard swarmctl)
   if(JETSWARM_FIRMWARE_ONLY AND NOT part MATCHES "^(drivers|fw|cross|deploy)$")
     continue()  # a firmware-only (cross) build has only the firmware's tests
   endif()

@@ -24,11 +24,12 @@ bool equal_constant_time(std::string_view a, std::string_view b) {
 
 }  // namespace
 
-std::string presented_token(std::string_view authorization_header, std::string_view token_query) {
+std::string presented_token(std::string_view authorization_header, std::string_view token_query, Endpoint endpoint) {
   constexpr std::string_view kBearer = "Bearer ";
   const std::string_view h = trim(authorization_header);
   if (h.size() > kBearer.size() && h.substr(0, kBearer.size()) == kBearer)
     return std::string(trim(h.substr(kBearer.size())));
+  if (endpoint != Endpoint::watch) return {};
   return std::string(trim(token_query));
 }
 

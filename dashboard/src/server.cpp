@@ -3,12 +3,22 @@
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 
+#include <netinet/in.h>
+#include <pthread.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+
 #include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <mutex>
 #include <nlohmann/json.hpp>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/dashboard/assets.hpp"
+#include "jetswarm/model/params.hpp"
 
 namespace jetswarm::dashboard {
 
@@ -27,6 +37,117 @@ void reply_json(httplib::Response& res, int status, const nlohmann::json& body) 
 void reply_error(httplib::Response& res, int status, const std::string& message) {
   reply_json(res, status, {{"error", message}});
 }
+
+// httplib's task queue with one thread per open connection, up to `max_threads` (then connections
+// wait in order). httplib's fixed pool let idle or slow connections (each holding a worker for its
+// read timeout) queue the e-stop behind them: 200 idle connections delayed it 53.8 s. Threads are
+// made on demand with small stacks and end after a few idle seconds.
+class ConnectionThreads : public httplib::TaskQueue {
+ public:
+  explicit ConnectionThreads(std::size_t max_threads) : max_threads_(max_threads) {}
+  ~ConnectionThreads() override { shutdown(); }
+  ConnectionThreads(const ConnectionThreads&) = delete;
+  ConnectionThreads& operator=(const ConnectionThreads&) = delete;
+
+  void enqueue(std::function<void()> fn) override {
+    std::unique_lock lock(mutex_);
+    jobs_.push_back(std::move(fn));
+    if (jobs_.size() <= idle_) {  // an idle thread for each waiting connection (woken, not yet running)
+      cond_.notify_one();
+      return;
+    }
+    if (threads_ >= max_threads_) return;  // the next thread to finish takes it
+    pthread_attr_t attr;
+    pthread_attr_init(&attr);
+    pthread_attr_setstacksize(&attr, 1024 * 1024);  // httplib's buffers and std::regex: well within 1 MiB
+    pthread_attr_setdetachstate(&attr, PTHREAD_CREATE_DETACHED);
+    pthread_t thread;
+    if (pthread_create(&thread, &attr, &ConnectionThreads::run, this) == 0) {
+      ++threads_;
+    } else if (threads_ == 0) {
+      spdlog::error("cannot start a connection thread: a connection waits");
+    }
+    pthread_attr_destroy(&attr);
+  }
+
+  void shutdown() override {
+    std::unique_lock lock(mutex_);
+    stopping_ = true;
+    cond_.notify_all();
+    done_.wait(lock, [this] { return threads_ == 0; });
+  }
+
+ private:
+  static void* run(void* self) {
+    static_cast<ConnectionThreads*>(self)->work();
+    return nullptr;
+  }
+  void work() {
+    std::unique_lock lock(mutex_);
+    for (;;) {
+      if (jobs_.empty()) {
+        ++idle_;
+        const bool woken =
+            cond_.wait_for(lock, std::chrono::seconds(5), [this] { return !jobs_.empty() || stopping_; });
+        --idle_;
+        if (!woken || jobs_.empty()) break;  // idle for 5 s, or stopping with nothing left
+      }
+      auto fn = std::move(jobs_.front());
+      jobs_.pop_front();
+      lock.unlock();
+      fn();
+      lock.lock();
+    }
+    if (--threads_ == 0) done_.notify_all();
+  }
+
+  const std::size_t max_threads_;
+  std::mutex mutex_;
+  std::condition_variable cond_;
+  std::condition_variable done_;
+  std::deque<std::function<void()>> jobs_;
+  std::size_t threads_ = 0;
+  std::size_t idle_ = 0;
+  bool stopping_ = false;
+};
+
+// Room for `connections` sockets (and the process's others) in the soft descriptor limit.
+void raise_fd_limit(std::size_t connections) {
+  rlimit r{};
+  if (getrlimit(RLIMIT_NOFILE, &r) != 0) return;
+  const rlim_t want = static_cast<rlim_t>(connections) + 256;
+  if (r.rlim_cur >= want) return;
+  r.rlim_cur = std::min(want, r.rlim_max);
+  if (setrlimit(RLIMIT_NOFILE, &r) != 0 || r.rlim_cur < want)
+    spdlog::warn("open files limited to {}: fewer than --max-connections {} can be served at once", r.rlim_cur,
+                 connections);
+}
+
+// httplib 0.11 listens with a backlog of 5 (compiled into Debian's library): a burst of connections,
+// or an accept thread kept off the CPU for a moment, overflows it, and each SYN dropped costs its
+// client a 1 s retransmission (the e-stop's too). Linux takes a second listen() on a listening socket
+// as a new backlog: find our socket by its port and give it room for every connection we serve.
+void widen_backlog(int port, int backlog) {
+  for (int fd = 0; fd < 1024; ++fd) {
+    int listening = 0;
+    socklen_t len = sizeof listening;
+    if (getsockopt(fd, SOL_SOCKET, SO_ACCEPTCONN, &listening, &len) != 0 || listening == 0) continue;
+    sockaddr_storage a{};
+    socklen_t alen = sizeof a;
+    if (getsockname(fd, reinterpret_cast<sockaddr*>(&a), &alen) != 0) continue;
+    int bound = -1;
+    if (a.ss_family == AF_INET) bound = ntohs(reinterpret_cast<const sockaddr_in*>(&a)->sin_port);
+    if (a.ss_family == AF_INET6) bound = ntohs(reinterpret_cast<const sockaddr_in6*>(&a)->sin6_port);
+    if (bound == port) {
+      if (listen(fd, backlog) != 0) spdlog::warn("cannot widen the listen backlog to {}", backlog);
+      return;
+    }
+  }
+  spdlog::warn("listening socket for port {} not found: the listen backlog stays at httplib's 5", port);
+}
+
+constexpr std::size_t kMaxCommandBody = 64 * 1024;  // a command body; the e-stop reads none
+constexpr std::size_t kMaxReadBody = 1024 * 1024;   // what httplib reads at all (then 413)
 
 }  // namespace
 
@@ -53,23 +174,41 @@ int Server::port() const { return port_; }
 bus::Result<bus::Ok> Server::start() {
   using R = bus::Result<bus::Ok>;
   auto& http = impl_->http;
-  const auto workers = static_cast<std::size_t>(options_.max_streams + options_.spare_workers);
-  http.new_task_queue = [workers] { return new httplib::ThreadPool(workers); };
-  // One request per connection: an idle keep-alive connection would hold a worker for seconds.
+  const auto connections = static_cast<std::size_t>(options_.max_connections);
+  raise_fd_limit(connections);
+  http.new_task_queue = [connections] { return new ConnectionThreads(connections); };
+  // One request per connection: an idle keep-alive connection would hold a thread for seconds.
   http.set_keep_alive_max_count(1);
+  http.set_keep_alive_timeout(2);  // how long a connection may send nothing at all (httplib's default: 5 s)
   http.set_read_timeout(2, 0);
   http.set_write_timeout(2, 0);
-  http.set_payload_max_length(64 * 1024);
+  http.set_payload_max_length(kMaxReadBody);  // commands have their own, smaller limit (below)
 
-  auto presented = [](const httplib::Request& req) {
-    return presented_token(req.get_header_value("Authorization"), req.get_param_value("token"));
-  };
-  auto permit = [this, presented](const httplib::Request& req, httplib::Response& res, Endpoint e) {
-    if (allowed(options_.access, e, presented(req))) return true;
+  // The e-stop is sent as soon as its request line and headers are in, before any body is read
+  // (httplib's pre-routing runs before the body; the e-stop needs no token): no body, of any size,
+  // can hold it up or have it refused. The handler below only answers with its seq.
+  http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    if (req.method == "POST" && req.path == "/api/estop") {
+      const double t = now_s();
+      const Submitted s = tracker_.submit(bus::EstopCmd{0, true}, live_.live_robots(t), t);
+      spdlog::warn("{} seq {} ENGAGED from {} (to confirm: {})", s.topic, s.seq, req.remote_addr, s.expected.size());
+      reply_json(res, 202, {{"seq", s.seq}, {"topic", s.topic}, {"expected", s.expected}});
+    }
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
+  http.Post("/api/estop", [](const httplib::Request&, httplib::Response&) {
+    // Answered by the pre-routing handler (res holds its 202); the body, read or not, is ignored.
+  });
+
+  auto permit = [this](const httplib::Request& req, httplib::Response& res, Endpoint e) {
+    const std::string presented =
+        presented_token(req.get_header_value("Authorization"), req.get_param_value("token"), e);
+    if (allowed(options_.access, e, presented)) return true;
     res.set_header("WWW-Authenticate", "Bearer realm=\"swarm-dashboard\"");
-    reply_error(
-        res, 401,
-        presented(req).empty() ? "this needs the access token (Authorization: Bearer ...)" : "wrong access token");
+    reply_error(res, 401,
+                !presented.empty()       ? "wrong access token"
+                : req.has_param("token") ? "a command takes the token only in the header (Authorization: Bearer ...)"
+                                         : "this needs the access token (Authorization: Bearer ...)");
     return false;
   };
 
@@ -131,6 +270,10 @@ bus::Result<bus::Ok> Server::start() {
   auto command = [this, permit](const std::string& path, Endpoint e, auto parse) {
     impl_->http.Post(path, [this, permit, e, parse](const httplib::Request& req, httplib::Response& res) {
       if (!permit(req, res, e)) return;
+      if (req.body.size() > kMaxCommandBody) {
+        reply_error(res, 413, "a command body is at most " + std::to_string(kMaxCommandBody / 1024) + " KiB");
+        return;
+      }
       auto checked = parse(req.body);
       if (!checked) {
         reply_error(res, checked.error().status, checked.error().message);
@@ -156,8 +299,6 @@ bus::Result<bus::Ok> Server::start() {
           [this, as_message](const std::string& body) { return as_message(parse_path(body, options_.limits)); });
   command("/api/params", Endpoint::command,
           [this, as_message](const std::string& body) { return as_message(parse_params(body, options_.limits)); });
-  // The e-stop takes no body: whatever is sent, it stops.
-  command("/api/estop", Endpoint::estop, [](const std::string&) { return Parsed(bus::EstopCmd{0, true}); });
   command("/api/resume", Endpoint::command, [](const std::string&) { return Parsed(bus::EstopCmd{0, false}); });
 
   http.Get("/api/commands", [this, permit](const httplib::Request& req, httplib::Response& res) {
@@ -166,8 +307,16 @@ bus::Result<bus::Ok> Server::start() {
     res.set_content(tracker_.report_json(now_s()), "application/json");
   });
   http.Get("/api/config", [this](const httplib::Request&, httplib::Response& res) {
+    // The live-tunable gains from jetswarm::model's table: the page builds its inputs from these.
     nlohmann::json gains = nlohmann::json::array();
-    for (const auto& g : gain_keys()) gains.push_back(g.key);
+    for (const auto& g : model::live_params())
+      gains.push_back({{"name", g.name},
+                       {"unit", g.unit},
+                       {"doc", g.doc},
+                       {"default", g.default_value},
+                       {"min", g.min},
+                       {"min_open", g.min_open},
+                       {"max", g.max}});
     nlohmann::json presets = nlohmann::json::array();
     for (const char* p : control::preset_names()) presets.push_back(p);
     reply_json(res, 200,
@@ -192,6 +341,7 @@ bus::Result<bus::Ok> Server::start() {
                         " (address in use, or not an address of this host)");
     port_ = options_.port;
   }
+  widen_backlog(port_, options_.max_connections);
   // Made here, so that a bad endpoint is an error for the caller; the bus thread owns them from now on.
   try {
     bus::SocketOptions so;

@@ -89,7 +89,7 @@ $('f-send').addEventListener('click', () =>
   post('/api/formation', { leader: +$('f-leader').value, preset: $('f-preset').value, spacing_m: +$('f-spacing').value }));
 $('p-send').addEventListener('click', () => {
   const params = {};
-  for (const k of ['k_l_per_s', 'k_psi_per_s', 'ki_l_per_s2', 'ki_psi_per_s2']) params[k] = +$(k).value;
+  for (const g of config.gains || []) params[g.name] = +$(`gain-${g.name}`).value;
   post('/api/params', { params });
 });
 
@@ -186,6 +186,10 @@ async function start() {
   }
   $('f-preset').innerHTML = (config.presets || []).map((p) => `<option>${p}</option>`).join('');
   $('g-speed').max = config.max_speed_mps;
+  // The gains, their units, defaults and bounds: the server's table (jetswarm::model), not a copy here.
+  $('gains').innerHTML = (config.gains || []).map((g) => `<label title="${esc(g.doc)} (${g.min_open ? '(' : '['}${g.min}, ${g.max}])">
+    ${esc(g.name.replace(/_per_s2?$/, ''))} <input id="gain-${esc(g.name)}" type="number" step="any" min="${g.min}" max="${g.max}"
+    value="${g.default}"> ${esc(g.unit.replace('^2', '²'))}</label>`).join('');
   connect();
   requestAnimationFrame(frame);
 }

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "jetswarm/model/params.hpp"
+
 namespace jetswarm::fw {
 
 void ClockSync::observe(double capture_remote_s, double now_s) {
@@ -178,25 +180,29 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
 }
 
 void RobotApp::apply_params(const bus::ParamsCmd& cmd, double /*now_s*/) {
-  // Gains a user tunes live; the rest stays in the config file.
+  // Gains a user tunes live (jetswarm::model's table, with its bounds); the rest stays in the config
+  // file. All or nothing: one refused entry refuses the command, unapplied and unechoed.
   control::FormationGains g = config_.gains;
-  std::string unknown;
+  std::string refused;
   for (const auto& p : cmd.params) {
-    if (p.key == "k_l_per_s" && p.value > 0) {
+    if (auto why = model::refuse_live_param(p.key, p.value)) {
+      refused += (refused.empty() ? "" : "; ") + *why;
+    } else if (p.key == "k_l_per_s") {
       g.k_l_per_s = p.value;
-    } else if (p.key == "k_psi_per_s" && p.value > 0) {
+    } else if (p.key == "k_psi_per_s") {
       g.k_psi_per_s = p.value;
-    } else if (p.key == "ki_l_per_s2" && p.value >= 0) {
+    } else if (p.key == "ki_l_per_s2") {
       g.ki_l_per_s2 = p.value;
-    } else if (p.key == "ki_psi_per_s2" && p.value >= 0) {
+    } else if (p.key == "ki_psi_per_s2") {
       g.ki_psi_per_s2 = p.value;
     } else {
-      unknown += (unknown.empty() ? "" : ", ") + p.key;
+      refused += (refused.empty() ? "" : "; ") + p.key + " is in the table but not applied by this firmware";
     }
   }
-  if (!unknown.empty()) {
-    last_error_ = "cmd/params " + std::to_string(cmd.seq) + ": unknown key or bad value: " + unknown;
-    spdlog::warn("{}", last_error_);
+  if (!refused.empty()) {
+    last_error_ = "cmd/params " + std::to_string(cmd.seq) + " refused: " + refused;
+    spdlog::error("{}", last_error_);
+    return;
   }
   config_.gains = g;
   controller_.set_gains(g);

@@ -143,13 +143,20 @@ TEST_CASE("access: commands need the token, the e-stop never does, watching only
   AccessPolicy none{std::nullopt, false};  // --no-token
   CHECK(allowed(none, Endpoint::command, ""));
 
-  CHECK(presented_token("Bearer abc123", "") == "abc123");
-  CHECK(presented_token("", "fromquery") == "fromquery");
-  CHECK(presented_token("Basic abc", "") == "");
+  CHECK(presented_token("Bearer abc123", "", Endpoint::command) == "abc123");
+  CHECK(presented_token("", "fromquery", Endpoint::watch) == "fromquery");
+  CHECK(presented_token("Basic abc", "", Endpoint::watch) == "");
   CHECK_FALSE(check_token("short", "--token"));
   CHECK_FALSE(check_token("has a space", "--token"));
   CHECK(check_token("  long-enough\n", "--token").value() == "long-enough");
   CHECK(read_token_file("/nonexistent/token").error().find("/nonexistent/token") != std::string::npos);
+}
+
+TEST_CASE("the dashboard accepted ?token= on every command endpoint: only the header authorises a command") {
+  CHECK(presented_token("", "s3cret-token", Endpoint::command).empty());
+  CHECK(presented_token("", "s3cret-token", Endpoint::estop).empty());
+  CHECK(presented_token("Bearer s3cret-token", "other", Endpoint::command) == "s3cret-token");
+  CHECK(presented_token("", "s3cret-token", Endpoint::watch) == "s3cret-token");  // EventSource has no headers
 }
 
 TEST_CASE("live state coalesces: a burst of messages is one new version, the snapshot holds only the newest") {

@@ -11,6 +11,8 @@
 #include <arpa/inet.h>
 #include <httplib.h>
 #include <netinet/in.h>
+#include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -106,7 +108,6 @@ struct Fixture {
     o.access.token = kToken;
     o.access.protect_watch = protect_watch;
     o.max_streams = 3;
-    o.spare_workers = 4;
     server = std::make_unique<dashboard::Server>(o);
     const auto started = server->start();
     REQUIRE_MESSAGE(started, (started ? "" : started.error()));
@@ -170,6 +171,79 @@ struct RawStream {
   }
 };
 
+// `n` connections, a third idle (nothing sent), two thirds slow: each has sent the start of a request
+// and then, from a thread of the test, one more header byte every 0.5 s (so no read timeout ever
+// closes it), for at most `seconds`. What a slowloris client or a crowd of idle browsers does.
+class SlowConnections {
+ public:
+  SlowConnections(int port, int n, double seconds) {
+    rlimit r{};
+    getrlimit(RLIMIT_NOFILE, &r);
+    r.rlim_cur = std::max<rlim_t>(r.rlim_cur, std::min<rlim_t>(r.rlim_max, 4096));
+    setrlimit(RLIMIT_NOFILE, &r);
+    // Trickling from the start: a connection made first must not time out while the others are made.
+    trickle_ = std::thread([this, seconds] {
+      const double until = now_s() + seconds;
+      while (!stop_ && now_s() < until) {
+        {
+          std::lock_guard lock(mutex_);
+          for (int fd : fds_) send(fd, "x", 1, MSG_NOSIGNAL | MSG_DONTWAIT);
+        }
+        for (int k = 0; k < 50 && !stop_; ++k) std::this_thread::sleep_for(10ms);
+      }
+    });
+    for (int i = 0; i < n; ++i) {
+      const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+      REQUIRE(fd >= 0);
+      sockaddr_in a{};
+      a.sin_family = AF_INET;
+      a.sin_port = htons(static_cast<std::uint16_t>(port));
+      a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+      REQUIRE(connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+      // A third idle (nothing sent: the server closes them after its 2 s timeout), a third in the
+      // middle of a request's headers, a third in the middle of a body they never finish.
+      std::lock_guard lock(mutex_);
+      if (i % 3 == 0) {
+        idle_.push_back(fd);
+        continue;
+      }
+      const std::string start = i % 3 == 1 ? "GET /api/state HTTP/1.1\r\nX-Slow: "
+                                           : "POST /api/goal HTTP/1.1\r\nContent-Length: 60000\r\nX-Slow: ";
+      REQUIRE(send(fd, start.data(), start.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(start.size()));
+      fds_.push_back(fd);
+    }
+    made_s = now_s();
+  }
+  ~SlowConnections() {
+    stop_ = true;
+    trickle_.join();
+    for (int fd : fds_) close(fd);
+    for (int fd : idle_) close(fd);
+  }
+  SlowConnections(const SlowConnections&) = delete;
+  SlowConnections& operator=(const SlowConnections&) = delete;
+  // How many the server has not closed (a closed one polls readable: EOF, or an error reply).
+  int still_open() const {
+    std::lock_guard lock(mutex_);
+    int open = 0;
+    for (const auto* set : {&fds_, &idle_})
+      for (int fd : *set) {
+        pollfd p{fd, POLLIN, 0};
+        if (poll(&p, 1, 0) == 0) ++open;
+      }
+    return open;
+  }
+  std::size_t slow() const { return fds_.size(); }
+  double made_s = 0.0;
+
+ private:
+  mutable std::mutex mutex_;
+  std::vector<int> fds_;   // slow: trickling
+  std::vector<int> idle_;  // idle: nothing sent
+  std::atomic<bool> stop_{false};
+  std::thread trickle_;
+};
+
 std::size_t count(const std::string& text, const std::string& what) {
   std::size_t n = 0;
   for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
@@ -205,6 +279,25 @@ TEST_CASE("commands without the token, or with a wrong one, get 401 and publish 
       CHECK(r->status == 401);
       CHECK(json::parse(r->body)["error"].get<std::string>().find("token") != std::string::npos);
     }
+  }
+  std::this_thread::sleep_for(300ms);
+  CHECK(f.server->published() == 0);
+  CHECK(f.swarm.received().empty());
+}
+
+TEST_CASE(
+    "the dashboard accepted ?token= on every command endpoint: a token only in the URL gets 401, nothing published") {
+  Fixture f;
+  f.swarm.clear();
+  const std::string goal = R"({"x_m": 1, "y_m": 2, "speed_mps": 0.1})";
+  for (const std::string path : {"/api/goal", "/api/formation", "/api/path", "/api/params", "/api/resume"}) {
+    CAPTURE(path);
+    // As a cross-origin HTML form would send it: no preflight, no header, the token in the action URL.
+    auto r = f.http->Post((path + "?token=" + kToken).c_str(), httplib::Headers{}, goal,
+                          "application/x-www-form-urlencoded");
+    REQUIRE(r);
+    CHECK(r->status == 401);
+    CHECK(json::parse(r->body)["error"].get<std::string>().find("header") != std::string::npos);
   }
   std::this_thread::sleep_for(300ms);
   CHECK(f.server->published() == 0);
@@ -334,4 +427,65 @@ TEST_CASE("with --protect-watch the stream and state need the token (also as ?to
   auto stop = f.post("/api/estop", "", {});  // and the e-stop stays open to anyone
   REQUIRE(stop);
   CHECK(stop->status == 202);
+}
+
+TEST_CASE(
+    "200 idle connections delayed the dashboard's e-stop 53.8 s: with 500 slow ones open it is answered at once") {
+  Fixture f;
+  f.swarm.clear();
+  constexpr int kConnections = 500;
+  const double t_start = now_s();
+  SlowConnections crowd(f.server->port(), kConnections, 60.0);
+  MESSAGE(kConnections << " connections made in " << (crowd.made_s - t_start) * 1000.0 << " ms");
+  std::this_thread::sleep_for(300ms);  // the server has accepted them and is reading them
+  const int open = crowd.still_open();
+  MESSAGE(open << " of " << kConnections << " idle or slow connections open when the e-stop is sent");
+  // The condition under test really holds (the idle third may already be timing out on a loaded machine).
+  REQUIRE(open >= static_cast<int>(crowd.slow()));
+
+  httplib::Client anyone("127.0.0.1", f.server->port());
+  anyone.set_connection_timeout(5s);
+  anyone.set_read_timeout(5s);
+  const double t0 = now_s();
+  auto r = anyone.Post("/api/estop", "", "application/json");
+  const double answered_s = now_s() - t0;
+  REQUIRE(r);
+  CHECK(r->status == 202);
+  const auto seq = json::parse(r->body)["seq"].get<std::uint64_t>();
+  bool sent = false;
+  for (const double until = now_s() + 2.0; !sent && now_s() < until; std::this_thread::sleep_for(2ms))
+    for (const auto& m : f.swarm.received())
+      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged) sent = true;
+  CHECK(sent);
+  MESSAGE("e-stop answered in " << answered_s * 1000.0 << " ms with " << crowd.still_open()
+                                << " slow connections open");
+  // The requirement is 200 ms. Asserted: 1 s, five times that for a loaded two-core CI machine; the
+  // fixed pool this replaces took 500 / 16 workers x 2 s read timeout, about a minute (here: the
+  // client's 5 s read timeout).
+  CHECK(answered_s < 1.0);
+  CHECK(crowd.still_open() >= static_cast<int>(crowd.slow()));
+  std::printf(
+      "FAULT_ROW|e-stop from the dashboard (500 idle connections open)|every robot's e-stop (sent as its "
+      "request's headers arrive)|%.4f s\n",
+      answered_s);
+  std::fflush(stdout);
+}
+
+TEST_CASE("a dashboard e-stop with a body over 64 KiB got 413 and was not sent: the body is ignored, the e-stop sent") {
+  Fixture f;
+  f.swarm.clear();
+  auto r = f.post("/api/estop", std::string(100 * 1024, 'x'), {});
+  REQUIRE(r);
+  CHECK(r->status == 202);
+  const auto seq = json::parse(r->body)["seq"].get<std::uint64_t>();
+  CHECK(f.await_status(seq) == "confirmed");
+  // Even a body beyond what the server reads at all: the e-stop went out when its headers arrived
+  // (the reply may be a 413 or a reset connection, so only the bus is checked).
+  f.swarm.clear();
+  f.post("/api/estop", std::string(3 * 1024 * 1024, 'x'), {});
+  bool sent = false;
+  for (const double until = now_s() + 2.0; !sent && now_s() < until; std::this_thread::sleep_for(5ms))
+    for (const auto& m : f.swarm.received())
+      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->engaged) sent = true;
+  CHECK(sent);
 }

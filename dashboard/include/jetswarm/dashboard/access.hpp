@@ -21,9 +21,11 @@ struct AccessPolicy {
   bool protect_watch = false;        // the stream and state need the token too
 };
 
-/// The token a request presented: "Authorization: Bearer <t>" or, for the stream (EventSource cannot
-/// set headers), the query parameter `token`. Empty when none.
-std::string presented_token(std::string_view authorization_header, std::string_view token_query);
+/// The token a request to `endpoint` presented: "Authorization: Bearer <t>", or the query parameter
+/// `token` for the read-only watch endpoints only (EventSource cannot set headers). A command never
+/// takes it from the URL: a cross-origin form can POST to any URL without a preflight, but cannot set
+/// the header. Empty when none.
+std::string presented_token(std::string_view authorization_header, std::string_view token_query, Endpoint endpoint);
 
 /// True when `presented` may use `endpoint` under `policy`. Compares in constant time.
 bool allowed(const AccessPolicy& policy, Endpoint endpoint, std::string_view presented);

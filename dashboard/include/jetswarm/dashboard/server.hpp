@@ -1,7 +1,8 @@
 // swarm-dashboard's server: a bus client (states, poses, obstacles, commands, broker stats in; the
 // operator's commands out) and an HTTP server for the page, its live event stream and the command
-// endpoints. The HTTP pool has room for every allowed event stream plus `spare_workers`, so open
-// streams can never hold up a request (the e-stop above all): a stream beyond `max_streams` gets 503.
+// endpoints. Each open connection has a thread of its own (up to `max_connections`), so neither open
+// streams nor idle or slow connections can hold up a request; the e-stop is sent the moment its
+// headers are in, whatever its body. A stream beyond `max_streams` gets 503.
 #pragma once
 
 #include <atomic>
@@ -23,8 +24,8 @@ struct ServerOptions {
   int port = 8080;  // 0: any free port (port() tells which)
   AccessPolicy access;
   int max_streams = 8;
-  int spare_workers = 8;    // workers never taken by a stream
-  double stream_hz = 30.0;  // the most snapshots a second one stream gets
+  int max_connections = 1024;  // connections served at once (a thread each); more wait their turn
+  double stream_hz = 30.0;     // the most snapshots a second one stream gets
   Limits limits;
   LiveOptions live;
   CommandOptions commands;
