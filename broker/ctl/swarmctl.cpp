@@ -1,18 +1,23 @@
 // swarmctl: the operator's command line. Sets the formation, goal, path, parameters and e-stop, and
-// waits until every robot's state echoes the command's sequence number (a one-shot publish can be
-// lost while a connection is still being made); `watch` prints the swarm live.
+// waits until every robot's state echoes the command's sequence number (repeating the command: a
+// robot may miss one copy); `watch` prints the swarm live. Every command is checked with the
+// dashboard's rules (jetswarm::checks) before anything is sent: a refusal exits 2, as bad input does.
 #include <CLI/CLI.hpp>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <map>
 #include <set>
+#include <span>
 #include <thread>
 
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/checks/cli.hpp"
+#include "jetswarm/checks/commands.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/sim/scenario.hpp"
@@ -51,34 +56,87 @@ std::uint64_t echoed(const bus::RobotState& s, std::string_view topic) {
   return s.echoed.estop;
 }
 
+// The command socket: an XPUB connected to the broker's frontend (which subscribes to everything).
+// Unlike a PUB it tells when that subscription has arrived, i.e. from when a copy is delivered rather
+// than dropped: the first copy goes out at that moment, with no fixed settling wait.
+class CommandLink {
+ public:
+  CommandLink(zmq::context_t& ctx, const std::string& endpoint) : socket_(ctx, zmq::socket_type::xpub) {
+    bus::apply_options(socket_, bus::SocketOptions{});
+    socket_.connect(endpoint);
+  }
+  /// True once the broker's subscription arrived (reads what it sent without blocking).
+  bool ready() {
+    zmq::message_t m;
+    while (socket_.recv(m, zmq::recv_flags::dontwait))
+      if (m.size() >= 1 && static_cast<const char*>(m.data())[0] == 1) ready_ = true;
+    return ready_;
+  }
+  void publish(const bus::Message& cmd) {
+    const std::string topic = bus::topic_of(cmd);
+    const bus::Buffer payload = bus::encode(cmd);
+    if (socket_.send(zmq::buffer(topic), zmq::send_flags::sndmore | zmq::send_flags::dontwait))
+      socket_.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait);
+  }
+  zmq::socket_t& socket() { return socket_; }
+
+ private:
+  zmq::socket_t socket_;
+  bool ready_ = false;
+};
+
+constexpr int kBadInput = 2;  // docs/DASHBOARD.md (swarmctl): 2 for bad input, 1 for not confirmed
+
+// Checks a command against the robots that will receive it (the formation: a preset applies to
+// these robots, and every id in it must be one of them).
+using RobotCheck = std::function<checks::Refused(std::span<const int>)>;
+
+int refuse(std::string_view what, const checks::Refusal& r) {
+  std::fprintf(stderr, "swarmctl %.*s: refused: %s\n", static_cast<int>(what.size()), what.data(), r.message.c_str());
+  return kBadInput;
+}
+
 // Publishes `cmd` until every robot echoes its seq, or the timeout. Exit status 0 when all confirmed.
-int deliver(const Options& o, const bus::Message& cmd, std::uint64_t seq) {
+// The first copy goes out the moment the broker's link is up (the e-stop above all), unless
+// `check_robots` must first see which robots there are (the formation).
+int deliver(const Options& o, const bus::Message& cmd, std::uint64_t seq, const RobotCheck& check_robots = {}) {
   zmq::context_t ctx(1);
+  CommandLink link(ctx, o.frontend);  // first: its connection is the one the first copy waits for
   bus::Subscriber sub(ctx, o.backend);
   sub.subscribe(bus::kStatePrefix);
-  bus::Publisher pub(ctx, o.frontend);
   const std::string topic = bus::topic_of(cmd);
+  const bool estop = std::holds_alternative<bus::EstopCmd>(cmd);
 
   std::set<int> expected(o.robots.begin(), o.robots.end());
   std::map<int, bus::RobotState> last;
   const double start = wall_s();
   // Discovery: without --robots, confirm with every robot heard in the first second.
   const double discover_until = start + (expected.empty() ? 1.0 : 0.0);
-  double next_publish = start + 0.2;  // let the new connection to the broker settle: a first send is often lost
+  bool checked = !check_robots;
+  std::optional<double> next_publish;  // none sent yet
   std::set<int> confirmed;
   while (!g_stop.load() && wall_s() - start < o.timeout_s) {
-    if (wall_s() >= next_publish) {
-      pub.publish(cmd);
-      next_publish = wall_s() + 0.5;
+    if (!checked && wall_s() >= discover_until) {
+      const std::vector<int> ids(expected.begin(), expected.end());
+      if (ids.empty()) break;  // no robot to check against: reported below, nothing sent
+      if (auto r = check_robots(ids)) return refuse(topic, *r);
+      checked = true;
     }
-    if (auto r = sub.receive(50ms)) {
+    if (checked && link.ready() && (!next_publish || wall_s() >= *next_publish)) {
+      link.publish(cmd);
+      // Repeats until confirmed: the e-stop often, so that a robot that missed a copy stops soon.
+      next_publish = wall_s() + (estop ? 0.1 : 0.5);
+    }
+    zmq::pollitem_t items[] = {{sub.socket().handle(), 0, ZMQ_POLLIN, 0}, {link.socket().handle(), 0, ZMQ_POLLIN, 0}};
+    zmq::poll(items, 2, next_publish ? 20ms : 2ms);
+    while (auto r = sub.receive(0ms)) {
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
         last[s->id] = *s;
         if (wall_s() < discover_until && o.robots.empty()) expected.insert(s->id);
         if (echoed(*s, topic) == seq) confirmed.insert(s->id);
       }
     }
-    if (wall_s() >= discover_until && !expected.empty()) {
+    if (next_publish && wall_s() >= discover_until && !expected.empty()) {
       bool all = true;
       for (int id : expected) all = all && confirmed.count(id) != 0U;
       if (all) break;
@@ -87,6 +145,10 @@ int deliver(const Options& o, const bus::Message& cmd, std::uint64_t seq) {
   if (expected.empty()) {
     std::fprintf(stderr, "swarmctl: no robot answered on %s within %.1f s (is the broker running? robots?)\n",
                  o.backend.c_str(), o.timeout_s);
+    return 1;
+  }
+  if (!checked) {
+    std::fprintf(stderr, "swarmctl: %s not sent: stopped before the robots were discovered\n", topic.c_str());
     return 1;
   }
   std::string missing;
@@ -229,8 +291,12 @@ int main(int argc, char** argv) {
   app.add_option("--backend", o.backend, "the broker's backend (robot states are read there)");
   app.add_option("--robots", o.robots, "robot ids that must confirm (default: every robot heard within 1 s)")
       ->delimiter(',');
-  app.add_option("--timeout", o.timeout_s, "seconds to wait for confirmation")->check(CLI::PositiveNumber);
+  app.add_option("--timeout", o.timeout_s, "seconds to wait for confirmation")
+      ->check(checks::finite_in(0.0, 3600.0, true));
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off");
+  checks::Limits limits;  // the dashboard's defaults
+  app.add_option("--offset-d", limits.offset_d_m, "the robots' offset point d, m (checks a preset formation)")
+      ->check(checks::finite_in(0.0, 1.0, true));
 
   auto* formation = app.add_subcommand("formation", "set the formation: a preset, or the one of a scenario file");
   std::string preset;
@@ -239,21 +305,21 @@ int main(int argc, char** argv) {
   std::string formation_scenario;
   formation->add_option("preset", preset, "triangle, horizontal_line, vertical_line, abreast, column or wedge");
   formation->add_option("--leader", leader, "the leader's robot id");
-  formation->add_option("--spacing", spacing, "metres between neighbours")->check(CLI::PositiveNumber);
+  formation->add_option("--spacing", spacing, "metres between neighbours")->check(checks::finite_in(0.0, 1e9, true));
   formation->add_option("--scenario", formation_scenario, "take leader and followers from this scenario file");
 
   auto* goal = app.add_subcommand("goal", "send the leader to a goal (x y in metres, floor frame)");
   std::vector<double> xy;
   double speed = 0.12;
   std::string goal_scenario;
-  goal->add_option("xy", xy, "x y")->expected(2);
-  goal->add_option("--speed", speed, "nominal speed, m/s")->check(CLI::PositiveNumber);
+  goal->add_option("xy", xy, "x y")->expected(2)->check(checks::finite_in(-1e9, 1e9));
+  goal->add_option("--speed", speed, "nominal speed, m/s")->check(checks::finite_in(0.0, 1e9, true));
   goal->add_option("--scenario", goal_scenario, "take the goal and speed from this scenario file");
 
   auto* path = app.add_subcommand("path", "send the leader along waypoints: x1,y1 x2,y2 ...");
   std::vector<std::string> points;
   path->add_option("points", points, "waypoints as x,y")->required();
-  path->add_option("--speed", speed, "speed along the path, m/s")->check(CLI::PositiveNumber);
+  path->add_option("--speed", speed, "speed along the path, m/s")->check(checks::finite_in(0.0, 1e9, true));
 
   auto* params = app.add_subcommand("params", "set control parameters: key=value ... (e.g. k_l_per_s=1.5)");
   std::vector<std::string> kv;
@@ -263,17 +329,22 @@ int main(int argc, char** argv) {
   auto* resume = app.add_subcommand("resume", "release the e-stop");
   auto* watch_cmd = app.add_subcommand("watch", "print every robot's pose, mode and staleness live");
   std::optional<double> duration;
-  watch_cmd->add_option("--duration", duration, "stop after this many seconds");
+  watch_cmd->add_option("--duration", duration, "stop after this many seconds")
+      ->check(checks::finite_in(0.0, 1e9, true));
   auto* wait = app.add_subcommand("wait", "wait until a robot reports a mode (e.g. goal_reached)");
   int wait_robot = 1;
   std::string wait_mode = "goal_reached";
   wait->add_option("--robot", wait_robot, "robot id");
   wait->add_option("--mode", wait_mode, "the mode to wait for");
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return checks::exit_status(app, e);  // 2 for bad input, as docs/DASHBOARD.md says, not CLI11's 100+
+  }
   if (!setup_logging("swarmctl", log_level)) {
     std::fprintf(stderr, "swarmctl: unknown --log-level '%s'\n", log_level.c_str());
-    return 2;
+    return kBadInput;
   }
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
@@ -290,10 +361,11 @@ int main(int argc, char** argv) {
         cmd.spacing_m = spacing;
       } else {
         std::fprintf(stderr, "swarmctl formation: give a preset or --scenario FILE\n");
-        return 2;
+        return kBadInput;
       }
       cmd.seq = seq;
-      return deliver(o, cmd, seq);
+      return deliver(o, cmd, seq,
+                     [&](std::span<const int> heard) { return checks::check_formation(cmd, heard, limits); });
     }
     if (*goal) {
       bus::GoalCmd cmd{seq, 0.0, 0.0, speed};
@@ -302,7 +374,7 @@ int main(int argc, char** argv) {
         const auto* g = std::get_if<control::GoalTask>(&sc.groups.at(0).task);
         if (g == nullptr) {
           std::fprintf(stderr, "swarmctl goal: %s has no goal task\n", goal_scenario.c_str());
-          return 2;
+          return kBadInput;
         }
         cmd.x_m = g->goal.x();
         cmd.y_m = g->goal.y();
@@ -312,8 +384,9 @@ int main(int argc, char** argv) {
         cmd.y_m = xy[1];
       } else {
         std::fprintf(stderr, "swarmctl goal: give x y or --scenario FILE\n");
-        return 2;
+        return kBadInput;
       }
+      if (auto r = checks::check_goal(cmd, limits)) return refuse("goal", *r);
       return deliver(o, cmd, seq);
     }
     if (*path) {
@@ -325,10 +398,11 @@ int main(int argc, char** argv) {
         double y = 0.0;
         if (std::sscanf(p.c_str(), "%lf,%lf", &x, &y) != 2 || !std::isfinite(x) || !std::isfinite(y)) {
           std::fprintf(stderr, "swarmctl path: '%s' is not x,y\n", p.c_str());
-          return 2;
+          return kBadInput;
         }
         cmd.waypoints.push_back({x, y});
       }
+      if (auto r = checks::check_path(cmd, limits)) return refuse("path", *r);
       return deliver(o, cmd, seq);
     }
     if (*params) {
@@ -340,10 +414,11 @@ int main(int argc, char** argv) {
         const double v = eq == std::string::npos ? kNaN : std::strtod(p.c_str() + eq + 1, &end);
         if (eq == std::string::npos || end == nullptr || *end != '\0' || !std::isfinite(v)) {
           std::fprintf(stderr, "swarmctl params: '%s' is not key=number\n", p.c_str());
-          return 2;
+          return kBadInput;
         }
         cmd.params.push_back({p.substr(0, eq), v});
       }
+      if (auto r = checks::check_params(cmd)) return refuse("params", *r);
       return deliver(o, cmd, seq);
     }
     if (*estop || *resume) return deliver(o, bus::EstopCmd{seq, static_cast<bool>(*estop)}, seq);
@@ -351,10 +426,10 @@ int main(int argc, char** argv) {
     if (*wait) return wait_for(o, wait_robot, wait_mode);
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "swarmctl: %s\n", e.what());
-    return 2;
+    return kBadInput;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "swarmctl: %s\n", e.what());
     return 1;
   }
-  return 2;
+  return kBadInput;
 }

@@ -1,0 +1,219 @@
+// swarmctl as the operator runs it: a process, a real swarm-broker on ephemeral loopback ports, and
+// the test on the broker's backend seeing every command that goes out, with a fake robot 1 that
+// echoes each command's seq in its state (as swarm-fw does).
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <thread>
+
+#include "../broker/process.hpp"
+#include "jetswarm/bus/client.hpp"
+
+using namespace std::chrono_literals;
+using namespace jetswarm;
+
+namespace {
+
+double monotonic_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+double wall_ms() {
+  return std::chrono::duration<double, std::milli>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// One command as the test saw it on the backend.
+struct Seen {
+  bus::Message message;
+  double at_s;        // monotonic
+  double at_wall_ms;  // system clock, to compare with swarmctl's seq (its own start, in ms)
+};
+
+// The broker, the test's view of cmd/ and a robot 1 echoing every command.
+class Bus {
+ public:
+  Bus() : broker_(SWARM_BROKER_PATH, {"--log-level", "warn"}) {
+    REQUIRE_FALSE(broker_.frontend.empty());
+    REQUIRE_FALSE(broker_.backend.empty());
+    thread_ = std::thread([this] { run(); });
+    // Until both subscriptions are live at the broker (its stats come every second).
+    const double until = monotonic_s() + 10.0;
+    while (!live_.load() && monotonic_s() < until) std::this_thread::sleep_for(10ms);
+    REQUIRE_MESSAGE(live_.load(), "the test's subscriptions were not live at the broker within 10 s");
+  }
+  ~Bus() {
+    stop_ = true;
+    thread_.join();
+  }
+  Bus(const Bus&) = delete;
+  Bus& operator=(const Bus&) = delete;
+
+  std::vector<Seen> seen() const {
+    std::lock_guard lock(mutex_);
+    return seen_;
+  }
+  // swarmctl with the broker's endpoints and `args`; its exit code (or -1 after 20 s).
+  int swarmctl(const std::vector<std::string>& args) {
+    std::vector<std::string> argv = {SWARMCTL_PATH, "--frontend", broker_.frontend, "--backend", broker_.backend};
+    argv.insert(argv.end(), args.begin(), args.end());
+    test::Process proc(argv);
+    const auto code = proc.wait_exit(20s);
+    last_stderr = proc.stderr_text();
+    return code.value_or(-1);
+  }
+  std::string last_stderr;
+
+ private:
+  void run() {
+    zmq::context_t ctx(1);
+    bus::Subscriber sub(ctx, broker_.backend);
+    sub.subscribe(bus::kCommandPrefix);
+    sub.subscribe(bus::kBrokerStatsTopic);
+    bus::Publisher state_pub(ctx, broker_.frontend);
+    bus::CommandSeqs echoed;
+    double next_state_s = 0.0;
+    int stats_heard = 0;
+    while (!stop_) {
+      if (auto r = sub.receive(5ms)) {
+        if (std::holds_alternative<bus::BrokerStats>(r->message)) {
+          if (++stats_heard >= 2) live_ = true;  // the second: the robot's publisher is up too
+          continue;
+        }
+        // Not the broker's own start-up e-stop (seq 0, replayed to each new subscriber): swarmctl's only.
+        const auto* e = std::get_if<bus::EstopCmd>(&r->message);
+        if (live_ && !(e != nullptr && e->seq == 0)) {
+          std::lock_guard lock(mutex_);
+          seen_.push_back({r->message, monotonic_s(), wall_ms()});
+        }
+        std::visit(
+            [&](const auto& c) {
+              using T = std::decay_t<decltype(c)>;
+              if constexpr (std::is_same_v<T, bus::GoalCmd>) echoed.goal = c.seq;
+              if constexpr (std::is_same_v<T, bus::EstopCmd>) echoed.estop = c.seq;
+              if constexpr (std::is_same_v<T, bus::FormationCmd>) echoed.formation = c.seq;
+              if constexpr (std::is_same_v<T, bus::ParamsCmd>) echoed.params = c.seq;
+              if constexpr (std::is_same_v<T, bus::PathCmd>) echoed.path = c.seq;
+            },
+            r->message);
+      }
+      if (monotonic_s() >= next_state_s) {
+        bus::RobotState s;
+        s.id = 1;
+        s.pose_age_s = 0.03;
+        s.echoed = echoed;
+        state_pub.publish(s);
+        next_state_s = monotonic_s() + 0.02;
+      }
+    }
+  }
+  test::BrokerProcess broker_;
+  mutable std::mutex mutex_;
+  std::vector<Seen> seen_;
+  std::atomic<bool> live_{false};
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace
+
+TEST_CASE("swarmctl --timeout nan estop sends nothing: NaN is refused by every numeric option, exit 2") {
+  Bus bus;
+  const std::vector<std::vector<std::string>> cases = {
+      {"--timeout", "nan", "estop"},
+      {"--timeout", "inf", "resume"},
+      {"--timeout", "-1", "estop"},
+      {"--offset-d", "nan", "--robots", "1", "formation", "column"},
+      {"--robots", "1", "formation", "column", "--spacing", "nan"},
+      {"--robots", "1", "goal", "nan", "1"},
+      {"--robots", "1", "goal", "1", "1", "--speed", "nan"},
+      {"--robots", "1", "path", "1,1", "--speed", "nan"},
+      {"--robots", "1", "path", "nan,1"},
+      {"--robots", "1", "params", "k_l_per_s=nan"},
+      {"watch", "--duration", "nan"},
+  };
+  for (const auto& args : cases) {
+    std::string line;
+    for (const auto& a : args) line += a + " ";
+    CAPTURE(line);
+    CHECK(bus.swarmctl(args) == 2);
+  }
+  std::this_thread::sleep_for(300ms);
+  CHECK(bus.seen().empty());
+}
+
+TEST_CASE("swarmctl exits 2 for any bad input, not CLI11's codes 100 and up") {
+  Bus bus;
+  CHECK(bus.swarmctl({"--timeout", "abc", "estop"}) == 2);
+  CHECK(bus.swarmctl({"--no-such-option", "estop"}) == 2);
+  CHECK(bus.swarmctl({}) == 2);  // no subcommand
+  CHECK(bus.swarmctl({"goal", "1"}) == 2);
+  CHECK(bus.swarmctl({"--help"}) == 0);
+}
+
+TEST_CASE("swarmctl publishes goal, formation and gain values unchecked: the dashboard's rules refuse them, exit 2") {
+  Bus bus;
+  struct Case {
+    std::vector<std::string> args;
+    std::string says;
+  };
+  const std::vector<Case> cases = {
+      {{"--robots", "1", "params", "k_l_per_s=1e308"}, "k_l_per_s = 1e+308 not in (0, 10]"},
+      {{"--robots", "1", "params", "max_speed=1"}, "unknown parameter 'max_speed'"},
+      {{"--robots", "1", "goal", "1e9", "0"}, "'x_m'"},
+      {{"--robots", "1", "goal", "1", "1", "--speed", "50"}, "'speed_mps' = 50"},
+      {{"--robots", "1", "path", "1,1", "2,1e9"}, "waypoints[1]"},
+      {{"--robots", "1", "formation", "circle", "--leader", "1"}, "preset 'circle'"},
+      {{"--robots", "1", "formation", "column", "--leader", "1", "--spacing", "50"}, "'spacing_m' = 50"},
+      {{"--robots", "1", "formation", "column", "--leader", "7"}, "unknown robot 7"},
+  };
+  for (const auto& c : cases) {
+    std::string line;
+    for (const auto& a : c.args) line += a + " ";
+    CAPTURE(line);
+    CHECK(bus.swarmctl(c.args) == 2);
+    CHECK(bus.last_stderr.find(c.says) != std::string::npos);
+  }
+  std::this_thread::sleep_for(300ms);
+  CHECK(bus.seen().empty());
+}
+
+TEST_CASE("gains, goal and formation inside the bounds are published and confirmed, exit 0") {
+  Bus bus;
+  CHECK(bus.swarmctl({"--robots", "1", "--timeout", "5", "params", "k_l_per_s=2.5"}) == 0);
+  CHECK(bus.swarmctl({"--robots", "1", "--timeout", "5", "goal", "1.5", "2", "--speed", "0.1"}) == 0);
+  CHECK(bus.swarmctl({"--timeout", "5", "formation", "column", "--leader", "1"}) == 0);  // robots discovered
+  int params = 0;
+  for (const auto& s : bus.seen())
+    if (const auto* p = std::get_if<bus::ParamsCmd>(&s.message); p && p->params.at(0).value == 2.5) ++params;
+  CHECK(params >= 1);
+}
+
+TEST_CASE("every swarmctl e-stop was delayed 223 ms after start: the first copy now goes out at once") {
+  Bus bus;
+  const double spawned_s = monotonic_s();
+  CHECK(bus.swarmctl({"--robots", "1", "--timeout", "5", "estop"}) == 0);
+  const auto seen = bus.seen();
+  const Seen* first = nullptr;
+  for (const auto& s : seen)
+    if (const auto* e = std::get_if<bus::EstopCmd>(&s.message); e && e->engaged) {
+      first = &s;
+      break;
+    }
+  REQUIRE(first != nullptr);
+  const auto seq = std::get<bus::EstopCmd>(first->message).seq;
+  // swarmctl's seq is its own start (wall clock, ms, taken after parsing): from there to the copy at
+  // a subscriber is its own delay plus loopback hops. The old code waited a fixed 200 ms before the
+  // first copy; a connection and handshake on loopback take milliseconds, so 150 ms is a wide margin
+  // for a loaded machine that still fails any fixed wait of 200 ms.
+  const double own_delay_ms = first->at_wall_ms - static_cast<double>(seq);
+  MESSAGE("e-stop at a subscriber " << own_delay_ms << " ms after swarmctl's own start stamp, "
+                                    << (first->at_s - spawned_s) * 1000.0 << " ms after the process was started");
+  CHECK(own_delay_ms < 150.0);
+  std::printf(
+      "FAULT_ROW|e-stop from swarmctl|every robot's e-stop (first copy at once, repeated until confirmed)|%.3f s\n",
+      first->at_s - spawned_s);
+  std::fflush(stdout);
+}
