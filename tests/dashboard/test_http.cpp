@@ -457,8 +457,7 @@ TEST_CASE(
     for (const auto& m : f.swarm.received())
       if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged) sent = true;
   CHECK(sent);
-  MESSAGE("e-stop answered in " << answered_s * 1000.0 << " ms with " << crowd.still_open()
-                                << " slow connections open");
+  MESSAGE("e-stop answered in " << answered_s * 1000.0 << " ms with " << crowd.still_open() << " connections open");
   // The requirement is 200 ms. Asserted: 1 s, five times that for a loaded two-core CI machine; the
   // fixed pool this replaces took 500 / 16 workers x 2 s read timeout, about a minute (here: the
   // client's 5 s read timeout).
