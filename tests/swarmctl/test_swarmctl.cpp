@@ -1,6 +1,6 @@
 // swarmctl as the operator runs it: a process, a real swarm-broker on ephemeral loopback ports, and
 // the test on the broker's backend seeing every command that goes out, with a fake robot 1 that
-// echoes each command's seq in its state (as swarm-fw does).
+// echoes each command's seq in its state (as swarm-fw does). And swarm-dashboard's command line.
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
@@ -216,4 +216,17 @@ TEST_CASE("every swarmctl e-stop was delayed 223 ms after start: the first copy 
       "FAULT_ROW|e-stop from swarmctl|every robot's e-stop (first copy at once, repeated until confirmed)|%.3f s\n",
       first->at_s - spawned_s);
   std::fflush(stdout);
+}
+
+TEST_CASE("swarm-dashboard took NaN for its number options: every one is refused with exit 2") {
+  for (const std::string option :
+       {"--stream-hz", "--max-speed", "--offset-d", "--safety-margin", "--confirm-timeout"}) {
+    CAPTURE(option);
+    test::Process dashboard({SWARM_DASHBOARD_PATH, "--no-token", "--listen", "127.0.0.1:0", option, "nan"});
+    const auto code = dashboard.wait_exit(10s);  // a dashboard that took it would serve until killed
+    CHECK(code == std::optional<int>(2));
+    CHECK(dashboard.stderr_text().find(option) != std::string::npos);
+  }
+  test::Process bad({SWARM_DASHBOARD_PATH, "--no-such-option"});
+  CHECK(bad.wait_exit(10s) == std::optional<int>(2));  // CLI11's own code was 109
 }
