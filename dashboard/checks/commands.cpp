@@ -1,8 +1,8 @@
 #include "jetswarm/checks/commands.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <charconv>
+#include <cmath>
 
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/model/params.hpp"

@@ -5,7 +5,7 @@ if(NOT TARGET jetswarm_dashboard)
 endif()
 find_package(nlohmann_json REQUIRED)
 
-add_jetswarm_test(test_dashboard SOURCES test_dashboard.cpp LIBS jetswarm::dashboard nlohmann_json::nlohmann_json)
+add_jetswarm_test(test_dashboard SOURCES test_dashboard.cpp LIBS jetswarm::dashboard jetswarm::model nlohmann_json::nlohmann_json)
 add_jetswarm_test(test_dashboard_http SOURCES test_http.cpp
                   LIBS jetswarm::dashboard nlohmann_json::nlohmann_json PkgConfig::HTTPLIB TIMEOUT 120)
 

@@ -9,6 +9,7 @@
 #include "jetswarm/dashboard/commands.hpp"
 #include "jetswarm/dashboard/live_state.hpp"
 #include "jetswarm/dashboard/validate.hpp"
+#include "jetswarm/model/params.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::dashboard;
@@ -80,6 +81,20 @@ TEST_CASE("params: only the gains the firmware knows, each finite and within its
         std::string::npos);
   CHECK(status_of(parse_params(R"({"params": {}})", kLimits)) == 400);
   CHECK(status_of(parse_params(R"({"params": {"k_l_per_s": null}})", kLimits)) == 400);
+}
+
+TEST_CASE("robots took any positive gain: the dashboard refuses 1e308, and each gain's bounds are the table's") {
+  CHECK(status_of(parse_params(R"({"params": {"k_l_per_s": 1e308}})", kLimits)) == 422);
+  CHECK(message_of(parse_params(R"({"params": {"k_l_per_s": 1e308}})", kLimits)).find("k_l_per_s") !=
+        std::string::npos);
+  for (const auto& g : model::live_params()) {
+    CAPTURE(g.name);
+    auto body = [&](double v) { return json{{"params", {{std::string(g.name), v}}}}.dump(); };
+    CHECK(parse_params(body(g.max), kLimits));
+    CHECK(status_of(parse_params(body(g.max * 1.001), kLimits)) == 422);
+    CHECK(static_cast<bool>(parse_params(body(g.min), kLimits)) == !g.min_open);
+    CHECK(status_of(parse_params(body(g.min - 0.001), kLimits)) == 422);
+  }
 }
 
 TEST_CASE("formation: a preset checked with the firmware's own expansion, for robots heard on the bus") {
