@@ -9,6 +9,7 @@
 #include "jetswarm/dashboard/commands.hpp"
 #include "jetswarm/dashboard/live_state.hpp"
 #include "jetswarm/dashboard/validate.hpp"
+#include "jetswarm/model/params.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::dashboard;
@@ -82,6 +83,20 @@ TEST_CASE("params: only the gains the firmware knows, each finite and within its
   CHECK(status_of(parse_params(R"({"params": {"k_l_per_s": null}})", kLimits)) == 400);
 }
 
+TEST_CASE("robots took any positive gain: the dashboard refuses 1e308, and each gain's bounds are the table's") {
+  CHECK(status_of(parse_params(R"({"params": {"k_l_per_s": 1e308}})", kLimits)) == 422);
+  CHECK(message_of(parse_params(R"({"params": {"k_l_per_s": 1e308}})", kLimits)).find("k_l_per_s") !=
+        std::string::npos);
+  for (const auto& g : model::live_params()) {
+    CAPTURE(g.name);
+    auto body = [&](double v) { return json{{"params", {{std::string(g.name), v}}}}.dump(); };
+    CHECK(parse_params(body(g.max), kLimits));
+    CHECK(status_of(parse_params(body(g.max * 1.001), kLimits)) == 422);
+    CHECK(static_cast<bool>(parse_params(body(g.min), kLimits)) == !g.min_open);
+    CHECK(status_of(parse_params(body(g.min - 0.001), kLimits)) == 422);
+  }
+}
+
 TEST_CASE("formation: a preset checked with the firmware's own expansion, for robots heard on the bus") {
   const auto ok = parse_formation(R"({"leader": 1, "preset": "triangle", "spacing_m": 0.3})", kRobots, kLimits);
   REQUIRE(ok);
@@ -143,13 +158,20 @@ TEST_CASE("access: commands need the token, the e-stop never does, watching only
   AccessPolicy none{std::nullopt, false};  // --no-token
   CHECK(allowed(none, Endpoint::command, ""));
 
-  CHECK(presented_token("Bearer abc123", "") == "abc123");
-  CHECK(presented_token("", "fromquery") == "fromquery");
-  CHECK(presented_token("Basic abc", "") == "");
+  CHECK(presented_token("Bearer abc123", "", Endpoint::command) == "abc123");
+  CHECK(presented_token("", "fromquery", Endpoint::watch) == "fromquery");
+  CHECK(presented_token("Basic abc", "", Endpoint::watch) == "");
   CHECK_FALSE(check_token("short", "--token"));
   CHECK_FALSE(check_token("has a space", "--token"));
   CHECK(check_token("  long-enough\n", "--token").value() == "long-enough");
   CHECK(read_token_file("/nonexistent/token").error().find("/nonexistent/token") != std::string::npos);
+}
+
+TEST_CASE("the dashboard accepted ?token= on every command endpoint: only the header authorises a command") {
+  CHECK(presented_token("", "s3cret-token", Endpoint::command).empty());
+  CHECK(presented_token("", "s3cret-token", Endpoint::estop).empty());
+  CHECK(presented_token("Bearer s3cret-token", "other", Endpoint::command) == "s3cret-token");
+  CHECK(presented_token("", "s3cret-token", Endpoint::watch) == "s3cret-token");  // EventSource has no headers
 }
 
 TEST_CASE("live state coalesces: a burst of messages is one new version, the snapshot holds only the newest") {
