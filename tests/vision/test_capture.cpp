@@ -71,3 +71,29 @@ TEST_CASE("a folder replays every image in name order, then ends") {
   CHECK(capture.finished());
   CHECK(capture.stats().dropped == 0);
 }
+
+TEST_CASE("the frame size gate accepts the working size, scales the same aspect ratio, refuses another") {
+  FrameSizeGate gate({1280, 720}, "camera.yml", 5.0);
+  // The first frame at half size fixes the working size (the camera matrix is scaled once).
+  auto d = gate.check({640, 360}, 0.0);
+  CHECK(d.verdict == FrameSizeGate::Verdict::accept);
+  CHECK(d.message.find("scaling the camera matrix") != std::string::npos);
+  CHECK(gate.working_size() == cv::Size(640, 360));
+  d = gate.check({640, 360}, 0.1);
+  CHECK(d.verdict == FrameSizeGate::Verdict::accept);
+  CHECK(d.message.empty());
+  d = gate.check({1280, 720}, 0.2);  // the camera reopened in its full mode
+  CHECK(d.verdict == FrameSizeGate::Verdict::scale);
+  CHECK_FALSE(d.message.empty());
+  // Another aspect ratio: refused; logged at once, then at most once per 5 s with a count.
+  d = gate.check({640, 480}, 0.3);
+  CHECK(d.verdict == FrameSizeGate::Verdict::refuse);
+  CHECK(d.message.find("calibrated at 1280x720") != std::string::npos);
+  for (int i = 0; i < 10; ++i) CHECK(gate.check({640, 480}, 0.4 + 0.1 * i).message.empty());
+  d = gate.check({640, 480}, 5.4);
+  CHECK(d.verdict == FrameSizeGate::Verdict::refuse);
+  CHECK(d.message.find("11 refused since the last report, 12 in all") != std::string::npos);
+  CHECK(gate.refused() == 12);
+  CHECK(gate.scaled() == 1);
+  CHECK(gate.check({0, 0}, 6.0).verdict == FrameSizeGate::Verdict::refuse);  // an empty frame
+}

@@ -255,3 +255,25 @@ TEST_CASE("ArUco tags: one marker per robot gives its id and heading") {
     CHECK(heading_error_deg(p.heading_rad, truth.heading_rad) < 1.0);
   }
 }
+
+TEST_CASE("a frame of another size is refused by the pipeline, not an exception") {
+  auto& w = world();
+  Pipeline pipeline(w.camera, w.floor, w.config);
+  const std::vector<RenderedRobot> robots = {{1, 1.0, 1.0, 0.0}};
+  auto r = pipeline.process(w.renderer.render(robots, {}, w.options), 0.0);
+  REQUIRE_FALSE(pose_of(r, 1).lost);
+  // The track's window lies near (1.0, 1.0), far outside a 320x200 frame.
+  const cv::Mat small(200, 320, CV_8UC3, cv::Scalar(90, 90, 90));
+  FrameResult refused;
+  CHECK_NOTHROW(refused = pipeline.process(small, 0.033));
+  CHECK(refused.refused);
+  CHECK(pose_of(refused, 1).lost);
+  CHECK(pose_of(refused, 1).x_m == doctest::Approx(1.0).epsilon(0.01));
+  const cv::Mat grey(720, 1280, CV_8UC1, cv::Scalar(90));
+  CHECK(pipeline.process(grey, 0.066).refused);
+  CHECK(pipeline.stats().refused_frames == 2);
+  r = pipeline.process(w.renderer.render(robots, {}, w.options), 0.1);
+  CHECK_FALSE(r.refused);
+  CHECK_FALSE(pose_of(r, 1).lost);
+  CHECK(r.frame_seq == 2);
+}

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
@@ -30,33 +31,54 @@ std::filesystem::path fresh_dir(const std::string& name) {
   return dir;
 }
 
-// A config folder: vision.toml, camera.yml, floor.yml and frames/ with `count` rendered frames of a
-// robot driving along x at 0.3 m/s (30 fps) and one obstacle.
-std::filesystem::path make_run(int count) {
-  const auto dir = fresh_dir("run");
-  const auto camera = scene::camera_720p();
-  const auto floor = scene::floor_frame();
-  REQUIRE(save_camera_model(camera, (dir / "camera.yml").string()));
-  REQUIRE(save_floor_frame(floor, (dir / "floor.yml").string()));
-  std::ofstream(dir / "vision.toml")
-      << "[camera]\nsource = \"frames\"\ncalibration = \"camera.yml\"\nfloor = \"floor.yml\"\n"
-      << "fps = 30\n"
-      << scene::kConfigText;
+// A config folder: vision.toml, camera.yml, floor.yml and an empty frames/.
+std::filesystem::path make_config_dir(const std::string& name, const std::string& extra_config = "") {
+  const auto dir = fresh_dir(name);
+  REQUIRE(save_camera_model(scene::camera_720p(), (dir / "camera.yml").string()));
+  REQUIRE(save_floor_frame(scene::floor_frame(), (dir / "floor.yml").string()));
+  std::ofstream(dir / "vision.toml") << "[camera]\nsource = \"frames\"\ncalibration = \"camera.yml\"\nfloor = "
+                                        "\"floor.yml\"\n"
+                                     << "fps = 30\n"
+                                     << scene::kConfigText << extra_config;
   std::filesystem::create_directories(dir / "frames");
-  const auto cfg = scene::config();
-  const Renderer renderer(camera, floor);
-  RenderOptions o = RenderOptions::from_config(cfg);
+  return dir;
+}
+
+// Robot 1 driving along x at 0.3 m/s (30 fps) at frame i, one obstacle.
+cv::Mat frame_of_robot(const Renderer& renderer, RenderOptions& o, int i) {
+  const std::vector<RenderedObstacle> obstacles = {{1.8, 1.5, 0.12}};
+  const std::vector<RenderedRobot> robots = {{1, 0.5 + 0.01 * i, 0.8, 0.0}};
+  o.seed = static_cast<std::uint64_t>(i + 1);
+  return renderer.render(robots, obstacles, o);
+}
+
+void write_frame(const std::filesystem::path& dir, int i, const cv::Mat& image) {
+  char name[32];
+  std::snprintf(name, sizeof name, "%05d.png", i);
+  REQUIRE(cv::imwrite((dir / "frames" / name).string(), image));
+}
+
+RenderOptions noisy_options() {
+  RenderOptions o = RenderOptions::from_config(scene::config());
   o.noise_sigma = 2.0;
   o.blur_sigma_px = 0.8;
-  const std::vector<RenderedObstacle> obstacles = {{1.8, 1.5, 0.12}};
-  for (int i = 0; i < count; ++i) {
-    const std::vector<RenderedRobot> robots = {{1, 0.5 + 0.01 * i, 0.8, 0.0}};
-    o.seed = static_cast<std::uint64_t>(i + 1);
-    char name[32];
-    std::snprintf(name, sizeof name, "%05d.png", i);
-    cv::imwrite((dir / "frames" / name).string(), renderer.render(robots, obstacles, o));
-  }
+  return o;
+}
+
+// make_config_dir with `count` rendered frames of frame_of_robot.
+std::filesystem::path make_run(int count) {
+  const auto dir = make_config_dir("run");
+  const Renderer renderer(scene::camera_720p(), scene::floor_frame());
+  RenderOptions o = noisy_options();
+  for (int i = 0; i < count; ++i) write_frame(dir, i, frame_of_robot(renderer, o, i));
   return dir;
+}
+
+// "frames 45 full_searches 1 ..." -> the number after `key`, or -1.
+long summary_value(const std::string& line, const std::string& key) {
+  const auto at = line.find(key + " ");
+  if (at == std::string::npos) return -1;
+  return std::stol(line.substr(at + key.size() + 1));
 }
 
 }  // namespace
@@ -115,6 +137,38 @@ TEST_CASE("swarm-vision publishes every frame's poses and the latched obstacles 
   REQUIRE(obstacles);
   REQUIRE(obstacles->circles.size() == 1);
   CHECK(std::hypot(obstacles->circles[0].x_m - 1.8, obstacles->circles[0].y_m - 1.5) < 0.01);
+}
+
+TEST_CASE("a frame size that changes mid-stream is refused frame by frame, never a crash") {
+  // 8 frames at the calibration's 1280x720, 4 at 1000x700 (another aspect ratio: refused), 4 at
+  // 640x360 (the same aspect ratio: scaled), 8 more at 1280x720. The old code aborted on the first
+  // 1000x700 frame (an uncaught cv::Exception from a window clipped to 1280x720).
+  const auto dir = make_config_dir("size-change");
+  const Renderer renderer(scene::camera_720p(), scene::floor_frame());
+  RenderOptions o = noisy_options();
+  for (int i = 0; i < 24; ++i) {
+    cv::Mat image = frame_of_robot(renderer, o, i);
+    if (i >= 8 && i < 12) cv::resize(image, image, cv::Size(1000, 700));
+    if (i >= 12 && i < 16) cv::resize(image, image, cv::Size(640, 360), 0, 0, cv::INTER_AREA);
+    write_frame(dir, i, image);
+  }
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend,
+                  "--no-pace", "--log-level", "warn"});
+  REQUIRE(vision.wait_exit(30s) == 0);
+  const auto summary = vision.read_line(1s);
+  REQUIRE(summary);
+  MESSAGE(*summary);
+  CHECK(summary_value(*summary, "frames") == 20);  // every frame but the refused ones
+  CHECK(summary_value(*summary, "refused_frames") == 4);
+  CHECK(summary_value(*summary, "scaled_frames") == 4);
+  CHECK(summary_value(*summary, "detections") >= 16);  // robot 1 in every full-size frame at least
+  const auto err = vision.stderr_text();
+  MESSAGE(err);
+  CHECK(err.find("frame of 1000x700 refused") != std::string::npos);
+  CHECK(err.find("calibrated at 1280x720") != std::string::npos);
+  CHECK(err.find("frame of 640x360 scaled to the working size 1280x720") != std::string::npos);
 }
 
 TEST_CASE("swarm-vision explains a bad config and exits with 2") {

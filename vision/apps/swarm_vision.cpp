@@ -155,6 +155,8 @@ int run(const Options& o) {
   std::map<std::uint16_t, std::deque<cv::Point>> trails;
   std::optional<bus::GoalCmd> goal;
   int exit_code = 0;
+  FrameSizeGate gate(setup->camera.image_size, cfg.camera.calibration_file);
+  cv::Mat scaled;
   while (!g_stop) {
     auto f = capture.next(0.5);
     const double now = monotonic_s();
@@ -167,25 +169,21 @@ int run(const Options& o) {
       continue;
     }
     last_frame = now;
-    if (!pipeline) {
-      CameraModel cam = setup->camera;
-      if (f->bgr.size() != cam.image_size) {
-        const double ar_cal = static_cast<double>(cam.image_size.width) / cam.image_size.height;
-        const double ar_img = static_cast<double>(f->bgr.cols) / f->bgr.rows;
-        if (std::abs(ar_cal - ar_img) > 0.01) {
-          spdlog::error("frames are {}x{} but {} was calibrated at {}x{} (another aspect ratio): recalibrate",
-                        f->bgr.cols, f->bgr.rows, cfg.camera.calibration_file, cam.image_size.width,
-                        cam.image_size.height);
-          exit_code = 2;
-          break;
-        }
-        spdlog::warn("frames are {}x{}, calibration {}x{}: scaling the camera matrix", f->bgr.cols, f->bgr.rows,
-                     cam.image_size.width, cam.image_size.height);
-        cam = cam.scaled_to(f->bgr.size());
-      }
-      pipeline.emplace(cam, setup->floor, cfg);
+    const auto gate_says = gate.check(f->bgr.size(), now);
+    if (!gate_says.message.empty()) {
+      if (gate_says.verdict == FrameSizeGate::Verdict::refuse)
+        spdlog::error("{}", gate_says.message);
+      else
+        spdlog::warn("{}", gate_says.message);
     }
-    const FrameResult r = pipeline->process(f->bgr, f->capture_time_s);
+    if (gate_says.verdict == FrameSizeGate::Verdict::refuse) continue;
+    if (!pipeline) pipeline.emplace(setup->camera.scaled_to(gate.working_size()), setup->floor, cfg);
+    const cv::Mat* frame = &f->bgr;
+    if (gate_says.verdict == FrameSizeGate::Verdict::scale) {
+      cv::resize(f->bgr, scaled, gate.working_size(), 0, 0, cv::INTER_AREA);
+      frame = &scaled;
+    }
+    const FrameResult r = pipeline->process(*frame, f->capture_time_s);
     pub.publish(r.poses_message());
     if (cfg.per_robot_topics)
       for (const auto& rp : r.poses) pub.publish(bus::SinglePose{r.frame_seq, r.capture_time_s, rp});
@@ -199,7 +197,7 @@ int run(const Options& o) {
       if (auto latest = goals->poll_latest(std::chrono::milliseconds(0));
           const auto* g = bus::find<bus::GoalCmd>(latest, bus::kGoalTopic))
         goal = *g;
-      cv::Mat img = f->bgr.clone();
+      cv::Mat img = frame->clone();
       draw(img, *pipeline, r, trails, goal);
       cv::imshow("swarm-vision", img);
       const int key = cv::waitKey(1);
@@ -225,11 +223,12 @@ int run(const Options& o) {
   // One summary line on stdout (scripts and tests read it).
   std::printf(
       "frames %llu full_searches %llu detections %llu rejected_jumps %llu process_p50_ms %.3f latency_p50_ms %.3f "
-      "latency_p99_ms %.3f tracking_latency_p99_ms %.3f\n",
+      "latency_p99_ms %.3f tracking_latency_p99_ms %.3f refused_frames %llu scaled_frames %llu\n",
       static_cast<unsigned long long>(frames), static_cast<unsigned long long>(st.full_frame_searches),
       static_cast<unsigned long long>(st.detections), static_cast<unsigned long long>(st.rejected_jumps),
       1e3 * percentile(process_s, 0.5), 1e3 * percentile(latencies_s, 0.5), 1e3 * percentile(latencies_s, 0.99),
-      1e3 * percentile(window_latencies_s, 0.99));
+      1e3 * percentile(window_latencies_s, 0.99), static_cast<unsigned long long>(gate.refused()),
+      static_cast<unsigned long long>(gate.scaled()));
   std::fflush(stdout);
   return exit_code;
 }

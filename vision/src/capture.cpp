@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
@@ -107,6 +108,48 @@ std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int
   if (is_index || spec.starts_with("/dev/video")) return std::make_unique<CameraSource>(spec, width, height, fps);
   if (std::filesystem::is_directory(spec)) return std::make_unique<FolderSource>(spec);
   return std::make_unique<VideoSource>(spec);
+}
+
+FrameSizeGate::FrameSizeGate(cv::Size calibrated, std::string calibration_name, double log_period_s)
+    : calibrated_(calibrated), name_(std::move(calibration_name)), period_s_(log_period_s) {}
+
+FrameSizeGate::Decision FrameSizeGate::check(cv::Size frame, double now_s) {
+  const auto wxh = [](cv::Size s) { return std::to_string(s.width) + "x" + std::to_string(s.height); };
+  if (frame == working_) return {};
+  const bool same_aspect = frame.width > 0 && frame.height > 0 && calibrated_.height > 0 &&
+                           std::abs(static_cast<double>(frame.width) * calibrated_.height -
+                                    static_cast<double>(frame.height) * calibrated_.width) <=
+                               0.01 * static_cast<double>(frame.height) * calibrated_.width;
+  Decision d;
+  if (!same_aspect) {
+    ++refused_;
+    ++refused_unlogged_;
+    d.verdict = Verdict::refuse;
+    if (now_s - refuse_logged_s_ >= period_s_) {
+      d.message = "frame of " + wxh(frame) + " refused: " + name_ + " was calibrated at " + wxh(calibrated_) +
+                  " (another aspect ratio; " + std::to_string(refused_unlogged_) + " refused since the last report, " +
+                  std::to_string(refused_) + " in all): set the camera's mode or recalibrate at this size";
+      refuse_logged_s_ = now_s;
+      refused_unlogged_ = 0;
+    }
+    return d;
+  }
+  if (working_.empty()) {
+    working_ = frame;
+    if (frame != calibrated_)
+      d.message = "frames are " + wxh(frame) + ", " + name_ + " " + wxh(calibrated_) + ": scaling the camera matrix";
+    return d;
+  }
+  ++scaled_;
+  ++scaled_unlogged_;
+  d.verdict = Verdict::scale;
+  if (now_s - scale_logged_s_ >= period_s_) {
+    d.message = "frame of " + wxh(frame) + " scaled to the working size " + wxh(working_) + " (" +
+                std::to_string(scaled_unlogged_) + " since the last report, " + std::to_string(scaled_) + " in all)";
+    scale_logged_s_ = now_s;
+    scaled_unlogged_ = 0;
+  }
+  return d;
 }
 
 CaptureThread::CaptureThread(std::unique_ptr<FrameSource> source, const CaptureOptions& options)

@@ -475,7 +475,33 @@ struct Pipeline::Impl {
     }
   }
 
+  // A frame of another size or type: nothing searched, nothing updated; every robot reported from
+  // its track as an undetected one would be (a window clipped to the calibration's size would
+  // otherwise lie outside this frame).
+  FrameResult refuse(double now_s) {
+    ++stats.refused_frames;
+    FrameResult out;
+    out.frame_seq = seq;
+    out.capture_time_s = now_s;
+    out.refused = true;
+    for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
+      const auto& t = tracks[i];
+      bus::RobotPose rp;
+      rp.id = cfg.robots[i].id;
+      rp.lost = true;
+      const double age = now_s - t.last_seen_s;
+      rp.quality = t.ever_seen ? t.quality * std::clamp(1.0 - age / cfg.tracking.lost_after_s, 0.0, 1.0) : 0.0;
+      rp.x_m = t.pose.x_m;
+      rp.y_m = t.pose.y_m;
+      rp.heading_rad = t.pose.heading_rad;
+      out.poses.push_back(rp);
+    }
+    out.obstacles = obstacles;
+    return out;
+  }
+
   FrameResult process(const cv::Mat& bgr, double now_s) {
+    if (bgr.size() != mapper.camera().image_size || bgr.type() != CV_8UC3) return refuse(now_s);
     const auto t0 = std::chrono::steady_clock::now();
     FrameResult out;
     out.frame_seq = ++seq;

@@ -56,6 +56,40 @@ struct CaptureOptions {
   double reopen_delay_s = 1.0;
 };
 
+/// What to do with a frame whose size may not be the calibration's. The first frame whose aspect
+/// ratio matches the calibration's fixes the working size (the camera matrix is scaled to it when it
+/// differs); later frames of that size are accepted, frames of another size with the same aspect
+/// ratio are scaled to it, and frames of another aspect ratio are refused, one by one. A camera that
+/// reopens in another mode therefore never ends the program. Each verdict carries a log message
+/// when one is due: the first of its kind, then at most one per `log_period_s` with a count.
+class FrameSizeGate {
+ public:
+  enum class Verdict : std::uint8_t { accept, scale, refuse };
+  struct Decision {
+    Verdict verdict = Verdict::accept;
+    std::string message;  // empty: nothing to log for this frame
+  };
+  explicit FrameSizeGate(cv::Size calibrated, std::string calibration_name = "the calibration",
+                         double log_period_s = 5.0);
+  Decision check(cv::Size frame, double now_s);
+  /// The size the pipeline works at (empty before the first accepted frame).
+  cv::Size working_size() const { return working_; }
+  std::uint64_t refused() const { return refused_; }
+  std::uint64_t scaled() const { return scaled_; }
+
+ private:
+  cv::Size calibrated_;
+  std::string name_;
+  double period_s_;
+  cv::Size working_;
+  std::uint64_t refused_ = 0;
+  std::uint64_t scaled_ = 0;
+  std::uint64_t refused_unlogged_ = 0;
+  std::uint64_t scaled_unlogged_ = 0;
+  double refuse_logged_s_ = -1e300;
+  double scale_logged_s_ = -1e300;
+};
+
 /// Reads a source in its own thread. Live cameras: the newest frame wins (the consumer never works
 /// on a stale frame). Files and folders: no frame is dropped.
 class CaptureThread {

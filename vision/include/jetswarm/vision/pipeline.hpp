@@ -27,7 +27,10 @@ struct FrameResult {
   /// the first search): publish it then (the topic is latched).
   bool obstacles_changed = false;
   bool full_frame_search = false;  // this frame searched the whole image (acquisition)
-  double process_time_s = 0.0;     // time spent in process(), by the steady clock
+  /// The frame was not the pipeline's size or not CV_8UC3: nothing was searched, every robot is
+  /// reported as if undetected (swarm-vision's FrameSizeGate keeps such frames away).
+  bool refused = false;
+  double process_time_s = 0.0;  // time spent in process(), by the steady clock
 
   bus::Poses poses_message() const;
   bus::Obstacles obstacles_message() const;
@@ -41,6 +44,7 @@ struct PipelineStats {
   std::uint64_t detections = 0;
   std::uint64_t rejected_jumps = 0;  // detections farther than the robot can have moved
   std::uint64_t tracks_dropped = 0;  // robots undetected for longer than lost_after_s
+  std::uint64_t refused_frames = 0;  // frames of another size or type than the camera model's
 };
 
 class Pipeline {
@@ -50,8 +54,9 @@ class Pipeline {
   Pipeline(Pipeline&&) noexcept;
   Pipeline& operator=(Pipeline&&) noexcept;
 
-  /// Processes one BGR frame (CV_8UC3, the calibration's size) captured at capture_time_s (the
-  /// host's steady clock, seconds). Times must not go backwards.
+  /// Processes one BGR frame (CV_8UC3, the camera model's size) captured at capture_time_s (the
+  /// host's steady clock, seconds). Times must not go backwards. Another size or type is refused
+  /// (FrameResult::refused), never an exception.
   FrameResult process(const cv::Mat& bgr, double capture_time_s);
 
   /// Search the whole frame every frame, as the paper does (benchmarks, debugging).
