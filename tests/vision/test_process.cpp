@@ -259,3 +259,92 @@ TEST_CASE("swarm-calibrate floor from a points file writes a floor frame that ma
   CHECK(few.wait_exit(20s) == 2);
   CHECK(few.stderr_text().find("at least 4") != std::string::npos);
 }
+
+TEST_CASE("swarm-vision check and tune take --config before or after the subcommand") {
+  const auto dir = make_config_dir("cli");
+  const std::string config = (dir / "vision.toml").string();
+  for (const auto& argv : {std::vector<std::string>{SWARM_VISION_PATH, "check", "--config", config},
+                           std::vector<std::string>{SWARM_VISION_PATH, "--config", config, "check"}}) {
+    Process check(argv);
+    REQUIRE(check.wait_exit(10s) == 0);
+    const auto line = check.read_line(1s);
+    REQUIRE(line);
+    CHECK(line->find("3 robots, camera 1280x720") != std::string::npos);
+  }
+  // tune opens a window, which this machine cannot: a config without colours makes it stop in
+  // tune() itself, which shows that the arguments were accepted in both orders.
+  std::ofstream(dir / "plain.toml") << "[camera]\nsource = \"frames\"\n";
+  const std::string plain = (dir / "plain.toml").string();
+  for (const auto& argv : {std::vector<std::string>{SWARM_VISION_PATH, "tune", "--config", plain},
+                           std::vector<std::string>{SWARM_VISION_PATH, "--config", plain, "tune"}}) {
+    Process tune(argv);
+    REQUIRE(tune.wait_exit(10s) == 2);
+    CHECK(tune.stderr_text().find("no colours in use") != std::string::npos);
+    CHECK(tune.stderr_text().find("required") == std::string::npos);
+  }
+}
+
+TEST_CASE("a source that cannot be opened or read exits non-zero") {
+  const auto dir = make_config_dir("sources");
+  std::filesystem::create_directories(dir / "empty");
+  std::filesystem::create_directories(dir / "garbage");
+  std::ofstream(dir / "garbage" / "00000.png") << "not a png at all";
+  std::ofstream(dir / "garbage.avi") << "not a video at all";
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  for (const std::string& source : {(dir / "missing.avi").string(), (dir / "empty").string(),
+                                    (dir / "garbage").string(), (dir / "garbage.avi").string()}) {
+    CAPTURE(source);
+    Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--source", source, "--frontend",
+                    broker.frontend, "--no-pace"});
+    const auto code = vision.wait_exit(20s);
+    REQUIRE(code);
+    CHECK(*code == 2);
+    CHECK_FALSE(vision.stderr_text().empty());
+  }
+}
+
+TEST_CASE("the start-up log counts a folder's images") {
+  const auto dir = make_run(3);
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  Process vision(
+      {SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend, "--no-pace"});
+  REQUIRE(vision.wait_exit(20s) == 0);
+  CHECK(vision.stderr_text().find("(3 images)") != std::string::npos);
+}
+
+TEST_CASE("swarm-calibrate intrinsics skips an unreadable file in a folder with a warning") {
+  const auto dir = fresh_dir("chessboard-folder");
+  std::filesystem::create_directories(dir / "views");
+  const auto truth = scene::camera_720p();
+  const Renderer renderer(truth, scene::floor_frame());
+  RenderOptions o;
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.6;
+  o.supersampling = 2;
+  int n = 0;
+  for (const double gx : {-1.0, 0.0, 1.0})
+    for (const double gy : {-1.0, 0.0, 1.0}) {
+      const double z = 0.6;
+      const cv::Vec3d rvec(0.4 * (gy == 0.0 ? 1.0 : gy), 0.4 * (gx == 0.0 ? -1.0 : -gx), 0.1 * gx);
+      cv::Matx33d r;
+      cv::Rodrigues(rvec, r);
+      const cv::Vec3d tvec = cv::Vec3d(gx * 0.36 * z, gy * 0.23 * z, z) - r * cv::Vec3d(0.12, 0.075, 0.0);
+      o.seed = static_cast<std::uint64_t>(++n);
+      cv::imwrite((dir / "views" / ("view" + std::to_string(n) + ".png")).string(),
+                  renderer.render_chessboard(10, 7, 0.03, rvec, tvec, o));
+    }
+  std::ofstream(dir / "views" / "view0-broken.png") << "truncated";  // sorts first: the old code stopped here
+  Process cal({SWARM_CALIBRATE_PATH, "intrinsics", "--board", "9x6", "--square", "0.03", "--out",
+               (dir / "camera.yml").string(), (dir / "views").string()});
+  REQUIRE(cal.wait_exit(60s) == 0);
+  std::string out;
+  while (auto line = cal.read_line(100ms)) out += *line + "\n";
+  MESSAGE(out);
+  CHECK(out.find("view0-broken.png: warning: cannot read the image (skipped)") != std::string::npos);
+  CHECK(out.find("[10/10]") != std::string::npos);
+  const auto cam = load_camera_model((dir / "camera.yml").string());
+  REQUIRE(cam);
+  CHECK(cam->camera_matrix(0, 0) == doctest::Approx(truth.camera_matrix(0, 0)).epsilon(0.01));
+}

@@ -1,7 +1,9 @@
 // swarm-calibrate: camera intrinsics from chessboard views, and the floor frame from known floor points
 // or ArUco markers (docs/VISION.md, "Calibrate").
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -61,13 +63,32 @@ int intrinsics(const IntrinsicsArgs& a) {
     if (images.empty()) return fail("camera " + std::to_string(a.camera) + ": no views grabbed");
     for (std::size_t i = 0; i < images.size(); ++i) names.push_back("view " + std::to_string(i + 1));
   }
+  // A folder stands for its files, in name order.
+  std::vector<std::string> files;
+  for (const auto& p : a.images) {
+    if (!std::filesystem::is_directory(p)) {
+      files.push_back(p);
+      continue;
+    }
+    std::vector<std::string> in_dir;
+    for (const auto& e : std::filesystem::directory_iterator(p))
+      if (e.is_regular_file()) in_dir.push_back(e.path().string());
+    std::sort(in_dir.begin(), in_dir.end());
+    if (in_dir.empty()) std::printf("warning: %s: an empty folder\n", p.c_str());
+    files.insert(files.end(), in_dir.begin(), in_dir.end());
+  }
   std::vector<std::vector<cv::Point2f>> views;
   cv::Size size;
-  const std::size_t total = a.camera >= 0 ? images.size() : a.images.size();
+  const std::size_t total = a.camera >= 0 ? images.size() : files.size();
   for (std::size_t i = 0; i < total; ++i) {
-    cv::Mat img = a.camera >= 0 ? images[i] : cv::imread(a.images[i], cv::IMREAD_COLOR);
-    const std::string name = a.camera >= 0 ? names[i] : a.images[i];
-    if (img.empty()) return fail(name + ": cannot read the image");
+    cv::Mat img = a.camera >= 0 ? images[i] : cv::imread(files[i], cv::IMREAD_COLOR);
+    const std::string name = a.camera >= 0 ? names[i] : files[i];
+    if (img.empty()) {
+      // As an image without a board is skipped: one bad file must not cost the other views.
+      std::printf("[%zu/%zu] %s: warning: cannot read the image (skipped)\n", i + 1, total, name.c_str());
+      std::fflush(stdout);
+      continue;
+    }
     if (size.area() == 0) size = img.size();
     if (img.size() != size)
       return fail(name + ": " + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ", the first image is " +
@@ -217,7 +238,8 @@ int main(int argc, char** argv) {
   icmd->add_option("--out", ia.out, "output file (OpenCV YAML)")->required();
   icmd->add_option("--camera", ia.camera, "grab views from this V4L2 camera instead of reading images");
   icmd->add_option("--views", ia.views, "views to grab from the camera")->capture_default_str();
-  icmd->add_option("images", ia.images, "chessboard images")->check(CLI::ExistingFile);
+  icmd->add_option("images", ia.images, "chessboard images, or folders of them (files that are no image are skipped)")
+      ->check(CLI::ExistingPath);
   FloorArgs fa;
   auto* fcmd = app.add_subcommand("floor", "the floor's pose in the camera from known floor points or ArUco markers");
   fcmd->add_option("--calibration", fa.calibration, "camera file from 'intrinsics'")

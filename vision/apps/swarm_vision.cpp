@@ -78,6 +78,10 @@ double percentile(std::vector<double> v, double q) {
   return v[k];
 }
 
+std::vector<double> since(const std::vector<double>& v, std::uint64_t first) {
+  return {v.begin() + static_cast<std::ptrdiff_t>(std::min<std::uint64_t>(first, v.size())), v.end()};
+}
+
 // --show: robots with id and heading arrow, their trails, the search windows, obstacles with their
 // safety circles (obstacle + robot body) and the operator's goal.
 void draw(cv::Mat& img, const Pipeline& p, const FrameResult& r, std::map<std::uint16_t, std::deque<cv::Point>>& trails,
@@ -140,6 +144,7 @@ int run(const Options& o) {
   copt.replay_fps = o.no_pace ? 0.0 : cfg.camera.fps;
   copt.loop = o.loop;
   auto source = make_source(cfg.camera.source, cfg.camera.width, cfg.camera.height, cfg.camera.fps);
+  const std::string describe = source->describe();
   spdlog::info("{}: publishing to {}, {} robots, tags {}", source->describe(), cfg.frontend, cfg.robots.size(),
                cfg.tags.kind == TagKind::aruco ? "ArUco" : "colour");
   CaptureThread capture(std::move(source), copt);
@@ -208,17 +213,24 @@ int run(const Options& o) {
       for (const auto& rp : r.poses) seen += rp.lost ? 0 : 1;
       const auto cs = capture.stats();
       spdlog::info(
-          "{:.1f} fps, {}/{} robots seen, process {:.2f} ms mean, latency p99 {:.2f} ms, {} full searches, "
-          "{} dropped frames, {} camera reopens",
+          "{:.1f} fps, {}/{} robots seen, process {:.2f} ms median, latency p99 {:.2f} ms (the last {:.0f} s), "
+          "{} full searches, {} dropped frames, {} camera reopens, {} frames refused",
           static_cast<double>(frames - frames_at_report) / (now - last_report), seen, r.poses.size(),
-          1e3 * percentile(process_s, 0.5), 1e3 * percentile(latencies_s, 0.99), pipeline->stats().full_frame_searches,
-          cs.dropped, cs.reopens);
+          1e3 * percentile(since(process_s, frames_at_report), 0.5),
+          1e3 * percentile(since(latencies_s, frames_at_report), 0.99), now - last_report,
+          pipeline->stats().full_frame_searches, cs.dropped, cs.reopens, gate.refused());
       last_report = now;
       frames_at_report = frames;
     }
     if (o.max_frames > 0 && frames >= o.max_frames) break;
   }
   capture.stop();
+  if (const auto e = capture.error()) {
+    exit_code = 2;  // already logged: a missing file, an empty folder
+  } else if (!g_stop && capture.finished() && capture.stats().frames == 0) {
+    spdlog::error("{}: not one frame could be read (not an image or a video OpenCV can decode)", describe);
+    exit_code = 2;
+  }
   const auto& st = pipeline ? pipeline->stats() : PipelineStats{};
   // One summary line on stdout (scripts and tests read it).
   std::printf(
@@ -324,6 +336,9 @@ int main(int argc, char** argv) {
       "  swarm-vision tune --config vision.toml        set the HSV thresholds with trackbars\n"
       "  swarm-vision check --config vision.toml       load and check every file, then exit"};
   Options o;
+  // Options given after a subcommand fall through to the app: `swarm-vision check --config X` and
+  // `swarm-vision --config X check` are the same, as with swarm-fw.
+  app.fallthrough();
   app.add_option("-c,--config", o.config_path, "vision config (TOML)")->required()->check(CLI::ExistingFile);
   app.add_option("--source", o.source,
                  "overrides [camera] source: V4L2 index, /dev/videoN, video file or image folder");

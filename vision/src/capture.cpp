@@ -67,20 +67,11 @@ class VideoSource final : public FrameSource {
 
 class FolderSource final : public FrameSource {
  public:
-  explicit FolderSource(std::string dir) : dir_(std::move(dir)) {}
+  // Listed at once, so that the start-up log can say how many images there are.
+  explicit FolderSource(std::string dir) : dir_(std::move(dir)) { list(); }
   Result<Ok> open() override {
-    files_.clear();
-    next_ = 0;
-    std::error_code ec;
-    for (const auto& e : std::filesystem::directory_iterator(dir_, ec)) {
-      std::string ext = e.path().extension().string();
-      std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
-      if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff")
-        files_.push_back(e.path().string());
-    }
-    if (ec) return Result<Ok>::failure("folder " + dir_ + ": " + ec.message());
+    if (auto r = list(); !r) return r;
     if (files_.empty()) return Result<Ok>::failure("folder " + dir_ + ": no images (.png, .jpg, .bmp, .tif)");
-    std::sort(files_.begin(), files_.end());
     return Ok{};
   }
   bool read(cv::Mat& frame) override {
@@ -96,6 +87,20 @@ class FolderSource final : public FrameSource {
   std::string describe() const override { return "folder " + dir_ + " (" + std::to_string(files_.size()) + " images)"; }
 
  private:
+  Result<Ok> list() {
+    files_.clear();
+    next_ = 0;
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator(dir_, ec)) {
+      std::string ext = e.path().extension().string();
+      std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+      if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff")
+        files_.push_back(e.path().string());
+    }
+    if (ec) return Result<Ok>::failure("folder " + dir_ + ": " + ec.message());
+    std::sort(files_.begin(), files_.end());
+    return Ok{};
+  }
   std::string dir_;
   std::vector<std::string> files_;
   std::size_t next_ = 0;
@@ -180,6 +185,8 @@ void CaptureThread::run() {
       if (!r) {
         if (!live) {
           spdlog::error("{}", r.error());
+          std::lock_guard lock(mutex_);
+          error_ = r.error();
           break;
         }
         spdlog::warn("{}; retrying in {:.1f} s", r.error(), options_.reopen_delay_s);
@@ -230,6 +237,11 @@ std::optional<CapturedFrame> CaptureThread::next(double timeout_s) {
   lock.unlock();
   cv_.notify_all();
   return f;
+}
+
+std::optional<std::string> CaptureThread::error() const {
+  std::lock_guard lock(mutex_);
+  return error_;
 }
 
 bool CaptureThread::finished() const {

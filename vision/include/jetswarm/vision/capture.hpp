@@ -103,6 +103,8 @@ class CaptureThread {
   std::optional<CapturedFrame> next(double timeout_s);
   /// True when a file or folder has been read to its end (and loop is off) and every frame taken.
   bool finished() const;
+  /// Why a file or folder could not be opened (the thread has then ended); nullopt otherwise.
+  std::optional<std::string> error() const;
   void stop();
   CaptureStats stats() const;
 
@@ -115,6 +117,7 @@ class CaptureThread {
   std::optional<CapturedFrame> slot_;
   CaptureStats stats_;
   bool ended_ = false;
+  std::optional<std::string> error_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };
