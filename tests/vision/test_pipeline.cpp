@@ -277,3 +277,97 @@ TEST_CASE("a frame of another size is refused by the pipeline, not an exception"
   CHECK_FALSE(pose_of(r, 1).lost);
   CHECK(r.frame_seq == 2);
 }
+
+namespace {
+
+struct ObstacleScore {
+  double centre_mean_m = 0.0;
+  double centre_max_m = 0.0;
+  double radius_max_m = 0.0;
+  double robot_mean_m = 0.0;
+  int obstacles = 0;
+};
+
+// Cylinders of height h (walls drawn) at the image's corners, edge middles and centre, radii 6 to
+// 14 cm, with three robots between them; the pipeline configured with `config_extra`.
+ObstacleScore score_cylinders(double h, const std::string& config_extra) {
+  auto& w = world();
+  const VisionConfig cfg = test::config("height_m = " + std::to_string(h) + "\n" + config_extra);
+  Pipeline pipeline(w.camera, w.floor, cfg);
+  pipeline.set_always_full_frame(true);
+  RenderOptions o = RenderOptions::from_config(cfg);
+  o.obstacle_walls = true;  // the world has walls, whatever the pipeline is told
+  o.obstacle_height_m = h;
+  o.blur_sigma_px = 0.8;
+  o.noise_sigma = 3.0;
+  const FloorMapper mapper(w.camera, w.floor);
+  const std::vector<std::vector<cv::Point2d>> layouts = {{{150, 120}, {1130, 120}, {150, 600}, {1130, 600}},
+                                                         {{640, 105}, {640, 615}, {105, 360}, {1175, 360}, {640, 360}}};
+  const std::vector<std::vector<RenderedRobot>> robot_layouts = {
+      {{1, 0.8, 1.0, 0.3}, {2, 1.25, 0.55, 2.0}, {3, 1.7, 1.45, -1.0}},
+      {{1, 0.6, 0.6, 0.3}, {2, 1.9, 1.4, 2.0}, {3, 0.65, 1.45, -1.0}}};
+  const double radii[] = {0.06, 0.10, 0.14, 0.08, 0.12};
+  ObstacleScore score;
+  double robot_sum = 0.0;
+  int robots = 0;
+  for (std::size_t l = 0; l < layouts.size(); ++l) {
+    std::vector<RenderedObstacle> obstacles;
+    for (std::size_t i = 0; i < layouts[l].size(); ++i) {
+      const auto c = mapper.to_floor(layouts[l][i], h);
+      REQUIRE(c);
+      obstacles.push_back({c->x(), c->y(), radii[i], h});
+    }
+    o.seed = l + 1;
+    const auto r = pipeline.process(w.renderer.render(robot_layouts[l], obstacles, o),
+                                    10.0 * static_cast<double>(l));  // tracks dropped between layouts
+    CAPTURE(h);
+    CAPTURE(l);
+    REQUIRE(r.obstacles.size() == obstacles.size());
+    for (const auto& truth : obstacles) {
+      const auto got = std::min_element(r.obstacles.begin(), r.obstacles.end(), [&](const auto& a, const auto& b) {
+        return std::hypot(a.x_m - truth.x_m, a.y_m - truth.y_m) < std::hypot(b.x_m - truth.x_m, b.y_m - truth.y_m);
+      });
+      const double e = std::hypot(got->x_m - truth.x_m, got->y_m - truth.y_m);
+      score.centre_mean_m += e;
+      score.centre_max_m = std::max(score.centre_max_m, e);
+      score.radius_max_m = std::max(score.radius_max_m, std::abs(got->radius_m - truth.radius_m));
+      ++score.obstacles;
+    }
+    for (const auto& truth : robot_layouts[l]) {
+      const auto& p = pose_of(r, truth.id);
+      CAPTURE(truth.id);
+      REQUIRE_FALSE(p.lost);
+      robot_sum += std::hypot(p.x_m - truth.x_m, p.y_m - truth.y_m);
+      ++robots;
+    }
+  }
+  score.centre_mean_m /= score.obstacles;
+  score.robot_mean_m = robot_sum / robots;
+  return score;
+}
+
+}  // namespace
+
+TEST_CASE("cylindrical obstacles with walls: centre within 3 mm mean and 6 mm max, radius within 3 mm") {
+  for (const double h : {0.05, 0.15, 0.30}) {
+    const auto s = score_cylinders(h, "");
+    MESSAGE("height " << h << " m: centre error mean " << 1e3 * s.centre_mean_m << " mm, max " << 1e3 * s.centre_max_m
+                      << " mm, radius error max " << 1e3 * s.radius_max_m << " mm over " << s.obstacles
+                      << " obstacles; robots " << 1e3 * s.robot_mean_m << " mm mean");
+    CAPTURE(h);
+    CHECK(s.centre_mean_m < 0.003);
+    CHECK(s.centre_max_m < 0.006);
+    CHECK(s.radius_max_m < 0.003);
+    CHECK(s.robot_mean_m < 0.0002);
+  }
+}
+
+TEST_CASE("mapping a walled cylinder's whole outline to its top plane would be centimetres off") {
+  // Guards the test above: the renderer draws walls that matter. walls = false tells the pipeline
+  // that only the top wears the colour, which is the old flat-disc model.
+  const auto s = score_cylinders(0.30, "walls = false\n");
+  MESSAGE("flat model on walled cylinders: centre error max " << 1e3 * s.centre_max_m << " mm, radius error max "
+                                                              << 1e3 * s.radius_max_m << " mm");
+  CHECK(s.centre_max_m > 0.015);
+  CHECK(s.radius_max_m > 0.008);
+}

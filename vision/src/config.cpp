@@ -202,7 +202,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     cfg.robots.push_back(tags);
   }
   if (const auto o = root.find_table("obstacles")) {
-    o->allow_only({"color", "height_m", "min_radius_m", "change_m", "period_frames"});
+    o->allow_only({"color", "height_m", "walls", "min_radius_m", "change_m", "period_frames"});
     cfg.obstacles.color = o->string("color", "");
     if (!cfg.obstacles.color.empty()) {
       use_color(*o, "color", cfg.obstacles.color);
@@ -211,6 +211,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
           o->fail("color", "robot " + std::to_string(r.id) + " wears the obstacle colour");
     }
     cfg.obstacles.height_m = o->non_negative("height_m", cfg.obstacles.height_m);
+    cfg.obstacles.walls = o->boolean("walls", cfg.obstacles.walls);
     cfg.obstacles.min_radius_m = o->positive("min_radius_m", cfg.obstacles.min_radius_m);
     cfg.obstacles.change_m = o->positive("change_m", cfg.obstacles.change_m);
     cfg.obstacles.period_frames =

@@ -391,34 +391,137 @@ struct Pipeline::Impl {
     assign(cands, found);
   }
 
-  void find_obstacles() {
-    const double s = cfg.tracking.acquisition_scale;
-    std::vector<std::vector<cv::Point>> contours;
+  // Obstacles (DESIGN.md section 8, "Cylindrical obstacles seen from above"). Each obstacle is a
+  // cylinder standing on the floor with its top at obstacles.height_m. A ray through the
+  // silhouette's boundary is tangent to the cylinder or passes through one of its rims, so the
+  // smallest horizontal distance between the axis and the ray's stretch from z = h down to z = 0 is
+  // the radius; (cx, cy, r) is fitted to that by Gauss-Newton. Mapping the whole outline to the top
+  // plane instead pulls the centre toward the point under the camera and inflates the radius (the
+  // visible wall). With walls = false (only the top wears the colour) the stretch is a point at z = h.
+  // The outline is taken at full resolution in the coarse blob's box, moved half a pixel outward (a
+  // binary contour runs through the boundary pixels' centres).
+  std::vector<std::vector<cv::Point>> ob_contours;
+  cv::Mat ob_hsv, ob_mask;
+
+  std::optional<bus::Circle> fit_cylinder(const std::vector<cv::Point>& contour) const {
+    const std::size_t n = contour.size();
+    if (n < 12) return std::nullopt;
+    const double h = cfg.obstacles.height_m;
+    const bool walls = cfg.obstacles.walls && h > 0.0;
+    cv::Point2d mid(0, 0);
+    for (const auto& p : contour) mid += cv::Point2d(p.x, p.y);
+    mid *= 1.0 / static_cast<double>(n);
+    const cv::Size size = mapper.camera().image_size;
+    std::vector<cv::Point2d> px;
+    px.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const cv::Point& p = contour[i];
+      // Points on the image's edge are where the frame cuts the silhouette, not its outline.
+      if (p.x <= 0 || p.y <= 0 || p.x >= size.width - 1 || p.y >= size.height - 1) continue;
+      const cv::Point& a = contour[(i + n - 2) % n];
+      const cv::Point& b = contour[(i + 2) % n];
+      cv::Point2d normal(b.y - a.y, -(b.x - a.x));
+      const double len = std::hypot(normal.x, normal.y);
+      if (len <= 0.0) continue;
+      normal *= 1.0 / len;
+      if (normal.dot(cv::Point2d(p.x, p.y) - mid) < 0) normal = -normal;  // the silhouette is convex
+      px.push_back(cv::Point2d(p.x, p.y) + 0.5 * normal);
+    }
+    if (px.size() < 12) return std::nullopt;
+    const auto top = mapper.to_floor(px, h);
+    const auto bottom = walls ? mapper.to_floor(px, 0.0) : top;
+    std::vector<Vec2> a, ab;  // each ray's stretch: a + t ab, t in [0, 1]
+    for (std::size_t i = 0; i < px.size(); ++i) {
+      if (!top[i] || !bottom[i]) continue;
+      a.push_back(*top[i]);
+      ab.push_back(*bottom[i] - *top[i]);
+    }
+    if (a.size() < 12) return std::nullopt;
+    Vec2 c(0, 0);
+    for (const auto& p : a) c += p;
+    c /= static_cast<double>(a.size());
+    double r = 0.0;
+    for (const auto& p : a) r += (p - c).norm();
+    r /= static_cast<double>(a.size());
+    std::vector<char> use(a.size(), 1);
+    std::vector<double> res(a.size());
+    const auto solve = [&] {
+      for (int it = 0; it < 30; ++it) {
+        cv::Matx33d jtj = cv::Matx33d::zeros();
+        cv::Vec3d jtr(0, 0, 0);
+        for (std::size_t i = 0; i < a.size(); ++i) {
+          if (!use[i]) continue;
+          const double l2 = ab[i].squaredNorm();
+          const double t = l2 > 0.0 ? std::clamp((c - a[i]).dot(ab[i]) / l2, 0.0, 1.0) : 0.0;
+          const Vec2 g = c - (a[i] + t * ab[i]);
+          const double d = g.norm();
+          if (d < 1e-9) continue;
+          const cv::Vec3d row(g.x() / d, g.y() / d, -1.0);
+          jtj += row * row.t();
+          jtr += row * (d - r);
+        }
+        cv::Vec3d delta;
+        if (!cv::solve(jtj, -jtr, delta, cv::DECOMP_CHOLESKY)) return false;
+        c += Vec2(delta[0], delta[1]);
+        r += delta[2];
+        if (std::abs(delta[0]) + std::abs(delta[1]) + std::abs(delta[2]) < 1e-8) break;
+      }
+      return r > 0.0;
+    };
+    if (!solve()) return std::nullopt;
+    // Outline points that are not the silhouette (a robot in front of the obstacle, a neighbour's
+    // blob cut into the box) are far off the fit: dropped, then fitted again.
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      const double l2 = ab[i].squaredNorm();
+      const double t = l2 > 0.0 ? std::clamp((c - a[i]).dot(ab[i]) / l2, 0.0, 1.0) : 0.0;
+      res[i] = std::abs((c - (a[i] + t * ab[i])).norm() - r);
+    }
+    std::vector<double> sorted = res;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+    const double ppm = mapper.pixels_per_metre(c, h);
+    const double keep = std::max(3.0 * 1.4826 * sorted[sorted.size() / 2], 1.0 / ppm);
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      use[i] = res[i] <= keep ? 1 : 0;
+      kept += use[i] ? 1u : 0u;
+    }
+    if (kept < 12 || !solve()) return std::nullopt;
+    return bus::Circle{c.x(), c.y(), r};
+  }
+
+  void find_obstacles(const cv::Mat& bgr) {
+    const int s = cfg.tracking.acquisition_scale;
+    const TagColor& color = cfg.color(cfg.obstacles.color);
+    std::vector<bus::Circle> found;
     for (const int label : coarse_obstacles) {
       const int* st = small_stats.ptr<int>(label);
-      const cv::Rect box(st[cv::CC_STAT_LEFT], st[cv::CC_STAT_TOP], st[cv::CC_STAT_WIDTH], st[cv::CC_STAT_HEIGHT]);
-      const cv::Mat region = small_labels(box) == label;
-      std::vector<std::vector<cv::Point>> outer;
-      cv::findContours(region, outer, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE, box.tl());
-      for (auto& c : outer) contours.push_back(std::move(c));
-    }
-    std::vector<bus::Circle> found;
-    for (const auto& c : contours) {
-      if (c.size() < 3) continue;
-      std::vector<cv::Point2d> px;
-      for (const auto& p : c) px.emplace_back(p.x * s + 0.5 * (s - 1.0), p.y * s + 0.5 * (s - 1.0));
-      const auto fl = mapper.to_floor(px, cfg.obstacles.height_m);
-      std::vector<cv::Point2f> poly;
-      for (const auto& p : fl)
-        if (p) poly.emplace_back(static_cast<float>(p->x()), static_cast<float>(p->y()));
-      if (poly.size() < 3) continue;
-      const cv::Moments m = cv::moments(poly);
-      if (m.m00 <= 0) continue;
-      // The contour runs through the centres of the boundary pixels: half a (reduced) pixel inside.
-      const double ppm = mapper.pixels_per_metre(Vec2(m.m10 / m.m00, m.m01 / m.m00), cfg.obstacles.height_m);
-      const double radius = std::sqrt(m.m00 / kPi) + 0.5 * s / ppm;
-      if (radius < cfg.obstacles.min_radius_m) continue;
-      found.push_back({m.m10 / m.m00, m.m01 / m.m00, radius});
+      constexpr int kGrow = 4;  // px at full resolution: the blur beyond the coarse blob's edge
+      const cv::Rect box = cv::Rect(st[cv::CC_STAT_LEFT] * s - kGrow, st[cv::CC_STAT_TOP] * s - kGrow,
+                                    st[cv::CC_STAT_WIDTH] * s + 2 * kGrow, st[cv::CC_STAT_HEIGHT] * s + 2 * kGrow) &
+                           image_rect();
+      cv::cvtColor(bgr(box), ob_hsv, cv::COLOR_BGR2HSV);
+      hsv_mask(ob_hsv, color.hsv, ob_mask);
+      if (!kernel.empty()) cv::morphologyEx(ob_mask, ob_mask, cv::MORPH_OPEN, kernel);
+      ob_contours.clear();
+      cv::findContours(ob_mask, ob_contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE, box.tl());
+      // The outline holding the coarse blob's centroid (a neighbour may reach into the box).
+      const double* cc = small_centroids.ptr<double>(label);
+      const cv::Point2f at(static_cast<float>(cc[0] * s + 0.5 * (s - 1.0)),
+                           static_cast<float>(cc[1] * s + 0.5 * (s - 1.0)));
+      const std::vector<cv::Point>* best = nullptr;
+      double best_area = 0.0;
+      for (const auto& c : ob_contours) {
+        const double area = cv::contourArea(c);
+        if (cv::pointPolygonTest(c, at, false) >= 0) {
+          best = &c;
+          break;
+        }
+        if (area > best_area) best_area = area, best = &c;
+      }
+      if (!best) continue;
+      const auto circle = fit_cylinder(*best);
+      if (!circle || circle->radius_m < cfg.obstacles.min_radius_m) continue;
+      found.push_back(*circle);
     }
     std::sort(found.begin(), found.end(), [](const bus::Circle& a, const bus::Circle& b) {
       return std::tie(a.x_m, a.y_m) < std::tie(b.x_m, b.y_m);
@@ -564,7 +667,7 @@ struct Pipeline::Impl {
       }
       obstacles_changed_ = false;
       if (obstacles_due || (always_full && !cfg.obstacles.color.empty())) {
-        find_obstacles();
+        find_obstacles(bgr);
         last_obstacle_seq = seq;
       }
     }

@@ -27,6 +27,7 @@ RenderOptions RenderOptions::from_config(const VisionConfig& config) {
   }
   if (!config.obstacles.color.empty()) o.obstacle_bgr = config.color(config.obstacles.color).bgr;
   o.obstacle_height_m = config.obstacles.height_m;
+  o.obstacle_walls = config.obstacles.walls;
   return o;
 }
 
@@ -53,6 +54,8 @@ struct Renderer::Impl {
   CameraModel camera;
   FloorFrame floor;
   cv::Matx33d r_floor;
+  cv::Matx33d r_camera_to_floor;   // R^T
+  cv::Vec3d centre_floor;          // the camera's optical centre in the floor frame
   static constexpr int kStep = 2;  // grid spacing in pixels; bilinear error ~1e-3 px for ordinary lenses
   int grid_w = 0;
   int grid_h = 0;
@@ -89,6 +92,47 @@ struct Renderer::Impl {
     const cv::Rect r(cv::Point(static_cast<int>(std::floor(x0)) - 3, static_cast<int>(std::floor(y0)) - 3),
                      cv::Point(static_cast<int>(std::ceil(x1)) + 4, static_cast<int>(std::ceil(y1)) + 4));
     return r & cv::Rect(0, 0, camera.image_size.width, camera.image_size.height);
+  }
+
+  // Pixel box covering points given in the floor frame (projected, plus a margin).
+  cv::Rect box(const std::vector<cv::Point3d>& pts_floor) const {
+    std::vector<cv::Point2d> px;
+    cv::projectPoints(pts_floor, floor.rvec_floor_to_camera, floor.tvec_floor_to_camera_m, camera.camera_matrix,
+                      camera.distortion, px);
+    double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
+    for (const auto& q : px) {
+      x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
+    }
+    const cv::Rect r(cv::Point(static_cast<int>(std::floor(x0)) - 3, static_cast<int>(std::floor(y0)) - 3),
+                     cv::Point(static_cast<int>(std::ceil(x1)) + 4, static_cast<int>(std::ceil(y1)) + 4));
+    return r & cv::Rect(0, 0, camera.image_size.width, camera.image_size.height);
+  }
+
+  // Supersamples every pixel of `roi` by rays: `shade(dir)` gets the viewing ray's direction in the
+  // floor frame (from centre_floor) and returns the colour it meets, or nullopt (what is behind
+  // shows through).
+  template <class Shade>
+  void trace_rays(cv::Mat& image, cv::Rect roi, int ss, Shade&& shade) const {
+    const double inv = 1.0 / ss;
+    for (int y = roi.y; y < roi.y + roi.height; ++y) {
+      auto* row = image.ptr<cv::Vec3f>(y);
+      for (int x = roi.x; x < roi.x + roi.width; ++x) {
+        cv::Vec3f sum(0, 0, 0);
+        int hits = 0;
+        for (int sy = 0; sy < ss; ++sy) {
+          for (int sx = 0; sx < ss; ++sx) {
+            const cv::Point2d n = normalised(x - 0.5 + (sx + 0.5) * inv, y - 0.5 + (sy + 0.5) * inv);
+            if (const std::optional<cv::Vec3f> c = shade(r_camera_to_floor * cv::Vec3d(n.x, n.y, 1.0))) {
+              sum += *c;
+              ++hits;
+            }
+          }
+        }
+        if (hits == 0) continue;
+        const float cover = static_cast<float>(hits) / static_cast<float>(ss * ss);
+        row[x] = row[x] * (1.0f - cover) + sum * (1.0f / static_cast<float>(ss * ss));
+      }
+    }
   }
 
   // Supersamples every pixel of `roi`: `shade(u, v)` returns the colour seen at plane point (u, v),
@@ -164,6 +208,8 @@ Renderer::Renderer(const CameraModel& camera, const FloorFrame& floor) : impl_(s
   impl_->camera = camera;
   impl_->floor = floor;
   cv::Rodrigues(floor.rvec_floor_to_camera, impl_->r_floor);
+  impl_->r_camera_to_floor = impl_->r_floor.t();
+  impl_->centre_floor = -(impl_->r_camera_to_floor * floor.tvec_floor_to_camera_m);
   impl_->grid_w = (camera.image_size.width + 4) / Impl::kStep + 2;
   impl_->grid_h = (camera.image_size.height + 4) / Impl::kStep + 2;
   std::vector<cv::Point2d> px;
@@ -184,16 +230,41 @@ cv::Mat Renderer::render(std::span<const RenderedRobot> robots, std::span<const 
   cv::Mat linear(im.camera.image_size, CV_32FC3, cv::Scalar(o.floor_bgr[0], o.floor_bgr[1], o.floor_bgr[2]));
   const int ss = std::max(1, o.supersampling);
 
-  const Plane obstacle_plane = make_plane(im.r_floor, im.floor.tvec_floor_to_camera_m, o.obstacle_height_m);
+  // Obstacles: the first surface each ray meets, the top disc (z = h) or the side wall
+  // (|p_xy - c| = r, 0 <= z <= h); robots are drawn over them.
   for (const auto& ob : obstacles) {
-    const cv::Vec3f c = f3(o.obstacle_bgr);
-    const double r2 = ob.radius_m * ob.radius_m;
-    im.trace(linear, obstacle_plane, im.box(obstacle_plane, ob.x_m, ob.y_m, ob.radius_m), ss,
-             [&](double u, double v) -> std::optional<cv::Vec3f> {
-               const double du = u - ob.x_m, dv = v - ob.y_m;
-               if (du * du + dv * dv > r2) return std::nullopt;
-               return c;
-             });
+    const double h = ob.height_m >= 0.0 ? ob.height_m : o.obstacle_height_m;
+    const bool walls = o.obstacle_walls && h > 0.0;
+    const cv::Vec3f top = f3(o.obstacle_bgr);
+    const double r = ob.radius_m;
+    const cv::Vec3d& cam = im.centre_floor;
+    if (cam[2] <= h) continue;  // the camera inside or below the top: nothing sensible to draw
+    std::vector<cv::Point3d> rim;
+    for (int i = 0; i < 48; ++i) {
+      const double a = 2.0 * kPi * i / 48.0;
+      rim.emplace_back(ob.x_m + 1.02 * r * std::cos(a), ob.y_m + 1.02 * r * std::sin(a), h);
+      if (walls) rim.emplace_back(ob.x_m + 1.02 * r * std::cos(a), ob.y_m + 1.02 * r * std::sin(a), 0.0);
+    }
+    im.trace_rays(linear, im.box(rim), ss, [&](const cv::Vec3d& d) -> std::optional<cv::Vec3f> {
+      if (d[2] >= 0.0) return std::nullopt;  // looking up
+      const double s_top = (h - cam[2]) / d[2];
+      const double ux = cam[0] + s_top * d[0] - ob.x_m, uy = cam[1] + s_top * d[1] - ob.y_m;
+      if (ux * ux + uy * uy <= r * r) return top;
+      if (!walls) return std::nullopt;
+      // Entry into the infinite cylinder: the smaller root of |e + s d_xy|^2 = r^2.
+      const double ex = cam[0] - ob.x_m, ey = cam[1] - ob.y_m;
+      const double a = d[0] * d[0] + d[1] * d[1];
+      const double b = 2.0 * (ex * d[0] + ey * d[1]);
+      const double c = ex * ex + ey * ey - r * r;
+      const double disc = b * b - 4.0 * a * c;
+      if (a < 1e-18 || disc < 0.0) return std::nullopt;
+      const double s = (-b - std::sqrt(disc)) / (2.0 * a);
+      const double z = cam[2] + s * d[2];
+      if (s <= 0.0 || z < 0.0 || z > h) return std::nullopt;
+      // Lit from above and a little from +x: walls facing +x are brighter.
+      const double nx = (ex + s * d[0]) / r;
+      return top * static_cast<float>(o.obstacle_wall_shade * (0.9 + 0.1 * nx));
+    });
   }
 
   const Plane top = make_plane(im.r_floor, im.floor.tvec_floor_to_camera_m, o.tags.height_m);

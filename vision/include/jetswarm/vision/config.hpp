@@ -71,7 +71,9 @@ struct TagGeometry {
 
 struct ObstacleConfig {
   std::string color;           // empty: no obstacle detection
-  double height_m = 0.0;       // obstacle tops are mapped to this plane
+  double height_m = 0.0;       // height of the obstacles' tops (cylinders standing on the floor)
+  bool walls = true;           // the side walls show (same colour): the silhouette is the whole cylinder;
+                               // false: only the top is the obstacle colour (a marker on top)
   double min_radius_m = 0.02;  // smaller blobs are noise
   double change_m = 0.01;      // republish when a centre or radius moves by more
   int period_frames = 15;      // whole-frame obstacle search every this many frames

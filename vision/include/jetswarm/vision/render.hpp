@@ -24,11 +24,15 @@ struct RenderedRobot {
   bool back_tag_visible = true;
 };
 
-/// An obstacle to draw: a disc of the obstacle colour whose top is at the configured height.
+/// An obstacle to draw: a cylinder of the obstacle colour standing on the floor, its top at
+/// height_m, its side wall a darker shade of the same colour (seen in perspective: the wall shows on
+/// the side facing the point under the camera). RenderOptions::obstacle_walls = false draws only
+/// the top disc, floating (a marker on top of a post of another colour).
 struct RenderedObstacle {
   double x_m = 0.0;
   double y_m = 0.0;
   double radius_m = 0.0;
+  double height_m = -1.0;  // < 0: RenderOptions::obstacle_height_m
 };
 
 /// How a robot's top looks: two colour tags or one ArUco marker.
@@ -46,12 +50,14 @@ struct RenderOptions {
   cv::Vec3b body_bgr{45, 45, 48};
   cv::Vec3b obstacle_bgr{70, 170, 40};
   double obstacle_height_m = 0.0;
-  double blur_sigma_px = 0.0;      // optics: Gaussian blur
-  double noise_sigma = 0.0;        // sensor noise, grey levels (0..255)
-  double lighting_gain = 1.0;      // the whole scene brighter or darker
-  double lighting_gradient = 0.0;  // brightness changes linearly by this fraction from left to right edge
-  std::uint64_t seed = 1;          // noise generator seed
-  int supersampling = 4;           // samples per pixel along each axis
+  bool obstacle_walls = true;        // draw the side walls down to the floor
+  double obstacle_wall_shade = 0.7;  // the walls' brightness relative to the top (lit from above)
+  double blur_sigma_px = 0.0;        // optics: Gaussian blur
+  double noise_sigma = 0.0;          // sensor noise, grey levels (0..255)
+  double lighting_gain = 1.0;        // the whole scene brighter or darker
+  double lighting_gradient = 0.0;    // brightness changes linearly by this fraction from left to right edge
+  std::uint64_t seed = 1;            // noise generator seed
+  int supersampling = 4;             // samples per pixel along each axis
 
   /// Looks, tag geometry, body and obstacle settings from a vision config (what the pipeline expects).
   static RenderOptions from_config(const VisionConfig& config);
