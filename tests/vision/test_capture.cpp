@@ -97,3 +97,20 @@ TEST_CASE("the frame size gate accepts the working size, scales the same aspect 
   CHECK(gate.scaled() == 1);
   CHECK(gate.check({0, 0}, 6.0).verdict == FrameSizeGate::Verdict::refuse);  // an empty frame
 }
+
+TEST_CASE("recorded stamps come from the file names of a folder when asked for") {
+  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-vision-stamps-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  for (const char* name : {"frame_100.250.png", "frame_100.300.png", "frame_100.350.png"})
+    cv::imwrite((dir / name).string(), cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)));
+  CaptureOptions o;
+  o.replay_fps = 0.0;
+  o.recorded_stamps = true;
+  CaptureThread capture(make_source(dir.string(), 0, 0, 0), o);
+  std::vector<double> stamps;
+  while (auto f = capture.next(2.0)) stamps.push_back(f->capture_time_s);
+  REQUIRE(stamps.size() == 3);
+  CHECK(stamps[0] == doctest::Approx(100.25));
+  CHECK(stamps[2] == doctest::Approx(100.35));
+}

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -347,4 +348,71 @@ TEST_CASE("swarm-calibrate intrinsics skips an unreadable file in a folder with 
   const auto cam = load_camera_model((dir / "camera.yml").string());
   REQUIRE(cam);
   CHECK(cam->camera_matrix(0, 0) == doctest::Approx(truth.camera_matrix(0, 0)).epsilon(0.01));
+}
+
+TEST_CASE("--poses-out scores a rendered replay against its truth, with the recording's stamps") {
+  // Two robots driving and a 0.15 m-high cylinder with walls; the frames were recorded at 20 Hz
+  // (stamps.txt), replayed as fast as they are processed.
+  const auto dir = make_config_dir("poses-out", "height_m = 0.15\n");
+  const Renderer renderer(scene::camera_720p(), scene::floor_frame());
+  RenderOptions o = RenderOptions::from_config(scene::config("height_m = 0.15\n"));
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.8;
+  const int count = 30;
+  const std::vector<RenderedObstacle> obstacles = {{2.1, 0.4, 0.10, 0.15}};
+  const auto truth_at = [](int i) {
+    return std::vector<RenderedRobot>{{1, 0.5 + 0.01 * i, 0.8, 0.0}, {2, 1.5, 0.6 + 0.008 * i, kPi / 2}};
+  };
+  std::ofstream stamps(dir / "frames" / "stamps.txt");
+  for (int i = 0; i < count; ++i) {
+    o.seed = static_cast<std::uint64_t>(i + 1);
+    write_frame(dir, i, renderer.render(truth_at(i), obstacles, o));
+    char name[32];
+    std::snprintf(name, sizeof name, "%05d.png", i);
+    stamps << name << " " << 1000.0 + 0.05 * i << "\n";
+  }
+  stamps.close();
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  const auto out = dir / "poses.jsonl";
+  Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend,
+                  "--no-pace", "--poses-out", out.string(), "--recorded-stamps", "--log-level", "warn"});
+  REQUIRE(vision.wait_exit(30s) == 0);
+  std::ifstream in(out);
+  std::string line;
+  int lines = 0;
+  double robot_err_sum = 0.0, robot_err_max = 0.0, obstacle_err_max = 0.0;
+  int robot_poses = 0;
+  while (std::getline(in, line)) {
+    const auto j = nlohmann::json::parse(line);
+    const int i = j.at("frame").get<int>() - 1;  // the source's frame index counts from 1
+    REQUIRE(i == lines);
+    ++lines;
+    CHECK(j.at("stamp_s").get<double>() == doctest::Approx(1000.0 + 0.05 * i).epsilon(1e-9));
+    CHECK_FALSE(j.at("refused").get<bool>());
+    REQUIRE(j.at("robots").size() == 3);
+    for (const auto& truth : truth_at(i)) {
+      const auto& r = j.at("robots").at(truth.id - 1);
+      REQUIRE(r.at("id").get<int>() == truth.id);
+      REQUIRE_FALSE(r.at("lost").get<bool>());
+      CHECK(r.at("quality").get<double>() > 0.5);
+      const double e = std::hypot(r.at("x_m").get<double>() - truth.x_m, r.at("y_m").get<double>() - truth.y_m);
+      CHECK(std::abs(wrap_angle(r.at("heading_rad").get<double>() - truth.heading_rad)) < 0.02);
+      robot_err_sum += e;
+      robot_err_max = std::max(robot_err_max, e);
+      ++robot_poses;
+    }
+    CHECK(j.at("robots").at(2).at("lost").get<bool>());  // robot 3 is configured but absent
+    REQUIRE(j.at("obstacles").size() == 1);
+    const auto& c = j.at("obstacles").at(0);
+    obstacle_err_max = std::max(obstacle_err_max, std::hypot(c.at("x_m").get<double>() - obstacles[0].x_m,
+                                                             c.at("y_m").get<double>() - obstacles[0].y_m));
+    CHECK(c.at("radius_m").get<double>() == doctest::Approx(0.10).epsilon(0.03));
+  }
+  CHECK(lines == count);
+  MESSAGE("robots: mean " << 1e3 * robot_err_sum / robot_poses << " mm, max " << 1e3 * robot_err_max
+                          << " mm; obstacle centre max " << 1e3 * obstacle_err_max << " mm");
+  CHECK(robot_err_sum / robot_poses < 0.0005);
+  CHECK(robot_err_max < 0.002);
+  CHECK(obstacle_err_max < 0.006);
 }

@@ -31,6 +31,8 @@ struct Options {
   bool no_pace = false;
   bool loop = false;
   bool show = false;
+  std::string poses_out;
+  bool recorded_stamps = false;
 };
 
 struct Setup {
@@ -143,6 +145,15 @@ int run(const Options& o) {
   CaptureOptions copt;
   copt.replay_fps = o.no_pace ? 0.0 : cfg.camera.fps;
   copt.loop = o.loop;
+  copt.recorded_stamps = o.recorded_stamps;
+  std::FILE* poses_out = nullptr;
+  if (!o.poses_out.empty()) {
+    poses_out = std::fopen(o.poses_out.c_str(), "w");
+    if (!poses_out) {
+      std::fprintf(stderr, "swarm-vision: --poses-out %s: cannot write\n", o.poses_out.c_str());
+      return 2;
+    }
+  }
   auto source = make_source(cfg.camera.source, cfg.camera.width, cfg.camera.height, cfg.camera.fps);
   const std::string describe = source->describe();
   spdlog::info("{}: publishing to {}, {} robots, tags {}", source->describe(), cfg.frontend, cfg.robots.size(),
@@ -181,7 +192,15 @@ int run(const Options& o) {
       else
         spdlog::warn("{}", gate_says.message);
     }
-    if (gate_says.verdict == FrameSizeGate::Verdict::refuse) continue;
+    if (gate_says.verdict == FrameSizeGate::Verdict::refuse) {
+      if (poses_out) {
+        FrameResult refused;
+        refused.capture_time_s = f->capture_time_s;
+        refused.refused = true;
+        std::fprintf(poses_out, "%s\n", poses_json_line(refused, f->index).c_str());
+      }
+      continue;
+    }
     if (!pipeline) pipeline.emplace(setup->camera.scaled_to(gate.working_size()), setup->floor, cfg);
     const cv::Mat* frame = &f->bgr;
     if (gate_says.verdict == FrameSizeGate::Verdict::scale) {
@@ -190,6 +209,7 @@ int run(const Options& o) {
     }
     const FrameResult r = pipeline->process(*frame, f->capture_time_s);
     pub.publish(r.poses_message());
+    if (poses_out) std::fprintf(poses_out, "%s\n", poses_json_line(r, f->index).c_str());
     if (cfg.per_robot_topics)
       for (const auto& rp : r.poses) pub.publish(bus::SinglePose{r.frame_seq, r.capture_time_s, rp});
     if (r.obstacles_changed) pub.publish(r.obstacles_message());
@@ -225,6 +245,10 @@ int run(const Options& o) {
     if (o.max_frames > 0 && frames >= o.max_frames) break;
   }
   capture.stop();
+  if (poses_out && std::fclose(poses_out) != 0) {
+    spdlog::error("--poses-out {}: write failed", o.poses_out);
+    exit_code = 2;
+  }
   if (const auto e = capture.error()) {
     exit_code = 2;  // already logged: a missing file, an empty folder
   } else if (!g_stop && capture.finished() && capture.stats().frames == 0) {
@@ -350,6 +374,11 @@ int main(int argc, char** argv) {
     a->add_flag("--no-pace", o.no_pace,
                 "replay files and folders as fast as they are processed (default: [camera] fps)");
     a->add_flag("--loop", o.loop, "replay files and folders forever");
+    a->add_option("--poses-out", o.poses_out,
+                  "write one JSON line per frame to this file (frame, stamp_s, robots, obstacles; docs/VISION.md)");
+    a->add_flag("--recorded-stamps", o.recorded_stamps,
+                "replay: capture stamps from the recording (a folder's stamps.txt or file names, a video's "
+                "VIDEO.stamps.txt or its own time) instead of the decode time");
     a->add_flag("--show", o.show, "a window with robots, heading arrows, trails, windows, obstacles and the goal");
   }
   auto* tune_cmd = app.add_subcommand("tune", "trackbars for each colour's HSV thresholds; 's' saves to the config");

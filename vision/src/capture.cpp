@@ -6,8 +6,11 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
+#include <sstream>
 #include <vector>
 
 namespace jetswarm::vision {
@@ -17,6 +20,32 @@ double monotonic_s() {
 }
 
 namespace {
+
+std::optional<double> parse_number(const std::string& text) {
+  if (text.empty()) return std::nullopt;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (end != text.c_str() + text.size() || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+// "1734429000.123456" or "frame_12.500": the number after the last '_' or '-', or the whole stem;
+// with a decimal point, so that "00042" (a frame number) is not read as 42 s.
+std::optional<double> stamp_in_name(const std::string& stem) {
+  const auto at = stem.find_last_of("_-");
+  const std::string tail = at == std::string::npos ? stem : stem.substr(at + 1);
+  if (tail.find('.') == std::string::npos) return std::nullopt;
+  return parse_number(tail);
+}
+
+std::vector<double> read_stamps(const std::string& path) {
+  std::vector<double> out;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line))
+    if (const auto v = parse_number(line.substr(0, line.find_last_not_of(" \t\r") + 1))) out.push_back(*v);
+  return out;
+}
 
 class CameraSource final : public FrameSource {
  public:
@@ -53,16 +82,31 @@ class VideoSource final : public FrameSource {
   Result<Ok> open() override {
     if (!cap_.open(path_))
       return Result<Ok>::failure("video " + path_ + ": cannot open (missing, or a codec OpenCV lacks)");
+    next_ = 0;
     return Ok{};
   }
-  bool read(cv::Mat& frame) override { return cap_.read(frame) && !frame.empty(); }
+  bool read(cv::Mat& frame) override {
+    if (!cap_.read(frame) || frame.empty()) return false;
+    if (next_ < sidecar_.size())
+      stamp_ = sidecar_[next_];
+    else if (const double ms = cap_.get(cv::CAP_PROP_POS_MSEC); ms >= 0.0 && sidecar_.empty())
+      stamp_ = 1e-3 * ms;
+    else
+      stamp_.reset();
+    ++next_;
+    return true;
+  }
   void close() override { cap_.release(); }
   SourceKind kind() const override { return SourceKind::video_file; }
   std::string describe() const override { return "video " + path_; }
+  std::optional<double> recorded_stamp_s() const override { return stamp_; }
 
  private:
   std::string path_;
   cv::VideoCapture cap_;
+  std::vector<double> sidecar_ = read_stamps(path_ + ".stamps.txt");
+  std::size_t next_ = 0;
+  std::optional<double> stamp_;
 };
 
 class FolderSource final : public FrameSource {
@@ -77,6 +121,7 @@ class FolderSource final : public FrameSource {
   bool read(cv::Mat& frame) override {
     while (next_ < files_.size()) {
       frame = cv::imread(files_[next_++], cv::IMREAD_COLOR);
+      stamp_ = stamps_[next_ - 1];
       if (!frame.empty()) return true;
       spdlog::warn("{}: not an image, skipped", files_[next_ - 1]);
     }
@@ -85,6 +130,7 @@ class FolderSource final : public FrameSource {
   void close() override {}
   SourceKind kind() const override { return SourceKind::image_folder; }
   std::string describe() const override { return "folder " + dir_ + " (" + std::to_string(files_.size()) + " images)"; }
+  std::optional<double> recorded_stamp_s() const override { return stamp_; }
 
  private:
   Result<Ok> list() {
@@ -99,8 +145,36 @@ class FolderSource final : public FrameSource {
     }
     if (ec) return Result<Ok>::failure("folder " + dir_ + ": " + ec.message());
     std::sort(files_.begin(), files_.end());
+    // Stamps: the sidecar by name or by order, else the number ending each file's name.
+    stamps_.assign(files_.size(), std::nullopt);
+    std::map<std::string, double, std::less<>> by_name;
+    std::vector<double> in_order;
+    if (std::ifstream side(std::filesystem::path(dir_) / "stamps.txt"); side) {
+      std::string line;
+      while (std::getline(side, line)) {
+        std::istringstream in(line);
+        std::string first, second;
+        if (!(in >> first)) continue;
+        if (in >> second) {
+          if (const auto v = parse_number(second)) by_name[first] = *v;
+        } else if (const auto v = parse_number(first)) {
+          in_order.push_back(*v);
+        }
+      }
+    }
+    for (std::size_t i = 0; i < files_.size(); ++i) {
+      const std::filesystem::path f(files_[i]);
+      if (const auto it = by_name.find(f.filename().string()); it != by_name.end())
+        stamps_[i] = it->second;
+      else if (i < in_order.size())
+        stamps_[i] = in_order[i];
+      else
+        stamps_[i] = stamp_in_name(f.stem().string());
+    }
     return Ok{};
   }
+  std::vector<std::optional<double>> stamps_;
+  std::optional<double> stamp_;
   std::string dir_;
   std::vector<std::string> files_;
   std::size_t next_ = 0;
@@ -174,6 +248,8 @@ void CaptureThread::run() {
   const bool live = source_->kind() == SourceKind::camera;
   bool open = false;
   std::uint64_t index = 0;
+  double last_recorded_s = -1e300;
+  bool warned_no_stamp = false;
   auto next_due = std::chrono::steady_clock::now();
   const auto sleep_s = [this](double s) {
     std::unique_lock lock(mutex_);
@@ -214,7 +290,18 @@ void CaptureThread::run() {
       if (options_.loop) continue;
       break;
     }
-    CapturedFrame f{std::move(frame), monotonic_s(), ++index};
+    double stamp_s = monotonic_s();
+    if (options_.recorded_stamps && !live) {
+      if (const auto rec = source_->recorded_stamp_s()) {
+        // The pipeline needs stamps that never go backwards: a recording that does is clamped.
+        stamp_s = std::max(*rec, last_recorded_s + 1e-6);
+        last_recorded_s = stamp_s;
+      } else if (!warned_no_stamp) {
+        spdlog::warn("{}: a frame without a recorded stamp: its decode time is used", source_->describe());
+        warned_no_stamp = true;
+      }
+    }
+    CapturedFrame f{std::move(frame), stamp_s, ++index};
     std::unique_lock lock(mutex_);
     if (!live) cv_.wait(lock, [this] { return !slot_ || stop_; });
     if (slot_) ++stats_.dropped;

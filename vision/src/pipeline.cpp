@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
@@ -23,6 +24,33 @@ bus::Obstacles FrameResult::obstacles_message() const {
   m.stamp_s = capture_time_s;
   m.circles = obstacles;
   return m;
+}
+
+std::string poses_json_line(const FrameResult& r, std::uint64_t source_index) {
+  std::string out;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "{\"frame\": %llu, \"seq\": %llu, \"stamp_s\": %.6f, \"refused\": %s, \"robots\": [",
+                static_cast<unsigned long long>(source_index), static_cast<unsigned long long>(r.frame_seq),
+                r.capture_time_s, r.refused ? "true" : "false");
+  out += buf;
+  for (std::size_t i = 0; i < r.poses.size(); ++i) {
+    const auto& p = r.poses[i];
+    std::snprintf(buf, sizeof buf,
+                  "%s{\"id\": %u, \"x_m\": %.6f, \"y_m\": %.6f, \"heading_rad\": %.6f, \"quality\": %.4f, "
+                  "\"lost\": %s}",
+                  i ? ", " : "", static_cast<unsigned>(p.id), p.x_m, p.y_m, p.heading_rad, p.quality,
+                  p.lost ? "true" : "false");
+    out += buf;
+  }
+  out += "], \"obstacles\": [";
+  for (std::size_t i = 0; i < r.obstacles.size(); ++i) {
+    const auto& c = r.obstacles[i];
+    std::snprintf(buf, sizeof buf, "%s{\"x_m\": %.6f, \"y_m\": %.6f, \"radius_m\": %.6f}", i ? ", " : "", c.x_m, c.y_m,
+                  c.radius_m);
+    out += buf;
+  }
+  out += "]}";
+  return out;
 }
 
 int aruco_dictionary_id(const std::string& name) {

@@ -32,16 +32,21 @@ class FrameSource {
   virtual void close() = 0;
   virtual SourceKind kind() const = 0;
   virtual std::string describe() const = 0;
+  /// When the frame last read was recorded, in seconds, if the recording says (replay only).
+  virtual std::optional<double> recorded_stamp_s() const { return std::nullopt; }
 };
 
 /// "0" or "/dev/video0": a V4L2 camera (asked for width x height at fps); a folder: its images in
-/// name order; anything else: a video file.
+/// name order; anything else: a video file. Recorded stamps (seconds): a folder's `stamps.txt`
+/// ("NAME SECONDS" per line, or one SECONDS per line in name order), else a number at the end of
+/// each file's name ("1734429000.123456.png", "frame_12.500.png"); a video's `VIDEO.stamps.txt`
+/// (one per line), else the container's presentation time.
 std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int height, double fps);
 
 struct CapturedFrame {
   cv::Mat bgr;
-  double capture_time_s = 0.0;
-  std::uint64_t index = 0;  // frames read from the source so far (gaps mean drops)
+  double capture_time_s = 0.0;  // the host's steady clock on arrival, or the recorded stamp (recorded_stamps)
+  std::uint64_t index = 0;      // frames read from the source so far (gaps mean drops)
 };
 
 struct CaptureStats {
@@ -54,6 +59,9 @@ struct CaptureOptions {
   double replay_fps = 30.0;  // files and folders are read at this pace (0: as fast as consumed)
   bool loop = false;         // files and folders start again at the end
   double reopen_delay_s = 1.0;
+  /// Files and folders: capture_time_s is the recording's stamp where it has one (never going
+  /// backwards) instead of the time the frame was decoded.
+  bool recorded_stamps = false;
 };
 
 /// What to do with a frame whose size may not be the calibration's. The first frame whose aspect

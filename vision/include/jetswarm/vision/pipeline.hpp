@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <string>
 #include <vector>
 
 #include "jetswarm/bus/messages.hpp"
@@ -74,6 +75,11 @@ class Pipeline {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// One line of JSON (no newline) for --poses-out: {"frame": source_index, "seq", "stamp_s",
+/// "refused", "robots": [{"id", "x_m", "y_m", "heading_rad", "quality", "lost"}], "obstacles":
+/// [{"x_m", "y_m", "radius_m"}]}.
+std::string poses_json_line(const FrameResult& result, std::uint64_t source_index);
 
 /// OpenCV's predefined ArUco dictionary by name ("DICT_4X4_50", ...), or -1.
 int aruco_dictionary_id(const std::string& name);
