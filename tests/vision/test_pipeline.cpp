@@ -292,7 +292,8 @@ struct ObstacleScore {
 // 14 cm, with three robots between them; the pipeline configured with `config_extra`.
 ObstacleScore score_cylinders(double h, const std::string& config_extra) {
   auto& w = world();
-  const VisionConfig cfg = test::config("height_m = " + std::to_string(h) + "\n" + config_extra);
+  // period_frames = 1: every frame looks for obstacles (each layout is a new scene).
+  const VisionConfig cfg = test::config("height_m = " + std::to_string(h) + "\nperiod_frames = 1\n" + config_extra);
   Pipeline pipeline(w.camera, w.floor, cfg);
   pipeline.set_always_full_frame(true);
   RenderOptions o = RenderOptions::from_config(cfg);
@@ -370,4 +371,40 @@ TEST_CASE("mapping a walled cylinder's whole outline to its top plane would be c
                                                               << 1e3 * s.radius_max_m << " mm");
   CHECK(s.centre_max_m > 0.015);
   CHECK(s.radius_max_m > 0.008);
+}
+
+TEST_CASE("at 1920x1080 the whole-frame search runs at a third of the size and finds robots as precisely") {
+  // acquisition_scale = 0 picks 3 here (a 5 cm tag is about 24 px across); the robots are measured
+  // at full resolution in windows, so the accuracy is the 720p one.
+  const CameraModel camera = test::camera_720p().scaled_to({1920, 1080});
+  const FloorFrame floor = test::floor_frame();
+  const VisionConfig cfg = test::config();
+  const Renderer renderer(camera, floor);
+  RenderOptions o = RenderOptions::from_config(cfg);
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 3.0;
+  o.supersampling = 2;
+  Pipeline pipeline(camera, floor, cfg);
+  const FloorMapper mapper(camera, floor);
+  double worst_m = 0.0;
+  int n = 0;
+  for (const auto& corner : {cv::Point2d(80, 80), cv::Point2d(1840, 1000), cv::Point2d(960, 540)}) {
+    const auto p = mapper.to_floor(corner, 0.10);
+    REQUIRE(p);
+    const std::vector<RenderedRobot> robots = {{1, p->x(), p->y(), 0.7}, {2, 1.25, 0.3, -2.0}, {3, 0.4, 1.7, 2.5}};
+    o.seed = static_cast<std::uint64_t>(++n);
+    pipeline.reset();
+    const auto r = pipeline.process(renderer.render(robots, {}, o), 10.0 * n);
+    CHECK(r.full_frame_search);
+    for (const auto& truth : robots) {
+      const auto& got = pose_of(r, truth.id);
+      CAPTURE(truth.id);
+      CAPTURE(corner);
+      REQUIRE_FALSE(got.lost);
+      worst_m = std::max(worst_m, std::hypot(got.x_m - truth.x_m, got.y_m - truth.y_m));
+      CHECK(heading_error_deg(got.heading_rad, truth.heading_rad) < 0.5);
+    }
+  }
+  MESSAGE("1080p: worst position error " << 1e3 * worst_m << " mm");
+  CHECK(worst_m < 0.0005);
 }

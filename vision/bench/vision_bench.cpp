@@ -1,7 +1,8 @@
 // swarm-vision-bench: times the per-frame pipeline on rendered frames (scripts/bench-vision runs it
 // beside the paper-style Python pipeline, tests/vision/paper_pipeline.py, on the same frames).
-//   --write DIR    render the scenes (640x480 and 1280x720; 3 robots, 2 obstacles) as PNGs + scene.json
-//   --measure DIR  time steady tracking, whole-frame acquisition and capture-to-publish latency
+//   --write DIR    render the scenes (640x480, 1280x720, 1920x1080; 3 robots, 2 obstacles) as PNGs + scene.json
+//   --measure DIR  time steady tracking, whole-frame acquisition (robots), the whole job every frame
+//                  (robots and obstacles) and capture-to-publish latency
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
@@ -40,7 +41,10 @@ std::vector<Scene> scenes() {
   vga.camera.camera_matrix = cv::Matx33d(420.0, 0, 320.4, 0, 419.2, 239.6, 0, 0, 1);
   vga.camera.distortion = hd.camera.distortion;
   vga.camera.image_size = {640, 480};
-  return {vga, hd};
+  Scene fhd;
+  fhd.name = "1920x1080";
+  fhd.camera = hd.camera.scaled_to({1920, 1080});
+  return {vga, hd, fhd};
 }
 
 const char* kConfig = R"(
@@ -64,8 +68,8 @@ back = "cyan"
 color = "green"
 )";
 
-VisionConfig config() {
-  auto r = parse_vision_config(kConfig, "bench");
+VisionConfig config(const std::string& extra = "") {
+  auto r = parse_vision_config(std::string(kConfig) + extra, "bench");
   if (!r) throw std::runtime_error(r.error());
   return r.value();
 }
@@ -108,8 +112,8 @@ int write(const std::string& dir, int frames) {
     const auto& r = s.floor.rvec_floor_to_camera;
     const auto& t = s.floor.tvec_floor_to_camera_m;
     j << "],\n \"rvec\": [" << r[0] << ", " << r[1] << ", " << r[2] << "], \"tvec\": [" << t[0] << ", " << t[1] << ", "
-      << t[2] << "],\n \"tag_height_m\": " << cfg.tags.height_m << ", \"tag_spacing_m\": " << cfg.tags.spacing_m
-      << ",\n \"colors\": [";
+      << t[2] << "],\n \"obstacle_height_m\": " << cfg.obstacles.height_m << ", \"tag_height_m\": " << cfg.tags.height_m
+      << ", \"tag_spacing_m\": " << cfg.tags.spacing_m << ",\n \"colors\": [";
     bool first = true;
     for (const auto& [name, c] : cfg.colors) {
       j << (first ? "" : ", ");
@@ -183,10 +187,20 @@ int measure(const std::string& dir) {
         for (const auto& rp : r.poses) lost += rp.lost ? 1 : 0;
       }
     }
-    // Whole-frame acquisition every frame (the paper's way of working, in this pipeline).
+    // Whole-frame acquisition of the robots every frame (obstacles once, on the first frame).
+    std::vector<double> acq_s;
+    {
+      Pipeline p(s.camera, s.floor, config("period_frames = 100000\n"));
+      p.set_always_full_frame(true);
+      for (std::size_t i = 0; i < frames.size(); ++i) {
+        const double t = p.process(frames[i], static_cast<double>(i) / 30.0).process_time_s;
+        if (i > 0) acq_s.push_back(t);
+      }
+    }
+    // The whole job every frame, as the Python pipelines do it: robots and obstacles.
     std::vector<double> full_s;
     {
-      Pipeline p(s.camera, s.floor, cfg);
+      Pipeline p(s.camera, s.floor, config("period_frames = 1\n"));
       p.set_always_full_frame(true);
       for (std::size_t i = 0; i < frames.size(); ++i)
         full_s.push_back(p.process(frames[i], static_cast<double>(i) / 30.0).process_time_s);
@@ -220,13 +234,14 @@ int measure(const std::string& dir) {
     }
     const auto t = timing(track_s);
     const auto f = timing(full_s);
+    const auto a = timing(acq_s);
     const auto l = timing(latency_s);
     std::printf(
         "%s\"%s\": {\"frames\": %zu, \"lost_robot_frames\": %zu, \"tracking_p50_ms\": %.4f, \"tracking_p99_ms\": %.4f, "
-        "\"acquisition_p50_ms\": %.4f, \"acquisition_p99_ms\": %.4f, \"latency_p50_ms\": %.4f, \"latency_p99_ms\": "
-        "%.4f}",
-        first_scene ? "" : ", ", s.name.c_str(), frames.size(), lost, t.p50_ms, t.p99_ms, f.p50_ms, f.p99_ms, l.p50_ms,
-        l.p99_ms);
+        "\"acquisition_p50_ms\": %.4f, \"acquisition_p99_ms\": %.4f, \"full_job_p50_ms\": %.4f, \"full_job_p99_ms\": "
+        "%.4f, \"latency_p50_ms\": %.4f, \"latency_p99_ms\": %.4f}",
+        first_scene ? "" : ", ", s.name.c_str(), frames.size(), lost, t.p50_ms, t.p99_ms, a.p50_ms, a.p99_ms, f.p50_ms,
+        f.p99_ms, l.p50_ms, l.p99_ms);
     first_scene = false;
   }
   std::printf("}\n");

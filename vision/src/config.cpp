@@ -232,7 +232,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
                                          t->integer("reacquire_period_frames", k.reacquire_period_frames), 1, 100000);
     k.velocity_smoothing = t->positive("velocity_smoothing", k.velocity_smoothing);
     if (k.velocity_smoothing > 1.0) t->fail("velocity_smoothing", "must be in (0, 1]");
-    k.acquisition_scale = in_range(*t, "acquisition_scale", t->integer("acquisition_scale", k.acquisition_scale), 1, 8);
+    k.acquisition_scale = in_range(*t, "acquisition_scale", t->integer("acquisition_scale", k.acquisition_scale), 0, 8);
     k.morph_kernel_px = in_range(*t, "morph_kernel_px", t->integer("morph_kernel_px", k.morph_kernel_px), 0, 15);
   }
   // Colours defined but used by no robot are kept too: tune may be preparing them.

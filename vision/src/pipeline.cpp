@@ -112,16 +112,25 @@ struct Pipeline::Impl {
   std::uint64_t last_obstacle_seq = 0;
   bool always_full = false;
   double tag_radius_m = 0.0;
+  int coarse_scale = 2;  // the whole-frame pass's reduction (tracking.acquisition_scale, or chosen)
   cv::Mat kernel;
   cv::Mat grow_kernel;
   cv::Ptr<cv::aruco::Dictionary> dictionary;
   cv::Ptr<cv::aruco::DetectorParameters> aruco_params;
   // Scratch buffers reused across frames (no allocation in steady state).
-  cv::Mat hsv, mask, labels, cc_stats, cc_centroids, small, small_hsv;
+  cv::Mat hsv, mask, labels, cc_stats, cc_centroids, small;
 
   Impl(const CameraModel& camera, const FloorFrame& floor, const VisionConfig& config)
       : cfg(config), mapper(camera, floor), tracks(config.robots.size()) {
     tag_radius_m = 0.5 * cfg.tags.diameter_m;
+    coarse_scale = cfg.tracking.acquisition_scale;
+    if (coarse_scale == 0) {
+      // A tag about 8 px across on the reduced image: 2 at 720p, 3 at 1080p with the same lens.
+      const cv::Point2d centre_px(camera.image_size.width / 2.0, camera.image_size.height / 2.0);
+      const auto at = mapper.to_floor(centre_px, cfg.tags.height_m);
+      const double tag_px = at ? cfg.tags.diameter_m * ppm_at(*at) : 16.0;
+      coarse_scale = std::clamp(static_cast<int>(std::lround(tag_px / 8.0)), 2, 8);
+    }
     grow_kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
     if (cfg.tracking.morph_kernel_px > 0)
       kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE,
@@ -299,20 +308,30 @@ struct Pipeline::Impl {
   }
 
   // The whole-frame pass, on an image acquisition_scale times smaller: one mask of every saturated,
-  // bright enough pixel, one labelling, then each blob's colour by a vote of its pixels. One pass
-  // for all colours, where thresholding colour by colour would cost a pass each.
+  // bright enough pixel, its outer contours, then each blob's colour by a vote of its pixels. One
+  // pass for all colours, where thresholding colour by colour would cost a pass each. The mask
+  // comes from max and min of B, G, R (HSV saturation is (max - min) / max, value is max), so the
+  // whole image is never converted to HSV; contours instead of a labelling of the whole image.
+  // Only each blob's box is converted, for the vote.
+  struct CoarseBlob {
+    cv::Rect box;               // in the reduced image
+    cv::Point2d centroid_full;  // full-resolution image coordinates
+  };
   std::map<std::string, std::vector<Blob>, std::less<>> coarse_tags;
-  std::vector<int> coarse_obstacles;  // labels in small_labels of obstacle-coloured blobs
-  cv::Mat small_labels, small_stats, small_centroids;
+  std::vector<CoarseBlob> coarse_obstacles;
   std::vector<const TagColor*> used_colors;
+  cv::Mat coarse_mask, small_max, small_min, small_tmp, blob_mask, blob_hsv;
+  std::vector<cv::Mat> small_channels;
+  std::vector<std::vector<cv::Point>> small_contours;
 
   void coarse_pass(const cv::Mat& bgr) {
-    const int s = cfg.tracking.acquisition_scale;
+    const int s = coarse_scale;
+    // OpenCV's area averaging is fast for halving only (3.7 ms for a third of a 1080p frame, 0.7
+    // for a half); for other factors sample at each block's centre, which finding blobs allows.
     if (s > 1)
-      cv::resize(bgr, small, cv::Size(bgr.cols / s, bgr.rows / s), 0, 0, cv::INTER_AREA);
+      cv::resize(bgr, small, cv::Size(bgr.cols / s, bgr.rows / s), 0, 0, s == 2 ? cv::INTER_AREA : cv::INTER_LINEAR);
     else
       small = bgr;
-    cv::cvtColor(small, small_hsv, cv::COLOR_BGR2HSV);
     if (used_colors.empty())
       for (const auto& [name, c] : cfg.colors) used_colors.push_back(&c);
     int sat_min = 255, val_min = 255;
@@ -320,66 +339,88 @@ struct Pipeline::Impl {
       sat_min = std::min(sat_min, c->hsv.sat_min);
       val_min = std::min(val_min, c->hsv.val_min);
     }
+    // saturation >= sat_min and value >= val_min: max - min >= sat_min / 255 * max, max >= val_min.
     // No opening here: at this scale a tag near the image's corners is only 4-5 px across and would
     // not survive it; the area test below removes specks, and the full-resolution window cleans up.
-    cv::inRange(small_hsv, cv::Scalar(0, sat_min, val_min), cv::Scalar(179, 255, 255), mask);
-    const int n = cv::connectedComponentsWithStats(mask, small_labels, small_stats, small_centroids, 8, CV_32S);
+    cv::split(small, small_channels);
+    cv::max(small_channels[0], small_channels[1], small_max);
+    cv::max(small_max, small_channels[2], small_max);
+    cv::min(small_channels[0], small_channels[1], small_min);
+    cv::min(small_min, small_channels[2], small_min);
+    cv::subtract(small_max, small_min, small_min);  // now max - min
+    small_max.convertTo(small_tmp, CV_8U, sat_min / 255.0);
+    cv::compare(small_min, small_tmp, coarse_mask, cv::CMP_GE);
+    cv::compare(small_max, std::max(1, val_min), small_tmp, cv::CMP_GE);
+    cv::bitwise_and(coarse_mask, small_tmp, coarse_mask);
+    small_contours.clear();
+    cv::findContours(coarse_mask, small_contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
     coarse_tags.clear();
     coarse_obstacles.clear();
     const cv::Point2d centre_px(bgr.cols / 2.0, bgr.rows / 2.0);
     const double ppm = ppm_at(mapper.to_floor(centre_px, cfg.tags.height_m).value_or(Vec2(0, 0)));
     const double expected_area = kPi * tag_radius_m * tag_radius_m * ppm * ppm;
+    const cv::Rect small_rect(0, 0, small.cols, small.rows);
     std::vector<int> votes(used_colors.size());
-    for (int i = 1; i < n; ++i) {
-      const int* st = small_stats.ptr<int>(i);
-      const int area = st[cv::CC_STAT_AREA];
+    for (std::size_t k = 0; k < small_contours.size(); ++k) {
+      const cv::Rect tight = cv::boundingRect(small_contours[k]);
+      // A blob's pixels fit in its box: a box too small for the smallest tag is a speck.
+      if (tight.area() * static_cast<double>(s * s) < 0.15 * expected_area) continue;
+      // Its box grown by 2 (the colour-by-colour split below wants the margin), in HSV.
+      const cv::Rect box = cv::Rect(tight.x - 2, tight.y - 2, tight.width + 4, tight.height + 4) & small_rect;
+      blob_mask.create(box.size(), CV_8U);
+      blob_mask.setTo(0);
+      cv::drawContours(blob_mask, small_contours, static_cast<int>(k), cv::Scalar(255), cv::FILLED, cv::LINE_8,
+                       cv::noArray(), 0, -box.tl());
+      cv::bitwise_and(blob_mask, coarse_mask(box), blob_mask);
+      cv::cvtColor(small(box), blob_hsv, cv::COLOR_BGR2HSV);
+      const cv::Moments mo = cv::moments(blob_mask, true);
+      const int area = static_cast<int>(mo.m00);
+      if (area <= 0) continue;
       std::fill(votes.begin(), votes.end(), 0);
-      for (int y = st[cv::CC_STAT_TOP]; y < st[cv::CC_STAT_TOP] + st[cv::CC_STAT_HEIGHT]; ++y) {
-        const int* lab = small_labels.ptr<int>(y);
-        const auto* h = small_hsv.ptr<cv::Vec3b>(y);
-        for (int x = st[cv::CC_STAT_LEFT]; x < st[cv::CC_STAT_LEFT] + st[cv::CC_STAT_WIDTH]; ++x) {
-          if (lab[x] != i) continue;
+      for (int y = 0; y < box.height; ++y) {
+        const auto* m = blob_mask.ptr<unsigned char>(y);
+        const auto* h = blob_hsv.ptr<cv::Vec3b>(y);
+        for (int x = 0; x < box.width; ++x) {
+          if (m[x] == 0) continue;
           for (std::size_t c = 0; c < used_colors.size(); ++c)
             votes[c] += used_colors[c]->hsv.contains(h[x][0], h[x][1], h[x][2]) ? 1 : 0;
         }
       }
       const auto best = static_cast<std::size_t>(std::max_element(votes.begin(), votes.end()) - votes.begin());
       const double full_area = area * static_cast<double>(s * s);
+      const cv::Point2d centroid(box.x + mo.m10 / mo.m00, box.y + mo.m01 / mo.m00);
       bool mixed = false;  // a second colour holds a fair share of the blob: two tags run together
       for (std::size_t c = 0; c < votes.size(); ++c) mixed = mixed || (c != best && 7 * votes[c] >= area);
       if (mixed || 2 * votes[best] < area ||
           (full_area > 3.0 * expected_area && used_colors[best]->name != cfg.obstacles.color)) {
         // Two tags run together at this scale (a robot near the image's corners, where distortion
         // squeezes the gap between them): threshold colour by colour in this blob's box.
-        const cv::Rect box = cv::Rect(st[cv::CC_STAT_LEFT] - 2, st[cv::CC_STAT_TOP] - 2, st[cv::CC_STAT_WIDTH] + 4,
-                                      st[cv::CC_STAT_HEIGHT] + 4) &
-                             cv::Rect(0, 0, small_hsv.cols, small_hsv.rows);
         const cv::Rect offset(box.x * s, box.y * s, box.width * s, box.height * s);
         std::vector<Blob> parts;
         for (std::size_t c = 0; c < used_colors.size(); ++c) {
           if (votes[c] == 0 || used_colors[c]->name == cfg.obstacles.color) continue;
-          blobs(small_hsv(box), offset, *used_colors[c], 0.5 * expected_area, s, parts, cv::Mat(), false);
+          blobs(blob_hsv, offset, *used_colors[c], 0.5 * expected_area, s, parts, cv::Mat(), false);
           auto& dst = coarse_tags[used_colors[c]->name];
           dst.insert(dst.end(), parts.begin(), parts.end());
         }
         continue;
       }
       const TagColor& color = *used_colors[best];
+      const cv::Point2d full(centroid.x * s + 0.5 * (s - 1.0), centroid.y * s + 0.5 * (s - 1.0));
       if (color.name == cfg.obstacles.color) {
-        coarse_obstacles.push_back(i);
+        coarse_obstacles.push_back({tight, full});
         continue;
       }
       // Loose bounds: the image scale falls to about 0.65 of the centre's in the corners (distortion, tilt).
       if (full_area < 0.15 * expected_area || full_area > 3.0 * expected_area) continue;
-      const double* c = small_centroids.ptr<double>(i);
-      coarse_tags[color.name].push_back({{c[0] * s + 0.5 * (s - 1.0), c[1] * s + 0.5 * (s - 1.0)}, full_area});
+      coarse_tags[color.name].push_back({full, full_area});
     }
   }
 
   // Acquisition: coarse blobs of every colour a missing robot wears on the reduced image, candidate
   // pairs by spacing, each confirmed by a full-resolution window search.
   void acquire(const cv::Mat& bgr, double now_s, std::vector<std::optional<Candidate>>& found) {
-    const double s = cfg.tracking.acquisition_scale;
+    const double s = coarse_scale;
     const Vec2 mid(0, 0);
     const cv::Point2d centre_px(bgr.cols / 2.0, bgr.rows / 2.0);
     const auto centre_floor = mapper.to_floor(centre_px, cfg.tags.height_m).value_or(mid);
@@ -442,7 +483,9 @@ struct Pipeline::Impl {
     const cv::Size size = mapper.camera().image_size;
     std::vector<cv::Point2d> px;
     px.reserve(n);
-    for (std::size_t i = 0; i < n; ++i) {
+    // A few hundred outline points pin a circle down; more only cost undistortion time.
+    const std::size_t step = std::max<std::size_t>(1, n / 240);
+    for (std::size_t i = 0; i < n; i += step) {
       const cv::Point& p = contour[i];
       // Points on the image's edge are where the frame cuts the silhouette, not its outline.
       if (p.x <= 0 || p.y <= 0 || p.x >= size.width - 1 || p.y >= size.height - 1) continue;
@@ -456,13 +499,15 @@ struct Pipeline::Impl {
       px.push_back(cv::Point2d(p.x, p.y) + 0.5 * normal);
     }
     if (px.size() < 12) return std::nullopt;
-    const auto top = mapper.to_floor(px, h);
-    const auto bottom = walls ? mapper.to_floor(px, 0.0) : top;
+    std::vector<cv::Point2d> rays;
+    undistort_to_normalised(px, mapper.camera(), rays);
     std::vector<Vec2> a, ab;  // each ray's stretch: a + t ab, t in [0, 1]
-    for (std::size_t i = 0; i < px.size(); ++i) {
-      if (!top[i] || !bottom[i]) continue;
-      a.push_back(*top[i]);
-      ab.push_back(*bottom[i] - *top[i]);
+    for (const auto& ray : rays) {
+      const auto top = mapper.intersect(ray, h);
+      const auto bottom = walls ? mapper.intersect(ray, 0.0) : top;
+      if (!top || !bottom) continue;
+      a.push_back(*top);
+      ab.push_back(*bottom - *top);
     }
     if (a.size() < 12) return std::nullopt;
     Vec2 c(0, 0);
@@ -518,14 +563,13 @@ struct Pipeline::Impl {
   }
 
   void find_obstacles(const cv::Mat& bgr) {
-    const int s = cfg.tracking.acquisition_scale;
+    const int s = coarse_scale;
     const TagColor& color = cfg.color(cfg.obstacles.color);
     std::vector<bus::Circle> found;
-    for (const int label : coarse_obstacles) {
-      const int* st = small_stats.ptr<int>(label);
+    for (const auto& blob : coarse_obstacles) {
       constexpr int kGrow = 4;  // px at full resolution: the blur beyond the coarse blob's edge
-      const cv::Rect box = cv::Rect(st[cv::CC_STAT_LEFT] * s - kGrow, st[cv::CC_STAT_TOP] * s - kGrow,
-                                    st[cv::CC_STAT_WIDTH] * s + 2 * kGrow, st[cv::CC_STAT_HEIGHT] * s + 2 * kGrow) &
+      const cv::Rect box = cv::Rect(blob.box.x * s - kGrow, blob.box.y * s - kGrow, blob.box.width * s + 2 * kGrow,
+                                    blob.box.height * s + 2 * kGrow) &
                            image_rect();
       cv::cvtColor(bgr(box), ob_hsv, cv::COLOR_BGR2HSV);
       hsv_mask(ob_hsv, color.hsv, ob_mask);
@@ -533,9 +577,7 @@ struct Pipeline::Impl {
       ob_contours.clear();
       cv::findContours(ob_mask, ob_contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE, box.tl());
       // The outline holding the coarse blob's centroid (a neighbour may reach into the box).
-      const double* cc = small_centroids.ptr<double>(label);
-      const cv::Point2f at(static_cast<float>(cc[0] * s + 0.5 * (s - 1.0)),
-                           static_cast<float>(cc[1] * s + 0.5 * (s - 1.0)));
+      const cv::Point2f at(static_cast<float>(blob.centroid_full.x), static_cast<float>(blob.centroid_full.y));
       const std::vector<cv::Point>* best = nullptr;
       double best_area = 0.0;
       for (const auto& c : ob_contours) {
@@ -694,7 +736,7 @@ struct Pipeline::Impl {
         full = true;
       }
       obstacles_changed_ = false;
-      if (obstacles_due || (always_full && !cfg.obstacles.color.empty())) {
+      if (obstacles_due) {
         find_obstacles(bgr);
         last_obstacle_seq = seq;
       }

@@ -69,6 +69,9 @@ class FloorMapper {
   /// The (distorted) pixel where the floor point (x, y, height) appears.
   cv::Point2d to_pixel(const Vec2& p_floor_m, double height_m) const;
   std::vector<cv::Point2d> to_pixels(std::span<const cv::Point3d> p_floor_m) const;
+  /// The point at height_m on the ray through normalised (undistorted) camera coordinates `n`
+  /// (undistort_to_normalised): one undistortion for several planes.
+  std::optional<Vec2> intersect(cv::Point2d normalised, double height_m) const;
   /// Image scale at a floor point: pixels per metre on the plane at height_m (for window sizes).
   double pixels_per_metre(const Vec2& p_floor_m, double height_m) const;
 
@@ -78,7 +81,6 @@ class FloorMapper {
   cv::Vec3d camera_centre_m() const { return camera_centre_floor_m_; }
 
  private:
-  std::optional<Vec2> intersect(cv::Point2d normalised, double height_m) const;
   CameraModel camera_;
   FloorFrame floor_;
   cv::Matx33d r_floor_from_camera_;  // R^T

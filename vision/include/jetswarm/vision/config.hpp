@@ -88,7 +88,8 @@ struct TrackingConfig {
   double window_margin_m = 0.04;    // extra window around the predicted tags
   int reacquire_period_frames = 3;  // while a robot is missing, search the whole frame this often
   double velocity_smoothing = 0.5;  // weight of the newest velocity sample (0..1]
-  int acquisition_scale = 2;        // the whole-frame search runs on an image this many times smaller
+  int acquisition_scale = 0;        // the whole-frame search runs on an image this many times smaller;
+                                    // 0: chosen so that a tag is about 8 px across there (at least 2)
   int morph_kernel_px = 3;          // morphological opening (0: none)
 };
 

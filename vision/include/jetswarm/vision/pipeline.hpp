@@ -60,7 +60,8 @@ class Pipeline {
   /// (FrameResult::refused), never an exception.
   FrameResult process(const cv::Mat& bgr, double capture_time_s);
 
-  /// Search the whole frame every frame, as the paper does (benchmarks, debugging).
+  /// Search the whole frame for robots every frame, as the paper does (benchmarks, debugging);
+  /// obstacles keep their period_frames.
   void set_always_full_frame(bool on);
   /// Forgets every track (the next frame acquires from scratch).
   void reset();
