@@ -2,8 +2,11 @@
 #include <doctest/doctest.h>
 
 #include <atomic>
+#include <cmath>
 #include <filesystem>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "jetswarm/vision/capture.hpp"
 
@@ -113,4 +116,72 @@ TEST_CASE("recorded stamps come from the file names of a folder when asked for")
   REQUIRE(stamps.size() == 3);
   CHECK(stamps[0] == doctest::Approx(100.25));
   CHECK(stamps[2] == doctest::Approx(100.35));
+}
+
+namespace {
+
+// A camera's property interface that accepts some controls, rounds one and refuses autofocus.
+class FakeCamera final : public PropertySink {
+ public:
+  std::map<int, double> values;
+  bool set(int property, double value) override {
+    if (property == cv::CAP_PROP_AUTOFOCUS) return false;  // a fixed-focus lens has no such control
+    values[property] = property == cv::CAP_PROP_EXPOSURE ? std::round(value / 10.0) * 10.0 : value;
+    return true;
+  }
+  double get(int property) const override {
+    const auto it = values.find(property);
+    return it == values.end() ? -1.0 : it->second;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("camera controls from the config are applied in order and what the camera accepted is reported") {
+  const auto cfg = parse_vision_config(
+      "[camera]\nsource = 0\nwidth = 1920\nheight = 1080\nfps = 30\nfourcc = \"MJPG\"\nexposure = 153\n"
+      "white_balance_k = 4600\nfocus = 0\n",
+      "cam.toml");
+  REQUIRE(cfg);
+  const auto controls = camera_controls(cfg->camera);
+  REQUIRE(controls.size() == 11);
+  CHECK(controls[0].property == cv::CAP_PROP_FOURCC);  // the format first: it decides the sizes on offer
+  CHECK(controls[0].value == cv::VideoWriter::fourcc('M', 'J', 'P', 'G'));
+  // Automatic modes off before the fixed values.
+  const auto at = [&](int prop) {
+    return std::find_if(controls.begin(), controls.end(), [&](const auto& c) { return c.property == prop; }) -
+           controls.begin();
+  };
+  CHECK(at(cv::CAP_PROP_AUTO_EXPOSURE) < at(cv::CAP_PROP_EXPOSURE));
+  CHECK(at(cv::CAP_PROP_AUTO_WB) < at(cv::CAP_PROP_WB_TEMPERATURE));
+  CHECK(at(cv::CAP_PROP_AUTOFOCUS) < at(cv::CAP_PROP_FOCUS));
+  FakeCamera cam;
+  const auto lines = apply_controls(cam, controls);
+  REQUIRE(lines.size() == controls.size());
+  CHECK(cam.values.at(cv::CAP_PROP_FRAME_WIDTH) == 1920);
+  CHECK(cam.values.at(cv::CAP_PROP_AUTO_EXPOSURE) == 1.0);  // V4L2 manual exposure
+  CHECK(lines[static_cast<std::size_t>(at(cv::CAP_PROP_EXPOSURE))] ==
+        "exposure: asked 153, camera reports 150 (set, but another value: the nearest the camera has?)");
+  CHECK(lines[static_cast<std::size_t>(at(cv::CAP_PROP_AUTOFOCUS))].find("REFUSED") != std::string::npos);
+  CHECK(lines[static_cast<std::size_t>(at(cv::CAP_PROP_WB_TEMPERATURE))] ==
+        "white balance (K): asked 4600, camera reports 4600");
+
+  // Nothing configured: size, rate and buffer only; the camera's automatic modes are left alone.
+  const auto plain = parse_vision_config("[camera]\nsource = 0\n", "cam.toml");
+  REQUIRE(plain);
+  CHECK(camera_controls(plain->camera).size() == 4);
+  CHECK_FALSE(parse_vision_config("[camera]\nfourcc = \"MJPEG\"\n", "cam.toml"));
+}
+
+TEST_CASE("a GStreamer pipeline string is a camera source opened through GStreamer") {
+  const std::string csi =
+      "nvarguscamerasrc ! video/x-raw(memory:NVMM), width=1280, height=720 ! nvvidconv ! video/x-raw, format=BGRx ! "
+      "videoconvert ! video/x-raw, format=BGR ! appsink drop=true max-buffers=1";
+  CHECK(is_gstreamer_pipeline(csi));
+  CHECK(is_gstreamer_pipeline("gst:videotestsrc ! appsink"));
+  CHECK_FALSE(is_gstreamer_pipeline("/dev/video0"));
+  CHECK_FALSE(is_gstreamer_pipeline("run1/frames"));
+  const auto source = make_source(csi, 1280, 720, 30);
+  CHECK(source->kind() == SourceKind::camera);  // reopened when it stops, never the end of the program
+  CHECK(source->describe().starts_with("gstreamer nvarguscamerasrc"));
 }

@@ -416,3 +416,15 @@ TEST_CASE("--poses-out scores a rendered replay against its truth, with the reco
   CHECK(robot_err_max < 0.002);
   CHECK(obstacle_err_max < 0.006);
 }
+
+TEST_CASE("swarm-vision cameras lists the V4L2 devices without a config") {
+  Process cameras({SWARM_VISION_PATH, "cameras"});
+  REQUIRE(cameras.wait_exit(30s) == 0);
+  const auto line = cameras.read_line(1s);
+  REQUIRE(line);
+  MESSAGE(*line);  // this machine has no camera: "no V4L2 devices ..."; with one, its device path
+  CHECK((line->starts_with("no V4L2 devices") || line->starts_with("/dev/video")));
+  Process no_config({SWARM_VISION_PATH, "check"});
+  CHECK(no_config.wait_exit(10s) == 2);
+  CHECK(no_config.stderr_text().find("--config is required") != std::string::npos);
+}

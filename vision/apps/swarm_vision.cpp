@@ -4,10 +4,13 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <deque>
+#include <filesystem>
 #include <map>
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/log.hpp"
@@ -154,7 +157,7 @@ int run(const Options& o) {
       return 2;
     }
   }
-  auto source = make_source(cfg.camera.source, cfg.camera.width, cfg.camera.height, cfg.camera.fps);
+  auto source = make_source(cfg.camera);
   const std::string describe = source->describe();
   spdlog::info("{}: publishing to {}, {} robots, tags {}", source->describe(), cfg.frontend, cfg.robots.size(),
                cfg.tags.kind == TagKind::aruco ? "ArUco" : "colour");
@@ -287,7 +290,7 @@ int tune(const Options& o) {
   for (const auto& [name, c] : cfg.colors) names.push_back(name);
   CaptureOptions copt;
   copt.loop = true;
-  CaptureThread capture(make_source(cfg.camera.source, cfg.camera.width, cfg.camera.height, cfg.camera.fps), copt);
+  CaptureThread capture(make_source(cfg.camera), copt);
   const std::string win = "swarm-vision tune (s: save, n: next colour, q: quit)";
   cv::namedWindow(win, cv::WINDOW_NORMAL);
   int which = 0;
@@ -336,6 +339,40 @@ int tune(const Options& o) {
   return 0;
 }
 
+// cameras: every V4L2 device with its formats (through v4l2-ctl when installed, else what OpenCV
+// opens it at), to choose [camera] source, width, height, fps and fourcc.
+int cameras() {
+  std::vector<std::string> devices;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator("/dev", ec))
+    if (e.path().filename().string().starts_with("video")) devices.push_back(e.path().string());
+  std::sort(devices.begin(), devices.end());
+  if (devices.empty()) {
+    std::printf(
+        "no V4L2 devices (/dev/video*); a CSI camera on a Jetson is opened through GStreamer (docs/VISION.md)\n");
+    return 0;
+  }
+  const bool have_v4l2_ctl = std::system("command -v v4l2-ctl >/dev/null 2>&1") == 0;
+  for (const auto& d : devices) {
+    std::printf("%s\n", d.c_str());
+    std::fflush(stdout);
+    if (have_v4l2_ctl) {
+      (void)std::system(("v4l2-ctl -d " + d + " --list-formats-ext 2>&1 | sed 's/^/  /'").c_str());
+      continue;
+    }
+    cv::VideoCapture cap(d, cv::CAP_V4L2);
+    if (!cap.isOpened()) {
+      std::printf("  cannot open (busy, no permission, or a metadata node)\n");
+      continue;
+    }
+    const auto fcc = static_cast<int>(cap.get(cv::CAP_PROP_FOURCC));
+    std::printf("  opens at %.0fx%.0f, %.1f fps, %c%c%c%c (install v4l-utils for every mode)\n",
+                cap.get(cv::CAP_PROP_FRAME_WIDTH), cap.get(cv::CAP_PROP_FRAME_HEIGHT), cap.get(cv::CAP_PROP_FPS),
+                fcc & 0xff, (fcc >> 8) & 0xff, (fcc >> 16) & 0xff, (fcc >> 24) & 0xff);
+  }
+  return 0;
+}
+
 int check(const Options& o) {
   const auto setup = load(o);
   if (!setup) return 2;
@@ -358,12 +395,14 @@ int main(int argc, char** argv) {
       "  swarm-vision --config vision.toml --show      ... with a window of what it sees\n"
       "  swarm-vision --config vision.toml --source run1/   replay a folder of images (or a video)\n"
       "  swarm-vision tune --config vision.toml        set the HSV thresholds with trackbars\n"
-      "  swarm-vision check --config vision.toml       load and check every file, then exit"};
+      "  swarm-vision check --config vision.toml       load and check every file, then exit\n"
+      "  swarm-vision cameras                          list the V4L2 cameras and their modes"};
   Options o;
   // Options given after a subcommand fall through to the app: `swarm-vision check --config X` and
   // `swarm-vision --config X check` are the same, as with swarm-fw.
   app.fallthrough();
-  app.add_option("-c,--config", o.config_path, "vision config (TOML)")->required()->check(CLI::ExistingFile);
+  app.add_option("-c,--config", o.config_path, "vision config (TOML); required but for `cameras`")
+      ->check(CLI::ExistingFile);
   app.add_option("--source", o.source,
                  "overrides [camera] source: V4L2 index, /dev/videoN, video file or image folder");
   app.add_option("--frontend", o.frontend, "overrides [bus] frontend (the broker's publisher endpoint)");
@@ -383,8 +422,14 @@ int main(int argc, char** argv) {
   }
   auto* tune_cmd = app.add_subcommand("tune", "trackbars for each colour's HSV thresholds; 's' saves to the config");
   auto* check_cmd = app.add_subcommand("check", "load the config, calibration and floor files, print a summary");
+  auto* cameras_cmd = app.add_subcommand("cameras", "list the V4L2 cameras and their modes");
   app.require_subcommand(0, 1);
   CLI11_PARSE(app, argc, argv);
+  if (*cameras_cmd) return cameras();
+  if (o.config_path.empty()) {
+    std::fprintf(stderr, "swarm-vision: --config is required (see --help)\n");
+    return 2;
+  }
   if (!setup_logging("swarm-vision", o.log_level)) {
     std::fprintf(stderr, "swarm-vision: unknown --log-level %s\n", o.log_level.c_str());
     return 2;

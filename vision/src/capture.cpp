@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -47,32 +48,48 @@ std::vector<double> read_stamps(const std::string& path) {
   return out;
 }
 
+class VideoCaptureSink final : public PropertySink {
+ public:
+  explicit VideoCaptureSink(cv::VideoCapture& cap) : cap_(cap) {}
+  bool set(int property, double value) override { return cap_.set(property, value); }
+  double get(int property) const override { return cap_.get(property); }
+
+ private:
+  cv::VideoCapture& cap_;
+};
+
 class CameraSource final : public FrameSource {
  public:
-  CameraSource(std::string spec, int width, int height, double fps)
-      : spec_(std::move(spec)), width_(width), height_(height), fps_(fps) {}
+  CameraSource(std::string spec, std::vector<CameraControl> controls)
+      : spec_(std::move(spec)), controls_(std::move(controls)) {}
   Result<Ok> open() override {
     cap_.release();
+    const bool gst = is_gstreamer_pipeline(spec_);
     const bool is_index = !spec_.empty() && std::all_of(spec_.begin(), spec_.end(), ::isdigit);
-    const bool ok = is_index ? cap_.open(std::stoi(spec_), cv::CAP_V4L2) : cap_.open(spec_, cv::CAP_V4L2);
+    const std::string pipeline = spec_.starts_with("gst:") ? spec_.substr(4) : spec_;
+    const bool ok = gst        ? cap_.open(pipeline, cv::CAP_GSTREAMER)
+                    : is_index ? cap_.open(std::stoi(spec_), cv::CAP_V4L2)
+                               : cap_.open(spec_, cv::CAP_V4L2);
     if (!ok)
-      return Result<Ok>::failure("camera " + spec_ + ": cannot open (unplugged, busy, or no permission: group video?)");
-    cap_.set(cv::CAP_PROP_FRAME_WIDTH, width_);
-    cap_.set(cv::CAP_PROP_FRAME_HEIGHT, height_);
-    cap_.set(cv::CAP_PROP_FPS, fps_);
-    cap_.set(cv::CAP_PROP_BUFFERSIZE, 1);  // the newest frame, not one queued in the driver
+      return Result<Ok>::failure(
+          describe() + (gst ? ": cannot open (OpenCV without GStreamer, or a pipeline that does not end in appsink)"
+                            : ": cannot open (unplugged, busy, or no permission: group video?)"));
+    if (!gst) {  // a GStreamer pipeline sets its own caps
+      VideoCaptureSink sink(cap_);
+      for (const auto& line : apply_controls(sink, controls_)) spdlog::info("{}: {}", describe(), line);
+    }
     return Ok{};
   }
   bool read(cv::Mat& frame) override { return cap_.read(frame) && !frame.empty(); }
   void close() override { cap_.release(); }
   SourceKind kind() const override { return SourceKind::camera; }
-  std::string describe() const override { return "camera " + spec_; }
+  std::string describe() const override {
+    return is_gstreamer_pipeline(spec_) ? "gstreamer " + spec_ : "camera " + spec_;
+  }
 
  private:
   std::string spec_;
-  int width_;
-  int height_;
-  double fps_;
+  std::vector<CameraControl> controls_;
   cv::VideoCapture cap_;
 };
 
@@ -182,11 +199,68 @@ class FolderSource final : public FrameSource {
 
 }  // namespace
 
-std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int height, double fps) {
+bool is_gstreamer_pipeline(const std::string& spec) {
+  return spec.starts_with("gst:") || spec.find(" ! ") != std::string::npos;
+}
+
+std::vector<CameraControl> camera_controls(const CameraConfig& c) {
+  std::vector<CameraControl> out;
+  if (c.fourcc.size() == 4)
+    out.push_back({"fourcc " + c.fourcc, cv::CAP_PROP_FOURCC,
+                   static_cast<double>(cv::VideoWriter::fourcc(c.fourcc[0], c.fourcc[1], c.fourcc[2], c.fourcc[3]))});
+  out.push_back({"width", cv::CAP_PROP_FRAME_WIDTH, static_cast<double>(c.width)});
+  out.push_back({"height", cv::CAP_PROP_FRAME_HEIGHT, static_cast<double>(c.height)});
+  out.push_back({"fps", cv::CAP_PROP_FPS, c.fps});
+  out.push_back({"buffer size", cv::CAP_PROP_BUFFERSIZE, 1.0});  // the newest frame, not one queued in the driver
+  if (c.exposure) {
+    // V4L2 exposure_auto: 1 is manual (OpenCV's V4L2 backend passes the value through).
+    out.push_back({"auto exposure (1: manual)", cv::CAP_PROP_AUTO_EXPOSURE, 1.0});
+    out.push_back({"exposure", cv::CAP_PROP_EXPOSURE, *c.exposure});
+  }
+  if (c.white_balance_k) {
+    out.push_back({"auto white balance", cv::CAP_PROP_AUTO_WB, 0.0});
+    out.push_back({"white balance (K)", cv::CAP_PROP_WB_TEMPERATURE, *c.white_balance_k});
+  }
+  if (c.focus) {
+    out.push_back({"autofocus", cv::CAP_PROP_AUTOFOCUS, 0.0});
+    out.push_back({"focus", cv::CAP_PROP_FOCUS, *c.focus});
+  }
+  return out;
+}
+
+std::vector<std::string> apply_controls(PropertySink& camera, const std::vector<CameraControl>& controls) {
+  std::vector<std::string> lines;
+  const auto num = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", v);
+    return std::string(b);
+  };
+  for (const auto& c : controls) {
+    const bool ok = camera.set(c.property, c.value);
+    const double got = camera.get(c.property);
+    const bool same = std::abs(got - c.value) <= 1e-6 * std::max(1.0, std::abs(c.value));
+    lines.push_back(c.name + ": asked " + num(c.value) + ", camera reports " + num(got) +
+                    (ok && same ? "" : (ok ? " (set, but another value: the nearest the camera has?)" : " REFUSED")));
+  }
+  return lines;
+}
+
+std::unique_ptr<FrameSource> make_source(const CameraConfig& camera) {
+  const auto& spec = camera.source;
   const bool is_index = !spec.empty() && std::all_of(spec.begin(), spec.end(), ::isdigit);
-  if (is_index || spec.starts_with("/dev/video")) return std::make_unique<CameraSource>(spec, width, height, fps);
+  if (is_index || spec.starts_with("/dev/video") || is_gstreamer_pipeline(spec))
+    return std::make_unique<CameraSource>(spec, camera_controls(camera));
   if (std::filesystem::is_directory(spec)) return std::make_unique<FolderSource>(spec);
   return std::make_unique<VideoSource>(spec);
+}
+
+std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int height, double fps) {
+  CameraConfig c;
+  c.source = spec;
+  c.width = width;
+  c.height = height;
+  c.fps = fps;
+  return make_source(c);
 }
 
 FrameSizeGate::FrameSizeGate(cv::Size calibrated, std::string calibration_name, double log_period_s)

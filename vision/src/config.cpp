@@ -111,7 +111,8 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
   root.allow_only({"camera", "bus", "tags", "colors", "robots", "obstacles", "tracking", "body"});
   VisionConfig cfg;
   if (const auto cam = root.find_table("camera")) {
-    cam->allow_only({"source", "calibration", "floor", "width", "height", "fps"});
+    cam->allow_only(
+        {"source", "calibration", "floor", "width", "height", "fps", "fourcc", "exposure", "white_balance_k", "focus"});
     if (cam->has("source")) {
       // An integer is a V4L2 index; a string is a device, file or folder.
       try {
@@ -125,6 +126,12 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     cfg.camera.width = in_range(*cam, "width", cam->integer("width", cfg.camera.width), 16, 16384);
     cfg.camera.height = in_range(*cam, "height", cam->integer("height", cfg.camera.height), 16, 16384);
     cfg.camera.fps = cam->positive("fps", cfg.camera.fps);
+    cfg.camera.fourcc = cam->string("fourcc", "");
+    if (!cfg.camera.fourcc.empty() && cfg.camera.fourcc.size() != 4)
+      cam->fail("fourcc", "'" + cfg.camera.fourcc + "': four characters, e.g. \"MJPG\" or \"YUYV\"");
+    if (cam->has("exposure")) cfg.camera.exposure = cam->positive("exposure", 1.0);
+    if (cam->has("white_balance_k")) cfg.camera.white_balance_k = cam->positive("white_balance_k", 4500.0);
+    if (cam->has("focus")) cfg.camera.focus = cam->non_negative("focus", 0.0);
     // A file or folder named relative to the config is found from wherever swarm-vision runs.
     const bool is_index = std::all_of(cfg.camera.source.begin(), cfg.camera.source.end(), ::isdigit);
     if (!is_index && !cfg.camera.source.starts_with("/dev/") &&

@@ -12,8 +12,10 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "jetswarm/vision/camera.hpp"
+#include "jetswarm/vision/config.hpp"
 
 namespace jetswarm::vision {
 
@@ -42,6 +44,34 @@ class FrameSource {
 /// each file's name ("1734429000.123456.png", "frame_12.500.png"); a video's `VIDEO.stamps.txt`
 /// (one per line), else the container's presentation time.
 std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int height, double fps);
+/// The same with the config's camera controls applied to a V4L2 camera on every open.
+std::unique_ptr<FrameSource> make_source(const CameraConfig& camera);
+
+/// One capture property to set on a camera (an OpenCV cv::CAP_PROP_* id, which the V4L2 backend
+/// maps to the V4L2 control).
+struct CameraControl {
+  std::string name;
+  int property = 0;
+  double value = 0.0;
+};
+/// The controls a camera config asks for, in the order they must be set (format and size first,
+/// automatic modes off before the fixed values).
+std::vector<CameraControl> camera_controls(const CameraConfig& camera);
+
+/// What a camera's properties are set through: cv::VideoCapture, or a fake in tests.
+class PropertySink {
+ public:
+  virtual ~PropertySink() = default;
+  virtual bool set(int property, double value) = 0;
+  virtual double get(int property) const = 0;
+};
+/// Sets each control and reads it back: one line per control ("exposure: asked 150, camera reports
+/// 150"; "... REFUSED" when the camera says no or reports another value), for the log.
+std::vector<std::string> apply_controls(PropertySink& camera, const std::vector<CameraControl>& controls);
+
+/// True for a GStreamer pipeline string ("nvarguscamerasrc ! ... ! appsink", or "gst:..."), which
+/// make_source opens with OpenCV's GStreamer backend (CSI cameras on a Jetson).
+bool is_gstreamer_pipeline(const std::string& spec);
 
 struct CapturedFrame {
   cv::Mat bgr;

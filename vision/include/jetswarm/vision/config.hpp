@@ -100,6 +100,12 @@ struct CameraConfig {
   int width = 1280;
   int height = 720;
   double fps = 30.0;  // requested from a camera; replay pace for files and folders
+  // V4L2 controls that keep tag colours stable (docs/VISION.md, "Camera controls"); unset: the
+  // camera's own (automatic) setting is left alone.
+  std::string fourcc;                     // pixel format, e.g. "MJPG" (needed for 720p/1080p at 30 fps on USB 2)
+  std::optional<double> exposure;         // fixed exposure (V4L2 exposure_time_absolute, 100 us units); auto off
+  std::optional<double> white_balance_k;  // fixed white balance temperature (K); auto off
+  std::optional<double> focus;            // fixed focus (V4L2 focus_absolute); autofocus off
 };
 
 struct VisionConfig {
