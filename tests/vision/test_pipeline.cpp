@@ -255,3 +255,156 @@ TEST_CASE("ArUco tags: one marker per robot gives its id and heading") {
     CHECK(heading_error_deg(p.heading_rad, truth.heading_rad) < 1.0);
   }
 }
+
+TEST_CASE("a frame of another size is refused by the pipeline, not an exception") {
+  auto& w = world();
+  Pipeline pipeline(w.camera, w.floor, w.config);
+  const std::vector<RenderedRobot> robots = {{1, 1.0, 1.0, 0.0}};
+  auto r = pipeline.process(w.renderer.render(robots, {}, w.options), 0.0);
+  REQUIRE_FALSE(pose_of(r, 1).lost);
+  // The track's window lies near (1.0, 1.0), far outside a 320x200 frame.
+  const cv::Mat small(200, 320, CV_8UC3, cv::Scalar(90, 90, 90));
+  FrameResult refused;
+  CHECK_NOTHROW(refused = pipeline.process(small, 0.033));
+  CHECK(refused.refused);
+  CHECK(pose_of(refused, 1).lost);
+  CHECK(pose_of(refused, 1).x_m == doctest::Approx(1.0).epsilon(0.01));
+  const cv::Mat grey(720, 1280, CV_8UC1, cv::Scalar(90));
+  CHECK(pipeline.process(grey, 0.066).refused);
+  CHECK(pipeline.stats().refused_frames == 2);
+  r = pipeline.process(w.renderer.render(robots, {}, w.options), 0.1);
+  CHECK_FALSE(r.refused);
+  CHECK_FALSE(pose_of(r, 1).lost);
+  CHECK(r.frame_seq == 2);
+}
+
+namespace {
+
+struct ObstacleScore {
+  double centre_mean_m = 0.0;
+  double centre_max_m = 0.0;
+  double radius_max_m = 0.0;
+  double robot_mean_m = 0.0;
+  int obstacles = 0;
+};
+
+// Cylinders of height h (walls drawn) at the image's corners, edge middles and centre, radii 6 to
+// 14 cm, with three robots between them; the pipeline configured with `config_extra`.
+ObstacleScore score_cylinders(double h, const std::string& config_extra) {
+  auto& w = world();
+  // period_frames = 1: every frame looks for obstacles (each layout is a new scene).
+  const VisionConfig cfg = test::config("height_m = " + std::to_string(h) + "\nperiod_frames = 1\n" + config_extra);
+  Pipeline pipeline(w.camera, w.floor, cfg);
+  pipeline.set_always_full_frame(true);
+  RenderOptions o = RenderOptions::from_config(cfg);
+  o.obstacle_walls = true;  // the world has walls, whatever the pipeline is told
+  o.obstacle_height_m = h;
+  o.blur_sigma_px = 0.8;
+  o.noise_sigma = 3.0;
+  const FloorMapper mapper(w.camera, w.floor);
+  const std::vector<std::vector<cv::Point2d>> layouts = {{{150, 120}, {1130, 120}, {150, 600}, {1130, 600}},
+                                                         {{640, 105}, {640, 615}, {105, 360}, {1175, 360}, {640, 360}}};
+  const std::vector<std::vector<RenderedRobot>> robot_layouts = {
+      {{1, 0.8, 1.0, 0.3}, {2, 1.25, 0.55, 2.0}, {3, 1.7, 1.45, -1.0}},
+      {{1, 0.6, 0.6, 0.3}, {2, 1.9, 1.4, 2.0}, {3, 0.65, 1.45, -1.0}}};
+  const double radii[] = {0.06, 0.10, 0.14, 0.08, 0.12};
+  ObstacleScore score;
+  double robot_sum = 0.0;
+  int robots = 0;
+  for (std::size_t l = 0; l < layouts.size(); ++l) {
+    std::vector<RenderedObstacle> obstacles;
+    for (std::size_t i = 0; i < layouts[l].size(); ++i) {
+      const auto c = mapper.to_floor(layouts[l][i], h);
+      REQUIRE(c);
+      obstacles.push_back({c->x(), c->y(), radii[i], h});
+    }
+    o.seed = l + 1;
+    const auto r = pipeline.process(w.renderer.render(robot_layouts[l], obstacles, o),
+                                    10.0 * static_cast<double>(l));  // tracks dropped between layouts
+    CAPTURE(h);
+    CAPTURE(l);
+    REQUIRE(r.obstacles.size() == obstacles.size());
+    for (const auto& truth : obstacles) {
+      const auto got = std::min_element(r.obstacles.begin(), r.obstacles.end(), [&](const auto& a, const auto& b) {
+        return std::hypot(a.x_m - truth.x_m, a.y_m - truth.y_m) < std::hypot(b.x_m - truth.x_m, b.y_m - truth.y_m);
+      });
+      const double e = std::hypot(got->x_m - truth.x_m, got->y_m - truth.y_m);
+      score.centre_mean_m += e;
+      score.centre_max_m = std::max(score.centre_max_m, e);
+      score.radius_max_m = std::max(score.radius_max_m, std::abs(got->radius_m - truth.radius_m));
+      ++score.obstacles;
+    }
+    for (const auto& truth : robot_layouts[l]) {
+      const auto& p = pose_of(r, truth.id);
+      CAPTURE(truth.id);
+      REQUIRE_FALSE(p.lost);
+      robot_sum += std::hypot(p.x_m - truth.x_m, p.y_m - truth.y_m);
+      ++robots;
+    }
+  }
+  score.centre_mean_m /= score.obstacles;
+  score.robot_mean_m = robot_sum / robots;
+  return score;
+}
+
+}  // namespace
+
+TEST_CASE("cylindrical obstacles with walls: centre within 3 mm mean and 6 mm max, radius within 3 mm") {
+  for (const double h : {0.05, 0.15, 0.30}) {
+    const auto s = score_cylinders(h, "");
+    MESSAGE("height " << h << " m: centre error mean " << 1e3 * s.centre_mean_m << " mm, max " << 1e3 * s.centre_max_m
+                      << " mm, radius error max " << 1e3 * s.radius_max_m << " mm over " << s.obstacles
+                      << " obstacles; robots " << 1e3 * s.robot_mean_m << " mm mean");
+    CAPTURE(h);
+    CHECK(s.centre_mean_m < 0.003);
+    CHECK(s.centre_max_m < 0.006);
+    CHECK(s.radius_max_m < 0.003);
+    CHECK(s.robot_mean_m < 0.0002);
+  }
+}
+
+TEST_CASE("mapping a walled cylinder's whole outline to its top plane would be centimetres off") {
+  // Guards the test above: the renderer draws walls that matter. walls = false tells the pipeline
+  // that only the top wears the colour, which is the old flat-disc model.
+  const auto s = score_cylinders(0.30, "walls = false\n");
+  MESSAGE("flat model on walled cylinders: centre error max " << 1e3 * s.centre_max_m << " mm, radius error max "
+                                                              << 1e3 * s.radius_max_m << " mm");
+  CHECK(s.centre_max_m > 0.015);
+  CHECK(s.radius_max_m > 0.008);
+}
+
+TEST_CASE("at 1920x1080 the whole-frame search runs at a third of the size and finds robots as precisely") {
+  // acquisition_scale = 0 picks 3 here (a 5 cm tag is about 24 px across); the robots are measured
+  // at full resolution in windows, so the accuracy is the 720p one.
+  const CameraModel camera = test::camera_720p().scaled_to({1920, 1080});
+  const FloorFrame floor = test::floor_frame();
+  const VisionConfig cfg = test::config();
+  const Renderer renderer(camera, floor);
+  RenderOptions o = RenderOptions::from_config(cfg);
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 3.0;
+  o.supersampling = 2;
+  Pipeline pipeline(camera, floor, cfg);
+  const FloorMapper mapper(camera, floor);
+  double worst_m = 0.0;
+  int n = 0;
+  for (const auto& corner : {cv::Point2d(80, 80), cv::Point2d(1840, 1000), cv::Point2d(960, 540)}) {
+    const auto p = mapper.to_floor(corner, 0.10);
+    REQUIRE(p);
+    const std::vector<RenderedRobot> robots = {{1, p->x(), p->y(), 0.7}, {2, 1.25, 0.3, -2.0}, {3, 0.4, 1.7, 2.5}};
+    o.seed = static_cast<std::uint64_t>(++n);
+    pipeline.reset();
+    const auto r = pipeline.process(renderer.render(robots, {}, o), 10.0 * n);
+    CHECK(r.full_frame_search);
+    for (const auto& truth : robots) {
+      const auto& got = pose_of(r, truth.id);
+      CAPTURE(truth.id);
+      CAPTURE(corner);
+      REQUIRE_FALSE(got.lost);
+      worst_m = std::max(worst_m, std::hypot(got.x_m - truth.x_m, got.y_m - truth.y_m));
+      CHECK(heading_error_deg(got.heading_rad, truth.heading_rad) < 0.5);
+    }
+  }
+  MESSAGE("1080p: worst position error " << 1e3 * worst_m << " mm");
+  CHECK(worst_m < 0.0005);
+}

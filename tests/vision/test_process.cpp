@@ -6,8 +6,10 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
@@ -30,33 +32,54 @@ std::filesystem::path fresh_dir(const std::string& name) {
   return dir;
 }
 
-// A config folder: vision.toml, camera.yml, floor.yml and frames/ with `count` rendered frames of a
-// robot driving along x at 0.3 m/s (30 fps) and one obstacle.
-std::filesystem::path make_run(int count) {
-  const auto dir = fresh_dir("run");
-  const auto camera = scene::camera_720p();
-  const auto floor = scene::floor_frame();
-  REQUIRE(save_camera_model(camera, (dir / "camera.yml").string()));
-  REQUIRE(save_floor_frame(floor, (dir / "floor.yml").string()));
-  std::ofstream(dir / "vision.toml")
-      << "[camera]\nsource = \"frames\"\ncalibration = \"camera.yml\"\nfloor = \"floor.yml\"\n"
-      << "fps = 30\n"
-      << scene::kConfigText;
+// A config folder: vision.toml, camera.yml, floor.yml and an empty frames/.
+std::filesystem::path make_config_dir(const std::string& name, const std::string& extra_config = "") {
+  const auto dir = fresh_dir(name);
+  REQUIRE(save_camera_model(scene::camera_720p(), (dir / "camera.yml").string()));
+  REQUIRE(save_floor_frame(scene::floor_frame(), (dir / "floor.yml").string()));
+  std::ofstream(dir / "vision.toml") << "[camera]\nsource = \"frames\"\ncalibration = \"camera.yml\"\nfloor = "
+                                        "\"floor.yml\"\n"
+                                     << "fps = 30\n"
+                                     << scene::kConfigText << extra_config;
   std::filesystem::create_directories(dir / "frames");
-  const auto cfg = scene::config();
-  const Renderer renderer(camera, floor);
-  RenderOptions o = RenderOptions::from_config(cfg);
+  return dir;
+}
+
+// Robot 1 driving along x at 0.3 m/s (30 fps) at frame i, one obstacle.
+cv::Mat frame_of_robot(const Renderer& renderer, RenderOptions& o, int i) {
+  const std::vector<RenderedObstacle> obstacles = {{1.8, 1.5, 0.12}};
+  const std::vector<RenderedRobot> robots = {{1, 0.5 + 0.01 * i, 0.8, 0.0}};
+  o.seed = static_cast<std::uint64_t>(i + 1);
+  return renderer.render(robots, obstacles, o);
+}
+
+void write_frame(const std::filesystem::path& dir, int i, const cv::Mat& image) {
+  char name[32];
+  std::snprintf(name, sizeof name, "%05d.png", i);
+  REQUIRE(cv::imwrite((dir / "frames" / name).string(), image));
+}
+
+RenderOptions noisy_options() {
+  RenderOptions o = RenderOptions::from_config(scene::config());
   o.noise_sigma = 2.0;
   o.blur_sigma_px = 0.8;
-  const std::vector<RenderedObstacle> obstacles = {{1.8, 1.5, 0.12}};
-  for (int i = 0; i < count; ++i) {
-    const std::vector<RenderedRobot> robots = {{1, 0.5 + 0.01 * i, 0.8, 0.0}};
-    o.seed = static_cast<std::uint64_t>(i + 1);
-    char name[32];
-    std::snprintf(name, sizeof name, "%05d.png", i);
-    cv::imwrite((dir / "frames" / name).string(), renderer.render(robots, obstacles, o));
-  }
+  return o;
+}
+
+// make_config_dir with `count` rendered frames of frame_of_robot.
+std::filesystem::path make_run(int count) {
+  const auto dir = make_config_dir("run");
+  const Renderer renderer(scene::camera_720p(), scene::floor_frame());
+  RenderOptions o = noisy_options();
+  for (int i = 0; i < count; ++i) write_frame(dir, i, frame_of_robot(renderer, o, i));
   return dir;
+}
+
+// "frames 45 full_searches 1 ..." -> the number after `key`, or -1.
+long summary_value(const std::string& line, const std::string& key) {
+  const auto at = line.find(key + " ");
+  if (at == std::string::npos) return -1;
+  return std::stol(line.substr(at + key.size() + 1));
 }
 
 }  // namespace
@@ -115,6 +138,38 @@ TEST_CASE("swarm-vision publishes every frame's poses and the latched obstacles 
   REQUIRE(obstacles);
   REQUIRE(obstacles->circles.size() == 1);
   CHECK(std::hypot(obstacles->circles[0].x_m - 1.8, obstacles->circles[0].y_m - 1.5) < 0.01);
+}
+
+TEST_CASE("a frame size that changes mid-stream is refused frame by frame, never a crash") {
+  // 8 frames at the calibration's 1280x720, 4 at 1000x700 (another aspect ratio: refused), 4 at
+  // 640x360 (the same aspect ratio: scaled), 8 more at 1280x720. The old code aborted on the first
+  // 1000x700 frame (an uncaught cv::Exception from a window clipped to 1280x720).
+  const auto dir = make_config_dir("size-change");
+  const Renderer renderer(scene::camera_720p(), scene::floor_frame());
+  RenderOptions o = noisy_options();
+  for (int i = 0; i < 24; ++i) {
+    cv::Mat image = frame_of_robot(renderer, o, i);
+    if (i >= 8 && i < 12) cv::resize(image, image, cv::Size(1000, 700));
+    if (i >= 12 && i < 16) cv::resize(image, image, cv::Size(640, 360), 0, 0, cv::INTER_AREA);
+    write_frame(dir, i, image);
+  }
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend,
+                  "--no-pace", "--log-level", "warn"});
+  REQUIRE(vision.wait_exit(30s) == 0);
+  const auto summary = vision.read_line(1s);
+  REQUIRE(summary);
+  MESSAGE(*summary);
+  CHECK(summary_value(*summary, "frames") == 20);  // every frame but the refused ones
+  CHECK(summary_value(*summary, "refused_frames") == 4);
+  CHECK(summary_value(*summary, "scaled_frames") == 4);
+  CHECK(summary_value(*summary, "detections") >= 16);  // robot 1 in every full-size frame at least
+  const auto err = vision.stderr_text();
+  MESSAGE(err);
+  CHECK(err.find("frame of 1000x700 refused") != std::string::npos);
+  CHECK(err.find("calibrated at 1280x720") != std::string::npos);
+  CHECK(err.find("frame of 640x360 scaled to the working size 1280x720") != std::string::npos);
 }
 
 TEST_CASE("swarm-vision explains a bad config and exits with 2") {
@@ -204,4 +259,172 @@ TEST_CASE("swarm-calibrate floor from a points file writes a floor frame that ma
                (dir / "three.toml").string(), "--out", (dir / "x.yml").string()});
   CHECK(few.wait_exit(20s) == 2);
   CHECK(few.stderr_text().find("at least 4") != std::string::npos);
+}
+
+TEST_CASE("swarm-vision check and tune take --config before or after the subcommand") {
+  const auto dir = make_config_dir("cli");
+  const std::string config = (dir / "vision.toml").string();
+  for (const auto& argv : {std::vector<std::string>{SWARM_VISION_PATH, "check", "--config", config},
+                           std::vector<std::string>{SWARM_VISION_PATH, "--config", config, "check"}}) {
+    Process check(argv);
+    REQUIRE(check.wait_exit(10s) == 0);
+    const auto line = check.read_line(1s);
+    REQUIRE(line);
+    CHECK(line->find("3 robots, camera 1280x720") != std::string::npos);
+  }
+  // tune opens a window, which this machine cannot: a config without colours makes it stop in
+  // tune() itself, which shows that the arguments were accepted in both orders.
+  std::ofstream(dir / "plain.toml") << "[camera]\nsource = \"frames\"\n";
+  const std::string plain = (dir / "plain.toml").string();
+  for (const auto& argv : {std::vector<std::string>{SWARM_VISION_PATH, "tune", "--config", plain},
+                           std::vector<std::string>{SWARM_VISION_PATH, "--config", plain, "tune"}}) {
+    Process tune(argv);
+    REQUIRE(tune.wait_exit(10s) == 2);
+    CHECK(tune.stderr_text().find("no colours in use") != std::string::npos);
+    CHECK(tune.stderr_text().find("required") == std::string::npos);
+  }
+}
+
+TEST_CASE("a source that cannot be opened or read exits non-zero") {
+  const auto dir = make_config_dir("sources");
+  std::filesystem::create_directories(dir / "empty");
+  std::filesystem::create_directories(dir / "garbage");
+  std::ofstream(dir / "garbage" / "00000.png") << "not a png at all";
+  std::ofstream(dir / "garbage.avi") << "not a video at all";
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  for (const std::string& source : {(dir / "missing.avi").string(), (dir / "empty").string(),
+                                    (dir / "garbage").string(), (dir / "garbage.avi").string()}) {
+    CAPTURE(source);
+    Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--source", source, "--frontend",
+                    broker.frontend, "--no-pace"});
+    const auto code = vision.wait_exit(20s);
+    REQUIRE(code);
+    CHECK(*code == 2);
+    CHECK_FALSE(vision.stderr_text().empty());
+  }
+}
+
+TEST_CASE("the start-up log counts a folder's images") {
+  const auto dir = make_run(3);
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  Process vision(
+      {SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend, "--no-pace"});
+  REQUIRE(vision.wait_exit(20s) == 0);
+  CHECK(vision.stderr_text().find("(3 images)") != std::string::npos);
+}
+
+TEST_CASE("swarm-calibrate intrinsics skips an unreadable file in a folder with a warning") {
+  const auto dir = fresh_dir("chessboard-folder");
+  std::filesystem::create_directories(dir / "views");
+  const auto truth = scene::camera_720p();
+  const Renderer renderer(truth, scene::floor_frame());
+  RenderOptions o;
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.6;
+  o.supersampling = 2;
+  int n = 0;
+  for (const double gx : {-1.0, 0.0, 1.0})
+    for (const double gy : {-1.0, 0.0, 1.0}) {
+      const double z = 0.6;
+      const cv::Vec3d rvec(0.4 * (gy == 0.0 ? 1.0 : gy), 0.4 * (gx == 0.0 ? -1.0 : -gx), 0.1 * gx);
+      cv::Matx33d r;
+      cv::Rodrigues(rvec, r);
+      const cv::Vec3d tvec = cv::Vec3d(gx * 0.36 * z, gy * 0.23 * z, z) - r * cv::Vec3d(0.12, 0.075, 0.0);
+      o.seed = static_cast<std::uint64_t>(++n);
+      cv::imwrite((dir / "views" / ("view" + std::to_string(n) + ".png")).string(),
+                  renderer.render_chessboard(10, 7, 0.03, rvec, tvec, o));
+    }
+  std::ofstream(dir / "views" / "view0-broken.png") << "truncated";  // sorts first: the old code stopped here
+  Process cal({SWARM_CALIBRATE_PATH, "intrinsics", "--board", "9x6", "--square", "0.03", "--out",
+               (dir / "camera.yml").string(), (dir / "views").string()});
+  REQUIRE(cal.wait_exit(60s) == 0);
+  std::string out;
+  while (auto line = cal.read_line(100ms)) out += *line + "\n";
+  MESSAGE(out);
+  CHECK(out.find("view0-broken.png: warning: cannot read the image (skipped)") != std::string::npos);
+  CHECK(out.find("[10/10]") != std::string::npos);
+  const auto cam = load_camera_model((dir / "camera.yml").string());
+  REQUIRE(cam);
+  CHECK(cam->camera_matrix(0, 0) == doctest::Approx(truth.camera_matrix(0, 0)).epsilon(0.01));
+}
+
+TEST_CASE("--poses-out scores a rendered replay against its truth, with the recording's stamps") {
+  // Two robots driving and a 0.15 m-high cylinder with walls; the frames were recorded at 20 Hz
+  // (stamps.txt), replayed as fast as they are processed.
+  const auto dir = make_config_dir("poses-out", "height_m = 0.15\n");
+  const Renderer renderer(scene::camera_720p(), scene::floor_frame());
+  RenderOptions o = RenderOptions::from_config(scene::config("height_m = 0.15\n"));
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.8;
+  const int count = 30;
+  const std::vector<RenderedObstacle> obstacles = {{2.1, 0.4, 0.10, 0.15}};
+  const auto truth_at = [](int i) {
+    return std::vector<RenderedRobot>{{1, 0.5 + 0.01 * i, 0.8, 0.0}, {2, 1.5, 0.6 + 0.008 * i, kPi / 2}};
+  };
+  std::ofstream stamps(dir / "frames" / "stamps.txt");
+  for (int i = 0; i < count; ++i) {
+    o.seed = static_cast<std::uint64_t>(i + 1);
+    write_frame(dir, i, renderer.render(truth_at(i), obstacles, o));
+    char name[32];
+    std::snprintf(name, sizeof name, "%05d.png", i);
+    stamps << name << " " << 1000.0 + 0.05 * i << "\n";
+  }
+  stamps.close();
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  const auto out = dir / "poses.jsonl";
+  Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend,
+                  "--no-pace", "--poses-out", out.string(), "--recorded-stamps", "--log-level", "warn"});
+  REQUIRE(vision.wait_exit(30s) == 0);
+  std::ifstream in(out);
+  std::string line;
+  int lines = 0;
+  double robot_err_sum = 0.0, robot_err_max = 0.0, obstacle_err_max = 0.0;
+  int robot_poses = 0;
+  while (std::getline(in, line)) {
+    const auto j = nlohmann::json::parse(line);
+    const int i = j.at("frame").get<int>() - 1;  // the source's frame index counts from 1
+    REQUIRE(i == lines);
+    ++lines;
+    CHECK(j.at("stamp_s").get<double>() == doctest::Approx(1000.0 + 0.05 * i).epsilon(1e-9));
+    CHECK_FALSE(j.at("refused").get<bool>());
+    REQUIRE(j.at("robots").size() == 3);
+    for (const auto& truth : truth_at(i)) {
+      const auto& r = j.at("robots").at(truth.id - 1);
+      REQUIRE(r.at("id").get<int>() == truth.id);
+      REQUIRE_FALSE(r.at("lost").get<bool>());
+      CHECK(r.at("quality").get<double>() > 0.5);
+      const double e = std::hypot(r.at("x_m").get<double>() - truth.x_m, r.at("y_m").get<double>() - truth.y_m);
+      CHECK(std::abs(wrap_angle(r.at("heading_rad").get<double>() - truth.heading_rad)) < 0.02);
+      robot_err_sum += e;
+      robot_err_max = std::max(robot_err_max, e);
+      ++robot_poses;
+    }
+    CHECK(j.at("robots").at(2).at("lost").get<bool>());  // robot 3 is configured but absent
+    REQUIRE(j.at("obstacles").size() == 1);
+    const auto& c = j.at("obstacles").at(0);
+    obstacle_err_max = std::max(obstacle_err_max, std::hypot(c.at("x_m").get<double>() - obstacles[0].x_m,
+                                                             c.at("y_m").get<double>() - obstacles[0].y_m));
+    CHECK(c.at("radius_m").get<double>() == doctest::Approx(0.10).epsilon(0.03));
+  }
+  CHECK(lines == count);
+  MESSAGE("robots: mean " << 1e3 * robot_err_sum / robot_poses << " mm, max " << 1e3 * robot_err_max
+                          << " mm; obstacle centre max " << 1e3 * obstacle_err_max << " mm");
+  CHECK(robot_err_sum / robot_poses < 0.0005);
+  CHECK(robot_err_max < 0.002);
+  CHECK(obstacle_err_max < 0.006);
+}
+
+TEST_CASE("swarm-vision cameras lists the V4L2 devices without a config") {
+  Process cameras({SWARM_VISION_PATH, "cameras"});
+  REQUIRE(cameras.wait_exit(30s) == 0);
+  const auto line = cameras.read_line(1s);
+  REQUIRE(line);
+  MESSAGE(*line);  // this machine has no camera: "no V4L2 devices ..."; with one, its device path
+  CHECK((line->starts_with("no V4L2 devices") || line->starts_with("/dev/video")));
+  Process no_config({SWARM_VISION_PATH, "check"});
+  CHECK(no_config.wait_exit(10s) == 2);
+  CHECK(no_config.stderr_text().find("--config is required") != std::string::npos);
 }

@@ -4,10 +4,13 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <deque>
+#include <filesystem>
 #include <map>
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/log.hpp"
@@ -31,6 +34,8 @@ struct Options {
   bool no_pace = false;
   bool loop = false;
   bool show = false;
+  std::string poses_out;
+  bool recorded_stamps = false;
 };
 
 struct Setup {
@@ -76,6 +81,10 @@ double percentile(std::vector<double> v, double q) {
   const auto k = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1));
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
   return v[k];
+}
+
+std::vector<double> since(const std::vector<double>& v, std::uint64_t first) {
+  return {v.begin() + static_cast<std::ptrdiff_t>(std::min<std::uint64_t>(first, v.size())), v.end()};
 }
 
 // --show: robots with id and heading arrow, their trails, the search windows, obstacles with their
@@ -139,7 +148,17 @@ int run(const Options& o) {
   CaptureOptions copt;
   copt.replay_fps = o.no_pace ? 0.0 : cfg.camera.fps;
   copt.loop = o.loop;
-  auto source = make_source(cfg.camera.source, cfg.camera.width, cfg.camera.height, cfg.camera.fps);
+  copt.recorded_stamps = o.recorded_stamps;
+  std::FILE* poses_out = nullptr;
+  if (!o.poses_out.empty()) {
+    poses_out = std::fopen(o.poses_out.c_str(), "w");
+    if (!poses_out) {
+      std::fprintf(stderr, "swarm-vision: --poses-out %s: cannot write\n", o.poses_out.c_str());
+      return 2;
+    }
+  }
+  auto source = make_source(cfg.camera);
+  const std::string describe = source->describe();
   spdlog::info("{}: publishing to {}, {} robots, tags {}", source->describe(), cfg.frontend, cfg.robots.size(),
                cfg.tags.kind == TagKind::aruco ? "ArUco" : "colour");
   CaptureThread capture(std::move(source), copt);
@@ -155,6 +174,8 @@ int run(const Options& o) {
   std::map<std::uint16_t, std::deque<cv::Point>> trails;
   std::optional<bus::GoalCmd> goal;
   int exit_code = 0;
+  FrameSizeGate gate(setup->camera.image_size, cfg.camera.calibration_file);
+  cv::Mat scaled;
   while (!g_stop) {
     auto f = capture.next(0.5);
     const double now = monotonic_s();
@@ -167,26 +188,31 @@ int run(const Options& o) {
       continue;
     }
     last_frame = now;
-    if (!pipeline) {
-      CameraModel cam = setup->camera;
-      if (f->bgr.size() != cam.image_size) {
-        const double ar_cal = static_cast<double>(cam.image_size.width) / cam.image_size.height;
-        const double ar_img = static_cast<double>(f->bgr.cols) / f->bgr.rows;
-        if (std::abs(ar_cal - ar_img) > 0.01) {
-          spdlog::error("frames are {}x{} but {} was calibrated at {}x{} (another aspect ratio): recalibrate",
-                        f->bgr.cols, f->bgr.rows, cfg.camera.calibration_file, cam.image_size.width,
-                        cam.image_size.height);
-          exit_code = 2;
-          break;
-        }
-        spdlog::warn("frames are {}x{}, calibration {}x{}: scaling the camera matrix", f->bgr.cols, f->bgr.rows,
-                     cam.image_size.width, cam.image_size.height);
-        cam = cam.scaled_to(f->bgr.size());
-      }
-      pipeline.emplace(cam, setup->floor, cfg);
+    const auto gate_says = gate.check(f->bgr.size(), now);
+    if (!gate_says.message.empty()) {
+      if (gate_says.verdict == FrameSizeGate::Verdict::refuse)
+        spdlog::error("{}", gate_says.message);
+      else
+        spdlog::warn("{}", gate_says.message);
     }
-    const FrameResult r = pipeline->process(f->bgr, f->capture_time_s);
+    if (gate_says.verdict == FrameSizeGate::Verdict::refuse) {
+      if (poses_out) {
+        FrameResult refused;
+        refused.capture_time_s = f->capture_time_s;
+        refused.refused = true;
+        std::fprintf(poses_out, "%s\n", poses_json_line(refused, f->index).c_str());
+      }
+      continue;
+    }
+    if (!pipeline) pipeline.emplace(setup->camera.scaled_to(gate.working_size()), setup->floor, cfg);
+    const cv::Mat* frame = &f->bgr;
+    if (gate_says.verdict == FrameSizeGate::Verdict::scale) {
+      cv::resize(f->bgr, scaled, gate.working_size(), 0, 0, cv::INTER_AREA);
+      frame = &scaled;
+    }
+    const FrameResult r = pipeline->process(*frame, f->capture_time_s);
     pub.publish(r.poses_message());
+    if (poses_out) std::fprintf(poses_out, "%s\n", poses_json_line(r, f->index).c_str());
     if (cfg.per_robot_topics)
       for (const auto& rp : r.poses) pub.publish(bus::SinglePose{r.frame_seq, r.capture_time_s, rp});
     if (r.obstacles_changed) pub.publish(r.obstacles_message());
@@ -199,7 +225,7 @@ int run(const Options& o) {
       if (auto latest = goals->poll_latest(std::chrono::milliseconds(0));
           const auto* g = bus::find<bus::GoalCmd>(latest, bus::kGoalTopic))
         goal = *g;
-      cv::Mat img = f->bgr.clone();
+      cv::Mat img = frame->clone();
       draw(img, *pipeline, r, trails, goal);
       cv::imshow("swarm-vision", img);
       const int key = cv::waitKey(1);
@@ -210,26 +236,38 @@ int run(const Options& o) {
       for (const auto& rp : r.poses) seen += rp.lost ? 0 : 1;
       const auto cs = capture.stats();
       spdlog::info(
-          "{:.1f} fps, {}/{} robots seen, process {:.2f} ms mean, latency p99 {:.2f} ms, {} full searches, "
-          "{} dropped frames, {} camera reopens",
+          "{:.1f} fps, {}/{} robots seen, process {:.2f} ms median, latency p99 {:.2f} ms (the last {:.0f} s), "
+          "{} full searches, {} dropped frames, {} camera reopens, {} frames refused",
           static_cast<double>(frames - frames_at_report) / (now - last_report), seen, r.poses.size(),
-          1e3 * percentile(process_s, 0.5), 1e3 * percentile(latencies_s, 0.99), pipeline->stats().full_frame_searches,
-          cs.dropped, cs.reopens);
+          1e3 * percentile(since(process_s, frames_at_report), 0.5),
+          1e3 * percentile(since(latencies_s, frames_at_report), 0.99), now - last_report,
+          pipeline->stats().full_frame_searches, cs.dropped, cs.reopens, gate.refused());
       last_report = now;
       frames_at_report = frames;
     }
     if (o.max_frames > 0 && frames >= o.max_frames) break;
   }
   capture.stop();
+  if (poses_out && std::fclose(poses_out) != 0) {
+    spdlog::error("--poses-out {}: write failed", o.poses_out);
+    exit_code = 2;
+  }
+  if (const auto e = capture.error()) {
+    exit_code = 2;  // already logged: a missing file, an empty folder
+  } else if (!g_stop && capture.finished() && capture.stats().frames == 0) {
+    spdlog::error("{}: not one frame could be read (not an image or a video OpenCV can decode)", describe);
+    exit_code = 2;
+  }
   const auto& st = pipeline ? pipeline->stats() : PipelineStats{};
   // One summary line on stdout (scripts and tests read it).
   std::printf(
       "frames %llu full_searches %llu detections %llu rejected_jumps %llu process_p50_ms %.3f latency_p50_ms %.3f "
-      "latency_p99_ms %.3f tracking_latency_p99_ms %.3f\n",
+      "latency_p99_ms %.3f tracking_latency_p99_ms %.3f refused_frames %llu scaled_frames %llu\n",
       static_cast<unsigned long long>(frames), static_cast<unsigned long long>(st.full_frame_searches),
       static_cast<unsigned long long>(st.detections), static_cast<unsigned long long>(st.rejected_jumps),
       1e3 * percentile(process_s, 0.5), 1e3 * percentile(latencies_s, 0.5), 1e3 * percentile(latencies_s, 0.99),
-      1e3 * percentile(window_latencies_s, 0.99));
+      1e3 * percentile(window_latencies_s, 0.99), static_cast<unsigned long long>(gate.refused()),
+      static_cast<unsigned long long>(gate.scaled()));
   std::fflush(stdout);
   return exit_code;
 }
@@ -252,7 +290,7 @@ int tune(const Options& o) {
   for (const auto& [name, c] : cfg.colors) names.push_back(name);
   CaptureOptions copt;
   copt.loop = true;
-  CaptureThread capture(make_source(cfg.camera.source, cfg.camera.width, cfg.camera.height, cfg.camera.fps), copt);
+  CaptureThread capture(make_source(cfg.camera), copt);
   const std::string win = "swarm-vision tune (s: save, n: next colour, q: quit)";
   cv::namedWindow(win, cv::WINDOW_NORMAL);
   int which = 0;
@@ -301,6 +339,40 @@ int tune(const Options& o) {
   return 0;
 }
 
+// cameras: every V4L2 device with its formats (through v4l2-ctl when installed, else what OpenCV
+// opens it at), to choose [camera] source, width, height, fps and fourcc.
+int cameras() {
+  std::vector<std::string> devices;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator("/dev", ec))
+    if (e.path().filename().string().starts_with("video")) devices.push_back(e.path().string());
+  std::sort(devices.begin(), devices.end());
+  if (devices.empty()) {
+    std::printf(
+        "no V4L2 devices (/dev/video*); a CSI camera on a Jetson is opened through GStreamer (docs/VISION.md)\n");
+    return 0;
+  }
+  const bool have_v4l2_ctl = std::system("command -v v4l2-ctl >/dev/null 2>&1") == 0;
+  for (const auto& d : devices) {
+    std::printf("%s\n", d.c_str());
+    std::fflush(stdout);
+    if (have_v4l2_ctl) {
+      (void)std::system(("v4l2-ctl -d " + d + " --list-formats-ext 2>&1 | sed 's/^/  /'").c_str());
+      continue;
+    }
+    cv::VideoCapture cap(d, cv::CAP_V4L2);
+    if (!cap.isOpened()) {
+      std::printf("  cannot open (busy, no permission, or a metadata node)\n");
+      continue;
+    }
+    const auto fcc = static_cast<int>(cap.get(cv::CAP_PROP_FOURCC));
+    std::printf("  opens at %.0fx%.0f, %.1f fps, %c%c%c%c (install v4l-utils for every mode)\n",
+                cap.get(cv::CAP_PROP_FRAME_WIDTH), cap.get(cv::CAP_PROP_FRAME_HEIGHT), cap.get(cv::CAP_PROP_FPS),
+                fcc & 0xff, (fcc >> 8) & 0xff, (fcc >> 16) & 0xff, (fcc >> 24) & 0xff);
+  }
+  return 0;
+}
+
 int check(const Options& o) {
   const auto setup = load(o);
   if (!setup) return 2;
@@ -323,9 +395,14 @@ int main(int argc, char** argv) {
       "  swarm-vision --config vision.toml --show      ... with a window of what it sees\n"
       "  swarm-vision --config vision.toml --source run1/   replay a folder of images (or a video)\n"
       "  swarm-vision tune --config vision.toml        set the HSV thresholds with trackbars\n"
-      "  swarm-vision check --config vision.toml       load and check every file, then exit"};
+      "  swarm-vision check --config vision.toml       load and check every file, then exit\n"
+      "  swarm-vision cameras                          list the V4L2 cameras and their modes"};
   Options o;
-  app.add_option("-c,--config", o.config_path, "vision config (TOML)")->required()->check(CLI::ExistingFile);
+  // Options given after a subcommand fall through to the app: `swarm-vision check --config X` and
+  // `swarm-vision --config X check` are the same, as with swarm-fw.
+  app.fallthrough();
+  app.add_option("-c,--config", o.config_path, "vision config (TOML); required but for `cameras`")
+      ->check(CLI::ExistingFile);
   app.add_option("--source", o.source,
                  "overrides [camera] source: V4L2 index, /dev/videoN, video file or image folder");
   app.add_option("--frontend", o.frontend, "overrides [bus] frontend (the broker's publisher endpoint)");
@@ -336,12 +413,23 @@ int main(int argc, char** argv) {
     a->add_flag("--no-pace", o.no_pace,
                 "replay files and folders as fast as they are processed (default: [camera] fps)");
     a->add_flag("--loop", o.loop, "replay files and folders forever");
+    a->add_option("--poses-out", o.poses_out,
+                  "write one JSON line per frame to this file (frame, stamp_s, robots, obstacles; docs/VISION.md)");
+    a->add_flag("--recorded-stamps", o.recorded_stamps,
+                "replay: capture stamps from the recording (a folder's stamps.txt or file names, a video's "
+                "VIDEO.stamps.txt or its own time) instead of the decode time");
     a->add_flag("--show", o.show, "a window with robots, heading arrows, trails, windows, obstacles and the goal");
   }
   auto* tune_cmd = app.add_subcommand("tune", "trackbars for each colour's HSV thresholds; 's' saves to the config");
   auto* check_cmd = app.add_subcommand("check", "load the config, calibration and floor files, print a summary");
+  auto* cameras_cmd = app.add_subcommand("cameras", "list the V4L2 cameras and their modes");
   app.require_subcommand(0, 1);
   CLI11_PARSE(app, argc, argv);
+  if (*cameras_cmd) return cameras();
+  if (o.config_path.empty()) {
+    std::fprintf(stderr, "swarm-vision: --config is required (see --help)\n");
+    return 2;
+  }
   if (!setup_logging("swarm-vision", o.log_level)) {
     std::fprintf(stderr, "swarm-vision: unknown --log-level %s\n", o.log_level.c_str());
     return 2;

@@ -4,9 +4,14 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
+#include <sstream>
 #include <vector>
 
 namespace jetswarm::vision {
@@ -17,32 +22,74 @@ double monotonic_s() {
 
 namespace {
 
+std::optional<double> parse_number(const std::string& text) {
+  if (text.empty()) return std::nullopt;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (end != text.c_str() + text.size() || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+// "1734429000.123456" or "frame_12.500": the number after the last '_' or '-', or the whole stem;
+// with a decimal point, so that "00042" (a frame number) is not read as 42 s.
+std::optional<double> stamp_in_name(const std::string& stem) {
+  const auto at = stem.find_last_of("_-");
+  const std::string tail = at == std::string::npos ? stem : stem.substr(at + 1);
+  if (tail.find('.') == std::string::npos) return std::nullopt;
+  return parse_number(tail);
+}
+
+std::vector<double> read_stamps(const std::string& path) {
+  std::vector<double> out;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line))
+    if (const auto v = parse_number(line.substr(0, line.find_last_not_of(" \t\r") + 1))) out.push_back(*v);
+  return out;
+}
+
+class VideoCaptureSink final : public PropertySink {
+ public:
+  explicit VideoCaptureSink(cv::VideoCapture& cap) : cap_(cap) {}
+  bool set(int property, double value) override { return cap_.set(property, value); }
+  double get(int property) const override { return cap_.get(property); }
+
+ private:
+  cv::VideoCapture& cap_;
+};
+
 class CameraSource final : public FrameSource {
  public:
-  CameraSource(std::string spec, int width, int height, double fps)
-      : spec_(std::move(spec)), width_(width), height_(height), fps_(fps) {}
+  CameraSource(std::string spec, std::vector<CameraControl> controls)
+      : spec_(std::move(spec)), controls_(std::move(controls)) {}
   Result<Ok> open() override {
     cap_.release();
+    const bool gst = is_gstreamer_pipeline(spec_);
     const bool is_index = !spec_.empty() && std::all_of(spec_.begin(), spec_.end(), ::isdigit);
-    const bool ok = is_index ? cap_.open(std::stoi(spec_), cv::CAP_V4L2) : cap_.open(spec_, cv::CAP_V4L2);
+    const std::string pipeline = spec_.starts_with("gst:") ? spec_.substr(4) : spec_;
+    const bool ok = gst        ? cap_.open(pipeline, cv::CAP_GSTREAMER)
+                    : is_index ? cap_.open(std::stoi(spec_), cv::CAP_V4L2)
+                               : cap_.open(spec_, cv::CAP_V4L2);
     if (!ok)
-      return Result<Ok>::failure("camera " + spec_ + ": cannot open (unplugged, busy, or no permission: group video?)");
-    cap_.set(cv::CAP_PROP_FRAME_WIDTH, width_);
-    cap_.set(cv::CAP_PROP_FRAME_HEIGHT, height_);
-    cap_.set(cv::CAP_PROP_FPS, fps_);
-    cap_.set(cv::CAP_PROP_BUFFERSIZE, 1);  // the newest frame, not one queued in the driver
+      return Result<Ok>::failure(
+          describe() + (gst ? ": cannot open (OpenCV without GStreamer, or a pipeline that does not end in appsink)"
+                            : ": cannot open (unplugged, busy, or no permission: group video?)"));
+    if (!gst) {  // a GStreamer pipeline sets its own caps
+      VideoCaptureSink sink(cap_);
+      for (const auto& line : apply_controls(sink, controls_)) spdlog::info("{}: {}", describe(), line);
+    }
     return Ok{};
   }
   bool read(cv::Mat& frame) override { return cap_.read(frame) && !frame.empty(); }
   void close() override { cap_.release(); }
   SourceKind kind() const override { return SourceKind::camera; }
-  std::string describe() const override { return "camera " + spec_; }
+  std::string describe() const override {
+    return is_gstreamer_pipeline(spec_) ? "gstreamer " + spec_ : "camera " + spec_;
+  }
 
  private:
   std::string spec_;
-  int width_;
-  int height_;
-  double fps_;
+  std::vector<CameraControl> controls_;
   cv::VideoCapture cap_;
 };
 
@@ -52,22 +99,58 @@ class VideoSource final : public FrameSource {
   Result<Ok> open() override {
     if (!cap_.open(path_))
       return Result<Ok>::failure("video " + path_ + ": cannot open (missing, or a codec OpenCV lacks)");
+    next_ = 0;
     return Ok{};
   }
-  bool read(cv::Mat& frame) override { return cap_.read(frame) && !frame.empty(); }
+  bool read(cv::Mat& frame) override {
+    if (!cap_.read(frame) || frame.empty()) return false;
+    if (next_ < sidecar_.size())
+      stamp_ = sidecar_[next_];
+    else if (const double ms = cap_.get(cv::CAP_PROP_POS_MSEC); ms >= 0.0 && sidecar_.empty())
+      stamp_ = 1e-3 * ms;
+    else
+      stamp_.reset();
+    ++next_;
+    return true;
+  }
   void close() override { cap_.release(); }
   SourceKind kind() const override { return SourceKind::video_file; }
   std::string describe() const override { return "video " + path_; }
+  std::optional<double> recorded_stamp_s() const override { return stamp_; }
 
  private:
   std::string path_;
   cv::VideoCapture cap_;
+  std::vector<double> sidecar_ = read_stamps(path_ + ".stamps.txt");
+  std::size_t next_ = 0;
+  std::optional<double> stamp_;
 };
 
 class FolderSource final : public FrameSource {
  public:
-  explicit FolderSource(std::string dir) : dir_(std::move(dir)) {}
+  // Listed at once, so that the start-up log can say how many images there are.
+  explicit FolderSource(std::string dir) : dir_(std::move(dir)) { list(); }
   Result<Ok> open() override {
+    if (auto r = list(); !r) return r;
+    if (files_.empty()) return Result<Ok>::failure("folder " + dir_ + ": no images (.png, .jpg, .bmp, .tif)");
+    return Ok{};
+  }
+  bool read(cv::Mat& frame) override {
+    while (next_ < files_.size()) {
+      frame = cv::imread(files_[next_++], cv::IMREAD_COLOR);
+      stamp_ = stamps_[next_ - 1];
+      if (!frame.empty()) return true;
+      spdlog::warn("{}: not an image, skipped", files_[next_ - 1]);
+    }
+    return false;
+  }
+  void close() override {}
+  SourceKind kind() const override { return SourceKind::image_folder; }
+  std::string describe() const override { return "folder " + dir_ + " (" + std::to_string(files_.size()) + " images)"; }
+  std::optional<double> recorded_stamp_s() const override { return stamp_; }
+
+ private:
+  Result<Ok> list() {
     files_.clear();
     next_ = 0;
     std::error_code ec;
@@ -78,23 +161,37 @@ class FolderSource final : public FrameSource {
         files_.push_back(e.path().string());
     }
     if (ec) return Result<Ok>::failure("folder " + dir_ + ": " + ec.message());
-    if (files_.empty()) return Result<Ok>::failure("folder " + dir_ + ": no images (.png, .jpg, .bmp, .tif)");
     std::sort(files_.begin(), files_.end());
+    // Stamps: the sidecar by name or by order, else the number ending each file's name.
+    stamps_.assign(files_.size(), std::nullopt);
+    std::map<std::string, double, std::less<>> by_name;
+    std::vector<double> in_order;
+    if (std::ifstream side(std::filesystem::path(dir_) / "stamps.txt"); side) {
+      std::string line;
+      while (std::getline(side, line)) {
+        std::istringstream in(line);
+        std::string first, second;
+        if (!(in >> first)) continue;
+        if (in >> second) {
+          if (const auto v = parse_number(second)) by_name[first] = *v;
+        } else if (const auto v = parse_number(first)) {
+          in_order.push_back(*v);
+        }
+      }
+    }
+    for (std::size_t i = 0; i < files_.size(); ++i) {
+      const std::filesystem::path f(files_[i]);
+      if (const auto it = by_name.find(f.filename().string()); it != by_name.end())
+        stamps_[i] = it->second;
+      else if (i < in_order.size())
+        stamps_[i] = in_order[i];
+      else
+        stamps_[i] = stamp_in_name(f.stem().string());
+    }
     return Ok{};
   }
-  bool read(cv::Mat& frame) override {
-    while (next_ < files_.size()) {
-      frame = cv::imread(files_[next_++], cv::IMREAD_COLOR);
-      if (!frame.empty()) return true;
-      spdlog::warn("{}: not an image, skipped", files_[next_ - 1]);
-    }
-    return false;
-  }
-  void close() override {}
-  SourceKind kind() const override { return SourceKind::image_folder; }
-  std::string describe() const override { return "folder " + dir_ + " (" + std::to_string(files_.size()) + " images)"; }
-
- private:
+  std::vector<std::optional<double>> stamps_;
+  std::optional<double> stamp_;
   std::string dir_;
   std::vector<std::string> files_;
   std::size_t next_ = 0;
@@ -102,11 +199,110 @@ class FolderSource final : public FrameSource {
 
 }  // namespace
 
-std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int height, double fps) {
+bool is_gstreamer_pipeline(const std::string& spec) {
+  return spec.starts_with("gst:") || spec.find(" ! ") != std::string::npos;
+}
+
+std::vector<CameraControl> camera_controls(const CameraConfig& c) {
+  std::vector<CameraControl> out;
+  if (c.fourcc.size() == 4)
+    out.push_back({"fourcc " + c.fourcc, cv::CAP_PROP_FOURCC,
+                   static_cast<double>(cv::VideoWriter::fourcc(c.fourcc[0], c.fourcc[1], c.fourcc[2], c.fourcc[3]))});
+  out.push_back({"width", cv::CAP_PROP_FRAME_WIDTH, static_cast<double>(c.width)});
+  out.push_back({"height", cv::CAP_PROP_FRAME_HEIGHT, static_cast<double>(c.height)});
+  out.push_back({"fps", cv::CAP_PROP_FPS, c.fps});
+  out.push_back({"buffer size", cv::CAP_PROP_BUFFERSIZE, 1.0});  // the newest frame, not one queued in the driver
+  if (c.exposure) {
+    // V4L2 exposure_auto: 1 is manual (OpenCV's V4L2 backend passes the value through).
+    out.push_back({"auto exposure (1: manual)", cv::CAP_PROP_AUTO_EXPOSURE, 1.0});
+    out.push_back({"exposure", cv::CAP_PROP_EXPOSURE, *c.exposure});
+  }
+  if (c.white_balance_k) {
+    out.push_back({"auto white balance", cv::CAP_PROP_AUTO_WB, 0.0});
+    out.push_back({"white balance (K)", cv::CAP_PROP_WB_TEMPERATURE, *c.white_balance_k});
+  }
+  if (c.focus) {
+    out.push_back({"autofocus", cv::CAP_PROP_AUTOFOCUS, 0.0});
+    out.push_back({"focus", cv::CAP_PROP_FOCUS, *c.focus});
+  }
+  return out;
+}
+
+std::vector<std::string> apply_controls(PropertySink& camera, const std::vector<CameraControl>& controls) {
+  std::vector<std::string> lines;
+  const auto num = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", v);
+    return std::string(b);
+  };
+  for (const auto& c : controls) {
+    const bool ok = camera.set(c.property, c.value);
+    const double got = camera.get(c.property);
+    const bool same = std::abs(got - c.value) <= 1e-6 * std::max(1.0, std::abs(c.value));
+    lines.push_back(c.name + ": asked " + num(c.value) + ", camera reports " + num(got) +
+                    (ok && same ? "" : (ok ? " (set, but another value: the nearest the camera has?)" : " REFUSED")));
+  }
+  return lines;
+}
+
+std::unique_ptr<FrameSource> make_source(const CameraConfig& camera) {
+  const auto& spec = camera.source;
   const bool is_index = !spec.empty() && std::all_of(spec.begin(), spec.end(), ::isdigit);
-  if (is_index || spec.starts_with("/dev/video")) return std::make_unique<CameraSource>(spec, width, height, fps);
+  if (is_index || spec.starts_with("/dev/video") || is_gstreamer_pipeline(spec))
+    return std::make_unique<CameraSource>(spec, camera_controls(camera));
   if (std::filesystem::is_directory(spec)) return std::make_unique<FolderSource>(spec);
   return std::make_unique<VideoSource>(spec);
+}
+
+std::unique_ptr<FrameSource> make_source(const std::string& spec, int width, int height, double fps) {
+  CameraConfig c;
+  c.source = spec;
+  c.width = width;
+  c.height = height;
+  c.fps = fps;
+  return make_source(c);
+}
+
+FrameSizeGate::FrameSizeGate(cv::Size calibrated, std::string calibration_name, double log_period_s)
+    : calibrated_(calibrated), name_(std::move(calibration_name)), period_s_(log_period_s) {}
+
+FrameSizeGate::Decision FrameSizeGate::check(cv::Size frame, double now_s) {
+  const auto wxh = [](cv::Size s) { return std::to_string(s.width) + "x" + std::to_string(s.height); };
+  if (frame == working_) return {};
+  const bool same_aspect = frame.width > 0 && frame.height > 0 && calibrated_.height > 0 &&
+                           std::abs(static_cast<double>(frame.width) * calibrated_.height -
+                                    static_cast<double>(frame.height) * calibrated_.width) <=
+                               0.01 * static_cast<double>(frame.height) * calibrated_.width;
+  Decision d;
+  if (!same_aspect) {
+    ++refused_;
+    ++refused_unlogged_;
+    d.verdict = Verdict::refuse;
+    if (now_s - refuse_logged_s_ >= period_s_) {
+      d.message = "frame of " + wxh(frame) + " refused: " + name_ + " was calibrated at " + wxh(calibrated_) +
+                  " (another aspect ratio; " + std::to_string(refused_unlogged_) + " refused since the last report, " +
+                  std::to_string(refused_) + " in all): set the camera's mode or recalibrate at this size";
+      refuse_logged_s_ = now_s;
+      refused_unlogged_ = 0;
+    }
+    return d;
+  }
+  if (working_.empty()) {
+    working_ = frame;
+    if (frame != calibrated_)
+      d.message = "frames are " + wxh(frame) + ", " + name_ + " " + wxh(calibrated_) + ": scaling the camera matrix";
+    return d;
+  }
+  ++scaled_;
+  ++scaled_unlogged_;
+  d.verdict = Verdict::scale;
+  if (now_s - scale_logged_s_ >= period_s_) {
+    d.message = "frame of " + wxh(frame) + " scaled to the working size " + wxh(working_) + " (" +
+                std::to_string(scaled_unlogged_) + " since the last report, " + std::to_string(scaled_) + " in all)";
+    scale_logged_s_ = now_s;
+    scaled_unlogged_ = 0;
+  }
+  return d;
 }
 
 CaptureThread::CaptureThread(std::unique_ptr<FrameSource> source, const CaptureOptions& options)
@@ -126,6 +322,8 @@ void CaptureThread::run() {
   const bool live = source_->kind() == SourceKind::camera;
   bool open = false;
   std::uint64_t index = 0;
+  double last_recorded_s = -1e300;
+  bool warned_no_stamp = false;
   auto next_due = std::chrono::steady_clock::now();
   const auto sleep_s = [this](double s) {
     std::unique_lock lock(mutex_);
@@ -137,6 +335,8 @@ void CaptureThread::run() {
       if (!r) {
         if (!live) {
           spdlog::error("{}", r.error());
+          std::lock_guard lock(mutex_);
+          error_ = r.error();
           break;
         }
         spdlog::warn("{}; retrying in {:.1f} s", r.error(), options_.reopen_delay_s);
@@ -164,7 +364,18 @@ void CaptureThread::run() {
       if (options_.loop) continue;
       break;
     }
-    CapturedFrame f{std::move(frame), monotonic_s(), ++index};
+    double stamp_s = monotonic_s();
+    if (options_.recorded_stamps && !live) {
+      if (const auto rec = source_->recorded_stamp_s()) {
+        // The pipeline needs stamps that never go backwards: a recording that does is clamped.
+        stamp_s = std::max(*rec, last_recorded_s + 1e-6);
+        last_recorded_s = stamp_s;
+      } else if (!warned_no_stamp) {
+        spdlog::warn("{}: a frame without a recorded stamp: its decode time is used", source_->describe());
+        warned_no_stamp = true;
+      }
+    }
+    CapturedFrame f{std::move(frame), stamp_s, ++index};
     std::unique_lock lock(mutex_);
     if (!live) cv_.wait(lock, [this] { return !slot_ || stop_; });
     if (slot_) ++stats_.dropped;
@@ -187,6 +398,11 @@ std::optional<CapturedFrame> CaptureThread::next(double timeout_s) {
   lock.unlock();
   cv_.notify_all();
   return f;
+}
+
+std::optional<std::string> CaptureThread::error() const {
+  std::lock_guard lock(mutex_);
+  return error_;
 }
 
 bool CaptureThread::finished() const {

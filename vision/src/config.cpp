@@ -111,7 +111,8 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
   root.allow_only({"camera", "bus", "tags", "colors", "robots", "obstacles", "tracking", "body"});
   VisionConfig cfg;
   if (const auto cam = root.find_table("camera")) {
-    cam->allow_only({"source", "calibration", "floor", "width", "height", "fps"});
+    cam->allow_only(
+        {"source", "calibration", "floor", "width", "height", "fps", "fourcc", "exposure", "white_balance_k", "focus"});
     if (cam->has("source")) {
       // An integer is a V4L2 index; a string is a device, file or folder.
       try {
@@ -125,6 +126,12 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     cfg.camera.width = in_range(*cam, "width", cam->integer("width", cfg.camera.width), 16, 16384);
     cfg.camera.height = in_range(*cam, "height", cam->integer("height", cfg.camera.height), 16, 16384);
     cfg.camera.fps = cam->positive("fps", cfg.camera.fps);
+    cfg.camera.fourcc = cam->string("fourcc", "");
+    if (!cfg.camera.fourcc.empty() && cfg.camera.fourcc.size() != 4)
+      cam->fail("fourcc", "'" + cfg.camera.fourcc + "': four characters, e.g. \"MJPG\" or \"YUYV\"");
+    if (cam->has("exposure")) cfg.camera.exposure = cam->positive("exposure", 1.0);
+    if (cam->has("white_balance_k")) cfg.camera.white_balance_k = cam->positive("white_balance_k", 4500.0);
+    if (cam->has("focus")) cfg.camera.focus = cam->non_negative("focus", 0.0);
     // A file or folder named relative to the config is found from wherever swarm-vision runs.
     const bool is_index = std::all_of(cfg.camera.source.begin(), cfg.camera.source.end(), ::isdigit);
     if (!is_index && !cfg.camera.source.starts_with("/dev/") &&
@@ -202,7 +209,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     cfg.robots.push_back(tags);
   }
   if (const auto o = root.find_table("obstacles")) {
-    o->allow_only({"color", "height_m", "min_radius_m", "change_m", "period_frames"});
+    o->allow_only({"color", "height_m", "walls", "min_radius_m", "change_m", "period_frames"});
     cfg.obstacles.color = o->string("color", "");
     if (!cfg.obstacles.color.empty()) {
       use_color(*o, "color", cfg.obstacles.color);
@@ -211,6 +218,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
           o->fail("color", "robot " + std::to_string(r.id) + " wears the obstacle colour");
     }
     cfg.obstacles.height_m = o->non_negative("height_m", cfg.obstacles.height_m);
+    cfg.obstacles.walls = o->boolean("walls", cfg.obstacles.walls);
     cfg.obstacles.min_radius_m = o->positive("min_radius_m", cfg.obstacles.min_radius_m);
     cfg.obstacles.change_m = o->positive("change_m", cfg.obstacles.change_m);
     cfg.obstacles.period_frames =
@@ -231,7 +239,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
                                          t->integer("reacquire_period_frames", k.reacquire_period_frames), 1, 100000);
     k.velocity_smoothing = t->positive("velocity_smoothing", k.velocity_smoothing);
     if (k.velocity_smoothing > 1.0) t->fail("velocity_smoothing", "must be in (0, 1]");
-    k.acquisition_scale = in_range(*t, "acquisition_scale", t->integer("acquisition_scale", k.acquisition_scale), 1, 8);
+    k.acquisition_scale = in_range(*t, "acquisition_scale", t->integer("acquisition_scale", k.acquisition_scale), 0, 8);
     k.morph_kernel_px = in_range(*t, "morph_kernel_px", t->integer("morph_kernel_px", k.morph_kernel_px), 0, 15);
   }
   // Colours defined but used by no robot are kept too: tune may be preparing them.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
@@ -23,6 +24,33 @@ bus::Obstacles FrameResult::obstacles_message() const {
   m.stamp_s = capture_time_s;
   m.circles = obstacles;
   return m;
+}
+
+std::string poses_json_line(const FrameResult& r, std::uint64_t source_index) {
+  std::string out;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "{\"frame\": %llu, \"seq\": %llu, \"stamp_s\": %.6f, \"refused\": %s, \"robots\": [",
+                static_cast<unsigned long long>(source_index), static_cast<unsigned long long>(r.frame_seq),
+                r.capture_time_s, r.refused ? "true" : "false");
+  out += buf;
+  for (std::size_t i = 0; i < r.poses.size(); ++i) {
+    const auto& p = r.poses[i];
+    std::snprintf(buf, sizeof buf,
+                  "%s{\"id\": %u, \"x_m\": %.6f, \"y_m\": %.6f, \"heading_rad\": %.6f, \"quality\": %.4f, "
+                  "\"lost\": %s}",
+                  i ? ", " : "", static_cast<unsigned>(p.id), p.x_m, p.y_m, p.heading_rad, p.quality,
+                  p.lost ? "true" : "false");
+    out += buf;
+  }
+  out += "], \"obstacles\": [";
+  for (std::size_t i = 0; i < r.obstacles.size(); ++i) {
+    const auto& c = r.obstacles[i];
+    std::snprintf(buf, sizeof buf, "%s{\"x_m\": %.6f, \"y_m\": %.6f, \"radius_m\": %.6f}", i ? ", " : "", c.x_m, c.y_m,
+                  c.radius_m);
+    out += buf;
+  }
+  out += "]}";
+  return out;
 }
 
 int aruco_dictionary_id(const std::string& name) {
@@ -84,16 +112,25 @@ struct Pipeline::Impl {
   std::uint64_t last_obstacle_seq = 0;
   bool always_full = false;
   double tag_radius_m = 0.0;
+  int coarse_scale = 2;  // the whole-frame pass's reduction (tracking.acquisition_scale, or chosen)
   cv::Mat kernel;
   cv::Mat grow_kernel;
   cv::Ptr<cv::aruco::Dictionary> dictionary;
   cv::Ptr<cv::aruco::DetectorParameters> aruco_params;
   // Scratch buffers reused across frames (no allocation in steady state).
-  cv::Mat hsv, mask, labels, cc_stats, cc_centroids, small, small_hsv;
+  cv::Mat hsv, mask, labels, cc_stats, cc_centroids, small;
 
   Impl(const CameraModel& camera, const FloorFrame& floor, const VisionConfig& config)
       : cfg(config), mapper(camera, floor), tracks(config.robots.size()) {
     tag_radius_m = 0.5 * cfg.tags.diameter_m;
+    coarse_scale = cfg.tracking.acquisition_scale;
+    if (coarse_scale == 0) {
+      // A tag about 8 px across on the reduced image: 2 at 720p, 3 at 1080p with the same lens.
+      const cv::Point2d centre_px(camera.image_size.width / 2.0, camera.image_size.height / 2.0);
+      const auto at = mapper.to_floor(centre_px, cfg.tags.height_m);
+      const double tag_px = at ? cfg.tags.diameter_m * ppm_at(*at) : 16.0;
+      coarse_scale = std::clamp(static_cast<int>(std::lround(tag_px / 8.0)), 2, 8);
+    }
     grow_kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
     if (cfg.tracking.morph_kernel_px > 0)
       kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE,
@@ -271,20 +308,30 @@ struct Pipeline::Impl {
   }
 
   // The whole-frame pass, on an image acquisition_scale times smaller: one mask of every saturated,
-  // bright enough pixel, one labelling, then each blob's colour by a vote of its pixels. One pass
-  // for all colours, where thresholding colour by colour would cost a pass each.
+  // bright enough pixel, its outer contours, then each blob's colour by a vote of its pixels. One
+  // pass for all colours, where thresholding colour by colour would cost a pass each. The mask
+  // comes from max and min of B, G, R (HSV saturation is (max - min) / max, value is max), so the
+  // whole image is never converted to HSV; contours instead of a labelling of the whole image.
+  // Only each blob's box is converted, for the vote.
+  struct CoarseBlob {
+    cv::Rect box;               // in the reduced image
+    cv::Point2d centroid_full;  // full-resolution image coordinates
+  };
   std::map<std::string, std::vector<Blob>, std::less<>> coarse_tags;
-  std::vector<int> coarse_obstacles;  // labels in small_labels of obstacle-coloured blobs
-  cv::Mat small_labels, small_stats, small_centroids;
+  std::vector<CoarseBlob> coarse_obstacles;
   std::vector<const TagColor*> used_colors;
+  cv::Mat coarse_mask, small_max, small_min, small_tmp, blob_mask, blob_hsv;
+  std::vector<cv::Mat> small_channels;
+  std::vector<std::vector<cv::Point>> small_contours;
 
   void coarse_pass(const cv::Mat& bgr) {
-    const int s = cfg.tracking.acquisition_scale;
+    const int s = coarse_scale;
+    // OpenCV's area averaging is fast for halving only (3.7 ms for a third of a 1080p frame, 0.7
+    // for a half); for other factors sample at each block's centre, which finding blobs allows.
     if (s > 1)
-      cv::resize(bgr, small, cv::Size(bgr.cols / s, bgr.rows / s), 0, 0, cv::INTER_AREA);
+      cv::resize(bgr, small, cv::Size(bgr.cols / s, bgr.rows / s), 0, 0, s == 2 ? cv::INTER_AREA : cv::INTER_LINEAR);
     else
       small = bgr;
-    cv::cvtColor(small, small_hsv, cv::COLOR_BGR2HSV);
     if (used_colors.empty())
       for (const auto& [name, c] : cfg.colors) used_colors.push_back(&c);
     int sat_min = 255, val_min = 255;
@@ -292,66 +339,88 @@ struct Pipeline::Impl {
       sat_min = std::min(sat_min, c->hsv.sat_min);
       val_min = std::min(val_min, c->hsv.val_min);
     }
+    // saturation >= sat_min and value >= val_min: max - min >= sat_min / 255 * max, max >= val_min.
     // No opening here: at this scale a tag near the image's corners is only 4-5 px across and would
     // not survive it; the area test below removes specks, and the full-resolution window cleans up.
-    cv::inRange(small_hsv, cv::Scalar(0, sat_min, val_min), cv::Scalar(179, 255, 255), mask);
-    const int n = cv::connectedComponentsWithStats(mask, small_labels, small_stats, small_centroids, 8, CV_32S);
+    cv::split(small, small_channels);
+    cv::max(small_channels[0], small_channels[1], small_max);
+    cv::max(small_max, small_channels[2], small_max);
+    cv::min(small_channels[0], small_channels[1], small_min);
+    cv::min(small_min, small_channels[2], small_min);
+    cv::subtract(small_max, small_min, small_min);  // now max - min
+    small_max.convertTo(small_tmp, CV_8U, sat_min / 255.0);
+    cv::compare(small_min, small_tmp, coarse_mask, cv::CMP_GE);
+    cv::compare(small_max, std::max(1, val_min), small_tmp, cv::CMP_GE);
+    cv::bitwise_and(coarse_mask, small_tmp, coarse_mask);
+    small_contours.clear();
+    cv::findContours(coarse_mask, small_contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
     coarse_tags.clear();
     coarse_obstacles.clear();
     const cv::Point2d centre_px(bgr.cols / 2.0, bgr.rows / 2.0);
     const double ppm = ppm_at(mapper.to_floor(centre_px, cfg.tags.height_m).value_or(Vec2(0, 0)));
     const double expected_area = kPi * tag_radius_m * tag_radius_m * ppm * ppm;
+    const cv::Rect small_rect(0, 0, small.cols, small.rows);
     std::vector<int> votes(used_colors.size());
-    for (int i = 1; i < n; ++i) {
-      const int* st = small_stats.ptr<int>(i);
-      const int area = st[cv::CC_STAT_AREA];
+    for (std::size_t k = 0; k < small_contours.size(); ++k) {
+      const cv::Rect tight = cv::boundingRect(small_contours[k]);
+      // A blob's pixels fit in its box: a box too small for the smallest tag is a speck.
+      if (tight.area() * static_cast<double>(s * s) < 0.15 * expected_area) continue;
+      // Its box grown by 2 (the colour-by-colour split below wants the margin), in HSV.
+      const cv::Rect box = cv::Rect(tight.x - 2, tight.y - 2, tight.width + 4, tight.height + 4) & small_rect;
+      blob_mask.create(box.size(), CV_8U);
+      blob_mask.setTo(0);
+      cv::drawContours(blob_mask, small_contours, static_cast<int>(k), cv::Scalar(255), cv::FILLED, cv::LINE_8,
+                       cv::noArray(), 0, -box.tl());
+      cv::bitwise_and(blob_mask, coarse_mask(box), blob_mask);
+      cv::cvtColor(small(box), blob_hsv, cv::COLOR_BGR2HSV);
+      const cv::Moments mo = cv::moments(blob_mask, true);
+      const int area = static_cast<int>(mo.m00);
+      if (area <= 0) continue;
       std::fill(votes.begin(), votes.end(), 0);
-      for (int y = st[cv::CC_STAT_TOP]; y < st[cv::CC_STAT_TOP] + st[cv::CC_STAT_HEIGHT]; ++y) {
-        const int* lab = small_labels.ptr<int>(y);
-        const auto* h = small_hsv.ptr<cv::Vec3b>(y);
-        for (int x = st[cv::CC_STAT_LEFT]; x < st[cv::CC_STAT_LEFT] + st[cv::CC_STAT_WIDTH]; ++x) {
-          if (lab[x] != i) continue;
+      for (int y = 0; y < box.height; ++y) {
+        const auto* m = blob_mask.ptr<unsigned char>(y);
+        const auto* h = blob_hsv.ptr<cv::Vec3b>(y);
+        for (int x = 0; x < box.width; ++x) {
+          if (m[x] == 0) continue;
           for (std::size_t c = 0; c < used_colors.size(); ++c)
             votes[c] += used_colors[c]->hsv.contains(h[x][0], h[x][1], h[x][2]) ? 1 : 0;
         }
       }
       const auto best = static_cast<std::size_t>(std::max_element(votes.begin(), votes.end()) - votes.begin());
       const double full_area = area * static_cast<double>(s * s);
+      const cv::Point2d centroid(box.x + mo.m10 / mo.m00, box.y + mo.m01 / mo.m00);
       bool mixed = false;  // a second colour holds a fair share of the blob: two tags run together
       for (std::size_t c = 0; c < votes.size(); ++c) mixed = mixed || (c != best && 7 * votes[c] >= area);
       if (mixed || 2 * votes[best] < area ||
           (full_area > 3.0 * expected_area && used_colors[best]->name != cfg.obstacles.color)) {
         // Two tags run together at this scale (a robot near the image's corners, where distortion
         // squeezes the gap between them): threshold colour by colour in this blob's box.
-        const cv::Rect box = cv::Rect(st[cv::CC_STAT_LEFT] - 2, st[cv::CC_STAT_TOP] - 2, st[cv::CC_STAT_WIDTH] + 4,
-                                      st[cv::CC_STAT_HEIGHT] + 4) &
-                             cv::Rect(0, 0, small_hsv.cols, small_hsv.rows);
         const cv::Rect offset(box.x * s, box.y * s, box.width * s, box.height * s);
         std::vector<Blob> parts;
         for (std::size_t c = 0; c < used_colors.size(); ++c) {
           if (votes[c] == 0 || used_colors[c]->name == cfg.obstacles.color) continue;
-          blobs(small_hsv(box), offset, *used_colors[c], 0.5 * expected_area, s, parts, cv::Mat(), false);
+          blobs(blob_hsv, offset, *used_colors[c], 0.5 * expected_area, s, parts, cv::Mat(), false);
           auto& dst = coarse_tags[used_colors[c]->name];
           dst.insert(dst.end(), parts.begin(), parts.end());
         }
         continue;
       }
       const TagColor& color = *used_colors[best];
+      const cv::Point2d full(centroid.x * s + 0.5 * (s - 1.0), centroid.y * s + 0.5 * (s - 1.0));
       if (color.name == cfg.obstacles.color) {
-        coarse_obstacles.push_back(i);
+        coarse_obstacles.push_back({tight, full});
         continue;
       }
       // Loose bounds: the image scale falls to about 0.65 of the centre's in the corners (distortion, tilt).
       if (full_area < 0.15 * expected_area || full_area > 3.0 * expected_area) continue;
-      const double* c = small_centroids.ptr<double>(i);
-      coarse_tags[color.name].push_back({{c[0] * s + 0.5 * (s - 1.0), c[1] * s + 0.5 * (s - 1.0)}, full_area});
+      coarse_tags[color.name].push_back({full, full_area});
     }
   }
 
   // Acquisition: coarse blobs of every colour a missing robot wears on the reduced image, candidate
   // pairs by spacing, each confirmed by a full-resolution window search.
   void acquire(const cv::Mat& bgr, double now_s, std::vector<std::optional<Candidate>>& found) {
-    const double s = cfg.tracking.acquisition_scale;
+    const double s = coarse_scale;
     const Vec2 mid(0, 0);
     const cv::Point2d centre_px(bgr.cols / 2.0, bgr.rows / 2.0);
     const auto centre_floor = mapper.to_floor(centre_px, cfg.tags.height_m).value_or(mid);
@@ -391,34 +460,138 @@ struct Pipeline::Impl {
     assign(cands, found);
   }
 
-  void find_obstacles() {
-    const double s = cfg.tracking.acquisition_scale;
-    std::vector<std::vector<cv::Point>> contours;
-    for (const int label : coarse_obstacles) {
-      const int* st = small_stats.ptr<int>(label);
-      const cv::Rect box(st[cv::CC_STAT_LEFT], st[cv::CC_STAT_TOP], st[cv::CC_STAT_WIDTH], st[cv::CC_STAT_HEIGHT]);
-      const cv::Mat region = small_labels(box) == label;
-      std::vector<std::vector<cv::Point>> outer;
-      cv::findContours(region, outer, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE, box.tl());
-      for (auto& c : outer) contours.push_back(std::move(c));
+  // Obstacles (DESIGN.md section 8, "Cylindrical obstacles seen from above"). Each obstacle is a
+  // cylinder standing on the floor with its top at obstacles.height_m. A ray through the
+  // silhouette's boundary is tangent to the cylinder or passes through one of its rims, so the
+  // smallest horizontal distance between the axis and the ray's stretch from z = h down to z = 0 is
+  // the radius; (cx, cy, r) is fitted to that by Gauss-Newton. Mapping the whole outline to the top
+  // plane instead pulls the centre toward the point under the camera and inflates the radius (the
+  // visible wall). With walls = false (only the top wears the colour) the stretch is a point at z = h.
+  // The outline is taken at full resolution in the coarse blob's box, moved half a pixel outward (a
+  // binary contour runs through the boundary pixels' centres).
+  std::vector<std::vector<cv::Point>> ob_contours;
+  cv::Mat ob_hsv, ob_mask;
+
+  std::optional<bus::Circle> fit_cylinder(const std::vector<cv::Point>& contour) const {
+    const std::size_t n = contour.size();
+    if (n < 12) return std::nullopt;
+    const double h = cfg.obstacles.height_m;
+    const bool walls = cfg.obstacles.walls && h > 0.0;
+    cv::Point2d mid(0, 0);
+    for (const auto& p : contour) mid += cv::Point2d(p.x, p.y);
+    mid *= 1.0 / static_cast<double>(n);
+    const cv::Size size = mapper.camera().image_size;
+    std::vector<cv::Point2d> px;
+    px.reserve(n);
+    // A few hundred outline points pin a circle down; more only cost undistortion time.
+    const std::size_t step = std::max<std::size_t>(1, n / 240);
+    for (std::size_t i = 0; i < n; i += step) {
+      const cv::Point& p = contour[i];
+      // Points on the image's edge are where the frame cuts the silhouette, not its outline.
+      if (p.x <= 0 || p.y <= 0 || p.x >= size.width - 1 || p.y >= size.height - 1) continue;
+      const cv::Point& a = contour[(i + n - 2) % n];
+      const cv::Point& b = contour[(i + 2) % n];
+      cv::Point2d normal(b.y - a.y, -(b.x - a.x));
+      const double len = std::hypot(normal.x, normal.y);
+      if (len <= 0.0) continue;
+      normal *= 1.0 / len;
+      if (normal.dot(cv::Point2d(p.x, p.y) - mid) < 0) normal = -normal;  // the silhouette is convex
+      px.push_back(cv::Point2d(p.x, p.y) + 0.5 * normal);
     }
+    if (px.size() < 12) return std::nullopt;
+    std::vector<cv::Point2d> rays;
+    undistort_to_normalised(px, mapper.camera(), rays);
+    std::vector<Vec2> a, ab;  // each ray's stretch: a + t ab, t in [0, 1]
+    for (const auto& ray : rays) {
+      const auto top = mapper.intersect(ray, h);
+      const auto bottom = walls ? mapper.intersect(ray, 0.0) : top;
+      if (!top || !bottom) continue;
+      a.push_back(*top);
+      ab.push_back(*bottom - *top);
+    }
+    if (a.size() < 12) return std::nullopt;
+    Vec2 c(0, 0);
+    for (const auto& p : a) c += p;
+    c /= static_cast<double>(a.size());
+    double r = 0.0;
+    for (const auto& p : a) r += (p - c).norm();
+    r /= static_cast<double>(a.size());
+    std::vector<char> use(a.size(), 1);
+    std::vector<double> res(a.size());
+    const auto solve = [&] {
+      for (int it = 0; it < 30; ++it) {
+        cv::Matx33d jtj = cv::Matx33d::zeros();
+        cv::Vec3d jtr(0, 0, 0);
+        for (std::size_t i = 0; i < a.size(); ++i) {
+          if (!use[i]) continue;
+          const double l2 = ab[i].squaredNorm();
+          const double t = l2 > 0.0 ? std::clamp((c - a[i]).dot(ab[i]) / l2, 0.0, 1.0) : 0.0;
+          const Vec2 g = c - (a[i] + t * ab[i]);
+          const double d = g.norm();
+          if (d < 1e-9) continue;
+          const cv::Vec3d row(g.x() / d, g.y() / d, -1.0);
+          jtj += row * row.t();
+          jtr += row * (d - r);
+        }
+        cv::Vec3d delta;
+        if (!cv::solve(jtj, -jtr, delta, cv::DECOMP_CHOLESKY)) return false;
+        c += Vec2(delta[0], delta[1]);
+        r += delta[2];
+        if (std::abs(delta[0]) + std::abs(delta[1]) + std::abs(delta[2]) < 1e-8) break;
+      }
+      return r > 0.0;
+    };
+    if (!solve()) return std::nullopt;
+    // Outline points that are not the silhouette (a robot in front of the obstacle, a neighbour's
+    // blob cut into the box) are far off the fit: dropped, then fitted again.
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      const double l2 = ab[i].squaredNorm();
+      const double t = l2 > 0.0 ? std::clamp((c - a[i]).dot(ab[i]) / l2, 0.0, 1.0) : 0.0;
+      res[i] = std::abs((c - (a[i] + t * ab[i])).norm() - r);
+    }
+    std::vector<double> sorted = res;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+    const double ppm = mapper.pixels_per_metre(c, h);
+    const double keep = std::max(3.0 * 1.4826 * sorted[sorted.size() / 2], 1.0 / ppm);
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      use[i] = res[i] <= keep ? 1 : 0;
+      kept += use[i] ? 1u : 0u;
+    }
+    if (kept < 12 || !solve()) return std::nullopt;
+    return bus::Circle{c.x(), c.y(), r};
+  }
+
+  void find_obstacles(const cv::Mat& bgr) {
+    const int s = coarse_scale;
+    const TagColor& color = cfg.color(cfg.obstacles.color);
     std::vector<bus::Circle> found;
-    for (const auto& c : contours) {
-      if (c.size() < 3) continue;
-      std::vector<cv::Point2d> px;
-      for (const auto& p : c) px.emplace_back(p.x * s + 0.5 * (s - 1.0), p.y * s + 0.5 * (s - 1.0));
-      const auto fl = mapper.to_floor(px, cfg.obstacles.height_m);
-      std::vector<cv::Point2f> poly;
-      for (const auto& p : fl)
-        if (p) poly.emplace_back(static_cast<float>(p->x()), static_cast<float>(p->y()));
-      if (poly.size() < 3) continue;
-      const cv::Moments m = cv::moments(poly);
-      if (m.m00 <= 0) continue;
-      // The contour runs through the centres of the boundary pixels: half a (reduced) pixel inside.
-      const double ppm = mapper.pixels_per_metre(Vec2(m.m10 / m.m00, m.m01 / m.m00), cfg.obstacles.height_m);
-      const double radius = std::sqrt(m.m00 / kPi) + 0.5 * s / ppm;
-      if (radius < cfg.obstacles.min_radius_m) continue;
-      found.push_back({m.m10 / m.m00, m.m01 / m.m00, radius});
+    for (const auto& blob : coarse_obstacles) {
+      constexpr int kGrow = 4;  // px at full resolution: the blur beyond the coarse blob's edge
+      const cv::Rect box = cv::Rect(blob.box.x * s - kGrow, blob.box.y * s - kGrow, blob.box.width * s + 2 * kGrow,
+                                    blob.box.height * s + 2 * kGrow) &
+                           image_rect();
+      cv::cvtColor(bgr(box), ob_hsv, cv::COLOR_BGR2HSV);
+      hsv_mask(ob_hsv, color.hsv, ob_mask);
+      if (!kernel.empty()) cv::morphologyEx(ob_mask, ob_mask, cv::MORPH_OPEN, kernel);
+      ob_contours.clear();
+      cv::findContours(ob_mask, ob_contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE, box.tl());
+      // The outline holding the coarse blob's centroid (a neighbour may reach into the box).
+      const cv::Point2f at(static_cast<float>(blob.centroid_full.x), static_cast<float>(blob.centroid_full.y));
+      const std::vector<cv::Point>* best = nullptr;
+      double best_area = 0.0;
+      for (const auto& c : ob_contours) {
+        const double area = cv::contourArea(c);
+        if (cv::pointPolygonTest(c, at, false) >= 0) {
+          best = &c;
+          break;
+        }
+        if (area > best_area) best_area = area, best = &c;
+      }
+      if (!best) continue;
+      const auto circle = fit_cylinder(*best);
+      if (!circle || circle->radius_m < cfg.obstacles.min_radius_m) continue;
+      found.push_back(*circle);
     }
     std::sort(found.begin(), found.end(), [](const bus::Circle& a, const bus::Circle& b) {
       return std::tie(a.x_m, a.y_m) < std::tie(b.x_m, b.y_m);
@@ -475,7 +648,33 @@ struct Pipeline::Impl {
     }
   }
 
+  // A frame of another size or type: nothing searched, nothing updated; every robot reported from
+  // its track as an undetected one would be (a window clipped to the calibration's size would
+  // otherwise lie outside this frame).
+  FrameResult refuse(double now_s) {
+    ++stats.refused_frames;
+    FrameResult out;
+    out.frame_seq = seq;
+    out.capture_time_s = now_s;
+    out.refused = true;
+    for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
+      const auto& t = tracks[i];
+      bus::RobotPose rp;
+      rp.id = cfg.robots[i].id;
+      rp.lost = true;
+      const double age = now_s - t.last_seen_s;
+      rp.quality = t.ever_seen ? t.quality * std::clamp(1.0 - age / cfg.tracking.lost_after_s, 0.0, 1.0) : 0.0;
+      rp.x_m = t.pose.x_m;
+      rp.y_m = t.pose.y_m;
+      rp.heading_rad = t.pose.heading_rad;
+      out.poses.push_back(rp);
+    }
+    out.obstacles = obstacles;
+    return out;
+  }
+
   FrameResult process(const cv::Mat& bgr, double now_s) {
+    if (bgr.size() != mapper.camera().image_size || bgr.type() != CV_8UC3) return refuse(now_s);
     const auto t0 = std::chrono::steady_clock::now();
     FrameResult out;
     out.frame_seq = ++seq;
@@ -537,8 +736,8 @@ struct Pipeline::Impl {
         full = true;
       }
       obstacles_changed_ = false;
-      if (obstacles_due || (always_full && !cfg.obstacles.color.empty())) {
-        find_obstacles();
+      if (obstacles_due) {
+        find_obstacles(bgr);
         last_obstacle_seq = seq;
       }
     }

@@ -71,7 +71,9 @@ struct TagGeometry {
 
 struct ObstacleConfig {
   std::string color;           // empty: no obstacle detection
-  double height_m = 0.0;       // obstacle tops are mapped to this plane
+  double height_m = 0.0;       // height of the obstacles' tops (cylinders standing on the floor)
+  bool walls = true;           // the side walls show (same colour): the silhouette is the whole cylinder;
+                               // false: only the top is the obstacle colour (a marker on top)
   double min_radius_m = 0.02;  // smaller blobs are noise
   double change_m = 0.01;      // republish when a centre or radius moves by more
   int period_frames = 15;      // whole-frame obstacle search every this many frames
@@ -86,7 +88,8 @@ struct TrackingConfig {
   double window_margin_m = 0.04;    // extra window around the predicted tags
   int reacquire_period_frames = 3;  // while a robot is missing, search the whole frame this often
   double velocity_smoothing = 0.5;  // weight of the newest velocity sample (0..1]
-  int acquisition_scale = 2;        // the whole-frame search runs on an image this many times smaller
+  int acquisition_scale = 0;        // the whole-frame search runs on an image this many times smaller;
+                                    // 0: chosen so that a tag is about 8 px across there (at least 2)
   int morph_kernel_px = 3;          // morphological opening (0: none)
 };
 
@@ -97,6 +100,12 @@ struct CameraConfig {
   int width = 1280;
   int height = 720;
   double fps = 30.0;  // requested from a camera; replay pace for files and folders
+  // V4L2 controls that keep tag colours stable (docs/VISION.md, "Camera controls"); unset: the
+  // camera's own (automatic) setting is left alone.
+  std::string fourcc;                     // pixel format, e.g. "MJPG" (needed for 720p/1080p at 30 fps on USB 2)
+  std::optional<double> exposure;         // fixed exposure (V4L2 exposure_time_absolute, 100 us units); auto off
+  std::optional<double> white_balance_k;  // fixed white balance temperature (K); auto off
+  std::optional<double> focus;            // fixed focus (V4L2 focus_absolute); autofocus off
 };
 
 struct VisionConfig {
