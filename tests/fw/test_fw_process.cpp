@@ -379,6 +379,8 @@ TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, a
     kill(first.pid(), SIGKILL);
     REQUIRE(first.wait_exit(5s).has_value());
   }
+  // Only wheels stamped by the restarted process count: the first one's last commands may still be queued.
+  const double t_restart = monotonic_s();
   test::Process again({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run"});
   // Poses, formation and goal as before; the broker replays the latched release; no operator resumes.
   bus::FormationCmd formation;
@@ -396,7 +398,7 @@ TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, a
     const double until = monotonic_s() + 0.033;
     while (monotonic_s() < until)
       if (auto m = rig.wheels.receive(5ms))
-        if (const auto* w = std::get_if<bus::Wheels>(&m->message)) {
+        if (const auto* w = std::get_if<bus::Wheels>(&m->message); w != nullptr && w->stamp_s > t_restart) {
           ++messages;
           if (w->left_mps != 0.0 || w->right_mps != 0.0) ++moving;
         }
