@@ -343,6 +343,7 @@ void load_events(const ConfigNode& root, Scenario& s) {
 void load_safety(const ConfigNode& root, Scenario& s) {
   auto& p = s.robot.safety;
   p.body_radius_m = s.body_radius_m;
+  p.safety_distance_m = control::default_safety_distance_m(s.body_radius_m);  // derived unless given
   const auto t = root.find_table("safety");
   if (!t) return;
   t->allow_only({"enabled", "safety_distance_m", "obstacle_margin_m", "barrier_gain", "range_m", "projection_d_m",
@@ -359,6 +360,8 @@ void load_safety(const ConfigNode& root, Scenario& s) {
     if (!((*a)[2] > (*a)[0]) || !((*a)[3] > (*a)[1])) t->fail("arena_m", "must be [x_min, y_min, x_max, y_max]");
     p.arena = control::Arena{{(*a)[0], (*a)[1]}, {(*a)[2], (*a)[3]}};
   }
+  if (const std::string problem = control::check_safety_params(p); !problem.empty())
+    t->fail("safety_distance_m", problem.substr(problem.find(": ") + 2));
 }
 
 void load_scoring(const ConfigNode& root, Scenario& s) {

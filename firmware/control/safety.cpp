@@ -1,8 +1,10 @@
 #include "jetswarm/control/safety.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <vector>
 
@@ -19,6 +21,18 @@ bool feasible(const Vec2& u, std::span<const HalfPlane> cs) {
 }
 
 }  // namespace
+
+std::string check_safety_params(const SafetyParams& p) {
+  if (!(p.safety_distance_m >= 2.0 * p.body_radius_m)) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf,
+                  "safety_distance_m: must be at least 2 x body_radius_m = %.3g m (bodies of %.3g m overlap "
+                  "otherwise), got %.3g m",
+                  2.0 * p.body_radius_m, p.body_radius_m, p.safety_distance_m);
+    return buf;
+  }
+  return {};
+}
 
 std::optional<Vec2> project_onto_half_planes(const Vec2& nominal, std::span<const HalfPlane> cs) {
   if (feasible(nominal, cs)) return nominal;
@@ -76,7 +90,8 @@ SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nomina
 
   std::vector<HalfPlane> cs;
   // Robots: |P_i - P_j| >= D_s + 2d keeps the axle centres D_s apart; each robot takes half (DESIGN 3.5).
-  const double ds = p.safety_distance_m + 2.0 * d_m;
+  // Never below two bodies, whatever the configuration says (check_safety_params refuses such a value).
+  const double ds = std::max(p.safety_distance_m, 2.0 * p.body_radius_m) + 2.0 * d_m;
   for (const auto& o : others) {
     const Vec2 diff = pt - o.offset_point(d_m);
     if (diff.norm() > p.range_m + ds) continue;

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "jetswarm/control/robot.hpp"
@@ -39,8 +40,7 @@ TEST_CASE("a safe command passes the filter untouched") {
 
 namespace {
 // Two robots driving straight at each other, each filtering its own command.
-double head_on_min_distance(double offset_y, int* deadlocks, double* worst_goal_error) {
-  SafetyParams p;
+double head_on_min_distance(double offset_y, int* deadlocks, double* worst_goal_error, const SafetyParams& p = {}) {
   std::array<SafetyFilter, 2> filters{SafetyFilter(p), SafetyFilter(p)};
   std::array<Pose2, 2> pose{Pose2{0.0, 0.0, 0.0}, Pose2{2.0, offset_y, kPi}};
   const std::array<Vec2, 2> goal{Vec2{2.0, offset_y}, Vec2{0.0, 0.0}};
@@ -133,4 +133,19 @@ TEST_CASE("the leader's orbit grows by the formation's footprint on the obstacle
   const Footprint fp = formation_footprint(f, 0.05, 0.07);
   CHECK(fp.left_m == doctest::Approx(0.57));
   CHECK(fp.right_m == doctest::Approx(0.57));
+}
+
+TEST_CASE("safety distance below two bodies: refused by the check, and the filter keeps the bodies apart anyway") {
+  SafetyParams p;
+  p.body_radius_m = 0.15;
+  p.safety_distance_m = 0.16;  // the old default with 0.15 m bodies: they could overlap by up to 14 cm
+  const std::string problem = check_safety_params(p);
+  CHECK(problem.find("safety_distance_m: must be at least 2 x body_radius_m = 0.3 m") == 0);
+  CHECK(check_safety_params(SafetyParams{}).empty());
+  CHECK(SafetyParams{}.safety_distance_m == doctest::Approx(default_safety_distance_m(0.07)));
+  int deadlocks = 0;
+  double goal_error = 0.0;
+  const double min_d = head_on_min_distance(0.0, &deadlocks, &goal_error, p);
+  MESSAGE("0.15 m bodies, safety_distance_m 0.16: closest axle centres " << min_d << " m");
+  CHECK(min_d >= 2.0 * p.body_radius_m - 0.01);
 }

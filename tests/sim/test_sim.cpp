@@ -269,6 +269,15 @@ TEST_CASE("the paper's scenarios (a)-(c) with the safety filter on still meet th
   CHECK(mc.min_leader_obstacle_clearance_m >= 0.9 * 0.8);
 }
 
+TEST_CASE("safety distance below two bodies is refused, and without one it is derived from the bodies") {
+  CHECK(error_of("body_radius_m = 0.15\n" + kMinimal + "[safety]\nsafety_distance_m = 0.16\n")
+            .find("safety.safety_distance_m: must be at least 2 x body_radius_m = 0.3 m") != std::string::npos);
+  const Scenario derived = parse_scenario("body_radius_m = 0.15\n" + kMinimal, "derived.toml");
+  CHECK(derived.robot.safety.safety_distance_m == doctest::Approx(2.0 * 0.15 + control::kSafetyClearanceM));
+  const Scenario plain = parse_scenario(kMinimal, "plain.toml");
+  CHECK(plain.robot.safety.safety_distance_m == doctest::Approx(0.16));  // the 0.07 m bodies' value is unchanged
+}
+
 TEST_CASE("groups: a preset inside [[groups]] needs its order, and a robot cannot be in two groups") {
   const std::string robots =
       "duration_s = 10\n[[robots]]\nid = 1\nstart = [0, 0, 0]\n[[robots]]\nid = 2\nstart = [1, 0, 0]\n"

@@ -5,6 +5,7 @@
 
 #include <optional>
 #include <span>
+#include <string>
 
 #include "jetswarm/control/limit_cycle.hpp"
 
@@ -16,10 +17,16 @@ struct Arena {
   Vec2 max_m;
 };
 
+/// D_s when none is given: two bodies and this clearance.
+inline constexpr double kSafetyClearanceM = 0.02;
+constexpr double default_safety_distance_m(double body_radius_m) { return 2.0 * body_radius_m + kSafetyClearanceM; }
+
 struct SafetyParams {
   bool enabled = true;
-  double safety_distance_m = 0.16;  // D_s: smallest allowed distance between two axle centres
-  double body_radius_m = 0.07;      // kept from obstacle bodies and the arena's walls
+  double body_radius_m = 0.07;  // kept from obstacle bodies, the arena's walls and (2x) other robots
+  // D_s: smallest allowed distance between two axle centres; at least 2 body_radius_m (checked by
+  // check_safety_params; the filter never uses less than 2 body_radius_m whatever it is given).
+  double safety_distance_m = default_safety_distance_m(0.07);
   double obstacle_margin_m = 0.02;  // extra clearance from obstacle bodies
   // gamma in dh/dt >= -gamma h (1/s). A linear class-K function: DESIGN 3.5 suggests h^3, which at
   // these distances (h ~ 1e-3 m^2) lets robots approach so slowly that they hover far outside D_s.
@@ -37,6 +44,9 @@ struct SafetyParams {
   double stall_time_s = 2.0;
   double recover_time_s = 2.0;
 };
+
+/// "" when the parameters are consistent, else "KEY: problem" (KEY as in the [safety] table).
+std::string check_safety_params(const SafetyParams& p);
 
 class SafetyFilter {
  public:
