@@ -194,6 +194,7 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   j["robot_robot_collisions"] = m.robot_robot_collisions;
   j["leader_unreachable"] = m.leader_unreachable;
   j["deadlock_recoveries"] = m.deadlock_recoveries;
+  j["infeasible_stall_recoveries"] = m.infeasible_stall_recoveries;
   j["safety_filter"] = sc.robot.safety.enabled;
   j["safety_distance_m"] = sc.robot.safety.safety_distance_m;
   j["simulated_s"] = m.simulated_s;

@@ -132,6 +132,10 @@ Result Simulator::run(const RunOptions& options) {
   const std::size_t leader_index = leader_of_group[0];
   std::vector<std::optional<double>> goal_time(sc.groups.size());
   int deadlocks = 0;
+  int infeasible_stalls = 0;
+  // Each robot's counts so far (a stopped step reports none, so the largest seen is the count).
+  std::vector<int> deadlocks_of(n, 0);
+  std::vector<int> infeasible_of(n, 0);
   const auto steps = static_cast<long long>(std::ceil(sc.duration_s / dt));
   for (long long k = 0; k <= steps; ++k) {
     const double t = static_cast<double>(k) * dt;
@@ -171,14 +175,20 @@ Result Simulator::run(const RunOptions& options) {
       in.self = neighbours[i].pose;
       in.neighbours = neighbours;
       in.obstacles = sc.obstacles;
-      const int before = outputs[i].safety.deadlocks;
       outputs[i] = controllers[i].step(in);
       wheels[i] = outputs[i].wheels;
       // What a robot on the sim board sends: the world's motor model turns the duties into wheel speeds.
       const auto sent = drivers::sim_board_wheels(wheels[i].left_mps, wheels[i].right_mps, sc.robot.max_wheel_speed_mps,
                                                   uncalibrated, uncalibrated);
       world.set_wheel_duties(sc.robots[i].id, sent.left_duty, sent.right_duty, t);
-      deadlocks += outputs[i].safety.deadlocks - before;
+      if (outputs[i].safety.deadlocks > deadlocks_of[i]) {
+        deadlocks += outputs[i].safety.deadlocks - deadlocks_of[i];
+        deadlocks_of[i] = outputs[i].safety.deadlocks;
+      }
+      if (outputs[i].safety.infeasible_stalls > infeasible_of[i]) {
+        infeasible_stalls += outputs[i].safety.infeasible_stalls - infeasible_of[i];
+        infeasible_of[i] = outputs[i].safety.infeasible_stalls;
+      }
       for (std::size_t g = 0; g < leader_of_group.size(); ++g)
         if (leader_of_group[g] == i && !goal_time[g] && outputs[i].mode == control::Mode::GoalReached) goal_time[g] = t;
     }
@@ -195,6 +205,7 @@ Result Simulator::run(const RunOptions& options) {
             {truth[i], outputs[i].wheels.applied, wheels[i].left_mps, wheels[i].right_mps, outputs[i].mode});
       for (std::size_t li : leader_of_group) s.leader_speed_mps.push_back(std::abs(world.twist(li).v_mps));
       s.deadlocks = deadlocks;
+      s.infeasible_stalls = infeasible_stalls;
       if (const auto& ref = outputs[leader_index].leader.reference) {
         s.reference = ref;
         s.tracking = control::tracking_error(truth[leader_index], ref->pose);
@@ -234,6 +245,7 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   };
   m.simulated_s = samples.back().t_s;
   m.deadlock_recoveries = samples.back().deadlocks;
+  m.infeasible_stall_recoveries = samples.back().infeasible_stalls;
 
   // Goals: every group's final task (after events) must be reached.
   std::vector<control::LeaderTask> tasks;

@@ -71,6 +71,7 @@ SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nomina
   Output out;
   out.twist = nominal;
   out.deadlocks = deadlocks_;
+  out.infeasible_stalls = infeasible_stalls_;
   if (!p.enabled) return out;
 
   // Offset point P = p + d e(theta) and its velocity u = T(theta) (v, w): invertible for d > 0.
@@ -116,23 +117,33 @@ SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nomina
     cs.push_back({{0.0, 1.0}, k * (p.arena->max_m.y() - inset - pt.y())});
   }
 
-  const auto u = project_onto_half_planes(u_nom, cs);
+  std::optional<Vec2> u = project_onto_half_planes(u_nom, cs);
+  const bool infeasible = !u;
+  if (infeasible && recovering) {
+    // Recovering from an infeasible stall (robots at one pose, or squeezed): the barriers already
+    // violated cannot all be restored at once. Relaxed, each only forbids getting worse
+    // (b >= 0), so u = 0 is feasible and the robot moves under the rest.
+    for (auto& hp : cs) hp.b = std::max(hp.b, 0.0);
+    u = project_onto_half_planes(u_nom, cs);
+  }
+  const Vec2 u_applied = u.value_or(Vec2::Zero());
   if (!u) {
     out.twist = {};
-    out.infeasible = true;
+    out.infeasible = true;  // no safe command: stopped (and counted as a stall below)
     out.modified = true;
-    return out;
+  } else if (!recovering && (*u - u_nom).squaredNorm() < 1e-18) {
+    stalled_since_s_.reset();
+    return out;  // already safe: untouched
+  } else {
+    out.modified = true;
+    out.recovering = recovering;
+    out.twist = {c * u->x() + s * u->y(), (-s * u->x() + c * u->y()) / d_m};
   }
-  if (!recovering && (*u - u_nom).squaredNorm() < 1e-18) return out;  // already safe: untouched
 
-  out.modified = true;
-  out.recovering = recovering;
-  out.twist = {c * u->x() + s * u->y(), (-s * u->x() + c * u->y()) / d_m};
-
-  // Deadlock: held back by the filter while asked to move.
+  // Deadlock: held back (or stopped: no safe command) by the filter while asked to move.
   const double nominal_speed = u_nom.norm();
   const bool stalled =
-      !recovering && nominal_speed > p.stall_min_speed_mps && u->norm() < p.stall_ratio * nominal_speed;
+      !recovering && nominal_speed > p.stall_min_speed_mps && u_applied.norm() < p.stall_ratio * nominal_speed;
   if (!stalled) {
     stalled_since_s_.reset();
   } else if (!stalled_since_s_) {
@@ -141,7 +152,9 @@ SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nomina
     stalled_since_s_.reset();
     recover_until_s_ = time_s + p.recover_time_s;
     ++deadlocks_;
+    if (infeasible) ++infeasible_stalls_;
   }
+  out.infeasible_stalls = infeasible_stalls_;
   out.deadlocks = deadlocks_;
   return out;
 }

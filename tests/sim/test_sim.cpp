@@ -336,3 +336,23 @@ TEST_CASE("run mode: the robot's true wheel separation differs from the firmware
   const std::size_t k = 25;  // 0.5 s at the 50 Hz record rate
   CHECK(std::abs(b[k].robots[0].truth.heading_rad) < std::abs(a[k].robots[0].truth.heading_rad));
 }
+
+TEST_CASE("two robots started at the same pose: the infeasible stop is counted and recovered, both reach their goals") {
+  for (const bool noisy : {false, true}) {
+    CAPTURE(noisy);
+    Scenario sc = load_scenario(scenario_path("safety_same_start.toml"));
+    if (noisy) {
+      sc.camera.rate_hz = 30.0;
+      sc.camera.latency_s = 0.06;
+      sc.camera.noise_xy_m = 0.005;
+      sc.camera.noise_heading_rad = 0.5 * kPi / 180.0;
+    }
+    const Metrics m = Simulator(sc).run().metrics;
+    MESSAGE("same start (noisy " << noisy << "): infeasible stall recoveries " << m.infeasible_stall_recoveries
+                                 << ", deadlock recoveries " << m.deadlock_recoveries << ", goal reached "
+                                 << m.goal_reached << " at " << m.time_to_goal_s.value_or(-1.0) << " s");
+    CHECK(m.goal_reached);
+    if (!noisy) CHECK(m.infeasible_stall_recoveries >= 1);  // noise gives the barrier a direction at once
+    CHECK(m.infeasible_stall_recoveries <= m.deadlock_recoveries);
+  }
+}

@@ -39,6 +39,7 @@ struct Sample {
   };
   std::vector<Follower> followers;  // every group's followers, in formation order
   int deadlocks = 0;                // deadlock recoveries so far, all robots
+  int infeasible_stalls = 0;        // of those, from a stop with no safe command
 };
 
 struct Metrics {
@@ -59,6 +60,7 @@ struct Metrics {
   int robot_obstacle_collisions = 0;
   int robot_robot_collisions = 0;
   int deadlock_recoveries = 0;
+  int infeasible_stall_recoveries = 0;  // of those, started from a stop with no safe command
   bool leader_unreachable = false;
   double simulated_s = 0.0;
   struct PerFollower {

@@ -37,8 +37,10 @@ struct SafetyParams {
   // D_s + 2 d); large turns less sharply.
   double projection_d_m = 0.01;
   std::optional<Arena> arena;
-  // Deadlock: the filter holds the robot (|u| < stall_ratio |u_nominal|) while the nominal command
-  // asks to move, for longer than stall_time_s: steer the nominal command sideways for recover_time_s.
+  // Deadlock: the filter holds the robot (|u| < stall_ratio |u_nominal|), or stops it for want of any
+  // safe command (infeasible), while the nominal command asks to move, for longer than stall_time_s:
+  // steer the nominal command sideways for recover_time_s; if still infeasible, under relaxed
+  // barriers (none may get worse, none must be restored now).
   double stall_ratio = 0.2;
   double stall_min_speed_mps = 0.01;
   double stall_time_s = 2.0;
@@ -54,10 +56,11 @@ class SafetyFilter {
 
   struct Output {
     Twist twist;
-    bool modified = false;    // the nominal command was changed
-    bool infeasible = false;  // no safe command: stopped
-    bool recovering = false;  // deadlock recovery under way
-    int deadlocks = 0;        // recoveries started so far
+    bool modified = false;      // the nominal command was changed
+    bool infeasible = false;    // no safe command: stopped
+    bool recovering = false;    // deadlock recovery under way
+    int deadlocks = 0;          // recoveries started so far (both kinds)
+    int infeasible_stalls = 0;  // of those, started from a stop with no safe command (infeasible)
   };
 
   /// `others` are the other robots' axle-centre poses (predicted to now).
@@ -71,6 +74,7 @@ class SafetyFilter {
   std::optional<double> stalled_since_s_;
   std::optional<double> recover_until_s_;
   int deadlocks_ = 0;
+  int infeasible_stalls_ = 0;
 };
 
 /// Minimises |u - u_nominal| subject to a_k . u <= b_k (2-D, few constraints): the nominal point,
