@@ -146,13 +146,15 @@ void load_leader(const ConfigNode& l, Scenario& s, Group& g) {
 void load_avoidance(const ConfigNode& root, Scenario& s) {
   auto& a = s.leader_params.avoidance;
   if (const auto t = root.find_table("avoidance")) {
-    t->allow_only({"robot_radius_m", "delta_m", "k_mu", "entry_margin_m", "lookahead_m", "formation_footprint"});
+    t->allow_only({"robot_radius_m", "delta_m", "k_mu", "entry_margin_m", "lookahead_m", "formation_footprint",
+                   "reentry_margin_m"});
     a.use_formation_footprint = t->boolean("formation_footprint", a.use_formation_footprint);
     a.robot_radius_m = t->positive("robot_radius_m", a.robot_radius_m);
     a.delta_m = t->non_negative("delta_m", a.delta_m);
     a.k_mu = t->positive("k_mu", a.k_mu);
     a.entry_margin_m = t->non_negative("entry_margin_m", a.entry_margin_m);
     a.lookahead_m = t->positive("lookahead_m", a.lookahead_m);
+    a.reentry_margin_m = t->non_negative("reentry_margin_m", a.reentry_margin_m);
   }
   for (const auto& o : root.optional_tables("obstacles")) {
     o.allow_only({"center_m", "radius_m"});

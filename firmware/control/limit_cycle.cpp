@@ -59,6 +59,7 @@ void LimitCycleAvoider::reset() {
   swept_rad_ = 0.0;
   reversals_ = 0;
   unreachable_ = false;
+  left_.reset();
 }
 
 AvoidanceOutput LimitCycleAvoider::straight(const Pose2& robot, const Vec2& target) const {
@@ -108,8 +109,14 @@ AvoidanceOutput LimitCycleAvoider::update(const Pose2& robot, const Vec2& target
     const bool inside = centre_dist < rv;
     const auto seg = distance_to_segment(c.center, r, target);
     const bool ahead = (target - r).dot(c.center - r) > 0.0;
+    // Hysteresis: the obstacle just left (at the tangent point, or near a goal on the orbit where the
+    // exit test is ill-conditioned) is entered again only when the straight path cuts its orbit by
+    // more than reentry_margin_m; pose noise moves the path by millimetres.
+    const bool just_left = left_ && (c.center - left_->center).norm() < left_->radius_m + 0.5;
     const bool disturbing =
-        (inside && ahead) || (ahead && seg.distance_m < rv + p.entry_margin_m && centre_dist - rv < p.lookahead_m);
+        just_left ? ahead && seg.distance_m < rv - p.reentry_margin_m && centre_dist - rv < p.lookahead_m
+                  : (inside && ahead) ||
+                        (ahead && seg.distance_m < rv + p.entry_margin_m && centre_dist - rv < p.lookahead_m);
     if (disturbing && centre_dist < nearest) {
       nearest = centre_dist;
       hit = &c;
@@ -150,6 +157,7 @@ AvoidanceOutput LimitCycleAvoider::follow(const Pose2& robot, const Vec2& target
   // Exit at the tangent point: once the straight path to the target no longer approaches the obstacle.
   if ((target - r).dot(cluster_.center - r) <= 0.0) {
     active_ = false;
+    left_ = cluster_;
     return straight(robot, target);
   }
 

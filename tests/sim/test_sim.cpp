@@ -356,3 +356,64 @@ TEST_CASE("two robots started at the same pose: the infeasible stop is counted a
     CHECK(m.infeasible_stall_recoveries <= m.deadlock_recoveries);
   }
 }
+
+namespace {
+
+// The leader's mode changes in a recorded run: entries into and exits from the limit cycle, and
+// restarts after the goal was reached (GoalReached followed by a driving mode).
+struct LeaderSwitches {
+  int entries = 0;
+  int exits = 0;
+  int restarts = 0;
+};
+
+LeaderSwitches leader_switches(const Scenario& sc, const std::vector<Sample>& samples) {
+  std::size_t li = 0;
+  for (std::size_t i = 0; i < sc.robots.size(); ++i)
+    if (sc.robots[i].id == sc.groups[0].leader_id) li = i;
+  LeaderSwitches out;
+  for (std::size_t k = 1; k < samples.size(); ++k) {
+    const control::Mode was = samples[k - 1].robots[li].mode;
+    const control::Mode is = samples[k].robots[li].mode;
+    if (was != control::Mode::Avoiding && is == control::Mode::Avoiding) ++out.entries;
+    if (was == control::Mode::Avoiding && is != control::Mode::Avoiding) ++out.exits;
+    if (was == control::Mode::GoalReached && (is == control::Mode::GoingToGoal || is == control::Mode::Avoiding))
+      ++out.restarts;
+  }
+  return out;
+}
+
+// The issue's noisy conditions: 30 Hz camera, 60 ms latency, 5 mm / 0.5 deg noise, wheels +10 % / -10 %.
+void make_noisy(Scenario& sc, std::uint64_t seed) {
+  sc.seed = seed;
+  sc.camera.rate_hz = 30.0;
+  sc.camera.latency_s = 0.06;
+  sc.camera.noise_xy_m = 0.005;
+  sc.camera.noise_heading_rad = 0.5 * kPi / 180.0;
+  for (auto& r : sc.robots) {
+    r.left_gain = 1.1;
+    r.right_gain = 0.9;
+  }
+}
+
+}  // namespace
+
+TEST_CASE("limit cycle under noise: at most one entry and one exit per obstacle, no chatter at the exit") {
+  for (const char* name : {"paper_c_leader_obstacle.toml", "paper_c_leader_obstacle_improved.toml",
+                           "paper_d_swarm_obstacle_noisy.toml", "paper_d_swarm_obstacle_noisy_improved.toml"}) {
+    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+      CAPTURE(name);
+      CAPTURE(seed);
+      Scenario sc = load_scenario(scenario_path(name));
+      make_noisy(sc, seed);
+      REQUIRE(sc.obstacles.size() == 1);
+      const Result r = Simulator(sc).run();
+      const LeaderSwitches s = leader_switches(sc, r.samples);
+      MESSAGE(std::string(name) << " seed " << seed << ": " << s.entries << " entries, " << s.exits
+                                << " exits, goal at " << r.metrics.time_to_goal_s.value_or(-1.0) << " s");
+      CHECK(r.metrics.goal_reached);
+      CHECK(s.entries == 1);
+      CHECK(s.exits <= 1);
+    }
+  }
+}

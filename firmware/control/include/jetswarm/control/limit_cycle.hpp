@@ -1,6 +1,7 @@
 // Limit-cycle obstacle avoidance (paper eqs 12-24, with the fixes of DESIGN 3.2).
 #pragma once
 
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -21,6 +22,10 @@ struct LimitCycleParams {
   double entry_margin_m = 0.05;        // covers v / w_max + v * latency so the turn starts in time
   double lookahead_m = 2.0;            // obstacles farther than this along the path are ignored
   double min_goal_clearance_m = 0.02;  // a goal inside an orbit shrinks r_v to leave it this far outside
+  // Hysteresis: the obstacle just left is entered again only when the straight path to the goal
+  // cuts its orbit r_v by more than this (first entry: within r_v + entry_margin_m), so pose noise at
+  // the exit cannot make the leader chatter in and out.
+  double reentry_margin_m = 0.05;
   // The formation's extent beyond the leader on each side (set from the formation's shape), added to
   // r_v on the side that faces the obstacle so that the formation goes around as a whole.
   bool use_formation_footprint = true;
@@ -76,6 +81,7 @@ class LimitCycleAvoider {
   double swept_rad_ = 0.0;  // signed angle swept around the obstacle since entry
   int reversals_ = 0;
   bool unreachable_ = false;
+  std::optional<Circle> left_;  // the obstacle last left (re-entry needs reentry_margin_m)
 };
 
 }  // namespace jetswarm::control
