@@ -9,6 +9,7 @@ void LeaderController::set_task(LeaderTask task, double start_time_s) {
   start_time_s_ = start_time_s;
   avoider_.reset();
   reached_ = false;
+  away_since_s_.reset();
 }
 
 LeaderController::Output LeaderController::update(const Pose2& self, double time_s, std::span<const Circle> obstacles) {
@@ -28,9 +29,21 @@ LeaderController::Output LeaderController::update(const Pose2& self, double time
   if (goal == nullptr) return out;  // idle: stopped
 
   const double distance = (goal->goal - self.position()).norm();
-  if (reached_ && distance < 2.0 * params_.goal.tolerance_m) {  // hysteresis: no creeping at the goal
-    out.goal_reached = true;
-    return out;
+  if (reached_) {
+    // Latched: released only when held beyond the release radius (pushed away), never by an outlier.
+    const GoalGains& g = params_.goal;
+    const bool away = distance > g.tolerance_m + g.release_margin_m;
+    if (!away) {
+      away_since_s_.reset();
+    } else if (!away_since_s_) {
+      away_since_s_ = time_s;
+    }
+    if (!away || time_s - *away_since_s_ < g.release_after_s) {
+      out.goal_reached = true;
+      return out;
+    }
+    reached_ = false;
+    away_since_s_.reset();
   }
   out.avoidance = avoider_.update(self, goal->goal, obstacles);
   if (out.avoidance.unreachable) {

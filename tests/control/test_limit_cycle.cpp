@@ -1,6 +1,8 @@
 #include <doctest/doctest.h>
 
+#include <array>
 #include <cmath>
+#include <random>
 #include <vector>
 
 #include "jetswarm/control/leader.hpp"
@@ -116,4 +118,51 @@ TEST_CASE("a robot that starts inside a safety circle first leaves it") {
     CHECK(robot.position().norm() > 0.2 + 0.05);  // never into the body
   }
   CHECK(max_dist > 0.55);
+}
+
+TEST_CASE(
+    "goal latch under pose noise and outliers: a stopped leader never drives again, a sustained push releases it") {
+  LeaderController leader;
+  const Vec2 goal{1.0, 0.0};
+  leader.set_task(GoalTask{goal, 0.1}, 0.0);
+  Pose2 robot{0.0, 0.0, 0.0};
+  double t = 0.0;
+  bool reached = false;
+  for (; t < 60.0 && !reached; t += 0.02) {
+    const auto out = leader.update(robot, t, {});
+    reached = out.goal_reached;
+    robot = integrate_unicycle(robot, out.twist, 0.02);
+  }
+  REQUIRE(reached);
+  // 60 s at 50 Hz of 5 mm / 0.5 deg Gaussian noise, and every 2 s a one-frame outlier of 4, 6 or 10 cm.
+  std::mt19937 rng(7);
+  std::normal_distribution<double> xy(0.0, 0.005);
+  std::normal_distribution<double> th(0.0, 0.5 * kPi / 180.0);
+  int restarts = 0;
+  bool stopped = true;
+  for (int k = 0; k < 3000; ++k) {
+    t += 0.02;
+    Pose2 seen{robot.x_m + xy(rng), robot.y_m + xy(rng), robot.heading_rad + th(rng)};
+    if (k % 100 == 50) seen.x_m += std::array<double, 3>{0.04, 0.06, 0.10}[static_cast<std::size_t>(k / 100) % 3];
+    const auto out = leader.update(seen, t, {});
+    const bool now_stopped = out.goal_reached && out.twist.v_mps == 0.0 && out.twist.w_radps == 0.0;
+    if (stopped && !now_stopped) ++restarts;
+    stopped = now_stopped;
+    robot = integrate_unicycle(robot, out.twist, 0.02);
+  }
+  MESSAGE("restarts at the goal under noise and outliers: " << restarts);
+  CHECK(restarts == 0);
+  // Pushed 0.3 m away and held there: released after release_after_s, it drives back and stops again.
+  robot.x_m += 0.3;
+  bool drove = false;
+  for (int k = 0; k < 3000 && !(drove && reached); ++k) {
+    t += 0.02;
+    const auto out = leader.update(robot, t, {});
+    drove = drove || !out.goal_reached;
+    reached = out.goal_reached;
+    robot = integrate_unicycle(robot, out.twist, 0.02);
+  }
+  CHECK(drove);
+  CHECK(reached);
+  CHECK((robot.position() - goal).norm() <= GoalGains{}.tolerance_m + 1e-9);
 }

@@ -417,3 +417,21 @@ TEST_CASE("limit cycle under noise: at most one entry and one exit per obstacle,
     }
   }
 }
+
+TEST_CASE("goal latch under noise: a leader stopped at its goal does not drive again") {
+  for (const char* name : {"paper_c_leader_obstacle.toml", "paper_c_leader_obstacle_improved.toml",
+                           "paper_d_swarm_obstacle_noisy.toml", "paper_d_swarm_obstacle_noisy_improved.toml"}) {
+    for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+      CAPTURE(name);
+      CAPTURE(seed);
+      Scenario sc = load_scenario(scenario_path(name));
+      make_noisy(sc, seed);
+      sc.scoring.linger_after_goal_s = 30.0;  // 30 s stopped at the goal under noise
+      const Result r = Simulator(sc).run();
+      const LeaderSwitches s = leader_switches(sc, r.samples);
+      MESSAGE(std::string(name) << " seed " << seed << ": " << s.restarts << " restarts after the goal");
+      CHECK(r.metrics.goal_reached);
+      CHECK(s.restarts == 0);
+    }
+  }
+}

@@ -55,6 +55,7 @@ class LeaderController {
   double start_time_s_ = 0.0;
   LimitCycleAvoider avoider_;
   bool reached_ = false;
+  std::optional<double> away_since_s_;  // latched at the goal, and since then beyond the release radius
 };
 
 }  // namespace jetswarm::control

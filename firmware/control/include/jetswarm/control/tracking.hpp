@@ -58,9 +58,13 @@ class PolylineReference {
 /// drives toward a heading reference at a speed tapered by distance and by cos(heading error),
 /// and stops inside the tolerance instead of circling the goal.
 struct GoalGains {
-  double k_rho_per_s = 0.5;          // speed taper near the goal: v_r = min(v_nominal, k_rho * rho)
-  double k_alpha_per_s = 2.0;        // heading gain; > k_rho for the polar law's stability
-  double tolerance_m = 0.02;         // stop inside this distance
+  double k_rho_per_s = 0.5;    // speed taper near the goal: v_r = min(v_nominal, k_rho * rho)
+  double k_alpha_per_s = 2.0;  // heading gain; > k_rho for the polar law's stability
+  double tolerance_m = 0.02;   // stop inside this distance
+  // Goal latch hysteresis: once stopped, drive again only after being farther than
+  // tolerance_m + release_margin_m for release_after_s on end (an outlier or noise never releases it).
+  double release_margin_m = 0.08;
+  double release_after_s = 1.0;
   double rotate_in_place_rad = 1.4;  // beyond this heading error, turn without driving
 };
 
