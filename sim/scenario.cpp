@@ -146,13 +146,15 @@ void load_leader(const ConfigNode& l, Scenario& s, Group& g) {
 void load_avoidance(const ConfigNode& root, Scenario& s) {
   auto& a = s.leader_params.avoidance;
   if (const auto t = root.find_table("avoidance")) {
-    t->allow_only({"robot_radius_m", "delta_m", "k_mu", "entry_margin_m", "lookahead_m", "formation_footprint"});
+    t->allow_only({"robot_radius_m", "delta_m", "k_mu", "entry_margin_m", "lookahead_m", "formation_footprint",
+                   "reentry_margin_m"});
     a.use_formation_footprint = t->boolean("formation_footprint", a.use_formation_footprint);
     a.robot_radius_m = t->positive("robot_radius_m", a.robot_radius_m);
     a.delta_m = t->non_negative("delta_m", a.delta_m);
     a.k_mu = t->positive("k_mu", a.k_mu);
     a.entry_margin_m = t->non_negative("entry_margin_m", a.entry_margin_m);
     a.lookahead_m = t->positive("lookahead_m", a.lookahead_m);
+    a.reentry_margin_m = t->non_negative("reentry_margin_m", a.reentry_margin_m);
   }
   for (const auto& o : root.optional_tables("obstacles")) {
     o.allow_only({"center_m", "radius_m"});
@@ -343,6 +345,7 @@ void load_events(const ConfigNode& root, Scenario& s) {
 void load_safety(const ConfigNode& root, Scenario& s) {
   auto& p = s.robot.safety;
   p.body_radius_m = s.body_radius_m;
+  p.safety_distance_m = control::default_safety_distance_m(s.body_radius_m);  // derived unless given
   const auto t = root.find_table("safety");
   if (!t) return;
   t->allow_only({"enabled", "safety_distance_m", "obstacle_margin_m", "barrier_gain", "range_m", "projection_d_m",
@@ -359,6 +362,8 @@ void load_safety(const ConfigNode& root, Scenario& s) {
     if (!((*a)[2] > (*a)[0]) || !((*a)[3] > (*a)[1])) t->fail("arena_m", "must be [x_min, y_min, x_max, y_max]");
     p.arena = control::Arena{{(*a)[0], (*a)[1]}, {(*a)[2], (*a)[3]}};
   }
+  if (const std::string problem = control::check_safety_params(p); !problem.empty())
+    t->fail("safety_distance_m", problem.substr(problem.find(": ") + 2));
 }
 
 void load_scoring(const ConfigNode& root, Scenario& s) {

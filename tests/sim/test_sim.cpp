@@ -269,6 +269,15 @@ TEST_CASE("the paper's scenarios (a)-(c) with the safety filter on still meet th
   CHECK(mc.min_leader_obstacle_clearance_m >= 0.9 * 0.8);
 }
 
+TEST_CASE("safety distance below two bodies is refused, and without one it is derived from the bodies") {
+  CHECK(error_of("body_radius_m = 0.15\n" + kMinimal + "[safety]\nsafety_distance_m = 0.16\n")
+            .find("safety.safety_distance_m: must be at least 2 x body_radius_m = 0.3 m") != std::string::npos);
+  const Scenario derived = parse_scenario("body_radius_m = 0.15\n" + kMinimal, "derived.toml");
+  CHECK(derived.robot.safety.safety_distance_m == doctest::Approx(2.0 * 0.15 + control::kSafetyClearanceM));
+  const Scenario plain = parse_scenario(kMinimal, "plain.toml");
+  CHECK(plain.robot.safety.safety_distance_m == doctest::Approx(0.16));  // the 0.07 m bodies' value is unchanged
+}
+
 TEST_CASE("groups: a preset inside [[groups]] needs its order, and a robot cannot be in two groups") {
   const std::string robots =
       "duration_s = 10\n[[robots]]\nid = 1\nstart = [0, 0, 0]\n[[robots]]\nid = 2\nstart = [1, 0, 0]\n"
@@ -326,4 +335,103 @@ TEST_CASE("run mode: the robot's true wheel separation differs from the firmware
   // Early in the turn toward the goal the wider robot turns more slowly for the same wheel speeds.
   const std::size_t k = 25;  // 0.5 s at the 50 Hz record rate
   CHECK(std::abs(b[k].robots[0].truth.heading_rad) < std::abs(a[k].robots[0].truth.heading_rad));
+}
+
+TEST_CASE("two robots started at the same pose: the infeasible stop is counted and recovered, both reach their goals") {
+  for (const bool noisy : {false, true}) {
+    CAPTURE(noisy);
+    Scenario sc = load_scenario(scenario_path("safety_same_start.toml"));
+    if (noisy) {
+      sc.camera.rate_hz = 30.0;
+      sc.camera.latency_s = 0.06;
+      sc.camera.noise_xy_m = 0.005;
+      sc.camera.noise_heading_rad = 0.5 * kPi / 180.0;
+    }
+    const Metrics m = Simulator(sc).run().metrics;
+    MESSAGE("same start (noisy " << noisy << "): infeasible stall recoveries " << m.infeasible_stall_recoveries
+                                 << ", deadlock recoveries " << m.deadlock_recoveries << ", goal reached "
+                                 << m.goal_reached << " at " << m.time_to_goal_s.value_or(-1.0) << " s");
+    CHECK(m.goal_reached);
+    if (!noisy) CHECK(m.infeasible_stall_recoveries >= 1);  // noise gives the barrier a direction at once
+    CHECK(m.infeasible_stall_recoveries <= m.deadlock_recoveries);
+  }
+}
+
+namespace {
+
+// The leader's mode changes in a recorded run: entries into and exits from the limit cycle, and
+// restarts after the goal was reached (GoalReached followed by a driving mode).
+struct LeaderSwitches {
+  int entries = 0;
+  int exits = 0;
+  int restarts = 0;
+};
+
+LeaderSwitches leader_switches(const Scenario& sc, const std::vector<Sample>& samples) {
+  std::size_t li = 0;
+  for (std::size_t i = 0; i < sc.robots.size(); ++i)
+    if (sc.robots[i].id == sc.groups[0].leader_id) li = i;
+  LeaderSwitches out;
+  for (std::size_t k = 1; k < samples.size(); ++k) {
+    const control::Mode was = samples[k - 1].robots[li].mode;
+    const control::Mode is = samples[k].robots[li].mode;
+    if (was != control::Mode::Avoiding && is == control::Mode::Avoiding) ++out.entries;
+    if (was == control::Mode::Avoiding && is != control::Mode::Avoiding) ++out.exits;
+    if (was == control::Mode::GoalReached && (is == control::Mode::GoingToGoal || is == control::Mode::Avoiding))
+      ++out.restarts;
+  }
+  return out;
+}
+
+// The issue's noisy conditions: 30 Hz camera, 60 ms latency, 5 mm / 0.5 deg noise, wheels +10 % / -10 %.
+void make_noisy(Scenario& sc, std::uint64_t seed) {
+  sc.seed = seed;
+  sc.camera.rate_hz = 30.0;
+  sc.camera.latency_s = 0.06;
+  sc.camera.noise_xy_m = 0.005;
+  sc.camera.noise_heading_rad = 0.5 * kPi / 180.0;
+  for (auto& r : sc.robots) {
+    r.left_gain = 1.1;
+    r.right_gain = 0.9;
+  }
+}
+
+}  // namespace
+
+TEST_CASE("limit cycle under noise: at most one entry and one exit per obstacle, no chatter at the exit") {
+  for (const char* name : {"paper_c_leader_obstacle.toml", "paper_c_leader_obstacle_improved.toml",
+                           "paper_d_swarm_obstacle_noisy.toml", "paper_d_swarm_obstacle_noisy_improved.toml"}) {
+    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+      CAPTURE(name);
+      CAPTURE(seed);
+      Scenario sc = load_scenario(scenario_path(name));
+      make_noisy(sc, seed);
+      REQUIRE(sc.obstacles.size() == 1);
+      const Result r = Simulator(sc).run();
+      const LeaderSwitches s = leader_switches(sc, r.samples);
+      MESSAGE(std::string(name) << " seed " << seed << ": " << s.entries << " entries, " << s.exits
+                                << " exits, goal at " << r.metrics.time_to_goal_s.value_or(-1.0) << " s");
+      CHECK(r.metrics.goal_reached);
+      CHECK(s.entries == 1);
+      CHECK(s.exits <= 1);
+    }
+  }
+}
+
+TEST_CASE("goal latch under noise: a leader stopped at its goal does not drive again") {
+  for (const char* name : {"paper_c_leader_obstacle.toml", "paper_c_leader_obstacle_improved.toml",
+                           "paper_d_swarm_obstacle_noisy.toml", "paper_d_swarm_obstacle_noisy_improved.toml"}) {
+    for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+      CAPTURE(name);
+      CAPTURE(seed);
+      Scenario sc = load_scenario(scenario_path(name));
+      make_noisy(sc, seed);
+      sc.scoring.linger_after_goal_s = 30.0;  // 30 s stopped at the goal under noise
+      const Result r = Simulator(sc).run();
+      const LeaderSwitches s = leader_switches(sc, r.samples);
+      MESSAGE(std::string(name) << " seed " << seed << ": " << s.restarts << " restarts after the goal");
+      CHECK(r.metrics.goal_reached);
+      CHECK(s.restarts == 0);
+    }
+  }
 }

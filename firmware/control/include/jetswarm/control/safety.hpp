@@ -5,6 +5,7 @@
 
 #include <optional>
 #include <span>
+#include <string>
 
 #include "jetswarm/control/limit_cycle.hpp"
 
@@ -16,10 +17,16 @@ struct Arena {
   Vec2 max_m;
 };
 
+/// D_s when none is given: two bodies and this clearance.
+inline constexpr double kSafetyClearanceM = 0.02;
+constexpr double default_safety_distance_m(double body_radius_m) { return 2.0 * body_radius_m + kSafetyClearanceM; }
+
 struct SafetyParams {
   bool enabled = true;
-  double safety_distance_m = 0.16;  // D_s: smallest allowed distance between two axle centres
-  double body_radius_m = 0.07;      // kept from obstacle bodies and the arena's walls
+  double body_radius_m = 0.07;  // kept from obstacle bodies, the arena's walls and (2x) other robots
+  // D_s: smallest allowed distance between two axle centres; at least 2 body_radius_m (checked by
+  // check_safety_params; the filter never uses less than 2 body_radius_m whatever it is given).
+  double safety_distance_m = default_safety_distance_m(0.07);
   double obstacle_margin_m = 0.02;  // extra clearance from obstacle bodies
   // gamma in dh/dt >= -gamma h (1/s). A linear class-K function: DESIGN 3.5 suggests h^3, which at
   // these distances (h ~ 1e-3 m^2) lets robots approach so slowly that they hover far outside D_s.
@@ -30,13 +37,18 @@ struct SafetyParams {
   // D_s + 2 d); large turns less sharply.
   double projection_d_m = 0.01;
   std::optional<Arena> arena;
-  // Deadlock: the filter holds the robot (|u| < stall_ratio |u_nominal|) while the nominal command
-  // asks to move, for longer than stall_time_s: steer the nominal command sideways for recover_time_s.
+  // Deadlock: the filter holds the robot (|u| < stall_ratio |u_nominal|), or stops it for want of any
+  // safe command (infeasible), while the nominal command asks to move, for longer than stall_time_s:
+  // steer the nominal command sideways for recover_time_s; if still infeasible, under relaxed
+  // barriers (none may get worse, none must be restored now).
   double stall_ratio = 0.2;
   double stall_min_speed_mps = 0.01;
   double stall_time_s = 2.0;
   double recover_time_s = 2.0;
 };
+
+/// "" when the parameters are consistent, else "KEY: problem" (KEY as in the [safety] table).
+std::string check_safety_params(const SafetyParams& p);
 
 class SafetyFilter {
  public:
@@ -44,10 +56,11 @@ class SafetyFilter {
 
   struct Output {
     Twist twist;
-    bool modified = false;    // the nominal command was changed
-    bool infeasible = false;  // no safe command: stopped
-    bool recovering = false;  // deadlock recovery under way
-    int deadlocks = 0;        // recoveries started so far
+    bool modified = false;      // the nominal command was changed
+    bool infeasible = false;    // no safe command: stopped
+    bool recovering = false;    // deadlock recovery under way
+    int deadlocks = 0;          // recoveries started so far (both kinds)
+    int infeasible_stalls = 0;  // of those, started from a stop with no safe command (infeasible)
   };
 
   /// `others` are the other robots' axle-centre poses (predicted to now).
@@ -61,6 +74,7 @@ class SafetyFilter {
   std::optional<double> stalled_since_s_;
   std::optional<double> recover_until_s_;
   int deadlocks_ = 0;
+  int infeasible_stalls_ = 0;
 };
 
 /// Minimises |u - u_nominal| subject to a_k . u <= b_k (2-D, few constraints): the nominal point,
