@@ -29,7 +29,7 @@ add_library(jetswarm_dashboard STATIC src/validate.cpp src/access.cpp src/comman
                                       src/server.cpp ${CMAKE_CURRENT_BINARY_DIR}/assets.cpp)
 add_library(jetswarm::dashboard ALIAS jetswarm_dashboard)
 target_include_directories(jetswarm_dashboard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_checks PRIVATE jetswarm::model jetswarm::control spdlog::spdlog nlohmann_json::nlohmann_json
+target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_checks PRIVATE jetswarm::model jetswarm::control jetswarm::time spdlog::spdlog nlohmann_json::nlohmann_json
                                                                       PkgConfig::HTTPLIB)
 jetswarm_target(jetswarm_dashboard)
 

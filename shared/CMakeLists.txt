@@ -1,4 +1,4 @@
-# shared/: geometry, config, logging, the parameter model (and the bus, when present). Depends on nothing of ours.
+# shared/: geometry, the clock, config, logging, the parameter model (and the bus, when present). Depends on nothing of ours.
 
 # The static cross build (cross/): Debian ships spdlog, fmt and toml++ as shared libraries only, so there they
 # are used header-only (jetswarm::spdlog, jetswarm::toml name whichever form this build uses).
@@ -26,6 +26,11 @@ add_library(jetswarm_geometry INTERFACE)
 add_library(jetswarm::geometry ALIAS jetswarm_geometry)
 target_include_directories(jetswarm_geometry INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/geometry/include)
 target_link_libraries(jetswarm_geometry INTERFACE Eigen3::Eigen)
+
+# The one monotonic clock (header-only): jetswarm::monotonic_s(). Never linked by firmware/control (time is an input).
+add_library(jetswarm_time INTERFACE)
+add_library(jetswarm::time ALIAS jetswarm_time)
+target_include_directories(jetswarm_time INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/time/include)
 
 add_library(jetswarm_config STATIC config/config.cpp)
 add_library(jetswarm::config ALIAS jetswarm_config)

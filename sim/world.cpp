@@ -13,6 +13,7 @@
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/wheels.hpp"
+#include "jetswarm/time.hpp"
 #ifdef JETSWARM_WITH_RENDER
 #include "jetswarm/sim/rendered_camera.hpp"
 #endif
@@ -20,10 +21,6 @@
 namespace jetswarm::sim {
 
 namespace {
-
-double monotonic_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 std::atomic<bool> g_stop{false};
 extern "C" void on_stop_signal(int /*signo*/) { g_stop.store(true); }

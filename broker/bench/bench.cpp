@@ -27,6 +27,7 @@
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/log.hpp"
+#include "jetswarm/time.hpp"
 
 using namespace jetswarm::bus;
 using Clock = std::chrono::steady_clock;
@@ -53,8 +54,6 @@ struct Figures {
   double p50_us = 0, p99_us = 0, p999_us = 0, max_us = 0;
   std::vector<double> latencies_us;
 };
-
-double now_s() { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); }
 
 double process_cpu_s() {
   rusage u{};
@@ -314,7 +313,8 @@ bool connect(const Options& o, zmq::context_t& ctx, const std::string& pub_endpo
   const auto connect_deadline = Clock::now() + 20s;
   while (seen_count < o.robots && Clock::now() < connect_deadline) {
     for (int i = 0; i < o.robots; ++i)
-      s.pubs[static_cast<std::size_t>(i)]->publish(robot_message(o, static_cast<std::uint16_t>(i), now_s(), 0));
+      s.pubs[static_cast<std::size_t>(i)]->publish(
+          robot_message(o, static_cast<std::uint16_t>(i), jetswarm::monotonic_s(), 0));
     while (auto r = s.sub->receive(5ms)) {
       const auto is = id_and_stamp(r->message);
       if (is && !seen[is->first]) {
@@ -373,7 +373,7 @@ void measure(const Options& o, double seconds, Setup& setup) {
       if (done) break;
       continue;
     }
-    const double t = now_s();
+    const double t = jetswarm::monotonic_s();
     auto d = decode_message(raw->topic.to_string_view(),
                             {static_cast<const std::uint8_t*>(raw->payload.data()), raw->payload.size()});
     if (!d) continue;

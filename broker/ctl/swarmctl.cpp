@@ -21,6 +21,7 @@
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/sim/scenario.hpp"
+#include "jetswarm/time.hpp"
 
 using namespace std::chrono_literals;
 using namespace jetswarm;
@@ -31,8 +32,6 @@ namespace {
 
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int /*signo*/) { g_stop.store(true); }
-
-double wall_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 struct Options {
   std::string frontend = std::string(bus::kDefaultFrontend);
@@ -109,34 +108,34 @@ int deliver(const Options& o, const bus::Message& cmd, std::uint64_t seq, const 
 
   std::set<int> expected(o.robots.begin(), o.robots.end());
   std::map<int, bus::RobotState> last;
-  const double start = wall_s();
+  const double start = monotonic_s();
   // Discovery: without --robots, confirm with every robot heard in the first second.
   const double discover_until = start + (expected.empty() ? 1.0 : 0.0);
   bool checked = !check_robots;
   std::optional<double> next_publish;  // none sent yet
   std::set<int> confirmed;
-  while (!g_stop.load() && wall_s() - start < o.timeout_s) {
-    if (!checked && wall_s() >= discover_until) {
+  while (!g_stop.load() && monotonic_s() - start < o.timeout_s) {
+    if (!checked && monotonic_s() >= discover_until) {
       const std::vector<int> ids(expected.begin(), expected.end());
       if (ids.empty()) break;  // no robot to check against: reported below, nothing sent
       if (auto r = check_robots(ids)) return refuse(topic, *r);
       checked = true;
     }
-    if (checked && link.ready() && (!next_publish || wall_s() >= *next_publish)) {
+    if (checked && link.ready() && (!next_publish || monotonic_s() >= *next_publish)) {
       link.publish(cmd);
       // Repeats until confirmed: the e-stop often, so that a robot that missed a copy stops soon.
-      next_publish = wall_s() + (estop ? 0.1 : 0.5);
+      next_publish = monotonic_s() + (estop ? 0.1 : 0.5);
     }
     zmq::pollitem_t items[] = {{sub.socket().handle(), 0, ZMQ_POLLIN, 0}, {link.socket().handle(), 0, ZMQ_POLLIN, 0}};
     zmq::poll(items, 2, next_publish ? 20ms : 2ms);
     while (auto r = sub.receive(0ms)) {
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
         last[s->id] = *s;
-        if (wall_s() < discover_until && o.robots.empty()) expected.insert(s->id);
+        if (monotonic_s() < discover_until && o.robots.empty()) expected.insert(s->id);
         if (echoed(*s, topic) == seq) confirmed.insert(s->id);
       }
     }
-    if (next_publish && wall_s() >= discover_until && !expected.empty()) {
+    if (next_publish && monotonic_s() >= discover_until && !expected.empty()) {
       bool all = true;
       for (int id : expected) all = all && confirmed.count(id) != 0U;
       if (all) break;
@@ -210,25 +209,25 @@ int watch(const Options& o, std::optional<double> duration_s) {
   sub.subscribe(bus::kPosesTopic);
   std::map<int, std::pair<bus::RobotState, double>> states;  // state, arrival
   std::map<int, std::pair<bus::RobotPose, double>> poses;
-  const double start = wall_s();
+  const double start = monotonic_s();
   double next_print = start;
-  while (!g_stop.load() && (!duration_s || wall_s() - start < *duration_s)) {
+  while (!g_stop.load() && (!duration_s || monotonic_s() - start < *duration_s)) {
     if (auto r = sub.receive(50ms)) {
-      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states[s->id] = {*s, wall_s()};
+      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states[s->id] = {*s, monotonic_s()};
       if (const auto* p = std::get_if<bus::Poses>(&r->message))
-        for (const auto& rp : p->robots) poses[rp.id] = {rp, wall_s()};
+        for (const auto& rp : p->robots) poses[rp.id] = {rp, monotonic_s()};
     }
-    if (wall_s() < next_print) continue;
-    next_print = wall_s() + 0.5;
-    std::printf("---- %.1f s\n%-4s %8s %8s %8s  %-18s %9s %9s  %s\n", wall_s() - start, "id", "x_m", "y_m", "hdg_deg",
-                "mode", "pose_age", "state_age", "link");
+    if (monotonic_s() < next_print) continue;
+    next_print = monotonic_s() + 0.5;
+    std::printf("---- %.1f s\n%-4s %8s %8s %8s  %-18s %9s %9s  %s\n", monotonic_s() - start, "id", "x_m", "y_m",
+                "hdg_deg", "mode", "pose_age", "state_age", "link");
     std::set<int> ids;
     for (const auto& [id, s] : states) ids.insert(id);
     for (const auto& [id, p] : poses) ids.insert(id);
     for (int id : ids) {
       const auto st = states.find(id);
       const auto ps = poses.find(id);
-      const double state_age = st == states.end() ? 1e9 : wall_s() - st->second.second;
+      const double state_age = st == states.end() ? 1e9 : monotonic_s() - st->second.second;
       const bool lost = state_age > 1.0;
       std::printf("%-4d %8.3f %8.3f %8.1f  %-18s %9.3f %9.3f  %s\n", id,
                   ps != poses.end() ? ps->second.first.x_m : kNaN, ps != poses.end() ? ps->second.first.y_m : kNaN,
@@ -246,24 +245,24 @@ int wait_for(const Options& o, int robot, const std::string& mode) {
   zmq::context_t ctx(1);
   bus::Subscriber sub(ctx, o.backend);
   sub.subscribe(bus::state_topic(static_cast<std::uint16_t>(robot)));
-  const double start = wall_s();
+  const double start = monotonic_s();
   double next_report = start + 5.0;
   std::string last_mode = "(no state yet)";
-  while (!g_stop.load() && wall_s() - start < o.timeout_s) {
+  while (!g_stop.load() && monotonic_s() - start < o.timeout_s) {
     if (auto r = sub.receive(100ms)) {
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
         last_mode = std::string(bus::to_string(s->mode));
         if (last_mode == mode) {
-          std::printf("robot %d is %s after %.1f s\n", robot, mode.c_str(), wall_s() - start);
+          std::printf("robot %d is %s after %.1f s\n", robot, mode.c_str(), monotonic_s() - start);
           return 0;
         }
       }
     }
-    if (wall_s() >= next_report) {
+    if (monotonic_s() >= next_report) {
       std::printf("waiting for robot %d to be %s: %s, %.0f s\n", robot, mode.c_str(), last_mode.c_str(),
-                  wall_s() - start);
+                  monotonic_s() - start);
       std::fflush(stdout);
-      next_report = wall_s() + 5.0;
+      next_report = monotonic_s() + 5.0;
     }
   }
   std::fprintf(stderr, "swarmctl: robot %d not %s within %.0f s (last mode: %s)\n", robot, mode.c_str(), o.timeout_s,

@@ -19,14 +19,13 @@
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/dashboard/assets.hpp"
 #include "jetswarm/model/params.hpp"
+#include "jetswarm/time.hpp"
 
 namespace jetswarm::dashboard {
 
 using namespace std::chrono_literals;
 
 namespace {
-
-double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 void reply_json(httplib::Response& res, int status, const nlohmann::json& body) {
   res.status = status;
@@ -189,7 +188,7 @@ bus::Result<bus::Ok> Server::start() {
   // can hold it up or have it refused. The handler below only answers with its seq.
   http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
     if (req.method == "POST" && req.path == "/api/estop") {
-      const double t = now_s();
+      const double t = monotonic_s();
       const Submitted s = tracker_.submit(bus::EstopCmd{0, true}, live_.live_robots(t), t);
       spdlog::warn("{} seq {} ENGAGED from {} (to confirm: {})", s.topic, s.seq, req.remote_addr, s.expected.size());
       reply_json(res, 202, {{"seq", s.seq}, {"topic", s.topic}, {"expected", s.expected}});
@@ -226,7 +225,7 @@ bus::Result<bus::Ok> Server::start() {
 
   http.Get("/api/state", [this, permit](const httplib::Request& req, httplib::Response& res) {
     if (!permit(req, res, Endpoint::watch)) return;
-    const auto snap = live_.snapshot(now_s());
+    const auto snap = live_.snapshot(monotonic_s());
     res.set_header("Cache-Control", "no-store");
     res.set_content(*snap.json, "application/json");
   });
@@ -248,19 +247,19 @@ bus::Result<bus::Ok> Server::start() {
         [this, period_s, last_version, last_sent_s](std::size_t /*offset*/, httplib::DataSink& sink) {
           if (stopping_.load()) return false;
           // Pace first, then take the newest: whatever arrived meanwhile is coalesced into one snapshot.
-          const double wait_s = *last_sent_s + period_s - now_s();
+          const double wait_s = *last_sent_s + period_s - monotonic_s();
           if (wait_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
           const std::uint64_t v = live_.wait_newer(*last_version, 1.0);
           if (stopping_.load()) return false;
           std::string event;
           if (v > *last_version) {
-            const auto snap = live_.snapshot(now_s());
+            const auto snap = live_.snapshot(monotonic_s());
             *last_version = snap.version;
             event = "data: " + *snap.json + "\n\n";
           } else {
             event = ": idle\n\n";  // a comment: keeps proxies open and finds a closed browser
           }
-          *last_sent_s = now_s();
+          *last_sent_s = monotonic_s();
           return sink.write(event.data(), event.size());
         },
         [this](bool /*success*/) { streams_.fetch_sub(1); });
@@ -279,7 +278,7 @@ bus::Result<bus::Ok> Server::start() {
         reply_error(res, checked.error().status, checked.error().message);
         return;
       }
-      const double t = now_s();
+      const double t = monotonic_s();
       const Submitted s = tracker_.submit(std::move(checked).value(), live_.live_robots(t), t);
       spdlog::info("{} seq {} from {} (to confirm: {})", s.topic, s.seq, req.remote_addr, s.expected.size());
       reply_json(res, 202, {{"seq", s.seq}, {"topic", s.topic}, {"expected", s.expected}});
@@ -304,7 +303,7 @@ bus::Result<bus::Ok> Server::start() {
   http.Get("/api/commands", [this, permit](const httplib::Request& req, httplib::Response& res) {
     if (!permit(req, res, Endpoint::watch)) return;
     res.set_header("Cache-Control", "no-store");
-    res.set_content(tracker_.report_json(now_s()), "application/json");
+    res.set_content(tracker_.report_json(monotonic_s()), "application/json");
   });
   http.Get("/api/config", [this](const httplib::Request&, httplib::Response& res) {
     // The live-tunable gains from jetswarm::model's table: the page builds its inputs from these.
@@ -367,11 +366,11 @@ void Server::bus_loop() {
   double next_report_s = 0.0;
   while (!stopping_.load()) {
     if (auto r = sub.receive(5ms)) {
-      const double t = now_s();
+      const double t = monotonic_s();
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) tracker_.on_state(*s);
       live_.apply(r->message, t);
     }
-    const double t = now_s();
+    const double t = monotonic_s();
     for (const auto& m : tracker_.due(t)) pub.publish(m);
     if (t >= next_report_s) {
       live_.set_commands_json(tracker_.report_json(t));

@@ -17,7 +17,7 @@ add_library(jetswarm_fw_app STATIC robot_app.cpp run.cpp static_endpoint.cpp cal
 add_library(jetswarm::fw_app ALIAS jetswarm_fw_app)
 target_include_directories(jetswarm_fw_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(jetswarm_fw_app PUBLIC jetswarm::fw_cli jetswarm::control jetswarm::bus jetswarm::calibration
-                                             PRIVATE jetswarm::model)
+                                             PRIVATE jetswarm::model jetswarm::time)
 jetswarm_target(jetswarm_fw_app)
 
 add_executable(swarm-fw main.cpp)

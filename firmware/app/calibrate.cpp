@@ -14,14 +14,11 @@
 #include "jetswarm/calibration/calibration_file.hpp"
 #include "jetswarm/fw/motor_hardware.hpp"
 #include "jetswarm/fw/stop_signal.hpp"
+#include "jetswarm/time.hpp"
 
 namespace jetswarm::fw {
 
 namespace {
-
-double monotonic_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 // The programme's Rig over the bus: duties to the motor board (or, on the sim board, to wheels/<id>/ for
 // the world's motor model), own poses from `poses`, and the latched e-stop.

@@ -29,14 +29,11 @@
 #include "jetswarm/fw/sd_notify.hpp"
 #include "jetswarm/fw/static_endpoint.hpp"
 #include "jetswarm/fw/stop_signal.hpp"
+#include "jetswarm/time.hpp"
 
 namespace jetswarm::fw {
 
 namespace {
-
-double monotonic_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 // The `sim` board: no hardware; the wheel speeds go on the bus (wheels/<id>/) for swarm-sim's world.
 class SimBoard final : public drivers::WheelDrive {
@@ -391,11 +388,6 @@ struct Heartbeat {
   std::atomic<std::int64_t> last_ns{0};
 };
 static_assert(std::atomic<std::int64_t>::is_always_lock_free, "the heartbeat is shared between processes");
-
-std::int64_t monotonic_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 // What the supervisor writes when the loop stalls or dies: the motor board (ALL_LED full off, no chip
 // init) or, for the sim board, zero wheels on the bus. Opened before the child starts driving.

@@ -14,6 +14,7 @@
 
 #include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/time.hpp"
 
 using namespace std::chrono_literals;
 using namespace jetswarm;
@@ -23,8 +24,6 @@ namespace {
 
 const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
 const std::string kToken = "browser-test-token-7f3a9c";
-
-double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 struct TimedState {
   double at_s;
@@ -93,7 +92,7 @@ TEST_CASE("in chromium: three robots move on the map, a click sets the goal, spa
 
   const fs::path shots = fs::path(JETSWARM_BINARY_DIR) / "tests" / "dashboard";
   fs::create_directories(shots);
-  const double t_start = now_s();
+  const double t_start = monotonic_s();
   test::Process browser({NODE_PATH, std::string(JETSWARM_SOURCE_DIR) + "/tests/dashboard/browser_test.mjs", url, kToken,
                          shots.string(), prefix});
 
@@ -102,20 +101,20 @@ TEST_CASE("in chromium: three robots move on the map, a click sets the goal, spa
   std::map<std::string, double> marks;
   std::string output;
   std::optional<int> exit_code;
-  while (now_s() - t_start < 150.0) {
+  while (monotonic_s() - t_start < 150.0) {
     for (int k = 0; k < 1000; ++k) {  // drain what is queued, waiting only for the first
       auto r = observer.receive(k == 0 ? 10ms : 0ms);
       if (!r) break;
-      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states.push_back({now_s(), *s});
+      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states.push_back({monotonic_s(), *s});
     }
     while (auto line = browser.read_line(5ms)) {
       output += *line + "\n";
-      if (line->starts_with("mark ")) marks[line->substr(5, line->find(' ', 5) - 5)] = now_s();
+      if (line->starts_with("mark ")) marks[line->substr(5, line->find(' ', 5) - 5)] = monotonic_s();
     }
     if ((exit_code = browser.wait_exit(0ms))) break;
   }
   while (auto line = browser.read_line(100ms)) output += *line + "\n";
-  MESSAGE("browser script (" << now_s() - t_start << " s):\n" << output << browser.stderr_text());
+  MESSAGE("browser script (" << monotonic_s() - t_start << " s):\n" << output << browser.stderr_text());
   REQUIRE(exit_code.has_value());
   CHECK(*exit_code == 0);
   CHECK(output.find("\nok\n") != std::string::npos);

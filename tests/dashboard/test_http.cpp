@@ -7,6 +7,7 @@
 // Eigen (through the bus) before httplib.h: its <resolv.h> defines a macro `_res` that breaks Eigen.
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/dashboard/server.hpp"
+#include "jetswarm/time.hpp"
 
 #include <arpa/inet.h>
 #include <httplib.h>
@@ -28,8 +29,6 @@ using nlohmann::json;
 namespace {
 
 const std::string kToken = "test-token-0123456789";
-
-double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 // Robots 1..3 on a bus of their own: publish their state at 50 Hz, echo every command they receive.
 class FakeSwarm {
@@ -115,8 +114,8 @@ struct Fixture {
     http->set_connection_timeout(2s);
     http->set_read_timeout(5s);
     // Until the dashboard has heard all three robots (ZeroMQ connects in the background).
-    const double until = now_s() + 10.0;
-    while (now_s() < until) {
+    const double until = monotonic_s() + 10.0;
+    while (monotonic_s() < until) {
       auto r = http->Get("/api/state", auth());
       if (r && r->status == 200 && json::parse(r->body)["robots"].size() == 3) return;
       std::this_thread::sleep_for(50ms);
@@ -129,8 +128,8 @@ struct Fixture {
   }
   // The command's status once it is no longer pending (or "pending" after 5 s).
   std::string await_status(std::uint64_t seq) {
-    const double until = now_s() + 5.0;
-    while (now_s() < until) {
+    const double until = monotonic_s() + 5.0;
+    while (monotonic_s() < until) {
       auto r = http->Get("/api/commands", auth());
       REQUIRE(r);
       for (const auto& c : json::parse(r->body))
@@ -160,9 +159,9 @@ struct RawStream {
   // Everything received within `seconds`.
   std::string read_for(double seconds) {
     std::string text;
-    const double until = now_s() + seconds;
+    const double until = monotonic_s() + seconds;
     char buf[65536];
-    while (now_s() < until) {
+    while (monotonic_s() < until) {
       const ssize_t n = recv(fd, buf, sizeof buf, 0);
       if (n > 0) text.append(buf, static_cast<std::size_t>(n));
       if (n == 0) break;
@@ -183,8 +182,8 @@ class SlowConnections {
     setrlimit(RLIMIT_NOFILE, &r);
     // Trickling from the start: a connection made first must not time out while the others are made.
     trickle_ = std::thread([this, seconds] {
-      const double until = now_s() + seconds;
-      while (!stop_ && now_s() < until) {
+      const double until = monotonic_s() + seconds;
+      while (!stop_ && monotonic_s() < until) {
         {
           std::lock_guard lock(mutex_);
           for (int fd : fds_) send(fd, "x", 1, MSG_NOSIGNAL | MSG_DONTWAIT);
@@ -212,7 +211,7 @@ class SlowConnections {
       REQUIRE(send(fd, start.data(), start.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(start.size()));
       fds_.push_back(fd);
     }
-    made_s = now_s();
+    made_s = monotonic_s();
   }
   ~SlowConnections() {
     stop_ = true;
@@ -346,7 +345,7 @@ TEST_CASE("malformed bodies, unknown robots and out-of-range numbers get 4xx wit
 TEST_CASE("the e-stop needs no token, goes out at once and is confirmed by every robot") {
   Fixture f;
   f.swarm.clear();
-  const double t0 = now_s();
+  const double t0 = monotonic_s();
   auto r = f.post("/api/estop", "", {});
   REQUIRE(r);
   REQUIRE(r->status == 202);
@@ -357,10 +356,10 @@ TEST_CASE("the e-stop needs no token, goes out at once and is confirmed by every
   // On the bus within 100 ms of the request (the bus thread polls every 5 ms).
   bool seen = false;
   double seen_after_s = 0.0;
-  while (!seen && now_s() - t0 < 2.0) {
+  while (!seen && monotonic_s() - t0 < 2.0) {
     for (const auto& m : f.swarm.received())
       if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged) seen = true;
-    seen_after_s = now_s() - t0;
+    seen_after_s = monotonic_s() - t0;
     std::this_thread::sleep_for(2ms);
   }
   REQUIRE(seen);
@@ -404,11 +403,11 @@ TEST_CASE(
   CHECK(third.read_for(0.3).find("data: ") != std::string::npos);
   RawStream fourth(f.server->port());
   CHECK(fourth.read_for(0.5).starts_with("HTTP/1.1 503"));
-  const double t0 = now_s();
+  const double t0 = monotonic_s();
   auto r = f.post("/api/estop", "", {});
   REQUIRE(r);
   CHECK(r->status == 202);
-  CHECK(now_s() - t0 < 0.5);
+  CHECK(monotonic_s() - t0 < 0.5);
 }
 
 TEST_CASE("with --protect-watch the stream and state need the token (also as ?token= for EventSource)") {
@@ -434,7 +433,7 @@ TEST_CASE(
   Fixture f;
   f.swarm.clear();
   constexpr int kConnections = 500;
-  const double t_start = now_s();
+  const double t_start = monotonic_s();
   SlowConnections crowd(f.server->port(), kConnections, 60.0);
   MESSAGE(kConnections << " connections made in " << (crowd.made_s - t_start) * 1000.0 << " ms");
   std::this_thread::sleep_for(300ms);  // the server has accepted them and is reading them
@@ -446,14 +445,14 @@ TEST_CASE(
   httplib::Client anyone("127.0.0.1", f.server->port());
   anyone.set_connection_timeout(5s);
   anyone.set_read_timeout(5s);
-  const double t0 = now_s();
+  const double t0 = monotonic_s();
   auto r = anyone.Post("/api/estop", "", "application/json");
-  const double answered_s = now_s() - t0;
+  const double answered_s = monotonic_s() - t0;
   REQUIRE(r);
   CHECK(r->status == 202);
   const auto seq = json::parse(r->body)["seq"].get<std::uint64_t>();
   bool sent = false;
-  for (const double until = now_s() + 2.0; !sent && now_s() < until; std::this_thread::sleep_for(2ms))
+  for (const double until = monotonic_s() + 2.0; !sent && monotonic_s() < until; std::this_thread::sleep_for(2ms))
     for (const auto& m : f.swarm.received())
       if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged) sent = true;
   CHECK(sent);
@@ -483,7 +482,7 @@ TEST_CASE("a dashboard e-stop with a body over 64 KiB got 413 and was not sent: 
   f.swarm.clear();
   f.post("/api/estop", std::string(3 * 1024 * 1024, 'x'), {});
   bool sent = false;
-  for (const double until = now_s() + 2.0; !sent && now_s() < until; std::this_thread::sleep_for(5ms))
+  for (const double until = monotonic_s() + 2.0; !sent && monotonic_s() < until; std::this_thread::sleep_for(5ms))
     for (const auto& m : f.swarm.received())
       if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->engaged) sent = true;
   CHECK(sent);

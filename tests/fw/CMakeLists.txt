@@ -8,7 +8,7 @@ endif()
 
 # swarm-fw, swarm-broker and the test as three processes on loopback.
 if(TARGET swarm-fw AND TARGET swarm-broker)
-  add_jetswarm_test(test_fw_process SOURCES test_fw_process.cpp LIBS jetswarm::bus jetswarm::control LABELS fw
+  add_jetswarm_test(test_fw_process SOURCES test_fw_process.cpp LIBS jetswarm::bus jetswarm::control jetswarm::time LABELS fw
                     TIMEOUT 60)
   target_compile_definitions(test_fw_process PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
                                                      SWARM_FW_PATH="$<TARGET_FILE:swarm-fw>")

@@ -18,15 +18,12 @@
 #include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/robot.hpp"
+#include "jetswarm/time.hpp"
 
 using namespace std::chrono_literals;
 using namespace jetswarm;
 
 namespace {
-
-double monotonic_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 // A broker, a wheels subscriber the sim board sends to, and a robot config for swarm-fw on the sim board.
 struct SimRig {

@@ -12,15 +12,13 @@
 
 #include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/time.hpp"
 
 using namespace std::chrono_literals;
 using namespace jetswarm;
 
 namespace {
 
-double monotonic_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 double wall_ms() {
   return std::chrono::duration<double, std::milli>(std::chrono::system_clock::now().time_since_epoch()).count();
 }

@@ -18,6 +18,7 @@
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/sim/bus_report.hpp"
 #include "jetswarm/sim/world.hpp"
+#include "jetswarm/time.hpp"
 
 namespace jetswarm::test {
 
@@ -25,10 +26,6 @@ using namespace std::chrono_literals;
 namespace fs = std::filesystem;
 
 inline const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
-
-inline double now_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 // The whole system; the test talks to it through the broker like any operator tool.
 class System {
@@ -105,8 +102,8 @@ class System {
 
   // Reads the bus for `seconds`, keeping every record and the newest state and wheels per robot.
   void pump(double seconds) {
-    const double until = now_s() + seconds;
-    while (now_s() < until) {
+    const double until = monotonic_s() + seconds;
+    while (monotonic_s() < until) {
       auto raw = observer_->receive_raw(10ms);
       if (!raw) continue;
       const std::string topic = raw->topic.to_string();
@@ -114,9 +111,9 @@ class System {
       records_.push_back({topic, 0, {data, data + raw->payload.size()}});
       const bus::Bytes bytes(data, raw->payload.size());
       if (topic.starts_with(bus::kStatePrefix)) {
-        if (auto s = bus::decode<bus::RobotState>(bytes)) states_[s.value().id] = {s.value(), now_s()};
+        if (auto s = bus::decode<bus::RobotState>(bytes)) states_[s.value().id] = {s.value(), monotonic_s()};
       } else if (topic.starts_with(bus::kWheelsPrefix)) {
-        if (auto w = bus::decode<bus::Wheels>(bytes)) wheels_[w.value().id].push_back({w.value(), now_s()});
+        if (auto w = bus::decode<bus::Wheels>(bytes)) wheels_[w.value().id].push_back({w.value(), monotonic_s()});
       }
     }
   }
@@ -133,7 +130,7 @@ class System {
       if (w.stamp_s > t) out.push_back(w);
     return out;
   }
-  // The robot's own stamp (its monotonic clock, the same clock as now_s() on this host) of its first
+  // The robot's own stamp (its monotonic clock, the same clock as monotonic_s() on this host) of its first
   // zero wheel command stamped after t: how fast the robot reacted, not how fast the test read it.
   std::optional<double> first_zero_wheels_after(int id, double t) const {
     const auto it = wheels_.find(id);

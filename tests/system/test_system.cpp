@@ -15,7 +15,7 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
   sys.pump(4.0);
   for (int id : {1, 2, 3}) REQUIRE(moving(sys.state(id)));
   // Published once on a long-open connection (as the dashboard's button does), then confirmed by swarmctl.
-  const double t_estop = now_s();
+  const double t_estop = monotonic_s();
   sys.publish(bus::EstopCmd{static_cast<std::uint64_t>(std::time(nullptr)) * 1000, true});
   sys.pump(1.0);
   REQUIRE(sys.ctl({"estop"}));
@@ -45,7 +45,7 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
   for (int id : {1, 2, 3}) CHECK(moving(sys.state(id)));
 
   // swarmctl estop as an operator types it: from the process start to every wheel at zero (wheel stamps).
-  const double t_ctl = now_s();
+  const double t_ctl = monotonic_s();
   REQUIRE(sys.ctl({"estop"}));
   sys.pump(0.5);
   double worst = 0.0;
