@@ -1,5 +1,7 @@
 #include "jetswarm/fw/run.hpp"
 
+#include "jetswarm/control/safety.hpp"
+
 #include <spdlog/spdlog.h>
 #include <sys/mman.h>
 #include <sys/prctl.h>
@@ -225,9 +227,13 @@ RunConfig load_run_config(const std::string& path) {
   if (const auto s = root.find_table("safety")) {
     s->allow_only({"enabled", "safety_distance_m", "body_radius_m", "barrier_gain"});
     p.safety.enabled = s->boolean("enabled", p.safety.enabled);
-    p.safety.safety_distance_m = s->positive("safety_distance_m", p.safety.safety_distance_m);
     p.safety.body_radius_m = s->positive("body_radius_m", p.safety.body_radius_m);
+    // Derived from the bodies unless given, and refused below two bodies: the same rule as a scenario's.
+    p.safety.safety_distance_m =
+        s->positive("safety_distance_m", control::default_safety_distance_m(p.safety.body_radius_m));
     p.safety.barrier_gain = s->positive("barrier_gain", p.safety.barrier_gain);
+    if (const std::string problem = control::check_safety_params(p.safety); !problem.empty())
+      s->fail("safety_distance_m", problem.substr(problem.find(": ") + 2));
   }
   if (const auto b = root.find_table("board")) c.board = load_board_config(*b);
   return c;

@@ -346,3 +346,18 @@ TEST_CASE("last_error is cleared when the fault clears: a refused formation, the
   app.clear_error("i2c");
   CHECK(app.step(0.06).state.last_error.empty());
 }
+
+// issue 14 item 3: a robot's [safety] safety_distance_m was not checked against its bodies (a scenario's was).
+TEST_CASE(
+    "robot config: a safety distance below two bodies is refused, and without one it is derived from the bodies") {
+  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-fw-cfg14-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto path = (dir / "robot.toml").string();
+  std::ofstream(path) << "[robot]\nid = 3\n[safety]\nbody_radius_m = 0.15\nsafety_distance_m = 0.16\n";
+  CHECK_THROWS_WITH_AS(load_run_config(path), doctest::Contains("safety.safety_distance_m: must be at least 2 x"),
+                       ConfigError);
+  std::ofstream(path) << "[robot]\nid = 3\n[safety]\nbody_radius_m = 0.15\n";
+  const RunConfig ok = load_run_config(path);
+  CHECK(ok.app.robot.safety.safety_distance_m == doctest::Approx(control::default_safety_distance_m(0.15)));
+  std::filesystem::remove_all(dir);
+}
