@@ -11,6 +11,7 @@
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
+#include <opencv2/videoio/registry.hpp>
 #include <sstream>
 #include <vector>
 
@@ -97,8 +98,17 @@ class VideoSource final : public FrameSource {
  public:
   explicit VideoSource(std::string path) : path_(std::move(path)) {}
   Result<Ok> open() override {
-    if (!cap_.open(path_))
-      return Result<Ok>::failure("video " + path_ + ": cannot open (missing, or a codec OpenCV lacks)");
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path_, ec)) return Result<Ok>::failure("video " + path_ + ": no such file");
+    // The file backends only: CAP_ANY would also try the camera backends (gphoto2 scans every USB
+    // device, slowly, and leaks what it finds) before saying no to a file it cannot decode.
+    bool opened = false;
+    for (const int backend : {cv::CAP_FFMPEG, cv::CAP_GSTREAMER})
+      if (cv::videoio_registry::hasBackend(static_cast<cv::VideoCaptureAPIs>(backend)) && cap_.open(path_, backend)) {
+        opened = true;
+        break;
+      }
+    if (!opened) return Result<Ok>::failure("video " + path_ + ": cannot open (not a video, or a codec OpenCV lacks)");
     next_ = 0;
     return Ok{};
   }
