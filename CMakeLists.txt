@@ -16,6 +16,9 @@ option(JETSWARM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanit
 option(JETSWARM_WERROR "Treat warnings as errors" OFF)
 option(JETSWARM_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(JETSWARM_FIRMWARE_ONLY "Build only shared/ and firmware/ (the cross build)" OFF)
+# vision/ needs OpenCV; without it: no swarm-vision, swarm-calibrate or swarm-sim --render (scripts/test's
+# sanitizer stage leaves it out: its cost there is OpenCV's, which the sanitizers do not instrument).
+option(JETSWARM_VISION "Build vision/ (swarm-vision, swarm-calibrate, swarm-sim --render)" ON)
 
 include(cmake/JetswarmWarnings.cmake)
 
@@ -31,13 +34,11 @@ enable_testing()
 add_subdirectory(shared)
 add_subdirectory(firmware)
 if(NOT JETSWARM_FIRMWARE_ONLY)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)
-    add_subdirectory(sim)
+  if(JETSWARM_VISION)
+    add_subdirectory(vision)  # before sim/: swarm-sim --render links it
   endif()
-  foreach(part broker vision dashboard)
-    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
-      add_subdirectory(${part})
-    endif()
-  endforeach()
+  add_subdirectory(sim)
+  add_subdirectory(broker)
+  add_subdirectory(dashboard)
 endif()
 add_subdirectory(tests)

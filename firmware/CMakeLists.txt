@@ -12,8 +12,6 @@ target_include_directories(jetswarm_control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/c
 target_link_libraries(jetswarm_control PUBLIC jetswarm::geometry)
 jetswarm_target(jetswarm_control)
 
-foreach(part drivers calibration app)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
-    add_subdirectory(${part})
-  endif()
-endforeach()
+add_subdirectory(drivers)
+add_subdirectory(calibration)
+add_subdirectory(app)

@@ -16,7 +16,7 @@ add_library(jetswarm::sim_world ALIAS jetswarm_sim_world)
 target_link_libraries(jetswarm_sim_world PUBLIC jetswarm::sim jetswarm::bus PRIVATE jetswarm::log jetswarm::time)
 jetswarm_target(jetswarm_sim_world)
 # --render: frames drawn and detected by the vision library (sim may use vision/, never the reverse).
-if(EXISTS ${PROJECT_SOURCE_DIR}/vision/CMakeLists.txt)
+if(JETSWARM_VISION)
   target_sources(jetswarm_sim_world PRIVATE rendered_camera.cpp)
   target_link_libraries(jetswarm_sim_world PRIVATE jetswarm::vision)
   target_compile_definitions(jetswarm_sim_world PUBLIC JETSWARM_WITH_RENDER=1)

@@ -23,9 +23,10 @@ foreach(part model bus broker drivers fw calibration vision cross deploy system 
   if(JETSWARM_FIRMWARE_ONLY AND NOT part MATCHES "^(drivers|fw|cross|deploy)$")
     continue()  # a firmware-only (cross) build has only the firmware's tests
   endif()
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
-    add_subdirectory(${part})
+  if(part STREQUAL "vision" AND NOT JETSWARM_VISION)
+    continue()
   endif()
+  add_subdirectory(${part})
 endforeach()
 
 if(TARGET swarm-sim)
