@@ -6,7 +6,7 @@ target_link_libraries(jetswarm_broker PUBLIC jetswarm::bus PRIVATE jetswarm::bus
 jetswarm_target(jetswarm_broker)
 
 add_executable(swarm-broker main.cpp)
-target_link_libraries(swarm-broker PRIVATE jetswarm::broker jetswarm::config jetswarm::log CLI11::CLI11)
+target_link_libraries(swarm-broker PRIVATE jetswarm::broker jetswarm::config jetswarm::log jetswarm::process CLI11::CLI11)
 jetswarm_target(swarm-broker)
 
 add_executable(swarm-broker-bench bench/bench.cpp)

@@ -1,6 +1,5 @@
 // swarm-broker: routes every jetswarm topic between publishers and subscribers (see --help).
 #include <CLI/CLI.hpp>
-#include <csignal>
 #include <fstream>
 #include <iostream>
 #include <iterator>
@@ -10,11 +9,9 @@
 #include "jetswarm/bus/curve.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
+#include "jetswarm/stop_signal.hpp"
 
 namespace {
-std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop.store(true); }
-
 bool valid_log_level(const std::string& level) {
   return spdlog::level::from_str(level) != spdlog::level::off || level == "off";
 }
@@ -131,16 +128,12 @@ int main(int argc, char** argv) {
   if (!broker) return fail(broker.error());
   // Handlers before the endpoints are printed: whoever reads them may stop the broker at once, and a
   // SIGTERM that arrives before the handler would end it without persisting (exit 143).
-  struct sigaction sa {};
-  sa.sa_handler = on_signal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  jetswarm::install_stop_signal_handlers();
   if (print_endpoints) {
     std::cout << "frontend " << broker.value()->frontend_endpoint() << "\nbackend "
               << broker.value()->backend_endpoint() << std::endl;
   }
   if (config.curve) spdlog::info("CURVE on; broker public key {}", broker.value()->public_key());
-  broker.value()->run(g_stop);
+  broker.value()->run(jetswarm::stop_flag());
   return 0;
 }

@@ -6,13 +6,13 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
-#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/wheels.hpp"
+#include "jetswarm/stop_signal.hpp"
 #include "jetswarm/time.hpp"
 #ifdef JETSWARM_WITH_RENDER
 #include "jetswarm/sim/rendered_camera.hpp"
@@ -20,12 +20,7 @@
 
 namespace jetswarm::sim {
 
-namespace {
-
-std::atomic<bool> g_stop{false};
-extern "C" void on_stop_signal(int /*signo*/) { g_stop.store(true); }
-
-}  // namespace
+namespace {}  // namespace
 
 std::string robot_config_toml(const Scenario& sc, int id, const std::string& frontend, const std::string& backend) {
   const auto& p = sc.robot;
@@ -49,8 +44,7 @@ std::string robot_config_toml(const Scenario& sc, int id, const std::string& fro
 }
 
 int run_world(const Scenario& sc, const WorldOptions& opt) {
-  std::signal(SIGINT, on_stop_signal);
-  std::signal(SIGTERM, on_stop_signal);
+  install_stop_signal_handlers();
   if (!opt.robot_configs_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(opt.robot_configs_dir, ec);
@@ -90,7 +84,7 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
   std::uint64_t frames = 0;
   spdlog::info("world '{}': {} robots, camera {:.0f} Hz, latency {:.0f} ms, publishing at {}", sc.name,
                sc.robots.size(), sc.camera.rate_hz, sc.camera.latency_s * 1e3, opt.frontend);
-  while (!g_stop.load()) {
+  while (!stop_requested()) {
     const double now0 = monotonic_s();
     if (opt.duration_s && now0 - start > *opt.duration_s) break;
     bus::Latest latest;

@@ -6,7 +6,6 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <csignal>
 #include <cstdio>
 #include <functional>
 #include <limits>
@@ -21,6 +20,7 @@
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/sim/scenario.hpp"
+#include "jetswarm/stop_signal.hpp"
 #include "jetswarm/time.hpp"
 
 using namespace std::chrono_literals;
@@ -29,9 +29,6 @@ using namespace jetswarm;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 namespace {
-
-std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int /*signo*/) { g_stop.store(true); }
 
 struct Options {
   std::string frontend = std::string(bus::kDefaultFrontend);
@@ -114,7 +111,7 @@ int deliver(const Options& o, const bus::Message& cmd, std::uint64_t seq, const 
   bool checked = !check_robots;
   std::optional<double> next_publish;  // none sent yet
   std::set<int> confirmed;
-  while (!g_stop.load() && monotonic_s() - start < o.timeout_s) {
+  while (!stop_requested() && monotonic_s() - start < o.timeout_s) {
     if (!checked && monotonic_s() >= discover_until) {
       const std::vector<int> ids(expected.begin(), expected.end());
       if (ids.empty()) break;  // no robot to check against: reported below, nothing sent
@@ -211,7 +208,7 @@ int watch(const Options& o, std::optional<double> duration_s) {
   std::map<int, std::pair<bus::RobotPose, double>> poses;
   const double start = monotonic_s();
   double next_print = start;
-  while (!g_stop.load() && (!duration_s || monotonic_s() - start < *duration_s)) {
+  while (!stop_requested() && (!duration_s || monotonic_s() - start < *duration_s)) {
     if (auto r = sub.receive(50ms)) {
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states[s->id] = {*s, monotonic_s()};
       if (const auto* p = std::get_if<bus::Poses>(&r->message))
@@ -248,7 +245,7 @@ int wait_for(const Options& o, int robot, const std::string& mode) {
   const double start = monotonic_s();
   double next_report = start + 5.0;
   std::string last_mode = "(no state yet)";
-  while (!g_stop.load() && monotonic_s() - start < o.timeout_s) {
+  while (!stop_requested() && monotonic_s() - start < o.timeout_s) {
     if (auto r = sub.receive(100ms)) {
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
         last_mode = std::string(bus::to_string(s->mode));
@@ -345,8 +342,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "swarmctl: unknown --log-level '%s'\n", log_level.c_str());
     return kBadInput;
   }
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
+  install_stop_signal_handlers();
 
   try {
     const std::uint64_t seq = next_seq();

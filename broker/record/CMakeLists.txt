@@ -24,6 +24,6 @@ target_link_libraries(jetswarm_record PUBLIC jetswarm::mcap jetswarm::bus)
 jetswarm_target(jetswarm_record)
 
 add_executable(swarm-record main.cpp)
-target_link_libraries(swarm-record PRIVATE jetswarm::record jetswarm::log CLI11::CLI11)
+target_link_libraries(swarm-record PRIVATE jetswarm::record jetswarm::log jetswarm::process CLI11::CLI11)
 target_compile_definitions(swarm-record PRIVATE JETSWARM_VERSION="${PROJECT_VERSION}")
 jetswarm_target(swarm-record)

@@ -1,15 +1,10 @@
 // swarm-record: writes everything that crosses the jetswarm bus to an MCAP file (see --help).
 #include <CLI/CLI.hpp>
-#include <csignal>
 #include <iostream>
 
 #include "jetswarm/log.hpp"
 #include "jetswarm/record/recorder.hpp"
-
-namespace {
-std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop.store(true); }
-}  // namespace
+#include "jetswarm/stop_signal.hpp"
 
 int main(int argc, char** argv) {
   jetswarm::record::RecordOptions options;
@@ -53,14 +48,11 @@ int main(int argc, char** argv) {
   options.writer.sync_each_chunk = sync;
   options.writer.library = "jetswarm swarm-record " JETSWARM_VERSION;
 
-  struct sigaction sa {};
-  sa.sa_handler = on_signal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  jetswarm::install_stop_signal_handlers();
 
-  const auto result = jetswarm::record::run_recording(
-      options, g_stop, [](const std::string& line) { std::cout << "swarm-record: " << line << std::endl; });
+  const auto result = jetswarm::record::run_recording(options, jetswarm::stop_flag(), [](const std::string& line) {
+    std::cout << "swarm-record: " << line << std::endl;
+  });
   if (!result) {
     std::cerr << "swarm-record: " << result.error() << "\n";
     return 1;

@@ -2,13 +2,12 @@
 add_library(jetswarm_fw_cli STATIC
   robot_config.cpp
   motor_hardware.cpp
-  stop_signal.cpp
   sd_notify.cpp
   bench.cpp
   cli.cpp)
 add_library(jetswarm::fw_cli ALIAS jetswarm_fw_cli)
 target_include_directories(jetswarm_fw_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_fw_cli PUBLIC jetswarm::drivers jetswarm::config jetswarm::log CLI11::CLI11)
+target_link_libraries(jetswarm_fw_cli PUBLIC jetswarm::drivers jetswarm::config jetswarm::log jetswarm::process CLI11::CLI11)
 target_compile_definitions(jetswarm_fw_cli PRIVATE JETSWARM_VERSION="${PROJECT_VERSION}")
 jetswarm_target(jetswarm_fw_cli)
 

@@ -10,7 +10,7 @@
 #include "jetswarm/drivers/ina219.hpp"
 #include "jetswarm/drivers/linux_i2c_bus.hpp"
 #include "jetswarm/drivers/pca9685.hpp"
-#include "jetswarm/fw/stop_signal.hpp"
+#include "jetswarm/stop_signal.hpp"
 
 namespace jetswarm::fw {
 

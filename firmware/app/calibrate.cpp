@@ -13,7 +13,7 @@
 #include "jetswarm/bus/topics.hpp"
 #include "jetswarm/calibration/calibration_file.hpp"
 #include "jetswarm/fw/motor_hardware.hpp"
-#include "jetswarm/fw/stop_signal.hpp"
+#include "jetswarm/stop_signal.hpp"
 #include "jetswarm/time.hpp"
 
 namespace jetswarm::fw {

@@ -6,8 +6,8 @@
 #include <stdexcept>
 
 #include "jetswarm/config.hpp"
-#include "jetswarm/fw/stop_signal.hpp"
 #include "jetswarm/log.hpp"
+#include "jetswarm/stop_signal.hpp"
 
 #ifndef JETSWARM_VERSION
 #define JETSWARM_VERSION "unknown"

@@ -28,7 +28,7 @@
 #include "jetswarm/fw/motor_hardware.hpp"
 #include "jetswarm/fw/sd_notify.hpp"
 #include "jetswarm/fw/static_endpoint.hpp"
-#include "jetswarm/fw/stop_signal.hpp"
+#include "jetswarm/stop_signal.hpp"
 #include "jetswarm/time.hpp"
 
 namespace jetswarm::fw {
