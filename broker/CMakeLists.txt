@@ -10,7 +10,7 @@ target_link_libraries(swarm-broker PRIVATE jetswarm::broker jetswarm::config jet
 jetswarm_target(swarm-broker)
 
 add_executable(swarm-broker-bench bench/bench.cpp)
-target_link_libraries(swarm-broker-bench PRIVATE jetswarm::broker jetswarm::log jetswarm::time CLI11::CLI11)
+target_link_libraries(swarm-broker-bench PRIVATE jetswarm::broker jetswarm::log jetswarm::time jetswarm::process CLI11::CLI11)
 jetswarm_target(swarm-broker-bench)
 add_subdirectory(ctl)
 add_subdirectory(record)

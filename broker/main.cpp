@@ -7,6 +7,7 @@
 
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/curve.hpp"
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/stop_signal.hpp"
@@ -75,7 +76,7 @@ int main(int argc, char** argv) {
                "print 'frontend EP' and 'backend EP' (ports resolved) on stdout once bound; for scripts and tests");
   auto* keygen = app.add_subcommand("keygen", "write a new CURVE key pair to PREFIX.pub and PREFIX.key, then exit");
   keygen->add_option("--out", keygen_out, "path prefix of the two files")->required();
-  CLI11_PARSE(app, argc, argv);
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
 
   if (*keygen) {
     const auto keys = jetswarm::bus::generate_keypair();

@@ -34,5 +34,5 @@ target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_
 jetswarm_target(jetswarm_dashboard)
 
 add_executable(swarm-dashboard main.cpp)
-target_link_libraries(swarm-dashboard PRIVATE jetswarm::dashboard jetswarm::log CLI11::CLI11)
+target_link_libraries(swarm-dashboard PRIVATE jetswarm::dashboard jetswarm::log jetswarm::process CLI11::CLI11)
 jetswarm_target(swarm-dashboard)

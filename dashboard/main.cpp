@@ -5,6 +5,7 @@
 #include <thread>
 
 #include "jetswarm/checks/cli.hpp"
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/dashboard/server.hpp"
 #include "jetswarm/log.hpp"
 
@@ -79,11 +80,7 @@ int main(int argc, char** argv) {
       ->check(checks::finite_in(0.5, 60.0))
       ->capture_default_str();
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return checks::exit_status(app, e);  // 2 for bad input (docs/DASHBOARD.md), not CLI11's 100+
-  }
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
 
   if (!setup_logging("swarm-dashboard", log_level)) {
     std::fprintf(stderr, "swarm-dashboard: unknown --log-level '%s'\n", log_level.c_str());

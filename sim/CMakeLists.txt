@@ -23,6 +23,6 @@ if(JETSWARM_VISION)
 endif()
 
 add_executable(swarm-sim main.cpp)
-target_link_libraries(swarm-sim PRIVATE jetswarm::sim jetswarm::sim_world jetswarm::mcap jetswarm::log CLI11::CLI11)
+target_link_libraries(swarm-sim PRIVATE jetswarm::sim jetswarm::sim_world jetswarm::mcap jetswarm::log jetswarm::process CLI11::CLI11)
 target_compile_definitions(swarm-sim PRIVATE JETSWARM_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_run.py")
 jetswarm_target(swarm-sim)

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/mcap/reader.hpp"
@@ -98,10 +99,10 @@ int main(int argc, char** argv) {
   report->add_option("--out", report_out, "report directory (created if missing)")->required();
   report->add_flag("--no-plots", report_no_plots, "write only the CSV and JSON files");
 
-  CLI11_PARSE(app, argc, argv);
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
   if (!jetswarm::setup_logging("swarm-sim", log_level)) {
     std::fprintf(stderr, "swarm-sim: unknown --log-level '%s'\n", log_level.c_str());
-    return 2;
+    return jetswarm::kExitBadInput;
   }
 
   if (*check) {
@@ -119,7 +120,7 @@ int main(int argc, char** argv) {
                     sc.robot.safety.enabled ? "on" : "off");
       } catch (const jetswarm::ConfigError& e) {
         std::fprintf(stderr, "swarm-sim: %s\n", e.what());
-        bad = 1;
+        bad = jetswarm::kExitBadInput;
       }
     }
     return bad;
@@ -131,12 +132,12 @@ int main(int argc, char** argv) {
       rsc = jetswarm::sim::load_scenario(report_scenario);
     } catch (const jetswarm::ConfigError& e) {
       std::fprintf(stderr, "swarm-sim: %s\n", e.what());
-      return 1;
+      return jetswarm::kExitBadInput;
     }
     auto reader = jetswarm::mcap::Reader::open(recording);
     if (!reader) {
       std::fprintf(stderr, "swarm-sim: %s\n", reader.error().c_str());
-      return 1;
+      return jetswarm::kExitFailed;
     }
     std::vector<jetswarm::sim::BusRecord> records;
     while (auto m = reader.value().next())
@@ -146,7 +147,7 @@ int main(int argc, char** argv) {
     r.samples = jetswarm::sim::samples_from_bus(rsc, records);
     if (r.samples.empty()) {
       std::fprintf(stderr, "swarm-sim: %s has no poses (sim/truth or poses topic)\n", recording.c_str());
-      return 1;
+      return jetswarm::kExitFailed;
     }
     r.metrics = jetswarm::sim::compute_metrics(rsc, r.samples);
     spdlog::info("{}: {} messages, {} pose frames, {:.1f} s", recording, records.size(), r.samples.size(),
@@ -154,12 +155,12 @@ int main(int argc, char** argv) {
     const std::string err = jetswarm::sim::write_report(report_out, rsc, r);
     if (!err.empty()) {
       std::fprintf(stderr, "swarm-sim: %s\n", err.c_str());
-      return 1;
+      return jetswarm::kExitFailed;
     }
     if (!report_no_plots && run_plotter(report_out) != 0) spdlog::warn("plotting failed; CSV and JSON are complete");
     std::fputs(jetswarm::sim::metrics_json(rsc, r.metrics).c_str(), stdout);
     std::printf("report: %s\n", std::filesystem::absolute(report_out).c_str());
-    return 0;
+    return jetswarm::kExitOk;
   }
 
   if (*world) {
@@ -171,7 +172,7 @@ int main(int argc, char** argv) {
       return jetswarm::sim::run_world(wsc, world_opt);
     } catch (const jetswarm::ConfigError& e) {
       std::fprintf(stderr, "swarm-sim: %s\n", e.what());
-      return 1;
+      return jetswarm::kExitBadInput;
     }
   }
 
@@ -180,7 +181,7 @@ int main(int argc, char** argv) {
     sc = jetswarm::sim::load_scenario(scenario_path);
   } catch (const jetswarm::ConfigError& e) {
     std::fprintf(stderr, "swarm-sim: %s\n", e.what());
-    return 1;
+    return jetswarm::kExitBadInput;
   }
   if (seed) sc.seed = *seed;
   if (duration) sc.duration_s = *duration;
@@ -207,10 +208,10 @@ int main(int argc, char** argv) {
   const std::string err = jetswarm::sim::write_report(out_dir, sc, result);
   if (!err.empty()) {
     std::fprintf(stderr, "swarm-sim: %s\n", err.c_str());
-    return 1;
+    return jetswarm::kExitFailed;
   }
   if (!no_plots && run_plotter(out_dir) != 0) spdlog::warn("plotting failed; CSV and JSON are complete");
   std::fputs(jetswarm::sim::metrics_json(sc, m).c_str(), stdout);
   std::printf("report: %s\n", std::filesystem::absolute(out_dir).c_str());
-  return 0;
+  return jetswarm::kExitOk;
 }

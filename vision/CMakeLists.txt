@@ -13,15 +13,15 @@ target_link_libraries(jetswarm_vision
 jetswarm_target(jetswarm_vision)
 
 add_executable(swarm-vision apps/swarm_vision.cpp)
-target_link_libraries(swarm-vision PRIVATE jetswarm::vision jetswarm::log CLI11::CLI11 opencv_highgui opencv_imgcodecs)
+target_link_libraries(swarm-vision PRIVATE jetswarm::vision jetswarm::log jetswarm::process CLI11::CLI11 opencv_highgui opencv_imgcodecs)
 jetswarm_target(swarm-vision)
 
 add_executable(swarm-calibrate apps/swarm_calibrate.cpp)
-target_link_libraries(swarm-calibrate PRIVATE jetswarm::vision jetswarm::config jetswarm::log CLI11::CLI11
+target_link_libraries(swarm-calibrate PRIVATE jetswarm::vision jetswarm::config jetswarm::log jetswarm::process CLI11::CLI11
                                               opencv_highgui opencv_imgcodecs opencv_aruco)
 jetswarm_target(swarm-calibrate)
 
 # The benchmark behind scripts/bench-vision (never a timed test).
 add_executable(swarm-vision-bench bench/vision_bench.cpp)
-target_link_libraries(swarm-vision-bench PRIVATE jetswarm::vision jetswarm::log CLI11::CLI11 opencv_imgcodecs)
+target_link_libraries(swarm-vision-bench PRIVATE jetswarm::vision jetswarm::log jetswarm::process CLI11::CLI11 opencv_imgcodecs)
 jetswarm_target(swarm-vision-bench)

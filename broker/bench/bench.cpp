@@ -26,6 +26,7 @@
 
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/time.hpp"
 
@@ -435,7 +436,7 @@ int main(int argc, char** argv) {
   app.add_option("--broker-path", broker_path, "swarm-broker binary (default: next to this one)");
   app.add_option("--baseline-path", baseline_path,
                  "another swarm-broker binary (e.g. an older build) for the baseline-process setup");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
   o.pose = topic == "pose";
   if (robot_counts.empty()) robot_counts = {o.robots};
   if (broker_path.empty())

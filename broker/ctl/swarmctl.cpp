@@ -17,6 +17,7 @@
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/checks/cli.hpp"
 #include "jetswarm/checks/commands.hpp"
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/sim/scenario.hpp"
@@ -333,11 +334,7 @@ int main(int argc, char** argv) {
   wait->add_option("--robot", wait_robot, "robot id");
   wait->add_option("--mode", wait_mode, "the mode to wait for");
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return checks::exit_status(app, e);  // 2 for bad input, as docs/DASHBOARD.md says, not CLI11's 100+
-  }
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
   if (!setup_logging("swarmctl", log_level)) {
     std::fprintf(stderr, "swarmctl: unknown --log-level '%s'\n", log_level.c_str());
     return kBadInput;

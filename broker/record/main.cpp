@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/record/recorder.hpp"
 #include "jetswarm/stop_signal.hpp"
@@ -40,7 +41,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 20));
   app.add_flag("--sync", sync, "fdatasync after every chunk (survives a power cut; slower on SD cards)");
   app.set_version_flag("--version", "swarm-record " JETSWARM_VERSION);
-  CLI11_PARSE(app, argc, argv);
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
 
   jetswarm::setup_logging("swarm-record", "warn");
   if (duration_s > 0) options.duration_s = duration_s;

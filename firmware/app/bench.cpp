@@ -162,15 +162,15 @@ int motor_set(const GlobalOptions& o, const MotorSetArgs& a) {
   if (!std::isfinite(a.left) || !std::isfinite(a.right)) return fail("--left and --right must be numbers");
   if (!a.mps && (std::abs(a.left) > 1.0 || std::abs(a.right) > 1.0)) {
     std::fprintf(stderr, "swarm-fw: --left and --right are duties in -1..1 (add --mps for m/s)\n");
-    return kExitUsage;
+    return kExitBadInput;
   }
   if (a.mps && (std::abs(a.left) > 2.0 || std::abs(a.right) > 2.0)) {
     std::fprintf(stderr, "swarm-fw: with --mps, --left and --right are wheel speeds in -2..2 m/s\n");
-    return kExitUsage;
+    return kExitBadInput;
   }
   if (!(a.duration_s > 0.0 && a.duration_s <= 3600.0)) {
     std::fprintf(stderr, "swarm-fw: --duration must be in (0, 3600] seconds\n");
-    return kExitUsage;
+    return kExitBadInput;
   }
   const BoardConfig c = resolve_board_config(o);
   auto hw = open_motors(o, c, true);
@@ -251,7 +251,7 @@ int stop_without_config(const GlobalOptions& o, const std::string& problem) {
   std::fprintf(stderr,
                "swarm-fw: motor stop used no config: full off written to the board on the command line or the "
                "JetBot boards' addresses; fix the config\n");
-  return kExitUsage;
+  return kExitBadInput;
 }
 
 int motor_stop(const GlobalOptions& o) {
@@ -278,12 +278,12 @@ int motor_stop(const GlobalOptions& o) {
 int motor_sweep(const GlobalOptions& o, const SweepArgs& a) {
   if (a.wheel != "left" && a.wheel != "right" && a.wheel != "both") {
     std::fprintf(stderr, "swarm-fw: --wheel must be left, right or both\n");
-    return kExitUsage;
+    return kExitBadInput;
   }
   if (!(a.max_duty > 0.0 && a.max_duty <= 1.0) || a.steps < 1 || a.steps > 100 ||
       !(a.step_s > 0.0 && a.step_s <= 10.0)) {
     std::fprintf(stderr, "swarm-fw: --max must be in (0, 1], --steps in 1..100, --step-duration in (0, 10] s\n");
-    return kExitUsage;
+    return kExitBadInput;
   }
   const BoardConfig c = resolve_board_config(o);
   auto hw = open_motors(o, c, true);

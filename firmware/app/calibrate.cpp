@@ -204,11 +204,11 @@ void add_calibrate_command(CLI::App& app, CliContext& ctx) {
     ctx.action = [&ctx, args] {
       if (ctx.global.config_path.empty()) {
         std::fprintf(stderr, "swarm-fw calibrate: --config FILE is required (the robot's id, bus and board)\n");
-        return kExitUsage;
+        return kExitBadInput;
       }
       if (args->center_x_m.has_value() != args->center_y_m.has_value()) {
         std::fprintf(stderr, "swarm-fw calibrate: give both --center-x and --center-y, or neither\n");
-        return kExitUsage;
+        return kExitBadInput;
       }
       RunConfig cfg = load_run_config(ctx.global.config_path);
       cfg.board = resolve_board_config(ctx.global);

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/stop_signal.hpp"
@@ -50,13 +51,7 @@ CLI::Validator finite_number() {
 }
 
 int parse_and_run(CLI::App& app, CliContext& ctx, int argc, char** argv) {
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    // --help and --version exit 0; every other parse error is bad input: exit 2 as documented (CLI11's
-    // own codes, 101-114, are not).
-    return app.exit(e) == 0 ? kExitOk : kExitUsage;
-  }
+  if (const auto done = parse_command_line(app, argc, argv)) return *done;
   return run_action(ctx);
 }
 
@@ -135,21 +130,21 @@ void add_battery_command(CLI::App& app, CliContext& ctx) {
 int run_action(CliContext& ctx) {
   if (!setup_logging("swarm-fw", ctx.global.log_level)) {
     std::fprintf(stderr, "swarm-fw: unknown --log-level '%s'\n", ctx.global.log_level.c_str());
-    return kExitUsage;
+    return kExitBadInput;
   }
   if (!ctx.action) {
     std::fprintf(stderr, "swarm-fw: no command given (try --help)\n");
-    return kExitUsage;
+    return kExitBadInput;
   }
   install_stop_signal_handlers();
   try {
     return ctx.action();
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "swarm-fw: %s\n", e.what());
-    return kExitUsage;
+    return kExitBadInput;
   } catch (const std::invalid_argument& e) {
     std::fprintf(stderr, "swarm-fw: %s\n", e.what());
-    return kExitUsage;
+    return kExitBadInput;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "swarm-fw: %s\n", e.what());
     return kExitFailed;

@@ -261,7 +261,7 @@ bool resolve_endpoints(RunConfig& cfg) {
 int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s,
               const std::function<void()>& on_tick) {
   RunConfig cfg = cfg_in;
-  if (!resolve_endpoints(cfg)) return kExitUsage;
+  if (!resolve_endpoints(cfg)) return kExitBadInput;
   RobotAppConfig app_cfg = cfg.app;
   app_cfg.firmware_version = version_string();
   zmq::context_t context(1);
@@ -439,7 +439,7 @@ int exit_status(int wait_status) {
 
 int supervise_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s) {
   RunConfig cfg = cfg_in;
-  if (!resolve_endpoints(cfg)) return kExitUsage;
+  if (!resolve_endpoints(cfg)) return kExitBadInput;
   void* shared = ::mmap(nullptr, sizeof(Heartbeat), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
   if (shared == MAP_FAILED) {
     spdlog::error("supervisor: mmap: {}", std::strerror(errno));
@@ -549,7 +549,7 @@ void add_run_command(CLI::App& app, CliContext& ctx) {
     ctx.action = [&ctx] {
       if (ctx.global.config_path.empty()) {
         std::fprintf(stderr, "swarm-fw run: --config FILE is required (see firmware/app/robot.example.toml)\n");
-        return kExitUsage;
+        return kExitBadInput;
       }
       RunConfig cfg = load_run_config(ctx.global.config_path);
       cfg.board = resolve_board_config(ctx.global);

@@ -605,10 +605,26 @@ TEST_CASE("a subscription flood costs each subscriber at most one replay per lat
     flooder.set(zmq::sockopt::unsubscribe, "cmd/");
   }
   flooder.set(zmq::sockopt::subscribe, "cmd/");
+  // An e-stop sent in the middle of the flood is forwarded at once, not queued behind the replays.
+  observer.subscribe(kEstopTopic);
+  std::this_thread::sleep_for(50ms);  // the observer's new subscription reaches the broker
+  const auto estop_sent = std::chrono::steady_clock::now();
+  op.publish(EstopCmd{1, true});
+  std::optional<double> estop_s;
   std::vector<std::chrono::steady_clock::time_point> replays;
   const auto until = std::chrono::steady_clock::now() + 1500ms;
-  while (std::chrono::steady_clock::now() < until)
-    if (auto r = observer.receive(20ms); r && is_goal(*r, 3)) replays.push_back(std::chrono::steady_clock::now());
+  while (std::chrono::steady_clock::now() < until) {
+    auto r = observer.receive(20ms);
+    if (!r) continue;
+    if (is_goal(*r, 3)) replays.push_back(std::chrono::steady_clock::now());
+    if (!estop_s && r->topic == "cmd/estop")
+      estop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - estop_sent).count();
+  }
+  REQUIRE(estop_s);
+  std::printf(
+      "FAULT_ROW|latched-topic flood (300 subscribe/unsubscribe on cmd/)|not a stop: an e-stop sent during the "
+      "flood is forwarded at once (replays coalesced to one per topic per 20 ms)|%.3f s\n",
+      *estop_s);
   bool flooder_got_it = false;
   zmq::message_t m;
   while (flooder.recv(m, zmq::recv_flags::dontwait))

@@ -54,7 +54,7 @@ TEST_CASE("motor stop with a TOML error in the config still writes full off to b
   TempConfig cfg("[robot]\nid = 1\n[control\nrate_hz = 50\n");  // a syntax error in another table
   fw::GlobalOptions o;
   o.config_path = cfg.path.string();
-  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
   CHECK(boards.all_off());
   CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
   CHECK(fake::I2cDevices::instance().writes(0x40) == kAllOff);
@@ -65,7 +65,7 @@ TEST_CASE("motor stop with an unknown [board] key stops on the bus the file name
   TempConfig cfg("[board]\ntype = \"waveshare\"\nbus = 7\nfrequency = 1600\n");
   fw::GlobalOptions o;
   o.config_path = cfg.path.string();
-  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
   CHECK(boards.all_off());
   CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
 }
@@ -74,7 +74,7 @@ TEST_CASE("motor stop with a missing config file still writes full off, exit 2")
   TwoBoards boards;
   fw::GlobalOptions o;
   o.config_path = "/nonexistent/jetswarm/robot.toml";
-  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
   CHECK(boards.all_off());
 }
 
@@ -84,7 +84,7 @@ TEST_CASE("motor stop with a bad config and --board stops only that board's chip
   fw::GlobalOptions o;
   o.config_path = cfg.path.string();
   o.board = "waveshare-hat";
-  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
   CHECK(fake::I2cDevices::instance().writes(0x40) == kAllOff);
   CHECK(fake::I2cDevices::instance().writes(0x60).empty());
   CHECK(boards.at40->duty(0) == 0.0);
@@ -94,7 +94,7 @@ TEST_CASE("motor stop with an unknown --board and no config stops both JetBot bo
   TwoBoards boards;
   fw::GlobalOptions o;
   o.board = "jetbot";
-  CHECK(fw::motor_stop(o) == fw::kExitUsage);
+  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
   CHECK(boards.all_off());
 }
 
@@ -103,7 +103,7 @@ TEST_CASE("motor stop with a good config writes ALL_LED off to its board only, e
   TempConfig cfg("[board]\ntype = \"adafruit\"\n");
   fw::GlobalOptions o;
   o.config_path = cfg.path.string();
-  CHECK(fw::motor_stop(o) == fw::kExitOk);
+  CHECK(fw::motor_stop(o) == jetswarm::kExitOk);
   CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
   CHECK(fake::I2cDevices::instance().writes(0x40).empty());
 }

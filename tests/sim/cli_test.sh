@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# swarm-sim as a user meets it: --help, a bad file (message + non-zero exit), a good run's report.
+# swarm-sim as a user meets it: --help, a bad file (message + exit 2), a good run's report.
 set -u
 sim=$1
 src=$2
@@ -14,13 +14,13 @@ check "--help exits 0 and names the run subcommand" "grep -q 'run' '$work/help'"
 printf 'duration_s = 10\n[[robots]]\nid = 1\nstart = [0, 0]\n' >"$work/bad.toml"
 "$sim" run "$work/bad.toml" --out "$work/out" >"$work/stdout" 2>"$work/stderr"
 rc=$?
-check "a bad scenario exits non-zero" "[[ $rc -ne 0 ]]"
+check "a bad scenario exits 2 (bad input, as every binary)" "[[ $rc -eq 2 ]]"
 check "the message names the file, line and key" "grep -q 'bad.toml:4:9: robots\[0\].start: must have 3 numbers' '$work/stderr'"
 check "no report is left behind for a bad scenario" "[[ ! -e '$work/out' ]]"
 
 "$sim" run /nonexistent.toml --out "$work/out" 2>"$work/stderr2"
 rc=$?
-check "a missing file is named" "[[ $rc -ne 0 ]] && grep -q '/nonexistent.toml: cannot open file' '$work/stderr2'"
+check "a missing file is named, exit 2" "[[ $rc -eq 2 ]] && grep -q '/nonexistent.toml: cannot open file' '$work/stderr2'"
 
 "$sim" run "$src/scenarios/paper_c_leader_obstacle.toml" --out "$work/c" --no-plots >"$work/c.log" 2>&1
 rc=$?
@@ -34,5 +34,11 @@ check "the report's location is printed" "grep -q 'report: ' '$work/c.log'"
 "$sim" check "$src"/scenarios/*.toml >"$work/check" 2>&1
 rc=$?
 check "every shipped scenario validates" "[[ $rc -eq 0 ]]"
+"$sim" check "$work/bad.toml" >/dev/null 2>&1
+rc=$?
+check "check of a bad scenario exits 2" "[[ $rc -eq 2 ]]"
+"$sim" run --no-such-option >/dev/null 2>&1
+rc=$?
+check "an unknown option exits 2, not CLI11's own code" "[[ $rc -eq 2 ]]"
 ((fail == 0)) && echo "swarm-sim cli: all passed"
 exit $fail

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/vision/calibration.hpp"
@@ -254,7 +255,7 @@ int main(int argc, char** argv) {
   fcmd->add_option("--camera", fa.camera, "grab the image from this V4L2 camera");
   fcmd->add_option("--out", fa.out, "output file (OpenCV YAML)")->required();
   app.require_subcommand(1);
-  CLI11_PARSE(app, argc, argv);
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
   if (!setup_logging("swarm-calibrate", log_level)) return fail("unknown --log-level " + log_level);
   if (*icmd) {
     if (ia.camera < 0 && ia.images.empty()) return fail("intrinsics: give chessboard images or --camera N");

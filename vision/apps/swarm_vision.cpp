@@ -1,8 +1,6 @@
 // swarm-vision: overhead camera -> robot poses and obstacles on the bus (docs/VISION.md).
 #include <CLI/CLI.hpp>
 #include <algorithm>
-#include <atomic>
-#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
@@ -13,7 +11,9 @@
 #include <opencv2/videoio.hpp>
 
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/log.hpp"
+#include "jetswarm/stop_signal.hpp"
 #include "jetswarm/vision/capture.hpp"
 #include "jetswarm/vision/pipeline.hpp"
 
@@ -21,9 +21,6 @@ using namespace jetswarm;
 using namespace jetswarm::vision;
 
 namespace {
-
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop = true; }
 
 struct Options {
   std::string config_path;
@@ -176,7 +173,7 @@ int run(const Options& o) {
   int exit_code = 0;
   FrameSizeGate gate(setup->camera.image_size, cfg.camera.calibration_file);
   cv::Mat scaled;
-  while (!g_stop) {
+  while (!jetswarm::stop_requested()) {
     auto f = capture.next(0.5);
     const double now = monotonic_s();
     if (!f) {
@@ -254,7 +251,7 @@ int run(const Options& o) {
   }
   if (const auto e = capture.error()) {
     exit_code = 2;  // already logged: a missing file, an empty folder
-  } else if (!g_stop && capture.finished() && capture.stats().frames == 0) {
+  } else if (!jetswarm::stop_requested() && capture.finished() && capture.stats().frames == 0) {
     spdlog::error("{}: not one frame could be read (not an image or a video OpenCV can decode)", describe);
     exit_code = 2;
   }
@@ -306,7 +303,7 @@ int tune(const Options& o) {
   load_bars();
   std::printf("tuning %s (n: next colour; hue min above max wraps around red)\n", names[0].c_str());
   cv::Mat frame;
-  while (!g_stop) {
+  while (!jetswarm::stop_requested()) {
     if (auto f = capture.next(0.1)) frame = f->bgr;
     if (frame.empty()) {
       if (cv::waitKey(30) == 'q') break;
@@ -424,7 +421,7 @@ int main(int argc, char** argv) {
   auto* check_cmd = app.add_subcommand("check", "load the config, calibration and floor files, print a summary");
   auto* cameras_cmd = app.add_subcommand("cameras", "list the V4L2 cameras and their modes");
   app.require_subcommand(0, 1);
-  CLI11_PARSE(app, argc, argv);
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
   if (*cameras_cmd) return cameras();
   if (o.config_path.empty()) {
     std::fprintf(stderr, "swarm-vision: --config is required (see --help)\n");
@@ -434,8 +431,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "swarm-vision: unknown --log-level %s\n", o.log_level.c_str());
     return 2;
   }
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
+  jetswarm::install_stop_signal_handlers();
   if (*tune_cmd) return tune(o);
   if (*check_cmd) return check(o);
   return run(o);

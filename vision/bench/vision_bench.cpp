@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/vision/capture.hpp"
 #include "jetswarm/vision/pipeline.hpp"
@@ -259,7 +260,7 @@ int main(int argc, char** argv) {
   app.add_option("--write", write_dir, "render the benchmark scenes into this folder");
   app.add_option("--frames", frames, "frames per scene (with --write)")->capture_default_str();
   app.add_option("--measure", measure_dir, "time the pipeline on the frames in this folder; prints JSON");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
   setup_logging("swarm-vision-bench", "warn");
   if (!write_dir.empty()) return write(write_dir, frames);
   if (!measure_dir.empty()) return measure(measure_dir);

@@ -27,7 +27,4 @@ inline CLI::Validator finite_in(double lo, double hi, bool lo_open = false) {
       interval_text(lo, hi, lo_open));
 }
 
-/// The exit status for a parse error: 0 for --help, else 2 (bad input), never CLI11's own codes.
-inline int exit_status(const CLI::App& app, const CLI::ParseError& e) { return app.exit(e) == 0 ? 0 : 2; }
-
 }  // namespace jetswarm::checks

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "jetswarm/exit_code.hpp"
 #include "jetswarm/fw/motor_hardware.hpp"
 #include "jetswarm/fw/robot_config.hpp"
 
@@ -22,11 +23,8 @@ struct GlobalOptions {
   std::string log_level = "warn";
 };
 
-/// Exit statuses.
-constexpr int kExitOk = 0;
-constexpr int kExitFailed = 1;         // hardware or I2C error
-constexpr int kExitUsage = 2;          // bad arguments or config
-constexpr int kExitInterrupted = 130;  // SIGINT / SIGTERM (motors stopped)
+// Exit statuses: jetswarm/exit_code.hpp (kExitOk, kExitFailed, kExitBadInput, kExitInterrupted), the same
+// for every binary.
 
 /// The config file's [board] with the command-line overrides applied. Throws ConfigError for a bad file
 /// and std::invalid_argument for a bad override.
@@ -52,7 +50,7 @@ struct SweepArgs {
 int i2c_scan(const GlobalOptions& options, std::optional<int> bus);
 int motor_set(const GlobalOptions& options, const MotorSetArgs& args);
 /// ALL_LED full off. On any config problem (TOML error, unknown key, missing file, bad --board) it still
-/// writes full off, to stop_targets_without_config, then reports the problem and returns kExitUsage.
+/// writes full off, to stop_targets_without_config, then reports the problem and returns kExitBadInput.
 int motor_stop(const GlobalOptions& options);
 
 /// Where motor stop writes when the config cannot be used: bus --bus, else the file's [board].bus if that

@@ -30,7 +30,7 @@ void add_battery_command(CLI::App& app, CliContext& context);
 CLI::Validator finite_number();
 
 /// Parses the command line and runs the chosen action. --help and --version exit 0; any parse error
-/// (unknown option, missing or malformed value, NaN) prints CLI11's message and exits 2 (kExitUsage).
+/// (unknown option, missing or malformed value, NaN) prints CLI11's message and exits 2 (kExitBadInput).
 int parse_and_run(CLI::App& app, CliContext& context, int argc, char** argv);
 
 /// Sets up logging and the SIGINT/SIGTERM handlers, runs the action, and turns config and argument
