@@ -13,7 +13,7 @@ jetswarm_target(jetswarm_sim)
 # World mode: the floor and the camera for real swarm-fw processes, over the bus.
 add_library(jetswarm_sim_world STATIC world.cpp bus_report.cpp)
 add_library(jetswarm::sim_world ALIAS jetswarm_sim_world)
-target_link_libraries(jetswarm_sim_world PUBLIC jetswarm::sim jetswarm::bus PRIVATE jetswarm::log jetswarm::process jetswarm::time)
+target_link_libraries(jetswarm_sim_world PUBLIC jetswarm::sim jetswarm::bus PRIVATE jetswarm::fw_config jetswarm::log jetswarm::process jetswarm::time)
 jetswarm_target(jetswarm_sim_world)
 # --render: frames drawn and detected by the vision library (sim may use vision/, never the reverse).
 if(JETSWARM_VISION)

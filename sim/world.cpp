@@ -8,10 +8,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/wheels.hpp"
+#include "jetswarm/fw/run_config.hpp"
 #include "jetswarm/stop_signal.hpp"
 #include "jetswarm/time.hpp"
 #ifdef JETSWARM_WITH_RENDER
@@ -20,27 +20,22 @@
 
 namespace jetswarm::sim {
 
-namespace {}  // namespace
-
 std::string robot_config_toml(const Scenario& sc, int id, const std::string& frontend, const std::string& backend) {
-  const auto& p = sc.robot;
-  const auto& a = sc.leader_params.avoidance;
-  const auto& g = sc.formation_gains;
-  std::ostringstream os;
-  os.precision(12);
-  os << "# swarm-fw config for robot " << id << " of scenario " << sc.file << " (written by swarm-sim world)\n"
-     << "[robot]\nid = " << id << "\nclock = \"shared\"\n\n"
-     << "[bus]\nfrontend = \"" << frontend << "\"\nbackend = \"" << backend << "\"\n\n"
-     << "[board]\ntype = \"sim\"\n\n"
-     << "[control]\nrate_hz = " << sc.timing.control_rate_hz << "\nhalf_separation_m = " << p.half_separation_m
-     << "\nmax_wheel_speed_mps = " << p.max_wheel_speed_mps << "\noffset_d_m = " << p.offset_d_m
-     << "\npose_timeout_s = " << p.pose_timeout_s << "\nleader_timeout_s = " << p.leader_timeout_s
-     << "\nk_l_per_s = " << g.k_l_per_s << "\nk_psi_per_s = " << g.k_psi_per_s << "\nki_l_per_s2 = " << g.ki_l_per_s2
-     << "\nki_psi_per_s2 = " << g.ki_psi_per_s2 << "\nrobot_radius_m = " << a.robot_radius_m
-     << "\ndelta_m = " << a.delta_m << "\n\n"
-     << "[safety]\nenabled = " << (p.safety.enabled ? "true" : "false")
-     << "\nsafety_distance_m = " << p.safety.safety_distance_m << "\nbody_radius_m = " << sc.body_radius_m << "\n";
-  return os.str();
+  // Every robot-side setting of the scenario, written by the robot's own writer (one table of keys): what
+  // the scenario sets is what the swarm-fw processes run.
+  fw::RunConfig c;
+  c.app.id = id;
+  c.app.clock = fw::ClockSync::Mode::shared;
+  c.frontend = frontend;
+  c.backend = backend;
+  c.board.kind = fw::BoardKind::sim;
+  c.control_rate_hz = sc.timing.control_rate_hz;
+  c.app.robot = sc.robot;
+  c.app.robot.safety.body_radius_m = sc.body_radius_m;
+  c.app.gains = sc.formation_gains;
+  c.app.leader = sc.leader_params;
+  return fw::write_run_config_toml(c, "swarm-fw config for robot " + std::to_string(id) + " of scenario " + sc.file +
+                                          " (written by swarm-sim world)");
 }
 
 int run_world(const Scenario& sc, const WorldOptions& opt) {

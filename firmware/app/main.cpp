@@ -23,5 +23,6 @@ int main(int argc, char** argv) {
   jetswarm::fw::add_battery_command(app, context);
   jetswarm::fw::add_run_command(app, context);
   jetswarm::fw::add_calibrate_command(app, context);
+  jetswarm::fw::add_config_reference_command(app, context);
   return jetswarm::fw::parse_and_run(app, context, argc, argv);
 }

@@ -149,95 +149,7 @@ class LatencyStats {
   std::size_t next_ = 0;
 };
 
-std::optional<bus::CurveClientKeys> load_curve(const ConfigNode& b) {
-  if (!b.has("curve_secret_key_file")) return std::nullopt;
-  bus::CurveClientKeys keys;
-  const auto secret = bus::read_key_file(b.string("curve_secret_key_file"));
-  if (!secret) b.fail("curve_secret_key_file", secret.error());
-  keys.secret_z85 = secret.value();
-  const auto pub = bus::public_key_of(keys.secret_z85);
-  if (!pub) b.fail("curve_secret_key_file", pub.error());
-  keys.public_z85 = pub.value();
-  const auto server = bus::read_key_file(b.string("curve_server_public_key_file"));
-  if (!server) b.fail("curve_server_public_key_file", server.error());
-  keys.server_public_z85 = server.value();
-  return keys;
-}
-
 }  // namespace
-
-RunConfig load_run_config(const std::string& path) {
-  const ConfigNode root = ConfigNode::parse_file(path);
-  // No [formation]: the operator sets formations on the bus (swarmctl formation); the formation gains
-  // are [control] keys. A table nothing reads must not be accepted as if it did something.
-  root.allow_only({"robot", "bus", "control", "safety", "board"});
-  RunConfig c;
-  const ConfigNode r = root.table("robot");
-  r.allow_only({"id", "clock", "calibration"});
-  c.calibration_path = r.string("calibration", "");
-  const auto id = r.integer("id");
-  if (id < 0 || id > 65535) r.fail("id", "robot ids are 0..65535, got " + std::to_string(id));
-  c.app.id = static_cast<int>(id);
-  const std::string clock = r.string("clock", "shared");
-  if (clock != "shared" && clock != "estimate")
-    r.fail("clock", "must be \"shared\" (one host) or \"estimate\" (camera PC's clock estimated from the stream)");
-  c.app.clock = clock == "estimate" ? ClockSync::Mode::estimate : ClockSync::Mode::shared;
-
-  if (const auto b = root.find_table("bus")) {
-    b->allow_only({"frontend", "backend", "wheels_endpoint", "curve_secret_key_file", "curve_server_public_key_file"});
-    c.frontend = b->string("frontend", c.frontend);
-    c.backend = b->string("backend", c.backend);
-    c.wheels_endpoint = b->string("wheels_endpoint", "");
-    c.curve = load_curve(*b);
-  }
-  auto& p = c.app.robot;
-  if (const auto t = root.find_table("control")) {
-    t->allow_only({"rate_hz", "state_min_rate_hz", "watchdog_s", "half_separation_m", "max_wheel_speed_mps",
-                   "offset_d_m", "pose_timeout_s", "leader_timeout_s", "max_prediction_s", "forget_robot_s",
-                   "k_l_per_s", "k_psi_per_s", "ki_l_per_s2", "ki_psi_per_s2", "robot_radius_m", "delta_m"});
-    // The stops' timeouts are capped: a huge value (1e300) would switch the stop off.
-    auto at_most = [&](std::string_view key, double value, double max, const char* why) {
-      if (value > max) t->fail(key, fmt::format("must be at most {} ({})", max, why));
-      return value;
-    };
-    c.control_rate_hz = at_most("rate_hz", t->positive("rate_hz", c.control_rate_hz), 1000.0, "Hz");
-    c.app.state_min_rate_hz = t->positive("state_min_rate_hz", c.app.state_min_rate_hz);
-    if (c.app.state_min_rate_hz < 10.0) t->fail("state_min_rate_hz", "must be at least 10 (followers need it)");
-    c.watchdog_s = at_most("watchdog_s", t->positive("watchdog_s", c.watchdog_s), kMaxStopTimeout_s,
-                           "s: the wheels must stop soon after the loop stalls");
-    p.half_separation_m = t->positive("half_separation_m", p.half_separation_m);
-    p.max_wheel_speed_mps = t->positive("max_wheel_speed_mps", p.max_wheel_speed_mps);
-    p.offset_d_m = t->positive("offset_d_m", p.offset_d_m);
-    p.pose_timeout_s = at_most("pose_timeout_s", t->positive("pose_timeout_s", p.pose_timeout_s), kMaxStopTimeout_s,
-                               "s: the stale stop");
-    p.leader_timeout_s = at_most("leader_timeout_s", t->positive("leader_timeout_s", p.leader_timeout_s),
-                                 kMaxStopTimeout_s, "s: the stale stop");
-    p.max_prediction_s = at_most("max_prediction_s", t->non_negative("max_prediction_s", p.max_prediction_s),
-                                 kMaxStopTimeout_s, "s: predicting further is guessing");
-    c.app.forget_robot_s = at_most("forget_robot_s", t->positive("forget_robot_s", c.app.forget_robot_s), 3600.0, "s");
-    auto& g = c.app.gains;
-    g.k_l_per_s = t->positive("k_l_per_s", g.k_l_per_s);
-    g.k_psi_per_s = t->positive("k_psi_per_s", g.k_psi_per_s);
-    g.ki_l_per_s2 = t->non_negative("ki_l_per_s2", g.ki_l_per_s2);
-    g.ki_psi_per_s2 = t->non_negative("ki_psi_per_s2", g.ki_psi_per_s2);
-    auto& a = c.app.leader.avoidance;
-    a.robot_radius_m = t->positive("robot_radius_m", a.robot_radius_m);
-    a.delta_m = t->non_negative("delta_m", a.delta_m);
-  }
-  if (const auto s = root.find_table("safety")) {
-    s->allow_only({"enabled", "safety_distance_m", "body_radius_m", "barrier_gain"});
-    p.safety.enabled = s->boolean("enabled", p.safety.enabled);
-    p.safety.body_radius_m = s->positive("body_radius_m", p.safety.body_radius_m);
-    // Derived from the bodies unless given, and refused below two bodies: the same rule as a scenario's.
-    p.safety.safety_distance_m =
-        s->positive("safety_distance_m", control::default_safety_distance_m(p.safety.body_radius_m));
-    p.safety.barrier_gain = s->positive("barrier_gain", p.safety.barrier_gain);
-    if (const std::string problem = control::check_safety_params(p.safety); !problem.empty())
-      s->fail("safety_distance_m", problem.substr(problem.find(": ") + 2));
-  }
-  if (const auto b = root.find_table("board")) c.board = load_board_config(*b);
-  return c;
-}
 
 namespace {
 
@@ -531,6 +443,18 @@ int supervise_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::o
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
+}
+
+void add_config_reference_command(CLI::App& app, CliContext& ctx) {
+  auto* ref = app.add_subcommand("config-reference",
+                                 "print every key of a robot config's [control], [leader] and [safety] tables, with "
+                                 "unit, default and accepted values (the text of docs/CONFIG.md)");
+  ref->callback([&ctx] {
+    ctx.action = [] {
+      std::fputs(config_reference_markdown().c_str(), stdout);
+      return std::fflush(stdout) == 0 ? kExitOk : kExitFailed;
+    };
+  });
 }
 
 void add_run_command(CLI::App& app, CliContext& ctx) {

@@ -227,6 +227,10 @@ std::string ConfigNode::string(std::string_view key, const std::string& fallback
 }
 
 void ConfigNode::allow_only(std::initializer_list<std::string_view> allowed) const {
+  allow_only(std::span<const std::string_view>(allowed.begin(), allowed.size()));
+}
+
+void ConfigNode::allow_only(std::span<const std::string_view> allowed) const {
   const auto* t = node_->as_table();
   if (t == nullptr) return;
   for (const auto& [k, v] : *t) {

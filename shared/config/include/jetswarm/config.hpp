@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -56,6 +57,7 @@ class ConfigNode {
 
   /// Every key present that is not in `allowed` is an error: a typo must not silently fall back to a default.
   void allow_only(std::initializer_list<std::string_view> allowed) const;
+  void allow_only(std::span<const std::string_view> allowed) const;
 
   /// Throws ConfigError located at `key` (or at this table when key is empty).
   [[noreturn]] void fail(std::string_view key, const std::string& problem) const;

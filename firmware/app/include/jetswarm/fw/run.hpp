@@ -7,29 +7,9 @@
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/fw/cli.hpp"
-#include "jetswarm/fw/robot_app.hpp"
-#include "jetswarm/fw/robot_config.hpp"
+#include "jetswarm/fw/run_config.hpp"
 
 namespace jetswarm::fw {
-
-/// The largest [control] pose_timeout_s, leader_timeout_s, max_prediction_s and watchdog_s accepted.
-constexpr double kMaxStopTimeout_s = 2.0;
-
-/// Everything `swarm-fw run` reads from the robot's config file.
-struct RunConfig {
-  RobotAppConfig app;
-  BoardConfig board;
-  std::string frontend = std::string(bus::kDefaultFrontend);  // the broker's XSUB (we publish there)
-  std::string backend = std::string(bus::kDefaultBackend);    // the broker's XPUB (we subscribe there)
-  std::string wheels_endpoint;  // sim board: where wheels/<id>/ go (default: the frontend)
-  std::optional<bus::CurveClientKeys> curve;
-  double control_rate_hz = 50.0;
-  double watchdog_s = 0.2;       // the wheels stop when the loop has not run for this long
-  std::string calibration_path;  // [robot] calibration: the wheel calibration file (swarm-fw calibrate)
-};
-
-/// Reads a robot config (firmware/app/robot.example.toml). Throws ConfigError naming file, line and key.
-RunConfig load_run_config(const std::string& path);
 
 /// The loop: subscribe, step at control_rate_hz and at every new pose, drive the wheels, publish the state,
 /// until SIGINT/SIGTERM (or `max_duration_s`). Every way out stops the motors. Returns an exit status.
@@ -45,5 +25,7 @@ int run_robot(const RunConfig& config, const GlobalOptions& global, std::optiona
 int supervise_robot(const RunConfig& config, const GlobalOptions& global, std::optional<double> max_duration_s = {});
 
 void add_run_command(CLI::App& app, CliContext& context);
+/// `swarm-fw config-reference`: docs/CONFIG.md on stdout.
+void add_config_reference_command(CLI::App& app, CliContext& context);
 
 }  // namespace jetswarm::fw
