@@ -7,7 +7,8 @@ find_package(nlohmann_json REQUIRED)
 
 add_jetswarm_test(test_dashboard SOURCES test_dashboard.cpp LIBS jetswarm::dashboard jetswarm::model nlohmann_json::nlohmann_json)
 add_jetswarm_test(test_dashboard_http SOURCES test_http.cpp
-                  LIBS jetswarm::dashboard jetswarm::time nlohmann_json::nlohmann_json PkgConfig::HTTPLIB TIMEOUT 120)
+                  LIBS jetswarm::dashboard jetswarm::time nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
+                  LABELS dashboard TIMEOUT 120)
 
 # In chromium (Debian's /usr/bin/chromium, driven by playwright-core installed from npm into
 # <build>/node/dashboard at test time) against the whole system; screenshots in this build dir.
