@@ -77,28 +77,35 @@ try {
 
   // 2. A click on the map sets the goal: ahead-left of the leader, far enough that it is still on its
   // way when the e-stop comes (a robot at its goal would not move again on resume).
+  // Clicks a goal ahead-left of the leader (1.4-1.6 m, clear of obstacles, on the map); returns it, as sent.
+  const clickGoal = async () => {
+    const s = await page.evaluate(() => window.jetswarm.snapshot());
+    const L = s.robots.find((r) => r.id === s.formation.leader_id).pose;
+    const box = await page.locator('#map').boundingBox();
+    let g = null, cx = 0, cy = 0;
+    for (const dist of [1.6, 1.4])
+      for (const deg of [60, 90, 30, -60, -30]) {
+        if (g) break;
+        const a = L.heading_rad + (deg * Math.PI) / 180;
+        const p = [L.x_m + dist * Math.cos(a), L.y_m + dist * Math.sin(a)];
+        // Well clear of obstacles: a goal inside one's avoidance circle is unreachable by design.
+        if (s.obstacles.some((o) => Math.hypot(p[0] - o.x_m, p[1] - o.y_m) < o.radius_m + 0.7)) continue;
+        const [x, y] = await page.evaluate(([gx, gy]) => window.jetswarm.map.worldToClient(gx, gy), p);
+        if (x > box.x + 20 && x < box.x + box.width - 20 && y > box.y + 20 && y < box.y + box.height - 20)
+          [g, cx, cy] = [p, x, y];
+      }
+    if (!g) fail('no point near the leader is on the map to click');
+    await page.mouse.click(cx, cy);
+    const sent = await until(page, 'the clicked goal shows as the current goal', 5000, (before) => {
+      const now = window.jetswarm.snapshot();
+      return now.goal && now.task === 'goal' && now.goal.seq !== before ? now.goal : null;
+    }, s.goal ? s.goal.seq : null);
+    return [g, sent];
+  };
   const s0 = await page.evaluate(() => window.jetswarm.snapshot());
   const leaderId = s0.formation.leader_id;
   const L0 = s0.robots.find((r) => r.id === leaderId).pose;
-  const box = await page.locator('#map').boundingBox();
-  let goal = null, cx = 0, cy = 0;
-  for (const dist of [1.6, 1.4])
-    for (const deg of [60, 90, 30, -60, -30]) {
-      if (goal) break;
-      const a = L0.heading_rad + (deg * Math.PI) / 180;
-      const g = [L0.x_m + dist * Math.cos(a), L0.y_m + dist * Math.sin(a)];
-      // Well clear of obstacles: a goal inside one's avoidance circle is unreachable by design.
-      if (s0.obstacles.some((o) => Math.hypot(g[0] - o.x_m, g[1] - o.y_m) < o.radius_m + 0.7)) continue;
-      const [x, y] = await page.evaluate(([gx, gy]) => window.jetswarm.map.worldToClient(gx, gy), g);
-      if (x > box.x + 20 && x < box.x + box.width - 20 && y > box.y + 20 && y < box.y + box.height - 20)
-        [goal, cx, cy] = [g, x, y];
-    }
-  if (!goal) fail('no point near the leader is on the map to click');
-  await page.mouse.click(cx, cy);
-  const sent = await until(page, 'the clicked goal shows as the current goal', 5000, (before) => {
-    const s = window.jetswarm.snapshot();
-    return s.goal && s.task === 'goal' && s.goal.seq !== before ? s.goal : null;
-  }, s0.goal ? s0.goal.seq : null);
+  const [goal, sent] = await clickGoal();
   const goalErr = Math.hypot(sent.x_m - goal[0], sent.y_m - goal[1]);
   log(`mark goal ${sent.x_m.toFixed(3)} ${sent.y_m.toFixed(3)} (click error ${(goalErr * 100).toFixed(1)} cm)`);
   if (goalErr > 0.05) fail(`the goal sent is ${goalErr} m from the point clicked`);
@@ -132,7 +139,15 @@ try {
   if (await allMove(page, 0.04, 1500)) fail('robots still move after the e-stop');
   await page.screenshot({ path: join(shots, 'dashboard-estop.png') });
 
-  // 4. Resume (the token is in the field) restarts them.
+  // 4. Resume (the token is in the field) restarts them. On a slow machine the leader may have reached
+  // the goal before the e-stop (and a robot at its goal does not move again): then a new goal first,
+  // clicked while they are e-stopped.
+  const s2 = await page.evaluate(() => window.jetswarm.snapshot());
+  const L2 = s2.robots.find((r) => r.id === leaderId).pose;
+  if (Math.hypot(goal[0] - L2.x_m, goal[1] - L2.y_m) < 0.4) {
+    const [, again] = await clickGoal();
+    log(`new goal ${again.x_m.toFixed(3)} ${again.y_m.toFixed(3)}: the first was reached before the e-stop`);
+  }
   log('mark resume');
   await page.click('#resume');
   await until(page, 'robots leave estop after resume', 5000, () => {
