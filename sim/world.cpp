@@ -31,7 +31,6 @@ std::string robot_config_toml(const Scenario& sc, int id, const std::string& fro
   c.board.kind = fw::BoardKind::sim;
   c.control_rate_hz = sc.timing.control_rate_hz;
   c.app.robot = sc.robot;
-  c.app.robot.safety.body_radius_m = sc.body_radius_m;
   c.app.gains = sc.formation_gains;
   c.app.leader = sc.leader_params;
   return fw::write_run_config_toml(c, "swarm-fw config for robot " + std::to_string(id) + " of scenario " + sc.file +
