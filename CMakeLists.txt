@@ -1,8 +1,9 @@
 cmake_minimum_required(VERSION 3.22)
 project(jetswarm VERSION 0.1.0 LANGUAGES CXX)
 
-# Table of contents: shared/ (what every part links), firmware/ (swarm-fw and its
-# control library), sim/ (swarm-sim), broker/ (swarm-broker), vision/ (swarm-vision).
+# Table of contents: shared/ (what every part links), firmware/ (swarm-fw and its control library),
+# sim/ (swarm-sim), broker/ (swarm-broker, swarm-record), vision/ (swarm-vision), operator/ (swarmctl,
+# swarm-dashboard), bench/ (the benchmark programs).
 # Dependency rules are in docs/ARCHITECTURE.md.
 
 set(CMAKE_CXX_STANDARD 20)
@@ -39,6 +40,9 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
   endif()
   add_subdirectory(sim)
   add_subdirectory(broker)
-  add_subdirectory(dashboard)
+  add_subdirectory(operator)
+  if(JETSWARM_BENCHMARKS)
+    add_subdirectory(bench)
+  endif()
 endif()
 add_subdirectory(tests)

@@ -1,4 +1,4 @@
-# broker/: swarm-broker (XSUB/XPUB proxy + last-value cache) over a library, and its benchmark.
+# broker/: swarm-broker (XSUB/XPUB proxy + last-value cache) over a library, and swarm-record.
 add_library(jetswarm_broker STATIC broker.cpp latched_store.cpp)
 add_library(jetswarm::broker ALIAS jetswarm_broker)
 target_include_directories(jetswarm_broker PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -9,8 +9,4 @@ add_executable(swarm-broker main.cpp)
 target_link_libraries(swarm-broker PRIVATE jetswarm::broker jetswarm::config jetswarm::log jetswarm::process CLI11::CLI11)
 jetswarm_target(swarm-broker)
 
-add_executable(swarm-broker-bench bench/bench.cpp)
-target_link_libraries(swarm-broker-bench PRIVATE jetswarm::broker jetswarm::log jetswarm::time jetswarm::process CLI11::CLI11)
-jetswarm_target(swarm-broker-bench)
-add_subdirectory(ctl)
 add_subdirectory(record)

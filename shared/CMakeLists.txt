@@ -57,3 +57,13 @@ target_include_directories(jetswarm_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/mod
 jetswarm_target(jetswarm_model)
 
 add_subdirectory(bus)
+
+# MCAP (mcap.dev): the writer and the streaming reader, no jetswarm knowledge (swarm-record writes with it,
+# swarm-sim report reads with it).
+if(NOT JETSWARM_FIRMWARE_ONLY)
+  add_library(jetswarm_mcap STATIC mcap/crc32.cpp mcap/writer.cpp mcap/reader.cpp)
+  add_library(jetswarm::mcap ALIAS jetswarm_mcap)
+  target_include_directories(jetswarm_mcap PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/mcap/include)
+  target_link_libraries(jetswarm_mcap PUBLIC jetswarm::bus)  # for bus::Result only
+  jetswarm_target(jetswarm_mcap)
+endif()

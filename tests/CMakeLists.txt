@@ -37,9 +37,6 @@ if(TARGET swarm-sim)
   set_tests_properties(swarm_sim_cli PROPERTIES TIMEOUT 120)
 endif()
 
-if(JETSWARM_BENCHMARKS AND TARGET jetswarm_sim)
-  add_subdirectory(bench)
-endif()
 
 # Guards the test harness itself: no test case name that ctest's discovery would split.
 add_test(NAME test_names COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_test_names.sh)

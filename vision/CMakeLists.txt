@@ -21,7 +21,3 @@ target_link_libraries(swarm-calibrate PRIVATE jetswarm::vision jetswarm::config 
                                               opencv_highgui opencv_imgcodecs opencv_aruco)
 jetswarm_target(swarm-calibrate)
 
-# The benchmark behind scripts/bench-vision (never a timed test).
-add_executable(swarm-vision-bench bench/vision_bench.cpp)
-target_link_libraries(swarm-vision-bench PRIVATE jetswarm::vision jetswarm::log jetswarm::process CLI11::CLI11 opencv_imgcodecs)
-jetswarm_target(swarm-vision-bench)

@@ -1,12 +1,7 @@
-# broker/record: swarm-record, everything that crosses the bus into an MCAP file.
-#   jetswarm_mcap    MCAP writer and streaming reader (no jetswarm knowledge; the report reads with it)
+# broker/record: swarm-record, everything that crosses the bus into an MCAP file (the file format itself
+# is jetswarm::mcap, shared/mcap).
 #   jetswarm_record  topics -> channels and FlatBuffers schemas, the receive loop
 #   swarm-record     the command line
-add_library(jetswarm_mcap STATIC crc32.cpp writer.cpp reader.cpp)
-add_library(jetswarm::mcap ALIAS jetswarm_mcap)
-target_include_directories(jetswarm_mcap PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_mcap PUBLIC jetswarm::bus)  # for bus::Result only
-jetswarm_target(jetswarm_mcap)
 
 # The binary schema from shared/bus, as a byte array compiled in.
 set(_schema_cpp ${CMAKE_CURRENT_BINARY_DIR}/binary_schema.cpp)

@@ -1,6 +1,6 @@
 // MCAP's serialisation (spec, "Serialization"): little-endian integers, uint32-length-prefixed
 // strings, maps and arrays; every record is <opcode uint8><content length uint64><content>.
-// Private to broker/record.
+// Private to shared/mcap (the writer and the reader).
 #pragma once
 
 #include <cstdint>

@@ -27,7 +27,7 @@ foreach(f IN LISTS FILES)
   math(EXPR n "${n} + 1")
 endforeach()
 file(WRITE "${OUTPUT}.tmp"
-  "// Generated from dashboard/web/ by dashboard/embed_assets.cmake; do not edit.\n"
+  "// Generated from operator/dashboard/web/ by operator/dashboard/embed_assets.cmake; do not edit.\n"
   "#include <array>\n#include <cstdint>\n\n"
   "#include \"jetswarm/dashboard/assets.hpp\"\n\n"
   "namespace jetswarm::dashboard {\nnamespace {\n${defs}\n"

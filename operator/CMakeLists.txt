@@ -1,0 +1,4 @@
+# operator/: the operator's tools, swarmctl (command line) and swarm-dashboard (web page); both check
+# their commands with jetswarm::command_checks (dashboard/checks).
+add_subdirectory(dashboard)
+add_subdirectory(swarmctl)
