@@ -7,6 +7,7 @@
 #                 or it drives a browser: a Debug + ASan build on a shared core cannot show that, so the
 #                 sanitizer stage leaves it to the release stage. Lifetimes and faults of the real
 #                 processes (tests/system/test_system.cpp) run under the sanitizers too.
+add_subdirectory(support)  # the helpers the tests below link (jetswarm::test_support)
 add_jetswarm_test(test_control
   SOURCES control/test_main.cpp control/test_wheels.cpp control/test_tracking.cpp
           control/test_limit_cycle.cpp control/test_formation.cpp control/test_robot.cpp

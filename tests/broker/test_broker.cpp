@@ -17,12 +17,17 @@
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/bus/curve.hpp"
-#include "process.hpp"
+#include "jetswarm/test/bus.hpp"
+#include "jetswarm/test/process.hpp"
+#include "jetswarm/test/temp_dir.hpp"
 
 using namespace jetswarm::bus;
 using namespace std::chrono_literals;
 using jetswarm::broker::Broker;
 using jetswarm::broker::BrokerConfig;
+using jetswarm::test::publish_until_received;
+using jetswarm::test::receive_until;
+using jetswarm::test::TempDir;
 namespace fs = std::filesystem;
 
 namespace {
@@ -51,43 +56,21 @@ class RunningBroker {
   std::string backend() const { return broker_->backend_endpoint(); }
   const std::string& public_key() const { return broker_->public_key(); }
 
+  /// A client on the broker's frontend, in the clients' context.
+  Publisher publisher(const SocketOptions& options = {}) { return Publisher(clients_, frontend(), options); }
+  /// A client on the broker's backend subscribed to `topics`.
+  Subscriber subscriber(std::initializer_list<std::string_view> topics, const SocketOptions& options = {}) {
+    Subscriber sub(clients_, backend(), options);
+    for (const auto t : topics) sub.subscribe(t);
+    return sub;
+  }
+
  private:
   std::unique_ptr<Broker> broker_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
+  zmq::context_t clients_;  // the tests' sockets (the broker has its own context)
 };
-
-/// A fresh directory under the system temp dir, removed at the end of the test.
-struct TempDir {
-  fs::path path =
-      fs::temp_directory_path() / ("jetswarm-broker-test-" + std::to_string(getpid()) + "-" +
-                                   std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
-  TempDir() { fs::create_directories(path); }
-  ~TempDir() { fs::remove_all(path); }
-};
-
-/// Receives until `pred` holds for a message (returned) or the timeout passes.
-template <class Pred>
-std::optional<Received> receive_until(Subscriber& sub, Pred pred, std::chrono::milliseconds timeout = 5s) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (auto r = sub.receive(20ms); r && pred(*r)) return r;
-  }
-  return std::nullopt;
-}
-
-/// Publishes `m` every 20 ms until `sub` receives a message on its topic (connections and
-/// subscriptions take a moment to propagate: ZeroMQ's "slow joiner").
-std::optional<Received> publish_until_received(Publisher& pub, Subscriber& sub, const Message& m,
-                                               std::chrono::milliseconds timeout = 5s) {
-  const std::string topic = topic_of(m);
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    pub.publish(m);
-    if (auto r = sub.receive(20ms); r && r->topic == topic) return r;
-  }
-  return std::nullopt;
-}
 
 bool is_goal(const Received& r, std::uint64_t seq) {
   const auto* g = std::get_if<GoalCmd>(&r.message);
@@ -100,12 +83,9 @@ std::uint64_t goal_seq(const Received& r) { return std::get<GoalCmd>(r.message).
 
 TEST_CASE("the broker routes each topic to the subscribers of its prefix") {
   RunningBroker broker;
-  zmq::context_t ctx;
-  Publisher pub(ctx, broker.frontend());
-  Subscriber robot1(ctx, broker.backend());
-  robot1.subscribe(state_topic(1));
-  Subscriber all_states(ctx, broker.backend());
-  all_states.subscribe(kStatePrefix);
+  Publisher pub = broker.publisher();
+  Subscriber robot1 = broker.subscriber({state_topic(1)});
+  Subscriber all_states = broker.subscriber({kStatePrefix});
 
   RobotState s1;
   s1.id = 1;
@@ -126,15 +106,12 @@ TEST_CASE("the broker routes each topic to the subscribers of its prefix") {
 
 TEST_CASE("a subscriber that joins late gets the latched command before any newer one") {
   RunningBroker broker;
-  zmq::context_t ctx;
-  Publisher op(ctx, broker.frontend());
-  Subscriber watcher(ctx, broker.backend());
-  watcher.subscribe(kGoalTopic);
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kGoalTopic});
   // Once the watcher has seq 1 the broker has cached it (it caches before forwarding).
   REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 2.4, 3.4, 0.1}));
 
-  Subscriber late(ctx, broker.backend());
-  late.subscribe(kCommandPrefix);
+  Subscriber late = broker.subscriber({kCommandPrefix});
   const auto first = receive_until(late, [](const Received& r) { return r.topic == "cmd/goal"; });
   REQUIRE(first);
   CHECK(goal_seq(*first) == 1);
@@ -147,13 +124,10 @@ TEST_CASE("a subscriber that joins late gets the latched command before any newe
 
 TEST_CASE("a subscriber joining while commands change never gets an older one after a newer one") {
   RunningBroker broker;
-  zmq::context_t ctx;
-  Publisher op(ctx, broker.frontend());
-  Subscriber watcher(ctx, broker.backend());
-  watcher.subscribe(kGoalTopic);
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kGoalTopic});
   REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 0, 0, 0.1}));
-  Subscriber late(ctx, broker.backend());
-  late.subscribe(kGoalTopic);
+  Subscriber late = broker.subscriber({kGoalTopic});
   for (std::uint64_t seq = 2; seq <= 300; ++seq) op.publish(GoalCmd{seq, 0, 0, 0.1});
   std::uint64_t last = 0;
   int received = 0;
@@ -169,10 +143,8 @@ TEST_CASE("a subscriber joining while commands change never gets an older one af
 
 TEST_CASE("re-subscribing replays the latched state again (XPUB_VERBOSE)") {
   RunningBroker broker;
-  zmq::context_t ctx;
-  Publisher op(ctx, broker.frontend());
-  Subscriber robot(ctx, broker.backend());
-  robot.subscribe(kGoalTopic);
+  Publisher op = broker.publisher();
+  Subscriber robot = broker.subscriber({kGoalTopic});
   REQUIRE(publish_until_received(op, robot, GoalCmd{4, 0, 0, 0.1}));
   robot.unsubscribe(kGoalTopic);
   robot.subscribe(kGoalTopic);
@@ -182,9 +154,7 @@ TEST_CASE("re-subscribing replays the latched state again (XPUB_VERBOSE)") {
 
 TEST_CASE("a broker that starts without state serves the e-stop engaged") {
   RunningBroker broker;
-  zmq::context_t ctx;
-  Subscriber robot(ctx, broker.backend());
-  robot.subscribe(kEstopTopic);
+  Subscriber robot = broker.subscriber({kEstopTopic});
   const auto r = receive_until(robot, [](const Received& m) { return m.topic == "cmd/estop"; });
   REQUIRE(r);
   CHECK(std::get<EstopCmd>(r->message).engaged);
@@ -198,11 +168,8 @@ TEST_CASE("latched state persists across a broker restart, with the e-stop engag
   std::uint64_t resumed_seq = 0;
   {
     RunningBroker broker(config);
-    zmq::context_t ctx;
-    Publisher op(ctx, broker.frontend());
-    Subscriber watcher(ctx, broker.backend());
-    watcher.subscribe(kCommandPrefix);
-    watcher.subscribe(kObstaclesTopic);
+    Publisher op = broker.publisher();
+    Subscriber watcher = broker.subscriber({kCommandPrefix, kObstaclesTopic});
     REQUIRE(publish_until_received(op, watcher, GoalCmd{7, 2.0, 3.0, 0.1}));
     REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {{4.4, 7.2, 0.2}}}));
     const auto resume = publish_until_received(op, watcher, EstopCmd{11, false});
@@ -213,10 +180,7 @@ TEST_CASE("latched state persists across a broker restart, with the e-stop engag
   CHECK_FALSE(fs::exists(config.state_file.value() + ".tmp"));
 
   RunningBroker restarted(config);
-  zmq::context_t ctx;
-  Subscriber robot(ctx, restarted.backend());
-  robot.subscribe(kCommandPrefix);
-  robot.subscribe(kObstaclesTopic);
+  Subscriber robot = restarted.subscriber({kCommandPrefix, kObstaclesTopic});
   std::optional<GoalCmd> goal;
   std::optional<EstopCmd> estop;
   std::optional<Obstacles> obstacles;
@@ -243,10 +207,8 @@ TEST_CASE("a broker restarted quickly (a crash) serves the e-stop as it was set:
   config.state_file = (dir.path / "broker.state").string();
   {
     RunningBroker broker(config);
-    zmq::context_t ctx;
-    Publisher op(ctx, broker.frontend());
-    Subscriber watcher(ctx, broker.backend());
-    watcher.subscribe(kCommandPrefix);
+    Publisher op = broker.publisher();
+    Subscriber watcher = broker.subscriber({kCommandPrefix});
     // Until the resume itself comes back (the first estop the watcher sees is the broker's replay).
     bool released = false;
     const auto deadline = std::chrono::steady_clock::now() + 5s;
@@ -258,9 +220,7 @@ TEST_CASE("a broker restarted quickly (a crash) serves the e-stop as it was set:
     REQUIRE(released);
   }
   RunningBroker restarted(config);
-  zmq::context_t ctx;
-  Subscriber robot(ctx, restarted.backend());
-  robot.subscribe(kEstopTopic);
+  Subscriber robot = restarted.subscriber({kEstopTopic});
   const auto r = receive_until(robot, [](const Received& m) { return m.topic == "cmd/estop"; });
   REQUIRE(r);
   CHECK_FALSE(std::get<EstopCmd>(r->message).engaged);
@@ -293,11 +253,8 @@ TEST_CASE("stats/broker reports per-topic counts and the subscriber count once a
   auto config = loopback();
   config.stats_period = 200ms;
   RunningBroker broker(config);
-  zmq::context_t ctx;
-  Publisher pub(ctx, broker.frontend());
-  Subscriber sub(ctx, broker.backend());
-  sub.subscribe(kPosesTopic);
-  sub.subscribe(kBrokerStatsTopic);
+  Publisher pub = broker.publisher();
+  Subscriber sub = broker.subscriber({kPosesTopic, kBrokerStatsTopic});
   REQUIRE(publish_until_received(pub, sub, Poses{1, 1.0, {}}));
   for (int i = 0; i < 9; ++i) pub.publish(Poses{2, 1.0, {}});
   const auto r = receive_until(sub, [](const Received& m) {
@@ -318,18 +275,15 @@ TEST_CASE("a subscriber that stops reading does not delay the others") {
   auto config = loopback();
   config.subscriber_hwm = 1000;
   RunningBroker broker(config);
-  zmq::context_t ctx;
   SocketOptions small;
   small.receive_hwm = 100;
-  Subscriber stalled(ctx, broker.backend(), small);
-  stalled.subscribe(kStatePrefix);
+  Subscriber stalled = broker.subscriber({kStatePrefix}, small);
   SocketOptions roomy;
   roomy.receive_hwm = 10000;
-  Subscriber fast(ctx, broker.backend(), roomy);
-  fast.subscribe(kStatePrefix);
+  Subscriber fast = broker.subscriber({kStatePrefix}, roomy);
   SocketOptions big;
   big.send_hwm = 100000;
-  Publisher pub(ctx, broker.frontend(), big);
+  Publisher pub = broker.publisher(big);
   RobotState s;
   s.id = 3;
   s.last_error = std::string(900, 'x');  // ~1 KiB messages fill the stalled path's buffers quickly
@@ -380,14 +334,11 @@ TEST_CASE("with CURVE on, a client with the wrong key gets nothing and can injec
   SocketOptions wrong_opts;
   wrong_opts.curve = CurveClientKeys{wrong.public_z85, wrong.secret_z85, server.public_z85};
   zmq::context_t ctx;
-  Publisher good_pub(ctx, broker.frontend(), good_opts);
-  Subscriber good_sub(ctx, broker.backend(), good_opts);
-  good_sub.subscribe(kCommandPrefix);
-  Publisher wrong_pub(ctx, broker.frontend(), wrong_opts);
-  Subscriber wrong_sub(ctx, broker.backend(), wrong_opts);
-  wrong_sub.subscribe("");
-  Subscriber plain_sub(ctx, broker.backend());  // no CURVE at all
-  plain_sub.subscribe("");
+  Publisher good_pub = broker.publisher(good_opts);
+  Subscriber good_sub = broker.subscriber({kCommandPrefix}, good_opts);
+  Publisher wrong_pub = broker.publisher(wrong_opts);
+  Subscriber wrong_sub = broker.subscriber({""}, wrong_opts);
+  Subscriber plain_sub = broker.subscriber({""});
 
   REQUIRE(publish_until_received(good_pub, good_sub, GoalCmd{1, 0, 0, 0.1}));
   const auto until = std::chrono::steady_clock::now() + 1500ms;
@@ -449,11 +400,8 @@ TEST_CASE("garbage, truncated or NaN commands never replace the last good latche
   config.state_file = (dir.path / "broker.state").string();
   {
     RunningBroker broker(config);
-    zmq::context_t ctx;
-    Publisher op(ctx, broker.frontend());
-    Subscriber watcher(ctx, broker.backend());
-    watcher.subscribe(kGoalTopic);
-    watcher.subscribe(kObstaclesTopic);
+    Publisher op = broker.publisher();
+    Subscriber watcher = broker.subscriber({kGoalTopic, kObstaclesTopic});
     REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 2.0, 3.0, 0.1}));
     const std::string garbage = "not a flatbuffer at all";
     const auto nan = std::numeric_limits<double>::quiet_NaN();
@@ -484,12 +432,9 @@ TEST_CASE("garbage, truncated or NaN commands never replace the last good latche
 
 TEST_CASE("hundreds of junk cmd topics are forwarded but never latched, and the real ones still are") {
   RunningBroker broker;
-  zmq::context_t ctx;
-  Publisher op(ctx, broker.frontend());
-  Subscriber watcher(ctx, broker.backend());
-  watcher.subscribe(kObstaclesTopic);
-  Subscriber junk_watcher(ctx, broker.backend());
-  junk_watcher.subscribe("cmd/junk");
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kObstaclesTopic});
+  Subscriber junk_watcher = broker.subscriber({"cmd/junk"});
   const auto payload = encode(GoalCmd{9, 0, 0, 0.1});
   bool joined = false;  // until a junk topic comes through (the subscription has propagated)
   for (int i = 0; i < 250 && !joined; ++i) {
@@ -523,11 +468,8 @@ TEST_CASE("a state write that blocks does not stop forwarding (persisting is off
     // The broker writes FILE.tmp, then renames it: a FIFO there makes every write block in open()
     // until someone reads, as a hung disk would.
     REQUIRE(mkfifo(fifo.c_str(), 0600) == 0);
-    zmq::context_t ctx;
-    Publisher op(ctx, broker.frontend());
-    Subscriber robot(ctx, broker.backend());
-    robot.subscribe(kPosesTopic);
-    robot.subscribe(kGoalTopic);
+    Publisher op = broker.publisher();
+    Subscriber robot = broker.subscriber({kPosesTopic, kGoalTopic});
     REQUIRE(publish_until_received(op, robot, GoalCmd{1, 0, 0, 0.1}));
     std::this_thread::sleep_for(2 * config.persist_min_interval);  // the writer is now blocked on the FIFO
     int poses = 0;
@@ -567,10 +509,8 @@ TEST_CASE("the latched store is bounded in bytes: a larger message is forwarded,
   auto config = loopback();
   config.max_latched_bytes = 4096;
   RunningBroker broker(config);
-  zmq::context_t ctx;
-  Publisher op(ctx, broker.frontend());
-  Subscriber watcher(ctx, broker.backend());
-  watcher.subscribe(kObstaclesTopic);
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kObstaclesTopic});
   REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {{1.0, 1.0, 0.1}}}));
   Obstacles big{2.0, {}};
   for (int i = 0; i < 400; ++i) big.circles.push_back({0.01 * i, 1.0, 0.1});
@@ -581,8 +521,7 @@ TEST_CASE("the latched store is bounded in bytes: a larger message is forwarded,
     return o && o->stamp_s == 2.0;
   });
   CHECK(forwarded);
-  Subscriber late(ctx, broker.backend());
-  late.subscribe(kObstaclesTopic);
+  Subscriber late = broker.subscriber({kObstaclesTopic});
   const auto replayed = receive_until(late, [](const Received& r) { return r.topic == "obstacles"; });
   REQUIRE(replayed);
   CHECK(std::get<Obstacles>(replayed->message).stamp_s == 1.0);
@@ -591,9 +530,8 @@ TEST_CASE("the latched store is bounded in bytes: a larger message is forwarded,
 TEST_CASE("a subscription flood costs each subscriber at most one replay per latched topic per interval") {
   RunningBroker broker;
   zmq::context_t ctx;
-  Publisher op(ctx, broker.frontend());
-  Subscriber observer(ctx, broker.backend());
-  observer.subscribe(kGoalTopic);
+  Publisher op = broker.publisher();
+  Subscriber observer = broker.subscriber({kGoalTopic});
   REQUIRE(publish_until_received(op, observer, GoalCmd{3, 0, 0, 0.1}));
   while (observer.receive(100ms)) {
   }

@@ -4,23 +4,13 @@
 #include <thread>
 
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/test/bus.hpp"
 
 using namespace jetswarm::bus;
 using namespace std::chrono_literals;
+using jetswarm::test::publish_until_received;
 
 namespace {
-
-/// Publishes `m` until the subscriber sees a message on `topic` (PUB/SUB drops messages sent
-/// before the subscription arrives: the "slow joiner"). Every wait is bounded.
-std::optional<Received> publish_until_received(Publisher& pub, Subscriber& sub, const Message& m,
-                                               std::string_view topic, std::chrono::milliseconds timeout = 5s) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    pub.publish(m);
-    if (auto r = sub.receive(20ms); r && r->topic == topic) return r;
-  }
-  return std::nullopt;
-}
 
 struct Link {
   zmq::context_t ctx;
@@ -36,8 +26,9 @@ TEST_CASE("a subscriber receives typed messages on the topics it subscribed to")
   RobotState s;
   s.id = 1;
   s.v_mps = 0.2;
-  const auto r = publish_until_received(link.pub, link.sub, s, "state/1/");
+  const auto r = publish_until_received(link.pub, link.sub, s);
   REQUIRE(r);
+  CHECK(r->topic == "state/1/");
   const auto* got = std::get_if<RobotState>(&r->message);
   REQUIRE(got);
   CHECK(got->v_mps == 0.2);
@@ -50,7 +41,7 @@ TEST_CASE("a subscription to state/1/ never delivers state/10/") {
   one.id = 1;
   RobotState ten;
   ten.id = 10;
-  REQUIRE(publish_until_received(link.pub, link.sub, one, "state/1/"));
+  REQUIRE(publish_until_received(link.pub, link.sub, one));
   for (int i = 0; i < 50; ++i) link.pub.publish(ten);
   link.pub.publish(one);
   // Everything arrives in order on one connection, so once the final state/1/ is here every
@@ -68,7 +59,7 @@ TEST_CASE("poll_latest drains the backlog and returns only the newest message of
   Link link;
   link.sub.subscribe(kPosesTopic);
   link.sub.subscribe(kGoalTopic);
-  REQUIRE(publish_until_received(link.pub, link.sub, Poses{0, 0.0, {}}, "poses"));
+  REQUIRE(publish_until_received(link.pub, link.sub, Poses{0, 0.0, {}}));
   for (std::uint64_t i = 1; i <= 200; ++i) link.pub.publish(Poses{i, static_cast<double>(i), {}});
   link.pub.publish(GoalCmd{5, 1, 1, 0.1});
   link.pub.publish(Poses{201, 201.0, {}});
@@ -86,7 +77,7 @@ TEST_CASE("poll_latest drains the backlog and returns only the newest message of
 TEST_CASE("rejected messages are counted per reason and never returned") {
   Link link;
   link.sub.subscribe("");
-  REQUIRE(publish_until_received(link.pub, link.sub, GoalCmd{1, 0, 0, 0.1}, "cmd/goal"));
+  REQUIRE(publish_until_received(link.pub, link.sub, GoalCmd{1, 0, 0, 0.1}));
   const std::string garbage = "not a flatbuffer";
   link.pub.publish_raw("cmd/goal", as_bytes(garbage));               // corrupt
   link.pub.publish_raw("cmd/dance", encode(GoalCmd{1, 0, 0, 0.1}));  // unknown topic

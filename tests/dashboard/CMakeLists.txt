@@ -7,14 +7,14 @@ find_package(nlohmann_json REQUIRED)
 
 add_jetswarm_test(test_dashboard SOURCES test_dashboard.cpp LIBS jetswarm::dashboard jetswarm::model nlohmann_json::nlohmann_json)
 add_jetswarm_test(test_dashboard_http SOURCES test_http.cpp
-                  LIBS jetswarm::dashboard jetswarm::time nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
+                  LIBS jetswarm::dashboard jetswarm::time jetswarm::test_support nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
                   LABELS dashboard TIMEOUT 120)
 
 # In chromium (Debian's /usr/bin/chromium, driven by playwright-core installed from npm into
 # <build>/node/dashboard at test time) against the whole system; screenshots in this build dir.
 find_program(JETSWARM_NODE node)
 if(JETSWARM_NODE AND TARGET swarm-fw AND TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarmctl)
-  add_jetswarm_test(test_dashboard_browser SOURCES test_browser.cpp LIBS jetswarm::bus jetswarm::time LABELS "system;release-only"
+  add_jetswarm_test(test_dashboard_browser SOURCES test_browser.cpp LIBS jetswarm::bus jetswarm::time jetswarm::test_support LABELS "system;release-only"
                     TIMEOUT 420)
   target_compile_definitions(test_dashboard_browser PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
                                                            SWARM_FW_PATH="$<TARGET_FILE:swarm-fw>"

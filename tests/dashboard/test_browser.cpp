@@ -12,8 +12,8 @@
 #include <memory>
 #include <thread>
 
-#include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/test/process.hpp"
 #include "jetswarm/time.hpp"
 
 using namespace std::chrono_literals;
@@ -47,15 +47,11 @@ TEST_CASE("in chromium: three robots move on the map, a click sets the goal, spa
   } cleanup{dir};
   std::ofstream(dir / "token") << kToken << "\n";
 
-  test::Process broker({SWARM_BROKER_PATH, "--frontend", "tcp://127.0.0.1:*", "--backend", "tcp://127.0.0.1:*",
-                        "--print-endpoints", "--state", (dir / "broker.state").string(), "--log-level", "warn"});
-  std::string frontend, backend;
-  for (int i = 0; i < 2; ++i) {
-    const auto line = broker.read_line(10s);
-    REQUIRE(line.has_value());
-    if (line->starts_with("frontend ")) frontend = line->substr(9);
-    if (line->starts_with("backend ")) backend = line->substr(8);
-  }
+  test::BrokerProcess broker(SWARM_BROKER_PATH, {"--state", (dir / "broker.state").string(), "--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  REQUIRE_FALSE(broker.backend.empty());
+  const std::string frontend = broker.frontend;
+  const std::string backend = broker.backend;
   test::Process world({SWARM_SIM_PATH, "world", kScenario, "--frontend", frontend, "--backend", backend,
                        "--robot-configs", (dir / "robots").string()});
   for (int i = 0; i < 100 && !fs::exists(dir / "robots" / "robot_3.toml"); ++i) std::this_thread::sleep_for(50ms);
@@ -140,6 +136,6 @@ TEST_CASE("in chromium: three robots move on the map, a click sets the goal, spa
   }
   // Every process still running: nothing crashed under the page.
   CHECK_FALSE(dash.wait_exit(0ms).has_value());
-  CHECK_FALSE(broker.wait_exit(0ms).has_value());
+  CHECK_FALSE(broker.proc.wait_exit(0ms).has_value());
   for (auto& [id, r] : robots) CHECK_FALSE(r->wait_exit(0ms).has_value());
 }

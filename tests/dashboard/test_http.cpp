@@ -7,6 +7,7 @@
 // Eigen (through the bus) before httplib.h: its <resolv.h> defines a macro `_res` that breaks Eigen.
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/dashboard/server.hpp"
+#include "jetswarm/test/bus.hpp"
 #include "jetswarm/time.hpp"
 
 #include <arpa/inet.h>
@@ -21,6 +22,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
+#include <vector>
 
 using namespace std::chrono_literals;
 using namespace jetswarm;
@@ -29,6 +31,9 @@ using nlohmann::json;
 namespace {
 
 const std::string kToken = "test-token-0123456789";
+// Every endpoint that publishes a command.
+const std::vector<std::string> kCommandPaths = {"/api/goal", "/api/formation", "/api/path", "/api/params",
+                                                "/api/resume"};
 
 // Robots 1..3 on a bus of their own: publish their state at 50 Hz, echo every command they receive.
 class FakeSwarm {
@@ -63,16 +68,7 @@ class FakeSwarm {
         std::lock_guard lock(mutex_);
         received_.push_back(r->message);
         if (!echo) continue;
-        std::visit(
-            [&](const auto& c) {
-              using T = std::decay_t<decltype(c)>;
-              if constexpr (std::is_same_v<T, bus::GoalCmd>) echoed.goal = c.seq;
-              if constexpr (std::is_same_v<T, bus::EstopCmd>) echoed.estop = c.seq;
-              if constexpr (std::is_same_v<T, bus::FormationCmd>) echoed.formation = c.seq;
-              if constexpr (std::is_same_v<T, bus::ParamsCmd>) echoed.params = c.seq;
-              if constexpr (std::is_same_v<T, bus::PathCmd>) echoed.path = c.seq;
-            },
-            r->message);
+        test::echo_seq(echoed, r->message);
       }
       for (int id : {1, 2, 3}) {
         bus::RobotState s;
@@ -125,6 +121,12 @@ struct Fixture {
   static httplib::Headers auth(const std::string& token = kToken) { return {{"Authorization", "Bearer " + token}}; }
   httplib::Result post(const std::string& path, const std::string& body, const httplib::Headers& headers = auth()) {
     return http->Post(path.c_str(), headers, body, "application/json");
+  }
+  // Nothing went out: the server published nothing and the robots received nothing (given 300 ms to arrive).
+  void check_nothing_published() {
+    std::this_thread::sleep_for(300ms);
+    CHECK(server->published() == 0);
+    CHECK(swarm.received().empty());
   }
   // The command's status once it is no longer pending (or "pending" after 5 s).
   std::string await_status(std::uint64_t seq) {
@@ -271,7 +273,7 @@ TEST_CASE("commands without the token, or with a wrong one, get 401 and publish 
   f.swarm.clear();
   const std::string goal = R"({"x_m": 1, "y_m": 2, "speed_mps": 0.1})";
   for (const auto& headers : {httplib::Headers{}, Fixture::auth("wrong-token-000")}) {
-    for (const std::string path : {"/api/goal", "/api/formation", "/api/path", "/api/params", "/api/resume"}) {
+    for (const std::string& path : kCommandPaths) {
       CAPTURE(path);
       auto r = f.post(path, goal, headers);
       REQUIRE(r);
@@ -279,9 +281,7 @@ TEST_CASE("commands without the token, or with a wrong one, get 401 and publish 
       CHECK(json::parse(r->body)["error"].get<std::string>().find("token") != std::string::npos);
     }
   }
-  std::this_thread::sleep_for(300ms);
-  CHECK(f.server->published() == 0);
-  CHECK(f.swarm.received().empty());
+  f.check_nothing_published();
 }
 
 TEST_CASE(
@@ -289,7 +289,7 @@ TEST_CASE(
   Fixture f;
   f.swarm.clear();
   const std::string goal = R"({"x_m": 1, "y_m": 2, "speed_mps": 0.1})";
-  for (const std::string path : {"/api/goal", "/api/formation", "/api/path", "/api/params", "/api/resume"}) {
+  for (const std::string& path : kCommandPaths) {
     CAPTURE(path);
     // As a cross-origin HTML form would send it: no preflight, no header, the token in the action URL.
     auto r = f.http->Post((path + "?token=" + kToken).c_str(), httplib::Headers{}, goal,
@@ -298,9 +298,7 @@ TEST_CASE(
     CHECK(r->status == 401);
     CHECK(json::parse(r->body)["error"].get<std::string>().find("header") != std::string::npos);
   }
-  std::this_thread::sleep_for(300ms);
-  CHECK(f.server->published() == 0);
-  CHECK(f.swarm.received().empty());
+  f.check_nothing_published();
 }
 
 TEST_CASE("malformed bodies, unknown robots and out-of-range numbers get 4xx with a message, nothing published") {
@@ -337,9 +335,7 @@ TEST_CASE("malformed bodies, unknown robots and out-of-range numbers get 4xx wit
   auto big = f.post("/api/goal", std::string(100 * 1024, ' '));  // beyond the 64 KiB body limit
   REQUIRE(big);
   CHECK(big->status == 413);
-  std::this_thread::sleep_for(300ms);
-  CHECK(f.server->published() == 0);
-  CHECK(f.swarm.received().empty());
+  f.check_nothing_published();
 }
 
 TEST_CASE("the e-stop needs no token, goes out at once and is confirmed by every robot") {

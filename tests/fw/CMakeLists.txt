@@ -1,6 +1,6 @@
 # tests/fw: swarm-fw's config loader and the bench CLI as a user meets it (dry run, trace, exit codes).
 add_jetswarm_test(test_fw SOURCES test_robot_config.cpp test_sd_notify.cpp test_robot_app.cpp test_run_config.cpp
-  LIBS jetswarm::fw_cli jetswarm::fw_app LABELS fw)
+  LIBS jetswarm::fw_cli jetswarm::fw_app jetswarm::test_support LABELS fw)
 if(TARGET swarm-fw)
   add_test(NAME swarm_fw_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:swarm-fw>
                                      ${PROJECT_SOURCE_DIR})
@@ -9,7 +9,7 @@ endif()
 
 # swarm-fw, swarm-broker and the test as three processes on loopback.
 if(TARGET swarm-fw AND TARGET swarm-broker)
-  add_jetswarm_test(test_fw_process SOURCES test_fw_process.cpp LIBS jetswarm::bus jetswarm::control jetswarm::time LABELS fw
+  add_jetswarm_test(test_fw_process SOURCES test_fw_process.cpp LIBS jetswarm::bus jetswarm::control jetswarm::time jetswarm::test_support LABELS fw
                     TIMEOUT 60)
   target_compile_definitions(test_fw_process PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
                                                      SWARM_FW_PATH="$<TARGET_FILE:swarm-fw>")

@@ -15,9 +15,10 @@
 #include <fstream>
 #include <thread>
 
-#include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/robot.hpp"
+#include "jetswarm/test/process.hpp"
+#include "jetswarm/test/temp_dir.hpp"
 #include "jetswarm/time.hpp"
 
 using namespace std::chrono_literals;
@@ -25,14 +26,24 @@ using namespace jetswarm;
 
 namespace {
 
+// Robot 1 leading a 0.3 m column (formation seq 1).
+bus::FormationCmd column_led_by_1() {
+  bus::FormationCmd formation;
+  formation.seq = 1;
+  formation.leader_id = 1;
+  formation.preset = "column";
+  formation.spacing_m = 0.3;
+  return formation;
+}
+
 // A broker, a wheels subscriber the sim board sends to, and a robot config for swarm-fw on the sim board.
 struct SimRig {
   test::BrokerProcess broker{SWARM_BROKER_PATH, {"--log-level", "warn"}};
   zmq::context_t ctx{1};
   bus::Subscriber wheels{ctx, "tcp://127.0.0.1:*", bus::SocketOptions::bound()};
   std::unique_ptr<bus::Publisher> pub;
-  std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("jetswarm-fw-rig-" + std::to_string(::getpid()));
+  test::TempDir tmp{"jetswarm-fw-rig"};
+  std::filesystem::path dir = tmp.path;
   std::string config = (dir / "robot.toml").string();
   std::uint64_t seq = 0;
 
@@ -40,12 +51,10 @@ struct SimRig {
     REQUIRE_FALSE(broker.frontend.empty());
     wheels.subscribe(bus::kWheelsPrefix);
     pub = std::make_unique<bus::Publisher>(ctx, broker.frontend);
-    std::filesystem::create_directories(dir);
     std::ofstream(config) << "[robot]\nid = 1\n[bus]\nfrontend = \"" << broker.frontend << "\"\nbackend = \""
                           << broker.backend << "\"\nwheels_endpoint = \"" << wheels.endpoint()
                           << "\"\n[board]\ntype = \"sim\"\n[control]\nrate_hz = 50\n";
   }
-  ~SimRig() { std::filesystem::remove_all(dir); }
 
   double last_pose_s = 0.0;
   void publish_pose() {
@@ -59,11 +68,7 @@ struct SimRig {
   }
   // Poses, a leader's goal and a resume (a new seq each time) until the wheels turn; false after 10 s.
   bool drive_until_moving() {
-    bus::FormationCmd formation;
-    formation.seq = 1;
-    formation.leader_id = 1;
-    formation.preset = "column";
-    formation.spacing_m = 0.3;
+    const bus::FormationCmd formation = column_led_by_1();
     int moving = 0;
     const double t_end = monotonic_s() + 10.0;
     while (moving < 10 && monotonic_s() < t_end) {
@@ -107,6 +112,28 @@ std::optional<pid_t> loop_pid(const test::Process& p) {
   return std::nullopt;
 }
 
+// `swarm-fw run --supervise` on the rig, with its control loop's pid, driven until the wheels turn.
+struct SupervisedRobot {
+  test::Process fw;
+  pid_t loop = -1;
+  explicit SupervisedRobot(SimRig& rig)
+      : fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"}) {
+    const auto child = loop_pid(fw);
+    REQUIRE(child.has_value());
+    loop = *child;
+    REQUIRE(rig.drive_until_moving());
+  }
+};
+
+// Sends `sig` to `target` and returns the seconds from then to the first zero-wheels message's stamp.
+double seconds_to_zero_wheels_after(SimRig& rig, pid_t target, int sig) {
+  const double t_signal = monotonic_s();
+  REQUIRE(kill(target, sig) == 0);
+  const auto t_zero = rig.zero_wheels_after(t_signal);
+  REQUIRE(t_zero.has_value());
+  return *t_zero - t_signal;
+}
+
 }  // namespace
 
 TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the broker dies") {
@@ -118,20 +145,15 @@ TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the
   bus::Subscriber wheels(ctx, "tcp://127.0.0.1:*", bus::SocketOptions::bound());
   wheels.subscribe(bus::kWheelsPrefix);
 
-  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-fw-proc-" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const std::string config = (dir / "robot.toml").string();
+  const test::TempDir dir{"jetswarm-fw-proc"};
+  const std::string config = (dir.path / "robot.toml").string();
   std::ofstream(config) << "[robot]\nid = 1\n[bus]\nfrontend = \"" << broker.frontend << "\"\nbackend = \""
                         << broker.backend << "\"\nwheels_endpoint = \"" << wheels.endpoint()
                         << "\"\n[board]\ntype = \"sim\"\n[control]\nrate_hz = 50\n";
   test::Process fw({SWARM_FW_PATH, "--config", config, "--log-level", "info", "run"});
 
   bus::Publisher pub(ctx, broker.frontend);
-  bus::FormationCmd formation;
-  formation.seq = 1;
-  formation.leader_id = 1;
-  formation.preset = "column";
-  formation.spacing_m = 0.3;
+  const bus::FormationCmd formation = column_led_by_1();
   const bus::GoalCmd goal{1, 1.0, 0.5, 0.1};  // ahead and to the left: the right wheel must be faster
   auto publish_pose = [&] {
     bus::Poses p;
@@ -191,7 +213,6 @@ TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the
   REQUIRE(code.has_value());
   CHECK(*code == 0);
   CHECK(fw.stderr_text().find("motors off") != std::string::npos);
-  std::filesystem::remove_all(dir);
 }
 
 // issue 13 item 3: a hung swarm-fw freezes its own watchdog; the supervisor (another process) stops the
@@ -199,15 +220,8 @@ TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the
 // supervisor's zero-wheels message (its stamp), both on this host's monotonic clock.
 TEST_CASE("robot hung by SIGSTOP: the supervisor stops the wheels within 0.5 s") {
   SimRig rig;
-  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
-  const auto child = loop_pid(fw);
-  REQUIRE(child.has_value());
-  REQUIRE(rig.drive_until_moving());
-  const double t_stop = monotonic_s();
-  REQUIRE(kill(*child, SIGSTOP) == 0);
-  const auto t_zero = rig.zero_wheels_after(t_stop);
-  REQUIRE(t_zero.has_value());
-  const double dt = *t_zero - t_stop;
+  SupervisedRobot robot(rig);
+  const double dt = seconds_to_zero_wheels_after(rig, robot.loop, SIGSTOP);
   MESSAGE("wheels at zero " << dt * 1e3 << " ms after SIGSTOP");
   // The supervisor's limit is [control] watchdog_s (0.2 s) plus its 5 ms poll: 0.5 s is the requirement.
   CHECK(dt < 0.5);
@@ -215,45 +229,31 @@ TEST_CASE("robot hung by SIGSTOP: the supervisor stops the wheels within 0.5 s")
       "FAULT_ROW|robot hung (SIGSTOP)|swarm-fw run --supervise: the parent sees no heartbeat for "
       "watchdog_s 0.2 s, kills the loop, writes full off|%.3f s\n",
       dt);
-  const auto code = fw.wait_exit(5s);
+  const auto code = robot.fw.wait_exit(5s);
   REQUIRE(code.has_value());
   CHECK(*code == 1);  // a failure: systemd restarts it, and it comes up e-stopped
-  CHECK(fw.stderr_text().find("silent for") != std::string::npos);
+  CHECK(robot.fw.stderr_text().find("silent for") != std::string::npos);
 }
 
 TEST_CASE("robot killed by SIGKILL: the supervisor stops the wheels within 0.5 s") {
   SimRig rig;
-  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
-  const auto child = loop_pid(fw);
-  REQUIRE(child.has_value());
-  REQUIRE(rig.drive_until_moving());
-  const double t_kill = monotonic_s();
-  REQUIRE(kill(*child, SIGKILL) == 0);
-  const auto t_zero = rig.zero_wheels_after(t_kill);
-  REQUIRE(t_zero.has_value());
-  const double dt = *t_zero - t_kill;
+  SupervisedRobot robot(rig);
+  const double dt = seconds_to_zero_wheels_after(rig, robot.loop, SIGKILL);
   MESSAGE("wheels at zero " << dt * 1e3 << " ms after kill -9");
   CHECK(dt < 0.5);  // the supervisor's waitpid poll is 5 ms
   std::printf(
       "FAULT_ROW|robot killed (-9)|swarm-fw run --supervise: the parent reaps the loop, writes full "
       "off (systemd: ExecStopPost=swarm-fw motor stop)|%.3f s\n",
       dt);
-  const auto code = fw.wait_exit(5s);
+  const auto code = robot.fw.wait_exit(5s);
   REQUIRE(code.has_value());
   CHECK(*code == 128 + SIGKILL);
 }
 
 TEST_CASE("robot supervisor killed by SIGKILL: the loop gets SIGTERM and stops the wheels itself") {
   SimRig rig;
-  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
-  const auto child = loop_pid(fw);
-  REQUIRE(child.has_value());
-  REQUIRE(rig.drive_until_moving());
-  const double t_kill = monotonic_s();
-  REQUIRE(kill(fw.pid(), SIGKILL) == 0);
-  const auto t_zero = rig.zero_wheels_after(t_kill);
-  REQUIRE(t_zero.has_value());
-  const double dt = *t_zero - t_kill;
+  SupervisedRobot robot(rig);
+  const double dt = seconds_to_zero_wheels_after(rig, robot.fw.pid(), SIGKILL);
   MESSAGE("wheels at zero " << dt * 1e3 << " ms after kill -9 of the supervisor");
   CHECK(dt < 0.5);  // PR_SET_PDEATHSIG delivers SIGTERM at once; the loop polls its stop flag each step
   std::printf(
@@ -263,7 +263,7 @@ TEST_CASE("robot supervisor killed by SIGKILL: the loop gets SIGTERM and stops t
   // The loop exits by itself (no orphan left driving).
   bool gone = false;
   for (int i = 0; i < 300 && !gone; ++i) {
-    gone = kill(*child, 0) != 0;
+    gone = kill(robot.loop, 0) != 0;
     std::this_thread::sleep_for(10ms);
   }
   CHECK(gone);
@@ -271,14 +271,12 @@ TEST_CASE("robot supervisor killed by SIGKILL: the loop gets SIGTERM and stops t
 
 TEST_CASE("a supervised robot stops cleanly on SIGTERM") {
   SimRig rig;
-  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--supervise"});
-  REQUIRE(loop_pid(fw).has_value());
-  REQUIRE(rig.drive_until_moving());
-  REQUIRE(kill(fw.pid(), SIGTERM) == 0);
-  const auto code = fw.wait_exit(5s);
+  SupervisedRobot robot(rig);
+  REQUIRE(kill(robot.fw.pid(), SIGTERM) == 0);
+  const auto code = robot.fw.wait_exit(5s);
   REQUIRE(code.has_value());
   CHECK(*code == 0);
-  CHECK(fw.stderr_text().find("motors off") != std::string::npos);
+  CHECK(robot.fw.stderr_text().find("motors off") != std::string::npos);
 }
 
 // The same fault under systemd (swarm-fw.service without --supervise, or a hung supervisor): this test
@@ -380,11 +378,7 @@ TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, a
   const double t_restart = monotonic_s();
   test::Process again({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run"});
   // Poses, formation and goal as before; the broker replays the latched release; no operator resumes.
-  bus::FormationCmd formation;
-  formation.seq = 1;
-  formation.leader_id = 1;
-  formation.preset = "column";
-  formation.spacing_m = 0.3;
+  const bus::FormationCmd formation = column_led_by_1();
   int messages = 0;
   int moving = 0;
   const double t_end = monotonic_s() + 3.0;

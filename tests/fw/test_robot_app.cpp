@@ -9,6 +9,7 @@
 #include "jetswarm/config.hpp"
 #include "jetswarm/fw/robot_app.hpp"
 #include "jetswarm/fw/run.hpp"
+#include "jetswarm/test/temp_dir.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::fw;
@@ -174,9 +175,8 @@ TEST_CASE("the state is published when it changes and at least at 10 Hz") {
 }
 
 TEST_CASE("a robot config with a bad value is refused with the key named") {
-  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-fw-cfg-" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const auto path = (dir / "robot.toml").string();
+  const jetswarm::test::TempDir dir{"jetswarm-fw-cfg"};
+  const auto path = (dir.path / "robot.toml").string();
   std::ofstream(path) << "[robot]\nid = 3\n[control]\nrate_hz = -50\n";
   CHECK_THROWS_WITH_AS(load_run_config(path), doctest::Contains("control.rate_hz: must be > 0"), ConfigError);
   std::ofstream(path) << "[robot]\nid = 3\nclock = \"gps\"\n";
@@ -186,7 +186,6 @@ TEST_CASE("a robot config with a bad value is refused with the key named") {
   CHECK(ok.app.id == 3);
   CHECK(ok.board.kind == BoardKind::sim);
   CHECK(ok.frontend == "tcp://127.0.0.1:7000");
-  std::filesystem::remove_all(dir);
 }
 
 TEST_CASE("the state carries the safety filter's deadlock counter, and it survives the wire") {
@@ -312,9 +311,8 @@ TEST_CASE("stray robot id: forgotten after forget_robot_s without poses, presets
 // issue 13 item 13: a [formation] table with unknown keys was accepted (nothing reads it), and
 // pose_timeout_s = 1e300 switched the stale stop off.
 TEST_CASE("robot config: a [formation] table, an uncapped timeout and NaN are refused naming file and key") {
-  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-fw-cfg13-" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const auto path = (dir / "robot.toml").string();
+  const jetswarm::test::TempDir dir{"jetswarm-fw-cfg13"};
+  const auto path = (dir.path / "robot.toml").string();
   std::ofstream(path) << "[robot]\nid = 3\n[formation]\npreset = \"wedge\"\nspacingg = 0.3\n";
   CHECK_THROWS_WITH_AS(load_run_config(path), doctest::Contains("robot.toml:3:1: formation: unknown key"), ConfigError);
   for (const char* key : {"pose_timeout_s", "leader_timeout_s", "watchdog_s", "max_prediction_s"}) {
@@ -328,7 +326,6 @@ TEST_CASE("robot config: a [formation] table, an uncapped timeout and NaN are re
   const RunConfig ok = load_run_config(path);
   CHECK(ok.app.robot.pose_timeout_s == 2.0);
   CHECK(ok.app.forget_robot_s == 30.0);
-  std::filesystem::remove_all(dir);
 }
 
 TEST_CASE("last_error is cleared when the fault clears: a refused formation, then one that applies") {
@@ -350,14 +347,12 @@ TEST_CASE("last_error is cleared when the fault clears: a refused formation, the
 // issue 14 item 3: a robot's [safety] safety_distance_m was not checked against its bodies (a scenario's was).
 TEST_CASE(
     "robot config: a safety distance below two bodies is refused, and without one it is derived from the bodies") {
-  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-fw-cfg14-" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const auto path = (dir / "robot.toml").string();
+  const jetswarm::test::TempDir dir{"jetswarm-fw-cfg14"};
+  const auto path = (dir.path / "robot.toml").string();
   std::ofstream(path) << "[robot]\nid = 3\n[safety]\nbody_radius_m = 0.15\nsafety_distance_m = 0.16\n";
   CHECK_THROWS_WITH_AS(load_run_config(path), doctest::Contains("safety.safety_distance_m: must be at least 2 x"),
                        ConfigError);
   std::ofstream(path) << "[robot]\nid = 3\n[safety]\nbody_radius_m = 0.15\n";
   const RunConfig ok = load_run_config(path);
   CHECK(ok.app.robot.safety.safety_distance_m == doctest::Approx(control::default_safety_distance_m(0.15)));
-  std::filesystem::remove_all(dir);
 }

@@ -7,33 +7,21 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <random>
 #include <thread>
 
-#include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/bus/topics.hpp"
 #include "jetswarm/mcap/reader.hpp"
+#include "jetswarm/test/process.hpp"
+#include "jetswarm/test/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using jetswarm::test::Process;
+using jetswarm::test::TempDir;
 namespace bus = jetswarm::bus;
 
 namespace {
-
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    std::random_device rd;
-    path = fs::temp_directory_path() / ("jetswarm-record-" + std::to_string(rd()));
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
 
 struct BrokerProcess : jetswarm::test::BrokerProcess {
   BrokerProcess() : jetswarm::test::BrokerProcess(SWARM_BROKER_PATH) { REQUIRE_FALSE(backend.empty()); }
@@ -64,6 +52,32 @@ void warm_up(bus::Publisher& pub, bus::Subscriber& sub, std::string_view topic) 
   }
   FAIL("no warm-up message came back through the broker in 10 s");
 }
+
+// swarm-record on a fresh broker's backend writing `name` in a temp dir (with `args`), up once the broker's
+// latched cmd/estop reached it; and the test's publisher and subscriber (to `sub_topic`) through the broker,
+// warmed up on `warm_topic`.
+struct Recording {
+  TempDir dir;
+  std::string file;
+  BrokerProcess broker;
+  Process rec;
+  std::string seen_lines;
+  zmq::context_t ctx;
+  bus::Publisher pub{ctx, broker.frontend};
+  bus::Subscriber sub{ctx, broker.backend};
+  Recording(const std::string& name, const std::vector<std::string>& args, std::string_view sub_topic,
+            std::string_view warm_topic)
+      : file((dir.path / name).string()), rec([&] {
+          std::vector<std::string> argv = {SWARM_RECORD_PATH, "--backend", broker.backend, "--out", file};
+          argv.insert(argv.end(), args.begin(), args.end());
+          return argv;
+        }()) {
+    // The broker replays the latched cmd/estop as soon as the recorder's subscription reaches it.
+    REQUIRE_MESSAGE(wait_for_line(rec, "new channel cmd/estop", seen_lines, 15s), seen_lines, rec.stderr_text());
+    sub.subscribe(sub_topic);
+    warm_up(pub, sub, warm_topic);
+  }
+};
 
 std::map<std::string, int> count_topics(const std::string& path, bool& complete) {
   auto r = jetswarm::mcap::Reader::open(path);
@@ -102,20 +116,10 @@ TEST_CASE("swarm-record: --help explains it, a bad endpoint or an unwritable fil
 }
 
 TEST_CASE("swarm-record: records every topic through a broker, stops on SIGTERM, @mcap/core reads it back") {
-  TempDir dir;
-  const auto file = (dir.path / "run.mcap").string();
-  BrokerProcess broker;
-  // Small chunks (2 KiB) so that this short recording has many, for the truncation check.
-  Process rec({SWARM_RECORD_PATH, "--backend", broker.backend, "--out", file, "--progress", "1", "--chunk-kib", "2"});
-  std::string seen_lines;
-  // The broker replays the latched cmd/estop as soon as the recorder's subscription reaches it.
-  REQUIRE_MESSAGE(wait_for_line(rec, "new channel cmd/estop", seen_lines, 15s), seen_lines, rec.stderr_text());
-
-  zmq::context_t ctx;
-  bus::Publisher pub(ctx, broker.frontend);
-  bus::Subscriber sub(ctx, broker.backend);
-  sub.subscribe("");
-  warm_up(pub, sub, "test/warmup");  // not a protocol topic: recorded without a schema
+  // Small chunks (2 KiB) so that this short recording has many, for the truncation check. The warm-up topic
+  // is not a protocol topic: recorded without a schema.
+  Recording r("run.mcap", {"--progress", "1", "--chunk-kib", "2"}, "", "test/warmup");
+  auto& [dir, file, broker, rec, seen_lines, ctx, pub, sub] = r;
 
   const std::map<std::string, int> want = {{"poses", 200}, {"state/1/", 100}, {"cmd/goal", 5}, {"wheels/2/", 100}};
   for (int i = 0; i < 200; ++i) {
@@ -188,18 +192,9 @@ TEST_CASE("swarm-record: records every topic through a broker, stops on SIGTERM,
 }
 
 TEST_CASE("swarm-record: a recorder killed with SIGKILL leaves a file readable up to its last chunk") {
-  TempDir dir;
-  const auto file = (dir.path / "killed.mcap").string();
-  BrokerProcess broker;
-  Process rec({SWARM_RECORD_PATH, "--backend", broker.backend, "--out", file, "--topics", "poses", "cmd/"});
-  std::string seen_lines;
-  REQUIRE_MESSAGE(wait_for_line(rec, "new channel cmd/estop", seen_lines, 15s), seen_lines, rec.stderr_text());
-  zmq::context_t ctx;
-  bus::Publisher pub(ctx, broker.frontend);
-  bus::Subscriber sub(ctx, broker.backend);
-  sub.subscribe("poses");
-  // Warm up on poses itself, so count what the test subscriber saw instead of a fixed number.
-  warm_up(pub, sub, "poses");
+  // Warmed up on poses itself, so count what the test subscriber saw instead of a fixed number.
+  Recording r("killed.mcap", {"--topics", "poses", "cmd/"}, "poses", "poses");
+  auto& [dir, file, broker, rec, seen_lines, ctx, pub, sub] = r;
   for (int i = 0; i < 50; ++i) REQUIRE(pub.publish(bus::Poses{static_cast<std::uint64_t>(i), 0.0, {}}));
   // A chunk is written once it is 1 s old; wait for that, then kill without any chance to close.
   std::this_thread::sleep_for(2500ms);

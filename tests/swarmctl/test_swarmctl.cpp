@@ -10,8 +10,9 @@
 #include <mutex>
 #include <thread>
 
-#include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/test/bus.hpp"
+#include "jetswarm/test/process.hpp"
 #include "jetswarm/time.hpp"
 
 using namespace std::chrono_literals;
@@ -86,16 +87,7 @@ class Bus {
           std::lock_guard lock(mutex_);
           seen_.push_back({r->message, monotonic_s(), wall_ms()});
         }
-        std::visit(
-            [&](const auto& c) {
-              using T = std::decay_t<decltype(c)>;
-              if constexpr (std::is_same_v<T, bus::GoalCmd>) echoed.goal = c.seq;
-              if constexpr (std::is_same_v<T, bus::EstopCmd>) echoed.estop = c.seq;
-              if constexpr (std::is_same_v<T, bus::FormationCmd>) echoed.formation = c.seq;
-              if constexpr (std::is_same_v<T, bus::ParamsCmd>) echoed.params = c.seq;
-              if constexpr (std::is_same_v<T, bus::PathCmd>) echoed.path = c.seq;
-            },
-            r->message);
+        test::echo_seq(echoed, r->message);
       }
       if (monotonic_s() >= next_state_s) {
         bus::RobotState s;

@@ -9,7 +9,7 @@ if(TARGET swarm-fw AND TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm
     else()
       set(labels "system;release-only")
     endif()
-    add_jetswarm_test(${t} SOURCES ${t}.cpp LIBS jetswarm::sim_world jetswarm::bus jetswarm::time LABELS "${labels}" TIMEOUT 180)
+    add_jetswarm_test(${t} SOURCES ${t}.cpp LIBS jetswarm::sim_world jetswarm::bus jetswarm::time jetswarm::test_support LABELS "${labels}" TIMEOUT 180)
     target_compile_definitions(${t} PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
                                             SWARM_FW_PATH="$<TARGET_FILE:swarm-fw>"
                                             SWARM_SIM_PATH="$<TARGET_FILE:swarm-sim>"

@@ -14,10 +14,10 @@
 #include <memory>
 #include <thread>
 
-#include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/sim/bus_report.hpp"
 #include "jetswarm/sim/world.hpp"
+#include "jetswarm/test/process.hpp"
 #include "jetswarm/time.hpp"
 
 namespace jetswarm::test {
@@ -55,19 +55,17 @@ class System {
   }
 
   void start_broker(const std::string& fe, const std::string& be) {
-    broker_ = std::make_unique<test::Process>(
-        std::vector<std::string>{SWARM_BROKER_PATH, "--frontend", fe, "--backend", be, "--print-endpoints", "--state",
-                                 (dir_ / "broker.state").string(), "--log-level", "warn"});
-    for (int i = 0; i < 2; ++i) {
-      const auto line = broker_->read_line(10s);
-      REQUIRE(line.has_value());
-      if (line->starts_with("frontend ")) frontend_ = line->substr(9);
-      if (line->starts_with("backend ")) backend_ = line->substr(8);
-    }
+    broker_ = std::make_unique<test::BrokerProcess>(
+        SWARM_BROKER_PATH, std::vector<std::string>{"--state", (dir_ / "broker.state").string(), "--log-level", "warn"},
+        fe, be);
+    REQUIRE_FALSE(broker_->frontend.empty());
+    REQUIRE_FALSE(broker_->backend.empty());
+    frontend_ = broker_->frontend;
+    backend_ = broker_->backend;
   }
   void kill_broker() {
-    kill(broker_->pid(), SIGKILL);
-    broker_->wait_exit(5s);
+    kill(broker_->proc.pid(), SIGKILL);
+    broker_->proc.wait_exit(5s);
   }
   void restart_broker() { start_broker(frontend_, backend_); }  // the same ports, the persisted state
 
@@ -130,14 +128,21 @@ class System {
       if (w.stamp_s > t) out.push_back(w);
     return out;
   }
-  // The robot's own stamp (its monotonic clock, the same clock as monotonic_s() on this host) of its first
-  // zero wheel command stamped after t: how fast the robot reacted, not how fast the test read it.
-  std::optional<double> first_zero_wheels_after(int id, double t) const {
-    const auto it = wheels_.find(id);
-    if (it == wheels_.end()) return std::nullopt;
-    for (const auto& [w, at] : it->second)
-      if (w.stamp_s > t && w.left_mps == 0.0 && w.right_mps == 0.0) return w.stamp_s;
-    return std::nullopt;
+  // Each robot's own stamp (its monotonic clock, the same clock as monotonic_s() on this host) of its first
+  // zero wheel command stamped after t, by id, required of every robot: how fast each robot reacted, not how
+  // fast the test read it.
+  std::map<int, double> first_zero_wheels_after(double t) const {
+    std::map<int, double> stamps;
+    for (const auto& robot : robots_) {
+      const int id = robot.first;
+      std::optional<double> first;
+      if (const auto it = wheels_.find(id); it != wheels_.end())
+        for (const auto& [w, at] : it->second)
+          if (!first && w.stamp_s > t && w.left_mps == 0.0 && w.right_mps == 0.0) first = w.stamp_s;
+      REQUIRE_MESSAGE(first.has_value(), "robot " << id << " sent no zero wheels after " << t);
+      stamps[id] = *first;
+    }
+    return stamps;
   }
   const std::vector<sim::BusRecord>& records() const { return records_; }
 
@@ -147,7 +152,7 @@ class System {
   zmq::context_t ctx_{1};
   std::string frontend_;
   std::string backend_;
-  std::unique_ptr<test::Process> broker_;
+  std::unique_ptr<test::BrokerProcess> broker_;
   std::unique_ptr<test::Process> world_;
   std::map<int, std::unique_ptr<test::Process>> robots_;
   std::unique_ptr<bus::Subscriber> observer_;

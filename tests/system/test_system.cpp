@@ -21,18 +21,17 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
   REQUIRE(sys.ctl({"estop"}));
   sys.pump(1.0);
   double slowest_s = 0.0;
+  const auto zeros = sys.first_zero_wheels_after(t_estop);
   for (int id : {1, 2, 3}) {
     CAPTURE(id);
-    const auto zero = sys.first_zero_wheels_after(id, t_estop);
-    REQUIRE(zero.has_value());
+    const double zero = zeros.at(id);
     // 200 ms: the e-stop's requirement (docs/SAFETY.md). The robot's loop runs at 50 Hz and on every
     // message, so 20 ms is typical; the rest is the margin for a loaded 2-core machine.
-    CHECK(*zero - t_estop < 0.2);
-    slowest_s = std::max(slowest_s, *zero - t_estop);
+    CHECK(zero - t_estop < 0.2);
+    slowest_s = std::max(slowest_s, zero - t_estop);
     // Once zero, zero: nothing after the stop moves.
     bool after_zero = false;
-    for (const auto& w : sys.wheels_after(id, *zero))
-      after_zero = after_zero || w.left_mps != 0.0 || w.right_mps != 0.0;
+    for (const auto& w : sys.wheels_after(id, zero)) after_zero = after_zero || w.left_mps != 0.0 || w.right_mps != 0.0;
     CHECK_FALSE(after_zero);
     CHECK(sys.state(id)->mode == bus::Mode::estop);
   }
@@ -49,12 +48,7 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
   REQUIRE(sys.ctl({"estop"}));
   sys.pump(0.5);
   double worst = 0.0;
-  for (int id : {1, 2, 3}) {
-    CAPTURE(id);
-    const auto zero = sys.first_zero_wheels_after(id, t_ctl);
-    REQUIRE(zero.has_value());
-    worst = std::max(worst, *zero - t_ctl);
-  }
+  for (const auto& [id, zero] : sys.first_zero_wheels_after(t_ctl)) worst = std::max(worst, zero - t_ctl);
   MESSAGE("swarmctl estop: every wheel at zero " << worst * 1e3 << " ms after swarmctl started");
   CHECK(worst < 1.0);  // generous: a process start on a loaded machine; the figure goes to docs/SAFETY.md
   std::printf(

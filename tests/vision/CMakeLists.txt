@@ -8,7 +8,7 @@ add_jetswarm_test(test_vision
 # swarm-vision, swarm-broker and the test as three processes on loopback.
 if(TARGET swarm-broker)
   find_package(nlohmann_json REQUIRED)  # reads --poses-out
-  add_jetswarm_test(test_vision_process SOURCES test_process.cpp LIBS jetswarm::vision jetswarm::bus opencv_imgcodecs opencv_calib3d
+  add_jetswarm_test(test_vision_process SOURCES test_process.cpp LIBS jetswarm::vision jetswarm::bus jetswarm::test_support opencv_imgcodecs opencv_calib3d
                     nlohmann_json::nlohmann_json
                     LABELS vision TIMEOUT 120)
   target_compile_definitions(test_vision_process PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"

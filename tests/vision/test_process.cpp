@@ -11,8 +11,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "../broker/process.hpp"
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/test/process.hpp"
 #include "jetswarm/vision/render.hpp"
 #include "scene.hpp"
 
@@ -30,6 +30,29 @@ std::filesystem::path fresh_dir(const std::string& name) {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
+}
+
+// Nine photos of a 10x7 chessboard of 0.03 m squares (9x6 inner corners) by the `truth` camera, from a 3x3
+// grid of tilted poses 0.6 m away, written as view1.png ... view9.png into `folder`; their paths.
+std::vector<std::string> write_chessboard_views(const std::filesystem::path& folder, const CameraModel& truth) {
+  const Renderer renderer(truth, scene::floor_frame());
+  RenderOptions o;
+  o.noise_sigma = 2.0;
+  o.blur_sigma_px = 0.6;
+  o.supersampling = 2;
+  std::vector<std::string> paths;
+  for (const double gx : {-1.0, 0.0, 1.0})
+    for (const double gy : {-1.0, 0.0, 1.0}) {
+      const double z = 0.6;
+      const cv::Vec3d rvec(0.4 * (gy == 0.0 ? 1.0 : gy), 0.4 * (gx == 0.0 ? -1.0 : -gx), 0.1 * gx);
+      cv::Matx33d r;
+      cv::Rodrigues(rvec, r);
+      const cv::Vec3d tvec = cv::Vec3d(gx * 0.36 * z, gy * 0.23 * z, z) - r * cv::Vec3d(0.12, 0.075, 0.0);
+      o.seed = static_cast<std::uint64_t>(paths.size() + 1);
+      paths.push_back((folder / ("view" + std::to_string(paths.size() + 1) + ".png")).string());
+      cv::imwrite(paths.back(), renderer.render_chessboard(10, 7, 0.03, rvec, tvec, o));
+    }
+  return paths;
 }
 
 // A config folder: vision.toml, camera.yml, floor.yml and an empty frames/.
@@ -191,26 +214,9 @@ TEST_CASE("swarm-vision explains a bad config and exits with 2") {
 TEST_CASE("swarm-calibrate intrinsics on rendered chessboard photos writes a camera file within 1 %") {
   const auto dir = fresh_dir("chessboards");
   const auto truth = scene::camera_720p();
-  const Renderer renderer(truth, scene::floor_frame());
-  RenderOptions o;
-  o.noise_sigma = 2.0;
-  o.blur_sigma_px = 0.6;
-  o.supersampling = 2;
   std::vector<std::string> argv = {SWARM_CALIBRATE_PATH, "intrinsics", "--board", "9x6",
                                    "--square",           "0.03",       "--out",   (dir / "camera.yml").string()};
-  int n = 0;
-  for (const double gx : {-1.0, 0.0, 1.0})
-    for (const double gy : {-1.0, 0.0, 1.0}) {
-      const double z = 0.6;
-      const cv::Vec3d rvec(0.4 * (gy == 0.0 ? 1.0 : gy), 0.4 * (gx == 0.0 ? -1.0 : -gx), 0.1 * gx);
-      cv::Matx33d r;
-      cv::Rodrigues(rvec, r);
-      const cv::Vec3d tvec = cv::Vec3d(gx * 0.36 * z, gy * 0.23 * z, z) - r * cv::Vec3d(0.12, 0.075, 0.0);
-      o.seed = static_cast<std::uint64_t>(++n);
-      const auto path = (dir / ("view" + std::to_string(n) + ".png")).string();
-      cv::imwrite(path, renderer.render_chessboard(10, 7, 0.03, rvec, tvec, o));
-      argv.push_back(path);
-    }
+  for (const auto& path : write_chessboard_views(dir, truth)) argv.push_back(path);
   Process cal(argv);
   REQUIRE(cal.wait_exit(60s) == 0);
   const auto cam = load_camera_model((dir / "camera.yml").string());
@@ -319,23 +325,7 @@ TEST_CASE("swarm-calibrate intrinsics skips an unreadable file in a folder with 
   const auto dir = fresh_dir("chessboard-folder");
   std::filesystem::create_directories(dir / "views");
   const auto truth = scene::camera_720p();
-  const Renderer renderer(truth, scene::floor_frame());
-  RenderOptions o;
-  o.noise_sigma = 2.0;
-  o.blur_sigma_px = 0.6;
-  o.supersampling = 2;
-  int n = 0;
-  for (const double gx : {-1.0, 0.0, 1.0})
-    for (const double gy : {-1.0, 0.0, 1.0}) {
-      const double z = 0.6;
-      const cv::Vec3d rvec(0.4 * (gy == 0.0 ? 1.0 : gy), 0.4 * (gx == 0.0 ? -1.0 : -gx), 0.1 * gx);
-      cv::Matx33d r;
-      cv::Rodrigues(rvec, r);
-      const cv::Vec3d tvec = cv::Vec3d(gx * 0.36 * z, gy * 0.23 * z, z) - r * cv::Vec3d(0.12, 0.075, 0.0);
-      o.seed = static_cast<std::uint64_t>(++n);
-      cv::imwrite((dir / "views" / ("view" + std::to_string(n) + ".png")).string(),
-                  renderer.render_chessboard(10, 7, 0.03, rvec, tvec, o));
-    }
+  write_chessboard_views(dir / "views", truth);
   std::ofstream(dir / "views" / "view0-broken.png") << "truncated";  // sorts first: the old code stopped here
   Process cal({SWARM_CALIBRATE_PATH, "intrinsics", "--board", "9x6", "--square", "0.03", "--out",
                (dir / "camera.yml").string(), (dir / "views").string()});

@@ -124,16 +124,19 @@ class Process {
   std::optional<int> exit_code_;
 };
 
-/// swarm-broker on ephemeral loopback ports, with the endpoints it printed (--print-endpoints). Empty
-/// endpoints mean it did not start: check them before use.
+/// swarm-broker with the endpoints it printed (--print-endpoints): by default on ephemeral loopback ports,
+/// or on given ones (a restart on the same ports). Empty endpoints mean it did not start: check them
+/// before use.
 struct BrokerProcess {
   std::string frontend;
   std::string backend;
   Process proc;
-  explicit BrokerProcess(const std::string& broker_path, const std::vector<std::string>& extra = {})
+  explicit BrokerProcess(const std::string& broker_path, const std::vector<std::string>& extra = {},
+                         const std::string& bind_frontend = "tcp://127.0.0.1:*",
+                         const std::string& bind_backend = "tcp://127.0.0.1:*")
       : proc([&] {
-          std::vector<std::string> argv = {broker_path, "--frontend",        "tcp://127.0.0.1:*",
-                                           "--backend", "tcp://127.0.0.1:*", "--print-endpoints"};
+          std::vector<std::string> argv = {broker_path, "--frontend", bind_frontend,
+                                           "--backend", bind_backend, "--print-endpoints"};
           argv.insert(argv.end(), extra.begin(), extra.end());
           return argv;
         }()) {
