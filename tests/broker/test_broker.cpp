@@ -700,11 +700,16 @@ TEST_CASE("swarm-broker keygen writes a key pair the broker accepts") {
   CHECK((fs::status(prefix + ".key").permissions() & fs::perms::others_read) == fs::perms::none);
 }
 
-TEST_CASE("a stalled subscriber does not grow the broker's memory beyond its high-water marks") {
 #if defined(__SANITIZE_ADDRESS__)
-  MESSAGE("skipped under AddressSanitizer: its quarantine keeps freed memory resident");
-  return;
+constexpr bool kAddressSanitizer = true;
 #else
+constexpr bool kAddressSanitizer = false;
+#endif
+
+// Skipped under AddressSanitizer: its quarantine keeps freed memory resident, so RSS says nothing about the
+// broker's queues. doctest reports it skipped; in a sanitizer build ctest lists it as not run (CMakeLists.txt).
+TEST_CASE("a stalled subscriber does not grow the broker's memory beyond its high-water marks" *
+          doctest::skip(kAddressSanitizer)) {
   BrokerProcess b({"--subscriber-hwm", "1000", "--log-level", "warn"});
   REQUIRE_FALSE(b.backend.empty());
   zmq::context_t ctx;
@@ -731,7 +736,6 @@ TEST_CASE("a stalled subscriber does not grow the broker's memory beyond its hig
   // Bound: 1000 queued messages of ~1.1 KB plus socket buffers and allocator slack, far below the
   // 110 MB an unbounded queue would hold.
   CHECK(after_kib - before_kib < 40 * 1024);
-#endif
 }
 
 TEST_CASE("swarm-broker --config with a valid file starts and stops cleanly (it aborted: logging set up twice)") {
