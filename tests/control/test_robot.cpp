@@ -13,6 +13,18 @@ RobotController leader_going_east() {
   c.set_leader_task(GoalTask{{5.0, 0.0}, 0.1}, 0.0);
   return c;
 }
+
+// Robots 1 (the leader), 2 and 3 in the 0.3 m triangle, offset points 0.05 m ahead.
+Formation triangle() {
+  const std::vector<int> ids{1, 2, 3};
+  return *formation_preset("triangle", ids, 0.3, 0.05, nullptr);
+}
+
+RobotController member_of(const Formation& f, int id) {
+  RobotController c(id, RobotParams{}, LeaderParams{}, FormationGains{});
+  c.set_formation(f);
+  return c;
+}
 }  // namespace
 
 TEST_CASE("a fresh pose drives, the same pose older than the timeout stops the wheels") {
@@ -76,10 +88,8 @@ TEST_CASE("a follower whose leader's state is stale stops") {
 }
 
 TEST_CASE("a follower whose leader is lost re-attaches to the nearest live robot of its formation") {
-  const std::vector<int> ids{1, 2, 3};
-  const Formation f = *formation_preset("triangle", ids, 0.3, 0.05, nullptr);
-  RobotController c3(3, RobotParams{}, LeaderParams{}, FormationGains{});
-  c3.set_formation(f);
+  const Formation f = triangle();
+  RobotController c3 = member_of(f, 3);
   // Robot 2 (one of robot 3's two l-l leaders) has gone silent: its state is 2 s old.
   std::vector<NeighbourInput> n{{1, PoseStamped{{0, 0, 0}, 10.0}, {0.05, 0.0}, 10.0},
                                 {2, PoseStamped{{-0.25, -0.25, 0}, 10.0}, {0.05, 0.0}, 8.0}};
@@ -104,10 +114,7 @@ TEST_CASE("a follower whose leader is lost re-attaches to the nearest live robot
 }
 
 TEST_CASE("a follower never re-attaches to a robot that follows it: with no other live robot it stops") {
-  const std::vector<int> ids{1, 2, 3};
-  const Formation f = *formation_preset("triangle", ids, 0.3, 0.05, nullptr);
-  RobotController c2(2, RobotParams{}, LeaderParams{}, FormationGains{});
-  c2.set_formation(f);
+  RobotController c2 = member_of(triangle(), 2);
   // The leader (1) is lost; robot 3 is live but follows robot 2.
   std::vector<NeighbourInput> n{{1, PoseStamped{{0, 0, 0}, 8.0}, {0.05, 0.0}, 8.0},
                                 {3, PoseStamped{{-0.3, 0.05, 0}, 10.0}, {0.05, 0.0}, 10.0}};
@@ -122,9 +129,7 @@ TEST_CASE("a follower never re-attaches to a robot that follows it: with no othe
 }
 
 TEST_CASE("a formation change switches the role without a restart") {
-  const std::vector<int> ids{1, 2, 3};
-  RobotController c(2, RobotParams{}, LeaderParams{}, FormationGains{});
-  c.set_formation(*formation_preset("triangle", ids, 0.3, 0.05, nullptr));
+  RobotController c = member_of(triangle(), 2);
   CHECK(c.is_follower());
   CHECK_FALSE(c.is_leader());
   const std::vector<int> new_ids{2, 1, 3};

@@ -23,7 +23,12 @@ struct BoardRig {
     REQUIRE(board.init(1600.0).ok());
     rig.devices().clear_transfers();
   }
-  std::string writes() { return fake::str(fake::channel_writes(rig.devices().writes(default_address(board.type())))); }
+  // The channel writes of one set_wheels(left, right) alone (the transfers before it are cleared).
+  std::string writes_of(double left, double right) {
+    rig.devices().clear_transfers();
+    REQUIRE(board.set_wheels(left, right).ok());
+    return fake::str(fake::channel_writes(rig.devices().writes(default_address(board.type()))));
+  }
 };
 
 }  // namespace
@@ -36,21 +41,19 @@ TEST_CASE("adafruit: init leaves every channel off at 1526 Hz") {
 
 TEST_CASE("adafruit: +0.5 / -0.25 drive motor 1 (ch8, IN1 ch10, IN2 ch9) BACKWARD and motor 2 FORWARD") {
   BoardRig r(BoardType::adafruit);
-  REQUIRE(r.board.set_wheels(0.5, -0.25).ok());
   // Left, stock positive = Adafruit BACKWARD: PWM, IN1 low, IN2 high. Right negative = FORWARD: PWM, IN2 low, IN1 high.
   const std::vector<ChannelWrite> expected = {{8, 0, 2048},  {10, 0, 4096}, {9, 4096, 0},
                                               {13, 0, 1024}, {12, 0, 4096}, {11, 4096, 0}};
-  CHECK(r.writes() == fake::str(expected));
+  CHECK(r.writes_of(0.5, -0.25) == fake::str(expected));
   CHECK(r.rig.pca->duty(8) == 0.5);
   CHECK(r.rig.pca->duty(13) == 0.25);
 }
 
 TEST_CASE("adafruit: full speed sets the PWM channel's full-on bit") {
   BoardRig r(BoardType::adafruit);
-  REQUIRE(r.board.set_wheels(1.0, 1.0).ok());
   const std::vector<ChannelWrite> expected = {{8, 4096, 0},  {10, 0, 4096}, {9, 4096, 0},
                                               {13, 4096, 0}, {11, 0, 4096}, {12, 4096, 0}};
-  CHECK(r.writes() == fake::str(expected));
+  CHECK(r.writes_of(1.0, 1.0) == fake::str(expected));
 }
 
 TEST_CASE("adafruit: a duty beyond 1 is clamped to full on") {
@@ -64,47 +67,37 @@ TEST_CASE("adafruit: a duty beyond 1 is clamped to full on") {
 TEST_CASE("adafruit: exact zero after motion releases the wheel: PWM full off, IN1 low, IN2 low") {
   BoardRig r(BoardType::adafruit);
   REQUIRE(r.board.set_wheels(0.5, 0.5).ok());
-  r.rig.devices().clear_transfers();
-  REQUIRE(r.board.set_wheels(0.0, 0.5).ok());
   const std::vector<ChannelWrite> expected = {{8, 0, 4096}, {10, 0, 4096}, {9, 0, 4096}};
-  CHECK(r.writes() == fake::str(expected));  // the unchanged right wheel is not rewritten
+  CHECK(r.writes_of(0.0, 0.5) == fake::str(expected));  // the unchanged right wheel is not rewritten
 }
 
 TEST_CASE("adafruit: brake mode puts both inputs high at zero (TB6612 short brake)") {
   BoardRig r(BoardType::adafruit, {Polarity::stock, Polarity::stock, ZeroMode::brake});
-  REQUIRE(r.board.set_wheels(0.0, 0.0).ok());
   const std::vector<ChannelWrite> expected = {{8, 0, 4096},  {10, 4096, 0}, {9, 4096, 0},
                                               {13, 0, 4096}, {11, 4096, 0}, {12, 4096, 0}};
-  CHECK(r.writes() == fake::str(expected));
+  CHECK(r.writes_of(0.0, 0.0) == fake::str(expected));
 }
 
 TEST_CASE("a reversed wheel turns the other way for the same command, the other wheel is unchanged") {
   BoardRig r(BoardType::adafruit, {Polarity::reversed, Polarity::stock, ZeroMode::coast});
-  REQUIRE(r.board.set_wheels(0.5, 0.5).ok());
   const std::vector<ChannelWrite> expected = {{8, 0, 2048},  {9, 0, 4096},  {10, 4096, 0},
                                               {13, 0, 2048}, {11, 0, 4096}, {12, 4096, 0}};
-  CHECK(r.writes() == fake::str(expected));
+  CHECK(r.writes_of(0.5, 0.5) == fake::str(expected));
 }
 
 TEST_CASE("waveshare: positive PWMs ch1 (ch0 low) and ch2 (ch3 low), negative PWMs ch0 and ch3") {
   BoardRig r(BoardType::waveshare);
-  REQUIRE(r.board.set_wheels(0.5, 0.75).ok());
-  CHECK(r.writes() == fake::str({{0, 0, 4096}, {1, 0, 2048}, {3, 0, 4096}, {2, 0, 3072}}));
-  r.rig.devices().clear_transfers();
-  REQUIRE(r.board.set_wheels(-0.5, -0.25).ok());
-  CHECK(r.writes() == fake::str({{1, 0, 4096}, {0, 0, 2048}, {2, 0, 4096}, {3, 0, 1024}}));
-  r.rig.devices().clear_transfers();
-  REQUIRE(r.board.set_wheels(0.0, 0.0).ok());
-  CHECK(r.writes() == fake::str({{0, 0, 4096}, {1, 0, 4096}, {3, 0, 4096}, {2, 0, 4096}}));
+  CHECK(r.writes_of(0.5, 0.75) == fake::str({{0, 0, 4096}, {1, 0, 2048}, {3, 0, 4096}, {2, 0, 3072}}));
+  CHECK(r.writes_of(-0.5, -0.25) == fake::str({{1, 0, 4096}, {0, 0, 2048}, {2, 0, 4096}, {3, 0, 1024}}));
+  CHECK(r.writes_of(0.0, 0.0) == fake::str({{0, 0, 4096}, {1, 0, 4096}, {3, 0, 4096}, {2, 0, 4096}}));
 }
 
 TEST_CASE("waveshare-hat at 0x40: PWMA ch0 AIN1 ch1 AIN2 ch2, PWMB ch5 BIN1 ch3 BIN2 ch4") {
   BoardRig r(BoardType::waveshare_hat);
   CHECK(default_address(BoardType::waveshare_hat) == 0x40);
-  REQUIRE(r.board.set_wheels(0.5, -0.25).ok());
   const std::vector<ChannelWrite> expected = {{0, 0, 2048}, {1, 0, 4096}, {2, 4096, 0},
                                               {5, 0, 1024}, {4, 0, 4096}, {3, 4096, 0}};
-  CHECK(r.writes() == fake::str(expected));
+  CHECK(r.writes_of(0.5, -0.25) == fake::str(expected));
 }
 
 TEST_CASE("stop turns every channel off through ALL_LED, whatever was running") {

@@ -47,14 +47,21 @@ struct TempConfig {
   ~TempConfig() { std::filesystem::remove(path); }
 };
 
+// fw::motor_stop with a config file holding `config_text` (and `--board` when given): its exit code.
+int motor_stop_with_config(const std::string& config_text, const std::string& board = "") {
+  TempConfig cfg(config_text);
+  fw::GlobalOptions o;
+  o.config_path = cfg.path.string();
+  if (!board.empty()) o.board = board;
+  return fw::motor_stop(o);
+}
+
 }  // namespace
 
 TEST_CASE("motor stop with a TOML error in the config still writes full off to both JetBot boards, exit 2") {
   TwoBoards boards;
-  TempConfig cfg("[robot]\nid = 1\n[control\nrate_hz = 50\n");  // a syntax error in another table
-  fw::GlobalOptions o;
-  o.config_path = cfg.path.string();
-  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
+  // A syntax error in another table.
+  CHECK(motor_stop_with_config("[robot]\nid = 1\n[control\nrate_hz = 50\n") == jetswarm::kExitBadInput);
   CHECK(boards.all_off());
   CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
   CHECK(fake::I2cDevices::instance().writes(0x40) == kAllOff);
@@ -62,10 +69,8 @@ TEST_CASE("motor stop with a TOML error in the config still writes full off to b
 
 TEST_CASE("motor stop with an unknown [board] key stops on the bus the file names, exit 2") {
   TwoBoards boards(7);
-  TempConfig cfg("[board]\ntype = \"waveshare\"\nbus = 7\nfrequency = 1600\n");
-  fw::GlobalOptions o;
-  o.config_path = cfg.path.string();
-  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
+  CHECK(motor_stop_with_config("[board]\ntype = \"waveshare\"\nbus = 7\nfrequency = 1600\n") ==
+        jetswarm::kExitBadInput);
   CHECK(boards.all_off());
   CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
 }
@@ -80,11 +85,7 @@ TEST_CASE("motor stop with a missing config file still writes full off, exit 2")
 
 TEST_CASE("motor stop with a bad config and --board stops only that board's chip") {
   TwoBoards boards;
-  TempConfig cfg("[board]\ntype = \"jetbot\"\n");
-  fw::GlobalOptions o;
-  o.config_path = cfg.path.string();
-  o.board = "waveshare-hat";
-  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
+  CHECK(motor_stop_with_config("[board]\ntype = \"jetbot\"\n", "waveshare-hat") == jetswarm::kExitBadInput);
   CHECK(fake::I2cDevices::instance().writes(0x40) == kAllOff);
   CHECK(fake::I2cDevices::instance().writes(0x60).empty());
   CHECK(boards.at40->duty(0) == 0.0);
@@ -100,10 +101,7 @@ TEST_CASE("motor stop with an unknown --board and no config stops both JetBot bo
 
 TEST_CASE("motor stop with a good config writes ALL_LED off to its board only, exit 0") {
   TwoBoards boards;
-  TempConfig cfg("[board]\ntype = \"adafruit\"\n");
-  fw::GlobalOptions o;
-  o.config_path = cfg.path.string();
-  CHECK(fw::motor_stop(o) == jetswarm::kExitOk);
+  CHECK(motor_stop_with_config("[board]\ntype = \"adafruit\"\n") == jetswarm::kExitOk);
   CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
   CHECK(fake::I2cDevices::instance().writes(0x40).empty());
 }

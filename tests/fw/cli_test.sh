@@ -4,10 +4,7 @@
 set -u
 fw=$1
 src=$2
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-fail=0
-check() { if ! eval "$2"; then echo "FAIL: $1"; fail=1; else echo "ok: $1"; fi; }
+source "$(dirname "$0")/../support/cli_check.sh"
 
 "$fw" --help >"$work/help" 2>&1
 rc=$?
@@ -170,5 +167,4 @@ for sig in INT TERM; do
     "[[ $rc -eq 130 ]] && grep -q 'interrupted: motors stopped' '$work/sig$sig' && [[ \$(grep '^W ' '$work/sig$sig' | tail -1) == 'W 1 0x60 0xfd 0x10' ]]"
 done
 
-((fail == 0)) && echo "swarm-fw cli: all passed"
-exit $fail
+cli_done swarm-fw

@@ -3,10 +3,7 @@
 set -u
 sim=$1
 src=$2
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-fail=0
-check() { if ! eval "$2"; then echo "FAIL: $1"; fail=1; else echo "ok: $1"; fi; }
+source "$(dirname "$0")/../support/cli_check.sh"
 
 "$sim" --help >"$work/help" 2>&1
 check "--help exits 0 and names the run subcommand" "grep -q 'run' '$work/help'"
@@ -40,5 +37,4 @@ check "check of a bad scenario exits 2" "[[ $rc -eq 2 ]]"
 "$sim" run --no-such-option >/dev/null 2>&1
 rc=$?
 check "an unknown option exits 2, not CLI11's own code" "[[ $rc -eq 2 ]]"
-((fail == 0)) && echo "swarm-sim cli: all passed"
-exit $fail
+cli_done swarm-sim

@@ -396,42 +396,44 @@ void make_noisy(Scenario& sc, std::uint64_t seed) {
   }
 }
 
-}  // namespace
-
-TEST_CASE("limit cycle under noise: at most one entry and one exit per obstacle, no chatter at the exit") {
+// The paper's single-obstacle scenarios (and their improved versions), each made noisy with the seeds
+// 1 ... `seeds` (make_noisy), passed to `check` with its name and seed captured.
+template <class Check>
+void for_each_noisy_obstacle_run(std::uint64_t seeds, Check check) {
   for (const char* name : {"paper_c_leader_obstacle.toml", "paper_c_leader_obstacle_improved.toml",
                            "paper_d_swarm_obstacle_noisy.toml", "paper_d_swarm_obstacle_noisy_improved.toml"}) {
-    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    for (std::uint64_t seed = 1; seed <= seeds; ++seed) {
       CAPTURE(name);
       CAPTURE(seed);
       Scenario sc = load_scenario(scenario_path(name));
       make_noisy(sc, seed);
-      REQUIRE(sc.obstacles.size() == 1);
-      const Result r = Simulator(sc).run();
-      const LeaderSwitches s = leader_switches(sc, r.samples);
-      MESSAGE(std::string(name) << " seed " << seed << ": " << s.entries << " entries, " << s.exits
-                                << " exits, goal at " << r.metrics.time_to_goal_s.value_or(-1.0) << " s");
-      CHECK(r.metrics.goal_reached);
-      CHECK(s.entries == 1);
-      CHECK(s.exits <= 1);
+      check(name, seed, sc);
     }
   }
 }
 
+}  // namespace
+
+TEST_CASE("limit cycle under noise: at most one entry and one exit per obstacle, no chatter at the exit") {
+  for_each_noisy_obstacle_run(3, [](const char* name, std::uint64_t seed, const Scenario& sc) {
+    REQUIRE(sc.obstacles.size() == 1);
+    const Result r = Simulator(sc).run();
+    const LeaderSwitches s = leader_switches(sc, r.samples);
+    MESSAGE(std::string(name) << " seed " << seed << ": " << s.entries << " entries, " << s.exits << " exits, goal at "
+                              << r.metrics.time_to_goal_s.value_or(-1.0) << " s");
+    CHECK(r.metrics.goal_reached);
+    CHECK(s.entries == 1);
+    CHECK(s.exits <= 1);
+  });
+}
+
 TEST_CASE("goal latch under noise: a leader stopped at its goal does not drive again") {
-  for (const char* name : {"paper_c_leader_obstacle.toml", "paper_c_leader_obstacle_improved.toml",
-                           "paper_d_swarm_obstacle_noisy.toml", "paper_d_swarm_obstacle_noisy_improved.toml"}) {
-    for (std::uint64_t seed = 1; seed <= 5; ++seed) {
-      CAPTURE(name);
-      CAPTURE(seed);
-      Scenario sc = load_scenario(scenario_path(name));
-      make_noisy(sc, seed);
-      sc.scoring.linger_after_goal_s = 30.0;  // 30 s stopped at the goal under noise
-      const Result r = Simulator(sc).run();
-      const LeaderSwitches s = leader_switches(sc, r.samples);
-      MESSAGE(std::string(name) << " seed " << seed << ": " << s.restarts << " restarts after the goal");
-      CHECK(r.metrics.goal_reached);
-      CHECK(s.restarts == 0);
-    }
-  }
+  for_each_noisy_obstacle_run(5, [](const char* name, std::uint64_t seed, Scenario sc) {
+    sc.scoring.linger_after_goal_s = 30.0;  // 30 s stopped at the goal under noise
+    const Result r = Simulator(sc).run();
+    const LeaderSwitches s = leader_switches(sc, r.samples);
+    MESSAGE(std::string(name) << " seed " << seed << ": " << s.restarts << " restarts after the goal");
+    CHECK(r.metrics.goal_reached);
+    CHECK(s.restarts == 0);
+  });
 }

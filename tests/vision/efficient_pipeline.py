@@ -9,28 +9,17 @@ to the floor, a circle of the same area. Whole frame, every frame: no tracking w
 
   /usr/bin/python3 tests/vision/efficient_pipeline.py FRAMES_DIR   (scene.json and *.png; prints JSON)
 """
-import glob
-import json
 import math
-import os
 import sys
-import time
 
 import cv2
 import numpy as np
 
+import bench_frames
+
 
 def main():
-    folder = sys.argv[1]
-    cv2.setNumThreads(1)  # one core, as the C++ side is measured
-    with open(os.path.join(folder, "scene.json")) as f:
-        scene = json.load(f)
-    k = np.array(scene["camera_matrix"], dtype=np.float64)
-    dist = np.array(scene["distortion"], dtype=np.float64)
-    r, _ = cv2.Rodrigues(np.array(scene["rvec"], dtype=np.float64))
-    t = np.array(scene["tvec"], dtype=np.float64)
-    r_floor = r.T
-    centre = -r_floor @ t
+    scene, frames, to_floor = bench_frames.load(sys.argv[1], "efficient_pipeline.py")
     spacing = scene["tag_spacing_m"]
     tag_h = scene["tag_height_m"]
     obstacle_h = scene.get("obstacle_height_m", 0.0)
@@ -44,20 +33,8 @@ def main():
         else:
             ranges[c["name"]] = [(np.array([h0, s0, v0], np.uint8), np.array([179, s1, v1], np.uint8)),
                                  (np.array([0, s0, v0], np.uint8), np.array([h1, s1, v1], np.uint8))]
-    frames = [cv2.imread(p) for p in sorted(glob.glob(os.path.join(folder, "*.png")))]
-    if not frames:
-        sys.exit("efficient_pipeline.py: %s: no frames" % folder)
 
-    def to_floor(px, height):
-        n = cv2.undistortPoints(np.asarray(px, dtype=np.float64).reshape(-1, 1, 2), k, dist).reshape(-1, 2)
-        d = r_floor @ np.vstack([n.T, np.ones(len(n))])
-        s = (height - centre[2]) / d[2]
-        return (centre[:2, None] + s * d[:2]).T
-
-    times = []
-    detected = 0
-    for frame in frames:
-        t0 = time.perf_counter()
+    def detect(frame):
         hsv = cv2.cvtColor(frame, cv2.COLOR_BGR2HSV)
         centroids = {}
         outlines = []
@@ -102,15 +79,9 @@ def main():
             mo = cv2.moments(poly)
             if mo["m00"] > 0:
                 obstacles.append((mo["m10"] / mo["m00"], mo["m01"] / mo["m00"], math.sqrt(mo["m00"] / math.pi)))
-        times.append(time.perf_counter() - t0)
-        detected += len(poses)
-    times.sort()
-    print(json.dumps({
-        "frames": len(frames),
-        "detected_robot_frames": detected,
-        "p50_ms": 1e3 * times[len(times) // 2],
-        "p99_ms": 1e3 * times[int(0.99 * (len(times) - 1))],
-    }))
+        return len(poses)
+
+    bench_frames.run(frames, detect)
 
 
 if __name__ == "__main__":

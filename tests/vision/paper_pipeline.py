@@ -10,36 +10,22 @@ calibration as swarm-vision (undistortPoints, ray to the tag plane) so both syst
 
 Run under Debian's /usr/bin/python3 (python3-opencv, python3-numpy).
 """
-import glob
-import json
 import math
-import os
 import sys
-import time
 
 import cv2
 import numpy as np
 
+import bench_frames
+
 
 def main():
-    folder = sys.argv[1]
-    cv2.setNumThreads(1)  # one core, as the C++ side is measured
-    with open(os.path.join(folder, "scene.json")) as f:
-        scene = json.load(f)
-    k = np.array(scene["camera_matrix"], dtype=np.float64)
-    dist = np.array(scene["distortion"], dtype=np.float64)
-    r, _ = cv2.Rodrigues(np.array(scene["rvec"], dtype=np.float64))
-    t = np.array(scene["tvec"], dtype=np.float64)
-    r_floor = r.T
-    centre = -r_floor @ t
+    scene, frames, to_floor = bench_frames.load(sys.argv[1], "paper_pipeline.py")
     colours = {c["name"]: c for c in scene["colors"]}
     robots = scene["robots"]
     spacing = scene["tag_spacing_m"]
     tag_h = scene["tag_height_m"]
     kernel = np.ones((3, 3), np.uint8)
-    frames = [cv2.imread(p) for p in sorted(glob.glob(os.path.join(folder, "*.png")))]
-    if not frames:
-        sys.exit("paper_pipeline.py: %s: no frames" % folder)
 
     def mask_of(hsv, c):
         (h0, h1), (s0, s1), (v0, v1) = c["hue"], c["sat"], c["val"]
@@ -47,16 +33,7 @@ def main():
             return cv2.inRange(hsv, (h0, s0, v0), (h1, s1, v1))
         return cv2.bitwise_or(cv2.inRange(hsv, (h0, s0, v0), (179, s1, v1)), cv2.inRange(hsv, (0, s0, v0), (h1, s1, v1)))
 
-    def to_floor(px, height):
-        n = cv2.undistortPoints(np.asarray(px, dtype=np.float64).reshape(-1, 1, 2), k, dist).reshape(-1, 2)
-        d = (r_floor @ np.c_[n, np.ones(len(n))].T).T
-        s = (height - centre[2]) / d[:, 2]
-        return centre[:2] + s[:, None] * d[:, :2]
-
-    times = []
-    detected = 0
-    for frame in frames:
-        t0 = time.perf_counter()
+    def detect(frame):
         hsv = cv2.cvtColor(frame, cv2.COLOR_BGR2HSV)
         blobs = {}
         for name, c in colours.items():
@@ -92,15 +69,9 @@ def main():
             (u, v), radius_px = cv2.minEnclosingCircle(cnt)
             p = to_floor([(u, v), (u + radius_px, v)], 0.0)
             obstacles.append((p[0], np.linalg.norm(p[1] - p[0])))
-        times.append(time.perf_counter() - t0)
-        detected += len(poses)
-    times.sort()
-    print(json.dumps({
-        "frames": len(frames),
-        "detected_robot_frames": detected,
-        "p50_ms": 1e3 * times[len(times) // 2],
-        "p99_ms": 1e3 * times[int(0.99 * (len(times) - 1))],
-    }))
+        return len(poses)
+
+    bench_frames.run(frames, detect)
 
 
 if __name__ == "__main__":

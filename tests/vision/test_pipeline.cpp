@@ -34,6 +34,17 @@ const bus::RobotPose& pose_of(const FrameResult& r, std::uint16_t id) {
 
 double heading_error_deg(double a, double b) { return std::abs(wrap_angle(a - b)) * 180.0 / kPi; }
 
+// Every robot of `robots` is found in `r` within 5 mm and 1 degree of where it was rendered.
+void check_all_found(const FrameResult& r, const std::vector<RenderedRobot>& robots) {
+  for (const auto& truth : robots) {
+    const auto& p = pose_of(r, truth.id);
+    CAPTURE(truth.id);
+    REQUIRE_FALSE(p.lost);
+    CHECK(std::hypot(p.x_m - truth.x_m, p.y_m - truth.y_m) < 0.005);
+    CHECK(heading_error_deg(p.heading_rad, truth.heading_rad) < 1.0);
+  }
+}
+
 }  // namespace
 
 TEST_CASE("poses within 5 mm and 1 degree across the arena, with blur, noise and a 25 % lighting change") {
@@ -106,13 +117,7 @@ TEST_CASE("two robots side by side, bodies 2 cm apart, are told apart") {
   o.noise_sigma = 3.0;
   for (int i = 0; i < 5; ++i) {
     o.seed = static_cast<std::uint64_t>(i + 1);
-    const auto r = pipeline.process(w.renderer.render(robots, {}, o), i * 0.033);
-    for (const auto& truth : robots) {
-      const auto& p = pose_of(r, truth.id);
-      REQUIRE_FALSE(p.lost);
-      CHECK(std::hypot(p.x_m - truth.x_m, p.y_m - truth.y_m) < 0.005);
-      CHECK(heading_error_deg(p.heading_rad, truth.heading_rad) < 1.0);
-    }
+    check_all_found(pipeline.process(w.renderer.render(robots, {}, o), i * 0.033), robots);
   }
 }
 
@@ -246,14 +251,7 @@ TEST_CASE("ArUco tags: one marker per robot gives its id and heading") {
   o.noise_sigma = 2.0;
   o.blur_sigma_px = 0.8;
   const std::vector<RenderedRobot> robots = {{1, 0.5, 0.5, 0.4}, {2, 1.3, 1.1, -2.0}, {3, 2.1, 1.6, 3.0}};
-  const auto r = pipeline.process(w.renderer.render(robots, {}, o), 0.0);
-  for (const auto& truth : robots) {
-    const auto& p = pose_of(r, truth.id);
-    CAPTURE(truth.id);
-    REQUIRE_FALSE(p.lost);
-    CHECK(std::hypot(p.x_m - truth.x_m, p.y_m - truth.y_m) < 0.005);
-    CHECK(heading_error_deg(p.heading_rad, truth.heading_rad) < 1.0);
-  }
+  check_all_found(pipeline.process(w.renderer.render(robots, {}, o), 0.0), robots);
 }
 
 TEST_CASE("a frame of another size is refused by the pipeline, not an exception") {
