@@ -1,4 +1,4 @@
-// Bounded waits on the bus for tests: every receive has a deadline.
+// Bus helpers for tests: bounded waits (every receive has a deadline) and a robot's command echo.
 #pragma once
 
 #include <chrono>

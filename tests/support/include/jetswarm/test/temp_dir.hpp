@@ -20,7 +20,7 @@ struct TempDir {
     std::filesystem::create_directories(path);
   }
   ~TempDir() {
-    std::error_code ec;  // never throw from a destructor: a file still open in a child is fine to leave
+    std::error_code ec;  // never throw from a destructor: what cannot be removed stays in the temp dir
     std::filesystem::remove_all(path, ec);
   }
   TempDir(const TempDir&) = delete;
