@@ -12,7 +12,8 @@
 
 #include "jetswarm/bus/topics.hpp"
 #include "jetswarm/calibration/calibration_file.hpp"
-#include "jetswarm/fw/motor_hardware.hpp"
+#include "jetswarm/exit_code.hpp"
+#include "jetswarm/fw/robot_wheels.hpp"
 #include "jetswarm/stop_signal.hpp"
 #include "jetswarm/time.hpp"
 
@@ -24,8 +25,8 @@ namespace {
 // the world's motor model), own poses from `poses`, and the latched e-stop.
 class BusRig final : public calibration::Rig {
  public:
-  BusRig(const RunConfig& cfg, bus::Subscriber& sub, bus::Publisher* wheels_pub, MotorHardware* hardware)
-      : cfg_(cfg), sub_(sub), wheels_pub_(wheels_pub), hardware_(hardware), clock_(cfg.app.clock) {}
+  BusRig(const RunConfig& cfg, bus::Subscriber& sub, RobotWheels& wheels)
+      : cfg_(cfg), sub_(sub), wheels_(wheels), clock_(cfg.app.clock) {}
   ~BusRig() override { stop(); }
 
   bool drive(double left, double right, double duration_s) override {
@@ -56,13 +57,7 @@ class BusRig final : public calibration::Rig {
   }
   std::optional<calibration::PoseSample> newest_pose() const override { return newest_; }
   double now_s() const override { return monotonic_s(); }
-  void stop() override {
-    if (hardware_ != nullptr) {
-      (void)hardware_->stop();
-    } else {
-      (void)set(0.0, 0.0);
-    }
-  }
+  void stop() override { (void)wheels_.stop(); }
   std::string interruption() const override { return why_; }
 
  private:
@@ -71,32 +66,14 @@ class BusRig final : public calibration::Rig {
     stop();
     return false;
   }
-  bool set(double left, double right) {
-    if (hardware_ != nullptr) {
-      const auto r = hardware_->board().set_wheels(left, right);
-      if (!r) return fail("motor board: " + r.error().message);
-      return true;
-    }
-    bus::Wheels w;
-    w.id = static_cast<std::uint16_t>(cfg_.app.id);
-    w.stamp_s = monotonic_s();
-    // The m/s the config's calibration expects for these duties (for plots); the world uses the duties.
-    auto mps = [](double duty, const drivers::WheelCalibration& c) {
-      const double above = std::max(0.0, std::abs(duty) - c.dead_band_duty);
-      return std::clamp(std::copysign(c.gain_mps_per_duty * above, duty), -bus::kMaxSpeed_mps, bus::kMaxSpeed_mps);
-    };
-    w.left_mps = mps(left, cfg_.board.left);
-    w.right_mps = mps(right, cfg_.board.right);
-    w.left_duty = left;
-    w.right_duty = right;
-    wheels_pub_->publish(w);  // dropped at the high-water mark: the next step sends a newer one
-    return true;
+  bool set(double left_duty, double right_duty) {
+    const auto r = wheels_.set_duties(left_duty, right_duty);
+    return r ? true : fail("motor board: " + r.error().message);
   }
 
   const RunConfig& cfg_;
   bus::Subscriber& sub_;
-  bus::Publisher* wheels_pub_;
-  MotorHardware* hardware_;
+  RobotWheels& wheels_;
   ClockSync clock_;
   std::optional<calibration::PoseSample> newest_;
   std::string why_ = "interrupted";
@@ -120,18 +97,10 @@ int calibrate_robot(const RunConfig& cfg, const GlobalOptions& global, const Cal
   sub.subscribe(bus::kPosesTopic);
   sub.subscribe(bus::kEstopTopic);
 
-  std::unique_ptr<MotorHardware> hardware;
-  std::unique_ptr<bus::Publisher> wheels_pub;
-  if (cfg.board.kind == BoardKind::sim) {
-    wheels_pub = std::make_unique<bus::Publisher>(
-        context, cfg.wheels_endpoint.empty() ? cfg.frontend : cfg.wheels_endpoint, options);
-  } else {
-    auto opened = MotorHardware::open(cfg.board, hardware_options(global));
-    if (!opened) {
-      spdlog::error("{}", opened.error().message);
-      return kExitFailed;
-    }
-    hardware = std::move(opened.value());
+  auto wheels = RobotWheels::open(cfg, hardware_options(global), context);
+  if (!wheels) {
+    spdlog::error("{}", wheels.error().message);
+    return kExitFailed;
   }
 
   calibration::ProgrammeConfig programme;
@@ -149,7 +118,7 @@ int calibrate_robot(const RunConfig& cfg, const GlobalOptions& global, const Cal
   std::fflush(stdout);
   calibration::Outcome out;
   {
-    BusRig rig(cfg, sub, wheels_pub.get(), hardware.get());
+    BusRig rig(cfg, sub, *wheels.value());
     out = calibration::calibrate_to_file(
         rig, programme, out_path,
         "swarm-fw calibrate, robot " + std::to_string(cfg.app.id) + ", " + local_time() + "\n" + version_string());

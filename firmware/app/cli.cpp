@@ -7,6 +7,8 @@
 
 #include "jetswarm/command_line.hpp"
 #include "jetswarm/config.hpp"
+#include "jetswarm/exit_code.hpp"
+#include "jetswarm/fw/bench.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/stop_signal.hpp"
 

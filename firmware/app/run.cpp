@@ -1,179 +1,31 @@
 #include "jetswarm/fw/run.hpp"
 
-#include "jetswarm/control/safety.hpp"
-
 #include <spdlog/spdlog.h>
-#include <sys/mman.h>
-#include <sys/prctl.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <atomic>
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
-#include <cstdlib>
-#include <cstring>
-#include <exception>
-#include <functional>
-#include <mutex>
-#include <new>
-#include <thread>
-#include <vector>
+#include <cstdio>
 
-#include "jetswarm/bus/curve.hpp"
 #include "jetswarm/bus/topics.hpp"
-#include "jetswarm/config.hpp"
-#include "jetswarm/fw/bench.hpp"
+#include "jetswarm/exit_code.hpp"
 #include "jetswarm/fw/calibrate.hpp"
-#include "jetswarm/fw/motor_hardware.hpp"
+#include "jetswarm/fw/latency_stats.hpp"
+#include "jetswarm/fw/robot_wheels.hpp"
 #include "jetswarm/fw/sd_notify.hpp"
 #include "jetswarm/fw/static_endpoint.hpp"
+#include "jetswarm/fw/supervise.hpp"
+#include "jetswarm/fw/watchdog.hpp"
 #include "jetswarm/stop_signal.hpp"
 #include "jetswarm/time.hpp"
 
 namespace jetswarm::fw {
 
-namespace {
-
-// The `sim` board: no hardware; the wheel speeds go on the bus (wheels/<id>/) for swarm-sim's world.
-class SimBoard final : public drivers::WheelDrive {
- public:
-  SimBoard(bus::Publisher& pub, int id, double max_mps, drivers::WheelCalibration left, drivers::WheelCalibration right)
-      : pub_(pub), id_(id), max_mps_(max_mps), left_(left), right_(right) {}
-  drivers::Result<> set_wheel_speeds(double left_mps, double right_mps) override {
-    const auto s = drivers::sim_board_wheels(left_mps, right_mps, max_mps_, left_, right_);
-    bus::Wheels w{static_cast<std::uint16_t>(id_), monotonic_s(), s.left_mps, s.right_mps, s.left_duty, s.right_duty};
-    pub_.publish(w);  // at the high-water mark ZeroMQ drops it; the next cycle sends a newer one
-    return {};
-  }
-  drivers::Result<> stop() override { return set_wheel_speeds(0.0, 0.0); }
-  double max_wheel_speed_mps() const override { return max_mps_; }
-
- private:
-  bus::Publisher& pub_;
-  int id_;
-  double max_mps_;
-  drivers::WheelCalibration left_;
-  drivers::WheelCalibration right_;
-};
-
-// Serialises every motor call between the loop and the watchdog, and stops on every way out.
-class GuardedDrive {
- public:
-  explicit GuardedDrive(drivers::WheelDrive& d) : drive_(d) {}
-  ~GuardedDrive() { (void)stop(); }
-  drivers::Result<> set(double l, double r) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return drive_.set_wheel_speeds(l, r);
-  }
-  drivers::Result<> stop() {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return drive_.stop();
-  }
-
- private:
-  drivers::WheelDrive& drive_;
-  std::mutex mutex_;
-};
-
-// Stops the wheels when the loop has not ticked for `limit_s` (a hung loop must not leave them running).
-class Watchdog {
- public:
-  Watchdog(GuardedDrive& drive, double limit_s) : drive_(drive), limit_s_(limit_s), thread_([this] { run(); }) {}
-  ~Watchdog() {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      done_ = true;
-    }
-    cv_.notify_all();
-    thread_.join();
-  }
-  void kick() { last_kick_s_.store(monotonic_s()); }
-  std::uint64_t trips() const { return trips_.load(); }
-
- private:
-  void run() {
-    std::unique_lock<std::mutex> lock(mutex_);
-    bool tripped = false;
-    while (!done_) {
-      cv_.wait_for(lock, std::chrono::milliseconds(20));
-      const double silent = monotonic_s() - last_kick_s_.load();
-      if (silent > limit_s_ && !tripped) {
-        spdlog::error("watchdog: control loop silent for {:.0f} ms: motors stopped", silent * 1e3);
-        (void)drive_.stop();
-        tripped = true;
-        ++trips_;
-      } else if (silent <= limit_s_) {
-        tripped = false;
-      }
-    }
-  }
-  GuardedDrive& drive_;
-  double limit_s_;
-  std::atomic<double> last_kick_s_{monotonic_s()};
-  std::atomic<std::uint64_t> trips_{0};
-  std::mutex mutex_;
-  std::condition_variable cv_;
-  bool done_ = false;
-  std::thread thread_;
-};
-
-GuardedDrive* g_terminate_drive = nullptr;
-
-// Percentiles of a bounded number of latency samples (the newest 100000 kept).
-class LatencyStats {
- public:
-  void add(double s) {
-    if (samples_.size() < kMax) {
-      samples_.push_back(s);
-    } else {
-      samples_[next_++ % kMax] = s;
-    }
-  }
-  std::string summary() {
-    if (samples_.empty()) return "none";
-    std::vector<double> v = samples_;
-    std::sort(v.begin(), v.end());
-    auto pct = [&](double p) {
-      return v[std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size())))];
-    };
-    return fmt::format("n={} p50={:.3f} ms p99={:.3f} ms max={:.3f} ms", v.size(), pct(0.5) * 1e3, pct(0.99) * 1e3,
-                       v.back() * 1e3);
-  }
-
- private:
-  static constexpr std::size_t kMax = 100000;
-  std::vector<double> samples_;
-  std::size_t next_ = 0;
-};
-
-}  // namespace
-
-namespace {
-
-// The static (Jetson) build cannot use the system's NSS: names come from /etc/hosts only (docs/DEPLOY.md).
-bool resolve_endpoints(RunConfig& cfg) {
-  if (!statically_linked()) return true;
-  for (std::string* ep : {&cfg.frontend, &cfg.backend, &cfg.wheels_endpoint}) {
-    if (ep->empty()) continue;
-    auto resolved = resolve_endpoint_host(*ep);
-    if (!resolved) {
-      spdlog::error("{}", resolved.error());
-      return false;
-    }
-    *ep = resolved.value();
-  }
-  return true;
-}
-
-}  // namespace
-
 int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s,
               const std::function<void()>& on_tick) {
   RunConfig cfg = cfg_in;
-  if (!resolve_endpoints(cfg)) return kExitBadInput;
+  if (!resolve_static_endpoints(cfg)) return kExitBadInput;
   RobotAppConfig app_cfg = cfg.app;
   app_cfg.firmware_version = version_string();
   zmq::context_t context(1);
@@ -184,33 +36,15 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   for (std::string_view t : {bus::kPosesTopic, bus::kObstaclesTopic, bus::kCommandPrefix, bus::kStatePrefix})
     sub.subscribe(t);
 
-  // The wheels: the motor board over I2C, or the sim board on the bus.
-  std::unique_ptr<MotorHardware> hardware;
-  std::unique_ptr<bus::Publisher> wheels_pub;
-  std::unique_ptr<SimBoard> sim_board;
-  drivers::WheelDrive* drive = nullptr;
-  if (cfg.board.kind == BoardKind::sim) {
-    wheels_pub = std::make_unique<bus::Publisher>(
-        context, cfg.wheels_endpoint.empty() ? cfg.frontend : cfg.wheels_endpoint, options);
-    sim_board = std::make_unique<SimBoard>(*wheels_pub, cfg.app.id, app_cfg.robot.max_wheel_speed_mps, cfg.board.left,
-                                           cfg.board.right);
-    drive = sim_board.get();
-  } else {
-    auto opened = MotorHardware::open(cfg.board, hardware_options(global));
-    if (!opened) {
-      spdlog::error("{}", opened.error().message);
-      return kExitFailed;
-    }
-    hardware = std::move(opened.value());
-    drive = &hardware->drive();
-    app_cfg.robot.max_wheel_speed_mps = std::min(app_cfg.robot.max_wheel_speed_mps, drive->max_wheel_speed_mps());
+  auto wheels = RobotWheels::open(cfg, hardware_options(global), context);
+  if (!wheels) {
+    spdlog::error("{}", wheels.error().message);
+    return kExitFailed;
   }
-  GuardedDrive guarded(*drive);
-  g_terminate_drive = &guarded;
-  const auto previous_terminate = std::set_terminate([] {
-    if (g_terminate_drive != nullptr) (void)g_terminate_drive->stop();
-    std::abort();
-  });
+  app_cfg.robot.max_wheel_speed_mps =
+      std::min(app_cfg.robot.max_wheel_speed_mps, wheels.value()->max_wheel_speed_mps());
+  GuardedDrive guarded(*wheels.value());
+  const StopOnTerminate stop_on_terminate(guarded);
   (void)guarded.stop();
 
   RobotApp app(app_cfg);
@@ -291,158 +125,10 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   last.state.mode = bus::Mode::idle;
   last.state.v_mps = last.state.w_radps = last.state.left_mps = last.state.right_mps = 0.0;
   pub.publish(last.state);
-  std::set_terminate(previous_terminate);
-  g_terminate_drive = nullptr;
   spdlog::info("latency capture->wheels, steps on a new pose: {}; on the loop's tick: {}", latency_pose.summary(),
                latency_tick.summary());
   spdlog::info("robot {} stopped (motors off)", cfg.app.id);
   return stop_requested() && exit_code == kExitOk ? kExitOk : exit_code;
-}
-
-namespace {
-
-// The child's heartbeat, in memory shared with the supervisor: monotonic nanoseconds of its last tick.
-struct Heartbeat {
-  std::atomic<std::int64_t> last_ns{0};
-};
-static_assert(std::atomic<std::int64_t>::is_always_lock_free, "the heartbeat is shared between processes");
-
-// What the supervisor writes when the loop stalls or dies: the motor board (ALL_LED full off, no chip
-// init) or, for the sim board, zero wheels on the bus. Opened before the child starts driving.
-class StopPath {
- public:
-  static std::unique_ptr<StopPath> open(const RunConfig& cfg, const GlobalOptions& global) {
-    auto p = std::unique_ptr<StopPath>(new StopPath());
-    if (cfg.board.kind == BoardKind::sim) {
-      bus::SocketOptions options;
-      options.curve = cfg.curve;
-      p->context_ = std::make_unique<zmq::context_t>(1);
-      p->pub_ = std::make_unique<bus::Publisher>(
-          *p->context_, cfg.wheels_endpoint.empty() ? cfg.frontend : cfg.wheels_endpoint, options);
-      p->sim_ = std::make_unique<SimBoard>(*p->pub_, cfg.app.id, cfg.app.robot.max_wheel_speed_mps, cfg.board.left,
-                                           cfg.board.right);
-      return p;
-    }
-    auto options = hardware_options(global);
-    options.init = false;
-    auto hw = MotorHardware::open(cfg.board, options);
-    if (!hw) {
-      spdlog::error("supervisor: {}", hw.error().message);
-      return nullptr;
-    }
-    p->hardware_ = std::move(hw.value());
-    return p;
-  }
-  drivers::Result<> stop() { return sim_ ? sim_->stop() : hardware_->stop(); }
-
- private:
-  StopPath() = default;
-  std::unique_ptr<zmq::context_t> context_;
-  std::unique_ptr<bus::Publisher> pub_;
-  std::unique_ptr<SimBoard> sim_;
-  std::unique_ptr<MotorHardware> hardware_;
-};
-
-int exit_status(int wait_status) {
-  return WIFEXITED(wait_status) ? WEXITSTATUS(wait_status) : 128 + WTERMSIG(wait_status);
-}
-
-}  // namespace
-
-int supervise_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s) {
-  RunConfig cfg = cfg_in;
-  if (!resolve_endpoints(cfg)) return kExitBadInput;
-  void* shared = ::mmap(nullptr, sizeof(Heartbeat), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
-  if (shared == MAP_FAILED) {
-    spdlog::error("supervisor: mmap: {}", std::strerror(errno));
-    return kExitFailed;
-  }
-  auto* heartbeat = new (shared) Heartbeat();
-  const pid_t parent = ::getpid();
-  std::fflush(nullptr);
-  const pid_t child = ::fork();
-  if (child < 0) {
-    spdlog::error("supervisor: fork: {}", std::strerror(errno));
-    return kExitFailed;
-  }
-  if (child == 0) {
-    // The control loop. If the supervisor dies, SIGTERM: the loop stops the motors itself and exits.
-    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (::getppid() != parent) request_stop();
-    // systemd hears from the supervisor only (NotifyAccess=main): it pings while this loop ticks.
-    ::unsetenv("NOTIFY_SOCKET");
-    ::unsetenv("WATCHDOG_USEC");
-    ::unsetenv("WATCHDOG_PID");
-    const int code = run_robot(cfg, global, max_duration_s,
-                               [heartbeat] { heartbeat->last_ns.store(monotonic_ns(), std::memory_order_relaxed); });
-    spdlog::default_logger()->flush();
-    std::fflush(nullptr);
-    ::_exit(code);
-  }
-
-  spdlog::info("supervisor: control loop is pid {}; motors stopped if it is silent for {:.0f} ms or exits", child,
-               cfg.watchdog_s * 1e3);
-  auto stop_path = StopPath::open(cfg, global);
-  if (!stop_path) {  // no way to stop the motors from here: do not let the loop drive them
-    ::kill(child, SIGKILL);
-    ::waitpid(child, nullptr, 0);
-    return kExitFailed;
-  }
-  auto stop_motors = [&](const char* why) {
-    const auto r = stop_path->stop();
-    if (r.ok()) {
-      spdlog::warn("supervisor: {}: motors stopped", why);
-    } else {
-      spdlog::error("supervisor: {}: stopping the motors failed: {}", why, r.error().message);
-    }
-  };
-  const auto limit_ns = static_cast<std::int64_t>(cfg.watchdog_s * 1e9);
-  bool ready = false;
-  std::int64_t last_notify_ns = 0;
-  std::optional<std::int64_t> term_sent_ns;
-  for (;;) {
-    int status = 0;
-    const pid_t r = ::waitpid(child, &status, WNOHANG);
-    if (r == child) {
-      const int code = exit_status(status);
-      if (code != kExitOk)
-        stop_motors(fmt::format("control loop exited with status {}", code).c_str());
-      else
-        (void)stop_path->stop();  // it stopped them itself; once more costs nothing
-      (void)sd_notify("STOPPING=1");
-      return code;
-    }
-    const std::int64_t now = monotonic_ns();
-    if (stop_requested() && !term_sent_ns) {  // SIGTERM/SIGINT: the loop stops the motors and exits
-      ::kill(child, SIGTERM);
-      term_sent_ns = now;
-    }
-    const std::int64_t last = heartbeat->last_ns.load(std::memory_order_relaxed);
-    const bool silent = last != 0 && now - last > limit_ns;
-    const bool term_overdue = term_sent_ns && now - *term_sent_ns > 3'000'000'000;
-    if (silent || term_overdue) {
-      // Hung (SIGSTOP, a stuck thread, a loop that ended without exiting): kill it so it can never write
-      // again, then stop the motors. Written again once it is gone, in case it wrote in between.
-      ::kill(child, SIGKILL);
-      const std::string why = silent ? fmt::format("control loop silent for {:.0f} ms (limit {:.0f} ms): killed",
-                                                   static_cast<double>(now - last) / 1e6, cfg.watchdog_s * 1e3)
-                                     : std::string("control loop did not exit 3 s after SIGTERM: killed");
-      stop_motors(why.c_str());
-      ::waitpid(child, nullptr, 0);
-      (void)stop_path->stop();
-      (void)sd_notify("STOPPING=1");
-      return kExitFailed;
-    }
-    if (last != 0 && !ready) {
-      (void)sd_notify("READY=1");
-      ready = true;
-    }
-    if (ready && now - last_notify_ns > 50'000'000) {  // the loop is alive: tell systemd's watchdog
-      (void)sd_notify("WATCHDOG=1");
-      last_notify_ns = now;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
 }
 
 void add_config_reference_command(CLI::App& app, CliContext& ctx) {

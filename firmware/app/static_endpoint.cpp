@@ -1,5 +1,7 @@
 #include "jetswarm/fw/static_endpoint.hpp"
 
+#include <spdlog/spdlog.h>
+
 #include <arpa/inet.h>
 #include <strings.h>
 
@@ -64,6 +66,20 @@ bus::Result<std::string> resolve_endpoint_host(std::string_view endpoint, const 
                     "modules in a static binary); put the broker's IP address in [bus] frontend/backend, or add a "
                     "line '<IP> " +
                     host + "' to " + hosts_file + " (docs/DEPLOY.md)");
+}
+
+bool resolve_static_endpoints(RunConfig& config) {
+  if (!statically_linked()) return true;
+  for (std::string* endpoint : {&config.frontend, &config.backend, &config.wheels_endpoint}) {
+    if (endpoint->empty()) continue;
+    auto resolved = resolve_endpoint_host(*endpoint);
+    if (!resolved) {
+      spdlog::error("{}", resolved.error());
+      return false;
+    }
+    *endpoint = resolved.value();
+  }
+  return true;
 }
 
 }  // namespace jetswarm::fw

@@ -6,7 +6,7 @@
 
 #include <functional>
 
-#include "jetswarm/fw/bench.hpp"
+#include "jetswarm/fw/global_options.hpp"
 
 namespace jetswarm::fw {
 

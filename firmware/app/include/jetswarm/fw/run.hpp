@@ -17,13 +17,6 @@ namespace jetswarm::fw {
 int run_robot(const RunConfig& config, const GlobalOptions& global, std::optional<double> max_duration_s = {},
               const std::function<void()>& on_tick = {});
 
-/// `swarm-fw run --supervise`: forks; the child runs run_robot, this process holds a stop path of its own
-/// (the board, ALL_LED full off; or zero wheels on the bus for the sim board) and writes it the moment the
-/// child's loop has been silent for watchdog_s (SIGSTOP, a stuck thread: the child is killed first) or the
-/// child dies. It alone talks to systemd (READY=1, WATCHDOG=1 while the loop ticks). Returns the child's
-/// exit status, or kExitFailed after a stall.
-int supervise_robot(const RunConfig& config, const GlobalOptions& global, std::optional<double> max_duration_s = {});
-
 void add_run_command(CLI::App& app, CliContext& context);
 /// `swarm-fw config-reference`: docs/CONFIG.md on stdout.
 void add_config_reference_command(CLI::App& app, CliContext& context);

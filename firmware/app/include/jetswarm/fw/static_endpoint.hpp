@@ -5,6 +5,7 @@
 #include <string_view>
 
 #include "jetswarm/bus/result.hpp"
+#include "jetswarm/fw/run_config.hpp"
 
 namespace jetswarm::fw {
 
@@ -17,5 +18,10 @@ bus::Result<std::string> resolve_endpoint_host(std::string_view endpoint, const 
 /// True when this program is statically linked (no dynamic section): then names must go through
 /// resolve_endpoint_host.
 bool statically_linked();
+
+/// In a statically linked swarm-fw, the config's frontend, backend and wheels endpoints through
+/// resolve_endpoint_host (elsewhere nothing changes). False, with the reason logged, for a name not in
+/// /etc/hosts: bad input.
+bool resolve_static_endpoints(RunConfig& config);
 
 }  // namespace jetswarm::fw
