@@ -5,13 +5,9 @@
 namespace jetswarm::fw {
 
 std::string_view board_kind_name(BoardKind kind) {
-  switch (kind) {
-    case BoardKind::adafruit: return "adafruit";
-    case BoardKind::waveshare: return "waveshare";
-    case BoardKind::waveshare_hat: return "waveshare-hat";
-    case BoardKind::sim: return "sim";
-  }
-  return "?";
+  if (kind == BoardKind::sim) return "sim";
+  const auto type = hardware_type(kind);
+  return type ? drivers::board_name(*type) : "?";
 }
 
 std::optional<BoardKind> parse_board_kind(std::string_view name) {
