@@ -24,6 +24,26 @@ double wheel_speed(const WheelFit& w, double duty) {
   return std::copysign(std::min(w.gain_mps_per_duty * above, w.top_speed_mps), duty);
 }
 
+// The usable spins at full duty (within 5 % of max_duty), summed: the wheel speed the camera saw
+// (|w| times the wheel separation) and the one the fit's top speeds predict.
+struct FullDutySpins {
+  double measured_mps = 0.0;
+  double predicted_mps = 0.0;
+};
+FullDutySpins full_duty_spins(const Fit& fit, const std::vector<Segment>& segments, const std::vector<Motion>& motions,
+                              double max_duty) {
+  FullDutySpins spins;
+  for (std::size_t i = 0; i < segments.size() && i < motions.size(); ++i) {
+    const auto& s = segments[i];
+    if (s.kind != "spin" || !motions[i].usable ||
+        std::min(std::abs(s.left_duty), std::abs(s.right_duty)) < 0.95 * max_duty)
+      continue;
+    spins.measured_mps += std::abs(motions[i].w_radps) * 2.0 * fit.half_separation_m;
+    spins.predicted_mps += fit.left.top_speed_mps + fit.right.top_speed_mps;
+  }
+  return spins;
+}
+
 }  // namespace
 
 Motion measure_motion(const std::vector<PoseSample>& poses, double begin_s, double end_s) {
@@ -172,16 +192,8 @@ std::optional<Fit> fit_wheels(const std::vector<Segment>& segments, const std::v
     // Top speed: a full-duty spin turning slower than the linear model predicts means the motors saturate
     // (or the battery sags) before full duty; fit without those and take the top speed from them.
     if (!exclude_full_duty) {
-      double measured = 0.0, predicted = 0.0;
-      for (std::size_t i = 0; i < segments.size() && i < motions.size(); ++i) {
-        const auto& s = segments[i];
-        if (s.kind != "spin" || !motions[i].usable ||
-            std::min(std::abs(s.left_duty), std::abs(s.right_duty)) < 0.95 * max_duty)
-          continue;
-        measured += std::abs(motions[i].w_radps) * 2.0 * fit.half_separation_m;
-        predicted += fit.left.top_speed_mps + fit.right.top_speed_mps;
-      }
-      if (predicted > 0.0 && measured < 0.97 * predicted) {
+      const auto spins = full_duty_spins(fit, segments, motions, max_duty);
+      if (spins.predicted_mps > 0.0 && spins.measured_mps < 0.97 * spins.predicted_mps) {
         exclude_full_duty = true;
         fit.saturated = true;
       }
@@ -189,16 +201,8 @@ std::optional<Fit> fit_wheels(const std::vector<Segment>& segments, const std::v
   }
   if (!fitted) return std::nullopt;
   if (fit.saturated) {
-    double measured = 0.0, predicted = 0.0;
-    for (std::size_t i = 0; i < segments.size() && i < motions.size(); ++i) {
-      const auto& s = segments[i];
-      if (s.kind != "spin" || !motions[i].usable ||
-          std::min(std::abs(s.left_duty), std::abs(s.right_duty)) < 0.95 * max_duty)
-        continue;
-      measured += std::abs(motions[i].w_radps) * 2.0 * fit.half_separation_m;
-      predicted += fit.left.top_speed_mps + fit.right.top_speed_mps;
-    }
-    const double ratio = predicted > 0.0 ? std::min(1.0, measured / predicted) : 1.0;
+    const auto spins = full_duty_spins(fit, segments, motions, max_duty);
+    const double ratio = spins.predicted_mps > 0.0 ? std::min(1.0, spins.measured_mps / spins.predicted_mps) : 1.0;
     for (WheelFit* w : {&fit.left, &fit.right}) {
       w->top_speed_mps *= ratio;
       // The duty beyond which the wheel goes no faster: duty_for_speed clamps there.
