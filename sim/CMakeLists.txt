@@ -11,9 +11,10 @@ target_link_libraries(jetswarm_sim PUBLIC jetswarm::control jetswarm::config jet
 jetswarm_target(jetswarm_sim)
 
 # World mode: the floor and the camera for real swarm-fw processes, over the bus.
-add_library(jetswarm_sim_world STATIC world.cpp bus_report.cpp)
+add_library(jetswarm_sim_world STATIC world.cpp bus_report.cpp cli.cpp)
 add_library(jetswarm::sim_world ALIAS jetswarm_sim_world)
-target_link_libraries(jetswarm_sim_world PUBLIC jetswarm::sim jetswarm::bus PRIVATE jetswarm::fw_config jetswarm::log jetswarm::process jetswarm::time)
+target_link_libraries(jetswarm_sim_world PUBLIC jetswarm::sim jetswarm::bus CLI11::CLI11 PRIVATE jetswarm::fw_config jetswarm::log jetswarm::mcap jetswarm::process jetswarm::time)
+target_compile_definitions(jetswarm_sim_world PRIVATE JETSWARM_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_run.py")
 jetswarm_target(jetswarm_sim_world)
 # --render: frames drawn and detected by the vision library (sim may use vision/, never the reverse).
 if(JETSWARM_VISION)
@@ -23,6 +24,5 @@ if(JETSWARM_VISION)
 endif()
 
 add_executable(swarm-sim main.cpp)
-target_link_libraries(swarm-sim PRIVATE jetswarm::sim jetswarm::sim_world jetswarm::mcap jetswarm::log jetswarm::process CLI11::CLI11)
-target_compile_definitions(swarm-sim PRIVATE JETSWARM_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_run.py")
+target_link_libraries(swarm-sim PRIVATE jetswarm::sim_world jetswarm::process)
 jetswarm_target(swarm-sim)

@@ -1,0 +1,246 @@
+#include "jetswarm/sim/cli.hpp"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <vector>
+
+#include "jetswarm/config.hpp"
+#include "jetswarm/exit_code.hpp"
+#include "jetswarm/log.hpp"
+#include "jetswarm/mcap/reader.hpp"
+#include "jetswarm/sim/bus_report.hpp"
+#include "jetswarm/sim/report.hpp"
+#include "jetswarm/sim/simulator.hpp"
+#include "jetswarm/sim/world.hpp"
+
+namespace jetswarm::sim {
+namespace {
+
+// Runs the plotting script with Debian's Python (matplotlib); returns its exit status.
+int run_plotter(const std::string& dir) {
+  const char* env = std::getenv("JETSWARM_PLOT_SCRIPT");
+  const std::string script = env != nullptr ? env : JETSWARM_PLOT_SCRIPT;
+  const std::string python = "/usr/bin/python3";
+  if (!std::filesystem::exists(script) || !std::filesystem::exists(python)) {
+    spdlog::warn("plots skipped: {} or {} not found", script, python);
+    return -1;
+  }
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execl(python.c_str(), python.c_str(), script.c_str(), dir.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
+  if (pid < 0 || waitpid(pid, &status, 0) < 0) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+// Writes the CSV and JSON files and (unless no_plots) the plots into out_dir; prints the metrics and
+// where the report is.
+int finish_report(const std::string& out_dir, const Scenario& scenario, const Result& result, bool no_plots) {
+  const std::string err = write_report(out_dir, scenario, result);
+  if (!err.empty()) {
+    std::fprintf(stderr, "swarm-sim: %s\n", err.c_str());
+    return kExitFailed;
+  }
+  if (!no_plots && run_plotter(out_dir) != 0) spdlog::warn("plotting failed; CSV and JSON are complete");
+  std::fputs(metrics_json(scenario, result.metrics).c_str(), stdout);
+  std::printf("report: %s\n", std::filesystem::absolute(out_dir).c_str());
+  return kExitOk;
+}
+
+struct RunArgs {
+  std::string scenario_path;
+  std::string out_dir;
+  bool no_plots = false;
+  std::optional<std::uint64_t> seed;
+  std::optional<double> duration_s;
+};
+
+int run_scenario(const RunArgs& args) {
+  Scenario sc = load_scenario(args.scenario_path);
+  if (args.seed) sc.seed = *args.seed;
+  if (args.duration_s) sc.duration_s = *args.duration_s;
+
+  spdlog::info("running '{}': {} robots, {:.0f} s simulated", sc.name, sc.robots.size(), sc.duration_s);
+  const auto wall0 = std::chrono::steady_clock::now();
+  auto last_report = wall0;
+  RunOptions options;
+  options.progress = [&](double t_s) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_report > std::chrono::seconds(2)) {
+      spdlog::info("simulated {:.0f} / {:.0f} s", t_s, sc.duration_s);
+      last_report = now;
+    }
+    return true;
+  };
+  Simulator sim(sc);
+  const auto result = sim.run(options);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  const auto& m = result.metrics;
+  spdlog::info("done: {:.1f} s simulated in {:.2f} s wall ({:.0f}x real time)", m.simulated_s, wall_s,
+               m.simulated_s / std::max(wall_s, 1e-9));
+  return finish_report(args.out_dir, sc, result, args.no_plots);
+}
+
+struct CheckArgs {
+  std::vector<std::string> paths;
+  bool leader_only = false;
+};
+
+int check_scenarios(const CheckArgs& args) {
+  int bad = kExitOk;
+  for (const auto& p : args.paths) {
+    try {
+      const auto sc = load_scenario(p);
+      if (args.leader_only) {
+        std::printf("%d\n", sc.groups.at(0).leader_id);
+        continue;
+      }
+      std::printf("%s: ok: '%s', %zu robots, %zu groups, %zu obstacles, %zu events, formation %s, safety filter %s\n",
+                  p.c_str(), sc.name.c_str(), sc.robots.size(), sc.groups.size(), sc.obstacles.size(), sc.events.size(),
+                  sc.groups[0].formation ? sc.groups[0].formation_name.c_str() : "none",
+                  sc.robot.safety.enabled ? "on" : "off");
+    } catch (const ConfigError& e) {
+      std::fprintf(stderr, "swarm-sim: %s\n", e.what());
+      bad = kExitBadInput;
+    }
+  }
+  return bad;
+}
+
+struct WorldArgs {
+  std::string scenario_path;
+  WorldOptions options;
+  CameraOverrides camera;
+};
+
+struct ReportArgs {
+  std::string recording;
+  std::string scenario_path;
+  std::string out_dir;
+  bool no_plots = false;
+};
+
+int report_recording(const ReportArgs& args) {
+  const Scenario sc = load_scenario(args.scenario_path);
+  auto reader = mcap::Reader::open(args.recording);
+  if (!reader) {
+    std::fprintf(stderr, "swarm-sim: %s\n", reader.error().c_str());
+    return kExitFailed;
+  }
+  std::vector<BusRecord> records;
+  while (auto m = reader.value().next())
+    records.push_back({std::string(m->topic), m->log_time_ns, {m->payload.begin(), m->payload.end()}});
+  if (!reader.value().problem().empty()) spdlog::warn("{}: {}", args.recording, reader.value().problem());
+  Result r;
+  r.samples = samples_from_bus(sc, records);
+  if (r.samples.empty()) {
+    std::fprintf(stderr, "swarm-sim: %s has no poses (sim/truth or poses topic)\n", args.recording.c_str());
+    return kExitFailed;
+  }
+  r.metrics = compute_metrics(sc, r.samples);
+  spdlog::info("{}: {} messages, {} pose frames, {:.1f} s", args.recording, records.size(), r.samples.size(),
+               r.metrics.simulated_s);
+  return finish_report(args.out_dir, sc, r, args.no_plots);
+}
+
+}  // namespace
+
+void apply_camera_overrides(Scenario& scenario, const CameraOverrides& overrides) {
+  if (overrides.drop_probability) scenario.camera.drop_probability = *overrides.drop_probability;
+  if (overrides.jitter_s) scenario.camera.jitter_s = *overrides.jitter_s;
+  if (overrides.latency_s) scenario.camera.latency_s = *overrides.latency_s;
+}
+
+void add_global_options(CLI::App& app, CliContext& ctx) {
+  app.add_option("--log-level", ctx.log_level, "trace, debug, info, warn, error or off");
+}
+
+void add_run_command(CLI::App& app, CliContext& ctx) {
+  auto* run = app.add_subcommand("run", "simulate a scenario and write DIR/trajectories.csv, metrics.json, *.png");
+  auto args = std::make_shared<RunArgs>();
+  run->add_option("scenario", args->scenario_path, "scenario file (TOML, see docs/SCENARIOS.md)")->required();
+  run->add_option("--out", args->out_dir, "report directory (created if missing)")->required();
+  run->add_flag("--no-plots", args->no_plots, "write only the CSV and JSON files");
+  run->add_option("--seed", args->seed, "override the scenario's random seed");
+  run->add_option("--duration", args->duration_s, "override the scenario's duration_s")->check(CLI::PositiveNumber);
+  run->callback([&ctx, args] { ctx.action = [args] { return run_scenario(*args); }; });
+}
+
+void add_check_command(CLI::App& app, CliContext& ctx) {
+  auto* check = app.add_subcommand("check", "load and validate scenario files, print what they contain");
+  auto args = std::make_shared<CheckArgs>();
+  check->add_option("scenarios", args->paths, "scenario files")->required();
+  check->add_flag("--leader", args->leader_only, "print only the (first group's) leader id of the scenario");
+  check->callback([&ctx, args] { ctx.action = [args] { return check_scenarios(*args); }; });
+}
+
+void add_world_command(CLI::App& app, CliContext& ctx) {
+  auto* world = app.add_subcommand(
+      "world", "be the floor and the camera for real swarm-fw processes (sim board) through a running swarm-broker");
+  auto args = std::make_shared<WorldArgs>();
+  auto& o = args->options;
+  world->add_option("scenario", args->scenario_path, "scenario file: robots, start poses, camera, obstacles")
+      ->required();
+  world->add_option("--frontend", o.frontend, "the broker's frontend (we publish poses there)");
+  world->add_option("--backend", o.backend, "the broker's backend (we read wheels/<id>/ there)");
+  world->add_option("--duration", o.duration_s, "stop after this many seconds (default: until Ctrl-C)");
+  world->add_flag("--render", o.render,
+                  "draw each camera frame and detect the robots with the real vision pipeline (swarm-vision's)");
+  auto& cam = args->camera;
+  world->add_option("--latency", cam.latency_s, "override the camera's latency_s")->check(CLI::NonNegativeNumber);
+  world->add_option("--drop", cam.drop_probability, "override the camera's drop_probability (0..1)")
+      ->check(CLI::Range(0.0, 0.99));
+  world->add_option("--jitter", cam.jitter_s, "override the camera's jitter_s (extra delay, uniform 0..S)")
+      ->check(CLI::NonNegativeNumber);
+  world->add_option("--robot-configs", o.robot_configs_dir,
+                    "write a swarm-fw config per robot (sim board, these endpoints) into this folder first");
+  world->callback([&ctx, args] {
+    ctx.action = [args] {
+      Scenario sc = load_scenario(args->scenario_path);
+      apply_camera_overrides(sc, args->camera);
+      return run_world(sc, args->options);
+    };
+  });
+}
+
+void add_report_command(CLI::App& app, CliContext& ctx) {
+  auto* report = app.add_subcommand(
+      "report", "the report (CSV, metrics, plots) of a recording of the bus (swarm-record's MCAP file)");
+  auto args = std::make_shared<ReportArgs>();
+  report->add_option("recording", args->recording, "MCAP file written by swarm-record")->required();
+  report
+      ->add_option("--scenario", args->scenario_path,
+                   "the scenario the robots ran (robots, formation, obstacles, goal) for the metrics")
+      ->required();
+  report->add_option("--out", args->out_dir, "report directory (created if missing)")->required();
+  report->add_flag("--no-plots", args->no_plots, "write only the CSV and JSON files");
+  report->callback([&ctx, args] { ctx.action = [args] { return report_recording(*args); }; });
+}
+
+int run_action(CliContext& ctx) {
+  if (!setup_logging("swarm-sim", ctx.log_level)) {
+    std::fprintf(stderr, "swarm-sim: unknown --log-level '%s'\n", ctx.log_level.c_str());
+    return kExitBadInput;
+  }
+  if (!ctx.action) {
+    std::fprintf(stderr, "swarm-sim: no command given (try --help)\n");
+    return kExitBadInput;
+  }
+  try {
+    return ctx.action();
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "swarm-sim: %s\n", e.what());
+    return kExitBadInput;
+  }
+}
+
+}  // namespace jetswarm::sim
