@@ -5,8 +5,14 @@ target_include_directories(jetswarm_broker PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/in
 target_link_libraries(jetswarm_broker PUBLIC jetswarm::bus PRIVATE jetswarm::bus_wire)
 jetswarm_target(jetswarm_broker)
 
+# swarm-broker's command line (options, --config, keygen); main.cpp only registers it.
+add_library(jetswarm_broker_cli STATIC cli.cpp)
+add_library(jetswarm::broker_cli ALIAS jetswarm_broker_cli)
+target_link_libraries(jetswarm_broker_cli PUBLIC jetswarm::broker CLI11::CLI11 PRIVATE jetswarm::config jetswarm::log jetswarm::process)
+jetswarm_target(jetswarm_broker_cli)
+
 add_executable(swarm-broker main.cpp)
-target_link_libraries(swarm-broker PRIVATE jetswarm::broker jetswarm::config jetswarm::log jetswarm::process CLI11::CLI11)
+target_link_libraries(swarm-broker PRIVATE jetswarm::broker_cli jetswarm::process)
 jetswarm_target(swarm-broker)
 
 add_subdirectory(record)
