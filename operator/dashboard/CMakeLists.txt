@@ -33,6 +33,12 @@ target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_
                                                                       PkgConfig::HTTPLIB)
 jetswarm_target(jetswarm_dashboard)
 
+# swarm-dashboard's command line (options, their checks, serving until a signal); main.cpp only registers it.
+add_library(jetswarm_dashboard_cli STATIC src/cli.cpp)
+add_library(jetswarm::dashboard_cli ALIAS jetswarm_dashboard_cli)
+target_link_libraries(jetswarm_dashboard_cli PUBLIC jetswarm::dashboard CLI11::CLI11 PRIVATE jetswarm::log jetswarm::process)
+jetswarm_target(jetswarm_dashboard_cli)
+
 add_executable(swarm-dashboard main.cpp)
-target_link_libraries(swarm-dashboard PRIVATE jetswarm::dashboard jetswarm::log jetswarm::process CLI11::CLI11)
+target_link_libraries(swarm-dashboard PRIVATE jetswarm::dashboard_cli jetswarm::process)
 jetswarm_target(swarm-dashboard)

@@ -1,0 +1,145 @@
+#include "jetswarm/dashboard/cli.hpp"
+
+#include <pthread.h>
+
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <thread>
+
+#include "jetswarm/checks/cli.hpp"
+#include "jetswarm/exit_code.hpp"
+#include "jetswarm/log.hpp"
+
+namespace jetswarm::dashboard {
+namespace {
+
+// A number option within [lo, hi] (NaN refused), its default shown in --help.
+void add_number(CLI::App& app, const std::string& name, double& value, const std::string& help, double lo, double hi) {
+  app.add_option(name, value, help)->check(checks::finite_in(lo, hi))->capture_default_str();
+}
+
+// Serves until SIGINT or SIGTERM.
+int serve(const ServerOptions& o) {
+  // Signals are taken by a thread of their own, which stops the server.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+
+  Server server(o);
+  try {
+    if (auto r = server.start(); !r) {
+      std::fprintf(stderr, "swarm-dashboard: %s\n", r.error().c_str());
+      return kExitFailed;
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "swarm-dashboard: %s\n", e.what());
+    return kExitFailed;
+  }
+  const bool v6 = o.host.find(':') != std::string::npos;
+  std::printf("url http://%s%s%s:%d/\n", v6 ? "[" : "", o.host.c_str(), v6 ? "]" : "", server.port());
+  std::fflush(stdout);
+  if (!o.access.token) spdlog::warn("no access token: anyone who can open the page commands the swarm");
+  if (o.host != "127.0.0.1" && o.host != "localhost" && o.host != "::1")
+    spdlog::warn("serving on {} without TLS: the token crosses the network in clear", o.host);
+
+  std::thread signal_thread([&] {
+    int sig = 0;
+    sigwait(&signals, &sig);
+    spdlog::info("signal {}: stopping", sig);
+    server.stop();
+  });
+  server.wait();  // returns once the signal thread has stopped the server
+  signal_thread.join();
+  return kExitOk;
+}
+
+}  // namespace
+
+std::optional<ListenAddress> parse_listen(const std::string& text) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos) return std::nullopt;
+  ListenAddress a;
+  a.host = text.substr(0, colon);
+  if (a.host.size() >= 2 && a.host.front() == '[' && a.host.back() == ']') a.host = a.host.substr(1, a.host.size() - 2);
+  if (a.host.empty()) a.host = "127.0.0.1";
+  try {
+    std::size_t used = 0;
+    a.port = std::stoi(text.substr(colon + 1), &used);
+    if (used == text.size() - colon - 1 && a.port >= 0 && a.port <= 65535) return a;
+  } catch (const std::exception&) {
+  }
+  return std::nullopt;
+}
+
+bus::Result<ServerOptions> server_options(CliArgs args) {
+  using R = bus::Result<ServerOptions>;
+  ServerOptions& o = args.server;
+  const auto listen = parse_listen(args.listen);
+  if (!listen) return R::failure("--listen '" + args.listen + "' is not HOST:PORT (e.g. 127.0.0.1:8080)");
+  o.host = listen->host;
+  o.port = listen->port;
+  o.limits.offset_d_m = o.live.offset_d_m;
+  if (!args.token_file.empty()) {
+    auto t = read_token_file(args.token_file);
+    if (!t) return R::failure(t.error());
+    o.access.token = t.value();
+  } else if (args.token_given) {
+    auto t = check_token(args.token, "--token");
+    if (!t) return R::failure(t.error());
+    o.access.token = t.value();
+  } else if (!args.no_token) {
+    return R::failure("give --token-file FILE (or --token, or --no-token on a bench)");
+  }
+  if (o.access.protect_watch && !o.access.token) return R::failure("--protect-watch needs a token");
+  return o;
+}
+
+void add_dashboard_options(CLI::App& app, CliContext& ctx) {
+  auto& a = ctx.args;
+  auto& o = a.server;
+  app.add_option("--frontend", o.frontend, "the broker's frontend (commands are published there)")
+      ->capture_default_str();
+  app.add_option("--backend", o.backend, "the broker's backend (everything shown is read there)")
+      ->capture_default_str();
+  app.add_option("--listen", a.listen, "HOST:PORT to serve on; port 0 picks a free one")->capture_default_str();
+  auto* tf = app.add_option("--token-file", a.token_file, "file whose first line is the access token");
+  auto* tk = app.add_option("--token", a.token, "the access token itself (visible in ps: prefer --token-file)");
+  auto* nt = app.add_flag("--no-token", a.no_token, "no token at all: anyone who can open the page commands the swarm");
+  tf->excludes(tk)->excludes(nt);
+  tk->excludes(nt);
+  app.add_flag("--protect-watch", o.access.protect_watch, "the live view needs the token too");
+  app.add_option("--max-streams", o.max_streams, "open live views allowed at once (more get 503)")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.add_option("--max-connections", o.max_connections,
+                 "connections served at once, a thread each (idle ones close after 2 s)")
+      ->check(CLI::Range(16, 65536))
+      ->capture_default_str();
+  add_number(app, "--stream-hz", o.stream_hz, "most updates a second per live view", 1.0, 60.0);
+  add_number(app, "--max-speed", o.limits.max_speed_mps, "fastest goal or path speed accepted, m/s", 0.01, 10.0);
+  add_number(app, "--offset-d", o.live.offset_d_m, "the robots' offset point d, m (their offset_d_m)", 0.001, 1.0);
+  add_number(app, "--safety-margin", o.live.safety_margin_m, "drawn around each obstacle, m (avoidance radius)", 0.0,
+             5.0);
+  add_number(app, "--confirm-timeout", o.commands.timeout_s, "seconds a command is repeated awaiting confirmation", 0.5,
+             60.0);
+  app.add_option("--log-level", a.log_level, "trace, debug, info, warn, error or off")->capture_default_str();
+  ctx.action = [&ctx, tk] {
+    if (!setup_logging("swarm-dashboard", ctx.args.log_level)) {
+      std::fprintf(stderr, "swarm-dashboard: unknown --log-level '%s'\n", ctx.args.log_level.c_str());
+      return kExitBadInput;
+    }
+    ctx.args.token_given = tk->count() > 0;
+    const auto options = server_options(ctx.args);
+    if (!options) {
+      std::fprintf(stderr, "swarm-dashboard: %s\n", options.error().c_str());
+      return kExitBadInput;
+    }
+    return serve(options.value());
+  };
+}
+
+}  // namespace jetswarm::dashboard
