@@ -1,7 +1,8 @@
 # broker/record: swarm-record, everything that crosses the bus into an MCAP file (the file format itself
 # is jetswarm::mcap, shared/mcap).
 #   jetswarm_record  topics -> channels and FlatBuffers schemas, the receive loop
-#   swarm-record     the command line
+#   jetswarm_record_cli  the command line (options, the recording until a signal)
+#   swarm-record     main.cpp: registers it
 
 # The binary schema from shared/bus, as a byte array compiled in.
 set(_schema_cpp ${CMAKE_CURRENT_BINARY_DIR}/binary_schema.cpp)
@@ -18,7 +19,12 @@ target_include_directories(jetswarm_record PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/in
 target_link_libraries(jetswarm_record PUBLIC jetswarm::mcap jetswarm::bus)
 jetswarm_target(jetswarm_record)
 
+add_library(jetswarm_record_cli STATIC cli.cpp)
+add_library(jetswarm::record_cli ALIAS jetswarm_record_cli)
+target_link_libraries(jetswarm_record_cli PUBLIC jetswarm::record CLI11::CLI11 PRIVATE jetswarm::log jetswarm::process)
+target_compile_definitions(jetswarm_record_cli PRIVATE JETSWARM_VERSION="${PROJECT_VERSION}")
+jetswarm_target(jetswarm_record_cli)
+
 add_executable(swarm-record main.cpp)
-target_link_libraries(swarm-record PRIVATE jetswarm::record jetswarm::log jetswarm::process CLI11::CLI11)
-target_compile_definitions(swarm-record PRIVATE JETSWARM_VERSION="${PROJECT_VERSION}")
+target_link_libraries(swarm-record PRIVATE jetswarm::record_cli jetswarm::process)
 jetswarm_target(swarm-record)

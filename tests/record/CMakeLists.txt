@@ -8,3 +8,5 @@ add_jetswarm_test(test_record_e2e SOURCES test_record_e2e.cpp LIBS jetswarm::mca
 target_compile_definitions(test_record_e2e PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
                                                    SWARM_RECORD_PATH="$<TARGET_FILE:swarm-record>")
 add_dependencies(test_record_e2e swarm-broker swarm-record)
+
+add_jetswarm_test(test_record_cli SOURCES test_record_cli.cpp LIBS jetswarm::record_cli jetswarm::process)
