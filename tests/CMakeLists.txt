@@ -21,7 +21,7 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
                       LIBS jetswarm::sim jetswarm::sim_world jetswarm::fw_config TIMEOUT 600)
   endif()
 endif()
-foreach(part model bus broker drivers fw calibration vision cross deploy system record scenario dashboard swarmctl)
+foreach(part model bus broker drivers fw calibration vision cross deploy system record scenario dashboard delivery swarmctl)
   if(JETSWARM_FIRMWARE_ONLY AND NOT part MATCHES "^(drivers|fw|cross|deploy)$")
     continue()  # a firmware-only (cross) build has only the firmware's tests
   endif()

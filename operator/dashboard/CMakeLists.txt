@@ -1,6 +1,6 @@
 # swarm-dashboard: the operator's web page. jetswarm_dashboard is the server (validation, access,
-# coalescing, command confirmation; testable without a browser); the page (dashboard/web/, plain
-# JavaScript modules, no build step) is compiled into the library as bytes.
+# coalescing; commands confirmed through jetswarm::command_delivery; testable without a browser); the
+# page (dashboard/web/, plain JavaScript modules, no build step) is compiled into the library as bytes.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)  # Debian's libcpp-httplib-dev (0.11); GLOBAL: tests use it too
 find_package(nlohmann_json REQUIRED)
@@ -25,12 +25,13 @@ target_link_libraries(jetswarm_command_checks PUBLIC jetswarm::bus PRIVATE jetsw
 # (checks/cli.hpp is header-only and needs CLI11 in whoever includes it.)
 jetswarm_target(jetswarm_command_checks)
 
-add_library(jetswarm_dashboard STATIC src/validate.cpp src/access.cpp src/commands.cpp src/live_state.cpp
-                                      src/server.cpp ${CMAKE_CURRENT_BINARY_DIR}/assets.cpp)
+add_library(jetswarm_dashboard STATIC src/validate.cpp src/access.cpp src/live_state.cpp src/server.cpp
+                                      ${CMAKE_CURRENT_BINARY_DIR}/assets.cpp)
 add_library(jetswarm::dashboard ALIAS jetswarm_dashboard)
 target_include_directories(jetswarm_dashboard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_checks PRIVATE jetswarm::model jetswarm::control jetswarm::time spdlog::spdlog nlohmann_json::nlohmann_json
-                                                                      PkgConfig::HTTPLIB)
+target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_checks jetswarm::command_delivery
+                      PRIVATE jetswarm::model jetswarm::control jetswarm::time spdlog::spdlog nlohmann_json::nlohmann_json
+                              PkgConfig::HTTPLIB)
 jetswarm_target(jetswarm_dashboard)
 
 add_executable(swarm-dashboard main.cpp)

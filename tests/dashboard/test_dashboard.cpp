@@ -1,12 +1,11 @@
 // jetswarm_dashboard without a browser or a socket: what a request may carry, who may send it, and
-// how the live state coalesces and commands are confirmed.
+// how the live state coalesces (commands' confirmation: tests/delivery).
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
 #include <nlohmann/json.hpp>
 
 #include "jetswarm/dashboard/access.hpp"
-#include "jetswarm/dashboard/commands.hpp"
 #include "jetswarm/dashboard/live_state.hpp"
 #include "jetswarm/dashboard/validate.hpp"
 #include "jetswarm/model/params.hpp"
@@ -222,50 +221,4 @@ TEST_CASE("live state: link age, battery unknown as null, set points and distanc
   REQUIRE(d.size() == 1);
   CHECK(d[0]["set_m"].get<double>() == doctest::Approx(0.2));
   CHECK(d[0]["l_m"].get<double>() == doctest::Approx(0.25));  // offset point of 2 at -0.25
-}
-
-TEST_CASE("commands are repeated until every expected robot echoes the seq") {
-  CommandOptions o;
-  o.repeat_every_s = 0.5;
-  o.timeout_s = 5.0;
-  CommandTracker t(o);
-  const auto sub = t.submit(bus::GoalCmd{0, 1.0, 2.0, 0.1}, {1, 2}, 0.0);
-  CHECK(sub.topic == "cmd/goal");
-  CHECK(sub.seq > 0);
-  auto first = t.due(0.0);
-  REQUIRE(first.size() == 1);
-  CHECK(std::get<bus::GoalCmd>(first[0]).seq == sub.seq);
-  CHECK(t.due(0.2).empty());      // not yet time to repeat
-  CHECK(t.due(0.6).size() == 1);  // repeated
-  auto s1 = state(1, 0, 0, 0);
-  s1.echoed.goal = sub.seq;
-  t.on_state(s1);
-  CHECK(t.status(sub.seq) == CommandStatus::pending);
-  auto s2 = state(2, 0, 0, 0);
-  s2.last_error = "cmd/goal refused";
-  t.on_state(s2);
-  const json report = json::parse(t.report_json(1.0));
-  CHECK(report[0]["robots"][1]["error"] == "cmd/goal refused");
-  s2.echoed.goal = sub.seq;
-  t.on_state(s2);
-  CHECK(t.status(sub.seq) == CommandStatus::confirmed);
-  CHECK(t.due(2.0).empty());  // confirmed: no more repeats
-  CHECK(t.published() == 2);
-}
-
-TEST_CASE("a new command supersedes a pending one on its topic, an unconfirmed one times out") {
-  CommandTracker t;
-  const auto stop = t.submit(bus::EstopCmd{0, true}, {1}, 0.0);
-  const auto go = t.submit(bus::EstopCmd{0, false}, {1}, 0.1);
-  CHECK(go.seq > stop.seq);  // robots take any new seq, but it also counts up
-  CHECK(t.status(stop.seq) == CommandStatus::superseded);
-  const auto due = t.due(0.1);
-  REQUIRE(due.size() == 1);  // only the resume goes out: repeating the stop would undo it
-  CHECK_FALSE(std::get<bus::EstopCmd>(due[0]).engaged);
-  CHECK(t.due(10.0).empty());
-  CHECK(t.status(go.seq) == CommandStatus::timed_out);
-  const auto nobody = t.submit(bus::GoalCmd{0, 1, 1, 0.1}, {}, 20.0);
-  CHECK(t.due(20.0).size() == 1);
-  t.due(30.0);
-  CHECK(t.status(nobody.seq) == CommandStatus::no_robots);
 }

@@ -189,7 +189,7 @@ bus::Result<bus::Ok> Server::start() {
   http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
     if (req.method == "POST" && req.path == "/api/estop") {
       const double t = monotonic_s();
-      const Submitted s = tracker_.submit(bus::EstopCmd{0, true}, live_.live_robots(t), t);
+      const delivery::Submitted s = tracker_.submit(bus::EstopCmd{0, true}, live_.live_robots(t), t);
       spdlog::warn("{} seq {} ENGAGED from {} (to confirm: {})", s.topic, s.seq, req.remote_addr, s.expected.size());
       reply_json(res, 202, {{"seq", s.seq}, {"topic", s.topic}, {"expected", s.expected}});
     }
@@ -279,7 +279,7 @@ bus::Result<bus::Ok> Server::start() {
         return;
       }
       const double t = monotonic_s();
-      const Submitted s = tracker_.submit(std::move(checked).value(), live_.live_robots(t), t);
+      const delivery::Submitted s = tracker_.submit(std::move(checked).value(), live_.live_robots(t), t);
       spdlog::info("{} seq {} from {} (to confirm: {})", s.topic, s.seq, req.remote_addr, s.expected.size());
       reply_json(res, 202, {{"seq", s.seq}, {"topic", s.topic}, {"expected", s.expected}});
     });

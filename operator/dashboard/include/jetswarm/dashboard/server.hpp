@@ -11,9 +11,9 @@
 #include <thread>
 
 #include "jetswarm/dashboard/access.hpp"
-#include "jetswarm/dashboard/commands.hpp"
 #include "jetswarm/dashboard/live_state.hpp"
 #include "jetswarm/dashboard/validate.hpp"
+#include "jetswarm/delivery/tracker.hpp"
 
 namespace jetswarm::dashboard {
 
@@ -28,7 +28,7 @@ struct ServerOptions {
   double stream_hz = 30.0;     // the most snapshots a second one stream gets
   Limits limits;
   LiveOptions live;
-  CommandOptions commands;
+  delivery::CommandOptions commands;
 };
 
 class Server {
@@ -54,7 +54,7 @@ class Server {
   void bus_loop();
   ServerOptions options_;
   LiveState live_;
-  CommandTracker tracker_;
+  delivery::CommandTracker tracker_;
   std::unique_ptr<Impl> impl_;
   std::atomic<bool> stopping_{false};
   std::atomic<int> streams_{0};

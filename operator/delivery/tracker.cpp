@@ -1,20 +1,20 @@
-#include "jetswarm/dashboard/commands.hpp"
+#include "jetswarm/delivery/tracker.hpp"
 
 #include <algorithm>
 #include <chrono>
 #include <nlohmann/json.hpp>
 
-namespace jetswarm::dashboard {
+namespace jetswarm::delivery {
+
+std::uint64_t echoed_seq(const bus::RobotState& state, std::string_view topic) {
+  if (topic == bus::kFormationTopic) return state.echoed.formation;
+  if (topic == bus::kGoalTopic) return state.echoed.goal;
+  if (topic == bus::kPathTopic) return state.echoed.path;
+  if (topic == bus::kParamsTopic) return state.echoed.params;
+  return state.echoed.estop;
+}
 
 namespace {
-
-std::uint64_t echoed(const bus::RobotState& s, std::string_view topic) {
-  if (topic == bus::kFormationTopic) return s.echoed.formation;
-  if (topic == bus::kGoalTopic) return s.echoed.goal;
-  if (topic == bus::kPathTopic) return s.echoed.path;
-  if (topic == bus::kParamsTopic) return s.echoed.params;
-  return s.echoed.estop;
-}
 
 std::uint64_t& seq_of(bus::Message& m) {
   return std::visit(
@@ -52,7 +52,8 @@ std::uint64_t CommandTracker::next_seq() {
   return last_seq_;
 }
 
-Submitted CommandTracker::submit(bus::Message command, std::vector<int> expected, double now_s) {
+Submitted CommandTracker::submit(bus::Message command, std::vector<int> expected, double now_s,
+                                 std::optional<double> discover_until_s) {
   std::lock_guard lock(mutex_);
   Entry e;
   e.seq = next_seq();
@@ -63,6 +64,7 @@ Submitted CommandTracker::submit(bus::Message command, std::vector<int> expected
   e.expected = std::move(expected);
   e.created_s = now_s;
   e.next_publish_s = now_s;
+  e.discover_until_s = discover_until_s;
   for (auto& old : entries_) {
     if (old.topic == e.topic && old.status == CommandStatus::pending) {
       old.status = CommandStatus::superseded;
@@ -87,6 +89,13 @@ std::vector<bus::Message> CommandTracker::due(double now_s) {
   std::vector<bus::Message> out;
   for (auto& e : entries_) {
     if (e.status != CommandStatus::pending) continue;
+    if (e.discover_until_s && now_s >= *e.discover_until_s) {
+      e.discover_until_s.reset();
+      if (!e.expected.empty() && e.confirmed.size() == e.expected.size()) {
+        e.status = CommandStatus::confirmed;
+        continue;
+      }
+    }
     if (now_s - e.created_s > options_.timeout_s) {
       e.status = e.expected.empty() ? CommandStatus::no_robots : CommandStatus::timed_out;
       e.finished_s = now_s;
@@ -106,14 +115,20 @@ void CommandTracker::on_state(const bus::RobotState& state) {
   std::lock_guard lock(mutex_);
   for (auto& e : entries_) {
     if (e.status != CommandStatus::pending) continue;
-    if (!std::binary_search(e.expected.begin(), e.expected.end(), static_cast<int>(state.id))) continue;
-    if (echoed(state, e.topic) == e.seq) {
-      e.confirmed.insert(state.id);
-      e.last_error.erase(state.id);
-    } else if (!state.last_error.empty()) {
-      e.last_error[state.id] = state.last_error;
+    const int id = state.id;
+    const auto at = std::lower_bound(e.expected.begin(), e.expected.end(), id);
+    if (at == e.expected.end() || *at != id) {
+      if (!e.discover_until_s) continue;
+      e.expected.insert(at, id);  // heard while discovering
     }
-    if (e.confirmed.size() == e.expected.size()) {
+    e.heard.insert(id);
+    if (echoed_seq(state, e.topic) == e.seq) {
+      e.confirmed.insert(id);
+      e.last_error.erase(id);
+    } else if (!state.last_error.empty()) {
+      e.last_error[id] = state.last_error;
+    }
+    if (!e.discover_until_s && e.confirmed.size() == e.expected.size()) {
       e.status = CommandStatus::confirmed;
     }
   }
@@ -143,11 +158,22 @@ std::uint64_t CommandTracker::published() const {
   return published_;
 }
 
-std::optional<CommandStatus> CommandTracker::status(std::uint64_t seq) const {
-  std::lock_guard lock(mutex_);
+const CommandTracker::Entry* CommandTracker::find(std::uint64_t seq) const {
   for (const auto& e : entries_)
-    if (e.seq == seq) return e.status;
-  return std::nullopt;
+    if (e.seq == seq) return &e;
+  return nullptr;
 }
 
-}  // namespace jetswarm::dashboard
+std::optional<CommandStatus> CommandTracker::status(std::uint64_t seq) const {
+  std::lock_guard lock(mutex_);
+  const Entry* e = find(seq);
+  return e != nullptr ? std::optional(e->status) : std::nullopt;
+}
+
+std::optional<CommandReport> CommandTracker::report(std::uint64_t seq) const {
+  std::lock_guard lock(mutex_);
+  const Entry* e = find(seq);
+  return e != nullptr ? std::optional<CommandReport>(*e) : std::nullopt;
+}
+
+}  // namespace jetswarm::delivery

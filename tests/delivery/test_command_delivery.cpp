@@ -1,0 +1,137 @@
+// jetswarm::command_delivery: a command is republished until every expected robot echoes its seq,
+// what each robot said is kept, and a sender that does not know the robots yet discovers them.
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "jetswarm/delivery/tracker.hpp"
+
+using namespace jetswarm;
+using namespace jetswarm::delivery;
+using nlohmann::json;
+
+namespace {
+
+bus::RobotState state(int id) {
+  bus::RobotState s;
+  s.id = static_cast<std::uint16_t>(id);
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("each command topic's echoed seq is read from its own field of the state") {
+  bus::RobotState s;
+  s.echoed = {.formation = 1, .goal = 2, .path = 3, .params = 4, .estop = 5};
+  CHECK(echoed_seq(s, bus::kFormationTopic) == 1);
+  CHECK(echoed_seq(s, bus::kGoalTopic) == 2);
+  CHECK(echoed_seq(s, bus::kPathTopic) == 3);
+  CHECK(echoed_seq(s, bus::kParamsTopic) == 4);
+  CHECK(echoed_seq(s, bus::kEstopTopic) == 5);
+}
+
+TEST_CASE("commands are repeated until every expected robot echoes the seq") {
+  CommandOptions o;
+  o.repeat_every_s = 0.5;
+  o.timeout_s = 5.0;
+  CommandTracker t(o);
+  const auto sub = t.submit(bus::GoalCmd{0, 1.0, 2.0, 0.1}, {1, 2}, 0.0);
+  CHECK(sub.topic == "cmd/goal");
+  CHECK(sub.seq > 0);
+  auto first = t.due(0.0);
+  REQUIRE(first.size() == 1);
+  CHECK(std::get<bus::GoalCmd>(first[0]).seq == sub.seq);
+  CHECK(t.due(0.2).empty());      // not yet time to repeat
+  CHECK(t.due(0.6).size() == 1);  // repeated
+  auto s1 = state(1);
+  s1.echoed.goal = sub.seq;
+  t.on_state(s1);
+  CHECK(t.status(sub.seq) == CommandStatus::pending);
+  auto s2 = state(2);
+  s2.last_error = "cmd/goal refused";
+  t.on_state(s2);
+  const json report = json::parse(t.report_json(1.0));
+  CHECK(report[0]["robots"][1]["error"] == "cmd/goal refused");
+  s2.echoed.goal = sub.seq;
+  t.on_state(s2);
+  CHECK(t.status(sub.seq) == CommandStatus::confirmed);
+  CHECK(t.due(2.0).empty());  // confirmed: no more repeats
+  CHECK(t.published() == 2);
+}
+
+TEST_CASE("a new command supersedes a pending one on its topic, an unconfirmed one times out") {
+  CommandTracker t;
+  const auto stop = t.submit(bus::EstopCmd{0, true}, {1}, 0.0);
+  const auto go = t.submit(bus::EstopCmd{0, false}, {1}, 0.1);
+  CHECK(go.seq > stop.seq);  // robots take any new seq, but it also counts up
+  CHECK(t.status(stop.seq) == CommandStatus::superseded);
+  const auto due = t.due(0.1);
+  REQUIRE(due.size() == 1);  // only the resume goes out: repeating the stop would undo it
+  CHECK_FALSE(std::get<bus::EstopCmd>(due[0]).engaged);
+  CHECK(t.due(10.0).empty());
+  CHECK(t.status(go.seq) == CommandStatus::timed_out);
+  const auto nobody = t.submit(bus::GoalCmd{0, 1, 1, 0.1}, {}, 20.0);
+  CHECK(t.due(20.0).size() == 1);
+  t.due(30.0);
+  CHECK(t.status(nobody.seq) == CommandStatus::no_robots);
+}
+
+TEST_CASE("an e-stop is repeated at its own, faster rate") {
+  CommandOptions o;
+  o.repeat_every_s = 0.5;
+  o.estop_repeat_every_s = 0.1;
+  CommandTracker t(o);
+  t.submit(bus::EstopCmd{0, true}, {1}, 0.0);
+  CHECK(t.due(0.0).size() == 1);
+  CHECK(t.due(0.05).empty());
+  CHECK(t.due(0.1).size() == 1);  // a goal would wait until 0.5 s
+}
+
+TEST_CASE("while discovering, every robot heard is expected and nothing is confirmed before discovery ends") {
+  CommandTracker t;
+  const auto sub = t.submit(bus::GoalCmd{0, 1, 1, 0.1}, {}, 0.0, 1.0);
+  CHECK(t.due(0.0).size() == 1);  // the first copy goes out at once, before the robots are known
+  auto s1 = state(1);
+  s1.echoed.goal = sub.seq;
+  t.on_state(s1);
+  CHECK(t.status(sub.seq) == CommandStatus::pending);  // robot 2 may still be heard
+  auto s2 = state(2);
+  s2.last_error = "busy";
+  t.on_state(s2);
+  t.due(1.0);  // discovery ends
+  auto r = t.report(sub.seq);
+  REQUIRE(r.has_value());
+  CHECK(r->expected == std::vector<int>{1, 2});
+  CHECK(r->confirmed == std::set<int>{1});
+  CHECK(r->last_error.at(2) == "busy");
+  CHECK(t.report(sub.seq)->status == CommandStatus::pending);
+  t.on_state(state(3));  // after discovery: not expected
+  CHECK(t.report(sub.seq)->expected == std::vector<int>{1, 2});
+  s2.echoed.goal = sub.seq;
+  t.on_state(s2);
+  CHECK(t.status(sub.seq) == CommandStatus::confirmed);
+}
+
+TEST_CASE("a discovered command every robot confirmed during discovery is confirmed when discovery ends") {
+  CommandTracker t;
+  const auto sub = t.submit(bus::EstopCmd{0, true}, {}, 0.0, 1.0);
+  CHECK(t.due(0.0).size() == 1);
+  auto s1 = state(1);
+  s1.echoed.estop = sub.seq;
+  t.on_state(s1);
+  CHECK(t.status(sub.seq) == CommandStatus::pending);
+  CHECK(t.due(1.0).empty());  // confirmed, not repeated
+  CHECK(t.status(sub.seq) == CommandStatus::confirmed);
+}
+
+TEST_CASE("a report says which expected robots were heard at all") {
+  CommandTracker t;
+  const auto sub = t.submit(bus::GoalCmd{0, 1, 1, 0.1}, {1, 2}, 0.0);
+  t.on_state(state(2));
+  const auto r = t.report(sub.seq);
+  REQUIRE(r.has_value());
+  CHECK(r->heard == std::set<int>{2});
+  CHECK(r->confirmed.empty());
+  CHECK_FALSE(t.report(sub.seq + 1).has_value());
+}
