@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -30,10 +31,11 @@ struct Seen {
   double at_wall_ms;  // system clock, to compare with swarmctl's seq (its own start, in ms)
 };
 
-// The broker, the test's view of cmd/ and a robot 1 echoing every command.
+// The broker, the test's view of cmd/ and a robot 1 echoing every command: from its copy number
+// `lost_copies` + 1 on (the copies before are as if lost on the way).
 class Bus {
  public:
-  Bus() : broker_(SWARM_BROKER_PATH, {"--log-level", "warn"}) {
+  explicit Bus(int lost_copies = 0) : lost_copies_(lost_copies), broker_(SWARM_BROKER_PATH, {"--log-level", "warn"}) {
     REQUIRE_FALSE(broker_.frontend.empty());
     REQUIRE_FALSE(broker_.backend.empty());
     thread_ = std::thread([this] { run(); });
@@ -72,6 +74,7 @@ class Bus {
     sub.subscribe(bus::kBrokerStatsTopic);
     bus::Publisher state_pub(ctx, broker_.frontend);
     bus::CommandSeqs echoed;
+    std::map<std::uint64_t, int> copies;  // by seq
     double next_state_s = 0.0;
     int stats_heard = 0;
     while (!stop_) {
@@ -89,6 +92,9 @@ class Bus {
         std::visit(
             [&](const auto& c) {
               using T = std::decay_t<decltype(c)>;
+              if constexpr (requires { c.seq; }) {
+                if (++copies[c.seq] <= lost_copies_) return;
+              }
               if constexpr (std::is_same_v<T, bus::GoalCmd>) echoed.goal = c.seq;
               if constexpr (std::is_same_v<T, bus::EstopCmd>) echoed.estop = c.seq;
               if constexpr (std::is_same_v<T, bus::FormationCmd>) echoed.formation = c.seq;
@@ -107,6 +113,7 @@ class Bus {
       }
     }
   }
+  int lost_copies_;
   test::BrokerProcess broker_;
   mutable std::mutex mutex_;
   std::vector<Seen> seen_;
@@ -214,6 +221,51 @@ TEST_CASE("every swarmctl e-stop was delayed 223 ms after start: the first copy 
       "FAULT_ROW|e-stop from swarmctl|every robot's e-stop (first copy at once, repeated until confirmed)|%.3f s\n",
       first->at_s - spawned_s);
   std::fflush(stdout);
+}
+
+namespace {
+
+// The arrival times of the copies of the first command of type T that `seen` holds.
+template <class T>
+std::vector<double> copies_of_first(const std::vector<Seen>& seen) {
+  std::vector<double> at_s;
+  std::optional<std::uint64_t> seq;
+  for (const auto& s : seen) {
+    const auto* c = std::get_if<T>(&s.message);
+    if (c == nullptr || (seq && c->seq != *seq)) continue;
+    seq = c->seq;
+    at_s.push_back(s.at_s);
+  }
+  return at_s;
+}
+
+}  // namespace
+
+TEST_CASE("a command whose first copies are lost is republished until the robot echoes it, exit 0") {
+  Bus bus(2);  // robot 1 acts on the third copy of each command only
+  CHECK(bus.swarmctl({"--robots", "1", "--timeout", "5", "goal", "1.5", "2"}) == 0);
+  const auto goal = copies_of_first<bus::GoalCmd>(bus.seen());
+  REQUIRE(goal.size() >= 3);
+  // Repeated every 0.5 s: the third copy at least 2 x 0.5 s after the first (a loaded machine only
+  // delays it; 0.1 s for the clock's and the broker's jitter).
+  CHECK(goal[2] - goal[0] >= 0.9);
+  CHECK(goal.size() <= 4);  // not republished once confirmed (one more may be on its way)
+
+  CHECK(bus.swarmctl({"--robots", "1", "--timeout", "5", "estop"}) == 0);
+  const auto estop = copies_of_first<bus::EstopCmd>(bus.seen());
+  REQUIRE(estop.size() >= 3);
+  // The e-stop every 0.1 s: its third copy 0.2 s after the first, well before a goal's 1 s.
+  CHECK(estop[2] - estop[0] < 0.6);
+}
+
+TEST_CASE("a command no robot echoes is republished until the timeout, exit 1, naming the robot") {
+  Bus bus(1000000);  // robot 1 never acts
+  CHECK(bus.swarmctl({"--robots", "1", "--timeout", "1.6", "params", "k_l_per_s=2.5"}) == 1);
+  CHECK(bus.last_stderr.find("cmd/params seq") != std::string::npos);
+  CHECK(bus.last_stderr.find("not confirmed by robot(s): 1") != std::string::npos);
+  const auto params = copies_of_first<bus::ParamsCmd>(bus.seen());
+  CHECK(params.size() >= 3);  // at 0, 0.5, 1.0 and 1.5 s; a loaded machine may miss the last
+  CHECK(params.size() <= 4);
 }
 
 TEST_CASE("swarm-dashboard took NaN for its number options: every one is refused with exit 2") {

@@ -1,0 +1,104 @@
+#include "jetswarm/swarmctl/command_line.hpp"
+
+#include <cstdio>
+
+#include "jetswarm/checks/cli.hpp"
+#include "jetswarm/config.hpp"
+#include "jetswarm/exit_code.hpp"
+#include "jetswarm/log.hpp"
+#include "jetswarm/stop_signal.hpp"
+
+namespace jetswarm::swarmctl {
+
+const char* const kDescription =
+    "swarmctl: the operator's commands to the swarm, through swarm-broker. Each command is repeated until\n"
+    "every robot's state confirms it (or --timeout), and swarmctl says which robots did not.\n"
+    "Examples:\n"
+    "  swarmctl formation triangle --leader 1 --spacing 0.3\n"
+    "  swarmctl goal 5.8 8.0 --speed 0.12\n"
+    "  swarmctl resume            (robots start e-stopped)\n"
+    "  swarmctl estop\n"
+    "  swarmctl watch";
+
+namespace {
+
+// Makes `sub` the command to run when it is given.
+void runs(CLI::App* sub, Invocation& inv, std::function<int()> command) {
+  sub->callback([&inv, command = std::move(command)] { inv.command = command; });
+}
+
+}  // namespace
+
+void define_command_line(CLI::App& app, Invocation& inv) {
+  app.require_subcommand(1);
+  Options& o = inv.options;
+  app.add_option("--frontend", o.frontend, "the broker's frontend (commands are published there)");
+  app.add_option("--backend", o.backend, "the broker's backend (robot states are read there)");
+  app.add_option("--robots", o.robots, "robot ids that must confirm (default: every robot heard within 1 s)")
+      ->delimiter(',');
+  app.add_option("--timeout", o.timeout_s, "seconds to wait for confirmation")
+      ->check(checks::finite_in(0.0, 3600.0, true));
+  app.add_option("--log-level", inv.log_level, "trace, debug, info, warn, error or off");
+  app.add_option("--offset-d", o.limits.offset_d_m, "the robots' offset point d, m (checks a preset formation)")
+      ->check(checks::finite_in(0.0, 1.0, true));
+
+  auto* formation = app.add_subcommand("formation", "set the formation: a preset, or the one of a scenario file");
+  FormationArgs& f = inv.formation;
+  formation->add_option("preset", f.preset, "triangle, horizontal_line, vertical_line, abreast, column or wedge");
+  formation->add_option("--leader", f.leader_id, "the leader's robot id");
+  formation->add_option("--spacing", f.spacing_m, "metres between neighbours")
+      ->check(checks::finite_in(0.0, 1e9, true));
+  formation->add_option("--scenario", f.scenario, "take leader and followers from this scenario file");
+  runs(formation, inv, [&inv] { return send_formation(inv.options, inv.formation); });
+
+  auto* goal = app.add_subcommand("goal", "send the leader to a goal (x y in metres, floor frame)");
+  GoalArgs& g = inv.goal;
+  goal->add_option("xy", g.xy_m, "x y")->expected(2)->check(checks::finite_in(-1e9, 1e9));
+  goal->add_option("--speed", g.speed_mps, "nominal speed, m/s")->check(checks::finite_in(0.0, 1e9, true));
+  goal->add_option("--scenario", g.scenario, "take the goal and speed from this scenario file");
+  runs(goal, inv, [&inv] { return send_goal(inv.options, inv.goal); });
+
+  auto* path = app.add_subcommand("path", "send the leader along waypoints: x1,y1 x2,y2 ...");
+  path->add_option("points", inv.path_points, "waypoints as x,y")->required();
+  path->add_option("--speed", inv.path_speed_mps, "speed along the path, m/s")
+      ->check(checks::finite_in(0.0, 1e9, true));
+  runs(path, inv, [&inv] { return send_path(inv.options, inv.path_points, inv.path_speed_mps); });
+
+  auto* params = app.add_subcommand("params", "set control parameters: key=value ... (e.g. k_l_per_s=1.5)");
+  params->add_option("pairs", inv.param_pairs, "key=value pairs")->required();
+  runs(params, inv, [&inv] { return send_params(inv.options, inv.param_pairs); });
+
+  runs(app.add_subcommand("estop", "stop every robot now (latched until resume)"), inv,
+       [&inv] { return send_estop(inv.options, true); });
+  runs(app.add_subcommand("resume", "release the e-stop"), inv, [&inv] { return send_estop(inv.options, false); });
+
+  auto* watch_cmd = app.add_subcommand("watch", "print every robot's pose, mode and staleness live");
+  watch_cmd->add_option("--duration", inv.watch_duration_s, "stop after this many seconds")
+      ->check(checks::finite_in(0.0, 1e9, true));
+  runs(watch_cmd, inv, [&inv] { return watch(inv.options, inv.watch_duration_s); });
+
+  auto* wait = app.add_subcommand("wait", "wait until a robot reports a mode (e.g. goal_reached)");
+  wait->add_option("--robot", inv.wait_robot, "robot id");
+  wait->add_option("--mode", inv.wait_mode, "the mode to wait for");
+  runs(wait, inv, [&inv] { return wait_for(inv.options, inv.wait_robot, inv.wait_mode); });
+}
+
+int run(const Invocation& inv) {
+  if (!setup_logging("swarmctl", inv.log_level)) {
+    std::fprintf(stderr, "swarmctl: unknown --log-level '%s'\n", inv.log_level.c_str());
+    return kExitBadInput;
+  }
+  if (!inv.command) return kExitBadInput;  // not parsed: no subcommand given
+  install_stop_signal_handlers();
+  try {
+    return inv.command();
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "swarmctl: %s\n", e.what());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "swarmctl: %s\n", e.what());
+    return kExitFailed;
+  }
+}
+
+}  // namespace jetswarm::swarmctl

@@ -1,0 +1,100 @@
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+
+#include "jetswarm/exit_code.hpp"
+#include "jetswarm/sim/scenario_commands.hpp"
+#include "jetswarm/swarmctl/commands.hpp"
+
+namespace jetswarm::swarmctl {
+
+namespace {
+
+int refuse(const char* what, const checks::Refusal& r) {
+  std::fprintf(stderr, "swarmctl %s: refused: %s\n", what, r.message.c_str());
+  return kExitBadInput;
+}
+
+int bad_input(const char* what, const std::string& problem) {
+  std::fprintf(stderr, "swarmctl %s: %s\n", what, problem.c_str());
+  return kExitBadInput;
+}
+
+}  // namespace
+
+bus::Result<std::vector<bus::Waypoint>> parse_waypoints(const std::vector<std::string>& points) {
+  std::vector<bus::Waypoint> out;
+  for (const auto& p : points) {
+    double x = 0.0;
+    double y = 0.0;
+    if (std::sscanf(p.c_str(), "%lf,%lf", &x, &y) != 2 || !std::isfinite(x) || !std::isfinite(y))
+      return bus::Result<std::vector<bus::Waypoint>>::failure("'" + p + "' is not x,y");
+    out.push_back({x, y});
+  }
+  return out;
+}
+
+bus::Result<std::vector<bus::Param>> parse_params(const std::vector<std::string>& pairs) {
+  std::vector<bus::Param> out;
+  for (const auto& p : pairs) {
+    const auto eq = p.find('=');
+    char* end = nullptr;
+    const double v =
+        eq == std::string::npos ? std::numeric_limits<double>::quiet_NaN() : std::strtod(p.c_str() + eq + 1, &end);
+    if (eq == std::string::npos || end == nullptr || *end != '\0' || !std::isfinite(v))
+      return bus::Result<std::vector<bus::Param>>::failure("'" + p + "' is not key=number");
+    out.push_back({p.substr(0, eq), v});
+  }
+  return out;
+}
+
+int send_formation(const Options& o, const FormationArgs& args) {
+  bus::FormationCmd cmd;
+  if (!args.scenario.empty()) {
+    cmd = sim::formation_command(sim::load_scenario(args.scenario).groups.at(0));
+  } else if (!args.preset.empty()) {
+    cmd.leader_id = static_cast<std::uint16_t>(args.leader_id);
+    cmd.preset = args.preset;
+    cmd.spacing_m = args.spacing_m;
+  } else {
+    return bad_input("formation", "give a preset or --scenario FILE");
+  }
+  return deliver(o, cmd, [&](std::span<const int> heard) { return checks::check_formation(cmd, heard, o.limits); });
+}
+
+int send_goal(const Options& o, const GoalArgs& args) {
+  bus::GoalCmd cmd{0, 0.0, 0.0, args.speed_mps};
+  if (!args.scenario.empty()) {
+    const auto from_scenario = sim::goal_command(sim::load_scenario(args.scenario).groups.at(0));
+    if (!from_scenario) return bad_input("goal", args.scenario + " has no goal task");
+    cmd = *from_scenario;
+  } else if (args.xy_m.size() == 2) {
+    cmd.x_m = args.xy_m[0];
+    cmd.y_m = args.xy_m[1];
+  } else {
+    return bad_input("goal", "give x y or --scenario FILE");
+  }
+  if (auto r = checks::check_goal(cmd, o.limits)) return refuse("goal", *r);
+  return deliver(o, cmd);
+}
+
+int send_path(const Options& o, const std::vector<std::string>& points, double speed_mps) {
+  auto waypoints = parse_waypoints(points);
+  if (!waypoints) return bad_input("path", waypoints.error());
+  const bus::PathCmd cmd{0, std::move(waypoints).value(), speed_mps};
+  if (auto r = checks::check_path(cmd, o.limits)) return refuse("path", *r);
+  return deliver(o, cmd);
+}
+
+int send_params(const Options& o, const std::vector<std::string>& pairs) {
+  auto params = parse_params(pairs);
+  if (!params) return bad_input("params", params.error());
+  const bus::ParamsCmd cmd{0, std::move(params).value()};
+  if (auto r = checks::check_params(cmd)) return refuse("params", *r);
+  return deliver(o, cmd);
+}
+
+int send_estop(const Options& o, bool engaged) { return deliver(o, bus::EstopCmd{0, engaged}); }
+
+}  // namespace jetswarm::swarmctl

@@ -1,0 +1,142 @@
+// swarmctl's delivery: jetswarm::command_delivery's tracker (what the dashboard uses too) over an XPUB
+// to the broker's frontend and a subscription to the robots' states on its backend.
+#include <chrono>
+#include <cstdio>
+#include <set>
+
+#include "jetswarm/delivery/tracker.hpp"
+#include "jetswarm/exit_code.hpp"
+#include "jetswarm/stop_signal.hpp"
+#include "jetswarm/swarmctl/commands.hpp"
+#include "jetswarm/time.hpp"
+
+using namespace std::chrono_literals;
+
+namespace jetswarm::swarmctl {
+
+namespace {
+
+constexpr double kDiscoverS = 1.0;  // without --robots: every robot heard this long is expected
+
+// The command socket: an XPUB connected to the broker's frontend (which subscribes to everything).
+// Unlike a PUB it tells when that subscription has arrived, i.e. from when a copy is delivered rather
+// than dropped: the first copy goes out at that moment, with no fixed settling wait.
+class CommandLink {
+ public:
+  CommandLink(zmq::context_t& ctx, const std::string& endpoint) : socket_(ctx, zmq::socket_type::xpub) {
+    bus::apply_options(socket_, bus::SocketOptions{});
+    socket_.connect(endpoint);
+  }
+  /// True once the broker's subscription arrived (reads what it sent without blocking).
+  bool ready() {
+    zmq::message_t m;
+    while (socket_.recv(m, zmq::recv_flags::dontwait))
+      if (m.size() >= 1 && static_cast<const char*>(m.data())[0] == 1) ready_ = true;
+    return ready_;
+  }
+  void publish(const bus::Message& cmd) {
+    const std::string topic = bus::topic_of(cmd);
+    const bus::Buffer payload = bus::encode(cmd);
+    if (socket_.send(zmq::buffer(topic), zmq::send_flags::sndmore | zmq::send_flags::dontwait))
+      socket_.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait);
+  }
+  zmq::socket_t& socket() { return socket_; }
+
+ private:
+  zmq::socket_t socket_;
+  bool ready_ = false;
+};
+
+// The ids of the robots whose state arrives until `until_s` (or `end_s`, or a stop signal).
+std::vector<int> discover(bus::Subscriber& sub, double until_s, double end_s) {
+  std::set<int> ids;
+  while (!stop_requested() && monotonic_s() < until_s && monotonic_s() < end_s) {
+    if (auto r = sub.receive(20ms))
+      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) ids.insert(s->id);
+  }
+  return {ids.begin(), ids.end()};
+}
+
+std::string ids_text(const std::vector<int>& ids) {
+  std::string out;
+  for (int id : ids) out += " " + std::to_string(id);
+  return out;
+}
+
+int no_robot(const Options& o) {
+  std::fprintf(stderr, "swarmctl: no robot answered on %s within %.1f s (is the broker running? robots?)\n",
+               o.backend.c_str(), o.timeout_s);
+  return kExitFailed;
+}
+
+int outcome(const Options& o, const delivery::CommandReport& r) {
+  if (r.expected.empty()) return no_robot(o);
+  std::string missing;
+  for (int id : r.expected) {
+    if (r.confirmed.count(id) != 0U) continue;
+    missing += " " + std::to_string(id);
+    if (const auto it = r.last_error.find(id); it != r.last_error.end())
+      missing += " (" + it->second + ")";
+    else if (r.heard.count(id) == 0U)
+      missing += " (no state heard)";
+  }
+  const auto seq = static_cast<unsigned long long>(r.seq);
+  if (!missing.empty()) {
+    std::fprintf(stderr, "swarmctl: %s seq %llu not confirmed by robot(s):%s\n", r.topic.c_str(), seq, missing.c_str());
+    return kExitFailed;
+  }
+  std::printf("%s seq %llu confirmed by robot(s):%s\n", r.topic.c_str(), seq, ids_text(r.expected).c_str());
+  return kExitOk;
+}
+
+}  // namespace
+
+int deliver(const Options& o, bus::Message command, const RobotCheck& check_robots) {
+  zmq::context_t ctx(1);
+  CommandLink link(ctx, o.frontend);  // first: its connection is the one the first copy waits for
+  bus::Subscriber sub(ctx, o.backend);
+  sub.subscribe(bus::kStatePrefix);
+  const double start_s = monotonic_s();
+  const double end_s = start_s + o.timeout_s;
+
+  std::vector<int> expected = o.robots;
+  std::optional<double> discover_until_s;
+  if (expected.empty()) discover_until_s = start_s + kDiscoverS;
+  if (check_robots) {  // nothing goes out before the robots it is checked against are known
+    if (discover_until_s) {
+      expected = discover(sub, *discover_until_s, end_s);
+      if (expected.empty()) return no_robot(o);
+      if (monotonic_s() < *discover_until_s) {
+        std::fprintf(stderr, "swarmctl: %s not sent: stopped before the robots were discovered\n",
+                     bus::topic_of(command).c_str());
+        return kExitFailed;
+      }
+      discover_until_s.reset();
+    }
+    if (auto r = check_robots(expected)) {
+      std::fprintf(stderr, "swarmctl %s: refused: %s\n", bus::topic_of(command).c_str(), r->message.c_str());
+      return kExitBadInput;
+    }
+  }
+
+  delivery::CommandOptions options;
+  options.repeat_every_s = 0.5;
+  options.estop_repeat_every_s = 0.1;  // a robot that missed a copy stops soon
+  options.timeout_s = o.timeout_s;
+  delivery::CommandTracker tracker(options);
+  const std::uint64_t seq = tracker.submit(std::move(command), expected, start_s, discover_until_s).seq;
+  bool sent = false;
+  while (!stop_requested() && monotonic_s() < end_s && tracker.status(seq) == delivery::CommandStatus::pending) {
+    if (link.ready()) {
+      for (const auto& m : tracker.due(monotonic_s())) link.publish(m);
+      sent = true;
+    }
+    zmq::pollitem_t items[] = {{sub.socket().handle(), 0, ZMQ_POLLIN, 0}, {link.socket().handle(), 0, ZMQ_POLLIN, 0}};
+    zmq::poll(items, 2, sent ? 20ms : 2ms);
+    while (auto r = sub.receive(0ms))
+      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) tracker.on_state(*s);
+  }
+  return outcome(o, *tracker.report(seq));
+}
+
+}  // namespace jetswarm::swarmctl

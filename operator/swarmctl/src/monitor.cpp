@@ -1,0 +1,92 @@
+// swarmctl watch and wait: the robots' states (and the camera's poses) read, nothing sent.
+#include <chrono>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <set>
+
+#include "jetswarm/exit_code.hpp"
+#include "jetswarm/geometry.hpp"
+#include "jetswarm/stop_signal.hpp"
+#include "jetswarm/swarmctl/commands.hpp"
+#include "jetswarm/time.hpp"
+
+using namespace std::chrono_literals;
+
+namespace jetswarm::swarmctl {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+}  // namespace
+
+int watch(const Options& o, std::optional<double> duration_s) {
+  zmq::context_t ctx(1);
+  bus::Subscriber sub(ctx, o.backend);
+  sub.subscribe(bus::kStatePrefix);
+  sub.subscribe(bus::kPosesTopic);
+  std::map<int, std::pair<bus::RobotState, double>> states;  // state, arrival
+  std::map<int, std::pair<bus::RobotPose, double>> poses;
+  const double start = monotonic_s();
+  double next_print = start;
+  while (!stop_requested() && (!duration_s || monotonic_s() - start < *duration_s)) {
+    if (auto r = sub.receive(50ms)) {
+      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states[s->id] = {*s, monotonic_s()};
+      if (const auto* p = std::get_if<bus::Poses>(&r->message))
+        for (const auto& rp : p->robots) poses[rp.id] = {rp, monotonic_s()};
+    }
+    if (monotonic_s() < next_print) continue;
+    next_print = monotonic_s() + 0.5;
+    std::printf("---- %.1f s\n%-4s %8s %8s %8s  %-18s %9s %9s  %s\n", monotonic_s() - start, "id", "x_m", "y_m",
+                "hdg_deg", "mode", "pose_age", "state_age", "link");
+    std::set<int> ids;
+    for (const auto& [id, s] : states) ids.insert(id);
+    for (const auto& [id, p] : poses) ids.insert(id);
+    for (int id : ids) {
+      const auto st = states.find(id);
+      const auto ps = poses.find(id);
+      const double state_age = st == states.end() ? 1e9 : monotonic_s() - st->second.second;
+      const bool lost = state_age > 1.0;
+      std::printf("%-4d %8.3f %8.3f %8.1f  %-18s %9.3f %9.3f  %s\n", id,
+                  ps != poses.end() ? ps->second.first.x_m : kNaN, ps != poses.end() ? ps->second.first.y_m : kNaN,
+                  ps != poses.end() ? ps->second.first.heading_rad * 180.0 / kPi : kNaN,
+                  st != states.end() ? std::string(bus::to_string(st->second.first.mode)).c_str() : "-",
+                  st != states.end() ? st->second.first.pose_age_s : kNaN, state_age > 1e8 ? kNaN : state_age,
+                  lost ? "LOST" : "ok");
+    }
+    std::fflush(stdout);
+  }
+  return kExitOk;
+}
+
+int wait_for(const Options& o, int robot, const std::string& mode) {
+  zmq::context_t ctx(1);
+  bus::Subscriber sub(ctx, o.backend);
+  sub.subscribe(bus::state_topic(static_cast<std::uint16_t>(robot)));
+  const double start = monotonic_s();
+  double next_report = start + 5.0;
+  std::string last_mode = "(no state yet)";
+  while (!stop_requested() && monotonic_s() - start < o.timeout_s) {
+    if (auto r = sub.receive(100ms)) {
+      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
+        last_mode = std::string(bus::to_string(s->mode));
+        if (last_mode == mode) {
+          std::printf("robot %d is %s after %.1f s\n", robot, mode.c_str(), monotonic_s() - start);
+          return kExitOk;
+        }
+      }
+    }
+    if (monotonic_s() >= next_report) {
+      std::printf("waiting for robot %d to be %s: %s, %.0f s\n", robot, mode.c_str(), last_mode.c_str(),
+                  monotonic_s() - start);
+      std::fflush(stdout);
+      next_report = monotonic_s() + 5.0;
+    }
+  }
+  std::fprintf(stderr, "swarmctl: robot %d not %s within %.0f s (last mode: %s)\n", robot, mode.c_str(), o.timeout_s,
+               last_mode.c_str());
+  return kExitFailed;
+}
+
+}  // namespace jetswarm::swarmctl
