@@ -22,7 +22,7 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
     add_jetswarm_test(test_sim_cli SOURCES sim/test_sim_cli.cpp LIBS jetswarm::sim_world jetswarm::log jetswarm::process)
   endif()
 endif()
-foreach(part model bus broker drivers fw calibration vision cross deploy system record dashboard swarmctl)
+foreach(part model bus broker drivers fw calibration vision cross deploy system record scenario dashboard delivery swarmctl)
   if(JETSWARM_FIRMWARE_ONLY AND NOT part MATCHES "^(drivers|fw|cross|deploy)$")
     continue()  # a firmware-only (cross) build has only the firmware's tests
   endif()
