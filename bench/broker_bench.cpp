@@ -209,7 +209,7 @@ class InProcessBroker {
     c.state_file = state_file;
     auto b = jetswarm::broker::Broker::create(c);
     if (!b) {
-      std::fprintf(stderr, "swarm-broker-bench: %s\n", b.error().c_str());
+      std::fprintf(stderr, "swarm-broker-bench: %s\n", b.error().message.c_str());
       std::exit(1);
     }
     broker_ = std::move(b).value();

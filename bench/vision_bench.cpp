@@ -71,7 +71,7 @@ color = "green"
 
 VisionConfig config(const std::string& extra = "") {
   auto r = parse_vision_config(std::string(kConfig) + extra, "bench");
-  if (!r) throw std::runtime_error(r.error());
+  if (!r) throw std::runtime_error(r.error().message);
   return r.value();
 }
 
@@ -144,7 +144,7 @@ Timing timing(std::vector<double> s) {
 class MemorySource final : public FrameSource {
  public:
   explicit MemorySource(const std::vector<cv::Mat>& frames) : frames_(frames) {}
-  Result<Ok> open() override { return Ok{}; }
+  Result<> open() override { return {}; }
   bool read(cv::Mat& frame) override {
     if (next_ >= frames_.size()) return false;
     frame = frames_[next_++];

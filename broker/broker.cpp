@@ -18,7 +18,7 @@
 
 namespace jetswarm::broker {
 
-using bus::Result;
+using jetswarm::Result;
 using Clock = std::chrono::steady_clock;
 
 namespace {
@@ -137,9 +137,9 @@ class Persister {
     wake_.notify_one();
   }
   /// Written and fsync'd when it returns (unless a newer generation is already on disk).
-  Result<bus::Ok> write_now(const LatchedMap& snapshot, std::uint64_t generation) {
+  Result<> write_now(const LatchedMap& snapshot, std::uint64_t generation) {
     std::lock_guard lock(file_mutex_);
-    if (generation <= written_) return bus::Ok{};
+    if (generation <= written_) return {};
     auto r = save_latched(path_, snapshot);
     if (r) written_ = generation;
     return r;
@@ -163,7 +163,7 @@ class Persister {
         std::uint64_t held = 0;
         // Retried with the next change; the final write at shutdown is synchronous.
         if (errors.allow(Clock::now(), held))
-          spdlog::error("cannot persist the latched state: {} ({} more not logged)", r.error(), held);
+          spdlog::error("cannot persist the latched state: {} ({} more not logged)", r.error().message, held);
       }
     }
   }
@@ -437,7 +437,7 @@ void Broker::Impl::persist(Clock::time_point now) {
 void Broker::Impl::persist_now(const char* why) {
   if (!persister) return;
   if (const auto r = persister->write_now(to_map(latched), generation); !r) {
-    spdlog::error("cannot persist the latched state ({}): {}", why, r.error());
+    spdlog::error("cannot persist the latched state ({}): {}", why, r.error().message);
     return;
   }
   submitted = generation;
@@ -507,7 +507,7 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     }
     if (config.curve) {
       auto pub = bus::public_key_of(config.curve->secret_z85);
-      if (!pub) return R::failure("CURVE secret key: " + pub.error());
+      if (!pub) return R::failure("CURVE secret key: " + pub.error().message);
       impl->public_key = pub.value();
       for (const auto& k : config.curve->allowed_public_z85) {
         if (k == config.curve->secret_z85)
@@ -562,7 +562,7 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     if (config.state_file) {
       impl->persister = std::make_unique<Persister>(*config.state_file);
       if (const auto r = impl->persister->write_now(to_map(impl->latched), impl->generation); !r)
-        return R::failure("cannot write the state file: " + r.error());
+        return R::failure("cannot write the state file: " + r.error().message);
       impl->submitted = impl->generation;
       impl->estop_engaged_on_disk = engaged;
     }

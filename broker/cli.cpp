@@ -52,15 +52,15 @@ int run_broker(BrokerArgs args, const std::function<bool(const std::string&)>& g
     return fail("CURVE needs both --curve-secret and --allowed-clients");
   if (!args.curve_secret_file.empty()) {
     const auto secret = bus::read_key_file(args.curve_secret_file);
-    if (!secret) return fail(secret.error());
+    if (!secret) return fail(secret.error().message);
     if (const auto why = looks_like_public_key(args.curve_secret_file)) return fail(*why);
     const auto allowed = bus::read_key_list(args.allowed_file);
-    if (!allowed) return fail(allowed.error());
+    if (!allowed) return fail(allowed.error().message);
     config.curve = CurveServerConfig{secret.value(), allowed.value()};
   }
 
   auto broker = Broker::create(config);
-  if (!broker) return fail(broker.error());
+  if (!broker) return fail(broker.error().message);
   // Handlers before the endpoints are printed: whoever reads them may stop the broker at once, and a
   // SIGTERM that arrives before the handler would end it without persisting (exit 143).
   install_stop_signal_handlers();
@@ -75,9 +75,9 @@ int run_broker(BrokerArgs args, const std::function<bool(const std::string&)>& g
 
 int keygen(const std::string& prefix) {
   const auto keys = bus::generate_keypair();
-  if (!keys) return fail(keys.error());
+  if (!keys) return fail(keys.error().message);
   const auto written = bus::write_keypair(prefix, keys.value());
-  if (!written) return fail(written.error());
+  if (!written) return fail(written.error().message);
   std::cout << "wrote " << written.value()[0] << " (public) and " << written.value()[1] << " (secret)\n";
   return kExitOk;
 }

@@ -15,7 +15,7 @@
 namespace jetswarm::broker {
 
 namespace w = jetswarm::wire;
-using bus::Result;
+using jetswarm::Result;
 
 Result<LatchedMap> load_latched(const std::string& path) {
   std::error_code ec;
@@ -52,7 +52,7 @@ Result<LatchedMap> load_latched(const std::string& path) {
   return latched;
 }
 
-Result<bus::Ok> save_latched(const std::string& path, const LatchedMap& latched) {
+Result<> save_latched(const std::string& path, const LatchedMap& latched) {
   flatbuffers::FlatBufferBuilder fbb(1024);
   std::vector<flatbuffers::Offset<w::LatchedEntry>> entries;
   for (const auto& [topic, payload] : latched)
@@ -63,7 +63,7 @@ Result<bus::Ok> save_latched(const std::string& path, const LatchedMap& latched)
   // Same directory, so rename() is atomic: a crash leaves either the old or the new file.
   const std::string tmp = path + ".tmp";
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return Result<bus::Ok>::failure(tmp + ": " + std::strerror(errno));
+  if (fd < 0) return Result<>::failure(tmp + ": " + std::strerror(errno));
   const auto* p = fbb.GetBufferPointer();
   std::size_t left = fbb.GetSize();
   while (left > 0) {
@@ -72,15 +72,14 @@ Result<bus::Ok> save_latched(const std::string& path, const LatchedMap& latched)
     if (n <= 0) {
       const std::string err = std::strerror(errno);
       ::close(fd);
-      return Result<bus::Ok>::failure(tmp + ": " + err);
+      return Result<>::failure(tmp + ": " + err);
     }
     p += n;
     left -= static_cast<std::size_t>(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) return Result<bus::Ok>::failure(tmp + ": " + std::strerror(errno));
-  if (::rename(tmp.c_str(), path.c_str()) != 0)
-    return Result<bus::Ok>::failure(path + ": rename: " + std::strerror(errno));
-  return bus::Ok{};
+  if (::fsync(fd) != 0 || ::close(fd) != 0) return Result<>::failure(tmp + ": " + std::strerror(errno));
+  if (::rename(tmp.c_str(), path.c_str()) != 0) return Result<>::failure(path + ": rename: " + std::strerror(errno));
+  return {};
 }
 
 }  // namespace jetswarm::broker

@@ -27,6 +27,11 @@ add_library(jetswarm::geometry ALIAS jetswarm_geometry)
 target_include_directories(jetswarm_geometry INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/geometry/include)
 target_link_libraries(jetswarm_geometry INTERFACE Eigen3::Eigen)
 
+# Errors as values (header-only): jetswarm::Result<T>, jetswarm::Error, JETSWARM_TRY. The standard library only.
+add_library(jetswarm_result INTERFACE)
+add_library(jetswarm::result ALIAS jetswarm_result)
+target_include_directories(jetswarm_result INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/result/include)
+
 # The one monotonic clock (header-only): jetswarm::monotonic_s(). Never linked by firmware/control (time is an input).
 add_library(jetswarm_time INTERFACE)
 add_library(jetswarm::time ALIAS jetswarm_time)

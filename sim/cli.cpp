@@ -133,7 +133,7 @@ int report_recording(const ReportArgs& args) {
   const Scenario sc = load_scenario(args.scenario_path);
   auto reader = mcap::Reader::open(args.recording);
   if (!reader) {
-    std::fprintf(stderr, "swarm-sim: %s\n", reader.error().c_str());
+    std::fprintf(stderr, "swarm-sim: %s\n", reader.error().message.c_str());
     return kExitFailed;
   }
   std::vector<BusRecord> records;

@@ -80,7 +80,7 @@ RenderedCamera::RenderedCamera(const Scenario& sc) : impl_(std::make_unique<Impl
             kPairs[i][1] + "\"\n";
   text += "[obstacles]\ncolor = \"green\"\n";
   auto cfg = vision::parse_vision_config(text, "swarm-sim --render");
-  if (!cfg) throw std::runtime_error(cfg.error());
+  if (!cfg) throw std::runtime_error(cfg.error().message);
   impl_->config = cfg.value();
   impl_->options = vision::RenderOptions::from_config(impl_->config);
   impl_->options.blur_sigma_px = 0.8;

@@ -42,7 +42,7 @@ void add_record_options(CLI::App& app, CliContext& ctx) {
       std::cout << "swarm-record: " << line << std::endl;
     });
     if (!result) {
-      std::cerr << "swarm-record: " << result.error() << "\n";
+      std::cerr << "swarm-record: " << result.error().message << "\n";
       return kExitFailed;
     }
     return kExitOk;

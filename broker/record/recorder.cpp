@@ -12,8 +12,7 @@
 
 namespace jetswarm::record {
 
-using bus::Ok;
-using bus::Result;
+using jetswarm::Result;
 
 std::string_view schema_name_for(std::string_view topic) {
   const auto parsed = bus::parse_topic(topic);
@@ -34,7 +33,7 @@ std::string_view schema_name_for(std::string_view topic) {
   return {};
 }
 
-Result<Ok> Recorder::record(std::string_view topic, mcap::Bytes payload, std::uint64_t receive_time_ns) {
+Result<> Recorder::record(std::string_view topic, mcap::Bytes payload, std::uint64_t receive_time_ns) {
   auto channel = channels_.find(topic);
   if (channel == channels_.end()) {
     const std::string_view schema = schema_name_for(topic);
@@ -43,13 +42,13 @@ Result<Ok> Recorder::record(std::string_view topic, mcap::Bytes payload, std::ui
       auto s = schemas_.find(schema);
       if (s == schemas_.end()) {
         const auto id = writer_.add_schema(schema, "flatbuffer", binary_schema());
-        if (!id) return Result<Ok>::failure(id.error());
+        if (!id) return Result<>::failure(id.error());
         s = schemas_.emplace(std::string(schema), id.value()).first;
       }
       schema_id = s->second;
     }
     const auto id = writer_.add_channel(topic, schema_id, schema.empty() ? "" : "flatbuffer");
-    if (!id) return Result<Ok>::failure(id.error());
+    if (!id) return Result<>::failure(id.error());
     channel = channels_.emplace(std::string(topic), id.value()).first;
     if (on_new_channel) on_new_channel(topic, schema);
   }
@@ -154,7 +153,7 @@ Result<RecordSummary> run_recording(const RecordOptions& options, const std::ato
     if (!raw) return false;
     const std::string_view topic(static_cast<const char*>(raw->topic.data()), raw->topic.size());
     const mcap::Bytes payload(static_cast<const std::uint8_t*>(raw->payload.data()), raw->payload.size());
-    if (auto r = recorder.record(topic, payload, realtime_ns()); !r) error = r.error();
+    if (auto r = recorder.record(topic, payload, realtime_ns()); !r) error = r.error().message;
     return error.empty();
   };
 

@@ -8,9 +8,9 @@
 
 namespace jetswarm::fw {
 
-drivers::Result<std::unique_ptr<drivers::I2cBus>> open_bus(const BoardConfig& config, bool dry_run,
-                                                           const drivers::I2cTraceSink& trace,
-                                                           const drivers::EmulatedPca9685** emulated_chip) {
+jetswarm::Result<std::unique_ptr<drivers::I2cBus>> open_bus(const BoardConfig& config, bool dry_run,
+                                                            const drivers::I2cTraceSink& trace,
+                                                            const drivers::EmulatedPca9685** emulated_chip) {
   std::unique_ptr<drivers::I2cBus> bus;
   if (dry_run) {
     auto emulated = std::make_unique<drivers::EmulatedI2cBus>(config.bus);
@@ -33,13 +33,13 @@ drivers::Result<std::unique_ptr<drivers::I2cBus>> open_bus(const BoardConfig& co
   return bus;
 }
 
-drivers::Result<std::unique_ptr<MotorHardware>> MotorHardware::open(const BoardConfig& config,
-                                                                    HardwareOptions options) {
+jetswarm::Result<std::unique_ptr<MotorHardware>> MotorHardware::open(const BoardConfig& config,
+                                                                     HardwareOptions options) {
   const auto type = hardware_type(config.kind);
   if (!type) {
-    return drivers::Error{EINVAL,
-                          "board type sim has no motor hardware (swarm-fw run publishes its wheel speeds "
-                          "instead); use --board or --dry-run to try a real board's writes"};
+    return jetswarm::Error{EINVAL,
+                           "board type sim has no motor hardware (swarm-fw run publishes its wheel speeds "
+                           "instead); use --board or --dry-run to try a real board's writes"};
   }
   std::unique_ptr<MotorHardware> hw(new MotorHardware());
   hw->config_ = config;
@@ -51,13 +51,13 @@ drivers::Result<std::unique_ptr<MotorHardware>> MotorHardware::open(const BoardC
   hw->drive_ = std::make_unique<drivers::CalibratedMotorBoard>(*hw->board_, config.left, config.right);
   if (options.init) {
     auto r = hw->board_->init(config.pwm_frequency_hz);
-    if (!r.ok()) return drivers::Error{r.error().code, "PCA9685 init: " + r.error().message};
+    if (!r.ok()) return jetswarm::Error{r.error().code, "PCA9685 init: " + r.error().message};
     hw->stopped_ = true;  // init ends with stop()
   }
   return hw;
 }
 
-drivers::Result<> MotorHardware::stop() {
+jetswarm::Result<> MotorHardware::stop() {
   auto r = board_->stop();
   stopped_ = r.ok();
   return r;

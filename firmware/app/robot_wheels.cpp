@@ -7,8 +7,8 @@
 
 namespace jetswarm::fw {
 
-drivers::Result<std::unique_ptr<RobotWheels>> RobotWheels::open(const RunConfig& config, HardwareOptions options,
-                                                                zmq::context_t& context) {
+jetswarm::Result<std::unique_ptr<RobotWheels>> RobotWheels::open(const RunConfig& config, HardwareOptions options,
+                                                                 zmq::context_t& context) {
   std::unique_ptr<RobotWheels> w(new RobotWheels(config));
   if (config.board.kind == BoardKind::sim) {
     bus::SocketOptions socket_options;
@@ -24,14 +24,14 @@ drivers::Result<std::unique_ptr<RobotWheels>> RobotWheels::open(const RunConfig&
   return w;
 }
 
-drivers::Result<> RobotWheels::set_wheel_speeds(double left_mps, double right_mps) {
+jetswarm::Result<> RobotWheels::set_wheel_speeds(double left_mps, double right_mps) {
   if (hardware_) return hardware_->drive().set_wheel_speeds(left_mps, right_mps);
   const auto s = drivers::sim_board_wheels(left_mps, right_mps, sim_max_mps_, board_.left, board_.right);
   publish(s.left_mps, s.right_mps, s.left_duty, s.right_duty);
   return {};
 }
 
-drivers::Result<> RobotWheels::set_duties(double left_duty, double right_duty) {
+jetswarm::Result<> RobotWheels::set_duties(double left_duty, double right_duty) {
   if (hardware_) return hardware_->board().set_wheels(left_duty, right_duty);
   auto mps = [](double duty, const drivers::WheelCalibration& c) {
     const double above = std::max(0.0, std::abs(duty) - c.dead_band_duty);
@@ -41,7 +41,7 @@ drivers::Result<> RobotWheels::set_duties(double left_duty, double right_duty) {
   return {};
 }
 
-drivers::Result<> RobotWheels::stop() { return hardware_ ? hardware_->stop() : set_wheel_speeds(0.0, 0.0); }
+jetswarm::Result<> RobotWheels::stop() { return hardware_ ? hardware_->stop() : set_wheel_speeds(0.0, 0.0); }
 
 double RobotWheels::max_wheel_speed_mps() const {
   return hardware_ ? calibrated_->max_wheel_speed_mps() : sim_max_mps_;

@@ -131,13 +131,13 @@ std::optional<bus::CurveClientKeys> load_curve(const ConfigNode& b) {
   if (!b.has("curve_secret_key_file")) return std::nullopt;
   bus::CurveClientKeys keys;
   const auto secret = bus::read_key_file(b.string("curve_secret_key_file"));
-  if (!secret) b.fail("curve_secret_key_file", secret.error());
+  if (!secret) b.fail("curve_secret_key_file", secret.error().message);
   keys.secret_z85 = secret.value();
   const auto pub = bus::public_key_of(keys.secret_z85);
-  if (!pub) b.fail("curve_secret_key_file", pub.error());
+  if (!pub) b.fail("curve_secret_key_file", pub.error().message);
   keys.public_z85 = pub.value();
   const auto server = bus::read_key_file(b.string("curve_server_public_key_file"));
-  if (!server) b.fail("curve_server_public_key_file", server.error());
+  if (!server) b.fail("curve_server_public_key_file", server.error().message);
   keys.server_public_z85 = server.value();
   return keys;
 }

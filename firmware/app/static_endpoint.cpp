@@ -24,8 +24,8 @@ bool is_ip(const std::string& host) {
 
 bool statically_linked() { return _DYNAMIC == nullptr; }
 
-bus::Result<std::string> resolve_endpoint_host(std::string_view endpoint, const std::string& hosts_file) {
-  using R = bus::Result<std::string>;
+jetswarm::Result<std::string> resolve_endpoint_host(std::string_view endpoint, const std::string& hosts_file) {
+  using R = jetswarm::Result<std::string>;
   constexpr std::string_view scheme = "tcp://";
   if (endpoint.substr(0, scheme.size()) != scheme) return std::string(endpoint);
   const std::string_view rest = endpoint.substr(scheme.size());
@@ -74,7 +74,7 @@ bool resolve_static_endpoints(RunConfig& config) {
     if (endpoint->empty()) continue;
     auto resolved = resolve_endpoint_host(*endpoint);
     if (!resolved) {
-      spdlog::error("{}", resolved.error());
+      spdlog::error("{}", resolved.error().message);
       return false;
     }
     *endpoint = resolved.value();

@@ -9,12 +9,12 @@
 
 namespace jetswarm::fw {
 
-drivers::Result<> GuardedDrive::set(double left_mps, double right_mps) {
+jetswarm::Result<> GuardedDrive::set(double left_mps, double right_mps) {
   std::lock_guard<std::mutex> lock(mutex_);
   return drive_.set_wheel_speeds(left_mps, right_mps);
 }
 
-drivers::Result<> GuardedDrive::stop() {
+jetswarm::Result<> GuardedDrive::stop() {
   std::lock_guard<std::mutex> lock(mutex_);
   return drive_.stop();
 }

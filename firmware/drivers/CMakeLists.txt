@@ -19,5 +19,5 @@ add_library(jetswarm_drivers STATIC
   ina219.cpp)
 add_library(jetswarm::drivers ALIAS jetswarm_drivers)
 target_include_directories(jetswarm_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_drivers PRIVATE ${JETSWARM_LIBI2C_STATIC})
+target_link_libraries(jetswarm_drivers PUBLIC jetswarm::result PRIVATE ${JETSWARM_LIBI2C_STATIC})
 jetswarm_target(jetswarm_drivers)

@@ -7,7 +7,7 @@ namespace jetswarm::drivers {
 using namespace ina219;
 
 Result<> Ina219::init() {
-  JETSWARM_DRIVERS_TRY(bus_.write_word_data(address_, kCalibration, kCalibrationValue, ByteOrder::msb_first));
+  JETSWARM_TRY(bus_.write_word_data(address_, kCalibration, kCalibrationValue, ByteOrder::msb_first));
   return bus_.write_word_data(address_, kConfig, kConfigValue, ByteOrder::msb_first);
 }
 

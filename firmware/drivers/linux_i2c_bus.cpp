@@ -96,7 +96,7 @@ Result<> LinuxI2cBus::select(std::uint8_t address) {
 
 template <class Op>
 Result<int> LinuxI2cBus::transfer(std::uint8_t address, const std::string& what, Op op) {
-  JETSWARM_DRIVERS_TRY(select(address));
+  JETSWARM_TRY(select(address));
   int code = 0;
   int attempts = 0;
   for (; attempts <= retries_; ++attempts) {

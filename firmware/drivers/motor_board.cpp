@@ -53,25 +53,25 @@ MotorBoard::MotorBoard(I2cBus& bus, BoardType type, std::uint8_t address, Option
 
 Result<> MotorBoard::init(double pwm_frequency_hz) {
   forget_written();
-  JETSWARM_DRIVERS_TRY(chip_.init());
-  JETSWARM_DRIVERS_TRY(chip_.set_frequency(pwm_frequency_hz));
+  JETSWARM_TRY(chip_.init());
+  JETSWARM_TRY(chip_.set_frequency(pwm_frequency_hz));
   return stop();
 }
 
 Result<> MotorBoard::stop() {
   forget_written();
-  JETSWARM_DRIVERS_TRY(chip_.all_off());
+  JETSWARM_TRY(chip_.all_off());
   written_[0] = written_[1] = Written{Drive::coast, 0.0};
   return {};
 }
 
 Result<> MotorBoard::coast() {
-  JETSWARM_DRIVERS_TRY(write_wheel(Wheel::left, Drive::coast, 0.0));
+  JETSWARM_TRY(write_wheel(Wheel::left, Drive::coast, 0.0));
   return write_wheel(Wheel::right, Drive::coast, 0.0);
 }
 
 Result<> MotorBoard::brake() {
-  JETSWARM_DRIVERS_TRY(write_wheel(Wheel::left, Drive::brake, 0.0));
+  JETSWARM_TRY(write_wheel(Wheel::left, Drive::brake, 0.0));
   return write_wheel(Wheel::right, Drive::brake, 0.0);
 }
 
@@ -93,7 +93,7 @@ Result<> MotorBoard::set_wheels(double left_duty, double right_duty) {
   if (!std::isfinite(left_duty) || !std::isfinite(right_duty)) {
     return set_wheel(std::isfinite(left_duty) ? Wheel::right : Wheel::left, std::nan(""));
   }
-  JETSWARM_DRIVERS_TRY(set_wheel(Wheel::left, left_duty));
+  JETSWARM_TRY(set_wheel(Wheel::left, left_duty));
   return set_wheel(Wheel::right, right_duty);
 }
 
@@ -108,18 +108,18 @@ Result<> MotorBoard::write_wheel(Wheel wheel, Drive drive, double signed_duty) {
     const DirectBridge& b = kWaveshare[w];
     switch (drive) {
       case Drive::coast:
-        JETSWARM_DRIVERS_TRY(chip_.set_pin(b.negative_pwm, false));
+        JETSWARM_TRY(chip_.set_pin(b.negative_pwm, false));
         r = chip_.set_pin(b.positive_pwm, false);
         break;
       case Drive::brake:
-        JETSWARM_DRIVERS_TRY(chip_.set_pin(b.negative_pwm, true));
+        JETSWARM_TRY(chip_.set_pin(b.negative_pwm, true));
         r = chip_.set_pin(b.positive_pwm, true);
         break;
       case Drive::duty: {
         // The idle input goes low first, so a reversal passes through coast, not through brake.
         const int pwm = signed_duty > 0 ? b.positive_pwm : b.negative_pwm;
         const int idle = signed_duty > 0 ? b.negative_pwm : b.positive_pwm;
-        JETSWARM_DRIVERS_TRY(chip_.set_pin(idle, false));
+        JETSWARM_TRY(chip_.set_pin(idle, false));
         r = chip_.set_duty(pwm, magnitude);
         break;
       }
@@ -129,22 +129,22 @@ Result<> MotorBoard::write_wheel(Wheel wheel, Drive drive, double signed_duty) {
     // Order as the Adafruit library: PWM first, then the direction pins, the one going low first.
     switch (drive) {
       case Drive::coast:  // Adafruit RELEASE
-        JETSWARM_DRIVERS_TRY(chip_.set_duty(b.pwm, 0.0));
-        JETSWARM_DRIVERS_TRY(chip_.set_pin(b.in1, false));
+        JETSWARM_TRY(chip_.set_duty(b.pwm, 0.0));
+        JETSWARM_TRY(chip_.set_pin(b.in1, false));
         r = chip_.set_pin(b.in2, false);
         break;
       case Drive::brake:  // TB6612: IN1 = IN2 = high is short brake whatever PWM is
-        JETSWARM_DRIVERS_TRY(chip_.set_duty(b.pwm, 0.0));
-        JETSWARM_DRIVERS_TRY(chip_.set_pin(b.in1, true));
+        JETSWARM_TRY(chip_.set_duty(b.pwm, 0.0));
+        JETSWARM_TRY(chip_.set_pin(b.in1, true));
         r = chip_.set_pin(b.in2, true);
         break;
       case Drive::duty:
-        JETSWARM_DRIVERS_TRY(chip_.set_duty(b.pwm, magnitude));
+        JETSWARM_TRY(chip_.set_duty(b.pwm, magnitude));
         if (signed_duty > 0) {  // Adafruit BACKWARD: IN1 low, then IN2 high
-          JETSWARM_DRIVERS_TRY(chip_.set_pin(b.in1, false));
+          JETSWARM_TRY(chip_.set_pin(b.in1, false));
           r = chip_.set_pin(b.in2, true);
         } else {  // Adafruit FORWARD: IN2 low, then IN1 high
-          JETSWARM_DRIVERS_TRY(chip_.set_pin(b.in2, false));
+          JETSWARM_TRY(chip_.set_pin(b.in2, false));
           r = chip_.set_pin(b.in1, true);
         }
         break;

@@ -20,13 +20,13 @@ Error Pca9685::bad_argument(const std::string& problem) const {
 }
 
 Result<> Pca9685::init() {
-  JETSWARM_DRIVERS_TRY(all_off());
-  JETSWARM_DRIVERS_TRY(write(kMode2, kOutDrv));
-  JETSWARM_DRIVERS_TRY(write(kMode1, kAllCall));
+  JETSWARM_TRY(all_off());
+  JETSWARM_TRY(write(kMode2, kOutDrv));
+  JETSWARM_TRY(write(kMode1, kAllCall));
   sleeper_(kOscillatorSettle);
   auto mode1 = bus_.read_byte_data(address_, kMode1);
   if (!mode1.ok()) return mode1.error();
-  JETSWARM_DRIVERS_TRY(write(kMode1, static_cast<std::uint8_t>(mode1.value() & ~kSleep)));
+  JETSWARM_TRY(write(kMode1, static_cast<std::uint8_t>(mode1.value() & ~kSleep)));
   sleeper_(kOscillatorSettle);
   return {};
 }
@@ -52,11 +52,11 @@ Result<> Pca9685::set_frequency(double frequency_hz) {
   auto old = bus_.read_byte_data(address_, kMode1);
   if (!old.ok()) return old.error();
   const std::uint8_t old_mode = old.value();
-  JETSWARM_DRIVERS_TRY(write(kMode1, static_cast<std::uint8_t>((old_mode & 0x7F) | kSleep)));
-  JETSWARM_DRIVERS_TRY(write(kPreScale, prescale));
-  JETSWARM_DRIVERS_TRY(write(kMode1, old_mode));
+  JETSWARM_TRY(write(kMode1, static_cast<std::uint8_t>((old_mode & 0x7F) | kSleep)));
+  JETSWARM_TRY(write(kPreScale, prescale));
+  JETSWARM_TRY(write(kMode1, old_mode));
   sleeper_(kOscillatorSettle);
-  JETSWARM_DRIVERS_TRY(write(kMode1, static_cast<std::uint8_t>(old_mode | kRestart)));
+  JETSWARM_TRY(write(kMode1, static_cast<std::uint8_t>(old_mode | kRestart)));
   frequency_hz_ = frequency_for(prescale);
   return {};
 }
@@ -69,10 +69,10 @@ Result<> Pca9685::set_pwm(int channel, std::uint16_t on_counts, std::uint16_t of
     return bad_argument("channel " + std::to_string(channel) + ": counts above 4096");
   }
   const std::uint8_t base = channel_base(channel);
-  JETSWARM_DRIVERS_TRY(write(base, static_cast<std::uint8_t>(on_counts & 0xFF)));
-  JETSWARM_DRIVERS_TRY(write(static_cast<std::uint8_t>(base + 1), static_cast<std::uint8_t>(on_counts >> 8)));
-  JETSWARM_DRIVERS_TRY(write(static_cast<std::uint8_t>(base + 2), static_cast<std::uint8_t>(off_counts & 0xFF)));
-  JETSWARM_DRIVERS_TRY(write(static_cast<std::uint8_t>(base + 3), static_cast<std::uint8_t>(off_counts >> 8)));
+  JETSWARM_TRY(write(base, static_cast<std::uint8_t>(on_counts & 0xFF)));
+  JETSWARM_TRY(write(static_cast<std::uint8_t>(base + 1), static_cast<std::uint8_t>(on_counts >> 8)));
+  JETSWARM_TRY(write(static_cast<std::uint8_t>(base + 2), static_cast<std::uint8_t>(off_counts & 0xFF)));
+  JETSWARM_TRY(write(static_cast<std::uint8_t>(base + 3), static_cast<std::uint8_t>(off_counts >> 8)));
   return {};
 }
 
@@ -93,10 +93,10 @@ Result<> Pca9685::set_pin(int channel, bool high) {
 Result<> Pca9685::all_off() {
   // The stock code writes ALL_LED = (0, 0); the full-off bit (OFF_H bit 4, which wins over full on)
   // makes every output low unambiguously (datasheet 7.3.3).
-  JETSWARM_DRIVERS_TRY(write(kAllLedOnL, 0));
-  JETSWARM_DRIVERS_TRY(write(kAllLedOnH, 0));
-  JETSWARM_DRIVERS_TRY(write(kAllLedOffL, 0));
-  JETSWARM_DRIVERS_TRY(write(kAllLedOffH, kFullBit));
+  JETSWARM_TRY(write(kAllLedOnL, 0));
+  JETSWARM_TRY(write(kAllLedOnH, 0));
+  JETSWARM_TRY(write(kAllLedOffL, 0));
+  JETSWARM_TRY(write(kAllLedOffH, kFullBit));
   return {};
 }
 

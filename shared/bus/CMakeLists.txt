@@ -40,7 +40,7 @@ add_dependencies(jetswarm_bus jetswarm_bus_schema)
 target_include_directories(jetswarm_bus
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${JETSWARM_BUS_GENERATED_DIR})
-target_link_libraries(jetswarm_bus PUBLIC jetswarm::geometry cppzmq jetswarm::spdlog PRIVATE flatbuffers::flatbuffers)
+target_link_libraries(jetswarm_bus PUBLIC jetswarm::geometry jetswarm::result cppzmq jetswarm::spdlog PRIVATE flatbuffers::flatbuffers)
 jetswarm_target(jetswarm_bus)
 
 # The generated C++ header, for the broker's own state file (it stores payloads it never decodes).

@@ -10,7 +10,7 @@
 
 namespace jetswarm::mcap {
 
-using bus::Result;
+using jetswarm::Result;
 using namespace detail;
 
 Result<Reader> Reader::open(const std::string& path) {

@@ -11,8 +11,7 @@
 
 namespace jetswarm::mcap {
 
-using bus::Ok;
-using bus::Result;
+using jetswarm::Result;
 using namespace detail;
 
 namespace {
@@ -69,18 +68,18 @@ Writer::~Writer() {
   if (fd_ >= 0) ::close(fd_);
 }
 
-Result<Ok> Writer::fail(const std::string& what) {
+Result<> Writer::fail(const std::string& what) {
   if (error_.empty()) error_ = what;
-  return Result<Ok>::failure(error_);
+  return Result<>::failure(error_);
 }
 
-Result<Ok> Writer::check_usable() const {
-  if (!error_.empty()) return Result<Ok>::failure(error_);
-  if (closed_) return Result<Ok>::failure(path_ + ": writer already closed");
-  return Ok{};
+Result<> Writer::check_usable() const {
+  if (!error_.empty()) return Result<>::failure(error_);
+  if (closed_) return Result<>::failure(path_ + ": writer already closed");
+  return {};
 }
 
-Result<Ok> Writer::write_out(Bytes bytes, bool data_section) {
+Result<> Writer::write_out(Bytes bytes, bool data_section) {
   if (data_section) impl_->data_crc.update(bytes);
   std::size_t done = 0;
   while (done < bytes.size()) {
@@ -91,7 +90,7 @@ Result<Ok> Writer::write_out(Bytes bytes, bool data_section) {
   }
   impl_->offset += bytes.size();
   stats_.file_bytes = impl_->offset;
-  return Ok{};
+  return {};
 }
 
 Result<std::uint16_t> Writer::add_schema(std::string_view name, std::string_view encoding, Bytes data) {
@@ -141,7 +140,7 @@ Result<std::uint16_t> Writer::add_channel(std::string_view topic, std::uint16_t 
   return id;
 }
 
-Result<Ok> Writer::add_metadata(std::string_view name, const std::map<std::string, std::string>& metadata) {
+Result<> Writer::add_metadata(std::string_view name, const std::map<std::string, std::string>& metadata) {
   if (auto u = check_usable(); !u) return u;
   std::vector<std::uint8_t> rec;
   Out out(rec);
@@ -152,14 +151,13 @@ Result<Ok> Writer::add_metadata(std::string_view name, const std::map<std::strin
   const std::uint64_t offset = impl_->offset;
   if (auto r = write_out(rec, true); !r) return r;
   impl_->metadata_indexes.push_back({offset, rec.size(), std::string(name)});
-  return Ok{};
+  return {};
 }
 
-Result<Ok> Writer::write(std::uint16_t channel_id, std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
-                         Bytes data) {
+Result<> Writer::write(std::uint16_t channel_id, std::uint64_t log_time_ns, std::uint64_t publish_time_ns, Bytes data) {
   if (auto u = check_usable(); !u) return u;
   if (channel_id >= impl_->channel_records.size())
-    return Result<Ok>::failure("unknown channel id " + std::to_string(channel_id));
+    return Result<>::failure("unknown channel id " + std::to_string(channel_id));
   Impl& s = *impl_;
   // Log time may step back (CLOCK_REALTIME adjustments): the span is measured both ways.
   if (!s.chunk.empty()) {
@@ -189,21 +187,21 @@ Result<Ok> Writer::write(std::uint16_t channel_id, std::uint64_t log_time_ns, st
   stats_.payload_bytes += data.size();
   ++s.channel_counts[channel_id];
   if (s.chunk.size() >= options_.chunk_size_bytes) return flush();
-  return Ok{};
+  return {};
 }
 
-Result<Ok> Writer::flush_due(std::uint64_t now_ns) {
+Result<> Writer::flush_due(std::uint64_t now_ns) {
   if (auto u = check_usable(); !u) return u;
-  if (impl_->chunk.empty()) return Ok{};
+  if (impl_->chunk.empty()) return {};
   const std::uint64_t start = impl_->chunk_start_ns;
   if (now_ns < start || now_ns - start >= options_.chunk_duration_ns) return flush();
-  return Ok{};
+  return {};
 }
 
-Result<Ok> Writer::flush() {
+Result<> Writer::flush() {
   if (auto u = check_usable(); !u) return u;
   Impl& s = *impl_;
-  if (s.chunk.empty()) return Ok{};
+  if (s.chunk.empty()) return {};
 
   ChunkIndex index{};
   index.start_ns = s.chunk_start_ns;
@@ -252,11 +250,11 @@ Result<Ok> Writer::flush() {
   ++stats_.chunks;
   s.chunk.clear();
   s.chunk_index.clear();
-  return Ok{};
+  return {};
 }
 
-Result<Ok> Writer::close() {
-  if (closed_) return error_.empty() ? Result<Ok>(Ok{}) : Result<Ok>::failure(error_);
+Result<> Writer::close() {
+  if (closed_) return error_.empty() ? Result<>() : Result<>::failure(error_);
   if (auto r = flush(); !r) {
     closed_ = true;
     return r;
@@ -361,7 +359,7 @@ Result<Ok> Writer::close() {
     return fail("cannot close " + path_ + ": " + std::strerror(errno));
   }
   fd_ = -1;
-  return Ok{};
+  return {};
 }
 
 }  // namespace jetswarm::mcap

@@ -44,7 +44,7 @@ class RunningBroker {
  public:
   explicit RunningBroker(const BrokerConfig& config = loopback()) {
     auto b = Broker::create(config);
-    REQUIRE_MESSAGE(b.ok(), (b.ok() ? "" : b.error()));
+    REQUIRE_MESSAGE(b.ok(), (b.ok() ? "" : b.error().message));
     broker_ = std::move(b).value();
     thread_ = std::thread([this] { broker_->run(stop_); });
   }
@@ -235,7 +235,7 @@ TEST_CASE("a malformed state file stops the broker with a message naming the fil
   config.state_file = path;
   const auto b = Broker::create(config);
   REQUIRE_FALSE(b.ok());
-  CHECK(b.error().find(path) != std::string::npos);
+  CHECK(b.error().message.find(path) != std::string::npos);
 }
 
 TEST_CASE("save_latched writes atomically and load_latched reads back the same bytes") {
@@ -617,7 +617,7 @@ TEST_CASE("a broker secret key that is also listed as an allowed client's public
   config.curve = jetswarm::broker::CurveServerConfig{keys.secret_z85, {keys.secret_z85}};
   const auto b = Broker::create(config);
   REQUIRE_FALSE(b.ok());
-  CHECK(b.error().find("public key") != std::string::npos);
+  CHECK(b.error().message.find("public key") != std::string::npos);
 }
 
 // ---- the swarm-broker binary ---------------------------------------------------------------------

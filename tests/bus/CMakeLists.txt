@@ -29,10 +29,12 @@ if(JETSWARM_CLANGXX)
   add_custom_command(
     OUTPUT ${fuzz_bin}
     COMMAND ${JETSWARM_CLANGXX} -std=c++20 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
-            -I${bus_dir}/include -I${PROJECT_SOURCE_DIR}/shared/geometry/include -I${JETSWARM_BUS_GENERATED_DIR}
+            -I${bus_dir}/include -I${PROJECT_SOURCE_DIR}/shared/geometry/include
+            -I${PROJECT_SOURCE_DIR}/shared/result/include -I${JETSWARM_BUS_GENERATED_DIR}
             -isystem /usr/include/eigen3
             ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp -o ${fuzz_bin}
     DEPENDS fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp ${bus_dir}/include/jetswarm/bus/messages.hpp
+            ${PROJECT_SOURCE_DIR}/shared/result/include/jetswarm/result.hpp
             ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h
     COMMENT "clang++ -fsanitize=fuzzer fuzz_decode")
   add_custom_target(bus_fuzz_decode ALL DEPENDS ${fuzz_bin})

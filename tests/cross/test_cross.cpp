@@ -78,9 +78,9 @@ TEST_CASE("given a name not in the hosts file, the error says why and what to do
   const auto hosts = write_hosts("127.0.0.1 localhost\n");
   const auto r = resolve_endpoint_host("tcp://camera-pc.local:5556", hosts);
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().find("'camera-pc.local'") != std::string::npos);
-  CHECK(r.error().find("mDNS") != std::string::npos);
-  CHECK(r.error().find("IP address") != std::string::npos);
+  CHECK(r.error().message.find("'camera-pc.local'") != std::string::npos);
+  CHECK(r.error().message.find("mDNS") != std::string::npos);
+  CHECK(r.error().message.find("IP address") != std::string::npos);
   std::remove(hosts.c_str());
 }
 

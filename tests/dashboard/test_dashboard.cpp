@@ -163,7 +163,7 @@ TEST_CASE("access: commands need the token, the e-stop never does, watching only
   CHECK_FALSE(check_token("short", "--token"));
   CHECK_FALSE(check_token("has a space", "--token"));
   CHECK(check_token("  long-enough\n", "--token").value() == "long-enough");
-  CHECK(read_token_file("/nonexistent/token").error().find("/nonexistent/token") != std::string::npos);
+  CHECK(read_token_file("/nonexistent/token").error().message.find("/nonexistent/token") != std::string::npos);
 }
 
 TEST_CASE("the dashboard accepted ?token= on every command endpoint: only the header authorises a command") {

@@ -64,12 +64,12 @@ TEST_CASE("the server's options: --listen split, the offset d shared with the li
   CHECK_FALSE(o->access.token);
 
   args.listen = "8080";
-  CHECK(dashboard::server_options(args).error() == "--listen '8080' is not HOST:PORT (e.g. 127.0.0.1:8080)");
-  CHECK(dashboard::server_options(dashboard::CliArgs{}).error() ==
+  CHECK(dashboard::server_options(args).error().message == "--listen '8080' is not HOST:PORT (e.g. 127.0.0.1:8080)");
+  CHECK(dashboard::server_options(dashboard::CliArgs{}).error().message ==
         "give --token-file FILE (or --token, or --no-token on a bench)");
   auto open_watch = bench_args();
   open_watch.server.access.protect_watch = true;
-  CHECK(dashboard::server_options(open_watch).error() == "--protect-watch needs a token");
+  CHECK(dashboard::server_options(open_watch).error().message == "--protect-watch needs a token");
 }
 
 TEST_CASE("the token comes from --token-file's first line or from --token, and a short one is refused") {

@@ -105,7 +105,7 @@ struct Fixture {
     o.max_streams = 3;
     server = std::make_unique<dashboard::Server>(o);
     const auto started = server->start();
-    REQUIRE_MESSAGE(started, (started ? "" : started.error()));
+    REQUIRE_MESSAGE(started, (started ? "" : started.error().message));
     http = std::make_unique<httplib::Client>("127.0.0.1", server->port());
     http->set_connection_timeout(2s);
     http->set_read_timeout(5s);

@@ -280,12 +280,13 @@ TEST_CASE("corruption: a chunk whose CRC does not match is skipped and reported,
 
 TEST_CASE("errors: unwritable path, not-MCAP input, use after close") {
   CHECK_FALSE(mcap::Writer::create("/nonexistent-dir/x.mcap"));
-  CHECK(mcap::Writer::create("/nonexistent-dir/x.mcap").error().find("/nonexistent-dir/x.mcap") != std::string::npos);
+  CHECK(mcap::Writer::create("/nonexistent-dir/x.mcap").error().message.find("/nonexistent-dir/x.mcap") !=
+        std::string::npos);
   TempFile f("notmcap.mcap");
   write_bytes(f.path, {'h', 'e', 'l', 'l', 'o', ' ', 'w', 'o', 'r', 'l', 'd'});
   const auto r = mcap::Reader::open(f.str());
   REQUIRE_FALSE(r);
-  CHECK(r.error().find("not an MCAP file") != std::string::npos);
+  CHECK(r.error().message.find("not an MCAP file") != std::string::npos);
   CHECK_FALSE(mcap::Reader::open("/nonexistent-dir/x.mcap"));
 
   TempFile g("closed.mcap");

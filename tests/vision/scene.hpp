@@ -49,7 +49,7 @@ color = "green"
 
 inline VisionConfig config(const std::string& extra = "") {
   auto r = parse_vision_config(std::string(kConfigText) + extra, "test.toml");
-  if (!r) throw std::runtime_error(r.error());
+  if (!r) throw std::runtime_error(r.error().message);
   return r.value();
 }
 

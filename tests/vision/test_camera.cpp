@@ -47,7 +47,7 @@ TEST_CASE("the floor frame from six marked floor points puts other floor points 
     marks.push_back({p, 0.0, {px.x + click(rng), px.y + click(rng)}});
   }
   const auto est = estimate_floor_frame(camera, marks);
-  REQUIRE_MESSAGE(est, (est ? "" : est.error()));
+  REQUIRE_MESSAGE(est, (est ? "" : est.error().message));
   CHECK(est->rms_reprojection_px < 1.0);
   const FloorMapper mapper(camera, est->floor);
   double worst_m = 0.0;
@@ -66,7 +66,7 @@ TEST_CASE("floor frame estimation refuses too few points") {
   const std::vector<FloorCorrespondence> three(3);
   const auto r = estimate_floor_frame(test::camera_720p(), three);
   REQUIRE_FALSE(r);
-  CHECK(r.error().find("at least 4") != std::string::npos);
+  CHECK(r.error().message.find("at least 4") != std::string::npos);
 }
 
 TEST_CASE("camera files use the key names of OpenCV's calibration sample and read back unchanged") {
@@ -98,8 +98,8 @@ TEST_CASE("a camera file without camera_matrix is an error naming the file and k
   }
   const auto r = load_camera_model(path);
   REQUIRE_FALSE(r);
-  CHECK(r.error().find(path) != std::string::npos);
-  CHECK(r.error().find("camera_matrix") != std::string::npos);
+  CHECK(r.error().message.find(path) != std::string::npos);
+  CHECK(r.error().message.find("camera_matrix") != std::string::npos);
   CHECK_FALSE(load_camera_model(temp_path("missing.yml")));
 }
 
@@ -134,7 +134,7 @@ TEST_CASE("intrinsics from rendered chessboard views recover the camera matrix w
   MESSAGE(views.size() << " of " << seed << " views had the whole board found");
   REQUIRE(views.size() >= 12);
   const auto result = calibrate_intrinsics(views, {inner, square_m}, truth.image_size);
-  REQUIRE_MESSAGE(result, (result ? "" : result.error()));
+  REQUIRE_MESSAGE(result, (result ? "" : result.error().message));
   const auto& k = result->camera.camera_matrix;
   MESSAGE("fx " << k(0, 0) << " fy " << k(1, 1) << " cx " << k(0, 2) << " cy " << k(1, 2) << ", error "
                 << result->camera.avg_reprojection_error_px << " px, coverage " << result->coverage);
@@ -192,7 +192,7 @@ TEST_CASE("the floor frame from ArUco markers laid at known floor positions puts
   }
   const cv::Mat img = Renderer(camera, floor).render(drawn, {}, o);
   const auto pts = aruco_floor_points(img, markers, 0.15, "DICT_4X4_50");
-  REQUIRE_MESSAGE(pts, (pts ? "" : pts.error()));
+  REQUIRE_MESSAGE(pts, (pts ? "" : pts.error().message));
   CHECK(pts->size() == 16);
   const auto est = estimate_floor_frame(camera, pts.value());
   REQUIRE(est);

@@ -18,9 +18,9 @@ namespace {
 class FlakyCamera final : public FrameSource {
  public:
   std::atomic<int> opens{0};
-  Result<Ok> open() override {
-    if (++opens <= 2) return Result<Ok>::failure("camera fake: cannot open");
-    return Ok{};
+  jetswarm::Result<> open() override {
+    if (++opens <= 2) return jetswarm::Result<>::failure("camera fake: cannot open");
+    return {};
   }
   bool read(cv::Mat& frame) override {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));

@@ -10,7 +10,7 @@ namespace {
 std::string error_of(const std::string& text) {
   const auto r = parse_vision_config(text, "vision.toml");
   REQUIRE_FALSE(r);
-  return r.error();
+  return r.error().message;
 }
 
 }  // namespace
@@ -48,7 +48,7 @@ TEST_CASE("a [[colors]] table overrides a built-in colour and can add a new one"
       "[[colors]]\nname = \"red\"\nhue = [175, 4]\n[[colors]]\nname = \"pink\"\nhue = [160, 170]\nsaturation = [40, "
       "255]\n[[robots]]\nid = 1\nfront = \"pink\"\nback = \"red\"\n",
       "vision.toml");
-  REQUIRE_MESSAGE(r, (r ? "" : r.error()));
+  REQUIRE_MESSAGE(r, (r ? "" : r.error().message));
   CHECK(r->color("red").hsv.hue_min == 175);
   CHECK(r->color("red").hsv.sat_min == 90);  // the built-in's other bounds are kept
   CHECK(r->color("pink").hsv.sat_min == 40);
@@ -59,7 +59,7 @@ TEST_CASE("a [[colors]] table overrides a built-in colour and can add a new one"
 TEST_CASE("colors_to_toml writes what parse reads back") {
   const auto cfg = test::config();
   const auto again = parse_vision_config(std::string(test::kConfigText) + colors_to_toml(cfg), "vision.toml");
-  REQUIRE_MESSAGE(again, (again ? "" : again.error()));
+  REQUIRE_MESSAGE(again, (again ? "" : again.error().message));
   CHECK(again->color("red").hsv.hue_min == cfg.color("red").hsv.hue_min);
   CHECK(again->color("cyan").bgr == cfg.color("cyan").bgr);
 }

@@ -101,14 +101,14 @@ int intrinsics(const IntrinsicsArgs& a) {
     if (corners) views.push_back(*corners);
   }
   const auto r = calibrate_intrinsics(views, {*board, a.square_m}, size);
-  if (!r) return fail(r.error());
+  if (!r) return fail(r.error().message);
   const auto& k = r->camera.camera_matrix;
   std::printf("fx %.2f fy %.2f cx %.2f cy %.2f; distortion", k(0, 0), k(1, 1), k(0, 2), k(1, 2));
   for (const double d : r->camera.distortion) std::printf(" %.5f", d);
   std::printf("\navg_reprojection_error %.4f px over %zu views; image coverage %.0f %%\n",
               r->camera.avg_reprojection_error_px, views.size(), 100.0 * r->coverage);
   for (const auto& w : r->warnings) std::printf("warning: %s\n", w.c_str());
-  if (const auto s = save_camera_model(r->camera, a.out); !s) return fail(s.error());
+  if (const auto s = save_camera_model(r->camera, a.out); !s) return fail(s.error().message);
   std::printf("wrote %s\n", a.out.c_str());
   return 0;
 }
@@ -151,7 +151,7 @@ void on_click(int event, int x, int y, int, void* user) {
 
 int floor(const FloorArgs& a) {
   const auto cam = load_camera_model(a.calibration);
-  if (!cam) return fail(cam.error());
+  if (!cam) return fail(cam.error().message);
   cv::Mat image;
   if (!a.image.empty()) {
     image = cv::imread(a.image, cv::IMREAD_COLOR);
@@ -174,7 +174,7 @@ int floor(const FloorArgs& a) {
       }
       const auto r =
           aruco_floor_points(image, markers, root.positive("size_m"), root.string("dictionary", "DICT_4X4_50"));
-      if (!r) return fail(a.aruco + ": " + r.error());
+      if (!r) return fail(a.aruco + ": " + r.error().message);
       pts = r.value();
       std::printf("%zu marker corners found\n", pts.size());
     } else {
@@ -204,7 +204,7 @@ int floor(const FloorArgs& a) {
     return fail(e.what());
   }
   const auto est = estimate_floor_frame(cam.value(), pts);
-  if (!est) return fail(est.error());
+  if (!est) return fail(est.error().message);
   const auto c = FloorMapper(cam.value(), est->floor).camera_centre_m();
   std::printf(
       "camera %.3f m above the floor at (%.3f, %.3f); reprojection %.3f px RMS; points back on the floor within "
@@ -212,7 +212,7 @@ int floor(const FloorArgs& a) {
       c[2], c[0], c[1], est->rms_reprojection_px, 1e3 * est->max_floor_error_m);
   if (est->rms_reprojection_px > 2.0)
     std::printf("warning: a reprojection error above 2 px: a point's coordinates or its click is off\n");
-  if (const auto s = save_floor_frame(est->floor, a.out); !s) return fail(s.error());
+  if (const auto s = save_floor_frame(est->floor, a.out); !s) return fail(s.error().message);
   std::printf("wrote %s\n", a.out.c_str());
   return 0;
 }

@@ -45,7 +45,7 @@ struct Setup {
 std::optional<Setup> load(const Options& o) {
   auto cfg = load_vision_config(o.config_path);
   if (!cfg) {
-    std::fprintf(stderr, "swarm-vision: %s\n", cfg.error().c_str());
+    std::fprintf(stderr, "swarm-vision: %s\n", cfg.error().message.c_str());
     return std::nullopt;
   }
   Setup s{cfg.value(), {}, {}};
@@ -60,12 +60,12 @@ std::optional<Setup> load(const Options& o) {
   }
   auto cam = load_camera_model(s.config.camera.calibration_file);
   if (!cam) {
-    std::fprintf(stderr, "swarm-vision: %s\n", cam.error().c_str());
+    std::fprintf(stderr, "swarm-vision: %s\n", cam.error().message.c_str());
     return std::nullopt;
   }
   auto floor = load_floor_frame(s.config.camera.floor_file);
   if (!floor) {
-    std::fprintf(stderr, "swarm-vision: %s\n", floor.error().c_str());
+    std::fprintf(stderr, "swarm-vision: %s\n", floor.error().message.c_str());
     return std::nullopt;
   }
   s.camera = cam.value();
@@ -273,7 +273,7 @@ int run(const Options& o) {
 int tune(const Options& o) {
   auto cfg_r = load_vision_config(o.config_path);
   if (!cfg_r) {
-    std::fprintf(stderr, "swarm-vision: %s\n", cfg_r.error().c_str());
+    std::fprintf(stderr, "swarm-vision: %s\n", cfg_r.error().message.c_str());
     return 2;
   }
   VisionConfig cfg = cfg_r.value();
@@ -328,7 +328,7 @@ int tune(const Options& o) {
     }
     if (key == 's') {
       if (const auto r = save_colors(cfg, o.config_path); !r)
-        std::fprintf(stderr, "swarm-vision: %s\n", r.error().c_str());
+        std::fprintf(stderr, "swarm-vision: %s\n", r.error().message.c_str());
       else
         std::printf("saved the [[colors]] tables to %s\n", o.config_path.c_str());
     }

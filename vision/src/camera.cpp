@@ -62,12 +62,12 @@ Result<CameraModel> load_camera_model(const std::string& path) {
   return cam;
 }
 
-Result<Ok> save_camera_model(const CameraModel& camera, const std::string& path) {
+Result<> save_camera_model(const CameraModel& camera, const std::string& path) {
   cv::FileStorage fs;
   try {
-    if (!fs.open(path, cv::FileStorage::WRITE)) return Result<Ok>::failure(path + ": cannot write");
+    if (!fs.open(path, cv::FileStorage::WRITE)) return Result<>::failure(path + ": cannot write");
   } catch (const cv::Exception& e) {
-    return Result<Ok>::failure(path + ": " + e.what());
+    return Result<>::failure(path + ": " + e.what());
   }
   const std::time_t now = std::time(nullptr);
   char stamp[64];
@@ -78,7 +78,7 @@ Result<Ok> save_camera_model(const CameraModel& camera, const std::string& path)
   fs << "camera_matrix" << cv::Mat(camera.camera_matrix);
   fs << "distortion_coefficients" << cv::Mat(camera.distortion, true).reshape(1, 1).t();
   fs << "avg_reprojection_error" << camera.avg_reprojection_error_px;
-  return Ok{};
+  return {};
 }
 
 FloorFrame FloorFrame::looking_down(double x_m, double y_m, double height_m, double tilt_x_rad, double tilt_y_rad) {
@@ -119,18 +119,18 @@ Result<FloorFrame> load_floor_frame(const std::string& path) {
   return f;
 }
 
-Result<Ok> save_floor_frame(const FloorFrame& floor, const std::string& path) {
+Result<> save_floor_frame(const FloorFrame& floor, const std::string& path) {
   cv::FileStorage fs;
   try {
-    if (!fs.open(path, cv::FileStorage::WRITE)) return Result<Ok>::failure(path + ": cannot write");
+    if (!fs.open(path, cv::FileStorage::WRITE)) return Result<>::failure(path + ": cannot write");
   } catch (const cv::Exception& e) {
-    return Result<Ok>::failure(path + ": " + e.what());
+    return Result<>::failure(path + ": " + e.what());
   }
   fs.writeComment("The floor's pose in the camera: p_camera = R(floor_rvec) p_floor + floor_tvec (metres)");
   fs << "floor_rvec" << cv::Mat(floor.rvec_floor_to_camera);
   fs << "floor_tvec" << cv::Mat(floor.tvec_floor_to_camera_m);
   fs << "floor_reprojection_error" << floor.reprojection_error_px;
-  return Ok{};
+  return {};
 }
 
 void undistort_to_normalised(std::span<const cv::Point2d> pixels, const CameraModel& camera,

@@ -63,7 +63,7 @@ class CameraSource final : public FrameSource {
  public:
   CameraSource(std::string spec, std::vector<CameraControl> controls)
       : spec_(std::move(spec)), controls_(std::move(controls)) {}
-  Result<Ok> open() override {
+  Result<> open() override {
     cap_.release();
     const bool gst = is_gstreamer_pipeline(spec_);
     const bool is_index = !spec_.empty() && std::all_of(spec_.begin(), spec_.end(), ::isdigit);
@@ -72,14 +72,14 @@ class CameraSource final : public FrameSource {
                     : is_index ? cap_.open(std::stoi(spec_), cv::CAP_V4L2)
                                : cap_.open(spec_, cv::CAP_V4L2);
     if (!ok)
-      return Result<Ok>::failure(
+      return Result<>::failure(
           describe() + (gst ? ": cannot open (OpenCV without GStreamer, or a pipeline that does not end in appsink)"
                             : ": cannot open (unplugged, busy, or no permission: group video?)"));
     if (!gst) {  // a GStreamer pipeline sets its own caps
       VideoCaptureSink sink(cap_);
       for (const auto& line : apply_controls(sink, controls_)) spdlog::info("{}: {}", describe(), line);
     }
-    return Ok{};
+    return {};
   }
   bool read(cv::Mat& frame) override { return cap_.read(frame) && !frame.empty(); }
   void close() override { cap_.release(); }
@@ -97,9 +97,9 @@ class CameraSource final : public FrameSource {
 class VideoSource final : public FrameSource {
  public:
   explicit VideoSource(std::string path) : path_(std::move(path)) {}
-  Result<Ok> open() override {
+  Result<> open() override {
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(path_, ec)) return Result<Ok>::failure("video " + path_ + ": no such file");
+    if (!std::filesystem::is_regular_file(path_, ec)) return Result<>::failure("video " + path_ + ": no such file");
     // The file backends only: CAP_ANY would also try the camera backends (gphoto2 scans every USB
     // device, slowly, and leaks what it finds) before saying no to a file it cannot decode.
     bool opened = false;
@@ -108,9 +108,9 @@ class VideoSource final : public FrameSource {
         opened = true;
         break;
       }
-    if (!opened) return Result<Ok>::failure("video " + path_ + ": cannot open (not a video, or a codec OpenCV lacks)");
+    if (!opened) return Result<>::failure("video " + path_ + ": cannot open (not a video, or a codec OpenCV lacks)");
     next_ = 0;
-    return Ok{};
+    return {};
   }
   bool read(cv::Mat& frame) override {
     if (!cap_.read(frame) || frame.empty()) return false;
@@ -138,12 +138,12 @@ class VideoSource final : public FrameSource {
 
 class FolderSource final : public FrameSource {
  public:
-  // Listed at once, so that the start-up log can say how many images there are.
-  explicit FolderSource(std::string dir) : dir_(std::move(dir)) { list(); }
-  Result<Ok> open() override {
+  // Listed at once, so that the start-up log can say how many images there are (an error: open() says it).
+  explicit FolderSource(std::string dir) : dir_(std::move(dir)) { static_cast<void>(list()); }
+  Result<> open() override {
     if (auto r = list(); !r) return r;
-    if (files_.empty()) return Result<Ok>::failure("folder " + dir_ + ": no images (.png, .jpg, .bmp, .tif)");
-    return Ok{};
+    if (files_.empty()) return Result<>::failure("folder " + dir_ + ": no images (.png, .jpg, .bmp, .tif)");
+    return {};
   }
   bool read(cv::Mat& frame) override {
     while (next_ < files_.size()) {
@@ -160,7 +160,7 @@ class FolderSource final : public FrameSource {
   std::optional<double> recorded_stamp_s() const override { return stamp_; }
 
  private:
-  Result<Ok> list() {
+  Result<> list() {
     files_.clear();
     next_ = 0;
     std::error_code ec;
@@ -170,7 +170,7 @@ class FolderSource final : public FrameSource {
       if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff")
         files_.push_back(e.path().string());
     }
-    if (ec) return Result<Ok>::failure("folder " + dir_ + ": " + ec.message());
+    if (ec) return Result<>::failure("folder " + dir_ + ": " + ec.message());
     std::sort(files_.begin(), files_.end());
     // Stamps: the sidecar by name or by order, else the number ending each file's name.
     stamps_.assign(files_.size(), std::nullopt);
@@ -198,7 +198,7 @@ class FolderSource final : public FrameSource {
       else
         stamps_[i] = stamp_in_name(f.stem().string());
     }
-    return Ok{};
+    return {};
   }
   std::vector<std::optional<double>> stamps_;
   std::optional<double> stamp_;
@@ -344,12 +344,12 @@ void CaptureThread::run() {
       const auto r = source_->open();
       if (!r) {
         if (!live) {
-          spdlog::error("{}", r.error());
+          spdlog::error("{}", r.error().message);
           std::lock_guard lock(mutex_);
-          error_ = r.error();
+          error_ = r.error().message;
           break;
         }
-        spdlog::warn("{}; retrying in {:.1f} s", r.error(), options_.reopen_delay_s);
+        spdlog::warn("{}; retrying in {:.1f} s", r.error().message, options_.reopen_delay_s);
         sleep_s(options_.reopen_delay_s);
         continue;
       }

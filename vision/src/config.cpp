@@ -275,9 +275,9 @@ std::string colors_to_toml(const VisionConfig& config) {
   return out.str();
 }
 
-Result<Ok> save_colors(const VisionConfig& config, const std::string& path) {
+Result<> save_colors(const VisionConfig& config, const std::string& path) {
   std::ifstream in(path);
-  if (!in) return Result<Ok>::failure(path + ": cannot read");
+  if (!in) return Result<>::failure(path + ": cannot read");
   // Drop every [[colors]] table (up to the next table header), keep the rest verbatim.
   std::string kept;
   std::string line;
@@ -293,12 +293,12 @@ Result<Ok> save_colors(const VisionConfig& config, const std::string& path) {
   {
     std::ofstream out(tmp);
     out << kept << "\n" << colors_to_toml(config);
-    if (!out) return Result<Ok>::failure(tmp + ": cannot write");
+    if (!out) return Result<>::failure(tmp + ": cannot write");
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
-  if (ec) return Result<Ok>::failure(path + ": " + ec.message());
-  return Ok{};
+  if (ec) return Result<>::failure(path + ": " + ec.message());
+  return {};
 }
 
 }  // namespace jetswarm::vision

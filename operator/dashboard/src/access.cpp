@@ -46,8 +46,8 @@ bool allowed(const AccessPolicy& policy, Endpoint endpoint, std::string_view pre
   return !presented.empty() && equal_constant_time(presented, *policy.token);
 }
 
-bus::Result<std::string> check_token(std::string token, std::string_view source) {
-  using R = bus::Result<std::string>;
+jetswarm::Result<std::string> check_token(std::string token, std::string_view source) {
+  using R = jetswarm::Result<std::string>;
   const std::string t(trim(token));
   if (t.empty()) return R::failure(std::string(source) + ": the token is empty");
   if (t.size() < 8) return R::failure(std::string(source) + ": the token is shorter than 8 characters");
@@ -57,9 +57,9 @@ bus::Result<std::string> check_token(std::string token, std::string_view source)
   return t;
 }
 
-bus::Result<std::string> read_token_file(const std::string& path) {
+jetswarm::Result<std::string> read_token_file(const std::string& path) {
   std::ifstream in(path);
-  if (!in) return bus::Result<std::string>::failure("token file '" + path + "' cannot be read");
+  if (!in) return jetswarm::Result<std::string>::failure("token file '" + path + "' cannot be read");
   std::string line;
   std::getline(in, line);
   return check_token(line, "token file '" + path + "'");

@@ -32,7 +32,7 @@ int serve(const ServerOptions& o) {
   Server server(o);
   try {
     if (auto r = server.start(); !r) {
-      std::fprintf(stderr, "swarm-dashboard: %s\n", r.error().c_str());
+      std::fprintf(stderr, "swarm-dashboard: %s\n", r.error().message.c_str());
       return kExitFailed;
     }
   } catch (const std::exception& e) {
@@ -75,8 +75,8 @@ std::optional<ListenAddress> parse_listen(const std::string& text) {
   return std::nullopt;
 }
 
-bus::Result<ServerOptions> server_options(CliArgs args) {
-  using R = bus::Result<ServerOptions>;
+jetswarm::Result<ServerOptions> server_options(CliArgs args) {
+  using R = jetswarm::Result<ServerOptions>;
   ServerOptions& o = args.server;
   const auto listen = parse_listen(args.listen);
   if (!listen) return R::failure("--listen '" + args.listen + "' is not HOST:PORT (e.g. 127.0.0.1:8080)");
@@ -135,7 +135,7 @@ void add_dashboard_options(CLI::App& app, CliContext& ctx) {
     ctx.args.token_given = tk->count() > 0;
     const auto options = server_options(ctx.args);
     if (!options) {
-      std::fprintf(stderr, "swarm-dashboard: %s\n", options.error().c_str());
+      std::fprintf(stderr, "swarm-dashboard: %s\n", options.error().message.c_str());
       return kExitBadInput;
     }
     return serve(options.value());

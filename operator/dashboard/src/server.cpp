@@ -170,8 +170,8 @@ Server::~Server() {
 
 int Server::port() const { return port_; }
 
-bus::Result<bus::Ok> Server::start() {
-  using R = bus::Result<bus::Ok>;
+jetswarm::Result<> Server::start() {
+  using R = jetswarm::Result<>;
   auto& http = impl_->http;
   const auto connections = static_cast<std::size_t>(options_.max_connections);
   raise_fd_limit(connections);
@@ -357,7 +357,7 @@ bus::Result<bus::Ok> Server::start() {
   }
   bus_thread_ = std::thread([this] { bus_loop(); });
   http_thread_ = std::thread([this] { impl_->http.listen_after_bind(); });
-  return bus::Ok{};
+  return {};
 }
 
 void Server::bus_loop() {

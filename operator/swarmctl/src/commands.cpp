@@ -23,19 +23,19 @@ int bad_input(const char* what, const std::string& problem) {
 
 }  // namespace
 
-bus::Result<std::vector<bus::Waypoint>> parse_waypoints(const std::vector<std::string>& points) {
+jetswarm::Result<std::vector<bus::Waypoint>> parse_waypoints(const std::vector<std::string>& points) {
   std::vector<bus::Waypoint> out;
   for (const auto& p : points) {
     double x = 0.0;
     double y = 0.0;
     if (std::sscanf(p.c_str(), "%lf,%lf", &x, &y) != 2 || !std::isfinite(x) || !std::isfinite(y))
-      return bus::Result<std::vector<bus::Waypoint>>::failure("'" + p + "' is not x,y");
+      return jetswarm::Result<std::vector<bus::Waypoint>>::failure("'" + p + "' is not x,y");
     out.push_back({x, y});
   }
   return out;
 }
 
-bus::Result<std::vector<bus::Param>> parse_params(const std::vector<std::string>& pairs) {
+jetswarm::Result<std::vector<bus::Param>> parse_params(const std::vector<std::string>& pairs) {
   std::vector<bus::Param> out;
   for (const auto& p : pairs) {
     const auto eq = p.find('=');
@@ -43,7 +43,7 @@ bus::Result<std::vector<bus::Param>> parse_params(const std::vector<std::string>
     const double v =
         eq == std::string::npos ? std::numeric_limits<double>::quiet_NaN() : std::strtod(p.c_str() + eq + 1, &end);
     if (eq == std::string::npos || end == nullptr || *end != '\0' || !std::isfinite(v))
-      return bus::Result<std::vector<bus::Param>>::failure("'" + p + "' is not key=number");
+      return jetswarm::Result<std::vector<bus::Param>>::failure("'" + p + "' is not key=number");
     out.push_back({p.substr(0, eq), v});
   }
   return out;
@@ -81,7 +81,7 @@ int send_goal(const Options& o, const GoalArgs& args) {
 
 int send_path(const Options& o, const std::vector<std::string>& points, double speed_mps) {
   auto waypoints = parse_waypoints(points);
-  if (!waypoints) return bad_input("path", waypoints.error());
+  if (!waypoints) return bad_input("path", waypoints.error().message);
   const bus::PathCmd cmd{0, std::move(waypoints).value(), speed_mps};
   if (auto r = checks::check_path(cmd, o.limits)) return refuse("path", *r);
   return deliver(o, cmd);
@@ -89,7 +89,7 @@ int send_path(const Options& o, const std::vector<std::string>& points, double s
 
 int send_params(const Options& o, const std::vector<std::string>& pairs) {
   auto params = parse_params(pairs);
-  if (!params) return bad_input("params", params.error());
+  if (!params) return bad_input("params", params.error().message);
   const bus::ParamsCmd cmd{0, std::move(params).value()};
   if (auto r = checks::check_params(cmd)) return refuse("params", *r);
   return deliver(o, cmd);

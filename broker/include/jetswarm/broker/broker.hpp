@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "jetswarm/bus/messages.hpp"
-#include "jetswarm/bus/result.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::broker {
 
@@ -54,15 +54,15 @@ using LatchedMap = std::map<std::string, bus::Buffer, std::less<>>;
 
 /// Reads a state file. A missing file is an empty cache; an unreadable or malformed one is an
 /// error naming the file.
-bus::Result<LatchedMap> load_latched(const std::string& path);
+jetswarm::Result<LatchedMap> load_latched(const std::string& path);
 /// Writes atomically: a temporary file in the same directory, fsync, rename over `path`.
-bus::Result<bus::Ok> save_latched(const std::string& path, const LatchedMap& latched);
+jetswarm::Result<> save_latched(const std::string& path, const LatchedMap& latched);
 
 class Broker {
  public:
   /// Binds both sockets and loads the state file. Errors (bind failure, bad state file, bad CURVE
   /// keys) come back as a message for the operator.
-  static bus::Result<std::unique_ptr<Broker>> create(const BrokerConfig& config);
+  static jetswarm::Result<std::unique_ptr<Broker>> create(const BrokerConfig& config);
   ~Broker();
   Broker(const Broker&) = delete;
   Broker& operator=(const Broker&) = delete;

@@ -8,15 +8,10 @@
 #include <string>
 #include <vector>
 
-#include "jetswarm/bus/result.hpp"
 #include "jetswarm/geometry.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::vision {
-
-/// A value or an error message naming the file, key or input at fault.
-template <class T>
-using Result = bus::Result<T, std::string>;
-using bus::Ok;
 
 /// Intrinsics as OpenCV's calibration writes them: pinhole camera matrix and distortion
 /// coefficients (k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4 [tx ty]]]]).
@@ -34,7 +29,7 @@ struct CameraModel {
 /// (camera_matrix, distortion_coefficients, image_width, image_height, avg_reprojection_error).
 Result<CameraModel> load_camera_model(const std::string& path);
 /// Writes the same keys (plus calibration_time), readable by OpenCV's own tools.
-Result<Ok> save_camera_model(const CameraModel& camera, const std::string& path);
+Result<> save_camera_model(const CameraModel& camera, const std::string& path);
 
 /// The floor's pose in the camera frame: p_camera = R(rvec) p_floor + tvec. The floor frame has x, y
 /// on the floor and z up, in metres.
@@ -52,7 +47,7 @@ struct FloorFrame {
 
 /// Reads/writes floor_rvec, floor_tvec and floor_reprojection_error (OpenCV FileStorage).
 Result<FloorFrame> load_floor_frame(const std::string& path);
-Result<Ok> save_floor_frame(const FloorFrame& floor, const std::string& path);
+Result<> save_floor_frame(const FloorFrame& floor, const std::string& path);
 
 /// Pixel <-> floor through the calibration: undistorts points (never whole frames) and intersects
 /// the viewing ray with the horizontal plane z = height_m, so a tag on top of a robot is placed

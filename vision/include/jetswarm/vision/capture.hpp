@@ -28,7 +28,7 @@ class FrameSource {
  public:
   virtual ~FrameSource() = default;
   /// Opens (or reopens) the source; an error names it.
-  virtual Result<Ok> open() = 0;
+  virtual Result<> open() = 0;
   /// The next frame; false at the end of a file or folder, or when a camera stops delivering.
   virtual bool read(cv::Mat& frame) = 0;
   virtual void close() = 0;

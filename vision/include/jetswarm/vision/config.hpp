@@ -136,6 +136,6 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
 /// The [colors.NAME] tables for the given colours, as TOML text (what `tune` saves).
 std::string colors_to_toml(const VisionConfig& config);
 /// Replaces the [colors.*] tables of a config file with `colors_to_toml(config)`, keeping every other line.
-Result<Ok> save_colors(const VisionConfig& config, const std::string& path);
+Result<> save_colors(const VisionConfig& config, const std::string& path);
 
 }  // namespace jetswarm::vision

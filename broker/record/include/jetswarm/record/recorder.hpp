@@ -14,8 +14,8 @@
 #include <string_view>
 #include <vector>
 
-#include "jetswarm/bus/result.hpp"
 #include "jetswarm/mcap/writer.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::record {
 
@@ -39,7 +39,7 @@ class Recorder {
 
   /// Writes one message; log and publish time are both `receive_time_ns` (the recorder's
   /// CLOCK_REALTIME at receipt: payload stamps are monotonic seconds of another host).
-  bus::Result<bus::Ok> record(std::string_view topic, mcap::Bytes payload, std::uint64_t receive_time_ns);
+  jetswarm::Result<> record(std::string_view topic, mcap::Bytes payload, std::uint64_t receive_time_ns);
 
   std::size_t channels() const { return channels_.size(); }
 
@@ -67,8 +67,8 @@ struct RecordSummary {
 /// or the duration has passed, then closes the file (summary and footer). Progress and new
 /// channels are reported through `say` (one line each). Fails, with a message naming the endpoint
 /// or the file, when the endpoint is malformed or the file cannot be written.
-bus::Result<RecordSummary> run_recording(const RecordOptions& options, const std::atomic<bool>& stop,
-                                         const std::function<void(const std::string&)>& say);
+jetswarm::Result<RecordSummary> run_recording(const RecordOptions& options, const std::atomic<bool>& stop,
+                                              const std::function<void(const std::string&)>& say);
 
 /// Wall-clock time for MCAP log times: CLOCK_REALTIME in nanoseconds since the Unix epoch.
 std::uint64_t realtime_ns();

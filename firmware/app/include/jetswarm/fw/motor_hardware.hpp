@@ -23,7 +23,7 @@ struct HardwareOptions {
 class MotorHardware {
  public:
   /// Errors (naming the bus and address) for an I2C failure; for a sim board, an error saying it has none.
-  static drivers::Result<std::unique_ptr<MotorHardware>> open(const BoardConfig& config, HardwareOptions options);
+  static jetswarm::Result<std::unique_ptr<MotorHardware>> open(const BoardConfig& config, HardwareOptions options);
   ~MotorHardware();
   MotorHardware(const MotorHardware&) = delete;
   MotorHardware& operator=(const MotorHardware&) = delete;
@@ -39,7 +39,7 @@ class MotorHardware {
     return *board_;
   }
   /// Every channel off (the destructor does this too unless the last thing done was a successful stop).
-  drivers::Result<> stop();
+  jetswarm::Result<> stop();
   drivers::I2cBus& bus() { return *bus_; }
   const BoardConfig& config() const { return config_; }
   /// The emulated chip in a dry run (nullptr on hardware).
@@ -57,8 +57,8 @@ class MotorHardware {
 
 /// The bus alone (i2c scan, battery): /dev/i2c-N, or in a dry run an emulated bus with the chips the
 /// configured board carries (PCA9685 at its address and at the all-call 0x70; INA219 at 0x41 on waveshare).
-drivers::Result<std::unique_ptr<drivers::I2cBus>> open_bus(const BoardConfig& config, bool dry_run,
-                                                           const drivers::I2cTraceSink& trace,
-                                                           const drivers::EmulatedPca9685** emulated_chip = nullptr);
+jetswarm::Result<std::unique_ptr<drivers::I2cBus>> open_bus(const BoardConfig& config, bool dry_run,
+                                                            const drivers::I2cTraceSink& trace,
+                                                            const drivers::EmulatedPca9685** emulated_chip = nullptr);
 
 }  // namespace jetswarm::fw

@@ -17,18 +17,18 @@ class RobotWheels final : public drivers::WheelDrive {
  public:
   /// The motor board's errors name the bus and address; the sim board opens without one. `context` must
   /// outlive the wheels.
-  static drivers::Result<std::unique_ptr<RobotWheels>> open(const RunConfig& config, HardwareOptions options,
-                                                            zmq::context_t& context);
+  static jetswarm::Result<std::unique_ptr<RobotWheels>> open(const RunConfig& config, HardwareOptions options,
+                                                             zmq::context_t& context);
   RobotWheels(const RobotWheels&) = delete;
   RobotWheels& operator=(const RobotWheels&) = delete;
 
   /// m/s through the wheel calibration; the sim board clamps them to max_wheel_speed_mps and sends the
   /// duties a real board would get (drivers::sim_board_wheels).
-  drivers::Result<> set_wheel_speeds(double left_mps, double right_mps) override;
+  jetswarm::Result<> set_wheel_speeds(double left_mps, double right_mps) override;
   /// Raw duties -1..1 (the calibration programme); the sim board also sends the m/s the config's wheel
   /// calibration expects for them (for plots; the world moves by the duties).
-  drivers::Result<> set_duties(double left_duty, double right_duty);
-  drivers::Result<> stop() override;
+  jetswarm::Result<> set_duties(double left_duty, double right_duty);
+  jetswarm::Result<> stop() override;
   /// The motor board's slower wheel at max_duty; the sim board's is the config's max_wheel_speed_mps.
   double max_wheel_speed_mps() const override;
 

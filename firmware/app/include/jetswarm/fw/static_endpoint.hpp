@@ -4,8 +4,8 @@
 #include <string>
 #include <string_view>
 
-#include "jetswarm/bus/result.hpp"
 #include "jetswarm/fw/run_config.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::fw {
 
@@ -13,7 +13,8 @@ namespace jetswarm::fw {
 /// carries its own glibc and cannot load the system's NSS modules (mDNS `.local` names, systemd-resolved), so a
 /// name is looked up here, in the hosts file only, and never reaches getaddrinfo. IP addresses, `*` and
 /// non-tcp endpoints pass unchanged; a name that is not in the file is an error saying what to do.
-bus::Result<std::string> resolve_endpoint_host(std::string_view endpoint, const std::string& hosts_file = "/etc/hosts");
+jetswarm::Result<std::string> resolve_endpoint_host(std::string_view endpoint,
+                                                    const std::string& hosts_file = "/etc/hosts");
 
 /// True when this program is statically linked (no dynamic section): then names must go through
 /// resolve_endpoint_host.

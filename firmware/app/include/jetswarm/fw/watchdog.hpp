@@ -20,8 +20,8 @@ class GuardedDrive {
   ~GuardedDrive() { (void)stop(); }
   GuardedDrive(const GuardedDrive&) = delete;
   GuardedDrive& operator=(const GuardedDrive&) = delete;
-  drivers::Result<> set(double left_mps, double right_mps);
-  drivers::Result<> stop();
+  jetswarm::Result<> set(double left_mps, double right_mps);
+  jetswarm::Result<> stop();
 
  private:
   drivers::WheelDrive& drive_;

@@ -5,7 +5,7 @@
 #include <functional>
 #include <string>
 
-#include "jetswarm/drivers/result.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::drivers {
 

@@ -5,7 +5,7 @@
 #include <string>
 #include <string_view>
 
-#include "jetswarm/bus/result.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::dashboard {
 
@@ -32,9 +32,9 @@ bool allowed(const AccessPolicy& policy, Endpoint endpoint, std::string_view pre
 
 /// Reads a token file: its first line without surrounding whitespace. Refuses a missing or
 /// unreadable file, an empty token and one shorter than 8 characters, naming the file.
-bus::Result<std::string> read_token_file(const std::string& path);
+jetswarm::Result<std::string> read_token_file(const std::string& path);
 
 /// Checks a token given on the command line (same rules as a file's).
-bus::Result<std::string> check_token(std::string token, std::string_view source);
+jetswarm::Result<std::string> check_token(std::string token, std::string_view source);
 
 }  // namespace jetswarm::dashboard

@@ -7,8 +7,8 @@
 #include <optional>
 #include <string>
 
-#include "jetswarm/bus/result.hpp"
 #include "jetswarm/dashboard/server.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::dashboard {
 
@@ -33,7 +33,7 @@ struct CliArgs {
 
 /// The server's options: --listen split into host and port, the token read from --token-file or checked
 /// from --token, the live view's offset d also the command limits'. The error is the message to exit 2 with.
-bus::Result<ServerOptions> server_options(CliArgs args);
+jetswarm::Result<ServerOptions> server_options(CliArgs args);
 
 struct CliContext {
   CliArgs args;

@@ -39,7 +39,7 @@ class Server {
   Server& operator=(const Server&) = delete;
 
   /// Binds, starts the bus and HTTP threads. Returns an error message (bad address, port in use).
-  bus::Result<bus::Ok> start();
+  jetswarm::Result<> start();
   /// The bound HTTP port.
   int port() const;
   /// Stops both threads (also from a signal-watching thread); idempotent.

@@ -8,8 +8,8 @@
 #include <string_view>
 
 #include "jetswarm/bus/messages.hpp"
-#include "jetswarm/bus/result.hpp"
 #include "jetswarm/checks/commands.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::dashboard {
 
@@ -17,7 +17,7 @@ namespace jetswarm::dashboard {
 using HttpError = checks::Refusal;
 
 template <class T>
-using Checked = bus::Result<T, HttpError>;
+using Checked = jetswarm::Result<T, HttpError>;
 
 using Limits = checks::Limits;
 

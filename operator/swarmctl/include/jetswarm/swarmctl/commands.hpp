@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "jetswarm/bus/client.hpp"
-#include "jetswarm/bus/result.hpp"
 #include "jetswarm/checks/commands.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::swarmctl {
 
@@ -64,8 +64,8 @@ int watch(const Options& o, std::optional<double> duration_s);
 int wait_for(const Options& o, int robot, const std::string& mode);
 
 /// "x,y" texts as waypoints; the error names the first that is not two finite numbers.
-bus::Result<std::vector<bus::Waypoint>> parse_waypoints(const std::vector<std::string>& points);
+jetswarm::Result<std::vector<bus::Waypoint>> parse_waypoints(const std::vector<std::string>& points);
 /// "key=value" texts as parameters; the error names the first that is not key=finite number.
-bus::Result<std::vector<bus::Param>> parse_params(const std::vector<std::string>& pairs);
+jetswarm::Result<std::vector<bus::Param>> parse_params(const std::vector<std::string>& pairs);
 
 }  // namespace jetswarm::swarmctl

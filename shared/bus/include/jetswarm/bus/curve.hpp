@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "jetswarm/bus/result.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::bus {
 

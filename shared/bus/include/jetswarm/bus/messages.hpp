@@ -11,9 +11,9 @@
 #include <variant>
 #include <vector>
 
-#include "jetswarm/bus/result.hpp"
 #include "jetswarm/bus/topics.hpp"
 #include "jetswarm/geometry.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::bus {
 

@@ -15,7 +15,7 @@
 #include <string_view>
 #include <vector>
 
-#include "jetswarm/bus/result.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::mcap {
 
@@ -48,7 +48,7 @@ struct MessageView {
 class Reader {
  public:
   /// Opens `path` and reads the magic and the Header record; fails for a file that is not MCAP.
-  static bus::Result<Reader> open(const std::string& path);
+  static jetswarm::Result<Reader> open(const std::string& path);
 
   /// The next message in file order, or nullopt at the end of the data (then see complete() and
   /// problem()).

@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-#include "jetswarm/bus/result.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::mcap {
 
@@ -46,34 +46,34 @@ struct WriterStats {
 class Writer {
  public:
   /// Creates (or truncates) `path` and writes the magic and the Header record.
-  static bus::Result<std::unique_ptr<Writer>> create(const std::string& path, const WriterOptions& options = {});
+  static jetswarm::Result<std::unique_ptr<Writer>> create(const std::string& path, const WriterOptions& options = {});
   /// Calls close() if it was not called (and drops its error: call close() to see it).
   ~Writer();
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
 
   /// Adds a Schema record (ids count from 1). `encoding` e.g. "flatbuffer"; `data` the schema itself.
-  bus::Result<std::uint16_t> add_schema(std::string_view name, std::string_view encoding, Bytes data);
+  jetswarm::Result<std::uint16_t> add_schema(std::string_view name, std::string_view encoding, Bytes data);
   /// Adds a Channel record (ids count from 0). `schema_id` 0 = no schema.
-  bus::Result<std::uint16_t> add_channel(std::string_view topic, std::uint16_t schema_id,
-                                         std::string_view message_encoding,
-                                         const std::map<std::string, std::string>& metadata = {});
+  jetswarm::Result<std::uint16_t> add_channel(std::string_view topic, std::uint16_t schema_id,
+                                              std::string_view message_encoding,
+                                              const std::map<std::string, std::string>& metadata = {});
   /// Adds a Metadata record (name and key/value pairs), e.g. where and how a recording was made.
-  bus::Result<bus::Ok> add_metadata(std::string_view name, const std::map<std::string, std::string>& metadata);
+  jetswarm::Result<> add_metadata(std::string_view name, const std::map<std::string, std::string>& metadata);
 
   /// Appends a Message record to the open chunk; the sequence number counts per channel from 0.
   /// Times are nanoseconds since the Unix epoch by our convention (MCAP leaves the epoch to the user).
-  bus::Result<bus::Ok> write(std::uint16_t channel_id, std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
-                             Bytes data);
+  jetswarm::Result<> write(std::uint16_t channel_id, std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
+                           Bytes data);
 
   /// Writes the open chunk out if its first message is chunk_duration_ns older than `now_ns`; call
   /// it periodically so that a quiet bus does not keep messages in memory only.
-  bus::Result<bus::Ok> flush_due(std::uint64_t now_ns);
+  jetswarm::Result<> flush_due(std::uint64_t now_ns);
   /// Writes the open chunk out now (if it holds anything).
-  bus::Result<bus::Ok> flush();
+  jetswarm::Result<> flush();
   /// Writes the open chunk, DataEnd, the summary, the summary offsets, the footer and the closing
   /// magic, then fsyncs and closes the file. Idempotent.
-  bus::Result<bus::Ok> close();
+  jetswarm::Result<> close();
 
   const WriterStats& stats() const { return stats_; }
   const std::string& path() const { return path_; }
@@ -81,9 +81,9 @@ class Writer {
  private:
   struct Impl;
   Writer(std::string path, int fd, const WriterOptions& options);
-  bus::Result<bus::Ok> write_out(Bytes bytes, bool data_section);
-  bus::Result<bus::Ok> fail(const std::string& what);
-  bus::Result<bus::Ok> check_usable() const;
+  jetswarm::Result<> write_out(Bytes bytes, bool data_section);
+  jetswarm::Result<> fail(const std::string& what);
+  jetswarm::Result<> check_usable() const;
 
   std::string path_;
   int fd_ = -1;
