@@ -16,7 +16,7 @@ namespace {
 // A follower step: l-psi (robot 2) or l-l (robot 3) of the paper's triangle, leaders moving.
 void follower_step(benchmark::State& state, int id) {
   const std::vector<int> ids{1, 2, 3};
-  const Formation f = *formation_preset("triangle", ids, 0.3, 0.05, nullptr);
+  const Formation f = *formation_preset("triangle", ids, 0.3, 0.05);
   RobotController c(id, RobotParams{}, LeaderParams{}, FormationGains{});
   c.set_formation(f);
   std::vector<NeighbourInput> n{{1, PoseStamped{{0.0, 0.0, 0.2}, 0.0}, {0.1, 0.05}, 0.0},
@@ -93,7 +93,7 @@ void BM_Simulator(benchmark::State& state) {
     ids.push_back(i);
   }
   sc.groups[0].task = GoalTask{{50.0, 0.0}, 0.1};
-  if (n > 1) sc.groups[0].formation = formation_preset("column", ids, 0.3, sc.robot.offset_d_m, nullptr);
+  if (n > 1) sc.groups[0].formation = formation_preset("column", ids, 0.3, sc.robot.offset_d_m).value();
   sc.camera.noise_xy_m = 0.005;
   sim::RunOptions options;
   options.record = false;

@@ -9,7 +9,7 @@ add_library(jetswarm_control STATIC
   control/safety.cpp)
 add_library(jetswarm::control ALIAS jetswarm_control)
 target_include_directories(jetswarm_control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/control/include)
-target_link_libraries(jetswarm_control PUBLIC jetswarm::geometry)
+target_link_libraries(jetswarm_control PUBLIC jetswarm::geometry jetswarm::result)
 jetswarm_target(jetswarm_control)
 
 add_subdirectory(drivers)

@@ -63,6 +63,13 @@ jetswarm_target(jetswarm_model)
 
 add_subdirectory(bus)
 
+# bus::FormationCmd <-> control::Formation, once (the robot, the operator's tools and the scenario use it):
+# the part of jetswarm::model that needs the message types and the control library's formation.
+add_library(jetswarm_formation_command STATIC model/formation_command.cpp)
+add_library(jetswarm::formation_command ALIAS jetswarm_formation_command)
+target_link_libraries(jetswarm_formation_command PUBLIC jetswarm_model jetswarm::bus jetswarm::control)
+jetswarm_target(jetswarm_formation_command)
+
 # MCAP (mcap.dev): the writer and the streaming reader, no jetswarm knowledge (swarm-record writes with it,
 # swarm-sim report reads with it).
 if(NOT JETSWARM_FIRMWARE_ONLY)

@@ -33,7 +33,7 @@ add_library(jetswarm_fw_app STATIC
   calibrate.cpp)
 add_library(jetswarm::fw_app ALIAS jetswarm_fw_app)
 target_link_libraries(jetswarm_fw_app PUBLIC jetswarm::fw_cli jetswarm::fw_config jetswarm::control jetswarm::bus jetswarm::calibration
-                                             PRIVATE jetswarm::model jetswarm::time)
+                                             PRIVATE jetswarm::model jetswarm::formation_command jetswarm::time)
 jetswarm_target(jetswarm_fw_app)
 
 add_executable(swarm-fw main.cpp)

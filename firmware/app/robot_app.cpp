@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "jetswarm/model/formation_command.hpp"
 #include "jetswarm/model/params.hpp"
 
 namespace jetswarm::fw {
@@ -57,41 +58,6 @@ bus::Mode to_bus(control::Mode m) {
     case control::Mode::Estop: return bus::Mode::estop;
   }
   return bus::Mode::idle;
-}
-
-FormationOrError to_formation(const bus::FormationCmd& cmd, const std::vector<int>& members, double d_m) {
-  FormationOrError out;
-  if (!cmd.preset.empty()) {
-    std::vector<int> ids{cmd.leader_id};
-    for (int id : members)
-      if (id != cmd.leader_id) ids.push_back(id);
-    out.formation = control::formation_preset(cmd.preset, ids, cmd.spacing_m, d_m, &out.error);
-    return out;
-  }
-  control::Formation f;
-  f.leader_id = cmd.leader_id;
-  for (const auto& s : cmd.followers) {
-    control::FollowerSpec spec;
-    spec.id = s.id;
-    if (s.law == bus::FormationLaw::l_psi) {
-      if (s.leaders.size() != 1 || s.l_m.size() != 1) {
-        out.error = "follower " + std::to_string(s.id) + ": l-psi needs one leader and one l";
-        return out;
-      }
-      spec.law = control::LPsiSpec{
-          s.leaders[0], s.l_m[0], wrap_angle(s.psi_rad),
-          s.frame == bus::BearingFrame::world ? control::BearingFrame::World : control::BearingFrame::Leader};
-    } else {
-      if (s.leaders.size() != 2 || s.l_m.size() != 2) {
-        out.error = "follower " + std::to_string(s.id) + ": l-l needs two leaders and two l";
-        return out;
-      }
-      spec.law = control::LLSpec{s.leaders[0], s.leaders[1], s.l_m[0], s.l_m[1], s.side >= 0 ? 1 : -1};
-    }
-    f.followers.push_back(spec);
-  }
-  out.formation = f;
-  return out;
 }
 
 RobotApp::RobotApp(RobotAppConfig config)
@@ -218,23 +184,24 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
   std::vector<int> members = known_robots();
   if (std::find(members.begin(), members.end(), config_.id) == members.end()) members.push_back(config_.id);
   std::sort(members.begin(), members.end());
-  FormationOrError f = to_formation(cmd, members, config_.robot.offset_d_m);
-  if (f.formation) {
+  auto f = model::to_formation(cmd, members, config_.robot.offset_d_m);
+  Result<> valid;
+  if (f) {
     std::vector<int> known = members;
-    for (const auto& s : f.formation->followers)
+    for (const auto& s : f->followers)
       for (int l : s.leaders())
         if (std::find(known.begin(), known.end(), l) == known.end()) known.push_back(l);
-    known.push_back(f.formation->leader_id);
-    for (const auto& s : f.formation->followers) known.push_back(s.id);
-    f.error = control::validate(*f.formation, known);
+    known.push_back(f->leader_id);
+    for (const auto& s : f->followers) known.push_back(s.id);
+    valid = control::validate(*f, known);
   }
-  if (!f.error.empty()) {
-    set_error("formation", "cmd/formation " + std::to_string(cmd.seq) + " refused: " + f.error);
-    spdlog::error("cmd/formation {} refused: {}", cmd.seq, f.error);
+  if (const std::string why = !f ? f.error().message : !valid ? valid.error().message : ""; !why.empty()) {
+    set_error("formation", "cmd/formation " + std::to_string(cmd.seq) + " refused: " + why);
+    spdlog::error("cmd/formation {} refused: {}", cmd.seq, why);
     return;
   }
   clear_error("formation");
-  controller_.set_formation(*f.formation);
+  controller_.set_formation(*f);
   echoed_.formation = cmd.seq;
   have_formation_ = true;
   spdlog::info("formation {} (seq {}): {}", cmd.preset.empty() ? std::string("custom") : cmd.preset, cmd.seq,

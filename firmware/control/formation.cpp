@@ -173,29 +173,31 @@ FollowerController::Output FollowerController::update(const Pose2& self, std::sp
   return out;
 }
 
-std::string validate(const Formation& f, std::span<const int> robot_ids) {
+Result<> validate(const Formation& f, std::span<const int> robot_ids) {
   auto known = [&](int id) { return std::find(robot_ids.begin(), robot_ids.end(), id) != robot_ids.end(); };
-  if (!known(f.leader_id)) return "leader " + std::to_string(f.leader_id) + " is not a robot of the scenario";
+  if (!known(f.leader_id))
+    return Result<>::failure("leader " + std::to_string(f.leader_id) + " is not a robot of the scenario");
   std::set<int> placed{f.leader_id};
   for (const auto& fs : f.followers) {
     const std::string who = "follower " + std::to_string(fs.id);
-    if (!known(fs.id)) return who + " is not a robot of the scenario";
-    if (placed.count(fs.id) != 0U) return who + " is listed twice or is the leader";
+    if (!known(fs.id)) return Result<>::failure(who + " is not a robot of the scenario");
+    if (placed.count(fs.id) != 0U) return Result<>::failure(who + " is listed twice or is the leader");
     for (int l : fs.leaders()) {
-      if (!known(l)) return who + " follows unknown robot " + std::to_string(l);
-      if (l == fs.id) return who + " follows itself";
+      if (!known(l)) return Result<>::failure(who + " follows unknown robot " + std::to_string(l));
+      if (l == fs.id) return Result<>::failure(who + " follows itself");
       if (placed.count(l) == 0U)
-        return who + " follows robot " + std::to_string(l) + ", which is not placed before it (cycle or wrong order)";
+        return Result<>::failure(who + " follows robot " + std::to_string(l) +
+                                 ", which is not placed before it (cycle or wrong order)");
     }
     if (const auto* lp = std::get_if<LPsiSpec>(&fs.law)) {
-      if (!(lp->l_m > 0.0) || !std::isfinite(lp->l_m)) return who + ": l must be > 0";
-      if (!std::isfinite(lp->psi_rad)) return who + ": psi must be finite";
+      if (!(lp->l_m > 0.0) || !std::isfinite(lp->l_m)) return Result<>::failure(who + ": l must be > 0");
+      if (!std::isfinite(lp->psi_rad)) return Result<>::failure(who + ": psi must be finite");
     } else {
       const auto& ll = std::get<LLSpec>(fs.law);
-      if (ll.leader_i == ll.leader_j) return who + ": l-l needs two different leaders";
+      if (ll.leader_i == ll.leader_j) return Result<>::failure(who + ": l-l needs two different leaders");
       if (!(ll.l_ik_m > 0.0) || !(ll.l_jk_m > 0.0) || !std::isfinite(ll.l_ik_m) || !std::isfinite(ll.l_jk_m))
-        return who + ": l-l distances must be > 0";
-      if (ll.side != 1 && ll.side != -1) return who + ": l-l side must be +1 or -1";
+        return Result<>::failure(who + ": l-l distances must be > 0");
+      if (ll.side != 1 && ll.side != -1) return Result<>::failure(who + ": l-l side must be +1 or -1");
     }
     placed.insert(fs.id);
   }
@@ -289,12 +291,8 @@ constexpr std::array<const char*, 6> kPresets{"triangle", "horizontal_line", "ve
 
 std::span<const char* const> preset_names() { return kPresets; }
 
-std::optional<Formation> formation_preset(const std::string& name, std::span<const int> ids, double spacing_m,
-                                          double d_m, std::string* error) {
-  auto fail = [&](const std::string& msg) -> std::optional<Formation> {
-    if (error != nullptr) *error = msg;
-    return std::nullopt;
-  };
+Result<Formation> formation_preset(const std::string& name, std::span<const int> ids, double spacing_m, double d_m) {
+  auto fail = [](std::string msg) { return Result<Formation>::failure(std::move(msg)); };
   if (std::find(kPresets.begin(), kPresets.end(), name) == kPresets.end()) {
     std::string list;
     for (const char* p : kPresets) list += (list.empty() ? "" : ", ") + std::string(p);

@@ -210,10 +210,9 @@ std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario&
     } else {
       ids = default_ids;
     }
-    std::string err;
-    auto f = control::formation_preset(name, ids, ft.positive("spacing_m"), d, &err);
-    if (!f) ft.fail("preset", err);
-    form = *f;
+    auto f = control::formation_preset(name, ids, ft.positive("spacing_m"), d);
+    if (!f) ft.fail("preset", f.error().message);
+    form = std::move(f).value();
   } else {
     name = "custom";
     const auto list = ft.tables("followers");
@@ -268,8 +267,7 @@ std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario&
   }
   std::vector<int> ids;
   for (const auto& r : s.robots) ids.push_back(r.id);
-  const std::string problem = control::validate(form, ids);
-  if (!problem.empty()) ft.fail("", problem);
+  if (const auto valid = control::validate(form, ids); !valid) ft.fail("", valid.error().message);
   return {form, name};
 }
 

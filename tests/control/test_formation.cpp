@@ -111,9 +111,8 @@ TEST_CASE("l-l target point lies on the spec's side: the mirror image is an erro
 
 TEST_CASE("triangle preset is the paper's [l12, psi12, l13, l23] = [l, 1.3 pi, l, l]") {
   const std::array<int, 3> ids{1, 2, 3};
-  std::string err;
-  const auto f = formation_preset("triangle", ids, 0.3, kD, &err);
-  REQUIRE(f.has_value());
+  const auto f = formation_preset("triangle", ids, 0.3, kD);
+  REQUIRE(f.ok());
   REQUIRE(f->followers.size() == 2);
   const auto& lp = std::get<LPsiSpec>(f->followers[0].law);
   CHECK(lp.l_m == doctest::Approx(0.3));
@@ -121,7 +120,7 @@ TEST_CASE("triangle preset is the paper's [l12, psi12, l13, l23] = [l, 1.3 pi, l
   const auto& ll = std::get<LLSpec>(f->followers[1].law);
   CHECK(ll.l_ik_m == doctest::Approx(0.3));
   CHECK(ll.l_jk_m == doctest::Approx(0.3));
-  CHECK(validate(*f, ids).empty());
+  CHECK(validate(*f, ids).ok());
 }
 
 TEST_CASE("shape offsets convert to specs whose target points reproduce the offsets") {
@@ -153,15 +152,15 @@ TEST_CASE("validate names the follower and the fault") {
   Formation f;
   f.leader_id = 1;
   f.followers.push_back({2, LPsiSpec{7, 0.3, 0.0, BearingFrame::Leader}});
-  CHECK(validate(f, ids).find("unknown robot 7") != std::string::npos);
+  CHECK(validate(f, ids).error().message.find("unknown robot 7") != std::string::npos);
   f.followers[0] = {2, LPsiSpec{3, 0.3, 0.0, BearingFrame::Leader}};
   f.followers.push_back({3, LPsiSpec{2, 0.3, 0.0, BearingFrame::Leader}});
-  CHECK(validate(f, ids).find("not placed before") != std::string::npos);
+  CHECK(validate(f, ids).error().message.find("not placed before") != std::string::npos);
 }
 
 TEST_CASE("unknown preset lists the known ones") {
   const std::array<int, 3> ids{1, 2, 3};
-  std::string err;
-  CHECK_FALSE(formation_preset("hexagon", ids, 0.3, kD, &err).has_value());
-  CHECK(err.find("wedge") != std::string::npos);
+  const auto f = formation_preset("hexagon", ids, 0.3, kD);
+  REQUIRE_FALSE(f.ok());
+  CHECK(f.error().message.find("wedge") != std::string::npos);
 }

@@ -17,7 +17,7 @@ RobotController leader_going_east() {
 // Robots 1 (the leader), 2 and 3 in the 0.3 m triangle, offset points 0.05 m ahead.
 Formation triangle() {
   const std::vector<int> ids{1, 2, 3};
-  return *formation_preset("triangle", ids, 0.3, 0.05, nullptr);
+  return *formation_preset("triangle", ids, 0.3, 0.05);
 }
 
 RobotController member_of(const Formation& f, int id) {
@@ -133,7 +133,7 @@ TEST_CASE("a formation change switches the role without a restart") {
   CHECK(c.is_follower());
   CHECK_FALSE(c.is_leader());
   const std::vector<int> new_ids{2, 1, 3};
-  c.set_formation(*formation_preset("column", new_ids, 0.3, 0.05, nullptr));
+  c.set_formation(*formation_preset("column", new_ids, 0.3, 0.05));
   CHECK(c.is_leader());
   CHECK_FALSE(c.is_follower());
 }

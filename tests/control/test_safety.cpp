@@ -129,7 +129,7 @@ TEST_CASE("the arena's walls hold a robot inside") {
 
 TEST_CASE("the leader's orbit grows by the formation's footprint on the obstacle's side") {
   const std::array<int, 3> ids{1, 2, 3};
-  const Formation f = *formation_preset("abreast", ids, 0.5, 0.05, nullptr);
+  const Formation f = *formation_preset("abreast", ids, 0.5, 0.05);
   const Footprint fp = formation_footprint(f, 0.05, 0.07);
   CHECK(fp.left_m == doctest::Approx(0.57));
   CHECK(fp.right_m == doctest::Approx(0.57));

@@ -9,6 +9,7 @@
 #include "jetswarm/config.hpp"
 #include "jetswarm/fw/robot_app.hpp"
 #include "jetswarm/fw/run.hpp"
+#include "jetswarm/model/formation_command.hpp"
 #include "jetswarm/test/temp_dir.hpp"
 
 using namespace jetswarm;
@@ -302,10 +303,10 @@ TEST_CASE("stray robot id: forgotten after forget_robot_s without poses, presets
   CHECK(s.state.last_error.empty());
   CHECK(app.controller().is_follower());
   // The column over {1, 4}: robot 4 follows robot 1 (over {1, 3, 4} it would follow the phantom 3).
-  const auto f = to_formation(column(1, 5), app.known_robots(), cfg.robot.offset_d_m);
-  REQUIRE(f.formation.has_value());
-  REQUIRE(f.formation->followers.size() == 1);
-  CHECK(f.formation->followers[0].leaders() == std::vector<int>{1});
+  const auto f = model::to_formation(column(1, 5), app.known_robots(), cfg.robot.offset_d_m);
+  REQUIRE(f.ok());
+  REQUIRE(f->followers.size() == 1);
+  CHECK(f->followers[0].leaders() == std::vector<int>{1});
 }
 
 // issue 13 item 13: a [formation] table with unknown keys was accepted (nothing reads it), and

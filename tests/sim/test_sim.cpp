@@ -132,7 +132,7 @@ TEST_CASE("experiments (Section 5.2): triangle, horizontal and vertical lines fo
 
 TEST_CASE("horizontal line: all three robots' offset points end at the same y") {
   const Scenario sc = load_scenario(scenario_path("experiment_horizontal_line.toml"));
-  const Result r = Simulator(sc).run();
+  const sim::Result r = Simulator(sc).run();
   const auto& last = r.samples.back();
   const double y1 = last.robots[0].truth.y_m;  // the leader's axle centre
   REQUIRE(last.followers.size() == 2);
@@ -176,7 +176,7 @@ TEST_CASE("a goal inside an obstacle stops the leader and is reported") {
   sc.robots.resize(1);
   sc.groups[0].task = control::GoalTask{{2.0, 0.0}, 0.1};
   sc.obstacles = {{{2.0, 0.0}, 0.3}};
-  const Result r = Simulator(sc).run();
+  const sim::Result r = Simulator(sc).run();
   CHECK(r.metrics.leader_unreachable);
   CHECK_FALSE(r.metrics.goal_reached);
   CHECK(r.metrics.min_obstacle_clearance_m > 0.0);
@@ -186,7 +186,7 @@ TEST_CASE("a goal inside an obstacle stops the leader and is reported") {
 TEST_CASE("a stale camera (every frame dropped) keeps every wheel at exact zero") {
   Scenario sc = parse_scenario(kMinimal, "inline.toml");
   sc.camera.drop_probability = 0.999999;
-  const Result r = Simulator(sc).run();
+  const sim::Result r = Simulator(sc).run();
   for (const auto& s : r.samples)
     for (const auto& rb : s.robots) REQUIRE(rb.left_mps == 0.0);
 }
@@ -417,7 +417,7 @@ void for_each_noisy_obstacle_run(std::uint64_t seeds, Check check) {
 TEST_CASE("limit cycle under noise: at most one entry and one exit per obstacle, no chatter at the exit") {
   for_each_noisy_obstacle_run(3, [](const char* name, std::uint64_t seed, const Scenario& sc) {
     REQUIRE(sc.obstacles.size() == 1);
-    const Result r = Simulator(sc).run();
+    const sim::Result r = Simulator(sc).run();
     const LeaderSwitches s = leader_switches(sc, r.samples);
     MESSAGE(std::string(name) << " seed " << seed << ": " << s.entries << " entries, " << s.exits << " exits, goal at "
                               << r.metrics.time_to_goal_s.value_or(-1.0) << " s");
@@ -430,7 +430,7 @@ TEST_CASE("limit cycle under noise: at most one entry and one exit per obstacle,
 TEST_CASE("goal latch under noise: a leader stopped at its goal does not drive again") {
   for_each_noisy_obstacle_run(5, [](const char* name, std::uint64_t seed, Scenario sc) {
     sc.scoring.linger_after_goal_s = 30.0;  // 30 s stopped at the goal under noise
-    const Result r = Simulator(sc).run();
+    const sim::Result r = Simulator(sc).run();
     const LeaderSwitches s = leader_switches(sc, r.samples);
     MESSAGE(std::string(name) << " seed " << seed << ": " << s.restarts << " restarts after the goal");
     CHECK(r.metrics.goal_reached);

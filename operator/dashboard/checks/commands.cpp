@@ -4,7 +4,7 @@
 #include <charconv>
 #include <cmath>
 
-#include "jetswarm/control/formation.hpp"
+#include "jetswarm/model/formation_command.hpp"
 #include "jetswarm/model/params.hpp"
 
 namespace jetswarm::checks {
@@ -47,23 +47,6 @@ Refused check_follower(const bus::FollowerSpec& s, std::span<const int> known, c
   if (lpsi) return in_range("psi_rad", s.psi_rad, -2.0 * kPi, 2.0 * kPi);
   if (s.side != 1 && s.side != -1) return unprocessable("'side' must be 1 or -1");
   return std::nullopt;
-}
-
-control::Formation to_control(const bus::FormationCmd& cmd) {
-  control::Formation f;
-  f.leader_id = cmd.leader_id;
-  for (const auto& s : cmd.followers) {
-    control::FollowerSpec c;
-    c.id = s.id;
-    if (s.law == bus::FormationLaw::l_psi)
-      c.law = control::LPsiSpec{
-          s.leaders[0], s.l_m[0], s.psi_rad,
-          s.frame == bus::BearingFrame::world ? control::BearingFrame::World : control::BearingFrame::Leader};
-    else
-      c.law = control::LLSpec{s.leaders[0], s.leaders[1], s.l_m[0], s.l_m[1], s.side};
-    f.followers.push_back(c);
-  }
-  return f;
 }
 
 }  // namespace
@@ -109,12 +92,8 @@ Refused check_formation(const bus::FormationCmd& cmd, std::span<const int> known
   if (has_preset) {
     if (auto r = in_range("spacing_m", cmd.spacing_m, 0.0, limits.max_spacing_m, true)) return r;
     // The firmware's own expansion, with the robots it would use: the leader, then the others by id.
-    std::vector<int> ids{cmd.leader_id};
-    for (int id : known_robots)
-      if (id != cmd.leader_id) ids.push_back(id);
-    std::string error;
-    if (!control::formation_preset(cmd.preset, ids, cmd.spacing_m, limits.offset_d_m, &error))
-      return unprocessable("preset '" + cmd.preset + "': " + error);
+    if (const auto f = model::to_formation(cmd, known_robots, limits.offset_d_m); !f)
+      return unprocessable("preset '" + cmd.preset + "': " + f.error().message);
     return std::nullopt;
   }
   if (cmd.followers.size() > bus::kMaxRobots) return unprocessable("too many followers");
@@ -122,9 +101,10 @@ Refused check_formation(const bus::FormationCmd& cmd, std::span<const int> known
     if (auto r =
             prefixed("followers[" + std::to_string(k) + "]", check_follower(cmd.followers[k], known_robots, limits)))
       return r;
-  const std::vector<int> known(known_robots.begin(), known_robots.end());
-  if (const std::string error = control::validate(to_control(cmd), known); !error.empty())
-    return unprocessable("formation: " + error);
+  const auto f = model::to_formation(cmd, known_robots, limits.offset_d_m);  // the shape is checked above
+  if (!f) return unprocessable("formation: " + f.error().message);
+  if (const auto valid = control::validate(*f, known_robots); !valid)
+    return unprocessable("formation: " + valid.error().message);
   return std::nullopt;
 }
 

@@ -5,40 +5,13 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "jetswarm/control/formation.hpp"
+#include "jetswarm/model/formation_command.hpp"
 
 namespace jetswarm::dashboard {
 
 using nlohmann::json;
 
 namespace {
-
-// The firmware's expansion of a formation command (firmware/app/robot_app.cpp): a preset with the
-// leader first and every other robot seen in `poses` by id, or the explicit followers.
-std::optional<control::Formation> expand(const bus::FormationCmd& cmd, const std::vector<int>& seen, double d_m) {
-  if (!cmd.preset.empty()) {
-    std::vector<int> ids{cmd.leader_id};
-    for (int id : seen)
-      if (id != cmd.leader_id) ids.push_back(id);
-    return control::formation_preset(cmd.preset, ids, cmd.spacing_m, d_m, nullptr);
-  }
-  control::Formation f;
-  f.leader_id = cmd.leader_id;
-  for (const auto& s : cmd.followers) {
-    control::FollowerSpec c;
-    c.id = s.id;
-    if (s.law == bus::FormationLaw::l_psi && s.leaders.size() == 1 && s.l_m.size() == 1)
-      c.law = control::LPsiSpec{
-          s.leaders[0], s.l_m[0], s.psi_rad,
-          s.frame == bus::BearingFrame::world ? control::BearingFrame::World : control::BearingFrame::Leader};
-    else if (s.leaders.size() == 2 && s.l_m.size() == 2)
-      c.law = control::LLSpec{s.leaders[0], s.leaders[1], s.l_m[0], s.l_m[1], s.side};
-    else
-      return std::nullopt;
-    f.followers.push_back(c);
-  }
-  return f;
-}
 
 json pose_json(double x, double y, double h) { return {{"x_m", x}, {"y_m", y}, {"heading_rad", h}}; }
 
@@ -232,7 +205,7 @@ std::string LiveState::make_json(double now_s) const {
               {"preset", formation_->preset},
               {"spacing_m", formation_->spacing_m}};
     const double d = options_.offset_d_m;
-    const auto expanded = expand(*formation_, seen, d);
+    const auto expanded = model::to_formation(*formation_, seen, d);
     json setpoints = json::array();
     json distances = json::array();
     if (expanded && pose_of.count(expanded->leader_id) != 0U) {

@@ -131,14 +131,6 @@ class RobotApp {
   std::uint64_t overruns_ = 0;
 };
 
-/// The control library's formation for a command (a preset over `members`, leader first, or the
-/// explicit followers). An error message instead when it does not apply.
-struct FormationOrError {
-  std::optional<control::Formation> formation;
-  std::string error;
-};
-FormationOrError to_formation(const bus::FormationCmd& cmd, const std::vector<int>& members, double d_m);
-
 bus::Mode to_bus(control::Mode m);
 
 }  // namespace jetswarm::fw

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "jetswarm/geometry.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::control {
 
@@ -133,8 +134,8 @@ class FollowerController {
 };
 
 /// Checks a formation: unique follower ids, no follower is the leader, every leader id known and
-/// listed before its follower, l-l leaders distinct, finite positive distances. Empty string when valid.
-std::string validate(const Formation& f, std::span<const int> robot_ids);
+/// listed before its follower, l-l leaders distinct, finite positive distances; the error names the robot.
+Result<> validate(const Formation& f, std::span<const int> robot_ids);
 
 /// A follower's target for its offset point, in the leader's frame, and how it is held.
 struct ShapeSlot {
@@ -149,9 +150,8 @@ Formation formation_from_shape(int leader_id, std::span<const ShapeSlot> slots, 
 
 /// Presets: "triangle" (the paper's: l-psi then l-l, [l, 1.3 pi, l, l]), "horizontal_line" and
 /// "vertical_line" (world-aligned, the paper's), "abreast" and "column" (leader-frame line across and
-/// behind), "wedge". `ids` begins with the leader. Empty optional and a message when it does not apply.
-std::optional<Formation> formation_preset(const std::string& name, std::span<const int> ids, double spacing_m,
-                                          double d_m, std::string* error);
+/// behind), "wedge". `ids` begins with the leader. An error saying why when it does not apply.
+Result<Formation> formation_preset(const std::string& name, std::span<const int> ids, double spacing_m, double d_m);
 
 /// How far the formation's bodies reach beyond the leader's axle centre to its left and right (leader
 /// frame, headings aligned), for the leader's limit cycle to go around obstacles with the whole formation.
