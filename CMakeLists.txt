@@ -46,3 +46,6 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
   endif()
 endif()
 add_subdirectory(tests)
+
+include(cmake/JetswarmLayers.cmake)
+jetswarm_check_layers()

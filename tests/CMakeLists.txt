@@ -42,3 +42,8 @@ endif()
 
 # Guards the test harness itself: no test case name that ctest's discovery would split.
 add_test(NAME test_names COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_test_names.sh)
+
+# The dependency rules between the libraries (cmake/JetswarmLayers.cmake) catch a forbidden link.
+if(NOT JETSWARM_FIRMWARE_ONLY)
+  add_subdirectory(layout)
+endif()
