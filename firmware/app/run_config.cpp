@@ -199,8 +199,7 @@ RunConfig from_root(const ConfigNode& root) {
       if (!((*a)[2] > (*a)[0]) || !((*a)[3] > (*a)[1])) s->fail(kArenaKey, "must be [x_min, y_min, x_max, y_max]");
       safety.arena = control::Arena{{(*a)[0], (*a)[1]}, {(*a)[2], (*a)[3]}};
     }
-    if (const std::string problem = control::check_safety_params(safety); !problem.empty())
-      s->fail("safety_distance_m", problem.substr(problem.find(": ") + 2));
+    if (const auto ok = control::check_safety_params(safety); !ok) s->fail("safety_distance_m", ok.error().message);
   }
   if (const auto b = root.find_table("board")) c.board = load_board_config(*b);
   return c;

@@ -30,7 +30,7 @@ drivers::WheelCalibration load_wheel(const ConfigNode& w, double& top_speed_mps)
   if (c.dead_band_duty >= c.max_duty) w.fail("dead_band_duty", "must be below max_duty");
   c.stop_below_mps = w.non_negative("stop_below_mps", c.stop_below_mps);
   top_speed_mps = w.positive("top_speed_mps", drivers::max_speed_mps(c));
-  if (const auto problem = drivers::check_calibration(c); !problem.empty()) w.fail("", problem);
+  if (const auto ok = drivers::check_calibration(c); !ok) w.fail("", ok.error().message);
   return c;
 }
 

@@ -22,14 +22,14 @@ bool feasible(const Vec2& u, std::span<const HalfPlane> cs) {
 
 }  // namespace
 
-std::string check_safety_params(const SafetyParams& p) {
+Result<> check_safety_params(const SafetyParams& p) {
   if (!(p.safety_distance_m >= 2.0 * p.body_radius_m)) {
     char buf[200];
     std::snprintf(buf, sizeof buf,
-                  "safety_distance_m: must be at least 2 x body_radius_m = %.3g m (bodies of %.3g m overlap "
+                  "must be at least 2 x body_radius_m = %.3g m (bodies of %.3g m overlap "
                   "otherwise), got %.3g m",
                   2.0 * p.body_radius_m, p.body_radius_m, p.safety_distance_m);
-    return buf;
+    return Result<>::failure(buf);
   }
   return {};
 }

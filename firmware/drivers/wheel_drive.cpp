@@ -5,14 +5,16 @@
 
 namespace jetswarm::drivers {
 
-std::string check_calibration(const WheelCalibration& c) {
-  if (!(c.gain_mps_per_duty > 0.0) || !std::isfinite(c.gain_mps_per_duty)) return "gain_mps_per_duty must be > 0";
-  if (!(c.max_duty > 0.0 && c.max_duty <= 1.0)) return "max_duty must be in (0, 1]";
+Result<> check_calibration(const WheelCalibration& c) {
+  if (!(c.gain_mps_per_duty > 0.0) || !std::isfinite(c.gain_mps_per_duty))
+    return Result<>::failure("gain_mps_per_duty must be > 0");
+  if (!(c.max_duty > 0.0 && c.max_duty <= 1.0)) return Result<>::failure("max_duty must be in (0, 1]");
   if (!(c.dead_band_duty >= 0.0 && c.dead_band_duty < c.max_duty)) {
-    return "dead_band_duty must be >= 0 and below max_duty";
+    return Result<>::failure("dead_band_duty must be >= 0 and below max_duty");
   }
-  if (!(c.trim > -0.5 && c.trim < 0.5)) return "trim must be in (-0.5, 0.5)";
-  if (!(c.stop_below_mps >= 0.0) || !std::isfinite(c.stop_below_mps)) return "stop_below_mps must be >= 0";
+  if (!(c.trim > -0.5 && c.trim < 0.5)) return Result<>::failure("trim must be in (-0.5, 0.5)");
+  if (!(c.stop_below_mps >= 0.0) || !std::isfinite(c.stop_below_mps))
+    return Result<>::failure("stop_below_mps must be >= 0");
   return {};
 }
 

@@ -360,8 +360,7 @@ void load_safety(const ConfigNode& root, Scenario& s) {
     if (!((*a)[2] > (*a)[0]) || !((*a)[3] > (*a)[1])) t->fail("arena_m", "must be [x_min, y_min, x_max, y_max]");
     p.arena = control::Arena{{(*a)[0], (*a)[1]}, {(*a)[2], (*a)[3]}};
   }
-  if (const std::string problem = control::check_safety_params(p); !problem.empty())
-    t->fail("safety_distance_m", problem.substr(problem.find(": ") + 2));
+  if (const auto ok = control::check_safety_params(p); !ok) t->fail("safety_distance_m", ok.error().message);
 }
 
 void load_scoring(const ConfigNode& root, Scenario& s) {

@@ -139,9 +139,10 @@ TEST_CASE("safety distance below two bodies: refused by the check, and the filte
   SafetyParams p;
   p.body_radius_m = 0.15;
   p.safety_distance_m = 0.16;  // the old default with 0.15 m bodies: they could overlap by up to 14 cm
-  const std::string problem = check_safety_params(p);
-  CHECK(problem.find("safety_distance_m: must be at least 2 x body_radius_m = 0.3 m") == 0);
-  CHECK(check_safety_params(SafetyParams{}).empty());
+  const auto problem = check_safety_params(p);
+  REQUIRE_FALSE(problem.ok());
+  CHECK(problem.error().message.find("must be at least 2 x body_radius_m = 0.3 m") == 0);
+  CHECK(check_safety_params(SafetyParams{}).ok());
   CHECK(SafetyParams{}.safety_distance_m == doctest::Approx(default_safety_distance_m(0.07)));
   int deadlocks = 0;
   double goal_error = 0.0;

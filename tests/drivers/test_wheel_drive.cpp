@@ -54,15 +54,15 @@ TEST_CASE("a non-finite speed is exact zero") {
 
 TEST_CASE("a calibration that cannot work is named") {
   auto c = cal();
-  CHECK(check_calibration(c).empty());
+  CHECK(check_calibration(c).ok());
   c.dead_band_duty = 0.95;
-  CHECK(check_calibration(c).find("dead_band_duty") != std::string::npos);
+  CHECK(check_calibration(c).error().message.find("dead_band_duty") != std::string::npos);
   c = cal();
   c.gain_mps_per_duty = 0.0;
-  CHECK(check_calibration(c).find("gain_mps_per_duty") != std::string::npos);
+  CHECK(check_calibration(c).error().message.find("gain_mps_per_duty") != std::string::npos);
   c = cal();
   c.max_duty = 1.5;
-  CHECK(check_calibration(c).find("max_duty") != std::string::npos);
+  CHECK(check_calibration(c).error().message.find("max_duty") != std::string::npos);
 }
 
 TEST_CASE("the calibrated board writes the calibrated duty on each wheel") {

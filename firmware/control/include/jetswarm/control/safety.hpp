@@ -8,6 +8,7 @@
 #include <string>
 
 #include "jetswarm/control/limit_cycle.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::control {
 
@@ -47,8 +48,9 @@ struct SafetyParams {
   double recover_time_s = 2.0;
 };
 
-/// "" when the parameters are consistent, else "KEY: problem" (KEY as in the [safety] table).
-std::string check_safety_params(const SafetyParams& p);
+/// Whether the parameters are consistent; the one check today is safety_distance_m's (the error says
+/// what it must be, for the caller to name the key).
+Result<> check_safety_params(const SafetyParams& p);
 
 class SafetyFilter {
  public:

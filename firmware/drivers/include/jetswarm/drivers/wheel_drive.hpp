@@ -4,6 +4,7 @@
 #include <string>
 
 #include "jetswarm/drivers/motor_board.hpp"
+#include "jetswarm/result.hpp"
 
 namespace jetswarm::drivers {
 
@@ -19,8 +20,8 @@ struct WheelCalibration {
   double stop_below_mps = 0.005;
 };
 
-/// An empty string when the calibration is usable, else what is wrong ("dead_band_duty must be below max_duty").
-std::string check_calibration(const WheelCalibration& cal);
+/// Whether the calibration is usable; the error says what is wrong ("dead_band_duty must be below max_duty").
+Result<> check_calibration(const WheelCalibration& cal);
 
 /// Signed duty for a signed wheel speed: exact 0 below stop_below_mps (and for non-finite input), else
 /// dead_band + (1 + trim) |speed| / gain, clamped to max_duty. Pure.
