@@ -12,12 +12,18 @@ target_link_libraries(jetswarm_vision
   PRIVATE jetswarm::config opencv_aruco opencv_imgcodecs spdlog::spdlog)
 jetswarm_target(jetswarm_vision)
 
+# The two command lines (options, checks and commands), so that tests reach them without a process.
+add_library(jetswarm_vision_cli STATIC src/cli_vision.cpp src/cli_calibrate.cpp)
+add_library(jetswarm::vision_cli ALIAS jetswarm_vision_cli)
+target_link_libraries(jetswarm_vision_cli
+  PUBLIC jetswarm::vision CLI11::CLI11
+  PRIVATE jetswarm::config jetswarm::log jetswarm::process opencv_highgui opencv_imgcodecs opencv_aruco)
+jetswarm_target(jetswarm_vision_cli)
+
 add_executable(swarm-vision apps/swarm_vision.cpp)
-target_link_libraries(swarm-vision PRIVATE jetswarm::vision jetswarm::log jetswarm::process CLI11::CLI11 opencv_highgui opencv_imgcodecs)
+target_link_libraries(swarm-vision PRIVATE jetswarm::vision_cli jetswarm::process)
 jetswarm_target(swarm-vision)
 
 add_executable(swarm-calibrate apps/swarm_calibrate.cpp)
-target_link_libraries(swarm-calibrate PRIVATE jetswarm::vision jetswarm::config jetswarm::log jetswarm::process CLI11::CLI11
-                                              opencv_highgui opencv_imgcodecs opencv_aruco)
+target_link_libraries(swarm-calibrate PRIVATE jetswarm::vision_cli jetswarm::process)
 jetswarm_target(swarm-calibrate)
-

@@ -1,8 +1,8 @@
 # tests/vision: the vision library on frames it renders itself (known camera, poses and lighting),
 # calibration on rendered chessboards, and swarm-vision publishing through a real swarm-broker.
 add_jetswarm_test(test_vision
-  SOURCES test_main.cpp test_pipeline.cpp test_camera.cpp test_config.cpp test_capture.cpp
-  LIBS jetswarm::vision opencv_imgcodecs
+  SOURCES test_main.cpp test_pipeline.cpp test_camera.cpp test_config.cpp test_capture.cpp test_cli.cpp
+  LIBS jetswarm::vision jetswarm::vision_cli jetswarm::process opencv_imgcodecs
   LABELS vision TIMEOUT 300)
 
 # swarm-vision, swarm-broker and the test as three processes on loopback.

@@ -418,3 +418,16 @@ TEST_CASE("swarm-vision cameras lists the V4L2 devices without a config") {
   CHECK(no_config.wait_exit(10s) == 2);
   CHECK(no_config.stderr_text().find("--config is required") != std::string::npos);
 }
+
+TEST_CASE("swarm-calibrate says why and exits with 2 on a bad --log-level or a floor without points or markers") {
+  const auto dir = make_config_dir("calibrate-args");
+  const std::string camera = (dir / "camera.yml").string();
+  Process level({SWARM_CALIBRATE_PATH, "--log-level", "loud", "floor", "--calibration", camera, "--aruco", camera,
+                 "--out", (dir / "new-floor.yml").string()});
+  CHECK(level.wait_exit(10s) == 2);
+  CHECK(level.stderr_text().find("swarm-calibrate: unknown --log-level loud") != std::string::npos);
+  Process neither({SWARM_CALIBRATE_PATH, "floor", "--calibration", camera, "--out", (dir / "new-floor.yml").string()});
+  CHECK(neither.wait_exit(10s) == 2);
+  CHECK(neither.stderr_text().find("swarm-calibrate: floor: give --points or --aruco") != std::string::npos);
+  CHECK_FALSE(std::filesystem::exists(dir / "new-floor.yml"));
+}
