@@ -18,25 +18,26 @@
 #include "jetswarm/vision/capture.hpp"
 #include "jetswarm/vision/pipeline.hpp"
 #include "jetswarm/vision/render.hpp"
+// The tests' camera, floor and robots: the benchmark times the scene the tests check.
+#include "../tests/vision/scene.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::vision;
 namespace fs = std::filesystem;
+namespace scene = jetswarm::vision::test;
 
 namespace {
 
 struct Scene {
   std::string name;
   CameraModel camera;
-  FloorFrame floor = FloorFrame::looking_down(1.25, 1.0, 2.6, 0.035, -0.026);
+  FloorFrame floor = scene::floor_frame();
 };
 
 std::vector<Scene> scenes() {
   Scene hd;
   hd.name = "1280x720";
-  hd.camera.camera_matrix = cv::Matx33d(820.0, 0, 641.3, 0, 818.5, 358.7, 0, 0, 1);
-  hd.camera.distortion = {-0.28, 0.09, 0.0008, -0.0005, -0.01};
-  hd.camera.image_size = {1280, 720};
+  hd.camera = scene::camera_720p();
   Scene vga;
   vga.name = "640x480";
   vga.camera.camera_matrix = cv::Matx33d(420.0, 0, 320.4, 0, 419.2, 239.6, 0, 0, 1);
@@ -46,33 +47,6 @@ std::vector<Scene> scenes() {
   fhd.name = "1920x1080";
   fhd.camera = hd.camera.scaled_to({1920, 1080});
   return {vga, hd, fhd};
-}
-
-const char* kConfig = R"(
-[tags]
-diameter_m = 0.05
-spacing_m = 0.07
-height_m = 0.10
-[[robots]]
-id = 1
-front = "red"
-back = "blue"
-[[robots]]
-id = 2
-front = "yellow"
-back = "magenta"
-[[robots]]
-id = 3
-front = "orange"
-back = "cyan"
-[obstacles]
-color = "green"
-)";
-
-VisionConfig config(const std::string& extra = "") {
-  auto r = parse_vision_config(std::string(kConfig) + extra, "bench");
-  if (!r) throw std::runtime_error(r.error().message);
-  return r.value();
 }
 
 // Robot 1 on a circle at 0.3 m/s, robot 2 on a line at 0.2 m/s, robot 3 turning on the spot.
@@ -89,7 +63,7 @@ void write_colour(std::ofstream& j, const TagColor& c) {
 }
 
 int write(const std::string& dir, int frames) {
-  const auto cfg = config();
+  const auto cfg = scene::config();
   RenderOptions o = RenderOptions::from_config(cfg);
   o.noise_sigma = 3.0;
   o.blur_sigma_px = 0.8;
@@ -162,7 +136,7 @@ class MemorySource final : public FrameSource {
 
 int measure(const std::string& dir) {
   cv::setNumThreads(1);  // one core: the figure the issue asks for, and the same for the Python side
-  const auto cfg = config();
+  const auto cfg = scene::config();
   std::printf("{");
   bool first_scene = true;
   for (const auto& s : scenes()) {
@@ -191,7 +165,7 @@ int measure(const std::string& dir) {
     // Whole-frame acquisition of the robots every frame (obstacles once, on the first frame).
     std::vector<double> acq_s;
     {
-      Pipeline p(s.camera, s.floor, config("period_frames = 100000\n"));
+      Pipeline p(s.camera, s.floor, scene::config("period_frames = 100000\n"));
       p.set_always_full_frame(true);
       for (std::size_t i = 0; i < frames.size(); ++i) {
         const double t = p.process(frames[i], static_cast<double>(i) / 30.0).process_time_s;
@@ -201,7 +175,7 @@ int measure(const std::string& dir) {
     // The whole job every frame, as the Python pipelines do it: robots and obstacles.
     std::vector<double> full_s;
     {
-      Pipeline p(s.camera, s.floor, config("period_frames = 1\n"));
+      Pipeline p(s.camera, s.floor, scene::config("period_frames = 1\n"));
       p.set_always_full_frame(true);
       for (std::size_t i = 0; i < frames.size(); ++i)
         full_s.push_back(p.process(frames[i], static_cast<double>(i) / 30.0).process_time_s);

@@ -23,16 +23,31 @@ namespace {
 
 bool valid_distortion_count(std::size_t n) { return n == 0 || n == 4 || n == 5 || n == 8 || n == 12 || n == 14; }
 
+// OpenCV throws on a file it cannot parse; the error names the file either way.
+Result<> open_for_reading(cv::FileStorage& fs, const std::string& path) {
+  if (!std::filesystem::is_regular_file(path)) return Result<>::failure(path + ": no such file");
+  try {
+    if (!fs.open(path, cv::FileStorage::READ)) return Result<>::failure(path + ": cannot open");
+  } catch (const cv::Exception& e) {
+    return Result<>::failure(path + ": not an OpenCV FileStorage file: " + e.what());
+  }
+  return {};
+}
+
+Result<> open_for_writing(cv::FileStorage& fs, const std::string& path) {
+  try {
+    if (!fs.open(path, cv::FileStorage::WRITE)) return Result<>::failure(path + ": cannot write");
+  } catch (const cv::Exception& e) {
+    return Result<>::failure(path + ": " + e.what());
+  }
+  return {};
+}
+
 }  // namespace
 
 Result<CameraModel> load_camera_model(const std::string& path) {
-  if (!std::filesystem::is_regular_file(path)) return Result<CameraModel>::failure(path + ": no such file");
   cv::FileStorage fs;
-  try {
-    if (!fs.open(path, cv::FileStorage::READ)) return Result<CameraModel>::failure(path + ": cannot open");
-  } catch (const cv::Exception& e) {
-    return Result<CameraModel>::failure(path + ": not an OpenCV FileStorage file: " + e.what());
-  }
+  if (auto opened = open_for_reading(fs, path); !opened) return Result<CameraModel>::failure(opened.error());
   CameraModel cam;
   cv::Mat k;
   cv::Mat d;
@@ -64,11 +79,7 @@ Result<CameraModel> load_camera_model(const std::string& path) {
 
 Result<> save_camera_model(const CameraModel& camera, const std::string& path) {
   cv::FileStorage fs;
-  try {
-    if (!fs.open(path, cv::FileStorage::WRITE)) return Result<>::failure(path + ": cannot write");
-  } catch (const cv::Exception& e) {
-    return Result<>::failure(path + ": " + e.what());
-  }
+  if (auto opened = open_for_writing(fs, path); !opened) return opened;
   const std::time_t now = std::time(nullptr);
   char stamp[64];
   std::strftime(stamp, sizeof stamp, "%Y-%m-%d %H:%M:%S", std::localtime(&now));
@@ -97,13 +108,8 @@ FloorFrame FloorFrame::looking_down(double x_m, double y_m, double height_m, dou
 }
 
 Result<FloorFrame> load_floor_frame(const std::string& path) {
-  if (!std::filesystem::is_regular_file(path)) return Result<FloorFrame>::failure(path + ": no such file");
   cv::FileStorage fs;
-  try {
-    if (!fs.open(path, cv::FileStorage::READ)) return Result<FloorFrame>::failure(path + ": cannot open");
-  } catch (const cv::Exception& e) {
-    return Result<FloorFrame>::failure(path + ": not an OpenCV FileStorage file: " + e.what());
-  }
+  if (auto opened = open_for_reading(fs, path); !opened) return Result<FloorFrame>::failure(opened.error());
   cv::Mat r;
   cv::Mat t;
   fs["floor_rvec"] >> r;
@@ -121,11 +127,7 @@ Result<FloorFrame> load_floor_frame(const std::string& path) {
 
 Result<> save_floor_frame(const FloorFrame& floor, const std::string& path) {
   cv::FileStorage fs;
-  try {
-    if (!fs.open(path, cv::FileStorage::WRITE)) return Result<>::failure(path + ": cannot write");
-  } catch (const cv::Exception& e) {
-    return Result<>::failure(path + ": " + e.what());
-  }
+  if (auto opened = open_for_writing(fs, path); !opened) return opened;
   fs.writeComment("The floor's pose in the camera: p_camera = R(floor_rvec) p_floor + floor_tvec (metres)");
   fs << "floor_rvec" << cv::Mat(floor.rvec_floor_to_camera);
   fs << "floor_tvec" << cv::Mat(floor.tvec_floor_to_camera_m);

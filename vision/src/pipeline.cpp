@@ -238,6 +238,24 @@ struct Pipeline::Impl {
 
   // The tracker's gate: a detection farther than the robot can have moved since it was last seen is
   // a false one (another robot's tags, a reflection).
+  // Robot i as published: its track's last pose; when not seen in this frame, lost, its quality fading
+  // to 0 over lost_after_s.
+  bus::RobotPose published(std::size_t i, double now_s, bool seen) const {
+    const auto& t = tracks[i];
+    bus::RobotPose rp;
+    rp.id = cfg.robots[i].id;
+    rp.lost = !seen;
+    const double age_s = now_s - t.last_seen_s;
+    if (seen)
+      rp.quality = t.quality;
+    else
+      rp.quality = t.ever_seen ? t.quality * std::clamp(1.0 - age_s / cfg.tracking.lost_after_s, 0.0, 1.0) : 0.0;
+    rp.x_m = t.pose.x_m;
+    rp.y_m = t.pose.y_m;
+    rp.heading_rad = t.pose.heading_rad;
+    return rp;
+  }
+
   bool plausible(const Track& t, const Pose2& p, double now_s) const {
     if (!t.active) return true;
     const double dt = std::max(0.0, now_s - t.last_seen_s);
@@ -657,18 +675,7 @@ struct Pipeline::Impl {
     out.frame_seq = seq;
     out.capture_time_s = now_s;
     out.refused = true;
-    for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
-      const auto& t = tracks[i];
-      bus::RobotPose rp;
-      rp.id = cfg.robots[i].id;
-      rp.lost = true;
-      const double age = now_s - t.last_seen_s;
-      rp.quality = t.ever_seen ? t.quality * std::clamp(1.0 - age / cfg.tracking.lost_after_s, 0.0, 1.0) : 0.0;
-      rp.x_m = t.pose.x_m;
-      rp.y_m = t.pose.y_m;
-      rp.heading_rad = t.pose.heading_rad;
-      out.poses.push_back(rp);
-    }
+    for (std::size_t i = 0; i < cfg.robots.size(); ++i) out.poses.push_back(published(i, now_s, false));
     out.obstacles = obstacles;
     return out;
   }
@@ -747,8 +754,6 @@ struct Pipeline::Impl {
     out.poses.reserve(n);
     for (std::size_t i = 0; i < n; ++i) {
       auto& t = tracks[i];
-      bus::RobotPose rp;
-      rp.id = cfg.robots[i].id;
       if (found[i]) {
         const Pose2& p = found[i]->pose;
         const double dt = now_s - t.last_seen_s;
@@ -766,17 +771,8 @@ struct Pipeline::Impl {
         t.last_seen_s = now_s;
         t.quality = found[i]->quality;
         ++stats.detections;
-        rp.quality = t.quality;
-        rp.lost = false;
-      } else {
-        const double age = now_s - t.last_seen_s;
-        rp.lost = true;
-        rp.quality = t.ever_seen ? t.quality * std::clamp(1.0 - age / cfg.tracking.lost_after_s, 0.0, 1.0) : 0.0;
       }
-      rp.x_m = t.pose.x_m;
-      rp.y_m = t.pose.y_m;
-      rp.heading_rad = t.pose.heading_rad;
-      out.poses.push_back(rp);
+      out.poses.push_back(published(i, now_s, found[i].has_value()));
     }
     out.obstacles = obstacles;
     out.obstacles_changed = obstacles_changed_;

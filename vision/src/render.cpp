@@ -108,11 +108,10 @@ struct Renderer::Impl {
     return r & cv::Rect(0, 0, camera.image_size.width, camera.image_size.height);
   }
 
-  // Supersamples every pixel of `roi` by rays: `shade(dir)` gets the viewing ray's direction in the
-  // floor frame (from centre_floor) and returns the colour it meets, or nullopt (what is behind
-  // shows through).
-  template <class Shade>
-  void trace_rays(cv::Mat& image, cv::Rect roi, int ss, Shade&& shade) const {
+  // Supersamples every pixel of `roi`: `sample(d)` gets the viewing ray's direction in the camera
+  // frame (z = 1) and returns the colour it meets, or nullopt (what is behind shows through).
+  template <class Sample>
+  void supersample(cv::Mat& image, cv::Rect roi, int ss, Sample&& sample) const {
     const double inv = 1.0 / ss;
     for (int y = roi.y; y < roi.y + roi.height; ++y) {
       auto* row = image.ptr<cv::Vec3f>(y);
@@ -122,7 +121,7 @@ struct Renderer::Impl {
         for (int sy = 0; sy < ss; ++sy) {
           for (int sx = 0; sx < ss; ++sx) {
             const cv::Point2d n = normalised(x - 0.5 + (sx + 0.5) * inv, y - 0.5 + (sy + 0.5) * inv);
-            if (const std::optional<cv::Vec3f> c = shade(r_camera_to_floor * cv::Vec3d(n.x, n.y, 1.0))) {
+            if (const std::optional<cv::Vec3f> c = sample(cv::Vec3d(n.x, n.y, 1.0))) {
               sum += *c;
               ++hits;
             }
@@ -135,37 +134,25 @@ struct Renderer::Impl {
     }
   }
 
-  // Supersamples every pixel of `roi`: `shade(u, v)` returns the colour seen at plane point (u, v),
-  // or nullopt where the object is absent (what is behind shows through).
+  // supersample with `shade(dir)` getting the viewing ray's direction in the floor frame (from centre_floor).
+  template <class Shade>
+  void trace_rays(cv::Mat& image, cv::Rect roi, int ss, Shade&& shade) const {
+    supersample(image, roi, ss, [&](const cv::Vec3d& d) { return shade(r_camera_to_floor * d); });
+  }
+
+  // supersample with `shade(u, v)` getting the plane point (u, v) the ray meets, or nothing where the
+  // ray misses the plane.
   template <class Shade>
   void trace(cv::Mat& image, const Plane& p, cv::Rect roi, int ss, Shade&& shade) const {
-    const double inv = 1.0 / ss;
     const double n_dot_o = p.normal.dot(p.origin);
-    for (int y = roi.y; y < roi.y + roi.height; ++y) {
-      auto* row = image.ptr<cv::Vec3f>(y);
-      for (int x = roi.x; x < roi.x + roi.width; ++x) {
-        cv::Vec3f sum(0, 0, 0);
-        int hits = 0;
-        for (int sy = 0; sy < ss; ++sy) {
-          for (int sx = 0; sx < ss; ++sx) {
-            const cv::Point2d n = normalised(x - 0.5 + (sx + 0.5) * inv, y - 0.5 + (sy + 0.5) * inv);
-            const cv::Vec3d d(n.x, n.y, 1.0);
-            const double denom = p.normal.dot(d);
-            if (std::abs(denom) < 1e-12) continue;
-            const double s = n_dot_o / denom;
-            if (s <= 0) continue;
-            const cv::Vec3d q = s * d - p.origin;
-            if (const std::optional<cv::Vec3f> c = shade(q.dot(p.axis_u), q.dot(p.axis_v))) {
-              sum += *c;
-              ++hits;
-            }
-          }
-        }
-        if (hits == 0) continue;
-        const float cover = static_cast<float>(hits) / static_cast<float>(ss * ss);
-        row[x] = row[x] * (1.0f - cover) + sum * (1.0f / static_cast<float>(ss * ss));
-      }
-    }
+    supersample(image, roi, ss, [&](const cv::Vec3d& d) -> std::optional<cv::Vec3f> {
+      const double denom = p.normal.dot(d);
+      if (std::abs(denom) < 1e-12) return std::nullopt;
+      const double s = n_dot_o / denom;
+      if (s <= 0) return std::nullopt;
+      const cv::Vec3d q = s * d - p.origin;
+      return shade(q.dot(p.axis_u), q.dot(p.axis_v));
+    });
   }
 
   cv::Mat finish(cv::Mat& linear, const RenderOptions& o) const {
