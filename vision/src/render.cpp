@@ -85,6 +85,11 @@ struct Renderer::Impl {
     }
     std::vector<cv::Point2d> px;
     cv::projectPoints(ring, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), camera.camera_matrix, camera.distortion, px);
+    return enclosing(px);
+  }
+
+  // The pixels' bounding box with a margin, within the image.
+  cv::Rect enclosing(const std::vector<cv::Point2d>& px) const {
     double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
     for (const auto& q : px) {
       x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
@@ -99,13 +104,7 @@ struct Renderer::Impl {
     std::vector<cv::Point2d> px;
     cv::projectPoints(pts_floor, floor.rvec_floor_to_camera, floor.tvec_floor_to_camera_m, camera.camera_matrix,
                       camera.distortion, px);
-    double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
-    for (const auto& q : px) {
-      x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
-    }
-    const cv::Rect r(cv::Point(static_cast<int>(std::floor(x0)) - 3, static_cast<int>(std::floor(y0)) - 3),
-                     cv::Point(static_cast<int>(std::ceil(x1)) + 4, static_cast<int>(std::ceil(y1)) + 4));
-    return r & cv::Rect(0, 0, camera.image_size.width, camera.image_size.height);
+    return enclosing(px);
   }
 
   // Supersamples every pixel of `roi`: `sample(d)` gets the viewing ray's direction in the camera
