@@ -16,5 +16,6 @@ if(JETSWARM_VISION)
   add_executable(swarm-vision-bench vision_bench.cpp)
   target_link_libraries(swarm-vision-bench PRIVATE jetswarm::vision jetswarm::log jetswarm::process CLI11::CLI11
                                                    opencv_imgcodecs)
+  target_include_directories(swarm-vision-bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/vision)  # scene.hpp
   jetswarm_target(swarm-vision-bench)
 endif()

@@ -19,7 +19,7 @@
 #include "jetswarm/vision/pipeline.hpp"
 #include "jetswarm/vision/render.hpp"
 // The tests' camera, floor and robots: the benchmark times the scene the tests check.
-#include "../tests/vision/scene.hpp"
+#include "scene.hpp"  // tests/vision: the scene the vision tests render, so the benchmark measures the same frames
 
 using namespace jetswarm;
 using namespace jetswarm::vision;

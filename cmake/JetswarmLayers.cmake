@@ -28,7 +28,7 @@ set(JETSWARM_LAYER_RULES
   # A scenario file is read without the simulator.
   "jetswarm_scenario|${_jetswarm_sim} jetswarm_drivers jetswarm_vision jetswarm_broker ${_jetswarm_operator}"
   # The camera pipeline knows the bus and geometry, not control, robots or the simulator.
-  "jetswarm_vision swarm-vision swarm-calibrate|${_jetswarm_firmware} ${_jetswarm_sim} jetswarm_scenario jetswarm_broker ${_jetswarm_operator}"
+  "jetswarm_vision jetswarm_vision_cli swarm-vision swarm-calibrate|${_jetswarm_firmware} ${_jetswarm_sim} jetswarm_scenario jetswarm_broker ${_jetswarm_operator}"
   # The simulator stands in for the floor and the camera, never for the broker or the operator.
   "${_jetswarm_sim} swarm-sim|jetswarm_broker jetswarm_record ${_jetswarm_operator}")
 
