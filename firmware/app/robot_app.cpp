@@ -185,7 +185,7 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
   if (std::find(members.begin(), members.end(), config_.id) == members.end()) members.push_back(config_.id);
   std::sort(members.begin(), members.end());
   auto f = model::to_formation(cmd, members, config_.robot.offset_d_m);
-  Result<> valid;
+  Result<> valid = f ? Result<>() : Result<>(f.error());
   if (f) {
     std::vector<int> known = members;
     for (const auto& s : f->followers)
@@ -195,7 +195,8 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
     for (const auto& s : f->followers) known.push_back(s.id);
     valid = control::validate(*f, known);
   }
-  if (const std::string why = !f ? f.error().message : !valid ? valid.error().message : ""; !why.empty()) {
+  if (!valid) {
+    const std::string& why = valid.error().message;
     set_error("formation", "cmd/formation " + std::to_string(cmd.seq) + " refused: " + why);
     spdlog::error("cmd/formation {} refused: {}", cmd.seq, why);
     return;

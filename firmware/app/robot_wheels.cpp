@@ -20,7 +20,6 @@ jetswarm::Result<std::unique_ptr<RobotWheels>> RobotWheels::open(const RunConfig
   auto hardware = MotorHardware::open(config.board, std::move(options));
   if (!hardware) return hardware.error();
   w->hardware_ = std::move(hardware).value();
-  w->calibrated_ = &w->hardware_->drive();
   return w;
 }
 
@@ -44,7 +43,7 @@ jetswarm::Result<> RobotWheels::set_duties(double left_duty, double right_duty) 
 jetswarm::Result<> RobotWheels::stop() { return hardware_ ? hardware_->stop() : set_wheel_speeds(0.0, 0.0); }
 
 double RobotWheels::max_wheel_speed_mps() const {
-  return hardware_ ? calibrated_->max_wheel_speed_mps() : sim_max_mps_;
+  return hardware_ ? hardware_->drive().max_wheel_speed_mps() : sim_max_mps_;
 }
 
 void RobotWheels::publish(double left_mps, double right_mps, double left_duty, double right_duty) {

@@ -40,9 +40,8 @@ class RobotWheels final : public drivers::WheelDrive {
   BoardConfig board_;
   int id_;
   double sim_max_mps_;
-  std::unique_ptr<bus::Publisher> sim_pub_;          // the sim board
-  std::unique_ptr<MotorHardware> hardware_;          // the motor board
-  const drivers::WheelDrive* calibrated_ = nullptr;  // the motor board's, for max_wheel_speed_mps
+  std::unique_ptr<bus::Publisher> sim_pub_;  // the sim board
+  std::unique_ptr<MotorHardware> hardware_;  // the motor board
 };
 
 }  // namespace jetswarm::fw
