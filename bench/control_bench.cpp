@@ -93,7 +93,7 @@ void BM_Simulator(benchmark::State& state) {
     ids.push_back(i);
   }
   sc.groups[0].task = GoalTask{{50.0, 0.0}, 0.1};
-  if (n > 1) sc.groups[0].formation = formation_preset("column", ids, 0.3, sc.robot.offset_d_m).value();
+  if (n > 1) sc.groups[0].formation = formation_preset("column", ids, 0.3, sc.control.robot.offset_d_m).value();
   sc.camera.noise_xy_m = 0.005;
   sim::RunOptions options;
   options.record = false;

@@ -4,7 +4,7 @@
 #
 # Each rule: "<targets>|<what they may never link>" (space-separated names; a name is a target or a link
 # item, and jetswarm::x aliases count as jetswarm_x).
-set(_jetswarm_shared "jetswarm_geometry jetswarm_result jetswarm_time jetswarm_config jetswarm_log jetswarm_process jetswarm_model jetswarm_bus jetswarm_bus_wire jetswarm_mcap")
+set(_jetswarm_shared "jetswarm_geometry jetswarm_result jetswarm_time jetswarm_config jetswarm_log jetswarm_process jetswarm_bus jetswarm_bus_wire jetswarm_mcap")
 set(_jetswarm_firmware "jetswarm_control jetswarm_drivers jetswarm_calibration jetswarm_fw_board jetswarm_fw_cli jetswarm_fw_config jetswarm_fw_app")
 set(_jetswarm_sim "jetswarm_sim jetswarm_sim_world")
 set(_jetswarm_operator "jetswarm_command_checks jetswarm_command_delivery jetswarm_dashboard jetswarm_dashboard_cli jetswarm_swarmctl")
@@ -15,14 +15,14 @@ set(JETSWARM_LAYER_RULES
   "jetswarm_control|jetswarm_bus jetswarm_drivers jetswarm_config jetswarm_log jetswarm_time jetswarm_process cppzmq ${_jetswarm_opencv}"
   # The drivers know chips and I2C, never control or the bus (DESIGN §2).
   "jetswarm_drivers|jetswarm_control jetswarm_bus jetswarm_config ${_jetswarm_opencv}"
-  # shared/ is what everything links: it links nothing above it (formation_command, the bus <-> control
-  # translation, is the one part of jetswarm::model allowed the control library).
+  # shared/ is what everything links: it links nothing above it (jetswarm::model, a robot's control
+  # configuration and the bus <-> control translation, is the one part of shared/ allowed the control library).
   "${_jetswarm_shared}|${_jetswarm_firmware} ${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker ${_jetswarm_operator} ${_jetswarm_opencv}"
-  "jetswarm_formation_command|jetswarm_drivers jetswarm_fw_app ${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker ${_jetswarm_operator}"
+  "jetswarm_model|jetswarm_drivers jetswarm_fw_app ${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker ${_jetswarm_operator}"
   # The firmware runs on a Jetson with no camera, simulator or operator tools.
   "${_jetswarm_firmware} swarm-fw|${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker jetswarm_record ${_jetswarm_operator} ${_jetswarm_opencv}"
   # The broker only routes and latches: no control code, no OpenCV, no simulator.
-  "jetswarm_broker jetswarm_broker_cli swarm-broker jetswarm_record jetswarm_record_cli swarm-record|jetswarm_control jetswarm_formation_command ${_jetswarm_sim} jetswarm_scenario jetswarm_vision ${_jetswarm_operator} ${_jetswarm_opencv}"
+  "jetswarm_broker jetswarm_broker_cli swarm-broker jetswarm_record jetswarm_record_cli swarm-record|jetswarm_control jetswarm_model ${_jetswarm_sim} jetswarm_scenario jetswarm_vision ${_jetswarm_operator} ${_jetswarm_opencv}"
   # The operator's tools read scenario files, never run the simulator; the camera is vision's.
   "${_jetswarm_operator} swarmctl swarm-dashboard|${_jetswarm_sim} jetswarm_drivers jetswarm_fw_app jetswarm_vision jetswarm_broker ${_jetswarm_opencv}"
   # A scenario file is read without the simulator.

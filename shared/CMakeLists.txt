@@ -55,20 +55,16 @@ target_include_directories(jetswarm_log PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/log/i
 target_link_libraries(jetswarm_log PUBLIC jetswarm::spdlog)
 jetswarm_target(jetswarm_log)
 
-# The live-tunable parameters' table (the first part of jetswarm::model): the standard library only.
-add_library(jetswarm_model STATIC model/params.cpp)
-add_library(jetswarm::model ALIAS jetswarm_model)
-target_include_directories(jetswarm_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/model/include)
-jetswarm_target(jetswarm_model)
-
 add_subdirectory(bus)
 
-# bus::FormationCmd <-> control::Formation, once (the robot, the operator's tools and the scenario use it):
-# the part of jetswarm::model that needs the message types and the control library's formation.
-add_library(jetswarm_formation_command STATIC model/formation_command.cpp)
-add_library(jetswarm::formation_command ALIAS jetswarm_formation_command)
-target_link_libraries(jetswarm_formation_command PUBLIC jetswarm_model jetswarm::bus jetswarm::control)
-jetswarm_target(jetswarm_formation_command)
+# jetswarm::model: a robot's control configuration and its one table of keys (robot configs, scenarios,
+# cmd/params, docs/CONFIG.md), and bus::FormationCmd <-> control::Formation once. The one part of shared/
+# that knows the control library's types.
+add_library(jetswarm_model STATIC model/control_config.cpp model/formation_command.cpp)
+add_library(jetswarm::model ALIAS jetswarm_model)
+target_include_directories(jetswarm_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/model/include)
+target_link_libraries(jetswarm_model PUBLIC jetswarm::config jetswarm::bus jetswarm::control PRIVATE jetswarm::spdlog)  # spdlog: for fmt
+jetswarm_target(jetswarm_model)
 
 # MCAP (mcap.dev): the writer and the streaming reader, no jetswarm knowledge (swarm-record writes with it,
 # swarm-sim report reads with it).

@@ -107,7 +107,7 @@ int check_scenarios(const CheckArgs& args) {
       std::printf("%s: ok: '%s', %zu robots, %zu groups, %zu obstacles, %zu events, formation %s, safety filter %s\n",
                   p.c_str(), sc.name.c_str(), sc.robots.size(), sc.groups.size(), sc.obstacles.size(), sc.events.size(),
                   sc.groups[0].formation ? sc.groups[0].formation_name.c_str() : "none",
-                  sc.robot.safety.enabled ? "on" : "off");
+                  sc.control.robot.safety.enabled ? "on" : "off");
     } catch (const ConfigError& e) {
       std::fprintf(stderr, "swarm-sim: %s\n", e.what());
       bad = kExitBadInput;

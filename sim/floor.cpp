@@ -38,7 +38,7 @@ Twist World::twist_at(std::size_t i, double at_s) const {
     l = motor_speed_mps(w.left_mps, r.left_gain, r.left_dead_band_duty, r.left_max_mps);
     rr = motor_speed_mps(w.right_mps, r.right_gain, r.right_dead_band_duty, r.right_max_mps);
   }
-  return control::from_wheels(l, rr, r.half_separation_m.value_or(sc_.robot.half_separation_m));
+  return control::from_wheels(l, rr, r.half_separation_m.value_or(sc_.control.robot.half_separation_m));
 }
 
 void World::advance_to(double now_s) {

@@ -128,15 +128,16 @@ std::string scene_json(const Scenario& sc) {
   j["scenario_file"] = sc.file;
   j["leader_id"] = sc.groups[0].leader_id;
   j["body_radius_m"] = sc.body_radius_m;
-  j["offset_d_m"] = sc.robot.offset_d_m;
-  j["safety_distance_m"] = sc.robot.safety.enabled ? json(sc.robot.safety.safety_distance_m) : json(nullptr);
+  j["offset_d_m"] = sc.control.robot.offset_d_m;
+  j["safety_distance_m"] =
+      sc.control.robot.safety.enabled ? json(sc.control.robot.safety.safety_distance_m) : json(nullptr);
   j["formation"] = sc.groups[0].formation_name;
   json robots = json::array();
   for (const auto& r : sc.robots)
     robots.push_back({{"id", r.id}, {"start", {r.start.x_m, r.start.y_m, r.start.heading_rad}}});
   j["robots"] = robots;
   json obstacles = json::array();
-  const auto& a = sc.leader_params.avoidance;
+  const auto& a = sc.control.leader.avoidance;
   for (const auto& o : sc.obstacles)
     obstacles.push_back({{"center_m", {o.center.x(), o.center.y()}},
                          {"radius_m", o.radius_m},
@@ -195,8 +196,8 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   j["leader_unreachable"] = m.leader_unreachable;
   j["deadlock_recoveries"] = m.deadlock_recoveries;
   j["infeasible_stall_recoveries"] = m.infeasible_stall_recoveries;
-  j["safety_filter"] = sc.robot.safety.enabled;
-  j["safety_distance_m"] = sc.robot.safety.safety_distance_m;
+  j["safety_filter"] = sc.control.robot.safety.enabled;
+  j["safety_distance_m"] = sc.control.robot.safety.safety_distance_m;
   j["simulated_s"] = m.simulated_s;
   json f = json::array();
   for (const auto& pf : m.followers)

@@ -41,7 +41,7 @@ Sample::Follower follower_sample(const control::FollowerSpec& spec, std::size_t 
   f.id = spec.id;
   f.group = group;
   f.leaders = spec.leaders();
-  const double d = sc.robot.offset_d_m;
+  const double d = sc.control.robot.offset_d_m;
   const Pose2& self = truth[index_of[static_cast<std::size_t>(spec.id)]];
   std::vector<Pose2> leaders;
   for (int l : spec.leaders()) leaders.push_back(truth[index_of[static_cast<std::size_t>(l)]]);
@@ -86,7 +86,7 @@ Result Simulator::run(const RunOptions& options) {
   const std::vector<Pose2>& truth = world.truth();
   std::vector<RobotController> controllers;
   for (const auto& r : sc.robots) {
-    controllers.emplace_back(r.id, sc.robot, sc.leader_params, sc.formation_gains);
+    controllers.emplace_back(r.id, sc.control.robot, sc.control.leader, sc.control.gains);
     controllers.back().set_formation(control::Formation{-1, {}});  // not in a group: idle
   }
   // Every robot is uncalibrated on the sim board, as the robot configs `swarm-sim world` writes.
@@ -111,7 +111,7 @@ Result Simulator::run(const RunOptions& options) {
   std::size_t next_event = 0;
 
   const double dt = 1.0 / sc.timing.physics_rate_hz;
-  const double control_period = 1.0 / sc.timing.control_rate_hz;
+  const double control_period = 1.0 / sc.control.rate_hz;
   Ticker record{control_period, 0.0};
   std::vector<Ticker> control_tick;
   std::vector<Ticker> state_tick;
@@ -178,8 +178,8 @@ Result Simulator::run(const RunOptions& options) {
       outputs[i] = controllers[i].step(in);
       wheels[i] = outputs[i].wheels;
       // What a robot on the sim board sends: the world's motor model turns the duties into wheel speeds.
-      const auto sent = drivers::sim_board_wheels(wheels[i].left_mps, wheels[i].right_mps, sc.robot.max_wheel_speed_mps,
-                                                  uncalibrated, uncalibrated);
+      const auto sent = drivers::sim_board_wheels(wheels[i].left_mps, wheels[i].right_mps,
+                                                  sc.control.robot.max_wheel_speed_mps, uncalibrated, uncalibrated);
       world.set_wheel_duties(sc.robots[i].id, sent.left_duty, sent.right_duty, t);
       if (outputs[i].safety.deadlocks > deadlocks_of[i]) {
         deadlocks += outputs[i].safety.deadlocks - deadlocks_of[i];

@@ -29,10 +29,7 @@ std::string robot_config_toml(const Scenario& sc, int id, const std::string& fro
   c.frontend = frontend;
   c.backend = backend;
   c.board.kind = fw::BoardKind::sim;
-  c.control_rate_hz = sc.timing.control_rate_hz;
-  c.app.robot = sc.robot;
-  c.app.gains = sc.formation_gains;
-  c.app.leader = sc.leader_params;
+  c.app.control = sc.control;
   return fw::write_run_config_toml(c, "swarm-fw config for robot " + std::to_string(id) + " of scenario " + sc.file +
                                           " (written by swarm-sim world)");
 }

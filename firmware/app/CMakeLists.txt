@@ -14,10 +14,10 @@ target_link_libraries(jetswarm_fw_cli PUBLIC jetswarm::fw_board jetswarm::log je
 target_compile_definitions(jetswarm_fw_cli PRIVATE JETSWARM_VERSION="${PROJECT_VERSION}")
 jetswarm_target(jetswarm_fw_cli)
 
-# A robot's config file: one table of keys for the loader, the writer (swarm-sim world) and docs/CONFIG.md.
+# A robot's config file: [robot], [bus], [board], and the tables of jetswarm::model's keys.
 add_library(jetswarm_fw_config STATIC run_config.cpp)
 add_library(jetswarm::fw_config ALIAS jetswarm_fw_config)
-target_link_libraries(jetswarm_fw_config PUBLIC jetswarm::fw_board jetswarm::control jetswarm::bus)
+target_link_libraries(jetswarm_fw_config PUBLIC jetswarm::fw_board jetswarm::model jetswarm::bus)
 jetswarm_target(jetswarm_fw_config)
 
 # The control loop: RobotApp (bus messages -> control::RobotController -> state), the wheels it drives,
@@ -33,7 +33,7 @@ add_library(jetswarm_fw_app STATIC
   calibrate.cpp)
 add_library(jetswarm::fw_app ALIAS jetswarm_fw_app)
 target_link_libraries(jetswarm_fw_app PUBLIC jetswarm::fw_cli jetswarm::fw_config jetswarm::control jetswarm::bus jetswarm::calibration
-                                             PRIVATE jetswarm::model jetswarm::formation_command jetswarm::time)
+                                             PRIVATE jetswarm::time)
 jetswarm_target(jetswarm_fw_app)
 
 add_executable(swarm-fw main.cpp)

@@ -108,8 +108,8 @@ int calibrate_robot(const RunConfig& cfg, const GlobalOptions& global, const Cal
   programme.area_height_m = args.area_height_m;
   if (args.center_x_m && args.center_y_m) programme.area_center_m = Vec2{*args.center_x_m, *args.center_y_m};
   programme.max_duty = args.max_duty;
-  programme.prior_half_separation_m = cfg.app.robot.half_separation_m;
-  programme.pose_timeout_s = std::min(programme.pose_timeout_s, cfg.app.robot.pose_timeout_s);
+  programme.prior_half_separation_m = cfg.app.control.robot.half_separation_m;
+  programme.pose_timeout_s = std::min(programme.pose_timeout_s, cfg.app.control.robot.pose_timeout_s);
 
   std::printf(
       "swarm-fw calibrate: robot %d on the %s board; spins and straight runs inside %.2f m x %.2f m "
@@ -143,7 +143,7 @@ std::optional<calibration::CalibrationFile> load_run_calibration(const std::stri
 void apply_calibration(const calibration::CalibrationFile& file, RunConfig& config) {
   config.board.left = file.left;
   config.board.right = file.right;
-  config.app.robot.half_separation_m = file.half_separation_m;
+  config.app.control.robot.half_separation_m = file.half_separation_m;
 }
 
 void add_calibrate_command(CLI::App& app, CliContext& ctx) {

@@ -5,7 +5,6 @@
 #include <cmath>
 
 #include "jetswarm/model/formation_command.hpp"
-#include "jetswarm/model/params.hpp"
 
 namespace jetswarm::fw {
 
@@ -62,7 +61,7 @@ bus::Mode to_bus(control::Mode m) {
 
 RobotApp::RobotApp(RobotAppConfig config)
     : config_(std::move(config)),
-      controller_(config_.id, config_.robot, config_.leader, config_.gains),
+      controller_(config_.id, config_.control.robot, config_.control.leader, config_.control.gains),
       clock_(config_.clock) {
   controller_.set_formation(control::Formation{-1, {}});  // no role until the operator sets a formation
 }
@@ -84,7 +83,7 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
         // Gate jumps larger than v_max dt + 3 sigma (DESIGN 4); a jump seen three times in a row is real.
         if (self_) {
           const double dt = std::max(capture - self_->capture_time_s, 0.0);
-          const double allowed = config_.robot.max_wheel_speed_mps * dt + 3.0 * config_.pose_gate_sigma_m;
+          const double allowed = config_.control.robot.max_wheel_speed_mps * dt + 3.0 * config_.pose_gate_sigma_m;
           if ((stamped.pose.position() - self_->pose.position()).norm() > allowed && jump_rejections_in_row_ < 2) {
             ++jump_rejections_in_row_;
             ++rejected_jumps_;
@@ -139,7 +138,7 @@ void RobotApp::forget_unseen(double now_s) {
   // A robot no pose has mentioned for forget_robot_s is gone (or was a stray id): it leaves the preset
   // members and the neighbours, so it cannot take a formation slot or hold anyone back until a restart.
   for (auto it = last_seen_s_.begin(); it != last_seen_s_.end();) {
-    if (now_s - it->second > config_.forget_robot_s) {
+    if (now_s - it->second > config_.control.forget_robot_s) {
       spdlog::info("robot {} not seen for {:.0f} s: forgotten", it->first, now_s - it->second);
       neighbours_.erase(it->first);
       it = last_seen_s_.erase(it);
@@ -149,7 +148,7 @@ void RobotApp::forget_unseen(double now_s) {
   }
   std::erase_if(neighbours_, [&](const auto& kv) {  // states alone, from robots no pose names
     return !last_seen_s_.contains(kv.first) &&
-           (!kv.second.state_time_s || now_s - *kv.second.state_time_s > config_.forget_robot_s);
+           (!kv.second.state_time_s || now_s - *kv.second.state_time_s > config_.control.forget_robot_s);
   });
 }
 
@@ -184,7 +183,7 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
   std::vector<int> members = known_robots();
   if (std::find(members.begin(), members.end(), config_.id) == members.end()) members.push_back(config_.id);
   std::sort(members.begin(), members.end());
-  auto f = model::to_formation(cmd, members, config_.robot.offset_d_m);
+  auto f = model::to_formation(cmd, members, config_.control.robot.offset_d_m);
   Result<> valid = f ? Result<>() : Result<>(f.error());
   if (f) {
     std::vector<int> known = members;
@@ -214,22 +213,13 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
 void RobotApp::apply_params(const bus::ParamsCmd& cmd, double /*now_s*/) {
   // Gains a user tunes live (jetswarm::model's table, with its bounds); the rest stays in the config
   // file. All or nothing: one refused entry refuses the command, unapplied and unechoed.
-  control::FormationGains g = config_.gains;
+  model::ControlConfig c = config_.control;
   std::string refused;
   for (const auto& p : cmd.params) {
-    if (auto why = model::refuse_live_param(p.key, p.value)) {
+    if (auto why = model::refuse_live_param(p.key, p.value))
       refused += (refused.empty() ? "" : "; ") + *why;
-    } else if (p.key == "k_l_per_s") {
-      g.k_l_per_s = p.value;
-    } else if (p.key == "k_psi_per_s") {
-      g.k_psi_per_s = p.value;
-    } else if (p.key == "ki_l_per_s2") {
-      g.ki_l_per_s2 = p.value;
-    } else if (p.key == "ki_psi_per_s2") {
-      g.ki_psi_per_s2 = p.value;
-    } else {
-      refused += (refused.empty() ? "" : "; ") + p.key + " is in the table but not applied by this firmware";
-    }
+    else
+      model::find_key(p.key)->field(c) = p.value;
   }
   if (!refused.empty()) {
     set_error("params", "cmd/params " + std::to_string(cmd.seq) + " refused: " + refused);
@@ -237,8 +227,8 @@ void RobotApp::apply_params(const bus::ParamsCmd& cmd, double /*now_s*/) {
     return;
   }
   clear_error("params");
-  config_.gains = g;
-  controller_.set_gains(g);
+  config_.control = c;
+  controller_.set_gains(c.gains);  // every live key is a formation gain (tests/model checks it)
   echoed_.params = cmd.seq;
 }
 
@@ -295,7 +285,7 @@ RobotApp::Step RobotApp::step(double now_s) {
                        last_state_->echoed.formation != s.echoed.formation ||
                        last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop;
   // 1 ms of slack: a 50 Hz loop's ticks never quite add up to the period in floating point.
-  const bool due = !last_publish_s_ || now_s - *last_publish_s_ >= 1.0 / config_.state_min_rate_hz - 1e-3;
+  const bool due = !last_publish_s_ || now_s - *last_publish_s_ >= 1.0 / config_.control.state_min_rate_hz - 1e-3;
   out.publish_state = changed || due;
   if (out.publish_state) {
     last_publish_s_ = now_s;

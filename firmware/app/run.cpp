@@ -17,6 +17,7 @@
 #include "jetswarm/fw/static_endpoint.hpp"
 #include "jetswarm/fw/supervise.hpp"
 #include "jetswarm/fw/watchdog.hpp"
+#include "jetswarm/model/control_config.hpp"
 #include "jetswarm/stop_signal.hpp"
 #include "jetswarm/time.hpp"
 
@@ -41,19 +42,19 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     spdlog::error("{}", wheels.error().message);
     return kExitFailed;
   }
-  app_cfg.robot.max_wheel_speed_mps =
-      std::min(app_cfg.robot.max_wheel_speed_mps, wheels.value()->max_wheel_speed_mps());
+  app_cfg.control.robot.max_wheel_speed_mps =
+      std::min(app_cfg.control.robot.max_wheel_speed_mps, wheels.value()->max_wheel_speed_mps());
   GuardedDrive guarded(*wheels.value());
   const StopOnTerminate stop_on_terminate(guarded);
   (void)guarded.stop();
 
   RobotApp app(app_cfg);
-  Watchdog watchdog(guarded, cfg.watchdog_s);
+  Watchdog watchdog(guarded, cfg.app.control.watchdog_s);
   spdlog::info("robot {} on {} board: subscribing at {}, publishing at {}; e-stop engaged until resumed", cfg.app.id,
                board_kind_name(cfg.board.kind), cfg.backend, cfg.frontend);
   (void)sd_notify("READY=1");
 
-  const double period = 1.0 / cfg.control_rate_hz;
+  const double period = 1.0 / cfg.app.control.rate_hz;
   const double start = monotonic_s();
   double next = start;
   double last_step = start;
@@ -137,7 +138,7 @@ void add_config_reference_command(CLI::App& app, CliContext& ctx) {
                                  "unit, default and accepted values (the text of docs/CONFIG.md)");
   ref->callback([&ctx] {
     ctx.action = [] {
-      std::fputs(config_reference_markdown().c_str(), stdout);
+      std::fputs(model::config_reference_markdown().c_str(), stdout);
       return std::fflush(stdout) == 0 ? kExitOk : kExitFailed;
     };
   });

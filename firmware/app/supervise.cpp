@@ -72,7 +72,7 @@ int supervise_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::o
   }
 
   spdlog::info("supervisor: control loop is pid {}; motors stopped if it is silent for {:.0f} ms or exits", child,
-               cfg.watchdog_s * 1e3);
+               cfg.app.control.watchdog_s * 1e3);
   // What this process writes when the loop stalls or dies: the motor board (ALL_LED full off, no chip
   // init) or, for the sim board, zero wheels on the bus. Opened while the child starts.
   zmq::context_t context(1);
@@ -94,7 +94,7 @@ int supervise_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::o
       spdlog::error("supervisor: {}: stopping the motors failed: {}", why, r.error().message);
     }
   };
-  const auto limit_ns = static_cast<std::int64_t>(cfg.watchdog_s * 1e9);
+  const auto limit_ns = static_cast<std::int64_t>(cfg.app.control.watchdog_s * 1e9);
   bool ready = false;
   std::int64_t last_notify_ns = 0;
   std::optional<std::int64_t> term_sent_ns;
@@ -122,9 +122,10 @@ int supervise_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::o
       // Hung (SIGSTOP, a stuck thread, a loop that ended without exiting): kill it so it can never write
       // again, then stop the motors. Written again once it is gone, in case it wrote in between.
       ::kill(child, SIGKILL);
-      const std::string why = silent ? fmt::format("control loop silent for {:.0f} ms (limit {:.0f} ms): killed",
-                                                   static_cast<double>(now - last) / 1e6, cfg.watchdog_s * 1e3)
-                                     : std::string("control loop did not exit 3 s after SIGTERM: killed");
+      const std::string why = silent
+                                  ? fmt::format("control loop silent for {:.0f} ms (limit {:.0f} ms): killed",
+                                                static_cast<double>(now - last) / 1e6, cfg.app.control.watchdog_s * 1e3)
+                                  : std::string("control loop did not exit 3 s after SIGTERM: killed");
       stop_motors(why.c_str());
       ::waitpid(child, nullptr, 0);
       (void)stop_path.stop();

@@ -21,7 +21,7 @@ add_custom_command(
 add_library(jetswarm_command_checks STATIC checks/commands.cpp)
 add_library(jetswarm::command_checks ALIAS jetswarm_command_checks)
 target_include_directories(jetswarm_command_checks PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/checks/include)
-target_link_libraries(jetswarm_command_checks PUBLIC jetswarm::bus PRIVATE jetswarm::formation_command)
+target_link_libraries(jetswarm_command_checks PUBLIC jetswarm::bus PRIVATE jetswarm::model)
 # (checks/cli.hpp is header-only and needs CLI11 in whoever includes it.)
 jetswarm_target(jetswarm_command_checks)
 
@@ -30,7 +30,7 @@ add_library(jetswarm_dashboard STATIC src/validate.cpp src/access.cpp src/live_s
 add_library(jetswarm::dashboard ALIAS jetswarm_dashboard)
 target_include_directories(jetswarm_dashboard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_checks jetswarm::command_delivery
-                      PRIVATE jetswarm::model jetswarm::formation_command jetswarm::time spdlog::spdlog nlohmann_json::nlohmann_json
+                      PRIVATE jetswarm::model jetswarm::time spdlog::spdlog nlohmann_json::nlohmann_json
                               PkgConfig::HTTPLIB)
 jetswarm_target(jetswarm_dashboard)
 

@@ -3,5 +3,5 @@
 add_library(jetswarm_scenario STATIC scenario.cpp scenario_commands.cpp)
 add_library(jetswarm::scenario ALIAS jetswarm_scenario)
 target_include_directories(jetswarm_scenario PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_scenario PUBLIC jetswarm::control jetswarm::config jetswarm::bus PRIVATE jetswarm::formation_command)
+target_link_libraries(jetswarm_scenario PUBLIC jetswarm::model jetswarm::control jetswarm::config jetswarm::bus)
 jetswarm_target(jetswarm_scenario)

@@ -39,11 +39,10 @@ void load_timing(const ConfigNode& root, Scenario& s) {
   if (!t) return;
   t->allow_only({"physics_rate_hz", "control_rate_hz", "state_rate_hz", "bus_delay_s"});
   s.timing.physics_rate_hz = t->positive("physics_rate_hz", s.timing.physics_rate_hz);
-  s.timing.control_rate_hz = t->positive("control_rate_hz", s.timing.control_rate_hz);
+  s.control.rate_hz = t->positive("control_rate_hz", s.control.rate_hz);
   s.timing.state_rate_hz = t->positive("state_rate_hz", s.timing.state_rate_hz);
   s.timing.bus_delay_s = t->non_negative("bus_delay_s", s.timing.bus_delay_s);
-  if (s.timing.physics_rate_hz < s.timing.control_rate_hz)
-    t->fail("physics_rate_hz", "must be at least control_rate_hz");
+  if (s.timing.physics_rate_hz < s.control.rate_hz) t->fail("physics_rate_hz", "must be at least control_rate_hz");
 }
 
 void load_camera(const ConfigNode& root, Scenario& s) {
@@ -59,18 +58,9 @@ void load_camera(const ConfigNode& root, Scenario& s) {
   if (s.camera.drop_probability >= 1.0) c->fail("drop_probability", "must be below 1");
 }
 
-void load_robot_params(const ConfigNode& root, Scenario& s) {
-  const auto r = root.find_table("robot");
-  if (!r) return;
-  r->allow_only({"half_separation_m", "max_wheel_speed_mps", "offset_d_m", "pose_timeout_s", "leader_timeout_s",
-                 "max_prediction_s"});
-  auto& p = s.robot;
-  p.half_separation_m = r->positive("half_separation_m", p.half_separation_m);
-  p.max_wheel_speed_mps = r->positive("max_wheel_speed_mps", p.max_wheel_speed_mps);
-  p.offset_d_m = r->positive("offset_d_m", p.offset_d_m);
-  p.pose_timeout_s = r->positive("pose_timeout_s", p.pose_timeout_s);
-  p.leader_timeout_s = r->positive("leader_timeout_s", p.leader_timeout_s);
-  p.max_prediction_s = r->non_negative("max_prediction_s", p.max_prediction_s);
+// A table of robot parameters (jetswarm::model's keys that a scenario puts in `table`), when given.
+void load_params(const std::optional<ConfigNode>& t, std::string_view table, Scenario& s) {
+  if (t) model::load_table(*t, model::File::scenario, table, s.control);
 }
 
 void load_robots(const ConfigNode& root, Scenario& s) {
@@ -127,35 +117,11 @@ void load_leader(const ConfigNode& l, Scenario& s, Group& g) {
   if (s.robot_by_id(g.leader_id) == nullptr)
     l.fail("id", "leader " + std::to_string(g.leader_id) + " is not one of the [[robots]]");
   g.task = load_task(l);
-  if (const auto t = l.find_table("tracking")) {
-    t->allow_only({"k1_per_s", "k2_per_m2", "k3_per_m"});
-    auto& k = s.leader_params.tracking;
-    k.k1_per_s = t->positive("k1_per_s", k.k1_per_s);
-    k.k2_per_m2 = t->positive("k2_per_m2", k.k2_per_m2);
-    k.k3_per_m = t->positive("k3_per_m", k.k3_per_m);
-  }
-  if (const auto t = l.find_table("goal")) {
-    t->allow_only({"k_rho_per_s", "k_alpha_per_s", "tolerance_m"});
-    auto& k = s.leader_params.goal;
-    k.k_rho_per_s = t->positive("k_rho_per_s", k.k_rho_per_s);
-    k.k_alpha_per_s = t->positive("k_alpha_per_s", k.k_alpha_per_s);
-    k.tolerance_m = t->positive("tolerance_m", k.tolerance_m);
-  }
+  load_params(l.find_table("tracking"), "leader.tracking", s);
+  load_params(l.find_table("goal"), "leader.goal", s);
 }
 
-void load_avoidance(const ConfigNode& root, Scenario& s) {
-  auto& a = s.leader_params.avoidance;
-  if (const auto t = root.find_table("avoidance")) {
-    t->allow_only({"robot_radius_m", "delta_m", "k_mu", "entry_margin_m", "lookahead_m", "formation_footprint",
-                   "reentry_margin_m"});
-    a.use_formation_footprint = t->boolean("formation_footprint", a.use_formation_footprint);
-    a.robot_radius_m = t->positive("robot_radius_m", a.robot_radius_m);
-    a.delta_m = t->non_negative("delta_m", a.delta_m);
-    a.k_mu = t->positive("k_mu", a.k_mu);
-    a.entry_margin_m = t->non_negative("entry_margin_m", a.entry_margin_m);
-    a.lookahead_m = t->positive("lookahead_m", a.lookahead_m);
-    a.reentry_margin_m = t->non_negative("reentry_margin_m", a.reentry_margin_m);
-  }
+void load_obstacles(const ConfigNode& root, Scenario& s) {
   for (const auto& o : root.optional_tables("obstacles")) {
     o.allow_only({"center_m", "radius_m"});
     s.obstacles.push_back({point(o, "center_m"), o.positive("radius_m")});
@@ -175,28 +141,17 @@ std::vector<int> leader_list(const ConfigNode& f) {
   return out;
 }
 
-void load_formation_gains(const ConfigNode& g, Scenario& s) {
-  g.allow_only({"k_l_per_s", "k_psi_per_s", "ki_l_per_s2", "ki_psi_per_s2", "integral_limit_l_mps",
-                "integral_limit_psi_radps", "ll_switch_below", "ll_resume_above"});
-  auto& k = s.formation_gains;
-  k.k_l_per_s = g.positive("k_l_per_s", k.k_l_per_s);
-  k.k_psi_per_s = g.positive("k_psi_per_s", k.k_psi_per_s);
-  k.ki_l_per_s2 = g.non_negative("ki_l_per_s2", k.ki_l_per_s2);
-  k.ki_psi_per_s2 = g.non_negative("ki_psi_per_s2", k.ki_psi_per_s2);
-  k.integral_limit_l_mps = g.non_negative("integral_limit_l_mps", k.integral_limit_l_mps);
-  k.integral_limit_psi_radps = g.non_negative("integral_limit_psi_radps", k.integral_limit_psi_radps);
-  k.ll_switch_below = g.positive("ll_switch_below", k.ll_switch_below);
-  k.ll_resume_above = g.positive("ll_resume_above", k.ll_resume_above);
-  if (k.ll_resume_above < k.ll_switch_below) g.fail("ll_resume_above", "must be >= ll_switch_below (hysteresis)");
-}
-
 // A [formation] table (preset, followers or shape) for the group led by leader_id.
-// default_ids: the robots a preset places when the table gives no `order`.
+// default_ids: the robots a preset places when the table gives no `order`. Only the top-level
+// [formation] holds the gains (`gains_here`), which load_groups reads.
 std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario& s, int leader_id,
-                                                 const std::vector<int>& default_ids) {
+                                                 const std::vector<int>& default_ids, bool gains_here) {
   ft.allow_only({"preset", "spacing_m", "followers", "order", "gains"});
-  if (const auto g = ft.find_table("gains")) load_formation_gains(*g, s);
-  const double d = s.robot.offset_d_m;
+  if (ft.has("gains") && !gains_here)
+    ft.fail("gains",
+            "the formation gains are every robot's from t = 0: give them in the top-level [formation.gains], "
+            "not in a [[groups]] or [[events]] entry");
+  const double d = s.control.robot.offset_d_m;
   Formation form;
   form.leader_id = leader_id;
   std::string name;
@@ -284,7 +239,7 @@ void load_groups(const ConfigNode& root, Scenario& s) {
       if (const auto ft = gt.find_table("formation")) {
         if (ft->has("preset") && !ft->has("order"))
           ft->fail("order", "a preset in a [[groups]] entry needs `order` (the group's robot ids, leader first)");
-        auto [f, name] = load_formation(*ft, s, g.leader_id, {});
+        auto [f, name] = load_formation(*ft, s, g.leader_id, {}, false);
         g.formation = f;
         g.formation_name = name;
       }
@@ -294,10 +249,11 @@ void load_groups(const ConfigNode& root, Scenario& s) {
     Group g;
     load_leader(root.table("leader"), s, g);
     if (const auto ft = root.find_table("formation")) {
+      load_params(ft->find_table("gains"), "formation.gains", s);
       std::vector<int> ids{g.leader_id};
       for (const auto& r : s.robots)
         if (r.id != g.leader_id) ids.push_back(r.id);
-      auto [f, name] = load_formation(*ft, s, g.leader_id, ids);
+      auto [f, name] = load_formation(*ft, s, g.leader_id, ids, true);
       g.formation = f;
       g.formation_name = name;
     }
@@ -328,7 +284,7 @@ void load_events(const ConfigNode& root, Scenario& s) {
     ev.group = static_cast<std::size_t>(gi);
     const Group& g = s.groups[ev.group];
     if (const auto ft = e.find_table("formation")) {
-      auto [f, name] = load_formation(*ft, s, g.leader_id, g.members());
+      auto [f, name] = load_formation(*ft, s, g.leader_id, g.members(), false);
       ev.formation = f;
       ev.formation_name = name;
     }
@@ -341,26 +297,10 @@ void load_events(const ConfigNode& root, Scenario& s) {
 }
 
 void load_safety(const ConfigNode& root, Scenario& s) {
-  auto& p = s.robot.safety;
+  auto& p = s.control.robot.safety;
   p.body_radius_m = s.body_radius_m;
   p.safety_distance_m = control::default_safety_distance_m(s.body_radius_m);  // derived unless given
-  const auto t = root.find_table("safety");
-  if (!t) return;
-  t->allow_only({"enabled", "safety_distance_m", "obstacle_margin_m", "barrier_gain", "range_m", "projection_d_m",
-                 "arena_m", "stall_time_s", "recover_time_s"});
-  p.enabled = t->boolean("enabled", p.enabled);
-  p.safety_distance_m = t->positive("safety_distance_m", p.safety_distance_m);
-  p.obstacle_margin_m = t->non_negative("obstacle_margin_m", p.obstacle_margin_m);
-  p.barrier_gain = t->positive("barrier_gain", p.barrier_gain);
-  p.range_m = t->positive("range_m", p.range_m);
-  p.projection_d_m = t->positive("projection_d_m", p.projection_d_m);
-  p.stall_time_s = t->positive("stall_time_s", p.stall_time_s);
-  p.recover_time_s = t->positive("recover_time_s", p.recover_time_s);
-  if (const auto a = t->optional_numbers("arena_m", 4)) {
-    if (!((*a)[2] > (*a)[0]) || !((*a)[3] > (*a)[1])) t->fail("arena_m", "must be [x_min, y_min, x_max, y_max]");
-    p.arena = control::Arena{{(*a)[0], (*a)[1]}, {(*a)[2], (*a)[3]}};
-  }
-  if (const auto ok = control::check_safety_params(p); !ok) t->fail("safety_distance_m", ok.error().message);
+  load_params(root.find_table("safety"), "safety", s);
 }
 
 void load_scoring(const ConfigNode& root, Scenario& s) {
@@ -386,11 +326,12 @@ Scenario from_root(const ConfigNode& root, const std::string& file) {
   s.body_radius_m = root.positive("body_radius_m", s.body_radius_m);
   load_timing(root, s);
   load_camera(root, s);
-  load_robot_params(root, s);
+  load_params(root.find_table("robot"), "robot", s);
   load_robots(root, s);
   load_safety(root, s);
   load_groups(root, s);
-  load_avoidance(root, s);
+  load_params(root.find_table("avoidance"), "avoidance", s);
+  load_obstacles(root, s);
   load_events(root, s);
   load_scoring(root, s);
   return s;

@@ -32,7 +32,7 @@ TEST_CASE("swarm-fw run takes the calibration file when there is one and refuses
   CHECK(cfg.board.right.dead_band_duty == doctest::Approx(0.15));
   CHECK(cfg.board.right.max_duty == doctest::Approx(0.9));
   CHECK(cfg.board.right.trim == 0.0);
-  CHECK(cfg.app.robot.half_separation_m == doctest::Approx(0.066));
+  CHECK(cfg.app.control.robot.half_separation_m == doctest::Approx(0.066));
   {
     std::ofstream(path) << "version = 1\nhalf_separation_m = 0.06\n[left]\ngain_mps_per_duty = 0.5\n"
                            "dead_band_duty = 0.95\n[right]\ngain_mps_per_duty = 0.5\ndead_band_duty = 0.1\n";

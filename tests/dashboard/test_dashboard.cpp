@@ -8,7 +8,7 @@
 #include "jetswarm/dashboard/access.hpp"
 #include "jetswarm/dashboard/live_state.hpp"
 #include "jetswarm/dashboard/validate.hpp"
-#include "jetswarm/model/params.hpp"
+#include "jetswarm/model/control_config.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::dashboard;
@@ -86,13 +86,13 @@ TEST_CASE("robots took any positive gain: the dashboard refuses 1e308, and each 
   CHECK(status_of(parse_params(R"({"params": {"k_l_per_s": 1e308}})", kLimits)) == 422);
   CHECK(message_of(parse_params(R"({"params": {"k_l_per_s": 1e308}})", kLimits)).find("k_l_per_s") !=
         std::string::npos);
-  for (const auto& g : model::live_params()) {
-    CAPTURE(g.name);
-    auto body = [&](double v) { return json{{"params", {{std::string(g.name), v}}}}.dump(); };
-    CHECK(parse_params(body(g.max), kLimits));
-    CHECK(status_of(parse_params(body(g.max * 1.001), kLimits)) == 422);
-    CHECK(static_cast<bool>(parse_params(body(g.min), kLimits)) == !g.min_open);
-    CHECK(status_of(parse_params(body(g.min - 0.001), kLimits)) == 422);
+  for (const auto* g : model::live_keys()) {
+    CAPTURE(g->key);
+    auto body = [&](double v) { return json{{"params", {{std::string(g->key), v}}}}.dump(); };
+    CHECK(parse_params(body(g->max), kLimits));
+    CHECK(status_of(parse_params(body(g->max * 1.001), kLimits)) == 422);
+    CHECK(static_cast<bool>(parse_params(body(g->min), kLimits)) == !g->min_open);
+    CHECK(status_of(parse_params(body(g->min - 0.001), kLimits)) == 422);
   }
 }
 

@@ -92,7 +92,7 @@ TEST_CASE("the e-stop is latched: a new formation or goal does not clear it, onl
 
 TEST_CASE("the wheels stop within one control period of the pose passing its stale limit (simulated clock)") {
   RobotApp app = driving_leader(0.0);
-  const double limit = RobotAppConfig{}.robot.pose_timeout_s;
+  const double limit = RobotAppConfig{}.control.robot.pose_timeout_s;
   std::optional<double> stopped_at;
   for (int k = 1; k <= 50; ++k) {  // 50 Hz, no new pose after t = 0
     const double t = 0.02 * k;
@@ -213,7 +213,7 @@ TEST_CASE(
   app.on_message(bus::GoalCmd{1, 1.0, 0.0, 0.1}, 0.0);
   resume(app, 0.0);
   app.on_message(poses_at(camera_ahead - 0.005, {pose(1, 0, 0, 0)}), 0.0);
-  const double limit = cfg.robot.pose_timeout_s;
+  const double limit = cfg.control.robot.pose_timeout_s;
   double stale_since = -1.0;
   double longest_stale = 0.0;
   int frame = 0;
@@ -293,7 +293,7 @@ TEST_CASE("stray robot id: forgotten after forget_robot_s without poses, presets
   app.on_message(poses_at(0.0, {pose(1, 0, 0, 0), pose(3, 5, 5, 0), pose(4, -0.3, 0, 0)}), 0.0);
   CHECK(app.known_robots() == std::vector<int>{1, 3, 4});
   app.on_message(bus::RobotState{}, 0.0);  // a state from robot 0, which no pose names
-  const double forget = cfg.forget_robot_s;
+  const double forget = cfg.control.forget_robot_s;
   for (double t = 0.1; t < forget + 1.0; t += 0.1)
     app.on_message(poses_at(t, {pose(1, 0, 0, 0), pose(4, -0.3, 0, 0)}), t);
   CHECK(app.known_robots() == std::vector<int>{1, 4});
@@ -303,7 +303,7 @@ TEST_CASE("stray robot id: forgotten after forget_robot_s without poses, presets
   CHECK(s.state.last_error.empty());
   CHECK(app.controller().is_follower());
   // The column over {1, 4}: robot 4 follows robot 1 (over {1, 3, 4} it would follow the phantom 3).
-  const auto f = model::to_formation(column(1, 5), app.known_robots(), cfg.robot.offset_d_m);
+  const auto f = model::to_formation(column(1, 5), app.known_robots(), cfg.control.robot.offset_d_m);
   REQUIRE(f.ok());
   REQUIRE(f->followers.size() == 1);
   CHECK(f->followers[0].leaders() == std::vector<int>{1});
@@ -325,8 +325,8 @@ TEST_CASE("robot config: a [formation] table, an uncapped timeout and NaN are re
   }
   std::ofstream(path) << "[robot]\nid = 3\n[control]\npose_timeout_s = 2.0\nforget_robot_s = 30\n";
   const RunConfig ok = load_run_config(path);
-  CHECK(ok.app.robot.pose_timeout_s == 2.0);
-  CHECK(ok.app.forget_robot_s == 30.0);
+  CHECK(ok.app.control.robot.pose_timeout_s == 2.0);
+  CHECK(ok.app.control.forget_robot_s == 30.0);
 }
 
 TEST_CASE("last_error is cleared when the fault clears: a refused formation, then one that applies") {
@@ -355,5 +355,5 @@ TEST_CASE(
                        ConfigError);
   std::ofstream(path) << "[robot]\nid = 3\n[safety]\nbody_radius_m = 0.15\n";
   const RunConfig ok = load_run_config(path);
-  CHECK(ok.app.robot.safety.safety_distance_m == doctest::Approx(control::default_safety_distance_m(0.15)));
+  CHECK(ok.app.control.robot.safety.safety_distance_m == doctest::Approx(control::default_safety_distance_m(0.15)));
 }

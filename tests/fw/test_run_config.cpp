@@ -1,16 +1,18 @@
-// A robot's config file from one table of keys: the loader, the writer and docs/CONFIG.md agree.
+// A robot's config file from jetswarm::model's one table of keys: the loader and the writer agree.
 #include <doctest/doctest.h>
 
 #include <cmath>
-#include <fstream>
 #include <sstream>
 #include <string>
 
 #include "jetswarm/config.hpp"
 #include "jetswarm/fw/run_config.hpp"
+#include "jetswarm/model/control_config.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::fw;
+using model::flag_keys;
+using model::number_keys;
 
 namespace {
 // A config with every table key away from its default (and within its bounds), every flag flipped.
@@ -21,9 +23,9 @@ RunConfig everything_changed() {
   c.frontend = "tcp://10.0.0.2:5555";
   c.backend = "tcp://10.0.0.2:5556";
   c.board.kind = BoardKind::sim;
-  for (const auto& k : number_keys()) k.field(c) += 0.125;
-  for (const auto& k : flag_keys()) k.field(c) = !k.field(c);
-  auto& s = c.app.robot.safety;
+  for (const auto& k : number_keys()) k.field(c.app.control) += 0.125;
+  for (const auto& k : flag_keys()) k.field(c.app.control) = !k.field(c.app.control);
+  auto& s = c.app.control.robot.safety;
   s.safety_distance_m = 2.0 * s.body_radius_m + 0.05;  // a valid pair: at least two bodies
   s.arena = control::Arena{{-0.5, -0.25}, {4.5, 3.0}};
   return c;
@@ -39,21 +41,21 @@ TEST_CASE("every key of the table reads back what the writer wrote, and none is 
   RunConfig defaults;
   for (const auto& k : number_keys()) {
     CAPTURE(k.key);
-    CHECK(k.field(read) == k.field(expected));
-    CHECK(k.field(read) != k.field(defaults));
+    CHECK(k.field(read.app.control) == k.field(expected.app.control));
+    CHECK(k.field(read.app.control) != k.field(defaults.app.control));
   }
   for (const auto& k : flag_keys()) {
     CAPTURE(k.key);
-    CHECK(k.field(read) == k.field(expected));
+    CHECK(k.field(read.app.control) == k.field(expected.app.control));
   }
   CHECK(read.app.id == 42);
   CHECK(read.app.clock == ClockSync::Mode::estimate);
   CHECK(read.frontend == written.frontend);
   CHECK(read.backend == written.backend);
   CHECK(read.board.kind == BoardKind::sim);
-  REQUIRE(read.app.robot.safety.arena.has_value());
-  CHECK(read.app.robot.safety.arena->max_m.x() == 4.5);
-  CHECK(read.app.robot.safety.arena->min_m.y() == -0.25);
+  REQUIRE(read.app.control.robot.safety.arena.has_value());
+  CHECK(read.app.control.robot.safety.arena->max_m.x() == 4.5);
+  CHECK(read.app.control.robot.safety.arena->min_m.y() == -0.25);
 }
 
 TEST_CASE("each table key is refused out of its bounds and as NaN, naming the table and key") {
@@ -61,11 +63,11 @@ TEST_CASE("each table key is refused out of its bounds and as NaN, naming the ta
     CAPTURE(k.key);
     const double bad = std::isfinite(k.max) ? k.max * 2.0 + 1.0 : k.min - 1.0;
     std::ostringstream text;
-    text << "[robot]\nid = 1\n[" << k.table << "]\n" << k.key << " = " << bad << "\n";
-    const std::string where = std::string(k.table) + "." + std::string(k.key);
+    text << "[robot]\nid = 1\n[" << k.robot_table << "]\n" << k.key << " = " << bad << "\n";
+    const std::string where = std::string(k.robot_table) + "." + std::string(k.key);
     CHECK_THROWS_WITH_AS(parse_run_config(text.str(), "bad.toml"), doctest::Contains(where.c_str()), ConfigError);
     std::ostringstream nan;
-    nan << "[robot]\nid = 1\n[" << k.table << "]\n" << k.key << " = nan\n";
+    nan << "[robot]\nid = 1\n[" << k.robot_table << "]\n" << k.key << " = nan\n";
     CHECK_THROWS_AS(parse_run_config(nan.str(), "nan.toml"), ConfigError);
   }
   CHECK_THROWS_WITH_AS(parse_run_config("[robot]\nid = 1\n[leader]\nk_muu = 1.0\n", "typo.toml"),
@@ -73,16 +75,4 @@ TEST_CASE("each table key is refused out of its bounds and as NaN, naming the ta
   CHECK_THROWS_WITH_AS(
       parse_run_config("[robot]\nid = 1\n[control]\nll_switch_below = 0.5\nll_resume_above = 0.4\n", "ll.toml"),
       doctest::Contains("hysteresis"), ConfigError);
-}
-
-TEST_CASE("docs/CONFIG.md is what `swarm-fw config-reference` prints (regenerate it when a key changes)") {
-  const std::string path = std::string(JETSWARM_SOURCE_DIR) + "/docs/CONFIG.md";
-  std::ifstream in(path);
-  REQUIRE_MESSAGE(in.good(), path << " is missing: swarm-fw config-reference > docs/CONFIG.md");
-  std::stringstream file;
-  file << in.rdbuf();
-  const std::string generated = config_reference_markdown();
-  CHECK_MESSAGE(file.str() == generated,
-                "docs/CONFIG.md is out of date: run `build/firmware/app/swarm-fw config-reference > docs/CONFIG.md`");
-  for (const auto& k : number_keys()) CHECK(generated.find("`" + std::string(k.key) + "`") != std::string::npos);
 }

@@ -1,15 +1,17 @@
-// jetswarm::model's live parameters: the table itself, and a robot (RobotApp on a simulated clock)
-// refusing over the bus what the table does not allow.
+// jetswarm::model's table of keys: its live parameters, a robot (RobotApp on a simulated clock)
+// refusing over the bus what the table does not allow, and docs/CONFIG.md made from it.
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <fstream>
 #include <limits>
+#include <sstream>
 
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/fw/robot_app.hpp"
-#include "jetswarm/model/params.hpp"
+#include "jetswarm/model/control_config.hpp"
 
 using namespace jetswarm;
 
@@ -42,24 +44,27 @@ bus::Message over_the_bus(const bus::Message& m) {
 }  // namespace
 
 TEST_CASE("every live parameter has a unit, a default inside its bounds, and finite bounds") {
-  REQUIRE(!model::live_params().empty());
-  for (const auto& p : model::live_params()) {
-    CAPTURE(p.name);
-    CHECK(!p.unit.empty());
-    CHECK(std::isfinite(p.min));
-    CHECK(std::isfinite(p.max));
-    CHECK(p.max > p.min);
-    CHECK_FALSE(model::refuse_live_param(p.name, p.default_value));
-    CHECK(model::find_live_param(p.name) == &p);
+  REQUIRE(!model::live_keys().empty());
+  for (const auto* p : model::live_keys()) {
+    CAPTURE(p->key);
+    CHECK(!p->unit.empty());
+    CHECK(std::isfinite(p->min));
+    CHECK(std::isfinite(p->max));
+    CHECK(p->max > p->min);
+    CHECK_FALSE(model::refuse_live_param(p->key, model::default_of(*p)));
+    CHECK(model::find_key(p->key) == p);
   }
 }
 
-TEST_CASE("the table's defaults are the controller's (control::FormationGains), until the table builds them") {
-  const control::FormationGains g;
-  CHECK(model::find_live_param("k_l_per_s")->default_value == g.k_l_per_s);
-  CHECK(model::find_live_param("k_psi_per_s")->default_value == g.k_psi_per_s);
-  CHECK(model::find_live_param("ki_l_per_s2")->default_value == g.ki_l_per_s2);
-  CHECK(model::find_live_param("ki_psi_per_s2")->default_value == g.ki_psi_per_s2);
+TEST_CASE("every live parameter is a formation gain: the robot applies them with set_gains") {
+  model::ControlConfig c;
+  const auto* first = reinterpret_cast<const char*>(&c.gains);
+  for (const auto* p : model::live_keys()) {
+    CAPTURE(p->key);
+    const auto* field = reinterpret_cast<const char*>(&p->field(c));
+    CHECK(field >= first);
+    CHECK(field + sizeof(double) <= first + sizeof(c.gains));
+  }
 }
 
 TEST_CASE("a gain of 1e308, NaN, infinity, zero or an unknown key is refused by the table with the bound named") {
@@ -98,4 +103,17 @@ TEST_CASE("robots take any positive gain from the bus: a 1e308 gain is refused, 
   app.on_message(over_the_bus(bus::ParamsCmd{10, {{"k_l_per_s", 2.5}, {"ki_l_per_s2", 0.0}}}), 0.07);
   s = app.step(0.08);
   CHECK(s.state.echoed.params == 10);
+}
+
+TEST_CASE("docs/CONFIG.md is what `swarm-fw config-reference` prints (regenerate it when a key changes)") {
+  const std::string path = std::string(JETSWARM_SOURCE_DIR) + "/docs/CONFIG.md";
+  std::ifstream in(path);
+  REQUIRE_MESSAGE(in.good(), path << " is missing: swarm-fw config-reference > docs/CONFIG.md");
+  std::stringstream file;
+  file << in.rdbuf();
+  const std::string generated = model::config_reference_markdown();
+  CHECK_MESSAGE(file.str() == generated,
+                "docs/CONFIG.md is out of date: run `build/firmware/app/swarm-fw config-reference > docs/CONFIG.md`");
+  for (const auto& k : model::number_keys()) CHECK(generated.find("`" + std::string(k.key) + "`") != std::string::npos);
+  for (const auto& k : model::flag_keys()) CHECK(generated.find("`" + std::string(k.key) + "`") != std::string::npos);
 }

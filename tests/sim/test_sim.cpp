@@ -141,7 +141,7 @@ TEST_CASE("horizontal line: all three robots' offset points end at the same y") 
     // Where each follower's offset point ended, not its set point: within the 6 mm the robots settle in
     // (exact zero below 5 mm/s, see the experiments case above).
     const std::size_t index = f.id == sc.robots[1].id ? 1 : 2;
-    const double y_end = last.robots[index].truth.offset_point(sc.robot.offset_d_m).y();
+    const double y_end = last.robots[index].truth.offset_point(sc.control.robot.offset_d_m).y();
     CHECK(std::abs(y_end - y1) < 0.006);
   }
 }
@@ -164,7 +164,7 @@ TEST_CASE("with wheel bias, a goal right behind an obstacle is still reached: no
   sc.robots[0].right_gain = 0.8;
   sc.groups[0].task = control::GoalTask{{2.0, 0.0}, 0.1};
   sc.obstacles = {{{1.2, 0.0}, 0.3}};
-  sc.leader_params.avoidance.delta_m = 0.2;
+  sc.control.leader.avoidance.delta_m = 0.2;
   sc.duration_s = 200.0;
   const Metrics m = Simulator(sc).run().metrics;
   CHECK(m.goal_reached);
@@ -211,6 +211,34 @@ TEST_CASE("bad scenarios are rejected with file, key and problem") {
         std::string::npos);
 }
 
+TEST_CASE("a scenario's robot parameters are jetswarm::model's keys, with the robot config's bounds") {
+  CHECK(error_of(kMinimal + "[avoidance]\nk_mu = -1\n").find("avoidance.k_mu: must be > 0, got -1") !=
+        std::string::npos);
+  CHECK(error_of(kMinimal + "[robot]\npose_timeout_s = 100\n").find("robot.pose_timeout_s: must be at most 2") !=
+        std::string::npos);  // a huge timeout would switch the stale stop off, as in a robot's config
+  CHECK(error_of(kMinimal + "[leader.tracking]\nk4_per_s = 1\n").find("leader.tracking.k4_per_s: unknown key") !=
+        std::string::npos);
+  const std::string formation = "[formation]\npreset = \"column\"\nspacing_m = 0.3\n";
+  CHECK(error_of(kMinimal + formation + "[formation.gains]\nk_l_per_s = 50\n")
+            .find("formation.gains.k_l_per_s: must be at most 10") != std::string::npos);
+  const Scenario sc = parse_scenario(kMinimal + formation + "[formation.gains]\nki_l_per_s2 = 0\n", "ok.toml");
+  CHECK(sc.control.gains.ki_l_per_s2 == 0.0);
+}
+
+TEST_CASE("formation gains in an event or a group are refused: they would set every robot's gains from t = 0") {
+  const std::string formation = "[formation]\npreset = \"column\"\nspacing_m = 0.3\n";
+  CHECK(error_of(kMinimal + formation +
+                 "[[events]]\nat_s = 5\n[events.formation]\npreset = \"column\"\nspacing_m = 0.4\n"
+                 "[events.formation.gains]\nk_l_per_s = 2\n")
+            .find("events[0].formation.gains: the formation gains are every robot's from t = 0") != std::string::npos);
+  const std::string robots =
+      "duration_s = 10\n[[robots]]\nid = 1\nstart = [0, 0, 0]\n[[robots]]\nid = 2\nstart = [1, 0, 0]\n";
+  CHECK(error_of(robots +
+                 "[[groups]]\n[groups.leader]\nid = 1\ntask = \"idle\"\n[groups.formation]\npreset = \"column\"\n"
+                 "spacing_m = 0.3\norder = [1, 2]\n[groups.formation.gains]\nk_l_per_s = 2\n")
+            .find("formation.gains: the formation gains are every robot's") != std::string::npos);
+}
+
 // Beyond the paper (safety filter, footprint, groups, formation switching): every scenario ends with
 // no collision, robots at least the safety distance apart (less 1 cm), no body in an obstacle, goal reached.
 TEST_CASE("safety scenarios: no collision, safety distance kept, goal reached") {
@@ -218,19 +246,19 @@ TEST_CASE("safety scenarios: no collision, safety distance kept, goal reached") 
                            "safety_column_to_wedge.toml", "paper_d_swarm_obstacle_safe.toml"}) {
     CAPTURE(name);
     const Scenario sc = load_scenario(scenario_path(name));
-    REQUIRE(sc.robot.safety.enabled);
+    REQUIRE(sc.control.robot.safety.enabled);
     const Metrics m = Simulator(sc).run().metrics;
     CHECK(m.goal_reached);
     CHECK(m.collisions == 0);
-    CHECK(m.min_robot_separation_m >= sc.robot.safety.safety_distance_m - 0.01);
+    CHECK(m.min_robot_separation_m >= sc.control.robot.safety.safety_distance_m - 0.01);
     if (!sc.obstacles.empty()) CHECK(m.min_obstacle_clearance_m > 0.0);
   }
 }
 
 TEST_CASE("the wide formation: the paper's method (no filter, no footprint) drives a follower into the obstacle") {
   Scenario sc = load_scenario(scenario_path("safety_wide_formation.toml"));
-  sc.robot.safety.enabled = false;
-  sc.leader_params.avoidance.use_formation_footprint = false;
+  sc.control.robot.safety.enabled = false;
+  sc.control.leader.avoidance.use_formation_footprint = false;
   const Metrics m = Simulator(sc).run().metrics;
   CHECK(m.robot_obstacle_collisions > 0);
   CHECK(m.min_obstacle_clearance_m < 0.0);
@@ -239,7 +267,7 @@ TEST_CASE("the wide formation: the paper's method (no filter, no footprint) driv
 
 TEST_CASE("the wide formation with the filter but without the footprint: the filter alone keeps it out") {
   Scenario sc = load_scenario(scenario_path("safety_wide_formation.toml"));
-  sc.leader_params.avoidance.use_formation_footprint = false;
+  sc.control.leader.avoidance.use_formation_footprint = false;
   const Metrics m = Simulator(sc).run().metrics;
   CHECK(m.robot_obstacle_collisions == 0);
   CHECK(m.min_obstacle_clearance_m > 0.0);
@@ -248,21 +276,21 @@ TEST_CASE("the wide formation with the filter but without the footprint: the fil
 
 TEST_CASE("the paper's scenarios (a)-(c) with the safety filter on still meet their figures") {
   Scenario a = load_scenario(scenario_path("paper_a_single_tracking.toml"));
-  a.robot.safety.enabled = true;  // one robot, no obstacle: the filter must leave it untouched
+  a.control.robot.safety.enabled = true;  // one robot, no obstacle: the filter must leave it untouched
   const Metrics ma = Simulator(a).run().metrics;
   REQUIRE(ma.tracking_max_error_m.has_value());
   CHECK(*ma.tracking_max_error_m < 1e-3);
   CHECK(*ma.tracking_max_heading_error_rad < 0.01);
 
   const Scenario b = load_scenario(scenario_path("paper_b_triangle_tracking_improved.toml"));
-  REQUIRE(b.robot.safety.enabled);
+  REQUIRE(b.control.robot.safety.enabled);
   const Metrics mb = Simulator(b).run().metrics;
   CHECK(mb.goal_reached);
   CHECK(*mb.formation_max_error_m < 0.005);
   CHECK(mb.collisions == 0);  // the paper's method lets bodies touch while the triangle forms; the filter does not
 
   const Scenario c = load_scenario(scenario_path("paper_c_leader_obstacle_improved.toml"));
-  REQUIRE(c.robot.safety.enabled);
+  REQUIRE(c.control.robot.safety.enabled);
   const Metrics mc = Simulator(c).run().metrics;
   CHECK(mc.goal_reached);
   CHECK(*mc.final_goal_error_m < 0.03);
@@ -273,9 +301,10 @@ TEST_CASE("safety distance below two bodies is refused, and without one it is de
   CHECK(error_of("body_radius_m = 0.15\n" + kMinimal + "[safety]\nsafety_distance_m = 0.16\n")
             .find("safety.safety_distance_m: must be at least 2 x body_radius_m = 0.3 m") != std::string::npos);
   const Scenario derived = parse_scenario("body_radius_m = 0.15\n" + kMinimal, "derived.toml");
-  CHECK(derived.robot.safety.safety_distance_m == doctest::Approx(2.0 * 0.15 + control::kSafetyClearanceM));
+  CHECK(derived.control.robot.safety.safety_distance_m == doctest::Approx(2.0 * 0.15 + control::kSafetyClearanceM));
   const Scenario plain = parse_scenario(kMinimal, "plain.toml");
-  CHECK(plain.robot.safety.safety_distance_m == doctest::Approx(0.16));  // the 0.07 m bodies' value is unchanged
+  CHECK(plain.control.robot.safety.safety_distance_m ==
+        doctest::Approx(0.16));  // the 0.07 m bodies' value is unchanged
 }
 
 TEST_CASE("groups: a preset inside [[groups]] needs its order, and a robot cannot be in two groups") {

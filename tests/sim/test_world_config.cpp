@@ -3,45 +3,83 @@
 // were dropped by a hand-written writer).
 #include <doctest/doctest.h>
 
+#include <iomanip>
+#include <map>
+#include <sstream>
 #include <string>
 
 #include "jetswarm/fw/run_config.hpp"
+#include "jetswarm/model/control_config.hpp"
 #include "jetswarm/sim/scenario.hpp"
 #include "jetswarm/sim/world.hpp"
 
 using namespace jetswarm;
 
-TEST_CASE("a scenario's robot, leader, formation and safety settings are what its world's robots read") {
-  const std::string path = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/paper_d_swarm_obstacle.toml";
-  sim::Scenario sc = sim::load_scenario(path);
-  // Away from every default, as a scenario may set them.
-  sc.leader_params.avoidance.k_mu = 0.75;
-  sc.leader_params.avoidance.reentry_margin_m = 0.11;
-  sc.leader_params.avoidance.use_formation_footprint = false;
-  sc.leader_params.tracking.k2_per_m2 = 55.0;
-  sc.leader_params.goal.tolerance_m = 0.035;
-  sc.formation_gains.ll_switch_below = 0.25;
-  sc.robot.safety.arena = control::Arena{{0.0, 0.0}, {5.0, 4.0}};
-  sc.robot.safety.range_m = 1.5;
-  const fw::RunConfig rc = fw::parse_run_config(
-      sim::robot_config_toml(sc, sc.robots.at(1).id, "tcp://127.0.0.1:1", "tcp://127.0.0.1:2"), "robot.toml");
-  CHECK(rc.app.id == sc.robots.at(1).id);
+namespace {
+
+std::string text_of(double v) {
+  std::ostringstream out;
+  out << std::setprecision(17) << v;
+  return out.str();
+}
+
+// A scenario that sets every key of jetswarm::model's table a scenario can set, each away from its
+// default (and within its bounds), every flag flipped; `expected` gets the same values.
+std::string scenario_setting_every_key(model::ControlConfig& expected) {
+  std::map<std::string, std::string> tables;  // scenario table -> its lines
+  for (const auto& k : model::number_keys()) {
+    if (k.scenario_table.empty()) continue;
+    k.field(expected) = model::default_of(k) + 0.125;
+    tables[std::string(k.scenario_table)] += std::string(k.key) + " = " + text_of(k.field(expected)) + "\n";
+  }
+  for (const auto& k : model::flag_keys()) {
+    if (k.scenario_table.empty()) continue;
+    k.field(expected) = !model::default_of(k);
+    tables[std::string(k.scenario_table)] += std::string(k.key) + (k.field(expected) ? " = true\n" : " = false\n");
+  }
+  std::string text =
+      "name = \"every key\"\nduration_s = 1.0\n"
+      "[[robots]]\nid = 1\nstart = [0.0, 0.0, 0.0]\n[[robots]]\nid = 2\nstart = [-0.3, 0.0, 0.0]\n"
+      "[leader]\nid = 1\ntask = \"idle\"\n[formation]\npreset = \"column\"\nspacing_m = 0.3\n";
+  for (const auto& [table, lines] : tables) text += "[" + table + "]\n" + lines;
+  return text;
+}
+
+}  // namespace
+
+TEST_CASE("every key a scenario sets reaches its world's robots: scenario file -> robot config file -> swarm-fw") {
+  model::ControlConfig expected;
+  expected.robot.safety.body_radius_m = 0.07;
+  const std::string text = scenario_setting_every_key(expected);
+  CAPTURE(text);
+  const sim::Scenario sc = sim::parse_scenario(text, "every_key.toml");
+  const fw::RunConfig rc =
+      fw::parse_run_config(sim::robot_config_toml(sc, 2, "tcp://127.0.0.1:1", "tcp://127.0.0.1:2"), "robot.toml");
+  CHECK(rc.app.id == 2);
   CHECK(rc.board.kind == fw::BoardKind::sim);
   CHECK(rc.frontend == "tcp://127.0.0.1:1");
-  CHECK(rc.control_rate_hz == sc.timing.control_rate_hz);
-  CHECK(rc.app.leader.avoidance.k_mu == 0.75);
-  CHECK(rc.app.leader.avoidance.reentry_margin_m == 0.11);
-  CHECK_FALSE(rc.app.leader.avoidance.use_formation_footprint);
-  CHECK(rc.app.leader.avoidance.robot_radius_m == sc.leader_params.avoidance.robot_radius_m);
-  CHECK(rc.app.leader.tracking.k2_per_m2 == 55.0);
-  CHECK(rc.app.leader.goal.tolerance_m == 0.035);
-  CHECK(rc.app.gains.ll_switch_below == 0.25);
-  CHECK(rc.app.gains.ki_l_per_s2 == sc.formation_gains.ki_l_per_s2);
-  CHECK(rc.app.robot.half_separation_m == sc.robot.half_separation_m);
-  CHECK(rc.app.robot.safety.enabled == sc.robot.safety.enabled);
-  CHECK(rc.app.robot.safety.body_radius_m == sc.body_radius_m);
-  CHECK(rc.app.robot.safety.safety_distance_m == sc.robot.safety.safety_distance_m);
-  CHECK(rc.app.robot.safety.range_m == 1.5);
-  REQUIRE(rc.app.robot.safety.arena.has_value());
-  CHECK(rc.app.robot.safety.arena->max_m.y() == 4.0);
+  model::ControlConfig got = rc.app.control;
+  for (const auto& k : model::number_keys()) {
+    CAPTURE(k.key);
+    if (k.scenario_table.empty()) continue;
+    CHECK(k.field(got) == k.field(expected));
+    CHECK(k.field(got) != model::default_of(k));
+  }
+  for (const auto& k : model::flag_keys()) {
+    CAPTURE(k.key);
+    if (!k.scenario_table.empty()) CHECK(k.field(got) == k.field(expected));
+  }
+}
+
+TEST_CASE("a scenario's control rate, bodies and arena are its robots' too") {
+  const std::string path = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/paper_d_swarm_obstacle.toml";
+  sim::Scenario sc = sim::load_scenario(path);
+  sc.control.robot.safety.arena = control::Arena{{0.0, 0.0}, {5.0, 4.0}};
+  const fw::RunConfig rc = fw::parse_run_config(
+      sim::robot_config_toml(sc, sc.robots.at(1).id, "tcp://127.0.0.1:1", "tcp://127.0.0.1:2"), "robot.toml");
+  CHECK(rc.app.control.rate_hz == sc.control.rate_hz);
+  CHECK(rc.app.control.robot.safety.body_radius_m == sc.body_radius_m);
+  CHECK(rc.app.control.robot.safety.safety_distance_m == sc.control.robot.safety.safety_distance_m);
+  REQUIRE(rc.app.control.robot.safety.arena.has_value());
+  CHECK(rc.app.control.robot.safety.arena->max_m.y() == 4.0);
 }

@@ -4,8 +4,8 @@
 #include <charconv>
 #include <cmath>
 
+#include "jetswarm/model/control_config.hpp"
 #include "jetswarm/model/formation_command.hpp"
-#include "jetswarm/model/params.hpp"
 
 namespace jetswarm::checks {
 

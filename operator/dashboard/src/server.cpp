@@ -18,7 +18,7 @@
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/dashboard/assets.hpp"
-#include "jetswarm/model/params.hpp"
+#include "jetswarm/model/control_config.hpp"
 #include "jetswarm/time.hpp"
 
 namespace jetswarm::dashboard {
@@ -308,14 +308,14 @@ jetswarm::Result<> Server::start() {
   http.Get("/api/config", [this](const httplib::Request&, httplib::Response& res) {
     // The live-tunable gains from jetswarm::model's table: the page builds its inputs from these.
     nlohmann::json gains = nlohmann::json::array();
-    for (const auto& g : model::live_params())
-      gains.push_back({{"name", g.name},
-                       {"unit", g.unit},
-                       {"doc", g.doc},
-                       {"default", g.default_value},
-                       {"min", g.min},
-                       {"min_open", g.min_open},
-                       {"max", g.max}});
+    for (const auto* g : model::live_keys())
+      gains.push_back({{"name", g->key},
+                       {"unit", g->unit},
+                       {"doc", g->doc},
+                       {"default", model::default_of(*g)},
+                       {"min", g->min},
+                       {"min_open", g->min_open},
+                       {"max", g->max}});
     nlohmann::json presets = nlohmann::json::array();
     for (const char* p : control::preset_names()) presets.push_back(p);
     reply_json(res, 200,

@@ -12,6 +12,7 @@
 
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/control/robot.hpp"
+#include "jetswarm/model/control_config.hpp"
 
 namespace jetswarm::fw {
 
@@ -46,13 +47,9 @@ class ClockSync {
 
 struct RobotAppConfig {
   int id = 1;
-  control::RobotParams robot;
-  control::LeaderParams leader;
-  control::FormationGains gains;
+  model::ControlConfig control;  // every [control], [leader] and [safety] key
   ClockSync::Mode clock = ClockSync::Mode::shared;
-  double state_min_rate_hz = 10.0;  // publish at least this often, and whenever something changes
   double pose_gate_sigma_m = 0.01;  // own-pose jumps beyond v_max dt + 3 sigma are rejected (twice)
-  double forget_robot_s = 5.0;      // a robot no pose named for this long leaves presets and neighbours
   std::string firmware_version;
 };
 

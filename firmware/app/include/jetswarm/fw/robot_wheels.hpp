@@ -34,7 +34,7 @@ class RobotWheels final : public drivers::WheelDrive {
 
  private:
   explicit RobotWheels(const RunConfig& config)
-      : board_(config.board), id_(config.app.id), sim_max_mps_(config.app.robot.max_wheel_speed_mps) {}
+      : board_(config.board), id_(config.app.id), sim_max_mps_(config.app.control.robot.max_wheel_speed_mps) {}
   void publish(double left_mps, double right_mps, double left_duty, double right_duty);
 
   BoardConfig board_;

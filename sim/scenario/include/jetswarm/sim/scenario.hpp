@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "jetswarm/control/robot.hpp"
+#include "jetswarm/model/control_config.hpp"
 
 namespace jetswarm::sim {
 
@@ -41,8 +42,7 @@ struct CameraModel {
 };
 
 struct Timing {
-  double physics_rate_hz = 1000.0;
-  double control_rate_hz = 50.0;
+  double physics_rate_hz = 1000.0;  // the control rate is the robots' (Scenario::control.rate_hz)
   double state_rate_hz = 20.0;  // how often each robot publishes its state
   double bus_delay_s = 0.01;    // publish to delivery of a state message
 };
@@ -82,9 +82,10 @@ struct Scenario {
   CameraModel camera;
   Scoring scoring;
   double body_radius_m = 0.07;  // the bodies used for collision metrics (not the avoidance radius)
-  control::RobotParams robot;
-  control::LeaderParams leader_params;
-  control::FormationGains formation_gains;
+  // Every robot's control parameters: jetswarm::model's keys in the scenario's tables ([robot], [safety],
+  // [avoidance], [leader.tracking], [leader.goal], [formation.gains]); rate_hz is [timing] control_rate_hz
+  // and robot.safety.body_radius_m the body_radius_m above.
+  model::ControlConfig control;
   std::vector<RobotSetup> robots;
   std::vector<Group> groups;  // at least one; groups[0] comes from [leader] and [formation]
   std::vector<Event> events;  // sorted by at_s
