@@ -1,5 +1,6 @@
 #include "jetswarm/model/formation_command.hpp"
 
+#include <map>
 #include <string>
 
 namespace jetswarm::model {
@@ -73,5 +74,26 @@ bus::FormationCmd to_command(const control::Formation& formation) {
   for (const auto& f : formation.followers) cmd.followers.push_back(to_wire(f));
   return cmd;
 }
+
+std::vector<SetPoint> set_points(const control::Formation& formation, const Pose2& leader, double offset_d_m) {
+  std::map<int, Pose2> placed{{formation.leader_id, leader}};  // set-point poses, headings aligned
+  std::vector<SetPoint> out;
+  for (const auto& spec : formation.followers) {
+    std::vector<Pose2> leaders;
+    for (int l : spec.leaders())
+      if (placed.count(l) != 0U) leaders.push_back(placed.at(l));
+    if (leaders.size() != spec.leaders().size()) continue;
+    const Vec2 target = control::target_point(spec, leaders);  // the follower's offset point
+    const Vec2 axle = target - offset_d_m * unit(leader.heading_rad);
+    placed[spec.id] = {axle.x(), axle.y(), leader.heading_rad};
+    SetPoint p{spec.id, axle, spec.leaders(), {}};
+    if (const auto* lp = std::get_if<control::LPsiSpec>(&spec.law)) p.set_m = {lp->l_m};
+    if (const auto* ll = std::get_if<control::LLSpec>(&spec.law)) p.set_m = {ll->l_ik_m, ll->l_jk_m};
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+std::span<const char* const> preset_names() { return control::preset_names(); }
 
 }  // namespace jetswarm::model

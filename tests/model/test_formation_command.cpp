@@ -4,6 +4,8 @@
 
 #include <array>
 #include <cmath>
+#include <numbers>
+#include <vector>
 
 #include "jetswarm/model/formation_command.hpp"
 
@@ -86,4 +88,30 @@ TEST_CASE("a formation sent as a command comes back as the same formation") {
   CHECK(ll.leader_j == 2);
   CHECK(ll.l_jk_m == doctest::Approx(0.4));
   CHECK(ll.side == -1);
+}
+
+TEST_CASE("set points: each follower placed by its law from its leaders' set points, with the leader's heading") {
+  control::Formation f;
+  f.leader_id = 1;
+  // Robot 2 0.3 m behind the leader (offset point to axle centre); robot 3 l-l to 1 and 2, on the left;
+  // robot 4 follows robot 9, which the formation does not place.
+  f.followers.push_back({2, control::LPsiSpec{1, 0.3, std::numbers::pi, control::BearingFrame::Leader}});
+  f.followers.push_back({3, control::LLSpec{1, 2, 0.3, 0.3, 1}});
+  f.followers.push_back({4, control::LPsiSpec{9, 0.3, 0.0, control::BearingFrame::Leader}});
+  const double d = 0.05;
+  const Pose2 leader{1.0, 2.0, std::numbers::pi / 2.0};  // facing +y
+  const auto points = model::set_points(f, leader, d);
+  REQUIRE(points.size() == 2);
+  // Behind a leader facing +y is -y: the offset point 0.3 m below, the axle centre d further.
+  CHECK(points[0].id == 2);
+  CHECK(points[0].axle_m.x() == doctest::Approx(1.0));
+  CHECK(points[0].axle_m.y() == doctest::Approx(2.0 - 0.3 - d));
+  CHECK(points[0].set_m == std::vector<double>{0.3});
+  // Robot 3's offset point is 0.3 m from both leaders' axle centres.
+  CHECK(points[1].id == 3);
+  CHECK(points[1].leaders == std::vector<int>{1, 2});
+  const Vec2 offset3 = points[1].axle_m + d * unit(leader.heading_rad);
+  CHECK((offset3 - leader.position()).norm() == doctest::Approx(0.3));
+  CHECK((offset3 - points[0].axle_m).norm() == doctest::Approx(0.3));
+  CHECK(points[1].set_m == std::vector<double>{0.3, 0.3});
 }

@@ -209,26 +209,13 @@ std::string LiveState::make_json(double now_s) const {
     json setpoints = json::array();
     json distances = json::array();
     if (expanded && pose_of.count(expanded->leader_id) != 0U) {
-      const Pose2 leader = pose_of.at(expanded->leader_id);
-      std::map<int, Pose2> ideal{{expanded->leader_id, leader}};  // set-point poses, headings aligned
-      for (const auto& spec : expanded->followers) {
-        std::vector<Pose2> leaders;
-        for (int l : spec.leaders())
-          if (ideal.count(l) != 0U) leaders.push_back(ideal.at(l));
-        if (leaders.size() != spec.leaders().size()) continue;
-        const Vec2 target = control::target_point(spec, leaders);  // the follower's offset point
-        const Vec2 axle = target - d * unit(leader.heading_rad);
-        ideal[spec.id] = {axle.x(), axle.y(), leader.heading_rad};
-        setpoints.push_back({{"id", spec.id}, {"x_m", axle.x()}, {"y_m", axle.y()}, {"leaders", spec.leaders()}});
+      for (const auto& p : model::set_points(*expanded, pose_of.at(expanded->leader_id), d)) {
+        setpoints.push_back({{"id", p.id}, {"x_m", p.axle_m.x()}, {"y_m", p.axle_m.y()}, {"leaders", p.leaders}});
         // Measured as control does: from each leader's axle centre to the follower's offset point.
-        const auto self = pose_of.find(spec.id);
-        std::vector<double> set_m;
-        if (const auto* lp = std::get_if<control::LPsiSpec>(&spec.law)) set_m = {lp->l_m};
-        if (const auto* ll = std::get_if<control::LLSpec>(&spec.law)) set_m = {ll->l_ik_m, ll->l_jk_m};
-        const auto ids = spec.leaders();
-        for (std::size_t k = 0; k < ids.size() && k < set_m.size(); ++k) {
-          json dj = {{"follower", spec.id}, {"leader", ids[k]}, {"set_m", set_m[k]}, {"l_m", nullptr}};
-          const auto lp = pose_of.find(ids[k]);
+        const auto self = pose_of.find(p.id);
+        for (std::size_t k = 0; k < p.leaders.size() && k < p.set_m.size(); ++k) {
+          json dj = {{"follower", p.id}, {"leader", p.leaders[k]}, {"set_m", p.set_m[k]}, {"l_m", nullptr}};
+          const auto lp = pose_of.find(p.leaders[k]);
           if (self != pose_of.end() && lp != pose_of.end())
             dj["l_m"] = (self->second.offset_point(d) - lp->second.position()).norm();
           distances.push_back(dj);

@@ -16,9 +16,9 @@
 #include <nlohmann/json.hpp>
 
 #include "jetswarm/bus/client.hpp"
-#include "jetswarm/control/formation.hpp"
 #include "jetswarm/dashboard/assets.hpp"
 #include "jetswarm/model/control_config.hpp"
+#include "jetswarm/model/formation_command.hpp"
 #include "jetswarm/time.hpp"
 
 namespace jetswarm::dashboard {
@@ -317,7 +317,7 @@ jetswarm::Result<> Server::start() {
                        {"min_open", g->min_open},
                        {"max", g->max}});
     nlohmann::json presets = nlohmann::json::array();
-    for (const char* p : control::preset_names()) presets.push_back(p);
+    for (const char* p : model::preset_names()) presets.push_back(p);
     reply_json(res, 200,
                {{"token_required", options_.access.token.has_value()},
                 {"watch_protected", options_.access.token.has_value() && options_.access.protect_watch},

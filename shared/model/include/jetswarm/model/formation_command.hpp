@@ -23,4 +23,19 @@ Result<control::Formation> to_formation(const bus::FormationCmd& cmd, std::span<
 /// The command that sets `formation` (explicit followers; seq 0, the sender assigns it).
 bus::FormationCmd to_command(const control::Formation& formation);
 
+/// Where one follower stands when its formation is held exactly.
+struct SetPoint {
+  int id = 0;
+  Vec2 axle_m;                // its axle centre on the floor
+  std::vector<int> leaders;   // the robots its law follows
+  std::vector<double> set_m;  // the law's distance to each of them (offset point to axle centre)
+};
+/// The set points of `formation` held around `leader` (every robot with the leader's heading, each
+/// follower placed by control's own target_point from its leaders' set points): what an operator's
+/// view draws. Followers whose leaders are not placed are left out.
+std::vector<SetPoint> set_points(const control::Formation& formation, const Pose2& leader, double offset_d_m);
+
+/// The preset names to_formation knows, for an operator's list.
+std::span<const char* const> preset_names();
+
 }  // namespace jetswarm::model
