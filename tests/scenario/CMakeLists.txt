@@ -3,4 +3,4 @@
 if(NOT TARGET jetswarm_scenario)
   return()
 endif()
-add_jetswarm_test(test_scenario SOURCES test_scenario.cpp LIBS jetswarm::scenario)
+add_jetswarm_test(test_scenario SOURCES test_scenario.cpp LIBS jetswarm::scenario jetswarm::test_support)

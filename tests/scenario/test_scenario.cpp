@@ -6,21 +6,15 @@
 #include <numbers>
 
 #include "jetswarm/sim/scenario_commands.hpp"
+#include "jetswarm/test/scenario_text.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::sim;
 
 namespace {
 
-const std::string kRobots = R"(
-duration_s = 10
-[[robots]]
-id = 1
-start = [0, 0, 0]
-[[robots]]
-id = 2
-start = [-0.3, 0, 0]
-[[robots]]
+// A third robot 0.3 m to the left of robot 2, for the formations of three.
+const std::string kRobots = std::string(test::kTwoRobotsScenario) + R"([[robots]]
 id = 3
 start = [-0.3, 0.3, 0]
 )";

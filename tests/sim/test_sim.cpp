@@ -6,6 +6,7 @@
 
 #include "jetswarm/config.hpp"
 #include "jetswarm/sim/simulator.hpp"
+#include "jetswarm/test/scenario_text.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::sim;
@@ -28,15 +29,8 @@ std::string error_of(const std::string& text) {
   return "(no error)";
 }
 
-const std::string kMinimal = R"(
-duration_s = 10
-[[robots]]
-id = 1
-start = [0, 0, 0]
-[[robots]]
-id = 2
-start = [-0.3, 0, 0]
-[leader]
+// Robot 1 leads to (1, 0) m at 0.05 m/s.
+const std::string kMinimal = std::string(test::kTwoRobotsScenario) + R"([leader]
 id = 1
 task = "goal"
 goal_m = [1, 0]
