@@ -75,12 +75,24 @@ TEST_CASE("motor stop with an unknown [board] key stops on the bus the file name
   CHECK(fake::I2cDevices::instance().writes(0x60) == kAllOff);
 }
 
-TEST_CASE("motor stop with a missing config file still writes full off, exit 2") {
-  TwoBoards boards;
-  fw::GlobalOptions o;
-  o.config_path = "/nonexistent/jetswarm/robot.toml";
-  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
-  CHECK(boards.all_off());
+TEST_CASE("motor stop with no config file to read stops both JetBot boards, exit 2") {
+  const struct {
+    const char* given;
+    const char* config_path;  // --config ("": none)
+    const char* board;        // --board ("": none)
+  } cases[] = {
+      {"a config file that is not there", "/nonexistent/jetswarm/robot.toml", ""},
+      {"no config file and an unknown --board", "", "jetbot"},
+  };
+  for (const auto& c : cases) {
+    CAPTURE(c.given);
+    TwoBoards boards;
+    fw::GlobalOptions o;
+    o.config_path = c.config_path;
+    o.board = c.board;
+    CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
+    CHECK(boards.all_off());
+  }
 }
 
 TEST_CASE("motor stop with a bad config and --board stops only that board's chip") {
@@ -89,14 +101,6 @@ TEST_CASE("motor stop with a bad config and --board stops only that board's chip
   CHECK(fake::I2cDevices::instance().writes(0x40) == kAllOff);
   CHECK(fake::I2cDevices::instance().writes(0x60).empty());
   CHECK(boards.at40->duty(0) == 0.0);
-}
-
-TEST_CASE("motor stop with an unknown --board and no config stops both JetBot boards, exit 2") {
-  TwoBoards boards;
-  fw::GlobalOptions o;
-  o.board = "jetbot";
-  CHECK(fw::motor_stop(o) == jetswarm::kExitBadInput);
-  CHECK(boards.all_off());
 }
 
 TEST_CASE("motor stop with a good config writes ALL_LED off to its board only, exit 0") {
