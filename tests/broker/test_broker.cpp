@@ -39,6 +39,13 @@ BrokerConfig loopback() {
   return c;
 }
 
+/// loopback(), with the latched state kept in `dir`/broker.state.
+BrokerConfig loopback_with_state_in(const TempDir& dir) {
+  BrokerConfig c = loopback();
+  c.state_file = (dir.path / "broker.state").string();
+  return c;
+}
+
 /// A broker running in a thread until destroyed.
 class RunningBroker {
  public:
@@ -79,6 +86,15 @@ bool is_goal(const Received& r, std::uint64_t seq) {
 
 std::uint64_t goal_seq(const Received& r) { return std::get<GoalCmd>(r.message).seq; }
 
+/// A running broker whose cache holds `goal`: a watcher on cmd/goal has received it, and the broker
+/// caches a command before it forwards it.
+struct BrokerWithLatchedGoal {
+  RunningBroker broker;
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kGoalTopic});
+  explicit BrokerWithLatchedGoal(const GoalCmd& goal) { REQUIRE(publish_until_received(op, watcher, goal)); }
+};
+
 }  // namespace
 
 TEST_CASE("the broker routes each topic to the subscribers of its prefix") {
@@ -105,30 +121,22 @@ TEST_CASE("the broker routes each topic to the subscribers of its prefix") {
 }
 
 TEST_CASE("a subscriber that joins late gets the latched command before any newer one") {
-  RunningBroker broker;
-  Publisher op = broker.publisher();
-  Subscriber watcher = broker.subscriber({kGoalTopic});
-  // Once the watcher has seq 1 the broker has cached it (it caches before forwarding).
-  REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 2.4, 3.4, 0.1}));
-
-  Subscriber late = broker.subscriber({kCommandPrefix});
+  BrokerWithLatchedGoal given(GoalCmd{1, 2.4, 3.4, 0.1});
+  Subscriber late = given.broker.subscriber({kCommandPrefix});
   const auto first = receive_until(late, [](const Received& r) { return r.topic == "cmd/goal"; });
   REQUIRE(first);
   CHECK(goal_seq(*first) == 1);
 
-  op.publish(GoalCmd{2, 1.0, 1.0, 0.1});
+  given.op.publish(GoalCmd{2, 1.0, 1.0, 0.1});
   const auto second = receive_until(late, [](const Received& r) { return r.topic == "cmd/goal"; });
   REQUIRE(second);
   CHECK(goal_seq(*second) == 2);
 }
 
 TEST_CASE("a subscriber joining while commands change never gets an older one after a newer one") {
-  RunningBroker broker;
-  Publisher op = broker.publisher();
-  Subscriber watcher = broker.subscriber({kGoalTopic});
-  REQUIRE(publish_until_received(op, watcher, GoalCmd{1, 0, 0, 0.1}));
-  Subscriber late = broker.subscriber({kGoalTopic});
-  for (std::uint64_t seq = 2; seq <= 300; ++seq) op.publish(GoalCmd{seq, 0, 0, 0.1});
+  BrokerWithLatchedGoal given(GoalCmd{1, 0, 0, 0.1});
+  Subscriber late = given.broker.subscriber({kGoalTopic});
+  for (std::uint64_t seq = 2; seq <= 300; ++seq) given.op.publish(GoalCmd{seq, 0, 0, 0.1});
   std::uint64_t last = 0;
   int received = 0;
   while (auto r = late.receive(500ms)) {
@@ -142,10 +150,8 @@ TEST_CASE("a subscriber joining while commands change never gets an older one af
 }
 
 TEST_CASE("re-subscribing replays the latched state again (XPUB_VERBOSE)") {
-  RunningBroker broker;
-  Publisher op = broker.publisher();
-  Subscriber robot = broker.subscriber({kGoalTopic});
-  REQUIRE(publish_until_received(op, robot, GoalCmd{4, 0, 0, 0.1}));
+  BrokerWithLatchedGoal given(GoalCmd{4, 0, 0, 0.1});
+  Subscriber& robot = given.watcher;
   robot.unsubscribe(kGoalTopic);
   robot.subscribe(kGoalTopic);
   CHECK(receive_until(
@@ -162,8 +168,7 @@ TEST_CASE("a broker that starts without state serves the e-stop engaged") {
 
 TEST_CASE("latched state persists across a broker restart, with the e-stop engaged again after a pause") {
   TempDir dir;
-  auto config = loopback();
-  config.state_file = (dir.path / "broker.state").string();
+  auto config = loopback_with_state_in(dir);
   config.estop_resume_window = 0s;  // as if the restart came long after the last write (a power-up)
   std::uint64_t resumed_seq = 0;
   {
@@ -203,8 +208,7 @@ TEST_CASE("latched state persists across a broker restart, with the e-stop engag
 
 TEST_CASE("a broker restarted quickly (a crash) serves the e-stop as it was set: released stays released") {
   TempDir dir;
-  auto config = loopback();
-  config.state_file = (dir.path / "broker.state").string();
+  const auto config = loopback_with_state_in(dir);
   {
     RunningBroker broker(config);
     Publisher op = broker.publisher();
@@ -396,8 +400,7 @@ std::pair<std::vector<std::uint64_t>, int> replayed_goals(const std::string& bac
 
 TEST_CASE("garbage, truncated or NaN commands never replace the last good latched one, nor persist") {
   TempDir dir;
-  auto config = loopback();
-  config.state_file = (dir.path / "broker.state").string();
+  const auto config = loopback_with_state_in(dir);
   {
     RunningBroker broker(config);
     Publisher op = broker.publisher();
@@ -458,8 +461,7 @@ TEST_CASE("hundreds of junk cmd topics are forwarded but never latched, and the 
 TEST_CASE("a state write that blocks does not stop forwarding (persisting is off the forwarding thread)") {
   std::signal(SIGPIPE, SIG_IGN);  // the drain below may close the FIFO under a writer
   TempDir dir;
-  auto config = loopback();
-  config.state_file = (dir.path / "broker.state").string();
+  const auto config = loopback_with_state_in(dir);
   const std::string fifo = *config.state_file + ".tmp";
   std::atomic<bool> drain{false};
   std::thread drainer;
