@@ -11,6 +11,17 @@
 
 using namespace jetswarm::drivers;
 
+namespace {
+
+// The error of a transfer that must fail.
+template <class T>
+jetswarm::Error failure_of(const jetswarm::Result<T>& r) {
+  REQUIRE_FALSE(r.ok());
+  return r.error();
+}
+
+}  // namespace
+
 TEST_CASE("opening a bus that is not there fails with ENOENT, naming the bus and the Jetson bus numbers") {
   fake::Rig rig;
   auto bus = LinuxI2cBus::open(7);
@@ -56,30 +67,34 @@ TEST_CASE("the address is selected with I2C_SLAVE only when it changes") {
   CHECK(rig.devices().slave_ioctls() == 2);
 }
 
-TEST_CASE("a NACK is retried the configured number of times, then reported naming bus, address and register") {
-  fake::Rig rig;
-  auto bus = rig.open_bus(3);
-  rig.devices().fail_next(100, EREMOTEIO);
-  auto r = bus->write_byte_data(0x60, 0x06, 0x00);
-  REQUIRE_FALSE(r.ok());
-  CHECK(rig.devices().transfers().size() == 4);  // 1 + 3 retries
-  CHECK(r.error().code == EREMOTEIO);
-  const std::string& m = r.error().message;
-  CHECK(m.find("i2c bus 1 (/dev/i2c-1), address 0x60") != std::string::npos);
-  CHECK(m.find("register 0x06") != std::string::npos);
-  CHECK(m.find("after 4 attempts") != std::string::npos);
-  CHECK(m.find("EREMOTEIO") != std::string::npos);
-}
-
-TEST_CASE("ENXIO is retried and reported like EREMOTEIO") {
-  fake::Rig rig;
-  auto bus = rig.open_bus(2);
-  rig.devices().fail_next(100, ENXIO);
-  auto r = bus->read_byte_data(0x60, 0x00);
-  REQUIRE_FALSE(r.ok());
-  CHECK(rig.devices().transfers().size() == 3);
-  CHECK(r.error().code == ENXIO);
-  CHECK(r.error().message.find("ENXIO") != std::string::npos);
+TEST_CASE("a failing transfer is tried 1 + retries times if its error is transient, once if not, and reported") {
+  const std::vector<std::string> nack_report = {"i2c bus 1 (/dev/i2c-1), address 0x60", "register 0x06",
+                                                "after 4 attempts", "EREMOTEIO"};
+  // The device fails every transfer with `error`; `read`: the transfer is a byte read, else a byte write.
+  const struct {
+    const char* given;
+    int retries;
+    int error;
+    bool read;
+    std::size_t attempts;
+    std::vector<std::string> in_message;
+  } cases[] = {
+      {"a NACK (EREMOTEIO), 3 retries: reported naming bus, address and register", 3, EREMOTEIO, false, 4, nack_report},
+      {"ENXIO on a read, 2 retries: retried and reported like EREMOTEIO", 2, ENXIO, true, 3, {"ENXIO"}},
+      {"a NACK with retries = 0: tried once", 0, EREMOTEIO, false, 1, {"after 1 attempt:"}},
+      {"EOPNOTSUPP, 3 retries: not transient, so not retried", 3, EOPNOTSUPP, false, 1, {}},
+  };
+  for (const auto& c : cases) {
+    CAPTURE(c.given);
+    fake::Rig rig;
+    auto bus = rig.open_bus(c.retries);
+    rig.devices().fail_next(100, c.error);
+    const jetswarm::Error e =
+        c.read ? failure_of(bus->read_byte_data(0x60, 0x06)) : failure_of(bus->write_byte_data(0x60, 0x06, 0x00));
+    CHECK(rig.devices().transfers().size() == c.attempts);
+    CHECK(e.code == c.error);
+    for (const auto& part : c.in_message) CHECK_MESSAGE(e.message.find(part) != std::string::npos, part);
+  }
 }
 
 TEST_CASE("a transient error that clears within the retries is not seen by the caller") {
@@ -91,16 +106,6 @@ TEST_CASE("a transient error that clears within the retries is not seen by the c
   CHECK(rig.pca->reg(0x01) == 0x04);
 }
 
-TEST_CASE("retries = 0 tries once") {
-  fake::Rig rig;
-  auto bus = rig.open_bus(0);
-  rig.devices().fail_next(1, EREMOTEIO);
-  auto r = bus->write_byte_data(0x60, 0x01, 0x04);
-  REQUIRE_FALSE(r.ok());
-  CHECK(rig.devices().transfers().size() == 1);
-  CHECK(r.error().message.find("after 1 attempt:") != std::string::npos);
-}
-
 TEST_CASE("an address where nothing answers is reported, not retried forever") {
   fake::Rig rig;
   auto bus = rig.open_bus(3);
@@ -108,14 +113,6 @@ TEST_CASE("an address where nothing answers is reported, not retried forever") {
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().message.find("address 0x61") != std::string::npos);
   CHECK(rig.devices().transfers().size() == 4);
-}
-
-TEST_CASE("a non-transient error is not retried") {
-  fake::Rig rig;
-  auto bus = rig.open_bus(3);
-  rig.devices().fail_next(100, EOPNOTSUPP);
-  REQUIRE_FALSE(bus->write_byte_data(0x60, 0x00, 0x00).ok());
-  CHECK(rig.devices().transfers().size() == 1);
 }
 
 TEST_CASE("the bus closes its descriptor when destroyed") {
