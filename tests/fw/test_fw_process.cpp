@@ -125,6 +125,11 @@ struct SupervisedRobot {
   }
 };
 
+// A fault's stop time as scripts/bench-faults collects it: FAULT_ROW|<fault>|<what stops the motors>|<time>.
+void print_fault_row(const char* fault, const char* stopped_by, double seconds) {
+  std::printf("FAULT_ROW|%s|%s|%.3f s\n", fault, stopped_by, seconds);
+}
+
 // Sends `sig` to `target` and returns the seconds from then to the first zero-wheels message's stamp.
 double seconds_to_zero_wheels_after(SimRig& rig, pid_t target, int sig) {
   const double t_signal = monotonic_s();
@@ -225,13 +230,11 @@ TEST_CASE("robot hung by SIGSTOP: the supervisor stops the wheels within 0.5 s")
   MESSAGE("wheels at zero " << dt * 1e3 << " ms after SIGSTOP");
   // The supervisor's limit is [control] watchdog_s (0.2 s) plus its 5 ms poll: 0.5 s is the requirement.
   CHECK(dt < 0.5);
-  std::printf(
-      "FAULT_ROW|robot hung (SIGSTOP)|swarm-fw run --supervise: the parent sees no heartbeat for "
-      "watchdog_s 0.2 s, kills the loop, writes full off|%.3f s\n",
+  print_fault_row(
+      "robot hung (SIGSTOP)",
+      "swarm-fw run --supervise: the parent sees no heartbeat for watchdog_s 0.2 s, kills the loop, writes full off",
       dt);
-  const auto code = robot.fw.wait_exit(5s);
-  REQUIRE(code.has_value());
-  CHECK(*code == 1);  // a failure: systemd restarts it, and it comes up e-stopped
+  CHECK(robot.fw.wait_exit(5s) == 1);  // a failure: systemd restarts it, and it comes up e-stopped
   CHECK(robot.fw.stderr_text().find("silent for") != std::string::npos);
 }
 
@@ -241,13 +244,11 @@ TEST_CASE("robot killed by SIGKILL: the supervisor stops the wheels within 0.5 s
   const double dt = seconds_to_zero_wheels_after(rig, robot.loop, SIGKILL);
   MESSAGE("wheels at zero " << dt * 1e3 << " ms after kill -9");
   CHECK(dt < 0.5);  // the supervisor's waitpid poll is 5 ms
-  std::printf(
-      "FAULT_ROW|robot killed (-9)|swarm-fw run --supervise: the parent reaps the loop, writes full "
-      "off (systemd: ExecStopPost=swarm-fw motor stop)|%.3f s\n",
-      dt);
-  const auto code = robot.fw.wait_exit(5s);
-  REQUIRE(code.has_value());
-  CHECK(*code == 128 + SIGKILL);
+  print_fault_row("robot killed (-9)",
+                  "swarm-fw run --supervise: the parent reaps the loop, writes full off (systemd: "
+                  "ExecStopPost=swarm-fw motor stop)",
+                  dt);
+  CHECK(robot.fw.wait_exit(5s) == 128 + SIGKILL);
 }
 
 TEST_CASE("robot supervisor killed by SIGKILL: the loop gets SIGTERM and stops the wheels itself") {
@@ -256,10 +257,8 @@ TEST_CASE("robot supervisor killed by SIGKILL: the loop gets SIGTERM and stops t
   const double dt = seconds_to_zero_wheels_after(rig, robot.fw.pid(), SIGKILL);
   MESSAGE("wheels at zero " << dt * 1e3 << " ms after kill -9 of the supervisor");
   CHECK(dt < 0.5);  // PR_SET_PDEATHSIG delivers SIGTERM at once; the loop polls its stop flag each step
-  std::printf(
-      "FAULT_ROW|robot supervisor killed (-9)|the loop itself (SIGTERM from PR_SET_PDEATHSIG; systemd: "
-      "ExecStopPost=swarm-fw motor stop)|%.3f s\n",
-      dt);
+  print_fault_row("robot supervisor killed (-9)",
+                  "the loop itself (SIGTERM from PR_SET_PDEATHSIG; systemd: ExecStopPost=swarm-fw motor stop)", dt);
   // The loop exits by itself (no orphan left driving).
   bool gone = false;
   for (int i = 0; i < 300 && !gone; ++i) {
@@ -341,10 +340,8 @@ TEST_CASE("robot hung by SIGSTOP under systemd's watchdog: ExecStopPost stops th
   const double dt = *t_off - t_stop;
   MESSAGE("ALL_LED full off written " << dt * 1e3 << " ms after SIGSTOP");
   CHECK(dt < 0.5);
-  std::printf(
-      "FAULT_ROW|robot hung (SIGSTOP), systemd path|WatchdogSec=300ms, WatchdogSignal=SIGKILL, "
-      "ExecStopPost=swarm-fw motor stop|%.3f s\n",
-      dt);
+  print_fault_row("robot hung (SIGSTOP), systemd path",
+                  "WatchdogSec=300ms, WatchdogSignal=SIGKILL, ExecStopPost=swarm-fw motor stop", dt);
   CHECK(stop_post.wait_exit(2s) == 0);
   ::close(sock);
 }
@@ -359,10 +356,8 @@ TEST_CASE("stale pose (the camera stops): the wheels stop within the stale limit
   const double dt = *t_zero - t_last;
   MESSAGE("wheels at zero " << dt * 1e3 << " ms after the last pose's capture");
   CHECK(dt < control::RobotParams{}.pose_timeout_s + 0.1);  // the limit plus a few 20 ms control periods
-  std::printf(
-      "FAULT_ROW|stale pose (no pose after a capture)|the robot's stale stop: own pose older than "
-      "pose_timeout_s 0.4 s|%.3f s\n",
-      dt);
+  print_fault_row("stale pose (no pose after a capture)",
+                  "the robot's stale stop: own pose older than pose_timeout_s 0.4 s", dt);
 }
 
 // issue 13 item 11: a restarted robot drove off on the broker's latched release 0.14 s after it started.
