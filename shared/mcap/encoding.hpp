@@ -65,13 +65,13 @@ class Out {
     const auto n = static_cast<std::uint32_t>(buf_.size() - at);
     for (int i = 0; i < 4; ++i) buf_[at - 4 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(n >> (8 * i));
   }
-  /// Starts a record: opcode and a placeholder length; end_record() fills the length in.
-  std::size_t begin_record(std::uint8_t op) {
+  /// Appends a record: the opcode, a uint64 content length and the content `fields()` appends here.
+  template <class Fields>
+  void record(std::uint8_t op, Fields&& fields) {
     u8(op);
     u64(0);
-    return buf_.size();
-  }
-  void end_record(std::size_t at) {
+    const std::size_t at = buf_.size();
+    fields();
     const std::uint64_t n = buf_.size() - at;
     for (int i = 0; i < 8; ++i) buf_[at - 8 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(n >> (8 * i));
   }

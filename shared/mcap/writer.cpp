@@ -24,6 +24,16 @@ struct MetadataIndex {
   std::uint64_t offset, length;
   std::string name;
 };
+
+// A record in a vector of its own, for one that is kept (Schema, Channel: copied into the summary) or
+// measured (Metadata: its length is indexed) besides being written. `fields(out)` writes its content.
+template <class Fields>
+std::vector<std::uint8_t> standalone_record(std::uint8_t op, Fields&& fields) {
+  std::vector<std::uint8_t> rec;
+  Out out(rec);
+  out.record(op, [&] { fields(out); });
+  return rec;
+}
 }  // namespace
 
 struct Writer::Impl {
@@ -50,10 +60,10 @@ Result<std::unique_ptr<Writer>> Writer::create(const std::string& path, const Wr
   std::unique_ptr<Writer> w(new Writer(path, fd, options));
   std::vector<std::uint8_t> buf(std::begin(kMagic), std::end(kMagic));
   Out out(buf);
-  const auto at = out.begin_record(kHeader);
-  out.str(options.profile);
-  out.str(options.library);
-  out.end_record(at);
+  out.record(kHeader, [&] {
+    out.str(options.profile);
+    out.str(options.library);
+  });
   if (auto r = w->write_out(buf, true); !r) return Result<std::unique_ptr<Writer>>::failure(r.error());
   return w;
 }
@@ -97,15 +107,13 @@ Result<std::uint16_t> Writer::add_schema(std::string_view name, std::string_view
   if (auto u = check_usable(); !u) return Result<std::uint16_t>::failure(u.error());
   if (impl_->schema_records.size() >= 0xFFFE) return Result<std::uint16_t>::failure("too many schemas");
   const auto id = static_cast<std::uint16_t>(impl_->schema_records.size() + 1);
-  std::vector<std::uint8_t> rec;
-  Out out(rec);
-  const auto at = out.begin_record(kSchema);
-  out.u16(id);
-  out.str(name);
-  out.str(encoding);
-  out.u32(static_cast<std::uint32_t>(data.size()));
-  out.bytes(data);
-  out.end_record(at);
+  auto rec = standalone_record(kSchema, [&](Out& out) {
+    out.u16(id);
+    out.str(name);
+    out.str(encoding);
+    out.u32(static_cast<std::uint32_t>(data.size()));
+    out.bytes(data);
+  });
   // Outside any chunk, straight to the file: it precedes every chunk that refers to it, and a
   // truncated file still names all its schemas.
   if (auto r = write_out(rec, true); !r) return Result<std::uint16_t>::failure(r.error());
@@ -123,15 +131,13 @@ Result<std::uint16_t> Writer::add_channel(std::string_view topic, std::uint16_t 
                                           std::to_string(schema_id));
   if (impl_->channel_records.size() > 0xFFFF) return Result<std::uint16_t>::failure("too many channels");
   const auto id = static_cast<std::uint16_t>(impl_->channel_records.size());
-  std::vector<std::uint8_t> rec;
-  Out out(rec);
-  const auto at = out.begin_record(kChannel);
-  out.u16(id);
-  out.u16(schema_id);
-  out.str(topic);
-  out.str(message_encoding);
-  out.string_map(metadata);
-  out.end_record(at);
+  auto rec = standalone_record(kChannel, [&](Out& out) {
+    out.u16(id);
+    out.u16(schema_id);
+    out.str(topic);
+    out.str(message_encoding);
+    out.string_map(metadata);
+  });
   if (auto r = write_out(rec, true); !r) return Result<std::uint16_t>::failure(r.error());
   impl_->channel_records.push_back(std::move(rec));
   impl_->sequence.push_back(0);
@@ -142,12 +148,10 @@ Result<std::uint16_t> Writer::add_channel(std::string_view topic, std::uint16_t 
 
 Result<> Writer::add_metadata(std::string_view name, const std::map<std::string, std::string>& metadata) {
   if (auto u = check_usable(); !u) return u;
-  std::vector<std::uint8_t> rec;
-  Out out(rec);
-  const auto at = out.begin_record(kMetadata);
-  out.str(name);
-  out.string_map(metadata);
-  out.end_record(at);
+  auto rec = standalone_record(kMetadata, [&](Out& out) {
+    out.str(name);
+    out.string_map(metadata);
+  });
   const std::uint64_t offset = impl_->offset;
   if (auto r = write_out(rec, true); !r) return r;
   impl_->metadata_indexes.push_back({offset, rec.size(), std::string(name)});
@@ -172,13 +176,13 @@ Result<> Writer::write(std::uint16_t channel_id, std::uint64_t log_time_ns, std:
   s.chunk_index[channel_id].emplace_back(log_time_ns, s.chunk.size());
 
   Out out(s.chunk);
-  const auto at = out.begin_record(kMessage);
-  out.u16(channel_id);
-  out.u32(s.sequence[channel_id]++);
-  out.u64(log_time_ns);
-  out.u64(publish_time_ns);
-  out.bytes(data);
-  out.end_record(at);
+  out.record(kMessage, [&] {
+    out.u16(channel_id);
+    out.u32(s.sequence[channel_id]++);
+    out.u64(log_time_ns);
+    out.u64(publish_time_ns);
+    out.bytes(data);
+  });
 
   if (stats_.messages == 0) s.first_ns = s.last_ns = log_time_ns;
   s.first_ns = std::min(s.first_ns, log_time_ns);
@@ -228,15 +232,15 @@ Result<> Writer::flush() {
   const std::uint64_t indexes_at = s.offset + index.length;
   for (const auto& [channel, entries] : s.chunk_index) {
     index.message_index_offsets[channel] = indexes_at + indexes.size();
-    const auto at = m.begin_record(kMessageIndex);
-    m.u16(channel);
-    const auto array = m.begin_length();
-    for (const auto& [t, off] : entries) {
-      m.u64(t);
-      m.u64(off);
-    }
-    m.end_length(array);
-    m.end_record(at);
+    m.record(kMessageIndex, [&] {
+      m.u16(channel);
+      const auto array = m.begin_length();
+      for (const auto& [t, off] : entries) {
+        m.u64(t);
+        m.u64(off);
+      }
+      m.end_length(array);
+    });
   }
   index.message_index_length = indexes.size();
 
@@ -263,9 +267,7 @@ Result<> Writer::close() {
   std::vector<std::uint8_t> buf;
   Out out(buf);
 
-  auto at = out.begin_record(kDataEnd);
-  out.u32(s.data_crc.value());
-  out.end_record(at);
+  out.record(kDataEnd, [&] { out.u32(s.data_crc.value()); });
   if (auto r = write_out(buf, false); !r) return r;
 
   // Summary: records grouped by opcode, each group remembered for its Summary Offset record.
@@ -287,60 +289,58 @@ Result<> Writer::close() {
   group(kChannel, [&] {
     for (const auto& r : s.channel_records) out.bytes(r);
   });
-  group(kChunkIndex, [&] {
-    for (const auto& c : s.chunk_indexes) {
-      const auto a = out.begin_record(kChunkIndex);
-      out.u64(c.start_ns);
-      out.u64(c.end_ns);
-      out.u64(c.offset);
-      out.u64(c.length);
-      const auto map = out.begin_length();
-      for (const auto& [channel, offset] : c.message_index_offsets) {
-        out.u16(channel);
-        out.u64(offset);
-      }
-      out.end_length(map);
-      out.u64(c.message_index_length);
-      out.str("");
-      out.u64(c.records_size);  // compressed_size = uncompressed_size: no compression
-      out.u64(c.records_size);
-      out.end_record(a);
-    }
-  });
-  group(kMetadataIndex, [&] {
-    for (const auto& mi : s.metadata_indexes) {
-      const auto a = out.begin_record(kMetadataIndex);
-      out.u64(mi.offset);
-      out.u64(mi.length);
-      out.str(mi.name);
-      out.end_record(a);
-    }
-  });
-  group(kStatistics, [&] {
-    const auto a = out.begin_record(kStatistics);
-    out.u64(stats_.messages);
-    out.u16(static_cast<std::uint16_t>(s.schema_records.size()));
-    out.u32(static_cast<std::uint32_t>(s.channel_records.size()));
-    out.u32(0);  // attachments
-    out.u32(static_cast<std::uint32_t>(s.metadata_indexes.size()));
-    out.u32(static_cast<std::uint32_t>(s.chunk_indexes.size()));
-    out.u64(stats_.messages ? s.first_ns : 0);
-    out.u64(stats_.messages ? s.last_ns : 0);
+  // A group of one `op` record per item, each with the content `fields(item)` writes.
+  auto group_of_records = [&](std::uint8_t op, const auto& items, auto&& fields) {
+    group(op, [&] {
+      for (const auto& item : items) out.record(op, [&] { fields(item); });
+    });
+  };
+  group_of_records(kChunkIndex, s.chunk_indexes, [&](const ChunkIndex& c) {
+    out.u64(c.start_ns);
+    out.u64(c.end_ns);
+    out.u64(c.offset);
+    out.u64(c.length);
     const auto map = out.begin_length();
-    for (const auto& [channel, n] : s.channel_counts) {
+    for (const auto& [channel, offset] : c.message_index_offsets) {
       out.u16(channel);
-      out.u64(n);
+      out.u64(offset);
     }
     out.end_length(map);
-    out.end_record(a);
+    out.u64(c.message_index_length);
+    out.str("");
+    out.u64(c.records_size);  // compressed_size = uncompressed_size: no compression
+    out.u64(c.records_size);
+  });
+  group_of_records(kMetadataIndex, s.metadata_indexes, [&](const MetadataIndex& mi) {
+    out.u64(mi.offset);
+    out.u64(mi.length);
+    out.str(mi.name);
+  });
+  group(kStatistics, [&] {
+    out.record(kStatistics, [&] {
+      out.u64(stats_.messages);
+      out.u16(static_cast<std::uint16_t>(s.schema_records.size()));
+      out.u32(static_cast<std::uint32_t>(s.channel_records.size()));
+      out.u32(0);  // attachments
+      out.u32(static_cast<std::uint32_t>(s.metadata_indexes.size()));
+      out.u32(static_cast<std::uint32_t>(s.chunk_indexes.size()));
+      out.u64(stats_.messages ? s.first_ns : 0);
+      out.u64(stats_.messages ? s.last_ns : 0);
+      const auto map = out.begin_length();
+      for (const auto& [channel, n] : s.channel_counts) {
+        out.u16(channel);
+        out.u64(n);
+      }
+      out.end_length(map);
+    });
   });
   const std::uint64_t summary_offset_start = summary_start + buf.size();
   for (const auto& g : groups) {
-    const auto a = out.begin_record(kSummaryOffset);
-    out.u8(g.op);
-    out.u64(g.start);
-    out.u64(g.length);
-    out.end_record(a);
+    out.record(kSummaryOffset, [&] {
+      out.u8(g.op);
+      out.u64(g.start);
+      out.u64(g.length);
+    });
   }
   // Footer; its CRC covers the summary up to and including summary_offset_start.
   out.u8(kFooter);
