@@ -3,7 +3,9 @@
 #include <doctest/doctest.h>
 
 #include <csignal>
+#include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "jetswarm/command_line.hpp"
@@ -60,4 +62,54 @@ TEST_CASE("a command line ends with 0 for --help and --version, 2 for any bad in
   CHECK(parse({"--number", "two"}) == jetswarm::kExitBadInput);
   CHECK(parse({"--number", "7"}) == jetswarm::kExitBadInput);
   CHECK(parse({"stray"}) == jetswarm::kExitBadInput);
+}
+
+TEST_CASE("run_command_line adds the parts in order, parses, and runs the action only when parsing went on") {
+  struct Context {
+    std::vector<std::string> added;
+    int number = 0;
+    int runs = 0;
+  };
+  const auto run = [](std::vector<const char*> argv) {
+    argv.insert(argv.begin(), "test");
+    CLI::App app{"test"};
+    Context context;
+    const int status = jetswarm::run_command_line(static_cast<int>(argv.size()), argv.data(), app, context,
+                                                  {[](CLI::App& a, Context& c) {
+                                                     c.added.push_back("options");
+                                                     a.add_option("--number", c.number);
+                                                   },
+                                                   [](CLI::App& a, Context& c) {
+                                                     c.added.push_back("command");
+                                                     a.add_subcommand("go")->callback([&c] { c.number += 100; });
+                                                   }},
+                                                  [](Context& c) {
+                                                    ++c.runs;
+                                                    return c.number;
+                                                  });
+    return std::pair{status, context};
+  };
+  const auto [status, context] = run({"--number", "7", "go"});
+  CHECK(status == 107);  // the action's own status, after the subcommand's callback
+  CHECK(context.runs == 1);
+  CHECK(context.added == std::vector<std::string>{"options", "command"});
+  const auto [help_status, help_context] = run({"--help"});
+  CHECK(help_status == jetswarm::kExitOk);
+  CHECK(help_context.runs == 0);
+  const auto [bad_status, bad_context] = run({"--number", "x"});
+  CHECK(bad_status == jetswarm::kExitBadInput);
+  CHECK(bad_context.runs == 0);
+}
+
+TEST_CASE("run_command_line without an action runs the context's action") {
+  struct Context {
+    std::function<int()> action;
+  };
+  const char* argv[] = {"test", "go"};
+  CLI::App app{"test"};
+  Context context;
+  const int status = jetswarm::run_command_line(
+      2, argv, app, context,
+      {[](CLI::App& a, Context& c) { a.add_subcommand("go")->callback([&c] { c.action = [] { return 42; }; }); }});
+  CHECK(status == 42);
 }

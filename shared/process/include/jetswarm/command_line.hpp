@@ -4,7 +4,9 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <initializer_list>
 #include <optional>
+#include <type_traits>
 
 #include "jetswarm/exit_code.hpp"
 
@@ -19,6 +21,27 @@ namespace jetswarm {
     return app.exit(e) == 0 ? kExitOk : kExitBadInput;
   }
   return std::nullopt;
+}
+
+/// One part of a binary's command line: adds options or a subcommand to app, parsed into context.
+template <class Context>
+using CommandLinePart = void (*)(CLI::App& app, Context& context);
+
+/// A binary's whole command line, so that its main is a list of parts: adds each part to app in order,
+/// parses argv (see parse_command_line), and unless that ends the program returns run(context).
+template <class Context, class Run>
+int run_command_line(int argc, const char* const* argv, CLI::App& app, Context& context,
+                     std::initializer_list<std::type_identity_t<CommandLinePart<Context>>> parts, Run run) {
+  for (const auto add : parts) add(app, context);
+  if (const auto done = parse_command_line(app, argc, argv)) return *done;
+  return run(context);
+}
+
+/// The same for a context whose chosen command leaves its work in context.action (returning the exit status).
+template <class Context>
+int run_command_line(int argc, const char* const* argv, CLI::App& app, Context& context,
+                     std::initializer_list<std::type_identity_t<CommandLinePart<Context>>> parts) {
+  return run_command_line(argc, argv, app, context, parts, [](Context& c) { return c.action(); });
 }
 
 }  // namespace jetswarm
