@@ -161,6 +161,7 @@ void apply_camera_overrides(Scenario& scenario, const CameraOverrides& overrides
 }
 
 void add_global_options(CLI::App& app, CliContext& ctx) {
+  app.require_subcommand(1);
   app.add_option("--log-level", ctx.log_level, "trace, debug, info, warn, error or off");
 }
 

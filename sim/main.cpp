@@ -9,7 +9,6 @@ int main(int argc, char** argv) {
   CLI::App app{
       "swarm-sim: runs jetswarm's own control code on simulated robots and writes a report.\n"
       "Example: swarm-sim run scenarios/paper_d_swarm_obstacle.toml --out out/d"};
-  app.require_subcommand(1);
   jetswarm::sim::CliContext context;
   jetswarm::sim::add_global_options(app, context);
   jetswarm::sim::add_run_command(app, context);

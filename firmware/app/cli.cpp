@@ -58,6 +58,7 @@ int parse_and_run(CLI::App& app, CliContext& ctx, int argc, char** argv) {
 }
 
 void add_global_options(CLI::App& app, CliContext& ctx) {
+  app.require_subcommand(1);
   app.fallthrough();  // inherited by subcommands: `swarm-fw motor stop --dry-run` works too
   app.footer(
       "Global options (--config, --board, --bus, --address, --dry-run, --i2c-trace) go before or after the "

@@ -15,7 +15,6 @@ int main(int argc, char** argv) {
       "  swarm-fw motor sweep                       ramp each wheel, wheels off the floor\n"
       "  swarm-fw motor set --left 0.3 --right 0.3  both wheels forward at 30 % for 2 s\n"
       "  swarm-fw --dry-run --i2c-trace motor set -l 0.5 -r 0.5 -d 0.1   what would be written, no hardware"};
-  app.require_subcommand(1);
   jetswarm::fw::CliContext context;
   jetswarm::fw::add_global_options(app, context);
   jetswarm::fw::add_i2c_command(app, context);

@@ -22,7 +22,6 @@ struct Sim {
   CLI::App app{"swarm-sim"};
   sim::CliContext context;
   Sim() {
-    app.require_subcommand(1);
     sim::add_global_options(app, context);
     sim::add_run_command(app, context);
     sim::add_check_command(app, context);
@@ -68,6 +67,10 @@ TEST_CASE("world's camera overrides replace the values given and keep the scenar
   CHECK(sc.camera.latency_s == 0.2);
   CHECK(sc.camera.drop_probability == 0.1);
   CHECK(sc.camera.jitter_s == 0.0);
+}
+
+TEST_CASE("swarm-sim exits with 2 without a subcommand") {
+  CHECK(Sim().parse({"--log-level", "warn"}) == kExitBadInput);
 }
 
 TEST_CASE("swarm-sim with an unknown --log-level exits 2 and runs no command") {

@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <string>
 #include <vector>
 
@@ -17,38 +18,30 @@ using namespace jetswarm::vision;
 
 namespace {
 
-// What swarm-vision's main builds.
-struct VisionCommandLine {
+// What a main builds: an app with these parts, parsed into a context.
+template <class Context>
+struct CommandLine {
+  const char* program;
   CLI::App app;
-  VisionCliContext context;
-  VisionCommandLine() {
-    add_vision_options(app, context);
-    add_run_command(app, context);
-    add_tune_command(app, context);
-    add_check_command(app, context);
-    add_cameras_command(app, context);
-    app.require_subcommand(0, 1);
+  Context context;
+  CommandLine(const char* program_name, std::initializer_list<CommandLinePart<Context>> parts) : program(program_name) {
+    for (const auto add : parts) add(app, context);
   }
   std::optional<int> parse(std::vector<const char*> argv) {
-    argv.insert(argv.begin(), "swarm-vision");
+    argv.insert(argv.begin(), program);
     return parse_command_line(app, static_cast<int>(argv.size()), argv.data());
   }
 };
 
-// What swarm-calibrate's main builds.
-struct CalibrateCommandLine {
-  CLI::App app;
-  CalibrateCliContext context;
-  CalibrateCommandLine() {
-    add_calibrate_options(app, context);
-    add_intrinsics_command(app, context);
-    add_floor_command(app, context);
-    app.require_subcommand(1);
-  }
-  std::optional<int> parse(std::vector<const char*> argv) {
-    argv.insert(argv.begin(), "swarm-calibrate");
-    return parse_command_line(app, static_cast<int>(argv.size()), argv.data());
-  }
+struct VisionCommandLine : CommandLine<VisionCliContext> {
+  VisionCommandLine()
+      : CommandLine("swarm-vision",
+                    {add_vision_options, add_run_command, add_tune_command, add_check_command, add_cameras_command}) {}
+};
+
+struct CalibrateCommandLine : CommandLine<CalibrateCliContext> {
+  CalibrateCommandLine()
+      : CommandLine("swarm-calibrate", {add_calibrate_options, add_intrinsics_command, add_floor_command}) {}
 };
 
 // An existing file for the options that check for one (its content is never read here).

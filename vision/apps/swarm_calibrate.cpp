@@ -21,7 +21,6 @@ int main(int argc, char** argv) {
   jetswarm::vision::add_calibrate_options(app, context);
   jetswarm::vision::add_intrinsics_command(app, context);
   jetswarm::vision::add_floor_command(app, context);
-  app.require_subcommand(1);
   if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
   return jetswarm::vision::run_calibrate(context);
 }

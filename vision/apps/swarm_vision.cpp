@@ -22,7 +22,6 @@ int main(int argc, char** argv) {
   jetswarm::vision::add_tune_command(app, context);
   jetswarm::vision::add_check_command(app, context);
   jetswarm::vision::add_cameras_command(app, context);
-  app.require_subcommand(0, 1);
   if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
   return jetswarm::vision::run_vision(context);
 }

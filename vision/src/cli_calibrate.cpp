@@ -213,6 +213,7 @@ Result<> check_floor_args(const FloorArgs& args) {
 }
 
 void add_calibrate_options(CLI::App& app, CalibrateCliContext& context) {
+  app.require_subcommand(1);
   app.add_option("--log-level", context.log_level, "trace, debug, info, warn, error");
 }
 

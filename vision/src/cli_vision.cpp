@@ -371,6 +371,7 @@ void add_vision_options(CLI::App& app, VisionCliContext& context) {
   // Options given after a subcommand fall through to the app: `swarm-vision check --config X` and
   // `swarm-vision --config X check` are the same, as with swarm-fw.
   app.fallthrough();
+  app.require_subcommand(0, 1);  // none is `run`
   app.add_option("-c,--config", context.config_path, "vision config (TOML); required but for `cameras`")
       ->check(CLI::ExistingFile);
   app.add_option("--source", context.source,

@@ -27,7 +27,7 @@ struct CameraOverrides {
 
 void apply_camera_overrides(Scenario& scenario, const CameraOverrides& overrides);
 
-/// --log-level.
+/// --log-level, and exactly one subcommand required.
 void add_global_options(CLI::App& app, CliContext& context);
 void add_run_command(CLI::App& app, CliContext& context);
 void add_check_command(CLI::App& app, CliContext& context);

@@ -34,6 +34,7 @@ struct VisionCliContext {
 };
 
 /// --config, --source, --frontend, --log-level; options given after a subcommand fall through to them.
+/// At most one subcommand; none is `run`.
 void add_vision_options(CLI::App& app, VisionCliContext& context);
 /// `run` and its options, which are also the app's own (run is the default).
 void add_run_command(CLI::App& app, VisionCliContext& context);
@@ -78,7 +79,7 @@ Result<cv::Size> check_intrinsics_args(const IntrinsicsArgs& args);
 /// Why the arguments cannot make a floor frame, if they cannot.
 Result<> check_floor_args(const FloorArgs& args);
 
-/// --log-level.
+/// --log-level, and exactly one subcommand required.
 void add_calibrate_options(CLI::App& app, CalibrateCliContext& context);
 void add_intrinsics_command(CLI::App& app, CalibrateCliContext& context);
 void add_floor_command(CLI::App& app, CalibrateCliContext& context);

@@ -19,8 +19,9 @@ struct CliContext {
 /// "swarm-fw 0.1.0 (aarch64, g++ 12.2.0)": the version and the target architecture of this build.
 std::string version_string();
 
-/// --config, --board, --bus, --address, --i2c-trace, --dry-run, --log-level, --version. Call first: it
-/// also makes subcommands accept these options after their own (fallthrough).
+/// --config, --board, --bus, --address, --i2c-trace, --dry-run, --log-level, --version, and exactly one
+/// subcommand required. Call first: it also makes subcommands accept these options after their own
+/// (fallthrough).
 void add_global_options(CLI::App& app, CliContext& context);
 void add_i2c_command(CLI::App& app, CliContext& context);
 void add_motor_command(CLI::App& app, CliContext& context);
