@@ -6,15 +6,12 @@
 #include "jetswarm/sim/cli.hpp"
 
 int main(int argc, char** argv) {
-  CLI::App app{
-      "swarm-sim: runs jetswarm's own control code on simulated robots and writes a report.\n"
-      "Example: swarm-sim run scenarios/paper_d_swarm_obstacle.toml --out out/d"};
-  jetswarm::sim::CliContext context;
-  jetswarm::sim::add_global_options(app, context);
-  jetswarm::sim::add_run_command(app, context);
-  jetswarm::sim::add_check_command(app, context);
-  jetswarm::sim::add_world_command(app, context);
-  jetswarm::sim::add_report_command(app, context);
-  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
-  return jetswarm::sim::run_action(context);
+  namespace sim = jetswarm::sim;
+  CLI::App app{R"(swarm-sim: runs jetswarm's own control code on simulated robots and writes a report.
+Example: swarm-sim run scenarios/paper_d_swarm_obstacle.toml --out out/d)"};
+  sim::CliContext context;
+  return jetswarm::run_command_line(argc, argv, app, context,
+                                    {sim::add_global_options, sim::add_run_command, sim::add_check_command,
+                                     sim::add_world_command, sim::add_report_command},
+                                    sim::run_action);
 }

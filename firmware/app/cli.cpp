@@ -52,11 +52,6 @@ CLI::Validator finite_number() {
       "");
 }
 
-int parse_and_run(CLI::App& app, CliContext& ctx, int argc, char** argv) {
-  if (const auto done = parse_command_line(app, argc, argv)) return *done;
-  return run_action(ctx);
-}
-
 void add_global_options(CLI::App& app, CliContext& ctx) {
   app.require_subcommand(1);
   app.fallthrough();  // inherited by subcommands: `swarm-fw motor stop --dry-run` works too

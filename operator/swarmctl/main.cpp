@@ -4,9 +4,8 @@
 #include "jetswarm/swarmctl/command_line.hpp"
 
 int main(int argc, char** argv) {
-  jetswarm::swarmctl::Invocation invocation;
   CLI::App app{jetswarm::swarmctl::kDescription};
-  jetswarm::swarmctl::define_command_line(app, invocation);
-  if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
-  return jetswarm::swarmctl::run(invocation);
+  jetswarm::swarmctl::Invocation invocation;
+  return jetswarm::run_command_line(argc, argv, app, invocation, {jetswarm::swarmctl::define_command_line},
+                                    jetswarm::swarmctl::run);
 }

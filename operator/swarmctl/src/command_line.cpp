@@ -11,14 +11,14 @@
 namespace jetswarm::swarmctl {
 
 const char* const kDescription =
-    "swarmctl: the operator's commands to the swarm, through swarm-broker. Each command is repeated until\n"
-    "every robot's state confirms it (or --timeout), and swarmctl says which robots did not.\n"
-    "Examples:\n"
-    "  swarmctl formation triangle --leader 1 --spacing 0.3\n"
-    "  swarmctl goal 5.8 8.0 --speed 0.12\n"
-    "  swarmctl resume            (robots start e-stopped)\n"
-    "  swarmctl estop\n"
-    "  swarmctl watch";
+    R"(swarmctl: the operator's commands to the swarm, through swarm-broker. Each command is repeated until
+every robot's state confirms it (or --timeout), and swarmctl says which robots did not.
+Examples:
+  swarmctl formation triangle --leader 1 --spacing 0.3
+  swarmctl goal 5.8 8.0 --speed 0.12
+  swarmctl resume            (robots start e-stopped)
+  swarmctl estop
+  swarmctl watch)";
 
 namespace {
 

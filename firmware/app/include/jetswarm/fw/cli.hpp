@@ -1,5 +1,6 @@
 // swarm-fw's command line: each subcommand is registered by one add_*_command function, so main.cpp is a
-// list of them. A subcommand stores its action in the context; main runs it after parsing.
+// list of them (run by jetswarm::run_command_line). A subcommand stores its action in the context;
+// run_action runs it after parsing.
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -29,10 +30,6 @@ void add_battery_command(CLI::App& app, CliContext& context);
 
 /// A check for every floating-point option: CLI11 reads "nan" and "inf" as numbers; this refuses them.
 CLI::Validator finite_number();
-
-/// Parses the command line and runs the chosen action. --help and --version exit 0; any parse error
-/// (unknown option, missing or malformed value, NaN) prints CLI11's message and exits 2 (kExitBadInput).
-int parse_and_run(CLI::App& app, CliContext& context, int argc, char** argv);
 
 /// Sets up logging and the SIGINT/SIGTERM handlers, runs the action, and turns config and argument
 /// errors into a message and exit status 2.

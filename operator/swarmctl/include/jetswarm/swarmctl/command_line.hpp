@@ -1,5 +1,5 @@
 // swarmctl's command line: its options and subcommands, and running the one that was given.
-// main() is: define_command_line(app, invocation), jetswarm::parse_command_line, run(invocation).
+// main() is jetswarm::run_command_line with define_command_line and run.
 #pragma once
 
 #include <CLI/CLI.hpp>
