@@ -37,10 +37,12 @@ add_library(jetswarm_time INTERFACE)
 add_library(jetswarm::time ALIAS jetswarm_time)
 target_include_directories(jetswarm_time INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/time/include)
 
-# What every binary does at its edges: the stop signal (SIGINT/SIGTERM into one flag) and the exit codes.
-add_library(jetswarm_process STATIC process/stop_signal.cpp)
+# What every binary does at its edges: the stop signal (SIGINT/SIGTERM into one flag), the exit codes, and
+# parsing the command line and running its command (logging set up, errors into exit codes).
+add_library(jetswarm_process STATIC process/stop_signal.cpp process/command_line.cpp)
 add_library(jetswarm::process ALIAS jetswarm_process)
 target_include_directories(jetswarm_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/process/include)
+target_link_libraries(jetswarm_process PRIVATE jetswarm_config jetswarm_log)
 jetswarm_target(jetswarm_process)
 
 add_library(jetswarm_config STATIC config/config.cpp)

@@ -14,7 +14,7 @@ add_jetswarm_test(test_control
           control/test_safety.cpp
   LIBS jetswarm::control)
 add_jetswarm_test(test_config SOURCES config/test_config.cpp LIBS jetswarm::config)
-add_jetswarm_test(test_process SOURCES process/test_process.cpp LIBS jetswarm::process CLI11::CLI11)
+add_jetswarm_test(test_process SOURCES process/test_process.cpp LIBS jetswarm::process jetswarm::config jetswarm::log CLI11::CLI11)
 
 if(NOT JETSWARM_FIRMWARE_ONLY)
   if(TARGET jetswarm_sim)

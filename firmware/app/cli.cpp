@@ -1,16 +1,10 @@
 #include "jetswarm/fw/cli.hpp"
 
 #include <cmath>
-#include <cstdio>
 #include <cstdlib>
-#include <stdexcept>
 
 #include "jetswarm/command_line.hpp"
-#include "jetswarm/config.hpp"
-#include "jetswarm/exit_code.hpp"
 #include "jetswarm/fw/bench.hpp"
-#include "jetswarm/log.hpp"
-#include "jetswarm/stop_signal.hpp"
 
 #ifndef JETSWARM_VERSION
 #define JETSWARM_VERSION "unknown"
@@ -125,28 +119,6 @@ void add_battery_command(CLI::App& app, CliContext& ctx) {
   bat->callback([&ctx] { ctx.action = [&ctx] { return battery(ctx.global); }; });
 }
 
-int run_action(CliContext& ctx) {
-  if (!setup_logging("swarm-fw", ctx.global.log_level)) {
-    std::fprintf(stderr, "swarm-fw: unknown --log-level '%s'\n", ctx.global.log_level.c_str());
-    return kExitBadInput;
-  }
-  if (!ctx.action) {
-    std::fprintf(stderr, "swarm-fw: no command given (try --help)\n");
-    return kExitBadInput;
-  }
-  install_stop_signal_handlers();
-  try {
-    return ctx.action();
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "swarm-fw: %s\n", e.what());
-    return kExitBadInput;
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "swarm-fw: %s\n", e.what());
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "swarm-fw: %s\n", e.what());
-    return kExitFailed;
-  }
-}
+int run_action(CliContext& ctx) { return run_command("swarm-fw", ctx.global.log_level, ctx.action); }
 
 }  // namespace jetswarm::fw

@@ -1,14 +1,17 @@
 // jetswarm::process: the one stop-signal handler and the one command-line ending of every binary.
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
+#include <spdlog/spdlog.h>
 
 #include <csignal>
 #include <functional>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "jetswarm/command_line.hpp"
+#include "jetswarm/config.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/stop_signal.hpp"
 
@@ -112,4 +115,36 @@ TEST_CASE("run_command_line without an action runs the context's action") {
       2, argv, app, context,
       {[](CLI::App& a, Context& c) { a.add_subcommand("go")->callback([&c] { c.action = [] { return 42; }; }); }});
   CHECK(status == 42);
+}
+
+namespace {
+int run_command(const std::function<int()>& command, const std::string& log_level = "warn") {
+  spdlog::drop("test");  // run_command registers the logger; each call makes it anew
+  return jetswarm::run_command("test", log_level, command);
+}
+}  // namespace
+
+TEST_CASE("run_command returns the command's status with the stop-signal handlers installed") {
+  std::signal(SIGTERM, SIG_DFL);
+  CHECK(run_command([] { return std::raise(SIGTERM) == 0 ? 7 : -1; }) == 7);  // the default would end the test
+  jetswarm::clear_stop_request();
+}
+
+TEST_CASE("run_command: a bad log level or no command is bad input, and nothing runs") {
+  bool ran = false;
+  const auto command = [&ran] {
+    ran = true;
+    return 0;
+  };
+  CHECK(run_command(command, "loud") == jetswarm::kExitBadInput);
+  CHECK_FALSE(ran);
+  CHECK(run_command({}) == jetswarm::kExitBadInput);
+}
+
+TEST_CASE("run_command: a ConfigError or std::invalid_argument is bad input, any other exception a failure") {
+  CHECK(run_command([]() -> int { throw jetswarm::ConfigError("robot.toml: [board] type: unknown"); }) ==
+        jetswarm::kExitBadInput);
+  CHECK(run_command([]() -> int { throw std::invalid_argument("--bus 300: must be 0..255"); }) ==
+        jetswarm::kExitBadInput);
+  CHECK(run_command([]() -> int { throw std::runtime_error("I2C write failed"); }) == jetswarm::kExitFailed);
 }

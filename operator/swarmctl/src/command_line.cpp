@@ -1,12 +1,7 @@
 #include "jetswarm/swarmctl/command_line.hpp"
 
-#include <cstdio>
-
 #include "jetswarm/checks/cli.hpp"
-#include "jetswarm/config.hpp"
-#include "jetswarm/exit_code.hpp"
-#include "jetswarm/log.hpp"
-#include "jetswarm/stop_signal.hpp"
+#include "jetswarm/command_line.hpp"
 
 namespace jetswarm::swarmctl {
 
@@ -83,22 +78,6 @@ void define_command_line(CLI::App& app, Invocation& inv) {
   runs(wait, inv, [&inv] { return wait_for(inv.options, inv.wait_robot, inv.wait_mode); });
 }
 
-int run(const Invocation& inv) {
-  if (!setup_logging("swarmctl", inv.log_level)) {
-    std::fprintf(stderr, "swarmctl: unknown --log-level '%s'\n", inv.log_level.c_str());
-    return kExitBadInput;
-  }
-  if (!inv.command) return kExitBadInput;  // not parsed: no subcommand given
-  install_stop_signal_handlers();
-  try {
-    return inv.command();
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "swarmctl: %s\n", e.what());
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "swarmctl: %s\n", e.what());
-    return kExitFailed;
-  }
-}
+int run(const Invocation& inv) { return run_command("swarmctl", inv.log_level, inv.command); }
 
 }  // namespace jetswarm::swarmctl

@@ -4,8 +4,10 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <functional>
 #include <initializer_list>
 #include <optional>
+#include <string>
 #include <type_traits>
 
 #include "jetswarm/exit_code.hpp"
@@ -43,5 +45,11 @@ int run_command_line(int argc, const char* const* argv, CLI::App& app, Context& 
                      std::initializer_list<std::type_identity_t<CommandLinePart<Context>>> parts) {
   return run_command_line(argc, argv, app, context, parts, [](Context& c) { return c.action(); });
 }
+
+/// How a binary runs the command its command line chose: sets up logging as program at log_level, installs
+/// the stop-signal handlers and returns command's status. A bad log level, no command, or a ConfigError or
+/// std::invalid_argument out of it is a message "program: ..." and kExitBadInput; any other std::exception
+/// is a message and kExitFailed.
+int run_command(const std::string& program, const std::string& log_level, const std::function<int()>& command);
 
 }  // namespace jetswarm

@@ -31,8 +31,8 @@ void add_battery_command(CLI::App& app, CliContext& context);
 /// A check for every floating-point option: CLI11 reads "nan" and "inf" as numbers; this refuses them.
 CLI::Validator finite_number();
 
-/// Sets up logging and the SIGINT/SIGTERM handlers, runs the action, and turns config and argument
-/// errors into a message and exit status 2.
+/// Runs the action as jetswarm::run_command does: logging and the SIGINT/SIGTERM handlers set up, config
+/// and argument errors a message and exit status 2.
 int run_action(CliContext& context);
 
 }  // namespace jetswarm::fw

@@ -34,8 +34,8 @@ extern const char* const kDescription;
 /// `invocation`, which must outlive the app.
 void define_command_line(CLI::App& app, Invocation& invocation);
 
-/// Sets up logging and the stop signal and runs the command: its exit status (kExitBadInput for an
-/// unknown log level or a bad scenario file, kExitFailed for any other error).
+/// Runs the command as jetswarm::run_command does: logging and the stop signal set up; its exit status
+/// (kExitBadInput for an unknown log level or a bad scenario file, kExitFailed for any other error).
 int run(const Invocation& invocation);
 
 }  // namespace jetswarm::swarmctl
