@@ -1,16 +1,10 @@
 #include "jetswarm/fw/cli.hpp"
 
 #include <cmath>
-#include <cstdio>
 #include <cstdlib>
-#include <stdexcept>
 
 #include "jetswarm/command_line.hpp"
-#include "jetswarm/config.hpp"
-#include "jetswarm/exit_code.hpp"
 #include "jetswarm/fw/bench.hpp"
-#include "jetswarm/log.hpp"
-#include "jetswarm/stop_signal.hpp"
 
 #ifndef JETSWARM_VERSION
 #define JETSWARM_VERSION "unknown"
@@ -52,12 +46,8 @@ CLI::Validator finite_number() {
       "");
 }
 
-int parse_and_run(CLI::App& app, CliContext& ctx, int argc, char** argv) {
-  if (const auto done = parse_command_line(app, argc, argv)) return *done;
-  return run_action(ctx);
-}
-
 void add_global_options(CLI::App& app, CliContext& ctx) {
+  app.require_subcommand(1);
   app.fallthrough();  // inherited by subcommands: `swarm-fw motor stop --dry-run` works too
   app.footer(
       "Global options (--config, --board, --bus, --address, --dry-run, --i2c-trace) go before or after the "
@@ -129,28 +119,6 @@ void add_battery_command(CLI::App& app, CliContext& ctx) {
   bat->callback([&ctx] { ctx.action = [&ctx] { return battery(ctx.global); }; });
 }
 
-int run_action(CliContext& ctx) {
-  if (!setup_logging("swarm-fw", ctx.global.log_level)) {
-    std::fprintf(stderr, "swarm-fw: unknown --log-level '%s'\n", ctx.global.log_level.c_str());
-    return kExitBadInput;
-  }
-  if (!ctx.action) {
-    std::fprintf(stderr, "swarm-fw: no command given (try --help)\n");
-    return kExitBadInput;
-  }
-  install_stop_signal_handlers();
-  try {
-    return ctx.action();
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "swarm-fw: %s\n", e.what());
-    return kExitBadInput;
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "swarm-fw: %s\n", e.what());
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "swarm-fw: %s\n", e.what());
-    return kExitFailed;
-  }
-}
+int run_action(CliContext& ctx) { return run_command("swarm-fw", ctx.global.log_level, ctx.action); }
 
 }  // namespace jetswarm::fw

@@ -1,24 +1,19 @@
 #include "jetswarm/swarmctl/command_line.hpp"
 
-#include <cstdio>
-
 #include "jetswarm/checks/cli.hpp"
-#include "jetswarm/config.hpp"
-#include "jetswarm/exit_code.hpp"
-#include "jetswarm/log.hpp"
-#include "jetswarm/stop_signal.hpp"
+#include "jetswarm/command_line.hpp"
 
 namespace jetswarm::swarmctl {
 
 const char* const kDescription =
-    "swarmctl: the operator's commands to the swarm, through swarm-broker. Each command is repeated until\n"
-    "every robot's state confirms it (or --timeout), and swarmctl says which robots did not.\n"
-    "Examples:\n"
-    "  swarmctl formation triangle --leader 1 --spacing 0.3\n"
-    "  swarmctl goal 5.8 8.0 --speed 0.12\n"
-    "  swarmctl resume            (robots start e-stopped)\n"
-    "  swarmctl estop\n"
-    "  swarmctl watch";
+    R"(swarmctl: the operator's commands to the swarm, through swarm-broker. Each command is repeated until
+every robot's state confirms it (or --timeout), and swarmctl says which robots did not.
+Examples:
+  swarmctl formation triangle --leader 1 --spacing 0.3
+  swarmctl goal 5.8 8.0 --speed 0.12
+  swarmctl resume            (robots start e-stopped)
+  swarmctl estop
+  swarmctl watch)";
 
 namespace {
 
@@ -83,22 +78,6 @@ void define_command_line(CLI::App& app, Invocation& inv) {
   runs(wait, inv, [&inv] { return wait_for(inv.options, inv.wait_robot, inv.wait_mode); });
 }
 
-int run(const Invocation& inv) {
-  if (!setup_logging("swarmctl", inv.log_level)) {
-    std::fprintf(stderr, "swarmctl: unknown --log-level '%s'\n", inv.log_level.c_str());
-    return kExitBadInput;
-  }
-  if (!inv.command) return kExitBadInput;  // not parsed: no subcommand given
-  install_stop_signal_handlers();
-  try {
-    return inv.command();
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "swarmctl: %s\n", e.what());
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "swarmctl: %s\n", e.what());
-    return kExitFailed;
-  }
-}
+int run(const Invocation& inv) { return run_command("swarmctl", inv.log_level, inv.command); }
 
 }  // namespace jetswarm::swarmctl

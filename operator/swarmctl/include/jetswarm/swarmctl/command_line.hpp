@@ -1,5 +1,5 @@
 // swarmctl's command line: its options and subcommands, and running the one that was given.
-// main() is: define_command_line(app, invocation), jetswarm::parse_command_line, run(invocation).
+// main() is jetswarm::run_command_line with define_command_line and run.
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -34,8 +34,8 @@ extern const char* const kDescription;
 /// `invocation`, which must outlive the app.
 void define_command_line(CLI::App& app, Invocation& invocation);
 
-/// Sets up logging and the stop signal and runs the command: its exit status (kExitBadInput for an
-/// unknown log level or a bad scenario file, kExitFailed for any other error).
+/// Runs the command as jetswarm::run_command does: logging and the stop signal set up; its exit status
+/// (kExitBadInput for an unknown log level or a bad scenario file, kExitFailed for any other error).
 int run(const Invocation& invocation);
 
 }  // namespace jetswarm::swarmctl
