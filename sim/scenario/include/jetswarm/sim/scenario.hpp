@@ -43,8 +43,8 @@ struct CameraModel {
 
 struct Timing {
   double physics_rate_hz = 1000.0;  // the control rate is the robots' (Scenario::control.rate_hz)
-  double state_rate_hz = 20.0;  // how often each robot publishes its state
-  double bus_delay_s = 0.01;    // publish to delivery of a state message
+  double state_rate_hz = 20.0;      // how often each robot publishes its state
+  double bus_delay_s = 0.01;        // publish to delivery of a state message
 };
 
 struct Scoring {
