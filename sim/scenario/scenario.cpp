@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <set>
+#include <string_view>
+#include <vector>
 
 #include "jetswarm/config.hpp"
 
@@ -94,8 +97,20 @@ void load_robots(const ConfigNode& root, Scenario& s) {
   if (s.robots.empty()) root.fail("robots", "at least one robot is needed");
 }
 
-control::LeaderTask load_task(const ConfigNode& l) {
+// A task's keys are refused in another task, not ignored: `others` are the table's keys besides them.
+control::LeaderTask load_task(const ConfigNode& l, std::initializer_list<std::string_view> others) {
   const std::string task = l.string("task");
+  std::vector<std::string_view> keys(others);
+  keys.push_back("task");
+  if (task == "goal")
+    keys.insert(keys.end(), {"goal_m", "speed_mps"});
+  else if (task == "line")
+    keys.insert(keys.end(), {"start_m", "heading_deg", "heading_rad", "speed_mps"});
+  else if (task == "path")
+    keys.insert(keys.end(), {"waypoints_m", "speed_mps"});
+  else if (task != "idle")
+    l.fail("task", "must be one of: goal, line, path, idle; got '" + task + "'");
+  l.allow_only(keys);
   if (task == "goal") return control::GoalTask{point(l, "goal_m"), l.positive("speed_mps")};
   if (task == "line")
     return control::LineReference{point(l, "start_m"), angle_rad(l, "heading_deg", "heading_rad", 0.0),
@@ -106,17 +121,14 @@ control::LeaderTask load_task(const ConfigNode& l) {
     if (wps.size() < 2) l.fail("waypoints_m", "a path needs at least 2 waypoints");
     return control::PolylineReference(std::move(wps), l.positive("speed_mps"));
   }
-  if (task == "idle") return std::monostate{};
-  l.fail("task", "must be one of: goal, line, path, idle; got '" + task + "'");
+  return std::monostate{};  // idle
 }
 
 void load_leader(const ConfigNode& l, Scenario& s, Group& g) {
-  l.allow_only({"id", "task", "goal_m", "speed_mps", "start_m", "heading_deg", "heading_rad", "waypoints_m", "tracking",
-                "goal"});
   g.leader_id = robot_id(l, "id", l.integer("id"));
   if (s.robot_by_id(g.leader_id) == nullptr)
     l.fail("id", "leader " + std::to_string(g.leader_id) + " is not one of the [[robots]]");
-  g.task = load_task(l);
+  g.task = load_task(l, {"id", "tracking", "goal"});
   load_params(l.find_table("tracking"), "leader.tracking", s);
   load_params(l.find_table("goal"), "leader.goal", s);
 }
@@ -169,6 +181,8 @@ std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario&
     if (!f) ft.fail("preset", f.error().message);
     form = std::move(f).value();
   } else {
+    for (const char* key : {"spacing_m", "order"})
+      if (ft.has(key)) ft.fail(key, "only a preset has it (the followers give their own distances and order)");
     name = "custom";
     const auto list = ft.tables("followers");
     bool any_offset = false;
@@ -193,11 +207,11 @@ std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario&
       form = control::formation_from_shape(leader_id, slots, d);
     } else {
       for (const auto& f : list) {
-        f.allow_only({"id", "law", "leader", "leaders", "l_m", "psi_deg", "psi_rad", "frame", "side"});
         FollowerSpec spec;
         spec.id = robot_id(f, "id", f.integer("id"));
         const std::string law = f.string("law");
         if (law == "lpsi") {
+          f.allow_only({"id", "law", "leader", "l_m", "psi_deg", "psi_rad", "frame"});
           LPsiSpec lp;
           lp.leader = robot_id(f, "leader", f.integer("leader"));
           lp.l_m = f.positive("l_m");
@@ -208,6 +222,7 @@ std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario&
           lp.frame = frame == "world" ? BearingFrame::World : BearingFrame::Leader;
           spec.law = lp;
         } else if (law == "ll") {
+          f.allow_only({"id", "law", "leaders", "l_m", "side"});
           const auto leaders = leader_list(f);
           if (leaders.size() != 2) f.fail("leaders", "l-l needs exactly two leaders");
           const auto l = f.numbers("l_m", 2);
@@ -273,8 +288,7 @@ void load_groups(const ConfigNode& root, Scenario& s) {
 
 void load_events(const ConfigNode& root, Scenario& s) {
   for (const auto& e : root.optional_tables("events")) {
-    e.allow_only({"at_s", "group", "formation", "task", "goal_m", "speed_mps", "start_m", "heading_deg", "heading_rad",
-                  "waypoints_m"});
+    if (!e.has("task")) e.allow_only({"at_s", "group", "formation"});
     Event ev;
     ev.at_s = e.non_negative("at_s", 0.0);
     if (!e.has("at_s")) e.fail("at_s", "missing (required)");
@@ -288,7 +302,7 @@ void load_events(const ConfigNode& root, Scenario& s) {
       ev.formation = f;
       ev.formation_name = name;
     }
-    if (e.has("task")) ev.task = load_task(e);
+    if (e.has("task")) ev.task = load_task(e, {"at_s", "group", "formation"});
     if (!ev.formation && !ev.task)
       e.fail("", "an event changes a formation or a task: give [events.formation] or task");
     s.events.push_back(std::move(ev));

@@ -219,6 +219,21 @@ TEST_CASE("a scenario's robot parameters are jetswarm::model's keys, with the ro
   CHECK(sc.control.gains.ki_l_per_s2 == 0.0);
 }
 
+TEST_CASE(
+    "keys that do not apply are refused, not ignored: another task's, a custom formation's spacing, another law's") {
+  const std::string robots = std::string(test::kTwoRobotsScenario);
+  CHECK(error_of(kMinimal + "waypoints_m = [[0, 0], [1, 1]]\n").find("leader.waypoints_m: unknown key") !=
+        std::string::npos);  // kMinimal's leader goes to a goal
+  const std::string idle = robots + "[leader]\nid = 1\ntask = \"idle\"\n";
+  const std::string lpsi = "[[formation.followers]]\nid = 2\nlaw = \"lpsi\"\nleader = 1\nl_m = 0.3\npsi_deg = 180\n";
+  CHECK(error_of(idle + "[formation]\nspacing_m = 0.3\n" + lpsi).find("formation.spacing_m: only a preset has it") !=
+        std::string::npos);
+  CHECK(error_of(idle + "[formation]\n" + lpsi + "side = \"left\"\n").find("side: unknown key") != std::string::npos);
+  CHECK(error_of(idle + "[formation]\n" + lpsi) == "(no error)");
+  CHECK(error_of(kMinimal + "[[events]]\nat_s = 5\ntask = \"idle\"\nspeed_mps = 0.1\n")
+            .find("events[0].speed_mps: unknown key") != std::string::npos);
+}
+
 TEST_CASE("formation gains in an event or a group are refused: they would set every robot's gains from t = 0") {
   const std::string formation = "[formation]\npreset = \"column\"\nspacing_m = 0.3\n";
   CHECK(error_of(kMinimal + formation +
