@@ -247,13 +247,16 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   m.deadlock_recoveries = samples.back().deadlocks;
   m.infeasible_stall_recoveries = samples.back().infeasible_stalls;
 
-  // Goals: every group's final task (after events) must be reached.
+  // Goals: every group's final task (after events) must be reached, from when that task was set: an
+  // event that changes only a formation, or another group's task, does not move a group's goal time.
   std::vector<control::LeaderTask> tasks;
   for (const auto& g : sc.groups) tasks.push_back(g.task);
-  for (const auto& ev : sc.events)
-    if (ev.task) tasks[ev.group] = *ev.task;
-  double last_event_s = 0.0;
-  for (const auto& ev : sc.events) last_event_s = std::max(last_event_s, ev.at_s);
+  std::vector<double> task_set_s(sc.groups.size(), 0.0);
+  for (const auto& ev : sc.events) {  // sorted by at_s: the last one wins
+    if (!ev.task) continue;
+    tasks[ev.group] = *ev.task;
+    task_set_s[ev.group] = ev.at_s;
+  }
   bool all_reached = true;
   bool any_goal = false;
   for (std::size_t g = 0; g < sc.groups.size(); ++g) {
@@ -268,7 +271,7 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
     std::optional<double> reached_at;
     if (std::holds_alternative<control::GoalTask>(tasks[g])) {
       for (const auto& s : samples) {
-        if (s.t_s >= last_event_s && s.robots[li].mode == control::Mode::GoalReached) {
+        if (s.t_s >= task_set_s[g] && s.robots[li].mode == control::Mode::GoalReached) {
           reached_at = s.t_s;
           break;
         }

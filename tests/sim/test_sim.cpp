@@ -205,6 +205,34 @@ TEST_CASE("bad scenarios are rejected with file, key and problem") {
         std::string::npos);
 }
 
+TEST_CASE("a formation-only event does not delay the goal time, and one after the run does not unreach the goal") {
+  // The leader reaches its goal 1 m away at 0.1 m/s in about 10 s; the column forms behind it.
+  const std::string two =
+      "duration_s = 80\n[[robots]]\nid = 1\nstart = [0, 0, 0]\n[[robots]]\nid = 2\n"
+      "start = [-0.3, 0, 0]\n[leader]\nid = 1\ntask = \"goal\"\ngoal_m = [1, 0]\nspeed_mps = 0.1\n";
+  const std::string column = "[formation]\npreset = \"column\"\nspacing_m = 0.3\n";
+  const std::string later = "[[events]]\nat_s = 45\n[events.formation]\npreset = \"column\"\nspacing_m = 0.4\n";
+  const std::string after_run = "[[events]]\nat_s = 500\n[events.formation]\npreset = \"column\"\nspacing_m = 0.4\n";
+  const auto metrics_of = [](const std::string& text) {
+    return Simulator(parse_scenario(text, "events.toml")).run().metrics;
+  };
+  const Metrics plain = metrics_of(two + column);
+  REQUIRE(plain.goal_reached);
+  REQUIRE(plain.time_to_goal_s);
+  CHECK(*plain.time_to_goal_s < 40.0);
+  const Metrics with_later = metrics_of(two + column + later);
+  CHECK(with_later.goal_reached);
+  REQUIRE(with_later.time_to_goal_s);
+  CHECK(*with_later.time_to_goal_s == doctest::Approx(*plain.time_to_goal_s).epsilon(0.01));  // not 45 s
+  const Metrics with_after = metrics_of(two + column + after_run);
+  CHECK(with_after.goal_reached);
+  // A goal set by an event is timed from then on.
+  const Metrics new_goal =
+      metrics_of(two + column + "[[events]]\nat_s = 30\ntask = \"goal\"\ngoal_m = [1.5, 0]\nspeed_mps = 0.1\n");
+  REQUIRE(new_goal.time_to_goal_s);
+  CHECK(*new_goal.time_to_goal_s > 30.0);
+}
+
 TEST_CASE("a scenario's robot parameters are jetswarm::model's keys, with the robot config's bounds") {
   CHECK(error_of(kMinimal + "[avoidance]\nk_mu = -1\n").find("avoidance.k_mu: must be > 0, got -1") !=
         std::string::npos);
