@@ -23,12 +23,22 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib import patheffects  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 DPI = 110
 METRIC_NUMBERS = ("time_to_goal_s", "tracking_rms_error_m", "formation_rms_error_m", "formation_max_error_m",
                   "min_obstacle_clearance_m", "min_robot_separation_m", "scoring_start_s")
 SNAPSHOTS = 4  # evenly spaced snapshots before the final pose
+HANDFUL = 5  # up to this many robots trajectories.png colours and lists each robot; above, each group
+HANDFUL_FOLLOWERS = 3  # up to this many followers formation.png has a column of panels per follower
+NO_GROUP = "0.5"  # the colour of a robot in no group's formation
+# Fixed figure sizes (inches at DPI), so 3 or 100 robots give the same picture size.
+TRAJECTORIES_IN = (14.0, 8.0)
+TRAJECTORIES_AXES = (0.06, 0.07, 0.60, 0.87)  # left, bottom, width, height; legend and metrics box to its right
+FORMATION_SUMMARY_IN = (16.0, 10.0)
+ERROR_FLOOR_MM = 1e-3  # formation errors below this are drawn at it (log scales)
 
 
 class InputError(Exception):
@@ -105,14 +115,40 @@ def metrics_text(m, scene):
     return "\n".join(lines)
 
 
-def plot_trajectories(tr, scene, metrics, robots, out):
-    ids = [r["id"] for r in robots]
-    colour = {rid: f"C{k % 10}" for k, rid in enumerate(ids)}
-    leader, radius = scene.get("leader_id"), float(scene.get("body_radius_m", 0.07))
-    law = {f["id"]: f for f in scene.get("followers", [])}
-    pos = {rid: (tr.num(f"r{rid}_x_m"), tr.num(f"r{rid}_y_m"), tr.num(f"r{rid}_heading_rad")) for rid in ids}
-    fig, ax = plt.subplots(figsize=(10, 7.5))
-    pts = []  # points the view must include
+def formation_groups(scene):
+    """The formation graph at the start: per group {leader, goal, formation, followers: {id: depth}}.
+
+    A follower belongs to the group whose leader its law's leaders lead back to. Its depth is the number of
+    hops to that leader along the longest chain of law leaders (an l-l follower of robots 1 and 2, where 2
+    follows 1, has depth 2): its target moves with every robot on those chains, so errors add up along the
+    longest one. Events can change a group's formation later; scene.json describes only the starting one.
+    """
+    groups = [dict(g, followers={}) for g in scene["groups"]]
+    group_of = {g["leader_id"]: k for k, g in enumerate(groups)}
+    leaders_of = {f["id"]: f.get("leaders", []) for f in scene.get("followers", [])}
+    depth = {g["leader_id"]: 0 for g in groups}
+
+    def resolve(rid, seen):
+        if rid in depth or rid in seen or rid not in leaders_of:
+            return depth.get(rid)
+        hops = [resolve(lid, seen | {rid}) for lid in leaders_of[rid]]
+        if not hops or any(h is None for h in hops):
+            return None  # a leader outside every group, or a cycle: the follower is not drawn as a member
+        depth[rid] = 1 + max(hops)
+        group_of[rid] = next(group_of[lid] for lid in leaders_of[rid])
+        return depth[rid]
+
+    for fid in leaders_of:
+        if resolve(fid, frozenset()) is not None:
+            groups[group_of[fid]]["followers"][fid] = depth[fid]
+    return groups, group_of
+
+
+def group_label(k, g):
+    return f"group {k}: leader {g['leader_id']}, {g.get('formation') or 'no formation'}, {1 + len(g['followers'])} robots"
+
+
+def draw_obstacles(ax, scene, pts):
     for ob in scene.get("obstacles", []):
         (cx, cy), r, rs = ob["center_m"], ob["radius_m"], ob.get("safety_radius_m", ob["radius_m"])
         ax.add_patch(Circle((cx, cy), r, color="0.45", zorder=2))
@@ -121,6 +157,10 @@ def plot_trajectories(tr, scene, metrics, robots, out):
     if scene["obstacles"]:  # legend entries for the circles
         ax.plot([], [], "o", color="0.45", ms=9, label="obstacle")
         ax.plot([], [], "--", color="0.45", label="safety radius")
+
+
+def draw_tasks(ax, tr, scene, groups, colour_of_group, pts):
+    """Group 0's reference and waypoints (the only ones scene.json has), every group's goals (events' too)."""
     rx, ry = (tr.num("ref_x_m"), tr.num("ref_y_m")) if "ref_x_m" in tr.cols else (np.full(1, np.nan),) * 2
     if np.isfinite(rx).any():
         ax.plot(rx, ry, ":", color="k", lw=1.2, label="reference (leader's)", zorder=3)
@@ -128,13 +168,22 @@ def plot_trajectories(tr, scene, metrics, robots, out):
         w = np.asarray(scene["waypoints_m"], float).reshape(-1, 2)
         ax.plot(w[:, 0], w[:, 1], "k--", marker="D", ms=5, lw=0.8, label="waypoints", zorder=3)
         pts += list(w)
-    if scene.get("goal_m") is not None:
-        gx, gy = scene["goal_m"]
-        ax.plot(gx, gy, "*", color="gold", mec="k", ms=18, label="goal", zorder=6)
+    goals = [(k, g["goal_m"]) for k, g in enumerate(groups) if g.get("goal_m") is not None]
+    goals += [(e.get("group", 0), e["goal_m"]) for e in scene.get("events", []) if e.get("goal_m") is not None]
+    for j, (k, (gx, gy)) in enumerate(goals):
+        # One group: the familiar gold star; several: each group's goal in its colour.
+        ax.plot(gx, gy, "*", color="gold" if len(groups) == 1 else colour_of_group(k), mec="k", ms=18,
+                label=None if j else "goal" if len(goals) == 1 else "goals", zorder=6)
         pts.append((gx, gy))
-    n = len(tr.t)
-    snaps = sorted({int(round(k * (n - 1) / (SNAPSHOTS + 1))) for k in range(1, SNAPSHOTS + 2)})
-    for i in snaps:  # formation links, then bodies and headings
+
+
+def snapshot_rows(n):
+    return sorted({int(round(k * (n - 1) / (SNAPSHOTS + 1))) for k in range(1, SNAPSHOTS + 2)})
+
+
+def draw_snapshots(ax, tr, pos, colour, law, groups, radius):
+    """Bodies, headings and formation links at the snapshots; the time beside every group's leader."""
+    for i in snapshot_rows(len(tr.t)):
         for fid, f in law.items():
             for lid in f.get("leaders", []):
                 if fid in pos and lid in pos:
@@ -144,39 +193,96 @@ def plot_trajectories(tr, scene, metrics, robots, out):
             ax.add_patch(Circle((x[i], y[i]), radius, fc=colour[rid], ec="k", lw=0.6, alpha=0.45, zorder=5))
             ax.annotate("", (x[i] + 2.2 * radius * np.cos(h[i]), y[i] + 2.2 * radius * np.sin(h[i])), (x[i], y[i]),
                         arrowprops=dict(arrowstyle="-|>", color=colour[rid], lw=1.2), zorder=6)
-        if leader in pos:  # time label beside the leader, on the side away from most followers
-            lx, ly, lh = pos[leader][0][i], pos[leader][1][i], pos[leader][2][i]
-            lateral = sum(-np.sin(lh) * (pos[f][0][i] - lx) + np.cos(lh) * (pos[f][1][i] - ly) for f in law if f in pos)
-            side = lh - np.pi / 2 if lateral > 1e-3 else lh + np.pi / 2
-            c, s = np.cos(side), np.sin(side)
-            ax.annotate(f"{tr.t[i]:.0f} s", (lx + 1.3 * radius * c, ly + 1.3 * radius * s), fontsize=8,
-                        ha="left" if c > 0.3 else "right" if c < -0.3 else "center",
-                        va="bottom" if s > 0.3 else "top" if s < -0.3 else "center", color="0.2", zorder=7,
-                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75))
+        for g in groups:
+            if g["leader_id"] in pos:
+                time_label(ax, tr.t[i], i, pos, g["leader_id"], g["followers"], radius)
+
+
+def time_label(ax, t, i, pos, leader, followers, radius):
+    """The snapshot's time beside the leader, on the side away from most of its followers."""
+    lx, ly, lh = pos[leader][0][i], pos[leader][1][i], pos[leader][2][i]
+    lateral = sum(-np.sin(lh) * (pos[f][0][i] - lx) + np.cos(lh) * (pos[f][1][i] - ly) for f in followers if f in pos)
+    side = lh - np.pi / 2 if lateral > 1e-3 else lh + np.pi / 2
+    c, s = np.cos(side), np.sin(side)
+    ax.annotate(f"{t:.0f} s", (lx + 1.3 * radius * c, ly + 1.3 * radius * s), fontsize=8,
+                ha="left" if c > 0.3 else "right" if c < -0.3 else "center",
+                va="bottom" if s > 0.3 else "top" if s < -0.3 else "center", color="0.2", zorder=7,
+                bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75))
+
+
+def draw_paths(ax, pos, colour, law, groups, group_of, per_robot, pts):
+    """Every robot's path and start; the legend has one entry per robot (per_robot) or per group."""
+    leaders = {g["leader_id"] for g in groups}
     for rid, (x, y, _) in pos.items():
-        f = law.get(rid)
-        role = ("leader" if rid == leader else
-                f"{'l-ψ' if f.get('law') == 'lpsi' else 'l-l'} to {', '.join(map(str, f['leaders']))}" if f else "")
-        ax.plot(x, y, "-", color=colour[rid], lw=1.6, label=f"robot {rid}" + (f" ({role})" if role else ""), zorder=4)
-        ax.plot(x[0], y[0], "s", color=colour[rid], mec="k", ms=7, zorder=6)
+        label = None
+        if per_robot:
+            f = law.get(rid)
+            role = ("leader" if rid in leaders else
+                    f"{'l-ψ' if f.get('law') == 'lpsi' else 'l-l'} to {', '.join(map(str, f['leaders']))}" if f else "")
+            label = f"robot {rid}" + (f" ({role})" if role else "")
+        # Leaders: a thicker path with a black outline, so each group's leader stands out among its followers.
+        style = dict(lw=2.4, path_effects=[patheffects.withStroke(linewidth=4.0, foreground="k")], zorder=4.5) \
+            if rid in leaders and not per_robot else dict(lw=1.6 if per_robot else 1.0, zorder=4)
+        ax.plot(x, y, "-", color=colour[rid], label=label, **style)
+        ax.plot(x[0], y[0], "s", color=colour[rid], mec="k", ms=7 if per_robot else 4, zorder=6)
         pts += list(zip(x, y))
+    if not per_robot:
+        for k, g in enumerate(groups):
+            ax.plot([], [], "-", color=group_colour(k), lw=2.4, label=group_label(k, g))
+        if any(group_of.get(rid) is None for rid in pos):
+            ax.plot([], [], "-", color=NO_GROUP, lw=2.4, label="in no group")
+        ax.plot([], [], "-", color="0.85", lw=2.4, path_effects=[patheffects.withStroke(linewidth=4.0, foreground="k")],
+                label="group leader")
     ax.plot([], [], "s", color="0.6", mec="k", label="start")
+
+
+def set_view(ax, pts):
     pts = np.asarray(pts, float).reshape(-1, 2)
     pts = pts[np.isfinite(pts).all(axis=1)] if np.isfinite(pts).all(axis=1).any() else np.zeros((1, 2))
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    pad = max(0.3, 0.08 * (hi - lo).max())
+    pad = max(0.3, 0.05 * (hi - lo).max())
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    aspect = (hi[0] - lo[0] + 2 * pad) / (hi[1] - lo[1] + 2 * pad)  # width of the arena over its height
-    fig.set_size_inches(min(max(7.0 * aspect, 4.5), 11.0) + 4.0, 7.5)
-    ax.set_aspect("equal")
+    # Equal scales by widening the shorter side's limits: the axes keep their place in the fixed figure.
+    ax.set_aspect("equal", adjustable="datalim")
+
+
+def group_colour(k):
+    return f"C{k % 10}"
+
+
+def trajectories_figure(tr, scene, metrics, robots):
+    """The arena view as a figure of TRAJECTORIES_IN inches, whatever the number of robots."""
+    ids = [r["id"] for r in robots]
+    groups, group_of = formation_groups(scene)
+    per_robot = len(ids) <= HANDFUL
+    colour = {rid: f"C{k % 10}" if per_robot else group_colour(group_of[rid]) if rid in group_of else NO_GROUP
+              for k, rid in enumerate(ids)}
+    radius = float(scene.get("body_radius_m", 0.07))
+    law = {f["id"]: f for f in scene.get("followers", [])}
+    pos = {rid: (tr.num(f"r{rid}_x_m"), tr.num(f"r{rid}_y_m"), tr.num(f"r{rid}_heading_rad")) for rid in ids}
+    fig = plt.figure(figsize=TRAJECTORIES_IN)
+    ax = fig.add_axes(TRAJECTORIES_AXES)
+    pts = []  # points the view must include
+    draw_obstacles(ax, scene, pts)
+    draw_tasks(ax, tr, scene, groups, group_colour, pts)
+    draw_snapshots(ax, tr, pos, colour, law, groups, radius)
+    draw_paths(ax, pos, colour, law, groups, group_of, per_robot, pts)
+    set_view(ax, pts)
     ax.grid(True, alpha=0.4)
     ax.set(xlabel="x (m)", ylabel="y (m)", title=scene.get("name", "swarm-sim run"))
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, borderaxespad=0)
+    # Legend and metrics box share the column right of the axes: the legend hangs from its top, the box
+    # stands on its bottom; a long legend (many groups) goes to two columns before it could reach the box.
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, borderaxespad=0,
+              ncol=2 if len(groups) > 12 else 1)
     ax.text(1.02, 0.0, metrics_text(metrics, scene) + f"\nsnapshots: bodies r = {radius:g} m", transform=ax.transAxes,
             va="bottom", ha="left", fontsize=9, family="monospace",
             bbox=dict(boxstyle="round", fc="white", ec="0.6"))
-    return save(fig, out, "trajectories.png", tight=True)  # legend and box sit outside
+    return fig
+
+
+def plot_trajectories(tr, scene, metrics, robots, out):
+    return save(trajectories_figure(tr, scene, metrics, robots), out, "trajectories.png")
 
 
 def plot_tracking(tr, scene, metrics, out):
@@ -209,6 +315,105 @@ def plot_tracking(tr, scene, metrics, out):
 
 
 def plot_formation(tr, scene, metrics, out):
+    if len(scene["followers"]) <= HANDFUL_FOLLOWERS:
+        fig = formation_detail_figure(tr, scene, metrics)
+    else:
+        fig = formation_summary_figure(tr, scene, metrics)
+    return save(fig, out, "formation.png")
+
+
+def follower_errors(tr, fids):
+    """Formation errors in mm, one column per follower (NaN while a follower is in no formation)."""
+    return np.column_stack([tr.num(f"f{fid}_error_m") * 1e3 for fid in fids])
+
+
+def percentile_rows(err):
+    """Median, p95 and max over the followers at each instant (NaN where none is in a formation)."""
+    rows = np.full((3, err.shape[0]), np.nan)
+    some = np.isfinite(err).any(axis=1)
+    if some.any():
+        rows[:2, some] = np.nanpercentile(err[some], [50, 95], axis=1)
+        rows[2, some] = np.nanmax(err[some], axis=1)
+    return rows
+
+
+def draw_group_percentiles(ax, tr, metrics, k, g, legend):
+    t, colour = tr.t, group_colour(k)
+    # Errors below a micrometre are numerical noise of a settled formation: clipped, so the log scale
+    # spends its decades on errors a robot could show.
+    med, p95, top = np.maximum(percentile_rows(follower_errors(tr, list(g["followers"]))), ERROR_FLOOR_MM)
+    ax.fill_between(t, med, p95, color=colour, alpha=0.35, lw=0, label="median to p95")
+    ax.fill_between(t, p95, top, color=colour, alpha=0.12, lw=0, label="p95 to max")
+    ax.plot(t, med, color=colour, lw=1.4, label="median")
+    ax.plot(t, p95, "--", color=colour, lw=1.0, label="p95")
+    ax.plot(t, top, color="k", lw=0.6, label="max")
+    ax.set_yscale("log")
+    mode = tr.text(f"r{g['leader_id']}_mode")
+    mark_spans(ax, t, mode == "avoiding", "C3", "leader avoiding")
+    mark_spans(ax, t, mode == "goal_reached", "C2", "goal reached")
+    if metrics.get("scoring_start_s") is not None:
+        ax.axvline(metrics["scoring_start_s"], color="0.4", ls=":", lw=1.0, label="scoring start")
+    ax.set(ylabel="error (mm, log)", title=f"{group_label(k, g)}: error over its {len(g['followers'])} followers")
+    ax.grid(True, which="both", alpha=0.3)
+    if legend:  # the same entries in every group's panel, only the colour differs: one legend
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0)
+
+
+def draw_depth(ax, tr, metrics, groups, stat):
+    """Each follower's RMS or max error after the scoring start against its depth; a bar per group's median."""
+    start = metrics.get("scoring_start_s") or 0.0
+    scored = tr.t >= start
+    width = 0.8 / len(groups)  # groups side by side within one depth
+    for k, g in enumerate(groups):
+        if not g["followers"]:
+            continue
+        err = follower_errors(tr, list(g["followers"]))[scored]
+        with np.errstate(invalid="ignore"):
+            value = np.sqrt(np.nanmean(err ** 2, axis=0)) if stat == "rms" else np.nanmax(err, axis=0)
+        depth = np.array(list(g["followers"].values()))
+        x = depth + (k - (len(groups) - 1) / 2) * width
+        ax.plot(x, np.maximum(value, ERROR_FLOOR_MM), "o", ms=3.5, color=group_colour(k), alpha=0.7,
+                label=f"group {k}")
+        for d in np.unique(depth):
+            v = value[(depth == d) & np.isfinite(value)]
+            if len(v):
+                ax.plot([x[depth == d][0] - width / 2, x[depth == d][0] + width / 2], [max(np.median(v), ERROR_FLOOR_MM)] * 2,
+                        "-", color="k", lw=1.2)
+    ax.plot([], [], "-", color="k", lw=1.2, label="median at a depth")
+    ax.set_yscale("log")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set(xlabel="depth (hops to the group leader, longest chain)", ylabel=f"{'RMS' if stat == 'rms' else 'max'} error (mm, log)",
+           title=f"{'RMS' if stat == 'rms' else 'max'} error from t = {start:g} s by depth in the formation")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+
+
+def formation_summary_figure(tr, scene, metrics):
+    """Many followers: per group, the error's median, p95 and max over time; every follower's error by depth."""
+    groups, _ = formation_groups(scene)
+    shown = [(k, g) for k, g in enumerate(groups) if g["followers"]]
+    fig = plt.figure(figsize=FORMATION_SUMMARY_IN)
+    outer = fig.add_gridspec(1, 2, width_ratios=(1.45, 1.0), wspace=0.42)
+    left = outer[0].subgridspec(max(len(shown), 1), 1, hspace=0.45)
+    right = outer[1].subgridspec(2, 1, hspace=0.35)
+    first = None
+    for row, (k, g) in enumerate(shown):
+        ax = fig.add_subplot(left[row], sharex=first)
+        first = first or ax
+        draw_group_percentiles(ax, tr, metrics, k, g, legend=row == 0)
+    if first is not None:
+        ax.set_xlabel("time (s)")
+    draw_depth(fig.add_subplot(right[0]), tr, metrics, groups, "rms")
+    draw_depth(fig.add_subplot(right[1]), tr, metrics, groups, "max")
+    n = sum(len(g["followers"]) for g in groups)
+    fig.suptitle(f"{scene.get('name', '')}: formation of {n} followers in {len(shown)} group(s)"
+                 " (depths from the starting formation)")
+    fig.subplots_adjust(left=0.06, right=0.97, top=0.91, bottom=0.07)
+    return fig
+
+
+def formation_detail_figure(tr, scene, metrics):
+    """A handful of followers: a column of panels per follower (the paper's figures), and all on a log scale."""
     followers = scene["followers"]
     t, n = tr.t, len(followers)
     any_psi = any(f.get("law") == "lpsi" for f in followers)
@@ -258,7 +463,7 @@ def plot_formation(tr, scene, metrics, out):
     log_ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.suptitle(f"{scene.get('name', '')}: formation")
     fig.tight_layout()
-    return save(fig, out, "formation.png")
+    return fig
 
 
 def save(fig, out, name, tight=False):
@@ -280,6 +485,14 @@ def check_scene(scene, path):
         if scene.get("goal_m") is not None:
             float(scene["goal_m"][0]) + float(scene["goal_m"][1])
         scene["followers"] = scene.get("followers") or []
+        # A scene without "groups" (older reports) has one group: leader_id's.
+        scene["groups"] = scene.get("groups") or [{"leader_id": scene["leader_id"], "goal_m": scene.get("goal_m"),
+                                                   "formation": scene.get("formation")}]
+        for g in scene["groups"]:
+            if g["leader_id"] not in ids:
+                raise ValueError(f"group leader {g['leader_id']} is not a robot")
+            if g.get("goal_m") is not None:
+                float(g["goal_m"][0]) + float(g["goal_m"][1])
         for f in scene["followers"]:
             if f["id"] not in ids or not all(lid in ids for lid in f["leaders"]):
                 raise ValueError(f"follower {f['id']} or one of its leaders is not a robot")
