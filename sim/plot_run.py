@@ -2,13 +2,18 @@
 """Plot one swarm-sim run: reads DIR/trajectories.csv, scene.json and metrics.json, writes PNGs into DIR.
 
 `swarm-sim run SCENARIO --out DIR` calls this as `/usr/bin/python3 sim/plot_run.py DIR` after writing its
-report. Outputs:
+report. Every figure has a fixed size, whatever the number of robots. Outputs:
   trajectories.png  arena view: paths, robot bodies and headings at snapshots, formation links, obstacles
-                    (safety circles dashed), goal, reference, and a box with the key metrics
+                    (safety circles dashed), every group's goal and leader, the reference, and a box with
+                    the key metrics; up to HANDFUL robots a colour and legend entry per robot, above that
+                    per group
   tracking.png      e1, e2 (m) and e3 (rad) against time when the leader tracks a reference; otherwise the
-                    leader's distance to the goal and its speed, with `avoiding` periods shaded
-  formation.png     (only with followers) per follower: distances to its leaders against their set points,
-                    psi against psi_set (l-psi law), error in mm; and every follower's error on a log scale
+                    leader's distance to the goal and its speed, with `avoiding` periods shaded (several
+                    groups: every group's leader in its group's colour)
+  formation.png     (only with followers) up to HANDFUL_FOLLOWERS: per follower, distances to its leaders
+                    against their set points, psi against psi_set (l-psi law), error in mm, and every
+                    follower's error on a log scale; above that, per group the error's median, p95 and max
+                    over time, and each follower's RMS and max error by its depth in the formation graph
 Uses only Debian's python3 packages (matplotlib with the Agg backend, numpy). Exit status 1 and a one-line
 message naming the file when an input is missing or malformed.
 """
@@ -170,11 +175,13 @@ def draw_tasks(ax, tr, scene, groups, colour_of_group, pts):
         pts += list(w)
     goals = [(k, g["goal_m"]) for k, g in enumerate(groups) if g.get("goal_m") is not None]
     goals += [(e.get("group", 0), e["goal_m"]) for e in scene.get("events", []) if e.get("goal_m") is not None]
+    one = len(groups) == 1  # one group: the familiar gold star; several: each goal in its group's colour
     for j, (k, (gx, gy)) in enumerate(goals):
-        # One group: the familiar gold star; several: each group's goal in its colour.
-        ax.plot(gx, gy, "*", color="gold" if len(groups) == 1 else colour_of_group(k), mec="k", ms=18,
-                label=None if j else "goal" if len(goals) == 1 else "goals", zorder=6)
-        pts.append((gx, gy))
+        ax.plot(gx, gy, "*", color="gold" if one else colour_of_group(k), mec="k", ms=18,
+                label="goal" if one and j == 0 else None, zorder=6)
+    if goals and not one:
+        ax.plot([], [], "*", color="white", mec="k", ms=18, label="goals (in the group's colour)")
+    pts += [goal for _, goal in goals]
 
 
 def snapshot_rows(n):
@@ -286,11 +293,19 @@ def plot_trajectories(tr, scene, metrics, robots, out):
 
 
 def plot_tracking(tr, scene, metrics, out):
+    e1 = tr.num("track_e1_m") if "track_e1_m" in tr.cols else np.full(len(tr.t), np.nan)
+    if np.isfinite(e1).any() or len(scene["groups"]) == 1:
+        fig = leader_figure(tr, scene, bool(np.isfinite(e1).any()))
+    else:
+        fig = leaders_figure(tr, scene)
+    return save(fig, out, "tracking.png")
+
+
+def leader_figure(tr, scene, tracking):
+    """One group, or a reference to track: group 0's leader as the paper shows it."""
     t, leader, goal = tr.t, scene.get("leader_id"), scene.get("goal_m")
-    e1 = tr.num("track_e1_m") if "track_e1_m" in tr.cols else np.full(len(t), np.nan)
-    tracking = bool(np.isfinite(e1).any())
     if tracking:  # the paper's tracking-error figure
-        rows = [(e1, "e1 along-track (m)"), (tr.num("track_e2_m"), "e2 lateral (m)"),
+        rows = [(tr.num("track_e1_m"), "e1 along-track (m)"), (tr.num("track_e2_m"), "e2 lateral (m)"),
                 (tr.num("track_e3_rad"), "e3 heading (rad)")]
     else:
         rows = [] if goal is None else [(np.hypot(tr.num(f"r{leader}_x_m") - goal[0],
@@ -311,7 +326,37 @@ def plot_tracking(tr, scene, metrics, out):
     axes[-1, 0].set_xlabel("time (s)")
     fig.suptitle(f"{scene.get('name', '')}: {'tracking errors of ' if tracking else ''}leader robot {leader}")
     fig.tight_layout()
-    return save(fig, out, "tracking.png")
+    return fig
+
+
+def leaders_figure(tr, scene):
+    """Several groups: every group's leader, in its group's colour, on the same two panels (same size as
+    leader_figure's: the number of groups changes the lines, not the figure)."""
+    t, groups = tr.t, scene["groups"]
+    fig, (ax_d, ax_v) = plt.subplots(2, 1, figsize=(9, 7.4), sharex=True)
+    for k, g in enumerate(groups):
+        lid, colour = g["leader_id"], group_colour(k)
+        x, y, mode = tr.num(f"r{lid}_x_m"), tr.num(f"r{lid}_y_m"), tr.text(f"r{lid}_mode")
+        if g.get("goal_m") is not None:  # the goal at the start: an event's new goal shows as a jump
+            ax_d.plot(t, np.hypot(x - g["goal_m"][0], y - g["goal_m"][1]), color=colour, lw=1.4,
+                      label=f"group {k} (leader {lid})")
+        ax_v.plot(t, tr.num(f"r{lid}_v_mps"), color=colour, lw=1.2, label=f"group {k} (leader {lid})")
+        reached = np.flatnonzero(mode == "goal_reached")
+        for ax in (ax_d, ax_v):  # avoiding spans and the goal-reached instant in the group's colour
+            mark_spans(ax, t, mode == "avoiding", colour, None)
+            if len(reached):
+                ax.axvline(t[reached[0]], color=colour, ls="--", lw=0.9)
+    ax_v.plot([], [], "--", color="0.3", lw=0.9, label="goal reached")
+    ax_v.axvspan(np.nan, np.nan, color="0.3", alpha=0.18, lw=0, label="leader avoiding")
+    ax_d.set_ylabel("distance to goal (m)")
+    ax_v.set(ylabel="leader speed (m/s)", xlabel="time (s)")
+    for ax in (ax_d, ax_v):
+        ax.grid(True, alpha=0.4)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0,
+                  ncol=2 if len(groups) > 12 else 1)
+    fig.suptitle(f"{scene.get('name', '')}: the leaders of {len(groups)} groups")
+    fig.tight_layout()
+    return fig
 
 
 def plot_formation(tr, scene, metrics, out):

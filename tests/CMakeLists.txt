@@ -38,6 +38,11 @@ if(TARGET swarm-sim)
                                       ${PROJECT_SOURCE_DIR})
   set_tests_properties(swarm_sim_cli PROPERTIES TIMEOUT 120)
 endif()
+# The plotter swarm-sim runs (Debian's matplotlib): fixed figure sizes and per-group legends at 100 robots.
+if(NOT JETSWARM_FIRMWARE_ONLY AND EXISTS /usr/bin/python3)
+  add_test(NAME plot_run COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sim/plot_test.py ${PROJECT_SOURCE_DIR}/sim)
+  set_tests_properties(plot_run PROPERTIES TIMEOUT 120)
+endif()
 
 
 # Guards the test harness itself: no test case name that ctest's discovery would split.
