@@ -186,6 +186,7 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   j["formation_rms_error_m"] = opt(m.formation_rms_error_m);
   j["formation_max_error_m"] = opt(m.formation_max_error_m);
   j["formation_rms_moving_error_m"] = opt(m.formation_rms_moving_error_m);
+  j["formation_rms_by_depth_m"] = m.formation_rms_by_depth_m;
   j["scoring_start_s"] = sc.scoring.start_s;
   j["min_obstacle_clearance_m"] = num(m.min_obstacle_clearance_m);
   j["min_leader_obstacle_clearance_m"] = num(m.min_leader_obstacle_clearance_m);

@@ -316,12 +316,21 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   std::size_t mov_n = 0;
   std::map<int, std::pair<double, std::size_t>> per2;
   std::map<int, double> permax;
+  std::vector<std::pair<double, std::size_t>> by_depth2;  // [depth - 1]: sum of squares, count
   for (const auto& s : samples) {
+    std::map<int, std::size_t> depth_of;  // this instant's formation: leaders come before their followers
     for (const auto& f : s.followers) {
       any_follower = true;
+      std::size_t depth = 1;
+      for (int l : f.leaders)
+        if (const auto it = depth_of.find(l); it != depth_of.end()) depth = std::max(depth, it->second + 1);
+      depth_of[f.id] = depth;
       const double e = f.error_m;
       if (e >= sc.scoring.settle_threshold_m) last_above = s.t_s;
       if (s.t_s < sc.scoring.start_s) continue;
+      if (by_depth2.size() < depth) by_depth2.resize(depth, {0.0, 0});
+      by_depth2[depth - 1].first += e * e;
+      ++by_depth2[depth - 1].second;
       all2 += e * e;
       all_max = std::max(all_max, e);
       ++all_n;
@@ -346,6 +355,8 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
     m.formation_max_error_m = all_max;
     for (const auto& [id, acc] : per2)
       m.followers.push_back({id, std::sqrt(acc.first / static_cast<double>(acc.second)), permax[id]});
+    for (const auto& [depth_sum2, depth_n] : by_depth2)
+      m.formation_rms_by_depth_m.push_back(depth_n > 0 ? std::sqrt(depth_sum2 / static_cast<double>(depth_n)) : 0.0);
   }
   if (mov_n > 0) m.formation_rms_moving_error_m = std::sqrt(mov2 / static_cast<double>(mov_n));
 

@@ -205,6 +205,52 @@ TEST_CASE("bad scenarios are rejected with file, key and problem") {
         std::string::npos);
 }
 
+TEST_CASE("formation RMS by depth: one entry per depth of the formation graph, which together make the whole RMS") {
+  // A chain: 2 follows the leader 1 (depth 1), 3 follows 2 (depth 2), noisy camera so both err.
+  const std::string chain = R"(
+duration_s = 40
+[camera]
+noise_xy_m = 0.005
+[[robots]]
+id = 1
+start = [0, 0, 0]
+[[robots]]
+id = 2
+start = [-0.3, 0, 0]
+[[robots]]
+id = 3
+start = [-0.6, 0, 0]
+[leader]
+id = 1
+task = "goal"
+goal_m = [2, 0]
+speed_mps = 0.05
+[formation]
+[[formation.followers]]
+id = 2
+law = "lpsi"
+leader = 1
+l_m = 0.3
+psi_deg = 180
+[[formation.followers]]
+id = 3
+law = "lpsi"
+leader = 2
+l_m = 0.3
+psi_deg = 180
+)";
+  const Metrics m = Simulator(parse_scenario(chain, "chain.toml")).run().metrics;
+  REQUIRE(m.formation_rms_by_depth_m.size() == 2);
+  REQUIRE(m.formation_rms_error_m);
+  const double d1 = m.formation_rms_by_depth_m[0];
+  const double d2 = m.formation_rms_by_depth_m[1];
+  CHECK(d1 > 0.0);
+  CHECK(d2 > 0.0);
+  // One follower at each depth, sampled together: the whole RMS is the root mean of the two squares.
+  CHECK(std::sqrt((d1 * d1 + d2 * d2) / 2.0) == doctest::Approx(*m.formation_rms_error_m).epsilon(1e-9));
+  CHECK(m.followers.size() == 2);
+}
+
 TEST_CASE("a formation-only event does not delay the goal time, and one after the run does not unreach the goal") {
   // The leader reaches its goal 1 m away at 0.1 m/s in about 10 s; the column forms behind it.
   const std::string two =

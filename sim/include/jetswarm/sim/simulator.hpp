@@ -53,6 +53,10 @@ struct Metrics {
   std::optional<double> formation_rms_error_m;
   std::optional<double> formation_max_error_m;
   std::optional<double> formation_rms_moving_error_m;
+  /// The formation RMS error after scoring start by depth in the formation graph: [0] over the followers
+  /// of a group leader, [1] over their followers, and so on (a follower of several leaders is one deeper
+  /// than its deepest). Flat when errors do not grow down the chain.
+  std::vector<double> formation_rms_by_depth_m;
   double min_obstacle_clearance_m = 0.0;  // body to body; negative means a collision
   double min_leader_obstacle_clearance_m = 0.0;
   double min_robot_separation_m = 0.0;  // axle centres
