@@ -204,6 +204,15 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   for (const auto& pf : m.followers)
     f.push_back({{"id", pf.id}, {"rms_error_m", pf.rms_error_m}, {"max_error_m", pf.max_error_m}});
   j["followers"] = f;
+  json groups = json::array();
+  for (const auto& g : m.groups)
+    groups.push_back({{"leader_id", g.leader_id},
+                      {"goal_reached", g.goal_reached},
+                      {"time_to_goal_s", opt(g.time_to_goal_s)},
+                      {"final_goal_error_m", opt(g.final_goal_error_m)},
+                      {"formation_rms_error_m", opt(g.formation_rms_error_m)},
+                      {"formation_max_error_m", opt(g.formation_max_error_m)}});
+  j["groups"] = groups;
   return j.dump(2) + "\n";
 }
 

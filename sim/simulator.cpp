@@ -259,8 +259,11 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   }
   bool all_reached = true;
   bool any_goal = false;
+  m.groups.resize(sc.groups.size());
   for (std::size_t g = 0; g < sc.groups.size(); ++g) {
     const std::size_t li = index_of(sc.groups[g].leader_id);
+    Metrics::PerGroup& pg = m.groups[g];
+    pg.leader_id = sc.groups[g].leader_id;
     std::optional<Vec2> end;
     if (const auto* goal = std::get_if<control::GoalTask>(&tasks[g])) end = goal->goal;
     if (const auto* poly = std::get_if<control::PolylineReference>(&tasks[g])) end = poly->waypoints().back();
@@ -280,6 +283,9 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
       reached_at = std::get<control::PolylineReference>(tasks[g]).duration_s();
     }
     all_reached = all_reached && reached_at.has_value();
+    pg.goal_reached = reached_at.has_value();
+    pg.time_to_goal_s = reached_at;
+    pg.final_goal_error_m = err;
     if (reached_at) m.time_to_goal_s = std::max(m.time_to_goal_s.value_or(0.0), *reached_at);
     for (const auto& s : samples)
       m.leader_unreachable = m.leader_unreachable || s.robots[li].mode == control::Mode::Unreachable;
@@ -317,6 +323,8 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   std::map<int, std::pair<double, std::size_t>> per2;
   std::map<int, double> permax;
   std::vector<std::pair<double, std::size_t>> by_depth2;  // [depth - 1]: sum of squares, count
+  std::vector<std::pair<double, std::size_t>> group2(sc.groups.size(), {0.0, 0});
+  std::vector<double> group_max(sc.groups.size(), 0.0);
   for (const auto& s : samples) {
     std::map<int, std::size_t> depth_of;  // this instant's formation: leaders come before their followers
     for (const auto& f : s.followers) {
@@ -331,6 +339,9 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
       if (by_depth2.size() < depth) by_depth2.resize(depth, {0.0, 0});
       by_depth2[depth - 1].first += e * e;
       ++by_depth2[depth - 1].second;
+      group2[f.group].first += e * e;
+      ++group2[f.group].second;
+      group_max[f.group] = std::max(group_max[f.group], e);
       all2 += e * e;
       all_max = std::max(all_max, e);
       ++all_n;
@@ -355,6 +366,11 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
     m.formation_max_error_m = all_max;
     for (const auto& [id, acc] : per2)
       m.followers.push_back({id, std::sqrt(acc.first / static_cast<double>(acc.second)), permax[id]});
+    for (std::size_t g = 0; g < m.groups.size(); ++g) {
+      if (group2[g].second == 0) continue;
+      m.groups[g].formation_rms_error_m = std::sqrt(group2[g].first / static_cast<double>(group2[g].second));
+      m.groups[g].formation_max_error_m = group_max[g];
+    }
     for (const auto& [depth_sum2, depth_n] : by_depth2)
       m.formation_rms_by_depth_m.push_back(depth_n > 0 ? std::sqrt(depth_sum2 / static_cast<double>(depth_n)) : 0.0);
   }

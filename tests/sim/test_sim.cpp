@@ -251,6 +251,33 @@ psi_deg = 180
   CHECK(m.followers.size() == 2);
 }
 
+TEST_CASE("per-group metrics: each group's goal and formation, which together make the whole run's") {
+  const Metrics m = run("safety_groups_crossing.toml");
+  REQUIRE(m.groups.size() == 2);
+  CHECK(m.groups[0].leader_id == 1);
+  CHECK(m.groups[1].leader_id == 4);
+  double latest = 0.0;
+  double worst = 0.0;
+  for (const auto& g : m.groups) {
+    CAPTURE(g.leader_id);
+    CHECK(g.goal_reached);
+    REQUIRE(g.time_to_goal_s);
+    REQUIRE(g.formation_rms_error_m);
+    REQUIRE(g.formation_max_error_m);
+    CHECK(*g.formation_rms_error_m <= *g.formation_max_error_m);
+    latest = std::max(latest, *g.time_to_goal_s);
+    worst = std::max(worst, *g.formation_max_error_m);
+  }
+  REQUIRE(m.time_to_goal_s);
+  CHECK(*m.time_to_goal_s == latest);  // the run's goal time is its last group's
+  REQUIRE(m.formation_max_error_m);
+  CHECK(*m.formation_max_error_m == worst);
+  // Two groups of two followers each, sampled together: the whole RMS is the root mean of the two squares.
+  const double a = *m.groups[0].formation_rms_error_m;
+  const double b = *m.groups[1].formation_rms_error_m;
+  CHECK(std::sqrt((a * a + b * b) / 2.0) == doctest::Approx(*m.formation_rms_error_m).epsilon(1e-9));
+}
+
 TEST_CASE("a formation-only event does not delay the goal time, and one after the run does not unreach the goal") {
   // The leader reaches its goal 1 m away at 0.1 m/s in about 10 s; the column forms behind it.
   const std::string two =

@@ -73,6 +73,16 @@ struct Metrics {
     double max_error_m;
   };
   std::vector<PerFollower> followers;
+  /// The same figures for each group, in Scenario::groups order.
+  struct PerGroup {
+    int leader_id = 0;
+    bool goal_reached = false;  // its final goal or path end, when it has one
+    std::optional<double> time_to_goal_s;
+    std::optional<double> final_goal_error_m;
+    std::optional<double> formation_rms_error_m;  // its followers after scoring start
+    std::optional<double> formation_max_error_m;
+  };
+  std::vector<PerGroup> groups;
 };
 
 struct Result {
