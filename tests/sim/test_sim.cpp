@@ -207,38 +207,15 @@ TEST_CASE("bad scenarios are rejected with file, key and problem") {
 
 TEST_CASE("formation RMS by depth: one entry per depth of the formation graph, which together make the whole RMS") {
   // A chain: 2 follows the leader 1 (depth 1), 3 follows 2 (depth 2), noisy camera so both err.
-  const std::string chain = R"(
-duration_s = 40
-[camera]
-noise_xy_m = 0.005
-[[robots]]
-id = 1
-start = [0, 0, 0]
-[[robots]]
-id = 2
-start = [-0.3, 0, 0]
-[[robots]]
-id = 3
-start = [-0.6, 0, 0]
-[leader]
-id = 1
-task = "goal"
-goal_m = [2, 0]
-speed_mps = 0.05
-[formation]
-[[formation.followers]]
-id = 2
-law = "lpsi"
-leader = 1
-l_m = 0.3
-psi_deg = 180
-[[formation.followers]]
-id = 3
-law = "lpsi"
-leader = 2
-l_m = 0.3
-psi_deg = 180
-)";
+  const auto behind = [](int id, int leader) {
+    return "[[formation.followers]]\nid = " + std::to_string(id) +
+           "\nlaw = \"lpsi\"\nleader = " + std::to_string(leader) + "\nl_m = 0.3\npsi_deg = 180\n";
+  };
+  const std::string chain = std::string(test::kTwoRobotsScenario) +
+                            "[camera]\nnoise_xy_m = 0.005\n[scoring]\nstart_s = 2\n[[robots]]\nid = 3\n"
+                            "start = [-0.6, 0, 0]\n[leader]\nid = 1\ntask = \"goal\"\ngoal_m = [2, 0]\n"
+                            "speed_mps = 0.05\n[formation]\n" +
+                            behind(2, 1) + behind(3, 2);
   const Metrics m = Simulator(parse_scenario(chain, "chain.toml")).run().metrics;
   REQUIRE(m.formation_rms_by_depth_m.size() == 2);
   REQUIRE(m.formation_rms_error_m);
