@@ -13,7 +13,9 @@ namespace jetswarm::model {
 namespace {
 
 constexpr double kNoMax = std::numeric_limits<double>::infinity();
-constexpr double kMaxStop = kMaxStopTimeout_s;
+// The largest timeout that stops the wheels (pose_timeout_s, leader_timeout_s, max_prediction_s,
+// watchdog_s): a huge value (1e300) would switch a stop off.
+constexpr double kMaxStop = 2.0;
 // The formation gains' upper bounds (DESIGN 3.2, docs/CONTROL.md). Above 10 1/s a 0.1 m error already
 // asks for 1 m/s, ten times a JetBot's top speed: the follower would only bang between the wheel
 // limits. The integral gains stay below 5 1/s^2 for the same reason (their output is clamped too).
@@ -142,13 +144,27 @@ std::string live_names() {
   return list;
 }
 
+// "> 0, <= 10": the accepted values of `k` as docs/CONFIG.md writes them.
+std::string bounds_text(const NumberKey& k) {
+  std::string text = fmt::format("{} {}", k.min_open ? ">" : ">=", k.min);
+  if (std::isfinite(k.max)) text += fmt::format(", <= {}", k.max);
+  return text;
+}
+
+// The keys that `file` puts in `table`.
+std::vector<std::string_view> keys_of(File file, std::string_view table) {
+  std::vector<std::string_view> keys;
+  for (const auto& k : kNumbers)
+    if (k.table(file) == table) keys.push_back(k.key);
+  for (const auto& k : kFlags)
+    if (k.table(file) == table) keys.push_back(k.key);
+  if (table == "safety") keys.push_back(kArenaKey);
+  return keys;
+}
+
 // The checks between keys, once the keys of `table` are read from `t`.
 void check_table(const ConfigNode& t, File file, std::string_view table, ControlConfig& c) {
-  const auto holds = [&](std::string_view key) {
-    for (const auto& k : kNumbers)
-      if (k.key == key) return k.table(file) == table;
-    return false;
-  };
+  const auto holds = [&](std::string_view key) { return find_key(key)->table(file) == table; };
   if (holds("ll_resume_above") && c.gains.ll_resume_above < c.gains.ll_switch_below)
     t.fail("ll_resume_above", "must be >= ll_switch_below (hysteresis)");
   if (!holds("safety_distance_m")) return;
@@ -182,32 +198,14 @@ bool default_of(const FlagKey& k) {
   return k.field(defaults);
 }
 
-std::string bounds_text(const NumberKey& k) {
-  std::string text = fmt::format("{} {}", k.min_open ? ">" : ">=", k.min);
-  if (std::isfinite(k.max)) text += fmt::format(", <= {}", k.max);
-  return text;
-}
-
-std::vector<std::string_view> keys_of(File file, std::string_view table) {
-  std::vector<std::string_view> keys;
-  for (const auto& k : kNumbers)
-    if (k.table(file) == table) keys.push_back(k.key);
-  for (const auto& k : kFlags)
-    if (k.table(file) == table) keys.push_back(k.key);
-  if (table == "safety") keys.push_back(kArenaKey);
-  return keys;
-}
-
-void load_table(const ConfigNode& t, File file, std::string_view table, ControlConfig& c,
-                std::span<const std::string_view> also_allowed) {
-  std::vector<std::string_view> allowed = keys_of(file, table);
-  allowed.insert(allowed.end(), also_allowed.begin(), also_allowed.end());
-  t.allow_only(allowed);
+void load_table(const ConfigNode& t, File file, std::string_view table, ControlConfig& c) {
+  t.allow_only(keys_of(file, table));
   for (const auto& k : kNumbers) {
     if (k.table(file) != table || !t.has(k.key)) continue;
     const double v = t.number(k.key);  // finite, or a ConfigError
-    if (k.min_open ? !(v > k.min) : !(v >= k.min)) t.fail(k.key, fmt::format("must be {}, got {}", bounds_text(k), v));
-    if (v > k.max) t.fail(k.key, fmt::format("must be at most {} ({})", k.max, k.unit));
+    if (!accepts(k, v))
+      t.fail(k.key, v > k.max ? fmt::format("must be at most {} ({})", k.max, k.unit)
+                              : fmt::format("must be {}, got {}", bounds_text(k), v));
     k.field(c) = v;
   }
   for (const auto& k : kFlags)

@@ -19,10 +19,6 @@
 
 namespace jetswarm::model {
 
-/// The largest timeout that stops the wheels (pose_timeout_s, leader_timeout_s, max_prediction_s,
-/// watchdog_s): a huge value (1e300) would switch a stop off.
-constexpr double kMaxStopTimeout_s = 2.0;
-
 /// Everything a robot's control reads from its configuration.
 struct ControlConfig {
   control::RobotParams robot;
@@ -75,18 +71,12 @@ std::span<const std::string_view> robot_tables();
 /// The default of `k`: its field in a default ControlConfig.
 double default_of(const NumberKey& k);
 bool default_of(const FlagKey& k);
-/// "> 0, <= 10", the accepted values of `k` as docs/CONFIG.md writes them.
-std::string bounds_text(const NumberKey& k);
 
-/// Reads the keys that `file` puts in `table` from `t` into `c`, refusing any other key but
-/// `also_allowed` (a scenario's [leader] also names its task). A robot's and a scenario's [safety] also
-/// take `arena_m`; safety_distance_m, when not given, is derived from body_radius_m. The rules between
-/// keys of one table (ll_resume_above >= ll_switch_below, at least two bodies apart) are checked here.
-/// Throws ConfigError naming the file, line and key.
-void load_table(const ConfigNode& t, File file, std::string_view table, ControlConfig& c,
-                std::span<const std::string_view> also_allowed = {});
-/// The keys that `file` puts in `table`, for a caller's allow_only.
-std::vector<std::string_view> keys_of(File file, std::string_view table);
+/// Reads the keys that `file` puts in `table` from `t` into `c`, refusing any other key. A robot's and a
+/// scenario's [safety] also take `arena_m`; safety_distance_m, when not given, is derived from body_radius_m. The rules
+/// between keys of one table (ll_resume_above >= ll_switch_below, at least two bodies apart) are checked here. Throws
+/// ConfigError naming the file, line and key.
+void load_table(const ConfigNode& t, File file, std::string_view table, ControlConfig& c);
 
 /// "[safety]\nbody_radius_m = 0.07\n...": one robot-config table with every key of it, read back the
 /// same by load_table.
