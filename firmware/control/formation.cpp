@@ -285,9 +285,38 @@ std::optional<FollowerSpec> reattach_spec(const Formation& f, int self, std::spa
 }
 
 namespace {
-constexpr std::array<const char*, 6> kPresets{"triangle", "horizontal_line", "vertical_line",
-                                              "abreast",  "column",          "wedge"};
+constexpr std::array<const char*, 8> kPresets{"triangle", "horizontal_line", "vertical_line", "abreast",
+                                              "column",   "wedge",           "grid",          "circle"};
+
+// Set points of the leader-referenced presets: each follower's offset point in the leader frame
+// (x forward, y left), the k-th follower (1-based) of n robots. Every follower keeps them by l-psi to
+// the leader itself (docs/CONTROL.md: a chain amplifies noise down its length; a star does not).
+Vec2 preset_slot(const std::string& name, std::size_t k, std::size_t n, double spacing_m) {
+  const double side = k % 2 == 1 ? 1.0 : -1.0;  // alternate sides at growing distance: +1, -1, +2, -2, ...
+  const auto rank = static_cast<double>((k + 1) / 2);
+  if (name == "abreast") return {0.0, side * rank * spacing_m};
+  if (name == "column") return {-static_cast<double>(k) * spacing_m, 0.0};
+  if (name == "wedge") return rank * spacing_m * Vec2(-std::cos(kPi / 6.0), side * std::sin(kPi / 6.0));
+  if (name == "circle") {
+    // The leader at the front of a circle whose neighbours are spacing_m apart (chord).
+    const double r = spacing_m / (2.0 * std::sin(kPi / static_cast<double>(std::max<std::size_t>(n, 3))));
+    const double a = 2.0 * kPi * static_cast<double>(k) / static_cast<double>(n);
+    return Vec2(-r, 0.0) + r * Vec2(std::cos(a), std::sin(a));
+  }
+  // grid: rows of ceil(sqrt(n)) behind the front row, each row centred; the leader takes the front row's
+  // middle place and the followers the others in order.
+  const auto cols = static_cast<std::size_t>(std::ceil(std::sqrt(static_cast<double>(n)) - 1e-9));
+  auto place = [&](std::size_t j) {
+    const std::size_t row = j / cols;
+    const std::size_t in_row = std::min(cols, n - row * cols);
+    const double col = static_cast<double>(j % cols) - static_cast<double>(in_row - 1) / 2.0;
+    return Vec2(-static_cast<double>(row) * spacing_m, col * spacing_m);
+  };
+  const std::size_t leader_place = (std::min(cols, n) - 1) / 2;
+  return place(k <= leader_place ? k - 1 : k) - place(leader_place);
 }
+
+}  // namespace
 
 std::span<const char* const> preset_names() { return kPresets; }
 
@@ -326,24 +355,7 @@ Result<Formation> formation_preset(const std::string& name, std::span<const int>
     return f;
   }
   std::vector<ShapeSlot> slots;
-  for (std::size_t k = 1; k < n; ++k) {
-    const auto [side, rank] = side_rank(k);
-    ShapeSlot s;
-    s.id = ids[k];
-    if (name == "abreast") {
-      s.offset_m = {0.0, side * rank * spacing_m};
-    } else if (name == "column") {
-      s.offset_m = {-static_cast<double>(k) * spacing_m, 0.0};
-      s.leaders = {ids[k - 1]};  // a chain: each follows the one ahead
-    } else if (name == "wedge") {
-      s.offset_m = rank * spacing_m * Vec2(-std::cos(kPi / 6.0), side * std::sin(kPi / 6.0));
-    } else {
-      std::string list;
-      for (const char* p : kPresets) list += (list.empty() ? "" : ", ") + std::string(p);
-      return fail("unknown formation preset '" + name + "' (known: " + list + ")");
-    }
-    slots.push_back(s);
-  }
+  for (std::size_t k = 1; k < n; ++k) slots.push_back({ids[k], preset_slot(name, k, n, spacing_m), {}});
   return formation_from_shape(ids[0], slots, d_m);
 }
 

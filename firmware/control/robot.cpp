@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 namespace jetswarm::control {
 
@@ -22,7 +23,13 @@ const char* to_string(Mode m) {
 }
 
 RobotController::RobotController(int id, RobotParams robot, LeaderParams leader, FormationGains gains)
-    : id_(id), robot_(robot), leader_(leader), gains_(gains), safety_(robot.safety) {}
+    : id_(id),
+      robot_(robot),
+      leader_(leader),
+      goal_gains_(leader.goal),
+      gains_(gains),
+      safety_(robot.safety),
+      bias_(robot.wheel_bias, robot.half_separation_m) {}
 
 void RobotController::set_leader_task(LeaderTask task, double start_time_s) {
   leader_.set_task(std::move(task), start_time_s);
@@ -39,6 +46,23 @@ void RobotController::set_formation(const Formation& formation) {
   reattached_.reset();
   is_leader_ = formation.leader_id == id_;
   if (const FollowerSpec* spec = formation.find(id_)) follower_.emplace(*spec, gains_, robot_.offset_d_m);
+  max_turn_radps_ = std::numeric_limits<double>::infinity();
+  if (is_leader_) {
+    // The farthest set point that turns with the leader (world-frame bearings do not).
+    double reach = 0.0;
+    const std::map<int, Vec2> shape = formation_shape(formation, robot_.offset_d_m);
+    for (const auto& spec : formation.followers) {
+      const auto* lpsi = std::get_if<LPsiSpec>(&spec.law);
+      if (lpsi != nullptr && lpsi->frame == BearingFrame::World) continue;
+      if (const auto it = shape.find(spec.id); it != shape.end())
+        reach = std::max(reach, (it->second + Vec2(robot_.offset_d_m, 0.0)).norm());
+    }
+    if (reach > 0.0) max_turn_radps_ = robot_.formation_turn_share * robot_.max_wheel_speed_mps / reach;
+  }
+  // The polar law's heading gain asks for the turn limit at formation_full_turn_rad of heading error.
+  GoalGains goal = goal_gains_;
+  goal.k_alpha_per_s = std::min(goal.k_alpha_per_s, max_turn_radps_ / robot_.formation_full_turn_rad);
+  leader_.set_goal_gains(goal);
   if (is_leader_ && leader_.params().avoidance.use_formation_footprint) {
     const Footprint fp = formation_footprint(formation, robot_.offset_d_m, robot_.safety.body_radius_m);
     LimitCycleParams lc = leader_.params().avoidance;
@@ -49,7 +73,15 @@ void RobotController::set_formation(const Formation& formation) {
 }
 
 void RobotController::remember(double time_s, const Twist& applied) {
-  history_[history_head_] = {time_s, applied};
+  double travel = 0.0;
+  double yaw = 0.0;
+  if (history_len_ > 0) {
+    const Applied& last = history_[(history_head_ + history_.size() - 1) % history_.size()];
+    const double dt = std::max(time_s - last.time_s, 0.0);
+    travel = last.travel_m + last.twist.v_mps * dt;
+    yaw = last.yaw_rad + last.twist.w_radps * dt;
+  }
+  history_[history_head_] = {time_s, applied, travel, yaw};
   history_head_ = (history_head_ + 1) % history_.size();
   history_len_ = std::min(history_len_ + 1, history_.size());
 }
@@ -70,6 +102,20 @@ Pose2 RobotController::predict_self(const PoseStamped& m, double now_s) const {
     }
   }
   return p;
+}
+
+void RobotController::learn_wheel_bias(const PoseStamped& m) {
+  if (last_capture_s_ && m.capture_time_s <= *last_capture_s_) return;
+  last_capture_s_ = m.capture_time_s;
+  // The distance and yaw performed up to the capture: the newest step at or before it, held since.
+  for (std::size_t k = 0; k < history_len_; ++k) {
+    const Applied& a = history_[(history_head_ + history_.size() - 1 - k) % history_.size()];
+    if (a.time_s > m.capture_time_s) continue;
+    const double dt = m.capture_time_s - a.time_s;
+    bias_.observe(m.capture_time_s, m.pose.heading_rad, a.travel_m + a.twist.v_mps * dt,
+                  a.yaw_rad + a.twist.w_radps * dt);
+    return;
+  }
 }
 
 RobotOutput RobotController::step(const RobotInput& in) {
@@ -97,7 +143,11 @@ RobotOutput RobotController::step(const RobotInput& in) {
       out.safety = safety_.filter(out.estimate, cmd, others_, in.obstacles, in.time_s);
       safe = out.safety.twist;
     }
-    out.wheels = to_wheels(safe, robot_.half_separation_m, robot_.max_wheel_speed_mps);
+    // The wheels get the command that performs `safe` by the bias estimate; the state publishes what they
+    // perform (followers feed it forward, and the pose prediction integrates it).
+    out.wheels = to_wheels(bias_.compensate(safe), robot_.half_separation_m, robot_.max_wheel_speed_mps);
+    out.wheels.applied = bias_.performed(out.wheels.applied);
+    out.wheel_bias_radpm = bias_.bias_radpm();
     remember(in.time_s, out.wheels.applied);
     return out;
   };
@@ -106,6 +156,7 @@ RobotOutput RobotController::step(const RobotInput& in) {
   if (!in.self) return finish(Mode::Stale, {});
   out.pose_age_s = in.time_s - in.self->capture_time_s;
   if (out.pose_age_s > robot_.pose_timeout_s || out.pose_age_s < -robot_.pose_timeout_s) return finish(Mode::Stale, {});
+  learn_wheel_bias(*in.self);
   out.estimate = predict_self(*in.self, in.time_s);
 
   if (follower_) {
@@ -148,6 +199,12 @@ RobotOutput RobotController::step(const RobotInput& in) {
   if (!is_leader_) return finish(Mode::Idle, {});
 
   out.leader = leader_.update(out.estimate, in.time_s, in.obstacles);
+  if (std::abs(out.leader.twist.w_radps) > max_turn_radps_) {
+    // Slower on the same curvature: a wide formation's outer robots cannot swing faster.
+    const double k = max_turn_radps_ / std::abs(out.leader.twist.w_radps);
+    out.leader.twist = {out.leader.twist.v_mps * k, out.leader.twist.w_radps * k};
+    out.turn_limited = true;
+  }
   Mode mode = Mode::Idle;
   if (out.leader.reference) {
     mode = Mode::Tracking;

@@ -57,7 +57,8 @@ GoalCommand go_to_goal(const Pose2& robot, double heading_ref_rad, double curvat
   const double v_ref = std::min(nominal_speed_mps, g.k_rho_per_s * distance_m);
   // Slow down with cos(heading error) (DESIGN 3.2); turn in place when the error is large.
   const double v = std::abs(alpha) > g.rotate_in_place_rad ? 0.0 : v_ref * std::max(0.0, std::cos(alpha));
-  return {{v, curvature_ref_per_m * v + g.k_alpha_per_s * alpha}, false};
+  const double taper = g.steer_taper_m > 0.0 ? std::min(1.0, distance_m / g.steer_taper_m) : 1.0;
+  return {{v, curvature_ref_per_m * v + taper * g.k_alpha_per_s * alpha}, false};
 }
 
 }  // namespace jetswarm::control

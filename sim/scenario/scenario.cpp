@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <initializer_list>
+#include <map>
 #include <set>
 #include <string_view>
 #include <vector>
@@ -66,15 +67,22 @@ void load_params(const std::optional<ConfigNode>& t, std::string_view table, Sce
   if (t) model::load_table(*t, model::File::scenario, table, s.control);
 }
 
-void load_robots(const ConfigNode& root, Scenario& s) {
+// Robots given without a `start`, placed once the formations are known.
+using Unplaced = std::map<int, ConfigNode>;
+
+void load_robots(const ConfigNode& root, Scenario& s, Unplaced& unplaced) {
   std::set<int> ids;
   for (const auto& r : root.tables("robots")) {
     r.allow_only({"id", "start", "wheel_gain", "wheel_dead_band", "wheel_max_mps", "half_separation_m"});
     RobotSetup rs;
     rs.id = robot_id(r, "id", r.integer("id"));
     if (!ids.insert(rs.id).second) r.fail("id", "robot id " + std::to_string(rs.id) + " is used twice");
-    const auto st = r.numbers("start", 3);
-    rs.start = {st[0], st[1], wrap_angle(st[2] * kDeg)};
+    if (r.has("start")) {
+      const auto st = r.numbers("start", 3);
+      rs.start = {st[0], st[1], wrap_angle(st[2] * kDeg)};
+    } else {
+      unplaced.emplace(rs.id, r);  // starts at its set point in its formation (place_unplaced)
+    }
     if (const auto g = r.optional_numbers("wheel_gain", 2)) {
       if (!((*g)[0] > 0.0) || !((*g)[1] > 0.0)) r.fail("wheel_gain", "gains must be > 0");
       rs.left_gain = (*g)[0];
@@ -286,6 +294,29 @@ void load_groups(const ConfigNode& root, Scenario& s) {
   }
 }
 
+// A follower without `start` starts at its set point in its group's formation at t = 0: the leader's
+// start, heading and the shape (a 100-robot scenario lists ids, not 100 poses). Leaders need a start.
+void place_unplaced(Scenario& s, Unplaced& unplaced) {
+  for (const auto& g : s.groups) {
+    if (!g.formation || unplaced.count(g.leader_id) != 0U) continue;
+    const auto leader =
+        std::find_if(s.robots.begin(), s.robots.end(), [&](const auto& r) { return r.id == g.leader_id; });
+    const std::map<int, Vec2> shape = control::formation_shape(*g.formation, s.control.robot.offset_d_m);
+    for (auto& r : s.robots) {
+      const auto at = shape.find(r.id);
+      if (unplaced.count(r.id) == 0U || at == shape.end()) continue;
+      const Pose2& l = leader->start;
+      const Vec2 e = unit(l.heading_rad);
+      const Vec2 p = l.position() + at->second.x() * e + at->second.y() * Vec2(-e.y(), e.x());
+      r.start = {p.x(), p.y(), l.heading_rad};
+      unplaced.erase(r.id);
+    }
+  }
+  if (!unplaced.empty())
+    unplaced.begin()->second.fail("start",
+                                  "missing: only a follower in a formation whose leader has a start may omit it");
+}
+
 void load_events(const ConfigNode& root, Scenario& s) {
   for (const auto& e : root.optional_tables("events")) {
     if (!e.has("task")) e.allow_only({"at_s", "group", "formation"});
@@ -341,9 +372,11 @@ Scenario from_root(const ConfigNode& root, const std::string& file) {
   load_timing(root, s);
   load_camera(root, s);
   load_params(root.find_table("robot"), "robot", s);
-  load_robots(root, s);
+  Unplaced unplaced;
+  load_robots(root, s, unplaced);
   load_safety(root, s);
   load_groups(root, s);
+  place_unplaced(s, unplaced);
   load_params(root.find_table("avoidance"), "avoidance", s);
   load_obstacles(root, s);
   load_events(root, s);

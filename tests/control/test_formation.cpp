@@ -164,3 +164,62 @@ TEST_CASE("unknown preset lists the known ones") {
   REQUIRE_FALSE(f.ok());
   CHECK(f.error().message.find("wedge") != std::string::npos);
 }
+
+TEST_CASE("every preset beyond the paper's three robots references the leader itself (no chain)") {
+  // A chain amplifies noise down its length (issue 14: a 30-robot column chained robot to robot lost
+  // its shape, 1.3 m RMS); a star keeps every follower one hop from the leader at any N.
+  for (const char* name : {"abreast", "column", "wedge", "grid", "circle"}) {
+    for (const int n : {2, 3, 10, 30, 100}) {
+      std::vector<int> ids;
+      for (int i = 1; i <= n; ++i) ids.push_back(i);
+      const auto f = formation_preset(name, ids, 0.3, 0.05);
+      REQUIRE_MESSAGE(f, name);
+      CHECK(f->followers.size() == static_cast<std::size_t>(n - 1));
+      for (const auto& spec : f->followers) CHECK(spec.leaders() == std::vector<int>{1});
+    }
+  }
+}
+
+TEST_CASE("grid and circle presets keep every pair of set points at least the spacing apart") {
+  for (const char* name : {"grid", "circle"}) {
+    for (const int n : {3, 4, 7, 10, 30, 50, 100}) {
+      std::vector<int> ids;
+      for (int i = 1; i <= n; ++i) ids.push_back(i);
+      const auto f = formation_preset(name, ids, 0.3, 0.05);
+      REQUIRE(f);
+      const auto shape = formation_shape(*f, 0.05);
+      REQUIRE(shape.size() == static_cast<std::size_t>(n));
+      double nearest = 1e9;
+      double farthest = 0.0;
+      for (const auto& [a, pa] : shape) {
+        farthest = std::max(farthest, pa.norm());
+        for (const auto& [b, pb] : shape)
+          if (a < b) nearest = std::min(nearest, (pa - pb).norm());
+      }
+      INFO(name << " n=" << n);
+      // Followers sit d behind their lattice place, the leader on it: the leader's row-neighbours are
+      // sqrt(s^2 + d^2) away, everything else at least s.
+      CHECK(nearest >= 0.3 - 1e-9);
+      if (std::string(name) == "grid") {
+        // A near-square block: ceil(sqrt(n)) columns, so at most that many rows.
+        const double side = std::ceil(std::sqrt(n)) * 0.3;
+        CHECK(farthest <= std::hypot(side, side) + 1e-9);
+      }
+    }
+  }
+}
+
+TEST_CASE("circle preset puts the leader at the front and closes the ring at equal chords") {
+  std::vector<int> ids;
+  for (int i = 1; i <= 12; ++i) ids.push_back(i);
+  const auto f = formation_preset("circle", ids, 0.3, 0.05);
+  REQUIRE(f);
+  // The offset points lie on one circle behind the leader, of radius s / (2 sin(pi / n)).
+  const double r = 0.3 / (2.0 * std::sin(kPi / 12.0));
+  for (const auto& spec : f->followers) {
+    const auto& lp = std::get<LPsiSpec>(spec.law);
+    const Vec2 p = lp.l_m * unit(lp.psi_rad);
+    CHECK((p - Vec2(-r, 0.0)).norm() == doctest::Approx(r).epsilon(1e-9));
+    CHECK(p.x() < 0.0);
+  }
+}

@@ -1,5 +1,7 @@
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "jetswarm/control/robot.hpp"
@@ -136,4 +138,42 @@ TEST_CASE("a formation change switches the role without a restart") {
   c.set_formation(*formation_preset("column", new_ids, 0.3, 0.05));
   CHECK(c.is_leader());
   CHECK_FALSE(c.is_follower());
+}
+
+namespace {
+Formation wedge_of(int n) {
+  std::vector<int> ids;
+  for (int i = 1; i <= n; ++i) ids.push_back(i);
+  return *formation_preset("wedge", ids, 0.3, 0.05);
+}
+}  // namespace
+
+TEST_CASE("a wide formation's leader turns no faster than its outermost follower can follow") {
+  // Issue 14: a 30-robot wedge (4.5 m to its outer robots) at a 90 deg corner swung them 7 m out.
+  RobotParams p;
+  for (const int n : {3, 10, 30, 100}) {
+    RobotController c(1, p, LeaderParams{}, FormationGains{});
+    const Formation f = wedge_of(n);
+    c.set_formation(f);
+    double reach = 0.0;
+    for (const auto& [id, pos] : formation_shape(f, p.offset_d_m))
+      reach = std::max(reach, (pos + Vec2(p.offset_d_m, 0.0)).norm());
+    const double limit = p.formation_turn_share * p.max_wheel_speed_mps / reach;
+    CHECK(c.max_turn_radps() == doctest::Approx(limit));
+    c.set_leader_task(GoalTask{{0.0, 5.0}, 0.08}, 0.0);  // the goal 90 deg to the left
+    RobotInput in;
+    double w_max = 0.0;
+    for (int k = 0; k < 50; ++k) {
+      in.time_s = 0.02 * k;
+      in.self = PoseStamped{{0, 0, 0}, in.time_s};
+      const RobotOutput out = c.step(in);
+      w_max = std::max(w_max, std::abs(out.wheels.applied.w_radps));
+      CHECK(out.turn_limited);
+    }
+    INFO("n = " << n << ", limit " << limit);
+    CHECK(w_max <= limit + 1e-9);
+  }
+  // Without followers nothing limits the leader's turn.
+  RobotController alone(1, p, LeaderParams{}, FormationGains{});
+  CHECK(std::isinf(alone.max_turn_radps()));
 }

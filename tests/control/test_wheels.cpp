@@ -2,7 +2,11 @@
 
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <random>
+#include <vector>
 
+#include "jetswarm/control/robot.hpp"
 #include "jetswarm/control/wheels.hpp"
 
 using namespace jetswarm;
@@ -29,4 +33,92 @@ TEST_CASE("non-finite commands stop the wheels") {
   const WheelCommand w = to_wheels({nan, 1.0}, 0.06, 0.5);
   CHECK(w.left_mps == 0.0);
   CHECK(w.right_mps == 0.0);
+}
+
+namespace {
+// A robot whose wheels differ by `delta` (left 1 + delta, right 1 - delta, as the noisy scenarios' +-10 %),
+// driven by RobotController toward a far goal, seen by a 30 Hz camera with 60 ms latency and noise.
+struct BiasedRun {
+  double beta_true;
+  double beta_estimate;
+  double published_w_mean;  // the yaw rate the state says the robot performs (last half)
+  double true_w_mean;       // the yaw rate it performs
+};
+BiasedRun drive_biased(double delta, double gain_per_s, unsigned seed) {
+  RobotParams p;
+  p.wheel_bias.gain_per_s = gain_per_s;
+  RobotController c(1, p, LeaderParams{}, FormationGains{});
+  c.set_leader_task(GoalTask{{50.0, 0.0}, 0.08}, 0.0);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> xy(0.0, 0.005);
+  std::normal_distribution<double> th(0.0, 0.5 * kPi / 180.0);
+  Pose2 truth{0.0, 0.0, 0.0};
+  std::vector<PoseStamped> in_flight;
+  std::optional<PoseStamped> latest;
+  Twist performed{};
+  double pub_sum = 0.0;
+  double true_sum = 0.0;
+  int count = 0;
+  const double dt = 0.005;
+  for (int k = 0; k < static_cast<int>(60.0 / dt); ++k) {
+    const double t = k * dt;
+    if (k % static_cast<int>(1.0 / 30.0 / dt) == 0)
+      in_flight.push_back({{truth.x_m + xy(rng), truth.y_m + xy(rng), wrap_angle(truth.heading_rad + th(rng))}, t});
+    while (!in_flight.empty() && in_flight.front().capture_time_s + 0.06 <= t + 1e-12) {
+      latest = in_flight.front();
+      in_flight.erase(in_flight.begin());
+    }
+    if (k % 4 == 0) {  // 50 Hz control
+      RobotInput in;
+      in.time_s = t;
+      in.self = latest;
+      const RobotOutput out = c.step(in);
+      performed =
+          from_wheels((1.0 + delta) * out.wheels.left_mps, (1.0 - delta) * out.wheels.right_mps, p.half_separation_m);
+      if (t > 30.0) {
+        pub_sum += out.wheels.applied.w_radps;
+        true_sum += performed.w_radps;
+        ++count;
+      }
+    }
+    truth = integrate_unicycle(truth, performed, dt);
+  }
+  return {-2.0 * delta / (2.0 * p.half_separation_m), c.wheel_bias().bias_radpm(), pub_sum / count, true_sum / count};
+}
+}  // namespace
+
+TEST_CASE("wheel-bias estimate learns a 10 percent left-right difference under camera noise and latency") {
+  for (const unsigned seed : {1U, 2U, 3U}) {
+    const BiasedRun r = drive_biased(0.1, 0.2, seed);
+    INFO("seed " << seed << ": beta " << r.beta_true << " estimated " << r.beta_estimate);
+    // beta = (g_R - g_L) / (2 r) = -1.67 rad/m: within 10 % after 60 s.
+    CHECK(r.beta_estimate == doctest::Approx(r.beta_true).epsilon(0.1));
+    // What the robot publishes is what it performs (followers feed it forward): the old code published
+    // the commanded 0.13 rad/s while the body went straight.
+    CHECK(std::abs(r.published_w_mean - r.true_w_mean) < 0.01);
+  }
+}
+
+TEST_CASE("wheel-bias estimate off publishes the command, and equal wheels leave the estimate near zero") {
+  const BiasedRun off = drive_biased(0.1, 0.0, 1);
+  CHECK(off.beta_estimate == 0.0);
+  CHECK(std::abs(off.published_w_mean - off.true_w_mean) > 0.1);  // the fault the estimate removes
+  const BiasedRun even = drive_biased(0.0, 0.2, 1);
+  CHECK(std::abs(even.beta_estimate) < 0.1);
+}
+
+TEST_CASE("wheel-bias estimate skips windows in place and outliers, and stays inside its bound") {
+  WheelBiasEstimator e(WheelBiasParams{}, 0.06);
+  // Turning in place: heading changes, no travel: nothing to learn.
+  for (int k = 0; k < 100; ++k) e.observe(k / 30.0, wrap_angle(0.5 * k / 30.0), 0.0, 0.5 * k / 30.0 + 0.01 * k);
+  CHECK(e.bias_radpm() == 0.0);
+  CHECK(e.updates() == 0);
+  // A camera that reports heading jumps of 1 rad while driving: outliers, skipped.
+  WheelBiasEstimator j(WheelBiasParams{}, 0.06);
+  for (int k = 0; k < 100; ++k) j.observe(k / 30.0, k % 2 == 0 ? 0.0 : 1.0, 0.1 * k / 30.0, 0.0);
+  CHECK(j.outliers() > 0);
+  // A robot held by a wall (travel believed, heading turning fast): the estimate saturates at its bound.
+  WheelBiasEstimator h(WheelBiasParams{}, 0.06);
+  for (int k = 0; k < 3000; ++k) h.observe(k / 30.0, wrap_angle(0.19 * k / 30.0), 0.01 * k / 30.0, 0.0);
+  CHECK(std::abs(h.bias_radpm()) <= 0.3 / 0.06 + 1e-9);
 }

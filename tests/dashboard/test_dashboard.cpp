@@ -104,7 +104,7 @@ TEST_CASE("formation: a preset checked with the firmware's own expansion, for ro
   CHECK(ok->followers.empty());
   CHECK(message_of(parse_formation(R"({"leader": 7, "preset": "column", "spacing_m": 0.3})", kRobots, kLimits))
             .find("unknown robot 7") != std::string::npos);
-  CHECK(status_of(parse_formation(R"({"leader": 1, "preset": "circle", "spacing_m": 0.3})", kRobots, kLimits)) == 422);
+  CHECK(status_of(parse_formation(R"({"leader": 1, "preset": "hexagon", "spacing_m": 0.3})", kRobots, kLimits)) == 422);
   CHECK(status_of(parse_formation(R"({"leader": 1, "preset": "column", "spacing_m": -1})", kRobots, kLimits)) == 422);
   // triangle needs exactly three robots: with two heard it is refused here, not by the robots
   const std::vector<int> two{1, 2};

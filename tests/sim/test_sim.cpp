@@ -553,3 +553,19 @@ TEST_CASE("goal latch under noise: a leader stopped at its goal does not drive a
     CHECK(s.restarts == 0);
   });
 }
+
+TEST_CASE("a follower given without a start starts at its set point, a robot outside any formation may not") {
+  const std::string robots =
+      "duration_s = 10\n[[robots]]\nid = 1\nstart = [1, 2, 90]\n[[robots]]\nid = 2\n[[robots]]\nid = 3\n";
+  const Scenario sc = parse_scenario(
+      robots + "[leader]\nid = 1\ntask = \"idle\"\n[formation]\npreset = \"abreast\"\nspacing_m = 0.3\n", "ok.toml");
+  // abreast: robot 2 0.3 m left of the leader, robot 3 0.3 m right, axle centres d = 0.05 m behind;
+  // the leader faces +y, so left is -x and behind is -y.
+  REQUIRE(sc.robots.size() == 3);
+  CHECK(sc.robots[1].start.x_m == doctest::Approx(1.0 - 0.3));
+  CHECK(sc.robots[1].start.y_m == doctest::Approx(2.0 - 0.05));
+  CHECK(sc.robots[1].start.heading_rad == doctest::Approx(kPi / 2.0));
+  CHECK(sc.robots[2].start.x_m == doctest::Approx(1.0 + 0.3));
+  CHECK(error_of(robots + "[leader]\nid = 1\ntask = \"idle\"\n")
+            .find("robots[1].start: missing: only a follower in a formation") != std::string::npos);
+}

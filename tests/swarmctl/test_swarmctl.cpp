@@ -169,7 +169,7 @@ TEST_CASE("swarmctl publishes goal, formation and gain values unchecked: the das
       {{"--robots", "1", "goal", "1e9", "0"}, "'x_m'"},
       {{"--robots", "1", "goal", "1", "1", "--speed", "50"}, "'speed_mps' = 50"},
       {{"--robots", "1", "path", "1,1", "2,1e9"}, "waypoints[1]"},
-      {{"--robots", "1", "formation", "circle", "--leader", "1"}, "preset 'circle'"},
+      {{"--robots", "1", "formation", "hexagon", "--leader", "1"}, "preset 'hexagon'"},
       {{"--robots", "1", "formation", "column", "--leader", "1", "--spacing", "50"}, "'spacing_m' = 50"},
       {{"--robots", "1", "formation", "column", "--leader", "7"}, "unknown robot 7"},
   };

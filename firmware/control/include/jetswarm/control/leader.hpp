@@ -44,6 +44,7 @@ class LeaderController {
 
   const LeaderTask& task() const { return task_; }
   const LeaderParams& params() const { return params_; }
+  void set_goal_gains(const GoalGains& g) { params_.goal = g; }
   void set_avoidance(const LimitCycleParams& p) {
     params_.avoidance = p;
     avoider_.set_params(p);

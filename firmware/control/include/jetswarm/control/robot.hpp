@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <span>
 #include <vector>
@@ -22,7 +23,14 @@ struct RobotParams {
   double pose_timeout_s = 0.4;    // own pose older than this: stop (DESIGN 4)
   double leader_timeout_s = 0.4;  // a leader's pose or state older than this: stop
   double max_prediction_s = 0.2;  // predict through gaps up to this
-  SafetyParams safety;            // the filter every command passes last
+  // A leader turns no faster than this share of the wheels' top speed over the distance of its farthest
+  // follower's set point: the rotation alone must leave that follower room to drive and to correct.
+  double formation_turn_share = 0.5;
+  // ... and its go-to-goal gains shrink so that this heading error asks for that turn rate: camera noise
+  // (0.5 deg) then asks for a small part of it, and the turn limit slows the leader only in real turns.
+  double formation_full_turn_rad = 0.05;
+  SafetyParams safety;         // the filter every command passes last
+  WheelBiasParams wheel_bias;  // the online estimate of the wheels' left/right difference
 };
 
 enum class Mode : std::uint8_t {
@@ -71,6 +79,8 @@ struct RobotOutput {
   LeaderController::Output leader;   // leader details (reference, errors, avoidance)
   SafetyFilter::Output safety;       // what the safety filter did
   Twist nominal;                     // the law's command before the filter
+  double wheel_bias_radpm = 0.0;     // the wheel-bias estimate the wheel command compensates
+  bool turn_limited = false;         // leader: the law's turn was slowed for the formation (curvature kept)
 };
 
 class RobotController {
@@ -90,30 +100,41 @@ class RobotController {
     set_formation(Formation(formation_));
   }
   bool is_follower() const { return follower_.has_value(); }
+  /// Leader: the fastest turn its formation allows (infinite without followers turning with it).
+  double max_turn_radps() const { return max_turn_radps_; }
+  const WheelBiasEstimator& wheel_bias() const { return bias_; }
 
   RobotOutput step(const RobotInput& in);
 
  private:
   Pose2 predict_self(const PoseStamped& m, double now_s) const;
   void remember(double time_s, const Twist& applied);
+  void learn_wheel_bias(const PoseStamped& m);
 
   int id_;
   RobotParams robot_;
   LeaderController leader_;
+  GoalGains goal_gains_;  // as configured; a wide formation's leader runs scaled ones (set_formation)
   FormationGains gains_;
   bool is_leader_ = true;
+  double max_turn_radps_ = std::numeric_limits<double>::infinity();
   bool fresh(const NeighbourInput& n, double now_s) const;
 
   Formation formation_;
   std::optional<FollowerController> follower_;
   std::optional<FollowerController> reattached_;  // while a leader is lost
   SafetyFilter safety_;
-  std::vector<Pose2> others_;  // scratch: neighbours' predicted poses (capacity kept between steps)
+  WheelBiasEstimator bias_;
+  std::optional<double> last_capture_s_;  // the newest own pose the bias estimate has seen
+  std::vector<Pose2> others_;             // scratch: neighbours' predicted poses (capacity kept between steps)
   std::optional<double> last_step_s_;
-  // Applied twists of the last steps, for predicting the pose through the camera latency.
+  // Performed twists of the last steps, for predicting the pose through the camera latency, with the
+  // distance and yaw performed before each (since the controller started), for the wheel-bias estimate.
   struct Applied {
     double time_s;
     Twist twist;
+    double travel_m;
+    double yaw_rad;
   };
   std::array<Applied, 64> history_{};
   std::size_t history_len_ = 0;

@@ -66,6 +66,9 @@ struct GoalGains {
   double release_margin_m = 0.08;
   double release_after_s = 1.0;
   double rotate_in_place_rad = 1.4;  // beyond this heading error, turn without driving
+  // Inside this distance the heading gain tapers linearly to zero: the bearing to a goal a few pose-noise
+  // widths away is noise, and steering on it swung the leader (and a wide formation's outer robots).
+  double steer_taper_m = 0.1;
 };
 
 struct GoalCommand {
