@@ -5,7 +5,7 @@ add_library(jetswarm_swarmctl STATIC src/commands.cpp src/deliver.cpp src/monito
 add_library(jetswarm::swarmctl ALIAS jetswarm_swarmctl)
 target_include_directories(jetswarm_swarmctl PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(jetswarm_swarmctl PUBLIC jetswarm::bus jetswarm::command_checks CLI11::CLI11
-                      PRIVATE jetswarm::command_delivery jetswarm::scenario jetswarm::geometry jetswarm::log
+                      PRIVATE jetswarm::command_delivery jetswarm::model jetswarm::scenario jetswarm::geometry jetswarm::log
                               jetswarm::process jetswarm::time)
 jetswarm_target(jetswarm_swarmctl)
 

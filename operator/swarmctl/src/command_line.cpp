@@ -2,6 +2,7 @@
 
 #include "jetswarm/checks/cli.hpp"
 #include "jetswarm/command_line.hpp"
+#include "jetswarm/model/formation_command.hpp"
 
 namespace jetswarm::swarmctl {
 
@@ -39,7 +40,9 @@ void define_command_line(CLI::App& app, Invocation& inv) {
 
   auto* formation = app.add_subcommand("formation", "set the formation: a preset, or the one of a scenario file");
   FormationArgs& f = inv.formation;
-  formation->add_option("preset", f.preset, "triangle, horizontal_line, vertical_line, abreast, column or wedge");
+  std::string presets;
+  for (const char* p : model::preset_names()) presets += (presets.empty() ? "" : ", ") + std::string(p);
+  formation->add_option("preset", f.preset, "a preset: " + presets);
   formation->add_option("--leader", f.leader_id, "the leader's robot id");
   formation->add_option("--spacing", f.spacing_m, "metres between neighbours")
       ->check(checks::finite_in(0.0, 1e9, true));
