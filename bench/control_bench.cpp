@@ -39,6 +39,59 @@ void follower_step(benchmark::State& state, int id) {
 void BM_ControlStep_FollowerLPsi(benchmark::State& s) { follower_step(s, 2); }
 void BM_ControlStep_FollowerLL(benchmark::State& s) { follower_step(s, 3); }
 
+// A follower in the middle of N robots in view: a formation grid (ceil(sqrt N) columns, 0.3 m spacing),
+// every robot heading +x at 0.1 m/s with a 60 ms old pose and a 20 ms old state. The follower keeps
+// l-psi 0.3 m behind the robot ahead of it; of the others, those within the filter's range
+// (SafetyParams::range_m) constrain it and the rest are far (at 100 robots about half).
+void BM_ControlStep_FollowerInGrid(benchmark::State& state) {
+  const auto n = static_cast<int>(state.range(0));
+  const int cols = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(n))));
+  const RobotParams params;
+  std::vector<NeighbourInput> robots;
+  for (int k = 0; k < n; ++k)
+    robots.push_back({k + 1, PoseStamped{{-0.3 * (k % cols), -0.3 * (k / cols), 0.0}, 0.0}, {0.1, 0.0}, 0.0});
+  // The follower: the robot nearest the grid's centre that has one ahead of it in its row.
+  const double cx = -0.15 * (cols - 1);
+  const double cy = -0.15 * ((n - 1) / cols);
+  int self = 2;
+  double best = 1e9;
+  for (const auto& r : robots) {
+    const double d2 = std::pow(r.pose->pose.x_m - cx, 2) + std::pow(r.pose->pose.y_m - cy, 2);
+    if ((r.id - 1) % cols != 0 && d2 < best) {
+      best = d2;
+      self = r.id;
+    }
+  }
+  Formation f;
+  f.leader_id = self - 1;
+  f.followers.push_back({self, LPsiSpec{self - 1, 0.3 - params.offset_d_m, kPi, BearingFrame::Leader}});
+  RobotController c(self, params, LeaderParams{}, FormationGains{});
+  c.set_formation(f);
+  const Vec2 centre = robots[static_cast<std::size_t>(self - 1)].pose->pose.position();
+  int in_range = 0;
+  for (const auto& r : robots)
+    in_range += r.id != self && (r.pose->pose.position() - centre).norm() <= params.safety.range_m;
+  RobotInput in;
+  in.neighbours = robots;
+  double t = 0.0;
+  long modified = 0;
+  for (auto _ : state) {
+    t += 0.02;
+    in.time_s = t;
+    for (auto& r : robots) {
+      r.pose->capture_time_s = t - 0.06;  // 60 ms camera latency: every prediction runs
+      r.state_time_s = t - 0.02;
+    }
+    in.self = robots[static_cast<std::size_t>(self - 1)].pose;
+    const RobotOutput out = c.step(in);
+    modified += out.safety.modified;
+    benchmark::DoNotOptimize(out);
+  }
+  state.counters["robots"] = n;
+  state.counters["in_range"] = in_range;
+  state.counters["filter_modified"] = static_cast<double>(modified) / static_cast<double>(state.iterations());
+}
+
 // The leader going to a goal past an obstacle, on the limit cycle.
 void BM_ControlStep_LeaderLimitCycle(benchmark::State& state) {
   RobotController c(1, RobotParams{}, LeaderParams{}, FormationGains{});
@@ -110,8 +163,9 @@ void BM_Simulator(benchmark::State& state) {
 
 BENCHMARK(BM_ControlStep_FollowerLPsi);
 BENCHMARK(BM_ControlStep_FollowerLL);
+BENCHMARK(BM_ControlStep_FollowerInGrid)->Arg(3)->Arg(30)->Arg(100);
 BENCHMARK(BM_ControlStep_LeaderLimitCycle);
 BENCHMARK(BM_SafetyFilter)->Arg(3)->Arg(30);
-BENCHMARK(BM_Simulator)->Arg(3)->Arg(30)->Arg(300)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Simulator)->Arg(3)->Arg(10)->Arg(30)->Arg(100)->Arg(300)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -21,6 +21,20 @@ const char* to_string(Mode m) {
   return "unknown";
 }
 
+namespace {
+
+// Spatial culling before prediction: whether a robot seen at `seen` (its camera pose) can still be
+// within the safety filter's cutoff of `self` (our pose predicted to now) once predicted to now.
+// The prediction moves it along an arc of length |v| x horizon at most, and the offset points the
+// filter compares lie d from each axle centre; so beyond cutoff + 2 d + that arc (plus a micron for
+// rounding) the filter would drop it anyway and the step's output is the same without it.
+bool may_constrain(const Vec2& self, const Vec2& seen, const Twist& motion, double horizon_s, const SafetyParams& p) {
+  const double reach = robot_cutoff_m(p) + 2.0 * p.projection_d_m + std::abs(motion.v_mps) * horizon_s + 1e-6;
+  return !((seen - self).squaredNorm() > reach * reach);  // NaN in, kept (the filter decides)
+}
+
+}  // namespace
+
 RobotController::RobotController(int id, RobotParams robot, LeaderParams leader, FormationGains gains)
     : id_(id), robot_(robot), leader_(leader), gains_(gains), safety_(robot.safety) {}
 
@@ -85,14 +99,15 @@ RobotOutput RobotController::step(const RobotInput& in) {
       others_.clear();
       for (const auto& n : in.neighbours) {
         if (n.id == id_ || !n.pose) continue;
-        // Far robots cannot constrain this step: skip them before the (trigonometric) prediction.
-        const double reach = robot_.safety.range_m + robot_.safety.safety_distance_m + 0.5;
-        if ((n.pose->pose.position() - out.estimate.position()).squaredNorm() > reach * reach) continue;
         const double age = in.time_s - n.pose->capture_time_s;
         if (age > robot_.leader_timeout_s) continue;
         const bool state_fresh = n.state_time_s && in.time_s - *n.state_time_s <= robot_.leader_timeout_s;
         const Twist motion = state_fresh ? n.applied : Twist{};
-        others_.push_back(integrate_unicycle(n.pose->pose, motion, std::clamp(age, 0.0, robot_.max_prediction_s)));
+        const double horizon = std::clamp(age, 0.0, robot_.max_prediction_s);
+        // Far robots cannot constrain this step: skipped before the (trigonometric) prediction. The
+        // law's leaders are gathered above from all neighbours, whatever their distance.
+        if (!may_constrain(out.estimate.position(), n.pose->pose.position(), motion, horizon, robot_.safety)) continue;
+        others_.push_back(integrate_unicycle(n.pose->pose, motion, horizon));
       }
       out.safety = safety_.filter(out.estimate, cmd, others_, in.obstacles, in.time_s);
       safe = out.safety.twist;

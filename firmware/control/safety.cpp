@@ -34,6 +34,10 @@ Result<> check_safety_params(const SafetyParams& p) {
   return {};
 }
 
+double offset_point_separation_m(const SafetyParams& p) {
+  return std::max(p.safety_distance_m, 2.0 * p.body_radius_m) + 2.0 * p.projection_d_m;
+}
+
 std::optional<Vec2> project_onto_half_planes(const Vec2& nominal, std::span<const HalfPlane> cs) {
   if (feasible(nominal, cs)) return nominal;
   std::optional<Vec2> best;
@@ -89,13 +93,15 @@ SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nomina
     recover_until_s_.reset();
   }
 
-  std::vector<HalfPlane> cs;
+  std::vector<HalfPlane>& cs = constraints_;
+  cs.clear();
   // Robots: |P_i - P_j| >= D_s + 2d keeps the axle centres D_s apart; each robot takes half (DESIGN 3.5).
   // Never below two bodies, whatever the configuration says (check_safety_params refuses such a value).
-  const double ds = std::max(p.safety_distance_m, 2.0 * p.body_radius_m) + 2.0 * d_m;
+  const double ds = offset_point_separation_m(p);
+  const double cutoff = robot_cutoff_m(p);
   for (const auto& o : others) {
     const Vec2 diff = pt - o.offset_point(d_m);
-    if (diff.norm() > p.range_m + ds) continue;
+    if (diff.squaredNorm() > cutoff * cutoff) continue;
     const double h = diff.squaredNorm() - ds * ds;
     cs.push_back({-2.0 * diff, 0.5 * p.barrier_gain * h});
   }

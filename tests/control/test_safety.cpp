@@ -1,5 +1,6 @@
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <string>
@@ -149,4 +150,111 @@ TEST_CASE("safety distance below two bodies: refused by the check, and the filte
   const double min_d = head_on_min_distance(0.0, &deadlocks, &goal_error, p);
   MESSAGE("0.15 m bodies, safety_distance_m 0.16: closest axle centres " << min_d << " m");
   CHECK(min_d >= 2.0 * p.body_radius_m - 0.01);
+}
+
+namespace {
+// A neighbour as the step sees it: a camera pose `age_s` old and the twist its state says it applies.
+struct Seen {
+  int id;
+  Pose2 pose;
+  Twist applied;
+  double age_s;
+};
+
+std::vector<NeighbourInput> inputs_at(const std::vector<Seen>& seen, double t) {
+  std::vector<NeighbourInput> out;
+  for (const auto& s : seen) out.push_back({s.id, PoseStamped{s.pose, t - s.age_s}, s.applied, t - 0.02});
+  return out;
+}
+}  // namespace
+
+// issue 14 item 3: the step skips neighbours too far to constrain the filter before predicting them.
+// Both filter ranges: the default 1 m and 0.05 m, where a robot driving at us from just beyond
+// "cutoff + offsets" is brought into range by its own prediction (a cull without the travel term
+// would drop it, and the near-neighbour checks below would fail).
+TEST_CASE(
+    "spatial culling: far neighbours change no output, near ones and one the prediction brings near are avoided") {
+  for (const double range : {1.0, 0.05}) {
+    CAPTURE(range);
+    RobotParams params;
+    params.safety.range_m = range;
+    const SafetyParams& sp = params.safety;
+    // Near: one ahead driving at us (seen at 0.29 m, 0.1 s ago, at 0.5 m/s: predicted at 0.24 m), one
+    // beside us standing.
+    const std::vector<Seen> near{{2, {0.29, 0.0, kPi}, {0.5, 0.0}, 0.1}, {3, {0.05, -0.3, 0.0}, {}, 0.06}};
+    // Far: 60 robots moving in all directions, each 1 mm to 3 m beyond what its prediction could bring
+    // within the filter's cutoff.
+    std::vector<Seen> all = near;
+    for (int k = 0; k < 60; ++k) {
+      const double v = 0.5 * (k % 6) / 5.0;
+      const double age = 0.05 * (k % 5);
+      const double horizon = std::min(age, params.max_prediction_s);
+      const double reach = robot_cutoff_m(sp) + 2.0 * sp.projection_d_m + v * horizon;
+      const double r = reach + 0.001 + 0.05 * (k % 60);
+      const double a = 2.0 * kPi * k / 60.0;
+      all.push_back({10 + k, {r * std::cos(a), r * std::sin(a), a + kPi}, {v, 0.3 * ((k % 3) - 1)}, age});
+    }
+    auto make = [&] {
+      RobotController c(1, params, LeaderParams{}, FormationGains{});
+      c.set_leader_task(GoalTask{{5.0, 0.0}, 0.1}, 0.0);
+      return c;
+    };
+    RobotController with_near = make();
+    RobotController with_all = make();
+    SafetyFilter reference(sp);  // the filter over every neighbour, predicted, none culled
+    Pose2 self{0.0, 0.0, 0.0};
+    int modified = 0;
+    double closest = 1e9;
+    for (int k = 1; k <= 100; ++k) {  // 2 s at 50 Hz
+      const double t = 0.02 * k;
+      const auto in_near = inputs_at(near, t);
+      const auto in_all = inputs_at(all, t);
+      RobotInput a;
+      a.time_s = t;
+      a.self = PoseStamped{self, t};
+      a.neighbours = in_near;
+      RobotInput b = a;
+      b.neighbours = in_all;
+      const RobotOutput out_a = with_near.step(a);
+      const RobotOutput out_b = with_all.step(b);
+      REQUIRE(out_a.wheels.left_mps == out_b.wheels.left_mps);
+      REQUIRE(out_a.wheels.right_mps == out_b.wheels.right_mps);
+      REQUIRE(out_a.safety.twist.v_mps == out_b.safety.twist.v_mps);
+      REQUIRE(out_a.safety.twist.w_radps == out_b.safety.twist.w_radps);
+      REQUIRE(out_a.safety.modified == out_b.safety.modified);
+      REQUIRE(out_a.mode == out_b.mode);
+      std::vector<Pose2> predicted;
+      for (const auto& n : in_all)  // as the step predicts: through the age, at most max_prediction_s
+        predicted.push_back(integrate_unicycle(n.pose->pose, n.applied,
+                                               std::clamp(t - n.pose->capture_time_s, 0.0, params.max_prediction_s)));
+      const auto ref = reference.filter(out_b.estimate, out_b.nominal, predicted, {}, t);
+      REQUIRE(ref.twist.v_mps == out_b.safety.twist.v_mps);
+      REQUIRE(ref.twist.w_radps == out_b.safety.twist.w_radps);
+      modified += out_b.safety.modified;
+      closest = std::min(closest, (self.position() - predicted[0].position()).norm());
+      self = integrate_unicycle(self, out_b.wheels.applied, 0.02);
+    }
+    MESSAGE("range " << range << " m: filter modified " << modified << " of 100 steps, closest to the oncoming robot "
+                     << closest << " m");
+    CHECK(modified > 50);                           // the oncoming robot holds it back
+    CHECK(closest >= sp.safety_distance_m - 1e-3);  // never closer than D_s to where it is predicted
+  }
+}
+
+TEST_CASE("spatial culling keeps the law's leader: a follower 2 m behind its leader, beyond the cull, follows it") {
+  RobotParams params;
+  Formation f;
+  f.leader_id = 1;
+  f.followers.push_back({2, LPsiSpec{1, 2.0, kPi, BearingFrame::Leader}});
+  RobotController c(2, params, LeaderParams{}, FormationGains{});
+  c.set_formation(f);
+  REQUIRE(2.0 > robot_cutoff_m(params.safety) + 0.5);
+  const std::vector<NeighbourInput> n{{1, PoseStamped{{0.5, 0.0, 0.0}, 0.94}, {0.2, 0.0}, 0.98}};
+  RobotInput in;
+  in.time_s = 1.0;
+  in.self = PoseStamped{{-2.0, 0.0, 0.0}, 0.94};
+  in.neighbours = n;
+  const RobotOutput out = c.step(in);
+  CHECK(out.mode == Mode::Formation);
+  CHECK(out.wheels.applied.v_mps > 0.1);  // closing up on a leader 2.5 m ahead at 0.2 m/s
 }

@@ -6,6 +6,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "jetswarm/control/limit_cycle.hpp"
 #include "jetswarm/result.hpp"
@@ -48,9 +49,23 @@ struct SafetyParams {
   double recover_time_s = 2.0;
 };
 
+/// D_s + 2 d as the filter applies it: the smallest distance kept between two robots' offset points
+/// (never below two bodies, whatever safety_distance_m says).
+double offset_point_separation_m(const SafetyParams& p);
+
+/// Another robot whose offset point is farther than this from ours is ignored by the filter
+/// (range_m + D_s + 2 d): what the caller may cull before predicting it.
+inline double robot_cutoff_m(const SafetyParams& p) { return p.range_m + offset_point_separation_m(p); }
+
 /// Whether the parameters are consistent; the one check today is safety_distance_m's (the error says
 /// what it must be, for the caller to name the key).
 Result<> check_safety_params(const SafetyParams& p);
+
+/// One constraint a . u <= b on the offset point's velocity u.
+struct HalfPlane {
+  Vec2 a;
+  double b;
+};
 
 class SafetyFilter {
  public:
@@ -77,14 +92,11 @@ class SafetyFilter {
   std::optional<double> recover_until_s_;
   int deadlocks_ = 0;
   int infeasible_stalls_ = 0;
+  std::vector<HalfPlane> constraints_;  // scratch (capacity kept between steps)
 };
 
 /// Minimises |u - u_nominal| subject to a_k . u <= b_k (2-D, few constraints): the nominal point,
 /// the projections on each line and the pairwise vertices, the nearest feasible one. nullopt if none.
-struct HalfPlane {
-  Vec2 a;
-  double b;
-};
 std::optional<Vec2> project_onto_half_planes(const Vec2& nominal, std::span<const HalfPlane> constraints);
 
 }  // namespace jetswarm::control
