@@ -249,6 +249,24 @@ void RobotApp::record_cycle(double period_s, bool overrun) {
   if (overrun) ++overruns_;
 }
 
+void RobotApp::log_stall(const control::SafetyFilter::Output& safety) {
+  // Counters only grow (a step that skips the filter reports 0): one line per stall the filter starts.
+  if (safety.deadlocks <= stalls_logged_) return;
+  const auto& p = config_.control.robot.safety;
+  if (safety.infeasible_stalls > infeasible_stalls_logged_)
+    spdlog::warn(
+        "safety: stall {} (infeasible {}): no safe command for {:.1f} s while asked to move (robots at one "
+        "pose, or squeezed): steering aside under relaxed barriers for {:.1f} s",
+        safety.deadlocks, safety.infeasible_stalls, p.stall_time_s, p.recover_time_s);
+  else
+    spdlog::warn(
+        "safety: stall {}: held back by the filter for {:.1f} s while asked to move: steering aside for "
+        "{:.1f} s",
+        safety.deadlocks, p.stall_time_s, p.recover_time_s);
+  stalls_logged_ = safety.deadlocks;
+  infeasible_stalls_logged_ = std::max(infeasible_stalls_logged_, safety.infeasible_stalls);
+}
+
 RobotApp::Step RobotApp::step(double now_s) {
   neighbour_list_.clear();
   for (const auto& [id, n] : neighbours_) neighbour_list_.push_back(n);
@@ -279,6 +297,7 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.loop_overruns = overruns_;
   s.echoed = echoed_;
   s.deadlock_recoveries = static_cast<std::uint32_t>(out.output.safety.deadlocks);
+  log_stall(out.output.safety);
 
   const bool changed = !last_state_ || last_state_->mode != s.mode || std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
                        std::abs(last_state_->w_radps - s.w_radps) > 1e-4 || last_state_->last_error != s.last_error ||

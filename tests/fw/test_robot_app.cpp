@@ -1,10 +1,13 @@
 // RobotApp: the firmware's control core between bus messages and wheels, on a simulated clock.
 #include <doctest/doctest.h>
 
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "jetswarm/config.hpp"
 #include "jetswarm/fw/robot_app.hpp"
@@ -356,4 +359,37 @@ TEST_CASE(
   std::ofstream(path) << "[robot]\nid = 3\n[safety]\nbody_radius_m = 0.15\n";
   const RunConfig ok = load_run_config(path);
   CHECK(ok.app.control.robot.safety.safety_distance_m == doctest::Approx(control::default_safety_distance_m(0.15)));
+}
+
+// issue 14 item 3: two robots at one pose left the filter no safe command; the stall is detected,
+// counted and recovered (tests/sim "two robots started at the same pose") and swarm-fw says so once.
+TEST_CASE("an infeasible stall (another robot at the same pose) is logged once per stall, with its count") {
+  std::ostringstream log;
+  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(log);
+  spdlog::default_logger()->sinks().push_back(sink);
+  RobotApp app = driving_leader(0.0);
+  const auto& sp = RobotAppConfig{}.control.robot.safety;
+  bus::RobotState last;
+  int infeasible_steps = 0;
+  for (int k = 1; k <= 450; ++k) {  // 9 s at 50 Hz: the camera sees both robots at one pose throughout
+    const double t = 0.02 * k;
+    app.on_message(poses_at(t, {pose(1, 0, 0, 0), pose(2, 0, 0, 0)}), t);
+    const auto s = app.step(t);
+    infeasible_steps += s.output.safety.infeasible;
+    last = s.state;
+  }
+  auto& sinks = spdlog::default_logger()->sinks();
+  sinks.erase(std::find(sinks.begin(), sinks.end(), sink));
+  const std::string text = log.str();
+  int lines = 0;
+  for (std::size_t at = 0; (at = text.find("safety: stall", at)) != std::string::npos; ++at) ++lines;
+  MESSAGE(text);
+  // Stopped stall_time_s, then recovery for recover_time_s (the camera still sees one pose, so it
+  // stalls again): two stalls in 9 s with the defaults (2 s + 2 s each).
+  REQUIRE(sp.stall_time_s + sp.recover_time_s < 4.5);
+  CHECK(infeasible_steps > 0);
+  CHECK(last.deadlock_recoveries == 2);
+  CHECK(lines == 2);
+  CHECK(text.find("safety: stall 1 (infeasible 1): no safe command") != std::string::npos);
+  CHECK(text.find("safety: stall 2 (infeasible 2): no safe command") != std::string::npos);
 }

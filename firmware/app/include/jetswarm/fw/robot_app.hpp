@@ -95,6 +95,7 @@ class RobotApp {
   void forget_unseen(double now_s);
   void apply_formation(const bus::FormationCmd& cmd);
   void apply_params(const bus::ParamsCmd& cmd, double now_s);
+  void log_stall(const control::SafetyFilter::Output& safety);
 
   RobotAppConfig config_;
   control::RobotController controller_;
@@ -113,6 +114,8 @@ class RobotApp {
   bool estop_ = true;
   std::optional<bus::EstopCmd> last_estop_heard_;
   bool waiting_logged_ = false;
+  int stalls_logged_ = 0;  // the safety filter's deadlocks (and infeasible stalls) logged so far
+  int infeasible_stalls_logged_ = 0;
   bus::CommandSeqs echoed_;
   bool have_formation_ = false;
   bool have_task_ = false;
