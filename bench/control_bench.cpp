@@ -41,8 +41,8 @@ void BM_ControlStep_FollowerLL(benchmark::State& s) { follower_step(s, 3); }
 
 // A follower in the middle of N robots in view: a formation grid (ceil(sqrt N) columns, 0.3 m spacing),
 // every robot heading +x at 0.1 m/s with a 60 ms old pose and a 20 ms old state. The follower keeps
-// l-psi 0.3 m behind the robot ahead of it; of the others, those within the filter's range
-// (SafetyParams::range_m) constrain it and the rest are far (at 100 robots about half).
+// l-psi 0.3 m behind the robot ahead of it; of the others, those within the filter's cutoff
+// (robot_cutoff_m: range_m + D_s + 2 d) constrain it and the rest are far (at 100 robots about half).
 void BM_ControlStep_FollowerInGrid(benchmark::State& state) {
   const auto n = static_cast<int>(state.range(0));
   const int cols = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(n))));
@@ -68,9 +68,9 @@ void BM_ControlStep_FollowerInGrid(benchmark::State& state) {
   RobotController c(self, params, LeaderParams{}, FormationGains{});
   c.set_formation(f);
   const Vec2 centre = robots[static_cast<std::size_t>(self - 1)].pose->pose.position();
-  int in_range = 0;
+  int in_range = 0;  // about those the filter takes (its cutoff is between offset points)
   for (const auto& r : robots)
-    in_range += r.id != self && (r.pose->pose.position() - centre).norm() <= params.safety.range_m;
+    in_range += r.id != self && (r.pose->pose.position() - centre).norm() <= robot_cutoff_m(params.safety);
   RobotInput in;
   in.neighbours = robots;
   double t = 0.0;

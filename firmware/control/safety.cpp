@@ -34,10 +34,6 @@ Result<> check_safety_params(const SafetyParams& p) {
   return {};
 }
 
-double offset_point_separation_m(const SafetyParams& p) {
-  return std::max(p.safety_distance_m, 2.0 * p.body_radius_m) + 2.0 * p.projection_d_m;
-}
-
 std::optional<Vec2> project_onto_half_planes(const Vec2& nominal, std::span<const HalfPlane> cs) {
   if (feasible(nominal, cs)) return nominal;
   std::optional<Vec2> best;

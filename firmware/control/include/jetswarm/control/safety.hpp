@@ -3,6 +3,7 @@
 // deadlock detection and recovery.
 #pragma once
 
+#include <algorithm>
 #include <optional>
 #include <span>
 #include <string>
@@ -51,7 +52,9 @@ struct SafetyParams {
 
 /// D_s + 2 d as the filter applies it: the smallest distance kept between two robots' offset points
 /// (never below two bodies, whatever safety_distance_m says).
-double offset_point_separation_m(const SafetyParams& p);
+inline double offset_point_separation_m(const SafetyParams& p) {
+  return std::max(p.safety_distance_m, 2.0 * p.body_radius_m) + 2.0 * p.projection_d_m;
+}
 
 /// Another robot whose offset point is farther than this from ours is ignored by the filter
 /// (range_m + D_s + 2 d): what the caller may cull before predicting it.
