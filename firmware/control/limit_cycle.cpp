@@ -6,29 +6,53 @@
 
 namespace jetswarm::control {
 
+namespace {
+// The enclosing circle of two circles (DESIGN 3.2); one inside the other keeps the larger.
+Circle enclosing(const Circle& a, const Circle& b) {
+  const double dist = (b.center - a.center).norm();
+  if (dist + std::min(a.radius_m, b.radius_m) <= std::max(a.radius_m, b.radius_m))
+    return a.radius_m >= b.radius_m ? a : b;
+  Circle c;
+  c.radius_m = 0.5 * (dist + a.radius_m + b.radius_m);
+  c.center = a.center + (c.radius_m - a.radius_m) * (b.center - a.center) / dist;
+  return c;
+}
+
+double gap(const Circle& a, const Circle& b) { return (b.center - a.center).norm() - a.radius_m - b.radius_m; }
+
+struct Cluster {
+  Circle circle;                // what the leader orbits
+  std::vector<Circle> members;  // the obstacles themselves
+};
+
+// True when an obstacle of `b` is nearer than min_gap_m to the circle of `a`: the leader on a's orbit
+// would take the formation into it. For single obstacles this is their own free gap.
+bool blocks(const Cluster& a, const Cluster& b, double min_gap_m) {
+  return std::any_of(b.members.begin(), b.members.end(), [&](const Circle& m) { return gap(a.circle, m) < min_gap_m; });
+}
+}  // namespace
+
 std::vector<Circle> merge_obstacles(std::span<const Circle> obstacles, double min_gap_m) {
-  std::vector<Circle> out(obstacles.begin(), obstacles.end());
+  std::vector<Cluster> clusters;
+  for (const auto& o : obstacles) clusters.push_back({o, {o}});
+  // Merge two clusters when an obstacle of one is within min_gap_m of the other's circle, until none is.
+  // Only real obstacles count: two merged circles that overlap each other but no obstacle stay apart.
   bool merged = true;
   while (merged) {
     merged = false;
-    for (std::size_t i = 0; i < out.size() && !merged; ++i) {
-      for (std::size_t j = i + 1; j < out.size() && !merged; ++j) {
-        const double dist = (out[j].center - out[i].center).norm();
-        if (dist - out[i].radius_m - out[j].radius_m >= min_gap_m) continue;
-        // Enclosing circle of two circles (DESIGN 3.2); one inside the other keeps the larger.
-        Circle c;
-        if (dist + std::min(out[i].radius_m, out[j].radius_m) <= std::max(out[i].radius_m, out[j].radius_m)) {
-          c = out[i].radius_m >= out[j].radius_m ? out[i] : out[j];
-        } else {
-          c.radius_m = 0.5 * (dist + out[i].radius_m + out[j].radius_m);
-          c.center = out[i].center + (c.radius_m - out[i].radius_m) * (out[j].center - out[i].center) / dist;
-        }
-        out[i] = c;
-        out.erase(out.begin() + static_cast<std::ptrdiff_t>(j));
+    for (std::size_t i = 0; i < clusters.size() && !merged; ++i) {
+      for (std::size_t j = i + 1; j < clusters.size() && !merged; ++j) {
+        if (!blocks(clusters[i], clusters[j], min_gap_m) && !blocks(clusters[j], clusters[i], min_gap_m)) continue;
+        clusters[i].circle = enclosing(clusters[i].circle, clusters[j].circle);
+        clusters[i].members.insert(clusters[i].members.end(), clusters[j].members.begin(), clusters[j].members.end());
+        clusters.erase(clusters.begin() + static_cast<std::ptrdiff_t>(j));
         merged = true;
       }
     }
   }
+  std::vector<Circle> out;
+  out.reserve(clusters.size());
+  for (const auto& c : clusters) out.push_back(c.circle);
   return out;
 }
 
@@ -75,10 +99,14 @@ double LimitCycleAvoider::orbit_radius(const Circle& cluster, int direction) con
   return params_.robot_radius_m + cluster.radius_m + params_.delta_m + footprint;
 }
 
+double merge_gap_m(const LimitCycleParams& p) {
+  // The formation passes between two obstacles with r_robot + delta to spare on each side of its footprint.
+  return 2.0 * (p.robot_radius_m + p.delta_m) + p.footprint_left_m + p.footprint_right_m;
+}
+
 AvoidanceOutput LimitCycleAvoider::update(const Pose2& robot, const Vec2& target, std::span<const Circle> obstacles) {
   const LimitCycleParams& p = params_;
-  const double footprint = std::max(p.footprint_left_m, p.footprint_right_m);
-  const std::vector<Circle> clusters = merge_obstacles(obstacles, 2.0 * (p.robot_radius_m + p.delta_m + footprint));
+  const std::vector<Circle> clusters = merge_obstacles(obstacles, merge_gap_m(p));
   const Vec2 r = robot.position();
 
   if (active_) {

@@ -166,3 +166,72 @@ TEST_CASE(
   CHECK(reached);
   CHECK((robot.position() - goal).norm() <= GoalGains{}.tolerance_m + 1e-9);
 }
+
+namespace {
+// The leader of a formation `left` and `right` wide drives from (0, 0) to (8, 0) past obstacles at
+// x = 4, y = +-(half_gap + radius); returns the leader's largest |y| near x = 4 and whether it arrived.
+struct Pass {
+  double y_at_obstacles_m = 0.0;
+  bool reached = false;
+  double min_gap_m = 1e9;
+};
+Pass pass_two(double free_gap_m, double left_m, double right_m) {
+  const double radius = 0.2;
+  const double half = 0.5 * free_gap_m + radius;
+  const std::vector<Circle> obstacles{{{4.0, half}, radius}, {{4.0, -half}, radius}};
+  LimitCycleParams lc;
+  lc.footprint_left_m = left_m;
+  lc.footprint_right_m = right_m;
+  LeaderParams params;
+  params.avoidance = lc;
+  LeaderController leader(params);
+  leader.set_task(GoalTask{{8.0, 0.0}, 0.1}, 0.0);
+  Pose2 robot{0.0, 0.0, 0.0};
+  Pass pass;
+  for (double t = 0.0; t < 400.0 && !pass.reached; t += 0.01) {
+    const auto out = leader.update(robot, t, obstacles);
+    pass.reached = out.goal_reached;
+    robot = integrate_unicycle(robot, out.twist, 0.01);
+    if (std::abs(robot.x_m - 4.0) < 0.1) pass.y_at_obstacles_m = std::max(pass.y_at_obstacles_m, std::abs(robot.y_m));
+    for (const auto& o : obstacles)
+      pass.min_gap_m = std::min(pass.min_gap_m, (robot.position() - o.center).norm() - o.radius_m);
+  }
+  return pass;
+}
+}  // namespace
+
+TEST_CASE("the merge gap is the formation's footprint on both sides plus r_robot + delta beyond each") {
+  LimitCycleParams lc;
+  lc.robot_radius_m = 0.1;
+  lc.delta_m = 0.1;
+  lc.footprint_left_m = 0.82;
+  lc.footprint_right_m = 0.67;
+  CHECK(merge_gap_m(lc) == doctest::Approx(0.4 + 0.82 + 0.67));
+}
+
+TEST_CASE("a gap wider than the formation's footprint is not merged and the leader goes between") {
+  // Wedge of 10 at 0.3 m: 0.82 m left, 0.67 m right. Needs 0.82 + 0.67 + 2 (0.1 + 0.1) = 1.89 m.
+  const Pass pass = pass_two(1.97, 0.82, 0.67);
+  CHECK(pass.reached);
+  CHECK(pass.y_at_obstacles_m < 0.2);  // between the obstacles, whose bodies start at |y| = 0.985
+}
+
+TEST_CASE("a gap narrower than the formation's footprint is merged and the leader goes around both") {
+  const Pass pass = pass_two(1.6, 0.82, 0.67);
+  CHECK(pass.reached);
+  // Outside the outer obstacle's body (|y| up to 1.2) by r_robot + delta and the footprint on that side.
+  CHECK(pass.y_at_obstacles_m > 1.2 + 0.2 + 0.67 - 0.05);
+}
+
+TEST_CASE("two merged pairs whose enclosing circles are close but whose obstacles are not stay apart") {
+  // Pairs A-B and C-D, 0.3 m gaps, each merge (enclosing circles of radius 0.55 at y = 0 and y = 2).
+  // The circles' free gap is 0.9 m, under the 1.0 m merge gap, but every obstacle of one pair is
+  // 1.28 m from the other's circle: the leader on either orbit keeps the formation clear of the other
+  // pair. Merging circle with circle took both pairs into one circle (and a longer detour).
+  const std::vector<Circle> obs{{{-0.35, 0.0}, 0.2}, {{0.35, 0.0}, 0.2}, {{-0.35, 2.0}, 0.2}, {{0.35, 2.0}, 0.2}};
+  const auto merged = merge_obstacles(obs, 1.0);
+  REQUIRE(merged.size() == 2);
+  CHECK(merged[0].radius_m == doctest::Approx(0.55));
+  CHECK(merged[1].radius_m == doctest::Approx(0.55));
+  CHECK(merge_obstacles(obs, 1.3).size() == 1);  // a wider formation cannot pass: one circle
+}

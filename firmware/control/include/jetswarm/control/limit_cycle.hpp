@@ -33,9 +33,16 @@ struct LimitCycleParams {
   double footprint_right_m = 0.0;
 };
 
-/// Obstacles whose free gap is below min_gap_m become their enclosing circle, repeated until
-/// none overlap (DESIGN 3.2: without merging, nearest-first switching chatters and collides).
+/// Obstacles the formation cannot pass between become their enclosing circle (DESIGN 3.2: without
+/// merging, nearest-first switching chatters and collides): two clusters merge when an obstacle of one
+/// is nearer than min_gap_m to the other's circle (for two single obstacles: their free gap is below
+/// min_gap_m), repeated until none is. Merged circles that overlap only each other stay apart.
 std::vector<Circle> merge_obstacles(std::span<const Circle> obstacles, double min_gap_m);
+
+/// The free gap below which the formation cannot pass between two obstacles: its footprint on both
+/// sides of the leader plus r_robot + delta beyond each side (their safety circles, widened by the
+/// footprint, overlap).
+double merge_gap_m(const LimitCycleParams& p);
 
 /// The limit-cycle field around an orbit of radius r_v centred at the origin:
 /// f = (s y + mu x g, -s x + mu y g), g = r_v^2 - x^2 - y^2. s = +1 clockwise.
