@@ -24,30 +24,82 @@ Reference LineReference::at(double t_s) const {
   return {{p.x(), p.y(), heading_rad}, {speed_mps, 0.0}};
 }
 
-PolylineReference::PolylineReference(std::vector<Vec2> waypoints, double speed_mps)
-    : waypoints_(std::move(waypoints)), speed_mps_(speed_mps) {
-  cumulative_m_.push_back(0.0);
-  for (std::size_t i = 1; i < waypoints_.size(); ++i)
-    cumulative_m_.push_back(cumulative_m_.back() + (waypoints_[i] - waypoints_[i - 1]).norm());
-  total_length_m_ = cumulative_m_.back();
+namespace {
+// The pose a distance `s` into a piece.
+Pose2 along(const PolylineReference::Piece& piece, double s) {
+  const double k = piece.curvature_per_m;
+  if (std::abs(k) < 1e-12) {
+    const Vec2 p = piece.start + s * unit(piece.heading_rad);
+    return {p.x(), p.y(), piece.heading_rad};
+  }
+  const double heading = piece.heading_rad + k * s;
+  // Integral of (cos, sin)(heading0 + k u) du from 0 to s.
+  const Vec2 p =
+      piece.start +
+      Vec2(std::sin(heading) - std::sin(piece.heading_rad), std::cos(piece.heading_rad) - std::cos(heading)) / k;
+  return {p.x(), p.y(), wrap_angle(heading)};
+}
+}  // namespace
+
+PolylineReference::PolylineReference(std::vector<Vec2> waypoints, double speed_mps, double corner_radius_m)
+    : waypoints_(std::move(waypoints)), speed_mps_(speed_mps), corner_radius_m_(std::max(0.0, corner_radius_m)) {
+  // Repeated waypoints make no leg.
+  std::vector<Vec2> pts;
+  for (const auto& w : waypoints_)
+    if (pts.empty() || (w - pts.back()).norm() > 1e-9) pts.push_back(w);
+  const std::size_t legs = pts.size() < 2 ? 0 : pts.size() - 1;
+  // Tangent length of the arc at each inner waypoint (0: a sharp corner).
+  std::vector<double> tangent(pts.size(), 0.0);
+  std::vector<double> turn(pts.size(), 0.0);
+  for (std::size_t i = 1; i + 1 < pts.size(); ++i) {
+    const Vec2 in = pts[i] - pts[i - 1];
+    const Vec2 out = pts[i + 1] - pts[i];
+    turn[i] = wrap_angle(std::atan2(out.y(), out.x()) - std::atan2(in.y(), in.x()));
+    const double half = 0.5 * std::abs(turn[i]);
+    if (corner_radius_m_ <= 0.0 || half < 1e-9 || half > 0.5 * kPi - 1e-6) continue;  // straight, or a U-turn
+    // An arc takes at most half of an inner leg and all of an end leg.
+    const double room_in = i == 1 ? in.norm() : 0.5 * in.norm();
+    const double room_out = i + 2 == pts.size() ? out.norm() : 0.5 * out.norm();
+    tangent[i] = std::min({corner_radius_m_ * std::tan(half), room_in, room_out});
+  }
+  for (std::size_t l = 0; l < legs; ++l) {
+    const Vec2 a = pts[l];
+    const Vec2 b = pts[l + 1];
+    const Vec2 dir = (b - a).normalized();
+    const double heading = std::atan2(dir.y(), dir.x());
+    const double from = tangent[l];
+    const double to = (b - a).norm() - tangent[l + 1];
+    if (to - from > 1e-12) pieces_.push_back({a + from * dir, heading, 0.0, to - from});
+    if (tangent[l + 1] > 0.0) {
+      const double half = 0.5 * std::abs(turn[l + 1]);
+      const double radius = tangent[l + 1] / std::tan(half);
+      const double sign = turn[l + 1] > 0.0 ? 1.0 : -1.0;
+      pieces_.push_back({b - tangent[l + 1] * dir, heading, sign / radius, radius * std::abs(turn[l + 1])});
+    }
+  }
+  cumulative_m_.reserve(pieces_.size());
+  for (const auto& piece : pieces_) {
+    cumulative_m_.push_back(total_length_m_);
+    total_length_m_ += piece.length_m;
+  }
 }
 
 Reference PolylineReference::at(double t_s) const {
-  if (waypoints_.size() < 2) {
+  if (pieces_.empty()) {
     const Vec2 p = waypoints_.empty() ? Vec2::Zero() : waypoints_.front();
     return {{p.x(), p.y(), 0.0}, {}};
   }
   const double s = std::clamp(speed_mps_ * t_s, 0.0, total_length_m_);
-  std::size_t i = 1;
-  while (i + 1 < waypoints_.size() && cumulative_m_[i] < s) ++i;
-  const Vec2 a = waypoints_[i - 1];
-  const Vec2 b = waypoints_[i];
-  const double seg = cumulative_m_[i] - cumulative_m_[i - 1];
-  const double frac = seg > 0.0 ? (s - cumulative_m_[i - 1]) / seg : 1.0;
-  const Vec2 p = a + frac * (b - a);
-  const double heading = std::atan2(b.y() - a.y(), b.x() - a.x());
+  std::size_t i = 0;
+  while (i + 1 < pieces_.size() && cumulative_m_[i + 1] <= s) ++i;
+  const Piece& piece = pieces_[i];
   const bool finished = s >= total_length_m_;
-  return {{p.x(), p.y(), heading}, {finished ? 0.0 : speed_mps_, 0.0}};
+  const double v = finished ? 0.0 : speed_mps_;
+  return {along(piece, std::min(s - cumulative_m_[i], piece.length_m)), {v, v * piece.curvature_per_m}};
+}
+
+double formation_corner_radius_m(double footprint_left_m, double footprint_right_m) {
+  return std::max({0.0, footprint_left_m, footprint_right_m});
 }
 
 GoalCommand go_to_goal(const Pose2& robot, double heading_ref_rad, double curvature_ref_per_m, double distance_m,

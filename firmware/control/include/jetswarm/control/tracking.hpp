@@ -40,19 +40,42 @@ struct LineReference {
 };
 
 /// A polyline of waypoints travelled at constant speed; the reference stops at the last one.
+/// corner_radius_m > 0 rounds each corner with a circular arc of that radius, tangent to both legs
+/// (smaller where a leg is too short for it: an arc takes at most half of an inner leg, all of an end
+/// leg); on the arc the reference's curvature is 1/R, so its feed-forward is w = +-v / R.
+/// 0 keeps the sharp corners (the paper's).
 class PolylineReference {
  public:
-  PolylineReference(std::vector<Vec2> waypoints, double speed_mps);
+  PolylineReference(std::vector<Vec2> waypoints, double speed_mps, double corner_radius_m = 0.0);
   Reference at(double t_s) const;
   double duration_s() const { return total_length_m_ / speed_mps_; }
+  double length_m() const { return total_length_m_; }
+  double speed_mps() const { return speed_mps_; }
+  double corner_radius_m() const { return corner_radius_m_; }
   const std::vector<Vec2>& waypoints() const { return waypoints_; }
+
+  /// A straight leg (curvature 0) or an arc (curvature +-1/R, + turning left), from `start` at `heading_rad`.
+  struct Piece {
+    Vec2 start;
+    double heading_rad = 0.0;
+    double curvature_per_m = 0.0;
+    double length_m = 0.0;
+  };
+  const std::vector<Piece>& pieces() const { return pieces_; }
 
  private:
   std::vector<Vec2> waypoints_;
-  std::vector<double> cumulative_m_;
-  double total_length_m_ = 0.0;
   double speed_mps_;
+  double corner_radius_m_ = 0.0;
+  std::vector<Piece> pieces_;
+  std::vector<double> cumulative_m_;  // path length at the start of each piece
+  double total_length_m_ = 0.0;
 };
+
+/// The corner radius a formation can follow: its widest side (the outermost follower's lateral offset
+/// plus its body, as formation_footprint gives it), so the inner robots turn about a point no farther
+/// inside than themselves and none has to reverse.
+double formation_corner_radius_m(double footprint_left_m, double footprint_right_m);
 
 /// Go-to-goal with orientation free (polar law, Siegwart's rho/alpha with k_alpha > k_rho):
 /// drives toward a heading reference at a speed tapered by distance and by cos(heading error),
