@@ -107,7 +107,7 @@ control::LeaderTask load_task(const ConfigNode& l, std::initializer_list<std::st
   else if (task == "line")
     keys.insert(keys.end(), {"start_m", "heading_deg", "heading_rad", "speed_mps"});
   else if (task == "path")
-    keys.insert(keys.end(), {"waypoints_m", "speed_mps"});
+    keys.insert(keys.end(), {"waypoints_m", "speed_mps", "corner_radius_m"});
   else if (task != "idle")
     l.fail("task", "must be one of: goal, line, path, idle; got '" + task + "'");
   l.allow_only(keys);
@@ -119,9 +119,20 @@ control::LeaderTask load_task(const ConfigNode& l, std::initializer_list<std::st
     std::vector<Vec2> wps;
     for (const auto& row : l.number_rows("waypoints_m", 2)) wps.emplace_back(row[0], row[1]);
     if (wps.size() < 2) l.fail("waypoints_m", "a path needs at least 2 waypoints");
-    return control::PolylineReference(std::move(wps), l.positive("speed_mps"));
+    return control::PolylineReference(std::move(wps), l.positive("speed_mps"), l.non_negative("corner_radius_m", 0.0));
   }
   return std::monostate{};  // idle
+}
+
+// A path without corner_radius_m is rounded to the radius its formation can follow (0 without one).
+void round_corners(const ConfigNode& l, control::LeaderTask& task, const std::optional<Formation>& formation,
+                   const Scenario& s) {
+  auto* path = std::get_if<control::PolylineReference>(&task);
+  if (path == nullptr || l.has("corner_radius_m") || !formation) return;
+  const auto fp =
+      control::formation_footprint(*formation, s.control.robot.offset_d_m, s.control.robot.safety.body_radius_m);
+  task = control::PolylineReference(path->waypoints(), path->speed_mps(),
+                                    control::formation_corner_radius_m(fp.left_m, fp.right_m));
 }
 
 void load_leader(const ConfigNode& l, Scenario& s, Group& g) {
@@ -258,6 +269,7 @@ void load_groups(const ConfigNode& root, Scenario& s) {
         g.formation = f;
         g.formation_name = name;
       }
+      round_corners(gt.table("leader"), g.task, g.formation, s);
       s.groups.push_back(std::move(g));
     }
   } else {
@@ -272,6 +284,7 @@ void load_groups(const ConfigNode& root, Scenario& s) {
       g.formation = f;
       g.formation_name = name;
     }
+    round_corners(root.table("leader"), g.task, g.formation, s);
     s.groups.push_back(std::move(g));
   }
   // Every robot belongs to at most one group.
@@ -302,7 +315,11 @@ void load_events(const ConfigNode& root, Scenario& s) {
       ev.formation = f;
       ev.formation_name = name;
     }
-    if (e.has("task")) ev.task = load_task(e, {"at_s", "group", "formation"});
+    if (e.has("task")) {
+      ev.task = load_task(e, {"at_s", "group", "formation"});
+      round_corners(e, *ev.task, ev.formation ? ev.formation : g.formation,
+                    s);  // the event's formation, else the group's
+    }
     if (!ev.formation && !ev.task)
       e.fail("", "an event changes a formation or a task: give [events.formation] or task");
     s.events.push_back(std::move(ev));
