@@ -1,8 +1,10 @@
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
+#include <variant>
 
 #include "jetswarm/config.hpp"
 #include "jetswarm/sim/simulator.hpp"
@@ -552,4 +554,98 @@ TEST_CASE("goal latch under noise: a leader stopped at its goal does not drive a
     CHECK(r.metrics.goal_reached);
     CHECK(s.restarts == 0);
   });
+}
+
+namespace {
+// A 10-robot wedge (0.3 m spacing, 0.82 m to the leader's left) at its slots on an L-shaped path,
+// under the noisy conditions; `path_extra` adds keys to the path task.
+std::string wedge_on_an_l(const std::string& path_extra) {
+  std::string text = R"(name = "wedge at a corner"
+seed = 1
+duration_s = 200.0
+body_radius_m = 0.07
+[camera]
+rate_hz = 30.0
+latency_s = 0.06
+noise_xy_m = 0.005
+noise_heading_deg = 0.5
+)";
+  for (int k = 0; k < 10; ++k) {
+    const double side = k % 2 == 1 ? 1.0 : -1.0;
+    const double rank = (k + 1) / 2;
+    const double x = k == 0 ? 0.0 : -rank * 0.3 * std::cos(kPi / 6.0);
+    const double y = k == 0 ? 0.0 : side * rank * 0.3 * std::sin(kPi / 6.0);
+    text += "[[robots]]\nid = " + std::to_string(k + 1) + "\nstart = [" + std::to_string(x) + ", " + std::to_string(y) +
+            ", 0.0]\nwheel_gain = [1.1, 0.9]\n";
+  }
+  return text + R"([leader]
+id = 1
+task = "path"
+waypoints_m = [[0, 0], [5, 0], [5, 5]]
+speed_mps = 0.08
+)" + path_extra +
+         R"([safety]
+enabled = true
+[formation]
+preset = "wedge"
+spacing_m = 0.3
+[scoring]
+start_s = 20.0
+)";
+}
+}  // namespace
+
+TEST_CASE("a path led by a formation is rounded to its widest side, corner_radius_m overrides, none without one") {
+  const Scenario sc = parse_scenario(wedge_on_an_l(""), "inline.toml");
+  const auto& path = std::get<control::PolylineReference>(sc.groups[0].task);
+  const auto fp = control::formation_footprint(*sc.groups[0].formation, sc.control.robot.offset_d_m,
+                                               sc.control.robot.safety.body_radius_m);
+  CHECK(path.corner_radius_m() == doctest::Approx(std::max(fp.left_m, fp.right_m)));
+  CHECK(path.corner_radius_m() > 0.8);  // the outermost follower 0.75 m to the left, plus its body
+  const Scenario sharp = parse_scenario(wedge_on_an_l("corner_radius_m = 0\n"), "inline.toml");
+  CHECK(std::get<control::PolylineReference>(sharp.groups[0].task).corner_radius_m() == 0.0);
+  const Scenario alone = parse_scenario(std::string(test::kTwoRobotsScenario) + R"([leader]
+id = 1
+task = "path"
+waypoints_m = [[0, 0], [1, 0], [1, 1]]
+speed_mps = 0.05
+)",
+                                        "inline.toml");
+  CHECK(std::get<control::PolylineReference>(alone.groups[0].task).corner_radius_m() == 0.0);
+}
+
+TEST_CASE("a wide wedge at a rounded 90 deg path corner holds its shape where the sharp corner flings it") {
+  const Metrics rounded = Simulator(parse_scenario(wedge_on_an_l(""), "inline.toml")).run().metrics;
+  const Metrics sharp = Simulator(parse_scenario(wedge_on_an_l("corner_radius_m = 0\n"), "inline.toml")).run().metrics;
+  REQUIRE(rounded.formation_max_error_m.has_value());
+  REQUIRE(sharp.formation_max_error_m.has_value());
+  MESSAGE("formation max error: rounded " << *rounded.formation_max_error_m << " m, sharp "
+                                          << *sharp.formation_max_error_m << " m");
+  CHECK(rounded.goal_reached);
+  CHECK(rounded.collisions == 0);
+  CHECK(*sharp.formation_max_error_m > 1.0);     // measured 1.66 m: the outer robots swing out
+  CHECK(*rounded.formation_max_error_m < 0.25);  // measured 0.17 m
+  CHECK(*rounded.formation_rms_error_m < 0.03);  // measured 0.020 m (sharp: 0.15 m)
+}
+
+TEST_CASE("scale scenarios: the 10-robot wedge goes between obstacles it fits through and around those it does not") {
+  // The leader's largest |y| near the gates (x in [3.5, 8.5]); robot 1 leads, first in [[robots]].
+  auto widest = [](const sim::Result& r) {
+    double y = 0.0;
+    for (const auto& s : r.samples)
+      if (s.robots[0].truth.x_m > 3.5 && s.robots[0].truth.x_m < 8.5) y = std::max(y, std::abs(s.robots[0].truth.y_m));
+    return y;
+  };
+  const sim::Result between = Simulator(load_scenario(scenario_path("scale_wedge10_between.toml"))).run();
+  const sim::Result around = Simulator(load_scenario(scenario_path("scale_wedge10_around.toml"))).run();
+  MESSAGE("leader's widest |y| at the gates: between " << widest(between) << " m, around " << widest(around) << " m");
+  for (const sim::Result* r : {&between, &around}) {
+    CHECK(r->metrics.goal_reached);
+    CHECK(r->metrics.collisions == 0);
+  }
+  CHECK(widest(between) < 0.5);  // the gates' posts start at |y| = 0.985 m (measured 0.23 m)
+  CHECK(widest(around) > 1.2);   // outside the posts, which end at |y| = 1.2 m (measured 2.28 m)
+  // Circle-to-circle merging made both fields one circle 3.4 m in radius: about 15.5 m and 200 s.
+  CHECK(*between.metrics.time_to_goal_s < 180.0);  // measured 156 s
+  CHECK(*around.metrics.time_to_goal_s < 185.0);   // measured 172 s
 }
