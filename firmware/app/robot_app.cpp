@@ -123,7 +123,8 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     if (self_) wps.push_back(self_->pose.position());  // start from where the robot is
     for (const auto& w : path->waypoints) wps.emplace_back(w.x_m, w.y_m);
     if (wps.size() >= 2)
-      controller_.set_leader_task(control::PolylineReference(std::move(wps), path->speed_mps), now_s);
+      controller_.set_leader_task(control::PolylineReference(std::move(wps), path->speed_mps, path_corner_radius_m_),
+                                  now_s);
     echoed_.path = path->seq;
   } else if (const auto* params = std::get_if<bus::ParamsCmd>(&message)) {
     if (have_params_ && params->seq == echoed_.params) return;
@@ -202,6 +203,10 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
   }
   clear_error("formation");
   controller_.set_formation(*f);
+  // A later cmd/path rounds its corners to what this formation can follow (a path under way keeps its own).
+  const auto fp =
+      control::formation_footprint(*f, config_.control.robot.offset_d_m, config_.control.robot.safety.body_radius_m);
+  path_corner_radius_m_ = f->leader_id == config_.id ? control::formation_corner_radius_m(fp.left_m, fp.right_m) : 0.0;
   echoed_.formation = cmd.seq;
   have_formation_ = true;
   spdlog::info("formation {} (seq {}): {}", cmd.preset.empty() ? std::string("custom") : cmd.preset, cmd.seq,

@@ -357,3 +357,31 @@ TEST_CASE(
   const RunConfig ok = load_run_config(path);
   CHECK(ok.app.control.robot.safety.safety_distance_m == doctest::Approx(control::default_safety_distance_m(0.15)));
 }
+
+TEST_CASE("cmd/path to a formation's leader rounds the corners to what the formation can follow") {
+  RobotApp app(RobotAppConfig{});
+  std::vector<bus::RobotPose> robots{pose(1, 0, 0, 0)};
+  for (int k = 1; k < 10; ++k) {  // a 10-robot wedge at 0.3 m: the outermost follower 0.75 m to the left
+    const double side = k % 2 == 1 ? 1.0 : -1.0;
+    const double rank = (k + 1) / 2;
+    robots.push_back(pose(k + 1, -rank * 0.3 * std::cos(kPi / 6), side * rank * 0.3 * std::sin(kPi / 6), 0));
+  }
+  app.on_message(poses_at(0.0, robots), 0.0);
+  bus::FormationCmd wedge = column(1, 1);
+  wedge.preset = "wedge";
+  app.on_message(wedge, 0.0);
+  REQUIRE(app.controller().is_leader());
+  resume(app, 0.0);
+  bus::PathCmd path;
+  path.seq = 1;
+  path.waypoints = {{3.0, 0.0}, {3.0, 3.0}};
+  path.speed_mps = 0.1;
+  app.on_message(path, 0.0);  // from where the robot is, (0, 0): a 90 deg left corner at (3, 0)
+  // R = 0.75 + the 0.07 m body: the arc starts 0.82 m before the corner (t = 21.8 s) and lasts
+  // pi R / 2 / v = 12.9 s.
+  const double t = 25.0;
+  app.on_message(poses_at(t, robots), t);
+  const auto s = app.step(t);
+  REQUIRE(s.output.leader.reference);
+  CHECK(s.output.leader.reference->twist.w_radps == doctest::Approx(0.1 / (0.75 + 0.07)).epsilon(0.02));
+}

@@ -115,6 +115,7 @@ class RobotApp {
   bool waiting_logged_ = false;
   bus::CommandSeqs echoed_;
   bool have_formation_ = false;
+  double path_corner_radius_m_ = 0.0;  // cmd/path corners: the radius the formation this robot leads can follow
   bool have_task_ = false;
   bool have_params_ = false;
   std::map<std::string, std::string> errors_;  // source -> message
