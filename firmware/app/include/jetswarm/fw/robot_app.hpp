@@ -118,6 +118,7 @@ class RobotApp {
   int infeasible_stalls_logged_ = 0;
   bus::CommandSeqs echoed_;
   bool have_formation_ = false;
+  double path_corner_radius_m_ = 0.0;  // cmd/path corners: the radius the formation this robot leads can follow
   bool have_task_ = false;
   bool have_params_ = false;
   std::map<std::string, std::string> errors_;  // source -> message
