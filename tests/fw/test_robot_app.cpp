@@ -392,6 +392,7 @@ TEST_CASE("an infeasible stall (another robot at the same pose) is logged once p
   CHECK(lines == 2);
   CHECK(text.find("safety: stall 1 (infeasible 1): no safe command") != std::string::npos);
   CHECK(text.find("safety: stall 2 (infeasible 2): no safe command") != std::string::npos);
+}
 
 TEST_CASE("cmd/path to a formation's leader rounds the corners to what the formation can follow") {
   RobotApp app(RobotAppConfig{});

@@ -570,6 +570,7 @@ TEST_CASE("a follower given without a start starts at its set point, a robot out
   CHECK(sc.robots[2].start.x_m == doctest::Approx(1.0 + 0.3));
   CHECK(error_of(robots + "[leader]\nid = 1\ntask = \"idle\"\n")
             .find("robots[1].start: missing: only a follower in a formation") != std::string::npos);
+}
 
 namespace {
 // A 10-robot wedge (0.3 m spacing, 0.82 m to the leader's left) at its slots on an L-shaped path,
