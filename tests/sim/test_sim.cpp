@@ -639,8 +639,10 @@ TEST_CASE("a wide wedge at a rounded 90 deg path corner holds its shape where th
                                           << *sharp.formation_max_error_m << " m");
   CHECK(rounded.goal_reached);
   CHECK(rounded.collisions == 0);
-  CHECK(*sharp.formation_max_error_m > 1.0);     // measured 1.66 m: the outer robots swing out
-  CHECK(*rounded.formation_max_error_m < 0.25);  // measured 0.17 m
+  // The leader's turn limit alone keeps the sharp corner to 0.20 m (1.66 m without it); the rounded one
+  // holds 2.5 cm (0.17 m without the turn limit).
+  CHECK(*sharp.formation_max_error_m > 4.0 * *rounded.formation_max_error_m);
+  CHECK(*rounded.formation_max_error_m < 0.05);
   CHECK(*rounded.formation_rms_error_m < 0.03);  // measured 0.020 m (sharp: 0.15 m)
 }
 
