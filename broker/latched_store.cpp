@@ -41,7 +41,9 @@ Result<LatchedMap> load_latched(const std::string& path) {
   if (bytes.size() < 8 || !verifier.VerifyBuffer<w::LatchedState>(nullptr))
     return Result<LatchedMap>::failure(path + ": not a swarm-broker state file, or truncated" + hint);
   const auto* state = flatbuffers::GetRoot<w::LatchedState>(data);
-  if (state->protocol()->major_version() != bus::kProtocolMajor)
+  // A 1.x broker's file still loads: its entries are 1.x messages, which 2.0 decodes (the default group's).
+  if (const auto major = state->protocol()->major_version();
+      major != bus::kProtocolMajor && major != bus::kOldestReadableMajor)
     return Result<LatchedMap>::failure(path + ": written by protocol major version " +
                                        std::to_string(state->protocol()->major_version()) + hint);
   LatchedMap latched;

@@ -152,7 +152,8 @@ std::string scene_json(const Scenario& sc) {
   json groups = json::array();
   json followers = json::array();
   for (const auto& g : sc.groups) {
-    groups.push_back({{"leader_id", g.leader_id}, {"goal_m", goal_of(g.task)}, {"formation", g.formation_name}});
+    groups.push_back(
+        {{"name", g.name}, {"leader_id", g.leader_id}, {"goal_m", goal_of(g.task)}, {"formation", g.formation_name}});
     if (!g.formation) continue;
     for (const auto& f : g.formation->followers)
       followers.push_back({{"id", f.id},
@@ -205,13 +206,16 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
     f.push_back({{"id", pf.id}, {"rms_error_m", pf.rms_error_m}, {"max_error_m", pf.max_error_m}});
   j["followers"] = f;
   json groups = json::array();
-  for (const auto& g : m.groups)
-    groups.push_back({{"leader_id", g.leader_id},
+  for (std::size_t i = 0; i < m.groups.size(); ++i) {
+    const auto& g = m.groups[i];
+    groups.push_back({{"name", i < sc.groups.size() ? sc.groups[i].name : std::string()},
+                      {"leader_id", g.leader_id},
                       {"goal_reached", g.goal_reached},
                       {"time_to_goal_s", opt(g.time_to_goal_s)},
                       {"final_goal_error_m", opt(g.final_goal_error_m)},
                       {"formation_rms_error_m", opt(g.formation_rms_error_m)},
                       {"formation_max_error_m", opt(g.formation_max_error_m)}});
+  }
   j["groups"] = groups;
   return j.dump(2) + "\n";
 }

@@ -108,27 +108,13 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     obstacles_.clear();
     for (const auto& c : o->circles) obstacles_.push_back({{c.x_m, c.y_m}, c.radius_m});
   } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
-    // Latched commands are replayed (resubscription, broker restart): the same seq again is a no-op.
-    // A lower seq is a new command (a restarted operator tool), so only equality is skipped.
-    if (!have_formation_ || f->seq != echoed_.formation) apply_formation(*f);
+    on_formation(*f, now_s);
   } else if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
-    if (have_task_ && g->seq == echoed_.goal) return;
-    controller_.set_leader_task(control::GoalTask{{g->x_m, g->y_m}, g->speed_mps}, now_s);
-    echoed_.goal = g->seq;
-    have_task_ = true;
+    on_group_command(g->group, message, now_s);
   } else if (const auto* path = std::get_if<bus::PathCmd>(&message)) {
-    if (have_task_ && path->seq == echoed_.path) return;
-    have_task_ = true;
-    std::vector<Vec2> wps;
-    if (self_) wps.push_back(self_->pose.position());  // start from where the robot is
-    for (const auto& w : path->waypoints) wps.emplace_back(w.x_m, w.y_m);
-    if (wps.size() >= 2)
-      controller_.set_leader_task(control::PolylineReference(std::move(wps), path->speed_mps), now_s);
-    echoed_.path = path->seq;
+    on_group_command(path->group, message, now_s);
   } else if (const auto* params = std::get_if<bus::ParamsCmd>(&message)) {
-    if (have_params_ && params->seq == echoed_.params) return;
-    have_params_ = true;
-    apply_params(*params, now_s);
+    on_group_command(params->group, message, now_s);
   } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
     on_estop(*e);
   }
@@ -179,10 +165,85 @@ void RobotApp::on_estop(const bus::EstopCmd& e) {
   echoed_.estop = e.seq;
 }
 
+void RobotApp::on_formation(const bus::FormationCmd& f, double now_s) {
+  // A formation defines its group: the robots it names are its members (docs/PROTOCOL.md, "Groups"). One that
+  // names this robot makes it a member of f.group, leaving any other; one that redefines this robot's group
+  // without it leaves it in no group (idle); any other group's is not this robot's business.
+  const auto members = bus::group_members(f);
+  const bool named = members.empty() || std::find(members.begin(), members.end(), config_.id) != members.end();
+  if (!named) {
+    if (group_ && *group_ == f.group) {
+      spdlog::info("cmd/formation {} of group '{}' leaves this robot out: in no group now (idle)", f.seq, f.group);
+      leave_group();
+      echoed_.formation = f.seq;  // applied: the robot confirms it left
+    }
+    return;
+  }
+  // Latched commands are replayed (resubscription, broker restart): the same seq again is a no-op.
+  // A lower seq is a new command (a restarted operator tool), so only equality is skipped.
+  if (have_formation_ && f.seq == echoed_.formation && group_ == f.group) return;
+  const bool joins = group_ != f.group;
+  apply_formation(f);
+  if (joins && group_ == f.group)
+    if (const auto it = group_commands_.find(f.group); it != group_commands_.end()) {
+      const GroupCommands kept = it->second;  // a copy: applying may not touch the map, but be sure
+      if (kept.params) apply_group_command(*kept.params, now_s);
+      if (kept.task) apply_group_command(*kept.task, now_s);
+    }
+}
+
+void RobotApp::on_group_command(const std::string& group, const bus::Message& m, double now_s) {
+  // Kept per group (the newest task and params of each), so a robot that joins a group later takes up the
+  // group's current task: the broker latches only the newest message of a topic, whatever its group.
+  if (group_commands_.size() >= kMaxRememberedGroups && !group_commands_.contains(group))
+    group_commands_.erase(group_commands_.begin());
+  auto& kept = group_commands_[group];
+  if (std::holds_alternative<bus::ParamsCmd>(m))
+    kept.params = m;
+  else
+    kept.task = m;
+  if (in_group(group)) apply_group_command(m, now_s);
+}
+
+void RobotApp::apply_group_command(const bus::Message& message, double now_s) {
+  if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
+    if (have_task_ && g->seq == echoed_.goal) return;
+    controller_.set_leader_task(control::GoalTask{{g->x_m, g->y_m}, g->speed_mps}, now_s);
+    echoed_.goal = g->seq;
+    have_task_ = true;
+  } else if (const auto* path = std::get_if<bus::PathCmd>(&message)) {
+    if (have_task_ && path->seq == echoed_.path) return;
+    have_task_ = true;
+    std::vector<Vec2> wps;
+    if (self_) wps.push_back(self_->pose.position());  // start from where the robot is
+    for (const auto& w : path->waypoints) wps.emplace_back(w.x_m, w.y_m);
+    if (wps.size() >= 2)
+      controller_.set_leader_task(control::PolylineReference(std::move(wps), path->speed_mps), now_s);
+    echoed_.path = path->seq;
+  } else if (const auto* params = std::get_if<bus::ParamsCmd>(&message)) {
+    if (have_params_ && params->seq == echoed_.params) return;
+    have_params_ = true;
+    apply_params(*params, now_s);
+  }
+}
+
+bool RobotApp::in_group(const std::string& group) const { return group_ && *group_ == group; }
+
+void RobotApp::leave_group() {
+  controller_.set_formation(control::Formation{-1, {}});
+  controller_.set_leader_task(std::monostate{}, 0.0);  // another group's goal is not this robot's
+  group_.reset();
+  have_formation_ = false;
+  have_task_ = false;
+  have_params_ = false;
+}
+
 void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
   std::vector<int> members = known_robots();
+  const bool listed = !cmd.members.empty() || !cmd.group.empty();      // else 1.x: every robot in poses
+  if (listed) members.assign(cmd.members.begin(), cmd.members.end());  // the group's, in order
   if (std::find(members.begin(), members.end(), config_.id) == members.end()) members.push_back(config_.id);
-  std::sort(members.begin(), members.end());
+  if (!listed) std::sort(members.begin(), members.end());
   auto f = model::to_formation(cmd, members, config_.control.robot.offset_d_m);
   Result<> valid = f ? Result<>() : Result<>(f.error());
   if (f) {
@@ -201,10 +262,16 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
     return;
   }
   clear_error("formation");
+  if (group_ != cmd.group) {
+    if (group_) spdlog::info("group '{}' -> '{}'", *group_, cmd.group);
+    leave_group();  // the old group's task and gains' echo do not carry over
+    group_ = cmd.group;
+  }
   controller_.set_formation(*f);
   echoed_.formation = cmd.seq;
   have_formation_ = true;
-  spdlog::info("formation {} (seq {}): {}", cmd.preset.empty() ? std::string("custom") : cmd.preset, cmd.seq,
+  spdlog::info("formation {} of group '{}' (seq {}): {}", cmd.preset.empty() ? std::string("custom") : cmd.preset,
+               cmd.group, cmd.seq,
                controller_.is_leader()     ? "leader"
                : controller_.is_follower() ? "follower"
                                            : "not in it");
@@ -278,12 +345,14 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.loop_period_max_s = period_max_s_;
   s.loop_overruns = overruns_;
   s.echoed = echoed_;
+  s.group = group_;
   s.deadlock_recoveries = static_cast<std::uint32_t>(out.output.safety.deadlocks);
 
   const bool changed = !last_state_ || last_state_->mode != s.mode || std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
                        std::abs(last_state_->w_radps - s.w_radps) > 1e-4 || last_state_->last_error != s.last_error ||
                        last_state_->echoed.formation != s.echoed.formation ||
-                       last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop;
+                       last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop ||
+                       last_state_->group != s.group;
   // 1 ms of slack: a 50 Hz loop's ticks never quite add up to the period in floating point.
   const bool due = !last_publish_s_ || now_s - *last_publish_s_ >= 1.0 / config_.control.state_min_rate_hz - 1e-3;
   out.publish_state = changed || due;

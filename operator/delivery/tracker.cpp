@@ -31,6 +31,25 @@ std::uint64_t& seq_of(bus::Message& m) {
 
 }  // namespace
 
+std::optional<std::string> group_of(const bus::Message& m) {
+  return std::visit(
+      [](const auto& c) -> std::optional<std::string> {
+        if constexpr (requires { c.group; })
+          return c.group;
+        else
+          return std::nullopt;
+      },
+      m);
+}
+
+bool discovers(const bus::Message& command, const bus::RobotState& state) {
+  // A goal, path or params command is for the robots its group has; a formation defines its group, so
+  // every robot may take part (a preset without members is laid over all); the e-stop is everyone's.
+  if (std::holds_alternative<bus::FormationCmd>(command) || std::holds_alternative<bus::EstopCmd>(command)) return true;
+  const auto group = group_of(command);
+  return !group || state.group == group;
+}
+
 std::string_view to_string(CommandStatus status) {
   switch (status) {
     case CommandStatus::pending: return "pending";
@@ -66,7 +85,8 @@ Submitted CommandTracker::submit(bus::Message command, std::vector<int> expected
   e.next_publish_s = now_s;
   e.discover_until_s = discover_until_s;
   for (auto& old : entries_) {
-    if (old.topic == e.topic && old.status == CommandStatus::pending) {
+    // Groups' commands are independent: only the same topic for the same group is superseded.
+    if (old.topic == e.topic && group_of(old.message) == group_of(e.message) && old.status == CommandStatus::pending) {
       old.status = CommandStatus::superseded;
       old.finished_s = now_s;
     }
@@ -118,7 +138,7 @@ void CommandTracker::on_state(const bus::RobotState& state) {
     const int id = state.id;
     const auto at = std::lower_bound(e.expected.begin(), e.expected.end(), id);
     if (at == e.expected.end() || *at != id) {
-      if (!e.discover_until_s) continue;
+      if (!e.discover_until_s || !discovers(e.message, state)) continue;
       e.expected.insert(at, id);  // heard while discovering
     }
     e.heard.insert(id);

@@ -48,6 +48,23 @@ std::string_view to_string(RejectReason reason) {
   return "?";
 }
 
+std::optional<std::string> refuse_group_name(std::string_view name) {
+  if (name.size() > kMaxGroupNameLength)
+    return "group name of " + std::to_string(name.size()) + " bytes, at most " + std::to_string(kMaxGroupNameLength);
+  for (const char c : name)
+    if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-'))
+      return "group name '" + std::string(name) + "': only letters, digits, _ and - (\"\" is the default group)";
+  return std::nullopt;
+}
+
+std::vector<std::uint16_t> group_members(const FormationCmd& cmd) {
+  if (!cmd.preset.empty() && cmd.members.empty() && cmd.group.empty()) return {};  // 1.x: every robot in poses
+  std::vector<std::uint16_t> ids{cmd.leader_id};
+  for (const auto& f : cmd.followers) ids.push_back(f.id);
+  for (const auto id : cmd.members) ids.push_back(id);
+  return ids;
+}
+
 std::string DecodeError::message() const {
   std::string m(to_string(reason));
   if (!field.empty()) m += ": " + field;
@@ -164,10 +181,18 @@ const Table* verified_root(Bytes payload, std::vector<std::uint64_t>& aligned) {
            "flatbuffers verifier failed (truncated, corrupt or missing required field)");
   const Table* t = flatbuffers::GetRoot<Table>(data);
   const auto major = t->protocol()->major_version();
-  if (major != kProtocolMajor)
+  if (major != kProtocolMajor && major != kOldestReadableMajor)
     reject(RejectReason::wrong_major_version, Field{"protocol.major_version"},
-           std::to_string(major) + ", this reader speaks " + std::to_string(kProtocolMajor));
+           std::to_string(major) + ", this reader speaks " + std::to_string(kOldestReadableMajor) + ".x to " +
+               std::to_string(kProtocolMajor) + ".x");
   return t;
+}
+
+/// A group name field (absent = "", the default group); 1.x messages have none.
+std::string group_name(const flatbuffers::String* s, const Field& f) {
+  std::string g = text(s, f);
+  if (auto why = refuse_group_name(g)) reject(RejectReason::out_of_range, f, *why);
+  return g;
 }
 
 // The verifier checks a vector of structs for bounds but not for the structs' own alignment, so
@@ -275,6 +300,8 @@ struct Decoder<RobotState> {
     m.loop_overruns = t->loop_overruns();
     m.echoed = {t->formation_seq(), t->goal_seq(), t->path_seq(), t->params_seq(), t->estop_seq()};
     m.deadlock_recoveries = t->deadlock_recoveries();
+    // A 1.x robot knows only the default group.
+    if (t->protocol()->major_version() < 2 || t->in_group()) m.group = group_name(t->group(), {"group"});
     return m;
   }
 };
@@ -315,6 +342,18 @@ struct Decoder<FormationCmd> {
     if (m.preset.empty() == (n == 0))
       reject(RejectReason::out_of_range, {"preset"}, "give either a preset or followers, not both or neither");
     if (!m.preset.empty()) m.spacing_m = positive(t->spacing_m(), kMaxCoordinate_m, {"spacing_m"});
+    m.group = group_name(t->group(), {"group"});
+    const std::size_t nm = count(t->members(), kMaxRobots, {"members"});
+    if (nm > 0 && m.preset.empty())
+      reject(RejectReason::out_of_range, {"members"}, "members go with a preset; explicit followers are the members");
+    std::set<std::uint16_t> seen{m.leader_id};
+    for (std::size_t i = 0; i < nm; ++i) {
+      const std::uint16_t id = t->members()->Get(static_cast<flatbuffers::uoffset_t>(i));
+      if (!seen.insert(id).second)
+        reject(RejectReason::out_of_range, {"", "members", i},
+               "robot " + std::to_string(id) + " twice (or the leader)");
+      m.members.push_back(id);
+    }
     for (std::size_t i = 0; i < n; ++i) {
       const auto* f = t->followers()->Get(static_cast<flatbuffers::uoffset_t>(i));
       FollowerSpec s;
@@ -351,7 +390,7 @@ struct Decoder<GoalCmd> {
   static GoalCmd run(Bytes b, std::vector<std::uint64_t>& tmp) {
     const auto* t = verified_root<w::GoalCmd>(b, tmp);
     return {t->seq(), coordinate(t->x_m(), {"x_m"}), coordinate(t->y_m(), {"y_m"}),
-            positive(t->speed_mps(), kMaxSpeed_mps, {"speed_mps"})};
+            positive(t->speed_mps(), kMaxSpeed_mps, {"speed_mps"}), group_name(t->group(), {"group"})};
   }
 };
 
@@ -369,6 +408,7 @@ struct Decoder<PathCmd> {
           {coordinate(p.x_m(), {"x_m", "waypoints", i}), coordinate(p.y_m(), {"y_m", "waypoints", i})});
     }
     m.speed_mps = positive(t->speed_mps(), kMaxSpeed_mps, {"speed_mps"});
+    m.group = group_name(t->group(), {"group"});
     return m;
   }
 };
@@ -386,6 +426,7 @@ struct Decoder<ParamsCmd> {
       if (q.key.empty()) reject(RejectReason::out_of_range, {"key", "params", i}, "empty key");
       m.params.push_back(std::move(q));
     }
+    m.group = group_name(t->group(), {"group"});
     return m;
   }
 };
@@ -527,11 +568,12 @@ Buffer encode(const RobotState& m) {
   const auto err = fbb.CreateString(m.last_error);
   const auto fw = fbb.CreateString(m.firmware_version);
   const w::Pose2 pose(m.pose.x_m, m.pose.y_m, m.pose.heading_rad);
-  fbb.Finish(w::CreateState(fbb, &kVersion, m.id, m.stamp_s, static_cast<w::Mode>(m.mode), &pose, m.v_mps, m.w_radps,
-                            m.left_mps, m.right_mps, m.pose_age_s,
-                            m.battery_v.value_or(std::numeric_limits<double>::quiet_NaN()), err, fw,
-                            m.loop_period_mean_s, m.loop_period_max_s, m.loop_overruns, m.echoed.formation,
-                            m.echoed.goal, m.echoed.path, m.echoed.params, m.echoed.estop, m.deadlock_recoveries));
+  const auto group = m.group ? fbb.CreateString(*m.group) : flatbuffers::Offset<flatbuffers::String>();
+  fbb.Finish(w::CreateState(
+      fbb, &kVersion, m.id, m.stamp_s, static_cast<w::Mode>(m.mode), &pose, m.v_mps, m.w_radps, m.left_mps, m.right_mps,
+      m.pose_age_s, m.battery_v.value_or(std::numeric_limits<double>::quiet_NaN()), err, fw, m.loop_period_mean_s,
+      m.loop_period_max_s, m.loop_overruns, m.echoed.formation, m.echoed.goal, m.echoed.path, m.echoed.params,
+      m.echoed.estop, m.deadlock_recoveries, group, m.group.has_value()));
   return finish(fbb);
 }
 
@@ -554,13 +596,17 @@ Buffer encode(const FormationCmd& m) {
   }
   const auto preset = m.preset.empty() ? flatbuffers::Offset<flatbuffers::String>() : fbb.CreateString(m.preset);
   const auto vec = fbb.CreateVector(followers);
-  fbb.Finish(w::CreateFormationCmd(fbb, &kVersion, m.seq, m.leader_id, preset, m.spacing_m, vec));
+  const auto group = fbb.CreateString(m.group);
+  const auto members =
+      m.members.empty() ? flatbuffers::Offset<flatbuffers::Vector<std::uint16_t>>() : fbb.CreateVector(m.members);
+  fbb.Finish(w::CreateFormationCmd(fbb, &kVersion, m.seq, m.leader_id, preset, m.spacing_m, vec, group, members));
   return finish(fbb);
 }
 
 Buffer encode(const GoalCmd& m) {
   flatbuffers::FlatBufferBuilder fbb(96);
-  fbb.Finish(w::CreateGoalCmd(fbb, &kVersion, m.seq, m.x_m, m.y_m, m.speed_mps));
+  const auto group = fbb.CreateString(m.group);
+  fbb.Finish(w::CreateGoalCmd(fbb, &kVersion, m.seq, m.x_m, m.y_m, m.speed_mps, group));
   return finish(fbb);
 }
 
@@ -569,7 +615,8 @@ Buffer encode(const PathCmd& m) {
   std::vector<w::Point2> pts;
   for (const auto& p : m.waypoints) pts.emplace_back(p.x_m, p.y_m);
   const auto vec = fbb.CreateVectorOfStructs(pts);
-  fbb.Finish(w::CreatePathCmd(fbb, &kVersion, m.seq, vec, m.speed_mps));
+  const auto group = fbb.CreateString(m.group);
+  fbb.Finish(w::CreatePathCmd(fbb, &kVersion, m.seq, vec, m.speed_mps, group));
   return finish(fbb);
 }
 
@@ -578,7 +625,8 @@ Buffer encode(const ParamsCmd& m) {
   std::vector<flatbuffers::Offset<w::Param>> params;
   for (const auto& p : m.params) params.push_back(w::CreateParam(fbb, fbb.CreateString(p.key), p.value));
   const auto vec = fbb.CreateVector(params);
-  fbb.Finish(w::CreateParamsCmd(fbb, &kVersion, m.seq, vec));
+  const auto group = fbb.CreateString(m.group);
+  fbb.Finish(w::CreateParamsCmd(fbb, &kVersion, m.seq, vec, group));
   return finish(fbb);
 }
 

@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "jetswarm/bus/messages.hpp"
 #include "jetswarm/config.hpp"
 
 namespace jetswarm::sim {
@@ -247,9 +248,15 @@ void load_groups(const ConfigNode& root, Scenario& s) {
       root.fail("groups", "give either [[groups]] or a top-level [leader] / [formation], not both");
     const auto list = root.tables("groups");
     if (list.empty()) root.fail("groups", "at least one group is needed");
+    std::set<std::string> names;
     for (const auto& gt : list) {
-      gt.allow_only({"leader", "formation"});
+      gt.allow_only({"name", "leader", "formation"});
       Group g;
+      // Its name on the bus (cmd/formation's group): `name`, or group<i> by its place in the file.
+      g.name = gt.string("name", "group" + std::to_string(s.groups.size()));
+      if (auto why = bus::refuse_group_name(g.name)) gt.fail("name", *why);
+      if (g.name.empty()) gt.fail("name", "\"\" is the default group, the one of a file without [[groups]]");
+      if (!names.insert(g.name).second) gt.fail("name", "'" + g.name + "' names two groups");
       load_leader(gt.table("leader"), s, g);
       if (const auto ft = gt.find_table("formation")) {
         if (ft->has("preset") && !ft->has("order"))

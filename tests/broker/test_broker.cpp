@@ -20,6 +20,7 @@
 #include "jetswarm/test/bus.hpp"
 #include "jetswarm/test/process.hpp"
 #include "jetswarm/test/temp_dir.hpp"
+#include "jetswarm_generated.h"
 
 using namespace jetswarm::bus;
 using namespace std::chrono_literals;
@@ -251,6 +252,32 @@ TEST_CASE("save_latched writes atomically and load_latched reads back the same b
   const auto back = jetswarm::broker::load_latched(path);
   REQUIRE(back.ok());
   CHECK(back.value() == m);
+}
+
+TEST_CASE("a 1.x broker's state file still loads after the 2.0 upgrade, another major is refused") {
+  TempDir dir;
+  const auto write = [&](std::uint16_t major, const std::string& name) {
+    flatbuffers::FlatBufferBuilder goal;
+    const jetswarm::wire::ProtocolVersion v(major, 1);
+    goal.Finish(jetswarm::wire::CreateGoalCmd(goal, &v, 7, 1.0, 2.0, 0.1));  // as 1.1 wrote it: no group
+    flatbuffers::FlatBufferBuilder fbb;
+    const auto entry = jetswarm::wire::CreateLatchedEntry(fbb, fbb.CreateString("cmd/goal"),
+                                                          fbb.CreateVector(goal.GetBufferPointer(), goal.GetSize()));
+    fbb.Finish(jetswarm::wire::CreateLatchedState(fbb, &v, fbb.CreateVector(&entry, 1)));
+    const auto path = (dir.path / name).string();
+    std::ofstream(path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(fbb.GetBufferPointer()), static_cast<std::streamsize>(fbb.GetSize()));
+    return path;
+  };
+  const auto old = jetswarm::broker::load_latched(write(1, "old.state"));
+  REQUIRE_MESSAGE(old.ok(), (old.ok() ? "" : old.error().message));
+  const auto goal = decode<GoalCmd>(old.value().at("cmd/goal"));
+  REQUIRE(goal.ok());
+  CHECK(goal->seq == 7);
+  CHECK(goal->group.empty());  // the default group's
+  const auto newer = jetswarm::broker::load_latched(write(3, "newer.state"));
+  REQUIRE_FALSE(newer.ok());
+  CHECK(newer.error().message.find("written by protocol major version 3") != std::string::npos);
 }
 
 TEST_CASE("stats/broker reports per-topic counts and the subscriber count once a second") {

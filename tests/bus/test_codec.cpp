@@ -329,3 +329,89 @@ TEST_CASE("the rejection log counts every reason separately") {
   CHECK(log.count(RejectReason::out_of_range) == 0);
   CHECK(log.total() == 6);
 }
+
+TEST_CASE("group names and members round-trip in commands and states") {
+  FormationCmd f;
+  f.seq = 7;
+  f.leader_id = 4;
+  f.preset = "wedge";
+  f.spacing_m = 0.3;
+  f.group = "blue-2";
+  f.members = {5, 6};
+  const auto fd = decode<FormationCmd>(encode(f));
+  REQUIRE(fd.ok());
+  CHECK(fd->group == "blue-2");
+  CHECK(fd->members == std::vector<std::uint16_t>{5, 6});
+  CHECK(group_members(*fd) == std::vector<std::uint16_t>{4, 5, 6});
+  CHECK(decode<GoalCmd>(encode(GoalCmd{1, 1.0, 2.0, 0.1, "red"}))->group == "red");
+  CHECK(decode<PathCmd>(encode(PathCmd{1, {{1.0, 1.0}}, 0.1, "red"}))->group == "red");
+  CHECK(decode<ParamsCmd>(encode(ParamsCmd{1, {{"k", 1.0}}, "red"}))->group == "red");
+  auto s = sample_state();
+  s.group = "red";
+  CHECK(decode<RobotState>(encode(s))->group == std::optional<std::string>("red"));
+  s.group = std::nullopt;  // in no group
+  CHECK_FALSE(decode<RobotState>(encode(s))->group.has_value());
+  s.group = "";  // the default group: present, empty
+  CHECK(decode<RobotState>(encode(s))->group == std::optional<std::string>(""));
+}
+
+TEST_CASE("bad group names and members are rejected naming the field") {
+  CHECK(rejection(GoalCmd{1, 1.0, 2.0, 0.1, "a b"}).field == "group");
+  CHECK(rejection(GoalCmd{1, 1.0, 2.0, 0.1, std::string(33, 'g')}).reason == RejectReason::out_of_range);
+  FormationCmd f;
+  f.leader_id = 1;
+  f.preset = "column";
+  f.spacing_m = 0.3;
+  f.members = {2, 1};  // the leader again
+  CHECK(rejection(f).field == "members[1]");
+  FormationCmd custom;
+  custom.leader_id = 1;
+  custom.followers.push_back({2, FormationLaw::l_psi, {1}, {0.3}, 0.0, BearingFrame::leader, 1});
+  custom.members = {3};
+  CHECK(rejection(custom).field == "members");
+  CHECK_FALSE(refuse_group_name("").has_value());
+  CHECK_FALSE(refuse_group_name("Alpha_1-b").has_value());
+}
+
+TEST_CASE("a 1.x message still decodes: its commands and states are the default group's") {
+  const w::ProtocolVersion v1(1, 1);
+  {
+    flatbuffers::FlatBufferBuilder fbb;
+    fbb.Finish(w::CreateGoalCmd(fbb, &v1, 3, 1.0, 2.0, 0.1));  // 1.1 wrote no group
+    const auto d = decode_message(kGoalTopic, {fbb.GetBufferPointer(), fbb.GetSize()});
+    REQUIRE(d.ok());
+    CHECK(std::get<GoalCmd>(*d).group.empty());
+  }
+  {
+    flatbuffers::FlatBufferBuilder fbb;
+    const auto preset = fbb.CreateString("triangle");
+    fbb.Finish(w::CreateFormationCmd(fbb, &v1, 3, 1, preset, 0.3));
+    const auto d = decode<FormationCmd>({fbb.GetBufferPointer(), fbb.GetSize()});
+    REQUIRE(d.ok());
+    CHECK(d->group.empty());
+    CHECK(group_members(*d).empty());  // a 1.x preset: every robot in poses
+  }
+  {
+    flatbuffers::FlatBufferBuilder fbb;
+    const w::Pose2 pose(1.0, 2.0, 0.0);
+    fbb.Finish(w::CreateState(fbb, &v1, 2, 1.0, w::Mode_Idle, &pose));
+    const auto d = decode<RobotState>({fbb.GetBufferPointer(), fbb.GetSize()});
+    REQUIRE(d.ok());
+    CHECK(d->group == std::optional<std::string>(""));  // 1.x knew only the default group
+  }
+}
+
+TEST_CASE("this writer's messages are 2.0, which a 1.x reader refuses with wrong_major_version") {
+  const auto buf = encode(GoalCmd{1, 1.0, 2.0, 0.1, "red"});
+  const auto* t = flatbuffers::GetRoot<w::GoalCmd>(buf.data());
+  CHECK(t->protocol()->major_version() == 2);
+  CHECK(t->protocol()->minor_version() == 0);
+  // A 1.x reader applies exactly this check (codec.cpp before 2.0: major != 1 is refused); the major this
+  // reader does not speak stands in for it here.
+  flatbuffers::FlatBufferBuilder fbb;
+  const w::ProtocolVersion v3(3, 0);
+  fbb.Finish(w::CreateGoalCmd(fbb, &v3, 1, 1.0, 1.0, 0.1));
+  const auto d = decode<GoalCmd>({fbb.GetBufferPointer(), fbb.GetSize()});
+  REQUIRE_FALSE(d.ok());
+  CHECK(d.error().message() == "wrong_major_version: protocol.major_version: 3, this reader speaks 1.x to 2.x");
+}

@@ -76,6 +76,7 @@ class FakeSwarm {
         s.pose = {static_cast<double>(id), 1.0, 0.0};
         s.pose_age_s = 0.03;
         s.echoed = echoed;
+        s.group = "";  // members of the default group (as every robot was before groups)
         states_.publish(s);
       }
       std::this_thread::sleep_for(20ms);
@@ -482,4 +483,28 @@ TEST_CASE("a dashboard e-stop with a body over 64 KiB got 413 and was not sent: 
     for (const auto& m : f.swarm.received())
       if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->engaged) sent = true;
   CHECK(sent);
+}
+
+TEST_CASE("groups: the snapshot shows each robot's group, a command's group is checked and published") {
+  Fixture f;
+  auto bad = f.post("/api/goal", R"({"x_m": 1, "y_m": 2, "speed_mps": 0.1, "group": "a b"})");
+  REQUIRE(bad);
+  CHECK(bad->status == 422);
+  CHECK(bad->body.find("group") != std::string::npos);
+  auto twice = f.post("/api/formation", R"({"leader": 1, "preset": "column", "spacing_m": 0.3, "members": [2, 2]})");
+  REQUIRE(twice);
+  CHECK(twice->status == 400);
+  // A group no robot shows: nobody to confirm it (the fake robots are in the default group).
+  auto red = f.post("/api/goal", R"({"x_m": 1, "y_m": 2, "speed_mps": 0.1, "group": "red"})");
+  REQUIRE(red);
+  REQUIRE(red->status == 202);
+  CHECK(json::parse(red->body)["expected"].empty());
+  auto form = f.post("/api/formation",
+                     R"({"leader": 1, "preset": "column", "spacing_m": 0.3, "group": "red", "members": [3]})");
+  REQUIRE(form);
+  REQUIRE(form->status == 202);
+  CHECK(json::parse(form->body)["expected"] == json::array({1, 3}));  // the formation's members
+  auto state = f.http->Get("/api/state", Fixture::auth());
+  REQUIRE(state);
+  CHECK(json::parse(state->body)["robots"][0]["group"] == "");
 }

@@ -13,9 +13,11 @@ using nlohmann::json;
 
 namespace {
 
-bus::RobotState state(int id) {
+// A robot in the default group (as every robot was before groups).
+bus::RobotState state(int id, std::optional<std::string> group = "") {
   bus::RobotState s;
   s.id = static_cast<std::uint16_t>(id);
+  s.group = std::move(group);
   return s;
 }
 
@@ -134,4 +136,26 @@ TEST_CASE("a report says which expected robots were heard at all") {
   CHECK(r->heard == std::set<int>{2});
   CHECK(r->confirmed.empty());
   CHECK_FALSE(t.report(sub.seq + 1).has_value());
+}
+
+TEST_CASE("groups: a group's goal discovers only that group's robots, and supersedes only that group's goal") {
+  CommandTracker t;
+  const auto red = t.submit(bus::GoalCmd{0, 1, 1, 0.1, "red"}, {}, 0.0, 1.0);
+  const auto blue = t.submit(bus::GoalCmd{0, 2, 2, 0.1, "blue"}, {}, 0.0, 1.0);
+  CHECK(t.status(red.seq) == CommandStatus::pending);  // not superseded: another group's
+  t.on_state(state(1, "red"));
+  t.on_state(state(2, "blue"));
+  t.on_state(state(3, std::nullopt));  // in no group: confirms no goal
+  t.on_state(state(4));                // the default group
+  t.due(1.0);
+  CHECK(t.report(red.seq)->expected == std::vector<int>{1});
+  CHECK(t.report(blue.seq)->expected == std::vector<int>{2});
+  const auto red2 = t.submit(bus::GoalCmd{0, 3, 3, 0.1, "red"}, {1}, 1.0);
+  CHECK(t.status(red.seq) == CommandStatus::superseded);
+  CHECK(t.status(blue.seq) == CommandStatus::pending);
+  CHECK(t.status(red2.seq) == CommandStatus::pending);
+  // A formation defines its group: every robot heard may be in it; the e-stop is everyone's.
+  CHECK(discovers(bus::FormationCmd{}, state(3, std::nullopt)));
+  CHECK(discovers(bus::EstopCmd{}, state(3, std::nullopt)));
+  CHECK_FALSE(discovers(bus::ParamsCmd{0, {}, "red"}, state(2, "blue")));
 }

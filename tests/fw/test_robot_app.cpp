@@ -357,3 +357,84 @@ TEST_CASE(
   const RunConfig ok = load_run_config(path);
   CHECK(ok.app.control.robot.safety.safety_distance_m == doctest::Approx(control::default_safety_distance_m(0.15)));
 }
+
+namespace {
+
+bus::FormationCmd group_preset(const std::string& group, int leader, std::vector<std::uint16_t> members,
+                               std::uint64_t seq) {
+  bus::FormationCmd f = column(leader, seq);
+  f.group = group;
+  f.members = std::move(members);
+  return f;
+}
+
+// Robot `id` of RobotAppConfig, seeing robots 1..4 in a row, released.
+RobotApp robot_seeing_four(int id, double t) {
+  RobotAppConfig c;
+  c.id = id;
+  RobotApp app(c);
+  app.on_message(poses_at(t, {pose(1, 0, 0, 0), pose(2, -0.3, 0, 0), pose(3, 0, 1, 0), pose(4, -0.3, 1, 0)}), t);
+  resume(app, t);
+  return app;
+}
+
+}  // namespace
+
+TEST_CASE("groups: a robot in no group stays idle, a goal for a group moves only that group's leader") {
+  RobotApp lead_a = robot_seeing_four(1, 0.0);
+  RobotApp lead_b = robot_seeing_four(3, 0.0);
+  CHECK_FALSE(lead_a.step(0.01).state.group.has_value());  // no formation yet: in no group
+  lead_a.on_message(bus::GoalCmd{5, 1.0, 0.0, 0.1, ""}, 0.01);
+  CHECK(lead_a.step(0.02).output.wheels.left_mps == 0.0);  // in no group: even the default group's goal waits
+  for (RobotApp* app : {&lead_a, &lead_b}) {
+    app->on_message(group_preset("a", 1, {2}, 10), 0.03);
+    app->on_message(group_preset("b", 3, {4}, 11), 0.03);
+    app->on_message(bus::GoalCmd{12, 1.0, 1.0, 0.1, "b"}, 0.03);
+  }
+  const auto a = lead_a.step(0.04);
+  const auto b = lead_b.step(0.04);
+  CHECK(a.state.group == std::optional<std::string>("a"));
+  CHECK(b.state.group == std::optional<std::string>("b"));
+  CHECK(a.state.echoed.formation == 10);
+  CHECK(b.state.echoed.formation == 11);
+  CHECK(b.state.echoed.goal == 12);
+  CHECK(b.output.wheels.left_mps > 0.0);   // group b's leader goes
+  CHECK(a.state.echoed.goal == 0);         // group a's does not take b's goal ...
+  CHECK(a.output.wheels.left_mps == 0.0);  // ... and its earlier default-group goal is not its group's
+}
+
+TEST_CASE("groups: the latest formation naming a robot moves it, one redefining its group without it idles it") {
+  RobotApp r2 = robot_seeing_four(2, 0.0);
+  r2.on_message(group_preset("a", 1, {2}, 10), 0.01);
+  CHECK(r2.step(0.02).state.group == std::optional<std::string>("a"));
+  CHECK(r2.controller().is_follower());
+  r2.on_message(group_preset("b", 3, {4, 2}, 11), 0.03);  // named by b: leaves a
+  CHECK(r2.step(0.04).state.group == std::optional<std::string>("b"));
+  CHECK(r2.controller().is_follower());
+  r2.on_message(group_preset("a", 1, {}, 12), 0.05);  // a's formation again: not this robot's group now
+  CHECK(r2.step(0.06).state.group == std::optional<std::string>("b"));
+  r2.on_message(group_preset("b", 3, {4}, 13), 0.07);  // b without it: in no group, idle
+  const auto s = r2.step(0.08);
+  CHECK_FALSE(s.state.group.has_value());
+  CHECK(s.state.echoed.formation == 13);  // confirmed: it left
+  CHECK_FALSE(r2.controller().is_follower());
+  CHECK(s.output.wheels.left_mps == 0.0);
+}
+
+TEST_CASE("groups: a leader that joins a group later takes up the group's goal sent before") {
+  RobotApp app = robot_seeing_four(3, 0.0);
+  app.on_message(bus::GoalCmd{20, 1.0, 1.0, 0.1, "b"}, 0.01);  // before the formation (not yet a member)
+  CHECK(app.step(0.02).output.wheels.left_mps == 0.0);
+  app.on_message(group_preset("b", 3, {4}, 21), 0.03);
+  const auto s = app.step(0.04);
+  CHECK(s.state.echoed.goal == 20);
+  CHECK(s.output.wheels.left_mps > 0.0);
+}
+
+TEST_CASE("groups: a default-group preset without members (1.x) still takes every robot in poses") {
+  RobotApp app = robot_seeing_four(4, 0.0);
+  app.on_message(column(1, 30), 0.01);
+  const auto s = app.step(0.02);
+  CHECK(s.state.group == std::optional<std::string>(""));
+  CHECK(app.controller().is_follower());
+}

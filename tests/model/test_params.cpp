@@ -30,6 +30,12 @@ fw::RobotApp robot() {
   r.quality = 1.0;
   p.robots = {r};
   app.on_message(p, 0.0);
+  // A member of the default group (params are for a group's robots: one in no group takes none).
+  bus::FormationCmd alone;
+  alone.leader_id = 1;
+  alone.preset = "column";
+  alone.spacing_m = 0.3;
+  app.on_message(alone, 0.0);
   return app;
 }
 

@@ -107,3 +107,44 @@ TEST_CASE("a goal task becomes a goal command with its point and speed, any othe
   const Scenario line = load_scenario(JETSWARM_SOURCE_DIR "/scenarios/paper_a_single_tracking.toml");
   CHECK_FALSE(goal_command(line.groups.at(0)).has_value());
 }
+
+TEST_CASE("[[groups]] become one formation and goal command per group, each under its group's name") {
+  const Scenario sc = load_scenario(std::string(JETSWARM_SOURCE_DIR) + "/scenarios/system_two_groups.toml");
+  REQUIRE(sc.groups.size() == 2);
+  const auto red = formation_command(sc.groups[0]);
+  const auto blue = formation_command(sc.groups[1]);
+  CHECK(red.group == "red");
+  CHECK(blue.group == "blue");
+  CHECK(bus::group_members(red) == std::vector<std::uint16_t>{1, 2, 3});
+  CHECK(bus::group_members(blue) == std::vector<std::uint16_t>{4, 5, 6});
+  CHECK(goal_command(sc.groups[1])->group == "blue");
+  // A file without [[groups]] is the default group's, as before groups had names.
+  const Scenario one = parse_scenario(kRobots + kGoalLeader, "one.toml");
+  CHECK(formation_command(one.groups.at(0)).group.empty());
+  CHECK(goal_command(one.groups.at(0))->group.empty());
+}
+
+TEST_CASE("[[groups]] without a name are group0, group1 and so on, and a name that is not a group name is refused") {
+  const std::string two = kRobots + R"(
+[[groups]]
+[groups.leader]
+id = 1
+task = "goal"
+goal_m = [1, 1]
+speed_mps = 0.1
+[[groups]]
+name = "NAME"
+[groups.leader]
+id = 2
+task = "goal"
+goal_m = [1, 1]
+speed_mps = 0.1
+)";
+  const Scenario sc = parse_scenario(std::string(two).replace(two.find("NAME"), 4, "b"), "two.toml");
+  CHECK(sc.groups.at(0).name == "group0");
+  CHECK(sc.groups.at(1).name == "b");
+  CHECK_THROWS_WITH_AS(parse_scenario(std::string(two).replace(two.find("NAME"), 4, "a b"), "bad.toml"),
+                       doctest::Contains("name"), std::exception);
+  CHECK_THROWS_WITH_AS(parse_scenario(std::string(two).replace(two.find("NAME"), 4, "group0"), "dup.toml"),
+                       doctest::Contains("names two groups"), std::exception);
+}

@@ -4,11 +4,13 @@
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <map>
 #include <mutex>
+#include <set>
 #include <thread>
 
 #include "jetswarm/bus/client.hpp"
@@ -75,6 +77,7 @@ class Bus {
     sub.subscribe(bus::kBrokerStatsTopic);
     bus::Publisher state_pub(ctx, broker_.frontend);
     bus::CommandSeqs echoed;
+    std::optional<std::string> group;     // in no group until a formation names it
     std::map<std::uint64_t, int> copies;  // by seq
     double next_state_s = 0.0;
     int stats_heard = 0;
@@ -101,12 +104,18 @@ class Bus {
             },
             r->message);
         if (!lost) test::echo_seq(echoed, r->message);
+        // Membership as swarm-fw latches it: a formation naming robot 1 makes it a member of its group.
+        if (const auto* f = std::get_if<bus::FormationCmd>(&r->message); f && !lost) {
+          const auto members = bus::group_members(*f);
+          if (members.empty() || std::find(members.begin(), members.end(), 1) != members.end()) group = f->group;
+        }
       }
       if (monotonic_s() >= next_state_s) {
         bus::RobotState s;
         s.id = 1;
         s.pose_age_s = 0.03;
         s.echoed = echoed;
+        s.group = group;
         state_pub.publish(s);
         next_state_s = monotonic_s() + 0.02;
       }
@@ -278,4 +287,34 @@ TEST_CASE("swarm-dashboard took NaN for its number options: every one is refused
   }
   test::Process bad({SWARM_DASHBOARD_PATH, "--no-such-option"});
   CHECK(bad.wait_exit(10s) == std::optional<int>(2));  // CLI11's own code was 109
+}
+
+TEST_CASE("swarmctl --group: the commands carry the group, a group's goal waits for that group's robots only") {
+  Bus bus;
+  CHECK(bus.swarmctl({"--timeout", "5", "formation", "column", "--group", "red", "--leader", "1"}) == 0);
+  CHECK(bus.swarmctl({"--timeout", "5", "goal", "1", "1", "--group", "red"}) == 0);   // robot 1 shows red
+  CHECK(bus.swarmctl({"--timeout", "2", "goal", "1", "1", "--group", "blue"}) == 1);  // no robot in blue
+  CHECK(bus.last_stderr.find("no robot answered in group 'blue'") != std::string::npos);
+  CHECK(bus.swarmctl({"--robots", "1", "path", "1,1", "--group", "red"}) == 0);
+  CHECK(bus.swarmctl({"--robots", "1", "params", "k_l_per_s=2", "--group", "red"}) == 0);
+  CHECK(bus.swarmctl({"--robots", "1", "goal", "1", "1", "--group", "a b"}) == 2);
+  CHECK(bus.last_stderr.find("--group: group name 'a b'") != std::string::npos);
+  std::set<std::string> groups;
+  for (const auto& s : bus.seen())
+    std::visit(
+        [&](const auto& c) {
+          if constexpr (requires {
+                          c.seq;
+                          c.group;
+                        })
+            groups.insert(std::string(bus::topic_of(s.message)) + " " + c.group);
+        },
+        s.message);
+  CHECK(groups ==
+        std::set<std::string>{"cmd/formation red", "cmd/goal red", "cmd/goal blue", "cmd/path red", "cmd/params red"});
+  // The help says what a group is.
+  test::Process help({SWARMCTL_PATH, "--help"});
+  std::string text;
+  while (auto line = help.read_line(10s)) text += *line + "\n";
+  CHECK(text.find("Groups: a group is a named set of robots") != std::string::npos);
 }

@@ -30,18 +30,20 @@ inline const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenar
 // The whole system; the test talks to it through the broker like any operator tool.
 class System {
  public:
-  explicit System(std::vector<std::string> world_extra = {})
+  explicit System(std::vector<std::string> world_extra = {}, const std::string& scenario = kScenario,
+                  const std::vector<int>& robot_ids = {1, 2, 3})
       : dir_(fs::temp_directory_path() /
              ("jetswarm-system-" + std::to_string(::getpid()) + "-" + std::to_string(counter_++))) {
     fs::create_directories(dir_);
     start_broker("tcp://127.0.0.1:*", "tcp://127.0.0.1:*");
-    std::vector<std::string> world = {SWARM_SIM_PATH, "world",           kScenario,
+    std::vector<std::string> world = {SWARM_SIM_PATH, "world",           scenario,
                                       "--frontend",   frontend_,         "--backend",
                                       backend_,       "--robot-configs", (dir_ / "robots").string()};
     world.insert(world.end(), world_extra.begin(), world_extra.end());
     world_ = std::make_unique<test::Process>(world);
-    for (int i = 0; i < 100 && !fs::exists(dir_ / "robots" / "robot_3.toml"); ++i) std::this_thread::sleep_for(50ms);
-    for (int id : {1, 2, 3}) start_robot(id);
+    const auto last = dir_ / "robots" / ("robot_" + std::to_string(robot_ids.back()) + ".toml");
+    for (int i = 0; i < 100 && !fs::exists(last); ++i) std::this_thread::sleep_for(50ms);
+    for (int id : robot_ids) start_robot(id);
     observer_ = std::make_unique<bus::Subscriber>(ctx_, backend_);
     operator_ = std::make_unique<bus::Publisher>(ctx_, frontend_);  // connected early: no slow-joiner loss
     for (std::string_view t : {bus::kStatePrefix, bus::kWheelsPrefix, std::string_view(sim::kTruthTopic)})
@@ -82,10 +84,14 @@ class System {
   void publish(const bus::Message& m) { operator_->publish(m); }
 
   // swarmctl as the operator runs it; true when every robot confirmed.
-  bool ctl(std::vector<std::string> args, std::string* out = nullptr) {
+  bool ctl(std::vector<std::string> args, std::string* out = nullptr) { return finish_ctl(*start_ctl(args), out); }
+  // swarmctl started and left running (several at once); finish_ctl waits for it.
+  std::unique_ptr<test::Process> start_ctl(const std::vector<std::string>& args) {
     std::vector<std::string> argv = {SWARMCTL_PATH, "--frontend", frontend_, "--backend", backend_};
     argv.insert(argv.end(), args.begin(), args.end());
-    test::Process p(argv);
+    return std::make_unique<test::Process>(argv);
+  }
+  static bool finish_ctl(test::Process& p, std::string* out = nullptr) {
     std::string text;
     while (auto line = p.read_line(30s)) text += *line + "\n";
     const auto code = p.wait_exit(30s);

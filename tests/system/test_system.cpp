@@ -2,6 +2,7 @@
 // exercise the real processes' lifetimes, so the sanitizer stage runs them too (alone, label system).
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "system.hpp"
@@ -125,4 +126,49 @@ TEST_CASE("kill the broker: wheels stop within the stale limit, and restarted, r
   CHECK(moving(sys.state(3)));
   CHECK(sys.state(3)->echoed.formation != 0);  // robot 3 got the formation from the persisted state
   CHECK(sys.state(3)->echoed.goal != 0);
+}
+
+TEST_CASE("two groups of three commanded at once: each reaches its own goal, every state shows its group") {
+  const std::string scenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/system_two_groups.toml";
+  System sys({}, scenario, {1, 2, 3, 4, 5, 6});
+  // Each group's formation under its name, from the scenario's [[groups]] (red: 1 2 3, blue: 4 5 6).
+  std::string out;
+  INFO("swarmctl: " << out);
+  REQUIRE(sys.ctl({"formation", "--scenario", scenario}, &out));
+  CHECK(out.find("confirmed by robot(s): 1 2 3") != std::string::npos);
+  CHECK(out.find("confirmed by robot(s): 4 5 6") != std::string::npos);
+  REQUIRE(sys.ctl({"resume"}));
+  // Both goals at once, from two swarmctl processes: each is confirmed by its own group's robots only.
+  auto red = sys.start_ctl({"goal", "1.0", "0.0", "--speed", "0.15", "--group", "red"});
+  auto blue = sys.start_ctl({"goal", "1.0", "2.0", "--speed", "0.15", "--group", "blue"});
+  std::string red_out;
+  std::string blue_out;
+  const bool red_ok = System::finish_ctl(*red, &red_out);
+  const bool blue_ok = System::finish_ctl(*blue, &blue_out);
+  INFO("red: " << red_out << "blue: " << blue_out);
+  REQUIRE(red_ok);
+  REQUIRE(blue_ok);
+  CHECK(red_out.find("confirmed by robot(s): 1 2 3\n") != std::string::npos);
+  CHECK(blue_out.find("confirmed by robot(s): 4 5 6\n") != std::string::npos);
+
+  // About 1 m at 0.15 m/s: 7 s of driving; 60 s bounds it on a loaded 2-core machine.
+  const auto reached = [&](int id) { return sys.state(id) && sys.state(id)->mode == bus::Mode::goal_reached; };
+  for (int i = 0; i < 120 && !(reached(1) && reached(4)); ++i) sys.pump(0.5);
+  sys.pump(1.0);
+  for (int id = 1; id <= 6; ++id) {
+    CAPTURE(id);
+    REQUIRE(sys.state(id).has_value());
+    CHECK(sys.state(id)->group == std::optional<std::string>(id <= 3 ? "red" : "blue"));
+  }
+  REQUIRE(reached(1));
+  REQUIRE(reached(4));
+  // Each leader at its own goal (the goal tolerance plus the camera's noise), not at the other's.
+  CHECK(std::hypot(sys.state(1)->pose.x_m - 1.0, sys.state(1)->pose.y_m - 0.0) < 0.1);
+  CHECK(std::hypot(sys.state(4)->pose.x_m - 1.0, sys.state(4)->pose.y_m - 2.0) < 0.1);
+  // The followers came along: each within a formation's reach (spacing 0.3 m) of its own leader.
+  for (int id : {2, 3, 5, 6}) {
+    CAPTURE(id);
+    const bus::RobotState leader = *sys.state(id <= 3 ? 1 : 4);
+    CHECK(std::hypot(sys.state(id)->pose.x_m - leader.pose.x_m, sys.state(id)->pose.y_m - leader.pose.y_m) < 0.6);
+  }
 }

@@ -89,10 +89,24 @@ Refused check_formation(const bus::FormationCmd& cmd, std::span<const int> known
   if (auto r = known_robot(cmd.leader_id, "leader", known_robots)) return r;
   const bool has_preset = !cmd.preset.empty();
   if (has_preset == !cmd.followers.empty()) return bad("give either 'preset' (with 'spacing_m') or 'followers'");
+  if (auto why = bus::refuse_group_name(cmd.group)) return bad("'group': " + *why);
+  if (!cmd.members.empty() && !has_preset) return bad("'members' go with a preset (the followers are the members)");
+  std::vector<int> over(known_robots.begin(), known_robots.end());  // the robots the preset is laid over
+  if (const auto members = bus::group_members(cmd); has_preset && !members.empty()) {
+    over.clear();
+    for (std::size_t k = 0; k < members.size(); ++k) {
+      if (auto r = known_robot(members[k], k == 0 ? "leader" : "members[" + std::to_string(k - 1) + "]", known_robots))
+        return r;
+      if (std::find(over.begin(), over.end(), members[k]) != over.end())
+        return bad("robot " + std::to_string(members[k]) + " is in 'members' twice (or is the leader)");
+      over.push_back(members[k]);
+    }
+  }
   if (has_preset) {
     if (auto r = in_range("spacing_m", cmd.spacing_m, 0.0, limits.max_spacing_m, true)) return r;
-    // The firmware's own expansion, with the robots it would use: the leader, then the others by id.
-    if (const auto f = model::to_formation(cmd, known_robots, limits.offset_d_m); !f)
+    // The firmware's own expansion, with the robots it would use: the leader, then the members (or, in
+    // the default group without members, every other robot by id).
+    if (const auto f = model::to_formation(cmd, over, limits.offset_d_m); !f)
       return unprocessable("preset '" + cmd.preset + "': " + f.error().message);
     return std::nullopt;
   }

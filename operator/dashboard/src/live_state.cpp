@@ -5,6 +5,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "jetswarm/delivery/tracker.hpp"
 #include "jetswarm/model/formation_command.hpp"
 
 namespace jetswarm::dashboard {
@@ -115,6 +116,19 @@ std::vector<int> LiveState::live_robots(double now_s) const {
   return ids;
 }
 
+std::vector<int> LiveState::expected_for(const bus::Message& command, double now_s) const {
+  if (const auto* f = std::get_if<bus::FormationCmd>(&command)) {
+    const auto members = bus::group_members(*f);
+    if (!members.empty()) return {members.begin(), members.end()};
+  }
+  std::lock_guard lock(mutex_);
+  std::vector<int> ids;
+  for (const auto& [id, e] : robots_)
+    if (e.state && now_s - e.state_rx_s < options_.link_lost_after_s && delivery::discovers(command, *e.state))
+      ids.push_back(id);
+  return ids;
+}
+
 std::uint64_t LiveState::messages_applied() const {
   std::lock_guard lock(mutex_);
   return applied_;
@@ -155,6 +169,7 @@ std::string LiveState::make_json(double now_s) const {
       r["pose_age_s"] = s.pose_age_s;
       r["battery_v"] = s.battery_v ? json(*s.battery_v) : json(nullptr);
       r["last_error"] = s.last_error;
+      r["group"] = s.group ? json(*s.group) : json(nullptr);  // null: in no group (idle)
       r["firmware_version"] = s.firmware_version;
       r["loop_period_max_s"] = s.loop_period_max_s;
       r["loop_overruns"] = s.loop_overruns;

@@ -279,7 +279,7 @@ jetswarm::Result<> Server::start() {
         return;
       }
       const double t = monotonic_s();
-      const delivery::Submitted s = tracker_.submit(std::move(checked).value(), live_.live_robots(t), t);
+      const delivery::Submitted s = tracker_.submit(checked.value(), live_.expected_for(checked.value(), t), t);
       spdlog::info("{} seq {} from {} (to confirm: {})", s.topic, s.seq, req.remote_addr, s.expected.size());
       reply_json(res, 202, {{"seq", s.seq}, {"topic", s.topic}, {"expected", s.expected}});
     });

@@ -26,6 +26,16 @@ Checked<double> number(const json& j, const std::string& field) {
   return it->get<double>();
 }
 
+// The optional "group" field ("" when absent: the default group).
+Checked<std::string> group_field(const json& j) {
+  using R = Checked<std::string>;
+  const auto it = j.find("group");
+  if (it == j.end() || it->is_null()) return std::string();
+  if (!it->is_string()) return R::failure(bad("'group' must be a group name (a string)"));
+  if (auto why = bus::refuse_group_name(it->get<std::string>())) return R::failure({422, "'group': " + *why});
+  return it->get<std::string>();
+}
+
 // An id that fits the wire's uint16 (whether it is known is for jetswarm::checks).
 Checked<std::uint16_t> robot_id(const json& v, const std::string& field) {
   using R = Checked<std::uint16_t>;
@@ -115,6 +125,18 @@ Checked<bus::FormationCmd> parse_formation(std::string_view body, std::span<cons
   const auto leader = robot_id((*j)["leader"], "leader");
   if (!leader) return R::failure(leader.error());
   cmd.leader_id = *leader;
+  const auto group = group_field(*j);
+  if (!group) return R::failure(group.error());
+  cmd.group = *group;
+  if (const auto m = j->find("members"); m != j->end()) {
+    if (!m->is_array() || m->size() > bus::kMaxRobots)
+      return R::failure(bad("'members' must be an array of robot ids"));
+    for (std::size_t k = 0; k < m->size(); ++k) {
+      const auto id = robot_id((*m)[k], "members[" + std::to_string(k) + "]");
+      if (!id) return R::failure(id.error());
+      cmd.members.push_back(*id);
+    }
+  }
   const bool has_preset = j->contains("preset");
   const bool has_followers = j->contains("followers");
   if (has_preset == has_followers) return R::failure(bad("give either 'preset' (with 'spacing_m') or 'followers'"));
@@ -150,7 +172,9 @@ Checked<bus::GoalCmd> parse_goal(std::string_view body, const Limits& limits) {
   if (!y) return R::failure(y.error());
   const auto v = number(*j, "speed_mps");
   if (!v) return R::failure(v.error());
-  const bus::GoalCmd cmd{0, *x, *y, *v};
+  const auto group = group_field(*j);
+  if (!group) return R::failure(group.error());
+  const bus::GoalCmd cmd{0, *x, *y, *v, *group};
   return checked(cmd, checks::check_goal(cmd, limits));
 }
 
@@ -172,6 +196,9 @@ Checked<bus::PathCmd> parse_path(std::string_view body, const Limits& limits) {
   const auto v = number(*j, "speed_mps");
   if (!v) return R::failure(v.error());
   cmd.speed_mps = *v;
+  const auto group = group_field(*j);
+  if (!group) return R::failure(group.error());
+  cmd.group = *group;
   const auto refused = checks::check_path(cmd, limits);
   return checked(std::move(cmd), refused);
 }
@@ -188,6 +215,9 @@ Checked<bus::ParamsCmd> parse_params(std::string_view body, const Limits& /*limi
     if (!value.is_number()) return R::failure(bad("'" + key + "' must be a number"));
     cmd.params.push_back({key, value.get<double>()});
   }
+  const auto group = group_field(*j);
+  if (!group) return R::failure(group.error());
+  cmd.group = *group;
   const auto refused = checks::check_params(cmd);
   return checked(std::move(cmd), refused);
 }

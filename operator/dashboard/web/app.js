@@ -1,7 +1,7 @@
 // The dashboard page: one live event stream in, the operator's commands out (fetch, JSON). The map
 // and plots redraw on animation frames from the newest snapshot; the stream is already coalesced
 // by the server.
-import { ArenaMap, robotColour } from './map.js';
+import { ArenaMap, robotColour, groupColour } from './map.js';
 import { DistancePlots } from './plots.js';
 
 const $ = (id) => document.getElementById(id);
@@ -71,26 +71,29 @@ canvas.addEventListener('click', (e) => {
     $('path-send').disabled = $('path-clear').disabled = false;
     return;
   }
-  post('/api/goal', { x_m: p[0], y_m: p[1], speed_mps: +$('g-speed').value });
+  post('/api/goal', { x_m: p[0], y_m: p[1], speed_mps: +$('g-speed').value, group: group() });
 });
 canvas.addEventListener('mousemove', (e) => {
   const [x, y] = map.clientToWorld(e.clientX, e.clientY);
   $('cursor').textContent = `x ${x.toFixed(2)} m, y ${y.toFixed(2)} m — click to ${$('path-mode').checked ? 'add a waypoint' : 'send the leader there'}`;
 });
 $('path-send').addEventListener('click', async () => {
-  const r = await post('/api/path', { waypoints: map.pathDraft, speed_mps: +$('g-speed').value });
+  const r = await post('/api/path', { waypoints: map.pathDraft, speed_mps: +$('g-speed').value, group: group() });
   if (r.ok) { map.pathDraft = []; $('path-send').disabled = $('path-clear').disabled = true; }
 });
 $('path-clear').addEventListener('click', () => { map.pathDraft = []; $('path-send').disabled = $('path-clear').disabled = true; });
 $('fit').addEventListener('click', () => map.fit());
 
 // ---- formation and gains ---------------------------------------------------------------------------
-$('f-send').addEventListener('click', () =>
-  post('/api/formation', { leader: +$('f-leader').value, preset: $('f-preset').value, spacing_m: +$('f-spacing').value }));
+$('f-send').addEventListener('click', () => {
+  const members = $('f-members').value.split(/[ ,]+/).filter((m) => m !== '').map(Number);
+  post('/api/formation', { leader: +$('f-leader').value, preset: $('f-preset').value, spacing_m: +$('f-spacing').value,
+    group: group(), ...(members.length ? { members } : {}) });
+});
 $('p-send').addEventListener('click', () => {
   const params = {};
   for (const g of config.gains || []) params[g.name] = +$(`gain-${g.name}`).value;
-  post('/api/params', { params });
+  post('/api/params', { params, group: group() });
 });
 
 // ---- the live stream ---------------------------------------------------------------------------
@@ -109,6 +112,10 @@ function connect() {
   source.onerror = () => { setBadge($('link'), 'bad', 'reconnecting'); };
 }
 
+// The group the operator's commands go to ("" = the default group).
+const group = () => $('grp').value.trim();
+const groupName = (g) => (g == null ? 'none' : g === '' ? 'default' : g);
+
 function setBadge(el, cls, text) { el.className = `badge ${cls}`; el.textContent = text; }
 const fmt = (v, digits = 2) => (v == null || !isFinite(v) ? '—' : v.toFixed(digits));
 const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' })[c]);
@@ -125,6 +132,15 @@ function render(s) {
     ? `broker up ${fmt(s.broker.uptime_s, 0)} s · ${s.broker.subscribers} sub / ${s.broker.publishers} pub · ${fmt(s.broker.messages_per_s, 0)} msg/s`
     : 'no broker stats yet';
 
+  // groups: as the robots' states confirm them (null: in no group, idle)
+  const groups = [...new Set(s.robots.filter((r) => r.group != null).map((r) => r.group))].sort();
+  const list = groups.map((g) => `<option value="${esc(g)}">`).join('');
+  if ($('grp-list').innerHTML !== list) $('grp-list').innerHTML = list;
+  $('grp-now').textContent = groups.length
+    ? `on the bus: ${groups.map((g) => `${groupName(g)} (${s.robots.filter((r) => r.group === g).map((r) => r.id).join(' ')})`).join(', ')}`
+    : 'no robot in a group yet';
+  map.groups = groups;
+
   // robots table
   const leader = s.formation ? s.formation.leader_id : null;
   const rows = s.robots.map((r) => {
@@ -132,6 +148,7 @@ function render(s) {
     const link = r.link === 'ok' ? 'ok' : r.link === 'stale' ? 'warn' : 'bad';
     return `<tr data-robot-id="${r.id}" data-mode="${esc(r.mode || '')}" data-x="${p ? p.x_m : ''}" data-y="${p ? p.y_m : ''}">
       <td><span class="dot" style="background:${robotColour(r.id)}"></span>${r.id}${r.id === leader ? ' <b title="leader">L</b>' : ''}</td>
+      <td data-group="${esc(r.group ?? '')}"><span class="dot" style="background:${groupColour(r.group, groups)}"></span>${esc(groupName(r.group))}</td>
       <td><span class="mode ${esc(r.mode || '')}">${esc(r.mode || '—')}</span></td>
       <td>${p ? `${fmt(p.x_m)}, ${fmt(p.y_m)}` : '—'}${r.lost ? ' <span class="muted">(lost)</span>' : ''}</td>
       <td>${p ? `${fmt((p.heading_rad * 180) / Math.PI, 0)}°` : '—'}</td>
@@ -141,7 +158,7 @@ function render(s) {
       <td>${r.battery_v == null ? '<span class="muted">no monitor</span>' : `${fmt(r.battery_v, 2)} V`}</td>
       <td class="err">${esc(r.last_error || '')}</td></tr>`;
   });
-  $('robots').tBodies[0].innerHTML = rows.join('') || '<tr><td colspan="9" class="muted">no robot heard yet</td></tr>';
+  $('robots').tBodies[0].innerHTML = rows.join('') || '<tr><td colspan="10" class="muted">no robot heard yet</td></tr>';
 
   // leader select keeps the operator's choice; defaults to the formation's leader
   const sel = $('f-leader');

@@ -1,5 +1,9 @@
 // The arena map: world frame in metres (x right, y up), drawn on a canvas from the newest snapshot.
 export const ROBOT_COLOURS = ['#4aa3ff', '#f0883e', '#3ec46d', '#c678dd', '#e5c07b', '#56b6c2', '#e06c75', '#98c379'];
+// A group's colour: its place among the groups on the bus; grey for a robot in no group.
+const GROUP_COLOURS = ['#4fc3f7', '#ff8a65', '#aed581', '#ba68c8', '#ffd54f', '#4db6ac', '#f06292', '#90a4ae'];
+export const groupColour = (group, groups) =>
+  group == null ? '#666666' : GROUP_COLOURS[Math.max(0, groups.indexOf(group)) % GROUP_COLOURS.length];
 export const robotColour = (id) => ROBOT_COLOURS[((id % ROBOT_COLOURS.length) + ROBOT_COLOURS.length) % ROBOT_COLOURS.length];
 
 const BODY_RADIUS_M = 0.07;  // a JetBot
@@ -193,7 +197,9 @@ export class ArenaMap {
     const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
     const rad = Math.max(BODY_RADIUS_M * s, 7 * dpr);
     const h = r.pose.heading_rad;
-    const colour = robotColour(r.id);
+    // With two or more groups on the bus, each group's robots in one colour; else each robot its own.
+    const groups = this.groups || [];
+    const colour = groups.length > 1 ? groupColour(r.group, groups) : robotColour(r.id);
     const faded = r.lost || r.link === 'lost' || r.link === 'none';
     ctx.globalAlpha = faded ? 0.45 : 1;
     if (isLeader) {  // the leader: a ring around it

@@ -8,9 +8,15 @@ namespace jetswarm::swarmctl {
 const char* const kDescription =
     R"(swarmctl: the operator's commands to the swarm, through swarm-broker. Each command is repeated until
 every robot's state confirms it (or --timeout), and swarmctl says which robots did not.
+Groups: a group is a named set of robots with its own formation and goal (several share the floor). A
+formation command defines a group: its leader and followers (or a preset's --members) become its members
+and leave any other group. goal, path and params with --group NAME go to that group's robots only; a robot
+in no group stays idle. Without --group every command is for the default group (""), as before groups.
 Examples:
   swarmctl formation triangle --leader 1 --spacing 0.3
   swarmctl goal 5.8 8.0 --speed 0.12
+  swarmctl formation wedge --group red --leader 4 --members 5,6
+  swarmctl goal 2.0 1.0 --group red
   swarmctl resume            (robots start e-stopped)
   swarmctl estop
   swarmctl watch)";
@@ -43,25 +49,35 @@ void define_command_line(CLI::App& app, Invocation& inv) {
   formation->add_option("--leader", f.leader_id, "the leader's robot id");
   formation->add_option("--spacing", f.spacing_m, "metres between neighbours")
       ->check(checks::finite_in(0.0, 1e9, true));
-  formation->add_option("--scenario", f.scenario, "take leader and followers from this scenario file");
+  formation->add_option("--scenario", f.scenario,
+                        "take leader and followers from this scenario file (every group of it, each by its name)");
+  formation->add_option("--group", f.group, "the group this formation defines (default: the default group)");
+  formation
+      ->add_option("--members", f.members,
+                   "a preset's robots besides the leader, in order (a named group needs them; the default "
+                   "group without them: every robot heard)")
+      ->delimiter(',');
   runs(formation, inv, [&inv] { return send_formation(inv.options, inv.formation); });
 
   auto* goal = app.add_subcommand("goal", "send the leader to a goal (x y in metres, floor frame)");
   GoalArgs& g = inv.goal;
   goal->add_option("xy", g.xy_m, "x y")->expected(2)->check(checks::finite_in(-1e9, 1e9));
   goal->add_option("--speed", g.speed_mps, "nominal speed, m/s")->check(checks::finite_in(0.0, 1e9, true));
-  goal->add_option("--scenario", g.scenario, "take the goal and speed from this scenario file");
+  goal->add_option("--scenario", g.scenario, "take the goal and speed of every group from this scenario file");
+  goal->add_option("--group", g.group, "the group whose leader goes (default: the default group)");
   runs(goal, inv, [&inv] { return send_goal(inv.options, inv.goal); });
 
   auto* path = app.add_subcommand("path", "send the leader along waypoints: x1,y1 x2,y2 ...");
   path->add_option("points", inv.path_points, "waypoints as x,y")->required();
   path->add_option("--speed", inv.path_speed_mps, "speed along the path, m/s")
       ->check(checks::finite_in(0.0, 1e9, true));
-  runs(path, inv, [&inv] { return send_path(inv.options, inv.path_points, inv.path_speed_mps); });
+  path->add_option("--group", inv.path_group, "the group whose leader goes (default: the default group)");
+  runs(path, inv, [&inv] { return send_path(inv.options, inv.path_points, inv.path_speed_mps, inv.path_group); });
 
   auto* params = app.add_subcommand("params", "set control parameters: key=value ... (e.g. k_l_per_s=1.5)");
   params->add_option("pairs", inv.param_pairs, "key=value pairs")->required();
-  runs(params, inv, [&inv] { return send_params(inv.options, inv.param_pairs); });
+  params->add_option("--group", inv.params_group, "the group whose robots take them (default: the default group)");
+  runs(params, inv, [&inv] { return send_params(inv.options, inv.param_pairs, inv.params_group); });
 
   runs(app.add_subcommand("estop", "stop every robot now (latched until resume)"), inv,
        [&inv] { return send_estop(inv.options, true); });

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -50,47 +51,65 @@ jetswarm::Result<std::vector<bus::Param>> parse_params(const std::vector<std::st
 }
 
 int send_formation(const Options& o, const FormationArgs& args) {
-  bus::FormationCmd cmd;
+  if (auto why = bus::refuse_group_name(args.group)) return bad_input("formation", "--group: " + *why);
+  std::vector<bus::FormationCmd> cmds;
   if (!args.scenario.empty()) {
-    cmd = sim::formation_command(sim::load_scenario(args.scenario).groups.at(0));
+    for (const auto& g : sim::load_scenario(args.scenario).groups) cmds.push_back(sim::formation_command(g));
   } else if (!args.preset.empty()) {
+    bus::FormationCmd cmd;
     cmd.leader_id = static_cast<std::uint16_t>(args.leader_id);
     cmd.preset = args.preset;
     cmd.spacing_m = args.spacing_m;
+    cmd.group = args.group;
+    for (int id : args.members) cmd.members.push_back(static_cast<std::uint16_t>(id));
+    cmds.push_back(std::move(cmd));
   } else {
     return bad_input("formation", "give a preset or --scenario FILE");
   }
-  return deliver(o, cmd, [&](std::span<const int> heard) { return checks::check_formation(cmd, heard, o.limits); });
+  int worst = kExitOk;
+  for (const auto& cmd : cmds) {
+    Options to = o;
+    const auto members = bus::group_members(cmd);
+    if (to.robots.empty()) to.robots.assign(members.begin(), members.end());  // the group it defines
+    const auto check = [&](std::span<const int> heard) { return checks::check_formation(cmd, heard, o.limits); };
+    worst = std::max(worst, deliver(to, cmd, check));
+  }
+  return worst;
 }
 
 int send_goal(const Options& o, const GoalArgs& args) {
-  bus::GoalCmd cmd{0, 0.0, 0.0, args.speed_mps};
+  if (auto why = bus::refuse_group_name(args.group)) return bad_input("goal", "--group: " + *why);
+  std::vector<bus::GoalCmd> cmds;
   if (!args.scenario.empty()) {
-    const auto from_scenario = sim::goal_command(sim::load_scenario(args.scenario).groups.at(0));
-    if (!from_scenario) return bad_input("goal", args.scenario + " has no goal task");
-    cmd = *from_scenario;
+    for (const auto& g : sim::load_scenario(args.scenario).groups)
+      if (auto from_scenario = sim::goal_command(g)) cmds.push_back(*from_scenario);
+    if (cmds.empty()) return bad_input("goal", args.scenario + " has no goal task");
   } else if (args.xy_m.size() == 2) {
-    cmd.x_m = args.xy_m[0];
-    cmd.y_m = args.xy_m[1];
+    cmds.push_back(bus::GoalCmd{0, args.xy_m[0], args.xy_m[1], args.speed_mps, args.group});
   } else {
     return bad_input("goal", "give x y or --scenario FILE");
   }
-  if (auto r = checks::check_goal(cmd, o.limits)) return refuse("goal", *r);
-  return deliver(o, cmd);
+  for (const auto& cmd : cmds)
+    if (auto r = checks::check_goal(cmd, o.limits)) return refuse("goal", *r);
+  int worst = kExitOk;
+  for (const auto& cmd : cmds) worst = std::max(worst, deliver(o, cmd));
+  return worst;
 }
 
-int send_path(const Options& o, const std::vector<std::string>& points, double speed_mps) {
+int send_path(const Options& o, const std::vector<std::string>& points, double speed_mps, const std::string& group) {
+  if (auto why = bus::refuse_group_name(group)) return bad_input("path", "--group: " + *why);
   auto waypoints = parse_waypoints(points);
   if (!waypoints) return bad_input("path", waypoints.error().message);
-  const bus::PathCmd cmd{0, std::move(waypoints).value(), speed_mps};
+  const bus::PathCmd cmd{0, std::move(waypoints).value(), speed_mps, group};
   if (auto r = checks::check_path(cmd, o.limits)) return refuse("path", *r);
   return deliver(o, cmd);
 }
 
-int send_params(const Options& o, const std::vector<std::string>& pairs) {
+int send_params(const Options& o, const std::vector<std::string>& pairs, const std::string& group) {
+  if (auto why = bus::refuse_group_name(group)) return bad_input("params", "--group: " + *why);
   auto params = parse_params(pairs);
   if (!params) return bad_input("params", params.error().message);
-  const bus::ParamsCmd cmd{0, std::move(params).value()};
+  const bus::ParamsCmd cmd{0, std::move(params).value(), group};
   if (auto r = checks::check_params(cmd)) return refuse("params", *r);
   return deliver(o, cmd);
 }

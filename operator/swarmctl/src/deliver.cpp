@@ -69,7 +69,14 @@ int no_robot(const Options& o) {
   return kExitFailed;
 }
 
-int outcome(const Options& o, const delivery::CommandReport& r) {
+int outcome(const Options& o, const delivery::CommandReport& r, const std::optional<std::string>& group) {
+  if (r.expected.empty() && group && r.topic != bus::kFormationTopic) {
+    std::fprintf(stderr,
+                 "swarmctl: no robot answered in group '%s' on %s within %.1f s (a robot joins a group when a "
+                 "formation names it: swarmctl formation ... --group '%s')\n",
+                 group->c_str(), o.backend.c_str(), o.timeout_s, group->c_str());
+    return kExitFailed;
+  }
   if (r.expected.empty()) return no_robot(o);
   std::string missing;
   for (int id : r.expected) {
@@ -124,6 +131,7 @@ int deliver(const Options& o, bus::Message command, const RobotCheck& check_robo
   options.estop_repeat_every_s = 0.1;  // a robot that missed a copy stops soon
   options.timeout_s = o.timeout_s;
   delivery::CommandTracker tracker(options);
+  const bus::Message command_copy = command;
   const std::uint64_t seq = tracker.submit(std::move(command), expected, start_s, discover_until_s).seq;
   bool sent = false;
   while (!stop_requested() && monotonic_s() < end_s && tracker.status(seq) == delivery::CommandStatus::pending) {
@@ -136,7 +144,7 @@ int deliver(const Options& o, bus::Message command, const RobotCheck& check_robo
     while (auto r = sub.receive(0ms))
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) tracker.on_state(*s);
   }
-  return outcome(o, *tracker.report(seq));
+  return outcome(o, *tracker.report(seq), delivery::group_of(command_copy));
 }
 
 }  // namespace jetswarm::swarmctl

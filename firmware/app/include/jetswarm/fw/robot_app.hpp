@@ -84,6 +84,8 @@ class RobotApp {
   std::vector<int> known_robots() const;
   int id() const { return config_.id; }
   const control::RobotController& controller() const { return controller_; }
+  /// The group the last formation naming this robot made it a member of; nullopt: in no group.
+  const std::optional<std::string>& group() const { return group_; }
   std::uint64_t rejected_pose_jumps() const { return rejected_jumps_; }
   /// Capture time (this robot's clock) of the own pose control last used, if any.
   std::optional<double> own_capture_time_s() const {
@@ -93,7 +95,12 @@ class RobotApp {
  private:
   void on_estop(const bus::EstopCmd& cmd);
   void forget_unseen(double now_s);
+  void on_formation(const bus::FormationCmd& cmd, double now_s);
+  void on_group_command(const std::string& group, const bus::Message& m, double now_s);
+  void apply_group_command(const bus::Message& m, double now_s);
   void apply_formation(const bus::FormationCmd& cmd);
+  bool in_group(const std::string& group) const;
+  void leave_group();
   void apply_params(const bus::ParamsCmd& cmd, double now_s);
 
   RobotAppConfig config_;
@@ -117,6 +124,13 @@ class RobotApp {
   bool have_formation_ = false;
   bool have_task_ = false;
   bool have_params_ = false;
+  struct GroupCommands {
+    std::optional<bus::Message> task;    // the group's newest cmd/goal or cmd/path
+    std::optional<bus::Message> params;  // its newest cmd/params
+  };
+  static constexpr std::size_t kMaxRememberedGroups = 64;
+  std::map<std::string, GroupCommands> group_commands_;
+  std::optional<std::string> group_;           // the group this robot is a member of; none: idle (echoed in its state)
   std::map<std::string, std::string> errors_;  // source -> message
   std::optional<double> battery_v_;
   std::map<int, double> last_seen_s_;  // robot id -> local time a pose message last named it

@@ -53,6 +53,9 @@ class LiveState {
   std::vector<int> known_robots() const;
   /// Robots whose state arrived within link_lost_after_s of `now_s`: those that must confirm a command.
   std::vector<int> live_robots(double now_s) const;
+  /// The live robots that must confirm `command`: a formation's members when it names them, a group's
+  /// goal, path or params only the robots whose state shows that group (delivery::discovers).
+  std::vector<int> expected_for(const bus::Message& command, double now_s) const;
 
   /// How many apply() calls so far (the coalescing ratio is this over the snapshots sent).
   std::uint64_t messages_applied() const;

@@ -20,6 +20,13 @@ namespace jetswarm::delivery {
 /// The seq a robot's state echoes for the command topic `topic` (cmd/formation, cmd/goal, ...).
 std::uint64_t echoed_seq(const bus::RobotState& state, std::string_view topic);
 
+/// The group a command is for (cmd/formation, goal, path, params; "" = the default group); nullopt for
+/// the e-stop and non-commands.
+std::optional<std::string> group_of(const bus::Message& command);
+/// Whether a robot with `state`, heard while a command's robots are being discovered, is expected to
+/// confirm it: for a goal, path or params command only the robots whose state shows the command's group.
+bool discovers(const bus::Message& command, const bus::RobotState& state);
+
 struct CommandOptions {
   double repeat_every_s = 0.5;
   double estop_repeat_every_s = 0.2;  // a stop is worth more traffic

@@ -21,6 +21,8 @@ struct Invocation {
   std::vector<std::string> path_points;
   double path_speed_mps = 0.12;
   std::vector<std::string> param_pairs;
+  std::string path_group;    // path --group
+  std::string params_group;  // params --group
   std::optional<double> watch_duration_s;
   int wait_robot = 1;
   std::string wait_mode = "goal_reached";

@@ -32,29 +32,35 @@ using RobotCheck = std::function<checks::Refused(std::span<const int>)>;
 /// Publishes `command` (its seq assigned here) until every robot confirms it, or the timeout. The
 /// first copy goes out the moment the broker's link is up (the e-stop above all), unless
 /// `check_robots` must first see which robots there are. Repeats every 0.5 s, the e-stop every 0.1 s.
+/// Without --robots, the robots expected are a formation's members when it names them, else those heard
+/// in the first second (for a group's goal, path or params: those whose state shows that group).
 int deliver(const Options& o, bus::Message command, const RobotCheck& check_robots = {});
 
-/// A preset (with leader and spacing) or the formation of a scenario file's first group.
+/// A preset (with leader and spacing) for `args.group`, or the formation of every group of a scenario file
+/// (each under its name), one after another.
 struct FormationArgs {
   std::string preset;
   int leader_id = 1;
   double spacing_m = 0.3;
   std::string scenario;
+  std::string group;         // the group it defines ("" = the default group)
+  std::vector<int> members;  // a preset's robots besides the leader (a named group's; default: leader alone)
 };
 int send_formation(const Options& o, const FormationArgs& args);
 
-/// A goal given as x y, or the goal task of a scenario file's first group (its speed too).
+/// A goal given as x y for `args.group`, or the goal task of every group of a scenario file that has one.
 struct GoalArgs {
   std::vector<double> xy_m;
   double speed_mps = 0.12;
   std::string scenario;
+  std::string group;  // the group it commands ("" = the default group)
 };
 int send_goal(const Options& o, const GoalArgs& args);
 
 /// `points`: waypoints as "x,y".
-int send_path(const Options& o, const std::vector<std::string>& points, double speed_mps);
+int send_path(const Options& o, const std::vector<std::string>& points, double speed_mps, const std::string& group);
 /// `pairs`: "key=value".
-int send_params(const Options& o, const std::vector<std::string>& pairs);
+int send_params(const Options& o, const std::vector<std::string>& pairs, const std::string& group);
 /// engaged = false: the resume.
 int send_estop(const Options& o, bool engaged);
 

@@ -18,8 +18,10 @@
 namespace jetswarm::bus {
 
 /// Protocol version written into every message (mirrors ProtocolMajor/ProtocolMinor in the schema).
-inline constexpr std::uint16_t kProtocolMajor = 1;
-inline constexpr std::uint16_t kProtocolMinor = 1;
+inline constexpr std::uint16_t kProtocolMajor = 2;
+inline constexpr std::uint16_t kProtocolMinor = 0;
+/// The older major this reader still decodes (docs/PROTOCOL.md 5): 1.x commands read as the default group.
+inline constexpr std::uint16_t kOldestReadableMajor = 1;
 
 /// Bounds the decoder enforces (docs/PROTOCOL.md, "Validation"): a lab floor, a JetBot's speeds.
 inline constexpr double kMaxCoordinate_m = 1000.0;
@@ -28,6 +30,11 @@ inline constexpr double kMaxTurnRate_radps = 100.0;
 inline constexpr std::size_t kMaxRobots = 4096;
 inline constexpr std::size_t kMaxListLength = 65536;
 inline constexpr std::size_t kMaxStringLength = 1024;
+inline constexpr std::size_t kMaxGroupNameLength = 32;
+
+/// Why `name` is not a group name (at most kMaxGroupNameLength of A-Z a-z 0-9 _ -; "" is the default
+/// group), or nullopt when it is one.
+std::optional<std::string> refuse_group_name(std::string_view name);
 
 using Bytes = std::span<const std::uint8_t>;
 using Buffer = std::vector<std::uint8_t>;
@@ -113,6 +120,9 @@ struct RobotState {
   std::uint64_t loop_overruns = 0;
   std::uint32_t deadlock_recoveries = 0;  // since 1.1: the safety filter's deadlock recoveries since start
   CommandSeqs echoed;
+  /// Since 2.0: the group the robot is a member of ("" = the default group); nullopt: in no group (idle).
+  /// A 1.x state reads as the default group (1.x knew no other).
+  std::optional<std::string> group = std::nullopt;
 };
 
 /// `wheels/<id>/`.
@@ -147,7 +157,14 @@ struct FormationCmd {
   std::string preset;
   double spacing_m = 0.0;
   std::vector<FollowerSpec> followers;
+  std::string group = {};                   // since 2.0: the group it defines ("" = the default group)
+  std::vector<std::uint16_t> members = {};  // since 2.0, preset only: robots besides the leader
 };
+
+/// The robots `cmd` makes members of its group: the leader, then the followers or the preset's members
+/// (a named group's preset without members: the leader alone). Empty for a default-group preset without
+/// members: every robot in poses, the 1.x meaning.
+std::vector<std::uint16_t> group_members(const FormationCmd& cmd);
 
 /// `cmd/goal`.
 struct GoalCmd {
@@ -155,6 +172,7 @@ struct GoalCmd {
   double x_m = 0.0;
   double y_m = 0.0;
   double speed_mps = 0.0;  // > 0
+  std::string group = {};  // since 2.0 ("" = the default group)
 };
 
 struct Waypoint {
@@ -167,6 +185,7 @@ struct PathCmd {
   std::uint64_t seq = 0;
   std::vector<Waypoint> waypoints;
   double speed_mps = 0.0;  // > 0
+  std::string group = {};  // since 2.0 ("" = the default group)
 };
 
 struct Param {
@@ -178,6 +197,7 @@ struct Param {
 struct ParamsCmd {
   std::uint64_t seq = 0;
   std::vector<Param> params;
+  std::string group = {};  // since 2.0 ("" = the default group)
 };
 
 /// `cmd/estop`: engaged = false is the resume.

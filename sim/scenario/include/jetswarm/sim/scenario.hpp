@@ -56,6 +56,7 @@ struct Scoring {
 
 /// One formation with its own leader and task (several groups can share the floor).
 struct Group {
+  std::string name;  // on the bus (docs/PROTOCOL.md, groups): [[groups]] `name` (default group<i>); "" alone
   int leader_id = 0;
   control::LeaderTask task;
   std::optional<control::Formation> formation;
