@@ -91,4 +91,32 @@ std::vector<Sample> samples_from_bus(const Scenario& sc, const std::vector<BusRe
   return samples;
 }
 
+std::map<int, std::optional<std::string>> groups_from_bus(const std::vector<BusRecord>& records) {
+  std::map<int, std::optional<std::string>> groups;
+  for (const auto& r : records) {
+    if (!r.topic.starts_with(bus::kStatePrefix)) continue;
+    if (const auto s = bus::decode<bus::RobotState>(bus::Bytes(r.payload.data(), r.payload.size())))
+      groups[s.value().id] = s.value().group;
+  }
+  return groups;
+}
+
+std::vector<std::string> group_mismatches(const Scenario& sc, const std::map<int, std::optional<std::string>>& on_bus) {
+  const auto shown = [](const std::optional<std::string>& g) {
+    return g ? "group '" + *g + "'" : std::string("no group");
+  };
+  std::vector<std::string> out;
+  for (const auto& g : sc.groups)
+    for (int id : g.members()) {
+      const auto it = on_bus.find(id);
+      if (it == on_bus.end())
+        out.push_back("robot " + std::to_string(id) + ": no state recorded (the scenario puts it in group '" + g.name +
+                      "')");
+      else if (it->second != g.name)
+        out.push_back("robot " + std::to_string(id) + ": in " + shown(it->second) + " on the bus, in group '" + g.name +
+                      "' in the scenario");
+    }
+  return out;
+}
+
 }  // namespace jetswarm::sim

@@ -147,6 +147,9 @@ int report_recording(const ReportArgs& args) {
     return kExitFailed;
   }
   r.metrics = compute_metrics(sc, r.samples);
+  // The figures are scored per the scenario's groups; the robots' own states say which they were in.
+  for (const auto& m : group_mismatches(sc, groups_from_bus(records)))
+    spdlog::warn("{}: {}: per-group figures assume the scenario's groups", args.recording, m);
   spdlog::info("{}: {} messages, {} pose frames, {:.1f} s", args.recording, records.size(), r.samples.size(),
                r.metrics.simulated_s);
   return finish_report(args.out_dir, sc, r, args.no_plots);

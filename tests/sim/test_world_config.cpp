@@ -10,6 +10,7 @@
 
 #include "jetswarm/fw/run_config.hpp"
 #include "jetswarm/model/control_config.hpp"
+#include "jetswarm/sim/bus_report.hpp"
 #include "jetswarm/sim/scenario.hpp"
 #include "jetswarm/sim/world.hpp"
 
@@ -82,4 +83,25 @@ TEST_CASE("a scenario's control rate, bodies and arena are its robots' too") {
   CHECK(rc.app.control.robot.safety.safety_distance_m == sc.control.robot.safety.safety_distance_m);
   REQUIRE(rc.app.control.robot.safety.arena.has_value());
   CHECK(rc.app.control.robot.safety.arena->max_m.y() == 4.0);
+}
+
+TEST_CASE("swarm-sim report: the groups a recording's states confirm are checked against the scenario's") {
+  const auto sc = sim::load_scenario(std::string(JETSWARM_SOURCE_DIR) + "/scenarios/system_two_groups.toml");
+  const auto state = [](int id, std::optional<std::string> group) {
+    bus::RobotState s;
+    s.id = static_cast<std::uint16_t>(id);
+    s.group = std::move(group);
+    const auto b = bus::encode(s);
+    return sim::BusRecord{bus::state_topic(s.id), 0, b};
+  };
+  std::vector<sim::BusRecord> records;
+  for (int id : {1, 2, 3}) records.push_back(state(id, "red"));
+  for (int id : {4, 5, 6}) records.push_back(state(id, "blue"));
+  records.push_back(state(6, std::nullopt));  // its last word: in no group
+  const auto on_bus = sim::groups_from_bus(records);
+  CHECK(on_bus.at(2) == std::optional<std::string>("red"));
+  CHECK_FALSE(on_bus.at(6).has_value());
+  const auto wrong = sim::group_mismatches(sc, on_bus);
+  REQUIRE(wrong.size() == 1);
+  CHECK(wrong[0] == "robot 6: in no group on the bus, in group 'blue' in the scenario");
 }

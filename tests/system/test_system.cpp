@@ -165,6 +165,11 @@ TEST_CASE("two groups of three commanded at once: each reaches its own goal, eve
   // Each leader at its own goal (the goal tolerance plus the camera's noise), not at the other's.
   CHECK(std::hypot(sys.state(1)->pose.x_m - 1.0, sys.state(1)->pose.y_m - 0.0) < 0.1);
   CHECK(std::hypot(sys.state(4)->pose.x_m - 1.0, sys.state(4)->pose.y_m - 2.0) < 0.1);
+  // What swarm-sim report reads from a recording of this bus: every robot in its scenario group.
+  const auto sc = sim::load_scenario(scenario);
+  const auto on_bus = sim::groups_from_bus(sys.records());
+  CHECK(on_bus.at(5) == std::optional<std::string>("blue"));
+  CHECK(sim::group_mismatches(sc, on_bus).empty());
   // The followers came along: each within a formation's reach (spacing 0.3 m) of its own leader.
   for (int id : {2, 3, 5, 6}) {
     CAPTURE(id);

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,5 +23,11 @@ struct BusRecord {
 /// recording has them (the world's truth), else from `poses` (the camera: its noise is in the figures).
 /// Modes and applied commands come from state/<id>/; robots that never published stay idle.
 std::vector<Sample> samples_from_bus(const Scenario& sc, const std::vector<BusRecord>& records);
+
+/// Each robot's group as its last recorded state confirmed it (docs/PROTOCOL.md 4a; nullopt: in no group).
+std::map<int, std::optional<std::string>> groups_from_bus(const std::vector<BusRecord>& records);
+/// Where the recorded groups differ from the scenario's [[groups]], one line per robot of the scenario's
+/// groups: the run was not the scenario's (`swarm-sim report` warns with these).
+std::vector<std::string> group_mismatches(const Scenario& sc, const std::map<int, std::optional<std::string>>& on_bus);
 
 }  // namespace jetswarm::sim
