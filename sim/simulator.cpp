@@ -406,6 +406,39 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
     }
   }
   m.collisions = m.robot_obstacle_collisions + m.robot_robot_collisions;
+
+  // Stalls: a robot that should move and does not (slower than kStalledBelowMps over a sample): a leader
+  // while its law drives (tracking, to the goal, avoiding), a follower while its group's leader moves.
+  constexpr double kStalledBelowMps = 0.005;
+  std::vector<std::size_t> group_of(n, sc.groups.size());
+  for (std::size_t g = 0; g < sc.groups.size(); ++g)
+    for (int id : sc.groups[g].members()) group_of[index_of(id)] = g;
+  std::vector<std::optional<double>> stalled_since(n);
+  for (std::size_t k = 1; k < samples.size(); ++k) {
+    const Sample& s = samples[k];
+    const double dt = s.t_s - samples[k - 1].t_s;
+    if (!(dt > 0.0)) continue;
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto mode = s.robots[i].mode;
+      const bool drives =
+          mode == control::Mode::Tracking || mode == control::Mode::GoingToGoal || mode == control::Mode::Avoiding;
+      const bool follows = mode == control::Mode::Formation || mode == control::Mode::FormationFallback;
+      const std::size_t g = group_of[i];
+      const bool should_move =
+          drives || (follows && g < s.leader_speed_mps.size() && s.leader_speed_mps[g] > sc.scoring.moving_above_mps);
+      const double speed = (s.robots[i].truth.position() - samples[k - 1].robots[i].truth.position()).norm() / dt;
+      if (!should_move || speed >= kStalledBelowMps) {
+        stalled_since[i].reset();
+        continue;
+      }
+      if (!stalled_since[i]) stalled_since[i] = samples[k - 1].t_s;
+      const double length = s.t_s - *stalled_since[i];
+      if (length > m.longest_stall_s) {
+        m.longest_stall_s = length;
+        m.longest_stall_robot = sc.robots[i].id;
+      }
+    }
+  }
   return m;
 }
 

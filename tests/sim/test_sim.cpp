@@ -472,7 +472,15 @@ TEST_CASE("two robots started at the same pose: the infeasible stop is counted a
     CHECK(m.goal_reached);
     if (!noisy) CHECK(m.infeasible_stall_recoveries >= 1);  // noise gives the barrier a direction at once
     CHECK(m.infeasible_stall_recoveries <= m.deadlock_recoveries);
+    // The stall is measured: the robots stood while their laws drove, for about the filter's
+    // stall_time_s (2 s) before it steered them aside, and not for longer than 5 s (issue 14).
+    MESSAGE("longest stall " << m.longest_stall_s << " s (robot " << m.longest_stall_robot.value_or(-1) << ")");
+    if (!noisy) CHECK(m.longest_stall_s >= sc.control.robot.safety.stall_time_s);
+    CHECK(m.longest_stall_s < 5.0);
   }
+  // A formation that drives free of obstacles never stalls.
+  const Metrics free = Simulator(load_scenario(scenario_path("paper_d_swarm_obstacle_improved.toml"))).run().metrics;
+  CHECK(free.longest_stall_s < 0.5);
 }
 
 namespace {

@@ -65,6 +65,10 @@ struct Metrics {
   int robot_robot_collisions = 0;
   int deadlock_recoveries = 0;
   int infeasible_stall_recoveries = 0;  // of those, started from a stop with no safe command
+  // The longest time a robot stood (under 5 mm/s) while it should move: a leader whose law drives, a
+  // follower whose group's leader moves. 0 when none did.
+  double longest_stall_s = 0.0;
+  std::optional<int> longest_stall_robot;
   bool leader_unreachable = false;
   double simulated_s = 0.0;
   struct PerFollower {
