@@ -14,6 +14,9 @@ inline constexpr double kPi = std::numbers::pi;
 
 /// Maps an angle to (-pi, pi].
 inline double wrap_angle(double angle_rad) {
+  // Already in range (the common case): remainder() would return it unchanged, bit for bit, and it is
+  // slow (a rounding-mode switch in glibc; 16 % of `swarm-sim run` at 100 robots, docs/PERFORMANCE.md).
+  if (angle_rad > -kPi && angle_rad <= kPi) return angle_rad;
   double a = std::remainder(angle_rad, 2.0 * kPi);  // [-pi, pi]
   if (a <= -kPi) a += 2.0 * kPi;
   return a;
