@@ -7,14 +7,32 @@
 
 namespace jetswarm::sim {
 
+namespace {
+constexpr std::size_t kNoRobot = static_cast<std::size_t>(-1);
+}  // namespace
+
 World::World(const Scenario& scenario, double start_s)
     : sc_(scenario), wheels_(scenario.robots.size()), now_s_(start_s), next_capture_s_(start_s), rng_(scenario.seed) {
-  for (const auto& r : sc_.robots) truth_.push_back(r.start);
+  for (std::size_t i = 0; i < sc_.robots.size(); ++i) {
+    truth_.push_back(sc_.robots[i].start);
+    at_s_.push_back(start_s);
+    const auto id = static_cast<std::size_t>(std::max(sc_.robots[i].id, 0));
+    if (index_of_id_.size() <= id) index_of_id_.resize(id + 1, kNoRobot);
+    index_of_id_[id] = i;
+  }
+}
+
+void World::set_command(int id, double left, double right, double now_s, bool duties) {
+  if (id < 0 || static_cast<std::size_t>(id) >= index_of_id_.size()) return;
+  const std::size_t i = index_of_id_[static_cast<std::size_t>(id)];
+  if (i == kNoRobot) return;
+  catch_up(i);  // the old command up to now, the new one from now on
+  wheels_[i] = {left, right, now_s, duties, {}};
+  wheels_[i].twist = commanded_twist(i);
 }
 
 void World::set_wheels(int id, double left_mps, double right_mps, double now_s) {
-  for (std::size_t i = 0; i < sc_.robots.size(); ++i)
-    if (sc_.robots[i].id == id) wheels_[i] = {left_mps, right_mps, now_s};
+  set_command(id, left_mps, right_mps, now_s, false);
 }
 
 double motor_speed_mps(double duty, double gain, double dead_band_duty, double max_mps) {
@@ -24,14 +42,17 @@ double motor_speed_mps(double duty, double gain, double dead_band_duty, double m
 }
 
 void World::set_wheel_duties(int id, double left_duty, double right_duty, double now_s) {
-  for (std::size_t i = 0; i < sc_.robots.size(); ++i)
-    if (sc_.robots[i].id == id) wheels_[i] = {left_duty, right_duty, now_s, true};
+  set_command(id, left_duty, right_duty, now_s, true);
 }
 
 Twist World::twist_at(std::size_t i, double at_s) const {
+  if (at_s - wheels_[i].stamp_s > wheel_timeout_s) return {};  // silent: the board stopped the motors
+  return wheels_[i].twist;
+}
+
+Twist World::commanded_twist(std::size_t i) const {
   const auto& r = sc_.robots[i];
   const auto& w = wheels_[i];
-  if (at_s - w.stamp_s > wheel_timeout_s) return {};  // silent: the board stopped the motors
   double l = r.left_gain * w.left_mps;
   double rr = r.right_gain * w.right_mps;
   if (w.duties) {
@@ -41,11 +62,21 @@ Twist World::twist_at(std::size_t i, double at_s) const {
   return control::from_wheels(l, rr, r.half_separation_m.value_or(sc_.control.robot.half_separation_m));
 }
 
-void World::advance_to(double now_s) {
-  const double dt = now_s - now_s_;
-  if (dt <= 0.0) return;
-  for (std::size_t i = 0; i < truth_.size(); ++i) truth_[i] = integrate_unicycle(truth_[i], twist_at(i, now_s), dt);
-  now_s_ = now_s;
+void World::advance_to(double now_s) { now_s_ = std::max(now_s_, now_s); }
+
+void World::catch_up(std::size_t i) const {
+  const double from = at_s_[i];
+  if (!(now_s_ > from)) return;
+  at_s_[i] = now_s_;
+  const auto& w = wheels_[i];
+  // The board stops the motors wheel_timeout_s after the last command: no motion after that.
+  const double until = std::min(now_s_, w.stamp_s + wheel_timeout_s);
+  if (until > from) truth_[i] = integrate_unicycle(truth_[i], w.twist, until - from);
+}
+
+const std::vector<Pose2>& World::truth() const {
+  for (std::size_t i = 0; i < truth_.size(); ++i) catch_up(i);
+  return truth_;
 }
 
 std::vector<World::Frame> World::frames_due(double now_s) {
@@ -63,6 +94,7 @@ std::vector<World::Frame> World::frames_due(double now_s) {
     // The frame shows the truth as last advanced, so it carries that time as its capture stamp (the
     // callers advance in small steps: one physics step in `run`, a millisecond poll in `world`).
     const double capture = now_s_;
+    truth();  // every robot up to the capture
     next_capture_s_ += 1.0 / cam.rate_hz;
     const std::uint64_t seq = ++frame_seq_;
     if (uniform_(rng_) < cam.drop_probability) {
@@ -74,6 +106,8 @@ std::vector<World::Frame> World::frames_due(double now_s) {
     f.deliver_s = capture + cam.latency_s + (cam.jitter_s > 0.0 ? cam.jitter_s * uniform_(rng_) : 0.0);
     f.measured.frame_seq = f.truth.frame_seq = seq;
     f.measured.capture_time_s = f.truth.capture_time_s = capture;
+    f.truth.robots.reserve(truth_.size());
+    f.measured.robots.reserve(truth_.size());
     for (std::size_t i = 0; i < truth_.size(); ++i) {
       bus::RobotPose t;
       t.id = static_cast<std::uint16_t>(sc_.robots[i].id);

@@ -31,8 +31,10 @@ class World {
   /// A robot's duties (-1..1, from wheels/<id>/ since protocol 1.1), through the robot's motor model.
   void set_wheel_duties(int id, double left_duty, double right_duty, double now_s);
   /// Integrates every robot from the last call to now (exact arcs, piecewise constant wheels). A robot
-  /// whose last command is older than wheel_timeout_s stops, as a robot whose software died would
-  /// if its board stopped the motors.
+  /// whose last command is older than wheel_timeout_s stops (at stamp + wheel_timeout_s), as a robot
+  /// whose software died would if its board stopped the motors. Lazy: a robot's arc is integrated only
+  /// when its command changes or its pose is read (truth(), a capture), in one exact arc per constant
+  /// command instead of one per call (the same poses up to rounding; docs/PERFORMANCE.md).
   void advance_to(double now_s);
 
   struct Frame {
@@ -46,7 +48,8 @@ class World {
   std::vector<Frame> frames_due(double now_s);
 
   bus::Obstacles obstacles(double now_s) const;
-  const std::vector<Pose2>& truth() const { return truth_; }
+  /// Every robot's true pose now (brings the lazily integrated arcs up to now).
+  const std::vector<Pose2>& truth() const;
   /// The true twist of robot `index` (Scenario::robots order) from its last command, as advance_to
   /// integrates it: the motor model, the wheel gains, the true wheel separation.
   Twist twist(std::size_t index) const { return twist_at(index, now_s_); }
@@ -55,14 +58,22 @@ class World {
 
  private:
   Twist twist_at(std::size_t index, double at_s) const;
+  /// Robot `index`'s twist while its command is live (motor model, gains, separation), no timeout.
+  Twist commanded_twist(std::size_t index) const;
+  void set_command(int id, double left, double right, double now_s, bool duties);
+  /// Integrates robot `index` from where it was left to now_s_ (its command is constant in between).
+  void catch_up(std::size_t index) const;
 
   Scenario sc_;
-  std::vector<Pose2> truth_;
+  std::vector<std::size_t> index_of_id_;  // robot id -> index in Scenario::robots (kNoRobot: none)
+  mutable std::vector<Pose2> truth_;      // robot i's pose at at_s_[i] (lazy: see advance_to)
+  mutable std::vector<double> at_s_;
   struct WheelCmd {
     double left_mps = 0.0;
     double right_mps = 0.0;
     double stamp_s = -1e9;
     bool duties = false;  // left/right are duties for the motor model, not m/s
+    Twist twist;          // what the command performs (commanded_twist), computed once per command
   };
   std::vector<WheelCmd> wheels_;
   double now_s_;
