@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <functional>
 #include <limits>
 #include <map>
+#include <queue>
 
 #include "jetswarm/drivers/wheel_drive.hpp"
 #include "jetswarm/sim/floor.hpp"
@@ -19,6 +21,7 @@ using control::RobotController;
 using control::RobotInput;
 
 struct StateMsg {
+  std::size_t robot;  // index in Scenario::robots
   double deliver_s;
   double stamp_s;
   Twist applied;
@@ -33,6 +36,36 @@ struct Ticker {
     next_s += period_s;
     return true;
   }
+};
+
+// One fixed-rate Ticker per robot, kept in a heap by next tick: a physics step looks only at the robots
+// due then, not at all of them (100 robots, 1 kHz: the scan alone was 5 % of the run).
+class TickQueue {
+ public:
+  explicit TickQueue(std::vector<Ticker> tickers) : tick_(std::move(tickers)) {
+    for (std::size_t i = 0; i < tick_.size(); ++i) heap_.push({tick_[i].next_s, i});
+  }
+  /// The robots whose Ticker is due at t (each once, in index order, as a scan over all would find
+  /// them), their next ticks scheduled.
+  const std::vector<std::size_t>& due(double t_s) {
+    due_.clear();
+    while (!heap_.empty() && !(t_s + 1e-9 < heap_.top().first)) {
+      due_.push_back(heap_.top().second);
+      heap_.pop();
+    }
+    std::sort(due_.begin(), due_.end());
+    for (const std::size_t i : due_) {
+      tick_[i].due(t_s);
+      heap_.push({tick_[i].next_s, i});
+    }
+    return due_;
+  }
+
+ private:
+  using Entry = std::pair<double, std::size_t>;
+  std::vector<Ticker> tick_;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<>> heap_;
+  std::vector<std::size_t> due_;
 };
 
 Sample::Follower follower_sample(const control::FollowerSpec& spec, std::size_t group, const Scenario& sc,
@@ -83,7 +116,6 @@ Result Simulator::run(const RunOptions& options) {
 
   // The floor and the camera: the same World that `swarm-sim world` runs behind the bus.
   World world(sc, 0.0);
-  const std::vector<Pose2>& truth = world.truth();
   std::vector<RobotController> controllers;
   for (const auto& r : sc.robots) {
     controllers.emplace_back(r.id, sc.control.robot, sc.control.leader, sc.control.gains);
@@ -113,16 +145,19 @@ Result Simulator::run(const RunOptions& options) {
   const double dt = 1.0 / sc.timing.physics_rate_hz;
   const double control_period = 1.0 / sc.control.rate_hz;
   Ticker record{control_period, 0.0};
-  std::vector<Ticker> control_tick;
-  std::vector<Ticker> state_tick;
+  std::vector<Ticker> control_ticks;
+  std::vector<Ticker> state_ticks;
   for (std::size_t i = 0; i < n; ++i) {
     // Robots are not synchronised: spread their control phases over one period.
     const double phase = control_period * static_cast<double>(i) / static_cast<double>(n);
-    control_tick.push_back({control_period, phase});
-    state_tick.push_back({1.0 / sc.timing.state_rate_hz, phase});
+    control_ticks.push_back({control_period, phase});
+    state_ticks.push_back({1.0 / sc.timing.state_rate_hz, phase});
   }
+  TickQueue control_tick(std::move(control_ticks));
+  TickQueue state_tick(std::move(state_ticks));
 
-  std::vector<std::deque<StateMsg>> states_in_flight(n);
+  // Every robot's state messages on the bus, in delivery order (one delay for all: publish order).
+  std::deque<StateMsg> states_in_flight;
   std::vector<NeighbourInput> neighbours(n);
   for (std::size_t i = 0; i < n; ++i) neighbours[i].id = sc.robots[i].id;
   std::vector<control::RobotOutput> outputs(n);
@@ -158,18 +193,15 @@ Result Simulator::run(const RunOptions& options) {
         neighbours[i].pose = PoseStamped{{m.x_m, m.y_m, m.heading_rad}, f.measured.capture_time_s};
       }
     }
-    for (std::size_t i = 0; i < n; ++i) {
-      auto& q = states_in_flight[i];
-      while (!q.empty() && q.front().deliver_s <= t + 1e-12) {
-        neighbours[i].applied = q.front().applied;
-        neighbours[i].state_time_s = q.front().stamp_s;
-        q.pop_front();
-      }
+    while (!states_in_flight.empty() && states_in_flight.front().deliver_s <= t + 1e-12) {
+      const StateMsg& m = states_in_flight.front();
+      neighbours[m.robot].applied = m.applied;
+      neighbours[m.robot].state_time_s = m.stamp_s;
+      states_in_flight.pop_front();
     }
 
     // Control: each robot runs the firmware's step on what it has received.
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!control_tick[i].due(t)) continue;
+    for (const std::size_t i : control_tick.due(t)) {
       RobotInput in;
       in.time_s = t;
       in.self = neighbours[i].pose;
@@ -192,14 +224,14 @@ Result Simulator::run(const RunOptions& options) {
       for (std::size_t g = 0; g < leader_of_group.size(); ++g)
         if (leader_of_group[g] == i && !goal_time[g] && outputs[i].mode == control::Mode::GoalReached) goal_time[g] = t;
     }
-    for (std::size_t i = 0; i < n; ++i) {
-      if (state_tick[i].due(t))
-        states_in_flight[i].push_back({t + sc.timing.bus_delay_s, t, outputs[i].wheels.applied});
-    }
+    for (const std::size_t i : state_tick.due(t))
+      states_in_flight.push_back({i, t + sc.timing.bus_delay_s, t, outputs[i].wheels.applied});
 
     if (options.record && record.due(t)) {
       Sample s;
       s.t_s = t;
+      const std::vector<Pose2>& truth = world.truth();  // every robot's arc up to t
+      s.robots.reserve(n);
       for (std::size_t i = 0; i < n; ++i)
         s.robots.push_back(
             {truth[i], outputs[i].wheels.applied, wheels[i].left_mps, wheels[i].right_mps, outputs[i].mode});
@@ -216,7 +248,8 @@ Result Simulator::run(const RunOptions& options) {
       result.samples.push_back(std::move(s));
     }
 
-    // World: the wheels perform the duties through each robot's motor model; exact arc integration.
+    // World: the wheels perform the duties through each robot's motor model; exact arcs, integrated
+    // when a robot's command changes or the poses are read (a capture, a sample), not every step.
     world.advance_to(t + dt);
 
     // Stop once every group that has a goal reached it (and nothing more is scheduled).
