@@ -1,11 +1,12 @@
 #include "jetswarm/sim/report.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
+#include <string_view>
 
 namespace jetswarm::sim {
 
@@ -30,6 +31,37 @@ std::string write_atomically(const std::filesystem::path& path, const std::strin
   if (ec) return "cannot rename " + tmp.string() + " to " + path.string() + ": " + ec.message();
   return {};
 }
+
+// The CSV text, numbers as an ostream with precision 9 writes them (printf's %.9g, which
+// std::to_chars with a precision is specified to match) but several times faster: the trajectories
+// of 100 robots took a third of `swarm-sim run` through the stream (docs/PERFORMANCE.md).
+class CsvText {
+ public:
+  CsvText& operator<<(double v) {
+    char buf[32];
+    const auto res = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
+    text_.append(buf, res.ptr);
+    return *this;
+  }
+  CsvText& operator<<(int v) {
+    char buf[16];
+    const auto res = std::to_chars(buf, buf + sizeof buf, v);
+    text_.append(buf, res.ptr);
+    return *this;
+  }
+  CsvText& operator<<(char c) {
+    text_.push_back(c);
+    return *this;
+  }
+  CsvText& operator<<(std::string_view s) {
+    text_.append(s);
+    return *this;
+  }
+  std::string str() && { return std::move(text_); }
+
+ private:
+  std::string text_;
+};
 
 // Columns per follower: the union over the run (events can change a follower's law and leaders).
 struct FollowerColumns {
@@ -57,8 +89,7 @@ std::vector<FollowerColumns> follower_columns(const Result& r) {
 
 std::string trajectories_csv(const Scenario& sc, const Result& r) {
   const std::vector<FollowerColumns> cols = follower_columns(r);
-  std::ostringstream os;
-  os.precision(9);
+  CsvText os;
   os << "t_s";
   for (const auto& rb : sc.robots) {
     const std::string p = "r" + std::to_string(rb.id) + "_";
@@ -114,7 +145,7 @@ std::string trajectories_csv(const Scenario& sc, const Result& r) {
     }
     os << '\n';
   }
-  return os.str();
+  return std::move(os).str();
 }
 
 json goal_of(const control::LeaderTask& task) {
