@@ -154,7 +154,8 @@ void BM_Simulator(benchmark::State& state) {
     sim::Simulator simulator(sc);
     benchmark::DoNotOptimize(simulator.run(options));
   }
-  state.counters["sim_s_per_wall_s"] =
+  // A rate counter divides by the process's CPU time (no UseRealTime()): simulated s per CPU s.
+  state.counters["sim_s_per_cpu_s"] =
       benchmark::Counter(sc.duration_s * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["robots"] = n;
 }
