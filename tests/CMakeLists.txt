@@ -4,7 +4,7 @@
 #   system        starts the whole system (broker, world, robots): every stage runs these alone, after
 #                 the others, so they never share the 2 cores with another test.
 #   release-only  its point is timing (a loop keeping up in real time: rendered camera, drops and jitter)
-#                 or it drives a browser: a Debug + ASan build on a shared core cannot show that, so the
+#                 or it drives a browser, or it is a swarm-scale run (test_sim_scale): a Debug + ASan build on a shared core cannot show that, so the
 #                 sanitizer stage leaves it to the release stage. Lifetimes and faults of the real
 #                 processes (tests/system/test_system.cpp) run under the sanitizers too.
 add_subdirectory(support)  # the helpers the tests below link (jetswarm::test_support)
@@ -21,6 +21,9 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
     add_jetswarm_test(test_sim SOURCES sim/test_sim.cpp sim/test_world_config.cpp sim/test_floor.cpp
                       LIBS jetswarm::sim jetswarm::sim_world jetswarm::fw_config jetswarm::test_support TIMEOUT 600)
     add_jetswarm_test(test_sim_cli SOURCES sim/test_sim_cli.cpp LIBS jetswarm::sim_world jetswarm::log jetswarm::process)
+    # The swarm-scale scenarios (30 and 100 robots for minutes): 20 s in release, far longer under the
+    # sanitizers, which add nothing to code test_sim already runs there; so release only.
+    add_jetswarm_test(test_sim_scale SOURCES sim/test_sim_scale.cpp LIBS jetswarm::sim LABELS "release-only" TIMEOUT 600)
   endif()
 endif()
 foreach(part model bus broker drivers fw calibration vision cross deploy system record scenario dashboard delivery swarmctl)

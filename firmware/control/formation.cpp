@@ -232,17 +232,20 @@ Formation formation_from_shape(int leader_id, std::span<const ShapeSlot> slots, 
   return f;
 }
 
-std::map<int, Vec2> formation_shape(const Formation& f, double d_m) {
-  // Place every robot at its target with the leader at the origin facing +x.
-  std::map<int, Vec2> axle{{f.leader_id, Vec2::Zero()}};
+std::map<int, Vec2> formation_shape(const Formation& f, double d_m) { return formation_shape(f, d_m, Pose2{}); }
+
+std::map<int, Vec2> formation_shape(const Formation& f, double d_m, const Pose2& leader) {
+  // Place every robot at its target, all headed as the leader.
+  const Vec2 back = d_m * unit(leader.heading_rad);
+  std::map<int, Vec2> axle{{f.leader_id, leader.position()}};
   for (const auto& spec : f.followers) {
     std::vector<Pose2> leaders;
     for (int l : spec.leaders()) {
       const auto it = axle.find(l);
       if (it == axle.end()) return axle;  // invalid order: validate() reports it
-      leaders.push_back({it->second.x(), it->second.y(), 0.0});
+      leaders.push_back({it->second.x(), it->second.y(), leader.heading_rad});
     }
-    axle[spec.id] = target_point(spec, leaders) - Vec2(d_m, 0.0);
+    axle[spec.id] = target_point(spec, leaders) - back;
   }
   return axle;
 }

@@ -321,14 +321,12 @@ void place_unplaced(Scenario& s, Unplaced& unplaced) {
     if (!g.formation || unplaced.count(g.leader_id) != 0U) continue;
     const auto leader =
         std::find_if(s.robots.begin(), s.robots.end(), [&](const auto& r) { return r.id == g.leader_id; });
-    const std::map<int, Vec2> shape = control::formation_shape(*g.formation, s.control.robot.offset_d_m);
+    const Pose2& l = leader->start;
+    const std::map<int, Vec2> shape = control::formation_shape(*g.formation, s.control.robot.offset_d_m, l);
     for (auto& r : s.robots) {
       const auto at = shape.find(r.id);
       if (unplaced.count(r.id) == 0U || at == shape.end()) continue;
-      const Pose2& l = leader->start;
-      const Vec2 e = unit(l.heading_rad);
-      const Vec2 p = l.position() + at->second.x() * e + at->second.y() * Vec2(-e.y(), e.x());
-      r.start = {p.x(), p.y(), l.heading_rad};
+      r.start = {at->second.x(), at->second.y(), l.heading_rad};
       unplaced.erase(r.id);
     }
   }

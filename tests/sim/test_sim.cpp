@@ -578,6 +578,14 @@ TEST_CASE("a follower given without a start starts at its set point, a robot out
   CHECK(sc.robots[2].start.x_m == doctest::Approx(1.0 + 0.3));
   CHECK(error_of(robots + "[leader]\nid = 1\ntask = \"idle\"\n")
             .find("robots[1].start: missing: only a follower in a formation") != std::string::npos);
+  // A world-aligned line stays on the floor's x axis whatever the leader's heading (its first follower
+  // at -x): the set point is not turned with the leader.
+  const Scenario line = parse_scenario(
+      robots + "[leader]\nid = 1\ntask = \"idle\"\n[formation]\npreset = \"horizontal_line\"\nspacing_m = 0.3\n",
+      "ok.toml");
+  CHECK(line.robots[1].start.x_m == doctest::Approx(1.0 - 0.3));
+  CHECK(line.robots[1].start.y_m == doctest::Approx(2.0 - 0.05));  // its offset point on the line
+  CHECK(line.robots[2].start.x_m == doctest::Approx(1.0 + 0.3));
 }
 
 namespace {

@@ -163,6 +163,8 @@ Footprint formation_footprint(const Formation& f, double d_m, double body_radius
 
 /// Every robot's axle centre in the leader's frame with the formation at its set points.
 std::map<int, Vec2> formation_shape(const Formation& f, double d_m);
+/// The same with the leader at `leader` (world frame): world-frame bearings stay world-aligned.
+std::map<int, Vec2> formation_shape(const Formation& f, double d_m, const Pose2& leader);
 
 /// A robot whose pose and state are fresh.
 struct LiveRobot {
