@@ -119,8 +119,6 @@ Pose2 RobotController::predict_self(const PoseStamped& m, double now_s) const {
 }
 
 void RobotController::learn_wheel_bias(const PoseStamped& m) {
-  if (last_capture_s_ && m.capture_time_s <= *last_capture_s_) return;
-  last_capture_s_ = m.capture_time_s;
   // The distance and yaw performed up to the capture: the newest step at or before it, held since.
   for (std::size_t k = 0; k < history_len_; ++k) {
     const Applied& a = history_[(history_head_ + history_.size() - 1 - k) % history_.size()];

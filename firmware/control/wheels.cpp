@@ -28,6 +28,10 @@ WheelBiasEstimator::WheelBiasEstimator(WheelBiasParams params, double half_separ
     : params_(params), max_beta_(params.max_bias_fraction / half_separation_m) {}
 
 void WheelBiasEstimator::observe(double capture_time_s, double heading_rad, double travel_m, double yaw_rad) {
+  // Never a NaN estimate (it would stop the wheels for good): a non-finite sample is not kept.
+  if (!std::isfinite(capture_time_s) || !std::isfinite(heading_rad) || !std::isfinite(travel_m) ||
+      !std::isfinite(yaw_rad))
+    return;
   if (len_ > 0 && capture_time_s <= ring_[(head_ + ring_.size() - 1) % ring_.size()].time_s) return;  // not new
   // The newest sample at least window_s old (else the oldest kept) anchors the window ending now.
   std::optional<Sample> anchor;

@@ -1,7 +1,9 @@
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <functional>
 #include <random>
 #include <vector>
 
@@ -44,7 +46,9 @@ struct Run {
   double time_s = 0.0;
 };
 
-Run drive(Pose2 robot, Vec2 goal, std::vector<Circle> obstacles, LimitCycleParams lc, double speed = 0.1) {
+// `seen` is called with every pose the robot passes.
+Run drive(Pose2 robot, Vec2 goal, std::vector<Circle> obstacles, LimitCycleParams lc, double speed = 0.1,
+          const std::function<void(const Pose2&)>& seen = {}) {
   LeaderParams params;
   params.avoidance = lc;
   LeaderController leader(params);
@@ -55,6 +59,7 @@ Run drive(Pose2 robot, Vec2 goal, std::vector<Circle> obstacles, LimitCycleParam
     run.reached = out.goal_reached;
     run.time_s = t;
     robot = integrate_unicycle(robot, out.twist, 0.01);
+    if (seen) seen(robot);
     for (const auto& o : obstacles)
       run.min_gap_m = std::min(run.min_gap_m, (robot.position() - o.center).norm() - o.radius_m);
   }
@@ -182,20 +187,12 @@ Pass pass_two(double free_gap_m, double left_m, double right_m) {
   LimitCycleParams lc;
   lc.footprint_left_m = left_m;
   lc.footprint_right_m = right_m;
-  LeaderParams params;
-  params.avoidance = lc;
-  LeaderController leader(params);
-  leader.set_task(GoalTask{{8.0, 0.0}, 0.1}, 0.0);
-  Pose2 robot{0.0, 0.0, 0.0};
   Pass pass;
-  for (double t = 0.0; t < 400.0 && !pass.reached; t += 0.01) {
-    const auto out = leader.update(robot, t, obstacles);
-    pass.reached = out.goal_reached;
-    robot = integrate_unicycle(robot, out.twist, 0.01);
+  const Run run = drive({0.0, 0.0, 0.0}, {8.0, 0.0}, obstacles, lc, 0.1, [&](const Pose2& robot) {
     if (std::abs(robot.x_m - 4.0) < 0.1) pass.y_at_obstacles_m = std::max(pass.y_at_obstacles_m, std::abs(robot.y_m));
-    for (const auto& o : obstacles)
-      pass.min_gap_m = std::min(pass.min_gap_m, (robot.position() - o.center).norm() - o.radius_m);
-  }
+  });
+  pass.reached = run.reached;
+  pass.min_gap_m = run.min_gap_m;
   return pass;
 }
 }  // namespace

@@ -121,4 +121,10 @@ TEST_CASE("wheel-bias estimate skips windows in place and outliers, and stays in
   WheelBiasEstimator h(WheelBiasParams{}, 0.06);
   for (int k = 0; k < 3000; ++k) h.observe(k / 30.0, wrap_angle(0.19 * k / 30.0), 0.01 * k / 30.0, 0.0);
   CHECK(std::abs(h.bias_radpm()) <= 0.3 / 0.06 + 1e-9);
+  // A non-finite heading is not learnt from: the estimate stays a number.
+  WheelBiasEstimator q(WheelBiasParams{}, 0.06);
+  for (int k = 0; k < 100; ++k)
+    q.observe(k / 30.0, k == 40 ? std::numeric_limits<double>::quiet_NaN() : 0.01 * k / 30.0, 0.1 * k / 30.0, 0.0);
+  CHECK(std::isfinite(q.bias_radpm()));
+  CHECK(q.updates() > 0);
 }

@@ -125,8 +125,7 @@ class RobotController {
   std::optional<FollowerController> reattached_;  // while a leader is lost
   SafetyFilter safety_;
   WheelBiasEstimator bias_;
-  std::optional<double> last_capture_s_;  // the newest own pose the bias estimate has seen
-  std::vector<Pose2> others_;             // scratch: neighbours' predicted poses (capacity kept between steps)
+  std::vector<Pose2> others_;  // scratch: neighbours' predicted poses (capacity kept between steps)
   std::optional<double> last_step_s_;
   // Performed twists of the last steps, for predicting the pose through the camera latency, with the
   // distance and yaw performed before each (since the controller started), for the wheel-bias estimate.

@@ -52,10 +52,9 @@ class WheelBiasEstimator {
     return {commanded.v_mps, commanded.w_radps + beta_ * commanded.v_mps};
   }
   /// A camera heading stamped at capture, with the distance and yaw the robot believes it had performed
-  /// by then (integrals of the performed twist since any fixed origin).
+  /// by then (integrals of the performed twist since any fixed origin). A capture not newer than the
+  /// last one observed is ignored; a non-finite one teaches nothing.
   void observe(double capture_time_s, double heading_rad, double travel_m, double yaw_rad);
-  /// Forget the window (the robot stopped listening to its pose, or was reset).
-  void reset_window() { len_ = 0; }
   /// Windows that updated the estimate, and those skipped as outliers.
   int updates() const { return updates_; }
   int outliers() const { return outliers_; }
