@@ -219,6 +219,13 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   j["formation_max_error_m"] = opt(m.formation_max_error_m);
   j["formation_rms_moving_error_m"] = opt(m.formation_rms_moving_error_m);
   j["formation_rms_by_depth_m"] = m.formation_rms_by_depth_m;
+  json reach = json::array();
+  for (const auto& b : m.formation_rms_by_reach_m)
+    reach.push_back({{"from_m", b.from_m},
+                     {"to_m", b.from_m + Metrics::kReachBinM},
+                     {"rms_m", b.rms_m},
+                     {"followers", b.followers}});
+  j["formation_rms_by_reach_m"] = reach;
   j["scoring_start_s"] = sc.scoring.start_s;
   j["min_obstacle_clearance_m"] = num(m.min_obstacle_clearance_m);
   j["min_leader_obstacle_clearance_m"] = num(m.min_leader_obstacle_clearance_m);

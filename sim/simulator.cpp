@@ -7,6 +7,7 @@
 #include <limits>
 #include <map>
 #include <queue>
+#include <set>
 
 #include "jetswarm/drivers/wheel_drive.hpp"
 #include "jetswarm/sim/floor.hpp"
@@ -356,6 +357,8 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   std::map<int, std::pair<double, std::size_t>> per2;
   std::map<int, double> permax;
   std::vector<std::pair<double, std::size_t>> by_depth2;  // [depth - 1]: sum of squares, count
+  std::vector<std::pair<double, std::size_t>> by_reach2;  // [reach bin]: sum of squares, count
+  std::vector<std::set<int>> reach_ids;                   // [reach bin]: the followers sampled there
   std::vector<std::pair<double, std::size_t>> group2(sc.groups.size(), {0.0, 0});
   std::vector<double> group_max(sc.groups.size(), 0.0);
   for (const auto& s : samples) {
@@ -372,6 +375,15 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
       if (by_depth2.size() < depth) by_depth2.resize(depth, {0.0, 0});
       by_depth2[depth - 1].first += e * e;
       ++by_depth2[depth - 1].second;
+      const Vec2 leader_at = s.robots[index_of(sc.groups[f.group].leader_id)].truth.position();
+      const auto bin = static_cast<std::size_t>((f.target - leader_at).norm() / Metrics::kReachBinM);
+      if (by_reach2.size() <= bin) {
+        by_reach2.resize(bin + 1, {0.0, 0});
+        reach_ids.resize(bin + 1);
+      }
+      by_reach2[bin].first += e * e;
+      ++by_reach2[bin].second;
+      reach_ids[bin].insert(f.id);
       group2[f.group].first += e * e;
       ++group2[f.group].second;
       group_max[f.group] = std::max(group_max[f.group], e);
@@ -406,6 +418,11 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
     }
     for (const auto& [depth_sum2, depth_n] : by_depth2)
       m.formation_rms_by_depth_m.push_back(depth_n > 0 ? std::sqrt(depth_sum2 / static_cast<double>(depth_n)) : 0.0);
+    for (std::size_t b = 0; b < by_reach2.size(); ++b)
+      if (by_reach2[b].second > 0)
+        m.formation_rms_by_reach_m.push_back({static_cast<double>(b) * Metrics::kReachBinM,
+                                              std::sqrt(by_reach2[b].first / static_cast<double>(by_reach2[b].second)),
+                                              reach_ids[b].size()});
   }
   if (mov_n > 0) m.formation_rms_moving_error_m = std::sqrt(mov2 / static_cast<double>(mov_n));
 

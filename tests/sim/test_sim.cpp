@@ -230,6 +230,34 @@ TEST_CASE("formation RMS by depth: one entry per depth of the formation graph, w
   CHECK(m.followers.size() == 2);
 }
 
+TEST_CASE(
+    "formation RMS by reach: bins by the set point's distance from the leader, which together make the whole RMS") {
+  // Seven robots abreast, 0.4 m apart: set points 0.4 and 0.8 m out (4 followers, bin [0, 1) m) and 1.2 m
+  // out (2 followers, bin [1, 2) m). Every follower references the leader, so there is one depth.
+  std::string text =
+      "duration_s = 12\nbody_radius_m = 0.07\n[camera]\nnoise_xy_m = 0.005\nnoise_heading_deg = 0.5\n"
+      "[scoring]\nstart_s = 2\n[[robots]]\nid = 1\nstart = [0, 0, 0]\n";
+  for (int id = 2; id <= 7; ++id) text += "[[robots]]\nid = " + std::to_string(id) + "\n";
+  text +=
+      "[leader]\nid = 1\ntask = \"goal\"\ngoal_m = [2, 0]\nspeed_mps = 0.05\n"
+      "[formation]\npreset = \"abreast\"\nspacing_m = 0.4\n";
+  const Metrics m = Simulator(parse_scenario(text, "abreast7.toml")).run().metrics;
+  CHECK(m.formation_rms_by_depth_m.size() == 1);
+  REQUIRE(m.formation_rms_by_reach_m.size() == 2);
+  const auto& near = m.formation_rms_by_reach_m[0];
+  const auto& far = m.formation_rms_by_reach_m[1];
+  CHECK(near.from_m == 0.0);
+  CHECK(far.from_m == Metrics::kReachBinM);
+  CHECK(near.followers == 4);
+  CHECK(far.followers == 2);
+  CHECK(near.rms_m > 0.0);
+  CHECK(far.rms_m > 0.0);
+  REQUIRE(m.formation_rms_error_m);
+  // Every follower is sampled at every instant: the bins weigh 4 : 2.
+  CHECK(std::sqrt((4.0 * near.rms_m * near.rms_m + 2.0 * far.rms_m * far.rms_m) / 6.0) ==
+        doctest::Approx(*m.formation_rms_error_m).epsilon(1e-9));
+}
+
 TEST_CASE("per-group metrics: each group's goal and formation, which together make the whole run's") {
   const Metrics m = run("safety_groups_crossing.toml");
   REQUIRE(m.groups.size() == 2);

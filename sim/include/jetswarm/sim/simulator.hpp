@@ -57,6 +57,16 @@ struct Metrics {
   /// of a group leader, [1] over their followers, and so on (a follower of several leaders is one deeper
   /// than its deepest). Flat when errors do not grow down the chain.
   std::vector<double> formation_rms_by_depth_m;
+  /// The formation RMS error after scoring start by reach: how far the follower's set point is from its
+  /// group leader, in bins of kReachBinM (a bin with no sample is left out). A leader-referenced preset
+  /// has one depth, but its far robots feel the leader's heading noise times the lever arm: this shows it.
+  struct ReachBin {
+    double from_m = 0.0;
+    double rms_m = 0.0;
+    std::size_t followers = 0;  // distinct followers sampled in the bin
+  };
+  static constexpr double kReachBinM = 1.0;
+  std::vector<ReachBin> formation_rms_by_reach_m;
   double min_obstacle_clearance_m = 0.0;  // body to body; negative means a collision
   double min_leader_obstacle_clearance_m = 0.0;
   double min_robot_separation_m = 0.0;  // axle centres
