@@ -179,7 +179,21 @@ Result Simulator::run(const RunOptions& options) {
     // Operator events: a group's new formation or task.
     while (next_event < sc.events.size() && sc.events[next_event].at_s <= t + 1e-12) {
       const Event& ev = sc.events[next_event++];
-      if (ev.formation) apply_formation(ev.group, *ev.formation);
+      if (ev.assign_nearest) {
+        // The operator gives the preset's slots out by where the robots are now (truth: what it sees).
+        const std::vector<Pose2>& now = world.truth();
+        std::map<int, Vec2> at;
+        for (int id : ev.assign_nearest->ids) at[id] = now[index_of[static_cast<std::size_t>(id)]].position();
+        const Pose2& lp = now[index_of[static_cast<std::size_t>(ev.assign_nearest->ids.front())]];
+        const double d = sc.control.robot.offset_d_m;
+        auto ids = control::assign_preset_slots(ev.formation_name, ev.assign_nearest->ids, ev.assign_nearest->spacing_m,
+                                                d, lp, at);
+        auto f =
+            ids ? control::formation_preset(ev.formation_name, *ids, ev.assign_nearest->spacing_m, d) : ids.error();
+        apply_formation(ev.group, f ? *f : *ev.formation);  // the scenario loader checked the preset applies
+      } else if (ev.formation) {
+        apply_formation(ev.group, *ev.formation);
+      }
       if (ev.task) {
         tasks[ev.group] = *ev.task;
         goal_time[ev.group].reset();

@@ -362,4 +362,82 @@ Result<Formation> formation_preset(const std::string& name, std::span<const int>
   return formation_from_shape(ids[0], slots, d_m);
 }
 
+namespace {
+
+// The assignment of rows to columns that makes the sum of cost[r][c] smallest (square n x n, row-major):
+// the Hungarian method with potentials (Kuhn-Munkres, O(n^3)). Returns the column of each row.
+std::vector<std::size_t> min_cost_assignment(const std::vector<double>& cost, std::size_t n) {
+  const double inf = std::numeric_limits<double>::infinity();
+  // 1-based potentials u (rows), v (columns); way/match over columns, column 0 a sentinel.
+  std::vector<double> u(n + 1, 0.0), v(n + 1, 0.0), min_to(n + 1);
+  std::vector<std::size_t> row_of(n + 1, 0), way(n + 1, 0);
+  std::vector<char> used(n + 1);
+  for (std::size_t r = 1; r <= n; ++r) {
+    row_of[0] = r;
+    std::size_t c0 = 0;
+    std::fill(min_to.begin(), min_to.end(), inf);
+    std::fill(used.begin(), used.end(), 0);
+    do {
+      used[c0] = 1;
+      const std::size_t r0 = row_of[c0];
+      double delta = inf;
+      std::size_t c1 = 0;
+      for (std::size_t c = 1; c <= n; ++c) {
+        if (used[c]) continue;
+        const double cur = cost[(r0 - 1) * n + (c - 1)] - u[r0] - v[c];
+        if (cur < min_to[c]) {
+          min_to[c] = cur;
+          way[c] = c0;
+        }
+        if (min_to[c] < delta) {
+          delta = min_to[c];
+          c1 = c;
+        }
+      }
+      for (std::size_t c = 0; c <= n; ++c) {
+        if (used[c]) {
+          u[row_of[c]] += delta;
+          v[c] -= delta;
+        } else {
+          min_to[c] -= delta;
+        }
+      }
+      c0 = c1;
+    } while (row_of[c0] != 0);
+    do {  // flip the augmenting path
+      const std::size_t c1 = way[c0];
+      row_of[c0] = row_of[c1];
+      c0 = c1;
+    } while (c0 != 0);
+  }
+  std::vector<std::size_t> col_of(n, 0);
+  for (std::size_t c = 1; c <= n; ++c)
+    if (row_of[c] != 0) col_of[row_of[c] - 1] = c - 1;
+  return col_of;
+}
+
+}  // namespace
+
+Result<std::vector<int>> assign_preset_slots(const std::string& name, std::span<const int> ids, double spacing_m,
+                                             double d_m, const Pose2& leader, const std::map<int, Vec2>& at) {
+  auto f = formation_preset(name, ids, spacing_m, d_m);
+  if (!f) return f.error();
+  std::vector<int> order(ids.begin(), ids.end());
+  // Slot k (1-based) is ids[k]'s set point in the default order; only robots with a position move.
+  const std::map<int, Vec2> shape = formation_shape(*f, d_m, leader);
+  std::vector<std::size_t> slots;  // indices k in `order` of the slots that take part
+  for (std::size_t k = 1; k < order.size(); ++k)
+    if (at.count(order[k]) != 0U && shape.count(order[k]) != 0U) slots.push_back(k);
+  const std::size_t n = slots.size();
+  if (n < 2) return order;
+  std::vector<double> cost(n * n);
+  for (std::size_t r = 0; r < n; ++r)
+    for (std::size_t c = 0; c < n; ++c)
+      cost[r * n + c] = (at.at(order[slots[r]]) - shape.at(order[slots[c]])).squaredNorm();
+  const std::vector<std::size_t> col_of = min_cost_assignment(cost, n);
+  std::vector<int> assigned = order;
+  for (std::size_t r = 0; r < n; ++r) assigned[slots[col_of[r]]] = order[slots[r]];
+  return assigned;
+}
+
 }  // namespace jetswarm::control

@@ -176,9 +176,18 @@ std::vector<int> leader_list(const ConfigNode& f) {
 // A [formation] table (preset, followers or shape) for the group led by leader_id.
 // default_ids: the robots a preset places when the table gives no `order`. Only the top-level
 // [formation] holds the gains (`gains_here`), which load_groups reads.
+// nearest: an event's formation, which may give out a preset's slots by the robots' positions then.
 std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario& s, int leader_id,
-                                                 const std::vector<int>& default_ids, bool gains_here) {
-  ft.allow_only({"preset", "spacing_m", "followers", "order", "gains"});
+                                                 const std::vector<int>& default_ids, bool gains_here,
+                                                 std::optional<Event::NearestSlots>* nearest = nullptr) {
+  ft.allow_only({"preset", "spacing_m", "followers", "order", "gains", "assign"});
+  if (ft.has("assign")) {
+    if (nearest == nullptr)
+      ft.fail("assign", "only an [[events]] formation has it (robots start at their set points anyway)");
+    if (!ft.has("preset")) ft.fail("assign", "only a preset has it (custom followers name their slots)");
+    const std::string how = ft.string("assign");
+    if (how != "order" && how != "nearest") ft.fail("assign", "'" + how + "': use \"order\" or \"nearest\"");
+  }
   if (ft.has("gains") && !gains_here)
     ft.fail("gains",
             "the formation gains are every robot's from t = 0: give them in the top-level [formation.gains], "
@@ -200,6 +209,8 @@ std::pair<Formation, std::string> load_formation(const ConfigNode& ft, Scenario&
     auto f = control::formation_preset(name, ids, ft.positive("spacing_m"), d);
     if (!f) ft.fail("preset", f.error().message);
     form = std::move(f).value();
+    if (nearest != nullptr && ft.has("assign") && ft.string("assign") == "nearest")
+      *nearest = Event::NearestSlots{ids, ft.positive("spacing_m")};
   } else {
     for (const char* key : {"spacing_m", "order"})
       if (ft.has(key)) ft.fail(key, "only a preset has it (the followers give their own distances and order)");
@@ -347,7 +358,7 @@ void load_events(const ConfigNode& root, Scenario& s) {
     ev.group = static_cast<std::size_t>(gi);
     const Group& g = s.groups[ev.group];
     if (const auto ft = e.find_table("formation")) {
-      auto [f, name] = load_formation(*ft, s, g.leader_id, g.members(), false);
+      auto [f, name] = load_formation(*ft, s, g.leader_id, g.members(), false, &ev.assign_nearest);
       ev.formation = f;
       ev.formation_name = name;
     }

@@ -1,8 +1,10 @@
 #include <doctest/doctest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <random>
 
@@ -222,4 +224,70 @@ TEST_CASE("circle preset puts the leader at the front and closes the ring at equ
     CHECK((p - Vec2(-r, 0.0)).norm() == doctest::Approx(r).epsilon(1e-9));
     CHECK(p.x() < 0.0);
   }
+}
+
+namespace {
+// The sum of squared distances from each robot to its set point when `ids` is the preset's order.
+double squared_travel(const std::string& preset, const std::vector<int>& ids, const Pose2& leader,
+                      const std::map<int, Vec2>& at) {
+  const auto f = formation_preset(preset, ids, 0.3, kD);
+  REQUIRE(f);
+  const auto shape = formation_shape(*f, kD, leader);
+  double sum = 0.0;
+  for (const auto& [id, p] : at) sum += (p - shape.at(id)).squaredNorm();
+  return sum;
+}
+}  // namespace
+
+TEST_CASE("nearest slots: robots standing on a permuted preset's set points get exactly those slots back") {
+  const std::vector<int> ids{1, 2, 3, 4, 5, 6, 7};
+  const std::vector<int> permuted{1, 5, 7, 2, 6, 3, 4};
+  const Pose2 leader{1.0, 2.0, 0.7};
+  for (const char* preset : {"wedge", "abreast", "grid", "circle", "column"}) {
+    CAPTURE(preset);
+    const auto f = formation_preset(preset, permuted, 0.3, kD);
+    REQUIRE(f);
+    std::map<int, Vec2> at = formation_shape(*f, kD, leader);
+    at.erase(1);
+    const auto assigned = assign_preset_slots(preset, ids, 0.3, kD, leader, at);
+    REQUIRE(assigned);
+    CHECK(*assigned == permuted);
+  }
+}
+
+TEST_CASE("nearest slots: the assignment's squared travel is the least of every order (brute force, 6 followers)") {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.5, 1.5);
+  const Pose2 leader{0.0, 0.0, 0.3};
+  for (int trial = 0; trial < 20; ++trial) {
+    std::map<int, Vec2> at;
+    for (int id = 2; id <= 7; ++id) at[id] = {u(rng), u(rng)};
+    std::vector<int> ids{1, 2, 3, 4, 5, 6, 7};
+    const auto assigned = assign_preset_slots("wedge", ids, 0.3, kD, leader, at);
+    REQUIRE(assigned);
+    CHECK(assigned->front() == 1);
+    const double got = squared_travel("wedge", *assigned, leader, at);
+    double best = std::numeric_limits<double>::infinity();
+    std::vector<int> followers(ids.begin() + 1, ids.end());
+    do {
+      std::vector<int> order{1};
+      order.insert(order.end(), followers.begin(), followers.end());
+      best = std::min(best, squared_travel("wedge", order, leader, at));
+    } while (std::next_permutation(followers.begin(), followers.end()));
+    CHECK(got == doctest::Approx(best).epsilon(1e-12));
+  }
+}
+
+TEST_CASE("nearest slots: a robot with no position keeps its place, and a preset that does not apply is an error") {
+  const std::vector<int> ids{1, 2, 3, 4};
+  const Pose2 leader{};
+  // 3 has no position: it keeps slot 2 of 3; 2 and 4 swap to the slots they stand on.
+  const auto f = formation_preset("abreast", std::vector<int>{1, 4, 3, 2}, 0.3, kD);
+  REQUIRE(f);
+  const auto shape = formation_shape(*f, kD, leader);
+  const auto assigned = assign_preset_slots("abreast", ids, 0.3, kD, leader, {{2, shape.at(2)}, {4, shape.at(4)}});
+  REQUIRE(assigned);
+  CHECK(*assigned == std::vector<int>{1, 4, 3, 2});
+  CHECK_FALSE(assign_preset_slots("triangle", ids, 0.3, kD, leader, {}));
+  CHECK_FALSE(assign_preset_slots("hexagon", ids, 0.3, kD, leader, {}));
 }

@@ -711,3 +711,29 @@ TEST_CASE("scale scenarios: the 10-robot wedge goes between obstacles it fits th
   CHECK(*between.metrics.time_to_goal_s < 180.0);  // measured 156 s
   CHECK(*around.metrics.time_to_goal_s < 185.0);   // measured 172 s
 }
+
+TEST_CASE("an event's preset with assign = nearest gives out the slots by where the robots stand, not by order") {
+  // Five robots abreast; at 2 s the same preset with the order reversed. By order, every follower must
+  // cross to the other side; by nearest, each keeps the slot it stands on.
+  const auto text = [](const std::string& assign) {
+    std::string t = "duration_s = 8\n[scoring]\nstart_s = 0\n[[robots]]\nid = 1\nstart = [0, 0, 0]\n";
+    for (int id = 2; id <= 5; ++id) t += "[[robots]]\nid = " + std::to_string(id) + "\n";
+    t +=
+        "[leader]\nid = 1\ntask = \"goal\"\ngoal_m = [1, 0]\nspeed_mps = 0.05\n"
+        "[formation]\npreset = \"abreast\"\nspacing_m = 0.3\n"
+        "[[events]]\nat_s = 2.0\n[events.formation]\npreset = \"abreast\"\nspacing_m = 0.3\norder = [1, 5, 4, 3, 2]\n" +
+        assign;
+    return t;
+  };
+  const Metrics by_order = Simulator(parse_scenario(text(""), "order.toml")).run().metrics;
+  const Metrics nearest = Simulator(parse_scenario(text("assign = \"nearest\"\n"), "nearest.toml")).run().metrics;
+  REQUIRE(by_order.formation_max_error_m);
+  REQUIRE(nearest.formation_max_error_m);
+  CHECK(*by_order.formation_max_error_m > 0.3);  // 2 and 3 swap sides: 0.6 m
+  CHECK(*nearest.formation_max_error_m < 0.02);
+  // Only an event's preset has it, and only order or nearest.
+  CHECK(error_of(text("assign = \"closest\"\n")).find("use \"order\" or \"nearest\"") != std::string::npos);
+  std::string top = text("");
+  top.insert(top.find("spacing_m = 0.3\n") + 16, "assign = \"nearest\"\n");
+  CHECK(error_of(top).find("only an [[events]] formation has it") != std::string::npos);
+}

@@ -23,7 +23,8 @@ TEST_CASE("three groups of 10 past obstacles, one switching formation: every goa
   REQUIRE(m.groups.size() == 3);
   for (const auto& g : m.groups) CHECK(g.goal_reached);
   // The two groups that keep their formation hold it past their obstacle (measured 0.46 and 0.25 cm RMS,
-  // 5.2 and 1.5 cm max); the third reshapes twice, so its error is the reshaping (3 m at the switch).
+  // 5.2 and 1.5 cm max); the third reshapes twice, so its error is the reshaping (slots by where the robots
+  // stand: 19 cm RMS, 1.75 m max; by order, 36 cm and 3.0 m).
   CHECK(*m.groups[0].formation_rms_error_m < 0.02);
   CHECK(*m.groups[0].formation_max_error_m < 0.10);
   CHECK(*m.groups[1].formation_rms_error_m < 0.02);

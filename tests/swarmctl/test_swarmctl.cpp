@@ -65,9 +65,17 @@ class Bus {
     test::Process proc(argv);
     const auto code = proc.wait_exit(20s);
     last_stderr = proc.stderr_text();
+    last_stdout.clear();
+    while (auto line = proc.read_line(100ms)) last_stdout += *line + "\n";
     return code.value_or(-1);
   }
   std::string last_stderr;
+  std::string last_stdout;
+  // The camera: from now on `poses` goes out every 50 ms.
+  void set_poses(bus::Poses poses) {
+    std::lock_guard lock(mutex_);
+    poses_ = std::move(poses);
+  }
 
  private:
   void run() {
@@ -80,6 +88,7 @@ class Bus {
     std::optional<std::string> group;     // in no group until a formation names it
     std::map<std::uint64_t, int> copies;  // by seq
     double next_state_s = 0.0;
+    double next_poses_s = 0.0;
     int stats_heard = 0;
     while (!stop_) {
       if (auto r = sub.receive(5ms)) {
@@ -110,6 +119,15 @@ class Bus {
           if (members.empty() || std::find(members.begin(), members.end(), 1) != members.end()) group = f->group;
         }
       }
+      if (monotonic_s() >= next_poses_s) {
+        std::optional<bus::Poses> poses;
+        {
+          std::lock_guard lock(mutex_);
+          poses = poses_;
+        }
+        if (poses) state_pub.publish(*poses);
+        next_poses_s = monotonic_s() + 0.05;
+      }
       if (monotonic_s() >= next_state_s) {
         bus::RobotState s;
         s.id = 1;
@@ -125,6 +143,7 @@ class Bus {
   test::BrokerProcess broker_;
   mutable std::mutex mutex_;
   std::vector<Seen> seen_;
+  std::optional<bus::Poses> poses_;
   std::atomic<bool> live_{false};
   std::atomic<bool> stop_{false};
   std::thread thread_;
@@ -317,4 +336,34 @@ TEST_CASE("swarmctl --group: the commands carry the group, a group's goal waits 
   std::string text;
   while (auto line = help.read_line(10s)) text += *line + "\n";
   CHECK(text.find("Groups: a group is a named set of robots") != std::string::npos);
+}
+
+TEST_CASE("swarmctl formation --assign nearest: each member takes the slot where it stands, not the list's order") {
+  Bus bus;
+  // No camera: refused with the reason, nothing sent.
+  CHECK(bus.swarmctl({"--timeout", "1", "--robots", "1", "formation", "abreast", "--leader", "1", "--members", "2,3,4",
+                      "--assign", "nearest"}) == 2);
+  CHECK(bus.last_stderr.find("no camera frame") != std::string::npos);
+  // abreast, 0.3 m: slot 1 is 0.3 m left of the leader, slot 2 0.3 m right, slot 3 0.6 m left. Robot 4 stands
+  // on slot 1, 3 on slot 2 and 2 on slot 3 (a few cm off): the members go out as 4,3,2.
+  bus::Poses poses;
+  poses.frame_seq = 1;
+  poses.capture_time_s = monotonic_s();
+  poses.robots = {{1, 0.0, 0.0, 0.0, 1.0, false},
+                  {4, -0.05, 0.32, 0.0, 1.0, false},
+                  {3, -0.04, -0.29, 0.0, 1.0, false},
+                  {2, -0.06, 0.58, 0.0, 1.0, false}};
+  bus.set_poses(poses);
+  // Only robot 1 is a (fake) robot here: 2, 3 and 4 never confirm (exit 1), but the command went out.
+  CHECK_MESSAGE(bus.swarmctl({"--timeout", "2", "--robots", "1,2,3,4", "formation", "abreast", "--leader", "1",
+                              "--members", "2,3,4", "--assign", "nearest"}) == 1,
+                bus.last_stderr);
+  CHECK_MESSAGE(bus.last_stdout.find("--members 4,3,2") != std::string::npos, bus.last_stderr);
+  std::vector<std::uint16_t> sent;
+  for (const auto& seen : bus.seen())
+    if (const auto* f = std::get_if<bus::FormationCmd>(&seen.message)) sent = f->members;
+  CHECK(sent == std::vector<std::uint16_t>{4, 3, 2});
+  // Not with --scenario, and only order or nearest.
+  CHECK(bus.swarmctl({"formation", "--scenario", "x.toml", "--assign", "nearest"}) == 2);
+  CHECK(bus.swarmctl({"formation", "abreast", "--assign", "closest"}) == 2);
 }

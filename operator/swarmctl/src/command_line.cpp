@@ -60,6 +60,12 @@ void define_command_line(CLI::App& app, Invocation& inv) {
                    "a preset's robots besides the leader, in order (a named group needs them; the default "
                    "group without them: every robot heard)")
       ->delimiter(',');
+  formation
+      ->add_option("--assign", f.assign,
+                   "order: the k-th member takes the preset's k-th slot; nearest: each takes a slot near where it "
+                   "stands now (from the next camera frame; the least total travel, so paths do not cross)")
+      ->check(CLI::IsMember({"order", "nearest"}))
+      ->capture_default_str();
   runs(formation, inv, [&inv] { return send_formation(inv.options, inv.formation); });
 
   auto* goal = app.add_subcommand("goal", "send the leader to a goal (x y in metres, floor frame)");

@@ -3,10 +3,16 @@
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
+#include <map>
+#include <optional>
 
+#include "jetswarm/control/formation.hpp"
 #include "jetswarm/exit_code.hpp"
+#include "jetswarm/geometry.hpp"
 #include "jetswarm/sim/scenario_commands.hpp"
+#include "jetswarm/stop_signal.hpp"
 #include "jetswarm/swarmctl/commands.hpp"
+#include "jetswarm/time.hpp"
 
 namespace jetswarm::swarmctl {
 
@@ -20,6 +26,46 @@ int refuse(const char* what, const checks::Refusal& r) {
 int bad_input(const char* what, const std::string& problem) {
   std::fprintf(stderr, "swarmctl %s: %s\n", what, problem.c_str());
   return kExitBadInput;
+}
+
+// The next camera frame within the timeout (nullopt: none came).
+std::optional<bus::Poses> next_poses(const Options& o) {
+  zmq::context_t ctx(1);
+  bus::Subscriber sub(ctx, o.backend);
+  sub.subscribe(bus::kPosesTopic);
+  const double until = monotonic_s() + o.timeout_s;
+  while (!stop_requested() && monotonic_s() < until) {
+    if (auto r = sub.receive(std::chrono::milliseconds(50)))
+      if (const auto* p = std::get_if<bus::Poses>(&r->message)) return *p;
+  }
+  return std::nullopt;
+}
+
+// --assign nearest: the members reordered so that each takes the slot nearest where it stands.
+jetswarm::Result<std::vector<std::uint16_t>> nearest_members(const Options& o, const bus::FormationCmd& cmd) {
+  using R = jetswarm::Result<std::vector<std::uint16_t>>;
+  const auto poses = next_poses(o);
+  if (!poses)
+    return R::failure("--assign nearest: no camera frame (topic poses) within " + std::to_string(o.timeout_s) +
+                      " s: it needs to see where the robots stand");
+  std::map<int, Vec2> at;
+  std::optional<Pose2> leader;
+  for (const auto& rp : poses->robots) {
+    at[rp.id] = {rp.x_m, rp.y_m};
+    if (rp.id == cmd.leader_id) leader = Pose2{rp.x_m, rp.y_m, rp.heading_rad};
+  }
+  if (!leader)
+    return R::failure("--assign nearest: the camera does not see the leader " + std::to_string(cmd.leader_id));
+  std::vector<int> ids{cmd.leader_id};
+  if (cmd.members.empty()) {  // the default group: every robot the camera sees
+    for (const auto& [id, p] : at)
+      if (id != cmd.leader_id) ids.push_back(id);
+  } else {
+    for (auto id : cmd.members) ids.push_back(id);
+  }
+  auto assigned = control::assign_preset_slots(cmd.preset, ids, cmd.spacing_m, o.limits.offset_d_m, *leader, at);
+  if (!assigned) return R::failure(assigned.error().message);
+  return std::vector<std::uint16_t>(assigned->begin() + 1, assigned->end());
 }
 
 }  // namespace
@@ -54,6 +100,8 @@ int send_formation(const Options& o, const FormationArgs& args) {
   if (auto why = bus::refuse_group_name(args.group)) return bad_input("formation", "--group: " + *why);
   std::vector<bus::FormationCmd> cmds;
   if (!args.scenario.empty()) {
+    if (args.assign != "order")
+      return bad_input("formation", "--assign gives out a preset's slots: not with --scenario");
     for (const auto& g : sim::load_scenario(args.scenario).groups) cmds.push_back(sim::formation_command(g));
   } else if (!args.preset.empty()) {
     bus::FormationCmd cmd;
@@ -62,6 +110,14 @@ int send_formation(const Options& o, const FormationArgs& args) {
     cmd.spacing_m = args.spacing_m;
     cmd.group = args.group;
     for (int id : args.members) cmd.members.push_back(static_cast<std::uint16_t>(id));
+    if (args.assign == "nearest") {
+      auto members = nearest_members(o, cmd);
+      if (!members) return bad_input("formation", members.error().message);
+      cmd.members = std::move(members).value();
+      std::string order;
+      for (auto id : cmd.members) order += (order.empty() ? "" : ",") + std::to_string(id);
+      std::printf("swarmctl formation: slots by where the robots stand: --members %s\n", order.c_str());
+    }
     cmds.push_back(std::move(cmd));
   } else {
     return bad_input("formation", "give a preset or --scenario FILE");

@@ -176,6 +176,16 @@ struct LiveRobot {
 std::optional<FollowerSpec> reattach_spec(const Formation& f, int self, std::span<const LiveRobot> live,
                                           const Vec2& self_position, double d_m);
 
+/// The preset's members reordered so that each follower takes the slot that makes the sum of squared
+/// distances from the robots' axle centres (`at`, world frame) to their set points smallest, with the
+/// leader at `leader` (the Hungarian method, O(n^3): 100 robots in about a millisecond). With this
+/// assignment the straight paths from robots to set points do not cross (Turpin, Michael and Kumar,
+/// "CAPT", 2014), where the default order sends robots across the whole formation. `ids` begins with
+/// the leader, which keeps its place; a robot missing from `at` keeps its place in the order. The same
+/// error as formation_preset when the preset does not apply.
+Result<std::vector<int>> assign_preset_slots(const std::string& name, std::span<const int> ids, double spacing_m,
+                                             double d_m, const Pose2& leader, const std::map<int, Vec2>& at);
+
 /// The names formation_preset accepts.
 std::span<const char* const> preset_names();
 

@@ -45,6 +45,9 @@ struct FormationArgs {
   std::string scenario;
   std::string group;         // the group it defines ("" = the default group)
   std::vector<int> members;  // a preset's robots besides the leader (a named group's; default: leader alone)
+  // "order": the k-th member takes the preset's k-th slot; "nearest": the slots are given out by where
+  // the robots stand (the next camera frame), least total squared travel (control::assign_preset_slots).
+  std::string assign = "order";
 };
 int send_formation(const Options& o, const FormationArgs& args);
 

@@ -71,6 +71,13 @@ struct Event {
   std::size_t group = 0;
   std::optional<control::Formation> formation;
   std::string formation_name;
+  // [events.formation] assign = "nearest": the preset's slots are given out at at_s by the robots'
+  // positions then (control::assign_preset_slots), not by `order`; `formation` is the order's version.
+  struct NearestSlots {
+    std::vector<int> ids;  // leader first
+    double spacing_m = 0.0;
+  };
+  std::optional<NearestSlots> assign_nearest;
   std::optional<control::LeaderTask> task;
 };
 
