@@ -3,13 +3,16 @@
 #include <spdlog/spdlog.h>
 #include <zmq.h>
 
+#include <algorithm>
 #include <array>
 #include <condition_variable>
 #include <filesystem>
 #include <mutex>
 #include <set>
 #include <thread>
+#include <type_traits>
 #include <unordered_map>
+#include <variant>
 #include <zmq.hpp>
 
 #include "jetswarm/bus/curve.hpp"
@@ -26,38 +29,113 @@ namespace {
 double seconds(Clock::time_point t) { return std::chrono::duration<double>(t.time_since_epoch()).count(); }
 
 /// The topics the broker latches: a fixed set (docs/PROTOCOL.md, section 4), so no client can grow
-/// it or crowd the real commands out with invented ones.
-constexpr std::array<std::string_view, 6> kLatchedTopics = {
-    bus::kObstaclesTopic, bus::kFormationTopic, bus::kGoalTopic, bus::kPathTopic, bus::kParamsTopic, bus::kEstopTopic};
-constexpr std::size_t kEstopSlot = 5;
-static_assert(kLatchedTopics[kEstopSlot] == bus::kEstopTopic);
+/// it or crowd the real commands out with invented ones. The group commands are latched per (topic,
+/// group), at most bus::kMaxGroups groups each (section 4a); obstacles and the e-stop hold one slot.
+struct LatchedTopic {
+  std::string_view name;
+  bool per_group;
+};
+constexpr std::array<LatchedTopic, 6> kLatchedTopics = {{{bus::kObstaclesTopic, false},
+                                                         {bus::kFormationTopic, true},
+                                                         {bus::kGoalTopic, true},
+                                                         {bus::kPathTopic, true},
+                                                         {bus::kParamsTopic, true},
+                                                         {bus::kEstopTopic, false}}};
+constexpr std::size_t kEstopTopic = 5;
+static_assert(kLatchedTopics[kEstopTopic].name == bus::kEstopTopic);
+
+constexpr std::size_t max_slots(std::size_t topic) { return kLatchedTopics[topic].per_group ? bus::kMaxGroups : 1; }
+constexpr std::size_t kMaxSlots = [] {
+  std::size_t n = 0;
+  for (std::size_t t = 0; t < kLatchedTopics.size(); ++t) n += max_slots(t);
+  return n;
+}();
 
 /// Index in kLatchedTopics, or -1.
-int latched_slot(std::string_view topic) {
+int latched_topic(std::string_view topic) {
   for (std::size_t i = 0; i < kLatchedTopics.size(); ++i)
-    if (topic == kLatchedTopics[i]) return static_cast<int>(i);
+    if (topic == kLatchedTopics[i].name) return static_cast<int>(i);
   return -1;
 }
 
-/// One latched topic's last valid payload. Replaced in place: no allocation while the size does not grow.
-struct Slot {
-  bool present = false;
-  bus::Buffer payload;
-  Clock::time_point last_replay{};
-};
-using Slots = std::array<Slot, kLatchedTopics.size()>;
+/// The group a decoded group command names ("" for obstacles and the e-stop): a view into `m`.
+std::string_view group_of(const bus::Message& m) {
+  return std::visit(
+      [](const auto& cmd) -> std::string_view {
+        using T = std::decay_t<decltype(cmd)>;
+        if constexpr (std::is_same_v<T, bus::FormationCmd> || std::is_same_v<T, bus::GoalCmd> ||
+                      std::is_same_v<T, bus::PathCmd> || std::is_same_v<T, bus::ParamsCmd>)
+          return std::string_view(cmd.group);
+        else
+          return {};
+      },
+      m);
+}
 
-LatchedMap to_map(const Slots& slots) {
-  LatchedMap m;
-  for (std::size_t i = 0; i < slots.size(); ++i)
-    if (slots[i].present) m.emplace(std::string(kLatchedTopics[i]), slots[i].payload);
-  return m;
+/// One (topic, group)'s last valid payload. Replaced in place: no allocation while the size does not
+/// grow. Slots are never removed, so one is present from its first message on.
+struct Slot {
+  std::size_t topic = 0;  // index in kLatchedTopics
+  std::string group;      // set once, when the slot is made; compared as a string_view
+  bus::Buffer payload;
+  std::uint64_t arrival = 0;  // the cache's arrival count when this payload came: the replay order
+  Clock::time_point last_replay{};
+  bool replay_pending = false;
+};
+
+/// The latched slots by topic. Each topic's vector is reserved to its bound at construction and never
+/// grows past it, so it never reallocates and pointers to slots stay valid.
+class LatchedSlots {
+ public:
+  LatchedSlots() {
+    for (std::size_t t = 0; t < kLatchedTopics.size(); ++t) by_topic_[t].reserve(max_slots(t));
+  }
+  std::vector<Slot>& of(std::size_t topic) { return by_topic_[topic]; }
+  const std::vector<Slot>& of(std::size_t topic) const { return by_topic_[topic]; }
+
+  Slot* find(std::size_t topic, std::string_view group) {
+    for (auto& s : by_topic_[topic])
+      if (s.group == group) return &s;
+    return nullptr;
+  }
+  /// A new empty slot for (topic, group), or nullptr when the topic holds its bound of groups already.
+  Slot* add(std::size_t topic, std::string_view group) {
+    auto& slots = by_topic_[topic];
+    if (slots.size() >= max_slots(topic)) return nullptr;
+    auto& s = slots.emplace_back();
+    s.topic = topic;
+    s.group = group;
+    return &s;
+  }
+  /// Every slot, oldest arrival first, into `out` (cleared; its capacity kMaxSlots avoids allocating).
+  template <typename SlotPtr, typename Pred>
+  void in_arrival_order(std::vector<SlotPtr>& out, Pred&& pred) {
+    out.clear();
+    for (auto& slots : by_topic_)
+      for (auto& s : slots)
+        if (pred(s)) out.push_back(&s);
+    std::sort(out.begin(), out.end(), [](const Slot* a, const Slot* b) { return a->arrival < b->arrival; });
+  }
+
+ private:
+  std::array<std::vector<Slot>, kLatchedTopics.size()> by_topic_;
+};
+
+LatchedEntries to_entries(LatchedSlots& slots) {
+  std::vector<const Slot*> order;
+  order.reserve(kMaxSlots);
+  slots.in_arrival_order(order, [](const Slot&) { return true; });
+  LatchedEntries entries;
+  entries.reserve(order.size());
+  for (const Slot* s : order) entries.push_back({std::string(kLatchedTopics[s->topic].name), s->payload});
+  return entries;
 }
 
 /// The cached e-stop's word; a missing or undecodable one counts as released (not proven engaged).
-bool estop_engaged(const Slots& slots) {
-  if (!slots[kEstopSlot].present) return false;
-  const auto e = bus::decode<bus::EstopCmd>(slots[kEstopSlot].payload);
+bool estop_engaged(const LatchedSlots& slots) {
+  const auto& estop = slots.of(kEstopTopic);
+  if (estop.empty()) return false;
+  const auto e = bus::decode<bus::EstopCmd>(estop.front().payload);
   return e && e.value().engaged;
 }
 
@@ -128,7 +206,7 @@ class Persister {
   Persister& operator=(const Persister&) = delete;
 
   /// Returns at once; the writer thread writes the newest snapshot submitted.
-  void submit(LatchedMap snapshot, std::uint64_t generation) {
+  void submit(LatchedEntries snapshot, std::uint64_t generation) {
     {
       std::lock_guard lock(queue_mutex_);
       pending_ = std::move(snapshot);
@@ -137,7 +215,7 @@ class Persister {
     wake_.notify_one();
   }
   /// Written and fsync'd when it returns (unless a newer generation is already on disk).
-  Result<> write_now(const LatchedMap& snapshot, std::uint64_t generation) {
+  Result<> write_now(const LatchedEntries& snapshot, std::uint64_t generation) {
     std::lock_guard lock(file_mutex_);
     if (generation <= written_) return {};
     auto r = save_latched(path_, snapshot);
@@ -149,7 +227,7 @@ class Persister {
   void run() {
     LogLimit errors;
     for (;;) {
-      std::optional<LatchedMap> snapshot;
+      std::optional<LatchedEntries> snapshot;
       std::uint64_t generation = 0;
       {
         std::unique_lock lock(queue_mutex_);
@@ -171,7 +249,7 @@ class Persister {
   std::string path_;
   std::mutex queue_mutex_;
   std::condition_variable wake_;
-  std::optional<LatchedMap> pending_;
+  std::optional<LatchedEntries> pending_;
   std::uint64_t pending_generation_ = 0;
   bool stop_ = false;
   std::mutex file_mutex_;
@@ -196,8 +274,9 @@ struct Broker::Impl {
   std::string public_key;
   std::set<std::string> allowed_clients;  // raw 32-byte keys
 
-  Slots latched;
+  LatchedSlots latched;
   std::size_t latched_bytes = 0;
+  std::uint64_t arrivals = 0;    // latched messages stored so far: each slot's arrival is its count
   std::uint64_t generation = 1;  // of the latched set; bumped on every change
   std::uint64_t submitted = 0;   // the generation last handed to the persister
   Clock::time_point last_submit{};
@@ -205,7 +284,8 @@ struct Broker::Impl {
   // a release was submitted since: then an engaged e-stop need not be written before forwarding.
   bool estop_engaged_on_disk = false;
   std::unique_ptr<Persister> persister;
-  std::uint32_t replay_pending = 0;  // a bit per slot: to be replayed (coalesced, see flush_replays)
+  bool replay_pending = false;      // some slot is to be replayed (coalesced, see flush_replays)
+  std::vector<Slot*> replay_order;  // flush_replays' scratch, reserved to kMaxSlots: never grows
 
   Counters counters;
   Clock::time_point started = Clock::now();
@@ -214,6 +294,7 @@ struct Broker::Impl {
   // topics outside the fixed set: forwarded, never latched, counted and logged at most once a second.
   bus::RejectionLog rejected{"swarm-broker latched cache"};
   LogLimit over_bytes_log;
+  LogLimit over_groups_log;
   LogLimit refused_log;    // CURVE: clients refused by ZAP
   LogLimit handshake_log;  // handshake failures from the monitors
 
@@ -229,6 +310,9 @@ struct Broker::Impl {
   void persist_now(const char* why);
   void flush_replays(Clock::time_point now);
   void latch(std::string_view topic, bool two_frames);
+  enum class Stored { yes, too_many_groups, over_bytes };
+  /// Puts `payload` in (topic, group)'s slot, the newest arrival, unless a bound forbids it.
+  Stored store(std::size_t topic, std::string_view group, bus::Bytes payload);
 };
 
 namespace {
@@ -247,8 +331,21 @@ std::vector<zmq::message_t> recv_multipart(zmq::socket_t& s) {
 
 }  // namespace
 
+Broker::Impl::Stored Broker::Impl::store(std::size_t topic, std::string_view group, bus::Bytes payload) {
+  Slot* slot = latched.find(topic, group);
+  if (!slot && latched.of(topic).size() >= max_slots(topic)) return Stored::too_many_groups;
+  const std::size_t new_total = latched_bytes - (slot ? slot->payload.size() : 0) + payload.size();
+  if (new_total > config.max_latched_bytes) return Stored::over_bytes;
+  if (!slot) slot = latched.add(topic, group);
+  slot->payload.assign(payload.begin(), payload.end());
+  slot->arrival = ++arrivals;
+  latched_bytes = new_total;
+  ++generation;
+  return Stored::yes;
+}
+
 void Broker::Impl::latch(std::string_view topic, bool two_frames) {
-  const int index = latched_slot(topic);
+  const int index = latched_topic(topic);
   if (index < 0) {
     rejected.record(topic,
                     {bus::RejectReason::unknown_topic, "", "not a latched command topic: forwarded, not cached"});
@@ -265,23 +362,23 @@ void Broker::Impl::latch(std::string_view topic, bool two_frames) {
     rejected.record(topic, decoded.error());
     return;
   }
-  auto& slot = latched[static_cast<std::size_t>(index)];
-  const std::size_t new_total = latched_bytes - (slot.present ? slot.payload.size() : 0) + payload.size();
-  if (new_total > config.max_latched_bytes) {
-    std::uint64_t held = 0;
-    if (over_bytes_log.allow(Clock::now(), held))
-      spdlog::warn(
-          "latched store full: '{}' of {} bytes would make {} > {} bytes: forwarded, not cached ({} more "
-          "not logged)",
-          topic, payload.size(), new_total, config.max_latched_bytes, held);
-    return;
-  }
+  const auto t = static_cast<std::size_t>(index);
+  const std::string_view group = kLatchedTopics[t].per_group ? group_of(decoded.value()) : std::string_view{};
   // Cached before forwarding, so a replay triggered by a subscription processed later never sends an
   // older value after this one.
-  slot.payload.assign(payload.begin(), payload.end());
-  slot.present = true;
-  latched_bytes = new_total;
-  ++generation;
+  const Stored stored = store(t, group, payload);
+  std::uint64_t held = 0;
+  if (stored == Stored::too_many_groups && over_groups_log.allow(Clock::now(), held))
+    spdlog::warn(
+        "latched store: '{}' of group '{}' would be group {} > {} of this topic: forwarded, not cached ({} more not "
+        "logged, {} in total)",
+        topic, group, max_slots(t) + 1, max_slots(t), held, over_groups_log.total());
+  if (stored == Stored::over_bytes && over_bytes_log.allow(Clock::now(), held))
+    spdlog::warn(
+        "latched store full: '{}' of {} bytes would make more than {} bytes: forwarded, not cached ({} more not "
+        "logged, {} in total)",
+        topic, payload.size(), config.max_latched_bytes, held, over_bytes_log.total());
+  if (stored != Stored::yes) return;
   if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value()); e && e->engaged && !estop_engaged_on_disk)
     persist_now("engaged e-stop");
 }
@@ -329,24 +426,31 @@ bool Broker::Impl::on_backend() {
   // They are not forwarded: the frontend subscribes to everything (see create()).
   if (sub.size() < 1 || *static_cast<const std::uint8_t*>(sub.data()) != 1) return true;
   const std::string_view prefix = sub.to_string_view().substr(1);
-  for (std::size_t i = 0; i < latched.size(); ++i)
-    if (latched[i].present && kLatchedTopics[i].starts_with(prefix)) replay_pending |= 1u << i;
+  for (std::size_t t = 0; t < kLatchedTopics.size(); ++t) {
+    if (!kLatchedTopics[t].name.starts_with(prefix)) continue;
+    for (auto& slot : latched.of(t)) slot.replay_pending = replay_pending = true;
+  }
   return true;
 }
 
 void Broker::Impl::flush_replays(Clock::time_point now) {
-  // Coalesced: each latched topic goes out at most once per replay interval, however many
-  // subscriptions asked for it, so a subscription flood costs at most one message per latched topic
-  // per interval to each subscriber (issue 13 item 5). A subscriber waits at most one interval.
-  for (std::size_t i = 0; i < latched.size(); ++i) {
-    if (!(replay_pending & (1u << i))) continue;
-    auto& slot = latched[i];
-    if (now - slot.last_replay < config.replay_min_interval) continue;
-    const auto topic = kLatchedTopics[i];
+  // Coalesced: each (topic, group) goes out at most once per replay interval, however many
+  // subscriptions asked for it, so a subscription flood costs at most one message per latched slot
+  // per interval to each subscriber (issue 13 item 5). In arrival order, oldest first: a slot that
+  // must still wait holds back the newer ones, so the newest formation naming a robot reaches it last
+  // and its membership wins. A subscriber waits at most one interval.
+  latched.in_arrival_order(replay_order, [](const Slot& s) { return s.replay_pending; });
+  replay_pending = false;
+  for (Slot* slot : replay_order) {
+    if (replay_pending || now - slot->last_replay < config.replay_min_interval) {
+      replay_pending = true;  // this one and every newer one: the next flush
+      continue;
+    }
+    const auto topic = kLatchedTopics[slot->topic].name;
     backend.send(zmq::buffer(topic.data(), topic.size()), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
-    backend.send(zmq::buffer(slot.payload.data(), slot.payload.size()), zmq::send_flags::dontwait);
-    slot.last_replay = now;
-    replay_pending &= ~(1u << i);
+    backend.send(zmq::buffer(slot->payload.data(), slot->payload.size()), zmq::send_flags::dontwait);
+    slot->last_replay = now;
+    slot->replay_pending = false;
   }
 }
 
@@ -428,7 +532,7 @@ void Broker::Impl::publish_stats(Clock::time_point now) {
 void Broker::Impl::persist(Clock::time_point now) {
   if (!persister || generation == submitted || now - last_submit < config.persist_min_interval) return;
   // A snapshot of at most max_latched_bytes, copied here; written and fsync'd by the writer thread.
-  persister->submit(to_map(latched), generation);
+  persister->submit(to_entries(latched), generation);
   submitted = generation;
   last_submit = now;
   if (!estop_engaged(latched)) estop_engaged_on_disk = false;  // the file may hold the release any moment now
@@ -436,7 +540,7 @@ void Broker::Impl::persist(Clock::time_point now) {
 
 void Broker::Impl::persist_now(const char* why) {
   if (!persister) return;
-  if (const auto r = persister->write_now(to_map(latched), generation); !r) {
+  if (const auto r = persister->write_now(to_entries(latched), generation); !r) {
     spdlog::error("cannot persist the latched state ({}): {}", why, r.error().message);
     return;
   }
@@ -453,22 +557,31 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       auto loaded = load_latched(*config.state_file);
       if (!loaded) return R::failure(loaded.error());
       std::size_t kept = 0;
-      for (auto& [topic, payload] : loaded.value()) {
+      // In the file's order, its arrival order: each entry is the newest of its (topic, group) so far.
+      for (const auto& [topic, payload] : loaded.value()) {
         // A state file written before the cache validated may hold junk: it is not served.
-        const int index = latched_slot(topic);
+        const int index = latched_topic(topic);
         if (index < 0) {
           spdlog::warn("{}: dropped '{}': not a latched topic", *config.state_file, topic);
-        } else if (const auto d = bus::decode_message(topic, payload); !d) {
+          continue;
+        }
+        const auto d = bus::decode_message(topic, payload);
+        if (!d) {
           spdlog::warn("{}: dropped '{}': {}", *config.state_file, topic, d.error().message());
-        } else if (impl->latched_bytes + payload.size() > config.max_latched_bytes) {
-          spdlog::warn("{}: dropped '{}': the latched store is bounded to {} bytes", *config.state_file, topic,
-                       config.max_latched_bytes);
-        } else {
-          auto& slot = impl->latched[static_cast<std::size_t>(index)];
-          impl->latched_bytes += payload.size();
-          slot.payload = std::move(payload);
-          slot.present = true;
-          ++kept;
+          continue;
+        }
+        const auto t = static_cast<std::size_t>(index);
+        const std::string_view group = kLatchedTopics[t].per_group ? group_of(d.value()) : std::string_view{};
+        switch (impl->store(t, group, payload)) {
+          case Impl::Stored::yes: ++kept; break;
+          case Impl::Stored::too_many_groups:
+            spdlog::warn("{}: dropped '{}' of group '{}': at most {} groups are latched per topic", *config.state_file,
+                         topic, group, max_slots(t));
+            break;
+          case Impl::Stored::over_bytes:
+            spdlog::warn("{}: dropped '{}': the latched store is bounded to {} bytes", *config.state_file, topic,
+                         config.max_latched_bytes);
+            break;
         }
       }
       spdlog::info("loaded {} latched message(s) from {}", kept, *config.state_file);
@@ -477,10 +590,8 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     // flow again), engaged otherwise (the lab powering up: robots must not drive off until an operator
     // resumes). The seq moves past the stored one so a robot that echoes seqs shows it got this message.
     std::optional<bus::EstopCmd> stored;
-    auto& estop = impl->latched[kEstopSlot];
-    if (estop.present) {
-      if (auto old = bus::decode<bus::EstopCmd>(estop.payload)) stored = old.value();
-    }
+    if (const Slot* estop = impl->latched.find(kEstopTopic, ""))
+      if (auto old = bus::decode<bus::EstopCmd>(estop->payload)) stored = old.value();
     bool recent = false;
     if (config.state_file && config.estop_resume_window.count() > 0) {
       std::error_code ec;
@@ -489,13 +600,16 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     }
     const bool engaged = !(stored && recent && !stored->engaged);
     const std::uint64_t estop_seq = stored ? stored->seq + 1 : 0;
-    if (estop.present) impl->latched_bytes -= estop.payload.size();
-    estop.payload = bus::encode(bus::EstopCmd{estop_seq, engaged});
-    estop.present = true;
-    impl->latched_bytes += estop.payload.size();
+    Slot* estop = impl->latched.find(kEstopTopic, "");
+    if (!estop) estop = impl->latched.add(kEstopTopic, "");
+    impl->latched_bytes -= estop->payload.size();
+    estop->payload = bus::encode(bus::EstopCmd{estop_seq, engaged});
+    estop->arrival = ++impl->arrivals;
+    impl->latched_bytes += estop->payload.size();
     if (!engaged)
       spdlog::warn("restarted within {} s of the last state: e-stop stays released",
                    config.estop_resume_window.count());
+    impl->replay_order.reserve(kMaxSlots);
 
     for (zmq::socket_t* s : {&impl->frontend, &impl->backend}) {
       s->set(zmq::sockopt::linger, 0);
@@ -561,7 +675,7 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     // not a log line at the first command.
     if (config.state_file) {
       impl->persister = std::make_unique<Persister>(*config.state_file);
-      if (const auto r = impl->persister->write_now(to_map(impl->latched), impl->generation); !r)
+      if (const auto r = impl->persister->write_now(to_entries(impl->latched), impl->generation); !r)
         return R::failure("cannot write the state file: " + r.error().message);
       impl->submitted = impl->generation;
       impl->estop_engaged_on_disk = engaged;

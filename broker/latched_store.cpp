@@ -1,4 +1,6 @@
-// The last-value cache on disk: a LatchedState FlatBuffer (schema: shared/bus/schema/jetswarm.fbs).
+// The last-value cache on disk: a LatchedState FlatBuffer (schema: shared/bus/schema/jetswarm.fbs). Its
+// entries are in arrival order, oldest first, with one entry per (topic, group) of the group commands;
+// a file written before groups were latched (one entry per topic, sorted by topic) reads the same way.
 #include <fcntl.h>
 #include <flatbuffers/flatbuffers.h>
 #include <unistd.h>
@@ -17,21 +19,21 @@ namespace jetswarm::broker {
 namespace w = jetswarm::wire;
 using jetswarm::Result;
 
-Result<LatchedMap> load_latched(const std::string& path) {
+Result<LatchedEntries> load_latched(const std::string& path) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec))
-    return Result<LatchedMap>::failure(path +
-                                       ": is a directory; --state names the file to keep the latched messages in");
+    return Result<LatchedEntries>::failure(path +
+                                           ": is a directory; --state names the file to keep the latched messages in");
   std::ifstream in(path, std::ios::binary);
   if (!in) {
-    if (errno == ENOENT) return LatchedMap{};
-    return Result<LatchedMap>::failure(path + ": cannot read the state file: " + std::strerror(errno));
+    if (errno == ENOENT) return LatchedEntries{};
+    return Result<LatchedEntries>::failure(path + ": cannot read the state file: " + std::strerror(errno));
   }
   std::string bytes;
   try {
     bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   } catch (const std::exception& e) {  // libstdc++'s filebuf throws on a read error (EISDIR, EIO)
-    return Result<LatchedMap>::failure(path + ": cannot read the state file: " + e.what());
+    return Result<LatchedEntries>::failure(path + ": cannot read the state file: " + e.what());
   }
   const std::vector<std::uint64_t> aligned((bytes.size() + 7) / 8 + 1);
   std::memcpy(const_cast<std::uint64_t*>(aligned.data()), bytes.data(), bytes.size());
@@ -39,22 +41,29 @@ Result<LatchedMap> load_latched(const std::string& path) {
   flatbuffers::Verifier verifier(data, bytes.size());
   const std::string hint = " (delete it to start with an empty cache; the e-stop is served engaged anyway)";
   if (bytes.size() < 8 || !verifier.VerifyBuffer<w::LatchedState>(nullptr))
-    return Result<LatchedMap>::failure(path + ": not a swarm-broker state file, or truncated" + hint);
+    return Result<LatchedEntries>::failure(path + ": not a swarm-broker state file, or truncated" + hint);
   const auto* state = flatbuffers::GetRoot<w::LatchedState>(data);
   // A 1.x broker's file still loads: its entries are 1.x messages, which 2.0 decodes (the default group's).
   if (const auto major = state->protocol()->major_version();
       major != bus::kProtocolMajor && major != bus::kOldestReadableMajor)
-    return Result<LatchedMap>::failure(path + ": written by protocol major version " +
-                                       std::to_string(state->protocol()->major_version()) + hint);
-  LatchedMap latched;
+    return Result<LatchedEntries>::failure(path + ": written by protocol major version " +
+                                           std::to_string(state->protocol()->major_version()) + hint);
+  LatchedEntries latched;
   if (state->entries()) {
+    latched.reserve(state->entries()->size());
     for (const auto* e : *state->entries())
-      latched[e->topic()->str()] = bus::Buffer(e->payload()->begin(), e->payload()->end());
+      latched.push_back({e->topic()->str(), bus::Buffer(e->payload()->begin(), e->payload()->end())});
   }
   return latched;
 }
 
-Result<> save_latched(const std::string& path, const LatchedMap& latched) {
+const LatchedEntry* find_latched(const LatchedEntries& entries, std::string_view topic) {
+  for (auto it = entries.rbegin(); it != entries.rend(); ++it)
+    if (it->topic == topic) return &*it;
+  return nullptr;
+}
+
+Result<> save_latched(const std::string& path, const LatchedEntries& latched) {
   flatbuffers::FlatBufferBuilder fbb(1024);
   std::vector<flatbuffers::Offset<w::LatchedEntry>> entries;
   for (const auto& [topic, payload] : latched)

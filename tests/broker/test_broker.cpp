@@ -11,8 +11,10 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <set>
 #include <sstream>
 #include <thread>
+#include <type_traits>
 
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/client.hpp"
@@ -26,6 +28,7 @@ using namespace jetswarm::bus;
 using namespace std::chrono_literals;
 using jetswarm::broker::Broker;
 using jetswarm::broker::BrokerConfig;
+using jetswarm::broker::find_latched;
 using jetswarm::test::publish_until_received;
 using jetswarm::test::receive_until;
 using jetswarm::test::TempDir;
@@ -247,7 +250,10 @@ TEST_CASE("save_latched writes atomically and load_latched reads back the same b
   TempDir dir;
   const auto path = (dir.path / "s").string();
   CHECK(jetswarm::broker::load_latched(path).value().empty());  // missing file: empty cache
-  jetswarm::broker::LatchedMap m{{"cmd/goal", encode(GoalCmd{1, 0, 0, 0.1})}, {"cmd/x", {1, 2, 3}}};
+  // Two entries of one topic (two groups' goals) stay two, in their order.
+  const jetswarm::broker::LatchedEntries m{{"cmd/goal", encode(GoalCmd{1, 0, 0, 0.1, "b"})},
+                                           {"cmd/x", {1, 2, 3}},
+                                           {"cmd/goal", encode(GoalCmd{2, 0, 0, 0.1, "a"})}};
   REQUIRE(jetswarm::broker::save_latched(path, m).ok());
   const auto back = jetswarm::broker::load_latched(path);
   REQUIRE(back.ok());
@@ -271,7 +277,8 @@ TEST_CASE("a 1.x broker's state file still loads after the 2.0 upgrade, another 
   };
   const auto old = jetswarm::broker::load_latched(write(1, "old.state"));
   REQUIRE_MESSAGE(old.ok(), (old.ok() ? "" : old.error().message));
-  const auto goal = decode<GoalCmd>(old.value().at("cmd/goal"));
+  REQUIRE(find_latched(old.value(), "cmd/goal"));
+  const auto goal = decode<GoalCmd>(find_latched(old.value(), "cmd/goal")->payload);
   REQUIRE(goal.ok());
   CHECK(goal->seq == 7);
   CHECK(goal->group.empty());  // the default group's
@@ -450,8 +457,8 @@ TEST_CASE("garbage, truncated or NaN commands never replace the last good latche
   }
   const auto stored = jetswarm::broker::load_latched(*config.state_file);
   REQUIRE(stored.ok());
-  REQUIRE(stored.value().contains("cmd/goal"));
-  const auto goal = decode<GoalCmd>(stored.value().at("cmd/goal"));
+  REQUIRE(find_latched(stored.value(), "cmd/goal"));
+  const auto goal = decode<GoalCmd>(find_latched(stored.value(), "cmd/goal")->payload);
   REQUIRE(goal.ok());
   CHECK(goal.value().seq == 1);
   RunningBroker restarted(config);
@@ -513,7 +520,7 @@ TEST_CASE("a state write that blocks does not stop forwarding (persisting is off
     // ... while the writer was indeed stuck: the file still holds what create() wrote, no goal.
     const auto on_disk = jetswarm::broker::load_latched(*config.state_file);
     REQUIRE(on_disk.ok());
-    CHECK_FALSE(on_disk.value().contains("cmd/goal"));
+    CHECK_FALSE(find_latched(on_disk.value(), "cmd/goal"));
     // Unblock the writer (and the final write at shutdown): read the FIFO until the broker has stopped.
     drain = true;
     drainer = std::thread([&] {
@@ -554,6 +561,209 @@ TEST_CASE("the latched store is bounded in bytes: a larger message is forwarded,
   const auto replayed = receive_until(late, [](const Received& r) { return r.topic == "obstacles"; });
   REQUIRE(replayed);
   CHECK(std::get<Obstacles>(replayed->message).stamp_s == 1.0);
+}
+
+// ---- latching per (topic, group) ---------------------------------------------------------------
+
+namespace {
+
+FormationCmd group_formation(std::uint64_t seq, const std::string& group, std::uint16_t leader,
+                             std::vector<std::uint16_t> members = {}) {
+  FormationCmd f;
+  f.seq = seq;
+  f.leader_id = leader;
+  f.preset = "column";
+  f.spacing_m = 0.3;
+  f.group = group;
+  f.members = std::move(members);
+  return f;
+}
+
+/// A group command as a replay shows it.
+struct GroupCommand {
+  std::string topic;
+  std::string group;
+  std::uint64_t seq = 0;
+  bool operator==(const GroupCommand&) const = default;
+};
+[[maybe_unused]] std::ostream& operator<<(std::ostream& os, const GroupCommand& c) {
+  return os << c.topic << "[" << c.group << "]#" << c.seq;
+}
+
+/// Log lines captured from the default logger while it lives (removed on destruction, a failed REQUIRE too).
+struct LogCapture {
+  std::ostringstream text;
+  std::shared_ptr<spdlog::sinks::ostream_sink_mt> sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(text);
+  LogCapture() { spdlog::default_logger()->sinks().push_back(sink); }
+  ~LogCapture() {
+    auto& sinks = spdlog::default_logger()->sinks();
+    sinks.erase(std::find(sinks.begin(), sinks.end(), sink));
+  }
+  LogCapture(const LogCapture&) = delete;
+  LogCapture& operator=(const LogCapture&) = delete;
+};
+
+std::optional<GroupCommand> group_command(const Received& r) {
+  return std::visit(
+      [&](const auto& m) -> std::optional<GroupCommand> {
+        using T = std::decay_t<decltype(m)>;
+        if constexpr (std::is_same_v<T, FormationCmd> || std::is_same_v<T, GoalCmd> || std::is_same_v<T, PathCmd> ||
+                      std::is_same_v<T, ParamsCmd>)
+          return GroupCommand{r.topic, m.group, m.seq};
+        else
+          return std::nullopt;
+      },
+      r.message);
+}
+
+/// Publishes obstacles stamped `stamp` until `watcher` (subscribed to obstacles) gets that one: every
+/// message `op` published before it has then been handled by the broker (one publisher's arrive in order).
+void sync_through(Publisher& op, Subscriber& watcher, double stamp) {
+  bool seen = false;
+  for (int i = 0; i < 250 && !seen; ++i) {
+    op.publish(Obstacles{stamp, {}});
+    seen = receive_until(
+               watcher,
+               [&](const Received& r) {
+                 const auto* o = std::get_if<Obstacles>(&r.message);
+                 return o && o->stamp_s == stamp;
+               },
+               20ms)
+               .has_value();
+  }
+  REQUIRE(seen);
+}
+
+/// Publishes `commands` in this order and returns once the broker has latched them.
+void latch_in_order(Publisher& op, Subscriber& watcher, const std::vector<Message>& commands) {
+  static double sentinel = 1000.0;
+  sync_through(op, watcher, ++sentinel);  // connected: nothing published below is lost to the slow joiner
+  for (const auto& m : commands) op.publish(m);
+  sync_through(op, watcher, ++sentinel);
+}
+
+/// The group commands a new subscriber to cmd/ receives, in order: until `expected` came, then 200 ms
+/// more (a replay comes in one burst, so any extra one shows).
+std::vector<GroupCommand> replay_of(const std::string& backend, std::size_t expected) {
+  zmq::context_t ctx;
+  Subscriber late(ctx, backend);
+  late.subscribe(kCommandPrefix);
+  std::vector<GroupCommand> got;
+  const auto deadline = std::chrono::steady_clock::now() + 5s;
+  auto until = deadline;
+  while (std::chrono::steady_clock::now() < until) {
+    if (auto r = late.receive(10ms))
+      if (auto c = group_command(*r)) got.push_back(*c);
+    if (got.size() >= expected && until == deadline) until = std::chrono::steady_clock::now() + 200ms;
+  }
+  return got;
+}
+
+}  // namespace
+
+namespace doctest {
+template <>
+struct StringMaker<std::vector<GroupCommand>> {
+  static String convert(const std::vector<GroupCommand>& commands) {
+    std::ostringstream os;
+    for (const auto& c : commands) os << c << " ";
+    return os.str().c_str();
+  }
+};
+}  // namespace doctest
+
+TEST_CASE(
+    "two groups' formations and goals all come back to a new subscriber in arrival order (only the last group's did)") {
+  RunningBroker broker;
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kObstaclesTopic});
+  // Group b first: the replay's order is the arrival order, not the topics' nor the groups' names.
+  latch_in_order(op, watcher,
+                 {group_formation(1, "b", 2), GoalCmd{2, 1.0, 1.0, 0.1, "b"}, group_formation(3, "a", 1),
+                  GoalCmd{4, 2.0, 2.0, 0.1, "a"}});
+  const std::vector<GroupCommand> expected = {
+      {"cmd/formation", "b", 1}, {"cmd/goal", "b", 2}, {"cmd/formation", "a", 3}, {"cmd/goal", "a", 4}};
+  CHECK(replay_of(broker.backend(), expected.size()) == expected);
+  // A group's newer goal replaces its own slot only, and is now the newest.
+  latch_in_order(op, watcher, {GoalCmd{5, 3.0, 3.0, 0.1, "b"}});
+  const std::vector<GroupCommand> after = {
+      {"cmd/formation", "b", 1}, {"cmd/formation", "a", 3}, {"cmd/goal", "a", 4}, {"cmd/goal", "b", 5}};
+  CHECK(replay_of(broker.backend(), after.size()) == after);
+}
+
+TEST_CASE("a robot moved from group a to b: the replay sends b's formation last, so its newest membership wins") {
+  RunningBroker broker;
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kObstaclesTopic});
+  latch_in_order(op, watcher, {group_formation(1, "a", 1, {2}), group_formation(2, "b", 3, {2})});
+  const std::vector<GroupCommand> moved = {{"cmd/formation", "a", 1}, {"cmd/formation", "b", 2}};
+  CHECK(replay_of(broker.backend(), moved.size()) == moved);
+  // Moved back: a's new formation is the newest now, and replays last.
+  latch_in_order(op, watcher, {group_formation(3, "a", 1, {2})});
+  const std::vector<GroupCommand> back = {{"cmd/formation", "b", 2}, {"cmd/formation", "a", 3}};
+  CHECK(replay_of(broker.backend(), back.size()) == back);
+}
+
+TEST_CASE(
+    "the 65th group of a topic is forwarded, not cached, and logged rate-limited (invented groups cannot grow the "
+    "cache)") {
+  LogCapture log;
+  const auto group = [](std::size_t i) { return "g" + std::to_string(i); };
+  constexpr std::size_t kRefused = 10;  // groups 65..74
+  {
+    RunningBroker broker;
+    Publisher op = broker.publisher();
+    Subscriber robot = broker.subscriber({kGoalTopic});
+    Subscriber watcher = broker.subscriber({kObstaclesTopic});
+    std::vector<Message> goals;
+    for (std::size_t i = 0; i < kMaxGroups + kRefused; ++i) goals.push_back(GoalCmd{i + 1, 1.0, 1.0, 0.1, group(i)});
+    latch_in_order(op, watcher, goals);
+    std::set<std::uint64_t> forwarded;
+    while (auto r = robot.receive(100ms))
+      if (const auto* g = std::get_if<GoalCmd>(&r->message)) forwarded.insert(g->seq);
+    CHECK(forwarded.size() == kMaxGroups + kRefused);  // every one forwarded
+
+    auto replay = replay_of(broker.backend(), kMaxGroups);
+    REQUIRE(replay.size() == kMaxGroups);
+    for (std::size_t i = 0; i < kMaxGroups; ++i) CHECK(replay[i] == GroupCommand{"cmd/goal", group(i), i + 1});
+    // The bound refuses new groups only: a cached group's newer goal still replaces its own.
+    latch_in_order(op, watcher, {GoalCmd{500, 1.0, 1.0, 0.1, group(5)}});
+    replay = replay_of(broker.backend(), kMaxGroups);
+    REQUIRE(replay.size() == kMaxGroups);
+    CHECK(replay.back() == GroupCommand{"cmd/goal", group(5), 500});
+  }
+  const std::string text = log.text.str();
+  int lines = 0;
+  for (std::size_t at = 0; (at = text.find("would be group 65 > 64", at)) != std::string::npos; ++at) ++lines;
+  CHECK(lines >= 1);
+  CHECK(lines <= 2);  // ten refusals within well under a second: one line, +1 at a second's boundary
+  CHECK(text.find("in total") != std::string::npos);
+}
+
+TEST_CASE("a state file of one entry per topic (before groups were latched, 1.x payloads) loads and is served") {
+  TempDir dir;
+  const jetswarm::wire::ProtocolVersion v(1, 1);
+  const auto payload = [](flatbuffers::FlatBufferBuilder& b) {
+    return Buffer(b.GetBufferPointer(), b.GetBufferPointer() + b.GetSize());
+  };
+  flatbuffers::FlatBufferBuilder formation;
+  formation.Finish(jetswarm::wire::CreateFormationCmd(formation, &v, 3, 1, formation.CreateString("column"), 0.3));
+  flatbuffers::FlatBufferBuilder goal;
+  goal.Finish(jetswarm::wire::CreateGoalCmd(goal, &v, 7, 1.0, 2.0, 0.1));
+  // As the old broker wrote it: a std::map by topic, so sorted by topic, one entry each.
+  flatbuffers::FlatBufferBuilder fbb;
+  std::vector<flatbuffers::Offset<jetswarm::wire::LatchedEntry>> entries;
+  for (const auto& [topic, bytes] :
+       {std::pair{"cmd/formation", payload(formation)}, std::pair{"cmd/goal", payload(goal)}})
+    entries.push_back(jetswarm::wire::CreateLatchedEntry(fbb, fbb.CreateString(topic), fbb.CreateVector(bytes)));
+  fbb.Finish(jetswarm::wire::CreateLatchedState(fbb, &v, fbb.CreateVector(entries)));
+  auto config = loopback_with_state_in(dir);
+  std::ofstream(*config.state_file, std::ios::binary)
+      .write(reinterpret_cast<const char*>(fbb.GetBufferPointer()), static_cast<std::streamsize>(fbb.GetSize()));
+
+  RunningBroker broker(config);
+  const std::vector<GroupCommand> expected = {{"cmd/formation", "", 3}, {"cmd/goal", "", 7}};  // the default group
+  CHECK(replay_of(broker.backend(), expected.size()) == expected);
 }
 
 TEST_CASE("a subscription flood costs each subscriber at most one replay per latched topic per interval") {
@@ -677,9 +887,44 @@ TEST_CASE("swarm-broker stops cleanly on SIGTERM and SIGINT, persisting the latc
     CHECK(*code == 0);
     const auto latched = jetswarm::broker::load_latched(state);
     REQUIRE(latched.ok());
-    CHECK(latched.value().contains("cmd/goal"));
+    CHECK(find_latched(latched.value(), "cmd/goal"));
     CHECK(b.proc.stderr_text().find("stopped") != std::string::npos);
   }
+}
+
+TEST_CASE(
+    "swarm-broker killed and restarted from its state file serves every group's formation and goal in arrival order") {
+  TempDir dir;
+  const auto state = (dir.path / "b.state").string();
+  const std::vector<GroupCommand> expected = {
+      {"cmd/formation", "b", 1}, {"cmd/goal", "b", 2}, {"cmd/formation", "a", 3}, {"cmd/goal", "a", 4}};
+  {
+    BrokerProcess b({"--state", state, "--log-level", "warn"});
+    REQUIRE_FALSE(b.frontend.empty());
+    zmq::context_t ctx;
+    Publisher op(ctx, b.frontend);
+    Subscriber watcher(ctx, b.backend);
+    watcher.subscribe(kObstaclesTopic);
+    latch_in_order(op, watcher,
+                   {group_formation(1, "b", 2), GoalCmd{2, 1.0, 1.0, 0.1, "b"}, group_formation(3, "a", 1),
+                    GoalCmd{4, 2.0, 2.0, 0.1, "a"}});
+    // Persisted by the writer thread within its 200 ms interval; then a crash, not a clean stop.
+    std::size_t on_disk = 0;
+    const auto until = std::chrono::steady_clock::now() + 5s;
+    while (on_disk < expected.size() && std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(50ms);
+      const auto latched = jetswarm::broker::load_latched(state);
+      on_disk = 0;
+      if (latched.ok())
+        for (const auto& e : latched.value()) on_disk += e.topic.starts_with(kCommandPrefix) && e.topic != kEstopTopic;
+    }
+    REQUIRE(on_disk == expected.size());
+    kill(b.proc.pid(), SIGKILL);
+    REQUIRE(b.proc.wait_exit(5s));
+  }
+  BrokerProcess restarted({"--state", state, "--log-level", "warn"});
+  REQUIRE_FALSE(restarted.backend.empty());
+  CHECK(replay_of(restarted.backend, expected.size()) == expected);
 }
 
 TEST_CASE("swarm-broker refuses a missing or malformed key file with a message naming it") {

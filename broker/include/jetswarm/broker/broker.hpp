@@ -2,16 +2,17 @@
 // proxy with a last-value cache for the latched topics (cmd/*, obstacles), persisted to a file,
 // per-topic statistics on stats/broker, and optional CURVE authentication. It routes by topic; the
 // only payloads it decodes are those of the latched topics (a fixed set: obstacles and the five
-// cmd/ topics), so that only messages the bus library accepts are cached and persisted.
+// cmd/ topics), so that only messages the bus library accepts are cached and persisted. The group
+// commands (cmd/formation, cmd/goal, cmd/path, cmd/params) are latched per (topic, group).
 #pragma once
 
 #include <atomic>
 #include <chrono>
 #include <cstdint>
-#include <map>
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "jetswarm/bus/messages.hpp"
@@ -41,22 +42,33 @@ struct BrokerConfig {
   std::int64_t max_message_bytes = 256 * 1024;  // larger frames close the publisher's connection
   std::chrono::milliseconds stats_period{1000};
   std::chrono::milliseconds persist_min_interval{200};  // bounds disk writes under a command flood
-  // The latched store (at most the six latched topics) holds at most this many payload bytes; a
-  // message that would exceed it is forwarded but not cached (logged at most once a second).
+  // The latched store (obstacles, cmd/estop, and the four group commands of at most bus::kMaxGroups
+  // groups each) holds at most this many payload bytes; a message that would exceed it, or name one
+  // group too many, is forwarded but not cached (logged at most once a second).
   std::size_t max_latched_bytes = 1024 * 1024;
-  // A latched topic is replayed at most once per interval, however many subscriptions ask for it.
+  // A latched (topic, group) is replayed at most once per interval, however many subscriptions ask for it.
   std::chrono::milliseconds replay_min_interval{20};
   std::size_t max_counted_topics = 4096;  // beyond this, statistics go under "(other)"
 };
 
-/// The latched topics and their last payloads, by topic.
-using LatchedMap = std::map<std::string, bus::Buffer, std::less<>>;
+/// One latched message as the state file keeps it (its group is in the payload).
+struct LatchedEntry {
+  std::string topic;
+  bus::Buffer payload;
+  bool operator==(const LatchedEntry&) const = default;
+};
+/// The latched messages in the order they arrived, oldest first: one per topic for obstacles and
+/// cmd/estop, one per (topic, group) for the group commands. A replay sends them in this order.
+using LatchedEntries = std::vector<LatchedEntry>;
 
-/// Reads a state file. A missing file is an empty cache; an unreadable or malformed one is an
-/// error naming the file.
-jetswarm::Result<LatchedMap> load_latched(const std::string& path);
+/// The newest entry of `topic` (the last one in arrival order), or nullptr.
+const LatchedEntry* find_latched(const LatchedEntries& entries, std::string_view topic);
+
+/// Reads a state file (entries in the file's order: arrival order). A missing file is an empty
+/// cache; an unreadable or malformed one is an error naming the file.
+jetswarm::Result<LatchedEntries> load_latched(const std::string& path);
 /// Writes atomically: a temporary file in the same directory, fsync, rename over `path`.
-jetswarm::Result<> save_latched(const std::string& path, const LatchedMap& latched);
+jetswarm::Result<> save_latched(const std::string& path, const LatchedEntries& latched);
 
 class Broker {
  public:

@@ -132,7 +132,7 @@ class RobotApp {
     std::optional<bus::Message> task;    // the group's newest cmd/goal or cmd/path
     std::optional<bus::Message> params;  // its newest cmd/params
   };
-  static constexpr std::size_t kMaxRememberedGroups = 64;
+  static constexpr std::size_t kMaxRememberedGroups = bus::kMaxGroups;
   std::map<std::string, GroupCommands> group_commands_;
   std::optional<std::string> group_;           // the group this robot is a member of; none: idle (echoed in its state)
   std::map<std::string, std::string> errors_;  // source -> message

@@ -31,6 +31,9 @@ inline constexpr std::size_t kMaxRobots = 4096;
 inline constexpr std::size_t kMaxListLength = 65536;
 inline constexpr std::size_t kMaxStringLength = 1024;
 inline constexpr std::size_t kMaxGroupNameLength = 32;
+/// Groups a robot keeps the task and params of, and the broker latches per group command topic
+/// (docs/PROTOCOL.md 4a): a client inventing groups cannot grow either's memory beyond this.
+inline constexpr std::size_t kMaxGroups = 64;
 
 /// Why `name` is not a group name (at most kMaxGroupNameLength of A-Z a-z 0-9 _ -; "" is the default
 /// group), or nullopt when it is one.
