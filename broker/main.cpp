@@ -8,9 +8,9 @@
 int main(int argc, char** argv) {
   CLI::App app{R"(swarm-broker: the jetswarm message broker.
 Publishers (swarm-vision, swarm-sim, swarm-fw, swarmctl) connect to the frontend; subscribers
-connect to the backend. Topics are routed by prefix without decoding. The latest cmd/* and
-obstacles messages are cached and replayed to every new subscriber (and kept in --state across
-restarts); cmd/estop is always served ENGAGED after start until an operator resumes.
+connect to the backend. Topics are routed by prefix without decoding. The latest obstacles and
+cmd/* messages (of the group commands: the latest of each group) are cached and replayed to every
+new subscriber in the order they arrived (and kept in --state across restarts); cmd/estop is always served ENGAGED after start until an operator resumes.
 Per-topic counts are published on stats/broker once a second. Protocol: docs/PROTOCOL.md.
 Examples:
   swarm-broker                                   # tcp://*:5555 (frontend) and tcp://*:5556 (backend)

@@ -194,7 +194,7 @@ void RobotApp::on_formation(const bus::FormationCmd& f, double now_s) {
 
 void RobotApp::on_group_command(const std::string& group, const bus::Message& m, double now_s) {
   // Kept per group (the newest task and params of each), so a robot that joins a group later takes up the
-  // group's current task: the broker latches only the newest message of a topic, whatever its group.
+  // group's current task (the broker latches each group's newest too, so a restarted robot hears them again).
   if (group_commands_.size() >= kMaxRememberedGroups && !group_commands_.contains(group))
     group_commands_.erase(group_commands_.begin());
   auto& kept = group_commands_[group];

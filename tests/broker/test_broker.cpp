@@ -800,7 +800,7 @@ TEST_CASE("a subscription flood costs each subscriber at most one replay per lat
   REQUIRE(estop_s);
   std::printf(
       "FAULT_ROW|latched-topic flood (300 subscribe/unsubscribe on cmd/)|not a stop: an e-stop sent during the "
-      "flood is forwarded at once (replays coalesced to one per topic per 20 ms)|%.3f s\n",
+      "flood is forwarded at once (replays coalesced to one per topic and group per 20 ms)|%.3f s\n",
       *estop_s);
   bool flooder_got_it = false;
   zmq::message_t m;
