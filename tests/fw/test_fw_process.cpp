@@ -13,7 +13,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <thread>
+#include <vector>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/robot.hpp"
@@ -394,4 +397,85 @@ TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, a
   CHECK(moving == 0);    // ...with its wheels at zero
   CHECK(again.stderr_text().find("waiting for a new resume") != std::string::npos);
   CHECK(rig.drive_until_moving());  // an operator's resume sent now releases it
+}
+
+namespace {
+
+// swarm-fw `id` on the sim board (its wheels go to the broker), on `broker`.
+test::Process start_robot(const std::filesystem::path& dir, int id, const test::BrokerProcess& broker) {
+  const auto config = (dir / ("robot" + std::to_string(id) + ".toml")).string();
+  std::ofstream(config) << "[robot]\nid = " << id << "\n[bus]\nfrontend = \"" << broker.frontend << "\"\nbackend = \""
+                        << broker.backend << "\"\n[board]\ntype = \"sim\"\n[control]\nrate_hz = 50\n";
+  return test::Process({SWARM_FW_PATH, "--config", config, "--log-level", "info", "run"});
+}
+
+bus::FormationCmd led_alone(std::uint64_t seq, const std::string& group, std::uint16_t leader) {
+  bus::FormationCmd f = column_led_by_1();
+  f.seq = seq;
+  f.group = group;
+  f.leader_id = leader;
+  return f;
+}
+
+// Poses of robots 1 and 2 (and `commands`, when given) every 33 ms until robot 1's state shows group "a"
+// and robot 2's "b" (each in its group), or 10 s passed. The groups each robot's last state echoed.
+std::map<int, std::optional<std::string>> pump_until_in_groups(const test::BrokerProcess& broker,
+                                                               const std::vector<bus::Message>& commands) {
+  zmq::context_t ctx{1};
+  bus::Publisher pub(ctx, broker.frontend);
+  bus::Subscriber states(ctx, broker.backend);
+  states.subscribe(bus::kStatePrefix);
+  std::map<int, std::optional<std::string>> groups;
+  const auto in_groups = [&] {
+    return groups[1] == std::optional<std::string>("a") && groups[2] == std::optional<std::string>("b");
+  };
+  const double t_end = monotonic_s() + 10.0;
+  while (!in_groups() && monotonic_s() < t_end) {
+    bus::Poses p;
+    p.capture_time_s = monotonic_s();
+    for (const std::uint16_t id : {std::uint16_t{1}, std::uint16_t{2}}) {
+      bus::RobotPose r;
+      r.id = id;
+      r.x_m = id;  // 1 m apart
+      r.quality = 1.0;
+      p.robots.push_back(r);
+    }
+    pub.publish(p);
+    for (const auto& m : commands) pub.publish(m);
+    const double until = monotonic_s() + 0.033;
+    while (monotonic_s() < until)
+      if (auto m = states.receive(5ms))
+        if (const auto* s = std::get_if<bus::RobotState>(&m->message)) groups[s->id] = s->group;
+  }
+  return groups;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "two robots in two groups come back each in its own group after a broker restart (only the last group's did)") {
+  test::TempDir tmp{"jetswarm-fw-groups"};
+  const auto state = (tmp.path / "broker.state").string();
+  {
+    test::BrokerProcess broker(SWARM_BROKER_PATH, {"--state", state, "--log-level", "warn"});
+    REQUIRE_FALSE(broker.frontend.empty());
+    test::Process one = start_robot(tmp.path, 1, broker);
+    test::Process two = start_robot(tmp.path, 2, broker);
+    // The operator's formations, group a's first: each robot leads its own group.
+    const auto groups = pump_until_in_groups(broker, {led_alone(1, "a", 1), led_alone(2, "b", 2)});
+    INFO("robot 1:\n" << one.stderr_text() << "robot 2:\n" << two.stderr_text());
+    REQUIRE(groups.at(1) == std::optional<std::string>("a"));
+    REQUIRE(groups.at(2) == std::optional<std::string>("b"));
+    kill(broker.proc.pid(), SIGTERM);  // systemd's restart: the latched state is written at the stop
+    REQUIRE(broker.proc.wait_exit(10s) == std::optional<int>(0));
+  }  // the robots are killed too: they come back with no membership of their own
+  test::BrokerProcess broker(SWARM_BROKER_PATH, {"--state", state, "--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  test::Process one = start_robot(tmp.path, 1, broker);
+  test::Process two = start_robot(tmp.path, 2, broker);
+  // No operator now: only poses, and the broker's replay of what it latched.
+  const auto groups = pump_until_in_groups(broker, {});
+  INFO("robot 1:\n" << one.stderr_text() << "robot 2:\n" << two.stderr_text());
+  CHECK(groups.at(1) == std::optional<std::string>("a"));
+  CHECK(groups.at(2) == std::optional<std::string>("b"));
 }
