@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -702,6 +703,31 @@ TEST_CASE("a robot moved from group a to b: the replay sends b's formation last,
   latch_in_order(op, watcher, {group_formation(3, "a", 1, {2})});
   const std::vector<GroupCommand> back = {{"cmd/formation", "b", 2}, {"cmd/formation", "a", 3}};
   CHECK(replay_of(broker.backend(), back.size()) == back);
+}
+
+TEST_CASE("a subscriber joining while two groups' goals change never gets a group's older goal after a newer one") {
+  RunningBroker broker;
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kObstaclesTopic});
+  latch_in_order(op, watcher, {GoalCmd{1, 0, 0, 0.1, "a"}, GoalCmd{2, 0, 0, 0.1, "b"}});
+  Subscriber late = broker.subscriber({kGoalTopic});
+  for (std::uint64_t seq = 3; seq <= 300; ++seq) {  // spread over about 30 ms: the subscription lands mid-stream
+    op.publish(GoalCmd{seq, 0, 0, 0.1, seq % 2 ? "a" : "b"});
+    if (seq % 10 == 0) std::this_thread::sleep_for(1ms);
+  }
+  std::map<std::string, std::uint64_t> last;
+  int received = 0;
+  while (auto r = late.receive(500ms)) {
+    const auto* g = std::get_if<GoalCmd>(&r->message);
+    if (!g) continue;
+    CAPTURE(g->group);
+    CHECK(g->seq >= last[g->group]);  // equal is the replay of the value just forwarded
+    last[g->group] = g->seq;
+    ++received;
+  }
+  CHECK(received > 0);
+  CHECK(last["a"] == 299);
+  CHECK(last["b"] == 300);
 }
 
 TEST_CASE(
