@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <array>
 #include <condition_variable>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <mutex>
 #include <set>
@@ -298,7 +300,8 @@ struct Broker::Impl {
   LogLimit refused_log;    // CURVE: clients refused by ZAP
   LogLimit handshake_log;  // handshake failures from the monitors
 
-  zmq::message_t topic_frame;  // reused for every message: the forwarding path allocates nothing itself
+  bus::Buffer aligned_payload;  // latch()'s 8-byte aligned copy of a latched payload; grows to the largest seen
+  zmq::message_t topic_frame;   // reused for every message: the forwarding path allocates nothing itself
   zmq::message_t payload_frame;
 
   bool on_frontend();  // false when nothing was waiting
@@ -355,7 +358,14 @@ void Broker::Impl::latch(std::string_view topic, bool two_frames) {
     rejected.record(topic, {bus::RejectReason::bad_framing, "", "not [topic, payload]: forwarded, not cached"});
     return;
   }
-  const bus::Bytes payload{static_cast<const std::uint8_t*>(payload_frame.data()), payload_frame.size()};
+  bus::Bytes payload{static_cast<const std::uint8_t*>(payload_frame.data()), payload_frame.size()};
+  // The decoder copies a payload that is not 8-byte aligned (a small one lives inside the zmq_msg_t)
+  // into a vector of its own; copied here instead, into a buffer kept for it, the decode allocates
+  // nothing for a command without lists (a goal, an e-stop).
+  if (reinterpret_cast<std::uintptr_t>(payload.data()) % alignof(std::uint64_t) != 0) {
+    aligned_payload.assign(payload.begin(), payload.end());
+    payload = aligned_payload;
+  }
   // Only what the bus library's decoder accepts replaces the last good value.
   const auto decoded = bus::decode_message(topic, payload);
   if (!decoded) {

@@ -7,11 +7,13 @@
 #include <spdlog/spdlog.h>
 #include <sys/stat.h>
 
+#include <atomic>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <map>
+#include <new>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -34,6 +36,15 @@ using jetswarm::test::publish_until_received;
 using jetswarm::test::receive_until;
 using jetswarm::test::TempDir;
 namespace fs = std::filesystem;
+
+// Allocations made on one thread (the broker's, while a test watches it): allocation_counter.cpp replaces
+// operator new for this test binary and counts the calls made on `counted_thread`.
+namespace jetswarm::test {
+extern std::atomic<std::thread::id> counted_thread;
+extern std::atomic<std::uint64_t> counted_allocations;
+}  // namespace jetswarm::test
+using jetswarm::test::counted_allocations;
+using jetswarm::test::counted_thread;
 
 namespace {
 
@@ -67,6 +78,7 @@ class RunningBroker {
   std::string frontend() const { return broker_->frontend_endpoint(); }
   std::string backend() const { return broker_->backend_endpoint(); }
   const std::string& public_key() const { return broker_->public_key(); }
+  std::thread::id thread_id() const { return thread_.get_id(); }
 
   /// A client on the broker's frontend, in the clients' context.
   Publisher publisher(const SocketOptions& options = {}) { return Publisher(clients_, frontend(), options); }
@@ -728,6 +740,27 @@ TEST_CASE("a subscriber joining while two groups' goals change never gets a grou
   CHECK(received > 0);
   CHECK(last["a"] == 299);
   CHECK(last["b"] == 300);
+}
+
+TEST_CASE("a latched group command of unchanged size is cached and forwarded without touching the allocator") {
+  auto config = loopback();
+  config.stats_period = std::chrono::hours(1);  // the stats message allocates once a period: not this path
+  RunningBroker broker(config);
+  Publisher op = broker.publisher();
+  Subscriber watcher = broker.subscriber({kObstaclesTopic});
+  latch_in_order(op, watcher, {GoalCmd{1, 1.0, 1.0, 0.1, "a"}, GoalCmd{2, 1.0, 1.0, 0.1, "b"}});  // the slots exist
+  counted_allocations = 0;
+  counted_thread = broker.thread_id();
+  // In batches below the publisher's high-water mark (1000), so none is dropped before the broker.
+  for (std::uint64_t seq = 3; seq <= 1002; ++seq) {
+    op.publish(GoalCmd{seq, 1.0, 1.0, 0.1, seq % 2 ? "a" : "b"});
+    if (seq % 200 == 0) latch_in_order(op, watcher, {});  // the obstacles sentinels replace their slot in place
+  }
+  latch_in_order(op, watcher, {});
+  counted_thread = std::thread::id{};
+  CHECK(counted_allocations.load() == 0);
+  const std::vector<GroupCommand> expected = {{"cmd/goal", "a", 1001}, {"cmd/goal", "b", 1002}};
+  CHECK(replay_of(broker.backend(), expected.size()) == expected);
 }
 
 TEST_CASE(
