@@ -164,8 +164,10 @@ std::string CommandTracker::report_json(double now_s) const {
       if (const auto it = e.last_error.find(id); it != e.last_error.end()) r["error"] = it->second;
       robots.push_back(r);
     }
+    const auto group = group_of(e.message);
     list.push_back({{"seq", e.seq},
                     {"topic", e.topic},
+                    {"group", group ? nlohmann::json(*group) : nlohmann::json(nullptr)},  // null: the e-stop's
                     {"status", to_string(e.status)},
                     {"age_s", now_s - e.created_s},
                     {"robots", robots}});

@@ -222,3 +222,50 @@ TEST_CASE("live state: link age, battery unknown as null, set points and distanc
   CHECK(d[0]["set_m"].get<double>() == doctest::Approx(0.2));
   CHECK(d[0]["l_m"].get<double>() == doctest::Approx(0.25));  // offset point of 2 at -0.25
 }
+
+TEST_CASE("the snapshot kept only the last formation heard: each group's newest formation, goal and path stay") {
+  LiveState live;
+  bus::Poses p;
+  p.robots = {{1, 0.0, 0.0, 0.0, 1.0, false},
+              {2, -0.3, 0.0, 0.0, 1.0, false},
+              {5, 3.0, 0.0, kPi, 1.0, false},
+              {6, 3.3, 0.0, kPi, 1.0, false}};
+  live.apply(p, 100.0);
+  auto column = [](std::uint64_t seq, int leader, int member, const std::string& group) {
+    bus::FormationCmd f;
+    f.seq = seq;
+    f.leader_id = static_cast<std::uint16_t>(leader);
+    f.preset = "column";
+    f.spacing_m = 0.3;
+    f.group = group;
+    f.members = {static_cast<std::uint16_t>(member)};
+    return f;
+  };
+  live.apply(column(1, 1, 2, "east"), 100.0);
+  live.apply(column(2, 5, 6, "west"), 100.0);
+  live.apply(bus::GoalCmd{3, 14.0, 0.0, 0.08, "east"}, 100.0);
+  live.apply(bus::GoalCmd{4, 0.0, 0.0, 0.08, "west"}, 100.0);
+  live.apply(bus::PathCmd{5, {{1.0, 1.0}, {2.0, 2.0}}, 0.1, "east"}, 100.0);
+  // A newer formation of east replaces east's only.
+  live.apply(column(6, 2, 1, "east"), 100.0);
+  const json j = json::parse(*live.snapshot(100.1).json);
+  REQUIRE(j["formations"].size() == 2);
+  CHECK(j["formations"][0]["group"] == "east");
+  CHECK(j["formations"][0]["seq"] == 6);
+  CHECK(j["formations"][0]["leader_id"] == 2);
+  CHECK(j["formations"][1]["group"] == "west");
+  CHECK(j["formations"][1]["seq"] == 2);
+  // Each with its own set points around its own leader: west's follower 6 behind leader 5 (heading -x).
+  REQUIRE(j["formations"][1]["setpoints"].size() == 1);
+  CHECK(j["formations"][1]["setpoints"][0]["id"] == 6);
+  CHECK(j["formations"][1]["setpoints"][0]["x_m"].get<double>() > 3.0);
+  CHECK(j["formation"]["seq"] == 6);  // the newest of all, as before groups
+  REQUIRE(j["tasks"].size() == 2);
+  CHECK(j["tasks"][0]["group"] == "east");
+  CHECK(j["tasks"][0]["task"] == "path");  // east's path came after its goal
+  CHECK(j["tasks"][0]["goal"]["seq"] == 3);
+  CHECK(j["tasks"][1]["group"] == "west");
+  CHECK(j["tasks"][1]["task"] == "goal");
+  CHECK(j["tasks"][1]["goal"]["x_m"].get<double>() == 0.0);
+  CHECK(j["task"] == "path");  // the newest task of all
+}

@@ -504,6 +504,21 @@ TEST_CASE("groups: the snapshot shows each robot's group, a command's group is c
   REQUIRE(form);
   REQUIRE(form->status == 202);
   CHECK(json::parse(form->body)["expected"] == json::array({1, 3}));  // the formation's members
+  // On the bus, each command names the group it was posted for (what the robots filter on).
+  const auto red_goal = json::parse(red->body)["seq"].get<std::uint64_t>();
+  const auto red_form = json::parse(form->body)["seq"].get<std::uint64_t>();
+  bool goal_seen = false;
+  bool form_seen = false;
+  for (const double until = monotonic_s() + 5.0; monotonic_s() < until && !(goal_seen && form_seen);) {
+    for (const auto& m : f.swarm.received()) {
+      if (const auto* g = std::get_if<bus::GoalCmd>(&m); g && g->seq == red_goal) goal_seen = g->group == "red";
+      if (const auto* c = std::get_if<bus::FormationCmd>(&m); c && c->seq == red_form)
+        form_seen = c->group == "red" && c->members == std::vector<std::uint16_t>{3};
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  CHECK(goal_seen);
+  CHECK(form_seen);
   auto state = f.http->Get("/api/state", Fixture::auth());
   REQUIRE(state);
   CHECK(json::parse(state->body)["robots"][0]["group"] == "");

@@ -55,6 +55,7 @@ TEST_CASE("commands are repeated until every expected robot echoes the seq") {
   t.on_state(s2);
   const json report = json::parse(t.report_json(1.0));
   CHECK(report[0]["robots"][1]["error"] == "cmd/goal refused");
+  CHECK(report[0]["group"] == "");  // the default group's goal: the page shows whose command it is
   s2.echoed.goal = sub.seq;
   t.on_state(s2);
   CHECK(t.status(sub.seq) == CommandStatus::confirmed);

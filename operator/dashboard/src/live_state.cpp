@@ -16,6 +16,51 @@ namespace {
 
 json pose_json(double x, double y, double h) { return {{"x_m", x}, {"y_m", y}, {"heading_rad", h}}; }
 
+// As many groups as a robot keeps tasks for (docs/PROTOCOL.md 4a); a command of one more is not shown.
+constexpr std::size_t kMaxGroups = 64;
+template <class Map>
+bool keep_group(const Map& m, const std::string& group) {
+  return m.size() < kMaxGroups || m.count(group) != 0U;
+}
+
+json goal_json(const bus::GoalCmd& g) {
+  return {{"seq", g.seq}, {"x_m", g.x_m}, {"y_m", g.y_m}, {"speed_mps", g.speed_mps}, {"group", g.group}};
+}
+json path_json(const bus::PathCmd& p) {
+  json wps = json::array();
+  for (const auto& w : p.waypoints) wps.push_back({w.x_m, w.y_m});
+  return {{"seq", p.seq}, {"waypoints", wps}, {"speed_mps", p.speed_mps}, {"group", p.group}};
+}
+
+json formation_json(const bus::FormationCmd& cmd, const std::vector<int>& seen, const std::map<int, Pose2>& pose_of,
+                    double d) {
+  json f = {{"seq", cmd.seq},
+            {"group", cmd.group},
+            {"leader_id", cmd.leader_id},
+            {"preset", cmd.preset},
+            {"spacing_m", cmd.spacing_m}};
+  const auto expanded = model::to_formation(cmd, seen, d);
+  json setpoints = json::array();
+  json distances = json::array();
+  if (expanded && pose_of.count(expanded->leader_id) != 0U) {
+    for (const auto& p : model::set_points(*expanded, pose_of.at(expanded->leader_id), d)) {
+      setpoints.push_back({{"id", p.id}, {"x_m", p.axle_m.x()}, {"y_m", p.axle_m.y()}, {"leaders", p.leaders}});
+      // Measured as control does: from each leader's axle centre to the follower's offset point.
+      const auto self = pose_of.find(p.id);
+      for (std::size_t k = 0; k < p.leaders.size() && k < p.set_m.size(); ++k) {
+        json dj = {{"follower", p.id}, {"leader", p.leaders[k]}, {"set_m", p.set_m[k]}, {"l_m", nullptr}};
+        const auto lp = pose_of.find(p.leaders[k]);
+        if (self != pose_of.end() && lp != pose_of.end())
+          dj["l_m"] = (self->second.offset_point(d) - lp->second.position()).norm();
+        distances.push_back(dj);
+      }
+    }
+  }
+  f["setpoints"] = setpoints;
+  f["distances"] = distances;
+  return f;
+}
+
 }  // namespace
 
 LiveState::LiveState(LiveOptions options) : options_(options) {}
@@ -37,13 +82,26 @@ void LiveState::apply(const bus::Message& message, double now_s) {
     } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
       obstacles_ = *o;
     } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
-      formation_ = *f;
+      if (keep_group(formations_, f->group)) {
+        formations_[f->group] = *f;
+        newest_formation_ = f->group;
+      }
     } else if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
       if (!goal_ || goal_->seq != g->seq) task_ = "goal";  // a replay of the same goal is not news
       goal_ = *g;
+      if (keep_group(tasks_, g->group)) {
+        auto& t = tasks_[g->group];
+        if (!t.goal || t.goal->seq != g->seq) t.task = "goal";
+        t.goal = *g;
+      }
     } else if (const auto* path = std::get_if<bus::PathCmd>(&message)) {
       if (!path_ || path_->seq != path->seq) task_ = "path";
       path_ = *path;
+      if (keep_group(tasks_, path->group)) {
+        auto& t = tasks_[path->group];
+        if (!t.path || t.path->seq != path->seq) t.task = "path";
+        t.path = *path;
+      }
     } else if (const auto* params = std::get_if<bus::ParamsCmd>(&message)) {
       params_ = *params;
     } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
@@ -191,17 +249,17 @@ std::string LiveState::make_json(double now_s) const {
       obstacles.push_back({{"x_m", c.x_m}, {"y_m", c.y_m}, {"radius_m", c.radius_m}});
   j["obstacles"] = obstacles;
 
-  j["goal"] = goal_
-                  ? json{{"seq", goal_->seq}, {"x_m", goal_->x_m}, {"y_m", goal_->y_m}, {"speed_mps", goal_->speed_mps}}
-                  : json(nullptr);
-  if (path_) {
-    json wps = json::array();
-    for (const auto& w : path_->waypoints) wps.push_back({w.x_m, w.y_m});
-    j["path"] = {{"seq", path_->seq}, {"waypoints", wps}, {"speed_mps", path_->speed_mps}};
-  } else {
-    j["path"] = nullptr;
-  }
+  // The newest goal and path of all, and each group's own ("tasks", by group name).
+  j["goal"] = goal_ ? goal_json(*goal_) : json(nullptr);
+  j["path"] = path_ ? path_json(*path_) : json(nullptr);
   j["task"] = task_;
+  json tasks = json::array();
+  for (const auto& [group, t] : tasks_)
+    tasks.push_back({{"group", group},
+                     {"task", t.task},
+                     {"goal", t.goal ? goal_json(*t.goal) : json(nullptr)},
+                     {"path", t.path ? path_json(*t.path) : json(nullptr)}});
+  j["tasks"] = tasks;
   j["estop"] = estop_ ? json{{"seq", estop_->seq}, {"engaged", estop_->engaged}} : json(nullptr);
   if (params_) {
     json p = json::object();
@@ -211,36 +269,16 @@ std::string LiveState::make_json(double now_s) const {
     j["params"] = nullptr;
   }
 
-  // The formation: its set points around the leader as it stands now, and each follower's distances
-  // to its leaders against their set points (what the page plots).
+  // Each group's newest formation ("formations", by group name): its set points around its leader as
+  // it stands now, and each follower's distances to its leaders against their set points (what the
+  // page plots). "formation": the newest of them, whatever its group.
+  json formations = json::array();
   j["formation"] = nullptr;
-  if (formation_) {
-    json f = {{"seq", formation_->seq},
-              {"leader_id", formation_->leader_id},
-              {"preset", formation_->preset},
-              {"spacing_m", formation_->spacing_m}};
-    const double d = options_.offset_d_m;
-    const auto expanded = model::to_formation(*formation_, seen, d);
-    json setpoints = json::array();
-    json distances = json::array();
-    if (expanded && pose_of.count(expanded->leader_id) != 0U) {
-      for (const auto& p : model::set_points(*expanded, pose_of.at(expanded->leader_id), d)) {
-        setpoints.push_back({{"id", p.id}, {"x_m", p.axle_m.x()}, {"y_m", p.axle_m.y()}, {"leaders", p.leaders}});
-        // Measured as control does: from each leader's axle centre to the follower's offset point.
-        const auto self = pose_of.find(p.id);
-        for (std::size_t k = 0; k < p.leaders.size() && k < p.set_m.size(); ++k) {
-          json dj = {{"follower", p.id}, {"leader", p.leaders[k]}, {"set_m", p.set_m[k]}, {"l_m", nullptr}};
-          const auto lp = pose_of.find(p.leaders[k]);
-          if (self != pose_of.end() && lp != pose_of.end())
-            dj["l_m"] = (self->second.offset_point(d) - lp->second.position()).norm();
-          distances.push_back(dj);
-        }
-      }
-    }
-    f["setpoints"] = setpoints;
-    f["distances"] = distances;
-    j["formation"] = f;
+  for (const auto& [group, cmd] : formations_) {
+    formations.push_back(formation_json(cmd, seen, pose_of, options_.offset_d_m));
+    if (newest_formation_ && *newest_formation_ == group) j["formation"] = formations.back();
   }
+  j["formations"] = formations;
 
   if (broker_) {
     double rate = 0.0;

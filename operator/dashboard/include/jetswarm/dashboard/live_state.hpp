@@ -78,7 +78,16 @@ class LiveState {
   std::map<int, RobotEntry> robots_;
   std::optional<bus::Poses> poses_;
   std::optional<bus::Obstacles> obstacles_;
-  std::optional<bus::FormationCmd> formation_;
+  // Each group's newest formation and task (a group's command never hides another's); the newest of
+  // all as well, for "formation", "goal", "path" and "task" (the page before groups, swarmctl users).
+  struct GroupTask {
+    std::optional<bus::GoalCmd> goal;
+    std::optional<bus::PathCmd> path;
+    std::string task;  // "goal" or "path": the newer of the two
+  };
+  std::map<std::string, bus::FormationCmd> formations_;
+  std::map<std::string, GroupTask> tasks_;
+  std::optional<std::string> newest_formation_;  // its group
   std::optional<bus::GoalCmd> goal_;
   std::optional<bus::PathCmd> path_;
   std::string task_;  // "goal" or "path": the newer of the two
