@@ -255,7 +255,10 @@ TEST_CASE("the snapshot kept only the last formation heard: each group's newest 
   CHECK(j["formations"][0]["leader_id"] == 2);
   CHECK(j["formations"][1]["group"] == "west");
   CHECK(j["formations"][1]["seq"] == 2);
-  // Each with its own set points around its own leader: west's follower 6 behind leader 5 (heading -x).
+  // Each with its own set points around its own leader, over its members only (not every robot seen,
+  // as the firmware takes a group's preset): west's follower 6 behind leader 5 (heading -x).
+  REQUIRE(j["formations"][0]["setpoints"].size() == 1);
+  CHECK(j["formations"][0]["setpoints"][0]["id"] == 1);
   REQUIRE(j["formations"][1]["setpoints"].size() == 1);
   CHECK(j["formations"][1]["setpoints"][0]["id"] == 6);
   CHECK(j["formations"][1]["setpoints"][0]["x_m"].get<double>() > 3.0);

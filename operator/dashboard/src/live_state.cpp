@@ -39,7 +39,11 @@ json formation_json(const bus::FormationCmd& cmd, const std::vector<int>& seen, 
             {"leader_id", cmd.leader_id},
             {"preset", cmd.preset},
             {"spacing_m", cmd.spacing_m}};
-  const auto expanded = model::to_formation(cmd, seen, d);
+  // The preset's robots as the firmware takes them (RobotApp::apply_formation): a group's or a
+  // formation naming its members, those in order; else (1.x) every robot seen, by id.
+  std::vector<int> robots = seen;
+  if (!cmd.members.empty() || !cmd.group.empty()) robots.assign(cmd.members.begin(), cmd.members.end());
+  const auto expanded = model::to_formation(cmd, robots, d);
   json setpoints = json::array();
   json distances = json::array();
   if (expanded && pose_of.count(expanded->leader_id) != 0U) {
