@@ -5,7 +5,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)  # Debian's libcpp-httplib-dev (0.11); GLOBAL: tests use it too
 find_package(nlohmann_json REQUIRED)
 
-set(web_files index.html app.js map.js plots.js style.css favicon.svg)
+set(web_files index.html app.js map.js plots.js table.js style.css favicon.svg)
 list(JOIN web_files "," web_files_arg)  # a ';' would split the command line
 set(web_paths ${web_files})
 list(TRANSFORM web_paths PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/web/)

@@ -1,13 +1,17 @@
 // The dashboard in a real browser (Debian's chromium, driven by playwright-core) against the whole
 // system the C++ harness started. Prints "mark <what>" as it acts (the harness checks the bus at
 // those moments) and "FAIL <why>" before exiting 1.
-//   node browser_test.mjs URL TOKEN SCREENSHOT_DIR NODE_PREFIX (where playwright-core is installed)
+//   node browser_test.mjs URL TOKEN SCREENSHOT_DIR NODE_PREFIX (where playwright-core is installed) [scale]
+// Without `scale`: three robots (a click sets the goal, space e-stops, resume restarts). With it: the
+// 100-robot world; the page makes groups east (1-50) and west (51-100) and gives each its goal; ten
+// robots run swarm-fw (1-5, 51-55; the harness kills robot 3): the draw time, the table by group and
+// fault, zoom and pan.
 import { mkdtempSync, rmSync } from 'node:fs';
-import { tmpdir } from 'node:os';
+import { loadavg, tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { createRequire } from 'node:module';
 
-const [url, token, shots, prefix] = process.argv.slice(2);
+const [url, token, shots, prefix, mode] = process.argv.slice(2);
 const require = createRequire(join(prefix, 'node_modules', 'x.js'));
 const { chromium } = require('playwright-core');
 
@@ -41,34 +45,34 @@ async function allMove(page, m, ms) {
   return moved.length === 3 && moved.every((d) => d > m);
 }
 
-const profile = mkdtempSync(join(tmpdir(), 'jetswarm-chromium-'));
-let context;
-// Our own bound, below the harness's 150 s: close chromium ourselves rather than be SIGKILLed and
-// leave it running.
-const watchdog = setTimeout(async () => {
-  log('FAIL the browser script ran over 120 s');
-  if (context) await context.close().catch(() => {});
-  rmSync(profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });  // chromium may still be writing
-  process.exit(1);
-}, 120000);
-try {
-  context = await chromium.launchPersistentContext(profile, {
-    executablePath: '/usr/bin/chromium',
-    headless: true,
-    viewport: { width: 1400, height: 900 },
-    // The lab machine's network is closed: without these, chromium's background fetches are refused.
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-  });
-  const page = context.pages()[0] || (await context.newPage());
-  const errors = [];
-  page.on('pageerror', (e) => errors.push(String(e)));
-  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
-  await page.goto(url, { waitUntil: 'load', timeout: 15000 });
-  await page.fill('#token', token);
-  await page.dispatchEvent('#token', 'change');
-  await page.evaluate(() => document.activeElement.blur());  // focus off the field
+// Clicks a goal ahead-left of the leader (1.4-1.6 m, clear of obstacles, on the map) for the group in
+// the Group field; returns it, as sent. `leader`: the formation's newest leader unless given.
+async function clickGoal(page, leader) {
+  const s = await page.evaluate(() => window.jetswarm.snapshot());
+  const L = s.robots.find((r) => r.id === (leader ?? s.formation.leader_id)).pose;
+  const box = await page.locator('#map').boundingBox();
+  let g = null, cx = 0, cy = 0;
+  for (const dist of [1.6, 1.4])
+    for (const deg of [60, 90, 30, -60, -30]) {
+      if (g) break;
+      const a = L.heading_rad + (deg * Math.PI) / 180;
+      const p = [L.x_m + dist * Math.cos(a), L.y_m + dist * Math.sin(a)];
+      // Well clear of obstacles: a goal inside one's avoidance circle is unreachable by design.
+      if (s.obstacles.some((o) => Math.hypot(p[0] - o.x_m, p[1] - o.y_m) < o.radius_m + 0.7)) continue;
+      const [x, y] = await page.evaluate(([gx, gy]) => window.jetswarm.map.worldToClient(gx, gy), p);
+      if (x > box.x + 20 && x < box.x + box.width - 20 && y > box.y + 20 && y < box.y + box.height - 20)
+        [g, cx, cy] = [p, x, y];
+    }
+  if (!g) fail('no point near the leader is on the map to click');
+  await page.mouse.click(cx, cy);
+  const sent = await until(page, 'the clicked goal shows as the current goal', 5000, (before) => {
+    const now = window.jetswarm.snapshot();
+    return now.goal && now.task === 'goal' && now.goal.seq !== before ? now.goal : null;
+  }, s.goal ? s.goal.seq : null);
+  return [g, sent];
+}
 
+async function demo(page) {
   // 1. The map and the table show the three robots, moving (the harness resumed them).
   await until(page, 'three robots listed', 15000, () =>
     document.querySelectorAll('#robots tbody tr[data-robot-id]').length === 3);
@@ -77,35 +81,10 @@ try {
 
   // 2. A click on the map sets the goal: ahead-left of the leader, far enough that it is still on its
   // way when the e-stop comes (a robot at its goal would not move again on resume).
-  // Clicks a goal ahead-left of the leader (1.4-1.6 m, clear of obstacles, on the map); returns it, as sent.
-  const clickGoal = async () => {
-    const s = await page.evaluate(() => window.jetswarm.snapshot());
-    const L = s.robots.find((r) => r.id === s.formation.leader_id).pose;
-    const box = await page.locator('#map').boundingBox();
-    let g = null, cx = 0, cy = 0;
-    for (const dist of [1.6, 1.4])
-      for (const deg of [60, 90, 30, -60, -30]) {
-        if (g) break;
-        const a = L.heading_rad + (deg * Math.PI) / 180;
-        const p = [L.x_m + dist * Math.cos(a), L.y_m + dist * Math.sin(a)];
-        // Well clear of obstacles: a goal inside one's avoidance circle is unreachable by design.
-        if (s.obstacles.some((o) => Math.hypot(p[0] - o.x_m, p[1] - o.y_m) < o.radius_m + 0.7)) continue;
-        const [x, y] = await page.evaluate(([gx, gy]) => window.jetswarm.map.worldToClient(gx, gy), p);
-        if (x > box.x + 20 && x < box.x + box.width - 20 && y > box.y + 20 && y < box.y + box.height - 20)
-          [g, cx, cy] = [p, x, y];
-      }
-    if (!g) fail('no point near the leader is on the map to click');
-    await page.mouse.click(cx, cy);
-    const sent = await until(page, 'the clicked goal shows as the current goal', 5000, (before) => {
-      const now = window.jetswarm.snapshot();
-      return now.goal && now.task === 'goal' && now.goal.seq !== before ? now.goal : null;
-    }, s.goal ? s.goal.seq : null);
-    return [g, sent];
-  };
   const s0 = await page.evaluate(() => window.jetswarm.snapshot());
   const leaderId = s0.formation.leader_id;
   const L0 = s0.robots.find((r) => r.id === leaderId).pose;
-  const [goal, sent] = await clickGoal();
+  const [goal, sent] = await clickGoal(page);
   const goalErr = Math.hypot(sent.x_m - goal[0], sent.y_m - goal[1]);
   log(`mark goal ${sent.x_m.toFixed(3)} ${sent.y_m.toFixed(3)} (click error ${(goalErr * 100).toFixed(1)} cm)`);
   if (goalErr > 0.05) fail(`the goal sent is ${goalErr} m from the point clicked`);
@@ -145,7 +124,7 @@ try {
   const s2 = await page.evaluate(() => window.jetswarm.snapshot());
   const L2 = s2.robots.find((r) => r.id === leaderId).pose;
   if (Math.hypot(goal[0] - L2.x_m, goal[1] - L2.y_m) < 0.4) {
-    const [, again] = await clickGoal();
+    const [, again] = await clickGoal(page);
     log(`new goal ${again.x_m.toFixed(3)} ${again.y_m.toFixed(3)}: the first was reached before the e-stop`);
   }
   log('mark resume');
@@ -156,6 +135,180 @@ try {
   });
   if (!(await allMove(page, 0.1, 3000))) fail('the robots did not move again after resume');
   log('mark resumed');
+}
+
+// The Group field (commands go to this group), as an operator types it.
+async function selectGroup(page, name) {
+  await page.fill('#grp', name);
+  await page.dispatchEvent('#grp', 'input');
+}
+async function scale(page) {
+  const N = 100;
+  const shown = () => [...document.querySelectorAll('#robots tbody tr[data-robot-id]')].filter((tr) => !tr.hidden).map((tr) => +tr.dataset.robotId);
+  const formationSeqs = () => Object.fromEntries(window.jetswarm.snapshot().formations.map((f) => [f.group, f.seq]));
+  // 1. All 100 listed (the world's poses), collapsed: no robot row shown.
+  await until(page, `${N} robots listed`, 30000, (n) => document.querySelectorAll('#robots tbody tr[data-robot-id]').length === n, N);
+  if ((await page.evaluate(shown)).length) fail('robot rows shown under collapsed groups at 100 robots');
+  const badge = await page.textContent('#link');
+  if (!badge.includes(`${N} robot`)) fail(`the header says "${badge}"`);
+
+  // 2. Each group's formation from the page, with its group selected; the other group's stays.
+  const sendFormation = async (group, leader, members) => {
+    await selectGroup(page, group);
+    await page.selectOption('#f-leader', String(leader));
+    await page.selectOption('#f-preset', 'grid');
+    await page.fill('#f-members', members.join(','));
+    await page.fill('#f-spacing', '0.3');
+    const before = await page.evaluate(formationSeqs);
+    await page.click('#f-send');
+    const after = await until(page, `${group}'s formation in the snapshot`, 5000, ([g, b]) => {
+      const f = Object.fromEntries(window.jetswarm.snapshot().formations.map((x) => [x.group, x.seq]));
+      return f[g] != null && f[g] !== b[g] ? f : null;
+    }, [group, before]);
+    for (const g of Object.keys(before)) if (g !== group && after[g] !== before[g]) fail(`${g}'s formation changed with ${group}'s`);
+    return after[group];
+  };
+  const range = (a, b) => Array.from({ length: b - a + 1 }, (_, i) => a + i);
+  const east = await sendFormation('east', 1, range(2, 50));
+  const west = await sendFormation('west', 51, range(52, 100));
+  log(`mark formation-east ${east}`);
+  log(`mark formation-west ${west}`);
+  const card = await until(page, "the Formation card shows west's formation", 5000, () => {
+    const t = document.querySelector('#f-now').textContent;
+    return t.startsWith('west now: grid') ? t : null;
+  });
+  log(`formation card: ${card}`);
+  if (!card.startsWith('west now: grid, 0.30 m, leader 51, 50 robots') || !card.includes('also: east')) fail('the Formation card is not west\'s');
+  // 3. Each group's goal, clicked on the map with its group selected.
+  const [, goalWest] = await clickGoal(page, 51);
+  log(`mark goal-west ${goalWest.seq}`);
+  await selectGroup(page, 'east');
+  const [, goalEast] = await clickGoal(page, 1);
+  log(`mark goal-east ${goalEast.seq}`);
+  if (goalWest.group !== 'west' || goalEast.group !== 'east') fail('a goal went to another group than the one selected');
+  const tasks = await page.evaluate(() => Object.fromEntries(window.jetswarm.snapshot().tasks.map((t) => [t.group, t.goal && t.goal.seq])));
+  if (tasks.west !== goalWest.seq || tasks.east !== goalEast.seq) fail(`each group's goal not kept: ${JSON.stringify(tasks)}`);
+  await page.click('#resume');
+  log('mark resume');
+
+  // 4. The table by group: east (robot 3 killed by the harness once it showed east: "link lost") first,
+  // then the 90 robots without firmware ("none", no state), then west; all collapsed.
+  const groups = await until(page, 'east 5 with "link lost" first, none 90, west 5', 30000, () => {
+    const g = Object.fromEntries([...document.querySelectorAll('#robots tbody tr[data-group-row]')].map((tr, i) => [
+      tr.dataset.groupRow, { index: i, count: +tr.dataset.count, worst: tr.dataset.worst, expanded: tr.dataset.expanded === 'true' }]));
+    const e = g['g:east'], w = g['g:west'], n = g.none;
+    return e && w && n && e.count === 5 && w.count === 5 && n.count === 90 && e.worst === 'link lost' &&
+      n.worst === 'no state' && e.index < n.index && n.index < w.index ? g : null;
+  });
+  log(`groups: ${JSON.stringify(groups)}`);
+  if (Object.values(groups).some((g) => g.expanded)) fail('the groups are not collapsed at 100 robots');
+  await page.click('#robots tr[data-group-row="g:east"]');
+  const eastRows = await page.evaluate(shown);
+  log(`east opened: ${eastRows.join(' ')}`);
+  if (eastRows.length !== 5 || eastRows[0] !== 3) fail('east did not open with robot 3 (lost) first');
+  await page.click('#robots tr[data-group-row="g:east"]');
+  if ((await page.evaluate(shown)).length) fail('east did not collapse again');
+
+  // 5. The draw time and the stream's rate while the robots drive, over >= 300 frames.
+  const t0 = await page.evaluate(() => performance.now());
+  await until(page, '300 frames drawn and 150 messages received', 60000, (t) => {
+    const p = window.jetswarm.perf.summary(t);
+    return p.draw.n >= 300 && p.message.n >= 150;
+  }, t0);
+  const perf = await page.evaluate((t) => window.jetswarm.perf.summary(t), t0);
+  const ms = (v) => (v == null ? '—' : v.toFixed(2));
+  log(`DASHBOARD_FRAME|${N} robots|p50 ${ms(perf.draw.p50_ms)} ms|p99 ${ms(perf.draw.p99_ms)} ms|max ${ms(perf.draw.max_ms)} ms|` +
+    `${perf.message.rate_hz.toFixed(1)} Hz|message p50 ${ms(perf.message.p50_ms)} ms p99 ${ms(perf.message.p99_ms)} ms|` +
+    `${perf.draw.n} frames ${perf.message.n} messages|load ${loadavg()[0].toFixed(1)}`);
+  // Robots drawn: the map's pixel under each of a few robots is not the background (drawn and read
+  // in one task, so no robot moves in between).
+  const drawn = await page.evaluate(() => {
+    const { map } = window.jetswarm;
+    map.draw();
+    const ctx = map.canvas.getContext('2d');
+    return map.snap.robots.filter((r) => r.pose && [1, 2, 30, 50, 51, 77, 100].includes(r.id)).map((r) => {
+      const [px, py] = map.toPx(r.pose.x_m, r.pose.y_m);
+      const d = ctx.getImageData(Math.round(px), Math.round(py), 1, 1).data;
+      return [r.id, d[0] + d[1] + d[2] > 3 * 0x20];  // the background is #0d1014
+    });
+  });
+  log(`drawn: ${JSON.stringify(drawn)}`);
+  if (drawn.length !== 7 || !drawn.every(([, ok]) => ok)) fail('robots not drawn on the map');
+  await page.screenshot({ path: join(shots, 'dashboard-100.png'), fullPage: true });
+
+  // 6. Zoom about the cursor, pan by dragging (no goal sent by it), Fit shows everything again.
+  const box = await page.locator('#map').boundingBox();
+  const [cx, cy] = [box.x + box.width * 0.4, box.y + box.height * 0.5];
+  const view = () => ({ ...window.jetswarm.map.view, manual: !!window.jetswarm.map.manual });
+  const v0 = await page.evaluate(view);
+  const under0 = await page.evaluate(([x, y]) => window.jetswarm.map.clientToWorld(x, y), [cx, cy]);
+  await page.mouse.move(cx, cy);
+  for (let k = 0; k < 4; ++k) { await page.mouse.wheel(0, -200); await sleep(50); }
+  const v1 = await page.evaluate(view);
+  const under1 = await page.evaluate(([x, y]) => window.jetswarm.map.clientToWorld(x, y), [cx, cy]);
+  const slip = Math.hypot(under1[0] - under0[0], under1[1] - under0[1]);
+  log(`wheel: scale ${v0.scale.toFixed(1)} -> ${v1.scale.toFixed(1)} px/m, the point under the cursor moved ${(slip * 1000).toFixed(1)} mm`);
+  if (!(v1.scale > v0.scale * 1.5) || !v1.manual) fail('the wheel did not zoom in');
+  if (slip > 0.01) fail('the wheel did not zoom about the cursor');
+  const goalSeq = () => { const g = window.jetswarm.snapshot().goal; return g ? g.seq : null; };
+  const goalBefore = await page.evaluate(goalSeq);
+  await page.mouse.down();
+  for (let k = 1; k <= 10; ++k) await page.mouse.move(cx + 12 * k, cy + 8 * k);
+  await page.mouse.up();
+  const v2 = await page.evaluate(view);
+  const dpr = await page.evaluate(() => window.devicePixelRatio || 1);
+  log(`drag 120, 80 px: the origin moved ${((v2.ox - v1.ox) / dpr).toFixed(1)}, ${((v2.oy - v1.oy) / dpr).toFixed(1)} px`);
+  if (Math.abs((v2.ox - v1.ox) / dpr - 120) > 2 || Math.abs((v2.oy - v1.oy) / dpr - 80) > 2) fail('the drag did not pan the map');
+  await sleep(700);  // a goal the drag sent would show by now
+  if ((await page.evaluate(goalSeq)) !== goalBefore) fail('the drag sent a goal');
+  const inView = () => {
+    const { map } = window.jetswarm;
+    const r = map.canvas.getBoundingClientRect();
+    const robots = map.snap.robots.filter((x) => x.pose);
+    return robots.filter((x) => {
+      const [px, py] = map.worldToClient(x.pose.x_m, x.pose.y_m);
+      return px >= r.left && px <= r.right && py >= r.top && py <= r.bottom;
+    }).length + '/' + robots.length;
+  };
+  const zoomedIn = await page.evaluate(inView);
+  await page.click('#fit');
+  const v3 = await page.evaluate(view);
+  const fitted = await page.evaluate(inView);
+  log(`robots on the map: ${zoomedIn} zoomed in, ${fitted} after Fit (scale ${v3.scale.toFixed(1)} px/m)`);
+  if (v3.manual || fitted !== `${N}/${N}` || zoomedIn === fitted) fail('Fit did not show every robot again');
+  await page.screenshot({ path: join(shots, 'dashboard-100-zoom.png') });
+}
+
+const profile = mkdtempSync(join(tmpdir(), 'jetswarm-chromium-'));
+let context;
+// Our own bound, below the harness's 150 s: close chromium ourselves rather than be SIGKILLed and
+// leave it running.
+const watchdog = setTimeout(async () => {
+  log('FAIL the browser script ran over 120 s');
+  if (context) await context.close().catch(() => {});
+  rmSync(profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });  // chromium may still be writing
+  process.exit(1);
+}, 120000);
+try {
+  context = await chromium.launchPersistentContext(profile, {
+    executablePath: '/usr/bin/chromium',
+    headless: true,
+    viewport: { width: 1400, height: 900 },
+    // The lab machine's network is closed: without these, chromium's background fetches are refused.
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+  });
+  const page = context.pages()[0] || (await context.newPage());
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(String(e)));
+  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  await page.goto(url, { waitUntil: 'load', timeout: 15000 });
+  await page.fill('#token', token);
+  await page.dispatchEvent('#token', 'change');
+  await page.evaluate(() => document.activeElement.blur());  // focus off the field
+
+  if (mode === 'scale') await scale(page);
+  else await demo(page);
   if (errors.length) fail(`errors in the page: ${errors.join(' | ')}`);
   log('ok');
 } catch (e) {

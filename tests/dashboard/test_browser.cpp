@@ -1,15 +1,20 @@
 // The dashboard in a real browser against the whole system on loopback: swarm-broker, swarm-sim world,
-// three swarm-fw on the sim board and swarm-dashboard; browser_test.mjs drives Debian's chromium
+// a swarm-fw per robot on the sim board and swarm-dashboard (three robots, and the 100-robot
+// scenario in two groups); browser_test.mjs drives Debian's chromium
 // through playwright-core. While the browser acts, this test reads the bus itself and checks, at the
 // moments the script marks, what the robots really did. Screenshots: <build>/tests/dashboard/*.png.
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
 #include <chrono>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <iostream>
 #include <map>
 #include <memory>
+#include <set>
 #include <thread>
 
 #include "jetswarm/bus/client.hpp"
@@ -22,7 +27,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
 const std::string kToken = "browser-test-token-7f3a9c";
 
 struct TimedState {
@@ -30,49 +34,65 @@ struct TimedState {
   bus::RobotState state;
 };
 
-}  // namespace
-
-TEST_CASE("in chromium: three robots move on the map, a click sets the goal, space e-stops, resume restarts") {
-  // playwright-core from npm, once per build dir (fails here, not in node, when npm is unreachable).
-  const std::string prefix = std::string(JETSWARM_BINARY_DIR) + "/node/dashboard";
-  REQUIRE(std::system(
-              ("bash " + std::string(JETSWARM_SOURCE_DIR) + "/tests/dashboard/npm_install.sh " + prefix).c_str()) == 0);
-  REQUIRE(fs::exists("/usr/bin/chromium"));
-
-  const fs::path dir = fs::temp_directory_path() / ("jetswarm-dashboard-browser-" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+// The whole system for one scenario: broker, world, a swarm-fw per robot id, the dashboard, and a bus
+// observer of the robots' states and the commands; the mission sent with swarmctl, as an operator would.
+struct Rig {
+  std::string prefix = std::string(JETSWARM_BINARY_DIR) + "/node/dashboard";
+  fs::path dir = fs::temp_directory_path() / ("jetswarm-dashboard-browser-" + std::to_string(::getpid()));
   struct Cleanup {
     fs::path d;
     ~Cleanup() { fs::remove_all(d); }
   } cleanup{dir};
-  std::ofstream(dir / "token") << kToken << "\n";
-
-  test::BrokerProcess broker(SWARM_BROKER_PATH, {"--state", (dir / "broker.state").string(), "--log-level", "warn"});
-  REQUIRE_FALSE(broker.frontend.empty());
-  REQUIRE_FALSE(broker.backend.empty());
-  const std::string frontend = broker.frontend;
-  const std::string backend = broker.backend;
-  test::Process world({SWARM_SIM_PATH, "world", kScenario, "--frontend", frontend, "--backend", backend,
-                       "--robot-configs", (dir / "robots").string()});
-  for (int i = 0; i < 100 && !fs::exists(dir / "robots" / "robot_3.toml"); ++i) std::this_thread::sleep_for(50ms);
+  std::string scenario;
+  std::unique_ptr<test::BrokerProcess> broker;
+  std::unique_ptr<test::Process> world;
   std::map<int, std::unique_ptr<test::Process>> robots;
-  for (int id : {1, 2, 3})
-    robots[id] = std::make_unique<test::Process>(std::vector<std::string>{
-        SWARM_FW_PATH, "--config", (dir / "robots" / ("robot_" + std::to_string(id) + ".toml")).string(), "--log-level",
-        "warn", "run"});
-  test::Process dash({SWARM_DASHBOARD_PATH, "--frontend", frontend, "--backend", backend, "--listen", "127.0.0.1:0",
-                      "--token-file", (dir / "token").string(), "--log-level", "warn"});
-  const auto url_line = dash.read_line(10s);
-  REQUIRE(url_line.has_value());
-  REQUIRE(url_line->starts_with("url "));
-  const std::string url = url_line->substr(4);
-  MESSAGE("dashboard at " << url);
+  std::unique_ptr<test::Process> dash;
+  std::string frontend, backend, url;
+  zmq::context_t ctx{1};
+  std::unique_ptr<bus::Subscriber> observer;
+  std::vector<TimedState> states;
+  std::vector<bus::Message> commands;  // every command seen on the bus while the browser ran
+  std::map<std::string, double> marks;
+  std::string output;
 
-  zmq::context_t ctx(1);
-  bus::Subscriber observer(ctx, backend);
-  observer.subscribe(bus::kStatePrefix);
+  // `ids`: the robots that run swarm-fw; `n_robots`: the scenario's (the world writes their configs).
+  Rig(std::string scenario_file, const std::vector<int>& ids, int n_robots = 3) : scenario(std::move(scenario_file)) {
+    // playwright-core from npm, once per build dir (fails here, not in node, when npm is unreachable).
+    REQUIRE(std::system(
+                ("bash " + std::string(JETSWARM_SOURCE_DIR) + "/tests/dashboard/npm_install.sh " + prefix).c_str()) ==
+            0);
+    REQUIRE(fs::exists("/usr/bin/chromium"));
+    fs::create_directories(dir);
+    std::ofstream(dir / "token") << kToken << "\n";
+    broker = std::make_unique<test::BrokerProcess>(
+        SWARM_BROKER_PATH, std::vector<std::string>{"--state", (dir / "broker.state").string(), "--log-level", "warn"});
+    REQUIRE_FALSE(broker->frontend.empty());
+    REQUIRE_FALSE(broker->backend.empty());
+    frontend = broker->frontend;
+    backend = broker->backend;
+    world = std::make_unique<test::Process>(std::vector<std::string>{SWARM_SIM_PATH, "world", scenario, "--frontend",
+                                                                     frontend, "--backend", backend, "--robot-configs",
+                                                                     (dir / "robots").string()});
+    const auto config = [&](int id) { return dir / "robots" / ("robot_" + std::to_string(id) + ".toml"); };
+    for (int i = 0; i < 200 && !fs::exists(config(n_robots)); ++i) std::this_thread::sleep_for(50ms);
+    for (int id : ids)
+      robots[id] = std::make_unique<test::Process>(
+          std::vector<std::string>{SWARM_FW_PATH, "--config", config(id).string(), "--log-level", "warn", "run"});
+    dash = std::make_unique<test::Process>(
+        std::vector<std::string>{SWARM_DASHBOARD_PATH, "--frontend", frontend, "--backend", backend, "--listen",
+                                 "127.0.0.1:0", "--token-file", (dir / "token").string(), "--log-level", "warn"});
+    const auto url_line = dash->read_line(10s);
+    REQUIRE(url_line.has_value());
+    REQUIRE(url_line->starts_with("url "));
+    url = url_line->substr(4);
+    MESSAGE("dashboard at " << url);
+    observer = std::make_unique<bus::Subscriber>(ctx, backend);
+    observer->subscribe(bus::kStatePrefix);
+    observer->subscribe(bus::kCommandPrefix);
+  }
 
-  auto ctl = [&](std::vector<std::string> args) {
+  bool ctl(std::vector<std::string> args) {
     std::vector<std::string> argv = {SWARMCTL_PATH, "--frontend", frontend, "--backend", backend};
     argv.insert(argv.end(), args.begin(), args.end());
     test::Process p(argv);
@@ -80,51 +100,79 @@ TEST_CASE("in chromium: three robots move on the map, a click sets the goal, spa
     }
     const auto code = p.wait_exit(30s);
     return code && *code == 0;
-  };
-  // The mission as an operator would start it from a terminal; the page takes over from there.
-  REQUIRE(ctl({"formation", "--scenario", kScenario}));
-  REQUIRE(ctl({"goal", "--scenario", kScenario}));
-  REQUIRE(ctl({"resume"}));
-
-  const fs::path shots = fs::path(JETSWARM_BINARY_DIR) / "tests" / "dashboard";
-  fs::create_directories(shots);
-  const double t_start = monotonic_s();
-  test::Process browser({NODE_PATH, std::string(JETSWARM_SOURCE_DIR) + "/tests/dashboard/browser_test.mjs", url, kToken,
-                         shots.string(), prefix});
-
-  // Read the bus and the script's marks together until it exits (bounded: 150 s).
-  std::vector<TimedState> states;
-  std::map<std::string, double> marks;
-  std::string output;
-  std::optional<int> exit_code;
-  while (monotonic_s() - t_start < 150.0) {
-    for (int k = 0; k < 1000; ++k) {  // drain what is queued, waiting only for the first
-      auto r = observer.receive(k == 0 ? 10ms : 0ms);
-      if (!r) break;
-      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states.push_back({monotonic_s(), *s});
-    }
-    while (auto line = browser.read_line(5ms)) {
-      output += *line + "\n";
-      if (line->starts_with("mark ")) marks[line->substr(5, line->find(' ', 5) - 5)] = monotonic_s();
-    }
-    if ((exit_code = browser.wait_exit(0ms))) break;
   }
-  while (auto line = browser.read_line(100ms)) output += *line + "\n";
-  MESSAGE("browser script (" << monotonic_s() - t_start << " s):\n" << output << browser.stderr_text());
+
+  // Runs browser_test.mjs (with `extra` arguments), reading the bus and the script's marks together
+  // until it exits (bounded: `bound_s`), calling `tick` between reads; its exit code.
+  std::optional<int> run_browser(const std::vector<std::string>& extra, double bound_s,
+                                 const std::function<void()>& tick = {}) {
+    const fs::path shots = fs::path(JETSWARM_BINARY_DIR) / "tests" / "dashboard";
+    fs::create_directories(shots);
+    const double t_start = monotonic_s();
+    std::vector<std::string> argv = {
+        NODE_PATH, std::string(JETSWARM_SOURCE_DIR) + "/tests/dashboard/browser_test.mjs", url, kToken, shots.string(),
+        prefix};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    test::Process browser(argv);
+    std::optional<int> exit_code;
+    while (monotonic_s() - t_start < bound_s) {
+      for (int k = 0; k < 1000; ++k) {  // drain what is queued, waiting only for the first
+        auto r = observer->receive(k == 0 ? 10ms : 0ms);
+        if (!r) break;
+        if (const auto* st = std::get_if<bus::RobotState>(&r->message))
+          states.push_back({monotonic_s(), *st});
+        else if (std::holds_alternative<bus::FormationCmd>(r->message) ||
+                 std::holds_alternative<bus::GoalCmd>(r->message))
+          commands.push_back(r->message);
+      }
+      while (auto line = browser.read_line(5ms)) {
+        output += *line + "\n";
+        if (line->starts_with("mark ")) marks[line->substr(5, line->find(' ', 5) - 5)] = monotonic_s();
+      }
+      if (tick) tick();
+      if ((exit_code = browser.wait_exit(0ms))) break;
+    }
+    while (auto line = browser.read_line(100ms)) output += *line + "\n";
+    MESSAGE("browser script (" << monotonic_s() - t_start << " s):\n" << output << browser.stderr_text());
+    return exit_code;
+  }
+
+  // Every process still running: nothing crashed under the page (but the robots `killed`).
+  void check_all_running(const std::set<int>& killed = {}) {
+    CHECK_FALSE(dash->wait_exit(0ms).has_value());
+    CHECK_FALSE(broker->proc.wait_exit(0ms).has_value());
+    CHECK_FALSE(world->wait_exit(0ms).has_value());
+    for (auto& [id, r] : robots)
+      if (killed.count(id) == 0U) CHECK_FALSE(r->wait_exit(0ms).has_value());
+  }
+};
+
+}  // namespace
+
+TEST_CASE("in chromium: three robots move on the map, a click sets the goal, space e-stops, resume restarts") {
+  const std::string scenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
+  Rig rig(scenario, {1, 2, 3});
+  // The mission as an operator would start it from a terminal; the page takes over from there.
+  REQUIRE(rig.ctl({"formation", "--scenario", scenario}));
+  REQUIRE(rig.ctl({"goal", "--scenario", scenario}));
+  REQUIRE(rig.ctl({"resume"}));
+
+  const auto exit_code = rig.run_browser({}, 150.0);
   REQUIRE(exit_code.has_value());
   CHECK(*exit_code == 0);
-  CHECK(output.find("\nok\n") != std::string::npos);
-  CHECK(fs::exists(shots / "dashboard.png"));
+  CHECK(rig.output.find("\nok\n") != std::string::npos);
+  CHECK(fs::exists(fs::path(JETSWARM_BINARY_DIR) / "tests" / "dashboard" / "dashboard.png"));
 
   // What the bus says, independently of the page: every robot in estop within 2 s of the space bar,
   // and driving again within 3 s of the resume.
+  auto& marks = rig.marks;
   REQUIRE(marks.count("estop") == 1);
   REQUIRE(marks.count("resume") == 1);
   for (int id : {1, 2, 3}) {
     CAPTURE(id);
     std::optional<double> stopped_at;
     std::optional<double> moving_at;
-    for (const auto& [at, s] : states) {
+    for (const auto& [at, s] : rig.states) {
       if (s.id != id) continue;
       if (!stopped_at && at > marks["estop"] && s.mode == bus::Mode::estop) stopped_at = at;
       if (!moving_at && at > marks["resume"] && s.mode != bus::Mode::estop && std::abs(s.v_mps) > 0.01) moving_at = at;
@@ -134,8 +182,67 @@ TEST_CASE("in chromium: three robots move on the map, a click sets the goal, spa
     REQUIRE(moving_at.has_value());
     CHECK(*moving_at - marks["resume"] < 3.0);
   }
-  // Every process still running: nothing crashed under the page.
-  CHECK_FALSE(dash.wait_exit(0ms).has_value());
-  CHECK_FALSE(broker.proc.wait_exit(0ms).has_value());
-  for (auto& [id, r] : robots) CHECK_FALSE(r->wait_exit(0ms).has_value());
+  rig.check_all_running();
+}
+
+TEST_CASE(
+    "in chromium at 100 robots: the frame time, the table by group and fault, zoom and pan, each group commanded") {
+  // The 100-robot world (scale_100_crossing: two grids of 50); ten robots run swarm-fw (1-5 and
+  // 51-55: a hundred firmware processes saturate this 2-core machine today, load average 25, and the
+  // page then got fewer than 100 snapshots in 30 s); the other 90 are poses only. The page makes the
+  // groups (east 1-50, west 51-100) and gives each its goal; robot 3 is killed once its state shows
+  // it in east, so the page must show a lost robot, sorted first.
+  const std::string scenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/scale_100_crossing.toml";
+  Rig rig(scenario, {1, 2, 3, 4, 5, 51, 52, 53, 54, 55}, 100);
+  bool killed = false;
+  const auto exit_code = rig.run_browser({"scale"}, 200.0, [&] {
+    if (killed) return;
+    for (const auto& [at, st] : rig.states)
+      if (st.id == 3 && st.group == "east") {
+        ::kill(rig.robots[3]->pid(), SIGKILL);
+        killed = true;
+        return;
+      }
+  });
+  REQUIRE(exit_code.has_value());
+  CHECK(*exit_code == 0);
+  CHECK(killed);
+  CHECK(rig.output.find("\nok\n") != std::string::npos);
+  // The figures, for docs/PERFORMANCE.md (on stdout: doctest -s).
+  const auto at = rig.output.find("DASHBOARD_FRAME|");
+  REQUIRE(at != std::string::npos);
+  std::cout << rig.output.substr(at, rig.output.find('\n', at) - at) << "\n";
+
+  // The commands the page sent name the group it had selected, on the bus itself.
+  const auto seq_of_mark = [&](const std::string& mark) -> std::uint64_t {
+    const auto p = rig.output.find("mark " + mark + " ");
+    return p == std::string::npos ? 0 : std::stoull(rig.output.substr(p + mark.size() + 6));
+  };
+  struct Expect {
+    std::string mark, group;
+    int leader;
+  };
+  for (const auto& e : {Expect{"formation-east", "east", 1}, Expect{"formation-west", "west", 51}}) {
+    CAPTURE(e.mark);
+    const auto seq = seq_of_mark(e.mark);
+    REQUIRE(seq != 0);
+    std::optional<bus::FormationCmd> seen;
+    for (const auto& m : rig.commands)
+      if (const auto* f = std::get_if<bus::FormationCmd>(&m); f && f->seq == seq) seen = *f;
+    REQUIRE(seen.has_value());
+    CHECK(seen->group == e.group);
+    CHECK(seen->leader_id == e.leader);
+    CHECK(seen->members.size() == 49);
+  }
+  for (const auto& [mark, group] : {std::pair{"goal-east", "east"}, std::pair{"goal-west", "west"}}) {
+    CAPTURE(mark);
+    const auto seq = seq_of_mark(mark);
+    REQUIRE(seq != 0);
+    std::optional<std::string> seen;
+    for (const auto& m : rig.commands)
+      if (const auto* g = std::get_if<bus::GoalCmd>(&m); g && g->seq == seq) seen = g->group;
+    REQUIRE(seen.has_value());
+    CHECK(*seen == group);
+  }
+  rig.check_all_running({3});
 }

@@ -1,12 +1,31 @@
 // The dashboard page: one live event stream in, the operator's commands out (fetch, JSON). The map
 // and plots redraw on animation frames from the newest snapshot; the stream is already coalesced
 // by the server.
-import { ArenaMap, robotColour, groupColour } from './map.js';
+import { ArenaMap, robotColour, groupColour, groupLabel, formations, tasks } from './map.js';
 import { DistancePlots } from './plots.js';
+import { RobotTable } from './table.js';
 
 const $ = (id) => document.getElementById(id);
 const map = new ArenaMap($('map'));
 const plots = new DistancePlots($('plots'));
+const table = new RobotTable($('robots').tBodies[0]);
+// The page's own cost, for the browser test and the console: each drawn frame (map and plots) and
+// each stream message (parse, table, cards), as [start, ms]; summary(sinceMs) gives percentiles.
+const perf = {
+  draws: [], messages: [],
+  note(list, t0) { list.push([t0, performance.now() - t0]); if (list.length > 4000) list.splice(0, 2000); },
+  summary(since = 0) {
+    const stats = (list) => {
+      const xs = list.filter(([t]) => t >= since);
+      const ms = xs.map(([, d]) => d).sort((a, b) => a - b);
+      const q = (f) => (ms.length ? ms[Math.min(ms.length - 1, Math.floor(f * ms.length))] : null);
+      const span = xs.length > 1 ? (xs[xs.length - 1][0] - xs[0][0]) / 1000 : 0;
+      return { n: ms.length, p50_ms: q(0.5), p99_ms: q(0.99), max_ms: ms.length ? ms[ms.length - 1] : null,
+        rate_hz: span > 0 ? (xs.length - 1) / span : null };
+    };
+    return { draw: stats(this.draws), message: stats(this.messages) };
+  },
+};
 let snap = null;
 let config = { token_required: true, watch_protected: false, presets: [], max_speed_mps: 1 };
 let lastMessageAt = 0;
@@ -64,6 +83,7 @@ $('resume').addEventListener('click', () => post('/api/resume', {}));
 // ---- map: click for the goal, or collect waypoints for a path ------------------------------------
 const canvas = $('map');
 canvas.addEventListener('click', (e) => {
+  if (map.wasDrag()) return;  // the end of a pan, not a goal
   const [x, y] = map.clientToWorld(e.clientX, e.clientY);
   const p = [+x.toFixed(3), +y.toFixed(3)];
   if ($('path-mode').checked) {
@@ -75,7 +95,7 @@ canvas.addEventListener('click', (e) => {
 });
 canvas.addEventListener('mousemove', (e) => {
   const [x, y] = map.clientToWorld(e.clientX, e.clientY);
-  $('cursor').textContent = `x ${x.toFixed(2)} m, y ${y.toFixed(2)} m — click to ${$('path-mode').checked ? 'add a waypoint' : 'send the leader there'}`;
+  $('cursor').textContent = `x ${x.toFixed(2)} m, y ${y.toFixed(2)} m — click to ${$('path-mode').checked ? 'add a waypoint' : `send ${groupName(group())}'s leader there`} · wheel: zoom, drag: pan`;
 });
 $('path-send').addEventListener('click', async () => {
   const r = await post('/api/path', { waypoints: map.pathDraft, speed_mps: +$('g-speed').value, group: group() });
@@ -83,6 +103,9 @@ $('path-send').addEventListener('click', async () => {
 });
 $('path-clear').addEventListener('click', () => { map.pathDraft = []; $('path-send').disabled = $('path-clear').disabled = true; });
 $('fit').addEventListener('click', () => map.fit());
+// Another group: its own formation's leader in the Formation card (until the operator picks one).
+$('grp').addEventListener('input', () => { $('f-leader').dataset.follow = '1'; if (snap) render(snap); });
+$('f-leader').addEventListener('change', () => { delete $('f-leader').dataset.follow; });
 
 // ---- formation and gains ---------------------------------------------------------------------------
 $('f-send').addEventListener('click', () => {
@@ -102,24 +125,31 @@ function connect() {
   if (source) source.close();
   const q = config.watch_protected && token() ? `?token=${encodeURIComponent(token())}` : '';
   source = new EventSource(`/api/stream${q}`);
-  source.onmessage = (e) => {
-    snap = JSON.parse(e.data);
-    lastMessageAt = performance.now();
-    map.update(snap);
-    plots.update(snap);
-    render(snap);
-  };
+  source.onmessage = (e) => handle(e.data);
   source.onerror = () => { setBadge($('link'), 'bad', 'reconnecting'); };
+}
+
+// One stream message: the snapshot taken in, the table and cards brought up to date.
+function handle(text) {
+  const t0 = performance.now();
+  snap = JSON.parse(text);
+  lastMessageAt = t0;
+  map.update(snap);
+  plots.update(snap);
+  render(snap);
+  perf.note(perf.messages, t0);
 }
 
 // The group the operator's commands go to ("" = the default group).
 const group = () => $('grp').value.trim();
-const groupName = (g) => (g == null ? 'none' : g === '' ? 'default' : g);
+const groupName = groupLabel;
 
-function setBadge(el, cls, text) { el.className = `badge ${cls}`; el.textContent = text; }
+function setBadge(el, cls, text) {
+  if (el.className !== `badge ${cls}`) el.className = `badge ${cls}`;
+  setText(el, text);
+}
 const fmt = (v, digits = 2) => (v == null || !isFinite(v) ? '—' : v.toFixed(digits));
 const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' })[c]);
-const age = (s) => (s == null || !isFinite(s) || s > 1e6 ? 'never' : s < 1 ? `${(s * 1000).toFixed(0)} ms` : `${s.toFixed(1)} s`);
 
 function render(s) {
   setBadge($('link'), 'ok', `live · ${s.robots.length} robot(s)`);
@@ -128,39 +158,28 @@ function render(s) {
   else if (e.engaged) setBadge($('estop-state'), 'bad', 'E-STOP ENGAGED');
   else setBadge($('estop-state'), 'ok', 'running');
   document.body.classList.toggle('estopped', !!(e && e.engaged));
-  $('broker').textContent = s.broker
+  setText($('broker'), s.broker
     ? `broker up ${fmt(s.broker.uptime_s, 0)} s · ${s.broker.subscribers} sub / ${s.broker.publishers} pub · ${fmt(s.broker.messages_per_s, 0)} msg/s`
-    : 'no broker stats yet';
+    : 'no broker stats yet');
 
   // groups: as the robots' states confirm them (null: in no group, idle)
   const groups = [...new Set(s.robots.filter((r) => r.group != null).map((r) => r.group))].sort();
   const list = groups.map((g) => `<option value="${esc(g)}">`).join('');
   if ($('grp-list').innerHTML !== list) $('grp-list').innerHTML = list;
-  $('grp-now').textContent = groups.length
-    ? `on the bus: ${groups.map((g) => `${groupName(g)} (${s.robots.filter((r) => r.group === g).map((r) => r.id).join(' ')})`).join(', ')}`
-    : 'no robot in a group yet';
+  const members = (g) => s.robots.filter((r) => r.group === g).map((r) => r.id);
+  setText($('grp-now'), groups.length
+    ? `on the bus: ${groups.map((g) => { const m = members(g); return `${groupName(g)} (${m.length > 12 ? `${m.length} robots` : m.join(' ')})`; }).join(', ')}`
+    : 'no robot in a group yet');
   map.groups = groups;
+  map.group = group();
+  plots.group = group();
 
-  // robots table
-  const leader = s.formation ? s.formation.leader_id : null;
-  const rows = s.robots.map((r) => {
-    const p = r.pose;
-    const link = r.link === 'ok' ? 'ok' : r.link === 'stale' ? 'warn' : 'bad';
-    return `<tr data-robot-id="${r.id}" data-mode="${esc(r.mode || '')}" data-x="${p ? p.x_m : ''}" data-y="${p ? p.y_m : ''}">
-      <td><span class="dot" style="background:${robotColour(r.id)}"></span>${r.id}${r.id === leader ? ' <b title="leader">L</b>' : ''}</td>
-      <td data-group="${esc(r.group ?? '')}"><span class="dot" style="background:${groupColour(r.group, groups)}"></span>${esc(groupName(r.group))}</td>
-      <td><span class="mode ${esc(r.mode || '')}">${esc(r.mode || '—')}</span></td>
-      <td>${p ? `${fmt(p.x_m)}, ${fmt(p.y_m)}` : '—'}${r.lost ? ' <span class="muted">(lost)</span>' : ''}</td>
-      <td>${p ? `${fmt((p.heading_rad * 180) / Math.PI, 0)}°` : '—'}</td>
-      <td>${fmt(r.v_mps, 3)}</td>
-      <td>${age(r.pose_age_s)}</td>
-      <td><span class="badge ${link}">${esc(r.link)}${r.state_age_s != null ? ` ${age(r.state_age_s)}` : ''}</span></td>
-      <td>${r.battery_v == null ? '<span class="muted">no monitor</span>' : `${fmt(r.battery_v, 2)} V`}</td>
-      <td class="err">${esc(r.last_error || '')}</td></tr>`;
-  });
-  $('robots').tBodies[0].innerHTML = rows.join('') || '<tr><td colspan="10" class="muted">no robot heard yet</td></tr>';
-
-  // leader select keeps the operator's choice; defaults to the formation's leader
+  table.update(s, groups);
+  // The selected group's formation and task (each group keeps its own; docs/PROTOCOL.md 4a).
+  const g = group();
+  const f = formations(s).find((x) => (x.group ?? '') === g);
+  const leader = f ? f.leader_id : null;
+  // leader select keeps the operator's choice; defaults to the selected group's leader
   const sel = $('f-leader');
   const ids = s.robots.map((r) => String(r.id));
   if ([...sel.options].map((o) => o.value).join() !== ids.join()) {
@@ -168,29 +187,41 @@ function render(s) {
     sel.innerHTML = ids.map((id) => `<option>${id}</option>`).join('');
     sel.value = ids.includes(keep) ? keep : ids[0] || '';
   }
-  const f = s.formation;
-  $('f-now').textContent = f
-    ? `now: ${f.preset ? `${f.preset}, ${fmt(f.spacing_m)} m` : 'custom followers'}, leader ${f.leader_id} (seq ${f.seq})`
-    : 'no formation set';
-  $('g-now').textContent = s.task === 'path' && s.path
-    ? `path: ${s.path.waypoints.length} waypoint(s) at ${fmt(s.path.speed_mps)} m/s`
-    : s.goal ? `goal (${fmt(s.goal.x_m)}, ${fmt(s.goal.y_m)}) m at ${fmt(s.goal.speed_mps)} m/s · click the map to move it`
-      : 'no goal · click the map to set one';
-  $('p-now').textContent = s.params ? `sent: ${Object.entries(s.params.values).map(([k, v]) => `${k}=${v}`).join(', ')}` : '';
+  if (sel.dataset.follow && leader != null && ids.includes(String(leader))) { sel.value = String(leader); delete sel.dataset.follow; }
+  const others = formations(s).filter((x) => x !== f).map((x) => groupName(x.group ?? ''));
+  setText($('f-now'), (f
+    ? `${groupName(g)} now: ${f.preset ? `${f.preset}, ${fmt(f.spacing_m)} m` : 'custom followers'}, leader ${f.leader_id}, ${f.setpoints.length + 1} robots (seq ${f.seq})`
+    : `no formation set for ${groupName(g)}`) + (others.length ? ` · also: ${others.join(', ')}` : ''));
+  const t = tasks(s).find((x) => (x.group ?? '') === g);
+  setText($('g-now'), t && t.task === 'path' && t.path
+    ? `${groupName(g)} path: ${t.path.waypoints.length} waypoint(s) at ${fmt(t.path.speed_mps)} m/s`
+    : t && t.goal ? `${groupName(g)} goal (${fmt(t.goal.x_m)}, ${fmt(t.goal.y_m)}) m at ${fmt(t.goal.speed_mps)} m/s · click the map to move it`
+      : `no goal for ${groupName(g)} · click the map to set one`);
+  setText($('p-now'), s.params ? `sent: ${Object.entries(s.params.values).map(([k, v]) => `${k}=${v}`).join(', ')}` : '');
 
-  // commands and their per-robot confirmation
-  $('commands').innerHTML = (s.commands || []).slice(0, 8).map((c) => {
-    const chips = c.robots.map((r) => `<span class="chip ${r.confirmed ? 'yes' : c.status === 'pending' ? '' : 'no'}"
-      title="${esc(r.error || '')}">${r.confirmed ? '✓' : c.status === 'pending' ? '…' : '✗'} ${r.id}</span>`).join('');
-    const errs = c.robots.filter((r) => r.error && !r.confirmed).map((r) => `<div class="muted">${r.id}: ${esc(r.error)}</div>`).join('');
-    return `<li data-seq="${c.seq}" data-status="${c.status}"><b>${esc(c.topic)}</b> ${esc(c.status.replace('_', ' '))}
-      <span class="muted">${age(c.age_s)} ago</span>${chips}${errs}</li>`;
+  // commands and their per-robot confirmation: a chip per robot for a few, else a count and the
+  // robots that did not confirm; rewritten only when it changed (ages in whole seconds).
+  const html = (s.commands || []).slice(0, 8).map((c) => {
+    const chip = (r) => `<span class="chip ${r.confirmed ? 'yes' : c.status === 'pending' ? '' : 'no'}"
+      title="${esc(r.error || '')}">${r.confirmed ? '✓' : c.status === 'pending' ? '…' : '✗'} ${r.id}</span>`;
+    const yes = c.robots.filter((r) => r.confirmed);
+    const chips = c.robots.length <= 12 ? c.robots.map(chip).join('')
+      : `<span class="chip yes">✓ ${yes.length}/${c.robots.length}</span>${c.robots.filter((r) => !r.confirmed).slice(0, 12).map(chip).join('')}`;
+    const errs = c.robots.filter((r) => r.error && !r.confirmed).slice(0, 4).map((r) => `<div class="muted">${r.id}: ${esc(r.error)}</div>`).join('');
+    return `<li data-seq="${c.seq}" data-status="${c.status}" data-group="${esc(c.group ?? '')}"><b>${esc(c.topic)}</b>${c.group != null ? ` <span class="muted">${esc(groupName(c.group))}</span>` : ''} ${esc(c.status.replace('_', ' '))}
+      <span class="muted">${c.age_s == null ? '' : `${Math.floor(c.age_s)} s ago`}</span>${chips}${errs}</li>`;
   }).join('') || '<li class="muted">none sent from here yet</li>';
+  if (html !== render.commands) { $('commands').innerHTML = html; render.commands = html; }
 }
 
+// Text set only when it changed: no layout work for an unchanged line.
+function setText(el, text) { if (el.textContent !== text) el.textContent = text; }
+
 function frame() {
+  const t0 = performance.now();
   map.draw();
   plots.draw();
+  perf.note(perf.draws, t0);
   if (snap && performance.now() - lastMessageAt > 2000) setBadge($('link'), 'bad', 'no data');
   requestAnimationFrame(frame);
 }
@@ -212,5 +243,5 @@ async function start() {
 }
 
 // For tests and the console: the map's coordinate transform and the newest snapshot.
-window.jetswarm = { map, snapshot: () => snap, estop };
+window.jetswarm = { map, table, snapshot: () => snap, estop, perf, handle };
 start();

@@ -7,6 +7,10 @@ export const groupColour = (group, groups) =>
 export const robotColour = (id) => ROBOT_COLOURS[((id % ROBOT_COLOURS.length) + ROBOT_COLOURS.length) % ROBOT_COLOURS.length];
 
 const BODY_RADIUS_M = 0.07;  // a JetBot
+export const groupLabel = (g) => (g == null ? 'none' : g === '' ? 'default' : g);
+// Each group's formation and task from a snapshot (a server before groups sent only the newest).
+export const formations = (snap) => snap.formations || (snap.formation ? [snap.formation] : []);
+export const tasks = (snap) => snap.tasks || (snap.goal || snap.path ? [{ group: '', task: snap.task, goal: snap.goal, path: snap.path }] : []);
 const TRAIL_S = 30;
 
 export class ArenaMap {
@@ -18,8 +22,49 @@ export class ArenaMap {
     this.bounds = null;       // {x0, y0, x1, y1} in metres; grows to show everything, Fit resets it
     this.pathDraft = [];      // waypoints being clicked, not yet sent
     this.view = { scale: 100, ox: 0, oy: 0 };
+    this.manual = null;       // the operator's zoom and pan ({scale, ox, oy}); null: fitted to the bounds
+    this.group = null;        // the selected group (its formation drawn brighter)
+    this.drag = null;         // {x, y, moved} while a button is down on the map
     new ResizeObserver(() => this.resize()).observe(canvas);
     this.resize();
+    // Wheel: zoom about the cursor (the point under it stays put). Drag: pan; a drag is not a click.
+    canvas.addEventListener('wheel', (e) => {
+      e.preventDefault();
+      this.zoomAt(e.clientX, e.clientY, Math.exp(-Math.max(-500, Math.min(500, e.deltaY)) * 0.0015));
+    }, { passive: false });
+    canvas.addEventListener('mousedown', (e) => { if (e.button === 0) this.drag = { x: e.clientX, y: e.clientY, moved: false }; });
+    window.addEventListener('mousemove', (e) => {
+      const d = this.drag;
+      if (!d || !(e.buttons & 1)) return;
+      if (!d.moved && Math.hypot(e.clientX - d.x, e.clientY - d.y) < 4) return;  // a shaky click is a click
+      if (!d.moved) canvas.classList.add('panning');
+      d.moved = true;
+      this.panBy((e.clientX - d.x) * this.dpr, (e.clientY - d.y) * this.dpr);
+      d.x = e.clientX; d.y = e.clientY;
+    });
+    // The click that ends a drag follows its mouseup at once: it is swallowed (see wasDrag).
+    window.addEventListener('mouseup', () => {
+      if (this.drag && this.drag.moved) this.dragEndedAt = performance.now();
+      this.drag = null;
+      canvas.classList.remove('panning');
+    });
+  }
+
+  // True for the click that ends a drag (the page must not send a goal for it).
+  wasDrag() { return this.dragEndedAt != null && performance.now() - this.dragEndedAt < 100; }
+  zoomAt(clientX, clientY, factor) {
+    const r = this.canvas.getBoundingClientRect();
+    const px = (clientX - r.left) * this.dpr, py = (clientY - r.top) * this.dpr;
+    const v = this.manual || this.view;
+    const scale = Math.max(2, Math.min(5000, v.scale * factor));  // 2 px/m .. 5 px/mm
+    const [wx, wy] = [(px - v.ox) / v.scale, (v.oy - py) / v.scale];
+    this.manual = { scale, ox: px - scale * wx, oy: py + scale * wy };
+    this.view = { ...this.manual };
+  }
+  panBy(dx, dy) {
+    const v = this.manual || this.view;
+    this.manual = { scale: v.scale, ox: v.ox + dx, oy: v.oy + dy };
+    this.view = { ...this.manual };
   }
 
   resize() {
@@ -30,7 +75,8 @@ export class ArenaMap {
     this.dpr = dpr;
   }
 
-  fit() { this.bounds = null; }
+  // Fit: the operator's zoom and pan dropped, the bounds shrunk to what is there now.
+  fit() { this.bounds = null; this.manual = null; if (this.snap) this.grow(this.snap); this.layout(); }
 
   update(snap) {
     this.snap = snap;
@@ -54,8 +100,10 @@ export class ArenaMap {
     // a metre around each robot: room to click a goal beside the swarm
     for (const r of snap.robots) if (r.pose) pts.push([r.pose.x_m, r.pose.y_m, 1.0]);
     for (const o of snap.obstacles) pts.push([o.x_m, o.y_m, o.radius_m + snap.safety_margin_m + 0.2]);
-    if (snap.goal) pts.push([snap.goal.x_m, snap.goal.y_m, 0.4]);
-    if (snap.path) for (const [x, y] of snap.path.waypoints) pts.push([x, y, 0.3]);
+    for (const t of tasks(snap)) {
+      if (t.goal) pts.push([t.goal.x_m, t.goal.y_m, 0.4]);
+      if (t.path) for (const [x, y] of t.path.waypoints) pts.push([x, y, 0.3]);
+    }
     if (!pts.length) return;
     let b = this.bounds ? { ...this.bounds } : { x0: Infinity, y0: Infinity, x1: -Infinity, y1: -Infinity };
     for (const [x, y, m] of pts) {
@@ -66,6 +114,7 @@ export class ArenaMap {
   }
 
   layout() {
+    if (this.manual) { this.view = { ...this.manual }; return; }
     const w = this.canvas.width, h = this.canvas.height;
     const b = this.bounds || { x0: 0, y0: 0, x1: 4, y1: 3 };
     const pad = 24 * this.dpr;
@@ -108,39 +157,70 @@ export class ArenaMap {
       ctx.stroke(); ctx.setLineDash([]);
     }
 
-    // The task: path polyline and goal flag.
-    if (snap.path && snap.task === 'path') this.polyline(snap.path.waypoints, '#e5c07b', [8, 6]);
-    if (snap.goal && snap.task !== 'path') this.goalMark(snap.goal.x_m, snap.goal.y_m);
+    // Each group's task: path polyline or goal flag.
+    const named = tasks(snap).length > 1;
+    for (const t of tasks(snap)) {
+      if (t.path && t.task === 'path') this.polyline(t.path.waypoints, '#e5c07b', [8, 6]);
+      if (t.goal && t.task !== 'path') this.goalMark(t.goal.x_m, t.goal.y_m, named ? `goal ${groupLabel(t.group)}` : 'goal');
+    }
     if (this.pathDraft.length) this.polyline(this.pathDraft, '#ffffff', [3, 4], true);
 
+    // Drawn in batches, one path per colour: 100 robots are a handful of strokes, not hundreds.
+    const groups = this.groups || [];
+    const byGroup = groups.length > 1;
+    const colourOf = (id, group) => (byGroup ? groupColour(group, groups) : robotColour(id));
+    const groupOf = new Map(snap.robots.map((r) => [r.id, r.group]));
+    const trails = new Map();  // colour -> [trail]
     for (const [id, t] of this.trails) {
       if (t.length < 2) continue;
+      const c = colourOf(id, groupOf.get(id));
+      if (!trails.has(c)) trails.set(c, []);
+      trails.get(c).push(t);
+    }
+    ctx.lineWidth = 2 * dpr;
+    for (const [c, list] of trails) {
       ctx.beginPath();
-      t.forEach(([, x, y], i) => { const [px, py] = this.toPx(x, y); i ? ctx.lineTo(px, py) : ctx.moveTo(px, py); });
-      ctx.strokeStyle = robotColour(id) + '99'; ctx.lineWidth = 2 * dpr; ctx.stroke();
+      for (const t of list) t.forEach(([, x, y], i) => { const [px, py] = this.toPx(x, y); i ? ctx.lineTo(px, py) : ctx.moveTo(px, py); });
+      ctx.strokeStyle = c + '99'; ctx.stroke();
     }
 
-    // The formation's set points around the leader: its shape as the robots should hold it now.
-    const f = snap.formation;
+    // Every group's formation: its set points around its leader (the selected group's brighter).
     const byId = new Map(snap.robots.filter((r) => r.pose).map((r) => [r.id, r]));
-    if (f && f.setpoints.length && byId.has(f.leader_id)) {
+    const leaders = new Set();
+    for (const f of formations(snap)) {
+      if (!byId.has(f.leader_id)) continue;
+      leaders.add(f.leader_id);
+      if (!f.setpoints.length) continue;
+      const selected = this.group == null || f.group === this.group || formations(snap).length === 1;
       const all = new Map([[f.leader_id, byId.get(f.leader_id).pose]]);
       for (const p of f.setpoints) all.set(p.id, p);
-      ctx.setLineDash([4 * dpr, 4 * dpr]); ctx.strokeStyle = 'rgba(255,255,255,0.55)'; ctx.lineWidth = 1.2 * dpr;
+      ctx.setLineDash([4 * dpr, 4 * dpr]); ctx.lineWidth = 1.2 * dpr;
+      ctx.strokeStyle = selected ? 'rgba(255,255,255,0.55)' : 'rgba(255,255,255,0.25)';
+      ctx.beginPath();
       for (const p of f.setpoints) for (const l of p.leaders) {
         const a = all.get(l); if (!a) continue;
         const [ax, ay] = this.toPx(a.x_m, a.y_m), [bx, by] = this.toPx(p.x_m, p.y_m);
-        ctx.beginPath(); ctx.moveTo(ax, ay); ctx.lineTo(bx, by); ctx.stroke();
+        ctx.moveTo(ax, ay); ctx.lineTo(bx, by);
       }
+      ctx.stroke();
+      const rad = Math.max(BODY_RADIUS_M * s, 5 * dpr);
+      const rings = new Map();  // colour -> set points
       for (const p of f.setpoints) {
-        const [px, py] = this.toPx(p.x_m, p.y_m);
-        ctx.beginPath(); ctx.arc(px, py, Math.max(BODY_RADIUS_M * s, 5 * dpr), 0, 2 * Math.PI);
-        ctx.strokeStyle = robotColour(p.id); ctx.stroke();
+        const c = byGroup ? groupColour(f.group, groups) : robotColour(p.id);
+        if (!rings.has(c)) rings.set(c, []);
+        rings.get(c).push(p);
       }
+      ctx.globalAlpha = selected ? 1 : 0.5;
+      for (const [c, list] of rings) {
+        ctx.beginPath();
+        for (const p of list) { const [px, py] = this.toPx(p.x_m, p.y_m); ctx.moveTo(px + rad, py); ctx.arc(px, py, rad, 0, 2 * Math.PI); }
+        ctx.strokeStyle = c; ctx.stroke();
+      }
+      ctx.globalAlpha = 1;
       ctx.setLineDash([]);
     }
 
-    for (const r of snap.robots) if (r.pose) this.robot(r, f && f.leader_id === r.id);
+    this.robots(snap.robots.filter((r) => r.pose), leaders, colourOf);
   }
 
   drawGrid() {
@@ -179,7 +259,7 @@ export class ArenaMap {
       }
   }
 
-  goalMark(x, y) {
+  goalMark(x, y, label = 'goal') {
     const { ctx, dpr } = this;
     const [px, py] = this.toPx(x, y);
     ctx.strokeStyle = '#ffd400'; ctx.lineWidth = 2.5 * dpr;
@@ -188,34 +268,65 @@ export class ArenaMap {
     ctx.beginPath(); ctx.moveTo(px - r * 1.6, py); ctx.lineTo(px + r * 1.6, py);
     ctx.moveTo(px, py - r * 1.6); ctx.lineTo(px, py + r * 1.6); ctx.stroke();
     ctx.fillStyle = '#ffd400'; ctx.font = `600 ${12 * dpr}px system-ui, sans-serif`;
-    ctx.fillText('goal', px + r + 4 * dpr, py - r);
+    ctx.fillText(label, px + r + 4 * dpr, py - r);
   }
 
-  robot(r, isLeader) {
+  robots(list, leaders, colourOf) {
     const { ctx, dpr } = this;
     const s = this.view.scale;
-    const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
     const rad = Math.max(BODY_RADIUS_M * s, 7 * dpr);
-    const h = r.pose.heading_rad;
-    // With two or more groups on the bus, each group's robots in one colour; else each robot its own.
-    const groups = this.groups || [];
-    const colour = groups.length > 1 ? groupColour(r.group, groups) : robotColour(r.id);
-    const faded = r.lost || r.link === 'lost' || r.link === 'none';
-    ctx.globalAlpha = faded ? 0.45 : 1;
-    if (isLeader) {  // the leader: a ring around it
-      ctx.beginPath(); ctx.arc(px, py, rad + 5 * dpr, 0, 2 * Math.PI);
-      ctx.strokeStyle = '#ffd400'; ctx.lineWidth = 2.5 * dpr; ctx.stroke();
+    const w = this.canvas.width, h = this.canvas.height, m = rad * 3;
+    const onScreen = list.filter((r) => {
+      const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
+      return px > -m && px < w + m && py > -m && py < h + m;
+    });
+    // Faded: lost by the camera or no state; drawn first, at 45 %.
+    const faded = (r) => r.lost || r.link === 'lost' || r.link === 'none';
+    for (const pass of [true, false]) {
+      const robots = onScreen.filter((r) => faded(r) === pass);
+      if (!robots.length) continue;
+      ctx.globalAlpha = pass ? 0.45 : 1;
+      const ringed = robots.filter((r) => leaders.has(r.id));
+      if (ringed.length) {  // the leaders: a ring around each
+        ctx.beginPath();
+        for (const r of ringed) { const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m); ctx.moveTo(px + rad + 5 * dpr, py); ctx.arc(px, py, rad + 5 * dpr, 0, 2 * Math.PI); }
+        ctx.strokeStyle = '#ffd400'; ctx.lineWidth = 2.5 * dpr; ctx.stroke();
+      }
+      const fills = new Map();  // colour -> robots
+      for (const r of robots) {
+        const c = colourOf(r.id, r.group);
+        if (!fills.has(c)) fills.set(c, []);
+        fills.get(c).push(r);
+      }
+      for (const [c, rs] of fills) {
+        ctx.beginPath();
+        for (const r of rs) { const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m); ctx.moveTo(px + rad, py); ctx.arc(px, py, rad, 0, 2 * Math.PI); }
+        ctx.fillStyle = c; ctx.fill();
+      }
+      for (const estop of [false, true]) {  // the outline: red in e-stop
+        const rs = robots.filter((r) => (r.mode === 'estop') === estop);
+        if (!rs.length) continue;
+        ctx.beginPath();
+        for (const r of rs) { const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m); ctx.moveTo(px + rad, py); ctx.arc(px, py, rad, 0, 2 * Math.PI); }
+        ctx.strokeStyle = estop ? '#ff3b3b' : '#0d1014'; ctx.lineWidth = 2 * dpr; ctx.stroke();
+      }
+      // Heading: a line from the centre to beyond the body (screen y is down).
+      ctx.beginPath();
+      for (const r of robots) {
+        const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m), hd = r.pose.heading_rad;
+        ctx.moveTo(px, py); ctx.lineTo(px + Math.cos(hd) * rad * 1.8, py - Math.sin(hd) * rad * 1.8);
+      }
+      ctx.strokeStyle = '#ffffff'; ctx.lineWidth = 2.5 * dpr; ctx.stroke();
+      // Ids where there is room for them (zoomed in, or few robots); leaders always.
+      ctx.fillStyle = '#ffffff'; ctx.font = `700 ${13 * dpr}px system-ui, sans-serif`;
+      const room = list.length <= 30 || BODY_RADIUS_M * s >= 10 * dpr;
+      for (const r of robots) {
+        const isLeader = leaders.has(r.id);
+        if (!room && !isLeader) continue;
+        const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
+        ctx.fillText(isLeader ? `${r.id} L` : `${r.id}`, px + rad + 4 * dpr, py + rad + 12 * dpr);
+      }
     }
-    ctx.beginPath(); ctx.arc(px, py, rad, 0, 2 * Math.PI);
-    ctx.fillStyle = colour; ctx.fill();
-    ctx.strokeStyle = r.mode === 'estop' ? '#ff3b3b' : '#0d1014'; ctx.lineWidth = 2 * dpr; ctx.stroke();
-    // Heading: a line from the centre to beyond the body (screen y is down).
-    ctx.beginPath(); ctx.moveTo(px, py);
-    ctx.lineTo(px + Math.cos(h) * rad * 1.8, py - Math.sin(h) * rad * 1.8);
-    ctx.strokeStyle = '#ffffff'; ctx.lineWidth = 2.5 * dpr; ctx.stroke();
-    ctx.fillStyle = '#ffffff'; ctx.font = `700 ${13 * dpr}px system-ui, sans-serif`;
-    const label = isLeader ? `${r.id} L` : `${r.id}`;
-    ctx.fillText(label, px + rad + 4 * dpr, py + rad + 12 * dpr);
     ctx.globalAlpha = 1;
   }
 }

@@ -1,14 +1,19 @@
 // Formation distances against their set points over the last minute: one band per follower-leader
-// pair, each with its own scale (solid: measured l, dashed: set point).
-import { robotColour } from './map.js';
+// pair, each with its own scale (solid: measured l, dashed: set point). The selected group's
+// formation only, and at most MAX_BANDS bands (the first pairs by follower; the rest summarised).
+import { robotColour, formations } from './map.js';
 
 const WINDOW_S = 60;
+const MAX_BANDS = 4;
 
 export class DistancePlots {
   constructor(canvas) {
     this.canvas = canvas;
     this.ctx = canvas.getContext('2d');
     this.series = new Map();  // "follower<-leader" -> {follower, leader, points: [[t, l, set]]}
+    this.group = '';          // whose formation (set by the page)
+    this.shownGroup = null;
+    this.worst = null;        // the largest |error| now among all pairs: {follower, leader, err}
     new ResizeObserver(() => this.resize()).observe(canvas);
     this.resize();
   }
@@ -23,7 +28,13 @@ export class DistancePlots {
   update(snap) {
     const now = performance.now() / 1000;
     const live = new Set();
-    for (const d of (snap.formation && snap.formation.distances) || []) {
+    const all = formations(snap);
+    const f = all.find((x) => (x.group ?? '') === this.group);
+    if (this.shownGroup !== this.group) { this.series.clear(); this.shownGroup = this.group; }
+    this.worst = null;
+    for (const d of (f && f.distances) || []) {
+      if (d.l_m != null && (!this.worst || Math.abs(d.l_m - d.set_m) > Math.abs(this.worst.err)))
+        this.worst = { follower: d.follower, leader: d.leader, err: d.l_m - d.set_m };
       const key = `${d.follower}<-${d.leader}`;
       live.add(key);
       let s = this.series.get(key);
@@ -42,7 +53,8 @@ export class DistancePlots {
     const w = this.canvas.width, h = this.canvas.height;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.fillStyle = '#0d1014'; ctx.fillRect(0, 0, w, h);
-    const series = [...this.series.values()].sort((a, b) => a.follower - b.follower || a.leader - b.leader);
+    const every = [...this.series.values()].sort((a, b) => a.follower - b.follower || a.leader - b.leader);
+    const series = every.slice(0, MAX_BANDS);
     ctx.font = `${11 * dpr}px system-ui, sans-serif`;
     if (!series.length) {
       ctx.fillStyle = '#6b7683';
@@ -92,6 +104,13 @@ export class DistancePlots {
       ctx.fillText(`${lo.toFixed(3)}`, left - 44 * dpr, bottom);
     });
     ctx.fillStyle = '#6b7683';
+    if (every.length > series.length) {
+      const w = this.worst;
+      ctx.fillStyle = '#c9d1d9';
+      ctx.fillText(`${series.length} of ${every.length} pairs shown${w ? ` · worst now: l ${w.leader}→${w.follower} err ${(w.err * 100).toFixed(1)} cm` : ''}`,
+        left + 60 * dpr, h - 2 * dpr);
+      ctx.fillStyle = '#6b7683';
+    }
     ctx.fillText('-60 s', left + 2 * dpr, h - 2 * dpr);
     ctx.fillText('now', right - 24 * dpr, h - 2 * dpr);
   }
