@@ -272,3 +272,24 @@ TEST_CASE("the snapshot kept only the last formation heard: each group's newest 
   CHECK(j["tasks"][1]["goal"]["x_m"].get<double>() == 0.0);
   CHECK(j["task"] == "path");  // the newest task of all
 }
+
+TEST_CASE("the stream was paced from the end of each send and fell below 30 Hz: its sends keep a fixed grid") {
+  const double period = 1.0 / 30.0;
+  // Each send costs 5 ms after it starts (a 100-robot snapshot made and written); the stream wakes
+  // on time. Paced from each send's end that was 1 / (33.3 + 5 ms) = 26 a second; on the grid, 30.
+  double deadline = 0.0;
+  int sends = 0;
+  for (double now = 0.0;;) {
+    now = std::max(now, deadline);  // sleeps until the deadline
+    if (now > 1.0 - 1e-6) break;    // sends that start within the first second
+    const double start = now;
+    ++sends;
+    now += 0.005;
+    deadline = next_stream_deadline(deadline, start, period);
+  }
+  CHECK(sends == 30);
+  // A late wake-up (2 ms) stays on the grid; a start a period late or more (the stream waited for
+  // news) starts the grid again from it: the next send a full period later, no burst.
+  CHECK(next_stream_deadline(1.0, 1.002, period) == doctest::Approx(1.0 + period));
+  CHECK(next_stream_deadline(1.0, 2.5, period) == doctest::Approx(2.5 + period));
+}

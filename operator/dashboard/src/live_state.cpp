@@ -67,6 +67,10 @@ json formation_json(const bus::FormationCmd& cmd, const std::vector<int>& seen, 
 
 }  // namespace
 
+double next_stream_deadline(double deadline_s, double start_s, double period_s) {
+  return start_s - deadline_s < period_s ? deadline_s + period_s : start_s + period_s;
+}
+
 LiveState::LiveState(LiveOptions options) : options_(options) {}
 
 void LiveState::apply(const bus::Message& message, double now_s) {

@@ -241,16 +241,17 @@ jetswarm::Result<> Server::start() {
     res.set_header("X-Accel-Buffering", "no");
     const double period_s = 1.0 / options_.stream_hz;
     auto last_version = std::make_shared<std::uint64_t>(0);
-    auto last_sent_s = std::make_shared<double>(0.0);
+    auto deadline_s = std::make_shared<double>(monotonic_s());
     res.set_chunked_content_provider(
         "text/event-stream",
-        [this, period_s, last_version, last_sent_s](std::size_t /*offset*/, httplib::DataSink& sink) {
+        [this, period_s, last_version, deadline_s](std::size_t /*offset*/, httplib::DataSink& sink) {
           if (stopping_.load()) return false;
           // Pace first, then take the newest: whatever arrived meanwhile is coalesced into one snapshot.
-          const double wait_s = *last_sent_s + period_s - monotonic_s();
+          const double wait_s = *deadline_s - monotonic_s();
           if (wait_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
           const std::uint64_t v = live_.wait_newer(*last_version, 1.0);
           if (stopping_.load()) return false;
+          const double start_s = monotonic_s();
           std::string event;
           if (v > *last_version) {
             const auto snap = live_.snapshot(monotonic_s());
@@ -259,8 +260,9 @@ jetswarm::Result<> Server::start() {
           } else {
             event = ": idle\n\n";  // a comment: keeps proxies open and finds a closed browser
           }
-          *last_sent_s = monotonic_s();
-          return sink.write(event.data(), event.size());
+          const bool written = sink.write(event.data(), event.size());
+          *deadline_s = next_stream_deadline(*deadline_s, start_s, period_s);
+          return written;
         },
         [this](bool /*success*/) { streams_.fetch_sub(1); });
   });

@@ -24,6 +24,13 @@ struct LiveOptions {
   double safety_margin_m = 0.1;     // drawn around obstacles (the avoidance's robot radius)
 };
 
+/// A stream's next send time after a send that started at `start_s` for the deadline `deadline_s`: the
+/// next step of a fixed grid of `period_s`, so neither the time a snapshot takes to make and write nor
+/// a late wake-up slows the rate (paced from the end of each send, the stream fell below `--stream-hz`
+/// by the cost of every send); started a whole period late or more (idle, nothing new), the grid
+/// starts again from that send (no burst to catch up).
+double next_stream_deadline(double deadline_s, double start_s, double period_s);
+
 /// One snapshot and the version of the state it was made from.
 struct Snapshot {
   std::uint64_t version = 0;
