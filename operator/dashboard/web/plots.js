@@ -4,7 +4,7 @@
 import { robotColour, formations } from './map.js';
 
 const WINDOW_S = 60;
-const MAX_BANDS = 4;
+const MAX_BANDS = 3;
 
 export class DistancePlots {
   constructor(canvas) {
