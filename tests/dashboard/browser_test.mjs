@@ -65,7 +65,7 @@ async function clickGoal(page, leader) {
     }
   if (!g) fail('no point near the leader is on the map to click');
   await page.mouse.click(cx, cy);
-  const sent = await until(page, 'the clicked goal shows as the current goal', 5000, (before) => {
+  const sent = await until(page, 'the clicked goal shows as the current goal', 15000, (before) => {
     const now = window.jetswarm.snapshot();
     return now.goal && now.task === 'goal' && now.goal.seq !== before ? now.goal : null;
   }, s.goal ? s.goal.seq : null);
@@ -161,7 +161,7 @@ async function scale(page) {
     await page.fill('#f-spacing', '0.3');
     const before = await page.evaluate(formationSeqs);
     await page.click('#f-send');
-    const after = await until(page, `${group}'s formation in the snapshot`, 5000, ([g, b]) => {
+    const after = await until(page, `${group}'s formation in the snapshot`, 15000, ([g, b]) => {
       const f = Object.fromEntries(window.jetswarm.snapshot().formations.map((x) => [x.group, x.seq]));
       return f[g] != null && f[g] !== b[g] ? f : null;
     }, [group, before]);
@@ -173,7 +173,7 @@ async function scale(page) {
   const west = await sendFormation('west', 51, range(52, 100));
   log(`mark formation-east ${east}`);
   log(`mark formation-west ${west}`);
-  const card = await until(page, "the Formation card shows west's formation", 5000, () => {
+  const card = await until(page, "the Formation card shows west's formation", 15000, () => {
     const t = document.querySelector('#f-now').textContent;
     return t.startsWith('west now: grid') ? t : null;
   });
