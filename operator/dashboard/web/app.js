@@ -1,7 +1,7 @@
 // The dashboard page: one live event stream in, the operator's commands out (fetch, JSON). The map
 // and plots redraw on animation frames from the newest snapshot; the stream is already coalesced
 // by the server.
-import { ArenaMap, robotColour, groupColour, groupLabel, formations, tasks } from './map.js';
+import { ArenaMap, groupLabel, formations, tasks } from './map.js';
 import { DistancePlots } from './plots.js';
 import { RobotTable } from './table.js';
 
