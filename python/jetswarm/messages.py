@@ -1,0 +1,597 @@
+"""The bus's messages as Python values, and their encoding on the wire (docs/PROTOCOL.md).
+
+Everything here is built on the code flatc generates from shared/bus/schema/jetswarm.fbs (the package
+``jetswarm.wire``, checked in by ``python/generate-wire``): field names, enum values and the protocol version
+come from the schema, not from copies.
+
+``encode(command)`` gives the two frames ``(topic, payload)`` of a command; ``decode(topic, payload)`` reads any
+message of the protocol's topics and raises :class:`DecodeError` (with the protocol's reason names:
+``unknown_topic``, ``corrupt``, ``wrong_major_version``, ``not_finite``, ``out_of_range``, ``topic_mismatch``)
+for what a receiver must reject. Python's FlatBuffers has no verifier: a corrupt buffer surfaces as an
+exception while reading, which is reported as ``corrupt``.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Optional, Sequence, Union
+
+import flatbuffers
+
+from jetswarm.wire import (
+    BearingFrame as _BearingFrame,
+    Circle as _Circle,
+    EstopCmd as _EstopCmd,
+    FollowerSpec as _FollowerSpec,
+    FormationCmd as _FormationCmd,
+    FormationLaw as _FormationLaw,
+    GoalCmd as _GoalCmd,
+    Mode as _Mode,
+    Obstacles as _Obstacles,
+    Param as _Param,
+    ParamsCmd as _ParamsCmd,
+    PathCmd as _PathCmd,
+    Point2 as _Point2,
+    Poses as _Poses,
+    ProtocolMajor as _ProtocolMajor,
+    ProtocolMinor as _ProtocolMinor,
+    ProtocolVersion as _ProtocolVersion,
+    SinglePose as _SinglePose,
+    State as _State,
+)
+
+PROTOCOL_MAJOR: int = _ProtocolMajor.ProtocolMajor.Current
+PROTOCOL_MINOR: int = _ProtocolMinor.ProtocolMinor.Current
+OLDEST_READABLE_MAJOR = 1  # a 2.0 reader still decodes 1.x (PROTOCOL.md section 5)
+
+FORMATION_TOPIC = "cmd/formation"
+GOAL_TOPIC = "cmd/goal"
+PATH_TOPIC = "cmd/path"
+PARAMS_TOPIC = "cmd/params"
+ESTOP_TOPIC = "cmd/estop"
+POSES_TOPIC = "poses"
+OBSTACLES_TOPIC = "obstacles"
+STATE_PREFIX = "state/"
+COMMAND_TOPICS = (FORMATION_TOPIC, GOAL_TOPIC, PATH_TOPIC, PARAMS_TOPIC, ESTOP_TOPIC)
+
+MAX_GROUP_NAME_LENGTH = 32  # PROTOCOL.md 4a
+MAX_ROBOTS = 4096
+MAX_LIST = 65536
+MAX_STRING = 1024
+MAX_COORDINATE_M = 1000.0
+MAX_PROTOCOL_SPEED_MPS = 10.0
+
+
+def _snake(name: str) -> str:
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+def _enum_names(cls: type) -> dict[int, str]:
+    return {v: _snake(k) for k, v in vars(cls).items() if not k.startswith("_") and isinstance(v, int)}
+
+
+#: The robots' modes by wire value, named as swarmctl and the C++ library name them (``goal_reached``, ...).
+MODES: dict[int, str] = _enum_names(_Mode.Mode)
+MODE_VALUES: dict[str, int] = {v: k for k, v in MODES.items()}
+
+
+class DecodeError(ValueError):
+    """A message a receiver rejects; ``reason`` is the protocol's reason (PROTOCOL.md section 5)."""
+
+    def __init__(self, reason: str, detail: str = ""):
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+        self.detail = detail
+
+
+def refuse_group_name(name: str) -> Optional[str]:
+    """Why ``name`` is not a group name (PROTOCOL.md 4a), or None when it is one."""
+    if len(name.encode()) > MAX_GROUP_NAME_LENGTH:
+        return f"group name of {len(name.encode())} bytes, at most {MAX_GROUP_NAME_LENGTH}"
+    if not re.fullmatch(r"[A-Za-z0-9_-]*", name):
+        return f"group name '{name}': only letters, digits, _ and - (\"\" is the default group)"
+    return None
+
+
+# ---- decoded values -------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RobotPose:
+    """One robot in a camera frame (world frame, metres, radians)."""
+
+    id: int
+    x_m: float
+    y_m: float
+    heading_rad: float
+    quality: float
+    lost: bool
+
+
+@dataclass(frozen=True)
+class Poses:
+    """Topic ``poses``: every known robot in one camera frame."""
+
+    frame_seq: int
+    capture_time_s: float
+    robots: tuple[RobotPose, ...]
+
+    def by_id(self) -> dict[int, RobotPose]:
+        """The robots keyed by id."""
+        return {r.id: r for r in self.robots}
+
+
+@dataclass(frozen=True)
+class Circle:
+    x_m: float
+    y_m: float
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """Topic ``obstacles`` (latched): the complete current list."""
+
+    stamp_s: float
+    circles: tuple[Circle, ...]
+
+
+@dataclass(frozen=True)
+class State:
+    """Topic ``state/<id>/``: what a robot is doing, with the seqs of the commands it applied."""
+
+    id: int
+    stamp_s: float
+    mode: str  # a name of MODES
+    x_m: float
+    y_m: float
+    heading_rad: float
+    v_mps: float
+    w_radps: float
+    left_mps: float
+    right_mps: float
+    pose_age_s: float
+    battery_v: float  # NaN: no monitor
+    last_error: str
+    firmware_version: str
+    loop_period_mean_s: float
+    loop_period_max_s: float
+    loop_overruns: int
+    formation_seq: int
+    goal_seq: int
+    path_seq: int
+    params_seq: int
+    estop_seq: int
+    deadlock_recoveries: int
+    group: str
+    in_group: bool
+
+    def echoed_seq(self, topic: str) -> int:
+        """The seq this state echoes for command topic ``topic``."""
+        return {
+            FORMATION_TOPIC: self.formation_seq,
+            GOAL_TOPIC: self.goal_seq,
+            PATH_TOPIC: self.path_seq,
+            PARAMS_TOPIC: self.params_seq,
+            ESTOP_TOPIC: self.estop_seq,
+        }[topic]
+
+
+# ---- commands ---------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class FollowerSpec:
+    """An explicit follower of a formation (DESIGN.md 3.3): ``law`` is ``"lpsi"`` (one leader, ``psi_rad``)
+    or ``"ll"`` (two leaders, ``side``)."""
+
+    id: int
+    law: str
+    leaders: Sequence[int]
+    l_m: Sequence[float]
+    psi_rad: float = 0.0
+    frame: str = "leader"  # or "world"
+    side: int = 1
+
+
+@dataclass
+class FormationCmd:
+    """Topic ``cmd/formation``: a preset with ``spacing_m`` or explicit ``followers``; ``group`` and, for a
+    preset, ``members`` since 2.0."""
+
+    leader_id: int
+    preset: str = ""
+    spacing_m: float = 0.0
+    followers: Sequence[FollowerSpec] = field(default_factory=list)
+    group: str = ""
+    members: Sequence[int] = field(default_factory=list)
+    seq: int = 0
+    topic = FORMATION_TOPIC
+
+    def group_members(self) -> list[int]:
+        """The robots this formation names (the group it defines); empty for a default-group preset without
+        members, which is laid over every robot in ``poses``."""
+        if self.preset and not self.members and not self.group:
+            return []
+        return [self.leader_id, *(f.id for f in self.followers), *self.members]
+
+
+@dataclass
+class GoalCmd:
+    """Topic ``cmd/goal``: drive the group's leader to (x_m, y_m)."""
+
+    x_m: float
+    y_m: float
+    speed_mps: float
+    group: str = ""
+    seq: int = 0
+    topic = GOAL_TOPIC
+
+
+@dataclass
+class PathCmd:
+    """Topic ``cmd/path``: drive the group's leader along ``waypoints`` [(x_m, y_m), ...]."""
+
+    waypoints: Sequence[tuple[float, float]]
+    speed_mps: float
+    group: str = ""
+    seq: int = 0
+    topic = PATH_TOPIC
+
+
+@dataclass
+class ParamsCmd:
+    """Topic ``cmd/params``: the complete set of live parameter overrides, key -> value."""
+
+    params: dict[str, float]
+    group: str = ""
+    seq: int = 0
+    topic = PARAMS_TOPIC
+
+
+@dataclass
+class EstopCmd:
+    """Topic ``cmd/estop``: ``engaged`` stops every robot, ``False`` is the resume."""
+
+    engaged: bool = True
+    seq: int = 0
+    topic = ESTOP_TOPIC
+
+
+Command = Union[FormationCmd, GoalCmd, PathCmd, ParamsCmd, EstopCmd]
+Message = Union[Poses, Obstacles, State, RobotPose, Command]
+
+# ---- encoding ---------------------------------------------------------------------------------------------------
+
+
+def _protocol(b: flatbuffers.Builder) -> int:
+    return _ProtocolVersion.CreateProtocolVersion(b, PROTOCOL_MAJOR, PROTOCOL_MINOR)
+
+
+def _string(b: flatbuffers.Builder, s: str) -> int:
+    return b.CreateString(s)
+
+
+_LAWS = {"lpsi": _FormationLaw.FormationLaw.LPsi, "ll": _FormationLaw.FormationLaw.LL}
+_FRAMES = {"leader": _BearingFrame.BearingFrame.Leader, "world": _BearingFrame.BearingFrame.World}
+
+
+def _follower(b: flatbuffers.Builder, f: FollowerSpec) -> int:
+    if f.law not in _LAWS or f.frame not in _FRAMES:
+        raise ValueError(f"follower {f.id}: law must be one of {sorted(_LAWS)}, frame one of {sorted(_FRAMES)}")
+    _FollowerSpec.StartLeadersVector(b, len(f.leaders))
+    for id_ in reversed(list(f.leaders)):
+        b.PrependUint16(id_)
+    leaders = b.EndVector()
+    _FollowerSpec.StartLMVector(b, len(f.l_m))
+    for l_m in reversed(list(f.l_m)):
+        b.PrependFloat64(l_m)
+    l_m_vec = b.EndVector()
+    _FollowerSpec.Start(b)
+    _FollowerSpec.AddId(b, f.id)
+    _FollowerSpec.AddLaw(b, _LAWS[f.law])
+    _FollowerSpec.AddLeaders(b, leaders)
+    _FollowerSpec.AddLM(b, l_m_vec)
+    _FollowerSpec.AddPsiRad(b, f.psi_rad)
+    _FollowerSpec.AddFrame(b, _FRAMES[f.frame])
+    _FollowerSpec.AddSide(b, f.side)
+    return _FollowerSpec.End(b)
+
+
+def encode(cmd: Command) -> tuple[bytes, bytes]:
+    """The two frames (topic, payload) of an operator command."""
+    b = flatbuffers.Builder(256)
+    if isinstance(cmd, FormationCmd):
+        preset = _string(b, cmd.preset) if cmd.preset else None
+        group = _string(b, cmd.group)
+        followers = None
+        if cmd.followers:
+            offsets = [_follower(b, f) for f in cmd.followers]
+            _FormationCmd.StartFollowersVector(b, len(offsets))
+            for o in reversed(offsets):
+                b.PrependUOffsetTRelative(o)
+            followers = b.EndVector()
+        members = None
+        if cmd.members:
+            _FormationCmd.StartMembersVector(b, len(cmd.members))
+            for id_ in reversed(list(cmd.members)):
+                b.PrependUint16(id_)
+            members = b.EndVector()
+        _FormationCmd.Start(b)
+        _FormationCmd.AddProtocol(b, _protocol(b))
+        _FormationCmd.AddSeq(b, cmd.seq)
+        _FormationCmd.AddLeaderId(b, cmd.leader_id)
+        if preset is not None:
+            _FormationCmd.AddPreset(b, preset)
+            _FormationCmd.AddSpacingM(b, cmd.spacing_m)
+        if followers is not None:
+            _FormationCmd.AddFollowers(b, followers)
+        _FormationCmd.AddGroup(b, group)
+        if members is not None:
+            _FormationCmd.AddMembers(b, members)
+        b.Finish(_FormationCmd.End(b))
+    elif isinstance(cmd, GoalCmd):
+        group = _string(b, cmd.group)
+        _GoalCmd.Start(b)
+        _GoalCmd.AddProtocol(b, _protocol(b))
+        _GoalCmd.AddSeq(b, cmd.seq)
+        _GoalCmd.AddXM(b, cmd.x_m)
+        _GoalCmd.AddYM(b, cmd.y_m)
+        _GoalCmd.AddSpeedMps(b, cmd.speed_mps)
+        _GoalCmd.AddGroup(b, group)
+        b.Finish(_GoalCmd.End(b))
+    elif isinstance(cmd, PathCmd):
+        group = _string(b, cmd.group)
+        _PathCmd.StartWaypointsVector(b, len(cmd.waypoints))
+        for x_m, y_m in reversed(list(cmd.waypoints)):
+            _Point2.CreatePoint2(b, x_m, y_m)
+        waypoints = b.EndVector()
+        _PathCmd.Start(b)
+        _PathCmd.AddProtocol(b, _protocol(b))
+        _PathCmd.AddSeq(b, cmd.seq)
+        _PathCmd.AddWaypoints(b, waypoints)
+        _PathCmd.AddSpeedMps(b, cmd.speed_mps)
+        _PathCmd.AddGroup(b, group)
+        b.Finish(_PathCmd.End(b))
+    elif isinstance(cmd, ParamsCmd):
+        group = _string(b, cmd.group)
+        offsets = []
+        for key, value in cmd.params.items():
+            k = _string(b, key)
+            _Param.Start(b)
+            _Param.AddKey(b, k)
+            _Param.AddValue(b, value)
+            offsets.append(_Param.End(b))
+        _ParamsCmd.StartParamsVector(b, len(offsets))
+        for o in reversed(offsets):
+            b.PrependUOffsetTRelative(o)
+        params = b.EndVector()
+        _ParamsCmd.Start(b)
+        _ParamsCmd.AddProtocol(b, _protocol(b))
+        _ParamsCmd.AddSeq(b, cmd.seq)
+        _ParamsCmd.AddParams(b, params)
+        _ParamsCmd.AddGroup(b, group)
+        b.Finish(_ParamsCmd.End(b))
+    elif isinstance(cmd, EstopCmd):
+        _EstopCmd.Start(b)
+        _EstopCmd.AddProtocol(b, _protocol(b))
+        _EstopCmd.AddSeq(b, cmd.seq)
+        # Written even when true (the schema's default): what the C++ encoder does too.
+        b.ForceDefaults(True)
+        _EstopCmd.AddEngaged(b, cmd.engaged)
+        b.ForceDefaults(False)
+        b.Finish(_EstopCmd.End(b))
+    else:
+        raise TypeError(f"not a command: {cmd!r}")
+    return cmd.topic.encode(), bytes(b.Output())
+
+
+# ---- decoding ---------------------------------------------------------------------------------------------------
+
+
+def _finite(name: str, v: float) -> float:
+    if not math.isfinite(v):
+        raise DecodeError("not_finite", f"{name}: {v}")
+    return v
+
+
+def _in(name: str, v: float, lo: float, hi: float) -> float:
+    _finite(name, v)
+    if not lo <= v <= hi:
+        raise DecodeError("out_of_range", f"{name}: {v} not in [{lo}, {hi}]")
+    return v
+
+
+def _heading(name: str, v: float) -> float:
+    _in(name, v, -2 * math.pi, 2 * math.pi)
+    w = math.remainder(v, 2 * math.pi)  # into [-pi, pi]
+    return math.pi if w == -math.pi else w
+
+
+def _text(name: str, raw: Optional[bytes]) -> str:
+    if raw is None:
+        return ""
+    if len(raw) > MAX_STRING:
+        raise DecodeError("out_of_range", f"{name}: {len(raw)} bytes, at most {MAX_STRING}")
+    return raw.decode("utf-8", errors="replace")
+
+
+def _group(name: str, raw: Optional[bytes]) -> str:
+    g = _text(name, raw)
+    if why := refuse_group_name(g):
+        raise DecodeError("out_of_range", f"{name}: {why}")
+    return g
+
+
+def _version(table) -> int:
+    p = table.Protocol()
+    if p is None:
+        raise DecodeError("corrupt", "protocol: required field missing")
+    major = p.MajorVersion()
+    if not OLDEST_READABLE_MAJOR <= major <= PROTOCOL_MAJOR:
+        raise DecodeError(
+            "wrong_major_version",
+            f"protocol.major_version: {major}, this reader speaks {OLDEST_READABLE_MAJOR}.x to {PROTOCOL_MAJOR}.x",
+        )
+    return major
+
+
+def _robot_pose(where: str, r) -> RobotPose:
+    return RobotPose(
+        id=r.Id(),
+        x_m=_in(f"{where}.x_m", r.XM(), -MAX_COORDINATE_M, MAX_COORDINATE_M),
+        y_m=_in(f"{where}.y_m", r.YM(), -MAX_COORDINATE_M, MAX_COORDINATE_M),
+        heading_rad=_heading(f"{where}.heading_rad", r.HeadingRad()),
+        quality=_in(f"{where}.quality", r.Quality(), 0.0, 1.0),
+        lost=bool(r.Lost()),
+    )
+
+
+def _decode_poses(p) -> Poses:
+    _version(p)
+    n = p.RobotsLength()
+    if n > MAX_ROBOTS:
+        raise DecodeError("out_of_range", f"robots: {n}, at most {MAX_ROBOTS}")
+    robots = tuple(_robot_pose(f"robots[{i}]", p.Robots(i)) for i in range(n))
+    if len({r.id for r in robots}) != n:
+        raise DecodeError("out_of_range", "robots: duplicate ids")
+    return Poses(p.FrameSeq(), _in("capture_time_s", p.CaptureTimeS(), 0.0, 1e12), robots)
+
+
+def _decode_state(s, topic_id: int) -> State:
+    major = _version(s)
+    if s.Id() != topic_id:
+        raise DecodeError("topic_mismatch", f"id: {s.Id()} in state/{topic_id}/")
+    pose = s.Pose()
+    if pose is None:
+        raise DecodeError("corrupt", "pose: required field missing")
+    mode = s.Mode()
+    if mode not in MODES:
+        raise DecodeError("out_of_range", f"mode: {mode}")
+    battery = s.BatteryV()
+    if not math.isnan(battery):
+        _in("battery_v", battery, 0.0, 100.0)
+    speed = MAX_PROTOCOL_SPEED_MPS
+    return State(
+        id=s.Id(),
+        stamp_s=_in("stamp_s", s.StampS(), 0.0, 1e12),
+        mode=MODES[mode],
+        x_m=_in("pose.x_m", pose.XM(), -MAX_COORDINATE_M, MAX_COORDINATE_M),
+        y_m=_in("pose.y_m", pose.YM(), -MAX_COORDINATE_M, MAX_COORDINATE_M),
+        heading_rad=_heading("pose.heading_rad", pose.HeadingRad()),
+        v_mps=_in("v_mps", s.VMps(), -speed, speed),
+        w_radps=_in("w_radps", s.WRadps(), -100.0, 100.0),
+        left_mps=_in("left_mps", s.LeftMps(), -speed, speed),
+        right_mps=_in("right_mps", s.RightMps(), -speed, speed),
+        pose_age_s=_in("pose_age_s", s.PoseAgeS(), 0.0, math.inf),
+        battery_v=battery,
+        last_error=_text("last_error", s.LastError()),
+        firmware_version=_text("firmware_version", s.FirmwareVersion()),
+        loop_period_mean_s=_in("loop_period_mean_s", s.LoopPeriodMeanS(), 0.0, math.inf),
+        loop_period_max_s=_in("loop_period_max_s", s.LoopPeriodMaxS(), 0.0, math.inf),
+        loop_overruns=s.LoopOverruns(),
+        formation_seq=s.FormationSeq(),
+        goal_seq=s.GoalSeq(),
+        path_seq=s.PathSeq(),
+        params_seq=s.ParamsSeq(),
+        estop_seq=s.EstopSeq(),
+        deadlock_recoveries=s.DeadlockRecoveries(),
+        group=_group("group", s.Group()) if major >= 2 else "",
+        in_group=bool(s.InGroup()) if major >= 2 else True,
+    )
+
+
+def _decode_obstacles(o) -> Obstacles:
+    _version(o)
+    n = o.CirclesLength()
+    if n > MAX_LIST:
+        raise DecodeError("out_of_range", f"circles: {n}, at most {MAX_LIST}")
+    circles = []
+    for i in range(n):
+        c = o.Circles(i)
+        r = _finite(f"circles[{i}].radius_m", c.RadiusM())
+        if r <= 0:
+            raise DecodeError("out_of_range", f"circles[{i}].radius_m: {r} not > 0")
+        circles.append(Circle(_in(f"circles[{i}].x_m", c.XM(), -MAX_COORDINATE_M, MAX_COORDINATE_M),
+                              _in(f"circles[{i}].y_m", c.YM(), -MAX_COORDINATE_M, MAX_COORDINATE_M), r))
+    return Obstacles(_in("stamp_s", o.StampS(), 0.0, 1e12), tuple(circles))
+
+
+_LAW_NAMES = {v: k for k, v in _LAWS.items()}
+_FRAME_NAMES = {v: k for k, v in _FRAMES.items()}
+
+
+def _decode_formation(f) -> FormationCmd:
+    major = _version(f)
+    followers = []
+    for i in range(f.FollowersLength()):
+        s = f.Followers(i)
+        followers.append(FollowerSpec(
+            id=s.Id(), law=_LAW_NAMES.get(s.Law(), str(s.Law())),
+            leaders=[s.Leaders(k) for k in range(s.LeadersLength())],
+            l_m=[s.LM(k) for k in range(s.LMLength())], psi_rad=s.PsiRad(),
+            frame=_FRAME_NAMES.get(s.Frame(), str(s.Frame())), side=s.Side()))
+    preset = _text("preset", f.Preset())
+    if bool(preset) == bool(followers):
+        raise DecodeError("out_of_range", "preset, followers: give exactly one")
+    return FormationCmd(
+        leader_id=f.LeaderId(), preset=preset, spacing_m=f.SpacingM(), followers=followers,
+        group=_group("group", f.Group()) if major >= 2 else "",
+        members=[f.Members(k) for k in range(f.MembersLength())] if major >= 2 else [], seq=f.Seq())
+
+
+def decode(topic: Union[str, bytes], payload: bytes) -> Message:
+    """Decodes one message of the protocol's topics; raises DecodeError for what a receiver rejects."""
+    t = topic.decode() if isinstance(topic, bytes) else topic
+    try:
+        if t == POSES_TOPIC:
+            return _decode_poses(_Poses.Poses.GetRootAs(payload, 0))
+        if t == OBSTACLES_TOPIC:
+            return _decode_obstacles(_Obstacles.Obstacles.GetRootAs(payload, 0))
+        if m := re.fullmatch(r"(state|pose)/(0|[1-9][0-9]{0,4})/", t):
+            id_ = int(m.group(2))
+            if id_ > 65535:
+                raise DecodeError("unknown_topic", t)
+            if m.group(1) == "state":
+                return _decode_state(_State.State.GetRootAs(payload, 0), id_)
+            sp = _SinglePose.SinglePose.GetRootAs(payload, 0)
+            _version(sp)
+            if sp.Pose() is None:
+                raise DecodeError("corrupt", "pose: required field missing")
+            pose = _robot_pose("pose", sp.Pose())
+            if pose.id != id_:
+                raise DecodeError("topic_mismatch", f"pose.id: {pose.id} in {t}")
+            return pose
+        if t == FORMATION_TOPIC:
+            return _decode_formation(_FormationCmd.FormationCmd.GetRootAs(payload, 0))
+        if t == GOAL_TOPIC:
+            g = _GoalCmd.GoalCmd.GetRootAs(payload, 0)
+            major = _version(g)
+            return GoalCmd(g.XM(), g.YM(), g.SpeedMps(), _group("group", g.Group()) if major >= 2 else "", g.Seq())
+        if t == PATH_TOPIC:
+            p = _PathCmd.PathCmd.GetRootAs(payload, 0)
+            major = _version(p)
+            points = [(p.Waypoints(i).XM(), p.Waypoints(i).YM()) for i in range(p.WaypointsLength())]
+            return PathCmd(points, p.SpeedMps(), _group("group", p.Group()) if major >= 2 else "", p.Seq())
+        if t == PARAMS_TOPIC:
+            p = _ParamsCmd.ParamsCmd.GetRootAs(payload, 0)
+            major = _version(p)
+            params = {_text("key", p.Params(i).Key()): p.Params(i).Value() for i in range(p.ParamsLength())}
+            return ParamsCmd(params, _group("group", p.Group()) if major >= 2 else "", p.Seq())
+        if t == ESTOP_TOPIC:
+            e = _EstopCmd.EstopCmd.GetRootAs(payload, 0)
+            _version(e)
+            return EstopCmd(bool(e.Engaged()), e.Seq())
+    except DecodeError:
+        raise
+    except Exception as e:  # no verifier in Python's FlatBuffers: a corrupt buffer fails while it is read
+        raise DecodeError("corrupt", f"{type(e).__name__}: {e}") from None
+    raise DecodeError("unknown_topic", t)
+
+
+__all__ = [
+    "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MODES", "DecodeError", "RobotPose", "Poses", "Circle", "Obstacles", "State",
+    "FollowerSpec", "FormationCmd", "GoalCmd", "PathCmd", "ParamsCmd", "EstopCmd", "Command", "Message", "encode",
+    "decode", "refuse_group_name",
+]

@@ -1,0 +1,658 @@
+"""The connection to a running swarm through swarm-broker: what the robots report, and the operator's commands
+with delivery confirmation (the protocol swarmctl speaks: docs/PROTOCOL.md sections 4 and 4a).
+
+One background thread owns both ZeroMQ sockets: a SUB on the broker's backend (poses, obstacles, states) and an
+XPUB on its frontend (commands; unlike a PUB it tells when the broker's subscription has arrived, so the first
+copy is not lost to the slow joiner). Commands are republished (every 0.5 s, the e-stop every 0.1 s) until every
+expected robot's state echoes their ``seq``, like operator/delivery's CommandTracker.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Iterable, Iterator, Optional, Sequence, Union
+
+import zmq
+
+from jetswarm import messages as m
+
+DEFAULT_FRONTEND = "tcp://127.0.0.1:5555"  # bus::kDefaultFrontend
+DEFAULT_BACKEND = "tcp://127.0.0.1:5556"  # bus::kDefaultBackend
+DISCOVER_S = 1.0  # without robots=: every robot heard this long is expected (swarmctl's kDiscoverS)
+REPEAT_EVERY_S = 0.5  # swarmctl's repeat interval
+ESTOP_REPEAT_EVERY_S = 0.1  # a robot that missed an e-stop copy stops soon
+COMMAND_REPEAT_FOR_S = 60.0  # how long an unconfirmed command keeps being republished
+HWM = 1000  # bus::SocketOptions' default high-water marks
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds on what an operator may send: the C++ checks::Limits (operator/dashboard/checks), which swarmctl
+    and the dashboard apply; a unit test checks that they agree."""
+
+    max_coordinate_m: float = 1000.0
+    max_speed_mps: float = 1.0
+    max_spacing_m: float = 5.0
+    max_waypoints: int = 1000
+
+
+class Refused(ValueError):
+    """A command refused before it was sent (what swarmctl refuses with exit code 2)."""
+
+
+class NotConfirmed(TimeoutError):
+    """A command that not every addressed robot echoed in time. ``missing`` maps each robot that did not echo to
+    why (its last error, or ``no state heard``); ``seq`` and ``topic`` name the command."""
+
+    def __init__(self, message: str, topic: str, seq: int, missing: dict[int, str]):
+        super().__init__(message)
+        self.topic = topic
+        self.seq = seq
+        self.missing = missing
+
+
+class WaitTimeout(TimeoutError):
+    """wait_for() ran out of time; ``last_modes`` holds each robot's last mode heard (None: no state)."""
+
+    def __init__(self, message: str, last_modes: dict[int, Optional[str]]):
+        super().__init__(message)
+        self.last_modes = last_modes
+
+
+def read_key_file(path: str) -> str:
+    """The one Z85 CURVE key in ``path`` (40 characters; ``#`` comments and blank lines allowed), as
+    ``swarm-broker keygen`` writes it (jetswarm::bus::read_key_file)."""
+    keys = []
+    with open(path, encoding="ascii") as f:
+        for number, line in enumerate(f, 1):
+            t = line.strip()
+            if not t or t.startswith("#"):
+                continue
+            if len(t) != 40:
+                raise ValueError(f"{path}:{number}: not a CURVE key (expected 40 Z85 characters, got {len(t)})")
+            try:
+                zmq.utils.z85.decode(t)
+            except Exception:
+                raise ValueError(f"{path}:{number}: not a CURVE key (not Z85)") from None
+            keys.append(t)
+    if len(keys) != 1:
+        raise ValueError(f"{path}: expected exactly one key, found {len(keys)}")
+    return keys[0]
+
+
+@dataclass(frozen=True)
+class CurveKeys:
+    """A CURVE client's keys (Z85 text): its own pair and the broker's public key (PROTOCOL.md section 7)."""
+
+    public: str
+    secret: str
+    server_public: str
+
+    @classmethod
+    def from_files(cls, public: str, secret: str, server_public: str) -> "CurveKeys":
+        """Reads ``PREFIX.pub``, ``PREFIX.key`` (from ``swarm-broker keygen``) and the broker's ``.pub``."""
+        return cls(read_key_file(public), read_key_file(secret), read_key_file(server_public))
+
+
+# ---- command delivery -----------------------------------------------------------------------------------------
+
+
+class _Pending:
+    """One command in flight (operator/delivery's CommandTracker entry)."""
+
+    def __init__(self, cmd: m.Command, expected: Optional[list[int]], now_s: float, discover_until_s: Optional[float]):
+        self.cmd = cmd
+        self.topic = cmd.topic
+        self.seq = cmd.seq
+        self.expected: set[int] = set(expected or [])
+        self.confirmed: set[int] = set()
+        self.heard: set[int] = set()
+        self.last_error: dict[int, str] = {}
+        self.created_s = now_s
+        self.next_publish_s = now_s
+        self.discover_until_s = discover_until_s
+        self.status = "pending"  # confirmed, superseded, no_robots, expired
+        self.payload = m.encode(cmd)
+
+    def group(self) -> Optional[str]:
+        return getattr(self.cmd, "group", None)
+
+    def discovers(self, state: m.State) -> bool:
+        # A goal, path or params command is for the robots its group has; a formation defines its group
+        # (a preset without members is laid over all); the e-stop is everyone's (delivery::discovers).
+        if isinstance(self.cmd, (m.FormationCmd, m.EstopCmd)):
+            return True
+        return state.group == self.group()
+
+    def on_state(self, s: m.State) -> None:
+        if s.id not in self.expected:
+            if self.discover_until_s is None or not self.discovers(s):
+                return
+            self.expected.add(s.id)
+        self.heard.add(s.id)
+        if s.echoed_seq(self.topic) == self.seq:
+            self.confirmed.add(s.id)
+            self.last_error.pop(s.id, None)
+        elif s.last_error:
+            self.last_error[s.id] = s.last_error
+        self._settle()
+
+    def _settle(self) -> None:
+        if self.status == "pending" and self.discover_until_s is None and self.expected and \
+                self.confirmed >= self.expected:
+            self.status = "confirmed"
+
+    def tick(self, now_s: float) -> bool:
+        """Ends discovery and expiry; True when a copy is due now."""
+        if self.status != "pending":
+            return False
+        if self.discover_until_s is not None and now_s >= self.discover_until_s:
+            self.discover_until_s = None
+            if not self.expected:
+                self.status = "no_robots"
+                return False
+            self._settle()
+        if now_s - self.created_s > COMMAND_REPEAT_FOR_S:
+            self.status = "expired"
+            return False
+        if now_s < self.next_publish_s:
+            return False
+        self.next_publish_s = now_s + (ESTOP_REPEAT_EVERY_S if self.topic == m.ESTOP_TOPIC else REPEAT_EVERY_S)
+        return True
+
+    def missing(self) -> dict[int, str]:
+        out = {}
+        for id_ in sorted(self.expected - self.confirmed):
+            out[id_] = self.last_error.get(id_) or ("no state heard" if id_ not in self.heard else "did not echo")
+        return out
+
+
+class Command:
+    """The handle of a command sent: republished until every addressed robot echoes its ``seq``."""
+
+    def __init__(self, swarm: "Swarm", pending: _Pending):
+        self._swarm = swarm
+        self._p = pending
+
+    @property
+    def seq(self) -> int:
+        """The seq the robots echo (milliseconds of wall-clock time, increasing)."""
+        return self._p.seq
+
+    @property
+    def topic(self) -> str:
+        return self._p.topic
+
+    @property
+    def status(self) -> str:
+        """``pending``, ``confirmed``, ``superseded`` (a newer command on the topic and group), ``no_robots`` or
+        ``expired`` (republished for COMMAND_REPEAT_FOR_S without confirmation)."""
+        with self._swarm._lock:
+            return self._p.status
+
+    @property
+    def expected(self) -> list[int]:
+        """The robots that must echo it (after discovery: every robot heard that it addresses)."""
+        with self._swarm._lock:
+            return sorted(self._p.expected)
+
+    def confirmed(self, timeout_s: float = 10.0) -> "Command":
+        """Waits until every addressed robot's state echoes this command's seq; returns self.
+
+        Raises NotConfirmed after ``timeout_s`` naming the robots that did not echo (with their last error),
+        or at once when the command was superseded or no robot it addresses was heard. The command keeps
+        being republished after a timeout (until COMMAND_REPEAT_FOR_S)."""
+        p = self._p
+        deadline = time.monotonic() + timeout_s
+        with self._swarm._changed:
+            while p.status == "pending" and time.monotonic() < deadline:
+                self._swarm._changed.wait(min(0.05, max(0.0, deadline - time.monotonic())))
+            status = p.status
+            missing = p.missing()
+        if status == "confirmed":
+            return self
+        what = f"{p.topic} seq {p.seq}"
+        if status == "no_robots":
+            group = p.group()
+            if group is not None and not isinstance(p.cmd, m.FormationCmd):
+                raise NotConfirmed(f"{what}: no robot answered in group '{group}' within {DISCOVER_S} s (a robot "
+                                   f"joins a group when a formation names it)", p.topic, p.seq, {})
+            raise NotConfirmed(f"{what}: no robot answered (is the broker running? robots?)", p.topic, p.seq, {})
+        if status == "superseded":
+            raise NotConfirmed(f"{what} superseded by a newer {p.topic} before every robot echoed it", p.topic,
+                               p.seq, missing)
+        text = " ".join(f"{i} ({why})" for i, why in missing.items())
+        hint = ""
+        if isinstance(p.cmd, m.EstopCmd) and not p.cmd.engaged:
+            hint = " (a robot that took this resume as its first word after a restart needs a new one: resume() again)"
+        raise NotConfirmed(f"{what} not confirmed by robot(s): {text}{hint}", p.topic, p.seq, missing)
+
+    def __repr__(self) -> str:
+        return f"<jetswarm.Command {self.topic} seq {self.seq} {self.status}>"
+
+
+# ---- the connection -------------------------------------------------------------------------------------------
+
+
+class _Feed:
+    """Messages for iterators: each reader has its own bounded queue (``latest_only``: keeps only the newest)."""
+
+    def __init__(self, cond: threading.Condition, latest_only: bool):
+        self._cond = cond
+        self._maxlen = 1 if latest_only else 4096
+        self._readers: list[collections.deque] = []
+
+    def push(self, item) -> None:  # with the lock held
+        for q in self._readers:
+            q.append(item)
+
+    def iterate(self, swarm: "Swarm", gap_s: Optional[float], until_s: Optional[float] = None) -> Iterator:
+        """Items pushed from now on; ends when none arrives for ``gap_s``, at monotonic time ``until_s``, or when
+        the connection closes (None: no such bound)."""
+        q: collections.deque = collections.deque(maxlen=self._maxlen)
+        with self._cond:
+            self._readers.append(q)
+        try:
+            while True:
+                with self._cond:
+                    end = None if gap_s is None else time.monotonic() + gap_s
+                    if until_s is not None:
+                        end = until_s if end is None else min(end, until_s)
+                    while not q and not swarm._closed:
+                        left = None if end is None else end - time.monotonic()
+                        if left is not None and left <= 0:
+                            return
+                        self._cond.wait(0.1 if left is None else min(0.1, left))
+                    if not q:
+                        return
+                    item = q.popleft()
+                yield item
+        finally:
+            with self._cond:
+                self._readers.remove(q)
+
+
+class Swarm:
+    """A connection to the swarm; use ``jetswarm.connect(...)`` (a context manager)."""
+
+    def __init__(self, frontend: str = DEFAULT_FRONTEND, backend: str = DEFAULT_BACKEND,
+                 curve: Optional[CurveKeys] = None, limits: Limits = Limits()):
+        self.frontend = frontend
+        self.backend = backend
+        self.limits = limits
+        self._lock = threading.Lock()
+        self._changed = threading.Condition(self._lock)
+        self._closed = False
+        self._ready = False  # the broker's subscription reached the command socket
+        self._poses: Optional[m.Poses] = None
+        self._obstacles: Optional[m.Obstacles] = None
+        self._estop: Optional[m.EstopCmd] = None
+        self._states: dict[int, tuple[m.State, float]] = {}
+        self._pose_ids: dict[int, float] = {}
+        self._pending: list[_Pending] = []
+        self._last_seq = 0
+        self._rejected: collections.Counter = collections.Counter()
+        self._pose_feed = _Feed(self._changed, latest_only=True)
+        self._state_feed = _Feed(self._changed, latest_only=False)
+        self._ctx = zmq.Context()
+        self._pub = self._socket(zmq.XPUB, curve)
+        self._sub = self._socket(zmq.SUB, curve)
+        try:
+            self._pub.connect(frontend)
+            self._sub.connect(backend)
+        except zmq.ZMQError as e:
+            self._ctx.destroy(linger=0)
+            raise ValueError(f"cannot connect to the broker ({frontend}, {backend}): {e}") from None
+        for prefix in (m.POSES_TOPIC, m.OBSTACLES_TOPIC, m.STATE_PREFIX, m.ESTOP_TOPIC):
+            self._sub.setsockopt(zmq.SUBSCRIBE, prefix.encode())
+        self._connected_s = time.monotonic()
+        self._thread = threading.Thread(target=self._run, name="jetswarm-bus", daemon=True)
+        self._thread.start()
+
+    def _socket(self, kind: int, curve: Optional[CurveKeys]) -> zmq.Socket:
+        s = self._ctx.socket(kind)
+        s.setsockopt(zmq.LINGER, 0)
+        s.setsockopt(zmq.SNDHWM, HWM)
+        s.setsockopt(zmq.RCVHWM, HWM)
+        if curve is not None:
+            s.curve_serverkey = curve.server_public.encode()
+            s.curve_publickey = curve.public.encode()
+            s.curve_secretkey = curve.secret.encode()
+        return s
+
+    # -- context manager ------------------------------------------------------------------------------------------
+
+    def __enter__(self) -> "Swarm":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stops the background thread and closes the sockets (commands in flight stay latched in the broker)."""
+        with self._changed:
+            if self._closed:
+                return
+            self._closed = True
+            self._changed.notify_all()
+        self._thread.join(timeout=5)
+        self._ctx.destroy(linger=0)
+
+    # -- the background thread ------------------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        poller = zmq.Poller()
+        poller.register(self._sub, zmq.POLLIN)
+        poller.register(self._pub, zmq.POLLIN)
+        while not self._closed:
+            try:
+                poller.poll(10)
+                self._drain_pub()
+                self._drain_sub()
+                self._publish_due()
+            except zmq.ZMQError:
+                if self._closed:
+                    return
+                raise
+
+    def _drain_pub(self) -> None:
+        while True:
+            try:
+                frame = self._pub.recv(zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            if frame[:1] == b"\x01":
+                with self._changed:
+                    self._ready = True
+
+    def _drain_sub(self) -> None:
+        for _ in range(1000):  # bounded, so commands still go out under a flood
+            try:
+                frames = self._sub.recv_multipart(zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            if len(frames) != 2:
+                with self._lock:
+                    self._rejected["bad_framing"] += 1
+                continue
+            try:
+                msg = m.decode(frames[0], frames[1])
+            except m.DecodeError as e:
+                with self._lock:
+                    self._rejected[e.reason] += 1
+                continue
+            now = time.monotonic()
+            with self._changed:
+                if isinstance(msg, m.State):
+                    self._states[msg.id] = (msg, now)
+                    for p in self._pending:
+                        if p.status == "pending":
+                            p.on_state(msg)
+                    self._state_feed.push(msg)
+                elif isinstance(msg, m.Poses):
+                    self._poses = msg
+                    for r in msg.robots:
+                        self._pose_ids[r.id] = now
+                    self._pose_feed.push(msg)
+                elif isinstance(msg, m.Obstacles):
+                    self._obstacles = msg
+                elif isinstance(msg, m.EstopCmd):
+                    self._estop = msg
+                self._changed.notify_all()
+
+    def _publish_due(self) -> None:
+        now = time.monotonic()
+        with self._changed:
+            due = []
+            for p in reversed(self._pending):  # oldest first: a newer command must not be overtaken
+                was = p.status
+                if p.tick(now) and self._ready:
+                    due.append(p.payload)
+                elif p.status == "pending" and not self._ready:
+                    p.next_publish_s = now  # the first copy goes when the broker's subscription arrives
+                if p.status != was:
+                    self._changed.notify_all()
+            self._pending = [p for p in self._pending if p.status == "pending"]
+        for topic, payload in due:
+            try:
+                self._pub.send_multipart([topic, payload], zmq.NOBLOCK)
+            except zmq.Again:
+                pass  # the next repeat goes out
+
+    # -- what the robots report -----------------------------------------------------------------------------------
+
+    def poses(self) -> Optional[m.Poses]:
+        """The newest camera frame (every robot's pose), or None before the first."""
+        with self._lock:
+            return self._poses
+
+    def iter_poses(self, timeout_s: Optional[float] = None) -> Iterator[m.Poses]:
+        """Camera frames as they arrive, newest first when the reader is slow (latest-wins, no backlog); ends
+        when no frame arrives for ``timeout_s`` (None: never) or the connection closes."""
+        return self._pose_feed.iterate(self, timeout_s)
+
+    def states(self, max_age_s: Optional[float] = None) -> dict[int, m.State]:
+        """Each robot's newest state, by id; with ``max_age_s``, only robots heard that recently."""
+        now = time.monotonic()
+        with self._lock:
+            return {i: s for i, (s, t) in self._states.items() if max_age_s is None or now - t <= max_age_s}
+
+    def state(self, robot: int) -> Optional[m.State]:
+        """Robot ``robot``'s newest state, or None."""
+        with self._lock:
+            entry = self._states.get(robot)
+            return entry[0] if entry else None
+
+    def iter_states(self, timeout_s: Optional[float] = None) -> Iterator[m.State]:
+        """Every robot's states in arrival order (a reader that falls 4096 behind loses the oldest); ends when
+        none arrives for ``timeout_s`` (None: never) or the connection closes."""
+        return self._state_feed.iterate(self, timeout_s)
+
+    def obstacles(self) -> Optional[m.Obstacles]:
+        """The current obstacle list (latched by the broker: known soon after connecting), or None."""
+        with self._lock:
+            return self._obstacles
+
+    def estop_state(self) -> Optional[m.EstopCmd]:
+        """The newest ``cmd/estop`` on the bus (latched by the broker, which serves it engaged after a start),
+        or None before it arrives. Whether each robot applied it is in its State (mode, estop_seq)."""
+        with self._lock:
+            return self._estop
+
+    def robots(self, max_age_s: float = DISCOVER_S) -> list[int]:
+        """The ids of the robots heard (a state or a pose) within ``max_age_s``."""
+        now = time.monotonic()
+        with self._lock:
+            ids = {i for i, (_, t) in self._states.items() if now - t <= max_age_s}
+            ids |= {i for i, t in self._pose_ids.items() if now - t <= max_age_s}
+        return sorted(ids)
+
+    def rejections(self) -> dict[str, int]:
+        """Messages received and rejected, by reason (PROTOCOL.md section 5)."""
+        with self._lock:
+            return dict(self._rejected)
+
+    def wait_for(self, mode: str, robot: Union[int, Sequence[int], None] = None, timeout_s: float = 60.0
+                 ) -> dict[int, m.State]:
+        """Waits until robot ``robot`` (an id, several ids, or None: every robot heard within 1 s when it is
+        called) reports ``mode`` (a name of jetswarm.MODES, e.g. ``goal_reached``, ``formation``); returns their
+        states. Only states that arrive after the call count. Raises WaitTimeout with each robot's last mode."""
+        if mode not in m.MODE_VALUES:
+            raise ValueError(f"unknown mode '{mode}': one of {', '.join(m.MODE_VALUES)}")
+        if robot is None:
+            self._discovered()
+            ids = sorted(self.states(max_age_s=DISCOVER_S))
+            if not ids:
+                raise WaitTimeout("wait_for: no robot heard", {})
+        else:
+            ids = [robot] if isinstance(robot, int) else list(robot)
+        deadline = time.monotonic() + timeout_s
+        reached: dict[int, m.State] = {}
+        last: dict[int, Optional[str]] = {i: None for i in ids}
+        for s in self._state_feed.iterate(self, None, until_s=deadline):
+            if s.id not in last:
+                continue
+            last[s.id] = s.mode
+            if s.mode == mode:
+                reached[s.id] = s
+            else:
+                reached.pop(s.id, None)
+            if len(reached) == len(ids):
+                return reached
+        text = ", ".join(f"{i}: {last[i] or 'no state'}" for i in ids)
+        raise WaitTimeout(f"robot(s) {ids} not all {mode} within {timeout_s:g} s (last mode: {text})", last)
+
+    def _discovered(self) -> None:
+        """Returns once the connection has listened DISCOVER_S (every robot publishes states at >= 10 Hz)."""
+        until = self._connected_s + DISCOVER_S
+        with self._changed:
+            while time.monotonic() < until and not self._closed:
+                self._changed.wait(until - time.monotonic())
+
+    # -- commands -------------------------------------------------------------------------------------------------
+
+    def _next_seq(self) -> int:
+        ms = int(time.time() * 1000)  # wall clock in ms, like swarmctl: a restarted robot takes a new resume
+        self._last_seq = max(ms, self._last_seq + 1)
+        return self._last_seq
+
+    def _submit(self, cmd: m.Command, robots: Optional[Sequence[int]]) -> Command:
+        now = time.monotonic()
+        expected: Optional[list[int]] = list(robots) if robots else None
+        if expected is None and isinstance(cmd, m.FormationCmd) and cmd.group_members():
+            expected = cmd.group_members()  # the robots it names: the group it defines
+        discover_until = None
+        with self._changed:
+            if self._closed:
+                raise RuntimeError("the connection is closed")
+            cmd.seq = self._next_seq()
+            if expected is None:
+                discover_until = max(now, self._connected_s + DISCOVER_S)
+            p = _Pending(cmd, expected, now, discover_until)
+            if expected is None:  # robots heard within the last DISCOVER_S take part at once
+                for s, t in self._states.values():
+                    if now - t <= DISCOVER_S and p.discovers(s):
+                        p.expected.add(s.id)
+                        p.heard.add(s.id)
+                        if s.echoed_seq(p.topic) == p.seq:
+                            p.confirmed.add(s.id)
+            for old in self._pending:
+                # Groups' commands are independent: only the same topic for the same group is superseded.
+                if old.topic == p.topic and old.group() == p.group() and old.status == "pending":
+                    old.status = "superseded"
+            self._pending.insert(0, p)
+            self._changed.notify_all()
+        return Command(self, p)
+
+    def _check_xy(self, what: str, x_m: float, y_m: float) -> None:
+        c = self.limits.max_coordinate_m
+        for name, v in (("x_m", x_m), ("y_m", y_m)):
+            if not (math.isfinite(v) and -c <= v <= c):
+                raise Refused(f"{what}: '{name}' = {v} not in [{-c:g}, {c:g}]")
+
+    def _check_speed(self, what: str, speed_mps: float) -> None:
+        if not (math.isfinite(speed_mps) and 0.0 < speed_mps <= self.limits.max_speed_mps):
+            raise Refused(f"{what}: 'speed_mps' = {speed_mps} not in (0, {self.limits.max_speed_mps:g}]")
+
+    @staticmethod
+    def _check_group(what: str, group: str) -> None:
+        if why := m.refuse_group_name(group):
+            raise Refused(f"{what}: group: {why}")
+
+    def formation(self, preset: str = "", leader: int = 1, spacing_m: float = 0.3, group: str = "",
+                  members: Sequence[int] = (), followers: Sequence[m.FollowerSpec] = (),
+                  robots: Optional[Sequence[int]] = None) -> Command:
+        """Sets a formation: a ``preset`` (``triangle``, ``horizontal_line``, ``vertical_line``, ``abreast``,
+        ``column``, ``wedge``) laid over the leader and ``members`` (in the default group without members:
+        every robot in poses), ``spacing_m`` apart; or explicit ``followers``. It defines ``group``.
+
+        Expected to confirm: the robots it names (or, for a default-group preset without members, every robot
+        heard), unless ``robots`` is given. Refused here (Refused): a bad group name, both or neither of preset
+        and followers, members with followers, repeats, spacing outside (0, 5] m, a leader or member not heard
+        on the bus. A preset the robots cannot lay (an unknown name, a shape that does not apply) is refused by
+        the robots themselves: their last error is named when it is not confirmed."""
+        what = "formation"
+        self._check_group(what, group)
+        if bool(preset) == bool(followers):
+            raise Refused(f"{what}: give either a preset (with spacing_m) or followers")
+        if members and not preset:
+            raise Refused(f"{what}: members go with a preset (the followers are the members)")
+        ids = [leader, *members] if preset else [leader, *(f.id for f in followers)]
+        if len(set(ids)) != len(ids):
+            raise Refused(f"{what}: a robot is named twice (or a member is the leader): {ids}")
+        if any(not 0 <= i <= 65535 for i in ids):
+            raise Refused(f"{what}: robot ids are 0..65535: {ids}")
+        if preset and not (math.isfinite(spacing_m) and 0.0 < spacing_m <= self.limits.max_spacing_m):
+            raise Refused(f"{what}: 'spacing_m' = {spacing_m} not in (0, {self.limits.max_spacing_m:g}]")
+        self._discovered()
+        known = set(self.robots())
+        for i in ids:
+            if i not in known:
+                raise Refused(f"{what}: unknown robot {i} (no state or pose heard from it)")
+        cmd = m.FormationCmd(leader_id=leader, preset=preset, spacing_m=spacing_m if preset else 0.0,
+                             followers=list(followers), group=group, members=list(members))
+        return self._submit(cmd, robots)
+
+    def goal(self, x_m: float, y_m: float, speed_mps: float = 0.1, group: str = "",
+             robots: Optional[Sequence[int]] = None) -> Command:
+        """Sends the group's leader to (x_m, y_m), floor frame, at ``speed_mps`` (in (0, 1] m/s, swarmctl's
+        bound). Expected to confirm: every robot whose state shows ``group`` (send its formation first)."""
+        self._check_group("goal", group)
+        self._check_xy("goal", x_m, y_m)
+        self._check_speed("goal", speed_mps)
+        return self._submit(m.GoalCmd(float(x_m), float(y_m), float(speed_mps), group), robots)
+
+    def path(self, points: Iterable[tuple[float, float]], speed_mps: float = 0.1, group: str = "",
+             robots: Optional[Sequence[int]] = None) -> Command:
+        """Sends the group's leader along ``points`` [(x_m, y_m), ...] (1 to 1000 waypoints) at ``speed_mps``."""
+        pts = [(float(x), float(y)) for x, y in points]
+        self._check_group("path", group)
+        if not pts:
+            raise Refused("path: 'waypoints' must be non-empty")
+        if len(pts) > self.limits.max_waypoints:
+            raise Refused(f"path: at most {self.limits.max_waypoints} waypoints")
+        for k, (x, y) in enumerate(pts):
+            self._check_xy(f"path: waypoints[{k}]", x, y)
+        self._check_speed("path", speed_mps)
+        return self._submit(m.PathCmd(pts, float(speed_mps), group), robots)
+
+    def params(self, values: Optional[dict[str, float]] = None, group: str = "",
+               robots: Optional[Sequence[int]] = None, **kwargs: float) -> Command:
+        """Sets live control parameters, e.g. ``params({"tracking.k1": 1.5})`` or ``params(k_l_per_s=1.5)``: the
+        complete set of overrides. Values must be finite; keys and ranges are checked by the robots, which
+        report a refusal in their last error (named when the command is not confirmed)."""
+        values = {**(values or {}), **kwargs}
+        self._check_group("params", group)
+        if not values:
+            raise Refused("params: give at least one key=value")
+        for k, v in values.items():
+            if not k or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise Refused(f"params: '{k}={v}' is not key=number")
+        return self._submit(m.ParamsCmd({k: float(v) for k, v in values.items()}, group), robots)
+
+    def estop(self, robots: Optional[Sequence[int]] = None) -> Command:
+        """Stops every robot now (latched until resume()); republished every 0.1 s until every robot echoes."""
+        return self._submit(m.EstopCmd(True), robots)
+
+    def resume(self, robots: Optional[Sequence[int]] = None) -> Command:
+        """Releases the e-stop (robots start e-stopped). Its seq is new (wall-clock ms), so restarted robots
+        take it; a robot that heard it as its very first word after a restart needs another resume()."""
+        return self._submit(m.EstopCmd(False), robots)
+
+
+def connect(frontend: str = DEFAULT_FRONTEND, backend: str = DEFAULT_BACKEND, curve: Optional[CurveKeys] = None,
+            limits: Limits = Limits()) -> Swarm:
+    """Connects to swarm-broker: ``frontend`` (where commands are published, default port 5555) and
+    ``backend`` (where poses, obstacles and states are read, 5556); ``curve`` when the broker runs CURVE.
+    Use it as a context manager::
+
+        with jetswarm.connect() as swarm:
+            swarm.formation("wedge", leader=1, spacing_m=0.3).confirmed()
+            swarm.goal(2.0, 1.5, speed_mps=0.1).confirmed()
+            swarm.resume().confirmed()
+            swarm.wait_for("goal_reached", robot=1, timeout_s=120)
+    """
+    return Swarm(frontend, backend, curve, limits)

@@ -1,0 +1,239 @@
+#!/usr/bin/python3
+"""The Python API's encoding against the C++ side (ctest "python: ..."; unittest, /usr/bin/python3).
+
+- round trips of every command through encode/decode, and the decoder's refusals;
+- the operator bounds and mode names agree with the C++ (checks::Limits, bus::to_string(Mode));
+- through a real swarm-broker: every command the Python encodes is latched and replayed by the broker, which
+  caches only what the C++ decoder (bus::decode_message) accepts, and an invalid one is not; the C++
+  bus_interop_peer's poses decode, and it receives a goal the Python API sends;
+- CURVE: with the broker's and a listed client's keys the latched e-stop arrives; without them nothing does.
+
+Environment: JETSWARM_BUILD = the build directory (swarm-broker, bus_interop_peer); PYTHONPATH = python/.
+"""
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+import flatbuffers
+import zmq
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import procs  # noqa: E402
+
+import jetswarm  # noqa: E402
+from jetswarm import messages as m  # noqa: E402
+from jetswarm.wire import GoalCmd as WGoal, ProtocolVersion as WVersion  # noqa: E402
+
+TOP = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+BUILD = os.environ.get("JETSWARM_BUILD", os.path.join(TOP, "build"))
+BROKER = os.path.join(BUILD, "broker", "swarm-broker")
+PEER = os.path.join(BUILD, "tests", "bus", "bus_interop_peer")
+
+COMMANDS = [
+    m.FormationCmd(leader_id=1, preset="wedge", spacing_m=0.3, group="red", members=[2, 3], seq=5),
+    m.FormationCmd(leader_id=4, preset="column", spacing_m=0.25, seq=6),
+    m.FormationCmd(leader_id=1, followers=[m.FollowerSpec(2, "lpsi", [1], [0.3], 2.0, "world"),
+                                           m.FollowerSpec(3, "ll", [1, 2], [0.3, 0.4], side=-1)], seq=3),
+    m.GoalCmd(1.0, 2.0, 0.1, "red", 7),
+    m.PathCmd([(1.0, 2.0), (3.0, -4.5)], 0.2, "", 8),
+    m.ParamsCmd({"tracking.k1": 1.5, "k_l_per_s": 2.0}, "blue_1", 9),
+    m.EstopCmd(False, 10),
+    m.EstopCmd(True, 11),
+]
+
+
+def read(path):
+    with open(os.path.join(TOP, path)) as f:
+        return f.read()
+
+
+def goal_with_version(major, speed_mps=0.1):
+    b = flatbuffers.Builder(64)
+    WGoal.Start(b)
+    WGoal.AddProtocol(b, WVersion.CreateProtocolVersion(b, major, 0))
+    WGoal.AddSeq(b, 1)
+    WGoal.AddSpeedMps(b, speed_mps)
+    b.Finish(WGoal.End(b))
+    return bytes(b.Output())
+
+
+class Codec(unittest.TestCase):
+    def test_every_command_round_trips(self):
+        for cmd in COMMANDS:
+            topic, payload = m.encode(cmd)
+            self.assertEqual(topic, cmd.topic.encode())
+            self.assertEqual(m.decode(topic, payload), cmd)
+
+    def test_estop_writes_engaged_even_when_true(self):
+        # A reader that sees no field takes the default (true), but the C++ encoder always writes it.
+        from jetswarm.wire import EstopCmd as WEstop
+        _, payload = m.encode(m.EstopCmd(True, 1))
+        t = WEstop.EstopCmd.GetRootAs(payload, 0)
+        self.assertNotEqual(t._tab.Offset(8), 0, "engaged not written")
+
+    def test_decoder_refuses_what_receivers_must(self):
+        cases = [
+            ("cmd/goal", goal_with_version(3), "wrong_major_version"),
+            ("cmd/goal", b"\x01\x02", "corrupt"),
+            ("cmd/nothing", goal_with_version(2), "unknown_topic"),
+            ("state/07/", b"", "unknown_topic"),
+        ]
+        for topic, payload, reason in cases:
+            with self.assertRaises(m.DecodeError, msg=topic) as e:
+                m.decode(topic, payload)
+            self.assertEqual(e.exception.reason, reason)
+        # a 1.x command still decodes, as the default group's
+        self.assertEqual(m.decode("cmd/goal", goal_with_version(1)).group, "")
+
+    def test_group_names_follow_the_protocol(self):
+        self.assertIsNone(m.refuse_group_name(""))
+        self.assertIsNone(m.refuse_group_name("red_1-a"))
+        self.assertIsNotNone(m.refuse_group_name("red team"))
+        self.assertIsNotNone(m.refuse_group_name("x" * 33))
+
+    def test_limits_agree_with_the_cpp_operator_checks(self):
+        header = read("operator/dashboard/checks/include/jetswarm/checks/commands.hpp")
+        limits = jetswarm.Limits()
+        for name in ("max_coordinate_m", "max_speed_mps", "max_spacing_m", "max_waypoints"):
+            found = re.search(rf"\b{name} = ([0-9.]+);", header)
+            self.assertIsNotNone(found, f"{name} not in checks::Limits")
+            self.assertEqual(float(found.group(1)), float(getattr(limits, name)), name)
+
+    def test_mode_names_agree_with_the_cpp(self):
+        codec = read("shared/bus/codec.cpp")
+        cpp = dict(re.findall(r'case Mode::(\w+): return "(\w+)";', codec))
+        self.assertEqual(sorted(cpp.values()), sorted(m.MODES.values()))
+        self.assertTrue(all(k == v for k, v in cpp.items()))
+
+
+class ThroughTheBroker(unittest.TestCase):
+    def setUp(self):
+        self.procs = []
+        self.ctx = zmq.Context()
+        broker, self.frontend, self.backend = procs.start_broker(BROKER)
+        self.procs.append(broker)
+
+    def tearDown(self):
+        procs.stop_all(self.procs)
+        self.ctx.destroy(linger=0)
+
+    def publish_until_latched(self, topic, payload, want_seq, timeout_s=5.0):
+        """Publishes [topic, payload]; then a new subscriber gets the broker's latched copy: its seq."""
+        pub = self.ctx.socket(zmq.PUB)
+        pub.setsockopt(zmq.LINGER, 0)
+        pub.connect(self.frontend)
+        got = None
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and got != want_seq:
+            pub.send_multipart([topic, payload])
+            time.sleep(0.05)
+            sub = self.ctx.socket(zmq.SUB)
+            sub.setsockopt(zmq.LINGER, 0)
+            sub.connect(self.backend)
+            sub.setsockopt(zmq.SUBSCRIBE, topic)
+            if sub.poll(500):
+                t, p = sub.recv_multipart()
+                got = m.decode(t, p).seq
+            sub.close()
+        pub.close()
+        return got
+
+    def test_broker_latches_every_command_the_python_encodes(self):
+        # The broker caches only what the C++ bus::decode_message accepts: a replay is the C++'s acceptance.
+        for cmd in COMMANDS:
+            cmd = m.decode(*m.encode(cmd))  # a copy
+            cmd.seq = int(time.time() * 1000)
+            topic, payload = m.encode(cmd)
+            self.assertEqual(self.publish_until_latched(topic, payload, cmd.seq), cmd.seq, f"{cmd} not latched")
+
+    def test_broker_does_not_latch_a_goal_the_cpp_refuses(self):
+        good = m.GoalCmd(1.0, 1.0, 0.1, "", 100)
+        self.assertEqual(self.publish_until_latched(*m.encode(good), 100), 100)
+        bad = m.GoalCmd(1.0, 1.0, 0.0, "", 200)  # speed_mps must be in (0, 10]: the Python API refuses it too
+        self.assertEqual(self.publish_until_latched(*m.encode(bad), 200, timeout_s=1.5), 100)
+
+    def test_cpp_poses_decode_and_cpp_takes_the_apis_goal(self):
+        self.procs.append(subprocess.Popen([PEER, "publish-poses", self.frontend, "20"]))
+        with jetswarm.connect(self.frontend, self.backend) as swarm:
+            frame = next(swarm.iter_poses(timeout_s=10), None)
+            self.assertIsNotNone(frame, "no poses from the C++ publisher within 10 s")
+            r = frame.by_id()
+            self.assertEqual((r[1].x_m, r[1].y_m, r[1].lost), (0.5, 1.25, False))
+            self.assertTrue(math.isclose(r[1].heading_rad, 0.3) and math.isclose(r[1].quality, 0.9))
+            self.assertEqual((r[2].x_m, r[2].lost), (-2.0, True))
+            self.assertTrue(math.isclose(r[2].heading_rad, -3.0))
+            self.assertEqual(frame.capture_time_s, 100.5)
+            self.assertEqual(swarm.rejections(), {})
+            # The API sends a goal (no robot confirms: robots=[] is not given, so it is discovered; the C++
+            # subscriber is the check here).
+            cmd = swarm.goal(2.4, 3.4, speed_mps=0.1)
+            expect = subprocess.Popen([PEER, "expect-goal", self.backend, str(cmd.seq), "10"], stdout=subprocess.PIPE,
+                                      text=True)
+            self.procs.append(expect)
+            out = expect.communicate(timeout=15)[0]
+            self.assertEqual(expect.returncode, 0, out)
+            self.assertTrue(out.startswith(f"goal {cmd.seq} 2.4 3.4 0.1"), out)
+            with self.assertRaises(jetswarm.NotConfirmed) as e:  # no robot in the default group answers
+                cmd.confirmed(timeout_s=5)
+            self.assertIn("no robot answered", str(e.exception))
+
+    def test_api_refuses_what_swarmctl_refuses(self):
+        with jetswarm.connect(self.frontend, self.backend) as swarm:
+            for call in (lambda: swarm.goal(1, 1, speed_mps=0.0), lambda: swarm.goal(1, 1, speed_mps=2.0),
+                         lambda: swarm.goal(1e4, 1), lambda: swarm.goal(float("nan"), 1),
+                         lambda: swarm.path([]), lambda: swarm.goal(1, 1, group="a b"),
+                         lambda: swarm.params({}), lambda: swarm.params(k=float("inf")),
+                         lambda: swarm.formation("wedge", leader=1, spacing_m=0.0),
+                         lambda: swarm.formation("wedge", leader=1, members=[1, 2]),
+                         lambda: swarm.formation(leader=1),
+                         lambda: swarm.formation("wedge", leader=1)):  # robot 1 never heard
+                with self.assertRaises(jetswarm.Refused):
+                    call()
+            with self.assertRaises(ValueError):
+                swarm.wait_for("flying", robot=1, timeout_s=0.1)
+
+
+class Curve(unittest.TestCase):
+    def test_curve_keys_let_the_api_in_and_only_them(self):
+        ctx_procs = []
+        with tempfile.TemporaryDirectory() as d:
+            for who in ("broker", "client", "other"):
+                subprocess.run([BROKER, "keygen", "--out", os.path.join(d, who)], check=True,
+                               stdout=subprocess.DEVNULL, timeout=10)
+            with open(os.path.join(d, "clients.txt"), "w") as f, open(os.path.join(d, "client.pub")) as pub:
+                f.write(pub.read())
+            try:
+                broker, frontend, backend = procs.start_broker(
+                    BROKER, "--curve-secret", os.path.join(d, "broker.key"), "--allowed-clients",
+                    os.path.join(d, "clients.txt"))
+                ctx_procs.append(broker)
+                keys = jetswarm.CurveKeys.from_files(os.path.join(d, "client.pub"), os.path.join(d, "client.key"),
+                                                     os.path.join(d, "broker.pub"))
+                with jetswarm.connect(frontend, backend, curve=keys) as swarm:
+                    deadline = time.monotonic() + 10
+                    while swarm.estop_state() is None and time.monotonic() < deadline:
+                        time.sleep(0.05)
+                    self.assertIsNotNone(swarm.estop_state(), "no latched e-stop within 10 s with CURVE keys")
+                    self.assertTrue(swarm.estop_state().engaged)  # a broker after a pause serves it engaged
+                other = jetswarm.CurveKeys.from_files(os.path.join(d, "other.pub"), os.path.join(d, "other.key"),
+                                                      os.path.join(d, "broker.pub"))
+                for curve in (None, other):
+                    with jetswarm.connect(frontend, backend, curve=curve) as swarm:
+                        time.sleep(2.0)  # the allowed client had it within a few ms; these never get it
+                        self.assertIsNone(swarm.estop_state(), f"a client with {curve} got through")
+            finally:
+                procs.stop_all(ctx_procs)
+        with self.assertRaises(ValueError):
+            with tempfile.NamedTemporaryFile("w", suffix=".pub") as f:
+                f.write("# no key\nshort\n")
+                f.flush()
+                jetswarm.read_key_file(f.name)
+
+
+if __name__ == "__main__":
+    unittest.main(verbosity=2)
