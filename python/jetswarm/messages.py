@@ -21,7 +21,6 @@ import flatbuffers
 
 from jetswarm.wire import (
     BearingFrame as _BearingFrame,
-    Circle as _Circle,
     EstopCmd as _EstopCmd,
     FollowerSpec as _FollowerSpec,
     FormationCmd as _FormationCmd,

@@ -12,7 +12,7 @@ import collections
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Iterator, Optional, Sequence, Union
 
 import zmq
@@ -249,30 +249,55 @@ class _Feed:
         for q in self._readers:
             q.append(item)
 
-    def iterate(self, swarm: "Swarm", gap_s: Optional[float], until_s: Optional[float] = None) -> Iterator:
-        """Items pushed from now on; ends when none arrives for ``gap_s``, at monotonic time ``until_s``, or when
-        the connection closes (None: no such bound)."""
-        q: collections.deque = collections.deque(maxlen=self._maxlen)
-        with self._cond:
-            self._readers.append(q)
+    def iterate(self, swarm: "Swarm", gap_s: Optional[float], until_s: Optional[float] = None) -> "_Reader":
+        """Items pushed from now on (the reader is registered at once, before the first next())."""
+        return _Reader(self, swarm, gap_s, until_s)
+
+
+class _Reader:
+    """An iterator over a feed: ends when nothing arrives for ``gap_s``, at monotonic time ``until_s``, or when
+    the connection closes (None: no such bound); close() (or the end, or garbage collection) unregisters it."""
+
+    def __init__(self, feed: _Feed, swarm: "Swarm", gap_s: Optional[float], until_s: Optional[float]):
+        self._feed = feed
+        self._swarm = swarm
+        self._gap_s = gap_s
+        self._until_s = until_s
+        self._q: collections.deque = collections.deque(maxlen=feed._maxlen)
+        self._open = True
+        with feed._cond:
+            feed._readers.append(self._q)
+
+    def __iter__(self) -> "_Reader":
+        return self
+
+    def __next__(self):
+        cond = self._feed._cond
+        with cond:
+            end = None if self._gap_s is None else time.monotonic() + self._gap_s
+            if self._until_s is not None:
+                end = self._until_s if end is None else min(end, self._until_s)
+            while self._open and not self._q and not self._swarm._closed:
+                left = None if end is None else end - time.monotonic()
+                if left is not None and left <= 0:
+                    break
+                cond.wait(0.1 if left is None else min(0.1, left))
+            if self._q:
+                return self._q.popleft()
+        self.close()
+        raise StopIteration
+
+    def close(self) -> None:
+        with self._feed._cond:
+            if self._open:
+                self._open = False
+                self._feed._readers.remove(self._q)
+
+    def __del__(self) -> None:
         try:
-            while True:
-                with self._cond:
-                    end = None if gap_s is None else time.monotonic() + gap_s
-                    if until_s is not None:
-                        end = until_s if end is None else min(end, until_s)
-                    while not q and not swarm._closed:
-                        left = None if end is None else end - time.monotonic()
-                        if left is not None and left <= 0:
-                            return
-                        self._cond.wait(0.1 if left is None else min(0.1, left))
-                    if not q:
-                        return
-                    item = q.popleft()
-                yield item
-        finally:
-            with self._cond:
-                self._readers.remove(q)
+            self.close()
+        except Exception:
+            pass
 
 
 class Swarm:
@@ -430,7 +455,7 @@ class Swarm:
             return self._poses
 
     def iter_poses(self, timeout_s: Optional[float] = None) -> Iterator[m.Poses]:
-        """Camera frames as they arrive, newest first when the reader is slow (latest-wins, no backlog); ends
+        """Camera frames from now on as they arrive; a slow reader gets the newest (latest-wins, no backlog); ends
         when no frame arrives for ``timeout_s`` (None: never) or the connection closes."""
         return self._pose_feed.iterate(self, timeout_s)
 
@@ -447,7 +472,7 @@ class Swarm:
             return entry[0] if entry else None
 
     def iter_states(self, timeout_s: Optional[float] = None) -> Iterator[m.State]:
-        """Every robot's states in arrival order (a reader that falls 4096 behind loses the oldest); ends when
+        """Every robot's states from now on in arrival order (a reader 4096 behind loses the oldest); ends when
         none arrives for ``timeout_s`` (None: never) or the connection closes."""
         return self._state_feed.iterate(self, timeout_s)
 
@@ -492,16 +517,20 @@ class Swarm:
         deadline = time.monotonic() + timeout_s
         reached: dict[int, m.State] = {}
         last: dict[int, Optional[str]] = {i: None for i in ids}
-        for s in self._state_feed.iterate(self, None, until_s=deadline):
-            if s.id not in last:
-                continue
-            last[s.id] = s.mode
-            if s.mode == mode:
-                reached[s.id] = s
-            else:
-                reached.pop(s.id, None)
-            if len(reached) == len(ids):
-                return reached
+        reader = self._state_feed.iterate(self, None, until_s=deadline)
+        try:
+            for s in reader:
+                if s.id not in last:
+                    continue
+                last[s.id] = s.mode
+                if s.mode == mode:
+                    reached[s.id] = s
+                else:
+                    reached.pop(s.id, None)
+                if len(reached) == len(ids):
+                    return reached
+        finally:
+            reader.close()
         text = ", ".join(f"{i}: {last[i] or 'no state'}" for i in ids)
         raise WaitTimeout(f"robot(s) {ids} not all {mode} within {timeout_s:g} s (last mode: {text})", last)
 

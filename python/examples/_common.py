@@ -1,0 +1,25 @@
+"""What the examples share: the broker's endpoints on the command line, and the repository's scenarios."""
+import argparse
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))  # run from a checkout without `pip install ./python` too
+SCENARIOS = os.path.join(HERE, "..", "..", "scenarios")
+
+
+def parser(description: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--frontend", default="tcp://127.0.0.1:5555", help="the broker's frontend (commands)")
+    p.add_argument("--backend", default="tcp://127.0.0.1:5556", help="the broker's backend (poses, states)")
+    p.add_argument("--confirm-timeout", type=float, default=10.0, help="seconds each command may take to confirm")
+    return p
+
+
+def xy(text: str) -> tuple[float, float]:
+    """'x,y' in metres."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not x,y") from None
+    return x, y
