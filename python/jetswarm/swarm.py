@@ -155,6 +155,8 @@ class _Pending:
                 self.status = "no_robots"
                 return False
             self._settle()
+            if self.status != "pending":
+                return False
         if now_s - self.created_s > COMMAND_REPEAT_FOR_S:
             self.status = "expired"
             return False

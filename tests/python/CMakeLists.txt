@@ -30,3 +30,10 @@ if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
   set_tests_properties("python: end to end with broker, world and three swarm-fw" PROPERTIES
     TIMEOUT 600 LABELS "system" ENVIRONMENT "${py_env}")
 endif()
+
+# `pip install ./python` works with Debian's pip and setuptools, offline (from a copy: pip builds in the tree).
+add_test(NAME "python: pip install of python/ imports"
+  COMMAND sh -c "set -e; d=$(mktemp -d); trap 'rm -rf \"$d\"' EXIT; cp -r '${PROJECT_SOURCE_DIR}/python' \"$d/src\"; \
+/usr/bin/python3 -m pip install --quiet --no-deps --no-build-isolation --no-index --target \"$d/site\" \"$d/src\"; \
+cd \"$d\"; PYTHONPATH=\"$d/site\" /usr/bin/python3 -c 'import jetswarm, jetswarm.wire.State; print(jetswarm.__file__, jetswarm.MODES[4])'")
+set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 120 ENVIRONMENT "PIP_ROOT_USER_ACTION=ignore")
