@@ -23,6 +23,7 @@ import jetswarm
 def main() -> int:
     p = parser(__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default=os.path.join(SCENARIOS, "experiment_horizontal_line.toml"))
+    p.add_argument("--offset-d", type=float, default=0.05, help="the robots' offset point d, m (firmware's)")
     p.add_argument("--settle-s", type=float, help="how long the formation may take (default: the scoring start)")
     a = p.parse_args()
     with open(a.scenario, "rb") as f:
@@ -49,10 +50,13 @@ def main() -> int:
         if frame is None:
             print("no poses", file=sys.stderr)
             return 1
-        robots = sorted(frame.robots, key=lambda r: r.x_m)
-        gaps = [math.dist((u.x_m, u.y_m), (v.x_m, v.y_m)) for u, v in zip(robots, robots[1:])]
-        spread_y = max(r.y_m for r in robots) - min(r.y_m for r in robots)
-        print(f"line gaps {', '.join(f'{g:.3f}' for g in gaps)} m (set {spacing_m} m); y spread {spread_y:.3f} m")
+        # The formation places each robot's offset point, d ahead of its axle centre (the pose), on the line.
+        points = sorted((r.x_m + a.offset_d * math.cos(r.heading_rad), r.y_m + a.offset_d * math.sin(r.heading_rad))
+                        for r in frame.robots)
+        gaps = [math.dist(u, v) for u, v in zip(points, points[1:])]
+        spread_y = max(y for _, y in points) - min(y for _, y in points)
+        print(f"offset points' gaps along the line {', '.join(f'{g:.3f}' for g in gaps)} m (set {spacing_m} m); "
+              f"across it {spread_y:.3f} m")
         modes = {i: s.mode for i, s in swarm.states(max_age_s=1.0).items() if i != leader}
         print(f"followers' modes: {modes}")
         return 0 if modes and all(m in ("formation", "formation_fallback") for m in modes.values()) else 1

@@ -36,8 +36,12 @@ def main() -> int:
     with jetswarm.connect(a.frontend, a.backend) as swarm:
         swarm.formation(a.formation, leader=a.leader, spacing_m=a.spacing).confirmed(a.confirm_timeout)
         center = a.center
-        if center is None:
-            leader = swarm.state(a.leader)
+        if center is None:  # where the camera sees the leader
+            frame = swarm.poses() or next(swarm.iter_poses(timeout_s=5.0), None)
+            leader = frame.by_id().get(a.leader) if frame else None
+            if leader is None:
+                print(f"the camera does not see robot {a.leader}", file=sys.stderr)
+                return 1
             center = (leader.x_m, leader.y_m)
         points = figure_eight(*center, a.size, a.points)
         length_m = sum(math.dist(u, v) for u, v in zip([center, *points], points))

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Iterable, Iterator, Optional, Sequence, Union
 
 import zmq
+import zmq.utils.z85
 
 from jetswarm import messages as m
 
@@ -74,7 +75,7 @@ def read_key_file(path: str) -> str:
             if len(t) != 40:
                 raise ValueError(f"{path}:{number}: not a CURVE key (expected 40 Z85 characters, got {len(t)})")
             try:
-                zmq.utils.z85.decode(t)
+                zmq.utils.z85.decode(t.encode())
             except Exception:
                 raise ValueError(f"{path}:{number}: not a CURVE key (not Z85)") from None
             keys.append(t)

@@ -26,20 +26,25 @@ def start_broker(path, *extra, log=None):
     return p, eps["frontend"], eps["backend"]
 
 
+def _popen_logged(args, log_path):
+    """A process with stdout and stderr in log_path (the parent's copy of the file is closed at once)."""
+    with open(log_path, "w") as log:
+        return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT)
+
+
 def start_system(bin_dir, scenario, run_dir):
     """broker + `swarm-sim world SCENARIO` + one swarm-fw per robot config the world writes (scripts/demo).
     Returns (processes, frontend, backend); logs in run_dir."""
     procs = []
     try:
-        broker, frontend, backend = start_broker(os.path.join(bin_dir, "broker/swarm-broker"), "--state",
-                                                 os.path.join(run_dir, "broker.state"),
-                                                 log=open(os.path.join(run_dir, "broker.log"), "w"))
+        with open(os.path.join(run_dir, "broker.log"), "w") as log:
+            broker, frontend, backend = start_broker(os.path.join(bin_dir, "broker/swarm-broker"), "--state",
+                                                     os.path.join(run_dir, "broker.state"), log=log)
         procs.append(broker)
         robots = os.path.join(run_dir, "robots")
-        procs.append(subprocess.Popen(
+        procs.append(_popen_logged(
             [os.path.join(bin_dir, "sim/swarm-sim"), "world", scenario, "--frontend", frontend, "--backend", backend,
-             "--robot-configs", robots],
-            stdout=open(os.path.join(run_dir, "world.log"), "w"), stderr=subprocess.STDOUT))
+             "--robot-configs", robots], os.path.join(run_dir, "world.log")))
         deadline = time.monotonic() + 20
         while not glob.glob(os.path.join(robots, "robot_*.toml")) and time.monotonic() < deadline:
             time.sleep(0.1)
@@ -49,9 +54,9 @@ def start_system(bin_dir, scenario, run_dir):
             raise RuntimeError(f"swarm-sim world wrote no robot configs within 20 s (see {run_dir}/world.log)")
         for cfg in configs:
             name = os.path.basename(cfg)[:-5]
-            procs.append(subprocess.Popen(
+            procs.append(_popen_logged(
                 [os.path.join(bin_dir, "firmware/app/swarm-fw"), "--config", cfg, "--log-level", "info", "run"],
-                stdout=open(os.path.join(run_dir, f"{name}.log"), "w"), stderr=subprocess.STDOUT))
+                os.path.join(run_dir, f"{name}.log")))
         return procs, frontend, backend
     except BaseException:
         stop_all(procs)

@@ -72,7 +72,7 @@ class System(unittest.TestCase):
             self.assertEqual(sorted(stopped), [1, 2, 3], f"not every robot stopped: {stopped}")
             worst = max(stopped.values())
             print(f"FAULT_ROW|operator e-stop from the Python API (jetswarm.Swarm.estop)|"
-                  f"cmd/estop: each swarm-fw commands zero|{worst:.2f} s")
+                  f"cmd/estop: each swarm-fw commands zero|{worst:.3f} s")
             # Issue 19 asks for 200 ms; the bound here is 1 s (5x: three robots, a world and the test share two
             # loaded cores); the figure is the FAULT_ROW above.
             self.assertLess(worst, 1.0)
