@@ -20,7 +20,7 @@ if(TARGET swarm-broker AND TARGET bus_interop_peer)
   add_test(NAME "python: codec round trips and C++ interop through swarm-broker"
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_codec.py)
   set_tests_properties("python: codec round trips and C++ interop through swarm-broker" PROPERTIES
-    TIMEOUT 120 ENVIRONMENT "${py_env}")
+    TIMEOUT 120 LABELS "system" ENVIRONMENT "${py_env}")  # it starts processes: run alone
 endif()
 
 # The whole system (broker, swarm-sim world, three swarm-fw) driven through the API, and the examples.

@@ -85,8 +85,22 @@ class System(unittest.TestCase):
             print(f"goal reached {time.monotonic() - start:.1f} s after the second resume at "
                   f"({reached[1].x_m:.2f}, {reached[1].y_m:.2f})")
             self.assertLess(abs(reached[1].x_m - 2.0) + abs(reached[1].y_m - 1.0), 0.2)
+            # Params: a live gain is echoed by all; an unknown key is refused by every robot, which says why.
+            self.assertEqual(swarm.params(k_l_per_s=1.5).confirmed(10).expected, [1, 2, 3])
+            with self.assertRaises(jetswarm.NotConfirmed) as refused:
+                swarm.params({"no_such_gain": 1.0}).confirmed(3)
+            self.assertEqual(sorted(refused.exception.missing), [1, 2, 3])
+            self.assertTrue(all("refused" in why for why in refused.exception.missing.values()), str(refused.exception))
+            # Groups (PROTOCOL.md 4a): a formation defines group red; red's goal is for the robots showing red.
+            red = swarm.formation("wedge", leader=1, spacing_m=0.3, group="red", members=[2]).confirmed(10)
+            self.assertEqual(red.expected, [1, 2])
+            self.assertEqual([swarm.state(i).group for i in (1, 2)], ["red", "red"])
+            self.assertEqual(swarm.goal(2.3, 1.0, group="red").confirmed(10).expected, [1, 2])
+            with self.assertRaises(jetswarm.NotConfirmed) as nobody:
+                swarm.goal(2.3, 1.0, group="blue").confirmed(5)
+            self.assertIn("no robot answered in group 'blue'", str(nobody.exception))
             with self.assertRaises(jetswarm.NotConfirmed) as miss:  # a robot that does not exist never echoes
-                swarm.goal(2.0, 1.0, robots=[1, 2, 3, 9]).confirmed(1.5)
+                swarm.goal(2.3, 1.0, group="red", robots=[1, 2, 9]).confirmed(1.5)
             self.assertEqual(sorted(miss.exception.missing), [9])
             self.assertIn("9 (no state heard)", str(miss.exception))
             self.assertEqual(swarm.rejections(), {})
