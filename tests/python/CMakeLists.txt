@@ -33,7 +33,9 @@ endif()
 
 # `pip install ./python` works with Debian's pip and setuptools, offline (from a copy: pip builds in the tree).
 add_test(NAME "python: pip install of python/ imports"
-  COMMAND sh -c "set -e; d=$(mktemp -d); trap 'rm -rf \"$d\"' EXIT; cp -r '${PROJECT_SOURCE_DIR}/python' \"$d/src\"; \
+  COMMAND sh -c "{ /usr/bin/python3 -m pip --version && /usr/bin/python3 -c 'import setuptools'; } >/dev/null 2>&1 || { echo 'python3-pip or python3-setuptools missing: skipped'; exit 77; }; \
+set -e; d=$(mktemp -d); trap 'rm -rf \"$d\"' EXIT; cp -r '${PROJECT_SOURCE_DIR}/python' \"$d/src\"; \
 /usr/bin/python3 -m pip install --quiet --no-deps --no-build-isolation --no-index --target \"$d/site\" \"$d/src\"; \
 cd \"$d\"; PYTHONPATH=\"$d/site\" /usr/bin/python3 -c 'import jetswarm, jetswarm.wire.State; print(jetswarm.__file__, jetswarm.MODES[4])'")
-set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 120 ENVIRONMENT "PIP_ROOT_USER_ACTION=ignore")
+set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77
+  ENVIRONMENT "PIP_ROOT_USER_ACTION=ignore")
