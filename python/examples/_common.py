@@ -23,3 +23,21 @@ def xy(text: str) -> tuple[float, float]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not x,y") from None
     return x, y
+
+
+def run(main) -> None:
+    """Runs main(); a refused or unconfirmed command, or a wait that timed out, ends it with its message and
+    exit code 1 (2 for a refused command: bad input), not a traceback."""
+    import jetswarm
+
+    name = os.path.basename(sys.argv[0])
+    try:
+        sys.exit(main())
+    except jetswarm.Refused as e:
+        print(f"{name}: refused: {e}", file=sys.stderr)
+        sys.exit(2)
+    except (jetswarm.NotConfirmed, jetswarm.WaitTimeout) as e:
+        print(f"{name}: {e}", file=sys.stderr)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        sys.exit(130)

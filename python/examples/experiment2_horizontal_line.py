@@ -15,7 +15,7 @@ import sys
 import time
 import tomllib
 
-from _common import SCENARIOS, parser
+from _common import SCENARIOS, parser, run
 
 import jetswarm
 
@@ -63,4 +63,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run(main)

@@ -11,7 +11,7 @@ import math
 import sys
 import time
 
-from _common import parser, xy
+from _common import parser, xy, run
 
 import jetswarm
 
@@ -71,4 +71,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run(main)

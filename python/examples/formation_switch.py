@@ -6,10 +6,9 @@ changes, and the followers re-form on the move.
 Sends --from (default group, every robot), the goal, the resume; after --switch-after-s, with the leader
 still going, sends --to and waits for every robot to confirm it; then waits for goal_reached. Exit 0 then.
 """
-import sys
 import time
 
-from _common import parser, xy
+from _common import parser, xy, run
 
 import jetswarm
 
@@ -45,4 +44,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run(main)
