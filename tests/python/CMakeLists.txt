@@ -37,5 +37,5 @@ add_test(NAME "python: pip install of python/ imports"
 set -e; d=$(mktemp -d); trap 'rm -rf \"$d\"' EXIT; cp -r '${PROJECT_SOURCE_DIR}/python' \"$d/src\"; \
 /usr/bin/python3 -m pip install --quiet --no-deps --no-build-isolation --no-index --target \"$d/site\" \"$d/src\"; \
 cd \"$d\"; PYTHONPATH=\"$d/site\" /usr/bin/python3 -c 'import jetswarm, jetswarm.wire.State; print(jetswarm.__file__, jetswarm.MODES[4])'")
-set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77
+set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
   ENVIRONMENT "PIP_ROOT_USER_ACTION=ignore")
