@@ -63,6 +63,17 @@ def start_system(bin_dir, scenario, run_dir):
         raise
 
 
+def restart(procs, index, log_path):
+    """Stops procs[index] (TERM, 5 s, KILL) and starts it again with the same arguments, output appended.
+    Returns the monotonic time between the two: the new process's stamps are later, the old one's earlier."""
+    old = procs[index]
+    stop_all([old])
+    between_s = time.monotonic()
+    with open(log_path, "a") as log:
+        procs[index] = subprocess.Popen(old.args, stdout=log, stderr=subprocess.STDOUT)
+    return between_s
+
+
 def stop_all(procs):
     """Robots first (they stop their wheels), then the world and the broker: TERM, 5 s, KILL."""
     for p in reversed(procs):

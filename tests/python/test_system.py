@@ -105,6 +105,29 @@ class System(unittest.TestCase):
             self.assertIn("9 (no state heard)", str(miss.exception))
             self.assertEqual(swarm.rejections(), {})
 
+    def test_a_restarted_robot_waits_for_a_new_resume_and_takes_the_apis_next_one(self):
+        # PROTOCOL.md section 4: a robot that restarts comes up e-stopped and takes the broker's replay (the last
+        # resume) as the past; the API's seqs are wall-clock ms, so its next resume is new to it.
+        self.start(CI_SCENARIO)
+        with jetswarm.connect(self.frontend, self.backend) as swarm:
+            self.wait_for_robots(swarm, 3)
+            swarm.formation("column", leader=1, spacing_m=0.3).confirmed(10)
+            first = swarm.resume().confirmed(10)
+            swarm.wait_for("formation", robot=[2, 3], timeout_s=10)
+            fw3 = next(i for i, p in enumerate(self.procs) if "robot_3.toml" in " ".join(map(str, p.args)))
+            states = swarm.iter_states(timeout_s=20)
+            restarted_s = procs.restart(self.procs, fw3, os.path.join(self.run_dir, "robot_3.log"))
+            back = next((s for s in states if s.id == 3 and s.stamp_s > restarted_s), None)  # the new process's
+            self.assertIsNotNone(back, "no state from the restarted robot within 20 s")
+            self.assertEqual(back.mode, "estop")
+            time.sleep(1.0)  # it has heard the broker's replay of the first resume by now: still e-stopped
+            self.assertEqual(swarm.state(3).mode, "estop", "a restarted robot drove off on the old resume")
+            self.assertNotEqual(back.estop_seq, first.seq)
+            second = swarm.resume().confirmed(10)
+            self.assertEqual(second.expected, [1, 2, 3])
+            self.assertGreater(second.seq, first.seq + 1)
+            swarm.wait_for("formation", robot=3, timeout_s=10)
+
     def run_example(self, name, *args, timeout_s=240):
         p = subprocess.run([sys.executable, os.path.join(EXAMPLES, name), "--frontend", self.frontend, "--backend",
                             self.backend, *args], capture_output=True, text=True, timeout=timeout_s,
