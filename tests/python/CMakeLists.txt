@@ -1,0 +1,41 @@
+# tests/python: the Python API (python/, docs/PYTHON.md) under Debian's /usr/bin/python3 (python3-zmq and
+# python3-flatbuffers import only there), with unittest, against the real C++ processes.
+if(NOT EXISTS /usr/bin/python3)
+  return()
+endif()
+set(py_env "PYTHONPATH=${PROJECT_SOURCE_DIR}/python" "JETSWARM_BUILD=${PROJECT_BINARY_DIR}" "PYTHONDONTWRITEBYTECODE=1")
+
+# One source of truth: the checked-in python/jetswarm/wire must be what flatc makes of jetswarm.fbs.
+if(TARGET flatbuffers::flatc)
+  set(flatc $<TARGET_FILE:flatbuffers::flatc>)
+else()
+  set(flatc ${JETSWARM_FLATC})
+endif()
+add_test(NAME "python: the checked-in wire code is flatc's of jetswarm.fbs"
+  COMMAND sh ${PROJECT_SOURCE_DIR}/python/generate-wire --check)
+set_tests_properties("python: the checked-in wire code is flatc's of jetswarm.fbs" PROPERTIES
+  TIMEOUT 30 ENVIRONMENT "FLATC=${flatc}")
+
+if(TARGET swarm-broker AND TARGET bus_interop_peer)
+  add_test(NAME "python: codec round trips and C++ interop through swarm-broker"
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_codec.py)
+  set_tests_properties("python: codec round trips and C++ interop through swarm-broker" PROPERTIES
+    TIMEOUT 120 LABELS "system" ENVIRONMENT "${py_env}")  # it starts processes: run alone
+endif()
+
+# The whole system (broker, swarm-sim world, three swarm-fw) driven through the API, and the examples.
+if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
+  add_test(NAME "python: end to end with broker, world and three swarm-fw"
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_system.py)
+  set_tests_properties("python: end to end with broker, world and three swarm-fw" PROPERTIES
+    TIMEOUT 600 LABELS "system" ENVIRONMENT "${py_env}")
+endif()
+
+# `pip install ./python` works with Debian's pip and setuptools, offline (from a copy: pip builds in the tree).
+add_test(NAME "python: pip install of python/ imports"
+  COMMAND sh -c "{ /usr/bin/python3 -m pip --version && /usr/bin/python3 -c 'import setuptools'; } >/dev/null 2>&1 || { echo 'python3-pip or python3-setuptools missing: skipped'; exit 77; }; \
+set -e; d=$(mktemp -d); trap 'rm -rf \"$d\"' EXIT; cp -r '${PROJECT_SOURCE_DIR}/python' \"$d/src\"; \
+/usr/bin/python3 -m pip install --quiet --no-deps --no-build-isolation --no-index --target \"$d/site\" \"$d/src\"; \
+cd \"$d\"; PYTHONPATH=\"$d/site\" /usr/bin/python3 -c 'import jetswarm, jetswarm.wire.State; print(jetswarm.__file__, jetswarm.MODES[4])'")
+set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
+  ENVIRONMENT "PIP_ROOT_USER_ACTION=ignore")
