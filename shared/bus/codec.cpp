@@ -484,6 +484,85 @@ Decoded<T> decode(Bytes payload) {
   }
 }
 
+// ---- poses read in place ------------------------------------------------------------------------
+
+static_assert(sizeof(w::RobotPose) == 40, "PosesView::kEntrySize is sizeof(wire::RobotPose)");
+
+Result<void, DecodeError> PosesView::assign(Bytes payload) {
+  size_ = 0;
+  entries_ = nullptr;
+  try {
+    // verified_root copies into `storage_` only when misaligned; copy always, so the view owns its bytes.
+    storage_.resize((payload.size() + 7) / 8);
+    if (!payload.empty()) std::memcpy(storage_.data(), payload.data(), payload.size());
+    const Bytes own{reinterpret_cast<const std::uint8_t*>(storage_.data()), payload.size()};
+    std::vector<std::uint64_t> unused;  // never filled: `own` is aligned
+    const auto* t = verified_root<w::Poses>(own, unused);
+    const double capture = stamp(t->capture_time_s(), {"capture_time_s"});
+    const std::size_t n = count(t->robots(), kMaxRobots, {"robots"});
+    const std::uint8_t* entries = n > 0 ? t->robots()->Data() : nullptr;
+    // Ids are checked for repeats over the whole message (a bit per id; the bits set are cleared again).
+    seen_.resize(65536 / 64);
+    std::size_t dup = n;
+    for (std::size_t i = 0; i < n && dup == n; ++i) {
+      const std::uint16_t id = element(t->robots(), i).id();
+      std::uint64_t& word = seen_[id / 64];
+      const std::uint64_t bit = std::uint64_t{1} << (id % 64);
+      if ((word & bit) != 0) dup = i;
+      word |= bit;
+    }
+    for (std::size_t i = 0; i < std::min(dup + 1, n); ++i) seen_[element(t->robots(), i).id() / 64] = 0;
+    if (dup < n)
+      reject(RejectReason::out_of_range, {"id", "robots", dup},
+             "duplicate id " + std::to_string(element(t->robots(), dup).id()));
+    frame_seq_ = t->frame_seq();
+    capture_time_s_ = capture;
+    entries_ = entries;
+    size_ = n;
+    return {};
+  } catch (const Rejected& r) {
+    return r.error;
+  }
+}
+
+namespace {
+w::RobotPose wire_entry(const std::uint8_t* p) {
+  w::RobotPose s;
+  std::memcpy(static_cast<void*>(&s), p, sizeof s);  // the vector's structs may sit misaligned (see element())
+  return s;
+}
+}  // namespace
+
+std::uint16_t PosesView::id(std::size_t i) const { return wire_entry(entry(i)).id(); }
+
+bool PosesView::lost(std::size_t i) const { return wire_entry(entry(i)).lost(); }
+
+std::pair<double, double> PosesView::raw_position(std::size_t i) const {
+  const auto s = wire_entry(entry(i));
+  return {s.x_m(), s.y_m()};
+}
+
+Decoded<RobotPose> PosesView::pose(std::size_t i) const {
+  try {
+    return robot_pose(wire_entry(entry(i)), "robots", i);
+  } catch (const Rejected& r) {
+    return Decoded<RobotPose>::failure(r.error);
+  }
+}
+
+Decoded<Poses> PosesView::decode_all() const {
+  Poses m;
+  m.frame_seq = frame_seq_;
+  m.capture_time_s = capture_time_s_;
+  m.robots.reserve(size_);
+  for (std::size_t i = 0; i < size_; ++i) {
+    auto p = pose(i);
+    if (!p) return Decoded<Poses>::failure(p.error());
+    m.robots.push_back(*p);
+  }
+  return m;
+}
+
 template Decoded<Poses> decode<Poses>(Bytes);
 template Decoded<SinglePose> decode<SinglePose>(Bytes);
 template Decoded<Obstacles> decode<Obstacles>(Bytes);

@@ -1,6 +1,7 @@
 // libFuzzer target for the decoders (built with clang: -fsanitize=fuzzer,address,undefined).
 // Input: one byte choosing the topic, then the payload. Properties: decoding never crashes or
-// reads out of bounds, and whatever decodes re-encodes into something that decodes again.
+// reads out of bounds, and whatever decodes re-encodes into something that decodes again. `poses`
+// payloads are also read in place (PosesView): every entry, and the whole, agree with decode<Poses>.
 #include <cstddef>
 #include <cstdint>
 
@@ -19,6 +20,16 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const auto again =
         jetswarm::bus::decode_message(jetswarm::bus::topic_of(decoded.value()), jetswarm::bus::encode(decoded.value()));
     if (!again) __builtin_trap();
+  }
+  if (topic == kTopics[0]) {
+    jetswarm::bus::PosesView view;
+    const auto full = jetswarm::bus::decode<jetswarm::bus::Poses>({data + 1, size - 1});
+    if (!view.assign({data + 1, size - 1})) {
+      if (full) __builtin_trap();  // refused whole, yet decode<Poses> took it
+      return 0;
+    }
+    for (std::size_t i = 0; i < view.size(); ++i) (void)view.pose(i);
+    if (full.ok() != view.decode_all().ok()) __builtin_trap();
   }
   return 0;
 }

@@ -415,3 +415,94 @@ TEST_CASE("this writer's messages are 2.0, which a 1.x reader refuses with wrong
   REQUIRE_FALSE(d.ok());
   CHECK(d.error().message() == "wrong_major_version: protocol.major_version: 3, this reader speaks 1.x to 2.x");
 }
+
+namespace {
+
+// n robots in a grid of 0.3 m, values of every kind (lost ones, headings past pi, low quality).
+Poses grid_poses(int n) {
+  Poses p;
+  p.frame_seq = 7;
+  p.capture_time_s = 12.5;
+  for (int i = 0; i < n; ++i)
+    p.robots.push_back({static_cast<std::uint16_t>(100 + i), 0.3 * (i % 10), -0.3 * (i / 10),
+                        std::fmod(0.37 * i, 6.0) - 3.0, (i % 7) / 6.0, i % 11 == 3});
+  return p;
+}
+
+bool same(const RobotPose& a, const RobotPose& b) {
+  return a.id == b.id && a.x_m == b.x_m && a.y_m == b.y_m && a.heading_rad == b.heading_rad && a.quality == b.quality &&
+         a.lost == b.lost;
+}
+
+}  // namespace
+
+TEST_CASE("PosesView reads each entry exactly as decode<Poses> does, at 3, 30 and 100 robots") {
+  for (int n : {0, 3, 30, 100}) {
+    const auto buf = encode(grid_poses(n));
+    const auto full = decode<Poses>(buf);
+    REQUIRE(full.ok());
+    PosesView view;
+    REQUIRE(view.assign(buf).ok());
+    CHECK(view.size() == full->robots.size());
+    CHECK(view.frame_seq() == full->frame_seq);
+    CHECK(view.capture_time_s() == full->capture_time_s);
+    for (std::size_t i = 0; i < view.size(); ++i) {
+      const auto e = view.pose(i);
+      REQUIRE(e.ok());
+      CHECK_MESSAGE(same(*e, full->robots[i]), n, " robots, entry ", i);
+      CHECK(view.id(i) == full->robots[i].id);
+      CHECK(view.lost(i) == full->robots[i].lost);
+      CHECK(view.raw_position(i).first == full->robots[i].x_m);
+    }
+    const auto all = view.decode_all();
+    REQUIRE(all.ok());
+    CHECK(all->robots.size() == full->robots.size());
+  }
+}
+
+TEST_CASE("PosesView refuses what decode<Poses> refuses of the whole message: corrupt, version, stamp, duplicates") {
+  PosesView view;
+  const auto good = encode(grid_poses(30));
+  for (std::size_t n : {std::size_t(0), std::size_t(7), good.size() / 2}) {
+    const auto r = view.assign(Bytes(good.data(), n));
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().reason == RejectReason::corrupt);
+    CHECK(view.size() == 0);
+  }
+  auto dup = grid_poses(30);
+  dup.robots[17].id = dup.robots[4].id;  // far apart in the message: still one message refused
+  const auto dup_buf = encode(dup);
+  const auto r = view.assign(dup_buf);
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().message() == decode<Poses>(dup_buf).error().message());  // "... robots[17].id: duplicate id 104"
+  auto stamp = grid_poses(3);
+  stamp.capture_time_s = -1.0;
+  CHECK(view.assign(encode(stamp)).error().field == "capture_time_s");
+  // The duplicate check leaves no id marked: the same ids in the next message are no repeat.
+  REQUIRE(view.assign(good).ok());
+  REQUIRE(view.assign(good).ok());
+  // A misaligned frame reads (ZeroMQ small frames live at any address).
+  std::vector<std::uint8_t> shifted(good.size() + 1);
+  std::copy(good.begin(), good.end(), shifted.begin() + 1);
+  REQUIRE(view.assign(Bytes(shifted.data() + 1, good.size())).ok());
+  CHECK(view.size() == 30);
+}
+
+TEST_CASE("PosesView: a malformed entry is refused when read, with decode<Poses>'s error, the others read") {
+  for (auto spoil : {+[](RobotPose& r) { r.heading_rad = std::numeric_limits<double>::quiet_NaN(); },
+                     +[](RobotPose& r) { r.quality = 1.5; }, +[](RobotPose& r) { r.x_m = 2000.0; }}) {
+    auto p = grid_poses(30);
+    spoil(p.robots[12]);
+    const auto buf = encode(p);
+    const auto full = decode<Poses>(buf);
+    REQUIRE_FALSE(full.ok());
+    PosesView view;
+    REQUIRE(view.assign(buf).ok());  // the message as a whole is sound
+    const auto e = view.pose(12);
+    REQUIRE_FALSE(e.ok());
+    CHECK(e.error().message() == full.error().message());
+    CHECK(view.pose(11).ok());
+    CHECK(view.pose(13).ok());
+    CHECK(view.decode_all().error().message() == full.error().message());
+  }
+}

@@ -8,6 +8,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -275,6 +276,46 @@ Decoded<T> decode(Bytes payload);
 
 /// Decodes a payload by its topic, and checks that a per-robot topic's id matches the payload's.
 Decoded<Message> decode_message(std::string_view topic, Bytes payload);
+
+/// A `poses` payload read in place, for a reader that needs a few of its entries (a robot: its own,
+/// its formation's, its near neighbours'; docs/PROTOCOL.md 5, "Reading part of `poses`"). `assign`
+/// runs, once for the whole message, what `decode<Poses>` checks of it: the verifier, the major
+/// version, the stamp, the count and that no id repeats. `pose(i)` checks entry i's values exactly as
+/// `decode<Poses>` does (same error), so an entry used is refused as before; entries never read are
+/// never checked. Keeps its own aligned copy of the payload (reused from message to message).
+class PosesView {
+ public:
+  PosesView() = default;
+  PosesView(const PosesView&) = delete;
+  PosesView& operator=(const PosesView&) = delete;
+  PosesView(PosesView&&) = default;
+  PosesView& operator=(PosesView&&) = default;
+
+  /// Reads `payload`; on failure the view is empty (size() 0).
+  Result<void, DecodeError> assign(Bytes payload);
+
+  std::uint64_t frame_seq() const { return frame_seq_; }
+  double capture_time_s() const { return capture_time_s_; }
+  std::size_t size() const { return size_; }
+  std::uint16_t id(std::size_t i) const;
+  bool lost(std::size_t i) const;
+  /// Entry i's x_m, y_m as sent, unchecked (NaN or out of range possible): to choose what to read.
+  std::pair<double, double> raw_position(std::size_t i) const;
+  /// Entry i, checked as `decode<Poses>` checks it.
+  Decoded<RobotPose> pose(std::size_t i) const;
+  /// Every entry, checked: what `decode<Poses>` returns for the same payload.
+  Decoded<Poses> decode_all() const;
+
+ private:
+  const std::uint8_t* entry(std::size_t i) const { return entries_ + i * kEntrySize; }
+  static constexpr std::size_t kEntrySize = 40;  // sizeof(wire::RobotPose); codec.cpp checks it
+  std::vector<std::uint64_t> storage_;           // the payload, 8-byte aligned
+  std::vector<std::uint64_t> seen_;              // one bit per id, for the duplicate check (all 0 between calls)
+  const std::uint8_t* entries_ = nullptr;
+  std::size_t size_ = 0;
+  std::uint64_t frame_seq_ = 0;
+  double capture_time_s_ = 0.0;
+};
 
 /// The topic a message is published on (its id decides it for per-robot payloads).
 std::string topic_of(const Message& m);
