@@ -75,28 +75,7 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
       return;
     }
     const double capture = clock_.to_local(p->capture_time_s);
-    for (const auto& r : p->robots) {
-      last_seen_s_[r.id] = now_s;
-      if (r.lost) continue;  // flagged lost: keep the last pose and let it age
-      const control::PoseStamped stamped{{r.x_m, r.y_m, r.heading_rad}, capture};
-      if (r.id == config_.id) {
-        // Gate jumps larger than v_max dt + 3 sigma (DESIGN 4); a jump seen three times in a row is real.
-        if (self_) {
-          const double dt = std::max(capture - self_->capture_time_s, 0.0);
-          const double allowed = config_.control.robot.max_wheel_speed_mps * dt + 3.0 * config_.pose_gate_sigma_m;
-          if ((stamped.pose.position() - self_->pose.position()).norm() > allowed && jump_rejections_in_row_ < 2) {
-            ++jump_rejections_in_row_;
-            ++rejected_jumps_;
-            continue;
-          }
-        }
-        jump_rejections_in_row_ = 0;
-        self_ = stamped;
-      }
-      auto& n = neighbours_[r.id];
-      n.id = r.id;
-      n.pose = stamped;
-    }
+    for (const auto& r : p->robots) take_pose(r, capture, now_s);
     forget_unseen(now_s);
   } else if (const auto* s = std::get_if<bus::RobotState>(&message)) {
     if (s->id == config_.id) return;
@@ -117,6 +96,105 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     on_group_command(params->group, message, now_s);
   } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
     on_estop(*e);
+  }
+}
+
+void RobotApp::take_pose(const bus::RobotPose& r, double capture, double now_s) {
+  last_seen_s_[r.id] = now_s;
+  if (r.lost) return;  // flagged lost: keep the last pose and let it age
+  const control::PoseStamped stamped{{r.x_m, r.y_m, r.heading_rad}, capture};
+  if (r.id == config_.id) {
+    // Gate jumps larger than v_max dt + 3 sigma (DESIGN 4); a jump seen three times in a row is real.
+    if (self_) {
+      const double dt = std::max(capture - self_->capture_time_s, 0.0);
+      const double allowed = config_.control.robot.max_wheel_speed_mps * dt + 3.0 * config_.pose_gate_sigma_m;
+      if ((stamped.pose.position() - self_->pose.position()).norm() > allowed && jump_rejections_in_row_ < 2) {
+        ++jump_rejections_in_row_;
+        ++rejected_jumps_;
+        return;
+      }
+    }
+    jump_rejections_in_row_ = 0;
+    self_ = stamped;
+  }
+  auto& n = neighbours_[r.id];
+  n.id = r.id;
+  n.pose = stamped;
+}
+
+double RobotApp::needed_radius_m() const {
+  const auto& robot = config_.control.robot;
+  const double v = 2.0 * robot.max_wheel_speed_mps;  // margin: the wheel-bias estimate scales what is performed
+  return control::robot_cutoff_m(robot.safety) + 2.0 * robot.safety.projection_d_m +
+         v * (robot.max_prediction_s + robot.pose_timeout_s) + 0.05;
+}
+
+bool RobotApp::needs_pose(int id, double x_m, double y_m, const std::optional<Vec2>& self_in_message) const {
+  if (id == config_.id || std::binary_search(formation_ids_.begin(), formation_ids_.end(), id)) return true;
+  if (!self_ && !self_in_message) return true;  // nothing to measure from: read them all
+  const Vec2 seen(x_m, y_m);
+  const double r2 = needed_radius_m() * needed_radius_m();
+  // Near the pose control may keep (the last one) or take (this message's): either may be the one used.
+  // NaN or out-of-range positions compare far; such an entry is never used, so never checked.
+  const auto near = [&](const Vec2& self) { return (seen - self).squaredNorm() <= r2; };
+  return (self_ && near(self_->pose.position())) || (self_in_message && near(*self_in_message));
+}
+
+Result<void, bus::DecodeError> RobotApp::on_poses(bus::PosesView& poses, double now_s) {
+  // First read and check every entry used, changing nothing, so a malformed one refuses the message whole.
+  std::optional<Vec2> self_in_message;
+  for (std::size_t i = 0; i < poses.size(); ++i)
+    if (poses.id(i) == config_.id) {
+      auto own = poses.pose(i);
+      if (!own) return own.error();
+      self_in_message = Vec2(own->x_m, own->y_m);
+      break;
+    }
+  needed_.clear();
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    const auto [x, y] = poses.raw_position(i);
+    if (!needs_pose(poses.id(i), x, y, self_in_message)) continue;
+    auto p = poses.pose(i);
+    if (!p) return p.error();
+    needed_.emplace_back(i, *p);
+  }
+  if (!clock_.observe(poses.capture_time_s(), now_s)) {
+    if (clock_.outliers() % 100 == 1)
+      spdlog::warn("poses stamped {:.3f} refused: the capture clock is far from its recent offset ({} so far)",
+                   poses.capture_time_s(), clock_.outliers());
+    return {};
+  }
+  const double capture = clock_.to_local(poses.capture_time_s());
+  // Entries in message order, as on_message takes them; one not read is no neighbour (too far to matter).
+  auto next = needed_.begin();
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    if (next != needed_.end() && next->first == i) {
+      take_pose(next->second, capture, now_s);
+      ++next;
+      continue;
+    }
+    const int id = poses.id(i);
+    last_seen_s_[id] = now_s;
+    if (const auto it = neighbours_.find(id); it != neighbours_.end()) it->second.pose.reset();
+  }
+  kept_capture_s_ = capture;
+  kept_arrival_s_ = now_s;
+  std::swap(kept_poses_, poses);
+  forget_unseen(now_s);
+  return {};
+}
+
+void RobotApp::read_formation_poses() {
+  // decode<Poses> took every entry in, so a robot that becomes this one's leader had its pose already:
+  // the same here, from the message kept. A malformed entry (not read before) stays unknown.
+  for (std::size_t i = 0; i < kept_poses_.size(); ++i) {
+    const int id = kept_poses_.id(i);
+    if (!std::binary_search(formation_ids_.begin(), formation_ids_.end(), id) || id == config_.id) continue;
+    if (std::any_of(needed_.begin(), needed_.end(), [&](const auto& e) { return e.first == i; })) continue;
+    auto p = kept_poses_.pose(i);
+    if (!p || !last_seen_s_.contains(id)) continue;
+    needed_.emplace_back(i, *p);
+    take_pose(*p, kept_capture_s_, kept_arrival_s_);
   }
 }
 
@@ -232,6 +310,7 @@ bool RobotApp::in_group(const std::string& group) const { return group_ && *grou
 
 void RobotApp::leave_group() {
   controller_.set_formation(control::Formation{-1, {}});
+  formation_ids_.clear();
   controller_.set_leader_task(std::monostate{}, 0.0);  // another group's goal is not this robot's
   group_.reset();
   have_formation_ = false;
@@ -269,6 +348,13 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
     group_ = cmd.group;
   }
   controller_.set_formation(*f);
+  formation_ids_ = {f->leader_id};
+  for (const auto& spec : f->followers) {
+    formation_ids_.push_back(spec.id);
+    for (int l : spec.leaders()) formation_ids_.push_back(l);
+  }
+  std::sort(formation_ids_.begin(), formation_ids_.end());
+  read_formation_poses();
   // A later cmd/path rounds its corners to what this formation can follow (a path under way keeps its own).
   const auto fp =
       control::formation_footprint(*f, config_.control.robot.offset_d_m, config_.control.robot.safety.body_radius_m);

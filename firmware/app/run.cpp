@@ -63,23 +63,33 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   bus::Mode last_mode = bus::Mode::idle;
   LatencyStats latency_pose;
   LatencyStats latency_tick;
+  std::vector<zmq::message_t> raw_poses;  // this poll's poses payloads, oldest first
+  bus::PosesView poses;
   while (!stop_requested()) {
     const double now0 = monotonic_s();
     if (max_duration_s && now0 - start > *max_duration_s) break;
     // Wait for messages until the next tick; a new pose wakes the loop at once.
     const auto wait = std::chrono::milliseconds(static_cast<long>(std::max(0.0, (next - now0) * 1e3)));
     bus::Latest latest;
+    raw_poses.clear();
     try {
-      latest = sub.poll_latest(wait);
+      latest = sub.poll_latest(wait, bus::kPosesTopic, raw_poses);
     } catch (const zmq::error_t& e) {
       if (e.num() != EINTR) throw;  // the motors stop on the way out (GuardedDrive)
       continue;                     // a signal: the loop condition sees the stop request
     }
     const double now = monotonic_s();
     bool new_pose = false;
-    for (const auto& [topic, message] : latest) {
-      app.on_message(message, now);
-      new_pose = new_pose || std::holds_alternative<bus::Poses>(message);
+    for (const auto& [topic, message] : latest) app.on_message(message, now);
+    // Poses are read in place, only the entries this robot uses: the newest that is valid (a refused one
+    // is counted, and the one before it is tried, as poll_latest keeps the newest valid of a topic).
+    for (auto it = raw_poses.rbegin(); it != raw_poses.rend() && !new_pose; ++it) {
+      auto read = poses.assign({static_cast<const std::uint8_t*>(it->data()), it->size()});
+      if (read) read = app.on_poses(poses, now);
+      if (read)
+        new_pose = true;
+      else
+        sub.record_rejection(bus::kPosesTopic, read.error());
     }
     if (now < next && !new_pose) continue;
 

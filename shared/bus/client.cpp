@@ -114,15 +114,25 @@ std::optional<Received> Subscriber::receive(std::chrono::milliseconds timeout) {
 }
 
 Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::size_t max_drain) {
+  std::vector<zmq::message_t> none;
+  return poll_latest(timeout, {}, none, max_drain);
+}
+
+Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::string_view raw_topic,
+                               std::vector<zmq::message_t>& raw, std::size_t max_drain) {
   Latest latest;
   bool wait = true;
   for (std::size_t i = 0; i < max_drain; ++i) {
-    auto raw = read_one(wait, timeout);
-    if (!raw) break;
+    auto one = read_one(wait, timeout);
+    if (!one) break;
     wait = false;  // after the first message only take what is already queued
-    if (raw->topic.size() == 0 && raw->payload.size() == 0) continue;
-    const auto topic = raw->topic.to_string_view();
-    auto decoded = decode_message(topic, {static_cast<const std::uint8_t*>(raw->payload.data()), raw->payload.size()});
+    if (one->topic.size() == 0 && one->payload.size() == 0) continue;
+    const auto topic = one->topic.to_string_view();
+    if (!raw_topic.empty() && topic == raw_topic) {
+      raw.push_back(std::move(one->payload));
+      continue;
+    }
+    auto decoded = decode_message(topic, {static_cast<const std::uint8_t*>(one->payload.data()), one->payload.size()});
     if (!decoded) {
       rejections_.record(topic, decoded.error());
       continue;

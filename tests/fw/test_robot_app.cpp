@@ -3,10 +3,12 @@
 
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "jetswarm/config.hpp"
@@ -501,4 +503,119 @@ TEST_CASE("groups: a default-group preset without members (1.x) still takes ever
   const auto s = app.step(0.02);
   CHECK(s.state.group == std::optional<std::string>(""));
   CHECK(app.controller().is_follower());
+}
+
+namespace {
+
+// 100 robots in four 5 x 5 grids of 0.3 m, 6 m apart in y, all driving +x at 0.06 m/s with a wobble;
+// robot 60 (group 2) crosses group 0 along -y at 0.5 m/s, so it comes near and goes far again.
+bus::Poses swarm_at(double t) {
+  bus::Poses p;
+  p.frame_seq = static_cast<std::uint64_t>(t * 30.0);
+  p.capture_time_s = t;
+  for (int id = 1; id <= 100; ++id) {
+    const int g = (id - 1) / 25, k = (id - 1) % 25;
+    double x = 0.06 * t - 0.3 * (k / 5) + 0.004 * std::sin(3.0 * t + id);
+    double y = 6.0 * g - 0.3 * (k % 5) + 0.6 + 0.004 * std::cos(2.0 * t + id);
+    double th = 0.02 * std::sin(t + id);
+    if (id == 60) {
+      x = 0.06 * t - 0.45;
+      y = 3.0 - 0.5 * t;
+      th = -1.5;
+    }
+    auto r = pose(id, x, y, th);
+    r.lost = id == 17 && t > 2.0 && t < 2.5;  // one neighbour not seen for a while
+    p.robots.push_back(r);
+  }
+  return p;
+}
+
+bus::RobotState moving_state(int id, double t) {
+  bus::RobotState s;
+  s.id = static_cast<std::uint16_t>(id);
+  s.stamp_s = t;
+  s.v_mps = id == 60 ? 0.5 : 0.06;
+  s.pose_age_s = 0.0;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("poses read in place: a robot's control output equals the full decode's at 100 robots") {
+  // For each robot under test, one app takes decode<Poses> (every entry), the other on_poses (the entries
+  // it needs); both get the same states and commands, and every step's output must be the same bits.
+  for (int id : {1, 7, 13, 25, 60}) {
+    CAPTURE(id);
+    RobotAppConfig cfg;
+    cfg.id = id;
+    RobotApp full(cfg);
+    RobotApp part(cfg);
+    const int g = (id - 1) / 25;
+    bus::FormationCmd f;
+    f.seq = 3;
+    f.leader_id = static_cast<std::uint16_t>(25 * g + 1);
+    f.preset = "grid";
+    f.spacing_m = 0.3;
+    f.group = "g" + std::to_string(g);
+    for (int m = 25 * g + 2; m <= 25 * g + 25; ++m) f.members.push_back(static_cast<std::uint16_t>(m));
+    bus::PosesView view;
+    std::size_t read_max = 0;
+    for (int frame = 0; frame < 240; ++frame) {  // 8 s at 30 Hz, two steps per frame
+      const double t = frame / 30.0;
+      const auto buf = bus::encode(swarm_at(t));
+      const auto decoded = bus::decode<bus::Poses>(buf);
+      REQUIRE(decoded.ok());
+      REQUIRE(view.assign(buf).ok());
+      full.on_message(*decoded, t + 0.001);
+      REQUIRE(part.on_poses(view, t + 0.001).ok());
+      read_max = std::max(read_max, part.poses_read());
+      for (RobotApp* app : {&full, &part}) {
+        for (int other = 1; other <= 100; ++other) app->on_message(moving_state(other, t), t + 0.002);
+        if (frame == 1) {
+          app->on_message(f, t);
+          app->on_message(bus::GoalCmd{4, 5.0, 6.0 * g, 0.06, f.group}, t);
+          resume(*app, t);
+        }
+      }
+      for (double dt : {0.003, 0.02}) {
+        const auto a = full.step(t + dt);
+        const auto b = part.step(t + dt);
+        REQUIRE(a.output.mode == b.output.mode);
+        REQUIRE(a.output.wheels.left_mps == b.output.wheels.left_mps);
+        REQUIRE(a.output.wheels.right_mps == b.output.wheels.right_mps);
+        REQUIRE(a.output.safety.deadlocks == b.output.safety.deadlocks);
+        REQUIRE(a.state.pose.x_m == b.state.pose.x_m);
+      }
+    }
+    CHECK(full.known_robots() == part.known_robots());
+    // It read its own group (25) and the robots near it, not all 100 (robot 60 passes through group 0).
+    CHECK(read_max <= (id == 60 ? 50U : 30U));
+    CHECK(read_max >= 25);
+  }
+}
+
+TEST_CASE("poses read in place: a malformed entry the robot needs refuses the message, one it does not is not read") {
+  RobotAppConfig cfg;
+  cfg.id = 13;
+  RobotApp app(cfg);
+  bus::PosesView view;
+  REQUIRE(view.assign(bus::encode(swarm_at(0.0))).ok());
+  REQUIRE(app.on_poses(view, 0.001).ok());
+  const auto before = app.own_capture_time_s();
+  REQUIRE(before.has_value());
+  for (int spoilt : {13, 12, 14}) {  // itself and a neighbour 0.3 m away
+    auto p = swarm_at(0.1);
+    p.robots[static_cast<std::size_t>(spoilt - 1)].quality = 1.5;
+    const auto buf = bus::encode(p);
+    REQUIRE(view.assign(buf).ok());
+    const auto r = app.on_poses(view, 0.101);
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().message() == bus::decode<bus::Poses>(buf).error().message());  // the same words as before
+    CHECK(app.own_capture_time_s() == before);                                     // nothing taken in
+  }
+  auto p = swarm_at(0.2);
+  p.robots[89].heading_rad = std::numeric_limits<double>::quiet_NaN();  // robot 90, 18 m away
+  REQUIRE(view.assign(bus::encode(p)).ok());
+  REQUIRE(app.on_poses(view, 0.201).ok());
+  CHECK(app.own_capture_time_s() == std::optional<double>(0.2));
 }

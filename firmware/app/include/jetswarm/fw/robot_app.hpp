@@ -60,6 +60,16 @@ class RobotApp {
 
   /// Takes in one decoded message that arrived at local time now_s.
   void on_message(const bus::Message& message, double now_s);
+  /// Takes in one `poses` read in place, reading only the entries this robot uses (needs_pose()). An
+  /// error, and nothing taken in, when one of those is malformed: the message is refused as
+  /// decode<Poses> would refuse it. For the entries it uses, the same as on_message(decode<Poses>).
+  /// Keeps the message (swapped with the one kept before: `poses` holds that one after), so a new
+  /// formation reads its members' entries at once.
+  Result<void, bus::DecodeError> on_poses(bus::PosesView& poses, double now_s);
+  /// Within this distance (m) of the own pose a neighbour's pose may constrain a step before the next
+  /// `poses` comes (control's may_constrain, with the own pose up to pose_timeout_s old and every robot
+  /// at most at twice this robot's max_wheel_speed_mps); farther ones need not be read.
+  double needed_radius_m() const;
 
   struct Step {
     control::RobotOutput output;
@@ -87,6 +97,8 @@ class RobotApp {
   /// The group the last formation naming this robot made it a member of; nullopt: in no group.
   const std::optional<std::string>& group() const { return group_; }
   std::uint64_t rejected_pose_jumps() const { return rejected_jumps_; }
+  /// How many entries the last on_poses read (checked and took in) of the message.
+  std::size_t poses_read() const { return needed_.size(); }
   /// Capture time (this robot's clock) of the own pose control last used, if any.
   std::optional<double> own_capture_time_s() const {
     return self_ ? std::optional<double>(self_->capture_time_s) : std::nullopt;
@@ -94,6 +106,8 @@ class RobotApp {
 
  private:
   void on_estop(const bus::EstopCmd& cmd);
+  void take_pose(const bus::RobotPose& r, double capture, double now_s);
+  bool needs_pose(int id, double x_m, double y_m, const std::optional<Vec2>& self_in_message) const;
   void forget_unseen(double now_s);
   void on_formation(const bus::FormationCmd& cmd, double now_s);
   void on_group_command(const std::string& group, const bus::Message& m, double now_s);
@@ -137,6 +151,12 @@ class RobotApp {
   std::optional<std::string> group_;           // the group this robot is a member of; none: idle (echoed in its state)
   std::map<std::string, std::string> errors_;  // source -> message
   std::optional<double> battery_v_;
+  std::vector<int> formation_ids_;  // sorted: the formation's leader, followers and their leaders (read always)
+  std::vector<std::pair<std::size_t, bus::RobotPose>> needed_;  // on_poses' entries, checked (reused)
+  bus::PosesView kept_poses_;                                   // the last poses on_poses took in
+  double kept_capture_s_ = 0.0;                                 // its capture time on this robot's clock
+  double kept_arrival_s_ = 0.0;                                 // and when it arrived
+  void read_formation_poses();         // the kept message's entries a new formation makes needed
   std::map<int, double> last_seen_s_;  // robot id -> local time a pose message last named it
   std::optional<double> last_publish_s_;
   std::optional<bus::RobotState> last_state_;

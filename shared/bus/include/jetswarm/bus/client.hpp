@@ -9,6 +9,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 #include <zmq.hpp>
 
 #include "jetswarm/bus/messages.hpp"
@@ -104,6 +105,13 @@ class Subscriber {
   /// Waits up to `timeout` for a message, then drains everything queued (at most `max_drain`) and
   /// returns the newest valid message of each topic. Empty after a timeout.
   Latest poll_latest(std::chrono::milliseconds timeout, std::size_t max_drain = 100000);
+  /// The same, but payloads on the topic `raw_topic` (a whole topic, e.g. kPosesTopic) are not decoded:
+  /// they are appended to `raw`, oldest first, for the caller to read in place (PosesView: a robot reads
+  /// the entries it needs) and to count with record_rejection() when it refuses one.
+  Latest poll_latest(std::chrono::milliseconds timeout, std::string_view raw_topic, std::vector<zmq::message_t>& raw,
+                     std::size_t max_drain = 100000);
+  /// Counts and logs a message the caller refused (as this subscriber's own refusals are).
+  void record_rejection(std::string_view topic, const DecodeError& error) { rejections_.record(topic, error); }
 
   const RejectionLog& rejections() const { return rejections_; }
   std::string endpoint() const;
