@@ -33,9 +33,13 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   bus::SocketOptions options;
   options.curve = cfg.curve;
   bus::Publisher pub(context, cfg.frontend, options);
+  // Two sockets: the loop waits on poses and commands only, and takes the other robots' states (about
+  // 100 times as many messages at 100 robots) from their own socket when it steps. Woken by every state,
+  // the loop spent most of its CPU in ZeroMQ's poll and wake-ups (docs/PERFORMANCE.md, "100 robots").
   bus::Subscriber sub(context, cfg.backend, options);
-  for (std::string_view t : {bus::kPosesTopic, bus::kObstaclesTopic, bus::kCommandPrefix, bus::kStatePrefix})
-    sub.subscribe(t);
+  for (std::string_view t : {bus::kPosesTopic, bus::kObstaclesTopic, bus::kCommandPrefix}) sub.subscribe(t);
+  bus::Subscriber states(context, cfg.backend, options);
+  states.subscribe(bus::kStatePrefix);
 
   auto wheels = RobotWheels::open(cfg, hardware_options(global), context);
   if (!wheels) {
@@ -92,6 +96,15 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
         sub.record_rejection(bus::kPosesTopic, read.error());
     }
     if (now < next && !new_pose) continue;
+    // The states that came since the last step, the newest of each robot, taken in as if they arrived now
+    // (at most a tick after they did: their freshness is judged on arrival, against leader_timeout_s).
+    bus::Latest others;
+    try {
+      others = states.poll_latest(std::chrono::milliseconds(0));
+    } catch (const zmq::error_t& e) {
+      if (e.num() != EINTR) throw;  // a signal: the next step takes them
+    }
+    for (const auto& [topic, message] : others) app.on_message(message, now);
 
     RobotApp::Step step = app.step(now);
     if (step.state.mode != last_mode) {  // every transition in the log, for operators and the fault tests
