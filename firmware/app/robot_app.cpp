@@ -184,6 +184,15 @@ Result<void, bus::DecodeError> RobotApp::on_poses(bus::PosesView& poses, double 
   return {};
 }
 
+std::vector<int> RobotApp::state_ids_used() const {
+  std::vector<int> ids = formation_ids_;
+  for (const auto& [i, p] : needed_) ids.push_back(p.id);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  std::erase(ids, config_.id);
+  return ids;
+}
+
 void RobotApp::read_formation_poses() {
   // decode<Poses> took every entry in, so a robot that becomes this one's leader had its pose already:
   // the same here, from the message kept. A malformed entry (not read before) stays unknown.

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "jetswarm/bus/topics.hpp"
 #include "jetswarm/exit_code.hpp"
@@ -23,6 +24,53 @@
 
 namespace jetswarm::fw {
 
+namespace {
+
+/// Which state/<id>/ a robot subscribes to: those it uses, each kept kLinger_s after it was last used
+/// (no churn at the edge of the reach), or the whole state/ prefix while it uses every robot's.
+class StateSubscriptions {
+ public:
+  static constexpr double kLinger_s = 2.0;
+  explicit StateSubscriptions(bus::Subscriber& sub) : sub_(sub) { set_all(true); }
+
+  void update(const std::vector<int>& used, std::size_t robots_in_poses, double now_s) {
+    if (used.empty() || used.size() + 1 >= robots_in_poses) {  // it reads them all: no filtering
+      set_all(true);
+      return;
+    }
+    for (int id : used) {
+      auto [it, fresh] = last_used_s_.try_emplace(id, now_s);
+      it->second = now_s;
+      if (fresh) sub_.subscribe(bus::state_topic(static_cast<std::uint16_t>(id)));
+    }
+    set_all(false);
+    for (auto it = last_used_s_.begin(); it != last_used_s_.end();) {
+      if (now_s - it->second > kLinger_s) {
+        sub_.unsubscribe(bus::state_topic(static_cast<std::uint16_t>(it->first)));
+        it = last_used_s_.erase(it);
+      } else {
+        ++it;
+      }
+    }
+  }
+
+ private:
+  void set_all(bool all) {
+    if (all == all_) return;
+    if (all) {
+      sub_.subscribe(bus::kStatePrefix);
+    } else {
+      sub_.unsubscribe(bus::kStatePrefix);
+    }
+    all_ = all;
+  }
+  bus::Subscriber& sub_;
+  bool all_ = false;
+  std::map<int, double> last_used_s_;  // id -> when it was last used (subscribed while here)
+};
+
+}  // namespace
+
 int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s,
               const std::function<void()>& on_tick) {
   RunConfig cfg = cfg_in;
@@ -38,8 +86,11 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   // the loop spent most of its CPU in ZeroMQ's poll and wake-ups (docs/PERFORMANCE.md, "100 robots").
   bus::Subscriber sub(context, cfg.backend, options);
   for (std::string_view t : {bus::kPosesTopic, bus::kObstaclesTopic, bus::kCommandPrefix}) sub.subscribe(t);
+  // And of the states only those of the robots it uses (RobotApp::state_ids_used: its formation and the
+  // robots near enough to constrain it): every robot's at 100 robots made the broker send each state to
+  // every robot (N squared). Until the first poses, and whenever it reads every entry, all of them.
   bus::Subscriber states(context, cfg.backend, options);
-  states.subscribe(bus::kStatePrefix);
+  StateSubscriptions subscribed(states);
 
   auto wheels = RobotWheels::open(cfg, hardware_options(global), context);
   if (!wheels) {
@@ -90,9 +141,10 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     for (auto it = raw_poses.rbegin(); it != raw_poses.rend() && !new_pose; ++it) {
       auto read = poses.assign({static_cast<const std::uint8_t*>(it->data()), it->size()});
       if (read) read = app.on_poses(poses, now);
-      if (read)
+      if (read) {
         new_pose = true;
-      else
+        subscribed.update(app.state_ids_used(), poses.size(), now);
+      } else
         sub.record_rejection(bus::kPosesTopic, read.error());
     }
     if (now < next && !new_pose) continue;

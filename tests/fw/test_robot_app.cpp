@@ -591,6 +591,11 @@ TEST_CASE("poses read in place: a robot's control output equals the full decode'
     // It read its own group (25) and the robots near it, not all 100 (robot 60 passes through group 0).
     CHECK(read_max <= (id == 60 ? 50U : 30U));
     CHECK(read_max >= 25);
+    // The states it uses (the run loop subscribes to these only): its formation's and its near robots'.
+    const auto used = part.state_ids_used();
+    CHECK(std::binary_search(used.begin(), used.end(), 25 * g + (id == 25 * g + 1 ? 2 : 1)));
+    CHECK_FALSE(std::binary_search(used.begin(), used.end(), id));
+    CHECK(used.size() <= read_max);
   }
 }
 

@@ -97,6 +97,10 @@ class RobotApp {
   /// The group the last formation naming this robot made it a member of; nullopt: in no group.
   const std::optional<std::string>& group() const { return group_; }
   std::uint64_t rejected_pose_jumps() const { return rejected_jumps_; }
+  /// The robots whose states this one uses: its formation's and those whose poses it read last (their
+  /// applied twists feed the law and the filter's prediction), sorted; empty until a poses is read
+  /// (then every robot's may matter). The run loop subscribes to these robots' state/<id>/ only.
+  std::vector<int> state_ids_used() const;
   /// How many entries the last on_poses read (checked and took in) of the message.
   std::size_t poses_read() const { return needed_.size(); }
   /// Capture time (this robot's clock) of the own pose control last used, if any.
