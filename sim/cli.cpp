@@ -93,6 +93,7 @@ int run_scenario(const RunArgs& args) {
 struct CheckArgs {
   std::vector<std::string> paths;
   bool leader_only = false;
+  bool leaders = false;
 };
 
 int check_scenarios(const CheckArgs& args) {
@@ -102,6 +103,10 @@ int check_scenarios(const CheckArgs& args) {
       const auto sc = load_scenario(p);
       if (args.leader_only) {
         std::printf("%d\n", sc.groups.at(0).leader_id);
+        continue;
+      }
+      if (args.leaders) {
+        for (const auto& g : sc.groups) std::printf("%d\n", g.leader_id);
         continue;
       }
       std::printf("%s: ok: '%s', %zu robots, %zu groups, %zu obstacles, %zu events, formation %s, safety filter %s\n",
@@ -184,6 +189,7 @@ void add_check_command(CLI::App& app, CliContext& ctx) {
   auto args = std::make_shared<CheckArgs>();
   check->add_option("scenarios", args->paths, "scenario files")->required();
   check->add_flag("--leader", args->leader_only, "print only the (first group's) leader id of the scenario");
+  check->add_flag("--leaders", args->leaders, "print only every group's leader id, one a line, in [[groups]] order");
   check->callback([&ctx, args] { ctx.action = [args] { return check_scenarios(*args); }; });
 }
 
