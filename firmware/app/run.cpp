@@ -118,13 +118,17 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   bus::Mode last_mode = bus::Mode::idle;
   LatencyStats latency_pose;
   LatencyStats latency_tick;
+  std::uint64_t wakeups = 0;  // the loop's turns (each a poll), against its steps: no busy waiting
+  std::uint64_t steps = 0;
   std::vector<zmq::message_t> raw_poses;  // this poll's poses payloads, oldest first
   bus::PosesView poses;
   while (!stop_requested()) {
     const double now0 = monotonic_s();
     if (max_duration_s && now0 - start > *max_duration_s) break;
-    // Wait for messages until the next tick; a new pose wakes the loop at once.
-    const auto wait = std::chrono::milliseconds(static_cast<long>(std::max(0.0, (next - now0) * 1e3)));
+    // Wait for messages until the next tick; a new pose wakes the loop at once. Rounded up: rounded down,
+    // the last millisecond before each tick was a busy loop of zero-timeout polls (up to 5 % of a core).
+    const auto wait = std::chrono::milliseconds(static_cast<long>(std::ceil(std::max(0.0, (next - now0) * 1e3))));
+    ++wakeups;
     bus::Latest latest;
     raw_poses.clear();
     try {
@@ -159,6 +163,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     for (const auto& [topic, message] : others) app.on_message(message, now);
 
     RobotApp::Step step = app.step(now);
+    ++steps;
     if (step.state.mode != last_mode) {  // every transition in the log, for operators and the fault tests
       spdlog::info("mode {} -> {}", bus::to_string(last_mode), bus::to_string(step.state.mode));
       last_mode = step.state.mode;
@@ -203,6 +208,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   pub.publish(last.state);
   spdlog::info("latency capture->wheels, steps on a new pose: {}; on the loop's tick: {}", latency_pose.summary(),
                latency_tick.summary());
+  spdlog::info("loop: {} wake-ups for {} steps", wakeups, steps);
   spdlog::info("robot {} stopped (motors off)", cfg.app.id);
   return stop_requested() && exit_code == kExitOk ? kExitOk : exit_code;
 }

@@ -395,3 +395,19 @@ TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, a
   CHECK(again.stderr_text().find("waiting for a new resume") != std::string::npos);
   CHECK(rig.drive_until_moving());  // an operator's resume sent now releases it
 }
+
+TEST_CASE("loop busy-waiting before each tick: at most two wake-ups per step, no zero-timeout polls") {
+  // No poses: the loop steps on its 50 Hz tick only (stale). A wait rounded down to whole milliseconds
+  // woke it in a loop of zero-timeout polls for the last millisecond before every tick (hundreds a tick).
+  SimRig rig;
+  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--duration", "1.5"});
+  REQUIRE(fw.wait_exit(10s).has_value());
+  const std::string log = fw.stderr_text();
+  const auto at = log.find("loop: ");
+  REQUIRE_MESSAGE(at != std::string::npos, log);
+  unsigned long wakeups = 0, steps = 0;
+  REQUIRE(std::sscanf(log.c_str() + at, "loop: %lu wake-ups for %lu steps", &wakeups, &steps) == 2);
+  INFO("wake-ups " << wakeups << ", steps " << steps);
+  CHECK(steps >= 10);  // 75 at 50 Hz; fewer only on a starved machine
+  CHECK(wakeups <= 2 * steps + 5);
+}
