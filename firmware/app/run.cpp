@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "jetswarm/bus/topics.hpp"
 #include "jetswarm/exit_code.hpp"
@@ -23,6 +24,53 @@
 
 namespace jetswarm::fw {
 
+namespace {
+
+/// Which state/<id>/ a robot subscribes to: those it uses, each kept kLinger_s after it was last used
+/// (no churn at the edge of the reach), or the whole state/ prefix while it uses every robot's.
+class StateSubscriptions {
+ public:
+  static constexpr double kLinger_s = 2.0;
+  explicit StateSubscriptions(bus::Subscriber& sub) : sub_(sub) { set_all(true); }
+
+  void update(const std::vector<int>& used, std::size_t robots_in_poses, double now_s) {
+    if (used.empty() || used.size() + 1 >= robots_in_poses) {  // it reads them all: no filtering
+      set_all(true);
+      return;
+    }
+    for (int id : used) {
+      auto [it, fresh] = last_used_s_.try_emplace(id, now_s);
+      it->second = now_s;
+      if (fresh) sub_.subscribe(bus::state_topic(static_cast<std::uint16_t>(id)));
+    }
+    set_all(false);
+    for (auto it = last_used_s_.begin(); it != last_used_s_.end();) {
+      if (now_s - it->second > kLinger_s) {
+        sub_.unsubscribe(bus::state_topic(static_cast<std::uint16_t>(it->first)));
+        it = last_used_s_.erase(it);
+      } else {
+        ++it;
+      }
+    }
+  }
+
+ private:
+  void set_all(bool all) {
+    if (all == all_) return;
+    if (all) {
+      sub_.subscribe(bus::kStatePrefix);
+    } else {
+      sub_.unsubscribe(bus::kStatePrefix);
+    }
+    all_ = all;
+  }
+  bus::Subscriber& sub_;
+  bool all_ = false;
+  std::map<int, double> last_used_s_;  // id -> when it was last used (subscribed while here)
+};
+
+}  // namespace
+
 int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s,
               const std::function<void()>& on_tick) {
   RunConfig cfg = cfg_in;
@@ -33,9 +81,16 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   bus::SocketOptions options;
   options.curve = cfg.curve;
   bus::Publisher pub(context, cfg.frontend, options);
+  // Two sockets: the loop waits on poses and commands only, and takes the other robots' states (about
+  // 100 times as many messages at 100 robots) from their own socket when it steps. Woken by every state,
+  // the loop spent most of its CPU in ZeroMQ's poll and wake-ups (docs/PERFORMANCE.md, "100 robots").
   bus::Subscriber sub(context, cfg.backend, options);
-  for (std::string_view t : {bus::kPosesTopic, bus::kObstaclesTopic, bus::kCommandPrefix, bus::kStatePrefix})
-    sub.subscribe(t);
+  for (std::string_view t : {bus::kPosesTopic, bus::kObstaclesTopic, bus::kCommandPrefix}) sub.subscribe(t);
+  // And of the states only those of the robots it uses (RobotApp::state_ids_used: its formation and the
+  // robots near enough to constrain it): every robot's at 100 robots made the broker send each state to
+  // every robot (N squared). Until the first poses, and whenever it reads every entry, all of them.
+  bus::Subscriber states(context, cfg.backend, options);
+  StateSubscriptions subscribed(states);
 
   auto wheels = RobotWheels::open(cfg, hardware_options(global), context);
   if (!wheels) {
@@ -63,27 +118,52 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   bus::Mode last_mode = bus::Mode::idle;
   LatencyStats latency_pose;
   LatencyStats latency_tick;
+  std::uint64_t wakeups = 0;  // the loop's turns (each a poll), against its steps: no busy waiting
+  std::uint64_t steps = 0;
+  std::vector<zmq::message_t> raw_poses;  // this poll's poses payloads, oldest first
+  bus::PosesView poses;
   while (!stop_requested()) {
     const double now0 = monotonic_s();
     if (max_duration_s && now0 - start > *max_duration_s) break;
-    // Wait for messages until the next tick; a new pose wakes the loop at once.
-    const auto wait = std::chrono::milliseconds(static_cast<long>(std::max(0.0, (next - now0) * 1e3)));
+    // Wait for messages until the next tick; a new pose wakes the loop at once. Rounded up: rounded down,
+    // the last millisecond before each tick was a busy loop of zero-timeout polls (up to 5 % of a core).
+    const auto wait = std::chrono::milliseconds(static_cast<long>(std::ceil(std::max(0.0, (next - now0) * 1e3))));
+    ++wakeups;
     bus::Latest latest;
+    raw_poses.clear();
     try {
-      latest = sub.poll_latest(wait);
+      latest = sub.poll_latest(wait, bus::kPosesTopic, raw_poses);
     } catch (const zmq::error_t& e) {
       if (e.num() != EINTR) throw;  // the motors stop on the way out (GuardedDrive)
       continue;                     // a signal: the loop condition sees the stop request
     }
     const double now = monotonic_s();
     bool new_pose = false;
-    for (const auto& [topic, message] : latest) {
-      app.on_message(message, now);
-      new_pose = new_pose || std::holds_alternative<bus::Poses>(message);
+    for (const auto& [topic, message] : latest) app.on_message(message, now);
+    // Poses are read in place, only the entries this robot uses: the newest that is valid (a refused one
+    // is counted, and the one before it is tried, as poll_latest keeps the newest valid of a topic).
+    for (auto it = raw_poses.rbegin(); it != raw_poses.rend() && !new_pose; ++it) {
+      auto read = poses.assign({static_cast<const std::uint8_t*>(it->data()), it->size()});
+      if (read) read = app.on_poses(poses, now);
+      if (read) {
+        new_pose = true;
+        subscribed.update(app.state_ids_used(), poses.size(), now);
+      } else
+        sub.record_rejection(bus::kPosesTopic, read.error());
     }
     if (now < next && !new_pose) continue;
+    // The states that came since the last step, the newest of each robot, taken in as if they arrived now
+    // (at most a tick after they did: their freshness is judged on arrival, against leader_timeout_s).
+    bus::Latest others;
+    try {
+      others = states.poll_latest(std::chrono::milliseconds(0));
+    } catch (const zmq::error_t& e) {
+      if (e.num() != EINTR) throw;  // a signal: the next step takes them
+    }
+    for (const auto& [topic, message] : others) app.on_message(message, now);
 
     RobotApp::Step step = app.step(now);
+    ++steps;
     if (step.state.mode != last_mode) {  // every transition in the log, for operators and the fault tests
       spdlog::info("mode {} -> {}", bus::to_string(last_mode), bus::to_string(step.state.mode));
       last_mode = step.state.mode;
@@ -128,6 +208,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   pub.publish(last.state);
   spdlog::info("latency capture->wheels, steps on a new pose: {}; on the loop's tick: {}", latency_pose.summary(),
                latency_tick.summary());
+  spdlog::info("loop: {} wake-ups for {} steps", wakeups, steps);
   spdlog::info("robot {} stopped (motors off)", cfg.app.id);
   return stop_requested() && exit_code == kExitOk ? kExitOk : exit_code;
 }
