@@ -86,7 +86,7 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
       continue;
     }
     const double now = monotonic_s();
-    for (const auto& [topic, msg] : latest)
+    for (const auto& [topic, group, msg] : latest)
       if (const auto* w = std::get_if<bus::Wheels>(&msg)) {
         if (w->left_duty && w->right_duty) {
           world.set_wheel_duties(w->id, *w->left_duty, *w->right_duty, now);

@@ -139,7 +139,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     }
     const double now = monotonic_s();
     bool new_pose = false;
-    for (const auto& [topic, message] : latest) app.on_message(message, now);
+    for (const auto& e : latest) app.on_message(e.message, now);
     // Poses are read in place, only the entries this robot uses: the newest that is valid (a refused one
     // is counted, and the one before it is tried, as poll_latest keeps the newest valid of a topic).
     for (auto it = raw_poses.rbegin(); it != raw_poses.rend() && !new_pose; ++it) {
@@ -160,7 +160,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     } catch (const zmq::error_t& e) {
       if (e.num() != EINTR) throw;  // a signal: the next step takes them
     }
-    for (const auto& [topic, message] : others) app.on_message(message, now);
+    for (const auto& e : others) app.on_message(e.message, now);
 
     RobotApp::Step step = app.step(now);
     ++steps;

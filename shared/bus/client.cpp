@@ -1,5 +1,8 @@
 #include "jetswarm/bus/client.hpp"
 
+#include <type_traits>
+#include <variant>
+
 namespace jetswarm::bus {
 
 void apply_options(zmq::socket_t& socket, const SocketOptions& options) {
@@ -113,6 +116,67 @@ std::optional<Received> Subscriber::receive(std::chrono::milliseconds timeout) {
   }
 }
 
+namespace {
+
+// The group a group command names; "" for every other message.
+std::string_view group_of(const Message& m) {
+  return std::visit(
+      [](const auto& c) -> std::string_view {
+        using T = std::decay_t<decltype(c)>;
+        if constexpr (std::is_same_v<T, FormationCmd> || std::is_same_v<T, GoalCmd> || std::is_same_v<T, PathCmd> ||
+                      std::is_same_v<T, ParamsCmd>)
+          return std::string_view(c.group);
+        else
+          return {};
+      },
+      m);
+}
+
+std::string latest_key(std::string_view topic, std::string_view group) {
+  std::string key(topic);
+  key += '\0';
+  key += group;
+  return key;
+}
+
+}  // namespace
+
+void Latest::put(std::string_view topic, Message message) {
+  const std::string_view group = group_of(message);
+  std::string key = latest_key(topic, group);
+  if (const auto it = index_.find(key); it != index_.end()) {
+    dead_[it->second] = 1;
+    dirty_ = true;
+    it->second = entries_.size();
+  } else {
+    index_.emplace(std::move(key), entries_.size());
+  }
+  std::string g(group);
+  entries_.push_back({std::string(topic), std::move(g), std::move(message)});
+  dead_.push_back(0);
+}
+
+void Latest::compact() const {
+  if (!dirty_) return;
+  std::size_t out = 0;
+  for (std::size_t i = 0; i < entries_.size(); ++i) {
+    if (dead_[i]) continue;
+    if (out != i) entries_[out] = std::move(entries_[i]);
+    index_[latest_key(entries_[out].topic, entries_[out].group)] = out;
+    ++out;
+  }
+  entries_.resize(out);
+  dead_.assign(out, 0);
+  dirty_ = false;
+}
+
+const Message* Latest::find(std::string_view topic) const {
+  compact();
+  for (auto it = entries_.rbegin(); it != entries_.rend(); ++it)
+    if (it->topic == topic) return &it->message;
+  return nullptr;
+}
+
 Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::size_t max_drain) {
   std::vector<zmq::message_t> none;
   return poll_latest(timeout, {}, none, max_drain);
@@ -137,8 +201,9 @@ Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::string_vi
       rejections_.record(topic, decoded.error());
       continue;
     }
-    // A later valid message replaces an earlier one; a later invalid one leaves the earlier valid.
-    latest.insert_or_assign(std::string(topic), std::move(decoded).value());
+    // A later valid message replaces an earlier one of its topic (and group); a later invalid one leaves
+    // the earlier valid.
+    latest.put(topic, std::move(decoded).value());
   }
   return latest;
 }

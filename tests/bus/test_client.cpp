@@ -74,6 +74,40 @@ TEST_CASE("poll_latest drains the backlog and returns only the newest message of
   CHECK(link.sub.poll_latest(20ms).empty());  // nothing left, and the wait is bounded
 }
 
+TEST_CASE("poll_latest kept one formation per topic: two groups' formations in one drain both stay, in arrival order") {
+  // The broker replays every group's latched formation back to back; the robot drains them in one go.
+  Link link;
+  link.sub.subscribe(kCommandPrefix);
+  REQUIRE(publish_until_received(link.pub, link.sub, GoalCmd{1, 0, 0, 0.1}));
+  auto formation = [](std::uint64_t seq, const std::string& group) {
+    FormationCmd f;
+    f.seq = seq;
+    f.leader_id = 1;
+    f.preset = "column";
+    f.spacing_m = 0.3;
+    f.group = group;
+    return f;
+  };
+  link.pub.publish(formation(1, "b"));  // b's older copy: replaced by its newer one below
+  link.pub.publish(formation(2, "a"));
+  link.pub.publish(formation(3, "b"));
+  link.pub.publish(GoalCmd{4, 1, 1, 0.1, "a"});
+  std::this_thread::sleep_for(100ms);
+  const auto latest = link.sub.poll_latest(1s);
+  std::vector<std::pair<std::string, std::uint64_t>> got;
+  for (const auto& e : latest)
+    std::visit(
+        [&](const auto& c) {
+          if constexpr (requires { c.seq; }) got.emplace_back(e.topic + " " + e.group, c.seq);
+        },
+        e.message);
+  CHECK(got == std::vector<std::pair<std::string, std::uint64_t>>{
+                   {"cmd/formation a", 2}, {"cmd/formation b", 3}, {"cmd/goal a", 4}});
+  // find() by topic gives the newest of any group.
+  REQUIRE(find<FormationCmd>(latest, kFormationTopic));
+  CHECK(find<FormationCmd>(latest, kFormationTopic)->seq == 3);
+}
+
 TEST_CASE("rejected messages are counted per reason and never returned") {
   Link link;
   link.sub.subscribe("");

@@ -72,14 +72,49 @@ struct Received {
   Message message;
 };
 
-/// Newest valid message per full topic name.
-using Latest = std::map<std::string, Message, std::less<>>;
+/// The newest valid message of each topic, and of each (topic, group) for the group commands (formation,
+/// goal, path, params: every group shares the topic, docs/PROTOCOL.md 4a), in the order of their newest
+/// arrival. Two groups' formations that arrive in one drain (the broker's replay) both stay, the older
+/// first, so the newest membership wins when they are applied in order.
+class Latest {
+ public:
+  struct Entry {
+    std::string topic;
+    std::string group;  // "" but for the group commands
+    Message message;
+  };
+  /// `message` as the newest of its (topic, group): an older one of the same key leaves the order.
+  void put(std::string_view topic, Message message);
+  /// In arrival order (each key at its newest).
+  std::vector<Entry>::const_iterator begin() const {
+    compact();
+    return entries_.begin();
+  }
+  std::vector<Entry>::const_iterator end() const {
+    compact();
+    return entries_.end();
+  }
+  std::size_t size() const {
+    compact();
+    return entries_.size();
+  }
+  bool empty() const { return size() == 0; }
+  /// The newest message under `topic`, of any group; nullptr when none.
+  const Message* find(std::string_view topic) const;
+
+ private:
+  void compact() const;
+  mutable std::vector<Entry> entries_;
+  mutable std::vector<char> dead_;                                 // per entry: replaced by a newer one of its key
+  mutable std::map<std::string, std::size_t, std::less<>> index_;  // topic '\\0' group -> its entry's position
+  mutable bool dirty_ = false;
+};
 
 /// The newest `T` under `topic` in a poll_latest() result, or nullptr.
 template <class T>
 const T* find(const Latest& latest, std::string_view topic) {
-  const auto it = latest.find(topic);
-  return it == latest.end() ? nullptr : std::get_if<T>(&it->second);
+  const Message* m = latest.find(topic);
+  return m == nullptr ? nullptr : std::get_if<T>(m);
 }
 
 /// Subscribes by topic prefix on one socket (connects to the broker's backend by default). Every
