@@ -123,7 +123,8 @@ class ThroughTheBroker(unittest.TestCase):
         self.ctx.destroy(linger=0)
 
     def publish_until_latched(self, topic, payload, want_seq, timeout_s=5.0):
-        """Publishes [topic, payload]; then a new subscriber gets the broker's latched copy: its seq."""
+        """Publishes [topic, payload]; then a new subscriber gets the broker's latched copies: want_seq when
+        it is among them, else the newest one's seq."""
         pub = self.ctx.socket(zmq.PUB)
         pub.setsockopt(zmq.LINGER, 0)
         pub.connect(self.frontend)
@@ -136,9 +137,16 @@ class ThroughTheBroker(unittest.TestCase):
             sub.setsockopt(zmq.LINGER, 0)
             sub.connect(self.backend)
             sub.setsockopt(zmq.SUBSCRIBE, topic)
-            if sub.poll(500):
+            # The broker latches per (topic, group) and replays every group's, oldest first: the one
+            # asked for may come after others of the topic.
+            seqs = []
+            wait_ms = 500
+            while sub.poll(wait_ms):
                 t, p = sub.recv_multipart()
-                got = m.decode(t, p).seq
+                seqs.append(m.decode(t, p).seq)
+                wait_ms = 100
+            if seqs:
+                got = want_seq if want_seq in seqs else seqs[-1]
             sub.close()
         pub.close()
         return got
