@@ -20,7 +20,7 @@ if(TARGET swarm-broker AND TARGET bus_interop_peer)
   add_test(NAME "python: codec round trips and C++ interop through swarm-broker"
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_codec.py)
   set_tests_properties("python: codec round trips and C++ interop through swarm-broker" PROPERTIES
-    TIMEOUT 120 LABELS "system" ENVIRONMENT "${py_env}")  # it starts processes: run alone
+    TIMEOUT 120 LABELS "system;release-only" ENVIRONMENT "${py_env}")  # starts processes: run alone; Python under test, not the C++: once
 endif()
 
 # The whole system (broker, swarm-sim world, three swarm-fw) driven through the API, and the examples.
@@ -28,7 +28,7 @@ if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
   add_test(NAME "python: end to end with broker, world and three swarm-fw"
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_system.py)
   set_tests_properties("python: end to end with broker, world and three swarm-fw" PROPERTIES
-    TIMEOUT 600 LABELS "system" ENVIRONMENT "${py_env}")
+    TIMEOUT 600 LABELS "system;release-only" ENVIRONMENT "${py_env}")
 endif()
 
 # `pip install ./python` works with Debian's pip and setuptools, offline (from a copy: pip builds in the tree).
