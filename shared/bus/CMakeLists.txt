@@ -11,18 +11,12 @@ endif()
 
 set(JETSWARM_BUS_SCHEMA ${CMAKE_CURRENT_SOURCE_DIR}/schema/jetswarm.fbs CACHE INTERNAL "")
 set(JETSWARM_BUS_GENERATED_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated CACHE INTERNAL "")
-set(JETSWARM_BUS_PYTHON_DIR ${CMAKE_CURRENT_BINARY_DIR}/python CACHE INTERNAL "")
 
 add_custom_command(
   OUTPUT ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h
   COMMAND ${JETSWARM_FLATC} --cpp -o ${JETSWARM_BUS_GENERATED_DIR} ${JETSWARM_BUS_SCHEMA}
   DEPENDS ${JETSWARM_BUS_SCHEMA}
   COMMENT "flatc --cpp jetswarm.fbs")
-add_custom_command(
-  OUTPUT ${JETSWARM_BUS_PYTHON_DIR}/jetswarm/wire/Poses.py
-  COMMAND ${JETSWARM_FLATC} --python -o ${JETSWARM_BUS_PYTHON_DIR} ${JETSWARM_BUS_SCHEMA}
-  DEPENDS ${JETSWARM_BUS_SCHEMA}
-  COMMENT "flatc --python jetswarm.fbs")
 # The binary schema (reflection .bfbs): what MCAP's `flatbuffer` schema encoding embeds (swarm-record).
 set(JETSWARM_BUS_BFBS ${JETSWARM_BUS_GENERATED_DIR}/jetswarm.bfbs CACHE INTERNAL "")
 add_custom_command(
@@ -31,8 +25,7 @@ add_custom_command(
   DEPENDS ${JETSWARM_BUS_SCHEMA}
   COMMENT "flatc --schema -b jetswarm.fbs")
 add_custom_target(jetswarm_bus_schema DEPENDS
-  ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h ${JETSWARM_BUS_PYTHON_DIR}/jetswarm/wire/Poses.py
-  ${JETSWARM_BUS_BFBS})
+  ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h ${JETSWARM_BUS_BFBS})
 
 add_library(jetswarm_bus STATIC topics.cpp codec.cpp rejections.cpp client.cpp curve.cpp)
 add_library(jetswarm::bus ALIAS jetswarm_bus)

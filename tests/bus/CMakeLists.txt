@@ -11,7 +11,7 @@ if(TARGET swarm-broker)
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_interop.py $<TARGET_FILE:swarm-broker>
             $<TARGET_FILE:bus_interop_peer>)
   set_tests_properties("test_bus: python interop through swarm-broker" PROPERTIES
-    TIMEOUT 60 ENVIRONMENT "PYTHONPATH=${JETSWARM_BUS_PYTHON_DIR}")
+    TIMEOUT 60 ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python")  # the checked-in flatc code (python/generate-wire --check)
   add_dependencies(bus_interop_peer jetswarm_bus_schema)
 endif()
 

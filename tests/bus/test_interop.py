@@ -6,10 +6,11 @@ talks to C++ through a running swarm-broker.
 2. gets the latched e-stop (engaged) as a late joiner;
 3. publishes cmd/goal that a C++ subscriber receives.
 
-Run by ctest: /usr/bin/python3 test_interop.py BROKER PEER, PYTHONPATH = generated code.
+Run by ctest: /usr/bin/python3 test_interop.py BROKER PEER, PYTHONPATH = python/ (the checked-in flatc code).
 Every wait has a timeout; every process started is stopped in `finally`.
 """
 import math
+import os
 import subprocess
 import sys
 import time
@@ -17,29 +18,15 @@ import time
 import flatbuffers
 import zmq
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+from procs import start_broker  # noqa: E402 (tests/python/procs.py: the broker on loopback, endpoints read back)
+
 from jetswarm.wire import BrokerStats, EstopCmd, GoalCmd, Poses, ProtocolMajor, ProtocolMinor, ProtocolVersion
 
 
 def fail(msg):
     print("FAIL:", msg)
     sys.exit(1)
-
-
-def start_broker(path):
-    p = subprocess.Popen([path, "--frontend", "tcp://127.0.0.1:*", "--backend", "tcp://127.0.0.1:*",
-                          "--print-endpoints", "--log-level", "warn"], stdout=subprocess.PIPE, text=True)
-    eps = {}
-    deadline = time.monotonic() + 10
-    while len(eps) < 2 and time.monotonic() < deadline:
-        line = p.stdout.readline()
-        if not line:
-            break
-        name, ep = line.split()
-        eps[name] = ep
-    if len(eps) < 2:
-        p.kill()
-        fail("broker did not print its endpoints")
-    return p, eps["frontend"], eps["backend"]
 
 
 def recv(sock, timeout_ms):
