@@ -1,0 +1,51 @@
+// What crosses the jetswarm bus, as messages in Foxglove's well-known schemas (JSON-encoded, each
+// channel with its JSON Schema from @foxglove/schemas): the one conversion behind swarm-record's
+// Foxglove channels, swarm-sim run --mcap and swarm-foxglove's live channels (issue 19 items 1-2).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace jetswarm::foxglove {
+
+/// One Foxglove channel. The list is fixed (channels()), so a live server advertises it once.
+struct Channel {
+  std::string_view topic;        // e.g. "/jetswarm/scene"
+  std::string_view schema_name;  // e.g. "foxglove.SceneUpdate"
+  std::string_view json_schema;  // the JSON Schema text of schema_name
+};
+
+/// Every channel the converter can emit; a Message's `channel` indexes this span.
+std::span<const Channel> channels();
+
+struct Message {
+  std::size_t channel = 0;  // index into channels()
+  std::string json;         // the message, JSON-encoded (message encoding "json")
+};
+
+/// Keeps the newest poses, states, obstacles and per-group commands it has seen and turns them into
+/// Foxglove messages. Not thread-safe; one per consumer.
+class Converter {
+ public:
+  Converter();
+  ~Converter();
+  Converter(const Converter&) = delete;
+  Converter& operator=(const Converter&) = delete;
+
+  /// Feeds one bus message (a topic of docs/PROTOCOL.md and its payload; anything else is ignored)
+  /// received at `log_time_ns` (CLOCK_REALTIME, the MCAP log time). Appends to `out` the Foxglove
+  /// messages it produces: a scene update, the frame transforms and the numeric plot messages on
+  /// each `poses` frame; nothing for most other topics (they update what the next scene draws).
+  void on_bus(std::string_view topic, std::span<const std::byte> payload, std::uint64_t log_time_ns,
+              std::vector<Message>& out);
+
+ private:
+  struct State;
+  State* state_;
+};
+
+}  // namespace jetswarm::foxglove
