@@ -19,6 +19,8 @@ set(JETSWARM_LAYER_RULES
   # configuration and the bus <-> control translation, is the one part of shared/ allowed the control library).
   "${_jetswarm_shared}|${_jetswarm_firmware} ${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker ${_jetswarm_operator} ${_jetswarm_opencv}"
   "jetswarm_model|jetswarm_drivers jetswarm_fw_app ${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker ${_jetswarm_operator}"
+  # The Foxglove conversion draws set points with jetswarm::model's (the dashboard's) computation; no more.
+  "jetswarm_foxglove|jetswarm_drivers jetswarm_fw_app ${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker ${_jetswarm_operator} ${_jetswarm_opencv}"
   # The firmware runs on a Jetson with no camera, simulator or operator tools.
   "${_jetswarm_firmware} swarm-fw|${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker jetswarm_record ${_jetswarm_operator} ${_jetswarm_opencv}"
   # The broker only routes and latches: no control code, no OpenCV, no simulator.

@@ -77,3 +77,49 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
   target_link_libraries(jetswarm_mcap PUBLIC jetswarm::bus)  # for bus::Result only
   jetswarm_target(jetswarm_mcap)
 endif()
+
+# jetswarm::foxglove: bus messages as Foxglove channels (JSON with the JSON Schemas of @foxglove/schemas,
+# checked in under foxglove/schemas/ by foxglove/generate-schemas): swarm-record, swarm-sim and swarm-foxglove.
+if(NOT JETSWARM_FIRMWARE_ONLY)
+  find_package(nlohmann_json REQUIRED)
+  file(READ ${CMAKE_CURRENT_SOURCE_DIR}/foxglove/channels.json foxglove_table)
+  string(JSON foxglove_n LENGTH "${foxglove_table}" channels)
+  math(EXPR foxglove_last "${foxglove_n} - 1")
+  set(foxglove_schema_files "")
+  foreach(i RANGE ${foxglove_last})
+    string(JSON s GET "${foxglove_table}" channels ${i} schema)
+    list(APPEND foxglove_schema_files ${CMAKE_CURRENT_SOURCE_DIR}/foxglove/schemas/${s}.json)
+  endforeach()
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/foxglove/channels.json)
+  add_custom_command(
+    OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/foxglove_channels.cpp
+    COMMAND ${CMAKE_COMMAND} -DTABLE=${CMAKE_CURRENT_SOURCE_DIR}/foxglove/channels.json
+            -DSCHEMAS=${CMAKE_CURRENT_SOURCE_DIR}/foxglove/schemas -DOUTPUT=${CMAKE_CURRENT_BINARY_DIR}/foxglove_channels.cpp
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/foxglove/embed_channels.cmake
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/foxglove/channels.json ${foxglove_schema_files}
+            ${CMAKE_CURRENT_SOURCE_DIR}/foxglove/embed_channels.cmake
+    COMMENT "embed foxglove channels"
+    VERBATIM)
+  # The group palette is the dashboard's (operator/dashboard/web/map.js), read from there: one copy of it.
+  set(foxglove_map_js ${CMAKE_CURRENT_SOURCE_DIR}/../operator/dashboard/web/map.js)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${foxglove_map_js})
+  file(STRINGS ${foxglove_map_js} palette_line REGEX "^const GROUP_COLOURS = ")
+  string(REGEX MATCHALL "#[0-9a-fA-F]+" palette "${palette_line}")
+  file(STRINGS ${foxglove_map_js} no_group_line REGEX "group == null \\? '#")
+  string(REGEX MATCH "#[0-9a-fA-F]+" no_group "${no_group_line}")
+  list(LENGTH palette palette_n)
+  if(palette_n LESS 2 OR NOT no_group)
+    message(FATAL_ERROR "no GROUP_COLOURS or no-group colour found in ${foxglove_map_js}")
+  endif()
+  list(TRANSFORM palette REPLACE "^#(.*)$" "0x\\1")
+  list(JOIN palette ", " palette)
+  string(REPLACE "#" "0x" no_group "${no_group}")
+  file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/foxglove_generated/palette.hpp CONTENT
+       "// Generated from operator/dashboard/web/map.js by shared/CMakeLists.txt; do not edit.\n#pragma once\n#include <array>\n#include <cstdint>\nnamespace jetswarm::foxglove {\ninline constexpr std::array<std::uint32_t, ${palette_n}> kGroupColours{${palette}};\ninline constexpr std::uint32_t kNoGroupColour = ${no_group};\n}  // namespace jetswarm::foxglove\n")
+  add_library(jetswarm_foxglove STATIC foxglove/convert.cpp ${CMAKE_CURRENT_BINARY_DIR}/foxglove_channels.cpp)
+  add_library(jetswarm::foxglove ALIAS jetswarm_foxglove)
+  target_include_directories(jetswarm_foxglove PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/foxglove/include
+                             PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/foxglove_generated)
+  target_link_libraries(jetswarm_foxglove PUBLIC jetswarm::bus PRIVATE jetswarm::model nlohmann_json::nlohmann_json)
+  jetswarm_target(jetswarm_foxglove)
+endif()

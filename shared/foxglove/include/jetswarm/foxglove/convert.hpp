@@ -11,6 +11,10 @@
 #include <string_view>
 #include <vector>
 
+namespace jetswarm::model {
+struct ControlConfig;
+}
+
 namespace jetswarm::foxglove {
 
 /// One Foxglove channel. The list is fixed (channels()), so a live server advertises it once.
@@ -28,11 +32,25 @@ struct Message {
   std::string json;         // the message, JSON-encoded (message encoding "json")
 };
 
+/// What the scene draws that the bus does not carry: the robots' geometry and the obstacles' safety circles.
+struct ConverterOptions {
+  double body_radius_m = 0.0;    // each robot's body (the config's [safety] body_radius_m)
+  double offset_d_m = 0.0;       // the followers' offset point, for set points and distances
+  double safety_margin_m = 0.0;  // an obstacle's safety circle: its radius plus this (avoidance r_robot + delta)
+  double trail_s = 30.0;         // each robot's trail: its poses of the last trail_s of log time...
+  double trail_step_s = 0.1;     // ...at most one per trail_step_s
+};
+/// The options of `config` (a robot's or a scenario's control configuration).
+ConverterOptions options_for(const model::ControlConfig& config);
+/// options_for(the default control configuration).
+ConverterOptions default_options();
+
 /// Keeps the newest poses, states, obstacles and per-group commands it has seen and turns them into
 /// Foxglove messages. Not thread-safe; one per consumer.
 class Converter {
  public:
   Converter();
+  explicit Converter(const ConverterOptions& options);
   ~Converter();
   Converter(const Converter&) = delete;
   Converter& operator=(const Converter&) = delete;

@@ -1,0 +1,353 @@
+#include "jetswarm/foxglove/convert.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <set>
+#include <stdexcept>
+#include <variant>
+
+#include "jetswarm/model/control_config.hpp"
+#include "jetswarm/model/formation_command.hpp"
+#include "palette.hpp"
+
+namespace jetswarm::foxglove {
+
+using nlohmann::json;
+
+namespace {
+
+constexpr std::string_view kFloorFrame = "floor";
+constexpr double kBodyHeight_m = 0.1;  // drawn height of a robot's body (a JetBot's, roughly)
+constexpr double kObstacleHeight_m = 0.3;
+
+std::size_t channel_of(std::string_view topic) {
+  const auto all = channels();
+  for (std::size_t i = 0; i < all.size(); ++i)
+    if (all[i].topic == topic) return i;
+  throw std::logic_error("foxglove: no channel " + std::string(topic) + " in channels.json");
+}
+
+json stamp(std::uint64_t t_ns) { return {{"sec", t_ns / 1'000'000'000U}, {"nsec", t_ns % 1'000'000'000U}}; }
+
+json colour(std::uint32_t rgb, double alpha = 1.0) {
+  return {{"r", static_cast<double>((rgb >> 16U) & 0xffU) / 255.0},
+          {"g", static_cast<double>((rgb >> 8U) & 0xffU) / 255.0},
+          {"b", static_cast<double>(rgb & 0xffU) / 255.0},
+          {"a", alpha}};
+}
+
+json point(double x, double y, double z = 0.0) { return {{"x", x}, {"y", y}, {"z", z}}; }
+json yaw(double heading_rad) {
+  return {{"x", 0.0}, {"y", 0.0}, {"z", std::sin(heading_rad / 2.0)}, {"w", std::cos(heading_rad / 2.0)}};
+}
+json pose(double x, double y, double z, double heading_rad = 0.0) {
+  return {{"position", point(x, y, z)}, {"orientation", yaw(heading_rad)}};
+}
+
+json entity(std::string id, const json& ts) {
+  return {{"timestamp", ts},       {"frame_id", kFloorFrame},
+          {"id", std::move(id)},   {"lifetime", {{"sec", 0}, {"nsec", 0}}},
+          {"frame_locked", false}, {"metadata", json::array()}};
+}
+
+json text(double x, double y, double z, std::string s, const json& c) {
+  return {{"pose", pose(x, y, z)},   {"billboard", true}, {"font_size", 14.0},
+          {"scale_invariant", true}, {"color", c},        {"text", std::move(s)}};
+}
+
+/// A closed circle as a line loop (Foxglove has no circle primitive in 3D).
+json circle(double x, double y, double r, double z, const json& c, double thickness) {
+  constexpr int kSides = 48;
+  json pts = json::array();
+  for (int k = 0; k < kSides; ++k) {
+    const double a = 2.0 * M_PI * k / kSides;
+    pts.push_back(point(x + r * std::cos(a), y + r * std::sin(a), z));
+  }
+  return {{"type", 1},  // LINE_LOOP
+          {"pose", pose(0, 0, 0)},
+          {"thickness", thickness},
+          {"scale_invariant", true},
+          {"points", pts},
+          {"color", c},
+          {"colors", json::array()},
+          {"indices", json::array()}};
+}
+
+json line_strip(const json& pts, const json& c, double thickness, int type = 0) {
+  return {{"type", type},  // 0 LINE_STRIP, 2 LINE_LIST
+          {"pose", pose(0, 0, 0)},
+          {"thickness", thickness},
+          {"scale_invariant", true},
+          {"points", pts},
+          {"color", c},
+          {"colors", json::array()},
+          {"indices", json::array()}};
+}
+
+std::string group_label(const std::string& g) { return g.empty() ? "default" : g; }
+
+}  // namespace
+
+ConverterOptions options_for(const model::ControlConfig& config) {
+  ConverterOptions o;
+  o.body_radius_m = config.robot.safety.body_radius_m;
+  o.offset_d_m = config.robot.offset_d_m;
+  o.safety_margin_m = config.leader.avoidance.robot_radius_m + config.leader.avoidance.delta_m;
+  return o;
+}
+
+ConverterOptions default_options() { return options_for(model::ControlConfig{}); }
+
+struct Converter::State {
+  ConverterOptions options;
+  std::size_t scene_channel = channel_of("/jetswarm/scene");
+  std::size_t tf_channel = channel_of("/tf");
+  std::size_t error_channel = channel_of("/jetswarm/formation_error");
+  std::size_t speed_channel = channel_of("/jetswarm/speed");
+
+  std::map<int, bus::RobotPose> poses;  // the newest frame's robots
+  std::map<int, bus::RobotState> states;
+  std::optional<bus::Obstacles> obstacles;
+  std::map<std::string, bus::FormationCmd> formations;  // by group
+  struct Task {
+    std::optional<bus::GoalCmd> goal;
+    std::optional<bus::PathCmd> path;
+    bool path_newest = false;  // the group's newest task is the path
+  };
+  std::map<std::string, Task> tasks;  // by group
+  struct TrailPoint {
+    std::uint64_t t_ns;
+    double x, y;
+  };
+  std::map<int, std::deque<TrailPoint>> trails;
+
+  /// The robot's group: its own state's, else the formation naming it, else the default group's
+  /// membership-less formation (every robot); nullopt: in no group.
+  std::optional<std::string> group_of(int id) const {
+    if (const auto s = states.find(id); s != states.end()) return s->second.group;
+    for (const auto& [g, f] : formations)
+      for (const auto m : bus::group_members(f))
+        if (m == id) return g;
+    if (const auto f = formations.find(""); f != formations.end() && bus::group_members(f->second).empty())
+      return std::string();
+    return std::nullopt;
+  }
+
+  /// The dashboard's rule: a group's colour is its place among the robots' groups, sorted; grey for none.
+  std::uint32_t colour_of(const std::optional<std::string>& group, const std::vector<std::string>& groups) const {
+    if (!group) return kNoGroupColour;
+    const auto it = std::find(groups.begin(), groups.end(), *group);
+    const auto k = it == groups.end() ? 0U : static_cast<std::size_t>(it - groups.begin());
+    return kGroupColours[k % kGroupColours.size()];
+  }
+
+  void add_trail(int id, double x, double y, std::uint64_t t_ns) {
+    auto& t = trails[id];
+    const auto step_ns = static_cast<std::uint64_t>(options.trail_step_s * 1e9);
+    const auto keep_ns = static_cast<std::uint64_t>(options.trail_s * 1e9);
+    if (t.empty() || t_ns >= t.back().t_ns + step_ns) t.push_back({t_ns, x, y});
+    while (!t.empty() && t.front().t_ns + keep_ns < t_ns) t.pop_front();
+  }
+
+  void emit(std::uint64_t t_ns, std::vector<Message>& out);
+};
+
+Converter::Converter() : Converter(default_options()) {}
+Converter::Converter(const ConverterOptions& options) : state_(std::make_unique<State>()) { state_->options = options; }
+Converter::~Converter() = default;
+
+void Converter::on_bus(std::string_view topic, std::span<const std::byte> payload, std::uint64_t log_time_ns,
+                       std::vector<Message>& out) {
+  auto& s = *state_;
+  const bus::Bytes bytes{reinterpret_cast<const std::uint8_t*>(payload.data()), payload.size()};
+  const auto parsed = bus::parse_topic(topic);
+  if (!parsed) return;
+  auto decoded = bus::decode_message(topic, bytes);
+  if (!decoded) return;  // the broker's and the robots' business; nothing to draw
+  auto& m = *decoded;
+  if (auto* p = std::get_if<bus::Poses>(&m)) {
+    s.poses.clear();
+    for (const auto& r : p->robots) {
+      s.poses[r.id] = r;
+      if (!r.lost) s.add_trail(r.id, r.x_m, r.y_m, log_time_ns);
+    }
+    s.emit(log_time_ns, out);
+  } else if (auto* st = std::get_if<bus::RobotState>(&m)) {
+    s.states[st->id] = std::move(*st);
+  } else if (auto* o = std::get_if<bus::Obstacles>(&m)) {
+    s.obstacles = std::move(*o);
+  } else if (auto* f = std::get_if<bus::FormationCmd>(&m)) {
+    if (s.formations.size() < bus::kMaxGroups || s.formations.count(f->group) != 0U)
+      s.formations[f->group] = std::move(*f);
+  } else if (auto* g = std::get_if<bus::GoalCmd>(&m)) {
+    if (s.tasks.size() < bus::kMaxGroups || s.tasks.count(g->group) != 0U) {
+      auto& t = s.tasks[g->group];
+      if (!t.goal || t.goal->seq != g->seq) t.path_newest = false;  // a replay of the same goal is not news
+      t.goal = std::move(*g);
+    }
+  } else if (auto* path = std::get_if<bus::PathCmd>(&m)) {
+    if (s.tasks.size() < bus::kMaxGroups || s.tasks.count(path->group) != 0U) {
+      auto& t = s.tasks[path->group];
+      if (!t.path || t.path->seq != path->seq) t.path_newest = true;
+      t.path = std::move(*path);
+    }
+  }
+}
+
+void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
+  const json ts = stamp(t_ns);
+  const double r = options.body_radius_m;
+  std::set<std::string> group_set;
+  for (const auto& [id, st] : states)
+    if (st.group) group_set.insert(*st.group);
+  const std::vector<std::string> groups(group_set.begin(), group_set.end());
+
+  json entities = json::array();
+  json transforms = json::array();
+  std::map<int, Pose2> pose_of;
+  std::vector<int> seen;
+  for (const auto& [id, p] : poses) {
+    pose_of[id] = {p.x_m, p.y_m, p.heading_rad};
+    seen.push_back(id);
+    const auto group = group_of(id);
+    const double alpha = p.lost ? 0.35 : 1.0;
+    const json c = colour(colour_of(group, groups), alpha);
+    json e = entity("robot/" + std::to_string(id), ts);
+    e["metadata"] = json::array({{{"key", "group"}, {"value", group ? group_label(*group) : "none"}},
+                                 {{"key", "lost"}, {"value", p.lost ? "true" : "false"}}});
+    e["cylinders"] = json::array({{{"pose", pose(p.x_m, p.y_m, kBodyHeight_m / 2.0, p.heading_rad)},
+                                   {"size", point(2.0 * r, 2.0 * r, kBodyHeight_m)},
+                                   {"bottom_scale", 1.0},
+                                   {"top_scale", 1.0},
+                                   {"color", c}}});
+    e["arrows"] = json::array({{{"pose", pose(p.x_m, p.y_m, kBodyHeight_m + 0.01, p.heading_rad)},
+                                {"shaft_length", 1.2 * r},
+                                {"shaft_diameter", 0.2 * r},
+                                {"head_length", 0.6 * r},
+                                {"head_diameter", 0.5 * r},
+                                {"color", colour(0xffffff, alpha)}}});
+    e["texts"] = json::array({text(p.x_m, p.y_m, kBodyHeight_m + 0.08, std::to_string(id), colour(0xffffff))});
+    if (const auto t = trails.find(id); t != trails.end() && t->second.size() >= 2) {
+      json pts = json::array();
+      for (const auto& q : t->second) pts.push_back(point(q.x, q.y, 0.005));
+      e["lines"] = json::array({line_strip(pts, colour(colour_of(group, groups), 0.6), 2.0)});
+    }
+    entities.push_back(std::move(e));
+    transforms.push_back({{"timestamp", ts},
+                          {"parent_frame_id", kFloorFrame},
+                          {"child_frame_id", "robot_" + std::to_string(id)},
+                          {"translation", point(p.x_m, p.y_m, 0.0)},
+                          {"rotation", yaw(p.heading_rad)}});
+  }
+
+  if (obstacles) {
+    const json body = colour(0xe5484d, 0.5);
+    const json ring = colour(0xe5484d, 0.8);
+    std::size_t k = 0;
+    for (const auto& o : obstacles->circles) {
+      json e = entity("obstacle/" + std::to_string(k++), ts);
+      e["cylinders"] = json::array({{{"pose", pose(o.x_m, o.y_m, kObstacleHeight_m / 2.0)},
+                                     {"size", point(2.0 * o.radius_m, 2.0 * o.radius_m, kObstacleHeight_m)},
+                                     {"bottom_scale", 1.0},
+                                     {"top_scale", 1.0},
+                                     {"color", body}}});
+      e["lines"] = json::array({circle(o.x_m, o.y_m, o.radius_m + options.safety_margin_m, 0.005, ring, 1.5)});
+      entities.push_back(std::move(e));
+    }
+  }
+
+  const bool named = tasks.size() > 1;
+  for (const auto& [group, t] : tasks) {
+    const json c = colour(0xe5c07b);
+    if (t.path && t.path_newest) {
+      json e = entity("path/" + group_label(group), ts);
+      json pts = json::array();
+      json spheres = json::array();
+      for (const auto& w : t.path->waypoints) {
+        pts.push_back(point(w.x_m, w.y_m, 0.01));
+        spheres.push_back({{"pose", pose(w.x_m, w.y_m, 0.01)}, {"size", point(0.04, 0.04, 0.04)}, {"color", c}});
+      }
+      e["lines"] = json::array({line_strip(pts, c, 2.0)});
+      e["spheres"] = spheres;
+      entities.push_back(std::move(e));
+    } else if (t.goal) {
+      const json gc = colour(0xffd400);
+      json e = entity("goal/" + group_label(group), ts);
+      e["cylinders"] = json::array({{{"pose", pose(t.goal->x_m, t.goal->y_m, 0.1)},
+                                     {"size", point(0.01, 0.01, 0.2)},
+                                     {"bottom_scale", 1.0},
+                                     {"top_scale", 1.0},
+                                     {"color", gc}}});
+      e["lines"] = json::array({circle(t.goal->x_m, t.goal->y_m, 0.05, 0.005, gc, 2.5)});
+      e["texts"] = json::array(
+          {text(t.goal->x_m, t.goal->y_m, 0.25, named ? "goal " + group_label(group) : std::string("goal"), gc)});
+      entities.push_back(std::move(e));
+    }
+  }
+
+  // Each group's formation: its set points around its leader as it stands now (model::set_points, the
+  // dashboard's computation), and each follower's error from its set point.
+  json errors = json::array();
+  for (const auto& [group, cmd] : formations) {
+    std::vector<int> robots = seen;
+    if (!cmd.members.empty() || !cmd.group.empty()) robots.assign(cmd.members.begin(), cmd.members.end());
+    const auto expanded = model::to_formation(cmd, robots, options.offset_d_m);
+    if (!expanded || pose_of.count(expanded->leader_id) == 0U) continue;
+    const auto& leader = pose_of.at(expanded->leader_id);
+    const auto points = model::set_points(*expanded, leader, options.offset_d_m);
+    if (points.empty()) continue;
+    const json c = colour(colour_of(group, groups), 0.9);
+    json rings = json::array();
+    json links = json::array();
+    std::map<int, Vec2> placed{{expanded->leader_id, leader.position()}};
+    for (const auto& sp : points) placed[sp.id] = sp.axle_m;
+    for (const auto& sp : points) {
+      rings.push_back(circle(sp.axle_m.x(), sp.axle_m.y(), r, 0.01, c, 1.5));
+      for (const int l : sp.leaders) {
+        const auto a = placed.find(l);
+        if (a == placed.end()) continue;
+        links.push_back(point(a->second.x(), a->second.y(), 0.01));
+        links.push_back(point(sp.axle_m.x(), sp.axle_m.y(), 0.01));
+      }
+      const auto self = pose_of.find(sp.id);
+      if (self == pose_of.end()) continue;
+      json row = {{"id", sp.id},
+                  {"group", group},
+                  {"leader_id", expanded->leader_id},
+                  {"error_m", (self->second.position() - sp.axle_m).norm()}};
+      if (!sp.leaders.empty() && !sp.set_m.empty())
+        if (const auto lp = pose_of.find(sp.leaders.front()); lp != pose_of.end())
+          row["distance_error_m"] =
+              (self->second.offset_point(options.offset_d_m) - lp->second.position()).norm() - sp.set_m.front();
+      errors.push_back(std::move(row));
+    }
+    json e = entity("formation/" + group_label(group), ts);
+    if (!links.empty()) rings.push_back(line_strip(links, colour(0xffffff, 0.5), 1.0, 2));  // LINE_LIST
+    e["lines"] = rings;
+    entities.push_back(std::move(e));
+  }
+
+  json speeds = json::array();
+  for (const auto& [id, st] : states)
+    speeds.push_back({{"id", id},
+                      {"v_mps", st.v_mps},
+                      {"w_radps", st.w_radps},
+                      {"left_mps", st.left_mps},
+                      {"right_mps", st.right_mps},
+                      {"mode", std::string(bus::to_string(st.mode))}});
+
+  // Every update redraws the whole scene: delete everything, then the entities (Foxglove applies a
+  // message's deletions first), so a robot or obstacle that left does not linger.
+  json scene = {{"deletions", json::array({{{"timestamp", ts}, {"type", 1}, {"id", ""}}})}, {"entities", entities}};
+  const auto dump = [](const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); };
+  out.push_back({scene_channel, dump(scene)});
+  out.push_back({tf_channel, dump(json{{"transforms", transforms}})});
+  out.push_back({error_channel, dump(json{{"timestamp", ts}, {"robots", errors}})});
+  out.push_back({speed_channel, dump(json{{"timestamp", ts}, {"robots", speeds}})});
+}
+
+}  // namespace jetswarm::foxglove
