@@ -62,7 +62,7 @@ add_subdirectory(bus)
 # jetswarm::model: a robot's control configuration and its one table of keys (robot configs, scenarios,
 # cmd/params, docs/CONFIG.md), and bus::FormationCmd <-> control::Formation once. The one part of shared/
 # that knows the control library's types.
-add_library(jetswarm_model STATIC model/control_config.cpp model/formation_command.cpp)
+add_library(jetswarm_model STATIC model/control_config.cpp model/formation_command.cpp model/mode.cpp)
 add_library(jetswarm::model ALIAS jetswarm_model)
 target_include_directories(jetswarm_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/model/include)
 target_link_libraries(jetswarm_model PUBLIC jetswarm::config jetswarm::bus jetswarm::control PRIVATE jetswarm::spdlog)  # spdlog: for fmt
@@ -116,10 +116,10 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
   string(REPLACE "#" "0x" no_group "${no_group}")
   file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/foxglove_generated/palette.hpp CONTENT
        "// Generated from operator/dashboard/web/map.js by shared/CMakeLists.txt; do not edit.\n#pragma once\n#include <array>\n#include <cstdint>\nnamespace jetswarm::foxglove {\ninline constexpr std::array<std::uint32_t, ${palette_n}> kGroupColours{${palette}};\ninline constexpr std::uint32_t kNoGroupColour = ${no_group};\n}  // namespace jetswarm::foxglove\n")
-  add_library(jetswarm_foxglove STATIC foxglove/convert.cpp ${CMAKE_CURRENT_BINARY_DIR}/foxglove_channels.cpp)
+  add_library(jetswarm_foxglove STATIC foxglove/convert.cpp foxglove/mcap_sink.cpp ${CMAKE_CURRENT_BINARY_DIR}/foxglove_channels.cpp)
   add_library(jetswarm::foxglove ALIAS jetswarm_foxglove)
   target_include_directories(jetswarm_foxglove PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/foxglove/include
                              PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/foxglove_generated)
-  target_link_libraries(jetswarm_foxglove PUBLIC jetswarm::bus PRIVATE jetswarm::model nlohmann_json::nlohmann_json)
+  target_link_libraries(jetswarm_foxglove PUBLIC jetswarm::bus jetswarm::mcap PRIVATE jetswarm::model nlohmann_json::nlohmann_json)
   jetswarm_target(jetswarm_foxglove)
 endif()

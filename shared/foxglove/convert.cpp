@@ -34,24 +34,30 @@ std::size_t channel_of(std::string_view topic) {
 json stamp(std::uint64_t t_ns) { return {{"sec", t_ns / 1'000'000'000U}, {"nsec", t_ns % 1'000'000'000U}}; }
 
 json colour(std::uint32_t rgb, double alpha = 1.0) {
-  return {{"r", static_cast<double>((rgb >> 16U) & 0xffU) / 255.0},
-          {"g", static_cast<double>((rgb >> 8U) & 0xffU) / 255.0},
-          {"b", static_cast<double>(rgb & 0xffU) / 255.0},
-          {"a", alpha}};
+  const auto c = [](std::uint32_t v) { return std::round(static_cast<double>(v & 0xffU) / 255.0 * 1e3) / 1e3; };
+  return {{"r", c(rgb >> 16U)}, {"g", c(rgb >> 8U)}, {"b", c(rgb)}, {"a", alpha}};
 }
 
-json point(double x, double y, double z = 0.0) { return {{"x", x}, {"y", y}, {"z", z}}; }
+// Positions to 0.1 mm, colours to 1/1000: far below what a camera measures or an eye sees, and the
+// JSON (shortest round-trip printing) a third of its size.
+double mm10(double v) { return std::round(v * 1e4) / 1e4; }
+json point(double x, double y, double z = 0.0) { return {{"x", mm10(x)}, {"y", mm10(y)}, {"z", mm10(z)}}; }
 json yaw(double heading_rad) {
-  return {{"x", 0.0}, {"y", 0.0}, {"z", std::sin(heading_rad / 2.0)}, {"w", std::cos(heading_rad / 2.0)}};
+  const auto q = [](double v) { return std::round(v * 1e6) / 1e6; };
+  return {{"x", 0.0}, {"y", 0.0}, {"z", q(std::sin(heading_rad / 2.0))}, {"w", q(std::cos(heading_rad / 2.0))}};
 }
 json pose(double x, double y, double z, double heading_rad = 0.0) {
   return {{"position", point(x, y, z)}, {"orientation", yaw(heading_rad)}};
 }
 
 json entity(std::string id, const json& ts) {
-  return {{"timestamp", ts},       {"frame_id", kFloorFrame},
-          {"id", std::move(id)},   {"lifetime", {{"sec", 0}, {"nsec", 0}}},
-          {"frame_locked", false}, {"metadata", json::array()}};
+  json e = {{"timestamp", ts},       {"frame_id", kFloorFrame},
+            {"id", std::move(id)},   {"lifetime", {{"sec", 0}, {"nsec", 0}}},
+            {"frame_locked", false}, {"metadata", json::array()}};
+  // Every primitive list, empty unless filled: the schema requires them all.
+  for (const char* list : {"arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"})
+    e[list] = json::array();
+  return e;
 }
 
 json text(double x, double y, double z, std::string s, const json& c) {
@@ -59,9 +65,18 @@ json text(double x, double y, double z, std::string s, const json& c) {
           {"scale_invariant", true}, {"color", c},        {"text", std::move(s)}};
 }
 
+/// A flat disc (a cylinder 5 mm high) on the floor: a set point, a goal's spot.
+json disc(double x, double y, double r, const json& c) {
+  return {{"pose", pose(x, y, 0.0025)},
+          {"size", point(2.0 * r, 2.0 * r, 0.005)},
+          {"bottom_scale", 1.0},
+          {"top_scale", 1.0},
+          {"color", c}};
+}
+
 /// A closed circle as a line loop (Foxglove has no circle primitive in 3D).
 json circle(double x, double y, double r, double z, const json& c, double thickness) {
-  constexpr int kSides = 48;
+  constexpr int kSides = 32;
   json pts = json::array();
   for (int k = 0; k < kSides; ++k) {
     const double a = 2.0 * M_PI * k / kSides;
@@ -124,6 +139,9 @@ struct Converter::State {
     double x, y;
   };
   std::map<int, std::deque<TrailPoint>> trails;
+  std::map<int, std::uint64_t> trail_sent_ns;  // when each robot's trail entity was last sent
+  std::set<std::string> shown;                 // the entity ids Foxglove holds from the updates so far
+  std::optional<std::uint64_t> drawn_ns;       // the last poses frame drawn
 
   /// The robot's group: its own state's, else the formation naming it, else the default group's
   /// membership-less formation (every robot); nullopt: in no group.
@@ -175,6 +193,9 @@ void Converter::on_bus(std::string_view topic, std::span<const std::byte> payloa
       s.poses[r.id] = r;
       if (!r.lost) s.add_trail(r.id, r.x_m, r.y_m, log_time_ns);
     }
+    const auto period_ns = static_cast<std::uint64_t>(s.options.frame_period_s * 1e9);
+    if (s.drawn_ns && log_time_ns >= *s.drawn_ns && log_time_ns - *s.drawn_ns < period_ns) return;
+    s.drawn_ns = log_time_ns;
     s.emit(log_time_ns, out);
   } else if (auto* st = std::get_if<bus::RobotState>(&m)) {
     s.states[st->id] = std::move(*st);
@@ -207,6 +228,7 @@ void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
   const std::vector<std::string> groups(group_set.begin(), group_set.end());
 
   json entities = json::array();
+  std::set<std::string> kept;  // entities not resent in this update that Foxglove keeps (trails)
   json transforms = json::array();
   std::map<int, Pose2> pose_of;
   std::vector<int> seen;
@@ -231,12 +253,21 @@ void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
                                 {"head_diameter", 0.5 * r},
                                 {"color", colour(0xffffff, alpha)}}});
     e["texts"] = json::array({text(p.x_m, p.y_m, kBodyHeight_m + 0.08, std::to_string(id), colour(0xffffff))});
-    if (const auto t = trails.find(id); t != trails.end() && t->second.size() >= 2) {
+    entities.push_back(std::move(e));
+    // The trail: its own entity, redrawn once a trail_period_s (it is most of a robot's bytes).
+    const std::string trail_id = "trail/" + std::to_string(id);
+    const auto sent = trail_sent_ns.find(id);
+    const auto period_ns = static_cast<std::uint64_t>(options.trail_period_s * 1e9);
+    if (const auto t = trails.find(id); t != trails.end() && t->second.size() >= 2 &&
+                                        (sent == trail_sent_ns.end() || t_ns >= sent->second + period_ns)) {
       json pts = json::array();
       for (const auto& q : t->second) pts.push_back(point(q.x, q.y, 0.005));
-      e["lines"] = json::array({line_strip(pts, colour(colour_of(group, groups), 0.6), 2.0)});
+      json te = entity(trail_id, ts);
+      te["lines"] = json::array({line_strip(pts, colour(colour_of(group, groups), 0.6), 2.0)});
+      entities.push_back(std::move(te));
+      trail_sent_ns[id] = t_ns;
     }
-    entities.push_back(std::move(e));
+    if (trail_sent_ns.count(id) != 0U) kept.insert(trail_id);
     transforms.push_back({{"timestamp", ts},
                           {"parent_frame_id", kFloorFrame},
                           {"child_frame_id", "robot_" + std::to_string(id)},
@@ -282,7 +313,7 @@ void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
                                      {"bottom_scale", 1.0},
                                      {"top_scale", 1.0},
                                      {"color", gc}}});
-      e["lines"] = json::array({circle(t.goal->x_m, t.goal->y_m, 0.05, 0.005, gc, 2.5)});
+      e["cylinders"].push_back(disc(t.goal->x_m, t.goal->y_m, 0.05, colour(0xffd400, 0.5)));
       e["texts"] = json::array(
           {text(t.goal->x_m, t.goal->y_m, 0.25, named ? "goal " + group_label(group) : std::string("goal"), gc)});
       entities.push_back(std::move(e));
@@ -300,13 +331,13 @@ void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
     const auto& leader = pose_of.at(expanded->leader_id);
     const auto points = model::set_points(*expanded, leader, options.offset_d_m);
     if (points.empty()) continue;
-    const json c = colour(colour_of(group, groups), 0.9);
-    json rings = json::array();
+    const json c = colour(colour_of(group, groups), 0.4);
+    json discs = json::array();
     json links = json::array();
     std::map<int, Vec2> placed{{expanded->leader_id, leader.position()}};
     for (const auto& sp : points) placed[sp.id] = sp.axle_m;
     for (const auto& sp : points) {
-      rings.push_back(circle(sp.axle_m.x(), sp.axle_m.y(), r, 0.01, c, 1.5));
+      discs.push_back(disc(sp.axle_m.x(), sp.axle_m.y(), r, c));
       for (const int l : sp.leaders) {
         const auto a = placed.find(l);
         if (a == placed.end()) continue;
@@ -326,8 +357,8 @@ void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
       errors.push_back(std::move(row));
     }
     json e = entity("formation/" + group_label(group), ts);
-    if (!links.empty()) rings.push_back(line_strip(links, colour(0xffffff, 0.5), 1.0, 2));  // LINE_LIST
-    e["lines"] = rings;
+    e["cylinders"] = discs;
+    if (!links.empty()) e["lines"].push_back(line_strip(links, colour(0xffffff, 0.5), 1.0, 2));  // LINE_LIST
     entities.push_back(std::move(e));
   }
 
@@ -340,9 +371,17 @@ void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
                       {"right_mps", st.right_mps},
                       {"mode", std::string(bus::to_string(st.mode))}});
 
-  // Every update redraws the whole scene: delete everything, then the entities (Foxglove applies a
-  // message's deletions first), so a robot or obstacle that left does not linger.
-  json scene = {{"deletions", json::array({{{"timestamp", ts}, {"type", 1}, {"id", ""}}})}, {"entities", entities}};
+  // What the last updates showed and this one neither resends nor keeps is deleted: a robot that
+  // left `poses`, an obstacle no longer in `obstacles` (Foxglove replaces an entity of the same id).
+  std::set<std::string> now = kept;
+  for (const auto& e : entities) now.insert(e["id"].get<std::string>());
+  json deletions = json::array();
+  for (const auto& id : shown)
+    if (now.count(id) == 0U) deletions.push_back({{"timestamp", ts}, {"type", 0}, {"id", id}});
+  for (auto it = trail_sent_ns.begin(); it != trail_sent_ns.end();)
+    it = now.count("trail/" + std::to_string(it->first)) != 0U ? std::next(it) : trail_sent_ns.erase(it);
+  shown = std::move(now);
+  json scene = {{"deletions", deletions}, {"entities", entities}};
   const auto dump = [](const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); };
   out.push_back({scene_channel, dump(scene)});
   out.push_back({tf_channel, dump(json{{"transforms", transforms}})});

@@ -112,8 +112,7 @@ TEST_CASE("a poses frame of 3 robots makes a scene with 3 robot entities, 3 tran
         doctest::Approx(2 * foxglove::default_options().body_radius_m));
   CHECK((*r2)["texts"][0]["text"] == "2");
   CHECK((*r2)["arrows"].size() == 1);
-  // The whole scene is redrawn: everything deleted first.
-  CHECK(scene["deletions"][0]["type"] == 1);
+  CHECK(scene["deletions"].empty());  // nothing shown before
 
   const auto tf = on(out, "/tf");
   REQUIRE(tf["transforms"].size() == 3);
@@ -163,20 +162,16 @@ TEST_CASE("set points stand where the formation says: a column of spacing 0.3 be
   const auto scene = on(out, "/jetswarm/scene");
   const auto* formation = entity(scene, "formation/default");
   REQUIRE(formation != nullptr);
-  // One ring per follower (then the leader-follower links); each ring centred on its set point.
-  const auto& lines = (*formation)["lines"];
-  REQUIRE(lines.size() == 3);
+  // One disc per follower on its set point, and a line from each leader to it.
+  const auto& discs = (*formation)["cylinders"];
+  REQUIRE(discs.size() == 2);
   for (std::size_t k = 0; k < 2; ++k) {
-    double cx = 0, cy = 0;
-    for (const auto& pt : lines[k]["points"]) {
-      cx += pt["x"].get<double>();
-      cy += pt["y"].get<double>();
-    }
-    cx /= static_cast<double>(lines[k]["points"].size());
-    cy /= static_cast<double>(lines[k]["points"].size());
-    CHECK(cx == doctest::Approx(column_x(static_cast<int>(k) + 1)).epsilon(1e-6));
-    CHECK(cy == doctest::Approx(1.0));
+    CHECK(discs[k]["pose"]["position"]["x"].get<double>() == doctest::Approx(column_x(static_cast<int>(k) + 1)));
+    CHECK(discs[k]["pose"]["position"]["y"].get<double>() == doctest::Approx(1.0));
+    CHECK(discs[k]["size"]["x"].get<double>() == doctest::Approx(2 * foxglove::default_options().body_radius_m));
   }
+  REQUIRE((*formation)["lines"].size() == 1);
+  CHECK((*formation)["lines"][0]["points"].size() == 4);  // 1 -> 2, 1 -> 3 (the column's leader is 1)
   // The robots stand on their set points: no formation error.
   const auto errors = on(out, "/jetswarm/formation_error");
   REQUIRE(errors["robots"].size() == 2);
@@ -226,15 +221,48 @@ TEST_CASE("applied speeds come from each robot's newest state") {
   CHECK(speeds["robots"][0]["mode"] == "formation");
 }
 
-TEST_CASE("each robot leaves a trail of its recent poses") {
+TEST_CASE("each robot leaves a trail of its recent poses, redrawn once a second and kept in between") {
   foxglove::Converter c;
-  std::vector<foxglove::Message> out;
-  for (int k = 0; k < 5; ++k)
-    out = feed(c, three_robots(0.1 * k), kT0_ns + static_cast<std::uint64_t>(k) * 200'000'000U);
-  const auto scene = on(out, "/jetswarm/scene");
-  const auto* r1 = entity(scene, "robot/1");
-  REQUIRE(r1 != nullptr);
-  CHECK((*r1)["lines"][0]["points"].size() == 5);
+  std::vector<json> scenes;
+  for (int k = 0; k <= 5; ++k)
+    scenes.push_back(
+        on(feed(c, three_robots(0.1 * k), kT0_ns + static_cast<std::uint64_t>(k) * 250'000'000U), "/jetswarm/scene"));
+  CHECK(entity(scenes[0], "trail/1") == nullptr);  // one pose is no line yet
+  const auto* first = entity(scenes[1], "trail/1");
+  REQUIRE(first != nullptr);
+  CHECK((*first)["lines"][0]["points"].size() == 2);
+  for (int k = 2; k <= 4; ++k) {
+    CHECK(entity(scenes[static_cast<std::size_t>(k)], "trail/1") == nullptr);  // not resent within 1 s...
+    CHECK(scenes[static_cast<std::size_t>(k)]["deletions"].empty());           // ...and not deleted either
+  }
+  const auto* again = entity(scenes[5], "trail/1");  // 1 s after the first
+  REQUIRE(again != nullptr);
+  CHECK((*again)["lines"][0]["points"].size() == 6);
+}
+
+TEST_CASE("a robot that leaves the poses frame is deleted from the scene, with its trail") {
+  foxglove::Converter c;
+  feed(c, three_robots(), kT0_ns);
+  feed(c, three_robots(0.1), kT0_ns + 300'000'000U);  // robot 3's trail is sent
+  auto two = three_robots(0.2);
+  two.robots.pop_back();
+  const auto scene = on(feed(c, two, kT0_ns + 600'000'000U), "/jetswarm/scene");
+  std::vector<std::string> deleted;
+  for (const auto& d : scene["deletions"]) {
+    CHECK(d["type"] == 0);  // MATCHING_ID
+    deleted.push_back(d["id"].get<std::string>());
+  }
+  CHECK(deleted == std::vector<std::string>{"robot/3", "trail/3"});
+  CHECK(entity(scene, "robot/3") == nullptr);
+}
+
+TEST_CASE("frames closer than frame_period_s to the last one drawn only update the converter") {
+  auto o = foxglove::default_options();
+  o.frame_period_s = 1.0 / 30.0;
+  foxglove::Converter c(o);
+  CHECK(feed(c, three_robots(), kT0_ns).size() == 4);
+  CHECK(feed(c, three_robots(), kT0_ns + 16'000'000U).empty());  // 60 Hz camera: every other frame drawn
+  CHECK(feed(c, three_robots(), kT0_ns + 34'000'000U).size() == 4);
 }
 
 TEST_CASE("nothing comes out for an unknown topic, a corrupt payload or a command") {

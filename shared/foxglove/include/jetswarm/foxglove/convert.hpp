@@ -38,7 +38,9 @@ struct ConverterOptions {
   double offset_d_m = 0.0;       // the followers' offset point, for set points and distances
   double safety_margin_m = 0.0;  // an obstacle's safety circle: its radius plus this (avoidance r_robot + delta)
   double trail_s = 30.0;         // each robot's trail: its poses of the last trail_s of log time...
-  double trail_step_s = 0.1;     // ...at most one per trail_step_s
+  double trail_step_s = 0.2;     // ...at most one per trail_step_s...
+  double trail_period_s = 1.0;   // ...redrawn at most this often (its own entity, kept in between)
+  double frame_period_s = 0.0;   // poses frames closer than this to the last one drawn only update (0: draw each)
 };
 /// The options of `config` (a robot's or a scenario's control configuration).
 ConverterOptions options_for(const model::ControlConfig& config);
@@ -58,7 +60,9 @@ class Converter {
   /// Feeds one bus message (a topic of docs/PROTOCOL.md and its payload; anything else is ignored)
   /// received at `log_time_ns` (CLOCK_REALTIME, the MCAP log time). Appends to `out` the Foxglove
   /// messages it produces: a scene update, the frame transforms and the numeric plot messages on
-  /// each `poses` frame; nothing for most other topics (they update what the next scene draws).
+  /// each `poses` frame (at most one per options' frame_period_s); nothing for other topics (they
+  /// update what the next scene draws). A scene update holds every entity but the trails (sent once
+  /// a trail_period_s) and deletes those of the last one that are gone (a robot no longer in `poses`).
   void on_bus(std::string_view topic, std::span<const std::byte> payload, std::uint64_t log_time_ns,
               std::vector<Message>& out);
 
