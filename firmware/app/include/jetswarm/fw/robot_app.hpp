@@ -13,6 +13,7 @@
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/control/robot.hpp"
 #include "jetswarm/model/control_config.hpp"
+#include "jetswarm/model/mode.hpp"
 
 namespace jetswarm::fw {
 
@@ -170,6 +171,6 @@ class RobotApp {
   std::uint64_t overruns_ = 0;
 };
 
-bus::Mode to_bus(control::Mode m);
+using model::to_bus;  // the state's mode (jetswarm::model, shared with the simulator's recordings)
 
 }  // namespace jetswarm::fw
