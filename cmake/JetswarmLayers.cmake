@@ -24,7 +24,10 @@ set(JETSWARM_LAYER_RULES
   # The firmware runs on a Jetson with no camera, simulator or operator tools.
   "${_jetswarm_firmware} swarm-fw|${_jetswarm_sim} jetswarm_scenario jetswarm_vision jetswarm_broker jetswarm_record ${_jetswarm_operator} ${_jetswarm_opencv}"
   # The broker only routes and latches: no control code, no OpenCV, no simulator.
-  "jetswarm_broker jetswarm_broker_cli swarm-broker jetswarm_record jetswarm_record_cli swarm-record|jetswarm_control jetswarm_model ${_jetswarm_sim} jetswarm_scenario jetswarm_vision ${_jetswarm_operator} ${_jetswarm_opencv}"
+  "jetswarm_broker jetswarm_broker_cli swarm-broker|jetswarm_control jetswarm_model jetswarm_foxglove ${_jetswarm_sim} jetswarm_scenario jetswarm_vision ${_jetswarm_operator} ${_jetswarm_opencv}"
+  # The recorder writes what crosses the bus, and its Foxglove channels: those draw the formation's set
+  # points with jetswarm::model's computation (hence the control library), never a copy of it.
+  "jetswarm_record jetswarm_record_cli swarm-record|jetswarm_fw_app jetswarm_drivers ${_jetswarm_sim} jetswarm_scenario jetswarm_vision ${_jetswarm_operator} ${_jetswarm_opencv}"
   # The operator's tools read scenario files, never run the simulator; the camera is vision's.
   "${_jetswarm_operator} swarmctl swarm-dashboard|${_jetswarm_sim} jetswarm_drivers jetswarm_fw_app jetswarm_vision jetswarm_broker ${_jetswarm_opencv}"
   # A scenario file is read without the simulator.

@@ -16,7 +16,7 @@ add_custom_command(
 add_library(jetswarm_record STATIC recorder.cpp ${_schema_cpp})
 add_library(jetswarm::record ALIAS jetswarm_record)
 target_include_directories(jetswarm_record PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_record PUBLIC jetswarm::mcap jetswarm::bus)
+target_link_libraries(jetswarm_record PUBLIC jetswarm::mcap jetswarm::bus PRIVATE jetswarm::foxglove)
 jetswarm_target(jetswarm_record)
 
 add_library(jetswarm_record_cli STATIC cli.cpp)

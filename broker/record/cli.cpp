@@ -33,6 +33,9 @@ void add_record_options(CLI::App& app, CliContext& ctx) {
   app.add_option("--chunk-kib", a.chunk_kib, "write a chunk to disk when it reaches this size (KiB)")
       ->capture_default_str()
       ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 20));
+  app.add_flag_callback(
+      "--no-foxglove", [&a] { a.options.foxglove = false; },
+      "record the raw topics only, without the Foxglove channels (/jetswarm/scene, /tf, ...: docs/FOXGLOVE.md)");
   app.add_flag("--sync", a.sync, "fdatasync after every chunk (survives a power cut; slower on SD cards)");
   app.set_version_flag("--version", "swarm-record " JETSWARM_VERSION);
   ctx.action = [&ctx] {

@@ -9,6 +9,7 @@
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/bus/topics.hpp"
+#include "jetswarm/foxglove/mcap_sink.hpp"
 
 namespace jetswarm::record {
 
@@ -112,10 +113,13 @@ Result<RecordSummary> run_recording(const RecordOptions& options, const std::ato
                    {"topics", topics.empty() ? "(all)" : topics},
                    {"host", host_name()},
                    {"log_time", "recorder CLOCK_REALTIME at receipt, ns since the Unix epoch"},
-                   {"publish_time", "same as log_time (payload stamps are the publisher's CLOCK_MONOTONIC)"}});
+                   {"publish_time", "same as log_time (payload stamps are the publisher's CLOCK_MONOTONIC)"},
+                   {"foxglove", options.foxglove ? "channels /jetswarm/scene, /tf, ... (docs/FOXGLOVE.md)" : "off"}});
   if (!meta) return Failure::failure(meta.error());
 
   Recorder recorder(writer);
+  std::optional<foxglove::McapSink> fox;
+  if (options.foxglove) fox.emplace(writer);
   recorder.on_new_channel = [&](std::string_view topic, std::string_view schema) {
     say("new channel " + std::string(topic) + " (" +
         (schema.empty() ? "no schema: unknown topic" : std::string(schema)) + ")");
@@ -153,7 +157,10 @@ Result<RecordSummary> run_recording(const RecordOptions& options, const std::ato
     if (!raw) return false;
     const std::string_view topic(static_cast<const char*>(raw->topic.data()), raw->topic.size());
     const mcap::Bytes payload(static_cast<const std::uint8_t*>(raw->payload.data()), raw->payload.size());
-    if (auto r = recorder.record(topic, payload, realtime_ns()); !r) error = r.error().message;
+    const auto t_ns = realtime_ns();
+    if (auto r = recorder.record(topic, payload, t_ns); !r) error = r.error().message;
+    if (fox && error.empty())
+      if (auto r = fox->on_bus(topic, std::as_bytes(payload), t_ns); !r) error = r.error().message;
     return error.empty();
   };
 

@@ -47,6 +47,15 @@ TEST_CASE(
   CHECK(record::record_options(timed.context.args).writer.chunk_size_bytes == mcap::WriterOptions{}.chunk_size_bytes);
 }
 
+TEST_CASE("swarm-record writes the Foxglove channels unless --no-foxglove") {
+  Record r;
+  REQUIRE_FALSE(r.parse({"--out", "run.mcap"}));
+  CHECK(record::record_options(r.context.args).foxglove);
+  Record off;
+  REQUIRE_FALSE(off.parse({"--out", "run.mcap", "--no-foxglove"}));
+  CHECK_FALSE(record::record_options(off.context.args).foxglove);
+}
+
 TEST_CASE(
     "swarm-record refuses a missing --out, a non-positive --duration and a --chunk-kib outside 1..1048576 with exit "
     "2") {

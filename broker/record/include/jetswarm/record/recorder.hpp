@@ -55,6 +55,7 @@ struct RecordOptions {
   std::vector<std::string> topics;  // subscription prefixes; empty = everything
   std::optional<double> duration_s;
   double progress_interval_s = 5;  // <= 0: no progress lines
+  bool foxglove = true;            // also the Foxglove channels (docs/FOXGLOVE.md) drawn from what is recorded
   mcap::WriterOptions writer;
 };
 
