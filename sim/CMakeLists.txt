@@ -12,9 +12,9 @@ target_link_libraries(jetswarm_sim PUBLIC jetswarm::scenario jetswarm::control j
 jetswarm_target(jetswarm_sim)
 
 # World mode: the floor and the camera for real swarm-fw processes, over the bus.
-add_library(jetswarm_sim_world STATIC world.cpp bus_report.cpp cli.cpp)
+add_library(jetswarm_sim_world STATIC world.cpp bus_report.cpp cli.cpp foxglove_mcap.cpp)
 add_library(jetswarm::sim_world ALIAS jetswarm_sim_world)
-target_link_libraries(jetswarm_sim_world PUBLIC jetswarm::sim jetswarm::bus CLI11::CLI11 PRIVATE jetswarm::fw_config jetswarm::log jetswarm::mcap jetswarm::process jetswarm::time)
+target_link_libraries(jetswarm_sim_world PUBLIC jetswarm::sim jetswarm::bus CLI11::CLI11 PRIVATE jetswarm::fw_config jetswarm::foxglove jetswarm::log jetswarm::mcap jetswarm::process jetswarm::time)
 target_compile_definitions(jetswarm_sim_world PRIVATE JETSWARM_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_run.py")
 jetswarm_target(jetswarm_sim_world)
 # --render: frames drawn and detected by the vision library (sim may use vision/, never the reverse).

@@ -16,6 +16,7 @@
 #include "jetswarm/log.hpp"
 #include "jetswarm/mcap/reader.hpp"
 #include "jetswarm/sim/bus_report.hpp"
+#include "jetswarm/sim/foxglove_mcap.hpp"
 #include "jetswarm/sim/report.hpp"
 #include "jetswarm/sim/simulator.hpp"
 #include "jetswarm/sim/world.hpp"
@@ -62,6 +63,7 @@ struct RunArgs {
   bool no_plots = false;
   std::optional<std::uint64_t> seed;
   std::optional<double> duration_s;
+  std::string mcap;  // "": none
 };
 
 int run_scenario(const RunArgs& args) {
@@ -82,11 +84,22 @@ int run_scenario(const RunArgs& args) {
     return true;
   };
   Simulator sim(sc);
+  const auto start_ns = static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count());
   const auto result = sim.run(options);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const auto& m = result.metrics;
   spdlog::info("done: {:.1f} s simulated in {:.2f} s wall ({:.0f}x real time)", m.simulated_s, wall_s,
                m.simulated_s / std::max(wall_s, 1e-9));
+  if (!args.mcap.empty()) {
+    const auto written = write_foxglove_mcap(args.mcap, sc, result, start_ns);
+    if (!written) {
+      std::fprintf(stderr, "swarm-sim: --mcap: %s\n", written.error().message.c_str());
+      return kExitFailed;
+    }
+    spdlog::info("{}: {} messages on the Foxglove channels (docs/FOXGLOVE.md)", args.mcap, written.value());
+  }
   return finish_report(args.out_dir, sc, result, args.no_plots);
 }
 
@@ -181,6 +194,8 @@ void add_run_command(CLI::App& app, CliContext& ctx) {
   run->add_flag("--no-plots", args->no_plots, "write only the CSV and JSON files");
   run->add_option("--seed", args->seed, "override the scenario's random seed");
   run->add_option("--duration", args->duration_s, "override the scenario's duration_s")->check(CLI::PositiveNumber);
+  run->add_option("--mcap", args->mcap,
+                  "also write the run as an MCAP file of Foxglove channels (scene, /tf, plots: docs/FOXGLOVE.md)");
   run->callback([&ctx, args] { ctx.action = [args] { return run_scenario(*args); }; });
 }
 
