@@ -122,6 +122,15 @@ TEST_CASE("swarm-record: records every topic through a broker, stops on SIGTERM,
   auto& [dir, file, broker, rec, seen_lines, ctx, pub, sub] = r;
 
   const std::map<std::string, int> want = {{"poses", 200}, {"state/1/", 100}, {"cmd/goal", 5}, {"wheels/2/", 100}};
+  // What the Foxglove channels draw besides the robots: an obstacle and a formation of 1, 2, 3.
+  REQUIRE(pub.publish(bus::Obstacles{0.0, {{1.5, 0.5, 0.2}}}));
+  bus::FormationCmd column;
+  column.seq = 1;
+  column.leader_id = 3;
+  column.preset = "column";
+  column.spacing_m = 0.1;
+  column.members = {2, 1};
+  REQUIRE(pub.publish(column));
   for (int i = 0; i < 200; ++i) {
     bus::Poses poses;
     poses.frame_seq = static_cast<std::uint64_t>(i);
@@ -189,6 +198,37 @@ TEST_CASE("swarm-record: records every topic through a broker, stops on SIGTERM,
   MESSAGE("@mcap/core: ", out);
   REQUIRE_MESSAGE(node_code != 127, "node not found on PATH (scripts/setup installs nodejs)");
   CHECK_MESSAGE(node_code == 0, out, node.stderr_text());
+
+  // The Foxglove channels recorded beside them: every message valid against @foxglove/schemas, a scene
+  // and a /tf per poses frame drawn, with the 3 robots, the obstacle, the goal and the formation's set points.
+  const auto fox_expect = (dir.path / "foxglove.json").string();
+  std::ofstream(fox_expect) << R"({"robots": 3, "obstacles": 1, "goal": true, "setpoints": true, "plots": true})";
+  Process fox({"/usr/bin/env", "node", std::string(JETSWARM_SOURCE_DIR) + "/tests/record/check_foxglove.mjs", node_dir,
+               file, fox_expect});
+  std::string fox_out;
+  while (auto line = fox.read_line(60s)) fox_out += *line + "\n";
+  const auto fox_code = fox.wait_exit(10s);
+  MESSAGE("Foxglove channels: ", fox_out);
+  CHECK_MESSAGE(fox_code == 0, fox_out, fox.stderr_text());
+  // At most foxglove::kMcapFrameRateHz of log time: the 200 frames came in a burst of a few tens of ms.
+  CHECK(counts.at("/jetswarm/scene") >= 1);
+  CHECK(counts.at("/jetswarm/scene") < 200);
+  CHECK(counts.at("/tf") == counts.at("/jetswarm/scene"));
+}
+
+TEST_CASE("swarm-record --no-foxglove: the raw topics only") {
+  Recording r("raw.mcap", {"--no-foxglove"}, "poses", "poses");
+  auto& [dir, file, broker, rec, seen_lines, ctx, pub, sub] = r;
+  REQUIRE(pub.publish(bus::Poses{1, 0.0, {{1, 0.1, 0.2, 0.3, 0.9, false}}}));
+  std::this_thread::sleep_for(300ms);
+  REQUIRE(kill(rec.pid(), SIGTERM) == 0);
+  REQUIRE(rec.wait_exit(15s) == 0);
+  bool complete = false;
+  const auto counts = count_topics(file, complete);
+  CHECK(complete);
+  CHECK(counts.at("poses") >= 1);
+  CHECK(counts.count("/jetswarm/scene") == 0);
+  CHECK(counts.count("/tf") == 0);
 }
 
 TEST_CASE("swarm-record: a recorder killed with SIGKILL leaves a file readable up to its last chunk") {
