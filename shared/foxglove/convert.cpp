@@ -258,8 +258,9 @@ void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
     const std::string trail_id = "trail/" + std::to_string(id);
     const auto sent = trail_sent_ns.find(id);
     const auto period_ns = static_cast<std::uint64_t>(options.trail_period_s * 1e9);
-    if (const auto t = trails.find(id); t != trails.end() && t->second.size() >= 2 &&
-                                        (sent == trail_sent_ns.end() || t_ns >= sent->second + period_ns)) {
+    if (const auto t = trails.find(id);
+        t != trails.end() && t->second.size() >= 2 &&
+        (options.full_updates || sent == trail_sent_ns.end() || t_ns >= sent->second + period_ns)) {
       json pts = json::array();
       for (const auto& q : t->second) pts.push_back(point(q.x, q.y, 0.005));
       json te = entity(trail_id, ts);
@@ -376,8 +377,11 @@ void Converter::State::emit(std::uint64_t t_ns, std::vector<Message>& out) {
   std::set<std::string> now = kept;
   for (const auto& e : entities) now.insert(e["id"].get<std::string>());
   json deletions = json::array();
-  for (const auto& id : shown)
-    if (now.count(id) == 0U) deletions.push_back({{"timestamp", ts}, {"type", 0}, {"id", id}});
+  if (options.full_updates)
+    deletions.push_back({{"timestamp", ts}, {"type", 1}, {"id", ""}});  // ALL, applied before the entities
+  else
+    for (const auto& id : shown)
+      if (now.count(id) == 0U) deletions.push_back({{"timestamp", ts}, {"type", 0}, {"id", id}});
   for (auto it = trail_sent_ns.begin(); it != trail_sent_ns.end();)
     it = now.count("trail/" + std::to_string(it->first)) != 0U ? std::next(it) : trail_sent_ns.erase(it);
   shown = std::move(now);

@@ -256,6 +256,21 @@ TEST_CASE("a robot that leaves the poses frame is deleted from the scene, with i
   CHECK(entity(scene, "robot/3") == nullptr);
 }
 
+TEST_CASE("full_updates: every scene deletes all and resends everything, the trail too") {
+  auto o = foxglove::default_options();
+  o.full_updates = true;
+  foxglove::Converter c(o);
+  json scene;
+  for (int k = 0; k <= 3; ++k)
+    scene =
+        on(feed(c, three_robots(0.1 * k), kT0_ns + static_cast<std::uint64_t>(k) * 250'000'000U), "/jetswarm/scene");
+  REQUIRE(scene["deletions"].size() == 1);
+  CHECK(scene["deletions"][0]["type"] == 1);  // ALL
+  const auto* trail = entity(scene, "trail/2");
+  REQUIRE(trail != nullptr);
+  CHECK((*trail)["lines"][0]["points"].size() == 4);
+}
+
 TEST_CASE("frames closer than frame_period_s to the last one drawn only update the converter") {
   auto o = foxglove::default_options();
   o.frame_period_s = 1.0 / 30.0;

@@ -41,6 +41,9 @@ struct ConverterOptions {
   double trail_step_s = 0.2;     // ...at most one per trail_step_s...
   double trail_period_s = 1.0;   // ...redrawn at most this often (its own entity, kept in between)
   double frame_period_s = 0.0;   // poses frames closer than this to the last one drawn only update (0: draw each)
+  /// Each scene update deletes everything and resends every entity, trails included: for a consumer
+  /// that may drop updates (a slow live client), at the cost of the trails' bytes in every one.
+  bool full_updates = false;
 };
 /// The options of `config` (a robot's or a scenario's control configuration).
 ConverterOptions options_for(const model::ControlConfig& config);
