@@ -17,7 +17,7 @@ import path from "node:path";
 import { isDeepStrictEqual } from "node:util";
 
 const [modules, file, expectFile] = process.argv.slice(2);
-const require = createRequire(path.join(modules, "node_modules", "noop.js"));
+const require = createRequire(path.join(path.resolve(modules), "node_modules", "noop.js"));
 let core, internal, Ajv;
 try {
   core = require("@mcap/core");
