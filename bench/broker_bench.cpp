@@ -5,6 +5,7 @@
 //   proxy           libzmq's zmq_proxy between an XSUB and an XPUB in its own thread (the reference)
 //   broker          swarm-broker in this process (its own thread and context)
 //   broker-process  the swarm-broker binary as its own process (as in production)
+//   proxy-process   zmq_proxy as its own process (this binary with --serve-proxy): broker-process's reference
 //   broker+flood    the in-process broker while a client floods latched topics and subscriptions
 // and prints p50/p99/p99.9, messages/s and CPU per message. Run by scripts/bench-broker.
 #include <signal.h>
@@ -120,7 +121,15 @@ using Publishers = std::vector<std::unique_ptr<Publisher>>;
 /// The swarm-broker binary in a child process, on ephemeral loopback ports.
 class BrokerChild {
  public:
-  explicit BrokerChild(const std::string& path) {
+  /// The child prints "frontend EP" and "backend EP" on stdout (swarm-broker --print-endpoints).
+  explicit BrokerChild(const std::string& path, std::vector<std::string> args = {}) {
+    if (args.empty())
+      args = {"--frontend",        "tcp://127.0.0.1:*", "--backend", "tcp://127.0.0.1:*",
+              "--print-endpoints", "--log-level",       "warn"};
+    args.insert(args.begin(), path);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
     int out[2];
     if (pipe(out) != 0) return;
     pid_ = fork();
@@ -128,8 +137,7 @@ class BrokerChild {
       prctl(PR_SET_PDEATHSIG, SIGKILL);
       dup2(out[1], 1);
       close(out[0]);
-      execl(path.c_str(), path.c_str(), "--frontend", "tcp://127.0.0.1:*", "--backend", "tcp://127.0.0.1:*",
-            "--print-endpoints", "--log-level", "warn", static_cast<char*>(nullptr));
+      execv(path.c_str(), argv.data());
       _exit(127);
     }
     close(out[1]);
@@ -198,6 +206,26 @@ class ZmqProxy {
   std::atomic<bool> stopped_{false};
   std::thread thread_;
 };
+
+/// --serve-proxy: this process is nothing but zmq_proxy between a bound XSUB and XPUB (one I/O
+/// thread, default options, as ZmqProxy), printing its endpoints like swarm-broker --print-endpoints,
+/// until SIGTERM. The reference for broker-process: both pay the same process boundary.
+int serve_proxy() {
+  zmq::context_t ctx(1);
+  zmq::socket_t xsub(ctx, zmq::socket_type::xsub), xpub(ctx, zmq::socket_type::xpub);
+  xsub.set(zmq::sockopt::linger, 0);
+  xpub.set(zmq::sockopt::linger, 0);
+  xsub.bind("tcp://127.0.0.1:*");
+  xpub.bind("tcp://127.0.0.1:*");
+  std::printf("frontend %s\nbackend %s\n", xsub.get(zmq::sockopt::last_endpoint).c_str(),
+              xpub.get(zmq::sockopt::last_endpoint).c_str());
+  std::fflush(stdout);
+  try {
+    zmq::proxy(xsub, xpub);  // returns (throws) when SIGTERM interrupts it
+  } catch (const zmq::error_t&) {
+  }
+  return 0;
+}
 
 /// swarm-broker in this process, in its own thread.
 class InProcessBroker {
@@ -404,7 +432,8 @@ int main(int argc, char** argv) {
   Options o;
   int rounds = 5;
   std::vector<int> robot_counts;
-  std::vector<std::string> setups = {"direct", "proxy", "broker", "broker-process"};
+  std::vector<std::string> setups = {"direct", "proxy", "broker", "proxy-process", "broker-process"};
+  bool serve_proxy_mode = false;
   std::string broker_path, baseline_path;
   std::string topic = "pose";
   double flood_rate = 100.0;
@@ -425,7 +454,8 @@ int main(int argc, char** argv) {
   app.add_option("--warmup", o.warmup_s, "seconds of load before each window is measured")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 5.0));
-  app.add_option("--setups", setups, "any of: direct proxy broker broker-process broker+flood baseline-process")
+  app.add_option("--setups", setups,
+                 "any of: direct proxy broker proxy-process broker-process broker+flood baseline-process")
       ->capture_default_str();
   app.add_option("--topic", topic, "pose (pose/<id>/, SinglePose) or state (state/<id>/, RobotState)")
       ->capture_default_str()
@@ -436,7 +466,9 @@ int main(int argc, char** argv) {
   app.add_option("--broker-path", broker_path, "swarm-broker binary (default: next to this one)");
   app.add_option("--baseline-path", baseline_path,
                  "another swarm-broker binary (e.g. an older build) for the baseline-process setup");
+  app.add_flag("--serve-proxy", serve_proxy_mode, "run as the proxy-process setup's child (internal)")->group("");
   if (const auto done = jetswarm::parse_command_line(app, argc, argv)) return *done;
+  if (serve_proxy_mode) return serve_proxy();
   o.pose = topic == "pose";
   if (robot_counts.empty()) robot_counts = {o.robots};
   if (broker_path.empty())
@@ -458,7 +490,7 @@ int main(int argc, char** argv) {
     ctx.set(zmq::ctxopt::max_sockets, 16384);
     std::unique_ptr<ZmqProxy> proxy;
     std::unique_ptr<InProcessBroker> broker, flooded_broker;
-    std::unique_ptr<BrokerChild> child, baseline;
+    std::unique_ptr<BrokerChild> child, baseline, proxy_child;
     std::unique_ptr<Flood> flood;
     std::vector<std::unique_ptr<Setup>> all;
     SocketOptions so;
@@ -489,6 +521,16 @@ int main(int argc, char** argv) {
           sub_ep = flooded_broker->backend;
           flood = std::make_unique<Flood>(pub_ep, sub_ep, flood_rate);
           s->flood = flood.get();
+        } else if (name == "proxy-process") {
+          proxy_child = std::make_unique<BrokerChild>(std::filesystem::read_symlink("/proc/self/exe").string(),
+                                                      std::vector<std::string>{"--serve-proxy"});
+          if (proxy_child->frontend.empty()) {
+            std::fprintf(stderr, "swarm-broker-bench: could not start the proxy process\n");
+            return 1;
+          }
+          pub_ep = proxy_child->frontend;
+          sub_ep = proxy_child->backend;
+          s->broker_pid = proxy_child->pid();
         } else if (name == "broker-process" || name == "baseline-process") {
           const auto& path = name == "broker-process" ? broker_path : baseline_path;
           auto& proc = name == "broker-process" ? child : baseline;
@@ -524,19 +566,24 @@ int main(int argc, char** argv) {
         o.robots, o.rate_hz, o.robots * o.rate_hz, topic.c_str(), rounds, o.seconds / rounds, o.warmup_s);
     for (int r = 0; r < rounds; ++r)
       for (auto& s : all) measure(o, o.seconds / rounds, *s);
+    // The reference: zmq_proxy in the same kind of place (this process, or a process of its own).
     const Figures* ref = nullptr;
+    const Figures* ref_process = nullptr;
     for (auto& s : all) {
       summarise(s->figures);
       if (s->name == "proxy") ref = &s->figures;
+      if (s->name == "proxy-process") ref_process = &s->figures;
     }
+    std::printf("(p50,p99/px: against proxy; a *-process setup against proxy-process when it ran)\n");
     std::printf("%-15s %9s %9s %9s %9s %9s %9s %10s %10s\n", "setup", "msg/s", "delivered", "p50 us", "p99 us",
                 "p99.9 us", "max us", "cpu us/msg", "p50,p99/px");
     for (auto& s : all) {
       const auto& f = s->figures;
+      const Figures* r = s->name.ends_with("-process") && ref_process ? ref_process : ref;
       const double per_msg = f.received ? (f.cpu_s + f.broker_cpu_s) * 1e6 / static_cast<double>(f.received) : 0.0;
       char ratio[32] = "-";
-      if (ref && ref->p50_us > 0 && ref->p99_us > 0)
-        std::snprintf(ratio, sizeof ratio, "%.2f,%.2f", f.p50_us / ref->p50_us, f.p99_us / ref->p99_us);
+      if (r && r->p50_us > 0 && r->p99_us > 0)
+        std::snprintf(ratio, sizeof ratio, "%.2f,%.2f", f.p50_us / r->p50_us, f.p99_us / r->p99_us);
       std::printf("%-15s %9.0f %8.3f%% %9.1f %9.1f %9.1f %9.1f %10.2f %10s\n", s->name.c_str(),
                   static_cast<double>(f.received) / f.seconds,
                   f.expected ? 100.0 * static_cast<double>(f.received) / static_cast<double>(f.expected) : 0.0,
@@ -545,7 +592,8 @@ int main(int argc, char** argv) {
         std::printf("%-15s flood: %.0f latched/junk msg/s plus subscribe churn\n", "",
                     static_cast<double>(f.flood_messages) / f.seconds);
       if (s->broker_pid > 0)
-        std::printf("%-15s the broker process alone: %.2f us CPU per message\n", "",
+        std::printf("%-15s the %s process alone: %.2f us CPU per message\n", "",
+                    s->name == "proxy-process" ? "proxy" : "broker",
                     f.received ? f.broker_cpu_s * 1e6 / static_cast<double>(f.received) : 0.0);
     }
     const Setup* plain = nullptr;
