@@ -1,8 +1,10 @@
 # tests/python: the Python API (python/, docs/PYTHON.md) under Debian's /usr/bin/python3 (python3-zmq and
-# python3-flatbuffers import only there), with unittest, against the real C++ processes.
+# python3-flatbuffers import only there), run by pytest (Debian's python3-pytest; the tests are unittest
+# classes, which pytest collects), against the real C++ processes.
 if(NOT EXISTS /usr/bin/python3)
   return()
 endif()
+set(pytest /usr/bin/python3 -m pytest -q -p no:cacheprovider -s)  # -s: FAULT_ROW lines reach the log
 set(py_env "PYTHONPATH=${PROJECT_SOURCE_DIR}/python" "JETSWARM_BUILD=${PROJECT_BINARY_DIR}" "PYTHONDONTWRITEBYTECODE=1")
 
 # One source of truth: the checked-in python/jetswarm/wire must be what flatc makes of jetswarm.fbs.
@@ -18,7 +20,7 @@ set_tests_properties("python: the checked-in wire code is flatc's of jetswarm.fb
 
 if(TARGET swarm-broker AND TARGET bus_interop_peer)
   add_test(NAME "python: codec round trips and C++ interop through swarm-broker"
-    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_codec.py)
+    COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_codec.py)
   set_tests_properties("python: codec round trips and C++ interop through swarm-broker" PROPERTIES
     TIMEOUT 120 LABELS "system;release-only" ENVIRONMENT "${py_env}")  # starts processes: run alone; Python under test, not the C++: once
 endif()
@@ -26,7 +28,7 @@ endif()
 # The whole system (broker, swarm-sim world, three swarm-fw) driven through the API, and the examples.
 if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
   add_test(NAME "python: end to end with broker, world and three swarm-fw"
-    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_system.py)
+    COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_system.py)
   set_tests_properties("python: end to end with broker, world and three swarm-fw" PROPERTIES
     TIMEOUT 600 LABELS "system;release-only" ENVIRONMENT "${py_env}")
 endif()

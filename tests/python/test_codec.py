@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The Python API's encoding against the C++ side (ctest "python: ..."; unittest, /usr/bin/python3).
+"""The Python API's encoding against the C++ side (ctest "python: ..."; pytest, /usr/bin/python3).
 
 - round trips of every command through encode/decode, and the decoder's refusals;
 - the operator bounds and mode names agree with the C++ (checks::Limits, bus::to_string(Mode));
