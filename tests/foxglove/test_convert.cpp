@@ -5,12 +5,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/foxglove/convert.hpp"
+#include "jetswarm/foxglove/mcap_sink.hpp"
+#include "jetswarm/mcap/reader.hpp"
+#include "jetswarm/test/temp_dir.hpp"
 
 using namespace jetswarm;
 using nlohmann::json;
@@ -292,4 +296,39 @@ TEST_CASE("nothing comes out for an unknown topic, a corrupt payload or a comman
   bus::EstopCmd e;
   e.seq = 1;
   CHECK(feed(c, e).empty());
+}
+
+TEST_CASE("McapSink writes each channel once with its JSON Schema, messages as json, at most 30 frames a second") {
+  test::TempDir dir;
+  const auto file = (dir.path / "fox.mcap").string();
+  {
+    auto writer = mcap::Writer::create(file);
+    REQUIRE(writer.ok());
+    foxglove::McapSink sink(*writer.value());
+    // 60 camera frames a second for one second: 30 drawn (each 1/60 s; every other one is closer than
+    // 1/30 s to the last drawn), each on the 4 channels.
+    for (int k = 0; k < 60; ++k) {
+      const auto payload = bus::encode(three_robots());
+      const auto t_ns = kT0_ns + static_cast<std::uint64_t>(k) * 1'000'000'000U / 60U;
+      REQUIRE(sink.on_bus("poses", std::as_bytes(std::span(payload)), t_ns).ok());
+    }
+    CHECK(sink.messages_written() == 30 * 4);
+    REQUIRE(writer.value()->close().ok());
+  }
+  auto reader = mcap::Reader::open(file);
+  REQUIRE(reader.ok());
+  std::map<std::string, int> counts;
+  while (auto m = reader.value().next()) {
+    ++counts[std::string(m->topic)];
+    CHECK(json::accept(m->payload.begin(), m->payload.end()));
+  }
+  CHECK(reader.value().complete());
+  REQUIRE(reader.value().channels().size() == foxglove::channels().size());
+  for (const auto& [id, c] : reader.value().channels()) {
+    CHECK(c.message_encoding == "json");
+    const auto& s = reader.value().schemas().at(c.schema_id);
+    CHECK(s.encoding == "jsonschema");
+    CHECK(foxglove::channels()[channel(c.topic)].schema_name == s.name);
+    CHECK(counts[c.topic] == 30);
+  }
 }
