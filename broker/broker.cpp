@@ -32,21 +32,22 @@ double seconds(Clock::time_point t) { return std::chrono::duration<double>(t.tim
 
 /// The topics the broker latches: a fixed set (docs/PROTOCOL.md, section 4), so no client can grow
 /// it or crowd the real commands out with invented ones. The group commands are latched per (topic,
-/// group), at most bus::kMaxGroups groups each (section 4a); obstacles and the e-stop hold one slot.
+/// group), at most bus::kMaxGroups groups each (section 4a); obstacles per camera (since 2.1: each camera's
+/// complete list), at most bus::kMaxCameras; the e-stop holds one slot.
 struct LatchedTopic {
   std::string_view name;
-  bool per_group;
+  std::size_t max_slots;  // 1: one message; more: one per group (or camera), the slot key from the payload
 };
-constexpr std::array<LatchedTopic, 6> kLatchedTopics = {{{bus::kObstaclesTopic, false},
-                                                         {bus::kFormationTopic, true},
-                                                         {bus::kGoalTopic, true},
-                                                         {bus::kPathTopic, true},
-                                                         {bus::kParamsTopic, true},
-                                                         {bus::kEstopTopic, false}}};
+constexpr std::array<LatchedTopic, 6> kLatchedTopics = {{{bus::kObstaclesTopic, bus::kMaxCameras},
+                                                         {bus::kFormationTopic, bus::kMaxGroups},
+                                                         {bus::kGoalTopic, bus::kMaxGroups},
+                                                         {bus::kPathTopic, bus::kMaxGroups},
+                                                         {bus::kParamsTopic, bus::kMaxGroups},
+                                                         {bus::kEstopTopic, 1}}};
 constexpr std::size_t kEstopTopic = 5;
 static_assert(kLatchedTopics[kEstopTopic].name == bus::kEstopTopic);
 
-constexpr std::size_t max_slots(std::size_t topic) { return kLatchedTopics[topic].per_group ? bus::kMaxGroups : 1; }
+constexpr std::size_t max_slots(std::size_t topic) { return kLatchedTopics[topic].max_slots; }
 constexpr std::size_t kMaxSlots = [] {
   std::size_t n = 0;
   for (std::size_t t = 0; t < kLatchedTopics.size(); ++t) n += max_slots(t);
@@ -60,7 +61,22 @@ int latched_topic(std::string_view topic) {
   return -1;
 }
 
-/// The group a decoded group command names ("" for obstacles and the e-stop): a view into `m`.
+/// Camera ids 0 .. kMaxCameras-1 in decimal, the slot keys of `obstacles` (fixed text: no allocation).
+struct CameraKeys {
+  std::array<std::array<char, 4>, bus::kMaxCameras> text{};
+};
+constexpr CameraKeys kCameraKeys = [] {
+  static_assert(bus::kMaxCameras <= 1000);
+  CameraKeys k;
+  for (std::size_t i = 0; i < bus::kMaxCameras; ++i) {
+    std::size_t n = i, len = i >= 100 ? 3 : i >= 10 ? 2 : 1;
+    for (std::size_t d = len; d-- > 0; n /= 10) k.text[i][d] = static_cast<char>('0' + n % 10);
+  }
+  return k;
+}();
+
+/// The slot key of a decoded latched message: the group a group command names, the camera of an obstacle
+/// list (decimal), "" for the e-stop. A view into `m` or into fixed text.
 std::string_view group_of(const bus::Message& m) {
   return std::visit(
       [](const auto& cmd) -> std::string_view {
@@ -68,6 +84,8 @@ std::string_view group_of(const bus::Message& m) {
         if constexpr (std::is_same_v<T, bus::FormationCmd> || std::is_same_v<T, bus::GoalCmd> ||
                       std::is_same_v<T, bus::PathCmd> || std::is_same_v<T, bus::ParamsCmd>)
           return std::string_view(cmd.group);
+        else if constexpr (std::is_same_v<T, bus::Obstacles>)
+          return std::string_view(kCameraKeys.text[cmd.camera_id].data());  // decode bounds camera_id
         else
           return {};
       },
@@ -373,7 +391,7 @@ void Broker::Impl::latch(std::string_view topic, bool two_frames) {
     return;
   }
   const auto t = static_cast<std::size_t>(index);
-  const std::string_view group = kLatchedTopics[t].per_group ? group_of(decoded.value()) : std::string_view{};
+  const std::string_view group = group_of(decoded.value());
   // Cached before forwarding, so a replay triggered by a subscription processed later never sends an
   // older value after this one.
   const Stored stored = store(t, group, payload);
@@ -581,7 +599,7 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
           continue;
         }
         const auto t = static_cast<std::size_t>(index);
-        const std::string_view group = kLatchedTopics[t].per_group ? group_of(d.value()) : std::string_view{};
+        const std::string_view group = group_of(d.value());
         switch (impl->store(t, group, payload)) {
           case Impl::Stored::yes: ++kept; break;
           case Impl::Stored::too_many_groups:

@@ -113,6 +113,13 @@ struct Field {
   throw Rejected{DecodeError{reason, f.str(), std::move(detail)}};
 }
 
+std::uint16_t checked_camera(std::uint16_t id) {
+  if (id >= kMaxCameras)
+    reject(RejectReason::out_of_range, {"camera_id"},
+           std::to_string(id) + " not in [0, " + std::to_string(kMaxCameras - 1) + "]");
+  return id;
+}
+
 std::string num(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.9g", v);
@@ -235,6 +242,7 @@ struct Decoder<Poses> {
     Poses m;
     m.frame_seq = t->frame_seq();
     m.capture_time_s = stamp(t->capture_time_s(), {"capture_time_s"});
+    m.camera_id = checked_camera(t->camera_id());
     const std::size_t n = count(t->robots(), kMaxRobots, {"robots"});
     m.robots.reserve(n);
     std::set<std::uint16_t> ids;
@@ -255,6 +263,7 @@ struct Decoder<SinglePose> {
     m.frame_seq = t->frame_seq();
     m.capture_time_s = stamp(t->capture_time_s(), {"capture_time_s"});
     m.pose = robot_pose(*t->pose(), "", 0);
+    m.camera_id = checked_camera(t->camera_id());
     return m;
   }
 };
@@ -265,6 +274,7 @@ struct Decoder<Obstacles> {
     const auto* t = verified_root<w::Obstacles>(b, tmp);
     Obstacles m;
     m.stamp_s = stamp(t->stamp_s(), {"stamp_s"});
+    m.camera_id = checked_camera(t->camera_id());
     const std::size_t n = count(t->circles(), kMaxListLength, {"circles"});
     for (std::size_t i = 0; i < n; ++i) {
       const auto c = element(t->circles(), i);
@@ -517,6 +527,7 @@ Result<void, DecodeError> PosesView::assign(Bytes payload) {
              "duplicate id " + std::to_string(element(t->robots(), dup).id()));
     frame_seq_ = t->frame_seq();
     capture_time_s_ = capture;
+    camera_id_ = checked_camera(t->camera_id());
     entries_ = entries;
     size_ = n;
     return {};
@@ -554,6 +565,7 @@ Decoded<Poses> PosesView::decode_all() const {
   Poses m;
   m.frame_seq = frame_seq_;
   m.capture_time_s = capture_time_s_;
+  m.camera_id = camera_id_;
   m.robots.reserve(size_);
   for (std::size_t i = 0; i < size_; ++i) {
     auto p = pose(i);
@@ -622,14 +634,14 @@ Buffer encode(const Poses& m) {
   robots.reserve(m.robots.size());
   for (const auto& r : m.robots) robots.push_back(to_wire(r));
   const auto vec = fbb.CreateVectorOfStructs(robots);
-  fbb.Finish(w::CreatePoses(fbb, &kVersion, m.frame_seq, m.capture_time_s, vec));
+  fbb.Finish(w::CreatePoses(fbb, &kVersion, m.frame_seq, m.capture_time_s, vec, m.camera_id));
   return finish(fbb);
 }
 
 Buffer encode(const SinglePose& m) {
   flatbuffers::FlatBufferBuilder fbb(128);
   const auto p = to_wire(m.pose);
-  fbb.Finish(w::CreateSinglePose(fbb, &kVersion, m.frame_seq, m.capture_time_s, &p));
+  fbb.Finish(w::CreateSinglePose(fbb, &kVersion, m.frame_seq, m.capture_time_s, &p, m.camera_id));
   return finish(fbb);
 }
 
@@ -638,7 +650,7 @@ Buffer encode(const Obstacles& m) {
   std::vector<w::Circle> circles;
   for (const auto& c : m.circles) circles.emplace_back(c.x_m, c.y_m, c.radius_m);
   const auto vec = fbb.CreateVectorOfStructs(circles);
-  fbb.Finish(w::CreateObstacles(fbb, &kVersion, m.stamp_s, vec));
+  fbb.Finish(w::CreateObstacles(fbb, &kVersion, m.stamp_s, vec, m.camera_id));
   return finish(fbb);
 }
 

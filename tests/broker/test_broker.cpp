@@ -1208,3 +1208,34 @@ TEST_CASE("swarm-broker refuses a public key file given as --curve-secret") {
   const auto err = b.proc.stderr_text();
   CHECK_MESSAGE(err.find("public key") != std::string::npos, err);
 }
+
+TEST_CASE("obstacles are latched per camera: a late subscriber gets every camera's list, an empty one clears its own") {
+  RunningBroker broker;
+  Publisher cam0 = broker.publisher();
+  Publisher cam1 = broker.publisher();
+  Subscriber watcher = broker.subscriber({kObstaclesTopic});
+  REQUIRE(publish_until_received(cam0, watcher, Obstacles{1.0, {{1.0, 1.0, 0.2}}, 0}));
+  REQUIRE(publish_until_received(cam1, watcher, Obstacles{1.1, {{3.0, 1.0, 0.2}}, 1}));
+  // Before 2.1 the second list replaced the first in the one slot: a late robot knew one camera's obstacles.
+  std::map<std::uint16_t, std::size_t> seen;
+  Subscriber late = broker.subscriber({kObstaclesTopic});
+  for (int i = 0; i < 2; ++i) {
+    const auto r = receive_until(
+        late, [](const Received& m) { return m.topic == kObstaclesTopic; }, 2s);
+    REQUIRE(r);
+    const auto& o = std::get<Obstacles>(r->message);
+    seen[o.camera_id] = o.circles.size();
+  }
+  CHECK(seen == std::map<std::uint16_t, std::size_t>{{0, 1}, {1, 1}});
+  REQUIRE(publish_until_received(cam0, watcher, Obstacles{2.0, {}, 0}));
+  Subscriber later = broker.subscriber({kObstaclesTopic});
+  seen.clear();
+  for (int i = 0; i < 2; ++i) {
+    const auto r = receive_until(
+        later, [](const Received& m) { return m.topic == kObstaclesTopic; }, 2s);
+    REQUIRE(r);
+    const auto& o = std::get<Obstacles>(r->message);
+    seen[o.camera_id] = o.circles.size();
+  }
+  CHECK(seen == std::map<std::uint16_t, std::size_t>{{0, 0}, {1, 1}});
+}

@@ -401,11 +401,11 @@ TEST_CASE("a 1.x message still decodes: its commands and states are the default 
   }
 }
 
-TEST_CASE("this writer's messages are 2.0, which a 1.x reader refuses with wrong_major_version") {
+TEST_CASE("this writer's messages are 2.1, which a 1.x reader refuses with wrong_major_version") {
   const auto buf = encode(GoalCmd{1, 1.0, 2.0, 0.1, "red"});
   const auto* t = flatbuffers::GetRoot<w::GoalCmd>(buf.data());
   CHECK(t->protocol()->major_version() == 2);
-  CHECK(t->protocol()->minor_version() == 0);
+  CHECK(t->protocol()->minor_version() == 1);
   // A 1.x reader applies exactly this check (codec.cpp before 2.0: major != 1 is refused); the major this
   // reader does not speak stands in for it here.
   flatbuffers::FlatBufferBuilder fbb;
@@ -505,4 +505,43 @@ TEST_CASE("PosesView: a malformed entry is refused when read, with decode<Poses>
     CHECK(view.pose(13).ok());
     CHECK(view.decode_all().error().message() == full.error().message());
   }
+}
+
+TEST_CASE("camera ids (2.1): poses, single poses and obstacles carry theirs, a 2.0 message is camera 0") {
+  auto p = sample_poses();
+  p.camera_id = 3;
+  const auto d = decode<Poses>(encode(p));
+  REQUIRE(d);
+  CHECK(d->camera_id == 3);
+  PosesView view;
+  REQUIRE(view.assign(encode(p)));
+  CHECK(view.camera_id() == 3);
+  const auto sp = decode<SinglePose>(encode(SinglePose{1, 2.0, {4, 1.0, 1.0, 0.0, 1.0, false}, 5}));
+  REQUIRE(sp);
+  CHECK(sp->camera_id == 5);
+  const auto o = decode<Obstacles>(encode(Obstacles{1.0, {{1.0, 2.0, 0.3}}, 7}));
+  REQUIRE(o);
+  CHECK(o->camera_id == 7);
+  // A 2.0 writer knew no camera_id: its frames read as camera 0.
+  flatbuffers::FlatBufferBuilder fbb;
+  const w::ProtocolVersion v20(2, 0);
+  w::PosesBuilder b(fbb);
+  b.add_protocol(&v20);
+  b.add_capture_time_s(1.0);
+  fbb.Finish(b.Finish());
+  const auto old = decode<Poses>(Bytes{fbb.GetBufferPointer(), fbb.GetSize()});
+  REQUIRE(old);
+  CHECK(old->camera_id == 0);
+}
+
+TEST_CASE("camera ids (2.1): an id of kMaxCameras or more is out_of_range") {
+  auto p = sample_poses();
+  p.camera_id = static_cast<std::uint16_t>(kMaxCameras);
+  const auto d = decode<Poses>(encode(p));
+  REQUIRE_FALSE(d);
+  CHECK(d.error().reason == RejectReason::out_of_range);
+  CHECK(d.error().field == "camera_id");
+  PosesView view;
+  CHECK_FALSE(view.assign(encode(p)));
+  CHECK_FALSE(decode<Obstacles>(encode(Obstacles{1.0, {}, 64})));
 }

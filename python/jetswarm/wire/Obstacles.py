@@ -67,7 +67,14 @@ class Obstacles(object):
         o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(8))
         return o == 0
 
-def ObstaclesStart(builder): builder.StartObject(3)
+    # Obstacles
+    def CameraId(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(10))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Uint16Flags, o + self._tab.Pos)
+        return 0
+
+def ObstaclesStart(builder): builder.StartObject(4)
 def Start(builder):
     return ObstaclesStart(builder)
 def ObstaclesAddProtocol(builder, protocol): builder.PrependStructSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(protocol), 0)
@@ -82,6 +89,9 @@ def AddCircles(builder, circles):
 def ObstaclesStartCirclesVector(builder, numElems): return builder.StartVector(24, numElems, 8)
 def StartCirclesVector(builder, numElems):
     return ObstaclesStartCirclesVector(builder, numElems)
+def ObstaclesAddCameraId(builder, cameraId): builder.PrependUint16Slot(3, cameraId, 0)
+def AddCameraId(builder, cameraId):
+    return ObstaclesAddCameraId(builder, cameraId)
 def ObstaclesEnd(builder): return builder.EndObject()
 def End(builder):
     return ObstaclesEnd(builder)

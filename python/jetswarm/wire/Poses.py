@@ -74,7 +74,14 @@ class Poses(object):
         o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(10))
         return o == 0
 
-def PosesStart(builder): builder.StartObject(4)
+    # Poses
+    def CameraId(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(12))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Uint16Flags, o + self._tab.Pos)
+        return 0
+
+def PosesStart(builder): builder.StartObject(5)
 def Start(builder):
     return PosesStart(builder)
 def PosesAddProtocol(builder, protocol): builder.PrependStructSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(protocol), 0)
@@ -92,6 +99,9 @@ def AddRobots(builder, robots):
 def PosesStartRobotsVector(builder, numElems): return builder.StartVector(40, numElems, 8)
 def StartRobotsVector(builder, numElems):
     return PosesStartRobotsVector(builder, numElems)
+def PosesAddCameraId(builder, cameraId): builder.PrependUint16Slot(4, cameraId, 0)
+def AddCameraId(builder, cameraId):
+    return PosesAddCameraId(builder, cameraId)
 def PosesEnd(builder): return builder.EndObject()
 def End(builder):
     return PosesEnd(builder)

@@ -61,7 +61,14 @@ class SinglePose(object):
             return obj
         return None
 
-def SinglePoseStart(builder): builder.StartObject(4)
+    # SinglePose
+    def CameraId(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(12))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Uint16Flags, o + self._tab.Pos)
+        return 0
+
+def SinglePoseStart(builder): builder.StartObject(5)
 def Start(builder):
     return SinglePoseStart(builder)
 def SinglePoseAddProtocol(builder, protocol): builder.PrependStructSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(protocol), 0)
@@ -76,6 +83,9 @@ def AddCaptureTimeS(builder, captureTimeS):
 def SinglePoseAddPose(builder, pose): builder.PrependStructSlot(3, flatbuffers.number_types.UOffsetTFlags.py_type(pose), 0)
 def AddPose(builder, pose):
     return SinglePoseAddPose(builder, pose)
+def SinglePoseAddCameraId(builder, cameraId): builder.PrependUint16Slot(4, cameraId, 0)
+def AddCameraId(builder, cameraId):
+    return SinglePoseAddCameraId(builder, cameraId)
 def SinglePoseEnd(builder): return builder.EndObject()
 def End(builder):
     return SinglePoseEnd(builder)

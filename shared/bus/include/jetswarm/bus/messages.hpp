@@ -20,7 +20,7 @@ namespace jetswarm::bus {
 
 /// Protocol version written into every message (mirrors ProtocolMajor/ProtocolMinor in the schema).
 inline constexpr std::uint16_t kProtocolMajor = 2;
-inline constexpr std::uint16_t kProtocolMinor = 0;
+inline constexpr std::uint16_t kProtocolMinor = 1;
 /// The older major this reader still decodes (docs/PROTOCOL.md 5): 1.x commands read as the default group.
 inline constexpr std::uint16_t kOldestReadableMajor = 1;
 
@@ -35,6 +35,8 @@ inline constexpr std::size_t kMaxGroupNameLength = 32;
 /// Groups a robot keeps the task and params of, and the broker latches per group command topic
 /// (docs/PROTOCOL.md 4a): a client inventing groups cannot grow either's memory beyond this.
 inline constexpr std::size_t kMaxGroups = 64;
+/// Camera ids are 0 .. kMaxCameras-1 (since 2.1): the broker latches one obstacle list per camera.
+inline constexpr std::size_t kMaxCameras = 64;
 
 /// Why `name` is not a group name (at most kMaxGroupNameLength of A-Z a-z 0-9 _ -; "" is the default
 /// group), or nullopt when it is one.
@@ -61,6 +63,7 @@ struct Poses {
   std::uint64_t frame_seq = 0;
   double capture_time_s = 0.0;  // publisher's monotonic clock
   std::vector<RobotPose> robots;
+  std::uint16_t camera_id = 0;  // since 2.1: the camera that took the frame (0: the only one, and every 2.0 frame)
 };
 
 /// `pose/<id>/`.
@@ -68,6 +71,7 @@ struct SinglePose {
   std::uint64_t frame_seq = 0;
   double capture_time_s = 0.0;
   RobotPose pose;
+  std::uint16_t camera_id = 0;  // since 2.1
 };
 
 struct Circle {
@@ -80,6 +84,7 @@ struct Circle {
 struct Obstacles {
   double stamp_s = 0.0;
   std::vector<Circle> circles;
+  std::uint16_t camera_id = 0;  // since 2.1: whose complete list this is (the broker latches one per camera)
 };
 
 enum class Mode : std::uint8_t {
@@ -299,6 +304,7 @@ class PosesView {
 
   std::uint64_t frame_seq() const { return frame_seq_; }
   double capture_time_s() const { return capture_time_s_; }
+  std::uint16_t camera_id() const { return camera_id_; }
   std::size_t size() const { return size_; }
   std::uint16_t id(std::size_t i) const;
   bool lost(std::size_t i) const;
@@ -318,6 +324,7 @@ class PosesView {
   std::size_t size_ = 0;
   std::uint64_t frame_seq_ = 0;
   double capture_time_s_ = 0.0;
+  std::uint16_t camera_id_ = 0;
 };
 
 /// The topic a message is published on (its id decides it for per-robot payloads).

@@ -1,0 +1,112 @@
+#include "jetswarm/bus/fusion.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace jetswarm::bus {
+
+std::optional<FusedPose> PoseFusion::take(std::uint16_t camera, const RobotPose& r, double capture_s) {
+  auto& seen = robots_[r.id];
+  const auto mine = std::find_if(seen.begin(), seen.end(), [&](const Sighting& s) { return s.camera == camera; });
+  if (r.lost) {
+    if (mine != seen.end()) seen.erase(mine);
+    return std::nullopt;
+  }
+  if (mine != seen.end())
+    *mine = {camera, r, capture_s};
+  else
+    seen.push_back({camera, r, capture_s});
+  if (seen.size() == 1) return FusedPose{r, capture_s, 1};  // one camera: its pose, unchanged
+  double newest = -1e300;
+  for (const auto& s : seen) newest = std::max(newest, s.capture_s);
+  double w_sum = 0.0, x = 0.0, y = 0.0, c = 0.0, sn = 0.0, t = 0.0, best = 0.0;
+  int n = 0;
+  for (const auto& s : seen) {
+    if (newest - s.capture_s > window_s_) continue;
+    const double w = std::max(s.pose.quality, kMinFuseWeight);
+    w_sum += w;
+    x += w * s.pose.x_m;
+    y += w * s.pose.y_m;
+    c += w * std::cos(s.pose.heading_rad);
+    sn += w * std::sin(s.pose.heading_rad);
+    t += w * (s.capture_s - newest);  // relative: no precision lost on large stamps
+    best = std::max(best, s.pose.quality);
+    ++n;
+  }
+  FusedPose f;
+  f.pose = r;
+  f.pose.x_m = x / w_sum;
+  f.pose.y_m = y / w_sum;
+  f.pose.heading_rad = std::atan2(sn, c);
+  f.pose.quality = best;
+  f.capture_time_s = newest + t / w_sum;
+  f.cameras = n;
+  return f;
+}
+
+std::size_t PoseFusion::cameras_of(std::uint16_t id) const {
+  const auto it = robots_.find(id);
+  return it == robots_.end() ? 0 : it->second.size();
+}
+
+std::vector<FusedPose> FrameFusion::take(const Poses& frame) {
+  std::vector<FusedPose> out;
+  out.reserve(frame.robots.size());
+  for (const auto& r : frame.robots) {
+    if (auto f = fusion_.take(frame.camera_id, r, frame.capture_time_s)) {
+      out.push_back(*f);
+    } else if (fusion_.cameras_of(r.id) == 0) {
+      out.push_back({r, frame.capture_time_s, 0});  // lost everywhere: as this camera reports it
+    }
+  }
+  return out;
+}
+
+namespace {
+
+/// The smallest circle holding both.
+Circle enclose(const Circle& a, const Circle& b) {
+  const double dx = b.x_m - a.x_m, dy = b.y_m - a.y_m;
+  const double d = std::hypot(dx, dy);
+  if (d + b.radius_m <= a.radius_m) return a;
+  if (d + a.radius_m <= b.radius_m) return b;
+  const double r = 0.5 * (d + a.radius_m + b.radius_m);
+  const double k = (r - a.radius_m) / d;  // d > 0 here: otherwise one holds the other
+  return {a.x_m + k * dx, a.y_m + k * dy, r};
+}
+
+}  // namespace
+
+std::vector<Circle> merge_obstacles(std::span<const std::vector<Circle>> per_camera, double merge_m) {
+  std::vector<Circle> out;
+  for (std::size_t cam = 0; cam < per_camera.size(); ++cam) {
+    const std::size_t before = out.size();  // circles of this camera are never merged with each other
+    for (const auto& c : per_camera[cam]) {
+      std::size_t best = before;
+      double best_d = merge_m;
+      for (std::size_t i = 0; i < before; ++i) {
+        const double d = std::hypot(out[i].x_m - c.x_m, out[i].y_m - c.y_m);
+        if (d <= best_d) {
+          best_d = d;
+          best = i;
+        }
+      }
+      if (best < before)
+        out[best] = enclose(out[best], c);
+      else
+        out.push_back(c);
+    }
+  }
+  return out;
+}
+
+const std::vector<Circle>& ObstacleFusion::take(const Obstacles& o) {
+  lists_[o.camera_id] = o.circles;
+  std::vector<std::vector<Circle>> lists;
+  lists.reserve(lists_.size());
+  for (const auto& [cam, l] : lists_) lists.push_back(l);
+  merged_ = merge_obstacles(lists, merge_m_);
+  return merged_;
+}
+
+}  // namespace jetswarm::bus

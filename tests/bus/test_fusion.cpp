@@ -1,0 +1,131 @@
+// The several-camera merge rule (bus/fusion.hpp): one pose per robot, one entry per obstacle.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "jetswarm/bus/fusion.hpp"
+#include "jetswarm/bus/messages.hpp"
+
+using namespace jetswarm::bus;
+
+namespace {
+
+RobotPose seen(std::uint16_t id, double x, double y, double heading, double quality, bool lost = false) {
+  return {id, x, y, heading, quality, lost};
+}
+
+// A border fade as swarm-vision applies it: 1 inside, falling linearly to 0 over `fade_m` at the edge.
+double fade(double distance_to_edge_m, double fade_m) { return std::clamp(distance_to_edge_m / fade_m, 0.0, 1.0); }
+
+}  // namespace
+
+TEST_CASE("fusion: one camera only gives its pose and stamp unchanged") {
+  PoseFusion f;
+  for (int k = 0; k < 5; ++k) {
+    const auto p = f.take(3, seen(7, 0.1 * k, 2.0, 0.5, 0.2 + 0.1 * k), 10.0 + k / 30.0);
+    REQUIRE(p);
+    CHECK(p->pose.x_m == 0.1 * k);
+    CHECK(p->pose.y_m == 2.0);
+    CHECK(p->pose.heading_rad == 0.5);
+    CHECK(p->capture_time_s == 10.0 + k / 30.0);
+    CHECK(p->cameras == 1);
+  }
+}
+
+TEST_CASE("fusion: two cameras' poses of one robot give one, continuous across the strip") {
+  // Robot 1 drives along +x at 0.2 m/s through the strip x in [0.9, 1.1] that cameras 0 (x < 1.1) and 1
+  // (x > 0.9) share. Their calibrations disagree by 4 mm (camera 0 reads 2 mm long, camera 1 2 mm short) and
+  // their frames are 13 ms apart (not synchronised). Each sighting's quality is the border fade.
+  const double v = 0.2, strip0 = 0.9, strip1 = 1.1, bias = 0.002;
+  FrameFusion fusion;
+  std::vector<FusedPose> out;
+  for (int k = 0; k < 150; ++k) {  // 30 Hz each, 5 s: x from 0.5 to 1.5
+    for (int cam = 0; cam < 2; ++cam) {
+      const double t = k / 30.0 + (cam == 1 ? 0.013 : 0.0);
+      const double x = 0.5 + v * t;
+      Poses frame;
+      frame.camera_id = static_cast<std::uint16_t>(cam);
+      frame.capture_time_s = 100.0 + t;
+      const bool visible = cam == 0 ? x < strip1 : x > strip0;
+      const double q = cam == 0 ? fade(strip1 - x, strip1 - strip0) : fade(x - strip0, strip1 - strip0);
+      frame.robots.push_back(seen(1, x + (cam == 0 ? bias : -bias), 2.0, 0.0, visible ? q : 0.0, !visible));
+      const auto fused = fusion.take(frame);
+      REQUIRE(fused.size() <= 1);  // never two poses for one robot (none: the other camera's frames carry it)
+      if (!fused.empty() && !fused[0].pose.lost) out.push_back(fused[0]);
+    }
+  }
+  REQUIRE(out.size() >= 170);  // each camera sees 3 s of the 5: 180 frames with the robot
+  double worst = 0.0;
+  for (std::size_t i = 1; i < out.size(); ++i) {
+    // Where the robot was at the stamp the fused pose carries: the step between two fused poses beyond the
+    // motion between their stamps. A switch between the cameras would step by 2 * bias = 4 mm.
+    const double moved = v * (out[i].capture_time_s - out[i - 1].capture_time_s);
+    worst = std::max(worst, std::abs(out[i].pose.x_m - out[i - 1].pose.x_m - moved));
+  }
+  CHECK(worst < 0.5e-3);  // the calibrations' 4 mm spread over the strip's ~60 sightings: < 0.1 mm a step
+  // Outside the strip each camera's pose alone.
+  CHECK(out.front().pose.x_m == doctest::Approx(0.5 + bias));
+  CHECK(out.back().cameras == 1);
+  CHECK(out.back().pose.x_m - (0.5 + v * (out.back().capture_time_s - 100.0)) == doctest::Approx(-bias));
+}
+
+TEST_CASE("fusion: the fused stamp is the weighted mean of the sightings' stamps") {
+  PoseFusion f;
+  REQUIRE(f.take(0, seen(2, 1.0, 0.0, 0.0, 1.0), 5.0));
+  const auto p = f.take(1, seen(2, 1.02, 0.0, 0.0, 1.0), 5.02);
+  REQUIRE(p);
+  CHECK(p->cameras == 2);
+  CHECK(p->pose.x_m == doctest::Approx(1.01));
+  CHECK(p->capture_time_s == doctest::Approx(5.01));
+}
+
+TEST_CASE("fusion: a sighting older than the window is not fused, a lost one is dropped") {
+  PoseFusion f;
+  REQUIRE(f.take(0, seen(4, 1.0, 1.0, 3.1, 1.0), 1.0));
+  const auto late = f.take(1, seen(4, 2.0, 1.0, -3.1, 1.0), 1.0 + kFuseWindow_s + 0.01);
+  REQUIRE(late);
+  CHECK(late->cameras == 1);
+  CHECK(late->pose.x_m == 2.0);
+  // Headings fuse on the circle: 3.1 and -3.1 average near pi, not 0.
+  const auto both = f.take(0, seen(4, 2.0, 1.0, 3.1, 1.0), 1.0 + kFuseWindow_s + 0.02);
+  REQUIRE(both);
+  CHECK(std::abs(std::abs(both->pose.heading_rad) - 3.14159) < 0.01);
+  CHECK_FALSE(f.take(1, seen(4, 2.0, 1.0, 0.0, 0.0, true), 1.2));
+  CHECK(f.cameras_of(4) == 1);
+}
+
+TEST_CASE("fusion: a robot lost by one camera and seen by another is reported once, by the other") {
+  FrameFusion fusion;
+  Poses a{1, 1.0, {seen(5, 1.0, 1.0, 0.0, 1.0)}, 0};
+  Poses b{1, 1.01, {seen(5, 0.0, 0.0, 0.0, 0.0, true)}, 1};
+  CHECK(fusion.take(a).size() == 1);
+  CHECK(fusion.take(b).empty());  // camera 0's frames carry it
+  Poses gone{2, 1.03, {seen(5, 1.0, 1.0, 0.0, 0.0, true)}, 0};
+  const auto lost = fusion.take(gone);
+  REQUIRE(lost.size() == 1);
+  CHECK(lost[0].pose.lost);
+}
+
+TEST_CASE("fusion: two obstacles of two cameras within the merge radius are one") {
+  const std::vector<std::vector<Circle>> lists = {{{1.0, 1.0, 0.2}, {3.0, 1.0, 0.1}},
+                                                  {{1.04, 1.0, 0.2}, {5.0, 5.0, 0.3}}};
+  const auto merged = merge_obstacles(lists);
+  REQUIRE(merged.size() == 3);
+  // The smallest circle holding both: centre between them, radius = (d + r1 + r2) / 2.
+  CHECK(merged[0].x_m == doctest::Approx(1.02));
+  CHECK(merged[0].radius_m == doctest::Approx(0.22));
+  CHECK(merged[1].x_m == 3.0);
+  CHECK(merged[2].x_m == 5.0);
+  // One camera's own two circles, however close, stay two.
+  const std::vector<std::vector<Circle>> one = {{{1.0, 1.0, 0.2}, {1.05, 1.0, 0.2}}};
+  CHECK(merge_obstacles(one).size() == 2);
+}
+
+TEST_CASE("fusion: each camera's obstacle list replaces only its own") {
+  ObstacleFusion f;
+  CHECK(f.take({1.0, {{1.0, 1.0, 0.2}}, 0}).size() == 1);
+  CHECK(f.take({1.1, {{1.02, 1.0, 0.2}, {4.0, 4.0, 0.1}}, 1}).size() == 2);
+  CHECK(f.take({1.2, {}, 0}).size() == 2);  // camera 0 cleared its list: camera 1's two remain
+  CHECK(f.take({1.3, {}, 1}).empty());
+}
