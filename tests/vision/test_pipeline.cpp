@@ -406,3 +406,34 @@ TEST_CASE("at 1920x1080 the whole-frame search runs at a third of the size and f
   MESSAGE("1080p: worst position error " << 1e3 * worst_m << " mm");
   CHECK(worst_m < 0.0005);
 }
+
+TEST_CASE("several cameras: messages carry the camera id, and quality fades to 0 towards the image border") {
+  auto& w = world();
+  VisionConfig cfg = w.config;
+  cfg.camera.id = 3;
+  cfg.camera.border_fade_px = 200.0;
+  Pipeline faded(w.camera, w.floor, cfg);
+  Pipeline plain(w.camera, w.floor, w.config);
+  const FloorMapper mapper(w.camera, w.floor);
+  // The same robot at 640 px (centre) and 60 px from the left edge: full quality inside, faded near the edge.
+  double q_centre = 0.0, q_edge = 0.0, q_edge_plain = 0.0;
+  for (const double u : {640.0, 60.0}) {
+    const auto p = mapper.to_floor(cv::Point2d(u, 360.0), 0.10);
+    REQUIRE(p);
+    const std::vector<RenderedRobot> robots = {{1, p->x(), p->y(), 0.0}};
+    const auto frame = w.renderer.render(robots, {}, w.options);
+    faded.reset();
+    plain.reset();
+    const auto r = faded.process(frame, 0.0);
+    CHECK(r.poses_message().camera_id == 3);
+    CHECK(r.obstacles_message().camera_id == 3);
+    const auto& got = pose_of(r, 1);
+    REQUIRE_FALSE(got.lost);
+    (u > 300 ? q_centre : q_edge) = got.quality;
+    if (u < 300) q_edge_plain = pose_of(plain.process(frame, 0.0), 1).quality;
+  }
+  CHECK(q_edge_plain > 0.5);
+  CHECK(q_centre > 0.5);               // 640 px from every edge: no fade
+  CHECK(q_edge < 0.4 * q_edge_plain);  // the tags' edge is ~45 px from the border: ~0.23 of the 200 px fade
+  CHECK(q_edge > 0.0);
+}

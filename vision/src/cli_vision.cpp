@@ -195,7 +195,7 @@ int run(const VisionCliContext& o) {
     pub.publish(r.poses_message());
     if (poses_out) std::fprintf(poses_out, "%s\n", poses_json_line(r, f->index).c_str());
     if (cfg.per_robot_topics)
-      for (const auto& rp : r.poses) pub.publish(bus::SinglePose{r.frame_seq, r.capture_time_s, rp});
+      for (const auto& rp : r.poses) pub.publish(bus::SinglePose{r.frame_seq, r.capture_time_s, rp, r.camera_id});
     if (r.obstacles_changed) pub.publish(r.obstacles_message());
     const double latency = monotonic_s() - f->capture_time_s;
     latencies_s.push_back(latency);

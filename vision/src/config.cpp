@@ -1,5 +1,7 @@
 #include "jetswarm/vision/config.hpp"
 
+#include "jetswarm/bus/messages.hpp"
+
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
@@ -111,8 +113,8 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
   root.allow_only({"camera", "bus", "tags", "colors", "robots", "obstacles", "tracking", "body"});
   VisionConfig cfg;
   if (const auto cam = root.find_table("camera")) {
-    cam->allow_only(
-        {"source", "calibration", "floor", "width", "height", "fps", "fourcc", "exposure", "white_balance_k", "focus"});
+    cam->allow_only({"source", "calibration", "floor", "width", "height", "fps", "fourcc", "exposure",
+                     "white_balance_k", "focus", "id", "border_fade_px"});
     if (cam->has("source")) {
       // An integer is a V4L2 index; a string is a device, file or folder.
       try {
@@ -126,6 +128,8 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     cfg.camera.width = in_range(*cam, "width", cam->integer("width", cfg.camera.width), 16, 16384);
     cfg.camera.height = in_range(*cam, "height", cam->integer("height", cfg.camera.height), 16, 16384);
     cfg.camera.fps = cam->positive("fps", cfg.camera.fps);
+    cfg.camera.id = in_range(*cam, "id", cam->integer("id", cfg.camera.id), 0, static_cast<int>(bus::kMaxCameras) - 1);
+    cfg.camera.border_fade_px = cam->non_negative("border_fade_px", cfg.camera.border_fade_px);
     cfg.camera.fourcc = cam->string("fourcc", "");
     if (!cfg.camera.fourcc.empty() && cfg.camera.fourcc.size() != 4)
       cam->fail("fourcc", "'" + cfg.camera.fourcc + "': four characters, e.g. \"MJPG\" or \"YUYV\"");

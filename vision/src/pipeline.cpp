@@ -13,6 +13,7 @@ namespace jetswarm::vision {
 
 bus::Poses FrameResult::poses_message() const {
   bus::Poses m;
+  m.camera_id = camera_id;
   m.frame_seq = frame_seq;
   m.capture_time_s = capture_time_s;
   m.robots = poses;
@@ -21,6 +22,7 @@ bus::Poses FrameResult::poses_message() const {
 
 bus::Obstacles FrameResult::obstacles_message() const {
   bus::Obstacles m;
+  m.camera_id = camera_id;
   m.stamp_s = capture_time_s;
   m.circles = obstacles;
   return m;
@@ -95,6 +97,7 @@ struct Candidate {
   double score = 0.0;  // lower is better
   cv::Point2d front_px;
   cv::Point2d back_px;
+  double border_px = 1e9;  // the tags' distance from the nearest image edge (the border fade's input)
 };
 
 }  // namespace
@@ -143,6 +146,16 @@ struct Pipeline::Impl {
     }
   }
 
+  // Distance of an image point from the nearest edge of the image, pixels.
+  double border_distance(const cv::Point2d& p) const {
+    const cv::Size size = mapper.camera().image_size;
+    return std::min({p.x, p.y, size.width - 1.0 - p.x, size.height - 1.0 - p.y});
+  }
+  // 1 inside, falling linearly to 0 over border_fade_px towards the edge ([camera] border_fade_px; 0: off).
+  double border_fade(double border_px) const {
+    const double fade = cfg.camera.border_fade_px;
+    return fade > 0.0 ? std::clamp(border_px / fade, 0.0, 1.0) : 1.0;
+  }
   cv::Rect image_rect() const { return {0, 0, mapper.camera().image_size.width, mapper.camera().image_size.height}; }
 
   double ppm_at(const Vec2& p) const { return mapper.pixels_per_metre(p, cfg.tags.height_m); }
@@ -233,6 +246,8 @@ struct Pipeline::Impl {
     c.score = spacing_error / cfg.tags.spacing_tolerance_m;
     c.front_px = front.centroid_px;
     c.back_px = back.centroid_px;
+    for (const auto& b : {front, back})
+      c.border_px = std::min(c.border_px, border_distance(b.centroid_px) - std::sqrt(b.area_px / kPi));
     return c;
   }
 
@@ -657,6 +672,7 @@ struct Pipeline::Impl {
         const double side = 0.25 * ((*fl[1] - *fl[0]).norm() + (*fl[2] - *fl[1]).norm() + (*fl[3] - *fl[2]).norm() +
                                     (*fl[0] - *fl[3]).norm());
         c.quality = std::clamp(1.0 - std::abs(side - cfg.tags.aruco_size_m) / (0.2 * cfg.tags.aruco_size_m), 0.0, 1.0);
+        for (const auto& corner : px) c.border_px = std::min(c.border_px, border_distance(corner));
         if (!plausible(tracks[i], c.pose, now_s)) {
           ++stats.rejected_jumps;
           continue;
@@ -672,6 +688,7 @@ struct Pipeline::Impl {
   FrameResult refuse(double now_s) {
     ++stats.refused_frames;
     FrameResult out;
+    out.camera_id = static_cast<std::uint16_t>(cfg.camera.id);
     out.frame_seq = seq;
     out.capture_time_s = now_s;
     out.refused = true;
@@ -684,6 +701,7 @@ struct Pipeline::Impl {
     if (bgr.size() != mapper.camera().image_size || bgr.type() != CV_8UC3) return refuse(now_s);
     const auto t0 = std::chrono::steady_clock::now();
     FrameResult out;
+    out.camera_id = static_cast<std::uint16_t>(cfg.camera.id);
     out.frame_seq = ++seq;
     out.capture_time_s = now_s;
     windows.clear();
@@ -769,7 +787,7 @@ struct Pipeline::Impl {
         t.pose = p;
         t.active = t.ever_seen = true;
         t.last_seen_s = now_s;
-        t.quality = found[i]->quality;
+        t.quality = found[i]->quality * border_fade(found[i]->border_px);
         ++stats.detections;
       }
       out.poses.push_back(published(i, now_s, found[i].has_value()));

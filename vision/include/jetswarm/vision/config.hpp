@@ -100,6 +100,12 @@ struct CameraConfig {
   int width = 1280;
   int height = 720;
   double fps = 30.0;  // requested from a camera; replay pace for files and folders
+  // Several cameras (docs/VISION.md): the id in every message this camera publishes (0..63, distinct per
+  // camera), and the width of the band along the image border over which a robot's quality fades to 0 as its
+  // tags near the edge (0: no fade). Readers fuse cameras weighted by quality: with a fade the fused pose
+  // blends across an overlap strip instead of switching cameras.
+  int id = 0;
+  double border_fade_px = 0.0;
   // V4L2 controls that keep tag colours stable (docs/VISION.md, "Camera controls"); unset: the
   // camera's own (automatic) setting is left alone.
   std::string fourcc;                     // pixel format, e.g. "MJPG" (needed for 720p/1080p at 30 fps on USB 2)

@@ -17,6 +17,7 @@ namespace jetswarm::vision {
 
 /// What one frame gave.
 struct FrameResult {
+  std::uint16_t camera_id = 0;  // the config's [camera] id, in both messages
   std::uint64_t frame_seq = 0;
   double capture_time_s = 0.0;
   /// One entry per configured robot, in config order: detected ones with lost = false; the others
