@@ -61,21 +61,26 @@ bus::Mode to_bus(control::Mode m) {
 
 RobotApp::RobotApp(RobotAppConfig config)
     : config_(std::move(config)),
-      controller_(config_.id, config_.control.robot, config_.control.leader, config_.control.gains),
-      clock_(config_.clock) {
+      controller_(config_.id, config_.control.robot, config_.control.leader, config_.control.gains) {
   controller_.set_formation(control::Formation{-1, {}});  // no role until the operator sets a formation
+}
+
+ClockSync& RobotApp::clock_for(std::uint16_t camera) {
+  return clocks_.try_emplace(camera, config_.clock).first->second;
 }
 
 void RobotApp::on_message(const bus::Message& message, double now_s) {
   if (const auto* p = std::get_if<bus::Poses>(&message)) {
-    if (!clock_.observe(p->capture_time_s, now_s)) {
-      if (clock_.outliers() % 100 == 1)
-        spdlog::warn("poses stamped {:.3f} refused: the capture clock is far from its recent offset ({} so far)",
-                     p->capture_time_s, clock_.outliers());
+    auto& clock = clock_for(p->camera_id);
+    if (!clock.observe(p->capture_time_s, now_s)) {
+      if (clock.outliers() % 100 == 1)
+        spdlog::warn(
+            "poses of camera {} stamped {:.3f} refused: the capture clock is far from its recent offset ({} so far)",
+            p->camera_id, p->capture_time_s, clock.outliers());
       return;
     }
-    const double capture = clock_.to_local(p->capture_time_s);
-    for (const auto& r : p->robots) take_pose(r, capture, now_s);
+    const double capture = clock.to_local(p->capture_time_s);
+    for (const auto& r : p->robots) take_pose(r, p->camera_id, capture, now_s);
     forget_unseen(now_s);
   } else if (const auto* s = std::get_if<bus::RobotState>(&message)) {
     if (s->id == config_.id) return;
@@ -84,8 +89,8 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     n.applied = {s->v_mps, s->w_radps};
     n.state_time_s = now_s;  // the sender's clock is not ours: freshness is judged on arrival
   } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
-    obstacles_.clear();
-    for (const auto& c : o->circles) obstacles_.push_back({{c.x_m, c.y_m}, c.radius_m});
+    obstacles_.clear();  // every camera's list (each one's complete list), merged: one circle per obstacle
+    for (const auto& c : obstacle_fusion_.take(*o)) obstacles_.push_back({{c.x_m, c.y_m}, c.radius_m});
   } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
     on_formation(*f, now_s);
   } else if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
@@ -99,10 +104,15 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
   }
 }
 
-void RobotApp::take_pose(const bus::RobotPose& r, double capture, double now_s) {
+void RobotApp::take_pose(const bus::RobotPose& r, std::uint16_t camera, double capture, double now_s) {
   last_seen_s_[r.id] = now_s;
-  if (r.lost) return;  // flagged lost: keep the last pose and let it age
-  const control::PoseStamped stamped{{r.x_m, r.y_m, r.heading_rad}, capture};
+  // One pose per robot however many cameras see it: this sighting fused with the other cameras' recent ones,
+  // stamped with their weighted capture time (one camera: the sighting as it is). Flagged lost: nothing new
+  // (keep the last pose and let it age).
+  const auto fused = fusion_.take(camera, r, capture);
+  if (!fused) return;
+  const control::PoseStamped stamped{{fused->pose.x_m, fused->pose.y_m, fused->pose.heading_rad},
+                                     fused->capture_time_s};
   if (r.id == config_.id) {
     // Gate jumps larger than v_max dt + 3 sigma (DESIGN 4); a jump seen three times in a row is real.
     if (self_) {
@@ -158,18 +168,20 @@ Result<void, bus::DecodeError> RobotApp::on_poses(bus::PosesView& poses, double 
     if (!p) return p.error();
     needed_.emplace_back(i, *p);
   }
-  if (!clock_.observe(poses.capture_time_s(), now_s)) {
-    if (clock_.outliers() % 100 == 1)
-      spdlog::warn("poses stamped {:.3f} refused: the capture clock is far from its recent offset ({} so far)",
-                   poses.capture_time_s(), clock_.outliers());
+  auto& clock = clock_for(poses.camera_id());
+  if (!clock.observe(poses.capture_time_s(), now_s)) {
+    if (clock.outliers() % 100 == 1)
+      spdlog::warn(
+          "poses of camera {} stamped {:.3f} refused: the capture clock is far from its recent offset ({} so far)",
+          poses.camera_id(), poses.capture_time_s(), clock.outliers());
     return {};
   }
-  const double capture = clock_.to_local(poses.capture_time_s());
+  const double capture = clock.to_local(poses.capture_time_s());
   // Entries in message order, as on_message takes them; one not read is no neighbour (too far to matter).
   auto next = needed_.begin();
   for (std::size_t i = 0; i < poses.size(); ++i) {
     if (next != needed_.end() && next->first == i) {
-      take_pose(next->second, capture, now_s);
+      take_pose(next->second, poses.camera_id(), capture, now_s);
       ++next;
       continue;
     }
@@ -178,6 +190,7 @@ Result<void, bus::DecodeError> RobotApp::on_poses(bus::PosesView& poses, double 
     if (const auto it = neighbours_.find(id); it != neighbours_.end()) it->second.pose.reset();
   }
   kept_capture_s_ = capture;
+  kept_camera_ = poses.camera_id();
   kept_arrival_s_ = now_s;
   std::swap(kept_poses_, poses);
   forget_unseen(now_s);
@@ -203,7 +216,7 @@ void RobotApp::read_formation_poses() {
     auto p = kept_poses_.pose(i);
     if (!p || !last_seen_s_.contains(id)) continue;
     needed_.emplace_back(i, *p);
-    take_pose(*p, kept_capture_s_, kept_arrival_s_);
+    take_pose(*p, kept_camera_, kept_capture_s_, kept_arrival_s_);
   }
 }
 
@@ -214,6 +227,7 @@ void RobotApp::forget_unseen(double now_s) {
     if (now_s - it->second > config_.control.forget_robot_s) {
       spdlog::info("robot {} not seen for {:.0f} s: forgotten", it->first, now_s - it->second);
       neighbours_.erase(it->first);
+      fusion_.forget(static_cast<std::uint16_t>(it->first));
       it = last_seen_s_.erase(it);
     } else {
       ++it;

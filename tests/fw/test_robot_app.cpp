@@ -624,3 +624,51 @@ TEST_CASE("poses read in place: a malformed entry the robot needs refuses the me
   REQUIRE(app.on_poses(view, 0.201).ok());
   CHECK(app.own_capture_time_s() == std::optional<double>(0.2));
 }
+
+TEST_CASE("several cameras: two cameras' sightings of the robot give one blended pose, not the last camera's") {
+  RobotApp app(RobotAppConfig{});
+  app.on_message(column(1, 1), 0.0);
+  app.on_message(bus::GoalCmd{1, 5.0, 0.0, 0.1}, 0.0);
+  resume(app, 0.0);  // its first step predicts no motion (nothing applied yet): the estimate is the fused pose
+  auto a = poses_at(1.000, {pose(1, 1.000, 0.0, 0.0)});
+  auto b = poses_at(1.010, {pose(1, 1.004, 0.0, 0.0)});
+  a.camera_id = 0;
+  b.camera_id = 1;
+  a.robots[0].quality = b.robots[0].quality = 0.5;
+  app.on_message(a, 1.001);
+  app.on_message(b, 1.011);
+  const auto s = app.step(1.012);
+  // Before: the last message's pose (1.004). Now the weighted mean of both cameras' (equal weights).
+  CHECK(s.state.pose.x_m == doctest::Approx(1.002).epsilon(1e-6));
+  CHECK(s.state.pose_age_s == doctest::Approx(1.012 - 1.005));  // stamped with the weighted capture time
+  // Camera 1 alone now (camera 0 lost the robot): its pose.
+  auto lost = poses_at(1.033, {pose(1, 1.0, 0.0, 0.0)});
+  lost.robots[0].lost = true;
+  app.on_message(lost, 1.034);
+  auto only = poses_at(1.043, {pose(1, 1.006, 0.0, 0.0)});
+  only.camera_id = 1;
+  app.on_message(only, 1.044);
+  CHECK(app.step(1.045).state.pose.x_m == doctest::Approx(1.006).epsilon(3e-4));  // + 2 ms of driving at most
+}
+
+TEST_CASE("several camera PCs: each camera's clock offset is estimated on its own, so both stay live") {
+  RobotAppConfig cfg;
+  cfg.clock = ClockSync::Mode::estimate;
+  RobotApp app(cfg);
+  app.on_message(column(1, 1), 0.0);
+  app.on_message(bus::GoalCmd{1, 1.0, 0.0, 0.1}, 0.0);
+  resume(app, 0.0);
+  // Camera 0's PC is 1234.5 s ahead, camera 1's 50 s behind; their frames interleave. One offset for both
+  // (before) took every other frame as an outlier against the median of the mix.
+  for (int k = 0; k < 60; ++k) {
+    const double now = 0.0165 * k;
+    auto p = poses_at(k % 2 ? now - 50.0 - 0.005 : now + 1234.5 - 0.005, {pose(1, 0, 0, 0)});
+    p.camera_id = static_cast<std::uint16_t>(k % 2);
+    app.on_message(p, now);
+    const auto s = app.step(now + 0.001);
+    if (k > 20) {
+      CHECK(s.state.mode == bus::Mode::going_to_goal);
+      CHECK(s.state.pose_age_s < 0.02);
+    }
+  }
+}

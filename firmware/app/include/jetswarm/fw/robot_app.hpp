@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/control/robot.hpp"
 #include "jetswarm/model/control_config.hpp"
@@ -110,7 +111,8 @@ class RobotApp {
 
  private:
   void on_estop(const bus::EstopCmd& cmd);
-  void take_pose(const bus::RobotPose& r, double capture, double now_s);
+  void take_pose(const bus::RobotPose& r, std::uint16_t camera, double capture, double now_s);
+  ClockSync& clock_for(std::uint16_t camera);
   bool needs_pose(int id, double x_m, double y_m, const std::optional<Vec2>& self_in_message) const;
   void forget_unseen(double now_s);
   void on_formation(const bus::FormationCmd& cmd, double now_s);
@@ -124,7 +126,11 @@ class RobotApp {
 
   RobotAppConfig config_;
   control::RobotController controller_;
-  ClockSync clock_;
+  // One clock offset per camera (several camera PCs: several clocks); the sightings of every camera fused into
+  // one pose per robot (bus/fusion.hpp), each camera's obstacle list merged into one list.
+  std::map<std::uint16_t, ClockSync> clocks_;
+  bus::PoseFusion fusion_;
+  bus::ObstacleFusion obstacle_fusion_;
   std::map<int, control::NeighbourInput> neighbours_;
   std::vector<control::NeighbourInput> neighbour_list_;
   std::vector<control::Circle> obstacles_;
@@ -159,6 +165,7 @@ class RobotApp {
   std::vector<std::pair<std::size_t, bus::RobotPose>> needed_;  // on_poses' entries, checked (reused)
   bus::PosesView kept_poses_;                                   // the last poses on_poses took in
   double kept_capture_s_ = 0.0;                                 // its capture time on this robot's clock
+  std::uint16_t kept_camera_ = 0;                               // and its camera
   double kept_arrival_s_ = 0.0;                                 // and when it arrived
   void read_formation_poses();         // the kept message's entries a new formation makes needed
   std::map<int, double> last_seen_s_;  // robot id -> local time a pose message last named it
