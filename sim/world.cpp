@@ -54,11 +54,19 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
   bus::Subscriber sub(ctx, opt.backend);
   sub.subscribe(bus::kWheelsPrefix);
 
+  // Several cameras (--render): each renders and detects on its own (its own pipeline, as one swarm-vision per
+  // camera), at [camera] rate_hz each, their frames staggered evenly over a period: not synchronised. The world
+  // ticks at the cameras' combined rate and hands its frames round.
+  Scenario world_sc = sc;
 #ifdef JETSWARM_WITH_RENDER
-  std::unique_ptr<RenderedCamera> camera;
+  std::vector<std::unique_ptr<RenderedCamera>> cameras;
   if (opt.render) {
-    camera = std::make_unique<RenderedCamera>(sc);
-    spdlog::info("--render: {}; poses come from the vision pipeline", camera->describe());
+    const auto all = render_cameras(sc);
+    for (const auto& c : all) {
+      cameras.push_back(std::make_unique<RenderedCamera>(sc, c, all));
+      spdlog::info("--render: {}; poses come from the vision pipeline", cameras.back()->describe());
+    }
+    world_sc.camera.rate_hz = sc.camera.rate_hz * static_cast<double>(cameras.size());
   }
 #else
   if (opt.render) {
@@ -69,12 +77,13 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
   double render_sum_s = 0.0;
   double detect_sum_s = 0.0;
   const double start = monotonic_s();
-  World world(sc, start);
+  World world(world_sc, start);
+  std::size_t next_camera = 0;
   double next_obstacles = start;
   double next_report = start + 5.0;
   std::uint64_t frames = 0;
   spdlog::info("world '{}': {} robots, camera {:.0f} Hz, latency {:.0f} ms, publishing at {}", sc.name,
-               sc.robots.size(), sc.camera.rate_hz, sc.camera.latency_s * 1e3, opt.frontend);
+               sc.robots.size(), world_sc.camera.rate_hz, sc.camera.latency_s * 1e3, opt.frontend);
   while (!stop_requested()) {
     const double now0 = monotonic_s();
     if (opt.duration_s && now0 - start > *opt.duration_s) break;
@@ -97,11 +106,13 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
     world.advance_to(now);
     for (auto& f : world.frames_due(now)) {
 #ifdef JETSWARM_WITH_RENDER
-      if (camera) {
-        f.measured = camera->capture(f.truth);
-        render_sum_s += camera->last_render_time_s();
-        detect_sum_s += camera->last_process_time_s();
-        if (camera->obstacles_changed()) pub.publish(camera->obstacles());
+      if (!cameras.empty()) {
+        auto& camera = *cameras[next_camera];
+        next_camera = (next_camera + 1) % cameras.size();
+        f.measured = camera.capture(f.truth);
+        render_sum_s += camera.last_render_time_s();
+        detect_sum_s += camera.last_process_time_s();
+        if (camera.obstacles_changed()) pub.publish(camera.obstacles());
       }
 #endif
       pub.publish(f.measured);
@@ -110,7 +121,8 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
     }
     if (now >= next_obstacles) {  // latched by the broker; repeated so a broker restart gets it again
 #ifdef JETSWARM_WITH_RENDER
-      pub.publish(camera ? camera->obstacles() : world.obstacles(now));
+      if (cameras.empty()) pub.publish(world.obstacles(now));
+      for (const auto& camera : cameras) pub.publish(camera->obstacles());  // each camera's own list
 #else
       pub.publish(world.obstacles(now));
 #endif

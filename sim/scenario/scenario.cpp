@@ -53,7 +53,8 @@ void load_timing(const ConfigNode& root, Scenario& s) {
 void load_camera(const ConfigNode& root, Scenario& s) {
   const auto c = root.find_table("camera");
   if (!c) return;
-  c->allow_only({"rate_hz", "latency_s", "noise_xy_m", "noise_heading_deg", "drop_probability", "jitter_s"});
+  c->allow_only({"rate_hz", "latency_s", "noise_xy_m", "noise_heading_deg", "drop_probability", "jitter_s", "count",
+                 "overlap_m", "size_px", "calibration_error_m", "border_fade_px"});
   s.camera.jitter_s = c->non_negative("jitter_s", 0.0);
   s.camera.rate_hz = c->positive("rate_hz", s.camera.rate_hz);
   s.camera.latency_s = c->non_negative("latency_s", s.camera.latency_s);
@@ -61,6 +62,57 @@ void load_camera(const ConfigNode& root, Scenario& s) {
   s.camera.noise_heading_rad = c->non_negative("noise_heading_deg", 0.0) * kDeg;
   s.camera.drop_probability = c->non_negative("drop_probability", 0.0);
   if (s.camera.drop_probability >= 1.0) c->fail("drop_probability", "must be below 1");
+  s.camera.count = static_cast<int>(c->integer("count", s.camera.count));
+  if (s.camera.count != 1 && s.camera.count != 2 && s.camera.count != 4)
+    c->fail("count", "the generated grid has 1, 2 or 4 cameras (give [[cameras]] for others), got " +
+                         std::to_string(s.camera.count));
+  s.camera.overlap_m = c->non_negative("overlap_m", s.camera.overlap_m);
+  if (const auto size = c->optional_numbers("size_px", 2)) {
+    if ((*size)[0] < 64 || (*size)[1] < 64 || (*size)[0] > 8192 || (*size)[1] > 8192)
+      c->fail("size_px", "each side 64..8192 pixels");
+    s.camera.width_px = static_cast<int>((*size)[0]);
+    s.camera.height_px = static_cast<int>((*size)[1]);
+  }
+  s.camera.calibration_error_m = c->non_negative("calibration_error_m", s.camera.calibration_error_m);
+  s.camera.border_fade_px = c->non_negative("border_fade_px", s.camera.border_fade_px);
+}
+
+void load_cameras(const ConfigNode& root, Scenario& s) {
+  std::set<int> ids;
+  for (const auto& c : root.optional_tables("cameras")) {
+    c.allow_only(
+        {"id", "position_m", "tilt_deg", "size_px", "focal_px", "principal_px", "distortion", "calibration_error_m"});
+    SimCamera cam;
+    cam.id = static_cast<int>(c.integer("id", static_cast<std::int64_t>(s.camera.cameras.size())));
+    if (cam.id < 0 || cam.id >= static_cast<int>(bus::kMaxCameras))
+      c.fail("id", "camera ids are 0.." + std::to_string(bus::kMaxCameras - 1));
+    if (!ids.insert(cam.id).second) c.fail("id", "camera id " + std::to_string(cam.id) + " is used twice");
+    const auto pos = c.numbers("position_m", 3);
+    cam.x_m = pos[0];
+    cam.y_m = pos[1];
+    cam.height_m = pos[2];
+    if (!(cam.height_m > 0.0)) c.fail("position_m", "the height (third value) must be above the floor");
+    if (const auto t = c.optional_numbers("tilt_deg", 2)) {
+      cam.tilt_x_rad = (*t)[0] * kDeg;
+      cam.tilt_y_rad = (*t)[1] * kDeg;
+    }
+    cam.width_px = s.camera.width_px;
+    cam.height_px = s.camera.height_px;
+    if (const auto size = c.optional_numbers("size_px", 2)) {
+      cam.width_px = static_cast<int>((*size)[0]);
+      cam.height_px = static_cast<int>((*size)[1]);
+      if (cam.width_px < 64 || cam.height_px < 64) c.fail("size_px", "each side at least 64 pixels");
+    }
+    cam.focal_px = c.has("focal_px") ? c.positive("focal_px") : 0.0;
+    if (const auto pp = c.optional_numbers("principal_px", 2)) {
+      cam.cx_px = (*pp)[0];
+      cam.cy_px = (*pp)[1];
+    }
+    if (const auto d = c.optional_numbers("distortion", 5)) cam.distortion = *d;
+    cam.calibration_error_m = c.number("calibration_error_m", 0.0);
+    s.camera.cameras.push_back(cam);
+  }
+  if (!s.camera.cameras.empty()) s.camera.count = static_cast<int>(s.camera.cameras.size());
 }
 
 // A table of robot parameters (jetswarm::model's keys that a scenario puts in `table`), when given.
@@ -392,8 +444,8 @@ void load_scoring(const ConfigNode& root, Scenario& s) {
 }
 
 Scenario from_root(const ConfigNode& root, const std::string& file) {
-  root.allow_only({"name", "seed", "duration_s", "body_radius_m", "timing", "camera", "robot", "robots", "leader",
-                   "avoidance", "obstacles", "formation", "groups", "events", "safety", "scoring"});
+  root.allow_only({"name", "seed", "duration_s", "body_radius_m", "timing", "camera", "cameras", "robot", "robots",
+                   "leader", "avoidance", "obstacles", "formation", "groups", "events", "safety", "scoring"});
   Scenario s;
   s.file = file;
   s.name = root.string("name", file);
@@ -404,6 +456,7 @@ Scenario from_root(const ConfigNode& root, const std::string& file) {
   s.body_radius_m = root.positive("body_radius_m", s.body_radius_m);
   load_timing(root, s);
   load_camera(root, s);
+  load_cameras(root, s);
   load_params(root.find_table("robot"), "robot", s);
   Unplaced unplaced;
   load_robots(root, s, unplaced);

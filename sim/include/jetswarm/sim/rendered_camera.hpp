@@ -1,26 +1,39 @@
 // swarm-sim world --render: instead of adding noise to the truth, draw each camera frame (arena,
-// colour tags at their height, obstacles, lens distortion, blur, sensor noise) and run the real
-// vision pipeline on it, so the loop frame -> detection -> pose -> broker -> firmware -> wheels -> world
-// is closed through everything the real system runs.
+// colour tags or ArUco markers at their height, obstacles, lens distortion, blur, sensor noise) and run the
+// real vision pipeline on it, so the loop frame -> detection -> pose -> broker -> firmware -> wheels -> world
+// is closed through everything the real system runs. Several cameras (issue 16): one RenderedCamera, with its
+// own intrinsics, pose and floor calibration and its own pipeline (what one swarm-vision runs), per camera.
 #pragma once
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/sim/scenario.hpp"
 
 namespace jetswarm::sim {
 
+/// The scenario's extent (robot starts, goals, path waypoints, obstacles), with a margin: what the cameras
+/// must cover. {x0, y0, x1, y1}, metres.
+std::array<double, 4> render_extent(const Scenario& scenario);
+
+/// The cameras --render draws: the scenario's [[cameras]], or the generated grid of [camera] count (1: one
+/// camera, 2: side by side along the extent's longer axis, 4: 2 x 2), each cell's view reaching overlap_m
+/// into its neighbours'. One camera without [[cameras]] is the 1280x720 camera of one-camera scenarios.
+std::vector<SimCamera> render_cameras(const Scenario& scenario);
+
 class RenderedCamera {
  public:
-  /// A 1280x720 camera with a wide lens's distortion, looking down on the scenario's extent (robot
-  /// starts, goals, obstacles, with a margin) from the height that fits it. Up to 6 robots (colour
-  /// tag pairs). Throws std::runtime_error when the scenario cannot be drawn.
+  /// Camera `camera` of the scenario; the tags are sized for the coarsest of `all` (one set of tags for
+  /// every camera): colour tag pairs for up to 6 robots, ArUco markers beyond. Throws std::runtime_error when
+  /// the scenario cannot be drawn.
+  RenderedCamera(const Scenario& scenario, const SimCamera& camera, const std::vector<SimCamera>& all);
+  /// The scenario's one camera (render_cameras(scenario)[0]).
   explicit RenderedCamera(const Scenario& scenario);
   ~RenderedCamera();
 
-  /// Renders the true poses and runs the pipeline: the frame swarm-vision would have published.
+  /// Renders the true poses and runs the pipeline: the frame this camera's swarm-vision would have published.
   bus::Poses capture(const bus::Poses& truth);
   /// The pipeline's obstacle list after the last capture, and whether it changed.
   bus::Obstacles obstacles() const;
@@ -28,6 +41,7 @@ class RenderedCamera {
   double last_process_time_s() const;
   double last_render_time_s() const;
   std::string describe() const;  // camera placement, for the log
+  int id() const;
 
  private:
   struct Impl;

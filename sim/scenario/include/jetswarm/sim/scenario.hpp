@@ -32,13 +32,38 @@ struct RobotSetup {
 /// dead band drives as the m/s path does.
 inline constexpr double kMotorMpsPerDuty = 0.5;
 
+/// One camera `swarm-sim world --render` draws (a [[cameras]] block, or one cell of the generated grid).
+struct SimCamera {
+  int id = 0;        // camera_id in its messages
+  double x_m = 0.0;  // position above the floor, metres
+  double y_m = 0.0;
+  double height_m = 2.0;
+  double tilt_x_rad = 0.0;  // FloorFrame::looking_down's tilts
+  double tilt_y_rad = 0.0;
+  int width_px = 640;
+  int height_px = 480;
+  double focal_px = 0.0;               // 0: 0.64 * width_px (a wide USB lens)
+  std::optional<double> cx_px, cy_px;  // default: the image centre
+  std::vector<double> distortion = {-0.28, 0.09, 0.0008, -0.0005, -0.01};
+  double calibration_error_m = 0.0;  // its floor calibration is this far off along +x (as a real one is)
+};
+
 struct CameraModel {
-  double rate_hz = 60.0;
+  double rate_hz = 60.0;           // with --render and several cameras: each camera's rate (frames staggered)
   double latency_s = 0.0;          // capture to delivery at the robots
   double noise_xy_m = 0.0;         // Gaussian sigma per axis
   double noise_heading_rad = 0.0;  // Gaussian sigma
   double drop_probability = 0.0;   // a frame lost for everyone
   double jitter_s = 0.0;           // extra delivery delay, uniform in [0, jitter_s] (world mode)
+  // --render (docs/SCENARIOS.md, "Several cameras"): the generated grid of `count` cameras (1, 2 or 4) over
+  // the scenario's extent, each view overlapping its neighbour's by `overlap_m`, unless [[cameras]] are given.
+  int count = 1;
+  double overlap_m = 0.4;
+  int width_px = 640;  // the grid's cameras (one camera alone keeps 1280x720)
+  int height_px = 480;
+  double calibration_error_m = 0.002;  // the grid's cameras' floor calibrations, off by +-this alternately
+  double border_fade_px = 0.0;         // vision [camera] border_fade_px; 0: the strip's width in pixels
+  std::vector<SimCamera> cameras;      // [[cameras]]: explicit cameras (then `count` is their number)
 };
 
 struct Timing {
