@@ -3,8 +3,8 @@
 # test_system_timing: the loop keeping up with a degraded or rendered camera in real time; its point is
 # timing, so it runs in the release stage only (label release-only; see tests/CMakeLists.txt).
 if(TARGET swarm-fw AND TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarmctl)
-  foreach(t test_system test_system_timing)
-    if(t STREQUAL "test_system")
+  foreach(t test_system test_system_timing test_cameras)
+    if(t STREQUAL "test_system" OR t STREQUAL "test_cameras")
       set(labels system)
     else()
       set(labels "system;release-only")

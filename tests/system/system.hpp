@@ -151,6 +151,8 @@ class System {
     return stamps;
   }
   const std::vector<sim::BusRecord>& records() const { return records_; }
+  /// Records `prefix` too from now on (pump keeps every record it reads).
+  void observe(std::string_view prefix) { observer_->subscribe(prefix); }
 
  private:
   static inline int counter_ = 0;
