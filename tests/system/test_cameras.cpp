@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <sstream>
 
 #include "jetswarm/bus/fusion.hpp"
 #include "system.hpp"
@@ -139,5 +141,68 @@ TEST_CASE("two rendered cameras: the fused pose crosses their overlap without a 
   // Frames the loaded host never rendered (the world skips them, as a camera drops frames) are not counted:
   // they show in the time gap printed above, not here.
   CHECK(worst_frames_between <= 1);
+}
+#endif
+
+#ifdef JETSWARM_WITH_RENDER
+namespace {
+
+struct FormationRun {
+  sim::Metrics metrics;
+  std::size_t samples = 0;
+};
+
+// scenarios/cams_four_ten.toml with [camera] count = `count`, through the real processes until the goal.
+FormationRun formation_run(int count, const fs::path& dir) {
+  std::ifstream in(std::string(JETSWARM_SOURCE_DIR) + "/scenarios/cams_four_ten.toml");
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string toml = text.str();
+  const std::string key = "count = 4";
+  REQUIRE(toml.find(key) != std::string::npos);
+  toml.replace(toml.find(key), key.size(), "count = " + std::to_string(count));
+  const auto path = (dir / ("cams_" + std::to_string(count) + ".toml")).string();
+  std::ofstream(path) << toml;
+  const sim::Scenario sc = sim::load_scenario(path);
+  std::vector<int> ids;
+  for (const auto& r : sc.robots) ids.push_back(r.id);
+  System sys({"--render"}, path, ids);
+  REQUIRE(sys.ctl({"formation", "--scenario", path}));
+  REQUIRE(sys.ctl({"goal", "--scenario", path}));
+  REQUIRE(sys.ctl({"resume"}));
+  for (int i = 0; i < 60; ++i) {  // the leader needs about 20 s for its 2 m; at most 60 s
+    sys.pump(1.0);
+    if (i > 15 && sys.state(1) && sys.state(1)->mode == bus::Mode::goal_reached) break;
+  }
+  sys.pump(3.0);
+  FormationRun run;
+  const auto samples = sim::samples_from_bus(sc, sys.records());
+  run.samples = samples.size();
+  run.metrics = sim::compute_metrics(sc, samples);
+  return run;
+}
+
+}  // namespace
+
+// Minutes of 11 processes rendering and detecting: scripts/bench-cameras runs it (--no-skip), ctest does not.
+TEST_CASE("four rendered cameras and 10 robots: the formation error within 20 % of one camera's" * doctest::skip()) {
+  const fs::path dir = fs::temp_directory_path() / ("jetswarm-cams-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const FormationRun four = formation_run(4, dir);
+  const FormationRun one = formation_run(1, dir);
+  fs::remove_all(dir);
+  for (const auto* r : {&four, &one}) {
+    REQUIRE(r->metrics.formation_rms_error_m.has_value());
+    std::printf("FORMATION|%s|goal %s|samples %zu|formation rms %.1f mm|max %.1f mm|moving rms %.1f mm\n",
+                r == &four ? "4 cameras 640x480" : "1 camera 1280x720",
+                r->metrics.goal_reached ? "reached" : "NOT reached", r->samples,
+                1e3 * *r->metrics.formation_rms_error_m, 1e3 * r->metrics.formation_max_error_m.value_or(0.0),
+                1e3 * r->metrics.formation_rms_moving_error_m.value_or(0.0));
+  }
+  const double ratio = *four.metrics.formation_rms_error_m / *one.metrics.formation_rms_error_m;
+  std::printf("FORMATION|ratio 4 cameras / 1 camera|%.2f\n", ratio);
+  CHECK(four.metrics.goal_reached);
+  CHECK(one.metrics.goal_reached);
+  CHECK(ratio <= 1.2);
 }
 #endif
