@@ -3,6 +3,7 @@
 #include <cmath>
 #include <map>
 
+#include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/sim/world.hpp"
 
@@ -43,6 +44,7 @@ std::vector<Sample> samples_from_bus(const Scenario& sc, const std::vector<BusRe
   std::vector<Sample> samples;
   std::optional<double> t0;
   double last_t = 0.0;
+  bus::FrameFusion fusion;
 
   for (const auto& r : records) {
     const bus::Bytes bytes(r.payload.data(), r.payload.size());
@@ -63,9 +65,16 @@ std::vector<Sample> samples_from_bus(const Scenario& sc, const std::vector<BusRe
     if (!p) continue;
     if (!t0) t0 = p.value().capture_time_s;
     const double t = p.value().capture_time_s - *t0;
-    for (const auto& rp : p.value().robots) {
+    // The truth is one frame of the world; camera frames (no truth recorded) are fused as the robots fuse
+    // them: one pose per robot however many cameras see it (bus/fusion.hpp).
+    const auto take = [&](const bus::RobotPose& rp) {
       const auto it = index.find(rp.id);
       if (it != index.end() && !rp.lost) truth[it->second] = {rp.x_m, rp.y_m, rp.heading_rad};
+    };
+    if (have_truth) {
+      for (const auto& rp : p.value().robots) take(rp);
+    } else {
+      for (const auto& f : fusion.take(p.value())) take(f.pose);
     }
     Sample s;
     s.t_s = t;

@@ -293,3 +293,27 @@ TEST_CASE("the stream was paced from the end of each send and fell below 30 Hz: 
   CHECK(next_stream_deadline(1.0, 1.002, period) == doctest::Approx(1.0 + period));
   CHECK(next_stream_deadline(1.0, 2.5, period) == doctest::Approx(2.5 + period));
 }
+
+TEST_CASE("live state with two cameras: one pose per robot, never flagged lost while another camera sees it") {
+  LiveState live;
+  for (int k = 0; k < 10; ++k) {
+    bus::Poses a;  // camera 0 sees robot 1 at x = 1.000
+    a.camera_id = 0;
+    a.capture_time_s = 10.0 + 0.033 * k;
+    a.robots = {{1, 1.000, 2.0, 0.0, 1.0, false}};
+    bus::Poses b;  // camera 1 does not: its last known pose, lost
+    b.camera_id = 1;
+    b.capture_time_s = a.capture_time_s + 0.016;
+    b.robots = {{1, 0.5, 0.5, 0.0, 0.0, true}};
+    live.apply(a, a.capture_time_s);
+    live.apply(b, b.capture_time_s);
+  }
+  const json j = json::parse(*live.snapshot(11.0).json);
+  REQUIRE(j["robots"].size() == 1);
+  CHECK(j["robots"][0]["pose"]["x_m"].get<double>() == doctest::Approx(1.0));
+  CHECK_FALSE(j["robots"][0]["lost"].get<bool>());
+  // Two cameras' circles of one obstacle: one.
+  live.apply(bus::Obstacles{11.0, {{3.0, 1.0, 0.2}}, 0}, 11.0);
+  live.apply(bus::Obstacles{11.0, {{3.02, 1.0, 0.2}}, 1}, 11.0);
+  CHECK(json::parse(*live.snapshot(11.1).json)["obstacles"].size() == 1);
+}

@@ -8,6 +8,8 @@
 #include <sstream>
 #include <string>
 
+#include "jetswarm/bus/messages.hpp"
+#include "jetswarm/config.hpp"
 #include "jetswarm/fw/run_config.hpp"
 #include "jetswarm/model/control_config.hpp"
 #include "jetswarm/sim/bus_report.hpp"
@@ -104,4 +106,46 @@ TEST_CASE("swarm-sim report: the groups a recording's states confirm are checked
   const auto wrong = sim::group_mismatches(sc, on_bus);
   REQUIRE(wrong.size() == 1);
   CHECK(wrong[0] == "robot 6: in no group on the bus, in group 'blue' in the scenario");
+}
+
+TEST_CASE("several cameras: [camera] count and [[cameras]] are read and checked, the grid covers the extent") {
+  const std::string base =
+      "duration_s = 10.0\n[[robots]]\nid = 1\nstart = [0.6, 1.0, 0.0]\n[leader]\nid = 1\n"
+      "task = \"path\"\nwaypoints_m = [[0.6, 1.0], [2.4, 1.0]]\nspeed_mps = 0.1\n";
+  const auto two = sim::parse_scenario(base + "[camera]\ncount = 2\noverlap_m = 0.3\nsize_px = [640, 480]\n", "two");
+  CHECK(two.camera.count == 2);
+  CHECK(two.camera.overlap_m == 0.3);
+  CHECK_THROWS_WITH_AS(sim::parse_scenario(base + "[camera]\ncount = 3\n", "three"), doctest::Contains("count"),
+                       ConfigError);
+  const auto explicit_cams = sim::parse_scenario(
+      base +
+          "[[cameras]]\nid = 4\nposition_m = [1.0, 1.0, 2.0]\n[[cameras]]\nid = 7\nposition_m = [2.0, 1.0, 2.0]\n"
+          "distortion = [0.0, 0.0, 0.0, 0.0, 0.0]\n",
+      "explicit");
+  REQUIRE(explicit_cams.camera.cameras.size() == 2);
+  CHECK(explicit_cams.camera.count == 2);
+  CHECK(explicit_cams.camera.cameras[1].id == 7);
+  CHECK(explicit_cams.camera.cameras[1].distortion[0] == 0.0);
+  CHECK_THROWS_WITH_AS(sim::parse_scenario(base + "[[cameras]]\nid = 1\nposition_m = [1.0, 1.0, 0.0]\n", "low"),
+                       doctest::Contains("position_m"), ConfigError);
+}
+
+TEST_CASE("several cameras: a recording without sim/truth is scored on the fused pose, one per robot") {
+  const auto sc = sim::parse_scenario(
+      "duration_s = 10.0\n[[robots]]\nid = 1\nstart = [0.0, 0.0, 0.0]\n[leader]\nid = 1\ntask = \"idle\"\n", "two");
+  std::vector<sim::BusRecord> records;
+  for (int k = 0; k < 4; ++k) {
+    bus::Poses p;
+    p.camera_id = static_cast<std::uint16_t>(k % 2);
+    p.capture_time_s = 1.0 + 0.016 * k;
+    // The two cameras' calibrations put the standing robot 4 mm apart; equal weights.
+    p.robots = {{1, k % 2 ? 1.004 : 1.0, 1.0, 0.0, 1.0, false}};
+    const auto bytes = bus::encode(p);
+    records.push_back({std::string(bus::kPosesTopic), 0, bytes});
+  }
+  const auto samples = sim::samples_from_bus(sc, records);
+  REQUIRE(samples.size() == 4);
+  CHECK(samples[0].robots[0].truth.x_m == 1.0);  // camera 0 alone so far
+  // Then both fused (it alternated between 1.000 and 1.004, one camera's frame after the other's).
+  for (std::size_t i = 1; i < samples.size(); ++i) CHECK(samples[i].robots[0].truth.x_m == doctest::Approx(1.002));
 }

@@ -77,9 +77,11 @@ void LiveState::apply(const bus::Message& message, double now_s) {
   {
     std::lock_guard lock(mutex_);
     if (const auto* p = std::get_if<bus::Poses>(&message)) {
-      for (const auto& r : p->robots) {
-        auto& e = robots_[r.id];
-        e.pose = r;
+      // One pose per robot however many cameras see it (bus/fusion.hpp); a robot this camera lost but another
+      // sees is not touched by this frame.
+      for (const auto& f : fusion_.take(*p)) {
+        auto& e = robots_[f.pose.id];
+        e.pose = f.pose;
         e.pose_rx_s = now_s;
       }
       poses_ = *p;
@@ -89,6 +91,7 @@ void LiveState::apply(const bus::Message& message, double now_s) {
       e.state_rx_s = now_s;
     } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
       obstacles_ = *o;
+      obstacles_->circles = obstacle_fusion_.take(*o);  // each camera's complete list, merged
     } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
       if (keep_group(formations_, f->group)) {
         formations_[f->group] = *f;

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
 
 namespace jetswarm::dashboard {
@@ -84,7 +85,9 @@ class LiveState {
   std::uint64_t applied_ = 0;
   std::map<int, RobotEntry> robots_;
   std::optional<bus::Poses> poses_;
-  std::optional<bus::Obstacles> obstacles_;
+  std::optional<bus::Obstacles> obstacles_;  // every camera's list merged (circles), the last one's stamp
+  bus::FrameFusion fusion_;                  // several cameras: one pose per robot, as the robots fuse them
+  bus::ObstacleFusion obstacle_fusion_;
   // Each group's newest formation and task (a group's command never hides another's); the newest of
   // all as well, for "formation", "goal", "path" and "task" (the page before groups, swarmctl users).
   struct GroupTask {
