@@ -18,6 +18,7 @@
 #include <zmq.hpp>
 
 #include "jetswarm/bus/curve.hpp"
+#include "jetswarm/bus/duplicates.hpp"
 #include "jetswarm/bus/rejections.hpp"
 #include "jetswarm/bus/topics.hpp"
 
@@ -139,6 +140,20 @@ bool estop_engaged(const LatchedSlots& slots) {
   if (estop.empty()) return false;
   const auto e = bus::decode<bus::EstopCmd>(estop.front().payload);
   return e && e.value().engaged;
+}
+
+/// The sequence a latched message is ordered by: a command's seq, the obstacles' stamp.
+double order_of(const bus::Message& m) {
+  return std::visit(
+      [](const auto& c) -> double {
+        if constexpr (requires { c.seq; })
+          return static_cast<double>(c.seq);  // ms since the epoch (swarmctl): exact in a double
+        else if constexpr (requires { c.stamp_s; })
+          return c.stamp_s;
+        else
+          return 0.0;
+      },
+      m);
 }
 
 struct TopicCounter {
@@ -269,6 +284,7 @@ struct Broker::Impl {
   zmq::socket_t zap{context, zmq::socket_type::rep};
   zmq::socket_t frontend{context, zmq::socket_type::xsub};
   zmq::socket_t backend{context, zmq::socket_type::xpub};
+  std::optional<zmq::socket_t> peer;  // SUB to the peer broker's backend (latched topics only)
   PeerCounter publishers{"publisher", zmq::socket_t(context, zmq::socket_type::pair), {}};
   PeerCounter subscribers{"subscriber", zmq::socket_t(context, zmq::socket_type::pair), {}};
   std::string frontend_endpoint;
@@ -305,6 +321,12 @@ struct Broker::Impl {
   zmq::message_t payload_frame;
 
   bool on_frontend();  // false when nothing was waiting
+  /// One message from the peer: stored when newer than this broker's (topic, group), and then forwarded to
+  /// this broker's subscribers when `forward`. False when nothing was waiting.
+  bool on_peer(bool forward, bool* was_estop = nullptr);
+  /// Takes the peer's replay before binding (BrokerConfig::peer); true when it answered.
+  bool sync_from_peer();
+  std::size_t taken_from_peer = 0;
   bool on_backend();
   void on_zap();
   void on_monitor(PeerCounter& peers);
@@ -425,6 +447,86 @@ bool Broker::Impl::on_frontend() {
     backend.send(payload_frame,
                  more ? zmq::send_flags::sndmore | zmq::send_flags::dontwait : zmq::send_flags::dontwait);
   }
+  return true;
+}
+
+bool Broker::Impl::on_peer(bool forward, bool* was_estop) {
+  zmq::message_t topic_msg;
+  zmq::message_t payload_msg;
+  if (!peer->recv(topic_msg, zmq::recv_flags::dontwait)) return false;
+  if (!topic_msg.more()) return true;
+  (void)peer->recv(payload_msg);
+  if (payload_msg.more()) {  // not [topic, payload]: drained, ignored
+    zmq::message_t extra;
+    while (peer->recv(extra, zmq::recv_flags::dontwait) && extra.more()) {
+    }
+    return true;
+  }
+  const std::string_view topic = topic_msg.to_string_view();
+  const int index = latched_topic(topic);
+  if (index < 0) return true;
+  const bus::Buffer payload(static_cast<const std::uint8_t*>(payload_msg.data()),
+                            static_cast<const std::uint8_t*>(payload_msg.data()) + payload_msg.size());
+  const auto decoded = bus::decode_message(topic, payload);
+  if (!decoded) {
+    rejected.record(topic, decoded.error());
+    return true;
+  }
+  const auto t = static_cast<std::size_t>(index);
+  if (was_estop && t == kEstopTopic) *was_estop = true;
+  const std::string_view group = kLatchedTopics[t].per_group ? group_of(decoded.value()) : std::string_view{};
+  if (const Slot* mine = latched.find(t, group)) {
+    const auto own = bus::decode_message(topic, mine->payload);
+    // Equal: the same message (it reached both brokers); this broker's is kept, nothing is forwarded.
+    if (own && order_of(decoded.value()) <= order_of(own.value())) return true;
+  }
+  if (store(t, group, payload) != Stored::yes) return true;
+  ++taken_from_peer;
+  if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value()); forward && e && e->engaged)
+    persist_now("engaged e-stop from the peer");
+  if (forward) {
+    backend.send(zmq::buffer(topic.data(), topic.size()), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+    backend.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait);
+    spdlog::info("peer: took '{}' (group '{}') that reached only the peer", topic, group);
+  }
+  return true;
+}
+
+bool Broker::Impl::sync_from_peer() {
+  const auto endpoints = bus::split_endpoints(*config.peer);
+  peer.emplace(context, zmq::socket_type::sub);
+  peer->set(zmq::sockopt::linger, 0);
+  peer->set(zmq::sockopt::reconnect_ivl, 100);
+  peer->set(zmq::sockopt::reconnect_ivl_max, 2000);
+  if (config.curve) {  // both brokers hold the one key pair clients trust; the peer lists its public key
+    peer->set(zmq::sockopt::curve_serverkey, public_key);
+    peer->set(zmq::sockopt::curve_publickey, public_key);
+    peer->set(zmq::sockopt::curve_secretkey, config.curve->secret_z85);
+  }
+  for (const auto& ep : endpoints) peer->connect(ep);
+  for (const auto& lt : kLatchedTopics) peer->set(zmq::sockopt::subscribe, lt.name);
+  // The peer replays every latched slot on these subscriptions (the e-stop is always among them); the
+  // replay is taken as complete once the e-stop came and nothing followed for a quiet spell.
+  constexpr auto kQuiet = std::chrono::milliseconds(300);
+  const auto start = Clock::now();
+  const auto deadline = start + config.peer_wait;
+  bool estop = false;
+  auto last = start;
+  for (;;) {
+    const auto now = Clock::now();
+    if (now >= deadline || (estop && now - last >= kQuiet)) break;
+    zmq::pollitem_t item{peer->handle(), 0, ZMQ_POLLIN, 0};
+    const auto wait = std::min(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now), kQuiet);
+    if (zmq::poll(&item, 1, std::max(wait, std::chrono::milliseconds(1))) == 0) continue;
+    while (on_peer(false, &estop)) last = Clock::now();
+  }
+  const double waited = std::chrono::duration<double>(Clock::now() - start).count();
+  if (!estop) {
+    spdlog::warn("peer {} did not answer within {:.1f} s: starting from the state file alone", *config.peer, waited);
+    return false;
+  }
+  spdlog::info("peer {}: took {} latched message(s) newer than the state file's in {:.2f} s", *config.peer,
+               taken_from_peer, waited);
   return true;
 }
 
@@ -596,7 +698,15 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       }
       spdlog::info("loaded {} latched message(s) from {}", kept, *config.state_file);
     }
-    // The e-stop: as it was set when the broker restarts quickly (a crash; robots resume once poses
+    // The peer's latched state, before binding: no subscriber is served anything older than the peer holds.
+    if (config.curve) {
+      auto pub = bus::public_key_of(config.curve->secret_z85);
+      if (!pub) return R::failure("CURVE secret key: " + pub.error().message);
+      impl->public_key = pub.value();
+    }
+    const bool from_peer = config.peer && impl->sync_from_peer();
+    // The e-stop: with a peer that answered, the newer of the peer's and the file's, as it is (the peer
+    // serves it live). Otherwise as it was set when the broker restarts quickly (a crash; robots resume once poses
     // flow again), engaged otherwise (the lab powering up: robots must not drive off until an operator
     // resumes). The seq moves past the stored one so a robot that echoes seqs shows it got this message.
     std::optional<bus::EstopCmd> stored;
@@ -608,15 +718,18 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       const auto written = std::filesystem::last_write_time(*config.state_file, ec);
       recent = !ec && std::filesystem::file_time_type::clock::now() - written <= config.estop_resume_window;
     }
-    const bool engaged = !(stored && recent && !stored->engaged);
-    const std::uint64_t estop_seq = stored ? stored->seq + 1 : 0;
-    Slot* estop = impl->latched.find(kEstopTopic, "");
-    if (!estop) estop = impl->latched.add(kEstopTopic, "");
-    impl->latched_bytes -= estop->payload.size();
-    estop->payload = bus::encode(bus::EstopCmd{estop_seq, engaged});
-    estop->arrival = ++impl->arrivals;
-    impl->latched_bytes += estop->payload.size();
-    if (!engaged)
+    const bool engaged = from_peer ? (stored && stored->engaged) : !(stored && recent && !stored->engaged);
+    if (!from_peer) {
+      const std::uint64_t estop_seq = stored ? stored->seq + 1 : 0;
+      Slot* estop = impl->latched.find(kEstopTopic, "");
+      if (!estop) estop = impl->latched.add(kEstopTopic, "");
+      impl->latched_bytes -= estop->payload.size();
+      estop->payload = bus::encode(bus::EstopCmd{estop_seq, engaged});
+      estop->arrival = ++impl->arrivals;
+      impl->latched_bytes += estop->payload.size();
+    }
+    if (!engaged && from_peer) spdlog::warn("e-stop released, as the peer serves it");
+    if (!engaged && !from_peer)
       spdlog::warn("restarted within {} s of the last state: e-stop stays released",
                    config.estop_resume_window.count());
     impl->replay_order.reserve(kMaxSlots);
@@ -630,9 +743,6 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       }
     }
     if (config.curve) {
-      auto pub = bus::public_key_of(config.curve->secret_z85);
-      if (!pub) return R::failure("CURVE secret key: " + pub.error().message);
-      impl->public_key = pub.value();
       for (const auto& k : config.curve->allowed_public_z85) {
         if (k == config.curve->secret_z85)
           return R::failure(
@@ -715,6 +825,7 @@ void Broker::run(const std::atomic<bool>& stop) {
       {m.subscribers.monitor.handle(), 0, ZMQ_POLLIN, 0},
       {m.zap.handle(), 0, ZMQ_POLLIN, 0},
   };
+  if (m.peer) items.push_back({m.peer->handle(), 0, ZMQ_POLLIN, 0});
   while (!stop.load()) {
     try {
       // Short while a replay waits for its interval; otherwise the stop flag's 100 ms bound.
@@ -735,6 +846,10 @@ void Broker::run(const std::atomic<bool>& stop) {
     if (items[2].revents & ZMQ_POLLIN) m.on_monitor(m.publishers);
     if (items[3].revents & ZMQ_POLLIN) m.on_monitor(m.subscribers);
     if (items[4].revents & ZMQ_POLLIN) m.on_zap();
+    if (m.peer && (items[5].revents & ZMQ_POLLIN)) {
+      for (int i = 0; i < 1000 && m.on_peer(true); ++i) {
+      }
+    }
     const auto now = Clock::now();
     if (m.replay_pending) m.flush_replays(now);
     if (now - m.last_stats >= m.config.stats_period) m.publish_stats(now);

@@ -47,6 +47,8 @@ int run_broker(BrokerArgs args, const std::function<bool(const std::string&)>& g
 
   BrokerConfig& config = args.config;
   if (!args.state_file.empty()) config.state_file = args.state_file;
+  if (!args.peer.empty()) config.peer = args.peer;
+  config.peer_wait = std::chrono::milliseconds(static_cast<long>(args.peer_wait_s * 1000.0));
   config.estop_resume_window = std::chrono::seconds(args.estop_resume_window_s);
   if (args.curve_secret_file.empty() != args.allowed_file.empty())
     return fail("CURVE needs both --curve-secret and --allowed-clients");
@@ -86,12 +88,13 @@ int keygen(const std::string& prefix) {
 
 void apply_config_file(BrokerArgs& args, const std::function<bool(const std::string& option)>& given) {
   const auto node = ConfigNode::parse_file(args.config_file);
-  node.allow_only({"frontend", "backend", "state", "curve_secret", "allowed_clients", "subscriber_hwm", "publisher_hwm",
-                   "log_level"});
+  node.allow_only({"frontend", "backend", "state", "peer", "curve_secret", "allowed_clients", "subscriber_hwm",
+                   "publisher_hwm", "log_level"});
   auto& config = args.config;
   if (!given("--frontend")) config.frontend = node.string("frontend", config.frontend);
   if (!given("--backend")) config.backend = node.string("backend", config.backend);
   if (!given("--state")) args.state_file = node.string("state", args.state_file);
+  if (!given("--peer")) args.peer = node.string("peer", args.peer);
   if (!given("--curve-secret")) args.curve_secret_file = node.string("curve_secret", args.curve_secret_file);
   if (!given("--allowed-clients")) args.allowed_file = node.string("allowed_clients", args.allowed_file);
   if (!given("--subscriber-hwm"))
@@ -105,13 +108,20 @@ void apply_config_file(BrokerArgs& args, const std::function<bool(const std::str
 
 void add_broker_options(CLI::App& app, CliContext& ctx) {
   auto& a = ctx.args;
-  app.add_option("--config", a.config_file,
-                 "TOML file with any of: frontend, backend, state, curve_secret, allowed_clients, subscriber_hwm, "
-                 "publisher_hwm, log_level (command-line options override it)")
+  app.add_option(
+         "--config", a.config_file,
+         "TOML file with any of: frontend, backend, state, peer, curve_secret, allowed_clients, subscriber_hwm, "
+         "publisher_hwm, log_level (command-line options override it)")
       ->check(CLI::ExistingFile);
   app.add_option("--frontend", a.config.frontend, "endpoint publishers connect to")->capture_default_str();
   app.add_option("--backend", a.config.backend, "endpoint subscribers connect to")->capture_default_str();
   app.add_option("--state", a.state_file, "file the latched messages are persisted to and reloaded from");
+  app.add_option("--peer", a.peer,
+                 "the standby peer broker's backend: its latched state is taken before binding (the newer of it and "
+                 "the state file's, by seq) and followed while running (docs/DEPLOY.md, standby broker)");
+  app.add_option("--peer-wait", a.peer_wait_s, "seconds to wait for the peer's replay before starting without it")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_option("--estop-resume-window", a.estop_resume_window_s,
                  "restarted within this many seconds of the last state write, serve the e-stop as it was; "
                  "later (a power-up), serve it engaged. 0: always engaged")

@@ -19,20 +19,30 @@ void apply_options(zmq::socket_t& socket, const SocketOptions& options) {
 }
 
 namespace {
-std::string attach(zmq::socket_t& socket, const std::string& endpoint, bool bind) {
-  if (bind) {
-    socket.bind(endpoint);
-    return socket.get(zmq::sockopt::last_endpoint);
+/// Binds or connects to every endpoint of the list; returns how many, and the endpoints (bound ones
+/// resolved) comma-separated in `out`.
+std::size_t attach(zmq::socket_t& socket, const std::string& list, bool bind, std::string& out) {
+  auto endpoints = split_endpoints(list);
+  if (endpoints.empty()) endpoints.push_back(list);  // ZeroMQ refuses it with its own error, as before
+  out.clear();
+  for (const auto& endpoint : endpoints) {
+    if (!out.empty()) out += ',';
+    if (bind) {
+      socket.bind(endpoint);
+      out += socket.get(zmq::sockopt::last_endpoint);
+    } else {
+      socket.connect(endpoint);
+      out += endpoint;
+    }
   }
-  socket.connect(endpoint);
-  return endpoint;
+  return endpoints.size();
 }
 }  // namespace
 
 Publisher::Publisher(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options)
     : socket_(context, zmq::socket_type::pub) {
   apply_options(socket_, options);
-  endpoint_ = attach(socket_, endpoint, options.bind);
+  (void)attach(socket_, endpoint, options.bind, endpoint_);
 }
 
 bool Publisher::publish_raw(std::string_view topic, Bytes payload) {
@@ -53,7 +63,7 @@ std::string Publisher::endpoint() const { return endpoint_; }
 Subscriber::Subscriber(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options)
     : socket_(context, zmq::socket_type::sub) {
   apply_options(socket_, options);
-  endpoint_ = attach(socket_, endpoint, options.bind);
+  if (attach(socket_, endpoint, options.bind, endpoint_) > 1) duplicates_.emplace();
 }
 
 void Subscriber::subscribe(std::string_view prefix) { socket_.set(zmq::sockopt::subscribe, prefix); }
@@ -85,6 +95,12 @@ std::optional<Subscriber::Raw> Subscriber::read_one(bool wait, std::chrono::mill
   if (bad) {
     rejections_.record(raw.topic.to_string_view(), {RejectReason::bad_framing, "", "expected [topic, payload]"});
     return Raw{};  // empty topic marks "consumed, nothing usable"
+  }
+  if (duplicates_) {
+    // Unreadable keys pass: the decoder refuses and counts those.
+    const auto key = message_key(raw.topic.to_string_view(),
+                                 {static_cast<const std::uint8_t*>(raw.payload.data()), raw.payload.size()});
+    if (key && duplicates_->duplicate(*key)) return Raw{};
   }
   return raw;
 }

@@ -1,6 +1,6 @@
 # tests/bus: the codec and the client library over real sockets; the Python interop test; the
 # decoder fuzz target (clang + libFuzzer, bounded run).
-add_jetswarm_test(test_bus SOURCES test_codec.cpp test_client.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
+add_jetswarm_test(test_bus SOURCES test_codec.cpp test_client.cpp test_duplicates.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
 
 # Python interop: Debian's python3-zmq and python3-flatbuffers import only under /usr/bin/python3.
 add_executable(bus_interop_peer interop_peer.cpp)

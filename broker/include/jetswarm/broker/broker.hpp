@@ -33,6 +33,14 @@ struct BrokerConfig {
   // serves the e-stop as it was set, so robots resume once poses flow again; after a longer pause (the
   // lab powering up) it serves the e-stop engaged until an operator resumes. 0: always engaged.
   std::chrono::seconds estop_resume_window{30};
+  // The standby broker's peer (docs/DEPLOY.md, "Standby broker"): the other broker's backend. Before it
+  // binds, this broker takes the peer's latched state (waiting at most peer_wait for its replay) and keeps
+  // of each (topic, group) the newer of the peer's and the state file's (by seq; obstacles by stamp), so a
+  // restart never serves an older command than the peer holds, the e-stop included. While it runs it keeps
+  // following the peer's latched topics the same way (a command that reached only the peer is taken and
+  // served too). Absent (no replay within peer_wait): logged, and the state file alone as without a peer.
+  std::optional<std::string> peer;
+  std::chrono::milliseconds peer_wait{2000};
   std::optional<CurveServerConfig> curve;
   // Messages queued per subscriber before the broker drops for it, and from each publisher. 10 000 is
   // about 0.3 s of a robot's full subscription at 300 robots x 100 Hz, below the stale-pose stop:

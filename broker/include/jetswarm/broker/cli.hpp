@@ -15,6 +15,8 @@ struct BrokerArgs {
   BrokerConfig config;
   std::string config_file;
   std::string state_file;
+  std::string peer;  // the standby peer's backend ("": none)
+  double peer_wait_s = std::chrono::duration<double>(BrokerConfig{}.peer_wait).count();
   std::string curve_secret_file;
   std::string allowed_file;
   std::string log_level = "info";

@@ -12,6 +12,7 @@
 #include <vector>
 #include <zmq.hpp>
 
+#include "jetswarm/bus/duplicates.hpp"
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/bus/rejections.hpp"
 
@@ -45,8 +46,9 @@ struct SocketOptions {
   }
 };
 
-/// Publishes on one socket (connects to the broker's frontend by default). Not thread-safe: one
-/// Publisher per thread.
+/// Publishes on one socket (connects to the broker's frontend by default). `endpoint` may be a
+/// comma-separated list (split_endpoints): the socket connects to each, and ZeroMQ delivers every message
+/// to each broker (a standby broker, docs/DEPLOY.md). Not thread-safe: one Publisher per thread.
 class Publisher {
  public:
   Publisher(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options = {});
@@ -57,7 +59,8 @@ class Publisher {
   /// Encodes `message` and publishes it on its topic (topic_of).
   bool publish(const Message& message);
 
-  /// The endpoint actually bound (with the port filled in when binding to port 0 or '*').
+  /// The endpoint actually bound (with the port filled in when binding to port 0 or '*'); several,
+  /// comma-separated, as given.
   std::string endpoint() const;
   zmq::socket_t& socket() { return socket_; }
 
@@ -119,6 +122,9 @@ const T* find(const Latest& latest, std::string_view topic) {
 
 /// Subscribes by topic prefix on one socket (connects to the broker's backend by default). Every
 /// message is decoded; rejected ones are counted and logged (rejections()) and never returned.
+/// `endpoint` may be a comma-separated list (several brokers): the socket connects to each, and every copy
+/// of a message after the first is dropped by (source, seq) (DuplicateFilter) before it is decoded or
+/// returned, raw or not. With one endpoint nothing is filtered, as before.
 class Subscriber {
  public:
   Subscriber(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options = {});
@@ -149,6 +155,8 @@ class Subscriber {
   void record_rejection(std::string_view topic, const DecodeError& error) { rejections_.record(topic, error); }
 
   const RejectionLog& rejections() const { return rejections_; }
+  /// Copies dropped as duplicates (0 with one endpoint).
+  std::uint64_t duplicates_dropped() const { return duplicates_ ? duplicates_->dropped() : 0; }
   std::string endpoint() const;
   zmq::socket_t& socket() { return socket_; }
 
@@ -157,6 +165,7 @@ class Subscriber {
   zmq::socket_t socket_;
   std::string endpoint_;
   RejectionLog rejections_{"bus subscriber"};
+  std::optional<DuplicateFilter> duplicates_;  // with more than one endpoint
 };
 
 /// Applies HWMs, reconnect intervals and CURVE client keys to a socket (for code that makes its

@@ -1,0 +1,290 @@
+// The standby broker (issue 16 item 3): two swarm-broker processes, clients on both. A restarted broker takes
+// its peer's latched state before it serves anyone; a client with two brokers gets each message once and keeps
+// receiving when one is killed -9.
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <csignal>
+#include <map>
+#include <set>
+#include <thread>
+#include <utility>
+
+#include "jetswarm/broker/broker.hpp"
+#include "jetswarm/bus/client.hpp"
+#include "jetswarm/bus/duplicates.hpp"
+#include "jetswarm/test/process.hpp"
+#include "jetswarm/test/temp_dir.hpp"
+
+using namespace jetswarm::bus;
+using namespace std::chrono_literals;
+using jetswarm::test::TempDir;
+using Clock = std::chrono::steady_clock;
+
+namespace jetswarm::test {
+extern std::atomic<std::thread::id> counted_thread;  // allocation_counter.cpp
+extern std::atomic<std::uint64_t> counted_allocations;
+}  // namespace jetswarm::test
+
+namespace {
+
+struct Broker : jetswarm::test::BrokerProcess {
+  explicit Broker(const std::vector<std::string>& extra) : jetswarm::test::BrokerProcess(SWARM_BROKER_PATH, extra) {}
+};
+
+/// (topic, group) -> the payload a broker replays to a new subscriber of its latched topics.
+using Replay = std::map<std::pair<std::string, std::string>, Buffer>;
+
+std::string group_of(const Message& m) {
+  return std::visit(
+      [](const auto& c) -> std::string {
+        if constexpr (requires {
+                        c.seq;
+                        c.group;
+                      })
+          return c.group;
+        else
+          return {};
+      },
+      m);
+}
+
+/// Everything `backend` replays: waits for the e-stop (always latched) and then for 400 ms of quiet, at most 5 s.
+Replay replay_of(const std::string& backend) {
+  zmq::context_t ctx;
+  Subscriber sub(ctx, backend);
+  for (auto t : {kObstaclesTopic, kFormationTopic, kGoalTopic, kPathTopic, kParamsTopic, kEstopTopic}) sub.subscribe(t);
+  Replay out;
+  const auto deadline = Clock::now() + 5s;
+  while (Clock::now() < deadline) {
+    auto r = sub.receive_raw(out.contains({std::string(kEstopTopic), ""}) ? 400ms : 200ms);
+    if (!r) {
+      if (out.contains({std::string(kEstopTopic), ""})) break;
+      continue;
+    }
+    const std::string topic(r->topic.to_string_view());
+    const Buffer payload(static_cast<const std::uint8_t*>(r->payload.data()),
+                         static_cast<const std::uint8_t*>(r->payload.data()) + r->payload.size());
+    const auto d = decode_message(topic, payload);
+    REQUIRE(d);
+    out[{topic, group_of(d.value())}] = payload;
+  }
+  return out;
+}
+
+EstopCmd estop_of(const Replay& replay) {
+  const auto it = replay.find({std::string(kEstopTopic), ""});
+  REQUIRE(it != replay.end());
+  return decode<EstopCmd>(it->second).value();
+}
+
+/// Publishes `commands` through one publisher connected to every frontend until each broker replays all of them
+/// (a publisher's first messages may precede its connection: repeated, same seqs).
+void latch_on_all(const std::string& frontends, const std::vector<std::string>& backends,
+                  const std::vector<Message>& commands) {
+  zmq::context_t ctx;
+  Publisher pub(ctx, frontends);
+  const auto deadline = Clock::now() + 10s;
+  for (;;) {
+    for (const auto& c : commands) pub.publish(c);
+    bool all = true;
+    for (const auto& backend : backends) {
+      const Replay r = replay_of(backend);
+      for (const auto& c : commands) {
+        const auto it = r.find({topic_of(c), group_of(c)});
+        all = all && it != r.end() && it->second == encode(c);
+      }
+    }
+    if (all) return;
+    REQUIRE(Clock::now() < deadline);
+  }
+}
+
+FormationCmd formation(std::uint64_t seq, std::string group, std::uint16_t leader) {
+  FormationCmd f;
+  f.seq = seq;
+  f.leader_id = leader;
+  f.preset = "column";
+  f.spacing_m = 0.3;
+  f.group = std::move(group);
+  return f;
+}
+
+struct Pair {
+  TempDir dir;
+  std::string state_a = (dir.path / "a.state").string();
+  std::string state_b = (dir.path / "b.state").string();
+  std::optional<Broker> a{std::in_place, std::vector<std::string>{"--state", state_a, "--log-level", "warn"}};
+  std::optional<Broker> b;
+  void start_b() {
+    b.emplace(std::vector<std::string>{"--state", state_b, "--peer", a->backend, "--peer-wait", "3"});
+    REQUIRE_FALSE(b->backend.empty());
+  }
+  std::string frontends() const { return a->frontend + "," + b->frontend; }
+  void kill_b() {
+    kill(b->proc.pid(), SIGKILL);
+    REQUIRE(b->proc.wait_exit(5s));
+    b.reset();
+  }
+};
+
+const std::vector<Message> kFirst = {formation(10, "", 1),
+                                     formation(11, "blue", 4),
+                                     GoalCmd{12, 1.0, 1.0, 0.1, ""},
+                                     GoalCmd{13, 2.0, 1.0, 0.1, "blue"},
+                                     PathCmd{14, {{0.5, 0.5}, {1.0, 0.5}}, 0.1, "blue"},
+                                     ParamsCmd{15, {{"tracking.k1", 2.0}}, ""},
+                                     Obstacles{100.0, {{1.0, 1.0, 0.1}}},
+                                     EstopCmd{16, false}};
+
+}  // namespace
+
+TEST_CASE("a broker killed -9 and restarted with --peer serves the same latched state as its peer") {
+  Pair p;
+  REQUIRE_FALSE(p.a->backend.empty());
+  p.start_b();
+  latch_on_all(p.frontends(), {p.a->backend, p.b->backend}, kFirst);
+  p.kill_b();
+  p.start_b();
+  const Replay from_a = replay_of(p.a->backend);
+  const Replay from_b = replay_of(p.b->backend);
+  CHECK(from_a.size() == kFirst.size());
+  CHECK(from_b == from_a);  // every latched topic and group, the e-stop included (released, seq 16: not bumped)
+  CHECK(estop_of(from_b).seq == 16);
+  CHECK_FALSE(estop_of(from_b).engaged);
+}
+
+TEST_CASE("a restarted broker whose state file is older than its peer never serves an older command") {
+  Pair p;
+  REQUIRE_FALSE(p.a->backend.empty());
+  p.start_b();
+  latch_on_all(p.frontends(), {p.a->backend, p.b->backend}, kFirst);
+  p.kill_b();
+  // While b is down: a new goal for blue, a new formation, new obstacles and the e-stop engaged reach a only.
+  const std::vector<Message> later = {GoalCmd{20, 3.0, 1.5, 0.1, "blue"}, formation(21, "", 2), Obstacles{200.0, {}},
+                                      EstopCmd{22, true}};
+  latch_on_all(p.a->frontend, {p.a->backend}, later);
+  p.start_b();
+  const Replay from_a = replay_of(p.a->backend);
+  const Replay from_b = replay_of(p.b->backend);
+  CHECK(from_b == from_a);
+  for (const auto& m : later) {
+    const auto it = from_b.find({topic_of(m), group_of(m)});
+    REQUIRE(it != from_b.end());
+    CHECK(it->second == encode(m));
+  }
+  CHECK(estop_of(from_b).engaged);
+  CHECK(estop_of(from_b).seq == 22);
+  // The state file b writes at start holds the merged state: a later restart without its peer is no older.
+  const auto file = jetswarm::broker::load_latched(p.state_b);
+  REQUIRE(file.ok());
+  const auto* goal = jetswarm::broker::find_latched(file.value(), kEstopTopic);
+  REQUIRE(goal);
+  CHECK(decode<EstopCmd>(goal->payload).value().seq == 22);
+}
+
+TEST_CASE("a command that reaches only the peer while a broker runs is taken from the peer and served") {
+  Pair p;
+  REQUIRE_FALSE(p.a->backend.empty());
+  p.start_b();
+  latch_on_all(p.frontends(), {p.a->backend, p.b->backend}, {GoalCmd{30, 1.0, 1.0, 0.1, ""}});
+  // Published to a alone (a client that reconnected to b late): b follows its peer's latched topics.
+  latch_on_all(p.a->frontend, {p.a->backend}, {GoalCmd{31, 2.0, 2.0, 0.1, ""}});
+  Replay from_b;
+  const auto deadline = Clock::now() + 5s;
+  do {
+    from_b = replay_of(p.b->backend);
+  } while (from_b[{std::string(kGoalTopic), ""}] != encode(GoalCmd{31, 2.0, 2.0, 0.1, ""}) && Clock::now() < deadline);
+  CHECK(from_b[{std::string(kGoalTopic), ""}] == encode(GoalCmd{31, 2.0, 2.0, 0.1, ""}));
+  // An older command from the peer never replaces a newer one: a still holds 31 after b's replay to it.
+  CHECK(replay_of(p.a->backend)[{std::string(kGoalTopic), ""}] == encode(GoalCmd{31, 2.0, 2.0, 0.1, ""}));
+}
+
+TEST_CASE("a broker whose peer does not answer starts from its state file after --peer-wait") {
+  TempDir dir;
+  // A peer endpoint nobody binds: a port of a broker that was started and stopped.
+  std::string dead;
+  {
+    Broker gone({"--log-level", "warn"});
+    dead = gone.backend;
+  }
+  const auto start = Clock::now();
+  Broker b({"--state", (dir.path / "b.state").string(), "--peer", dead, "--peer-wait", "0.5"});
+  REQUIRE_FALSE(b.backend.empty());
+  CHECK(Clock::now() - start >= 500ms);           // it waited for the peer before binding
+  CHECK(estop_of(replay_of(b.backend)).engaged);  // a power-up without the peer: engaged, as without --peer
+  CHECK(b.proc.stderr_text().find("did not answer") != std::string::npos);
+}
+
+TEST_CASE("a client with two brokers gets each message once and keeps receiving when one is killed -9") {
+  Broker a({"--log-level", "warn"});
+  Broker b({"--log-level", "warn"});
+  REQUIRE_FALSE(a.backend.empty());
+  REQUIRE_FALSE(b.backend.empty());
+  zmq::context_t ctx;
+  Publisher pub(ctx, a.frontend + "," + b.frontend);
+  Subscriber sub(ctx, a.backend + "," + b.backend);
+  sub.subscribe(state_topic(3));
+  // Until both brokers deliver (each connection is up): a state that came twice was dropped once.
+  RobotState s;
+  s.id = 3;
+  const auto up = Clock::now() + 10s;
+  while (sub.duplicates_dropped() == 0) {
+    REQUIRE(Clock::now() < up);
+    s.stamp_s += 1.0;
+    pub.publish(s);
+    while (sub.receive(20ms)) {
+    }
+  }
+  std::map<double, int> received;
+  const auto send_and_count = [&](int n, double first) {
+    for (int i = 0; i < n; ++i) {
+      s.stamp_s = first + i;
+      pub.publish(s);
+      if (i % 50 == 0) std::this_thread::sleep_for(2ms);  // below both HWMs
+    }
+    const auto deadline = Clock::now() + 5s;
+    std::size_t got = 0;
+    while (got < static_cast<std::size_t>(n) && Clock::now() < deadline)
+      if (auto r = sub.receive(100ms)) {
+        const double stamp = std::get<RobotState>(r->message).stamp_s;
+        if (stamp >= first && stamp < first + n && ++received[stamp] == 1) ++got;
+      }
+    // Copies still in flight through the slower broker come now or never: they must be dropped too.
+    while (auto r = sub.receive(200ms)) ++received[std::get<RobotState>(r->message).stamp_s];
+    return got;
+  };
+  CHECK(send_and_count(500, 1000.0) == 500);
+  const auto dropped_before = sub.duplicates_dropped();
+  CHECK(dropped_before >= 400);  // most came twice (the rest: a broker's HWM); each was handed over once
+  kill(a.proc.pid(), SIGKILL);
+  REQUIRE(a.proc.wait_exit(5s));
+  CHECK(send_and_count(500, 5000.0) == 500);  // through b alone: none lost
+  for (const auto& [stamp, n] : received) CHECK_MESSAGE(n == 1, "stamp " << stamp << " handed over " << n << " times");
+}
+
+TEST_CASE("the duplicate filter allocates nothing per message") {
+  DuplicateFilter filter;
+  RobotState s;
+  s.id = 7;
+  std::vector<Buffer> payloads;
+  for (int i = 0; i < 64; ++i) {
+    s.stamp_s = i;
+    payloads.push_back(encode(s));
+  }
+  const std::string topic = state_topic(7);
+  std::uint64_t dup = 0;
+  jetswarm::test::counted_allocations = 0;
+  jetswarm::test::counted_thread = std::this_thread::get_id();
+  for (int round = 0; round < 2; ++round)
+    for (const auto& p : payloads) {
+      const auto key = message_key(topic, p);
+      if (key && filter.duplicate(*key)) ++dup;
+      if (key && filter.duplicate(*key)) ++dup;  // the second broker's copy
+    }
+  jetswarm::test::counted_thread = std::thread::id{};
+  CHECK(jetswarm::test::counted_allocations.load() == 0);
+  // Exactly every second copy: in round 2 each stamp left the 32-seq window before it came again (a restarted
+  // publisher counting from the start again is heard).
+  CHECK(dup == 128);
+}
