@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "jetswarm/bus/duplicates.hpp"
+
 // Defined by the linker only in dynamically linked programs (weak: null in a static one).
 extern "C" {
 extern const char _DYNAMIC[] __attribute__((weak));
@@ -72,12 +74,16 @@ bool resolve_static_endpoints(RunConfig& config) {
   if (!statically_linked()) return true;
   for (std::string* endpoint : {&config.frontend, &config.backend, &config.wheels_endpoint}) {
     if (endpoint->empty()) continue;
-    auto resolved = resolve_endpoint_host(*endpoint);
-    if (!resolved) {
-      spdlog::error("{}", resolved.error().message);
-      return false;
+    std::string list;  // several brokers: each endpoint of the list resolved
+    for (const auto& one : bus::split_endpoints(*endpoint)) {
+      auto resolved = resolve_endpoint_host(one);
+      if (!resolved) {
+        spdlog::error("{}", resolved.error().message);
+        return false;
+      }
+      list += (list.empty() ? "" : ",") + resolved.value();
     }
-    *endpoint = resolved.value();
+    *endpoint = list;
   }
   return true;
 }

@@ -13,6 +13,7 @@
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/bus/duplicates.hpp"
+#include "jetswarm/test/bus.hpp"
 #include "jetswarm/test/process.hpp"
 #include "jetswarm/test/temp_dir.hpp"
 
@@ -32,45 +33,9 @@ struct Broker : jetswarm::test::BrokerProcess {
   explicit Broker(const std::vector<std::string>& extra) : jetswarm::test::BrokerProcess(SWARM_BROKER_PATH, extra) {}
 };
 
-/// (topic, group) -> the payload a broker replays to a new subscriber of its latched topics.
-using Replay = std::map<std::pair<std::string, std::string>, Buffer>;
-
-std::string group_of(const Message& m) {
-  return std::visit(
-      [](const auto& c) -> std::string {
-        if constexpr (requires {
-                        c.seq;
-                        c.group;
-                      })
-          return c.group;
-        else
-          return {};
-      },
-      m);
-}
-
-/// Everything `backend` replays: waits for the e-stop (always latched) and then for 400 ms of quiet, at most 5 s.
-Replay replay_of(const std::string& backend) {
-  zmq::context_t ctx;
-  Subscriber sub(ctx, backend);
-  for (auto t : {kObstaclesTopic, kFormationTopic, kGoalTopic, kPathTopic, kParamsTopic, kEstopTopic}) sub.subscribe(t);
-  Replay out;
-  const auto deadline = Clock::now() + 5s;
-  while (Clock::now() < deadline) {
-    auto r = sub.receive_raw(out.contains({std::string(kEstopTopic), ""}) ? 400ms : 200ms);
-    if (!r) {
-      if (out.contains({std::string(kEstopTopic), ""})) break;
-      continue;
-    }
-    const std::string topic(r->topic.to_string_view());
-    const Buffer payload(static_cast<const std::uint8_t*>(r->payload.data()),
-                         static_cast<const std::uint8_t*>(r->payload.data()) + r->payload.size());
-    const auto d = decode_message(topic, payload);
-    REQUIRE(d);
-    out[{topic, group_of(d.value())}] = payload;
-  }
-  return out;
-}
+using Replay = jetswarm::test::LatchedReplay;
+using jetswarm::test::group_of;
+using jetswarm::test::replay_of;
 
 EstopCmd estop_of(const Replay& replay) {
   const auto it = replay.find({std::string(kEstopTopic), ""});

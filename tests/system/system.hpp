@@ -17,6 +17,7 @@
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/sim/bus_report.hpp"
 #include "jetswarm/sim/world.hpp"
+#include "jetswarm/test/bus.hpp"
 #include "jetswarm/test/process.hpp"
 #include "jetswarm/time.hpp"
 
@@ -30,12 +31,21 @@ inline const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenar
 // The whole system; the test talks to it through the broker like any operator tool.
 class System {
  public:
+  /// `brokers` 2: a standby pair (docs/DEPLOY.md), every process given both in its endpoint lists.
   explicit System(std::vector<std::string> world_extra = {}, const std::string& scenario = kScenario,
-                  const std::vector<int>& robot_ids = {1, 2, 3})
+                  const std::vector<int>& robot_ids = {1, 2, 3}, int brokers = 1)
       : dir_(fs::temp_directory_path() /
              ("jetswarm-system-" + std::to_string(::getpid()) + "-" + std::to_string(counter_++))) {
     fs::create_directories(dir_);
     start_broker("tcp://127.0.0.1:*", "tcp://127.0.0.1:*");
+    if (brokers == 2) {
+      standby_ = std::make_unique<test::BrokerProcess>(
+          SWARM_BROKER_PATH, std::vector<std::string>{"--state", (dir_ / "standby.state").string(), "--peer", backend_,
+                                                      "--log-level", "warn"});
+      REQUIRE_FALSE(standby_->backend.empty());
+      frontend_ += "," + standby_->frontend;
+      backend_ += "," + standby_->backend;
+    }
     std::vector<std::string> world = {SWARM_SIM_PATH, "world",           scenario,
                                       "--frontend",   frontend_,         "--backend",
                                       backend_,       "--robot-configs", (dir_ / "robots").string()};
@@ -53,6 +63,7 @@ class System {
     robots_.clear();
     world_.reset();
     broker_.reset();
+    standby_.reset();
     fs::remove_all(dir_);
   }
 
@@ -64,12 +75,37 @@ class System {
     REQUIRE_FALSE(broker_->backend.empty());
     frontend_ = broker_->frontend;
     backend_ = broker_->backend;
+    if (standby_) {
+      frontend_ += "," + standby_->frontend;
+      backend_ += "," + standby_->backend;
+    }
   }
   void kill_broker() {
     kill(broker_->proc.pid(), SIGKILL);
     broker_->proc.wait_exit(5s);
   }
-  void restart_broker() { start_broker(frontend_, backend_); }  // the same ports, the persisted state
+  void restart_broker() { start_broker(broker_->frontend, broker_->backend); }  // the same ports, the persisted state
+
+  // The standby pair's second broker (System(..., 2)): killed -9, and restarted on its ports taking the first's
+  // latched state (--peer) before it binds.
+  void kill_standby() {
+    kill(standby_->proc.pid(), SIGKILL);
+    standby_->proc.wait_exit(5s);
+  }
+  void restart_standby() {
+    const std::string fe = standby_->frontend;
+    const std::string be = standby_->backend;
+    standby_ = std::make_unique<test::BrokerProcess>(
+        SWARM_BROKER_PATH,
+        std::vector<std::string>{"--state", (dir_ / "standby.state").string(), "--peer", broker_->backend,
+                                 "--log-level", "warn"},
+        fe, be);
+    REQUIRE_FALSE(standby_->backend.empty());
+  }
+  const std::string& broker_backend() const { return broker_->backend; }
+  const std::string& standby_backend() const { return standby_->backend; }
+  // Every state received (through every broker, each once), in arrival order.
+  const std::vector<bus::RobotState>& all_states() const { return all_states_; }
 
   void start_robot(int id) {
     robots_[id] = std::make_unique<test::Process>(std::vector<std::string>{
@@ -115,7 +151,10 @@ class System {
       records_.push_back({topic, 0, {data, data + raw->payload.size()}});
       const bus::Bytes bytes(data, raw->payload.size());
       if (topic.starts_with(bus::kStatePrefix)) {
-        if (auto s = bus::decode<bus::RobotState>(bytes)) states_[s.value().id] = {s.value(), monotonic_s()};
+        if (auto s = bus::decode<bus::RobotState>(bytes)) {
+          states_[s.value().id] = {s.value(), monotonic_s()};
+          all_states_.push_back(s.value());
+        }
       } else if (topic.starts_with(bus::kWheelsPrefix)) {
         if (auto w = bus::decode<bus::Wheels>(bytes)) wheels_[w.value().id].push_back({w.value(), monotonic_s()});
       }
@@ -159,6 +198,8 @@ class System {
   std::string frontend_;
   std::string backend_;
   std::unique_ptr<test::BrokerProcess> broker_;
+  std::unique_ptr<test::BrokerProcess> standby_;
+  std::vector<bus::RobotState> all_states_;
   std::unique_ptr<test::Process> world_;
   std::map<int, std::unique_ptr<test::Process>> robots_;
   std::unique_ptr<bus::Subscriber> observer_;

@@ -177,3 +177,57 @@ TEST_CASE("two groups of three commanded at once: each reaches its own goal, eve
     CHECK(std::hypot(sys.state(id)->pose.x_m - leader.pose.x_m, sys.state(id)->pose.y_m - leader.pose.y_m) < 0.6);
   }
 }
+
+TEST_CASE(
+    "one of two brokers killed -9 while three robots drive: none goes stale, no command is lost, the restarted "
+    "one serves its peer's latched state") {
+  System sys({}, kScenario, {1, 2, 3}, 2);
+  sys.start_mission();
+  sys.pump(3.0);
+  for (int id : {1, 2, 3}) REQUIRE(moving(sys.state(id)));
+  const std::size_t from = sys.all_states().size();
+  sys.kill_standby();
+  sys.pump(1.0);
+  // Sent while one broker is dead: every robot confirms it (swarmctl exits 0 only then).
+  CHECK(sys.ctl({"goal", "--scenario", kScenario}));
+  sys.pump(2.0);
+  sys.restart_standby();
+  sys.pump(2.0);
+  CHECK(sys.ctl({"goal", "--scenario", kScenario}));
+  sys.pump(1.0);
+  std::vector<double> ages;
+  for (std::size_t i = from; i < sys.all_states().size(); ++i) {
+    const auto& s = sys.all_states()[i];
+    CHECK_MESSAGE(s.mode != bus::Mode::stale, "robot " << s.id << " stale, pose age " << s.pose_age_s << " s");
+    ages.push_back(s.pose_age_s);
+  }
+  REQUIRE(ages.size() > 100);
+  for (int id : {1, 2, 3}) {
+    CAPTURE(id);
+    CHECK(sys.robot(id).stderr_text().find("-> stale") == std::string::npos);
+    CHECK(moving(sys.state(id)));
+  }
+  const auto from_first = replay_of(sys.broker_backend());
+  CHECK(from_first.size() >= 3);  // formation, goal, e-stop
+  const auto from_standby = replay_of(sys.standby_backend());
+  for (const auto& [key, payload] : from_first) {
+    CAPTURE(key.first);
+    CAPTURE(key.second);
+    const auto it = from_standby.find(key);
+    REQUIRE(it != from_standby.end());
+    if (key.first == bus::kObstaclesTopic) {  // the world repeats them each second: two reads, two stamps
+      const auto mine = bus::decode<bus::Obstacles>(payload).value();
+      const auto its = bus::decode<bus::Obstacles>(it->second).value();
+      CHECK(its.circles.size() == mine.circles.size());
+      continue;
+    }
+    CHECK(it->second == payload);  // every command of every group, the e-stop included
+  }
+  CHECK(from_standby.size() == from_first.size());
+  std::sort(ages.begin(), ages.end());
+  const double p99 = ages[ages.size() * 99 / 100];
+  std::printf(
+      "FAULT_ROW|one of two brokers killed -9 (standby pair, 3 robots driving; restarted with --peer)|nothing: the "
+      "robots keep driving on the other broker's copies (no robot stale, commands confirmed); pose age p99|%.3f s\n",
+      p99);
+}

@@ -25,9 +25,10 @@ class CommandLink {
  public:
   CommandLink(zmq::context_t& ctx, const std::string& endpoint) : socket_(ctx, zmq::socket_type::xpub) {
     bus::apply_options(socket_, bus::SocketOptions{});
-    socket_.connect(endpoint);
+    for (const auto& one : bus::split_endpoints(endpoint)) socket_.connect(one);  // several brokers: each
   }
-  /// True once the broker's subscription arrived (reads what it sent without blocking).
+  /// True once a broker's subscription arrived (reads what it sent without blocking); with several brokers
+  /// the first one's: the others get the copies repeated until every robot confirms.
   bool ready() {
     zmq::message_t m;
     while (socket_.recv(m, zmq::recv_flags::dontwait))

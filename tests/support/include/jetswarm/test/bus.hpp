@@ -2,8 +2,11 @@
 #pragma once
 
 #include <chrono>
+#include <map>
 #include <optional>
+#include <string>
 #include <type_traits>
+#include <utility>
 #include <variant>
 
 #include "jetswarm/bus/client.hpp"
@@ -48,6 +51,50 @@ inline void echo_seq(bus::CommandSeqs& echoed, const bus::Message& m) {
         if constexpr (std::is_same_v<T, bus::PathCmd>) echoed.path = c.seq;
       },
       m);
+}
+
+/// (topic, group) -> the payload a broker replays to a new subscriber of its latched topics.
+using LatchedReplay = std::map<std::pair<std::string, std::string>, bus::Buffer>;
+
+/// The group a group command names; "" for every other message.
+inline std::string group_of(const bus::Message& m) {
+  return std::visit(
+      [](const auto& c) -> std::string {
+        if constexpr (requires {
+                        c.seq;
+                        c.group;
+                      })
+          return c.group;
+        else
+          return {};
+      },
+      m);
+}
+
+/// Everything the broker at `backend` (one endpoint) replays to a new subscriber of the latched topics: waits
+/// for the e-stop (always latched) and then for 400 ms of quiet, at most 5 s in all. Undecodable payloads are
+/// left out (a broker latches none).
+inline LatchedReplay replay_of(const std::string& backend) {
+  zmq::context_t ctx;
+  bus::Subscriber sub(ctx, backend);
+  for (auto t : {bus::kObstaclesTopic, bus::kFormationTopic, bus::kGoalTopic, bus::kPathTopic, bus::kParamsTopic,
+                 bus::kEstopTopic})
+    sub.subscribe(t);
+  LatchedReplay out;
+  const std::pair<std::string, std::string> estop{std::string(bus::kEstopTopic), ""};
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (std::chrono::steady_clock::now() < deadline) {
+    auto r = sub.receive_raw(std::chrono::milliseconds(out.contains(estop) ? 400 : 200));
+    if (!r) {
+      if (out.contains(estop)) break;
+      continue;
+    }
+    const std::string topic(r->topic.to_string_view());
+    const auto* data = static_cast<const std::uint8_t*>(r->payload.data());
+    const bus::Buffer payload(data, data + r->payload.size());
+    if (const auto d = bus::decode_message(topic, payload)) out[{topic, group_of(d.value())}] = payload;
+  }
+  return out;
 }
 
 }  // namespace jetswarm::test
