@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   std::map<std::string, std::vector<double>> latency_ms;
   std::map<std::string, double> broker_in;  // kind -> msg/s into the broker (its newest stats)
   std::uint32_t subscribers = 0, publishers = 0;
+  std::uint64_t stale_states = 0;
   const double start = monotonic_s();
   while (monotonic_s() - start < seconds) {
     auto r = sub.receive(100ms);
@@ -56,9 +57,12 @@ int main(int argc, char** argv) {
     const double now = monotonic_s();
     if (const auto* p = std::get_if<bus::Poses>(&r->message))
       latency_ms["poses"].push_back((now - p->capture_time_s) * 1e3);
-    else if (const auto* s = std::get_if<bus::RobotState>(&r->message))
+    else if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
       latency_ms["state"].push_back((now - s->stamp_s) * 1e3);
-    else if (const auto* w = std::get_if<bus::Wheels>(&r->message))
+      // The age of the pose each robot's control used, as it reports it (the stale stop's measure).
+      latency_ms["pose_age"].push_back(s->pose_age_s * 1e3);
+      if (s->mode == bus::Mode::stale) ++stale_states;
+    } else if (const auto* w = std::get_if<bus::Wheels>(&r->message))
       latency_ms["wheels"].push_back((now - w->stamp_s) * 1e3);
     else if (const auto* b = std::get_if<bus::BrokerStats>(&r->message)) {
       broker_in.clear();
@@ -79,6 +83,7 @@ int main(int argc, char** argv) {
   for (auto& [kind, v] : latency_ms)
     std::printf("probe|%s|%.0f|%.3f|%.3f|%zu\n", kind.c_str(), static_cast<double>(v.size()) / elapsed,
                 percentile(v, 0.5), percentile(v, 0.99), v.size());
+  std::printf("stale|%llu\n", static_cast<unsigned long long>(stale_states));
   for (const auto& [kind, rate] : broker_in)
     std::printf("broker_in|%s|%.0f|%u|%u\n", kind.c_str(), rate, subscribers, publishers);
   return 0;

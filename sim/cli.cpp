@@ -200,8 +200,10 @@ void add_world_command(CLI::App& app, CliContext& ctx) {
   auto& o = args->options;
   world->add_option("scenario", args->scenario_path, "scenario file: robots, start poses, camera, obstacles")
       ->required();
-  world->add_option("--frontend", o.frontend, "the broker's frontend (we publish poses there)");
-  world->add_option("--backend", o.backend, "the broker's backend (we read wheels/<id>/ there)");
+  world->add_option("--frontend", o.frontend,
+                    "the broker's frontend (we publish poses there); several brokers: a comma-separated list");
+  world->add_option("--backend", o.backend,
+                    "the broker's backend (we read wheels/<id>/ there); several brokers: a comma-separated list");
   world->add_option("--duration", o.duration_s, "stop after this many seconds (default: until Ctrl-C)");
   world->add_flag("--render", o.render,
                   "draw each camera frame and detect the robots with the real vision pipeline (swarm-vision's)");

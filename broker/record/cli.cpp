@@ -20,7 +20,8 @@ RecordOptions record_options(const CliArgs& args) {
 void add_record_options(CLI::App& app, CliContext& ctx) {
   auto& a = ctx.args;
   a.options.backend = "tcp://127.0.0.1:5556";
-  app.add_option("--backend", a.options.backend, "swarm-broker's backend endpoint (subscriber side)")
+  app.add_option("--backend", a.options.backend,
+                 "swarm-broker's backend endpoint (subscriber side); several brokers: a comma-separated list")
       ->capture_default_str();
   app.add_option("--out", a.options.out, "MCAP file to write (replaced if it exists)")->required();
   app.add_option("--duration", a.duration_s, "stop by itself after this many seconds (default: until a signal)")

@@ -376,7 +376,8 @@ void add_vision_options(CLI::App& app, VisionCliContext& context) {
       ->check(CLI::ExistingFile);
   app.add_option("--source", context.source,
                  "overrides [camera] source: V4L2 index, /dev/videoN, video file or image folder");
-  app.add_option("--frontend", context.frontend, "overrides [bus] frontend (the broker's publisher endpoint)");
+  app.add_option("--frontend", context.frontend,
+                 "overrides [bus] frontend (the broker's publisher endpoint); several brokers: a comma-separated list");
   app.add_option("--log-level", context.log_level, "trace, debug, info, warn, error")->capture_default_str();
 }
 

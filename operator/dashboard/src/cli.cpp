@@ -101,9 +101,11 @@ jetswarm::Result<ServerOptions> server_options(CliArgs args) {
 void add_dashboard_options(CLI::App& app, CliContext& ctx) {
   auto& a = ctx.args;
   auto& o = a.server;
-  app.add_option("--frontend", o.frontend, "the broker's frontend (commands are published there)")
+  app.add_option("--frontend", o.frontend,
+                 "the broker's frontend (commands are published there); several brokers: a comma-separated list")
       ->capture_default_str();
-  app.add_option("--backend", o.backend, "the broker's backend (everything shown is read there)")
+  app.add_option("--backend", o.backend,
+                 "the broker's backend (everything shown is read there); several brokers: a comma-separated list")
       ->capture_default_str();
   app.add_option("--listen", a.listen, "HOST:PORT to serve on; port 0 picks a free one")->capture_default_str();
   auto* tf = app.add_option("--token-file", a.token_file, "file whose first line is the access token");

@@ -34,8 +34,10 @@ void runs(CLI::App* sub, Invocation& inv, std::function<int()> command) {
 void define_command_line(CLI::App& app, Invocation& inv) {
   app.require_subcommand(1);
   Options& o = inv.options;
-  app.add_option("--frontend", o.frontend, "the broker's frontend (commands are published there)");
-  app.add_option("--backend", o.backend, "the broker's backend (robot states are read there)");
+  app.add_option("--frontend", o.frontend,
+                 "the broker's frontend (commands are published there); several brokers: a comma-separated list");
+  app.add_option("--backend", o.backend,
+                 "the broker's backend (robot states are read there); several brokers: a comma-separated list");
   app.add_option("--robots", o.robots, "robot ids that must confirm (default: every robot heard within 1 s)")
       ->delimiter(',');
   app.add_option("--timeout", o.timeout_s, "seconds to wait for confirmation")
