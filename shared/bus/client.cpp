@@ -42,6 +42,10 @@ std::size_t attach(zmq::socket_t& socket, const std::string& list, bool bind, st
 Publisher::Publisher(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options)
     : socket_(context, zmq::socket_type::pub) {
   apply_options(socket_, options);
+  // Several brokers: queue only to connections that are up. Otherwise the pipe to a dead broker keeps
+  // filling while it is down and the restarted broker gets seconds-old poses and states, older than the
+  // subscribers' duplicate window remembers (measured: bench-e2e --kill-broker-at, state p99 5.3 s).
+  if (!options.bind && split_endpoints(endpoint).size() > 1) socket_.set(zmq::sockopt::immediate, 1);
   (void)attach(socket_, endpoint, options.bind, endpoint_);
 }
 

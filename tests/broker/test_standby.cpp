@@ -30,7 +30,9 @@ extern std::atomic<std::uint64_t> counted_allocations;
 namespace {
 
 struct Broker : jetswarm::test::BrokerProcess {
-  explicit Broker(const std::vector<std::string>& extra) : jetswarm::test::BrokerProcess(SWARM_BROKER_PATH, extra) {}
+  explicit Broker(const std::vector<std::string>& extra, const std::string& fe = "tcp://127.0.0.1:*",
+                  const std::string& be = "tcp://127.0.0.1:*")
+      : jetswarm::test::BrokerProcess(SWARM_BROKER_PATH, extra, fe, be) {}
 };
 
 using Replay = jetswarm::test::LatchedReplay;
@@ -252,4 +254,54 @@ TEST_CASE("the duplicate filter allocates nothing per message") {
   // Exactly every second copy: in round 2 each stamp left the 32-seq window before it came again (a restarted
   // publisher counting from the start again is heard).
   CHECK(dup == 128);
+}
+
+TEST_CASE("a broker restarted on its ports gets nothing a publisher sent while it was dead (no stale queue)") {
+  Broker a({"--log-level", "warn"});
+  std::optional<Broker> b{std::in_place, std::vector<std::string>{"--log-level", "warn"}};
+  REQUIRE_FALSE(a.backend.empty());
+  REQUIRE_FALSE(b->backend.empty());
+  const std::string fe = b->frontend;
+  const std::string be = b->backend;
+  zmq::context_t ctx;
+  Publisher pub(ctx, a.frontend + "," + fe);
+  RobotState s;
+  s.id = 5;
+  {
+    Subscriber through_b(ctx, be);
+    through_b.subscribe(state_topic(5));
+    const auto up = Clock::now() + 10s;
+    bool heard = false;
+    while (!heard) {
+      REQUIRE(Clock::now() < up);
+      s.stamp_s += 1.0;
+      pub.publish(s);
+      heard = through_b.receive(20ms).has_value();
+    }
+  }
+  kill(b->proc.pid(), SIGKILL);
+  REQUIRE(b->proc.wait_exit(5s));
+  b.reset();
+  // Sent while b is dead, stamped 1e6 and later: a's subscribers get them, b must never.
+  for (int i = 0; i < 200; ++i) {
+    s.stamp_s = 1e6 + i;
+    pub.publish(s);
+    std::this_thread::sleep_for(1ms);
+  }
+  b.emplace(std::vector<std::string>{"--log-level", "warn"}, fe, be);
+  REQUIRE_FALSE(b->backend.empty());
+  Subscriber through_b(ctx, be);
+  through_b.subscribe(state_topic(5));
+  std::size_t fresh = 0;
+  const auto deadline = Clock::now() + 5s;
+  while (fresh < 20 && Clock::now() < deadline) {
+    s.stamp_s = 2e6 + static_cast<double>(fresh);
+    pub.publish(s);
+    if (auto r = through_b.receive(20ms)) {
+      const double stamp = std::get<RobotState>(r->message).stamp_s;
+      CHECK_MESSAGE(stamp >= 2e6, "a state sent while the broker was dead came through it: " << stamp);
+      ++fresh;
+    }
+  }
+  CHECK(fresh >= 20);
 }

@@ -25,7 +25,9 @@ class CommandLink {
  public:
   CommandLink(zmq::context_t& ctx, const std::string& endpoint) : socket_(ctx, zmq::socket_type::xpub) {
     bus::apply_options(socket_, bus::SocketOptions{});
-    for (const auto& one : bus::split_endpoints(endpoint)) socket_.connect(one);  // several brokers: each
+    const auto endpoints = bus::split_endpoints(endpoint);
+    if (endpoints.size() > 1) socket_.set(zmq::sockopt::immediate, 1);  // as bus::Publisher: no stale queue
+    for (const auto& one : endpoints) socket_.connect(one);             // several brokers: each
   }
   /// True once a broker's subscription arrived (reads what it sent without blocking); with several brokers
   /// the first one's: the others get the copies repeated until every robot confirms.
