@@ -32,8 +32,10 @@ if(JETSWARM_CLANGXX)
             -I${bus_dir}/include -I${PROJECT_SOURCE_DIR}/shared/geometry/include
             -I${PROJECT_SOURCE_DIR}/shared/result/include -I${JETSWARM_BUS_GENERATED_DIR}
             -isystem /usr/include/eigen3
-            ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp -o ${fuzz_bin}
-    DEPENDS fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp ${bus_dir}/include/jetswarm/bus/messages.hpp
+            ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp
+            ${bus_dir}/duplicates.cpp -o ${fuzz_bin}
+    DEPENDS fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp ${bus_dir}/duplicates.cpp
+            ${bus_dir}/include/jetswarm/bus/messages.hpp ${bus_dir}/include/jetswarm/bus/duplicates.hpp
             ${PROJECT_SOURCE_DIR}/shared/result/include/jetswarm/result.hpp
             ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h
     COMMENT "clang++ -fsanitize=fuzzer fuzz_decode")

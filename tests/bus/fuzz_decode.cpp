@@ -2,9 +2,12 @@
 // Input: one byte choosing the topic, then the payload. Properties: decoding never crashes or
 // reads out of bounds, and whatever decodes re-encodes into something that decodes again. `poses`
 // payloads are also read in place (PosesView): every entry, and the whole, agree with decode<Poses>.
+// The duplicate filter's key (message_key: read in place without the verifier) never reads out of bounds, is
+// there for every payload that decodes, and is a command's own seq.
 #include <cstddef>
 #include <cstdint>
 
+#include "jetswarm/bus/duplicates.hpp"
 #include "jetswarm/bus/messages.hpp"
 
 namespace {
@@ -16,7 +19,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size < 1) return 0;
   const char* topic = kTopics[data[0] % (sizeof kTopics / sizeof kTopics[0])];
   const auto decoded = jetswarm::bus::decode_message(topic, {data + 1, size - 1});
+  const auto key = jetswarm::bus::message_key(topic, {data + 1, size - 1});
   if (decoded) {
+    if (!key) __builtin_trap();  // decodes, yet its (source, seq) cannot be read
+    std::visit(
+        [&](const auto& m) {
+          if constexpr (requires { m.seq; })
+            if (key->seq != m.seq) __builtin_trap();
+        },
+        decoded.value());
     const auto again =
         jetswarm::bus::decode_message(jetswarm::bus::topic_of(decoded.value()), jetswarm::bus::encode(decoded.value()));
     if (!again) __builtin_trap();
