@@ -328,9 +328,19 @@ class Swarm:
         self._ctx = zmq.Context()
         self._pub = self._socket(zmq.XPUB, curve)
         self._sub = self._socket(zmq.SUB, curve)
+        # Several brokers (a standby pair, docs/PROTOCOL.md 1a): comma-separated lists, each endpoint connected; the
+        # second copy of every message is dropped (_duplicate), and the command socket queues only to connections
+        # that are up, as the C++ clients do.
+        frontends = [e.strip() for e in frontend.split(",") if e.strip()] or [frontend]
+        backends = [e.strip() for e in backend.split(",") if e.strip()] or [backend]
+        self._seen: Optional[collections.OrderedDict] = collections.OrderedDict() if len(backends) > 1 else None
         try:
-            self._pub.connect(frontend)
-            self._sub.connect(backend)
+            if len(frontends) > 1:
+                self._pub.setsockopt(zmq.IMMEDIATE, 1)
+            for e in frontends:
+                self._pub.connect(e)
+            for e in backends:
+                self._sub.connect(e)
         except zmq.ZMQError as e:
             self._ctx.destroy(linger=0)
             raise ValueError(f"cannot connect to the broker ({frontend}, {backend}): {e}") from None
@@ -396,6 +406,30 @@ class Swarm:
                 with self._changed:
                     self._ready = True
 
+    def _duplicate(self, topic: bytes, msg) -> bool:
+        """True for a copy of a message already received through another broker: its (source, seq) among the last
+        32 of its source (the C++ DuplicateFilter's rule; at most 512 sources, the oldest forgotten)."""
+        if self._seen is None:
+            return False
+        if isinstance(msg, m.Poses):
+            seq = (msg.frame_seq, msg.capture_time_s)
+        elif isinstance(msg, (m.State, m.Obstacles)):
+            seq = msg.stamp_s
+        else:
+            seq = getattr(msg, "seq", None)
+        if seq is None:
+            return False
+        source = (topic, getattr(msg, "group", ""))
+        window = self._seen.get(source)
+        if window is None:
+            if len(self._seen) >= 512:
+                self._seen.popitem(last=False)
+            window = self._seen[source] = collections.deque(maxlen=32)
+        if seq in window:
+            return True
+        window.append(seq)
+        return False
+
     def _drain_sub(self) -> None:
         for _ in range(1000):  # bounded, so commands still go out under a flood
             try:
@@ -411,6 +445,8 @@ class Swarm:
             except m.DecodeError as e:
                 with self._lock:
                     self._rejected[e.reason] += 1
+                continue
+            if self._duplicate(frames[0], msg):
                 continue
             now = time.monotonic()
             with self._changed:

@@ -243,5 +243,58 @@ class Curve(unittest.TestCase):
                 jetswarm.read_key_file(f.name)
 
 
+class SeveralBrokers(unittest.TestCase):
+    """The Python API on a standby pair (docs/PROTOCOL.md 1a): endpoint lists, each message handed over once."""
+
+    def setUp(self):
+        self.procs = []
+        self.ctx = zmq.Context()
+        a, self.fa, self.ba = procs.start_broker(BROKER)
+        self.procs.append(a)
+        b, self.fb, self.bb = procs.start_broker(BROKER)
+        self.procs.append(b)
+
+    def tearDown(self):
+        procs.stop_all(self.procs)
+        self.ctx.destroy(linger=0)
+
+    def test_each_message_through_two_brokers_is_taken_once(self):
+        with jetswarm.connect(frontend=f"{self.fa},{self.fb}", backend=f"{self.ba},{self.bb}") as swarm:
+            taken, dropped = {}, [0]
+            real = swarm._duplicate
+
+            def counting(topic, msg):
+                dup = real(topic, msg)
+                if dup:
+                    dropped[0] += 1
+                elif isinstance(msg, m.EstopCmd):
+                    taken[msg.seq] = taken.get(msg.seq, 0) + 1
+                return dup
+
+            swarm._duplicate = counting
+            pub = self.ctx.socket(zmq.PUB)
+            pub.setsockopt(zmq.LINGER, 0)
+            pub.connect(self.fa)
+            pub.connect(self.fb)
+            seq = 0
+            deadline = time.monotonic() + 10
+            while dropped[0] == 0:  # until both brokers deliver
+                self.assertLess(time.monotonic(), deadline)
+                seq += 1
+                pub.send_multipart(m.encode(m.EstopCmd(engaged=True, seq=seq)))
+                time.sleep(0.02)
+            first = seq + 1
+            for seq in range(first, first + 50):
+                pub.send_multipart(m.encode(m.EstopCmd(engaged=True, seq=seq)))
+                time.sleep(0.002)
+            deadline = time.monotonic() + 5
+            while len([s for s in taken if s >= first]) < 50 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(0.3)  # the slower broker's copies
+            self.assertEqual([taken.get(s, 0) for s in range(first, first + 50)], [1] * 50)
+            self.assertGreaterEqual(dropped[0], 40)
+            pub.close()
+
+
 if __name__ == "__main__":
     unittest.main(verbosity=2)
