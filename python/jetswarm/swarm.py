@@ -408,7 +408,7 @@ class Swarm:
 
     def _duplicate(self, topic: bytes, msg) -> bool:
         """True for a copy of a message already received through another broker: its (source, seq) among the last
-        32 of its source (the C++ DuplicateFilter's rule; at most 512 sources, the oldest forgotten)."""
+        64 of its source (the C++ DuplicateFilter's rule; at most 512 sources, the oldest forgotten)."""
         if self._seen is None:
             return False
         if isinstance(msg, m.Poses):
@@ -424,7 +424,7 @@ class Swarm:
         if window is None:
             if len(self._seen) >= 512:
                 self._seen.popitem(last=False)
-            window = self._seen[source] = collections.deque(maxlen=32)
+            window = self._seen[source] = collections.deque(maxlen=64)
         if seq in window:
             return True
         window.append(seq)

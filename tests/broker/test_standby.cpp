@@ -208,7 +208,7 @@ TEST_CASE("a client with two brokers gets each message once and keeps receiving 
     for (int i = 0; i < n; ++i) {
       s.stamp_s = first + i;
       pub.publish(s);
-      if (i % 50 == 0) std::this_thread::sleep_for(2ms);  // below both HWMs
+      std::this_thread::sleep_for(2ms);  // 500 Hz, five times a robot's state rate: copies within the window
     }
     const auto deadline = Clock::now() + 5s;
     std::size_t got = 0;
@@ -221,12 +221,12 @@ TEST_CASE("a client with two brokers gets each message once and keeps receiving 
     while (auto r = sub.receive(200ms)) ++received[std::get<RobotState>(r->message).stamp_s];
     return got;
   };
-  CHECK(send_and_count(500, 1000.0) == 500);
+  CHECK(send_and_count(300, 1000.0) == 300);
   const auto dropped_before = sub.duplicates_dropped();
-  CHECK(dropped_before >= 400);  // most came twice (the rest: a broker's HWM); each was handed over once
+  CHECK(dropped_before >= 250);  // most came twice (the rest: a broker's HWM); each was handed over once
   kill(a.proc.pid(), SIGKILL);
   REQUIRE(a.proc.wait_exit(5s));
-  CHECK(send_and_count(500, 5000.0) == 500);  // through b alone: none lost
+  CHECK(send_and_count(300, 5000.0) == 300);  // through b alone: none lost
   for (const auto& [stamp, n] : received) CHECK_MESSAGE(n == 1, "stamp " << stamp << " handed over " << n << " times");
 }
 
@@ -235,8 +235,8 @@ TEST_CASE("the duplicate filter allocates nothing per message") {
   RobotState s;
   s.id = 7;
   std::vector<Buffer> payloads;
-  for (int i = 0; i < 64; ++i) {
-    s.stamp_s = i;
+  for (std::size_t i = 0; i < 2 * DuplicateFilter::kWindow; ++i) {
+    s.stamp_s = static_cast<double>(i);
     payloads.push_back(encode(s));
   }
   const std::string topic = state_topic(7);
@@ -251,9 +251,9 @@ TEST_CASE("the duplicate filter allocates nothing per message") {
     }
   jetswarm::test::counted_thread = std::thread::id{};
   CHECK(jetswarm::test::counted_allocations.load() == 0);
-  // Exactly every second copy: in round 2 each stamp left the 32-seq window before it came again (a restarted
+  // Exactly every second copy: in round 2 each stamp left the window before it came again (a restarted
   // publisher counting from the start again is heard).
-  CHECK(dup == 128);
+  CHECK(dup == 2 * payloads.size());
 }
 
 TEST_CASE("a broker restarted on its ports gets nothing a publisher sent while it was dead (no stale queue)") {

@@ -40,7 +40,9 @@ std::optional<MessageKey> message_key(std::string_view topic, Bytes payload);
 class DuplicateFilter {
  public:
   static constexpr std::size_t kSources = 512;
-  static constexpr std::size_t kWindow = 32;  // copies arriving up to 32 messages of their source apart
+  // Copies arriving up to 64 messages of their source apart: 2 s of poses at 30 Hz, 0.6 s of a robot's states
+  // at 100 Hz between the two brokers' copies.
+  static constexpr std::size_t kWindow = 64;
 
   DuplicateFilter();
   /// True when `key` is among its source's last kWindow sequence numbers (a copy: drop it); otherwise
