@@ -1,6 +1,6 @@
 # tests/bus: the codec and the client library over real sockets; the Python interop test; the
 # decoder fuzz target (clang + libFuzzer, bounded run).
-add_jetswarm_test(test_bus SOURCES test_codec.cpp test_client.cpp test_fusion.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
+add_jetswarm_test(test_bus SOURCES test_codec.cpp test_client.cpp test_fusion.cpp test_duplicates.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
 
 # Python interop: Debian's python3-zmq and python3-flatbuffers import only under /usr/bin/python3.
 add_executable(bus_interop_peer interop_peer.cpp)
@@ -32,8 +32,10 @@ if(JETSWARM_CLANGXX)
             -I${bus_dir}/include -I${PROJECT_SOURCE_DIR}/shared/geometry/include
             -I${PROJECT_SOURCE_DIR}/shared/result/include -I${JETSWARM_BUS_GENERATED_DIR}
             -isystem /usr/include/eigen3
-            ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp -o ${fuzz_bin}
-    DEPENDS fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp ${bus_dir}/include/jetswarm/bus/messages.hpp
+            ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp
+            ${bus_dir}/duplicates.cpp -o ${fuzz_bin}
+    DEPENDS fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp ${bus_dir}/duplicates.cpp
+            ${bus_dir}/include/jetswarm/bus/messages.hpp ${bus_dir}/include/jetswarm/bus/duplicates.hpp
             ${PROJECT_SOURCE_DIR}/shared/result/include/jetswarm/result.hpp
             ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h
     COMMENT "clang++ -fsanitize=fuzzer fuzz_decode")
