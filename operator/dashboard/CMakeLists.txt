@@ -25,11 +25,19 @@ target_link_libraries(jetswarm_command_checks PUBLIC jetswarm::bus PRIVATE jetsw
 # (checks/cli.hpp is header-only and needs CLI11 in whoever includes it.)
 jetswarm_target(jetswarm_command_checks)
 
-add_library(jetswarm_dashboard STATIC src/validate.cpp src/access.cpp src/live_state.cpp src/server.cpp
+# Who may watch or command (the token rules) and the --listen address: every operator server's
+# (swarm-dashboard's, swarm-foxglove's), without the dashboard's HTTP server.
+add_library(jetswarm_dashboard_access STATIC src/access.cpp src/listen.cpp)
+add_library(jetswarm::dashboard_access ALIAS jetswarm_dashboard_access)
+target_include_directories(jetswarm_dashboard_access PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(jetswarm_dashboard_access PUBLIC jetswarm::result)
+jetswarm_target(jetswarm_dashboard_access)
+
+add_library(jetswarm_dashboard STATIC src/validate.cpp src/live_state.cpp src/server.cpp
                                       ${CMAKE_CURRENT_BINARY_DIR}/assets.cpp)
 add_library(jetswarm::dashboard ALIAS jetswarm_dashboard)
 target_include_directories(jetswarm_dashboard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::command_checks jetswarm::command_delivery
+target_link_libraries(jetswarm_dashboard PUBLIC jetswarm::bus jetswarm::dashboard_access jetswarm::command_checks jetswarm::command_delivery
                       PRIVATE jetswarm::model jetswarm::time spdlog::spdlog nlohmann_json::nlohmann_json
                               PkgConfig::HTTPLIB)
 jetswarm_target(jetswarm_dashboard)

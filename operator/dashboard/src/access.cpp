@@ -65,4 +65,21 @@ jetswarm::Result<std::string> read_token_file(const std::string& path) {
   return check_token(line, "token file '" + path + "'");
 }
 
+jetswarm::Result<std::optional<std::string>> choose_token(const std::string& token_file, bool token_given,
+                                                          const std::string& token, bool no_token) {
+  using R = jetswarm::Result<std::optional<std::string>>;
+  if (!token_file.empty()) {
+    auto t = read_token_file(token_file);
+    if (!t) return R::failure(t.error());
+    return std::optional<std::string>(t.value());
+  }
+  if (token_given) {
+    auto t = check_token(token, "--token");
+    if (!t) return R::failure(t.error());
+    return std::optional<std::string>(t.value());
+  }
+  if (!no_token) return R::failure("give --token-file FILE (or --token, or --no-token on a bench)");
+  return std::optional<std::string>();
+}
+
 }  // namespace jetswarm::dashboard

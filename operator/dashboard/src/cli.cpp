@@ -59,22 +59,6 @@ int serve(const ServerOptions& o) {
 
 }  // namespace
 
-std::optional<ListenAddress> parse_listen(const std::string& text) {
-  const auto colon = text.rfind(':');
-  if (colon == std::string::npos) return std::nullopt;
-  ListenAddress a;
-  a.host = text.substr(0, colon);
-  if (a.host.size() >= 2 && a.host.front() == '[' && a.host.back() == ']') a.host = a.host.substr(1, a.host.size() - 2);
-  if (a.host.empty()) a.host = "127.0.0.1";
-  try {
-    std::size_t used = 0;
-    a.port = std::stoi(text.substr(colon + 1), &used);
-    if (used == text.size() - colon - 1 && a.port >= 0 && a.port <= 65535) return a;
-  } catch (const std::exception&) {
-  }
-  return std::nullopt;
-}
-
 jetswarm::Result<ServerOptions> server_options(CliArgs args) {
   using R = jetswarm::Result<ServerOptions>;
   ServerOptions& o = args.server;
@@ -83,17 +67,9 @@ jetswarm::Result<ServerOptions> server_options(CliArgs args) {
   o.host = listen->host;
   o.port = listen->port;
   o.limits.offset_d_m = o.live.offset_d_m;
-  if (!args.token_file.empty()) {
-    auto t = read_token_file(args.token_file);
-    if (!t) return R::failure(t.error());
-    o.access.token = t.value();
-  } else if (args.token_given) {
-    auto t = check_token(args.token, "--token");
-    if (!t) return R::failure(t.error());
-    o.access.token = t.value();
-  } else if (!args.no_token) {
-    return R::failure("give --token-file FILE (or --token, or --no-token on a bench)");
-  }
+  auto token = choose_token(args.token_file, args.token_given, args.token, args.no_token);
+  if (!token) return R::failure(token.error());
+  o.access.token = token.value();
   if (o.access.protect_watch && !o.access.token) return R::failure("--protect-watch needs a token");
   return o;
 }

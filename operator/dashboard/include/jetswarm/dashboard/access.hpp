@@ -1,4 +1,5 @@
-// Who may do what: the access token and the rules for each kind of endpoint.
+// Who may do what: the access token and the rules for each kind of endpoint (swarm-dashboard's, and
+// swarm-foxglove's, whose connections are all `watch`).
 #pragma once
 
 #include <optional>
@@ -36,5 +37,10 @@ jetswarm::Result<std::string> read_token_file(const std::string& path);
 
 /// Checks a token given on the command line (same rules as a file's).
 jetswarm::Result<std::string> check_token(std::string token, std::string_view source);
+
+/// The token an operator's server runs with, from its options: --token-file's (when given), else
+/// --token's (when `token_given`), else none when `no_token`; refuses having chosen none of them.
+jetswarm::Result<std::optional<std::string>> choose_token(const std::string& token_file, bool token_given,
+                                                          const std::string& token, bool no_token);
 
 }  // namespace jetswarm::dashboard

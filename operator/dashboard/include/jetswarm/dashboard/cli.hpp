@@ -7,18 +7,11 @@
 #include <optional>
 #include <string>
 
+#include "jetswarm/dashboard/listen.hpp"
 #include "jetswarm/dashboard/server.hpp"
 #include "jetswarm/result.hpp"
 
 namespace jetswarm::dashboard {
-
-struct ListenAddress {
-  std::string host;
-  int port = 0;
-};
-
-/// HOST:PORT, [v6]:PORT, or :PORT (loopback); nothing for text without a port in 0..65535.
-std::optional<ListenAddress> parse_listen(const std::string& text);
 
 /// The command line as given, before server_options checks it.
 struct CliArgs {
