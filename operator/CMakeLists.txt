@@ -1,6 +1,8 @@
-# operator/: the operator's tools, swarmctl (command line) and swarm-dashboard (web page); both check
+# operator/: the operator's tools, swarmctl (command line), swarm-dashboard (web page) and swarm-foxglove
+# (the bus live in Foxglove, read-only, with the dashboard's token rules); the first two check
 # their commands with jetswarm::command_checks (dashboard/checks) and deliver them with
 # jetswarm::command_delivery (delivery/).
 add_subdirectory(delivery)
 add_subdirectory(dashboard)
 add_subdirectory(swarmctl)
+add_subdirectory(foxglove)

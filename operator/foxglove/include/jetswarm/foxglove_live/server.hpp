@@ -1,0 +1,64 @@
+// swarm-foxglove's server: reads the bus (every topic) on a thread of its own, turns it into Foxglove's
+// channels with the one conversion (jetswarm::foxglove::Converter) and serves them live over the Foxglove
+// WebSocket protocol. The bus thread never waits on a socket: it rate-limits each channel (Throttle) and
+// hands each message to the WebSocket thread, which queues it for each subscribed client whose unsent
+// bytes are within the bound (SendGate), so a slow client loses messages, never the bus or the others.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "jetswarm/bus/client.hpp"
+#include "jetswarm/dashboard/access.hpp"
+#include "jetswarm/result.hpp"
+
+namespace jetswarm::foxglove_live {
+
+struct ServerOptions {
+  std::string backend = std::string(bus::kDefaultBackend);
+  std::optional<bus::CurveClientKeys> curve;
+  std::string host = "127.0.0.1";
+  int port = 8765;  // 0: any free port (port() tells which)
+  /// A token, when set, is needed by every connection (they all watch): `?token=` in the URL or
+  /// "Authorization: Bearer"; the dashboard's rules (jetswarm::dashboard::allowed, Endpoint::watch).
+  dashboard::AccessPolicy access;
+  double max_hz = 30.0;                         // the most messages a second per channel
+  std::size_t max_buffered_bytes = 256 * 1024;  // a client's unsent bytes above which it is skipped
+  int max_clients = 16;                         // more get 503
+};
+
+/// What the server has done so far (for the log and the tests).
+struct ServerStats {
+  std::uint64_t bus_messages = 0;  // read from the bus
+  std::uint64_t published = 0;     // messages past the rate limit
+  std::uint64_t sent = 0;          // frames queued for a client
+  std::uint64_t skipped = 0;       // frames a slow client did not get
+  int clients = 0;
+};
+
+class Server {
+ public:
+  explicit Server(ServerOptions options);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  /// Binds, connects to the bus, starts the bus and WebSocket threads. The error names what failed.
+  jetswarm::Result<> start();
+  int port() const;
+  /// Closes every connection and stops both threads (from any thread, a signal's too); idempotent.
+  void stop();
+  /// Blocks until stop() has taken effect.
+  void wait();
+  ServerStats stats() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace jetswarm::foxglove_live

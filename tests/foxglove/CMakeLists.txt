@@ -1,0 +1,24 @@
+# tests/foxglove: swarm-foxglove (operator/foxglove). Its parts without a browser (framing, protocol,
+# rate limit, slow-client rule, handshake); and, in Node.js, @foxglove/ws-protocol's client against
+# the whole system (live_test.mjs, packages pinned in package.json + package-lock.json, installed by
+# npm_install.sh into <build>/node/foxglove at test time).
+if(NOT TARGET jetswarm_foxglove_live)
+  return()
+endif()
+find_package(nlohmann_json REQUIRED)
+add_jetswarm_test(test_foxglove_live SOURCES test_foxglove_live.cpp
+                  LIBS jetswarm::foxglove_live jetswarm::bus nlohmann_json::nlohmann_json)
+
+# In Node.js against the whole system (broker, world, three swarm-fw, swarm-foxglove); under 60 s.
+find_program(JETSWARM_NODE node)
+if(JETSWARM_NODE AND TARGET swarm-fw AND TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarmctl)
+  add_jetswarm_test(test_foxglove_system SOURCES test_foxglove_system.cpp LIBS jetswarm::bus jetswarm::time jetswarm::test_support
+                    LABELS system TIMEOUT 120)
+  target_compile_definitions(test_foxglove_system PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
+                                                          SWARM_FW_PATH="$<TARGET_FILE:swarm-fw>"
+                                                          SWARM_SIM_PATH="$<TARGET_FILE:swarm-sim>"
+                                                          SWARMCTL_PATH="$<TARGET_FILE:swarmctl>"
+                                                          SWARM_FOXGLOVE_PATH="$<TARGET_FILE:swarm-foxglove>"
+                                                          NODE_PATH="${JETSWARM_NODE}")
+  add_dependencies(test_foxglove_system swarm-broker swarm-fw swarm-sim swarmctl swarm-foxglove)
+endif()
