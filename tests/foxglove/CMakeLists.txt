@@ -1,11 +1,15 @@
-# tests/foxglove: swarm-foxglove (operator/foxglove). Its parts without a browser (framing, protocol,
-# rate limit, slow-client rule, handshake); and, in Node.js, @foxglove/ws-protocol's client against
-# the whole system (live_test.mjs, packages pinned in package.json + package-lock.json, installed by
-# npm_install.sh into <build>/node/foxglove at test time).
+# tests/foxglove: bus messages -> Foxglove channels (jetswarm::foxglove), the schemas checked in against
+# @foxglove/schemas (tests/record's node tree has the package).
+find_package(nlohmann_json REQUIRED)
+add_jetswarm_test(test_foxglove SOURCES test_convert.cpp LIBS jetswarm::foxglove jetswarm::bus nlohmann_json::nlohmann_json)
+
+# swarm-foxglove (operator/foxglove): its parts without a browser (framing, protocol, rate limit,
+# slow-client rule, handshake); and, in Node.js, @foxglove/ws-protocol's client against the whole system
+# (live_test.mjs, packages pinned in package.json + package-lock.json, installed by npm_install.sh into
+# <build>/node/foxglove at test time).
 if(NOT TARGET jetswarm_foxglove_live)
   return()
 endif()
-find_package(nlohmann_json REQUIRED)
 add_jetswarm_test(test_foxglove_live SOURCES test_foxglove_live.cpp
                   LIBS jetswarm::foxglove_live jetswarm::bus nlohmann_json::nlohmann_json)
 
