@@ -131,5 +131,13 @@ TEST_CASE(
   const auto fox_exit = fox.wait_exit(5s);
   REQUIRE(fox_exit.has_value());
   CHECK(*fox_exit == 0);
-  MESSAGE("swarm-foxglove:\n" << fox.stderr_text());
+  const std::string log = fox.stderr_text();
+  MESSAGE("swarm-foxglove:\n" << log);
+  // The premise: B really backed up, so the server had to skip frames for it (its socket's kernel
+  // buffer is fixed at 64 KiB and its queue bounded at 256 KiB; B's channels bring far more in 5 s).
+  const auto at = log.find("frames sent, ");
+  REQUIRE(at != std::string::npos);
+  const long skipped = std::stol(log.substr(at + 13));
+  std::cout << "LIVE|swarm-foxglove|" << skipped << " frames skipped for the client that did not read\n";
+  CHECK(skipped > 0);
 }

@@ -192,7 +192,7 @@ jetswarm::Result<> Server::start() {
     m.transport.send_text(id, status_json(1, "binary messages are not supported: this server only streams"));
   };
   h.on_close = [&m](ClientId id) { m.on_close(id); };
-  if (auto error = m.transport.listen(m.options.host, m.options.port, std::move(h)))
+  if (auto error = m.transport.listen(m.options.host, m.options.port, std::move(h), m.options.socket_send_buffer_bytes))
     return jetswarm::Result<>::failure(*error);
   m.ws_thread = std::thread([&m] {
     m.transport.run();

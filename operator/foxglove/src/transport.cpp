@@ -45,7 +45,8 @@ struct Transport::Impl {
 Transport::Transport() : impl_(std::make_unique<Impl>()) {}
 Transport::~Transport() = default;
 
-std::optional<std::string> Transport::listen(const std::string& host, int port, TransportHandlers handlers) {
+std::optional<std::string> Transport::listen(const std::string& host, int port, TransportHandlers handlers,
+                                             int send_buffer_bytes) {
   Impl& m = *impl_;
   m.handlers = std::move(handlers);
   WsServer& ws = m.ws;
@@ -57,6 +58,14 @@ std::optional<std::string> Transport::listen(const std::string& host, int port, 
   ws.set_reuse_addr(true);
   ws.set_close_handshake_timeout(1000);
 
+  if (send_buffer_bytes > 0)
+    ws.set_tcp_pre_init_handler([&m, send_buffer_bytes](Hdl hdl) {
+      websocketpp::lib::error_code cec;
+      const auto con = m.ws.get_con_from_hdl(hdl, cec);
+      if (cec) return;
+      asio::error_code sec;
+      con->get_socket().set_option(asio::socket_base::send_buffer_size(send_buffer_bytes), sec);
+    });
   ws.set_validate_handler([&m](Hdl hdl) {
     const auto con = m.ws.get_con_from_hdl(hdl);
     Handshake h;

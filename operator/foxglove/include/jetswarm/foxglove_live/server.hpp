@@ -28,6 +28,7 @@ struct ServerOptions {
   dashboard::AccessPolicy access;
   double max_hz = 30.0;                         // the most messages a second per channel
   std::size_t max_buffered_bytes = 256 * 1024;  // a client's unsent bytes above which it is skipped
+  int socket_send_buffer_bytes = 64 * 1024;     // each connection's SO_SNDBUF (the kernel's share, fixed)
   int max_clients = 16;                         // more get 503
 };
 

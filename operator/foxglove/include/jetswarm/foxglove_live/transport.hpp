@@ -48,7 +48,10 @@ class Transport {
   Transport& operator=(const Transport&) = delete;
 
   /// Binds host:port (port 0: any free one) and starts accepting; the error message when it cannot.
-  std::optional<std::string> listen(const std::string& host, int port, TransportHandlers handlers);
+  /// `send_buffer_bytes` > 0 fixes each connection's kernel send buffer (SO_SNDBUF, which Linux doubles
+  /// and then no longer grows), so what a client that does not read holds in the kernel is bounded too.
+  std::optional<std::string> listen(const std::string& host, int port, TransportHandlers handlers,
+                                    int send_buffer_bytes = 0);
   /// The bound port.
   int port() const;
   /// Runs the io loop on the calling thread until stop().
