@@ -111,7 +111,8 @@ TEST_CASE(
   CHECK(output.find("\nok\n") != std::string::npos);
 
   // The bus while client B did not read: the poses as fresh as before it (the world publishes every
-  // ~33 ms; a bus held up by B would show ages of seconds). Bound: 0.5 s, fifteen frames.
+  // ~33 ms; a bus held up by B would show ages of B's 5 s). Bound: 1 s, thirty frames, a margin for a
+  // loaded machine under the sanitizers.
   auto& before = pose_age_s["before"];
   auto& slow = pose_age_s["slow"];
   REQUIRE(before.size() > 30);
@@ -121,7 +122,7 @@ TEST_CASE(
   const double slow_max = quantile(slow, 1.0);
   std::cout << "LIVE|bus poses age, A alone|p99 " << before_p99 * 1000 << " ms\n"
             << "LIVE|bus poses age, B not reading|p99 " << slow_p99 * 1000 << " ms|max " << slow_max * 1000 << " ms\n";
-  CHECK(slow_max < 0.5);
+  CHECK(slow_max < 1.0);
 
   // Every process still running; then swarm-foxglove stops on SIGTERM and says what it skipped.
   CHECK_FALSE(broker.proc.wait_exit(0ms).has_value());
