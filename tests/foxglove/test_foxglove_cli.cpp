@@ -39,6 +39,7 @@ TEST_CASE("swarm-foxglove listens on loopback port 8765 by default and refuses a
   CHECK(o->port == 8765);
   CHECK_FALSE(o->access.token);
   CHECK_FALSE(o->curve);
+  CHECK(o->max_buffered_bytes == 256 * 1024);
   args.listen = "0.0.0.0";
   CHECK(foxglove_live::server_options(args).error().message ==
         "--listen '0.0.0.0' is not HOST:PORT (e.g. 127.0.0.1:8765)");
@@ -61,7 +62,8 @@ TEST_CASE(
   CHECK(parse({"--token", "watch-token-456", "--no-token"}) == kExitBadInput);
   CHECK(parse({"--no-token", "--max-hz", "61"}) == kExitBadInput);
   CHECK(parse({"--no-token", "--max-hz", "nan"}) == kExitBadInput);
-  CHECK_FALSE(parse({"--no-token", "--max-hz", "30", "--max-clients", "4"}).has_value());
+  CHECK(parse({"--no-token", "--max-buffered-kib", "8"}) == kExitBadInput);
+  CHECK_FALSE(parse({"--no-token", "--max-hz", "30", "--max-clients", "4", "--max-buffered-kib", "64"}).has_value());
 }
 
 TEST_CASE("swarm-foxglove's CURVE keys: both files or neither, the public key derived from the secret one") {

@@ -70,7 +70,8 @@ TEST_CASE(
   for (int id : {1, 2, 3})
     robots[id] = std::make_unique<test::Process>(
         std::vector<std::string>{SWARM_FW_PATH, "--config", config(id).string(), "--log-level", "warn", "run"});
-  test::Process fox({SWARM_FOXGLOVE_PATH, "--backend", broker.backend, "--listen", "127.0.0.1:0", "--no-token"});
+  test::Process fox({SWARM_FOXGLOVE_PATH, "--backend", broker.backend, "--listen", "127.0.0.1:0", "--no-token",
+                     "--max-buffered-kib", "64"});  // B is skipped sooner: more of its 5 s shows the rule
   const auto url_line = fox.read_line(10s);
   REQUIRE(url_line.has_value());
   REQUIRE(url_line->starts_with("url ws://127.0.0.1:"));
@@ -135,7 +136,7 @@ TEST_CASE(
   const std::string log = fox.stderr_text();
   MESSAGE("swarm-foxglove:\n" << log);
   // The premise: B really backed up, so the server had to skip frames for it (its socket's kernel
-  // buffer is fixed at 64 KiB and its queue bounded at 256 KiB; B's channels bring far more in 5 s).
+  // buffer is fixed at 64 KiB and its queue bounded at 64 KiB here; B's channels bring far more in 5 s).
   const auto at = log.find("frames sent, ");
   REQUIRE(at != std::string::npos);
   const long skipped = std::stol(log.substr(at + 13));

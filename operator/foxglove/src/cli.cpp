@@ -67,6 +67,7 @@ jetswarm::Result<ServerOptions> server_options(CliArgs args) {
   if (!listen) return R::failure("--listen '" + args.listen + "' is not HOST:PORT (e.g. 127.0.0.1:8765)");
   o.host = listen->host;
   o.port = listen->port;
+  o.max_buffered_bytes = static_cast<std::size_t>(args.max_buffered_kib) * 1024;
   auto token = dashboard::choose_token(args.token_file, args.token_given, args.token, args.no_token);
   if (!token) return R::failure(token.error());
   o.access.token = token.value();
@@ -106,6 +107,10 @@ void add_foxglove_options(CLI::App& app, CliContext& ctx) {
       ->capture_default_str();
   app.add_option("--max-clients", o.max_clients, "connections served at once (more get 503)")
       ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.add_option("--max-buffered-kib", a.max_buffered_kib,
+                 "a client's data not yet written to its socket, KiB, above which its messages are skipped")
+      ->check(CLI::Range(16, 65536))
       ->capture_default_str();
   app.add_option("--log-level", a.log_level, "trace, debug, info, warn, error or off")->capture_default_str();
   ctx.action = [&ctx, tk] {

@@ -21,6 +21,7 @@ struct CliArgs {
   bool no_token = false;
   std::string curve_secret_file;      // this client's secret key (its public key is derived)
   std::string curve_server_key_file;  // the broker's public key
+  int max_buffered_kib = 256;         // --max-buffered-kib, into server.max_buffered_bytes
   std::string log_level = "info";
 };
 
