@@ -5,12 +5,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/foxglove/convert.hpp"
+#include "jetswarm/foxglove/mcap_sink.hpp"
+#include "jetswarm/mcap/reader.hpp"
+#include "jetswarm/test/temp_dir.hpp"
 
 using namespace jetswarm;
 using nlohmann::json;
@@ -256,6 +260,21 @@ TEST_CASE("a robot that leaves the poses frame is deleted from the scene, with i
   CHECK(entity(scene, "robot/3") == nullptr);
 }
 
+TEST_CASE("full_updates: every scene deletes all and resends everything, the trail too") {
+  auto o = foxglove::default_options();
+  o.full_updates = true;
+  foxglove::Converter c(o);
+  json scene;
+  for (int k = 0; k <= 3; ++k)
+    scene =
+        on(feed(c, three_robots(0.1 * k), kT0_ns + static_cast<std::uint64_t>(k) * 250'000'000U), "/jetswarm/scene");
+  REQUIRE(scene["deletions"].size() == 1);
+  CHECK(scene["deletions"][0]["type"] == 1);  // ALL
+  const auto* trail = entity(scene, "trail/2");
+  REQUIRE(trail != nullptr);
+  CHECK((*trail)["lines"][0]["points"].size() == 4);
+}
+
 TEST_CASE("frames closer than frame_period_s to the last one drawn only update the converter") {
   auto o = foxglove::default_options();
   o.frame_period_s = 1.0 / 30.0;
@@ -277,4 +296,39 @@ TEST_CASE("nothing comes out for an unknown topic, a corrupt payload or a comman
   bus::EstopCmd e;
   e.seq = 1;
   CHECK(feed(c, e).empty());
+}
+
+TEST_CASE("McapSink writes each channel once with its JSON Schema, messages as json, at most 30 frames a second") {
+  test::TempDir dir;
+  const auto file = (dir.path / "fox.mcap").string();
+  {
+    auto writer = mcap::Writer::create(file);
+    REQUIRE(writer.ok());
+    foxglove::McapSink sink(*writer.value());
+    // 60 camera frames a second for one second: 30 drawn (each 1/60 s; every other one is closer than
+    // 1/30 s to the last drawn), each on the 4 channels.
+    for (int k = 0; k < 60; ++k) {
+      const auto payload = bus::encode(three_robots());
+      const auto t_ns = kT0_ns + static_cast<std::uint64_t>(k) * 1'000'000'000U / 60U;
+      REQUIRE(sink.on_bus("poses", std::as_bytes(std::span(payload)), t_ns).ok());
+    }
+    CHECK(sink.messages_written() == 30 * 4);
+    REQUIRE(writer.value()->close().ok());
+  }
+  auto reader = mcap::Reader::open(file);
+  REQUIRE(reader.ok());
+  std::map<std::string, int> counts;
+  while (auto m = reader.value().next()) {
+    ++counts[std::string(m->topic)];
+    CHECK(json::accept(m->payload.begin(), m->payload.end()));
+  }
+  CHECK(reader.value().complete());
+  REQUIRE(reader.value().channels().size() == foxglove::channels().size());
+  for (const auto& [id, c] : reader.value().channels()) {
+    CHECK(c.message_encoding == "json");
+    const auto& s = reader.value().schemas().at(c.schema_id);
+    CHECK(s.encoding == "jsonschema");
+    CHECK(foxglove::channels()[channel(c.topic)].schema_name == s.name);
+    CHECK(counts[c.topic] == 30);
+  }
 }
