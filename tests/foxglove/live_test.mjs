@@ -81,6 +81,8 @@ for (const m of a.received) {
   if (m.sub !== sceneSub) fail(`A: a message for subscription ${m.sub}`);
   const update = JSON.parse(decoder.decode(m.data));
   if (!Array.isArray(update.entities) || update.entities.length === 0) fail('a scene update without entities');
+  // Whole: a client may miss updates (the rate limit, a slow socket), so each deletes all first.
+  if (!update.deletions?.some((d) => d.type === 1)) fail('a scene update that does not delete all first');
   maxEntities = Math.max(maxEntities, update.entities.length);
   for (const e of update.entities) {
     const p = positions(e)[0];

@@ -146,7 +146,13 @@ struct Server::Impl {
   }
 
   void bus_loop() {
-    foxglove::Converter converter;
+    // Every scene whole (deletes all, resends all, trails too): the rate limit and a slow client drop
+    // updates, so none may depend on the one before it. Each poses frame drawn (frame_period_s 0): a
+    // converter's own period would alias with the camera's (every other frame of 38 Hz is 19 Hz);
+    // the rate limit keeps the newest instead.
+    foxglove::ConverterOptions converter_options = options.converter;
+    converter_options.full_updates = true;
+    foxglove::Converter converter(converter_options);
     Throttle throttle(foxglove::channels().size(), options.max_hz);
     std::vector<foxglove::Message> converted;
     while (!stopping.load()) {

@@ -14,6 +14,7 @@
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/dashboard/access.hpp"
+#include "jetswarm/foxglove/convert.hpp"
 #include "jetswarm/result.hpp"
 
 namespace jetswarm::foxglove_live {
@@ -30,6 +31,9 @@ struct ServerOptions {
   std::size_t max_buffered_bytes = 256 * 1024;  // a client's unsent bytes above which it is skipped
   int socket_send_buffer_bytes = 64 * 1024;     // each connection's SO_SNDBUF (the kernel's share, fixed)
   int max_clients = 16;                         // more get 503
+  /// The robots' geometry the scene draws (the default control configuration's, as swarm-record's);
+  /// the server sets full_updates (a client may miss updates).
+  foxglove::ConverterOptions converter = foxglove::default_options();
 };
 
 /// What the server has done so far (for the log and the tests).
