@@ -82,7 +82,8 @@ for (const m of a.received) {
   const update = JSON.parse(decoder.decode(m.data));
   if (!Array.isArray(update.entities) || update.entities.length === 0) fail('a scene update without entities');
   // Whole: a client may miss updates (the rate limit, a slow socket), so each deletes all first.
-  if (!update.deletions?.some((d) => d.type === 1)) fail('a scene update that does not delete all first');
+  if (!update.deletions?.some((d) => d.type === 1))
+    fail(`a scene update that does not delete all first: deletions ${JSON.stringify(update.deletions).slice(0, 200)}`);
   maxEntities = Math.max(maxEntities, update.entities.length);
   for (const e of update.entities) {
     const p = positions(e)[0];
