@@ -492,7 +492,7 @@ bool Broker::Impl::on_peer(bool forward, bool* was_estop) {
   }
   const auto t = static_cast<std::size_t>(index);
   if (was_estop && t == kEstopTopic) *was_estop = true;
-  const std::string_view group = kLatchedTopics[t].per_group ? group_of(decoded.value()) : std::string_view{};
+  const std::string_view group = group_of(decoded.value());  // the slot key: group, or camera of obstacles
   if (const Slot* mine = latched.find(t, group)) {
     const auto own = bus::decode_message(topic, mine->payload);
     // Equal: the same message (it reached both brokers); this broker's is kept, nothing is forwarded.

@@ -102,6 +102,7 @@ const std::vector<Message> kFirst = {formation(10, "", 1),
                                      PathCmd{14, {{0.5, 0.5}, {1.0, 0.5}}, 0.1, "blue"},
                                      ParamsCmd{15, {{"tracking.k1", 2.0}}, ""},
                                      Obstacles{100.0, {{1.0, 1.0, 0.1}}},
+                                     Obstacles{101.0, {{3.0, 1.0, 0.2}}, 1},  // camera 1's list: its own slot
                                      EstopCmd{16, false}};
 
 }  // namespace

@@ -56,7 +56,8 @@ inline void echo_seq(bus::CommandSeqs& echoed, const bus::Message& m) {
 /// (topic, group) -> the payload a broker replays to a new subscriber of its latched topics.
 using LatchedReplay = std::map<std::pair<std::string, std::string>, bus::Buffer>;
 
-/// The group a group command names; "" for every other message.
+/// The latched slot's key, as the broker keys it: the group a group command names, an obstacle list's camera
+/// (decimal), "" for every other message.
 inline std::string group_of(const bus::Message& m) {
   return std::visit(
       [](const auto& c) -> std::string {
@@ -65,6 +66,8 @@ inline std::string group_of(const bus::Message& m) {
                         c.group;
                       })
           return c.group;
+        else if constexpr (std::is_same_v<std::decay_t<decltype(c)>, bus::Obstacles>)
+          return std::to_string(c.camera_id);
         else
           return {};
       },
