@@ -21,14 +21,7 @@ void add_number(CLI::App& app, const std::string& name, double& value, const std
 
 // Serves until SIGINT or SIGTERM.
 int serve(const ServerOptions& o) {
-  // Signals are taken by a thread of their own, which stops the server.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  std::signal(SIGPIPE, SIG_IGN);
-
+  const sigset_t signals = block_stop_signals();
   Server server(o);
   try {
     if (auto r = server.start(); !r) {
@@ -39,21 +32,18 @@ int serve(const ServerOptions& o) {
     std::fprintf(stderr, "swarm-dashboard: %s\n", e.what());
     return kExitFailed;
   }
-  const bool v6 = o.host.find(':') != std::string::npos;
-  std::printf("url http://%s%s%s:%d/\n", v6 ? "[" : "", o.host.c_str(), v6 ? "]" : "", server.port());
+  std::printf("url %s\n", server_url("http", o.host, server.port()).c_str());
   std::fflush(stdout);
   if (!o.access.token) spdlog::warn("no access token: anyone who can open the page commands the swarm");
-  if (o.host != "127.0.0.1" && o.host != "localhost" && o.host != "::1")
+  if (!is_loopback_host(o.host))
     spdlog::warn("serving on {} without TLS: the token crosses the network in clear", o.host);
-
-  std::thread signal_thread([&] {
-    int sig = 0;
-    sigwait(&signals, &sig);
-    spdlog::info("signal {}: stopping", sig);
-    server.stop();
-  });
-  server.wait();  // returns once the signal thread has stopped the server
-  signal_thread.join();
+  serve_until_signal(
+      signals,
+      [&](int sig) {
+        spdlog::info("signal {}: stopping", sig);
+        server.stop();
+      },
+      [&] { server.wait(); });
   return kExitOk;
 }
 

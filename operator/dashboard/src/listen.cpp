@@ -1,6 +1,9 @@
 #include "jetswarm/dashboard/listen.hpp"
 
+#include <pthread.h>
+
 #include <exception>
+#include <thread>
 
 namespace jetswarm::dashboard {
 
@@ -18,6 +21,34 @@ std::optional<ListenAddress> parse_listen(const std::string& text) {
   } catch (const std::exception&) {
   }
   return std::nullopt;
+}
+
+bool is_loopback_host(const std::string& host) { return host == "127.0.0.1" || host == "localhost" || host == "::1"; }
+
+std::string server_url(const std::string& scheme, const std::string& host, int port) {
+  const bool v6 = host.find(':') != std::string::npos;
+  return scheme + "://" + (v6 ? "[" + host + "]" : host) + ":" + std::to_string(port) + "/";
+}
+
+sigset_t block_stop_signals() {
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+  return signals;
+}
+
+void serve_until_signal(const sigset_t& signals, const std::function<void(int)>& on_signal,
+                        const std::function<void()>& wait) {
+  std::thread signal_thread([&] {
+    int sig = 0;
+    sigwait(&signals, &sig);
+    on_signal(sig);
+  });
+  wait();
+  signal_thread.join();
 }
 
 }  // namespace jetswarm::dashboard

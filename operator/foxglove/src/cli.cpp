@@ -18,13 +18,7 @@ namespace {
 
 // Serves until SIGINT or SIGTERM (taken by a thread of their own, which stops the server).
 int serve(const ServerOptions& o) {
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  std::signal(SIGPIPE, SIG_IGN);
-
+  const sigset_t signals = dashboard::block_stop_signals();
   Server server(o);
   try {
     if (auto r = server.start(); !r) {
@@ -35,23 +29,20 @@ int serve(const ServerOptions& o) {
     std::fprintf(stderr, "swarm-foxglove: %s\n", e.what());
     return kExitFailed;
   }
-  const bool v6 = o.host.find(':') != std::string::npos;
-  std::printf("url ws://%s%s%s:%d/\n", v6 ? "[" : "", o.host.c_str(), v6 ? "]" : "", server.port());
+  std::printf("url %s\n", dashboard::server_url("ws", o.host, server.port()).c_str());
   std::fflush(stdout);
-  if (o.host != "127.0.0.1" && o.host != "localhost" && o.host != "::1") {
+  if (!dashboard::is_loopback_host(o.host)) {
     if (!o.access.token)
       spdlog::warn("serving on {} without a token: anyone who reaches the port watches the swarm", o.host);
     spdlog::warn("serving on {} without TLS: the token crosses the network in clear", o.host);
   }
-
-  std::thread signal_thread([&] {
-    int sig = 0;
-    sigwait(&signals, &sig);
-    spdlog::info("signal {}: stopping", sig);
-    server.stop();
-  });
-  server.wait();
-  signal_thread.join();
+  dashboard::serve_until_signal(
+      signals,
+      [&](int sig) {
+        spdlog::info("signal {}: stopping", sig);
+        server.stop();
+      },
+      [&] { server.wait(); });
   const auto s = server.stats();
   spdlog::info("stopped: {} bus messages read, {} Foxglove messages published, {} frames sent, {} skipped",
                s.bus_messages, s.published, s.sent, s.skipped);
