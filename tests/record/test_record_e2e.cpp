@@ -81,7 +81,7 @@ struct Recording {
 
 std::map<std::string, int> count_topics(const std::string& path, bool& complete) {
   auto r = jetswarm::mcap::Reader::open(path);
-  REQUIRE_MESSAGE(r, r.error());
+  REQUIRE_MESSAGE(r, (r ? std::string() : r.error().message));  // evaluated on success too (doctest -s)
   std::map<std::string, int> n;
   while (auto m = r.value().next()) ++n[std::string(m->topic)];
   complete = r.value().complete();
