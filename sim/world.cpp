@@ -78,7 +78,7 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
   double detect_sum_s = 0.0;
   const double start = monotonic_s();
   World world(world_sc, start);
-  std::size_t next_camera = 0;
+  [[maybe_unused]] std::size_t next_camera = 0;  // --render: whose frame is next (unused without vision)
   double next_obstacles = start;
   double next_report = start + 5.0;
   std::uint64_t frames = 0;
