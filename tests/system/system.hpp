@@ -43,8 +43,13 @@ class System {
           SWARM_BROKER_PATH, std::vector<std::string>{"--state", (dir_ / "standby.state").string(), "--peer", backend_,
                                                       "--log-level", "warn"});
       REQUIRE_FALSE(standby_->backend.empty());
-      frontend_ += "," + standby_->frontend;
-      backend_ += "," + standby_->backend;
+      // Each follows the other, as deployed (docs/DEPLOY.md 7): a command that reached only one broker (a
+      // client's connection to the other not up yet when it sent) is taken by the other. The first broker,
+      // started before the standby's ports were known, is restarted on its ports with --peer.
+      const std::string fe = broker_->frontend;
+      const std::string be = broker_->backend;
+      broker_.reset();
+      start_broker(fe, be);  // with --peer and both brokers in the endpoint lists
     }
     std::vector<std::string> world = {SWARM_SIM_PATH, "world",           scenario,
                                       "--frontend",   frontend_,         "--backend",
@@ -68,9 +73,9 @@ class System {
   }
 
   void start_broker(const std::string& fe, const std::string& be) {
-    broker_ = std::make_unique<test::BrokerProcess>(
-        SWARM_BROKER_PATH, std::vector<std::string>{"--state", (dir_ / "broker.state").string(), "--log-level", "warn"},
-        fe, be);
+    std::vector<std::string> args = {"--state", (dir_ / "broker.state").string(), "--log-level", "warn"};
+    if (standby_) args.insert(args.end(), {"--peer", standby_->backend});
+    broker_ = std::make_unique<test::BrokerProcess>(SWARM_BROKER_PATH, args, fe, be);
     REQUIRE_FALSE(broker_->frontend.empty());
     REQUIRE_FALSE(broker_->backend.empty());
     frontend_ = broker_->frontend;

@@ -223,7 +223,10 @@ TEST_CASE(
     }
     CHECK(it->second == payload);  // every command of every group, the e-stop included
   }
-  CHECK(from_standby.size() == from_first.size());
+  std::string keys_first, keys_standby;
+  for (const auto& [key, payload] : from_first) keys_first += key.first + "[" + key.second + "] ";
+  for (const auto& [key, payload] : from_standby) keys_standby += key.first + "[" + key.second + "] ";
+  CHECK_MESSAGE(from_standby.size() == from_first.size(), "first: ", keys_first, " standby: ", keys_standby);
   std::sort(ages.begin(), ages.end());
   const double p99 = ages[ages.size() * 99 / 100];
   std::printf(
