@@ -25,7 +25,7 @@ struct Stamped {
   double y_m;
 };
 
-double percentile(std::vector<double> v, double p) {
+[[maybe_unused]] double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
   return v[std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size())))];
