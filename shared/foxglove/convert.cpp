@@ -74,15 +74,8 @@ json disc(double x, double y, double r, const json& c) {
           {"color", c}};
 }
 
-/// A closed circle as a line loop (Foxglove has no circle primitive in 3D).
-json circle(double x, double y, double r, double z, const json& c, double thickness) {
-  constexpr int kSides = 32;
-  json pts = json::array();
-  for (int k = 0; k < kSides; ++k) {
-    const double a = 2.0 * M_PI * k / kSides;
-    pts.push_back(point(x + r * std::cos(a), y + r * std::sin(a), z));
-  }
-  return {{"type", 1},  // LINE_LOOP
+json line_strip(const json& pts, const json& c, double thickness, int type = 0) {
+  return {{"type", type},  // 0 LINE_STRIP, 1 LINE_LOOP, 2 LINE_LIST
           {"pose", pose(0, 0, 0)},
           {"thickness", thickness},
           {"scale_invariant", true},
@@ -92,15 +85,15 @@ json circle(double x, double y, double r, double z, const json& c, double thickn
           {"indices", json::array()}};
 }
 
-json line_strip(const json& pts, const json& c, double thickness, int type = 0) {
-  return {{"type", type},  // 0 LINE_STRIP, 2 LINE_LIST
-          {"pose", pose(0, 0, 0)},
-          {"thickness", thickness},
-          {"scale_invariant", true},
-          {"points", pts},
-          {"color", c},
-          {"colors", json::array()},
-          {"indices", json::array()}};
+/// A closed circle as a line loop (Foxglove has no circle primitive in 3D).
+json circle(double x, double y, double r, double z, const json& c, double thickness) {
+  constexpr int kSides = 32;
+  json pts = json::array();
+  for (int k = 0; k < kSides; ++k) {
+    const double a = 2.0 * M_PI * k / kSides;
+    pts.push_back(point(x + r * std::cos(a), y + r * std::sin(a), z));
+  }
+  return line_strip(pts, c, thickness, 1);  // LINE_LOOP
 }
 
 std::string group_label(const std::string& g) { return g.empty() ? "default" : g; }
