@@ -55,6 +55,7 @@ struct Figures {
   std::uint64_t flood_messages = 0;
   double p50_us = 0, p99_us = 0, p999_us = 0, max_us = 0;
   std::vector<double> latencies_us;
+  std::vector<double> round_p50_us, round_p99_us;  // each round's own percentiles, in round order
 };
 
 double process_cpu_s() {
@@ -415,6 +416,11 @@ void measure(const Options& o, double seconds, Setup& setup) {
   if (setup.broker_pid > 0) f.broker_cpu_s += child_cpu_s(setup.broker_pid) - broker_cpu_from;
   if (setup.flood) f.flood_messages += setup.flood->stop();
   f.expected += expected;
+  // This round's own percentiles: a round's ratio to the reference in the same round compares setups under
+  // the same few seconds of background load, which the pooled p99 (set by the worst round) does not.
+  std::vector<double> round(f.latencies_us.begin() + static_cast<std::ptrdiff_t>(f.received), f.latencies_us.end());
+  f.round_p50_us.push_back(percentile(round, 0.50));
+  f.round_p99_us.push_back(percentile(round, 0.99));
   f.received = f.latencies_us.size();
   f.seconds += seconds;
 }
@@ -564,8 +570,10 @@ int main(int argc, char** argv) {
         "\n%d robots x %.0f Hz = %.0f msg/s offered (%s/<id>/); %d alternating rounds of %.1f s per setup, %.1f s "
         "warm-up each\n",
         o.robots, o.rate_hz, o.robots * o.rate_hz, topic.c_str(), rounds, o.seconds / rounds, o.warmup_s);
+    // Each round starts one setup later, so no setup always follows the same one.
     for (int r = 0; r < rounds; ++r)
-      for (auto& s : all) measure(o, o.seconds / rounds, *s);
+      for (std::size_t k = 0; k < all.size(); ++k)
+        measure(o, o.seconds / rounds, *all[(k + static_cast<std::size_t>(r)) % all.size()]);
     // The reference: zmq_proxy in the same kind of place (this process, or a process of its own).
     const Figures* ref = nullptr;
     const Figures* ref_process = nullptr;
@@ -588,6 +596,22 @@ int main(int argc, char** argv) {
                   static_cast<double>(f.received) / f.seconds,
                   f.expected ? 100.0 * static_cast<double>(f.received) / static_cast<double>(f.expected) : 0.0,
                   f.p50_us, f.p99_us, f.p999_us, f.max_us, per_msg, ratio);
+      if (r && r != &f && r->round_p99_us.size() == f.round_p99_us.size()) {
+        // The per-round ratios: each round's p50 and p99 against the reference's in the same round.
+        std::vector<double> q50, q99;
+        for (std::size_t k = 0; k < f.round_p99_us.size(); ++k)
+          if (r->round_p50_us[k] > 0 && r->round_p99_us[k] > 0) {
+            q50.push_back(f.round_p50_us[k] / r->round_p50_us[k]);
+            q99.push_back(f.round_p99_us[k] / r->round_p99_us[k]);
+          }
+        if (!q99.empty()) {
+          const auto [lo, hi] = std::minmax_element(q99.begin(), q99.end());
+          const double min99 = *lo, max99 = *hi;
+          std::printf("%-15s per round against %s: p50 median %.2f, p99 median %.2f (%.2f..%.2f over %zu rounds)\n", "",
+                      r == ref_process ? "proxy-process" : "proxy", percentile(q50, 0.5), percentile(q99, 0.5), min99,
+                      max99, q99.size());
+        }
+      }
       if (f.flood_messages)
         std::printf("%-15s flood: %.0f latched/junk msg/s plus subscribe churn\n", "",
                     static_cast<double>(f.flood_messages) / f.seconds);
