@@ -219,6 +219,9 @@ void add_world_command(CLI::App& app, CliContext& ctx) {
                     "the broker's frontend (we publish poses there); several brokers: a comma-separated list");
   world->add_option("--backend", o.backend,
                     "the broker's backend (we read wheels/<id>/ there); several brokers: a comma-separated list");
+  world->add_option("--wheels-bind", o.wheels_bind,
+                    "take the sim boards' wheels/<id>/ on a socket bound here (e.g. 'tcp://127.0.0.1:*'), written "
+                    "into --robot-configs: a direct link, off the broker, as a real robot's motors are");
   world->add_option("--duration", o.duration_s, "stop after this many seconds (default: until Ctrl-C)");
   world->add_flag("--render", o.render,
                   "draw each camera frame and detect the robots with the real vision pipeline (swarm-vision's)");

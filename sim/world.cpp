@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/wheels.hpp"
@@ -20,7 +21,8 @@
 
 namespace jetswarm::sim {
 
-std::string robot_config_toml(const Scenario& sc, int id, const std::string& frontend, const std::string& backend) {
+std::string robot_config_toml(const Scenario& sc, int id, const std::string& frontend, const std::string& backend,
+                              const std::string& wheels_endpoint) {
   // Every robot-side setting of the scenario, written by the robot's own writer (one table of keys): what
   // the scenario sets is what the swarm-fw processes run.
   fw::RunConfig c;
@@ -28,6 +30,7 @@ std::string robot_config_toml(const Scenario& sc, int id, const std::string& fro
   c.app.clock = fw::ClockSync::Mode::shared;
   c.frontend = frontend;
   c.backend = backend;
+  c.wheels_endpoint = wheels_endpoint;
   c.board.kind = fw::BoardKind::sim;
   c.app.control = sc.control;
   return fw::write_run_config_toml(c, "swarm-fw config for robot " + std::to_string(id) + " of scenario " + sc.file +
@@ -36,20 +39,35 @@ std::string robot_config_toml(const Scenario& sc, int id, const std::string& fro
 
 int run_world(const Scenario& sc, const WorldOptions& opt) {
   install_stop_signal_handlers();
+  zmq::context_t ctx(1);
+  // Bound before the robot configs are written: they carry its endpoint (an ephemeral port resolved).
+  std::optional<bus::Subscriber> wheels_sub;
+  if (!opt.wheels_bind.empty()) {
+    auto o = bus::SocketOptions::bound();
+    o.receive_hwm = 100000;  // every robot's commands between two polls; poll_latest keeps the newest of each
+    try {
+      wheels_sub.emplace(ctx, opt.wheels_bind, o);
+    } catch (const zmq::error_t& e) {
+      spdlog::error("cannot bind --wheels-bind '{}': {}", opt.wheels_bind, e.what());
+      return 2;
+    }
+    wheels_sub->subscribe(bus::kWheelsPrefix);
+    spdlog::info("wheels from the sim boards at {} (direct, not through the broker)", wheels_sub->endpoint());
+  }
+  const std::string wheels_endpoint = wheels_sub ? wheels_sub->endpoint() : std::string();
   if (!opt.robot_configs_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(opt.robot_configs_dir, ec);
     for (const auto& r : sc.robots) {
       const auto path = std::filesystem::path(opt.robot_configs_dir) / ("robot_" + std::to_string(r.id) + ".toml");
       std::ofstream out(path);
-      out << robot_config_toml(sc, r.id, opt.frontend, opt.backend);
+      out << robot_config_toml(sc, r.id, opt.frontend, opt.backend, wheels_endpoint);
       if (!out) {
         spdlog::error("cannot write {}", path.string());
         return 1;
       }
     }
   }
-  zmq::context_t ctx(1);
   bus::Publisher pub(ctx, opt.frontend);
   bus::Subscriber sub(ctx, opt.backend);
   sub.subscribe(bus::kWheelsPrefix);
@@ -89,7 +107,11 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
     if (opt.duration_s && now0 - start > *opt.duration_s) break;
     bus::Latest latest;
     try {
-      latest = sub.poll_latest(std::chrono::milliseconds(1));
+      // With the direct link, the loop waits on it (the robots' commands) and drains the broker's without waiting.
+      latest = (wheels_sub ? *wheels_sub : sub).poll_latest(std::chrono::milliseconds(1));
+      if (wheels_sub) {
+        for (const auto& e : sub.poll_latest(std::chrono::milliseconds(0))) latest.put(e.topic, e.message);
+      }
     } catch (const zmq::error_t& e) {
       if (e.num() != EINTR) throw;
       continue;

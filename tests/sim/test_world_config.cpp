@@ -3,10 +3,18 @@
 // were dropped by a hand-written writer).
 #include <doctest/doctest.h>
 
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <map>
 #include <sstream>
 #include <string>
+#include <thread>
+#include <unistd.h>
+
+#include "jetswarm/bus/client.hpp"
 
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/config.hpp"
@@ -148,4 +156,54 @@ TEST_CASE("several cameras: a recording without sim/truth is scored on the fused
   CHECK(samples[0].robots[0].truth.x_m == 1.0);  // camera 0 alone so far
   // Then both fused (it alternated between 1.000 and 1.004, one camera's frame after the other's).
   for (std::size_t i = 1; i < samples.size(); ++i) CHECK(samples[i].robots[0].truth.x_m == doctest::Approx(1.002));
+}
+
+TEST_CASE("world --wheels-bind: the robot configs carry the world's own endpoint, and wheels sent there drive the robot") {
+  const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-wheels-bind-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  const auto sc = sim::parse_scenario(
+      "duration_s = 10.0\n[[robots]]\nid = 1\nstart = [0.0, 0.0, 0.0]\n[[robots]]\nid = 2\nstart = [0.0, 1.0, 0.0]\n"
+      "[leader]\nid = 1\ntask = \"idle\"\n[camera]\nlatency_s = 0.0\n",
+      "wheels_bind.toml");
+  // The broker's two sides, bound here: the world publishes to `frontend` and reads `backend`.
+  zmq::context_t ctx(1);
+  auto bound = bus::SocketOptions::bound();
+  bus::Subscriber frontend(ctx, "tcp://127.0.0.1:*", bound);
+  frontend.subscribe(sim::kTruthTopic);
+  bus::Publisher backend(ctx, "tcp://127.0.0.1:*", bound);
+  sim::WorldOptions opt;
+  opt.frontend = frontend.endpoint();
+  opt.backend = backend.endpoint();
+  opt.robot_configs_dir = dir.string();
+  opt.wheels_bind = "tcp://127.0.0.1:*";
+  opt.duration_s = 4.0;
+  int world_rc = -1;
+  std::thread world([&] { world_rc = sim::run_world(sc, opt); });
+
+  const auto cfg_path = dir / "robot_1.toml";
+  for (int i = 0; i < 100 && !std::filesystem::exists(cfg_path); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::ifstream in(cfg_path);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const fw::RunConfig rc = fw::parse_run_config(text, cfg_path.string());
+  CHECK(rc.frontend == opt.frontend);
+  REQUIRE(rc.wheels_endpoint.starts_with("tcp://127.0.0.1:"));
+  CHECK(rc.wheels_endpoint != "tcp://127.0.0.1:*");  // the port the world bound, not the pattern
+
+  // Robot 1's sim board drives forward at 0.2 m/s on the direct link; robot 2 gets nothing and stays.
+  bus::Publisher wheels(ctx, rc.wheels_endpoint);
+  double x1 = 0.0, x2 = 0.0;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+  while (std::chrono::steady_clock::now() < until) {
+    wheels.publish(bus::Wheels{1, 0.0, 0.2, 0.2});
+    if (auto r = frontend.receive_raw(std::chrono::milliseconds(20)); r && r->topic.to_string_view() == sim::kTruthTopic)
+      if (auto p = bus::decode<bus::Poses>(bus::Bytes(static_cast<const std::uint8_t*>(r->payload.data()),
+                                                      r->payload.size())))
+        for (const auto& e : p.value().robots) (e.id == 1 ? x1 : x2) = e.x_m;
+  }
+  world.join();
+  CHECK(world_rc == 0);
+  CHECK(x1 > 0.2);  // about 0.2 m/s for 2-3 s
+  CHECK(std::abs(x2) < 1e-9);
+  std::filesystem::remove_all(dir);
 }

@@ -16,12 +16,18 @@ struct WorldOptions {
   std::optional<double> duration_s;  // default: run until SIGINT/SIGTERM
   std::string robot_configs_dir;     // write one swarm-fw config per robot here (sim board), then run
   bool render = false;               // draw frames and detect the robots with the vision pipeline
+  // Bind a SUB socket here for the sim boards' wheels/<id>/ and write it into the robot configs as their
+  // wheels_endpoint: a direct link, as a real robot's motor commands never leave the robot (an I2C bus, not
+  // the Wi-Fi), so they do not load the broker and the recorder. Empty: they come through the broker.
+  std::string wheels_bind;
 };
 
 /// Runs the world in real time on the bus until stopped. Returns an exit status.
 int run_world(const Scenario& scenario, const WorldOptions& options);
 
 /// A swarm-fw robot config (TOML) for one of the scenario's robots on the sim board.
-std::string robot_config_toml(const Scenario& sc, int id, const std::string& frontend, const std::string& backend);
+/// `wheels_endpoint`: where its sim board sends wheels/<id>/ (empty: the frontend).
+std::string robot_config_toml(const Scenario& sc, int id, const std::string& frontend, const std::string& backend,
+                              const std::string& wheels_endpoint = "");
 
 }  // namespace jetswarm::sim
