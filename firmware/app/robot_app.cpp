@@ -465,13 +465,22 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.deadlock_recoveries = static_cast<std::uint32_t>(out.output.safety.deadlocks);
   log_stall(out.output.safety);
 
-  const bool changed = !last_state_ || last_state_->mode != s.mode || std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
-                       std::abs(last_state_->w_radps - s.w_radps) > 1e-4 || last_state_->last_error != s.last_error ||
+  // What the others act on at once (a mode, a command confirmed, an error, the group) goes out at once. The
+  // applied twist changes at nearly every step under camera noise: alone, it goes out at most at
+  // state_max_rate_hz (as swarm-sim models the states): every state is a wake-up of each robot that uses it
+  // (docs/PERFORMANCE.md, 100 robots).
+  const bool changed = !last_state_ || last_state_->mode != s.mode || last_state_->last_error != s.last_error ||
                        last_state_->echoed.formation != s.echoed.formation ||
                        last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop ||
                        last_state_->group != s.group;
+  const bool twist_changed = last_state_ && (std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
+                                             std::abs(last_state_->w_radps - s.w_radps) > 1e-4);
   // 1 ms of slack: a 50 Hz loop's ticks never quite add up to the period in floating point.
-  const bool due = !last_publish_s_ || now_s - *last_publish_s_ >= 1.0 / config_.control.state_min_rate_hz - 1e-3;
+  const auto since = [&](double rate_hz) {
+    return !last_publish_s_ || now_s - *last_publish_s_ >= 1.0 / rate_hz - 1e-3;
+  };
+  const bool due =
+      since(config_.control.state_min_rate_hz) || (twist_changed && since(config_.control.state_max_rate_hz));
   out.publish_state = changed || due;
   if (out.publish_state) {
     last_publish_s_ = now_s;

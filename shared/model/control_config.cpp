@@ -35,6 +35,10 @@ constexpr NumberKey kNumbers[] = {
     {"control", "", "state_min_rate_hz", "Hz", 10, false, kNoMax, kFixed,
      "the state is published at least this often, and whenever it changes (followers need 10)",
      FIELD(state_min_rate_hz)},
+    {"control", "", "state_max_rate_hz", "Hz", 10, false, kNoMax, kFixed,
+     "a change of the applied twist alone publishes the state at most this often (the simulator's 20 Hz); a mode, "
+     "command, error or group change at once",
+     FIELD(state_max_rate_hz)},
     {"control", "", "watchdog_s", "s", 0, true, kMaxStop, kFixed,
      "the wheels stop when the loop has not run for this long", FIELD(watchdog_s)},
     {"control", "robot", "half_separation_m", "m", 0, true, kNoMax, kFixed,

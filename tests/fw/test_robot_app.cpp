@@ -180,6 +180,31 @@ TEST_CASE("the state is published when it changes and at least at 10 Hz") {
   CHECK(published <= 21);
 }
 
+TEST_CASE("a twist that changes at every step is published at state_max_rate_hz; a mode change at once") {
+  RobotApp app = driving_leader(0.0);
+  // A leader driving to its goal, a pose and a step every 20 ms, its heading jittering as under camera noise:
+  // its applied twist changes at each step.
+  int published = 0, twist_changes = 0;
+  double last_v = -1.0;             // the last step's w
+  for (int k = 1; k <= 100; ++k) {  // 2 s
+    const double t = 0.02 * k;
+    app.on_message(poses_at(t, {pose(1, 0.1 * t, 0, k % 2 ? 0.02 : -0.02)}), t);
+    const auto s = app.step(t);
+    if (s.state.w_radps != last_v) ++twist_changes;
+    last_v = s.state.w_radps;
+    published += s.publish_state ? 1 : 0;
+  }
+  CHECK(twist_changes >= 90);
+  // At most 20 Hz over 2 s (every third 20 ms step: 16.7 Hz), not at every change; at least state_min_rate_hz.
+  CHECK(published >= 30);
+  CHECK(published <= 41);
+  // The e-stop: the next step's state goes out whatever the rate.
+  app.on_message(bus::EstopCmd{5, true}, 2.005);
+  const auto stopped = app.step(2.01);
+  CHECK(stopped.state.mode == bus::Mode::estop);
+  CHECK(stopped.publish_state);
+}
+
 TEST_CASE("a robot config with a bad value is refused with the key named") {
   const jetswarm::test::TempDir dir{"jetswarm-fw-cfg"};
   const auto path = (dir.path / "robot.toml").string();

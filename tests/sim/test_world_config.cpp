@@ -3,6 +3,7 @@
 // were dropped by a hand-written writer).
 #include <doctest/doctest.h>
 
+#include <unistd.h>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -12,7 +13,6 @@
 #include <sstream>
 #include <string>
 #include <thread>
-#include <unistd.h>
 
 #include "jetswarm/bus/client.hpp"
 
@@ -158,7 +158,8 @@ TEST_CASE("several cameras: a recording without sim/truth is scored on the fused
   for (std::size_t i = 1; i < samples.size(); ++i) CHECK(samples[i].robots[0].truth.x_m == doctest::Approx(1.002));
 }
 
-TEST_CASE("world --wheels-bind: the robot configs carry the world's own endpoint, and wheels sent there drive the robot") {
+TEST_CASE(
+    "world --wheels-bind: the robot configs carry the world's own endpoint, and wheels sent there drive the robot") {
   const auto dir = std::filesystem::temp_directory_path() / ("jetswarm-wheels-bind-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   const auto sc = sim::parse_scenario(
@@ -196,9 +197,10 @@ TEST_CASE("world --wheels-bind: the robot configs carry the world's own endpoint
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
   while (std::chrono::steady_clock::now() < until) {
     wheels.publish(bus::Wheels{1, 0.0, 0.2, 0.2});
-    if (auto r = frontend.receive_raw(std::chrono::milliseconds(20)); r && r->topic.to_string_view() == sim::kTruthTopic)
-      if (auto p = bus::decode<bus::Poses>(bus::Bytes(static_cast<const std::uint8_t*>(r->payload.data()),
-                                                      r->payload.size())))
+    if (auto r = frontend.receive_raw(std::chrono::milliseconds(20));
+        r && r->topic.to_string_view() == sim::kTruthTopic)
+      if (auto p = bus::decode<bus::Poses>(
+              bus::Bytes(static_cast<const std::uint8_t*>(r->payload.data()), r->payload.size())))
         for (const auto& e : p.value().robots) (e.id == 1 ? x1 : x2) = e.x_m;
   }
   world.join();

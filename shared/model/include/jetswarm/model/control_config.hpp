@@ -26,6 +26,7 @@ struct ControlConfig {
   control::FormationGains gains;
   double rate_hz = 50.0;            // control steps a second (and one more on every new pose)
   double state_min_rate_hz = 10.0;  // the state is published at least this often, and whenever it changes
+  double state_max_rate_hz = 20.0;  // ...but for a change of the applied twist alone at most this often
   double watchdog_s = 0.2;          // the wheels stop when the loop has not run for this long
   double forget_robot_s = 5.0;      // a robot no pose named for this long leaves presets and neighbours
 };
