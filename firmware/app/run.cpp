@@ -197,7 +197,12 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     last_step = now;
     const bool overrun = monotonic_s() - now > period;
     app.record_cycle(cycle, overrun);
-    if (now >= next) next = std::max(next + period, now);  // never try to catch up a backlog of ticks
+    // The tick fills the gaps between poses: a step on a new pose starts the period again (at a 30 Hz camera
+    // and 50 Hz, 60 steps a second instead of 80: each is a wheel command to send). Never catch up a backlog.
+    if (new_pose)
+      next = now + period;
+    else if (now >= next)
+      next = std::max(next + period, now);
   }
   (void)sd_notify("STOPPING=1");
   (void)guarded.stop();

@@ -480,6 +480,27 @@ TEST_CASE(
   CHECK(groups.at(2) == std::optional<std::string>("b"));
 }
 
+TEST_CASE("the tick fills the gaps between poses: at a 30 Hz camera and 50 Hz, about 60 steps a second, not 80") {
+  SimRig rig;
+  test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--duration", "3"});
+  const auto until = std::chrono::steady_clock::now() + 3500ms;
+  while (std::chrono::steady_clock::now() < until) {  // poses at 30 Hz for the whole run
+    rig.publish_pose();
+    std::this_thread::sleep_for(33ms);
+  }
+  REQUIRE(fw.wait_exit(10s).has_value());
+  const std::string log = fw.stderr_text();
+  const auto at = log.find("loop: ");
+  REQUIRE_MESSAGE(at != std::string::npos, log);
+  unsigned long wakeups = 0, steps = 0;
+  REQUIRE(std::sscanf(log.c_str() + at, "loop: %lu wake-ups for %lu steps", &wakeups, &steps) == 2);
+  INFO("wake-ups " << wakeups << ", steps " << steps << "\n" << log);
+  // 3 s: 90 pose steps and a tick 20 ms after each, 180 in all (a tick on its own schedule besides the poses:
+  // 240). Fewer on a starved machine, never more.
+  CHECK(steps >= 60);
+  CHECK(steps <= 200);
+}
+
 TEST_CASE("loop busy-waiting before each tick: at most two wake-ups per step, no zero-timeout polls") {
   // No poses: the loop steps on its 50 Hz tick only (stale). A wait rounded down to whole milliseconds
   // woke it in a loop of zero-timeout polls for the last millisecond before every tick (hundreds a tick).
