@@ -180,7 +180,7 @@ TEST_CASE("the state is published when it changes and at least at 10 Hz") {
   CHECK(published <= 21);
 }
 
-TEST_CASE("a twist that changes at every step is published at state_max_rate_hz; a mode change at once") {
+TEST_CASE("a twist that changes at every step is published at state_max_rate_hz, a mode change at once") {
   RobotApp app = driving_leader(0.0);
   // A leader driving to its goal, a pose and a step every 20 ms, its heading jittering as under camera noise:
   // its applied twist changes at each step.
