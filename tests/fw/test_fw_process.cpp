@@ -480,6 +480,21 @@ TEST_CASE(
   CHECK(groups.at(2) == std::optional<std::string>("b"));
 }
 
+// The loop's own count at exit ("loop: W wake-ups for S steps") of a swarm-fw run with --duration.
+struct LoopCounts {
+  unsigned long wakeups = 0, steps = 0;
+  std::string log;
+};
+LoopCounts loop_counts(test::Process& fw) {
+  REQUIRE(fw.wait_exit(10s).has_value());
+  LoopCounts c;
+  c.log = fw.stderr_text();
+  const auto at = c.log.find("loop: ");
+  REQUIRE_MESSAGE(at != std::string::npos, c.log);
+  REQUIRE(std::sscanf(c.log.c_str() + at, "loop: %lu wake-ups for %lu steps", &c.wakeups, &c.steps) == 2);
+  return c;
+}
+
 TEST_CASE("the tick fills the gaps between poses: at a 30 Hz camera and 50 Hz, about 60 steps a second, not 80") {
   SimRig rig;
   test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--duration", "3"});
@@ -488,12 +503,7 @@ TEST_CASE("the tick fills the gaps between poses: at a 30 Hz camera and 50 Hz, a
     rig.publish_pose();
     std::this_thread::sleep_for(33ms);
   }
-  REQUIRE(fw.wait_exit(10s).has_value());
-  const std::string log = fw.stderr_text();
-  const auto at = log.find("loop: ");
-  REQUIRE_MESSAGE(at != std::string::npos, log);
-  unsigned long wakeups = 0, steps = 0;
-  REQUIRE(std::sscanf(log.c_str() + at, "loop: %lu wake-ups for %lu steps", &wakeups, &steps) == 2);
+  const auto [wakeups, steps, log] = loop_counts(fw);
   INFO("wake-ups " << wakeups << ", steps " << steps << "\n" << log);
   // 3 s: 90 pose steps and a tick 20 ms after each, 180 in all (a tick on its own schedule besides the poses:
   // 240). Fewer on a starved machine, never more.
@@ -506,12 +516,7 @@ TEST_CASE("loop busy-waiting before each tick: at most two wake-ups per step, no
   // woke it in a loop of zero-timeout polls for the last millisecond before every tick (hundreds a tick).
   SimRig rig;
   test::Process fw({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run", "--duration", "1.5"});
-  REQUIRE(fw.wait_exit(10s).has_value());
-  const std::string log = fw.stderr_text();
-  const auto at = log.find("loop: ");
-  REQUIRE_MESSAGE(at != std::string::npos, log);
-  unsigned long wakeups = 0, steps = 0;
-  REQUIRE(std::sscanf(log.c_str() + at, "loop: %lu wake-ups for %lu steps", &wakeups, &steps) == 2);
+  const auto [wakeups, steps, log] = loop_counts(fw);
   INFO("wake-ups " << wakeups << ", steps " << steps);
   CHECK(steps >= 10);  // 75 at 50 Hz; fewer only on a starved machine
   CHECK(wakeups <= 2 * steps + 5);
