@@ -72,9 +72,12 @@ class Bus {
   std::string last_stderr;
   std::string last_stdout;
   // The camera: from now on `poses` goes out every 50 ms.
-  void set_poses(bus::Poses poses) {
+  void set_poses(bus::Poses poses) { set_frames({std::move(poses)}); }
+  // Several cameras: each frame (one per camera_id) goes out every 50 ms, each with its next frame_seq and the
+  // time it is sent as its capture stamp, as swarm-vision's do.
+  void set_frames(std::vector<bus::Poses> frames) {
     std::lock_guard lock(mutex_);
-    poses_ = std::move(poses);
+    frames_ = std::move(frames);
   }
 
  private:
@@ -89,6 +92,7 @@ class Bus {
     std::map<std::uint64_t, int> copies;  // by seq
     double next_state_s = 0.0;
     double next_poses_s = 0.0;
+    std::uint64_t frame_seq = 0;
     int stats_heard = 0;
     while (!stop_) {
       if (auto r = sub.receive(5ms)) {
@@ -120,12 +124,17 @@ class Bus {
         }
       }
       if (monotonic_s() >= next_poses_s) {
-        std::optional<bus::Poses> poses;
+        std::vector<bus::Poses> frames;
         {
           std::lock_guard lock(mutex_);
-          poses = poses_;
+          frames = frames_;
         }
-        if (poses) state_pub.publish(*poses);
+        ++frame_seq;
+        for (auto& f : frames) {
+          f.frame_seq = frame_seq;
+          f.capture_time_s = monotonic_s();
+          state_pub.publish(f);
+        }
         next_poses_s = monotonic_s() + 0.05;
       }
       if (monotonic_s() >= next_state_s) {
@@ -143,7 +152,7 @@ class Bus {
   test::BrokerProcess broker_;
   mutable std::mutex mutex_;
   std::vector<Seen> seen_;
-  std::optional<bus::Poses> poses_;
+  std::vector<bus::Poses> frames_;
   std::atomic<bool> live_{false};
   std::atomic<bool> stop_{false};
   std::thread thread_;
@@ -366,4 +375,44 @@ TEST_CASE("swarmctl formation --assign nearest: each member takes the slot where
   // Not with --scenario, and only order or nearest.
   CHECK(bus.swarmctl({"formation", "--scenario", "x.toml", "--assign", "nearest"}) == 2);
   CHECK(bus.swarmctl({"formation", "abreast", "--assign", "closest"}) == 2);
+}
+
+TEST_CASE("swarmctl watch: two cameras' poses of one robot are one fused line, as the robots and the dashboard fuse") {
+  Bus bus;
+  // Robot 1 in the overlap: camera 0 sees it at x 1.00 (quality 1), camera 1 at x 1.06 (quality 0.5, near its
+  // border). Robot 2 only camera 1 sees. The fused x is the quality-weighted mean, (1.00 + 0.5 * 1.06) / 1.5 =
+  // 1.020; the last frame's pose would print 1.060, the first camera's 1.000.
+  bus::Poses cam0;
+  cam0.camera_id = 0;
+  cam0.robots = {{1, 1.00, 0.50, 0.0, 1.0, false}};
+  bus::Poses cam1;
+  cam1.camera_id = 1;
+  cam1.robots = {{1, 1.06, 0.50, 0.0, 0.5, false}, {2, 2.00, 0.80, 0.0, 0.9, false}};
+  bus.set_frames({cam0, cam1});
+  CHECK_MESSAGE(bus.swarmctl({"watch", "--duration", "2"}) == 0, bus.last_stderr);
+  // The last table printed: one line per robot, robot 1 from both cameras.
+  const std::string& out = bus.last_stdout;
+  const auto last = out.rfind("---- ");
+  REQUIRE(last != std::string::npos);
+  std::map<int, std::vector<std::string>> lines;  // id -> its lines in the last table
+  std::size_t at = out.find('\n', last);
+  while (at != std::string::npos && at + 1 < out.size()) {
+    const std::size_t end = out.find('\n', at + 1);
+    const std::string line = out.substr(at + 1, end - at - 1);
+    int id = 0;
+    if (std::sscanf(line.c_str(), "%d", &id) == 1) lines[id].push_back(line);
+    at = end;
+  }
+  INFO(out.substr(last));
+  REQUIRE(lines[1].size() == 1);
+  REQUIRE(lines[2].size() == 1);
+  double x = 0, y = 0, hdg = 0;
+  int cams = 0;
+  REQUIRE(std::sscanf(lines[1][0].c_str(), "%*d %lf %lf %lf %d", &x, &y, &hdg, &cams) == 4);
+  CHECK(x == doctest::Approx(1.020).epsilon(0.0005));  // printed to the mm
+  CHECK(y == doctest::Approx(0.500).epsilon(0.0005));
+  CHECK(cams == 2);
+  REQUIRE(std::sscanf(lines[2][0].c_str(), "%*d %lf %lf %lf %d", &x, &y, &hdg, &cams) == 4);
+  CHECK(x == doctest::Approx(2.000).epsilon(0.0005));  // one camera: its pose, unchanged
+  CHECK(cams == 1);
 }

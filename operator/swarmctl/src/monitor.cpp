@@ -1,10 +1,12 @@
-// swarmctl watch and wait: the robots' states (and the camera's poses) read, nothing sent.
+// swarmctl watch and wait: the robots' states (and the cameras' poses, fused as every reader fuses them) read,
+// nothing sent.
 #include <chrono>
 #include <cstdio>
 #include <limits>
 #include <map>
 #include <set>
 
+#include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/geometry.hpp"
 #include "jetswarm/stop_signal.hpp"
@@ -27,19 +29,21 @@ int watch(const Options& o, std::optional<double> duration_s) {
   sub.subscribe(bus::kStatePrefix);
   sub.subscribe(bus::kPosesTopic);
   std::map<int, std::pair<bus::RobotState, double>> states;  // state, arrival
-  std::map<int, std::pair<bus::RobotPose, double>> poses;
+  // One pose per robot however many cameras see it: the robots' and the dashboard's rule (bus/fusion.hpp).
+  bus::FrameFusion fusion;
+  std::map<int, std::pair<bus::FusedPose, double>> poses;  // fused pose, arrival
   const double start = monotonic_s();
   double next_print = start;
   while (!stop_requested() && (!duration_s || monotonic_s() - start < *duration_s)) {
     if (auto r = sub.receive(50ms)) {
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states[s->id] = {*s, monotonic_s()};
       if (const auto* p = std::get_if<bus::Poses>(&r->message))
-        for (const auto& rp : p->robots) poses[rp.id] = {rp, monotonic_s()};
+        for (const auto& f : fusion.take(*p)) poses[f.pose.id] = {f, monotonic_s()};
     }
     if (monotonic_s() < next_print) continue;
     next_print = monotonic_s() + 0.5;
-    std::printf("---- %.1f s\n%-4s %8s %8s %8s  %-18s %9s %9s  %s\n", monotonic_s() - start, "id", "x_m", "y_m",
-                "hdg_deg", "mode", "pose_age", "state_age", "link");
+    std::printf("---- %.1f s\n%-4s %8s %8s %8s %4s  %-18s %9s %9s  %s\n", monotonic_s() - start, "id", "x_m", "y_m",
+                "hdg_deg", "cams", "mode", "pose_age", "state_age", "link");
     std::set<int> ids;
     for (const auto& [id, s] : states) ids.insert(id);
     for (const auto& [id, p] : poses) ids.insert(id);
@@ -48,9 +52,10 @@ int watch(const Options& o, std::optional<double> duration_s) {
       const auto ps = poses.find(id);
       const double state_age = st == states.end() ? 1e9 : monotonic_s() - st->second.second;
       const bool lost = state_age > 1.0;
-      std::printf("%-4d %8.3f %8.3f %8.1f  %-18s %9.3f %9.3f  %s\n", id,
-                  ps != poses.end() ? ps->second.first.x_m : kNaN, ps != poses.end() ? ps->second.first.y_m : kNaN,
-                  ps != poses.end() ? ps->second.first.heading_rad * 180.0 / kPi : kNaN,
+      const bus::RobotPose* pose = ps != poses.end() ? &ps->second.first.pose : nullptr;
+      std::printf("%-4d %8.3f %8.3f %8.1f %4d  %-18s %9.3f %9.3f  %s\n", id, pose ? pose->x_m : kNaN,
+                  pose ? pose->y_m : kNaN, pose ? pose->heading_rad * 180.0 / kPi : kNaN,
+                  ps != poses.end() ? ps->second.first.cameras : 0,
                   st != states.end() ? std::string(bus::to_string(st->second.first.mode)).c_str() : "-",
                   st != states.end() ? st->second.first.pose_age_s : kNaN, state_age > 1e8 ? kNaN : state_age,
                   lost ? "LOST" : "ok");
