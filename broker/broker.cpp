@@ -1,6 +1,7 @@
 #include "jetswarm/broker/broker.hpp"
 
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 #include <zmq.h>
 
 #include <algorithm>
@@ -307,6 +308,7 @@ struct Broker::Impl {
   PeerCounter subscribers{"subscriber", zmq::socket_t(context, zmq::socket_type::pair), {}};
   std::string frontend_endpoint;
   std::string backend_endpoint;
+  std::string broker_id;  // in its stats: "<host name> <backend endpoint>", one per broker of a standby pair
   std::string public_key;
   std::set<std::string> allowed_clients;  // raw 32-byte keys
 
@@ -641,6 +643,7 @@ void Broker::Impl::publish_stats(Clock::time_point now) {
   stats.uptime_s = std::chrono::duration<double>(now - started).count();
   stats.subscribers = static_cast<std::uint32_t>(subscribers.peers.size());
   stats.publishers = static_cast<std::uint32_t>(publishers.peers.size());
+  stats.broker_id = broker_id;
   for (auto& [topic, c] : counters) {
     bus::TopicStats t;
     t.topic = topic;
@@ -804,6 +807,9 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
     }
     impl->frontend_endpoint = impl->frontend.get(zmq::sockopt::last_endpoint);
     impl->backend_endpoint = impl->backend.get(zmq::sockopt::last_endpoint);
+    std::array<char, 256> host{};
+    if (gethostname(host.data(), host.size() - 1) != 0) host[0] = '\0';
+    impl->broker_id = std::string(host.data()) + " " + impl->backend_endpoint;
     // XSUB starts with no subscriptions: ask publishers for everything, so statistics and the
     // last-value cache see every topic even before anyone subscribes. Subscribers' own
     // subscriptions then only matter to the backend's filtering.

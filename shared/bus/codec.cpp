@@ -465,6 +465,7 @@ struct Decoder<BrokerStats> {
                           in_range(s->messages_per_s(), 0.0, 1e12, {"messages_per_s", "topics", i}),
                           in_range(s->bytes_per_s(), 0.0, 1e15, {"bytes_per_s", "topics", i})});
     }
+    m.broker_id = text(t->broker_id(), {"broker_id"});
     return m;
   }
 };
@@ -737,7 +738,8 @@ Buffer encode(const BrokerStats& m) {
     topics.push_back(
         w::CreateTopicStats(fbb, fbb.CreateString(t.topic), t.messages, t.bytes, t.messages_per_s, t.bytes_per_s));
   const auto vec = fbb.CreateVector(topics);
-  fbb.Finish(w::CreateBrokerStats(fbb, &kVersion, m.stamp_s, m.uptime_s, m.subscribers, m.publishers, vec));
+  const auto id = fbb.CreateString(m.broker_id);
+  fbb.Finish(w::CreateBrokerStats(fbb, &kVersion, m.stamp_s, m.uptime_s, m.subscribers, m.publishers, vec, id));
   return finish(fbb);
 }
 

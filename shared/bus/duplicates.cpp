@@ -138,7 +138,13 @@ std::optional<MessageKey> message_key(std::string_view topic, Bytes payload) {
     case TopicKind::obstacles: return keyed(stamp_bits(t, w::Obstacles::VT_STAMP_S));
     case TopicKind::state: return keyed(stamp_bits(t, w::State::VT_STAMP_S));
     case TopicKind::wheels: return keyed(stamp_bits(t, w::Wheels::VT_STAMP_S));
-    case TopicKind::broker_stats: return keyed(stamp_bits(t, w::BrokerStats::VT_STAMP_S));
+    case TopicKind::broker_stats: {
+      // Two brokers' stats are two sources (2.2 broker_id): their stamps are on two clocks.
+      const auto id = t.string(w::BrokerStats::VT_BROKER_ID);
+      const auto stamp = stamp_bits(t, w::BrokerStats::VT_STAMP_S);
+      if (!id || !stamp) return std::nullopt;
+      return MessageKey{fnv(fnv(source, std::string_view("\0", 1)), *id), *stamp};
+    }
     case TopicKind::estop: return keyed(t.scalar<std::uint64_t>(w::EstopCmd::VT_SEQ, 0));
     case TopicKind::formation: return command_key(t, topic, w::FormationCmd::VT_SEQ, w::FormationCmd::VT_GROUP);
     case TopicKind::goal: return command_key(t, topic, w::GoalCmd::VT_SEQ, w::GoalCmd::VT_GROUP);

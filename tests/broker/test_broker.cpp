@@ -320,6 +320,9 @@ TEST_CASE("stats/broker reports per-topic counts and the subscriber count once a
   CHECK(stats.subscribers >= 1);
   CHECK(stats.publishers >= 1);
   CHECK(stats.uptime_s > 0.0);
+  // 2.2: which broker (a standby pair's two are told apart by it): the host name and the backend as bound.
+  CHECK(stats.broker_id.ends_with(" " + broker.backend()));
+  CHECK(stats.broker_id.size() > broker.backend().size() + 1);
 }
 
 TEST_CASE("a subscriber that stops reading does not delay the others") {

@@ -157,9 +157,11 @@ TEST_CASE("every payload survives encode then decode") {
   CHECK(round_trip(EstopCmd{7, true}).engaged == true);
 
   BrokerStats st{1.0, 2.0, 3, 4, {{"poses", 10, 2000, 30.0, 6000.0}}};
+  st.broker_id = "pc1 tcp://0.0.0.0:5556";
   const auto std = round_trip(st);
   CHECK(std.subscribers == 3);
   CHECK(std.topics.at(0).bytes == 2000);
+  CHECK(std.broker_id == "pc1 tcp://0.0.0.0:5556");  // 2.2
 }
 
 TEST_CASE("decode_message picks the payload by topic and checks the id in the topic") {
@@ -401,11 +403,11 @@ TEST_CASE("a 1.x message still decodes: its commands and states are the default 
   }
 }
 
-TEST_CASE("this writer's messages are 2.1, which a 1.x reader refuses with wrong_major_version") {
+TEST_CASE("this writer's messages are 2.2, which a 1.x reader refuses with wrong_major_version") {
   const auto buf = encode(GoalCmd{1, 1.0, 2.0, 0.1, "red"});
   const auto* t = flatbuffers::GetRoot<w::GoalCmd>(buf.data());
   CHECK(t->protocol()->major_version() == 2);
-  CHECK(t->protocol()->minor_version() == 1);
+  CHECK(t->protocol()->minor_version() == 2);
   // A 1.x reader applies exactly this check (codec.cpp before 2.0: major != 1 is refused); the major this
   // reader does not speak stands in for it here.
   flatbuffers::FlatBufferBuilder fbb;

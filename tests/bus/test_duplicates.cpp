@@ -50,6 +50,16 @@ TEST_CASE("message_key: the same message has the same key, another seq or group 
   CHECK(key(p) == key(p));
   CHECK(key(p)->seq != key(q)->seq);
   CHECK(key(Obstacles{3.0, {}}) != key(Obstacles{3.5, {}}));
+
+  // Broker stats: one source per broker (2.2 broker_id), so two brokers' stats never drop each other.
+  BrokerStats one;
+  one.stamp_s = 12.0;
+  one.broker_id = "pc1 tcp://0.0.0.0:5556";
+  BrokerStats two = one;
+  two.broker_id = "pc2 tcp://0.0.0.0:5556";
+  CHECK(key(one) == key(one));
+  CHECK(key(one)->seq == key(two)->seq);
+  CHECK(key(one)->source != key(two)->source);
 }
 
 TEST_CASE("message_key reads a truncated or garbage payload without reading past it") {

@@ -121,7 +121,9 @@ def main():
                 names = [s.Topics(i).Topic().decode() for i in range(s.TopicsLength())]
                 if "poses" not in names:
                     fail(f"stats/broker lacks poses: {names}")
-                print(f"stats/broker: {s.Subscribers()} subscriber(s), topics {sorted(names)}")
+                if not s.BrokerId() or not s.BrokerId().decode().endswith(" " + backend):
+                    fail(f"stats/broker's broker_id {s.BrokerId()!r} does not name the backend {backend}")
+                print(f"stats/broker from {s.BrokerId().decode()!r}: {s.Subscribers()} subscriber(s), topics {sorted(names)}")
                 break
         else:
             fail("no stats/broker within 5 s")

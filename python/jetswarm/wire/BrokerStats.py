@@ -89,7 +89,14 @@ class BrokerStats(object):
         o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(14))
         return o == 0
 
-def BrokerStatsStart(builder): builder.StartObject(6)
+    # BrokerStats
+    def BrokerId(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(16))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+def BrokerStatsStart(builder): builder.StartObject(7)
 def Start(builder):
     return BrokerStatsStart(builder)
 def BrokerStatsAddProtocol(builder, protocol): builder.PrependStructSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(protocol), 0)
@@ -113,6 +120,9 @@ def AddTopics(builder, topics):
 def BrokerStatsStartTopicsVector(builder, numElems): return builder.StartVector(4, numElems, 4)
 def StartTopicsVector(builder, numElems):
     return BrokerStatsStartTopicsVector(builder, numElems)
+def BrokerStatsAddBrokerId(builder, brokerId): builder.PrependUOffsetTRelativeSlot(6, flatbuffers.number_types.UOffsetTFlags.py_type(brokerId), 0)
+def AddBrokerId(builder, brokerId):
+    return BrokerStatsAddBrokerId(builder, brokerId)
 def BrokerStatsEnd(builder): return builder.EndObject()
 def End(builder):
     return BrokerStatsEnd(builder)

@@ -20,7 +20,7 @@ namespace jetswarm::bus {
 
 /// Protocol version written into every message (mirrors ProtocolMajor/ProtocolMinor in the schema).
 inline constexpr std::uint16_t kProtocolMajor = 2;
-inline constexpr std::uint16_t kProtocolMinor = 1;
+inline constexpr std::uint16_t kProtocolMinor = 2;
 /// The older major this reader still decodes (docs/PROTOCOL.md 5): 1.x commands read as the default group.
 inline constexpr std::uint16_t kOldestReadableMajor = 1;
 
@@ -230,6 +230,7 @@ struct BrokerStats {
   std::uint32_t subscribers = 0;
   std::uint32_t publishers = 0;
   std::vector<TopicStats> topics;
+  std::string broker_id{};  // 2.2: "<host> <backend endpoint>"; "" from a 2.1 broker (schema)
 };
 
 /// Any decoded payload; the alternative matches the topic's TopicKind.
