@@ -317,3 +317,42 @@ TEST_CASE("live state with two cameras: one pose per robot, never flagged lost w
   live.apply(bus::Obstacles{11.0, {{3.02, 1.0, 0.2}}, 1}, 11.0);
   CHECK(json::parse(*live.snapshot(11.1).json)["obstacles"].size() == 1);
 }
+
+TEST_CASE("live state with a standby pair: each broker's stats apart, by its broker_id, not alternating") {
+  LiveState live;
+  const auto stats = [](std::string id, double uptime_s, std::uint32_t subscribers) {
+    bus::BrokerStats b;
+    b.stamp_s = uptime_s;
+    b.uptime_s = uptime_s;
+    b.subscribers = subscribers;
+    b.publishers = 2;
+    b.topics = {{"poses", 100, 1000, 30.0, 300.0}};
+    b.broker_id = std::move(id);
+    return b;
+  };
+  for (int k = 0; k < 3; ++k) {  // both once a second, interleaved
+    live.apply(stats("pc1 tcp://0.0.0.0:5556", 100.0 + k, 5), 10.0 + k);
+    live.apply(stats("pc2 tcp://0.0.0.0:5556", 7.0 + k, 4), 10.5 + k);
+  }
+  json j = json::parse(*live.snapshot(12.6).json);
+  REQUIRE(j["brokers"].size() == 2);
+  CHECK(j["brokers"][0]["id"] == "pc1 tcp://0.0.0.0:5556");
+  CHECK(j["brokers"][0]["uptime_s"].get<double>() == 102.0);
+  CHECK(j["brokers"][0]["subscribers"].get<int>() == 5);
+  CHECK(j["brokers"][0]["age_s"].get<double>() == doctest::Approx(0.6));
+  CHECK(j["brokers"][1]["id"] == "pc2 tcp://0.0.0.0:5556");
+  CHECK(j["brokers"][1]["uptime_s"].get<double>() == 9.0);
+  CHECK(j["brokers"][1]["subscribers"].get<int>() == 4);
+  CHECK(j["brokers"][1]["messages_per_s"].get<double>() == 30.0);
+  CHECK(j["broker"]["id"] == "pc2 tcp://0.0.0.0:5556");  // the one heard last, as the 2.1 field was
+  // pc2 killed: its entry ages while pc1's stays fresh.
+  for (int k = 3; k < 8; ++k) live.apply(stats("pc1 tcp://0.0.0.0:5556", 100.0 + k, 5), 10.0 + k);
+  j = json::parse(*live.snapshot(17.2).json);
+  REQUIRE(j["brokers"].size() == 2);
+  CHECK(j["brokers"][0]["age_s"].get<double>() == doctest::Approx(0.2));
+  CHECK(j["brokers"][1]["age_s"].get<double>() == doctest::Approx(4.7));
+  CHECK(j["broker"]["id"] == "pc1 tcp://0.0.0.0:5556");
+  // A 2.1 broker (no broker_id) is one more entry, named "".
+  live.apply(stats("", 50.0, 1), 17.3);
+  CHECK(json::parse(*live.snapshot(17.4).json)["brokers"].size() == 3);
+}

@@ -18,6 +18,8 @@ json pose_json(double x, double y, double h) { return {{"x_m", x}, {"y_m", y}, {
 
 // As many groups as a robot keeps tasks for (docs/PROTOCOL.md 4a); a command of one more is not shown.
 constexpr std::size_t kMaxGroups = 64;
+// Brokers whose stats are kept apart (a standby pair is two).
+constexpr std::size_t kMaxBrokers = 8;
 template <class Map>
 bool keep_group(const Map& m, const std::string& group) {
   return m.size() < kMaxGroups || m.count(group) != 0U;
@@ -118,8 +120,8 @@ void LiveState::apply(const bus::Message& message, double now_s) {
     } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
       estop_ = *e;
     } else if (const auto* b = std::get_if<bus::BrokerStats>(&message)) {
-      broker_ = *b;
-      broker_rx_s = now_s;
+      // Kept apart by broker (a standby pair publishes two), at most kMaxBrokers: more would be a stray publisher.
+      if (brokers_.size() < kMaxBrokers || brokers_.count(b->broker_id) != 0U) brokers_[b->broker_id] = {*b, now_s};
     } else {
       return;  // not shown
     }
@@ -291,16 +293,24 @@ std::string LiveState::make_json(double now_s) const {
   }
   j["formations"] = formations;
 
-  if (broker_) {
+  // "brokers": each broker's stats, by broker_id; "broker": the one heard last (as before 2.2, one broker).
+  j["brokers"] = json::array();
+  j["broker"] = nullptr;
+  double newest_rx_s = -1e300;
+  for (const auto& [id, seen_broker] : brokers_) {
+    const auto& b = seen_broker.stats;
     double rate = 0.0;
-    for (const auto& t : broker_->topics) rate += t.messages_per_s;
-    j["broker"] = {{"uptime_s", broker_->uptime_s},
-                   {"subscribers", broker_->subscribers},
-                   {"publishers", broker_->publishers},
-                   {"messages_per_s", rate},
-                   {"age_s", now_s - broker_rx_s}};
-  } else {
-    j["broker"] = nullptr;
+    for (const auto& t : b.topics) rate += t.messages_per_s;
+    j["brokers"].push_back({{"id", id},
+                            {"uptime_s", b.uptime_s},
+                            {"subscribers", b.subscribers},
+                            {"publishers", b.publishers},
+                            {"messages_per_s", rate},
+                            {"age_s", now_s - seen_broker.rx_s}});
+    if (seen_broker.rx_s > newest_rx_s) {
+      newest_rx_s = seen_broker.rx_s;
+      j["broker"] = j["brokers"].back();
+    }
   }
   j["commands"] = json::parse(commands_json_, nullptr, false);
   // A robot's last_error is free text: never let a byte that is not UTF-8 break the stream.

@@ -158,8 +158,15 @@ function render(s) {
   else if (e.engaged) setBadge($('estop-state'), 'bad', 'E-STOP ENGAGED');
   else setBadge($('estop-state'), 'ok', 'running');
   document.body.classList.toggle('estopped', !!(e && e.engaged));
-  setText($('broker'), s.broker
-    ? `broker up ${fmt(s.broker.uptime_s, 0)} s · ${s.broker.subscribers} sub / ${s.broker.publishers} pub · ${fmt(s.broker.messages_per_s, 0)} msg/s`
+  // Each broker apart (a standby pair: two, by the broker_id of its stats); one silent for 3 s says so.
+  const brokers = s.brokers || (s.broker ? [s.broker] : []);
+  setText($('broker'), brokers.length
+    ? brokers.map((b) => {
+      const name = brokers.length > 1 ? `broker ${b.id}` : 'broker';
+      return b.age_s > 3
+        ? `${name} silent ${fmt(b.age_s, 0)} s`
+        : `${name} up ${fmt(b.uptime_s, 0)} s · ${b.subscribers} sub / ${b.publishers} pub · ${fmt(b.messages_per_s, 0)} msg/s`;
+    }).join(' | ')
     : 'no broker stats yet');
 
   // groups: as the robots' states confirm them (null: in no group, idle)

@@ -103,8 +103,12 @@ class LiveState {
   std::string task_;  // "goal" or "path": the newer of the two
   std::optional<bus::ParamsCmd> params_;
   std::optional<bus::EstopCmd> estop_;
-  std::optional<bus::BrokerStats> broker_;
-  double broker_rx_s = 0.0;
+  // Each broker's newest stats and their arrival, by its broker_id (a standby pair: two; a 2.1 broker: "").
+  struct BrokerSeen {
+    bus::BrokerStats stats;
+    double rx_s = 0.0;
+  };
+  std::map<std::string, BrokerSeen> brokers_;
   std::string commands_json_ = "[]";
   Snapshot cached_;
 };
