@@ -115,6 +115,7 @@ class Poses:
     frame_seq: int
     capture_time_s: float
     robots: tuple[RobotPose, ...]
+    camera_id: int = 0  # protocol 2.1: the camera that took the frame (0: the only one)
 
     def by_id(self) -> dict[int, RobotPose]:
         """The robots keyed by id."""
@@ -134,6 +135,7 @@ class Obstacles:
 
     stamp_s: float
     circles: tuple[Circle, ...]
+    camera_id: int = 0  # protocol 2.1: the camera whose complete list this is
 
 
 @dataclass(frozen=True)
@@ -447,6 +449,15 @@ def _robot_pose(where: str, r) -> RobotPose:
     )
 
 
+MAX_CAMERAS = 64  # bus::kMaxCameras
+
+
+def _camera(cid: int) -> int:
+    if cid >= MAX_CAMERAS:
+        raise DecodeError("out_of_range", f"camera_id: {cid} not in [0, {MAX_CAMERAS - 1}]")
+    return cid
+
+
 def _decode_poses(p) -> Poses:
     _version(p)
     n = p.RobotsLength()
@@ -455,7 +466,7 @@ def _decode_poses(p) -> Poses:
     robots = tuple(_robot_pose(f"robots[{i}]", p.Robots(i)) for i in range(n))
     if len({r.id for r in robots}) != n:
         raise DecodeError("out_of_range", "robots: duplicate ids")
-    return Poses(p.FrameSeq(), _in("capture_time_s", p.CaptureTimeS(), 0.0, 1e12), robots)
+    return Poses(p.FrameSeq(), _in("capture_time_s", p.CaptureTimeS(), 0.0, 1e12), robots, _camera(p.CameraId()))
 
 
 def _decode_state(s, topic_id: int) -> State:
@@ -514,7 +525,7 @@ def _decode_obstacles(o) -> Obstacles:
             raise DecodeError("out_of_range", f"circles[{i}].radius_m: {r} not > 0")
         circles.append(Circle(_in(f"circles[{i}].x_m", c.XM(), -MAX_COORDINATE_M, MAX_COORDINATE_M),
                               _in(f"circles[{i}].y_m", c.YM(), -MAX_COORDINATE_M, MAX_COORDINATE_M), r))
-    return Obstacles(_in("stamp_s", o.StampS(), 0.0, 1e12), tuple(circles))
+    return Obstacles(_in("stamp_s", o.StampS(), 0.0, 1e12), tuple(circles), _camera(o.CameraId()))
 
 
 _LAW_NAMES = {v: k for k, v in _LAWS.items()}

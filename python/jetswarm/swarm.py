@@ -18,6 +18,7 @@ from typing import Iterable, Iterator, Optional, Sequence, Union
 import zmq
 import zmq.utils.z85
 
+from jetswarm import fusion as fu
 from jetswarm import messages as m
 
 DEFAULT_FRONTEND = "tcp://127.0.0.1:5555"  # bus::kDefaultFrontend
@@ -316,6 +317,10 @@ class Swarm:
         self._closed = False
         self._ready = False  # the broker's subscription reached the command socket
         self._poses: Optional[m.Poses] = None
+        # Several cameras (docs/ARCHITECTURE.md): one pose per robot and one entry per obstacle, by the C++ rule.
+        self._frame_fusion = fu.FrameFusion()
+        self._camera_frames: dict[int, tuple[m.Poses, float]] = {}  # camera -> (its newest frame fused, arrival)
+        self._obstacle_fusion = fu.ObstacleFusion()
         self._obstacles: Optional[m.Obstacles] = None
         self._estop: Optional[m.EstopCmd] = None
         self._states: dict[int, tuple[m.State, float]] = {}
@@ -457,15 +462,32 @@ class Swarm:
                             p.on_state(msg)
                     self._state_feed.push(msg)
                 elif isinstance(msg, m.Poses):
-                    self._poses = msg
+                    frame = m.Poses(msg.frame_seq, msg.capture_time_s,
+                                    tuple(f.pose for f in self._frame_fusion.take(msg)), msg.camera_id)
+                    self._camera_frames[msg.camera_id] = (frame, now)
+                    self._poses = self._union(frame, now)
                     for r in msg.robots:
                         self._pose_ids[r.id] = now
-                    self._pose_feed.push(msg)
+                    self._pose_feed.push(frame)
                 elif isinstance(msg, m.Obstacles):
-                    self._obstacles = msg
+                    circles = self._obstacle_fusion.take(msg)
+                    self._obstacles = m.Obstacles(msg.stamp_s, tuple(circles), msg.camera_id)
                 elif isinstance(msg, m.EstopCmd):
                     self._estop = msg
                 self._changed.notify_all()
+
+    def _union(self, newest: m.Poses, now: float) -> m.Poses:
+        """``newest`` (a fused frame) with the robots only the other cameras' newest fused frames hold (those heard
+        within DISCOVER_S); one camera: ``newest`` itself."""
+        if len(self._camera_frames) == 1:
+            return newest
+        robots = {r.id: r for r in newest.robots}
+        for cam, (frame, at) in sorted(self._camera_frames.items()):
+            if cam == newest.camera_id or now - at > DISCOVER_S:
+                continue
+            for r in frame.robots:
+                robots.setdefault(r.id, r)
+        return m.Poses(newest.frame_seq, newest.capture_time_s, tuple(robots.values()), newest.camera_id)
 
     def _publish_due(self) -> None:
         now = time.monotonic()
@@ -489,12 +511,15 @@ class Swarm:
     # -- what the robots report -----------------------------------------------------------------------------------
 
     def poses(self) -> Optional[m.Poses]:
-        """The newest camera frame (every robot's pose), or None before the first."""
+        """The newest camera frame (every robot's pose), or None before the first. With several cameras one pose per
+        robot, fused by the C++ rule (jetswarm.fusion), and the robots other cameras saw within the last second
+        with their newest fused pose."""
         with self._lock:
             return self._poses
 
     def iter_poses(self, timeout_s: Optional[float] = None) -> Iterator[m.Poses]:
-        """Camera frames from now on as they arrive; a slow reader gets the newest (latest-wins, no backlog); ends
+        """Camera frames from now on as they arrive, each robot's pose fused with the other cameras' (as ``poses()``:
+        one pose per robot, never two); a slow reader gets the newest (latest-wins, no backlog); ends
         when no frame arrives for ``timeout_s`` (None: never) or the connection closes."""
         return self._pose_feed.iterate(self, timeout_s)
 
@@ -516,7 +541,8 @@ class Swarm:
         return self._state_feed.iterate(self, timeout_s)
 
     def obstacles(self) -> Optional[m.Obstacles]:
-        """The current obstacle list (latched by the broker: known soon after connecting), or None."""
+        """The current obstacle list (latched by the broker: known soon after connecting), every camera's list merged
+        (one circle per obstacle, jetswarm.fusion), or None."""
         with self._lock:
             return self._obstacles
 

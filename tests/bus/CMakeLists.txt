@@ -1,6 +1,10 @@
 # tests/bus: the codec and the client library over real sockets; the Python interop test; the
 # decoder fuzz target (clang + libFuzzer, bounded run).
 add_jetswarm_test(test_bus SOURCES test_codec.cpp test_client.cpp test_fusion.cpp test_duplicates.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
+find_package(nlohmann_json REQUIRED)
+# fusion_vectors.json: the fusion rule's inputs and outputs, read here and by the Python port's test (tests/python).
+target_compile_definitions(test_bus PRIVATE FUSION_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/fusion_vectors.json")
+target_link_libraries(test_bus PRIVATE nlohmann_json::nlohmann_json)
 
 # Python interop: Debian's python3-zmq and python3-flatbuffers import only under /usr/bin/python3.
 add_executable(bus_interop_peer interop_peer.cpp)

@@ -1,6 +1,8 @@
 // The C++ side of the Python interop test (test_interop.py):
 //   bus_interop_peer publish-poses FRONTEND SECONDS   publish known poses every 20 ms
 //   bus_interop_peer expect-goal BACKEND SEQ SECONDS  exit 0 once cmd/goal with SEQ arrives, 1 on timeout
+//   bus_interop_peer publish-cameras FRONTEND SECONDS two cameras' frames (robot 1 in both) and obstacle
+//                                                     lists every 20 ms, as two swarm-vision publish them
 #include <iostream>
 #include <string>
 #include <thread>
@@ -12,7 +14,8 @@ using namespace std::chrono_literals;
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    std::cerr << "usage: bus_interop_peer publish-poses FRONTEND SECONDS | expect-goal BACKEND SEQ SECONDS\n";
+    std::cerr
+        << "usage: bus_interop_peer publish-poses|publish-cameras FRONTEND SECONDS | expect-goal BACKEND SEQ SECONDS\n";
     return 2;
   }
   const std::string mode = argv[1];
@@ -22,6 +25,21 @@ int main(int argc, char** argv) {
     Publisher pub(ctx, argv[2]);
     for (std::uint64_t seq = 1; std::chrono::steady_clock::now() < until; ++seq) {
       pub.publish(Poses{seq, 100.5, {{1, 0.5, 1.25, 0.3, 0.9, false}, {2, -2.0, 3.0, -3.0, 0.1, true}}});
+      std::this_thread::sleep_for(20ms);
+    }
+    return 0;
+  }
+  if (mode == "publish-cameras") {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(std::stoi(argv[3]));
+    Publisher pub(ctx, argv[2]);
+    for (std::uint64_t seq = 1; std::chrono::steady_clock::now() < until; ++seq) {
+      // Robot 1 in the overlap: camera 0 at x 1.00 (quality 1), camera 1 at x 1.06 (quality 0.5); robot 3 only
+      // in camera 1. Stamps 10 ms apart, as unsynchronised cameras.
+      const double t = 200.0 + 0.02 * static_cast<double>(seq);
+      pub.publish(Poses{seq, t, {{1, 1.00, 0.50, 0.0, 1.0, false}}, 0});
+      pub.publish(Poses{seq, t + 0.01, {{1, 1.06, 0.50, 0.0, 0.5, false}, {3, 2.0, 0.8, 0.0, 0.9, false}}, 1});
+      pub.publish(Obstacles{t, {{1.0, 1.0, 0.2}}, 0});
+      pub.publish(Obstacles{t, {{1.05, 1.0, 0.2}, {3.0, 1.0, 0.1}}, 1});
       std::this_thread::sleep_for(20ms);
     }
     return 0;

@@ -2,6 +2,8 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "jetswarm/bus/fusion.hpp"
@@ -128,4 +130,65 @@ TEST_CASE("fusion: each camera's obstacle list replaces only its own") {
   CHECK(f.take({1.1, {{1.02, 1.0, 0.2}, {4.0, 4.0, 0.1}}, 1}).size() == 2);
   CHECK(f.take({1.2, {}, 0}).size() == 2);  // camera 0 cleared its list: camera 1's two remain
   CHECK(f.take({1.3, {}, 1}).empty());
+}
+
+// The Python API's port (python/jetswarm/fusion.py) is checked against the same file (tests/python/test_fusion.py):
+// both implementations give these outputs for these inputs, so they agree.
+TEST_CASE("fusion: the shared test vectors (fusion_vectors.json) give the fused poses and obstacles they list") {
+  std::ifstream in(FUSION_VECTORS_PATH);
+  REQUIRE(in);
+  const auto vectors = nlohmann::json::parse(in);
+  constexpr double kTol = 1e-9;
+  REQUIRE(vectors["pose_cases"].size() >= 4);
+  for (const auto& c : vectors["pose_cases"]) {
+    CAPTURE(c["name"].get<std::string>());
+    FrameFusion fusion;
+    REQUIRE(c["frames"].size() == c["fused"].size());
+    for (std::size_t k = 0; k < c["frames"].size(); ++k) {
+      CAPTURE(k);
+      const auto& fj = c["frames"][k];
+      Poses frame;
+      frame.camera_id = fj["camera_id"].get<std::uint16_t>();
+      frame.capture_time_s = fj["capture_time_s"].get<double>();
+      for (const auto& r : fj["robots"])
+        frame.robots.push_back(seen(r["id"].get<std::uint16_t>(), r["x_m"].get<double>(), r["y_m"].get<double>(),
+                                    r["heading_rad"].get<double>(), r["quality"].get<double>(), r["lost"].get<bool>()));
+      const auto got = fusion.take(frame);
+      const auto& want = c["fused"][k];
+      REQUIRE(got.size() == want.size());
+      for (std::size_t i = 0; i < got.size(); ++i) {
+        CAPTURE(i);
+        CHECK(got[i].pose.id == want[i]["id"].get<int>());
+        CHECK(got[i].pose.x_m == doctest::Approx(want[i]["x_m"].get<double>()).epsilon(kTol));
+        CHECK(got[i].pose.y_m == doctest::Approx(want[i]["y_m"].get<double>()).epsilon(kTol));
+        CHECK(got[i].pose.heading_rad == doctest::Approx(want[i]["heading_rad"].get<double>()).epsilon(kTol));
+        CHECK(got[i].pose.quality == doctest::Approx(want[i]["quality"].get<double>()).epsilon(kTol));
+        CHECK(got[i].pose.lost == want[i]["lost"].get<bool>());
+        CHECK(got[i].capture_time_s == doctest::Approx(want[i]["capture_time_s"].get<double>()).epsilon(kTol));
+        CHECK(got[i].cameras == want[i]["cameras"].get<int>());
+      }
+    }
+  }
+  REQUIRE(vectors["obstacle_cases"].size() >= 2);
+  for (const auto& c : vectors["obstacle_cases"]) {
+    CAPTURE(c["name"].get<std::string>());
+    ObstacleFusion fusion;
+    REQUIRE(c["lists"].size() == c["merged"].size());
+    for (std::size_t k = 0; k < c["lists"].size(); ++k) {
+      CAPTURE(k);
+      Obstacles o;
+      o.camera_id = c["lists"][k]["camera_id"].get<std::uint16_t>();
+      for (const auto& x : c["lists"][k]["circles"])
+        o.circles.push_back({x[0].get<double>(), x[1].get<double>(), x[2].get<double>()});
+      const auto& got = fusion.take(o);
+      const auto& want = c["merged"][k];
+      REQUIRE(got.size() == want.size());
+      for (std::size_t i = 0; i < got.size(); ++i) {
+        CAPTURE(i);
+        CHECK(got[i].x_m == doctest::Approx(want[i][0].get<double>()).epsilon(kTol));
+        CHECK(got[i].y_m == doctest::Approx(want[i][1].get<double>()).epsilon(kTol));
+        CHECK(got[i].radius_m == doctest::Approx(want[i][2].get<double>()).epsilon(kTol));
+      }
+    }
+  }
 }

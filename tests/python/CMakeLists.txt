@@ -18,6 +18,12 @@ add_test(NAME "python: the checked-in wire code is flatc's of jetswarm.fbs"
 set_tests_properties("python: the checked-in wire code is flatc's of jetswarm.fbs" PROPERTIES
   TIMEOUT 30 ENVIRONMENT "FLATC=${flatc}")
 
+# The fusion rule's Python port against the C++ one: both read tests/bus/fusion_vectors.json (test_bus checks the C++).
+add_test(NAME "python: fusion of several cameras gives the C++ rule's outputs (shared vectors)"
+  COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_fusion.py)
+set_tests_properties("python: fusion of several cameras gives the C++ rule's outputs (shared vectors)" PROPERTIES
+  TIMEOUT 60 ENVIRONMENT "${py_env}")
+
 if(TARGET swarm-broker AND TARGET bus_interop_peer)
   add_test(NAME "python: codec round trips and C++ interop through swarm-broker"
     COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_codec.py)

@@ -6,6 +6,8 @@
 - through a real swarm-broker: every command the Python encodes is latched and replayed by the broker, which
   caches only what the C++ decoder (bus::decode_message) accepts, and an invalid one is not; the C++
   bus_interop_peer's poses decode, and it receives a goal the Python API sends;
+- several cameras: the C++ peer's two cameras give one pose per robot and one entry per obstacle (the fusion rule
+  itself against the C++: test_fusion.py);
 - CURVE: with the broker's and a listed client's keys the latched e-stop arrives; without them nothing does.
 
 Environment: JETSWARM_BUILD = the build directory (swarm-broker, bus_interop_peer); PYTHONPATH = python/.
@@ -189,6 +191,37 @@ class ThroughTheBroker(unittest.TestCase):
             with self.assertRaises(jetswarm.NotConfirmed) as e:  # no robot in the default group answers
                 cmd.confirmed(timeout_s=5)
             self.assertIn("no robot answered", str(e.exception))
+
+    def test_two_cameras_give_one_pose_per_robot_and_one_entry_per_obstacle(self):
+        # The C++ publishes two cameras (bus_interop_peer publish-cameras): robot 1 at x 1.00 (quality 1) and 1.06
+        # (0.5), robot 3 in camera 1 only; obstacle (1, 1, 0.2) by camera 0 and (1.05, 1, 0.2) by camera 1.
+        self.procs.append(subprocess.Popen([PEER, "publish-cameras", self.frontend, "20"]))
+        with jetswarm.connect(self.frontend, self.backend) as swarm:
+            frames = []
+            for frame in swarm.iter_poses(timeout_s=10):
+                frames.append(frame)
+                if len({f.camera_id for f in frames}) == 2 and len(frames) >= 6:
+                    break
+            self.assertEqual({f.camera_id for f in frames}, {0, 1}, "both cameras' frames within 10 s")
+            both_from = next(i for i in range(len(frames)) if {f.camera_id for f in frames[:i + 1]} == {0, 1})
+            for f in frames[both_from:]:  # each frame once both cameras were heard: robot 1 fused, once
+                ids = [r.id for r in f.robots]
+                self.assertEqual(len(ids), len(set(ids)))
+                one = f.by_id()[1]
+                self.assertTrue(math.isclose(one.x_m, (1.00 + 0.5 * 1.06) / 1.5, abs_tol=1e-9), f)
+                self.assertEqual(one.quality, 1.0)  # the best sighting's
+            both = swarm.poses().by_id()  # every robot of the cameras' newest frames
+            self.assertEqual(sorted(both), [1, 3])
+            self.assertTrue(math.isclose(both[1].x_m, 1.02, abs_tol=1e-9))
+            self.assertEqual(both[3].x_m, 2.0)
+            deadline = time.monotonic() + 5
+            while (swarm.obstacles() is None or len(swarm.obstacles().circles) != 2) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            circles = sorted(swarm.obstacles().circles, key=lambda c: c.x_m)
+            self.assertEqual(len(circles), 2, circles)  # the two cameras' circles of one obstacle are one
+            self.assertTrue(math.isclose(circles[0].x_m, 1.025) and math.isclose(circles[0].radius_m, 0.225), circles)
+            self.assertEqual((circles[1].x_m, circles[1].radius_m), (3.0, 0.1))
+            self.assertEqual(swarm.rejections(), {})
 
     def test_api_refuses_what_swarmctl_refuses(self):
         with jetswarm.connect(self.frontend, self.backend) as swarm:
