@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <csignal>
+#include <fstream>
 #include <map>
 #include <set>
 #include <thread>
@@ -12,6 +13,7 @@
 
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/bus/curve.hpp"
 #include "jetswarm/bus/duplicates.hpp"
 #include "jetswarm/test/bus.hpp"
 #include "jetswarm/test/process.hpp"
@@ -48,15 +50,15 @@ EstopCmd estop_of(const Replay& replay) {
 /// Publishes `commands` through one publisher connected to every frontend until each broker replays all of them
 /// (a publisher's first messages may precede its connection: repeated, same seqs).
 void latch_on_all(const std::string& frontends, const std::vector<std::string>& backends,
-                  const std::vector<Message>& commands) {
+                  const std::vector<Message>& commands, const SocketOptions& options = {}) {
   zmq::context_t ctx;
-  Publisher pub(ctx, frontends);
+  Publisher pub(ctx, frontends, options);
   const auto deadline = Clock::now() + 10s;
   for (;;) {
     for (const auto& c : commands) pub.publish(c);
     bool all = true;
     for (const auto& backend : backends) {
-      const Replay r = replay_of(backend);
+      const Replay r = replay_of(backend, options);
       for (const auto& c : commands) {
         const auto it = r.find({topic_of(c), group_of(c)});
         all = all && it != r.end() && it->second == encode(c);
@@ -305,4 +307,133 @@ TEST_CASE("a broker restarted on its ports gets nothing a publisher sent while i
     }
   }
   CHECK(fresh >= 20);
+}
+
+// docs/DEPLOY.md 7 with CURVE: both brokers hold the one key pair the clients trust and list their own public key
+// (each connects to its peer as a client with that pair); --peer both ways.
+TEST_CASE("two CURVE brokers peering both ways: a CURVE client through both, one killed -9 and restarted") {
+  TempDir dir;
+  const auto server = generate_keypair().value();
+  const auto client = generate_keypair().value();
+  const auto stranger = generate_keypair().value();
+  const std::string prefix = (dir.path / "broker").string();
+  REQUIRE(write_keypair(prefix, server));
+  const std::string clients = (dir.path / "clients.txt").string();
+  std::ofstream(clients) << "# the operator's client, and the brokers themselves (their peer links)\n"
+                         << client.public_z85 << "\n"
+                         << server.public_z85 << "\n";
+  const auto args = [&](const std::string& state, std::optional<std::string> peer) {
+    std::vector<std::string> a = {"--curve-secret", prefix + ".key", "--allowed-clients", clients,
+                                  "--state",        state,           "--log-level",       "warn"};
+    if (peer) a.insert(a.end(), {"--peer", *peer, "--peer-wait", "3"});
+    return a;
+  };
+  const std::string state_a = (dir.path / "a.state").string();
+  const std::string state_b = (dir.path / "b.state").string();
+  // a first, b following a; then a restarted on its ports following b: each --peer the other, as deployed.
+  std::optional<Broker> a{std::in_place, args(state_a, std::nullopt)};
+  REQUIRE_FALSE(a->backend.empty());
+  std::optional<Broker> b{std::in_place, args(state_b, a->backend)};
+  REQUIRE_FALSE(b->backend.empty());
+  const std::string fe_a = a->frontend, be_a = a->backend, fe_b = b->frontend, be_b = b->backend;
+  kill(a->proc.pid(), SIGKILL);
+  REQUIRE(a->proc.wait_exit(5s));
+  a.emplace(args(state_a, be_b), fe_a, be_a);
+  REQUIRE_FALSE(a->backend.empty());
+
+  SocketOptions keys;
+  keys.curve = CurveClientKeys{client.public_z85, client.secret_z85, server.public_z85};
+  SocketOptions wrong;
+  wrong.curve = CurveClientKeys{stranger.public_z85, stranger.secret_z85, server.public_z85};
+  const std::vector<Message> first = {formation(40, "", 1), GoalCmd{41, 1.0, 1.0, 0.1, ""}, EstopCmd{42, false}};
+  latch_on_all(fe_a + "," + fe_b, {be_a, be_b}, first, keys);
+  CHECK(replay_of(be_a, wrong).empty());  // CURVE is on: a key not listed gets nothing, not even the e-stop
+
+  // A command that reaches b only is followed by a over CURVE (a's --peer), and the other way round.
+  latch_on_all(fe_b, {be_b}, {GoalCmd{43, 2.0, 1.0, 0.1, "blue"}}, keys);
+  latch_on_all(fe_a, {be_a}, {GoalCmd{44, 2.0, 2.0, 0.1, "red"}}, keys);
+  const auto follows = [&](const std::string& backend, const GoalCmd& g) {
+    const auto deadline = Clock::now() + 5s;
+    do {
+      if (replay_of(backend, keys)[{std::string(kGoalTopic), g.group}] == encode(g)) return true;
+    } while (Clock::now() < deadline);
+    return false;
+  };
+  CHECK(follows(be_a, GoalCmd{43, 2.0, 1.0, 0.1, "blue"}));
+  CHECK(follows(be_b, GoalCmd{44, 2.0, 2.0, 0.1, "red"}));
+
+  // The client: publishing to both, subscribing to both; each state handed over once.
+  zmq::context_t ctx;
+  Publisher pub(ctx, fe_a + "," + fe_b, keys);
+  Subscriber sub(ctx, be_a + "," + be_b, keys);
+  sub.subscribe(state_topic(7));
+  RobotState s;
+  s.id = 7;
+  const auto up = Clock::now() + 10s;
+  while (sub.duplicates_dropped() == 0) {  // both brokers deliver
+    REQUIRE(Clock::now() < up);
+    s.stamp_s += 1.0;
+    pub.publish(s);
+    while (sub.receive(20ms)) {
+    }
+  }
+  const auto deliver = [&](int n, double first_stamp) {
+    // What came before first: a backlog of one broker's pipe longer than the other's would put the two copies of
+    // each new message more than the filter's window (64 of a source) apart.
+    while (sub.receive(100ms)) {
+    }
+    std::map<double, int> got;
+    for (int i = 0; i < n; ++i) {
+      s.stamp_s = first_stamp + i;
+      pub.publish(s);
+      std::this_thread::sleep_for(5ms);
+    }
+    const auto deadline = Clock::now() + 5s;
+    while (got.size() < static_cast<std::size_t>(n) && Clock::now() < deadline)
+      if (auto r = sub.receive(100ms)) ++got[std::get<RobotState>(r->message).stamp_s];
+    while (auto r = sub.receive(200ms)) ++got[std::get<RobotState>(r->message).stamp_s];  // late copies: dropped
+    int once = 0;
+    for (const auto& [stamp, copies] : got) {
+      CHECK_MESSAGE(copies == 1, "stamp " << stamp << " handed over " << copies << " times");
+      once += stamp >= first_stamp && stamp < first_stamp + n && copies == 1;
+    }
+    return once;
+  };
+  CHECK(deliver(100, 1000.0) == 100);
+
+  // b killed -9: the client keeps receiving through a, and its new commands (the e-stop engaged) latch on a.
+  kill(b->proc.pid(), SIGKILL);
+  REQUIRE(b->proc.wait_exit(5s));
+  b.reset();
+  CHECK(deliver(100, 2000.0) == 100);
+  const std::vector<Message> while_down = {GoalCmd{45, 3.0, 1.5, 0.1, ""}, EstopCmd{46, true}};
+  latch_on_all(fe_a, {be_a}, while_down, keys);
+
+  // b restarted on its ports: it takes a's latched state over CURVE before it serves, and delivers again.
+  b.emplace(args(state_b, be_a), fe_b, be_b);
+  REQUIRE_FALSE(b->backend.empty());
+  const Replay from_a = replay_of(be_a, keys);
+  const Replay from_b = replay_of(be_b, keys);
+  CHECK(from_a.size() == 5);  // formation, the default group's, blue's and red's goals, the e-stop
+  CHECK(from_b == from_a);
+  for (const auto& m : while_down) {
+    const auto it = from_b.find({topic_of(m), group_of(m)});
+    REQUIRE(it != from_b.end());
+    CHECK(it->second == encode(m));
+  }
+  CHECK(estop_of(from_b).engaged);
+  CHECK(estop_of(from_b).seq == 46);
+  Subscriber through_b(ctx, be_b, keys);
+  through_b.subscribe(state_topic(7));
+  const auto again = Clock::now() + 10s;
+  bool heard = false;
+  while (!heard && Clock::now() < again) {  // the client's publisher reconnects to the restarted b
+    s.stamp_s += 1.0;
+    pub.publish(s);
+    heard = through_b.receive(20ms).has_value();
+  }
+  CHECK(heard);
+  const auto dropped_before = sub.duplicates_dropped();
+  CHECK(deliver(100, 3000.0) == 100);
+  CHECK(sub.duplicates_dropped() > dropped_before);  // both brokers deliver again: copies came, and were dropped
 }

@@ -76,10 +76,10 @@ inline std::string group_of(const bus::Message& m) {
 
 /// Everything the broker at `backend` (one endpoint) replays to a new subscriber of the latched topics: waits
 /// for the e-stop (always latched) and then for 400 ms of quiet, at most 5 s in all. Undecodable payloads are
-/// left out (a broker latches none).
-inline LatchedReplay replay_of(const std::string& backend) {
+/// left out (a broker latches none). `options`: a CURVE broker's client keys.
+inline LatchedReplay replay_of(const std::string& backend, const bus::SocketOptions& options = {}) {
   zmq::context_t ctx;
-  bus::Subscriber sub(ctx, backend);
+  bus::Subscriber sub(ctx, backend, options);
   for (auto t : {bus::kObstaclesTopic, bus::kFormationTopic, bus::kGoalTopic, bus::kPathTopic, bus::kParamsTopic,
                  bus::kEstopTopic})
     sub.subscribe(t);
