@@ -78,6 +78,12 @@ async function demo(page) {
     document.querySelectorAll('#robots tbody tr[data-robot-id]').length === 3);
   if (!(await allMove(page, 0.05, 3000))) fail('the three robots do not move on the page');
   log('mark moving');
+  // The harness runs a standby pair: the header names each broker (its stats' broker_id), not one alternating.
+  const header = await until(page, 'the header shows both brokers up', 5000, () => {
+    const t = document.querySelector('#broker').textContent;
+    return (t.match(/broker [^|]+ up /g) || []).length === 2 && t;
+  });
+  log(`brokers: ${header}`);
 
   // 2. A click on the map sets the goal: ahead-left of the leader, far enough that it is still on its
   // way when the e-stop comes (a robot at its goal would not move again on resume).

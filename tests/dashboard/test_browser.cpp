@@ -45,6 +45,7 @@ struct Rig {
   } cleanup{dir};
   std::string scenario;
   std::unique_ptr<test::BrokerProcess> broker;
+  std::unique_ptr<test::BrokerProcess> standby;  // a second broker following the first: the dashboard gets both
   std::unique_ptr<test::Process> world;
   std::map<int, std::unique_ptr<test::Process>> robots;
   std::unique_ptr<test::Process> dash;
@@ -57,7 +58,10 @@ struct Rig {
   std::string output;
 
   // `ids`: the robots that run swarm-fw; `n_robots`: the scenario's (the world writes their configs).
-  Rig(std::string scenario_file, const std::vector<int>& ids, int n_robots = 3) : scenario(std::move(scenario_file)) {
+  // `with_standby`: a second broker (--peer the first) in the dashboard's endpoint lists (docs/DEPLOY.md 7), so the
+  // page shows two brokers' stats.
+  Rig(std::string scenario_file, const std::vector<int>& ids, int n_robots = 3, bool with_standby = false)
+      : scenario(std::move(scenario_file)) {
     // playwright-core from npm, once per build dir (fails here, not in node, when npm is unreachable).
     REQUIRE(std::system(
                 ("bash " + std::string(JETSWARM_SOURCE_DIR) + "/tests/dashboard/npm_install.sh " + prefix).c_str()) ==
@@ -79,9 +83,18 @@ struct Rig {
     for (int id : ids)
       robots[id] = std::make_unique<test::Process>(
           std::vector<std::string>{SWARM_FW_PATH, "--config", config(id).string(), "--log-level", "warn", "run"});
-    dash = std::make_unique<test::Process>(
-        std::vector<std::string>{SWARM_DASHBOARD_PATH, "--frontend", frontend, "--backend", backend, "--listen",
-                                 "127.0.0.1:0", "--token-file", (dir / "token").string(), "--log-level", "warn"});
+    std::string dash_frontend = frontend, dash_backend = backend;
+    if (with_standby) {
+      standby = std::make_unique<test::BrokerProcess>(
+          SWARM_BROKER_PATH, std::vector<std::string>{"--state", (dir / "standby.state").string(), "--peer", backend,
+                                                      "--log-level", "warn"});
+      REQUIRE_FALSE(standby->backend.empty());
+      dash_frontend += "," + standby->frontend;
+      dash_backend += "," + standby->backend;
+    }
+    dash = std::make_unique<test::Process>(std::vector<std::string>{
+        SWARM_DASHBOARD_PATH, "--frontend", dash_frontend, "--backend", dash_backend, "--listen", "127.0.0.1:0",
+        "--token-file", (dir / "token").string(), "--log-level", "warn"});
     const auto url_line = dash->read_line(10s);
     REQUIRE(url_line.has_value());
     REQUIRE(url_line->starts_with("url "));
@@ -141,6 +154,7 @@ struct Rig {
   void check_all_running(const std::set<int>& killed = {}) {
     CHECK_FALSE(dash->wait_exit(0ms).has_value());
     CHECK_FALSE(broker->proc.wait_exit(0ms).has_value());
+    if (standby) CHECK_FALSE(standby->proc.wait_exit(0ms).has_value());
     CHECK_FALSE(world->wait_exit(0ms).has_value());
     for (auto& [id, r] : robots)
       if (killed.count(id) == 0U) CHECK_FALSE(r->wait_exit(0ms).has_value());
@@ -149,9 +163,11 @@ struct Rig {
 
 }  // namespace
 
-TEST_CASE("in chromium: three robots move on the map, a click sets the goal, space e-stops, resume restarts") {
+TEST_CASE(
+    "in chromium: three robots move on the map, a click sets the goal, space e-stops, resume restarts, the header "
+    "shows each of two brokers") {
   const std::string scenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
-  Rig rig(scenario, {1, 2, 3});
+  Rig rig(scenario, {1, 2, 3}, 3, true);
   // The mission as an operator would start it from a terminal; the page takes over from there.
   REQUIRE(rig.ctl({"formation", "--scenario", scenario}));
   REQUIRE(rig.ctl({"goal", "--scenario", scenario}));
