@@ -3,13 +3,15 @@
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs videoio highgui aruco)
 
 add_library(jetswarm_vision STATIC
-  src/camera.cpp src/config.cpp src/render.cpp src/pipeline.cpp src/calibration.cpp src/capture.cpp)
+  src/camera.cpp src/config.cpp src/render.cpp src/pipeline.cpp src/calibration.cpp src/capture.cpp
+  src/frame_stream.cpp)
 add_library(jetswarm::vision ALIAS jetswarm_vision)
 target_include_directories(jetswarm_vision PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# bus_wire: the generated schema code for the frame stream's header (frame_stream.cpp).
 # OpenCV's imported targets carry their include directory as SYSTEM, so -Werror does not reach its headers.
 target_link_libraries(jetswarm_vision
   PUBLIC jetswarm::bus jetswarm::geometry opencv_core opencv_imgproc opencv_calib3d opencv_videoio
-  PRIVATE jetswarm::config opencv_aruco opencv_imgcodecs spdlog::spdlog)
+  PRIVATE jetswarm::config jetswarm::bus_wire opencv_aruco opencv_imgcodecs spdlog::spdlog)
 jetswarm_target(jetswarm_vision)
 
 # The two command lines (options, checks and commands), so that tests reach them without a process.

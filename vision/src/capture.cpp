@@ -15,6 +15,8 @@
 #include <sstream>
 #include <vector>
 
+#include "jetswarm/vision/frame_stream.hpp"
+
 namespace jetswarm::vision {
 
 double monotonic_s() {
@@ -255,8 +257,31 @@ std::vector<std::string> apply_controls(PropertySink& camera, const std::vector<
   return lines;
 }
 
+namespace {
+
+// A `zmq:` spec that does not parse: every open() says why (the capture thread logs it and retries).
+class BadSpecSource final : public FrameSource {
+ public:
+  BadSpecSource(std::string spec, std::string why) : spec_(std::move(spec)), why_(std::move(why)) {}
+  Result<> open() override { return Result<>::failure(why_); }
+  bool read(cv::Mat&) override { return false; }
+  void close() override {}
+  SourceKind kind() const override { return SourceKind::stream; }
+  std::string describe() const override { return "frame stream " + spec_; }
+
+ private:
+  std::string spec_;
+  std::string why_;
+};
+
+}  // namespace
+
 std::unique_ptr<FrameSource> make_source(const CameraConfig& camera) {
   const auto& spec = camera.source;
+  if (auto stream = parse_stream_spec(spec, camera.id)) {
+    if (!*stream) return std::make_unique<BadSpecSource>(spec, stream->error().message);
+    return make_stream_source(stream->value());
+  }
   const bool is_index = !spec.empty() && std::all_of(spec.begin(), spec.end(), ::isdigit);
   if (is_index || spec.starts_with("/dev/video") || is_gstreamer_pipeline(spec))
     return std::make_unique<CameraSource>(spec, camera_controls(camera));
@@ -329,7 +354,8 @@ void CaptureThread::stop() {
 }
 
 void CaptureThread::run() {
-  const bool live = source_->kind() == SourceKind::camera;
+  const bool stream = source_->kind() == SourceKind::stream;
+  const bool live = source_->kind() == SourceKind::camera || stream;
   bool open = false;
   std::uint64_t index = 0;
   double last_recorded_s = -1e300;
@@ -375,7 +401,7 @@ void CaptureThread::run() {
       break;
     }
     double stamp_s = monotonic_s();
-    if (options_.recorded_stamps && !live) {
+    if ((options_.recorded_stamps && !live) || stream) {
       if (const auto rec = source_->recorded_stamp_s()) {
         // The pipeline needs stamps that never go backwards: a recording that does is clamped.
         stamp_s = std::max(*rec, last_recorded_s + 1e-6);
@@ -422,7 +448,9 @@ bool CaptureThread::finished() const {
 
 CaptureStats CaptureThread::stats() const {
   std::lock_guard lock(mutex_);
-  return stats_;
+  CaptureStats s = stats_;
+  s.dropped += source_->dropped();
+  return s;
 }
 
 }  // namespace jetswarm::vision

@@ -375,7 +375,8 @@ void add_vision_options(CLI::App& app, VisionCliContext& context) {
   app.add_option("-c,--config", context.config_path, "vision config (TOML); required but for `cameras`")
       ->check(CLI::ExistingFile);
   app.add_option("--source", context.source,
-                 "overrides [camera] source: V4L2 index, /dev/videoN, video file or image folder");
+                 "overrides [camera] source: V4L2 index, /dev/videoN, video file, image folder, or zmq:EP#ID "
+                 "(camera ID's frames from swarm-sim world --frames-bind EP; zmq:EP: [camera] id)");
   app.add_option("--frontend", context.frontend,
                  "overrides [bus] frontend (the broker's publisher endpoint); several brokers: a comma-separated list");
   app.add_option("--log-level", context.log_level, "trace, debug, info, warn, error")->capture_default_str();

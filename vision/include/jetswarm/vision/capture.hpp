@@ -1,6 +1,6 @@
-// Frame sources (a V4L2 camera, a video file, a folder of images) and the capture thread that stamps
-// each frame with the host's steady clock the moment it arrives. A camera that disappears is
-// reported and reopened; it never ends the program.
+// Frame sources (a V4L2 camera, a video file, a folder of images, a rendered camera's frame stream) and the
+// capture thread that stamps each frame with the host's steady clock the moment it arrives (a stream: with
+// the stamp its header carries). A camera that disappears is reported and reopened; it never ends the program.
 #pragma once
 
 #include <atomic>
@@ -22,7 +22,9 @@ namespace jetswarm::vision {
 /// Seconds on std::chrono::steady_clock (CLOCK_MONOTONIC): the clock every capture stamp uses.
 double monotonic_s();
 
-enum class SourceKind : std::uint8_t { camera, video_file, image_folder };
+/// stream: frames over ZeroMQ from `swarm-sim world --frames-bind` (frame_stream.hpp): live like a camera
+/// (the newest frame wins, silence is an unplugged camera), stamped by the sender.
+enum class SourceKind : std::uint8_t { camera, video_file, image_folder, stream };
 
 class FrameSource {
  public:
@@ -34,12 +36,16 @@ class FrameSource {
   virtual void close() = 0;
   virtual SourceKind kind() const = 0;
   virtual std::string describe() const = 0;
-  /// When the frame last read was recorded, in seconds, if the recording says (replay only).
+  /// When the frame last read was recorded, in seconds, if the recording says (replay); a stream's capture
+  /// stamp (always used).
   virtual std::optional<double> recorded_stamp_s() const { return std::nullopt; }
+  /// Frames the source itself skipped for newer ones (a stream's backlog); safe to call from any thread.
+  virtual std::uint64_t dropped() const { return 0; }
 };
 
-/// "0" or "/dev/video0": a V4L2 camera (asked for width x height at fps); a folder: its images in
-/// name order; anything else: a video file. Recorded stamps (seconds): a folder's `stamps.txt`
+/// "0" or "/dev/video0": a V4L2 camera (asked for width x height at fps); "zmq:EP#ID": camera ID's frame
+/// stream at the ZeroMQ endpoint EP (frame_stream.hpp; "zmq:EP": the config's [camera] id); a folder: its
+/// images in name order; anything else: a video file. Recorded stamps (seconds): a folder's `stamps.txt`
 /// ("NAME SECONDS" per line, or one SECONDS per line in name order), else a number at the end of
 /// each file's name ("1734429000.123456.png", "frame_12.500.png"); a video's `VIDEO.stamps.txt`
 /// (one per line), else the container's presentation time.
@@ -75,13 +81,15 @@ bool is_gstreamer_pipeline(const std::string& spec);
 
 struct CapturedFrame {
   cv::Mat bgr;
-  double capture_time_s = 0.0;  // the host's steady clock on arrival, or the recorded stamp (recorded_stamps)
+  double capture_time_s = 0.0;  // the host's steady clock on arrival, the recorded stamp (recorded_stamps), or
+                                // a stream's capture stamp
   std::uint64_t index = 0;      // frames read from the source so far (gaps mean drops)
 };
 
 struct CaptureStats {
   std::uint64_t frames = 0;
-  std::uint64_t dropped = 0;  // overwritten before the consumer took them (live cameras only)
+  std::uint64_t dropped = 0;  // overwritten before the consumer took them (live cameras and streams), or
+                              // skipped by a stream for a newer frame (FrameSource::dropped)
   std::uint64_t reopens = 0;
 };
 
