@@ -222,6 +222,13 @@ void add_world_command(CLI::App& app, CliContext& ctx) {
   world->add_option("--duration", o.duration_s, "stop after this many seconds (default: until Ctrl-C)");
   world->add_flag("--render", o.render,
                   "draw each camera frame and detect the robots with the real vision pipeline (swarm-vision's)");
+  world->add_option("--frames-bind", o.frames_bind,
+                    "--render: publish each camera's frames on a PUB socket bound here (tcp://127.0.0.1:* or "
+                    "ipc:///tmp/NAME; prints 'frames EP') for one swarm-vision per camera (--source zmq:EP#ID), "
+                    "instead of detecting in this process");
+  world->add_option("--camera-configs", o.camera_configs_dir,
+                    "with --frames-bind: write each camera's swarm-vision config (camera_ID.toml and its calibration "
+                    "files) into this folder first");
   auto& cam = args->camera;
   world->add_option("--latency", cam.latency_s, "override the camera's latency_s")->check(CLI::NonNegativeNumber);
   world->add_option("--drop", cam.drop_probability, "override the camera's drop_probability (0..1)")

@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <stdexcept>
 
 #include "jetswarm/vision/pipeline.hpp"
@@ -107,6 +109,14 @@ struct RenderedCamera::Impl {
   std::uint64_t frames = 0;
   double render_s = 0.0;
   std::string placement;
+  std::string camera_keys;  // [camera] id and border_fade_px
+  std::string body;         // every table after [camera]
+
+  // The vision config's text; `more_camera_keys`: the [camera] keys a swarm-vision process needs besides
+  // (files, source) and any table before the body ([bus]).
+  std::string toml(const std::string& more_camera_keys, const std::string& bus = "") const {
+    return "[camera]\n" + camera_keys + more_camera_keys + bus + body;
+  }
 };
 
 RenderedCamera::RenderedCamera(const Scenario& sc) : RenderedCamera(sc, render_cameras(sc).at(0), render_cameras(sc)) {}
@@ -144,8 +154,10 @@ RenderedCamera::RenderedCamera(const Scenario& sc, const SimCamera& cam, const s
   const double fade_px = sc.camera.border_fade_px > 0.0
                              ? sc.camera.border_fade_px
                              : (all.size() > 1 ? 0.5 * sc.camera.overlap_m / m_per_px(cam) : 0.0);
-  std::string text =
-      "[camera]\nid = " + std::to_string(cam.id) + "\nborder_fade_px = " + std::to_string(fade_px) + "\n[tags]\n";
+  // The vision config but its [camera] table's files and source (and [bus]): what the in-process pipeline
+  // parses and what write_vision_config writes for a swarm-vision process, one text.
+  impl_->camera_keys = "id = " + std::to_string(cam.id) + "\nborder_fade_px = " + std::to_string(fade_px) + "\n";
+  std::string text = "[tags]\n";
   if (aruco)
     text += "kind = \"aruco\"\naruco_size_m = " + std::to_string(marker_m) + "\nheight_m = 0.10\n";
   else
@@ -160,7 +172,8 @@ RenderedCamera::RenderedCamera(const Scenario& sc, const SimCamera& cam, const s
   }
   text += "[obstacles]\ncolor = \"green\"\n";
   if (aruco) text += "[body]\nradius_m = " + std::to_string(std::max(0.08, 0.75 * marker_m)) + "\n";
-  auto cfg = vision::parse_vision_config(text, "swarm-sim --render");
+  impl_->body = text;
+  auto cfg = vision::parse_vision_config(impl_->toml(""), "swarm-sim --render");
   if (!cfg) throw std::runtime_error(cfg.error().message);
   impl_->config = cfg.value();
   impl_->options = vision::RenderOptions::from_config(impl_->config);
@@ -170,20 +183,57 @@ RenderedCamera::RenderedCamera(const Scenario& sc, const SimCamera& cam, const s
   impl_->options.seed = sc.seed + static_cast<std::uint64_t>(cam.id);
   for (const auto& o : sc.obstacles) impl_->obstacles.push_back({o.center.x(), o.center.y(), o.radius_m});
   impl_->renderer = std::make_unique<vision::Renderer>(impl_->camera, impl_->floor);
-  impl_->pipeline = std::make_unique<vision::Pipeline>(impl_->camera, impl_->calibration, impl_->config);
 }
 
 RenderedCamera::~RenderedCamera() = default;
 
-bus::Poses RenderedCamera::capture(const bus::Poses& truth) {
+cv::Mat RenderedCamera::render(const bus::Poses& truth) {
   std::vector<vision::RenderedRobot> robots;
   for (const auto& r : truth.robots) robots.push_back({r.id, r.x_m, r.y_m, r.heading_rad, true, true});
   const auto t0 = std::chrono::steady_clock::now();
-  const cv::Mat frame = impl_->renderer->render(robots, impl_->obstacles, impl_->options);
+  cv::Mat frame = impl_->renderer->render(robots, impl_->obstacles, impl_->options);
   impl_->render_s = seconds_since(t0);
+  ++impl_->frames;  // each camera counts its own frames
+  return frame;
+}
+
+bus::Poses RenderedCamera::capture(const bus::Poses& truth) {
+  const cv::Mat frame = render(truth);
+  // Built on first use: with --frames-bind the pipelines run in the swarm-vision processes instead.
+  if (!impl_->pipeline)
+    impl_->pipeline = std::make_unique<vision::Pipeline>(impl_->camera, impl_->calibration, impl_->config);
   impl_->last = impl_->pipeline->process(frame, truth.capture_time_s);
-  impl_->last.frame_seq = ++impl_->frames;  // each camera counts its own frames
+  impl_->last.frame_seq = impl_->frames;
   return impl_->last.poses_message();
+}
+
+std::uint64_t RenderedCamera::frames() const { return impl_->frames; }
+
+Result<std::string> RenderedCamera::write_vision_config(const std::string& dir, const std::string& source,
+                                                        const std::string& frontend) const {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return Result<std::string>::failure("--camera-configs " + dir + ": " + ec.message());
+  const std::string id = std::to_string(impl_->id);
+  const fs::path intrinsics = fs::path(dir) / ("camera_" + id + ".yml");
+  const fs::path floor = fs::path(dir) / ("floor_" + id + ".yml");
+  const fs::path config = fs::path(dir) / ("camera_" + id + ".toml");
+  if (auto r = vision::save_camera_model(impl_->camera, intrinsics.string()); !r)
+    return Result<std::string>::failure(r.error().message);
+  if (auto r = vision::save_floor_frame(impl_->calibration, floor.string()); !r)
+    return Result<std::string>::failure(r.error().message);
+  // TOML basic strings: an endpoint has no quote or backslash, a file name here neither.
+  const std::string text =
+      "# swarm-vision config for rendered camera " + id + " (" + impl_->placement +
+      "), written by swarm-sim world: the config its in-process pipeline would run\n" +
+      impl_->toml("source = \"" + source + "\"\ncalibration = \"" + intrinsics.filename().string() + "\"\nfloor = \"" +
+                      floor.filename().string() + "\"\n",
+                  "[bus]\nfrontend = \"" + frontend + "\"\n");
+  std::ofstream out(config);
+  out << text;
+  if (!out.flush()) return Result<std::string>::failure("cannot write " + config.string());
+  return Result<std::string>(config.string());
 }
 
 bus::Obstacles RenderedCamera::obstacles() const { return impl_->last.obstacles_message(); }

@@ -6,8 +6,10 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/wheels.hpp"
@@ -16,6 +18,7 @@
 #include "jetswarm/time.hpp"
 #ifdef JETSWARM_WITH_RENDER
 #include "jetswarm/sim/rendered_camera.hpp"
+#include "jetswarm/vision/frame_stream.hpp"
 #endif
 
 namespace jetswarm::sim {
@@ -49,6 +52,14 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
       }
     }
   }
+  if (!opt.frames_bind.empty() && !opt.render) {
+    spdlog::error("--frames-bind is for --render (the frames of the rendered cameras)");
+    return 2;
+  }
+  if (!opt.camera_configs_dir.empty() && opt.frames_bind.empty()) {
+    spdlog::error("--camera-configs needs --frames-bind (the configs read the frames from there)");
+    return 2;
+  }
   zmq::context_t ctx(1);
   bus::Publisher pub(ctx, opt.frontend);
   bus::Subscriber sub(ctx, opt.backend);
@@ -56,17 +67,45 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
 
   // Several cameras (--render): each renders and detects on its own (its own pipeline, as one swarm-vision per
   // camera), at [camera] rate_hz each, their frames staggered evenly over a period: not synchronised. The world
-  // ticks at the cameras' combined rate and hands its frames round.
+  // ticks at the cameras' combined rate and hands its frames round. --frames-bind: the world only renders, and
+  // each camera's frames go to its own swarm-vision process over the frame stream (vision/frame_stream.hpp).
   Scenario world_sc = sc;
 #ifdef JETSWARM_WITH_RENDER
   std::vector<std::unique_ptr<RenderedCamera>> cameras;
+  std::optional<vision::FramePublisher> frames_out;  // --frames-bind: the cameras' frames go to swarm-vision
   if (opt.render) {
+    if (!opt.frames_bind.empty()) {
+      try {
+        frames_out.emplace(ctx, opt.frames_bind);
+      } catch (const zmq::error_t& e) {
+        spdlog::error("--frames-bind {}: {}", opt.frames_bind, e.what());
+        return 1;
+      }
+    }
     const auto all = render_cameras(sc);
     for (const auto& c : all) {
       cameras.push_back(std::make_unique<RenderedCamera>(sc, c, all));
-      spdlog::info("--render: {}; poses come from the vision pipeline", cameras.back()->describe());
+      spdlog::info("--render: {}; poses come from {}", cameras.back()->describe(),
+                   frames_out ? "its swarm-vision (frames on " + frames_out->endpoint() + ")" : "the vision pipeline");
     }
     world_sc.camera.rate_hz = sc.camera.rate_hz * static_cast<double>(cameras.size());
+    if (!opt.camera_configs_dir.empty()) {
+      for (const auto& camera : cameras) {
+        const std::string source = "zmq:" + frames_out->endpoint() + "#" + std::to_string(camera->id());
+        const auto path = camera->write_vision_config(opt.camera_configs_dir, source, opt.frontend);
+        if (!path) {
+          spdlog::error("{}", path.error().message);
+          return 1;
+        }
+        spdlog::info("camera {}: swarm-vision --config {}", camera->id(), path.value());
+      }
+    }
+    // After the configs: whoever reads this line may start the swarm-vision processes at once.
+    if (frames_out) {
+      spdlog::info("frames {}", frames_out->endpoint());
+      std::printf("frames %s\n", frames_out->endpoint().c_str());
+      std::fflush(stdout);
+    }
   }
 #else
   if (opt.render) {
@@ -109,6 +148,15 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
       if (!cameras.empty()) {
         auto& camera = *cameras[next_camera];
         next_camera = (next_camera + 1) % cameras.size();
+        if (frames_out) {
+          // The frame to the camera's swarm-vision, stamped with the truth's capture time; it publishes poses.
+          const cv::Mat image = camera.render(f.truth);
+          render_sum_s += camera.last_render_time_s();
+          frames_out->publish({camera.id(), camera.frames(), f.truth.capture_time_s, image.cols, image.rows}, image);
+          pub.publish_raw(kTruthTopic, bus::encode(f.truth));
+          ++frames;
+          continue;
+        }
         f.measured = camera.capture(f.truth);
         render_sum_s += camera.last_render_time_s();
         detect_sum_s += camera.last_process_time_s();
@@ -122,7 +170,8 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
     if (now >= next_obstacles) {  // latched by the broker; repeated so a broker restart gets it again
 #ifdef JETSWARM_WITH_RENDER
       if (cameras.empty()) pub.publish(world.obstacles(now));
-      for (const auto& camera : cameras) pub.publish(camera->obstacles());  // each camera's own list
+      if (!frames_out)  // with --frames-bind each swarm-vision publishes its camera's list
+        for (const auto& camera : cameras) pub.publish(camera->obstacles());  // each camera's own list
 #else
       pub.publish(world.obstacles(now));
 #endif
@@ -131,9 +180,9 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
     if (now >= next_report) {
       spdlog::info("world: {:.0f} s, {} frames published, {} dropped", now - start, frames, world.frames_dropped());
       if (opt.render && frames > 0)
-        spdlog::info("render {:.1f} ms, detect {:.2f} ms per frame (mean)",
-                     1e3 * render_sum_s / static_cast<double>(frames),
-                     1e3 * detect_sum_s / static_cast<double>(frames));
+        spdlog::info("render {:.1f} ms, detect {:.2f} ms per frame (mean){}",
+                     1e3 * render_sum_s / static_cast<double>(frames), 1e3 * detect_sum_s / static_cast<double>(frames),
+                     opt.frames_bind.empty() ? "" : " (detection: in the swarm-vision processes)");
       next_report = now + 5.0;
     }
   }

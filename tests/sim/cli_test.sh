@@ -37,4 +37,10 @@ check "check of a bad scenario exits 2" "[[ $rc -eq 2 ]]"
 "$sim" run --no-such-option >/dev/null 2>&1
 rc=$?
 check "an unknown option exits 2, not CLI11's own code" "[[ $rc -eq 2 ]]"
+"$sim" world "$src/scenarios/cams_two_crossing.toml" --frames-bind 'tcp://127.0.0.1:*' --duration 1 >/dev/null 2>"$work/fb"
+rc=$?
+check "--frames-bind without --render exits 2 and says why" "[[ $rc -eq 2 ]] && grep -q 'frames-bind is for --render' '$work/fb'"
+"$sim" world "$src/scenarios/cams_two_crossing.toml" --render --camera-configs "$work/cams" --duration 1 >/dev/null 2>"$work/cc"
+rc=$?
+check "--camera-configs without --frames-bind exits 2 and says why" "[[ $rc -eq 2 ]] && grep -q 'camera-configs needs --frames-bind' '$work/cc'"
 cli_done swarm-sim

@@ -3,13 +3,17 @@
 // real vision pipeline on it, so the loop frame -> detection -> pose -> broker -> firmware -> wheels -> world
 // is closed through everything the real system runs. Several cameras (issue 16): one RenderedCamera, with its
 // own intrinsics, pose and floor calibration and its own pipeline (what one swarm-vision runs), per camera.
+// With --frames-bind the world only renders, and each camera's frames go to its own swarm-vision process,
+// configured by write_vision_config (the same config the in-process pipeline runs).
 #pragma once
 
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
 #include "jetswarm/bus/messages.hpp"
+#include "jetswarm/result.hpp"
 #include "jetswarm/sim/scenario.hpp"
 
 namespace jetswarm::sim {
@@ -35,6 +39,16 @@ class RenderedCamera {
 
   /// Renders the true poses and runs the pipeline: the frame this camera's swarm-vision would have published.
   bus::Poses capture(const bus::Poses& truth);
+  /// Renders the true poses only (a new buffer each call): the frame --frames-bind sends to swarm-vision.
+  cv::Mat render(const bus::Poses& truth);
+  /// Frames rendered so far (the last frame's frame_seq).
+  std::uint64_t frames() const;
+  /// Writes this camera's complete swarm-vision config into `dir`: camera_<id>.toml (the config the
+  /// in-process pipeline parses, with [camera] source, calibration and floor and [bus] frontend added),
+  /// camera_<id>.yml (the intrinsics) and floor_<id>.yml (the floor calibration, calibration_error_m off
+  /// like the in-process pipeline's), through vision's own writers. Returns the .toml's path.
+  Result<std::string> write_vision_config(const std::string& dir, const std::string& source,
+                                          const std::string& frontend) const;
   /// The pipeline's obstacle list after the last capture, and whether it changed.
   bus::Obstacles obstacles() const;
   bool obstacles_changed() const;

@@ -16,6 +16,10 @@ struct WorldOptions {
   std::optional<double> duration_s;  // default: run until SIGINT/SIGTERM
   std::string robot_configs_dir;     // write one swarm-fw config per robot here (sim board), then run
   bool render = false;               // draw frames and detect the robots with the vision pipeline
+  // --render: publish each camera's frames on a PUB socket bound here (vision/frame_stream.hpp) instead of
+  // detecting in-process; one swarm-vision per camera then publishes its poses and obstacles. "": in-process.
+  std::string frames_bind;
+  std::string camera_configs_dir;  // --render: write each camera's swarm-vision config here first
 };
 
 /// Runs the world in real time on the bus until stopped. Returns an exit status.
