@@ -209,20 +209,20 @@ bus::Poses RenderedCamera::capture(const bus::Poses& truth) {
 
 std::uint64_t RenderedCamera::frames() const { return impl_->frames; }
 
-Result<std::string> RenderedCamera::write_vision_config(const std::string& dir, const std::string& source,
-                                                        const std::string& frontend) const {
+jetswarm::Result<std::string> RenderedCamera::write_vision_config(const std::string& dir, const std::string& source,
+                                                                  const std::string& frontend) const {
   namespace fs = std::filesystem;
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec) return Result<std::string>::failure("--camera-configs " + dir + ": " + ec.message());
+  if (ec) return jetswarm::Result<std::string>::failure("--camera-configs " + dir + ": " + ec.message());
   const std::string id = std::to_string(impl_->id);
   const fs::path intrinsics = fs::path(dir) / ("camera_" + id + ".yml");
   const fs::path floor = fs::path(dir) / ("floor_" + id + ".yml");
   const fs::path config = fs::path(dir) / ("camera_" + id + ".toml");
   if (auto r = vision::save_camera_model(impl_->camera, intrinsics.string()); !r)
-    return Result<std::string>::failure(r.error().message);
+    return jetswarm::Result<std::string>::failure(r.error().message);
   if (auto r = vision::save_floor_frame(impl_->calibration, floor.string()); !r)
-    return Result<std::string>::failure(r.error().message);
+    return jetswarm::Result<std::string>::failure(r.error().message);
   // TOML basic strings: an endpoint has no quote or backslash, a file name here neither.
   const std::string text =
       "# swarm-vision config for rendered camera " + id + " (" + impl_->placement +
@@ -232,8 +232,8 @@ Result<std::string> RenderedCamera::write_vision_config(const std::string& dir, 
                   "[bus]\nfrontend = \"" + frontend + "\"\n");
   std::ofstream out(config);
   out << text;
-  if (!out.flush()) return Result<std::string>::failure("cannot write " + config.string());
-  return Result<std::string>(config.string());
+  if (!out.flush()) return jetswarm::Result<std::string>::failure("cannot write " + config.string());
+  return jetswarm::Result<std::string>(config.string());
 }
 
 bus::Obstacles RenderedCamera::obstacles() const { return impl_->last.obstacles_message(); }

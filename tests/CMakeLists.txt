@@ -20,6 +20,9 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
   if(TARGET jetswarm_sim)
     add_jetswarm_test(test_sim SOURCES sim/test_sim.cpp sim/test_world_config.cpp sim/test_floor.cpp
                       LIBS jetswarm::sim jetswarm::sim_world jetswarm::fw_config jetswarm::test_support TIMEOUT 600)
+    if(TARGET jetswarm_vision)  # the rendered cameras' swarm-vision configs (test_world_config.cpp)
+      target_link_libraries(test_sim PRIVATE jetswarm::vision)
+    endif()
     add_jetswarm_test(test_sim_cli SOURCES sim/test_sim_cli.cpp LIBS jetswarm::sim_world jetswarm::log jetswarm::process)
     # The swarm-scale scenarios (30 and 100 robots for minutes): 20 s in release, far longer under the
     # sanitizers, which add nothing to code test_sim already runs there; so release only.

@@ -15,6 +15,13 @@
 #include "jetswarm/sim/bus_report.hpp"
 #include "jetswarm/sim/scenario.hpp"
 #include "jetswarm/sim/world.hpp"
+#include "jetswarm/test/temp_dir.hpp"
+#ifdef JETSWARM_WITH_RENDER
+#include "jetswarm/sim/rendered_camera.hpp"
+#include "jetswarm/vision/camera.hpp"
+#include "jetswarm/vision/config.hpp"
+#include "jetswarm/vision/pipeline.hpp"
+#endif
 
 using namespace jetswarm;
 
@@ -149,3 +156,47 @@ TEST_CASE("several cameras: a recording without sim/truth is scored on the fused
   // Then both fused (it alternated between 1.000 and 1.004, one camera's frame after the other's).
   for (std::size_t i = 1; i < samples.size(); ++i) CHECK(samples[i].robots[0].truth.x_m == doctest::Approx(1.002));
 }
+
+#ifdef JETSWARM_WITH_RENDER
+TEST_CASE("a rendered camera's swarm-vision config (--camera-configs) is the one its in-process pipeline runs") {
+  // Given the two-camera scenario's second camera, once in-process and once as files for a swarm-vision process.
+  const sim::Scenario sc = sim::load_scenario(std::string(JETSWARM_SOURCE_DIR) + "/scenarios/cams_two_crossing.toml");
+  const auto all = sim::render_cameras(sc);
+  REQUIRE(all.size() == 2);
+  sim::RenderedCamera in_process(sc, all[1], all);
+  sim::RenderedCamera streamed(sc, all[1], all);
+  test::TempDir dir("jetswarm-camera-configs");
+  const auto path = streamed.write_vision_config(dir.path.string(), "zmq:tcp://127.0.0.1:7000#1", "tcp://127.0.0.1:1");
+  REQUIRE(path);
+  // When swarm-vision loads them as it does any config (config, intrinsics, floor calibration) ...
+  const auto cfg = vision::load_vision_config(path.value());
+  REQUIRE(cfg);
+  CHECK(cfg.value().camera.id == 1);
+  CHECK(cfg.value().camera.source == "zmq:tcp://127.0.0.1:7000#1");
+  CHECK(cfg.value().frontend == "tcp://127.0.0.1:1");
+  CHECK(cfg.value().camera.border_fade_px > 0.0);
+  const auto cam = vision::load_camera_model(cfg.value().camera.calibration_file);
+  REQUIRE(cam);
+  const auto floor = vision::load_floor_frame(cfg.value().camera.floor_file);
+  REQUIRE(floor);
+  // ... its pipeline on the frame the world streams gives the in-process pipeline's poses: the same config,
+  // calibration error included (0.1 um: the calibration files' decimal digits).
+  bus::Poses truth;
+  truth.capture_time_s = 10.0;
+  truth.robots.push_back({1, 1.55, 1.02, 0.3, 1.0, false});
+  const bus::Poses expected = in_process.capture(truth);
+  vision::Pipeline pipeline(cam.value(), floor.value(), cfg.value());
+  const auto got = pipeline.process(streamed.render(truth), truth.capture_time_s);
+  REQUIRE(expected.robots.size() == 1);
+  REQUIRE(got.poses.size() == 1);
+  CHECK_FALSE(expected.robots[0].lost);
+  CHECK_FALSE(got.poses[0].lost);
+  CHECK(got.poses[0].x_m == doctest::Approx(expected.robots[0].x_m).epsilon(1e-7));
+  CHECK(got.poses[0].y_m == doctest::Approx(expected.robots[0].y_m).epsilon(1e-7));
+  CHECK(got.poses[0].heading_rad == doctest::Approx(expected.robots[0].heading_rad).epsilon(1e-7));
+  CHECK(got.poses[0].quality == doctest::Approx(expected.robots[0].quality).epsilon(1e-7));
+  CHECK(got.camera_id == expected.camera_id);
+  // The floor calibration is the camera's with its calibration error, not the true placement.
+  CHECK(std::abs(expected.robots[0].x_m - 1.55) < 0.01);
+}
+#endif

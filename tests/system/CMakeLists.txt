@@ -15,5 +15,9 @@ if(TARGET swarm-fw AND TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm
                                             SWARM_SIM_PATH="$<TARGET_FILE:swarm-sim>"
                                             SWARMCTL_PATH="$<TARGET_FILE:swarmctl>")
     add_dependencies(${t} swarm-broker swarm-fw swarm-sim swarmctl)
+    if(TARGET swarm-vision)  # the rendered cameras' separate swarm-vision processes (System's vision_processes)
+      target_compile_definitions(${t} PRIVATE SWARM_VISION_PATH="$<TARGET_FILE:swarm-vision>")
+      add_dependencies(${t} swarm-vision)
+    endif()
   endforeach()
 endif()

@@ -5,6 +5,7 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <ctime>
@@ -32,8 +33,10 @@ inline const std::string kScenario = std::string(JETSWARM_SOURCE_DIR) + "/scenar
 class System {
  public:
   /// `brokers` 2: a standby pair (docs/DEPLOY.md), every process given both in its endpoint lists.
+  /// `vision_processes` (with --render in `world_extra`): one swarm-vision process per rendered camera, fed by
+  /// the world's frame stream (--frames-bind) with the configs the world writes (--camera-configs).
   explicit System(std::vector<std::string> world_extra = {}, const std::string& scenario = kScenario,
-                  const std::vector<int>& robot_ids = {1, 2, 3}, int brokers = 1)
+                  const std::vector<int>& robot_ids = {1, 2, 3}, int brokers = 1, bool vision_processes = false)
       : dir_(fs::temp_directory_path() /
              ("jetswarm-system-" + std::to_string(::getpid()) + "-" + std::to_string(counter_++))) {
     fs::create_directories(dir_);
@@ -55,10 +58,14 @@ class System {
                                       "--frontend",   frontend_,         "--backend",
                                       backend_,       "--robot-configs", (dir_ / "robots").string()};
     world.insert(world.end(), world_extra.begin(), world_extra.end());
+    if (vision_processes)
+      world.insert(world.end(),
+                   {"--frames-bind", "tcp://127.0.0.1:*", "--camera-configs", (dir_ / "cameras").string()});
     world_ = std::make_unique<test::Process>(world);
     const auto last = dir_ / "robots" / ("robot_" + std::to_string(robot_ids.back()) + ".toml");
     for (int i = 0; i < 100 && !fs::exists(last); ++i) std::this_thread::sleep_for(50ms);
     for (int id : robot_ids) start_robot(id);
+    if (vision_processes) start_visions();
     observer_ = std::make_unique<bus::Subscriber>(ctx_, backend_);
     operator_ = std::make_unique<bus::Publisher>(ctx_, frontend_);  // connected early: no slow-joiner loss
     for (std::string_view t : {bus::kStatePrefix, bus::kWheelsPrefix, std::string_view(sim::kTruthTopic)})
@@ -66,6 +73,7 @@ class System {
   }
   ~System() {
     robots_.clear();
+    visions_.clear();
     world_.reset();
     broker_.reset();
     standby_.reset();
@@ -111,6 +119,29 @@ class System {
   const std::string& standby_backend() const { return standby_->backend; }
   // Every state received (through every broker, each once), in arrival order.
   const std::vector<bus::RobotState>& all_states() const { return all_states_; }
+
+  // The world prints `frames EP` once every camera's config is written: one swarm-vision per config then.
+  void start_visions() {
+#ifdef SWARM_VISION_PATH
+    std::optional<std::string> line;
+    for (int i = 0; i < 60 && !(line && line->starts_with("frames ")); ++i) line = world_->read_line(1s);
+    REQUIRE_MESSAGE((line && line->starts_with("frames ")),
+                    "the world printed no frames endpoint: " << world_->stderr_text());
+    std::vector<fs::path> configs;
+    for (const auto& e : fs::directory_iterator(dir_ / "cameras"))
+      if (e.path().extension() == ".toml") configs.push_back(e.path());
+    std::sort(configs.begin(), configs.end());
+    REQUIRE_FALSE(configs.empty());
+    for (const auto& c : configs)
+      visions_.push_back(std::make_unique<test::Process>(
+          std::vector<std::string>{SWARM_VISION_PATH, "--config", c.string(), "--log-level", "info"}));
+#else
+    FAIL("this build has no swarm-vision");
+#endif
+  }
+  std::size_t vision_processes() const { return visions_.size(); }
+  test::Process& vision(std::size_t i) { return *visions_.at(i); }
+  test::Process& world() { return *world_; }
 
   void start_robot(int id) {
     robots_[id] = std::make_unique<test::Process>(std::vector<std::string>{
@@ -209,6 +240,7 @@ class System {
   std::vector<bus::RobotState> all_states_;
   std::unique_ptr<test::Process> world_;
   std::map<int, std::unique_ptr<test::Process>> robots_;
+  std::vector<std::unique_ptr<test::Process>> visions_;  // one swarm-vision per rendered camera
   std::unique_ptr<bus::Subscriber> observer_;
   std::unique_ptr<bus::Publisher> operator_;
   std::map<int, std::pair<bus::RobotState, double>> states_;

@@ -1,6 +1,8 @@
 // Several cameras, one floor frame (issue 16, "Must show"): a robot drives back and forth across the strip two
 // rendered cameras share; the pose every reader fuses from their frames (bus/fusion.hpp) is scored against
 // sim/truth. Fewer crossings here than scripts/bench-cameras (JETSWARM_CROSSINGS, default 2: under 60 s).
+// The topology is the real one: the world renders and streams each camera's frames (--frames-bind), and one
+// swarm-vision process per camera, configured by the world (--camera-configs), publishes that camera's poses.
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <algorithm>
 #include <cmath>
@@ -38,7 +40,8 @@ TEST_CASE("two rendered cameras: the fused pose crosses their overlap without a 
   const int crossings = std::getenv("JETSWARM_CROSSINGS") ? std::atoi(std::getenv("JETSWARM_CROSSINGS")) : 2;
   const sim::Scenario sc = sim::load_scenario(kCameras);
   const double x0 = 0.6, x1 = 2.4, strip_centre = 0.5 * (x0 + x1), half_strip = 0.5 * sc.camera.overlap_m;
-  System sys({"--render"}, kCameras, {1});
+  System sys({"--render"}, kCameras, {1}, 1, /*vision_processes=*/true);
+  REQUIRE(sys.vision_processes() == 2);
   sys.observe(bus::kPosesTopic);
   REQUIRE(sys.ctl({"formation", "column", "--leader", "1", "--spacing", "0.3"}));
   std::vector<std::string> path = {"path"};
@@ -48,6 +51,13 @@ TEST_CASE("two rendered cameras: the fused pose crosses their overlap without a 
   REQUIRE(sys.ctl({"resume"}));
   const double leg_s = (x1 - x0) / 0.15;
   sys.pump(crossings * (leg_s + 2.0) + 3.0);  // a leg, its turn, and the start
+  // Each swarm-vision's summary line (frames, latency from capture to publish, ...) when stopped.
+  for (std::size_t i = 0; i < sys.vision_processes(); ++i) {
+    kill(sys.vision(i).pid(), SIGTERM);
+    CHECK(sys.vision(i).wait_exit(10s) == 0);
+    while (const auto line = sys.vision(i).read_line(1s))
+      if (line->starts_with("frames ")) std::printf("VISION|camera %zu|%s\n", i, line->c_str());
+  }
 
   // The truth, and the fused pose of robot 1 from every camera frame in arrival order.
   std::vector<Stamped> truth;
@@ -77,6 +87,9 @@ TEST_CASE("two rendered cameras: the fused pose crosses their overlap without a 
   }
   REQUIRE(truth.size() > 100);
   REQUIRE(fused.size() > 100);
+  // Poses come from the swarm-vision processes only: at most one frame of poses per rendered frame (the world
+  // publishing its own as well would double them).
+  CHECK(static_cast<std::size_t>(frames) <= truth.size());
   std::sort(truth.begin(), truth.end(), [](const Stamped& a, const Stamped& b) { return a.t_s < b.t_s; });
   // Where the robot truly was at a stamp (truth frames come at the cameras' combined rate: linear in between).
   const auto truth_at = [&](double t) -> std::optional<Stamped> {
@@ -166,7 +179,8 @@ FormationRun formation_run(int count, const fs::path& dir) {
   const sim::Scenario sc = sim::load_scenario(path);
   std::vector<int> ids;
   for (const auto& r : sc.robots) ids.push_back(r.id);
-  System sys({"--render"}, path, ids);
+  System sys({"--render"}, path, ids, 1, /*vision_processes=*/true);
+  REQUIRE(sys.vision_processes() == static_cast<std::size_t>(count));
   REQUIRE(sys.ctl({"formation", "--scenario", path}));
   REQUIRE(sys.ctl({"goal", "--scenario", path}));
   REQUIRE(sys.ctl({"resume"}));

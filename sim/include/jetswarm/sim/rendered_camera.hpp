@@ -47,8 +47,8 @@ class RenderedCamera {
   /// in-process pipeline parses, with [camera] source, calibration and floor and [bus] frontend added),
   /// camera_<id>.yml (the intrinsics) and floor_<id>.yml (the floor calibration, calibration_error_m off
   /// like the in-process pipeline's), through vision's own writers. Returns the .toml's path.
-  Result<std::string> write_vision_config(const std::string& dir, const std::string& source,
-                                          const std::string& frontend) const;
+  jetswarm::Result<std::string> write_vision_config(const std::string& dir, const std::string& source,
+                                                    const std::string& frontend) const;
   /// The pipeline's obstacle list after the last capture, and whether it changed.
   bus::Obstacles obstacles() const;
   bool obstacles_changed() const;
