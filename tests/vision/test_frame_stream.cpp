@@ -148,7 +148,8 @@ TEST_CASE("a silent stream is an unplugged camera: reopened, and its frames take
   std::filesystem::remove(endpoint.substr(6));
 }
 
-TEST_CASE("a stream source is zmq:EP#ID; zmq:EP takes the config's camera id; anything else says why") {
+TEST_CASE(
+    "a stream source is zmq:EP#ID, and zmq:EP takes the config's camera id, anything else is refused with the reason") {
   const auto a = parse_stream_spec("zmq:tcp://127.0.0.1:5600#3", 0);
   REQUIRE(a.has_value());
   REQUIRE(*a);
