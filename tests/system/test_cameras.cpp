@@ -57,6 +57,14 @@ TEST_CASE("two rendered cameras: the fused pose crosses their overlap without a 
     CHECK(sys.vision(i).wait_exit(10s) == 0);
     while (const auto line = sys.vision(i).read_line(1s))
       if (line->starts_with("frames ")) std::printf("VISION|camera %zu|%s\n", i, line->c_str());
+    // Its last 5-s report: the frames its stream dropped (late, skipped for a newer one) and its reopens.
+    const std::string log = sys.vision(i).stderr_text();
+    if (const auto at = log.rfind(" dropped frames"); at != std::string::npos) {
+      const auto from = log.rfind("full searches, ", at);
+      const auto to = log.find('\n', at);
+      if (from != std::string::npos)
+        std::printf("VISION|camera %zu|%s\n", i, log.substr(from + 15, to - from - 15).c_str());
+    }
   }
 
   // The truth, and the fused pose of robot 1 from every camera frame in arrival order.
