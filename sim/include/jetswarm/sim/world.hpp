@@ -20,6 +20,10 @@ struct WorldOptions {
   // wheels_endpoint: a direct link, as a real robot's motor commands never leave the robot (an I2C bus, not
   // the Wi-Fi), so they do not load the broker and the recorder. Empty: they come through the broker.
   std::string wheels_bind;
+  // --render: publish each camera's frames on a PUB socket bound here (vision/frame_stream.hpp) instead of
+  // detecting in-process; one swarm-vision per camera then publishes its poses and obstacles. "": in-process.
+  std::string frames_bind;
+  std::string camera_configs_dir;  // --render: write each camera's swarm-vision config here first
 };
 
 /// Runs the world in real time on the bus until stopped. Returns an exit status.
