@@ -49,6 +49,8 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
     spdlog::error("--camera-configs needs --frames-bind (the configs read the frames from there)");
     return 2;
   }
+  // --frames-bind: the swarm-vision processes publish the poses and obstacles (it needs --render, checked above).
+  const bool vision_processes = !opt.frames_bind.empty();
   zmq::context_t ctx(1);
   // Bound before the robot configs are written: they carry its endpoint (an ephemeral port resolved).
   std::optional<bus::Subscriber> wheels_sub;
@@ -172,26 +174,23 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
         if (frames_out) {
           // The frame to the camera's swarm-vision, stamped with the truth's capture time; it publishes poses.
           const cv::Mat image = camera.render(f.truth);
-          render_sum_s += camera.last_render_time_s();
           frames_out->publish({camera.id(), camera.frames(), f.truth.capture_time_s, image.cols, image.rows}, image);
-          pub.publish_raw(kTruthTopic, bus::encode(f.truth));
-          ++frames;
-          continue;
+        } else {
+          f.measured = camera.capture(f.truth);
+          detect_sum_s += camera.last_process_time_s();
+          if (camera.obstacles_changed()) pub.publish(camera.obstacles());
         }
-        f.measured = camera.capture(f.truth);
         render_sum_s += camera.last_render_time_s();
-        detect_sum_s += camera.last_process_time_s();
-        if (camera.obstacles_changed()) pub.publish(camera.obstacles());
       }
 #endif
-      pub.publish(f.measured);
+      if (!vision_processes) pub.publish(f.measured);
       pub.publish_raw(kTruthTopic, bus::encode(f.truth));
       ++frames;
     }
     if (now >= next_obstacles) {  // latched by the broker; repeated so a broker restart gets it again
 #ifdef JETSWARM_WITH_RENDER
       if (cameras.empty()) pub.publish(world.obstacles(now));
-      if (!frames_out)  // with --frames-bind each swarm-vision publishes its camera's list
+      if (!vision_processes)  // with --frames-bind each swarm-vision publishes its camera's list
         for (const auto& camera : cameras) pub.publish(camera->obstacles());  // each camera's own list
 #else
       pub.publish(world.obstacles(now));
@@ -203,7 +202,7 @@ int run_world(const Scenario& sc, const WorldOptions& opt) {
       if (opt.render && frames > 0)
         spdlog::info("render {:.1f} ms, detect {:.2f} ms per frame (mean){}",
                      1e3 * render_sum_s / static_cast<double>(frames), 1e3 * detect_sum_s / static_cast<double>(frames),
-                     opt.frames_bind.empty() ? "" : " (detection: in the swarm-vision processes)");
+                     vision_processes ? " (detection: in the swarm-vision processes)" : "");
       next_report = now + 5.0;
     }
   }
