@@ -20,6 +20,7 @@
 
 #include "jetswarm/bus/curve.hpp"
 #include "jetswarm/bus/duplicates.hpp"
+#include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/bus/rejections.hpp"
 #include "jetswarm/bus/topics.hpp"
 
@@ -151,14 +152,6 @@ LatchedEntries to_entries(LatchedSlots& slots) {
   entries.reserve(order.size());
   for (const Slot* s : order) entries.push_back({std::string(kLatchedTopics[s->topic].name), s->payload});
   return entries;
-}
-
-/// The cached e-stop's word; a missing or undecodable one counts as released (not proven engaged).
-bool estop_engaged(const LatchedSlots& slots) {
-  const auto& estop = slots.of(kEstopTopic);
-  if (estop.empty()) return false;
-  const auto e = bus::decode<bus::EstopCmd>(estop.front().payload);
-  return e && e.value().engaged;
 }
 
 /// The sequence a latched message is ordered by: a command's seq, the obstacles' stamp.
@@ -318,9 +311,13 @@ struct Broker::Impl {
   std::uint64_t generation = 1;  // of the latched set; bumped on every change
   std::uint64_t submitted = 0;   // the generation last handed to the persister
   Clock::time_point last_submit{};
-  // True only after the state file was written (fsync'd) with the e-stop engaged, and no snapshot with
-  // a release was submitted since: then an engaged e-stop need not be written before forwarding.
-  bool estop_engaged_on_disk = false;
+  // The e-stop (docs/PROTOCOL.md 4b): every word from the frontend, the peer and the state file merged; its
+  // slot in `latched` holds estop.word(estop_seq), what is replayed and persisted.
+  bus::EstopLatch estop;
+  std::uint64_t estop_seq = 0;  // of the last word that changed it: what robots echo after a replay
+  // The engages every state file that may be on disk holds (fsync'd, and in every snapshot submitted since): an
+  // engage outside them is written synchronously before it is forwarded.
+  std::vector<bus::EngageId> engages_on_disk;
   std::unique_ptr<Persister> persister;
   bool replay_pending = false;      // some slot is to be replayed (coalesced, see flush_replays)
   std::vector<Slot*> replay_order;  // flush_replays' scratch, reserved to kMaxSlots: never grows
@@ -358,6 +355,11 @@ struct Broker::Impl {
   enum class Stored { yes, too_many_groups, over_bytes };
   /// Puts `payload` in (topic, group)'s slot, the newest arrival, unless a bound forbids it.
   Stored store(std::size_t topic, std::string_view group, bus::Bytes payload);
+  /// Merges an e-stop word; when it changed the state, the slot holds the new word and a new engage is on disk.
+  /// True when it changed.
+  bool merge_estop(const bus::EstopCmd& word, const char* from);
+  void store_estop();
+  void start_estop(bool from_peer);
 };
 
 namespace {
@@ -415,6 +417,10 @@ void Broker::Impl::latch(std::string_view topic, bool two_frames) {
     return;
   }
   const auto t = static_cast<std::size_t>(index);
+  if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value())) {
+    merge_estop(*e, "engaged e-stop");
+    return;
+  }
   const std::string_view group = group_of(decoded.value());
   // Cached before forwarding, so a replay triggered by a subscription processed later never sends an
   // older value after this one.
@@ -430,9 +436,29 @@ void Broker::Impl::latch(std::string_view topic, bool two_frames) {
         "latched store full: '{}' of {} bytes would make more than {} bytes: forwarded, not cached ({} more not "
         "logged, {} in total)",
         topic, payload.size(), config.max_latched_bytes, held, over_bytes_log.total());
-  if (stored != Stored::yes) return;
-  if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value()); e && e->engaged && !estop_engaged_on_disk)
-    persist_now("engaged e-stop");
+}
+
+bool Broker::Impl::merge_estop(const bus::EstopCmd& word, const char* from) {
+  const bool was_engaged = estop.engaged();
+  if (!estop.merge(word)) return false;
+  estop_seq = word.seq;
+  store_estop();
+  const auto& now = estop.active();
+  if (!std::includes(engages_on_disk.begin(), engages_on_disk.end(), now.begin(), now.end())) persist_now(from);
+  if (was_engaged != estop.engaged())
+    spdlog::warn("e-stop {} (seq {}, {} engage(s) in force)", estop.engaged() ? "ENGAGED" : "released", word.seq,
+                 now.size());
+  return true;
+}
+
+void Broker::Impl::store_estop() {
+  const bus::Buffer word = bus::encode(estop.word(estop_seq));
+  Slot* slot = latched.find(kEstopTopic, "");
+  if (!slot) slot = latched.add(kEstopTopic, "");
+  latched_bytes = latched_bytes - slot->payload.size() + word.size();  // bounded: at most 1.2 KB
+  slot->payload = word;
+  slot->arrival = ++arrivals;
+  ++generation;
 }
 
 bool Broker::Impl::on_frontend() {
@@ -493,7 +519,19 @@ bool Broker::Impl::on_peer(bool forward, bool* was_estop) {
     return true;
   }
   const auto t = static_cast<std::size_t>(index);
-  if (was_estop && t == kEstopTopic) *was_estop = true;
+  if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value())) {
+    if (was_estop) *was_estop = true;
+    // Merged, never ordered: the peer's word can release only what it names (docs/PROTOCOL.md 4b). What changed
+    // this broker's state goes to its subscribers as this broker's whole word.
+    if (merge_estop(*e, "engaged e-stop from the peer") && forward) {
+      ++taken_from_peer;
+      const Slot* slot = latched.find(kEstopTopic, "");
+      backend.send(zmq::buffer(topic.data(), topic.size()), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+      backend.send(zmq::buffer(slot->payload.data(), slot->payload.size()), zmq::send_flags::dontwait);
+      spdlog::info("peer: merged its e-stop word ({} engage(s) in force here now)", estop.active().size());
+    }
+    return true;
+  }
   const std::string_view group = group_of(decoded.value());  // the slot key: group, or camera of obstacles
   if (const Slot* mine = latched.find(t, group)) {
     const auto own = bus::decode_message(topic, mine->payload);
@@ -502,8 +540,6 @@ bool Broker::Impl::on_peer(bool forward, bool* was_estop) {
   }
   if (store(t, group, payload) != Stored::yes) return true;
   ++taken_from_peer;
-  if (const auto* e = std::get_if<bus::EstopCmd>(&decoded.value()); forward && e && e->engaged)
-    persist_now("engaged e-stop from the peer");
   if (forward) {
     backend.send(zmq::buffer(topic.data(), topic.size()), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
     backend.send(zmq::buffer(payload.data(), payload.size()), zmq::send_flags::dontwait);
@@ -668,7 +704,11 @@ void Broker::Impl::persist(Clock::time_point now) {
   persister->submit(to_entries(latched), generation);
   submitted = generation;
   last_submit = now;
-  if (!estop_engaged(latched)) estop_engaged_on_disk = false;  // the file may hold the release any moment now
+  // The file holds the old snapshot or this one from any moment now: only engages in both are surely on disk.
+  std::vector<bus::EngageId> both;
+  std::set_intersection(engages_on_disk.begin(), engages_on_disk.end(), estop.active().begin(), estop.active().end(),
+                        std::back_inserter(both));
+  engages_on_disk = std::move(both);
 }
 
 void Broker::Impl::persist_now(const char* why) {
@@ -678,7 +718,40 @@ void Broker::Impl::persist_now(const char* why) {
     return;
   }
   submitted = generation;
-  estop_engaged_on_disk = estop_engaged(latched);
+  engages_on_disk = estop.active();
+}
+
+namespace {
+
+/// Whether the state file was written within the resume window (a crash and systemd's restart, not a power-up).
+bool written_recently(const BrokerConfig& config) {
+  if (!config.state_file || config.estop_resume_window.count() <= 0) return false;
+  std::error_code ec;
+  const auto written = std::filesystem::last_write_time(*config.state_file, ec);
+  return !ec && std::filesystem::file_time_type::clock::now() - written <= config.estop_resume_window;
+}
+
+}  // namespace
+
+/// The e-stop at start (docs/PROTOCOL.md 4b): the file's and the peer's words, merged. A broker that cannot show
+/// its state is complete holds a power-up engage of its own, which only an operator who sees it can release:
+/// after a pause (no file, or one older than the resume window: the lab powering up), or alone although it has a
+/// peer (an engage may have reached only the peer while this broker was down). A lone broker's quick restart, or
+/// one whose peer answered, serves the merged state: a word releases nothing it does not name.
+void Broker::Impl::start_estop(bool from_peer) {
+  const bool complete = from_peer || (!config.peer && written_recently(config));
+  if (!complete) {
+    const bus::EngageId id = bus::new_engage_id();
+    estop.engage(id);
+    spdlog::warn("e-stop engaged at start (engage {:016x}): {}", id,
+                 config.peer ? "the peer did not answer, so an engage may have reached it alone"
+                             : "no state file written within the resume window (a power-up)");
+  } else if (!estop.engaged()) {
+    spdlog::warn("e-stop released at start: the {} holds no engage it does not also release",
+                 from_peer ? "peer's and the state file's merged word" : "recent state file");
+  }
+  if (!from_peer) ++estop_seq;  // a new word: robots that echo it show they heard this broker (the peer's: as it is)
+  store_estop();
 }
 
 Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
@@ -704,6 +777,11 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
           continue;
         }
         const auto t = static_cast<std::size_t>(index);
+        if (const auto* e = std::get_if<bus::EstopCmd>(&d.value())) {
+          impl->merge_estop(*e, "state file");
+          ++kept;
+          continue;
+        }
         const std::string_view group = group_of(d.value());
         switch (impl->store(t, group, payload)) {
           case Impl::Stored::yes: ++kept; break;
@@ -726,33 +804,7 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       impl->public_key = pub.value();
     }
     const bool from_peer = config.peer && impl->sync_from_peer();
-    // The e-stop: with a peer that answered, the newer of the peer's and the file's, as it is (the peer
-    // serves it live). Otherwise as it was set when the broker restarts quickly (a crash; robots resume once poses
-    // flow again), engaged otherwise (the lab powering up: robots must not drive off until an operator
-    // resumes). The seq moves past the stored one so a robot that echoes seqs shows it got this message.
-    std::optional<bus::EstopCmd> stored;
-    if (const Slot* estop = impl->latched.find(kEstopTopic, ""))
-      if (auto old = bus::decode<bus::EstopCmd>(estop->payload)) stored = old.value();
-    bool recent = false;
-    if (config.state_file && config.estop_resume_window.count() > 0) {
-      std::error_code ec;
-      const auto written = std::filesystem::last_write_time(*config.state_file, ec);
-      recent = !ec && std::filesystem::file_time_type::clock::now() - written <= config.estop_resume_window;
-    }
-    const bool engaged = from_peer ? (stored && stored->engaged) : !(stored && recent && !stored->engaged);
-    if (!from_peer) {
-      const std::uint64_t estop_seq = stored ? stored->seq + 1 : 0;
-      Slot* estop = impl->latched.find(kEstopTopic, "");
-      if (!estop) estop = impl->latched.add(kEstopTopic, "");
-      impl->latched_bytes -= estop->payload.size();
-      estop->payload = bus::encode(bus::EstopCmd{estop_seq, engaged});
-      estop->arrival = ++impl->arrivals;
-      impl->latched_bytes += estop->payload.size();
-    }
-    if (!engaged && from_peer) spdlog::warn("e-stop released, as the peer serves it");
-    if (!engaged && !from_peer)
-      spdlog::warn("restarted within {} s of the last state: e-stop stays released",
-                   config.estop_resume_window.count());
+    impl->start_estop(from_peer);
     impl->replay_order.reserve(kMaxSlots);
 
     for (zmq::socket_t* s : {&impl->frontend, &impl->backend}) {
@@ -822,7 +874,7 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
       if (const auto r = impl->persister->write_now(to_entries(impl->latched), impl->generation); !r)
         return R::failure("cannot write the state file: " + r.error().message);
       impl->submitted = impl->generation;
-      impl->estop_engaged_on_disk = engaged;
+      impl->engages_on_disk = impl->estop.active();
     }
   } catch (const zmq::error_t& e) {
     return R::failure(std::string("ZeroMQ: ") + e.what());

@@ -43,9 +43,10 @@ Result<LatchedEntries> load_latched(const std::string& path) {
   if (bytes.size() < 8 || !verifier.VerifyBuffer<w::LatchedState>(nullptr))
     return Result<LatchedEntries>::failure(path + ": not a swarm-broker state file, or truncated" + hint);
   const auto* state = flatbuffers::GetRoot<w::LatchedState>(data);
-  // A 1.x broker's file still loads: its entries are 1.x messages, which 2.0 decodes (the default group's).
+  // A 1.x or 2.x broker's file still loads: 3.0 decodes their entries (1.x: the default group's; a 2.x e-stop
+  // release is dropped at load, so such a broker starts engaged).
   if (const auto major = state->protocol()->major_version();
-      major != bus::kProtocolMajor && major != bus::kOldestReadableMajor)
+      major < bus::kOldestReadableMajor || major > bus::kProtocolMajor)
     return Result<LatchedEntries>::failure(path + ": written by protocol major version " +
                                            std::to_string(state->protocol()->major_version()) + hint);
   LatchedEntries latched;

@@ -44,7 +44,7 @@ class BusRig final : public calibration::Rig {
         continue;  // a signal: the next pass sees the stop request
       }
       const double now = monotonic_s();
-      if (const auto* e = bus::find<bus::EstopCmd>(latest, bus::kEstopTopic); e != nullptr && e->engaged)
+      if (const auto* e = bus::find<bus::EstopCmd>(latest, bus::kEstopTopic); e != nullptr && e->engaged())
         return fail("e-stop engaged (release it with swarmctl and run swarm-fw calibrate again)");
       if (const auto* p = bus::find<bus::Poses>(latest, bus::kPosesTopic)) {
         clock_.observe(p->capture_time_s, now);

@@ -47,6 +47,9 @@ RobotApp::RobotApp(RobotAppConfig config)
     : config_(std::move(config)),
       controller_(config_.id, config_.control.robot, config_.control.leader, config_.control.gains) {
   controller_.set_formation(control::Formation{-1, {}});  // no role until the operator sets a formation
+  const bus::EngageId start = config_.start_engage != 0 ? config_.start_engage : bus::new_engage_id();
+  estop_latch_.engage(start);
+  spdlog::info("e-stopped at start (engage {:016x}): waiting for a resume that names it", start);
 }
 
 ClockSync& RobotApp::clock_for(std::uint16_t camera) {
@@ -230,24 +233,13 @@ std::vector<int> RobotApp::known_robots() const {
 }
 
 void RobotApp::on_estop(const bus::EstopCmd& e) {
-  // Latched: only a resume (engaged = false) clears it, and only one sent after this robot started
-  // (docs/PROTOCOL.md section 4). The first word heard since start is the broker's replay of the past,
-  // and a release repeating the last word heard (the same seq, or seq + 1: the copy a restarted broker
-  // serves) is that replay again. An engage always applies.
-  const bool replay = !last_estop_heard_ || (!last_estop_heard_->engaged &&
-                                             (e.seq == last_estop_heard_->seq || e.seq == last_estop_heard_->seq + 1));
-  last_estop_heard_ = e;
-  if (!e.engaged && replay) {
-    if (estop_ && !waiting_logged_) {
-      spdlog::warn("e-stop release seq {} ignored: a replay from before this robot started; waiting for a new resume",
-                   e.seq);
-      waiting_logged_ = true;
-    }
-    return;
-  }
-  if (e.engaged != estop_) spdlog::warn("e-stop {} (seq {})", e.engaged ? "ENGAGED" : "released (resume)", e.seq);
-  estop_ = e.engaged;
   echoed_.estop = e.seq;
+  if (!estop_latch_.merge(e) || estop_latch_.engaged() == estop_) return;
+  estop_ = estop_latch_.engaged();
+  if (estop_)
+    spdlog::warn("e-stop ENGAGED (seq {}, {} engage(s) in force)", e.seq, estop_latch_.active().size());
+  else
+    spdlog::warn("e-stop released (resume seq {})", e.seq);
 }
 
 void RobotApp::on_formation(const bus::FormationCmd& f, double now_s) {
@@ -461,6 +453,7 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.loop_period_max_s = period_max_s_;
   s.loop_overruns = overruns_;
   s.echoed = echoed_;
+  s.estop_engages = estop_latch_.active();
   s.group = group_;
   s.deadlock_recoveries = static_cast<std::uint32_t>(out.output.safety.deadlocks);
   log_stall(out.output.safety);
@@ -472,7 +465,7 @@ RobotApp::Step RobotApp::step(double now_s) {
   const bool changed = !last_state_ || last_state_->mode != s.mode || last_state_->last_error != s.last_error ||
                        last_state_->echoed.formation != s.echoed.formation ||
                        last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop ||
-                       last_state_->group != s.group;
+                       last_state_->group != s.group || last_state_->estop_engages != s.estop_engages;
   const bool twist_changed = last_state_ && (std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
                                              std::abs(last_state_->w_radps - s.w_radps) > 1e-4);
   // 1 ms of slack: a 50 Hz loop's ticks never quite add up to the period in floating point.

@@ -50,6 +50,16 @@ bool discovers(const bus::Message& command, const bus::RobotState& state) {
   return !group || state.group == group;
 }
 
+namespace {
+
+/// A resume the robot heard (it echoes the seq) that left it e-stopped: engages it does not name hold it.
+bool still_stopped(const bus::Message& command, const bus::RobotState& state) {
+  const auto* e = std::get_if<bus::EstopCmd>(&command);
+  return e && !e->engaged() && !state.estop_engages.empty() && state.echoed.estop == e->seq;
+}
+
+}  // namespace
+
 std::string_view to_string(CommandStatus status) {
   switch (status) {
     case CommandStatus::pending: return "pending";
@@ -142,7 +152,11 @@ void CommandTracker::on_state(const bus::RobotState& state) {
       e.expected.insert(at, id);  // heard while discovering
     }
     e.heard.insert(id);
-    if (echoed_seq(state, e.topic) == e.seq) {
+    if (still_stopped(e.message, state)) {
+      e.last_error[id] = "still e-stopped by " + std::to_string(state.estop_engages.size()) +
+                         " engage(s) this resume does not name (an e-stop pressed since, or the robot restarted): "
+                         "resume again";
+    } else if (echoed_seq(state, e.topic) == e.seq) {
       e.confirmed.insert(id);
       e.last_error.erase(id);
     } else if (!state.last_error.empty()) {

@@ -13,6 +13,7 @@ exception while reading, which is reported as ``corrupt``.
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from typing import Optional, Sequence, Union
@@ -42,7 +43,7 @@ from jetswarm.wire import (
 
 PROTOCOL_MAJOR: int = _ProtocolMajor.ProtocolMajor.Current
 PROTOCOL_MINOR: int = _ProtocolMinor.ProtocolMinor.Current
-OLDEST_READABLE_MAJOR = 1  # a 2.0 reader still decodes 1.x (PROTOCOL.md section 5)
+OLDEST_READABLE_MAJOR = 1  # a 3.0 reader still decodes 1.x and 2.x (PROTOCOL.md section 5)
 
 FORMATION_TOPIC = "cmd/formation"
 GOAL_TOPIC = "cmd/goal"
@@ -167,6 +168,7 @@ class State:
     deadlock_recoveries: int
     group: str
     in_group: bool
+    estop_engages: list[int] = field(default_factory=list)  # 3.0: engages holding it stopped (empty: released)
 
     def echoed_seq(self, topic: str) -> int:
         """The seq this state echoes for command topic ``topic``."""
@@ -251,13 +253,29 @@ class ParamsCmd:
     topic = PARAMS_TOPIC
 
 
+MAX_ESTOP_ENGAGES = 16  # engages one word holds in force (bus::kMaxEstopEngages)
+MAX_ESTOP_RELEASES = 128  # engages one word releases (bus::kMaxEstopReleases)
+
+
+def new_engage_id() -> int:
+    """A fresh engage id: 64 random bits, never 0 (what an operator's e-stop names)."""
+    return int.from_bytes(os.urandom(8), "little") or 1
+
+
 @dataclass
 class EstopCmd:
-    """Topic ``cmd/estop``: ``engaged`` stops every robot, ``False`` is the resume."""
+    """Topic ``cmd/estop`` (3.0, PROTOCOL.md 4b): ``engages`` are the engage ids this word holds in force (an
+    operator's e-stop: one new id), ``releases`` the ids it releases (a resume names those it saw in force). A
+    robot is stopped while any engage it has heard is not named by a release it has heard."""
 
-    engaged: bool = True
+    engages: list[int] = field(default_factory=list)
+    releases: list[int] = field(default_factory=list)
     seq: int = 0
     topic = ESTOP_TOPIC
+
+    @property
+    def engaged(self) -> bool:
+        return bool(self.engages)
 
 
 Command = Union[FormationCmd, GoalCmd, PathCmd, ParamsCmd, EstopCmd]
@@ -276,6 +294,13 @@ def _string(b: flatbuffers.Builder, s: str) -> int:
 
 _LAWS = {"lpsi": _FormationLaw.FormationLaw.LPsi, "ll": _FormationLaw.FormationLaw.LL}
 _FRAMES = {"leader": _BearingFrame.BearingFrame.Leader, "world": _BearingFrame.BearingFrame.World}
+
+
+def _u64_vector(b: flatbuffers.Builder, start, values: Sequence[int]) -> int:
+    start(b, len(values))
+    for v in reversed(values):
+        b.PrependUint64(v)
+    return b.EndVector()
 
 
 def _follower(b: flatbuffers.Builder, f: FollowerSpec) -> int:
@@ -375,6 +400,8 @@ def encode(cmd: Command) -> tuple[bytes, bytes]:
         _ParamsCmd.AddGroup(b, group)
         b.Finish(_ParamsCmd.End(b))
     elif isinstance(cmd, EstopCmd):
+        engages = _u64_vector(b, _EstopCmd.StartEngagesVector, cmd.engages)
+        releases = _u64_vector(b, _EstopCmd.StartReleasesVector, cmd.releases)
         _EstopCmd.Start(b)
         _EstopCmd.AddProtocol(b, _protocol(b))
         _EstopCmd.AddSeq(b, cmd.seq)
@@ -382,6 +409,8 @@ def encode(cmd: Command) -> tuple[bytes, bytes]:
         b.ForceDefaults(True)
         _EstopCmd.AddEngaged(b, cmd.engaged)
         b.ForceDefaults(False)
+        _EstopCmd.AddEngages(b, engages)
+        _EstopCmd.AddReleases(b, releases)
         b.Finish(_EstopCmd.End(b))
     else:
         raise TypeError(f"not a command: {cmd!r}")
@@ -509,7 +538,42 @@ def _decode_state(s, topic_id: int) -> State:
         deadlock_recoveries=s.DeadlockRecoveries(),
         group=_group("group", s.Group()) if major >= 2 else "",
         in_group=bool(s.InGroup()) if major >= 2 else True,
+        estop_engages=_engage_ids("estop_engages", s.EstopEngagesLength(), s.EstopEngages, MAX_ESTOP_ENGAGES)
+        if major >= 3 else [],
     )
+
+
+def _engage_ids(name: str, n: int, get, most: int) -> list[int]:
+    if n > most:
+        raise DecodeError("out_of_range", f"{name}: {n} elements, at most {most}")
+    ids = [get(i) for i in range(n)]
+    for i, v in enumerate(ids):
+        if v == 0:
+            raise DecodeError("out_of_range", f"{name}[{i}]: engage id 0 (ids are non-zero)")
+    return ids
+
+
+def _legacy_engage_id(seq: int) -> int:
+    """The engage a 2.x engage (no id) reads as: bus::legacy_engage_id, splitmix64's finaliser | 1."""
+    m = (1 << 64) - 1
+    z = (seq + 0x9E3779B97F4A7C15) & m
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & m
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & m
+    return (z ^ (z >> 31)) | 1
+
+
+def _decode_estop(e) -> EstopCmd:
+    if _version(e) < 3:  # a 2.x word names no engage (PROTOCOL.md 4b)
+        if not e.Engaged():
+            raise DecodeError("out_of_range", "engaged: a 2.x release names no engage and releases nothing: "
+                              "resume with a 3.0 tool")
+        return EstopCmd([_legacy_engage_id(e.Seq())], [], e.Seq())
+    cmd = EstopCmd(_engage_ids("engages", e.EngagesLength(), e.Engages, MAX_ESTOP_ENGAGES),
+                   _engage_ids("releases", e.ReleasesLength(), e.Releases, MAX_ESTOP_RELEASES), e.Seq())
+    if bool(e.Engaged()) != cmd.engaged:
+        raise DecodeError("out_of_range", "engaged: " + ("true with no engage id" if e.Engaged()
+                                                          else "false with engage ids"))
+    return cmd
 
 
 def _decode_obstacles(o) -> Obstacles:
@@ -590,9 +654,7 @@ def decode(topic: Union[str, bytes], payload: bytes) -> Message:
             params = {_text("key", p.Params(i).Key()): p.Params(i).Value() for i in range(p.ParamsLength())}
             return ParamsCmd(params, _group("group", p.Group()) if major >= 2 else "", p.Seq())
         if t == ESTOP_TOPIC:
-            e = _EstopCmd.EstopCmd.GetRootAs(payload, 0)
-            _version(e)
-            return EstopCmd(bool(e.Engaged()), e.Seq())
+            return _decode_estop(_EstopCmd.EstopCmd.GetRootAs(payload, 0))
     except DecodeError:
         raise
     except Exception as e:  # no verifier in Python's FlatBuffers: a corrupt buffer fails while it is read
@@ -602,6 +664,6 @@ def decode(topic: Union[str, bytes], payload: bytes) -> Message:
 
 __all__ = [
     "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MODES", "DecodeError", "RobotPose", "Poses", "Circle", "Obstacles", "State",
-    "FollowerSpec", "FormationCmd", "GoalCmd", "PathCmd", "ParamsCmd", "EstopCmd", "Command", "Message", "encode",
+    "FollowerSpec", "FormationCmd", "GoalCmd", "PathCmd", "ParamsCmd", "EstopCmd", "new_engage_id", "Command", "Message", "encode",
     "decode", "refuse_group_name",
 ]

@@ -102,6 +102,26 @@ class CurveKeys:
 # ---- command delivery -----------------------------------------------------------------------------------------
 
 
+class EstopLatch:
+    """The e-stop's state without a clock (bus::EstopLatch, PROTOCOL.md 4b): engages in force and releases known;
+    a word's releases clear only the engages they name, and an engage named by no release holds."""
+
+    def __init__(self) -> None:
+        self.active: set[int] = set()
+        self.released: set[int] = set()
+
+    def merge(self, word: m.EstopCmd) -> None:
+        self.released.update(word.releases)
+        self.active.difference_update(word.releases)
+        self.active.update(e for e in word.engages if e not in self.released)
+        if len(self.released) > m.MAX_ESTOP_RELEASES:  # the largest ids, as the C++ latch keeps them
+            self.released = set(sorted(self.released)[-m.MAX_ESTOP_RELEASES:])
+
+    @property
+    def engaged(self) -> bool:
+        return bool(self.active)
+
+
 class _Pending:
     """One command in flight (operator/delivery's CommandTracker entry)."""
 
@@ -117,6 +137,10 @@ class _Pending:
         self.next_publish_s = now_s
         self.discover_until_s = discover_until_s
         self.status = "pending"  # confirmed, superseded, no_robots, expired
+        # Copies go out while pending, and also when no robot answered (no_robots): the broker latches the command
+        # for the robots that come later (robots rebooting; their states not reaching this laptop), the e-stop
+        # above all (issue 30). Until superseded, confirmed or COMMAND_REPEAT_FOR_S.
+        self.publishing = True
         self.payload = m.encode(cmd)
 
     def group(self) -> Optional[str]:
@@ -135,12 +159,20 @@ class _Pending:
                 return
             self.expected.add(s.id)
         self.heard.add(s.id)
-        if s.echoed_seq(self.topic) == self.seq:
+        if self._still_stopped(s):
+            self.last_error[s.id] = (f"still e-stopped by {len(s.estop_engages)} engage(s) this resume does not name "
+                                     "(an e-stop pressed since, or the robot restarted): resume again")
+        elif s.echoed_seq(self.topic) == self.seq:
             self.confirmed.add(s.id)
             self.last_error.pop(s.id, None)
         elif s.last_error:
             self.last_error[s.id] = s.last_error
         self._settle()
+
+    def _still_stopped(self, s: m.State) -> bool:
+        """A resume the robot heard (it echoes the seq) that left it e-stopped (delivery's still_stopped)."""
+        return isinstance(self.cmd, m.EstopCmd) and not self.cmd.engaged and bool(s.estop_engages) and \
+            s.estop_seq == self.seq
 
     def _settle(self) -> None:
         if self.status == "pending" and self.discover_until_s is None and self.expected and \
@@ -149,18 +181,22 @@ class _Pending:
 
     def tick(self, now_s: float) -> bool:
         """Ends discovery and expiry; True when a copy is due now."""
-        if self.status != "pending":
+        if self.status not in ("pending", "no_robots"):
+            self.publishing = False
             return False
         if self.discover_until_s is not None and now_s >= self.discover_until_s:
             self.discover_until_s = None
             if not self.expected:
-                self.status = "no_robots"
-                return False
-            self._settle()
-            if self.status != "pending":
-                return False
+                self.status = "no_robots"  # reported at once; copies still go out (see publishing)
+            else:
+                self._settle()
+                if self.status != "pending":
+                    self.publishing = False
+                    return False
         if now_s - self.created_s > COMMAND_REPEAT_FOR_S:
-            self.status = "expired"
+            if self.status == "pending":
+                self.status = "expired"
+            self.publishing = False
             return False
         if now_s < self.next_publish_s:
             return False
@@ -229,10 +265,7 @@ class Command:
             raise NotConfirmed(f"{what} superseded by a newer {p.topic} before every robot echoed it", p.topic,
                                p.seq, missing)
         text = " ".join(f"{i} ({why})" for i, why in missing.items())
-        hint = ""
-        if isinstance(p.cmd, m.EstopCmd) and not p.cmd.engaged:
-            hint = " (a robot that took this resume as its first word after a restart needs a new one: resume() again)"
-        raise NotConfirmed(f"{what} not confirmed by robot(s): {text}{hint}", p.topic, p.seq, missing)
+        raise NotConfirmed(f"{what} not confirmed by robot(s): {text}", p.topic, p.seq, missing)
 
     def __repr__(self) -> str:
         return f"<jetswarm.Command {self.topic} seq {self.seq} {self.status}>"
@@ -323,6 +356,7 @@ class Swarm:
         self._obstacle_fusion = fu.ObstacleFusion()
         self._obstacles: Optional[m.Obstacles] = None
         self._estop: Optional[m.EstopCmd] = None
+        self._estop_latch = EstopLatch()  # the brokers' e-stop words merged: engages a resume must name
         self._states: dict[int, tuple[m.State, float]] = {}
         self._pose_ids: dict[int, float] = {}
         self._pending: list[_Pending] = []
@@ -474,6 +508,7 @@ class Swarm:
                     self._obstacles = m.Obstacles(msg.stamp_s, tuple(circles), msg.camera_id)
                 elif isinstance(msg, m.EstopCmd):
                     self._estop = msg
+                    self._estop_latch.merge(msg)
                 self._changed.notify_all()
 
     def _union(self, newest: m.Poses, now: float) -> m.Poses:
@@ -496,12 +531,14 @@ class Swarm:
             for p in reversed(self._pending):  # oldest first: a newer command must not be overtaken
                 was = p.status
                 if p.tick(now) and self._ready:
-                    due.append(p.payload)
-                elif p.status == "pending" and not self._ready:
+                    due.append((p.topic != m.ESTOP_TOPIC, p.payload))
+                elif p.publishing and not self._ready:
                     p.next_publish_s = now  # the first copy goes when the broker's subscription arrives
                 if p.status != was:
                     self._changed.notify_all()
-            self._pending = [p for p in self._pending if p.status == "pending"]
+            self._pending = [p for p in self._pending if p.status == "pending" or p.publishing]
+        due.sort(key=lambda d: d[0])  # the e-stop's copies first (a stable sort: the rest keep their order)
+        due = [payload for _, payload in due]
         for topic, payload in due:
             try:
                 self._pub.send_multipart([topic, payload], zmq.NOBLOCK)
@@ -635,8 +672,9 @@ class Swarm:
                             p.confirmed.add(s.id)
             for old in self._pending:
                 # Groups' commands are independent: only the same topic for the same group is superseded.
-                if old.topic == p.topic and old.group() == p.group() and old.status == "pending":
+                if old.topic == p.topic and old.group() == p.group() and old.publishing:
                     old.status = "superseded"
+                    old.publishing = False
             self._pending.insert(0, p)
             self._changed.notify_all()
         return Command(self, p)
@@ -728,13 +766,20 @@ class Swarm:
         return self._submit(m.ParamsCmd({k: float(v) for k, v in values.items()}, group), robots)
 
     def estop(self, robots: Optional[Sequence[int]] = None) -> Command:
-        """Stops every robot now (latched until resume()); republished every 0.1 s until every robot echoes."""
-        return self._submit(m.EstopCmd(True), robots)
+        """Stops every robot now: published at once, whatever is heard, and republished every 0.1 s until every
+        robot echoes it. Latched until a resume() names it (PROTOCOL.md 4b)."""
+        return self._submit(m.EstopCmd([m.new_engage_id()]), robots)
 
     def resume(self, robots: Optional[Sequence[int]] = None) -> Command:
-        """Releases the e-stop (robots start e-stopped). Its seq is new (wall-clock ms), so restarted robots
-        take it; a robot that heard it as its very first word after a restart needs another resume()."""
-        return self._submit(m.EstopCmd(False), robots)
+        """Releases the e-stop: names every engage seen in force (in the robots' states, each robot's own start
+        engage among them, and in the brokers' e-stop words) once the connection has listened DISCOVER_S. An
+        e-stop pressed after this call, or a robot that restarts, still holds: resume() again."""
+        self._discovered()
+        with self._lock:
+            ids = set(self._estop_latch.active)
+            for s, _ in self._states.values():
+                ids.update(s.estop_engages)
+        return self._submit(m.EstopCmd([], sorted(ids)[:m.MAX_ESTOP_RELEASES]), robots)
 
 
 def connect(frontend: str = DEFAULT_FRONTEND, backend: str = DEFAULT_BACKEND, curve: Optional[CurveKeys] = None,

@@ -188,7 +188,7 @@ const Table* verified_root(Bytes payload, std::vector<std::uint64_t>& aligned) {
            "flatbuffers verifier failed (truncated, corrupt or missing required field)");
   const Table* t = flatbuffers::GetRoot<Table>(data);
   const auto major = t->protocol()->major_version();
-  if (major != kProtocolMajor && major != kOldestReadableMajor)
+  if (major < kOldestReadableMajor || major > kProtocolMajor)
     reject(RejectReason::wrong_major_version, Field{"protocol.major_version"},
            std::to_string(major) + ", this reader speaks " + std::to_string(kOldestReadableMajor) + ".x to " +
                std::to_string(kProtocolMajor) + ".x");
@@ -217,6 +217,19 @@ double element(const flatbuffers::Vector<double>* v, std::size_t i) {
   double d;
   std::memcpy(&d, v->Data() + i * sizeof(double), sizeof d);
   return flatbuffers::EndianScalar(d);
+}
+
+/// A list of engage ids (3.0): each non-zero, at most `max`, read element by element (alignment, as above).
+std::vector<EngageId> engage_ids(const flatbuffers::Vector<std::uint64_t>* v, std::size_t max, std::string_view name) {
+  const std::size_t n = count(v, max, Field{name});
+  std::vector<EngageId> ids(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint64_t id;
+    std::memcpy(&id, v->Data() + i * sizeof id, sizeof id);
+    ids[i] = flatbuffers::EndianScalar(id);
+    if (ids[i] == 0) reject(RejectReason::out_of_range, {"", name, i}, "engage id 0 (ids are non-zero)");
+  }
+  return ids;
 }
 
 RobotPose robot_pose(const w::RobotPose& p, std::string_view list, std::size_t i) {
@@ -312,6 +325,7 @@ struct Decoder<RobotState> {
     m.deadlock_recoveries = t->deadlock_recoveries();
     // A 1.x robot knows only the default group.
     if (t->protocol()->major_version() < 2 || t->in_group()) m.group = group_name(t->group(), {"group"});
+    m.estop_engages = engage_ids(t->estop_engages(), kMaxEstopEngages, "estop_engages");
     return m;
   }
 };
@@ -445,7 +459,21 @@ template <>
 struct Decoder<EstopCmd> {
   static EstopCmd run(Bytes b, std::vector<std::uint64_t>& tmp) {
     const auto* t = verified_root<w::EstopCmd>(b, tmp);
-    return {t->seq(), t->engaged()};
+    if (t->protocol()->major_version() < 3) return legacy(*t);
+    EstopCmd m{t->seq(), engage_ids(t->engages(), kMaxEstopEngages, "engages"),
+               engage_ids(t->releases(), kMaxEstopReleases, "releases")};
+    if (t->engaged() != m.engaged())
+      reject(RejectReason::out_of_range, {"engaged"},
+             t->engaged() ? "true with no engage id" : "false with engage ids");
+    return m;
+  }
+  /// A 2.x word names no engage: its engage is one engage of an id made from its seq (a repeat is the same
+  /// engage); its release is refused, since it cannot say which engage it releases (docs/PROTOCOL.md 4b).
+  static EstopCmd legacy(const w::EstopCmd& t) {
+    if (!t.engaged())
+      reject(RejectReason::out_of_range, {"engaged"},
+             "a 2.x release names no engage and releases nothing: resume with a 3.0 tool");
+    return {t.seq(), {legacy_engage_id(t.seq())}, {}};
   }
 };
 
@@ -665,7 +693,9 @@ Buffer encode(const RobotState& m) {
       fbb, &kVersion, m.id, m.stamp_s, static_cast<w::Mode>(m.mode), &pose, m.v_mps, m.w_radps, m.left_mps, m.right_mps,
       m.pose_age_s, m.battery_v.value_or(std::numeric_limits<double>::quiet_NaN()), err, fw, m.loop_period_mean_s,
       m.loop_period_max_s, m.loop_overruns, m.echoed.formation, m.echoed.goal, m.echoed.path, m.echoed.params,
-      m.echoed.estop, m.deadlock_recoveries, group, m.group.has_value()));
+      m.echoed.estop, m.deadlock_recoveries, group, m.group.has_value(),
+      m.estop_engages.empty() ? flatbuffers::Offset<flatbuffers::Vector<std::uint64_t>>()
+                              : fbb.CreateVector(m.estop_engages)));
   return finish(fbb);
 }
 
@@ -722,12 +752,22 @@ Buffer encode(const ParamsCmd& m) {
   return finish(fbb);
 }
 
+EngageId legacy_engage_id(std::uint64_t seq) {
+  // splitmix64's finaliser: a 2.x seq (wall-clock ms) spread over 64 bits, | 1 so it is never 0.
+  std::uint64_t z = seq + 0x9E3779B97F4A7C15ull;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return (z ^ (z >> 31)) | 1u;
+}
+
 Buffer encode(const EstopCmd& m) {
-  flatbuffers::FlatBufferBuilder fbb(64);
+  flatbuffers::FlatBufferBuilder fbb(96 + 8 * (m.engages.size() + m.releases.size()));
   // Written even when equal to the default, so a reader of an older schema without the default
   // still sees the value.
   fbb.ForceDefaults(true);
-  fbb.Finish(w::CreateEstopCmd(fbb, &kVersion, m.seq, m.engaged));
+  const auto engages = fbb.CreateVector(m.engages);
+  const auto releases = fbb.CreateVector(m.releases);
+  fbb.Finish(w::CreateEstopCmd(fbb, &kVersion, m.seq, m.engaged(), engages, releases));
   return finish(fbb);
 }
 

@@ -145,7 +145,9 @@ std::optional<MessageKey> message_key(std::string_view topic, Bytes payload) {
       if (!id || !stamp) return std::nullopt;
       return MessageKey{fnv(fnv(source, std::string_view("\0", 1)), *id), *stamp};
     }
-    case TopicKind::estop: return keyed(t.scalar<std::uint64_t>(w::EstopCmd::VT_SEQ, 0));
+    // Never a copy (3.0): merging an e-stop word twice is harmless, and dropping a repeated engage let robots
+    // drive on after a release that did not name it (issue 30).
+    case TopicKind::estop: return std::nullopt;
     case TopicKind::formation: return command_key(t, topic, w::FormationCmd::VT_SEQ, w::FormationCmd::VT_GROUP);
     case TopicKind::goal: return command_key(t, topic, w::GoalCmd::VT_SEQ, w::GoalCmd::VT_GROUP);
     case TopicKind::path: return command_key(t, topic, w::PathCmd::VT_SEQ, w::PathCmd::VT_GROUP);

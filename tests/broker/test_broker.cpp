@@ -180,7 +180,7 @@ TEST_CASE("a broker that starts without state serves the e-stop engaged") {
   Subscriber robot = broker.subscriber({kEstopTopic});
   const auto r = receive_until(robot, [](const Received& m) { return m.topic == "cmd/estop"; });
   REQUIRE(r);
-  CHECK(std::get<EstopCmd>(r->message).engaged);
+  CHECK(std::get<EstopCmd>(r->message).engaged());
 }
 
 TEST_CASE("latched state persists across a broker restart, with the e-stop engaged again after a pause") {
@@ -194,7 +194,7 @@ TEST_CASE("latched state persists across a broker restart, with the e-stop engag
     Subscriber watcher = broker.subscriber({kCommandPrefix, kObstaclesTopic});
     REQUIRE(publish_until_received(op, watcher, GoalCmd{7, 2.0, 3.0, 0.1}));
     REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {{4.4, 7.2, 0.2}}}));
-    const auto resume = publish_until_received(op, watcher, EstopCmd{11, false});
+    const auto resume = publish_until_received(op, watcher, EstopCmd{11, {}, {0xE1}});
     REQUIRE(resume);
     resumed_seq = std::get<EstopCmd>(resume->message).seq;
   }  // stopping persists
@@ -219,7 +219,7 @@ TEST_CASE("latched state persists across a broker restart, with the e-stop engag
   REQUIRE(obstacles);
   CHECK(obstacles->circles.at(0).x_m == 4.4);
   REQUIRE(estop);
-  CHECK(estop->engaged);                 // the persisted resume is not trusted across a restart
+  CHECK(estop->engaged());               // the persisted resume is not trusted across a restart
   CHECK(estop->seq == resumed_seq + 1);  // and the new seq shows robots it is a new command
 }
 
@@ -230,13 +230,17 @@ TEST_CASE("a broker restarted quickly (a crash) serves the e-stop as it was set:
     RunningBroker broker(config);
     Publisher op = broker.publisher();
     Subscriber watcher = broker.subscriber({kCommandPrefix});
-    // Until the resume itself comes back (the first estop the watcher sees is the broker's replay).
+    // The broker's replay names its power-up engage; a resume naming it, until it comes back.
+    const auto replay = receive_until(watcher, [](const Received& m) { return m.topic == "cmd/estop"; });
+    REQUIRE(replay);
+    const auto in_force = std::get<EstopCmd>(replay->message).engages;
+    REQUIRE(in_force.size() == 1);
     bool released = false;
     const auto deadline = std::chrono::steady_clock::now() + 5s;
     while (!released && std::chrono::steady_clock::now() < deadline) {
-      op.publish(EstopCmd{11, false});
+      op.publish(EstopCmd{11, {}, in_force});
       if (auto r = watcher.receive(20ms))
-        if (const auto* e = std::get_if<EstopCmd>(&r->message)) released = !e->engaged;
+        if (const auto* e = std::get_if<EstopCmd>(&r->message)) released = !e->engaged();
     }
     REQUIRE(released);
   }
@@ -244,7 +248,7 @@ TEST_CASE("a broker restarted quickly (a crash) serves the e-stop as it was set:
   Subscriber robot = restarted.subscriber({kEstopTopic});
   const auto r = receive_until(robot, [](const Received& m) { return m.topic == "cmd/estop"; });
   REQUIRE(r);
-  CHECK_FALSE(std::get<EstopCmd>(r->message).engaged);
+  CHECK_FALSE(std::get<EstopCmd>(r->message).engaged());
   CHECK(std::get<EstopCmd>(r->message).seq == 12);
 }
 
@@ -295,9 +299,9 @@ TEST_CASE("a 1.x broker's state file still loads after the 2.0 upgrade, another 
   REQUIRE(goal.ok());
   CHECK(goal->seq == 7);
   CHECK(goal->group.empty());  // the default group's
-  const auto newer = jetswarm::broker::load_latched(write(3, "newer.state"));
+  const auto newer = jetswarm::broker::load_latched(write(4, "newer.state"));
   REQUIRE_FALSE(newer.ok());
-  CHECK(newer.error().message.find("written by protocol major version 3") != std::string::npos);
+  CHECK(newer.error().message.find("written by protocol major version 4") != std::string::npos);
 }
 
 TEST_CASE("stats/broker reports per-topic counts and the subscriber count once a second") {
@@ -848,7 +852,7 @@ TEST_CASE("a subscription flood costs each subscriber at most one replay per lat
   observer.subscribe(kEstopTopic);
   std::this_thread::sleep_for(50ms);  // the observer's new subscription reaches the broker
   const auto estop_sent = std::chrono::steady_clock::now();
-  op.publish(EstopCmd{1, true});
+  op.publish(EstopCmd{1, {0xE1}, {}});
   std::optional<double> estop_s;
   std::vector<std::chrono::steady_clock::time_point> replays;
   const auto until = std::chrono::steady_clock::now() + 1500ms;
@@ -1130,21 +1134,25 @@ TEST_CASE("an engaged e-stop survives a broker killed right after forwarding it 
     // The release, until it comes back (the first e-stop seen may be the broker's replay).
     const auto released = [&](const Received& r) {
       const auto* e = std::get_if<EstopCmd>(&r.message);
-      return e && !e->engaged && e->seq == seq;
+      return e && !e->engaged() && e->seq == seq;
     };
+    // A resume naming what the broker's replay holds in force (its power-up engage, or the last round's).
+    const auto replay = receive_until(watcher, [](const Received& r) { return r.topic == "cmd/estop"; });
+    REQUIRE(replay);
+    const auto in_force = std::get<EstopCmd>(replay->message).engages;
     bool got_release = false;
     const auto until = std::chrono::steady_clock::now() + 5s;
     while (!got_release && std::chrono::steady_clock::now() < until) {
-      op.publish(EstopCmd{seq, false});
+      op.publish(EstopCmd{seq, {}, in_force});
       if (auto r = watcher.receive(20ms)) got_release = released(*r);
     }
     REQUIRE(got_release);
-    // The engage at once, well within the old 200 ms persist interval; killed as soon as it is forwarded.
+    // A new engage at once, well within the old 200 ms persist interval; killed as soon as it is forwarded.
     ++seq;
-    op.publish(EstopCmd{seq, true});
+    op.publish(EstopCmd{seq, {0x100u + static_cast<EngageId>(round)}, {}});
     const auto engaged = receive_until(watcher, [&](const Received& r) {
       const auto* e = std::get_if<EstopCmd>(&r.message);
-      return e && e->engaged && e->seq == seq;
+      return e && e->engaged() && e->seq == seq;
     });
     REQUIRE(engaged);
     kill(b->proc.pid(), SIGKILL);
@@ -1160,7 +1168,7 @@ TEST_CASE("an engaged e-stop survives a broker killed right after forwarding it 
     REQUIRE(served);
     worst_restart_s =
         std::max(worst_restart_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - restart).count());
-    if (std::get<EstopCmd>(served->message).engaged) ++engaged_after_restart;
+    if (std::get<EstopCmd>(served->message).engaged()) ++engaged_after_restart;
     seq = std::get<EstopCmd>(served->message).seq + 1;
   }
   CHECK(engaged_after_restart == kRepeats);

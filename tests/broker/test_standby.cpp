@@ -47,6 +47,24 @@ EstopCmd estop_of(const Replay& replay) {
   return decode<EstopCmd>(it->second).value();
 }
 
+/// Whether a broker's replay holds `c`: a command as it was sent; an e-stop word merged into the broker's own
+/// (its engages in force, its releases released: docs/PROTOCOL.md 4b).
+bool reflects(const Replay& replay, const Message& c) {
+  const auto it = replay.find({topic_of(c), group_of(c)});
+  if (it == replay.end()) return false;
+  const auto* e = std::get_if<EstopCmd>(&c);
+  if (!e) return it->second == encode(c);
+  const auto held = decode<EstopCmd>(it->second).value();
+  const auto in = [](const std::vector<EngageId>& ids, EngageId id) {
+    return std::find(ids.begin(), ids.end(), id) != ids.end();
+  };
+  for (const EngageId id : e->engages)
+    if (!in(held.engages, id)) return false;
+  for (const EngageId id : e->releases)
+    if (in(held.engages, id) || !in(held.releases, id)) return false;
+  return true;
+}
+
 /// Publishes `commands` through one publisher connected to every frontend until each broker replays all of them
 /// (a publisher's first messages may precede its connection: repeated, same seqs).
 void latch_on_all(const std::string& frontends, const std::vector<std::string>& backends,
@@ -59,10 +77,7 @@ void latch_on_all(const std::string& frontends, const std::vector<std::string>& 
     bool all = true;
     for (const auto& backend : backends) {
       const Replay r = replay_of(backend, options);
-      for (const auto& c : commands) {
-        const auto it = r.find({topic_of(c), group_of(c)});
-        all = all && it != r.end() && it->second == encode(c);
-      }
+      for (const auto& c : commands) all = all && reflects(r, c);
     }
     if (all) return;
     REQUIRE(Clock::now() < deadline);
@@ -97,15 +112,18 @@ struct Pair {
   }
 };
 
-const std::vector<Message> kFirst = {formation(10, "", 1),
-                                     formation(11, "blue", 4),
-                                     GoalCmd{12, 1.0, 1.0, 0.1, ""},
-                                     GoalCmd{13, 2.0, 1.0, 0.1, "blue"},
-                                     PathCmd{14, {{0.5, 0.5}, {1.0, 0.5}}, 0.1, "blue"},
-                                     ParamsCmd{15, {{"tracking.k1", 2.0}}, ""},
-                                     Obstacles{100.0, {{1.0, 1.0, 0.1}}},
-                                     Obstacles{101.0, {{3.0, 1.0, 0.2}}, 1},  // camera 1's list: its own slot
-                                     EstopCmd{16, false}};
+/// The first commands, the e-stop released: a resume naming `in_force` (the first broker's power-up engage).
+std::vector<Message> first_commands(const std::vector<EngageId>& in_force) {
+  return {formation(10, "", 1),
+          formation(11, "blue", 4),
+          GoalCmd{12, 1.0, 1.0, 0.1, ""},
+          GoalCmd{13, 2.0, 1.0, 0.1, "blue"},
+          PathCmd{14, {{0.5, 0.5}, {1.0, 0.5}}, 0.1, "blue"},
+          ParamsCmd{15, {{"tracking.k1", 2.0}}, ""},
+          Obstacles{100.0, {{1.0, 1.0, 0.1}}},
+          Obstacles{101.0, {{3.0, 1.0, 0.2}}, 1},  // camera 1's list: its own slot
+          EstopCmd{16, {}, in_force}};
+}
 
 }  // namespace
 
@@ -113,37 +131,34 @@ TEST_CASE("a broker killed -9 and restarted with --peer serves the same latched 
   Pair p;
   REQUIRE_FALSE(p.a->backend.empty());
   p.start_b();
-  latch_on_all(p.frontends(), {p.a->backend, p.b->backend}, kFirst);
+  const auto first = first_commands(estop_of(replay_of(p.a->backend)).engages);
+  latch_on_all(p.frontends(), {p.a->backend, p.b->backend}, first);
   p.kill_b();
   p.start_b();
   const Replay from_a = replay_of(p.a->backend);
   const Replay from_b = replay_of(p.b->backend);
-  CHECK(from_a.size() == kFirst.size());
+  CHECK(from_a.size() == first.size());
   CHECK(from_b == from_a);  // every latched topic and group, the e-stop included (released, seq 16: not bumped)
   CHECK(estop_of(from_b).seq == 16);
-  CHECK_FALSE(estop_of(from_b).engaged);
+  CHECK_FALSE(estop_of(from_b).engaged());
 }
 
 TEST_CASE("a restarted broker whose state file is older than its peer never serves an older command") {
   Pair p;
   REQUIRE_FALSE(p.a->backend.empty());
   p.start_b();
-  latch_on_all(p.frontends(), {p.a->backend, p.b->backend}, kFirst);
+  latch_on_all(p.frontends(), {p.a->backend, p.b->backend}, first_commands(estop_of(replay_of(p.a->backend)).engages));
   p.kill_b();
   // While b is down: a new goal for blue, a new formation, new obstacles and the e-stop engaged reach a only.
   const std::vector<Message> later = {GoalCmd{20, 3.0, 1.5, 0.1, "blue"}, formation(21, "", 2), Obstacles{200.0, {}},
-                                      EstopCmd{22, true}};
+                                      EstopCmd{22, {0xE1}, {}}};
   latch_on_all(p.a->frontend, {p.a->backend}, later);
   p.start_b();
   const Replay from_a = replay_of(p.a->backend);
   const Replay from_b = replay_of(p.b->backend);
   CHECK(from_b == from_a);
-  for (const auto& m : later) {
-    const auto it = from_b.find({topic_of(m), group_of(m)});
-    REQUIRE(it != from_b.end());
-    CHECK(it->second == encode(m));
-  }
-  CHECK(estop_of(from_b).engaged);
+  for (const auto& m : later) CHECK(reflects(from_b, m));
+  CHECK(estop_of(from_b).engaged());
   CHECK(estop_of(from_b).seq == 22);
   // The state file b writes at start holds the merged state: a later restart without its peer is no older.
   const auto file = jetswarm::broker::load_latched(p.state_b);
@@ -181,8 +196,8 @@ TEST_CASE("a broker whose peer does not answer starts from its state file after 
   const auto start = Clock::now();
   Broker b({"--state", (dir.path / "b.state").string(), "--peer", dead, "--peer-wait", "0.5"});
   REQUIRE_FALSE(b.backend.empty());
-  CHECK(Clock::now() - start >= 500ms);           // it waited for the peer before binding
-  CHECK(estop_of(replay_of(b.backend)).engaged);  // a power-up without the peer: engaged, as without --peer
+  CHECK(Clock::now() - start >= 500ms);             // it waited for the peer before binding
+  CHECK(estop_of(replay_of(b.backend)).engaged());  // a power-up without the peer: engaged, as without --peer
   CHECK(b.proc.stderr_text().find("did not answer") != std::string::npos);
 }
 
@@ -345,7 +360,8 @@ TEST_CASE("two CURVE brokers peering both ways: a CURVE client through both, one
   keys.curve = CurveClientKeys{client.public_z85, client.secret_z85, server.public_z85};
   SocketOptions wrong;
   wrong.curve = CurveClientKeys{stranger.public_z85, stranger.secret_z85, server.public_z85};
-  const std::vector<Message> first = {formation(40, "", 1), GoalCmd{41, 1.0, 1.0, 0.1, ""}, EstopCmd{42, false}};
+  const std::vector<Message> first = {formation(40, "", 1), GoalCmd{41, 1.0, 1.0, 0.1, ""},
+                                      EstopCmd{42, {}, estop_of(replay_of(be_a, keys)).engages}};
   latch_on_all(fe_a + "," + fe_b, {be_a, be_b}, first, keys);
   CHECK(replay_of(be_a, wrong).empty());  // CURVE is on: a key not listed gets nothing, not even the e-stop
 
@@ -406,7 +422,7 @@ TEST_CASE("two CURVE brokers peering both ways: a CURVE client through both, one
   REQUIRE(b->proc.wait_exit(5s));
   b.reset();
   CHECK(deliver(100, 2000.0) == 100);
-  const std::vector<Message> while_down = {GoalCmd{45, 3.0, 1.5, 0.1, ""}, EstopCmd{46, true}};
+  const std::vector<Message> while_down = {GoalCmd{45, 3.0, 1.5, 0.1, ""}, EstopCmd{46, {0xE1}, {}}};
   latch_on_all(fe_a, {be_a}, while_down, keys);
 
   // b restarted on its ports: it takes a's latched state over CURVE before it serves, and delivers again.
@@ -416,12 +432,8 @@ TEST_CASE("two CURVE brokers peering both ways: a CURVE client through both, one
   const Replay from_b = replay_of(be_b, keys);
   CHECK(from_a.size() == 5);  // formation, the default group's, blue's and red's goals, the e-stop
   CHECK(from_b == from_a);
-  for (const auto& m : while_down) {
-    const auto it = from_b.find({topic_of(m), group_of(m)});
-    REQUIRE(it != from_b.end());
-    CHECK(it->second == encode(m));
-  }
-  CHECK(estop_of(from_b).engaged);
+  for (const auto& m : while_down) CHECK(reflects(from_b, m));
+  CHECK(estop_of(from_b).engaged());
   CHECK(estop_of(from_b).seq == 46);
   Subscriber through_b(ctx, be_b, keys);
   through_b.subscribe(state_topic(7));

@@ -6,6 +6,7 @@
 // there for every payload that decodes, and is a command's own seq.
 #include <cstddef>
 #include <cstdint>
+#include <string_view>
 
 #include "jetswarm/bus/duplicates.hpp"
 #include "jetswarm/bus/messages.hpp"
@@ -20,7 +21,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const char* topic = kTopics[data[0] % (sizeof kTopics / sizeof kTopics[0])];
   const auto decoded = jetswarm::bus::decode_message(topic, {data + 1, size - 1});
   const auto key = jetswarm::bus::message_key(topic, {data + 1, size - 1});
-  if (decoded) {
+  // An e-stop word has no key (never a copy: merging it twice is harmless); every other message that decodes has one.
+  const bool keyless = topic == std::string_view("cmd/estop");
+  if (decoded && keyless && key) __builtin_trap();
+  if (decoded && !keyless) {
     if (!key) __builtin_trap();  // decodes, yet its (source, seq) cannot be read
     std::visit(
         [&](const auto& m) {
@@ -28,6 +32,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             if (key->seq != m.seq) __builtin_trap();
         },
         decoded.value());
+  }
+  if (decoded) {
     const auto again =
         jetswarm::bus::decode_message(jetswarm::bus::topic_of(decoded.value()), jetswarm::bus::encode(decoded.value()));
     if (!again) __builtin_trap();

@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
       GoalCmd{1, 1, 1, 0.1},
       PathCmd{1, {{0, 0}, {1, 1}}, 0.1},
       ParamsCmd{1, {{"a.b", 1.0}}},
-      EstopCmd{1, true},
+      EstopCmd{1, {0xE1}, {}},
       BrokerStats{1, 1, 1, 1, {{"poses", 1, 1, 1, 1}}},
   };
   int i = 0;

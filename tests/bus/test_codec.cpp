@@ -153,8 +153,8 @@ TEST_CASE("every payload survives encode then decode") {
   const auto par = round_trip(ParamsCmd{5, {{"tracking.k1", 2.0}, {"limits.v_max_mps", 0.3}}});
   REQUIRE(par.params.size() == 2);
   CHECK(par.params[1].key == "limits.v_max_mps");
-  CHECK(round_trip(EstopCmd{6, false}).engaged == false);
-  CHECK(round_trip(EstopCmd{7, true}).engaged == true);
+  CHECK(round_trip(EstopCmd{6, {}, {0xE1}}).engaged() == false);
+  CHECK(round_trip(EstopCmd{7, {0xE1}, {}}).engaged() == true);
 
   BrokerStats st{1.0, 2.0, 3, 4, {{"poses", 10, 2000, 30.0, 6000.0}}};
   st.broker_id = "pc1 tcp://0.0.0.0:5556";
@@ -180,7 +180,7 @@ TEST_CASE("decode_message picks the payload by topic and checks the id in the to
   CHECK(topic_of(Message(sample_state())) == "state/7/");
 }
 
-TEST_CASE("an absent e-stop field reads as engaged: a half-written resume never releases the robots") {
+TEST_CASE("a half-written e-stop word (no engaged field, no ids) is refused: it never releases the robots") {
   flatbuffers::FlatBufferBuilder fbb;
   const w::ProtocolVersion v(kProtocolMajor, kProtocolMinor);
   w::EstopCmdBuilder b(fbb);
@@ -188,8 +188,40 @@ TEST_CASE("an absent e-stop field reads as engaged: a half-written resume never 
   b.add_seq(1);
   fbb.Finish(b.Finish());
   const auto d = decode<EstopCmd>({fbb.GetBufferPointer(), fbb.GetSize()});
-  REQUIRE(d.ok());
-  CHECK(d->engaged);
+  REQUIRE_FALSE(d.ok());
+  CHECK(d.error().message() == "out_of_range: engaged: true with no engage id");
+}
+
+// issue 30: a 2.x word names no engage, so a 3.0 reader cannot tell what a 2.x release releases.
+TEST_CASE("a 2.x e-stop engage reads as an engage of an id made from its seq, a 2.x release is refused") {
+  const auto legacy = [](bool engaged) {
+    flatbuffers::FlatBufferBuilder fbb;
+    fbb.ForceDefaults(true);
+    const w::ProtocolVersion v(2, 2);
+    fbb.Finish(w::CreateEstopCmd(fbb, &v, 42, engaged));
+    return decode<EstopCmd>({fbb.GetBufferPointer(), fbb.GetSize()});
+  };
+  const auto engage = legacy(true);
+  REQUIRE(engage.ok());
+  CHECK(engage->engages == std::vector<EngageId>{legacy_engage_id(42)});
+  CHECK(legacy_engage_id(42) != legacy_engage_id(43));
+  const auto release = legacy(false);
+  REQUIRE_FALSE(release.ok());
+  CHECK(release.error().message().find("a 2.x release names no engage") != std::string::npos);
+}
+
+TEST_CASE("an e-stop word with an engage id 0, or engaged disagreeing with its ids, is refused") {
+  CHECK_FALSE(decode<EstopCmd>(encode(EstopCmd{1, {0}, {}})).ok());
+  CHECK_FALSE(decode<EstopCmd>(encode(EstopCmd{1, {}, {7, 0}})).ok());
+  flatbuffers::FlatBufferBuilder fbb;
+  const w::ProtocolVersion v(kProtocolMajor, kProtocolMinor);
+  fbb.ForceDefaults(true);
+  fbb.Finish(w::CreateEstopCmd(fbb, &v, 1, false, fbb.CreateVector(std::vector<std::uint64_t>{5})));
+  const auto d = decode<EstopCmd>({fbb.GetBufferPointer(), fbb.GetSize()});
+  REQUIRE_FALSE(d.ok());
+  CHECK(d.error().message() == "out_of_range: engaged: false with engage ids");
+  const auto many = EstopCmd{1, std::vector<EngageId>(kMaxEstopEngages + 1, 3), {}};
+  CHECK_FALSE(decode<EstopCmd>(encode(many)).ok());
 }
 
 TEST_CASE("a message of another major version is rejected but a newer minor is accepted") {
@@ -403,19 +435,19 @@ TEST_CASE("a 1.x message still decodes: its commands and states are the default 
   }
 }
 
-TEST_CASE("this writer's messages are 2.2, which a 1.x reader refuses with wrong_major_version") {
+TEST_CASE("this writer's messages are 3.0, which a 1.x reader refuses with wrong_major_version") {
   const auto buf = encode(GoalCmd{1, 1.0, 2.0, 0.1, "red"});
   const auto* t = flatbuffers::GetRoot<w::GoalCmd>(buf.data());
-  CHECK(t->protocol()->major_version() == 2);
-  CHECK(t->protocol()->minor_version() == 2);
+  CHECK(t->protocol()->major_version() == 3);
+  CHECK(t->protocol()->minor_version() == 0);
   // A 1.x reader applies exactly this check (codec.cpp before 2.0: major != 1 is refused); the major this
   // reader does not speak stands in for it here.
   flatbuffers::FlatBufferBuilder fbb;
-  const w::ProtocolVersion v3(3, 0);
-  fbb.Finish(w::CreateGoalCmd(fbb, &v3, 1, 1.0, 1.0, 0.1));
+  const w::ProtocolVersion v4(4, 0);
+  fbb.Finish(w::CreateGoalCmd(fbb, &v4, 1, 1.0, 1.0, 0.1));
   const auto d = decode<GoalCmd>({fbb.GetBufferPointer(), fbb.GetSize()});
   REQUIRE_FALSE(d.ok());
-  CHECK(d.error().message() == "wrong_major_version: protocol.major_version: 3, this reader speaks 1.x to 2.x");
+  CHECK(d.error().message() == "wrong_major_version: protocol.major_version: 4, this reader speaks 1.x to 3.x");
 }
 
 namespace {

@@ -31,7 +31,7 @@ TEST_CASE("message_key: the same message has the same key, another seq or group 
   const GoalCmd b{7, 1.0, 1.0, 0.1, "b"};
   CHECK(key(a)->seq == 7);
   CHECK(key(a)->source != key(b)->source);
-  CHECK(key(EstopCmd{9, true})->seq == 9);
+  CHECK_FALSE(key(EstopCmd{9, {0xE1}, {}}).has_value());  // never a copy: an e-stop word is merged every time
   FormationCmd f;
   f.seq = 5;
   f.preset = "column";

@@ -355,7 +355,7 @@ TEST_CASE("the e-stop needs no token, goes out at once and is confirmed by every
   double seen_after_s = 0.0;
   while (!seen && monotonic_s() - t0 < 2.0) {
     for (const auto& m : f.swarm.received())
-      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged) seen = true;
+      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged()) seen = true;
     seen_after_s = monotonic_s() - t0;
     std::this_thread::sleep_for(2ms);
   }
@@ -451,7 +451,7 @@ TEST_CASE(
   bool sent = false;
   for (const double until = monotonic_s() + 2.0; !sent && monotonic_s() < until; std::this_thread::sleep_for(2ms))
     for (const auto& m : f.swarm.received())
-      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged) sent = true;
+      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->seq == seq && e->engaged()) sent = true;
   CHECK(sent);
   MESSAGE("e-stop answered in " << answered_s * 1000.0 << " ms with " << crowd.still_open() << " connections open");
   // The requirement is 200 ms. Asserted: 1 s, five times that for a loaded two-core CI machine; the
@@ -481,7 +481,7 @@ TEST_CASE("a dashboard e-stop with a body over 64 KiB got 413 and was not sent: 
   bool sent = false;
   for (const double until = monotonic_s() + 2.0; !sent && monotonic_s() < until; std::this_thread::sleep_for(5ms))
     for (const auto& m : f.swarm.received())
-      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->engaged) sent = true;
+      if (const auto* e = std::get_if<bus::EstopCmd>(&m); e && e->engaged()) sent = true;
   CHECK(sent);
 }
 

@@ -65,13 +65,13 @@ TEST_CASE("commands are repeated until every expected robot echoes the seq") {
 
 TEST_CASE("a new command supersedes a pending one on its topic, an unconfirmed one times out") {
   CommandTracker t;
-  const auto stop = t.submit(bus::EstopCmd{0, true}, {1}, 0.0);
-  const auto go = t.submit(bus::EstopCmd{0, false}, {1}, 0.1);
+  const auto stop = t.submit(bus::EstopCmd{0, {0xE1}, {}}, {1}, 0.0);
+  const auto go = t.submit(bus::EstopCmd{0, {}, {0xE1}}, {1}, 0.1);
   CHECK(go.seq > stop.seq);  // robots take any new seq, but it also counts up
   CHECK(t.status(stop.seq) == CommandStatus::superseded);
   const auto due = t.due(0.1);
   REQUIRE(due.size() == 1);  // only the resume goes out: repeating the stop would undo it
-  CHECK_FALSE(std::get<bus::EstopCmd>(due[0]).engaged);
+  CHECK_FALSE(std::get<bus::EstopCmd>(due[0]).engaged());
   CHECK(t.due(10.0).empty());
   CHECK(t.status(go.seq) == CommandStatus::timed_out);
   const auto nobody = t.submit(bus::GoalCmd{0, 1, 1, 0.1}, {}, 20.0);
@@ -85,7 +85,7 @@ TEST_CASE("an e-stop is repeated at its own, faster rate") {
   o.repeat_every_s = 0.5;
   o.estop_repeat_every_s = 0.1;
   CommandTracker t(o);
-  t.submit(bus::EstopCmd{0, true}, {1}, 0.0);
+  t.submit(bus::EstopCmd{0, {0xE1}, {}}, {1}, 0.0);
   CHECK(t.due(0.0).size() == 1);
   CHECK(t.due(0.05).empty());
   CHECK(t.due(0.1).size() == 1);  // a goal would wait until 0.5 s
@@ -118,7 +118,7 @@ TEST_CASE("while discovering, every robot heard is expected and nothing is confi
 
 TEST_CASE("a discovered command every robot confirmed during discovery is confirmed when discovery ends") {
   CommandTracker t;
-  const auto sub = t.submit(bus::EstopCmd{0, true}, {}, 0.0, 1.0);
+  const auto sub = t.submit(bus::EstopCmd{0, {0xE1}, {}}, {}, 0.0, 1.0);
   CHECK(t.due(0.0).size() == 1);
   auto s1 = state(1);
   s1.echoed.estop = sub.seq;

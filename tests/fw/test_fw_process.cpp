@@ -20,6 +20,7 @@
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/control/robot.hpp"
+#include "jetswarm/test/bus.hpp"
 #include "jetswarm/test/process.hpp"
 #include "jetswarm/test/temp_dir.hpp"
 #include "jetswarm/time.hpp"
@@ -45,6 +46,7 @@ struct SimRig {
   zmq::context_t ctx{1};
   bus::Subscriber wheels{ctx, "tcp://127.0.0.1:*", bus::SocketOptions::bound()};
   std::unique_ptr<bus::Publisher> pub;
+  test::EngageWatch engages{ctx, broker.backend};
   test::TempDir tmp{"jetswarm-fw-rig"};
   std::filesystem::path dir = tmp.path;
   std::string config = (dir / "robot.toml").string();
@@ -78,7 +80,7 @@ struct SimRig {
       publish_pose();
       pub->publish(formation);
       pub->publish(bus::GoalCmd{1, 1.0, 0.5, 0.1});
-      pub->publish(bus::EstopCmd{1000 * ++seq, false});
+      pub->publish(engages.resume(1000 * ++seq));
       const double until = monotonic_s() + 0.033;
       while (monotonic_s() < until)
         if (auto m = wheels.receive(5ms))
@@ -161,6 +163,7 @@ TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the
   test::Process fw({SWARM_FW_PATH, "--config", config, "--log-level", "info", "run"});
 
   bus::Publisher pub(ctx, broker.frontend);
+  test::EngageWatch engages(ctx, broker.backend);
   const bus::FormationCmd formation = column_led_by_1();
   const bus::GoalCmd goal{1, 1.0, 0.5, 0.1};  // ahead and to the left: the right wheel must be faster
   auto publish_pose = [&] {
@@ -174,14 +177,14 @@ TEST_CASE("swarm-fw on the sim board follows the control law, and stops when the
   };
 
   // Run for 3 s at 30 Hz; the commands are latched by the broker, repeated until the robot echoes them.
-  // A (re)started robot ignores the first e-stop word it hears: each resume here has a new seq.
+  // A (re)started robot waits for a resume naming its start engage: each resume names every engage seen so far.
   std::optional<bus::Wheels> last;
   const double t_end = monotonic_s() + 3.0;
   for (std::uint64_t k = 1; monotonic_s() < t_end; ++k) {
     publish_pose();
     pub.publish(formation);
     pub.publish(goal);
-    pub.publish(bus::EstopCmd{1000 * k, false});
+    pub.publish(engages.resume(1000 * k));
     const double until = monotonic_s() + 0.033;
     while (monotonic_s() < until)
       if (auto m = wheels.receive(5ms))
@@ -371,7 +374,7 @@ TEST_CASE("stale pose (the camera stops): the wheels stop within the stale limit
 }
 
 // issue 13 item 11: a restarted robot drove off on the broker's latched release 0.14 s after it started.
-TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, and drives on a new resume") {
+TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, and drives on a resume naming it") {
   SimRig rig;
   {
     test::Process first({SWARM_FW_PATH, "--config", rig.config, "--log-level", "info", "run"});
@@ -402,7 +405,7 @@ TEST_CASE("restarted robot: it comes up e-stopped despite the latched release, a
   INFO("robot log:\n" << again.stderr_text());
   CHECK(messages > 50);  // it runs (50 Hz)...
   CHECK(moving == 0);    // ...with its wheels at zero
-  CHECK(again.stderr_text().find("waiting for a new resume") != std::string::npos);
+  CHECK(again.stderr_text().find("waiting for a resume that names it") != std::string::npos);
   CHECK(rig.drive_until_moving());  // an operator's resume sent now releases it
 }
 

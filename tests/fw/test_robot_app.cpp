@@ -15,6 +15,7 @@
 #include "jetswarm/fw/robot_app.hpp"
 #include "jetswarm/fw/run.hpp"
 #include "jetswarm/model/formation_command.hpp"
+#include "jetswarm/test/bus.hpp"
 #include "jetswarm/test/temp_dir.hpp"
 
 using namespace jetswarm;
@@ -48,11 +49,11 @@ bus::FormationCmd column(int leader, std::uint64_t seq) {
   return f;
 }
 
-// What a started robot hears from a broker that just started (its latched e-stop word), then an
-// operator's resume: the release it waits for.
+// What a started robot hears from a broker that just started (its latched power-up engage), then an
+// operator's resume naming every engage in force, the robot's own start engage among them.
 void resume(RobotApp& app, double t) {
-  app.on_message(bus::EstopCmd{0, true}, t);
-  app.on_message(bus::EstopCmd{1, false}, t);
+  app.on_message(test::engage(0, 0xB007), t);
+  app.on_message(test::release(1, app.estop_latch().active()), t);
 }
 
 // Robot 1 alone as leader, a goal 1 m ahead, the e-stop released: it drives.
@@ -81,7 +82,7 @@ TEST_CASE("at power-on the e-stop is engaged: nothing moves until an explicit re
 
 TEST_CASE("the e-stop is latched: a new formation or goal does not clear it, only a resume does") {
   RobotApp app = driving_leader(0.0);
-  app.on_message(bus::EstopCmd{2, true}, 0.1);
+  app.on_message(test::engage(2, 0xE2), 0.1);
   app.on_message(poses_at(0.1, {pose(1, 0, 0, 0)}), 0.1);
   app.on_message(column(1, 2), 0.1);
   app.on_message(bus::GoalCmd{2, 2.0, 0.0, 0.1}, 0.1);
@@ -89,7 +90,7 @@ TEST_CASE("the e-stop is latched: a new formation or goal does not clear it, onl
   CHECK(s.state.mode == bus::Mode::estop);
   CHECK(s.output.wheels.right_mps == 0.0);
   CHECK(s.state.echoed.estop == 2);
-  app.on_message(bus::EstopCmd{3, false}, 0.13);
+  app.on_message(test::release(3, {0xE2}), 0.13);
   s = app.step(0.14);
   CHECK(s.state.mode == bus::Mode::going_to_goal);
   CHECK(s.output.wheels.right_mps > 0.0);
@@ -199,7 +200,7 @@ TEST_CASE("a twist that changes at every step is published at state_max_rate_hz,
   CHECK(published >= 30);
   CHECK(published <= 41);
   // The e-stop: the next step's state goes out whatever the rate.
-  app.on_message(bus::EstopCmd{5, true}, 2.005);
+  app.on_message(test::engage(5, 0xE5), 2.005);
   const auto stopped = app.step(2.01);
   CHECK(stopped.state.mode == bus::Mode::estop);
   CHECK(stopped.publish_state);
@@ -283,35 +284,56 @@ TEST_CASE("clock offset: a real clock step (the camera PC restarted) is followed
 }
 
 // issue 13 item 11: a restarted robot drove off on the broker's latched release 0.14 s after it started.
-TEST_CASE("restarted robot: the latched release it hears first does not release it, a new resume does") {
-  RobotApp app(RobotAppConfig{});
+TEST_CASE("restarted robot: a latched release of another engage does not release it, a resume naming it does") {
+  RobotAppConfig cfg;
+  cfg.start_engage = 0x5EED;
+  RobotApp app(cfg);
   app.on_message(poses_at(0.0, {pose(1, 0, 0, 0)}), 0.0);
   app.on_message(column(1, 1), 0.0);
   app.on_message(bus::GoalCmd{1, 1.0, 0.0, 0.1}, 0.0);
-  app.on_message(bus::EstopCmd{5000, false}, 0.0);  // the broker's replay: released before we started
-  app.on_message(bus::EstopCmd{5000, false}, 0.1);  // replayed again (another subscription)
-  app.on_message(bus::EstopCmd{5001, false}, 0.2);  // a broker restarted within its resume window
+  app.on_message(bus::EstopCmd{5000, {}, {0xE1}}, 0.0);        // the broker's replay: E1 released before we started
+  app.on_message(bus::EstopCmd{5000, {}, {0xE1}}, 0.1);        // replayed again (another subscription)
+  app.on_message(bus::EstopCmd{5001, {}, {0xE1, 0xE0}}, 0.2);  // a broker restarted within its resume window
   app.on_message(poses_at(0.2, {pose(1, 0, 0, 0)}), 0.2);
   auto s = app.step(0.21);
   CHECK(s.state.mode == bus::Mode::estop);
   CHECK(s.output.wheels.left_mps == 0.0);
-  CHECK(s.state.echoed.estop == 0);                 // nothing applied
-  app.on_message(bus::EstopCmd{9000, false}, 0.3);  // an operator's resume, sent after the start
+  CHECK(s.state.estop_engages == std::vector<bus::EngageId>{0x5EED});  // what a resume must name
+  app.on_message(test::release(9000, {0x5EED}), 0.3);                  // an operator's resume, naming what it saw
   s = app.step(0.31);
   CHECK(s.state.mode == bus::Mode::going_to_goal);
   CHECK(s.state.echoed.estop == 9000);
+  CHECK(s.state.estop_engages.empty());
 }
 
 TEST_CASE("broker blip: a driving robot keeps driving, an e-stopped one stays stopped") {
-  RobotApp driving = driving_leader(0.0);                      // heard {0, engaged}, {1, released}
-  driving.on_message(bus::EstopCmd{2, false}, 0.1);            // the restarted broker's copy
+  RobotApp driving = driving_leader(0.0);
+  driving.on_message(bus::EstopCmd{2, {}, {0xB007}}, 0.1);     // the restarted broker's word
   driving.on_message(poses_at(0.1, {pose(1, 0, 0, 0)}), 0.1);  // poses flow again
   CHECK(driving.step(0.11).state.mode == bus::Mode::going_to_goal);
   RobotApp stopped = driving_leader(0.0);
-  stopped.on_message(bus::EstopCmd{7, true}, 0.05);
-  stopped.on_message(bus::EstopCmd{8, true}, 0.1);  // the restarted broker's copy of the engage
+  stopped.on_message(test::engage(7, 0xE7), 0.05);
+  stopped.on_message(bus::EstopCmd{8, {0xE7}, {0xB007}}, 0.1);  // the restarted broker's word
   stopped.on_message(poses_at(0.1, {pose(1, 0, 0, 0)}), 0.1);
   CHECK(stopped.step(0.11).state.mode == bus::Mode::estop);
+}
+
+// issue 30: robots dropped a re-sent engage as a duplicate, and released on any release after an engage.
+TEST_CASE("e-stop order: an engage holds against every release that does not name it, in any order") {
+  RobotApp app = driving_leader(0.0);
+  app.on_message(test::engage(10, 0xA1), 0.1);            // operator 1 (clock right)
+  app.on_message(test::release(5, {0xB007, 0xE0}), 0.2);  // an older resume (a clock 1 h behind: seq smaller)
+  app.on_message(test::release(99999999, {0xE9}), 0.3);   // a resume of another engage (a seq far larger)
+  app.on_message(poses_at(0.3, {pose(1, 0, 0, 0)}), 0.3);
+  CHECK(app.step(0.31).state.mode == bus::Mode::estop);
+  app.on_message(test::release(11, {0xA1}), 0.4);  // names it: released
+  app.on_message(poses_at(0.4, {pose(1, 0, 0, 0)}), 0.4);
+  CHECK(app.step(0.41).state.mode == bus::Mode::going_to_goal);
+  app.on_message(test::engage(10, 0xA1), 0.5);  // the released engage again (a stale broker): still released
+  CHECK(app.step(0.51).state.mode == bus::Mode::going_to_goal);
+  app.on_message(test::engage(12, 0xA2), 0.6);  // a new engage, then the same word again: never dropped
+  app.on_message(test::engage(12, 0xA2), 0.6);
+  CHECK(app.step(0.61).state.mode == bus::Mode::estop);
 }
 
 // issue 13 item 10: a robot remembered every id ever seen in a pose, so one stray id (a misread

@@ -100,9 +100,10 @@ class Bus {
           if (++stats_heard >= 2) live_ = true;  // the second: the robot's publisher is up too
           continue;
         }
-        // Not the broker's own start-up e-stop (seq 0, replayed to each new subscriber): swarmctl's only.
+        // Not the broker's own start-up e-stop word (seq 1, replayed to each new subscriber): swarmctl's only (its
+        // seqs are wall-clock ms).
         const auto* e = std::get_if<bus::EstopCmd>(&r->message);
-        if (live_ && !(e != nullptr && e->seq == 0)) {
+        if (live_ && !(e != nullptr && e->seq < 1000000)) {
           std::lock_guard lock(mutex_);
           seen_.push_back({r->message, monotonic_s(), wall_ms()});
         }
@@ -239,7 +240,7 @@ TEST_CASE("every swarmctl e-stop was delayed 223 ms after start: the first copy 
   const auto seen = bus.seen();
   const Seen* first = nullptr;
   for (const auto& s : seen)
-    if (const auto* e = std::get_if<bus::EstopCmd>(&s.message); e && e->engaged) {
+    if (const auto* e = std::get_if<bus::EstopCmd>(&s.message); e && e->engaged()) {
       first = &s;
       break;
     }

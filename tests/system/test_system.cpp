@@ -17,7 +17,7 @@ TEST_CASE("e-stop while moving: every wheel at zero within 200 ms, nothing moves
   for (int id : {1, 2, 3}) REQUIRE(moving(sys.state(id)));
   // Published once on a long-open connection (as the dashboard's button does), then confirmed by swarmctl.
   const double t_estop = monotonic_s();
-  sys.publish(bus::EstopCmd{static_cast<std::uint64_t>(std::time(nullptr)) * 1000, true});
+  sys.publish(bus::EstopCmd{static_cast<std::uint64_t>(std::time(nullptr)) * 1000, {0xE1}, {}});
   sys.pump(1.0);
   REQUIRE(sys.ctl({"estop"}));
   sys.pump(1.0);

@@ -90,6 +90,7 @@ void LiveState::apply(const bus::Message& message, double now_s) {
     } else if (const auto* s = std::get_if<bus::RobotState>(&message)) {
       auto& e = robots_[s->id];
       e.state = *s;
+      engages_.on_state(*s);
       e.state_rx_s = now_s;
     } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
       obstacles_ = *o;
@@ -119,6 +120,7 @@ void LiveState::apply(const bus::Message& message, double now_s) {
       params_ = *params;
     } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
       estop_ = *e;
+      engages_.on_estop(*e);
     } else if (const auto* b = std::get_if<bus::BrokerStats>(&message)) {
       // Kept apart by broker (a standby pair publishes two), at most kMaxBrokers: more would be a stray publisher.
       if (brokers_.size() < kMaxBrokers || brokers_.count(b->broker_id) != 0U) brokers_[b->broker_id] = {*b, now_s};
@@ -177,6 +179,11 @@ std::vector<int> LiveState::known_robots() const {
   std::vector<int> ids;
   for (const auto& [id, e] : robots_) ids.push_back(id);
   return ids;
+}
+
+bus::EstopCmd LiveState::resume() const {
+  std::lock_guard lock(mutex_);
+  return engages_.resume();
 }
 
 std::vector<int> LiveState::live_robots(double now_s) const {
@@ -273,7 +280,8 @@ std::string LiveState::make_json(double now_s) const {
                      {"goal", t.goal ? goal_json(*t.goal) : json(nullptr)},
                      {"path", t.path ? path_json(*t.path) : json(nullptr)}});
   j["tasks"] = tasks;
-  j["estop"] = estop_ ? json{{"seq", estop_->seq}, {"engaged", estop_->engaged}} : json(nullptr);
+  j["estop"] = estop_ ? json{{"seq", estop_->seq}, {"engaged", estop_->engaged()}, {"engages", estop_->engages.size()}}
+                      : json(nullptr);
   if (params_) {
     json p = json::object();
     for (const auto& kv : params_->params) p[kv.key] = kv.value;

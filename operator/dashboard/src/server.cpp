@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/dashboard/assets.hpp"
 #include "jetswarm/model/control_config.hpp"
 #include "jetswarm/model/formation_command.hpp"
@@ -189,7 +190,8 @@ jetswarm::Result<> Server::start() {
   http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
     if (req.method == "POST" && req.path == "/api/estop") {
       const double t = monotonic_s();
-      const delivery::Submitted s = tracker_.submit(bus::EstopCmd{0, true}, live_.live_robots(t), t);
+      const delivery::Submitted s =
+          tracker_.submit(bus::EstopCmd{0, {bus::new_engage_id()}, {}}, live_.live_robots(t), t);
       spdlog::warn("{} seq {} ENGAGED from {} (to confirm: {})", s.topic, s.seq, req.remote_addr, s.expected.size());
       reply_json(res, 202, {{"seq", s.seq}, {"topic", s.topic}, {"expected", s.expected}});
     }
@@ -300,7 +302,7 @@ jetswarm::Result<> Server::start() {
           [this, as_message](const std::string& body) { return as_message(parse_path(body, options_.limits)); });
   command("/api/params", Endpoint::command,
           [this, as_message](const std::string& body) { return as_message(parse_params(body, options_.limits)); });
-  command("/api/resume", Endpoint::command, [](const std::string&) { return Parsed(bus::EstopCmd{0, false}); });
+  command("/api/resume", Endpoint::command, [this](const std::string&) { return Parsed(live_.resume()); });
 
   http.Get("/api/commands", [this, permit](const httplib::Request& req, httplib::Response& res) {
     if (!permit(req, res, Endpoint::watch)) return;

@@ -6,6 +6,7 @@
 #include <map>
 #include <optional>
 
+#include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/geometry.hpp"
@@ -170,6 +171,10 @@ int send_params(const Options& o, const std::vector<std::string>& pairs, const s
   return deliver(o, cmd);
 }
 
-int send_estop(const Options& o, bool engaged) { return deliver(o, bus::EstopCmd{0, engaged}); }
+int send_estop(const Options& o, bool engaged) {
+  // An engage is a new id; a resume's ids are filled in by deliver() from what it hears in force.
+  if (engaged) return deliver(o, bus::EstopCmd{0, {bus::new_engage_id()}, {}});
+  return deliver(o, bus::EstopCmd{0, {}, {}});
+}
 
 }  // namespace jetswarm::swarmctl

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <set>
 
+#include "jetswarm/delivery/engages_seen.hpp"
 #include "jetswarm/delivery/tracker.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/stop_signal.hpp"
@@ -50,14 +51,26 @@ class CommandLink {
   bool ready_ = false;
 };
 
-// The ids of the robots whose state arrives until `until_s` (or `end_s`, or a stop signal).
-std::vector<int> discover(bus::Subscriber& sub, double until_s, double end_s) {
+// The ids of the robots whose state arrives until `until_s` (or `end_s`, or a stop signal), and the engages
+// in force that their states and the brokers' e-stop words show.
+std::vector<int> discover(bus::Subscriber& sub, double until_s, double end_s, delivery::EngagesSeen& seen) {
   std::set<int> ids;
   while (!stop_requested() && monotonic_s() < until_s && monotonic_s() < end_s) {
-    if (auto r = sub.receive(20ms))
-      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) ids.insert(s->id);
+    auto r = sub.receive(20ms);
+    if (!r) continue;
+    if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
+      ids.insert(s->id);
+      seen.on_state(*s);
+    } else if (const auto* e = std::get_if<bus::EstopCmd>(&r->message)) {
+      seen.on_estop(*e);
+    }
   }
   return {ids.begin(), ids.end()};
+}
+
+bool is_resume(const bus::Message& m) {
+  const auto* e = std::get_if<bus::EstopCmd>(&m);
+  return e && !e->engaged();
 }
 
 std::string ids_text(const std::vector<int>& ids) {
@@ -106,15 +119,30 @@ int deliver(const Options& o, bus::Message command, const RobotCheck& check_robo
   CommandLink link(ctx, o.frontend);  // first: its connection is the one the first copy waits for
   bus::Subscriber sub(ctx, o.backend);
   sub.subscribe(bus::kStatePrefix);
+  sub.subscribe(bus::kEstopTopic);
   const double start_s = monotonic_s();
   const double end_s = start_s + o.timeout_s;
 
   std::vector<int> expected = o.robots;
   std::optional<double> discover_until_s;
   if (expected.empty()) discover_until_s = start_s + kDiscoverS;
+  // A resume names the engages seen in force (docs/PROTOCOL.md 4b): it is made after listening, as a checked
+  // command is; with --robots too, so that their states (each robot's own start engage) are heard.
+  const bool resume = is_resume(command);
+  if (resume) {
+    delivery::EngagesSeen seen;
+    const auto heard = discover(sub, start_s + kDiscoverS, end_s, seen);
+    if (expected.empty()) expected = heard;
+    if (expected.empty()) return no_robot(o);
+    discover_until_s.reset();
+    command = seen.resume();
+    std::printf("resume names %zu engage(s) in force, from %zu robot(s) and the brokers\n",
+                std::get<bus::EstopCmd>(command).releases.size(), seen.robots_heard());
+  }
   if (check_robots) {  // nothing goes out before the robots it is checked against are known
     if (discover_until_s) {
-      expected = discover(sub, *discover_until_s, end_s);
+      delivery::EngagesSeen unused;
+      expected = discover(sub, *discover_until_s, end_s, unused);
       if (expected.empty()) return no_robot(o);
       if (monotonic_s() < *discover_until_s) {
         std::fprintf(stderr, "swarmctl: %s not sent: stopped before the robots were discovered\n",

@@ -6,7 +6,9 @@ import flatbuffers
 from flatbuffers.compat import import_numpy
 np = import_numpy()
 
-# Topic `cmd/estop` (latched). engaged defaults to true: a message without the field stops.
+# Topic `cmd/estop` (latched). 3.0: an e-stop word is a set of engages and the engages it releases, ordered by
+# cause, never by a clock (docs/PROTOCOL.md 4b): an engage stops until a release names its id. engaged defaults
+# to true: a message without the field stops.
 class EstopCmd(object):
     __slots__ = ['_tab']
 
@@ -50,7 +52,61 @@ class EstopCmd(object):
             return bool(self._tab.Get(flatbuffers.number_types.BoolFlags, o + self._tab.Pos))
         return True
 
-def EstopCmdStart(builder): builder.StartObject(3)
+    # EstopCmd
+    def Engages(self, j):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(10))
+        if o != 0:
+            a = self._tab.Vector(o)
+            return self._tab.Get(flatbuffers.number_types.Uint64Flags, a + flatbuffers.number_types.UOffsetTFlags.py_type(j * 8))
+        return 0
+
+    # EstopCmd
+    def EngagesAsNumpy(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(10))
+        if o != 0:
+            return self._tab.GetVectorAsNumpy(flatbuffers.number_types.Uint64Flags, o)
+        return 0
+
+    # EstopCmd
+    def EngagesLength(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(10))
+        if o != 0:
+            return self._tab.VectorLen(o)
+        return 0
+
+    # EstopCmd
+    def EngagesIsNone(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(10))
+        return o == 0
+
+    # EstopCmd
+    def Releases(self, j):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(12))
+        if o != 0:
+            a = self._tab.Vector(o)
+            return self._tab.Get(flatbuffers.number_types.Uint64Flags, a + flatbuffers.number_types.UOffsetTFlags.py_type(j * 8))
+        return 0
+
+    # EstopCmd
+    def ReleasesAsNumpy(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(12))
+        if o != 0:
+            return self._tab.GetVectorAsNumpy(flatbuffers.number_types.Uint64Flags, o)
+        return 0
+
+    # EstopCmd
+    def ReleasesLength(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(12))
+        if o != 0:
+            return self._tab.VectorLen(o)
+        return 0
+
+    # EstopCmd
+    def ReleasesIsNone(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(12))
+        return o == 0
+
+def EstopCmdStart(builder): builder.StartObject(5)
 def Start(builder):
     return EstopCmdStart(builder)
 def EstopCmdAddProtocol(builder, protocol): builder.PrependStructSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(protocol), 0)
@@ -62,6 +118,18 @@ def AddSeq(builder, seq):
 def EstopCmdAddEngaged(builder, engaged): builder.PrependBoolSlot(2, engaged, 1)
 def AddEngaged(builder, engaged):
     return EstopCmdAddEngaged(builder, engaged)
+def EstopCmdAddEngages(builder, engages): builder.PrependUOffsetTRelativeSlot(3, flatbuffers.number_types.UOffsetTFlags.py_type(engages), 0)
+def AddEngages(builder, engages):
+    return EstopCmdAddEngages(builder, engages)
+def EstopCmdStartEngagesVector(builder, numElems): return builder.StartVector(8, numElems, 8)
+def StartEngagesVector(builder, numElems):
+    return EstopCmdStartEngagesVector(builder, numElems)
+def EstopCmdAddReleases(builder, releases): builder.PrependUOffsetTRelativeSlot(4, flatbuffers.number_types.UOffsetTFlags.py_type(releases), 0)
+def AddReleases(builder, releases):
+    return EstopCmdAddReleases(builder, releases)
+def EstopCmdStartReleasesVector(builder, numElems): return builder.StartVector(8, numElems, 8)
+def StartReleasesVector(builder, numElems):
+    return EstopCmdStartReleasesVector(builder, numElems)
 def EstopCmdEnd(builder): return builder.EndObject()
 def End(builder):
     return EstopCmdEnd(builder)

@@ -4,4 +4,4 @@
 
 # The protocol version this schema describes; bump in the same commit as the change.
 class ProtocolMajor(object):
-    Current = 2
+    Current = 3

@@ -201,7 +201,34 @@ class State(object):
             return bool(self._tab.Get(flatbuffers.number_types.BoolFlags, o + self._tab.Pos))
         return False
 
-def StateStart(builder): builder.StartObject(24)
+    # State
+    def EstopEngages(self, j):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(52))
+        if o != 0:
+            a = self._tab.Vector(o)
+            return self._tab.Get(flatbuffers.number_types.Uint64Flags, a + flatbuffers.number_types.UOffsetTFlags.py_type(j * 8))
+        return 0
+
+    # State
+    def EstopEngagesAsNumpy(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(52))
+        if o != 0:
+            return self._tab.GetVectorAsNumpy(flatbuffers.number_types.Uint64Flags, o)
+        return 0
+
+    # State
+    def EstopEngagesLength(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(52))
+        if o != 0:
+            return self._tab.VectorLen(o)
+        return 0
+
+    # State
+    def EstopEngagesIsNone(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(52))
+        return o == 0
+
+def StateStart(builder): builder.StartObject(25)
 def Start(builder):
     return StateStart(builder)
 def StateAddProtocol(builder, protocol): builder.PrependStructSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(protocol), 0)
@@ -276,6 +303,12 @@ def AddGroup(builder, group):
 def StateAddInGroup(builder, inGroup): builder.PrependBoolSlot(23, inGroup, 0)
 def AddInGroup(builder, inGroup):
     return StateAddInGroup(builder, inGroup)
+def StateAddEstopEngages(builder, estopEngages): builder.PrependUOffsetTRelativeSlot(24, flatbuffers.number_types.UOffsetTFlags.py_type(estopEngages), 0)
+def AddEstopEngages(builder, estopEngages):
+    return StateAddEstopEngages(builder, estopEngages)
+def StateStartEstopEngagesVector(builder, numElems): return builder.StartVector(8, numElems, 8)
+def StartEstopEngagesVector(builder, numElems):
+    return StateStartEstopEngagesVector(builder, numElems)
 def StateEnd(builder): return builder.EndObject()
 def End(builder):
     return StateEnd(builder)

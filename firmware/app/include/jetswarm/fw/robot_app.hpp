@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/control/robot.hpp"
@@ -53,6 +54,7 @@ struct RobotAppConfig {
   ClockSync::Mode clock = ClockSync::Mode::shared;
   double pose_gate_sigma_m = 0.01;  // own-pose jumps beyond v_max dt + 3 sigma are rejected (twice)
   std::string firmware_version;
+  bus::EngageId start_engage = 0;  // the engage that holds the robot at start; 0: a fresh random one
 };
 
 /// Why a command was refused (kept in the state's last_error).
@@ -92,6 +94,8 @@ class RobotApp {
   void set_battery(std::optional<double> volts) { battery_v_ = volts; }
 
   bool estop() const { return estop_; }
+  /// The e-stop as merged so far: the engages in force (its own start engage until a resume names it).
+  const bus::EstopLatch& estop_latch() const { return estop_latch_; }
   /// The robots poses named in the last forget_robot_s, sorted: a formation preset's members.
   std::vector<int> known_robots() const;
   int id() const { return config_.id; }
@@ -138,14 +142,11 @@ class RobotApp {
   std::optional<control::PoseStamped> self_;
   int jump_rejections_in_row_ = 0;
   std::uint64_t rejected_jumps_ = 0;
-  // Engaged at start, and a (re)started robot waits for a resume sent after it started: the first
-  // cmd/estop it hears (the broker's latched replay, from before it started) never releases it, nor does a
-  // release repeating the last word heard (the same seq, or seq + 1: a restarted broker's copy of it).
-  // Any other release (a new operator resume) does; an engage always applies. A robot that did not
-  // restart keeps its state across a broker blip (the replays repeat what it already has).
+  // Engaged at start by an engage of its own (a fresh id, in its state): only a resume that names it, which
+  // an operator can send only after seeing this robot's state, releases it; and every cmd/estop word from
+  // any broker is merged (docs/PROTOCOL.md 4b), so no replay, copy or release of another engage does.
+  bus::EstopLatch estop_latch_;
   bool estop_ = true;
-  std::optional<bus::EstopCmd> last_estop_heard_;
-  bool waiting_logged_ = false;
   int stalls_logged_ = 0;  // the safety filter's deadlocks (and infeasible stalls) logged so far
   int infeasible_stalls_logged_ = 0;
   bus::CommandSeqs echoed_;

@@ -15,6 +15,7 @@
 
 #include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
+#include "jetswarm/delivery/engages_seen.hpp"
 
 namespace jetswarm::dashboard {
 
@@ -64,6 +65,8 @@ class LiveState {
   /// The live robots that must confirm `command`: a formation's members when it names them, a group's
   /// goal, path or params only the robots whose state shows that group (delivery::discovers).
   std::vector<int> expected_for(const bus::Message& command, double now_s) const;
+  /// The resume an operator's click sends now: it names every engage seen in force (docs/PROTOCOL.md 4b).
+  bus::EstopCmd resume() const;
 
   /// How many apply() calls so far (the coalescing ratio is this over the snapshots sent).
   std::uint64_t messages_applied() const;
@@ -103,6 +106,7 @@ class LiveState {
   std::string task_;  // "goal" or "path": the newer of the two
   std::optional<bus::ParamsCmd> params_;
   std::optional<bus::EstopCmd> estop_;
+  delivery::EngagesSeen engages_;
   // Each broker's newest stats and their arrival, by its broker_id (a standby pair: two; a 2.1 broker: "").
   struct BrokerSeen {
     bus::BrokerStats stats;

@@ -19,10 +19,17 @@
 namespace jetswarm::bus {
 
 /// Protocol version written into every message (mirrors ProtocolMajor/ProtocolMinor in the schema).
-inline constexpr std::uint16_t kProtocolMajor = 2;
-inline constexpr std::uint16_t kProtocolMinor = 2;
+inline constexpr std::uint16_t kProtocolMajor = 3;
+inline constexpr std::uint16_t kProtocolMinor = 0;
 /// The older major this reader still decodes (docs/PROTOCOL.md 5): 1.x commands read as the default group.
 inline constexpr std::uint16_t kOldestReadableMajor = 1;
+
+/// An engage's identity (3.0): random, never 0; the only thing a release can name (docs/PROTOCOL.md 4b).
+using EngageId = std::uint64_t;
+inline constexpr std::size_t kMaxEstopEngages = 16;    // engages one word holds in force
+inline constexpr std::size_t kMaxEstopReleases = 128;  // engages one word releases
+/// The engage a 2.x engage (which carries no id) is read as: the same for the same seq, never 0.
+EngageId legacy_engage_id(std::uint64_t seq);
 
 /// Bounds the decoder enforces (docs/PROTOCOL.md, "Validation"): a lab floor, a JetBot's speeds.
 inline constexpr double kMaxCoordinate_m = 1000.0;
@@ -132,6 +139,8 @@ struct RobotState {
   /// Since 2.0: the group the robot is a member of ("" = the default group); nullopt: in no group (idle).
   /// A 1.x state reads as the default group (1.x knew no other).
   std::optional<std::string> group = std::nullopt;
+  /// Since 3.0: the engages that hold the robot e-stopped (empty: released); what a resume must name.
+  std::vector<EngageId> estop_engages = {};
 };
 
 /// `wheels/<id>/`.
@@ -209,10 +218,13 @@ struct ParamsCmd {
   std::string group = {};  // since 2.0 ("" = the default group)
 };
 
-/// `cmd/estop`: engaged = false is the resume.
+/// `cmd/estop` (3.0): the engages this word holds in force and those it releases. An operator's engage holds
+/// one new id; a resume releases the ids it saw in force; a broker's latched word is its whole EstopLatch.
 struct EstopCmd {
-  std::uint64_t seq = 0;
-  bool engaged = true;
+  std::uint64_t seq = 0;                // the sender's count, echoed by robots; never compared for order
+  std::vector<EngageId> engages = {};   // non-zero, at most kMaxEstopEngages
+  std::vector<EngageId> releases = {};  // non-zero, at most kMaxEstopReleases
+  bool engaged() const { return !engages.empty(); }
 };
 
 struct TopicStats {

@@ -4,14 +4,45 @@
 #include <chrono>
 #include <map>
 #include <optional>
+#include <set>
 #include <string>
 #include <type_traits>
 #include <utility>
 #include <variant>
+#include <vector>
 
 #include "jetswarm/bus/client.hpp"
 
 namespace jetswarm::test {
+
+/// An operator's e-stop: one engage of id `id` (docs/PROTOCOL.md 4b).
+inline bus::EstopCmd engage(std::uint64_t seq, bus::EngageId id) { return {seq, {id}, {}}; }
+/// An operator's resume naming `ids`.
+inline bus::EstopCmd release(std::uint64_t seq, std::vector<bus::EngageId> ids) { return {seq, {}, std::move(ids)}; }
+
+/// An operator's view of the e-stop for process tests: the engages in force that the robots' states and the
+/// broker's e-stop words show (each robot's own start engage among them), and the resume naming every one seen.
+class EngageWatch {
+ public:
+  EngageWatch(zmq::context_t& ctx, const std::string& backend) : sub_(ctx, backend) {
+    sub_.subscribe(bus::kStatePrefix);
+    sub_.subscribe(bus::kEstopTopic);
+  }
+  /// Takes in what arrived (no wait) and returns a resume naming every engage seen so far.
+  bus::EstopCmd resume(std::uint64_t seq) {
+    while (auto r = sub_.receive(std::chrono::milliseconds(0))) {
+      if (const auto* s = std::get_if<bus::RobotState>(&r->message))
+        seen_.insert(s->estop_engages.begin(), s->estop_engages.end());
+      else if (const auto* e = std::get_if<bus::EstopCmd>(&r->message))
+        seen_.insert(e->engages.begin(), e->engages.end());
+    }
+    return release(seq, {seen_.begin(), seen_.end()});
+  }
+
+ private:
+  bus::Subscriber sub_;
+  std::set<bus::EngageId> seen_;
+};
 
 /// Receives until `pred` holds for a message (returned) or the timeout passes.
 template <class Pred>
