@@ -566,18 +566,18 @@ bool Broker::Impl::sync_from_peer() {
   constexpr auto kQuiet = std::chrono::milliseconds(300);
   const auto start = Clock::now();
   const auto deadline = start + config.peer_wait;
-  bool estop = false;
+  bool heard_estop = false;
   auto last = start;
   for (;;) {
     const auto now = Clock::now();
-    if (now >= deadline || (estop && now - last >= kQuiet)) break;
+    if (now >= deadline || (heard_estop && now - last >= kQuiet)) break;
     zmq::pollitem_t item{peer->handle(), 0, ZMQ_POLLIN, 0};
     const auto wait = std::min(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now), kQuiet);
     if (zmq::poll(&item, 1, std::max(wait, std::chrono::milliseconds(1))) == 0) continue;
-    while (on_peer(false, &estop)) last = Clock::now();
+    while (on_peer(false, &heard_estop)) last = Clock::now();
   }
   const double waited = std::chrono::duration<double>(Clock::now() - start).count();
-  if (!estop) {
+  if (!heard_estop) {
     spdlog::warn("peer {} did not answer within {:.1f} s: starting from the state file alone", *config.peer, waited);
     return false;
   }
