@@ -2,6 +2,7 @@
 
 #include <iostream>
 
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/stop_signal.hpp"
@@ -24,8 +25,11 @@ void add_record_options(CLI::App& app, CliContext& ctx) {
                  "swarm-broker's backend endpoint (subscriber side); several brokers: a comma-separated list")
       ->capture_default_str();
   app.add_option("--out", a.options.out, "MCAP file to write (replaced if it exists)")->required();
+  // nan passed PositiveNumber and then meant "no duration" (recorded until killed); above 1e7 s (116 days) is a
+  // typo, and near 9e9 s the steady clock's nanoseconds overflow.
   app.add_option("--duration", a.duration_s, "stop by itself after this many seconds (default: until a signal)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)
+      ->check(finite_in(0.0, 1e7));
   app.add_option("--topics", a.options.topics,
                  "record only topics starting with these prefixes, e.g. poses state/1/ cmd/ (default: all)");
   app.add_option("--progress", a.options.progress_interval_s, "seconds between progress lines (0: none)")

@@ -21,6 +21,10 @@ constexpr double kMaxStop = 2.0;
 // limits. The integral gains stay below 5 1/s^2 for the same reason (their output is clamped too).
 constexpr double kMaxGain = 10.0;
 constexpr double kMaxIntegralGain = 5.0;
+// A JetBot's wheels make 0.4-0.6 m/s at full PWM (DESIGN 5); 2 m/s leaves room for faster motors. 1e6 was
+// accepted: it switched the wheel limit off and made the pose gate (v dt) and the neighbour radius
+// (2 v (max_prediction_s + pose_timeout_s)) accept any jump and read every robot.
+constexpr double kMaxWheelSpeed_mps = 2.0;
 constexpr bool kLive = true;
 constexpr bool kFixed = false;
 
@@ -43,7 +47,7 @@ constexpr NumberKey kNumbers[] = {
      "the wheels stop when the loop has not run for this long", FIELD(watchdog_s)},
     {"control", "robot", "half_separation_m", "m", 0, true, kNoMax, kFixed,
      "half the wheel separation: r in V_L = v - w r", FIELD(robot.half_separation_m)},
-    {"control", "robot", "max_wheel_speed_mps", "m/s", 0, true, kNoMax, kFixed,
+    {"control", "robot", "max_wheel_speed_mps", "m/s", 0, true, kMaxWheelSpeed_mps, kFixed,
      "the wheels' top speed; commands are scaled below it", FIELD(robot.max_wheel_speed_mps)},
     {"control", "robot", "offset_d_m", "m", 0, true, kNoMax, kFixed, "a follower's offset point P = p + d e(theta)",
      FIELD(robot.offset_d_m)},

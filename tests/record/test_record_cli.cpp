@@ -66,3 +66,13 @@ TEST_CASE(
   CHECK(Record().parse({"--out", "r.mcap", "--progress", "-1"}) == kExitBadInput);
   CHECK(Record().parse({"--version"}) == kExitOk);
 }
+
+// issue 30 item 8: nan passed PositiveNumber and then meant "no duration".
+TEST_CASE(
+    "swarm-record --duration nan ran until killed: a non-finite, negative or absurd duration is refused, exit 2") {
+  for (const char* bad : {"nan", "inf", "-inf", "-1", "1e300"})
+    CHECK_MESSAGE(Record().parse({"--out", "r.mcap", "--duration", bad}) == kExitBadInput, bad);
+  Record week;
+  REQUIRE_FALSE(week.parse({"--out", "r.mcap", "--duration", "604800"}));
+  CHECK(record::record_options(week.context.args).duration_s == 604800.0);
+}

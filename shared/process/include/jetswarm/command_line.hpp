@@ -4,6 +4,9 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <initializer_list>
 #include <optional>
@@ -23,6 +26,23 @@ namespace jetswarm {
     return app.exit(e) == 0 ? kExitOk : kExitBadInput;
   }
   return std::nullopt;
+}
+
+/// A number option's check that CLI11's own lack: NaN passes every comparison PositiveNumber and Range make
+/// (`--duration nan` ran until killed). Refuses NaN, the infinities and values outside [min, max].
+inline CLI::Validator finite_in(double min, double max) {
+  char range[64];
+  std::snprintf(range, sizeof range, "[%g, %g]", min, max);
+  return CLI::Validator(
+      [min, max, in = std::string(range)](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (end == text.c_str()) return {};  // not a number at all: CLI11's conversion says so
+        if (!std::isfinite(v)) return "must be a finite number, got " + text;
+        if (v < min || v > max) return "must be in " + in + ", got " + text;
+        return {};
+      },
+      "FINITE in " + std::string(range));
 }
 
 /// One part of a binary's command line: adds options or a subcommand to app, parsed into context.
