@@ -291,7 +291,8 @@ class Flood {
       subs.back().connect(backend_);
     }
     Obstacles big;
-    for (int i = 0; i < 4000; ++i) big.circles.push_back({0.001 * i, 1.0, 0.1});  // ~100 KB
+    // The largest valid list (6 KB): a longer one is refused, never latched (it was 4000 circles, ~100 KB).
+    for (std::size_t i = 0; i < kMaxObstacles; ++i) big.circles.push_back({0.001 * static_cast<double>(i), 1.0, 0.1});
     const auto big_payload = encode(big);
     std::uint64_t k = 0;
     const auto start = Clock::now();

@@ -73,8 +73,7 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     n.applied = {s->v_mps, s->w_radps};
     n.state_time_s = now_s;  // the sender's clock is not ours: freshness is judged on arrival
   } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
-    obstacles_.clear();  // every camera's list (each one's complete list), merged: one circle per obstacle
-    for (const auto& c : obstacle_fusion_.take(*o)) obstacles_.push_back({{c.x_m, c.y_m}, c.radius_m});
+    take_obstacles(*o, now_s);
   } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
     on_formation(*f, now_s);
   } else if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
@@ -86,6 +85,59 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
   } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
     on_estop(*e);
   }
+}
+
+void RobotApp::take_obstacles(const bus::Obstacles& o, double now_s) {
+  // The decoder refuses such a list at the bus; this is for a caller that builds one (a simulator). The
+  // camera's last list stays (latched lists are replayed: one log line a second at most).
+  const std::string source = "obstacles of camera " + std::to_string(o.camera_id);
+  if (o.circles.size() > bus::kMaxObstacles) {
+    const std::string why = source + " refused: " + std::to_string(o.circles.size()) + " circles, at most " +
+                            std::to_string(bus::kMaxObstacles);
+    set_error(source, why);
+    ++obstacles_refused_;
+    if (!obstacles_refused_logged_s_ || now_s - *obstacles_refused_logged_s_ >= 1.0) {
+      spdlog::error("{} ({} refused so far)", why, obstacles_refused_);
+      obstacles_refused_logged_s_ = now_s;
+    }
+    return;
+  }
+  clear_error(source);
+  obstacle_lists_[o.camera_id] = o.circles;  // each camera's complete list; an empty one clears it
+  obstacles_changed_ = true;
+}
+
+bool RobotApp::obstacle_cull_due() const {
+  if (obstacles_changed_) return true;
+  if (!self_) return false;
+  return !culled_at_ || (self_->pose.position() - *culled_at_).norm() > kObstacleRecull_m;
+}
+
+void RobotApp::cull_obstacles() {
+  // Once per list and per kObstacleRecull_m moved, not per step: the limit cycle merges its obstacles at
+  // every step (quadratic in their number), and 10 000 far-away circles left 1.8 steps a second.
+  obstacles_changed_ = false;
+  obstacles_.clear();
+  culled_at_.reset();
+  if (!self_) return;  // nothing to measure from: without an own pose control stops (stale) and reads none
+  ++obstacle_culls_;
+  culled_at_ = self_->pose.position();
+  const auto& robot = config_.control.robot;
+  // The estimate control steers by runs ahead of the pose by up to max_prediction_s at up to twice the top
+  // speed (the wheel-bias margin of needed_radius_m); the robot may move kObstacleRecull_m before the next cull.
+  const double drift = 2.0 * robot.max_wheel_speed_mps * (robot.max_prediction_s + robot.pose_timeout_s);
+  const double reach = control::obstacle_reach_m(config_.control.leader.avoidance, robot.safety, footprint_m_) + drift +
+                       kObstacleRecull_m;
+  near_lists_.resize(obstacle_lists_.size());
+  std::size_t k = 0;
+  for (const auto& [camera, list] : obstacle_lists_) {
+    auto& near = near_lists_[k++];
+    near.clear();
+    for (const auto& c : list)
+      if ((Vec2(c.x_m, c.y_m) - *culled_at_).norm() - c.radius_m <= reach) near.push_back(c);
+  }
+  // Merged after the cull: one circle per obstacle seen by several cameras (bus/fusion.hpp).
+  for (const auto& c : bus::merge_obstacles(near_lists_)) obstacles_.push_back({{c.x_m, c.y_m}, c.radius_m});
 }
 
 void RobotApp::take_pose(const bus::RobotPose& r, std::uint16_t camera, double capture, double now_s) {
@@ -366,6 +418,8 @@ void RobotApp::apply_formation(const bus::FormationCmd& cmd) {
   const auto fp =
       control::formation_footprint(*f, config_.control.robot.offset_d_m, config_.control.robot.safety.body_radius_m);
   path_corner_radius_m_ = f->leader_id == config_.id ? control::formation_corner_radius_m(fp.left_m, fp.right_m) : 0.0;
+  footprint_m_ = std::max(fp.left_m, fp.right_m);
+  obstacles_changed_ = true;  // the leader's orbits widen with the footprint: so does the obstacles' reach
   echoed_.formation = cmd.seq;
   have_formation_ = true;
   spdlog::info("formation {} of group '{}' (seq {}): {}", cmd.preset.empty() ? std::string("custom") : cmd.preset,
@@ -433,6 +487,7 @@ void RobotApp::log_stall(const control::SafetyFilter::Output& safety) {
 }
 
 RobotApp::Step RobotApp::step(double now_s) {
+  if (obstacle_cull_due()) cull_obstacles();
   neighbour_list_.clear();
   for (const auto& [id, n] : neighbours_) neighbour_list_.push_back(n);
   control::RobotInput in;

@@ -6,6 +6,13 @@
 
 namespace jetswarm::control {
 
+double obstacle_reach_m(const LimitCycleParams& avoidance, const SafetyParams& safety, double footprint_m) {
+  const double orbit = avoidance.lookahead_m + avoidance.robot_radius_m + avoidance.delta_m + footprint_m +
+                       avoidance.entry_margin_m;  // limit_cycle.cpp: centre_dist - r_v < lookahead_m
+  const double barrier = safety.range_m + safety.body_radius_m + 2.0 * safety.projection_d_m + safety.obstacle_margin_m;
+  return std::max(orbit, barrier);  // safety.cpp: |P - c| <= range_m + r, P at d from the axle
+}
+
 const char* to_string(Mode m) {
   switch (m) {
     case Mode::Idle: return "idle";

@@ -275,7 +275,7 @@ struct Decoder<Obstacles> {
     Obstacles m;
     m.stamp_s = stamp(t->stamp_s(), {"stamp_s"});
     m.camera_id = checked_camera(t->camera_id());
-    const std::size_t n = count(t->circles(), kMaxListLength, {"circles"});
+    const std::size_t n = count(t->circles(), kMaxObstacles, {"circles"});
     for (std::size_t i = 0; i < n; ++i) {
       const auto c = element(t->circles(), i);
       m.circles.push_back({coordinate(c.x_m(), {"x_m", "circles", i}), coordinate(c.y_m(), {"y_m", "circles", i}),

@@ -208,6 +208,9 @@ void load_leader(const ConfigNode& l, Scenario& s, Group& g) {
 void load_obstacles(const ConfigNode& root, Scenario& s) {
   for (const auto& o : root.optional_tables("obstacles")) {
     o.allow_only({"center_m", "radius_m"});
+    // The world publishes them as one list (camera 0), which every reader refuses above the bound.
+    if (s.obstacles.size() == bus::kMaxObstacles)
+      o.fail("center_m", "more than " + std::to_string(bus::kMaxObstacles) + " [[obstacles]] (bus::kMaxObstacles)");
     s.obstacles.push_back({point(o, "center_m"), o.positive("radius_m")});
   }
 }

@@ -547,3 +547,15 @@ TEST_CASE("camera ids (2.1): an id of kMaxCameras or more is out_of_range") {
   CHECK_FALSE(view.assign(encode(p)));
   CHECK_FALSE(decode<Obstacles>(encode(Obstacles{1.0, {}, 64})));
 }
+
+// issue 30 item 4a: a valid 10 000-circle list (240 KB) slowed a leader to 1.8 steps a second.
+TEST_CASE("an obstacle list of 10 000 circles slowed a leader: more than kMaxObstacles circles is out of range") {
+  Obstacles o{1.0, {}, 3};
+  for (std::size_t i = 0; i < 10000; ++i) o.circles.push_back({50.0 + 0.01 * static_cast<double>(i), 50.0, 0.1});
+  const auto e = rejection(o);
+  CHECK(e.reason == RejectReason::out_of_range);
+  CHECK(e.field == "circles");
+  CHECK(e.message() == "out_of_range: circles: 10000 elements, at most 256");
+  o.circles.resize(kMaxObstacles);
+  CHECK(decode<Obstacles>(encode(o)).ok());
+}

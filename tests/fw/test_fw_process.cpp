@@ -7,6 +7,7 @@
 #include <sys/socket.h>
 #include <sys/un.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -239,6 +240,42 @@ TEST_CASE("robot hung by SIGSTOP: the supervisor stops the wheels within 0.5 s")
       dt);
   CHECK(robot.fw.wait_exit(5s) == 1);  // a failure: systemd restarts it, and it comes up e-stopped
   CHECK(robot.fw.stderr_text().find("silent for") != std::string::npos);
+}
+
+// issue 30 item 4a: 10 000 far-away circles made each step cost 0.5 s (the limit cycle merged them all at every
+// step): 1.8 commands a second, and under --supervise the loop was killed as hung.
+TEST_CASE("10 000 far-away obstacle circles: a supervised leader keeps its command rate and is not killed") {
+  SimRig rig;
+  SupervisedRobot robot(rig);
+  for (std::uint16_t cam = 0; cam < 40; ++cam) {  // 40 cameras' lists of 250: each within bus::kMaxObstacles
+    bus::Obstacles o{monotonic_s(), {}, cam};
+    for (int i = 0; i < 250; ++i) o.circles.push_back({20.0 + 0.1 * i, 10.0 + cam, 0.05});
+    rig.pub->publish(o);
+  }
+  std::optional<double> last;
+  double longest_gap = 0.0;
+  int commands = 0;
+  const double t0 = monotonic_s();
+  double next_pose = 0.0;
+  while (monotonic_s() < t0 + 3.0) {
+    if (monotonic_s() >= next_pose) {
+      rig.publish_pose();
+      next_pose = monotonic_s() + 0.033;
+    }
+    if (auto m = rig.wheels.receive(5ms))
+      if (const auto* w = std::get_if<bus::Wheels>(&m->message); w && w->stamp_s > t0 + 0.5) {
+        if (last) longest_gap = std::max(longest_gap, w->stamp_s - *last);
+        last = w->stamp_s;
+        ++commands;
+      }
+  }
+  MESSAGE(commands << " wheel commands in 2.5 s, longest gap " << longest_gap * 1e3 << " ms");
+  CHECK(robot.fw.running());                                            // not killed as hung
+  CHECK(robot.fw.stderr_text().find(": killed") == std::string::npos);  // "control loop silent for ...: killed"
+  CHECK(commands >= 25);  // about 60 a second here; 10 a second is far above the 1.8 it was (slow builds too)
+  print_fault_row("obstacle lists of 10 000 far-away circles (40 cameras x 250), supervised leader driving",
+                  "nothing: culled once per list, the loop keeps its rate; longest gap between wheel commands",
+                  longest_gap);
 }
 
 TEST_CASE("robot killed by SIGKILL: the supervisor stops the wheels within 0.5 s") {

@@ -4,6 +4,7 @@
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -357,6 +358,80 @@ TEST_CASE("robot config: a [formation] table, an uncapped timeout and NaN are re
   const RunConfig ok = load_run_config(path);
   CHECK(ok.app.control.robot.pose_timeout_s == 2.0);
   CHECK(ok.app.control.forget_robot_s == 30.0);
+}
+
+// issue 30 item 8: max_wheel_speed_mps = 1e6 was accepted.
+TEST_CASE("robot config: max_wheel_speed_mps = 1e6 was accepted: above 2 m/s it is refused naming the key") {
+  const jetswarm::test::TempDir dir{"jetswarm-fw-cfg30"};
+  const auto path = (dir.path / "robot.toml").string();
+  for (const char* value : {"1e6", "2.01", "nan"}) {
+    std::ofstream(path) << "[robot]\nid = 3\n[control]\nmax_wheel_speed_mps = " << value << "\n";
+    CHECK_THROWS_WITH_AS(load_run_config(path), doctest::Contains("control.max_wheel_speed_mps"), ConfigError);
+  }
+  std::ofstream(path) << "[robot]\nid = 3\n[control]\nmax_wheel_speed_mps = 2.0\n";
+  CHECK(load_run_config(path).app.control.robot.max_wheel_speed_mps == 2.0);
+}
+
+// issue 30 item 4a: a latched list of 10 000 far-away circles dropped a leader to 1.8 steps a second (the
+// limit cycle merged every circle at every step); under --supervise the loop was killed.
+TEST_CASE(
+    "10 000 far-away obstacle circles slowed a leader: they are culled once per list, each step sees the near one") {
+  RobotApp app = driving_leader(0.0);
+  constexpr int kCameras = 40;  // 40 lists of 250: each within bus::kMaxObstacles, 10 000 in all
+  for (int cam = 0; cam < kCameras; ++cam) {
+    bus::Obstacles o{0.0, {}, static_cast<std::uint16_t>(cam)};
+    for (int i = 0; i < 250; ++i) o.circles.push_back({20.0 + 0.1 * i, 10.0 + cam, 0.05});  // 20-45 m away
+    if (cam == 0) o.circles.push_back({0.5, 1.0, 0.1});  // one near, 1 m beside the path to the goal
+    app.on_message(o, 0.0);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  int moving = 0;
+  constexpr int kSteps = 150;  // 3 s at 50 Hz, poses at 25 Hz along the path
+  for (int k = 1; k <= kSteps; ++k) {
+    const double t = 0.02 * k;
+    if (k % 2 == 0) app.on_message(poses_at(t, {pose(1, 0.1 * t, 0, 0)}), t);
+    const auto s = app.step(t);
+    if (s.state.mode == bus::Mode::going_to_goal && s.output.wheels.left_mps > 0.0) ++moving;
+    REQUIRE(app.obstacles_in_use() == 1);  // the per-step work: the near circle, not 10 001
+  }
+  const double per_step_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / kSteps;
+  CHECK(moving == kSteps);  // a wheel command at every step: the leader keeps its rate and its goal
+  // One cull when the lists came (the first step); the robot moves 0.3 m, less than a recull's distance.
+  CHECK(app.obstacle_culls() == 1);
+  MESSAGE("10 001 circles in 40 lists: " << per_step_ms << " ms a step (wall, informational)");
+}
+
+TEST_CASE("an obstacle list of 10 000 circles handed in decoded is refused with last_error, the last list kept") {
+  RobotApp app = driving_leader(0.0);
+  app.on_message(bus::Obstacles{0.0, {{0.5, 1.0, 0.1}}, 2}, 0.0);
+  bus::Obstacles huge{1.0, {}, 2};
+  for (int i = 0; i < 10000; ++i) huge.circles.push_back({20.0 + 0.01 * i, 10.0, 0.05});
+  app.on_message(huge, 0.01);
+  auto s = app.step(0.02);
+  CHECK(s.state.last_error == "obstacles of camera 2 refused: 10000 circles, at most 256");
+  CHECK(app.obstacles_in_use() == 1);  // camera 2's last valid list
+  CHECK(s.output.wheels.left_mps > 0.0);
+  app.on_message(bus::Obstacles{2.0, {}, 2}, 0.03);  // a valid list clears the fault (and the obstacles)
+  s = app.step(0.04);
+  CHECK(s.state.last_error.empty());
+  CHECK(app.obstacles_in_use() == 0);
+}
+
+TEST_CASE("obstacles are culled again once the robot has moved kObstacleRecull_m: one ahead comes into use") {
+  RobotApp app = driving_leader(0.0);
+  app.on_message(bus::Obstacles{0.0, {{6.0, 1.0, 0.1}}, 0}, 0.0);  // beyond reach from the start
+  app.step(0.01);
+  CHECK(app.obstacles_in_use() == 0);
+  double x = 0.0;
+  for (int k = 1; k <= 60 && app.obstacles_in_use() == 0; ++k) {  // carried along x at 0.4 m/s (the pose gate's)
+    x = 0.1 * k;
+    app.on_message(poses_at(0.25 * k, {pose(1, x, 0, 0)}), 0.25 * k);
+    app.step(0.25 * k);
+  }
+  CHECK(app.obstacles_in_use() == 1);
+  CHECK(x < 6.0 - 0.1 - 2.0);  // in use before its edge is within the look-ahead (2 m)
+  CHECK(app.obstacle_culls() <= 1 + static_cast<std::uint64_t>(x / RobotApp::kObstacleRecull_m));
 }
 
 TEST_CASE("last_error is cleared when the fault clears: a refused formation, then one that applies") {

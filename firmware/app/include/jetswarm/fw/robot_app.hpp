@@ -103,6 +103,12 @@ class RobotApp {
   /// applied twists feed the law and the filter's prediction), sorted; empty until a poses is read
   /// (then every robot's may matter). The run loop subscribes to these robots' state/<id>/ only.
   std::vector<int> state_ids_used() const;
+  /// The obstacles control uses now: every camera's list, culled to those within reach of this robot, merged.
+  std::size_t obstacles_in_use() const { return obstacles_.size(); }
+  /// How often the lists were culled: once per list taken in and per kObstacleRecull_m the robot moved.
+  std::uint64_t obstacle_culls() const { return obstacle_culls_; }
+  /// Culled around a position, the lists stay right until the robot has moved this far from it.
+  static constexpr double kObstacleRecull_m = 0.5;
   /// How many entries the last on_poses read (checked and took in) of the message.
   std::size_t poses_read() const { return needed_.size(); }
   /// Capture time (this robot's clock) of the own pose control last used, if any.
@@ -112,6 +118,9 @@ class RobotApp {
 
  private:
   void on_estop(const bus::EstopCmd& cmd);
+  void take_obstacles(const bus::Obstacles& o, double now_s);
+  bool obstacle_cull_due() const;
+  void cull_obstacles();
   void take_pose(const bus::RobotPose& r, std::uint16_t camera, double capture, double now_s);
   ClockSync& clock_for(std::uint16_t camera);
   bool needs_pose(int id, double x_m, double y_m, const std::optional<Vec2>& self_in_message) const;
@@ -128,10 +137,19 @@ class RobotApp {
   RobotAppConfig config_;
   control::RobotController controller_;
   // One clock offset per camera (several camera PCs: several clocks); the sightings of every camera fused into
-  // one pose per robot (bus/fusion.hpp), each camera's obstacle list merged into one list.
+  // one pose per robot (bus/fusion.hpp).
   std::map<std::uint16_t, ClockSync> clocks_;
   bus::PoseFusion fusion_;
-  bus::ObstacleFusion obstacle_fusion_;
+  // Each camera's obstacle list as it came; obstacles_ is their merge, culled around culled_at_ (the own
+  // position then) to what control can reach, redone when a list comes or the robot has moved on.
+  std::map<std::uint16_t, std::vector<bus::Circle>> obstacle_lists_;
+  std::vector<std::vector<bus::Circle>> near_lists_;  // cull_obstacles' scratch
+  bool obstacles_changed_ = false;
+  std::optional<Vec2> culled_at_;
+  std::uint64_t obstacle_culls_ = 0;
+  double footprint_m_ = 0.0;  // the formation's wider side (the leader's orbit grows by it)
+  std::optional<double> obstacles_refused_logged_s_;
+  std::uint64_t obstacles_refused_ = 0;
   std::map<int, control::NeighbourInput> neighbours_;
   std::vector<control::NeighbourInput> neighbour_list_;
   std::vector<control::Circle> obstacles_;

@@ -33,6 +33,12 @@ struct RobotParams {
   WheelBiasParams wheel_bias;  // the online estimate of the wheels' left/right difference
 };
 
+/// How far an obstacle's edge may be from the robot and still change a step: the limit cycle's look-ahead
+/// beyond its orbit (r_robot + delta + footprint_m, the formation's wider side, + the entry margin) or the
+/// safety filter's range beyond its barrier (body + 2 d + margin), whichever reaches farther. Obstacles
+/// farther away may be culled by the caller (only a merged cluster's far members are then left out).
+double obstacle_reach_m(const LimitCycleParams& avoidance, const SafetyParams& safety, double footprint_m);
+
 enum class Mode : std::uint8_t {
   Idle,
   Tracking,     // leader on a line / polyline reference

@@ -37,6 +37,10 @@ inline constexpr std::size_t kMaxGroupNameLength = 32;
 inline constexpr std::size_t kMaxGroups = 64;
 /// Camera ids are 0 .. kMaxCameras-1 (since 2.1): the broker latches one obstacle list per camera.
 inline constexpr std::size_t kMaxCameras = 64;
+/// Circles in one camera's obstacle list (docs/PROTOCOL.md 3). A camera's view of a lab floor holds tens of
+/// obstacles; a valid list of 10 000 far-away circles slowed a leader to 2 steps a second. Every camera at
+/// the bound is 16 384 circles, which a robot culls by distance once per list (docs/CONTROL.md).
+inline constexpr std::size_t kMaxObstacles = 256;
 
 /// Why `name` is not a group name (at most kMaxGroupNameLength of A-Z a-z 0-9 _ -; "" is the default
 /// group), or nullopt when it is one.
