@@ -4,6 +4,7 @@
 #include <unistd.h>
 #include <zmq.h>
 
+#include <malloc.h>
 #include <algorithm>
 #include <array>
 #include <condition_variable>
@@ -351,6 +352,14 @@ struct Broker::Impl {
   void on_zap();
   void on_monitor(PeerCounter& peers);
   void publish_stats(Clock::time_point now);
+  // malloc keeps what a closed subscriber's queue freed (tens of MB stayed resident): handed back to the
+  // system at the next stats tick after a peer left (at most once per stats_period, off the message path).
+  bool trim_due = false;
+  void trim_memory() {
+    if (!trim_due) return;
+    trim_due = false;
+    malloc_trim(0);
+  }
   void persist(Clock::time_point now);
   void persist_now(const char* why);
   void flush_replays(Clock::time_point now);
@@ -627,6 +636,7 @@ void Broker::Impl::on_monitor(PeerCounter& peers) {
     spdlog::debug("{} joined ({} connected)", peers.role, peers.peers.size());
   } else if (event == ZMQ_EVENT_DISCONNECTED && peers.peers.erase(fd) > 0) {
     spdlog::debug("{} left ({} connected)", peers.role, peers.peers.size());
+    trim_due = true;  // its queue (up to subscriber_hwm messages) is freed once libzmq closes the pipe
   } else if (event == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH || event == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL ||
              event == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL) {
     std::uint64_t held = 0;
@@ -876,7 +886,10 @@ void Broker::run(const std::atomic<bool>& stop) {
     }
     const auto now = Clock::now();
     if (m.replay_pending) m.flush_replays(now);
-    if (now - m.last_stats >= m.config.stats_period) m.publish_stats(now);
+    if (now - m.last_stats >= m.config.stats_period) {
+      m.publish_stats(now);
+      m.trim_memory();
+    }
     m.persist(now);
   }
   m.persist_now("shutdown");

@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "jetswarm/bus/curve.hpp"
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/log.hpp"
@@ -14,6 +15,13 @@
 
 namespace jetswarm::broker {
 namespace {
+
+constexpr double kMaxPeerWait_s = 60.0;
+// Below this not even a small swarm's poses fit.
+constexpr std::int64_t kMinMessageBytes = 4096;
+// What one subscriber that never reads may hold in the broker (subscriber_hwm x max_message_bytes): a
+// larger product is refused at start rather than found as a robot host out of memory.
+constexpr double kMaxSubscriberQueue_bytes = 1024.0 * 1024 * 1024;
 
 bool valid_log_level(const std::string& level) {
   return spdlog::level::from_str(level) != spdlog::level::off || level == "off";
@@ -61,6 +69,9 @@ int run_broker(BrokerArgs args, const std::function<bool(const std::string&)>& g
     config.curve = CurveServerConfig{secret.value(), allowed.value()};
   }
 
+  if (const auto why = refuse_queue_bound(config)) return fail(*why);
+  spdlog::info("a subscriber that stops reading holds at most {} messages x {} KiB = {:.0f} MiB in the broker",
+               config.subscriber_hwm, config.max_message_bytes / 1024, subscriber_queue_bytes(config) / (1024 * 1024));
   auto broker = Broker::create(config);
   if (!broker) return fail(broker.error().message);
   // Handlers before the endpoints are printed: whoever reads them may stop the broker at once, and a
@@ -86,10 +97,24 @@ int keygen(const std::string& prefix) {
 
 }  // namespace
 
+double subscriber_queue_bytes(const BrokerConfig& config) {
+  return static_cast<double>(config.subscriber_hwm) * static_cast<double>(config.max_message_bytes);
+}
+
+std::optional<std::string> refuse_queue_bound(const BrokerConfig& config) {
+  const double bytes = subscriber_queue_bytes(config);
+  if (bytes <= kMaxSubscriberQueue_bytes) return std::nullopt;
+  return fmt::format(
+      "subscriber_hwm {} x max_message_bytes {} = {:.0f} MiB a subscriber that never reads may hold, over {:.0f} "
+      "MiB: lower one of them",
+      config.subscriber_hwm, config.max_message_bytes, bytes / (1024 * 1024),
+      kMaxSubscriberQueue_bytes / (1024 * 1024));
+}
+
 void apply_config_file(BrokerArgs& args, const std::function<bool(const std::string& option)>& given) {
   const auto node = ConfigNode::parse_file(args.config_file);
   node.allow_only({"frontend", "backend", "state", "peer", "curve_secret", "allowed_clients", "subscriber_hwm",
-                   "publisher_hwm", "log_level"});
+                   "publisher_hwm", "max_message_bytes", "log_level"});
   auto& config = args.config;
   if (!given("--frontend")) config.frontend = node.string("frontend", config.frontend);
   if (!given("--backend")) config.backend = node.string("backend", config.backend);
@@ -101,7 +126,11 @@ void apply_config_file(BrokerArgs& args, const std::function<bool(const std::str
     config.subscriber_hwm = static_cast<int>(node.integer("subscriber_hwm", config.subscriber_hwm));
   if (!given("--publisher-hwm"))
     config.publisher_hwm = static_cast<int>(node.integer("publisher_hwm", config.publisher_hwm));
+  if (!given("--max-message-bytes"))
+    config.max_message_bytes = node.integer("max_message_bytes", config.max_message_bytes);
   if (!given("--log-level")) args.log_level = node.string("log_level", args.log_level);
+  if (config.max_message_bytes < kMinMessageBytes)
+    node.fail("max_message_bytes", "must be at least " + std::to_string(kMinMessageBytes));
   if (config.subscriber_hwm <= 0 || config.publisher_hwm <= 0) node.fail("subscriber_hwm", "HWMs must be > 0");
   if (!valid_log_level(args.log_level)) node.fail("log_level", "unknown level '" + args.log_level + "'");
 }
@@ -111,7 +140,7 @@ void add_broker_options(CLI::App& app, CliContext& ctx) {
   app.add_option(
          "--config", a.config_file,
          "TOML file with any of: frontend, backend, state, peer, curve_secret, allowed_clients, subscriber_hwm, "
-         "publisher_hwm, log_level (command-line options override it)")
+         "publisher_hwm, max_message_bytes, log_level (command-line options override it)")
       ->check(CLI::ExistingFile);
   app.add_option("--frontend", a.config.frontend, "endpoint publishers connect to")->capture_default_str();
   app.add_option("--backend", a.config.backend, "endpoint subscribers connect to")->capture_default_str();
@@ -119,9 +148,12 @@ void add_broker_options(CLI::App& app, CliContext& ctx) {
   app.add_option("--peer", a.peer,
                  "the standby peer broker's backend: its latched state is taken before binding (the newer of it and "
                  "the state file's, by seq) and followed while running (docs/DEPLOY.md, standby broker)");
+  // At most a minute: nan and 1e300 skipped the wait (the cast to milliseconds), and a start that waits longer
+  // than systemd's start timeout (90 s) is killed before it serves anything.
   app.add_option("--peer-wait", a.peer_wait_s, "seconds to wait for the peer's replay before starting without it")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)
+      ->check(finite_in(0.0, kMaxPeerWait_s));
   app.add_option("--estop-resume-window", a.estop_resume_window_s,
                  "restarted within this many seconds of the last state write, serve the e-stop as it was; "
                  "later (a power-up), serve it engaged. 0: always engaged")
@@ -135,6 +167,11 @@ void add_broker_options(CLI::App& app, CliContext& ctx) {
   app.add_option("--publisher-hwm", a.config.publisher_hwm, "messages queued from publishers")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  app.add_option("--max-message-bytes", a.config.max_message_bytes,
+                 "a larger message closes its publisher's connection; with --subscriber-hwm it bounds what a "
+                 "subscriber that never reads holds (docs/DEPLOY.md)")
+      ->capture_default_str()
+      ->check(CLI::Range(kMinMessageBytes, std::int64_t{1} << 30));
   app.add_option("--log-level", a.log_level, "trace, debug, info, warn, error, off")->capture_default_str();
   app.add_flag("--print-endpoints", a.print_endpoints,
                "print 'frontend EP' and 'backend EP' (ports resolved) on stdout once bound; for scripts and tests");

@@ -7,8 +7,10 @@
 #include <spdlog/spdlog.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <atomic>
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -559,13 +561,13 @@ TEST_CASE("a state write that blocks does not stop forwarding (persisting is off
 
 TEST_CASE("the latched store is bounded in bytes: a larger message is forwarded, not cached") {
   auto config = loopback();
-  config.max_latched_bytes = 4096;
+  config.max_latched_bytes = 2048;
   RunningBroker broker(config);
   Publisher op = broker.publisher();
   Subscriber watcher = broker.subscriber({kObstaclesTopic});
   REQUIRE(publish_until_received(op, watcher, Obstacles{1.0, {{1.0, 1.0, 0.1}}}));
   Obstacles big{2.0, {}};
-  for (int i = 0; i < 400; ++i) big.circles.push_back({0.01 * i, 1.0, 0.1});
+  for (int i = 0; i < 200; ++i) big.circles.push_back({0.01 * i, 1.0, 0.1});  // within bus::kMaxObstacles
   REQUIRE(encode(big).size() > config.max_latched_bytes);
   op.publish(big);
   const auto forwarded = receive_until(watcher, [](const Received& r) {
@@ -1072,6 +1074,113 @@ TEST_CASE("a stalled subscriber does not grow the broker's memory beyond its hig
   // Bound: 1000 queued messages of ~1.1 KB plus socket buffers and allocator slack, far below the
   // 110 MB an unbounded queue would hold.
   CHECK(after_kib - before_kib < 40 * 1024);
+}
+
+namespace {
+// The broker's stderr once it holds `text`, waiting at most 3 s for the line.
+bool logged(const BrokerProcess& b, const std::string& text) {
+  for (int i = 0; i < 300; ++i) {
+    if (b.proc.stderr_text().find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(10ms);
+  }
+  return false;
+}
+}  // namespace
+
+// issue 30 item 4a: a valid, latched list of 10 000 far-away circles (240 KB) slowed every leader.
+TEST_CASE("an obstacle list of 10 000 circles slowed a leader: swarm-broker latches none over 256, logging it") {
+  BrokerProcess b({"--log-level", "warn"});
+  REQUIRE_FALSE(b.frontend.empty());
+  zmq::context_t ctx;
+  Publisher vision(ctx, b.frontend);
+  Subscriber watcher(ctx, b.backend);
+  watcher.subscribe(kObstaclesTopic);
+  REQUIRE(publish_until_received(vision, watcher, Obstacles{1.0, {{1.0, 1.0, 0.1}}}));
+  // 10 000 circles (240 KB) exceed max_message_bytes: libzmq drops the publisher's connection on arrival.
+  // 1000 (24 KB) pass the frontend: the decoder refuses them, the broker logs and forwards them, uncached.
+  for (const int n : {10000, 1000}) {
+    Publisher flood(ctx, b.frontend);
+    Obstacles huge{2.0, {}};
+    for (int i = 0; i < n; ++i) huge.circles.push_back({50.0 + 0.01 * i, 50.0, 0.1});
+    for (int k = 0; k < 20; ++k) {  // the slow joiner: until the connection is up
+      REQUIRE(flood.publish(huge));
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+  CHECK(logged(b, "rejected 'obstacles': out_of_range: circles: 1000 elements, at most 256"));
+  Subscriber late(ctx, b.backend);
+  late.subscribe(kObstaclesTopic);
+  const auto replayed = receive_until(late, [](const Received& r) { return r.topic == "obstacles"; });
+  REQUIRE(replayed);
+  CHECK(std::get<Obstacles>(replayed->message).stamp_s == 1.0);  // the last valid list stays latched
+}
+
+// issue 30 item 4c: the queue per subscriber was bounded in messages only (10 000 of up to 256 KiB): two
+// subscribers that never read took the broker from 7.7 MB to 408 MB, about 2.5 GiB each at worst.
+TEST_CASE("two subscribers that never read grew the broker to 408 MB: its RSS stays under the bound per subscriber" *
+          doctest::skip(kAddressSanitizer)) {
+  BrokerProcess b({"--log-level", "warn"});  // the defaults: 1000 messages x 64 KiB = 62.5 MiB a subscriber
+  REQUIRE_FALSE(b.frontend.empty());
+  zmq::context_t ctx;
+  SocketOptions tiny;
+  tiny.receive_hwm = 4;  // what they hold themselves stays small: the queue is the broker's
+  std::vector<Subscriber> stalled;
+  stalled.reserve(2);
+  for (int i = 0; i < 2; ++i) stalled.emplace_back(ctx, b.backend, tiny).subscribe("");
+  Subscriber reader(ctx, b.backend);
+  reader.subscribe(kStatePrefix);
+  SocketOptions roomy;
+  roomy.send_hwm = 100000;
+  Publisher pub(ctx, b.frontend, roomy);
+  RobotState s;
+  s.id = 1;
+  for (auto& sub : stalled) REQUIRE(publish_until_received(pub, sub, s));  // connected; from here on never read
+  REQUIRE(publish_until_received(pub, reader, s));
+  std::this_thread::sleep_for(200ms);
+  const long before_kib = b.proc.rss_kib();
+  const std::string big(60 * 1024, 'x');  // 4000 x 60 KiB = 240 MB: what a 10 000-message queue would keep
+  std::uint64_t got = 0;
+  auto last = std::chrono::steady_clock::now();
+  std::chrono::duration<double> longest_gap{0};
+  std::set<std::uint64_t> states;  // their counters: each once (copies from the connection check are 0)
+  const auto take = [&](std::chrono::milliseconds wait) {
+    const auto r = reader.receive(wait);
+    if (!r) return false;
+    const auto now = std::chrono::steady_clock::now();
+    longest_gap = std::max<std::chrono::duration<double>>(longest_gap, now - last);
+    last = now;
+    if (const auto* st = std::get_if<RobotState>(&r->message); st && st->loop_overruns > 0)
+      states.insert(st->loop_overruns);
+    got = states.size();
+    return true;
+  };
+  for (std::uint32_t i = 1; i <= 4000; ++i) {
+    pub.publish_raw("poses", as_bytes(big));  // forwarded as it is (the broker decodes latched topics only)
+    if (i % 20 == 0) {
+      s.loop_overruns = i;
+      pub.publish(s);
+      std::this_thread::sleep_for(2ms);
+    }
+    while (take(0ms)) {
+    }
+  }
+  const auto t_end = std::chrono::steady_clock::now() + 3s;
+  while (got < 150 && std::chrono::steady_clock::now() < t_end) take(100ms);
+  const long during_kib = b.proc.rss_kib();
+  stalled.clear();
+  // Handed back after they closed (it stayed resident): by the broker's next stats tick (1 s) after they left.
+  for (int i = 0; i < 30 && b.proc.rss_kib() - before_kib > 16 * 1024; ++i) std::this_thread::sleep_for(100ms);
+  const long after_kib = b.proc.rss_kib();
+  MESSAGE("broker RSS " << before_kib << " KiB -> " << during_kib << " KiB with two stalled subscribers -> "
+                        << after_kib << " KiB after they closed; the reader got " << got << " of 150 states");
+  CHECK(got == 150);  // the other subscriber missed nothing
+  // Two subscribers' bound (62.5 MiB each) and 16 MiB of allocator slack; without it, 240 MB stayed queued.
+  CHECK(during_kib - before_kib < (2 * 64 + 16) * 1024);
+  CHECK(after_kib - before_kib < 16 * 1024);
+  std::printf(
+      "FAULT_ROW|two subscribers that never read (240 MB of 60 KiB messages flooded)|not a stop: the broker queues at "
+      "most 62.5 MiB for each (RSS +%ld MiB) and drops for them alone; longest gap the other subscriber saw|%.3f s\n",
+      (during_kib - before_kib) / 1024, longest_gap.count());
 }
 
 TEST_CASE("swarm-broker --config with a valid file starts and stops cleanly (it aborted: logging set up twice)") {

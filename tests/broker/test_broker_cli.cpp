@@ -83,3 +83,26 @@ TEST_CASE(
   CHECK(parse({"--config", "/nonexistent.toml"}) == kExitBadInput);
   CHECK_FALSE(parse({"--subscriber-hwm", "1", "--estop-resume-window", "0"}).has_value());
 }
+
+// issue 30 item 8: nan and 1e300 passed PositiveNumber, and the cast to milliseconds made no wait of them.
+TEST_CASE("swarm-broker --peer-wait nan or 1e300 skipped the peer wait silently: refused with exit 2") {
+  for (const char* bad : {"nan", "inf", "1e300", "61", "0", "-1"})
+    CHECK_MESSAGE(parse({"--peer-wait", bad}) == kExitBadInput, bad);
+  CHECK_FALSE(parse({"--peer-wait", "60"}).has_value());
+  CHECK_FALSE(parse({"--peer-wait", "0.5"}).has_value());
+}
+
+// issue 30 item 4c: 10 000 messages x 256 KiB per subscriber was 2.5 GiB a slow subscriber could hold.
+TEST_CASE("a subscriber's queue is bounded in bytes: 62.5 MiB by default, over 1 GiB refused at start") {
+  broker::BrokerConfig c;
+  CHECK(broker::subscriber_queue_bytes(c) == 1000.0 * 64 * 1024);
+  CHECK_FALSE(broker::refuse_queue_bound(c));
+  c.subscriber_hwm = 10000;  // the old defaults
+  c.max_message_bytes = 256 * 1024;
+  const auto why = broker::refuse_queue_bound(c);
+  REQUIRE(why);
+  CHECK(why->find("2500 MiB") != std::string::npos);
+  CHECK(parse({"--max-message-bytes", "100"}) == kExitBadInput);
+  CHECK(config_error(write_config("small_max", "max_message_bytes = 100\n")).find("max_message_bytes") !=
+        std::string::npos);
+}

@@ -42,12 +42,15 @@ struct BrokerConfig {
   std::optional<std::string> peer;
   std::chrono::milliseconds peer_wait{2000};
   std::optional<CurveServerConfig> curve;
-  // Messages queued per subscriber before the broker drops for it, and from each publisher. 10 000 is
-  // about 0.3 s of a robot's full subscription at 300 robots x 100 Hz, below the stale-pose stop:
-  // a deeper queue would only deliver poses the robot must discard (docs/PERFORMANCE.md).
-  int subscriber_hwm = 10000;
-  int publisher_hwm = 10000;
-  std::int64_t max_message_bytes = 256 * 1024;  // larger frames close the publisher's connection
+  // Messages queued per subscriber before the broker drops for it, and from each publisher. A queue is
+  // bounded in bytes by its HWM x max_message_bytes (what a subscriber that never reads holds in the
+  // broker): 1000 x 64 KiB = 62.5 MiB (10 000 x 256 KiB was 2.5 GiB; docs/PROTOCOL.md 4). Not fewer: a burst
+  // the broker forwards before its I/O thread drains the pipe counts too (256 dropped 45 of 300 junk topics).
+  int subscriber_hwm = 1000;
+  int publisher_hwm = 10000;  // fills only while the broker's own thread stops reading
+  // Larger frames close the publisher's connection: poses of 1600 robots (40 bytes each), any obstacle list
+  // (bus::kMaxObstacles circles of 24 bytes).
+  std::int64_t max_message_bytes = 64 * 1024;
   std::chrono::milliseconds stats_period{1000};
   std::chrono::milliseconds persist_min_interval{200};  // bounds disk writes under a command flood
   // The latched store (obstacles, cmd/estop, and the four group commands of at most bus::kMaxGroups

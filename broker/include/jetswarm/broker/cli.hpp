@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <optional>
 #include <string>
 
 #include "jetswarm/broker/broker.hpp"
@@ -28,6 +29,11 @@ struct BrokerArgs {
 /// TOML file args.config_file. Throws ConfigError naming the file and key: an unknown key, an HWM <= 0,
 /// an unknown log_level.
 void apply_config_file(BrokerArgs& args, const std::function<bool(const std::string& option)>& given);
+
+/// What one subscriber that never reads may hold in the broker: subscriber_hwm x max_message_bytes.
+double subscriber_queue_bytes(const BrokerConfig& config);
+/// Why the broker refuses to start with these bounds (that product over 1 GiB), or nullopt.
+std::optional<std::string> refuse_queue_bound(const BrokerConfig& config);
 
 struct CliContext {
   BrokerArgs args;
