@@ -73,6 +73,44 @@ TEST_CASE("a client's subscribe and unsubscribe are parsed, and a malformed one 
   CHECK_FALSE(parse_client_op(R"({"op":"unsubscribe","subscriptionIds":["0"]})"));
 }
 
+TEST_CASE(
+    "a client's message nested deeper than 16 is refused unparsed with the close code, brackets in strings not "
+    "counted") {
+  CHECK_FALSE(nested_deeper_than(R"({"op":"subscribe","subscriptions":[{"id":0,"channelId":1}]})", 3));
+  CHECK(nested_deeper_than("[[[[", 3));
+  CHECK_FALSE(nested_deeper_than(R"(["[[[[", "\"[[[["])", 1));  // an escaped quote does not end the string
+  CHECK_FALSE(nested_deeper_than("[[]][[]]", 2));               // depth, not the count of brackets
+  const std::string deep = std::string(60000, '[');
+  const auto r = parse_client_op(deep);
+  REQUIRE_FALSE(r);
+  CHECK(r.error().message == "nested deeper than 16");
+  CHECK(r.error().code == kClosePolicyViolation);
+  CHECK(parse_client_op(R"({"op":"x","a":)" + std::string(15, '[') + std::string(15, ']') + "}"));
+  CHECK(parse_client_op("not json").error().code == 0);  // malformed but harmless: a status, not a close
+}
+
+TEST_CASE("a client's message budget: the burst at once, then the rate, and the rest refused") {
+  MessageBudget b(20.0, 100.0);
+  int taken = 0;
+  for (int i = 0; i < 150; ++i) taken += b.take(10.0) ? 1 : 0;
+  CHECK(taken == 100);
+  CHECK_FALSE(b.take(10.04));  // 0.8 of a message earned
+  CHECK(b.take(10.05));        // one message after 1/20 s
+  MessageBudget steady(20.0, 100.0);
+  for (int i = 0; i < 400; ++i) REQUIRE(steady.take(i / 20.0));  // 20 a second for 20 s: never refused
+}
+
+TEST_CASE("the refusal log: one line a period, the next says how many were held back") {
+  LogLimit log(1.0);
+  std::uint64_t held = 99;
+  CHECK(log.allow(5.0, held));
+  CHECK(held == 0);
+  CHECK_FALSE(log.allow(5.5, held));
+  CHECK_FALSE(log.allow(5.9, held));
+  CHECK(log.allow(6.0, held));
+  CHECK(held == 2);
+}
+
 TEST_CASE("subscriptions: one per channel, an id used once, an unknown channel refused, unsubscribe frees both") {
   Subscriptions s;
   REQUIRE(s.add({5, 1}, 3));
@@ -176,7 +214,9 @@ std::string handshake(int port, const std::string& resource, const std::string& 
 
 }  // namespace
 
-TEST_CASE("the server's handshake: the foxglove subprotocol selected, none refused, the token needed when set") {
+TEST_CASE(
+    "the server's handshake: the foxglove subprotocol selected, none refused, the token needed when set, no body "
+    "read") {
   zmq::context_t ctx{1};
   bus::Publisher bus_side(ctx, "tcp://127.0.0.1:*", bus::SocketOptions::bound());  // stands in for the backend
   ServerOptions o;
@@ -197,6 +237,9 @@ TEST_CASE("the server's handshake: the foxglove subprotocol selected, none refus
   CHECK(handshake(server.port(), "/?token=wrong-token-000", proto).starts_with("HTTP/1.1 401"));
   CHECK(handshake(server.port(), "/?token=watch-token-123", "Sec-WebSocket-Protocol: other.v1\r\n")
             .starts_with("HTTP/1.1 400"));
+  // A body on the handshake is refused before it is read (websocketpp would store up to 32 MB of it).
+  CHECK(handshake(server.port(), "/?token=watch-token-123", proto + "Content-Length: 20000000\r\n")
+            .starts_with("HTTP/1.1 413"));
   server.stop();
   server.wait();
 }

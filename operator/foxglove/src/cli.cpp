@@ -44,8 +44,10 @@ int serve(const ServerOptions& o) {
       },
       [&] { server.wait(); });
   const auto s = server.stats();
-  spdlog::info("stopped: {} bus messages read, {} Foxglove messages published, {} frames sent, {} skipped",
-               s.bus_messages, s.published, s.sent, s.skipped);
+  spdlog::info(
+      "stopped: {} bus messages read, {} Foxglove messages published, {} frames sent, {} skipped, {} clients closed "
+      "for what they sent",
+      s.bus_messages, s.published, s.sent, s.skipped, s.refused);
   return kExitOk;
 }
 

@@ -35,4 +35,23 @@ std::optional<double> Throttle::next_due_s() const {
   return next;
 }
 
+bool MessageBudget::take(double now_s) {
+  if (last_s_) tokens_ = std::min(burst_, tokens_ + (now_s - *last_s_) * per_s_);
+  last_s_ = now_s;
+  if (tokens_ < 1.0) return false;
+  tokens_ -= 1.0;
+  return true;
+}
+
+bool LogLimit::allow(double now_s, std::uint64_t& held_back) {
+  if (last_s_ && now_s - *last_s_ < period_s_) {
+    ++held_;
+    return false;
+  }
+  held_back = held_;
+  held_ = 0;
+  last_s_ = now_s;
+  return true;
+}
+
 }  // namespace jetswarm::foxglove_live

@@ -93,8 +93,34 @@ std::string query_parameter(std::string_view resource, std::string_view key) {
   return {};
 }
 
+bool nested_deeper_than(std::string_view text, int max_depth) {
+  int depth = 0;
+  bool in_string = false;
+  bool escaped = false;
+  for (const char c : text) {
+    if (in_string) {
+      if (escaped) {
+        escaped = false;
+      } else if (c == '\\') {
+        escaped = true;
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > max_depth) return true;
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+  return false;
+}
+
 jetswarm::Result<ClientOp> parse_client_op(std::string_view text) {
   using R = jetswarm::Result<ClientOp>;
+  if (nested_deeper_than(text, kMaxClientJsonDepth))
+    return R::failure("nested deeper than " + std::to_string(kMaxClientJsonDepth), kClosePolicyViolation);
   const json j = json::parse(text, nullptr, false);
   if (j.is_discarded() || !j.is_object()) return R::failure("not a JSON object");
   const auto op = j.find("op");

@@ -38,6 +38,7 @@ struct Server::Impl {
     std::string remote;
     Subscriptions subscriptions;
     SendGate gate;
+    MessageBudget budget;
   };
 
   ServerOptions options;
@@ -51,7 +52,8 @@ struct Server::Impl {
   std::atomic<bool> stopping{false};
   std::atomic<bool> ws_done{false};
   std::atomic<int> posts_in_flight{0};
-  std::atomic<std::uint64_t> bus_messages{0}, published{0}, sent{0}, skipped{0};
+  std::atomic<std::uint64_t> bus_messages{0}, published{0}, sent{0}, skipped{0}, refused{0};
+  LogLimit refused_log;  // the WebSocket thread's only
   std::atomic<int> n_clients{0};
   std::string session_id;
 
@@ -82,38 +84,80 @@ struct Server::Impl {
   }
 
   void on_open(ClientId id, const std::string& remote) {
-    clients.emplace(id, Client{remote, {}, gate_template});
+    clients.emplace(
+        id,
+        Client{remote, {}, gate_template, MessageBudget(options.client_messages_per_s, options.client_message_burst)});
     n_clients.store(static_cast<int>(clients.size()));
     transport.send_text(id, server_info_json("swarm-foxglove", session_id));
     transport.send_text(id, advertise_json(foxglove::channels()));
     spdlog::info("client {} ({}) connected", id, remote);
   }
 
-  void on_text(ClientId id, const std::string& text) {
+  // A status for the client, unless it has not taken what it was sent: replies to a client that does not
+  // read would grow without bound, so they obey the slow-client rule too.
+  void reply(ClientId id, int level, const std::string& message) {
+    if (transport.buffered(id) <= options.max_buffered_bytes) transport.send_text(id, status_json(level, message));
+  }
+
+  // Closes a client for what it sent (the log at most once a second: many may misbehave at once).
+  void refuse(ClientId id, const std::string& remote, const std::string& why) {
+    ++refused;
+    std::uint64_t held_back = 0;
+    if (refused_log.allow(monotonic_s(), held_back))
+      spdlog::warn("client {} ({}) closed: {} ({} more closed for what they sent since the last such line)", id, remote,
+                   why, held_back);
+  }
+
+  // Every frame a client sends is charged to its budget; one past it closes the client. False then.
+  bool charge(ClientId id) {
     const auto it = clients.find(id);
-    if (it == clients.end()) return;
-    Client& c = it->second;
+    if (it == clients.end()) return false;
+    if (it->second.budget.take(monotonic_s())) return true;
+    const std::string why = "more than " + std::to_string(static_cast<int>(options.client_message_burst)) +
+                            " messages at once or " + std::to_string(static_cast<int>(options.client_messages_per_s)) +
+                            " a second";
+    transport.close(id, kClosePolicyViolation, why);
+    refuse(id, it->second.remote, why);
+    return false;
+  }
+
+  bool on_ping(ClientId id) { return charge(id) && transport.buffered(id) <= options.max_buffered_bytes; }
+
+  void on_binary(ClientId id) {
+    if (charge(id)) reply(id, 1, "binary messages are not supported: this server only streams");
+  }
+
+  void on_text(ClientId id, const std::string& text) {
+    if (!charge(id)) return;
+    Client& c = clients.at(id);
     const auto op = parse_client_op(text);
-    if (!op) {
-      transport.send_text(id, status_json(2, "refused a message: " + op.error().message));
-      return;
-    }
-    if (op->op == "subscribe") {
-      for (const auto& s : op->subscribe)
-        if (auto r = c.subscriptions.add(s, foxglove::channels().size()); !r)
-          transport.send_text(id, status_json(1, "subscribe: " + r.error().message));
-    } else if (op->op == "unsubscribe") {
-      for (const auto sid : op->unsubscribe)
-        if (auto r = c.subscriptions.remove(sid); !r)
-          transport.send_text(id, status_json(1, "unsubscribe: " + r.error().message));
+    if (!op && op.error().code == kClosePolicyViolation) {
+      transport.close(id, kClosePolicyViolation, op.error().message);
+      refuse(id, c.remote, "a message " + op.error().message);
+    } else if (!op) {
+      reply(id, 2, "refused a message: " + op.error().message);
     } else {
-      transport.send_text(id, status_json(1, "'" + op->op + "' is not supported: this server only streams"));
+      apply(id, c, *op);
     }
   }
 
-  void on_close(ClientId id) {
+  void apply(ClientId id, Client& c, const ClientOp& op) {
+    if (op.op == "subscribe") {
+      for (const auto& s : op.subscribe)
+        if (auto r = c.subscriptions.add(s, foxglove::channels().size()); !r)
+          reply(id, 1, "subscribe: " + r.error().message);
+    } else if (op.op == "unsubscribe") {
+      for (const auto sid : op.unsubscribe)
+        if (auto r = c.subscriptions.remove(sid); !r) reply(id, 1, "unsubscribe: " + r.error().message);
+    } else {
+      reply(id, 1, "'" + op.op + "' is not supported: this server only streams");
+    }
+  }
+
+  void on_close(ClientId id, const std::string& refused_by_transport) {
     const auto it = clients.find(id);
     if (it == clients.end()) return;
+    if (!refused_by_transport.empty()) refuse(id, it->second.remote, refused_by_transport);
     spdlog::info("client {} ({}) closed: {} messages sent, {} skipped while it was slow", id, it->second.remote,
                  it->second.gate.sent(), it->second.gate.skipped());
     clients.erase(it);
@@ -194,11 +238,14 @@ jetswarm::Result<> Server::start() {
   h.validate = [&m](const Handshake& hs) { return m.validate(hs); };
   h.on_open = [&m](ClientId id, const std::string& remote) { m.on_open(id, remote); };
   h.on_text = [&m](ClientId id, const std::string& text) { m.on_text(id, text); };
-  h.on_binary = [&m](ClientId id) {
-    m.transport.send_text(id, status_json(1, "binary messages are not supported: this server only streams"));
-  };
-  h.on_close = [&m](ClientId id) { m.on_close(id); };
-  if (auto error = m.transport.listen(m.options.host, m.options.port, std::move(h), m.options.socket_send_buffer_bytes))
+  h.on_binary = [&m](ClientId id) { m.on_binary(id); };
+  h.on_ping = [&m](ClientId id) { return m.on_ping(id); };
+  h.on_pong = [&m](ClientId id) { m.charge(id); };
+  h.on_close = [&m](ClientId id, const std::string& refused) { m.on_close(id, refused); };
+  TransportLimits limits;
+  limits.send_buffer_bytes = m.options.socket_send_buffer_bytes;
+  limits.max_message_bytes = kMaxClientMessageBytes;
+  if (auto error = m.transport.listen(m.options.host, m.options.port, std::move(h), limits))
     return jetswarm::Result<>::failure(*error);
   m.ws_thread = std::thread([&m] {
     m.transport.run();
@@ -231,7 +278,8 @@ void Server::wait() {
 
 ServerStats Server::stats() const {
   const Impl& m = *impl_;
-  return {m.bus_messages.load(), m.published.load(), m.sent.load(), m.skipped.load(), m.n_clients.load()};
+  return {m.bus_messages.load(), m.published.load(), m.sent.load(),
+          m.skipped.load(),      m.refused.load(),   m.n_clients.load()};
 }
 
 }  // namespace jetswarm::foxglove_live

@@ -38,7 +38,31 @@ struct Transport::Impl {
     const ClientId id = it->second;
     hdls.erase(id);
     ids.erase(it);
-    if (handlers.on_close) handlers.on_close(id);
+    if (handlers.on_close) handlers.on_close(id, refused(hdl));
+  }
+  // The one close websocketpp makes of its own for what a client sent: a message over the limit.
+  std::string refused(Hdl hdl) const {
+    websocketpp::lib::error_code ec;
+    const auto con = const_cast<WsServer&>(ws).get_con_from_hdl(hdl, ec);
+    if (ec || con->get_local_close_code() != websocketpp::close::status::message_too_big) return {};
+    return "a message over " + std::to_string(ws.get_max_message_size()) + " bytes (closed 1009)";
+  }
+  void on_message(Hdl hdl, const WsServer::message_ptr& msg) {
+    const auto it = ids.find(hdl);
+    if (it == ids.end()) return;
+    if (msg->get_opcode() == websocketpp::frame::opcode::text) {
+      if (handlers.on_text) handlers.on_text(it->second, msg->get_payload());
+    } else if (handlers.on_binary) {
+      handlers.on_binary(it->second);
+    }
+  }
+  bool on_ping(Hdl hdl) {
+    const auto it = ids.find(hdl);
+    return it == ids.end() || !handlers.on_ping || handlers.on_ping(it->second);
+  }
+  void on_pong(Hdl hdl) {
+    const auto it = ids.find(hdl);
+    if (it != ids.end() && handlers.on_pong) handlers.on_pong(it->second);
   }
 };
 
@@ -46,7 +70,7 @@ Transport::Transport() : impl_(std::make_unique<Impl>()) {}
 Transport::~Transport() = default;
 
 std::optional<std::string> Transport::listen(const std::string& host, int port, TransportHandlers handlers,
-                                             int send_buffer_bytes) {
+                                             TransportLimits limits) {
   Impl& m = *impl_;
   m.handlers = std::move(handlers);
   WsServer& ws = m.ws;
@@ -57,7 +81,11 @@ std::optional<std::string> Transport::listen(const std::string& host, int port, 
   if (ec) return "cannot start the WebSocket server: " + ec.message();
   ws.set_reuse_addr(true);
   ws.set_close_handshake_timeout(1000);
+  ws.set_max_message_size(limits.max_message_bytes);
+  // The opening handshake is a GET: no body, so none is read (websocketpp would store up to 32 MB).
+  ws.set_max_http_body_size(0);
 
+  const int send_buffer_bytes = limits.send_buffer_bytes;
   if (send_buffer_bytes > 0)
     ws.set_tcp_pre_init_handler([&m, send_buffer_bytes](Hdl hdl) {
       websocketpp::lib::error_code cec;
@@ -97,15 +125,9 @@ std::optional<std::string> Transport::listen(const std::string& host, int port, 
   });
   ws.set_close_handler([&m](Hdl hdl) { m.forget(hdl); });
   ws.set_fail_handler([&m](Hdl hdl) { m.forget(hdl); });
-  ws.set_message_handler([&m](Hdl hdl, WsServer::message_ptr msg) {
-    const auto it = m.ids.find(hdl);
-    if (it == m.ids.end()) return;
-    if (msg->get_opcode() == websocketpp::frame::opcode::text) {
-      if (m.handlers.on_text) m.handlers.on_text(it->second, msg->get_payload());
-    } else if (m.handlers.on_binary) {
-      m.handlers.on_binary(it->second);
-    }
-  });
+  ws.set_message_handler([&m](Hdl hdl, WsServer::message_ptr msg) { m.on_message(hdl, msg); });
+  ws.set_ping_handler([&m](Hdl hdl, const std::string&) { return m.on_ping(hdl); });
+  ws.set_pong_handler([&m](Hdl hdl, const std::string&) { m.on_pong(hdl); });
 
   ws.listen(host, std::to_string(port), ec);
   if (ec) return "cannot listen on " + host + ":" + std::to_string(port) + ": " + ec.message();
@@ -136,6 +158,13 @@ bool Transport::send_binary(ClientId client, const std::string& bytes) {
 std::size_t Transport::buffered(ClientId client) const {
   const auto con = impl_->connection(client);
   return con ? con->get_buffered_amount() : 0;
+}
+
+void Transport::close(ClientId client, int code, const std::string& reason) {
+  const auto con = impl_->connection(client);
+  if (!con) return;
+  websocketpp::lib::error_code ec;
+  con->close(static_cast<websocketpp::close::status::value>(code), reason, ec);
 }
 
 void Transport::shut_down() {

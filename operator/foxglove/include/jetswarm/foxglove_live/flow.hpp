@@ -1,6 +1,7 @@
 // How messages flow from the bus to swarm-foxglove's clients without the bus ever waiting on one:
 // a rate limit per channel (at most max_hz, the newest message wins) and, per client, a bound on the
-// bytes it has not yet taken (above it, that client's messages are skipped until it drains).
+// bytes it has not yet taken (above it, that client's messages are skipped until it drains); and, the
+// other way, a budget of the messages a client may send (past it, it is flooding and gets closed).
 #pragma once
 
 #include <cstddef>
@@ -62,6 +63,36 @@ class SendGate {
   std::size_t max_;
   std::uint64_t sent_ = 0;
   std::uint64_t skipped_ = 0;
+};
+
+/// Per client, what it sends: at most `burst` messages at once and `per_s` a second after that (a
+/// token bucket). Every message costs the server work, and most cost a reply (a status, a pong) queued
+/// for a client that may not read, so a client past the budget is flooding and is closed. Time is
+/// passed in (monotonic seconds).
+class MessageBudget {
+ public:
+  MessageBudget(double per_s, double burst) : per_s_(per_s), burst_(burst), tokens_(burst) {}
+  /// Takes one message sent at `now_s`; false when none is left (the client is over its budget).
+  bool take(double now_s);
+
+ private:
+  double per_s_;
+  double burst_;
+  double tokens_;
+  std::optional<double> last_s_;
+};
+
+/// At most one log line per `period_s` (many clients may flood at once); says how many were held back.
+class LogLimit {
+ public:
+  explicit LogLimit(double period_s = 1.0) : period_s_(period_s) {}
+  /// True when a line may be logged at `now_s`; `held_back` is then the number not logged since the last.
+  bool allow(double now_s, std::uint64_t& held_back);
+
+ private:
+  double period_s_;
+  std::optional<double> last_s_;
+  std::uint64_t held_ = 0;
 };
 
 }  // namespace jetswarm::foxglove_live

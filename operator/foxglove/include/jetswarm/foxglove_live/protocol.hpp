@@ -21,6 +21,15 @@ inline constexpr std::uint8_t kMessageDataOpcode = 0x01;
 /// messageData's header: opcode (1 byte), subscription id (u32 LE), log time (u64 LE, ns).
 inline constexpr std::size_t kMessageDataHeaderBytes = 1 + 4 + 8;
 
+/// The largest message a client may send: its ops (subscribe, unsubscribe) are tiny; a longer one is
+/// refused by the transport before it is read (close 1009).
+inline constexpr std::size_t kMaxClientMessageBytes = 64 * 1024;
+/// The deepest JSON nesting of a client's message (a subscribe is 3 deep); a deeper one is refused
+/// before it is parsed, as nlohmann::json builds a node per level (a 20 MB run of '[' was 1.5 GB).
+inline constexpr int kMaxClientJsonDepth = 16;
+/// The WebSocket close code for a client that breaks a limit (RFC 6455 7.4.1, policy violation).
+inline constexpr int kClosePolicyViolation = 1008;
+
 /// The advertised id of channels()[index] (ids start at 1).
 constexpr std::uint32_t channel_id(std::size_t index) { return static_cast<std::uint32_t>(index + 1); }
 
@@ -48,7 +57,12 @@ struct ClientOp {
   std::vector<Subscribe> subscribe;        // op == "subscribe"
   std::vector<std::uint32_t> unsubscribe;  // op == "unsubscribe"
 };
-/// Parses a client's text frame; an error names what is wrong (not JSON, no "op", bad fields).
+/// True when `text`'s arrays and objects (outside its strings) nest deeper than `max_depth`; stops
+/// reading at the first level past it.
+bool nested_deeper_than(std::string_view text, int max_depth);
+/// Parses a client's text frame; an error names what is wrong (not JSON, no "op", bad fields). One
+/// that nests deeper than kMaxClientJsonDepth is not parsed, and its error's code is
+/// kClosePolicyViolation: no Foxglove client sends it, so the server closes that client.
 jetswarm::Result<ClientOp> parse_client_op(std::string_view text);
 
 /// One client's subscriptions: its ids to the channel indexes (into foxglove::channels()).

@@ -31,6 +31,10 @@ struct ServerOptions {
   std::size_t max_buffered_bytes = 256 * 1024;  // a client's unsent bytes above which it is skipped
   int socket_send_buffer_bytes = 64 * 1024;     // each connection's SO_SNDBUF (the kernel's share, fixed)
   int max_clients = 16;                         // more get 503
+  /// What a client may send (text, binary, ping and pong frames alike): this many at once, then this
+  /// many a second; past it the client is closed (1008). A Foxglove viewer sends a few a minute.
+  double client_message_burst = 100.0;
+  double client_messages_per_s = 20.0;
   /// The robots' geometry the scene draws (the default control configuration's, as swarm-record's);
   /// the server sets full_updates (a client may miss updates).
   foxglove::ConverterOptions converter = foxglove::default_options();
@@ -42,6 +46,7 @@ struct ServerStats {
   std::uint64_t published = 0;     // messages past the rate limit
   std::uint64_t sent = 0;          // frames queued for a client
   std::uint64_t skipped = 0;       // frames a slow client did not get
+  std::uint64_t refused = 0;       // clients closed for what they sent (too long, too deep, too many)
   int clients = 0;
 };
 

@@ -37,7 +37,22 @@ struct TransportHandlers {
   std::function<void(ClientId, const std::string& remote)> on_open;
   std::function<void(ClientId, const std::string& text)> on_text;
   std::function<void(ClientId)> on_binary;
-  std::function<void(ClientId)> on_close;
+  /// A ping from the client; true to answer it with a pong (unset: always).
+  std::function<bool(ClientId)> on_ping;
+  std::function<void(ClientId)> on_pong;
+  /// `refused` names what the transport itself refused from the client ("" when it just closed),
+  /// e.g. a message over max_message_bytes.
+  std::function<void(ClientId, const std::string& refused)> on_close;
+};
+
+/// What one connection may cost.
+struct TransportLimits {
+  /// > 0 fixes each connection's kernel send buffer (SO_SNDBUF, which Linux doubles and then no longer
+  /// grows), so what a client that does not read holds in the kernel is bounded too.
+  int send_buffer_bytes = 0;
+  /// A longer message from a client is refused as its header arrives, before its payload is read or
+  /// stored, and the connection closed (1009, message too big).
+  std::size_t max_message_bytes = 64 * 1024;
 };
 
 class Transport {
@@ -48,10 +63,8 @@ class Transport {
   Transport& operator=(const Transport&) = delete;
 
   /// Binds host:port (port 0: any free one) and starts accepting; the error message when it cannot.
-  /// `send_buffer_bytes` > 0 fixes each connection's kernel send buffer (SO_SNDBUF, which Linux doubles
-  /// and then no longer grows), so what a client that does not read holds in the kernel is bounded too.
   std::optional<std::string> listen(const std::string& host, int port, TransportHandlers handlers,
-                                    int send_buffer_bytes = 0);
+                                    TransportLimits limits = {});
   /// The bound port.
   int port() const;
   /// Runs the io loop on the calling thread until stop().
@@ -67,6 +80,10 @@ class Transport {
   bool send_binary(ClientId client, const std::string& bytes);
   /// The bytes queued for `client` and not yet handed to its socket (0 when it is gone).
   std::size_t buffered(ClientId client) const;
+  /// Closes `client`'s connection with a WebSocket close `code` and `reason`: nothing it sends after
+  /// reaches a handler or gets a pong, and on_close follows once the close handshake ends (or its 1 s
+  /// timeout).
+  void close(ClientId client, int code, const std::string& reason);
   /// Stops accepting and closes every connection (going away).
   void shut_down();
 
