@@ -27,3 +27,14 @@ if(JETSWARM_NODE AND TARGET swarm-fw AND TARGET swarm-broker AND TARGET swarm-si
                                                           NODE_PATH="${JETSWARM_NODE}")
   add_dependencies(test_foxglove_system swarm-broker swarm-fw swarm-sim swarmctl swarm-foxglove)
 endif()
+
+# swarm-foxglove against hostile clients (hostile_test.mjs, Node.js): its bus is the test's own publisher,
+# so it needs no broker or world; about 10 s. Release only: its point is the server's memory, which
+# AddressSanitizer's redzones and quarantine of freed blocks change.
+if(JETSWARM_NODE)
+  add_jetswarm_test(test_foxglove_hostile SOURCES test_foxglove_hostile.cpp LIBS jetswarm::bus jetswarm::time
+                    jetswarm::test_support LABELS "system;release-only" TIMEOUT 90)
+  target_compile_definitions(test_foxglove_hostile PRIVATE SWARM_FOXGLOVE_PATH="$<TARGET_FILE:swarm-foxglove>"
+                                                           NODE_PATH="${JETSWARM_NODE}")
+  add_dependencies(test_foxglove_hostile swarm-foxglove)
+endif()

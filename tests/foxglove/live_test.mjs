@@ -5,22 +5,18 @@
 // measured against a baseline taken before. Prints `mark NAME` at each phase (the C++ side measures the
 // bus then), `LIVE|...` figures, and `ok` at the end; exits 1 with the reason on a failed check.
 //   node live_test.mjs URL PREFIX [SLOW_S]
-import { createRequire } from 'node:module';
-import { join } from 'node:path';
+import { connect as connectTo, figures, fmt, nowNs, packages, sleep } from './viewer.mjs';
 
 const [url, prefix, slowArg] = process.argv.slice(2);
 const slowS = Number(slowArg ?? 5);
-const require = createRequire(join(prefix, 'node_modules', 'x.js'));
-const { FoxgloveClient } = require('@foxglove/ws-protocol');
-const WebSocket = require('ws');
+const pkgs = packages(prefix);
+const connect = (name) => connectTo(pkgs, url, name);
 
 const SCENE = '/jetswarm/scene';
 const fail = (why) => {
   console.log(`FAIL ${why}`);
   process.exit(1);
 };
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-const nowNs = () => BigInt(Date.now()) * 1000000n;  // CLOCK_REALTIME, as the server's log times
 setTimeout(() => fail('the test took over 45 s'), 45000).unref();
 
 // Every {x, y} of a "position" in one entity, for the movement check whatever its primitives are.
@@ -30,31 +26,6 @@ function positions(node, out = []) {
     for (const v of Object.values(node)) positions(v, out);
   }
   return out;
-}
-
-// A FoxgloveClient on a `ws` socket; resolves once the channels are advertised.
-function connect(name) {
-  return new Promise((resolve, reject) => {
-    const ws = new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]);
-    const client = new FoxgloveClient({ ws });
-    const c = { name, ws, client, channels: new Map(), received: [], serverInfo: null };
-    client.on('serverInfo', (info) => (c.serverInfo = info));
-    client.on('error', (e) => reject(new Error(`${name}: ${e?.message ?? e}`)));
-    client.on('advertise', (channels) => {
-      for (const ch of channels) c.channels.set(ch.topic, ch);
-      resolve(c);
-    });
-    client.on('message', (m) => c.received.push({ at: nowNs(), sub: m.subscriptionId, logNs: m.timestamp, data: m.data }));
-    setTimeout(() => reject(new Error(`${name}: no advertise in 5 s`)), 5000).unref();
-  });
-}
-
-// Rate and delivery age of the scene messages A received in [from, to) (realtime ns).
-function figures(msgs, from, to) {
-  const inWindow = msgs.filter((m) => m.at >= from && m.at < to);
-  const ages = inWindow.map((m) => Number(m.at - m.logNs) / 1e6).sort((a, b) => a - b);
-  const q = (p) => (ages.length ? ages[Math.min(ages.length - 1, Math.floor(p * ages.length))] : NaN);
-  return { n: inWindow.length, hz: inWindow.length / (Number(to - from) / 1e9), p50: q(0.5), max: ages.at(-1) ?? NaN };
 }
 
 const a = await connect('A');
@@ -115,7 +86,6 @@ const bAfter = b.received.length;
 
 const base = figures(a.received, baseFrom, baseTo);
 const slow = figures(a.received, slowFrom, slowTo);
-const fmt = (f) => `${f.hz.toFixed(1)} Hz|p50 age ${f.p50.toFixed(1)} ms|max age ${f.max.toFixed(1)} ms`;
 console.log(`LIVE|client A alone|${fmt(base)}`);
 console.log(`LIVE|client A, B not reading ${slowS} s|${fmt(slow)}`);
 console.log(`LIVE|client B|${bBefore} before the pause, ${bAfter - bBefore} after it`);
