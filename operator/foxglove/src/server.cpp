@@ -99,7 +99,7 @@ struct Server::Impl {
     if (transport.buffered(id) <= options.max_buffered_bytes) transport.send_text(id, status_json(level, message));
   }
 
-  // Closes a client for what it sent (the log at most once a second: many may misbehave at once).
+  // Counts and logs a client closed for what it sent (at most a line a second: many may misbehave at once).
   void refuse(ClientId id, const std::string& remote, const std::string& why) {
     ++refused;
     std::uint64_t held_back = 0;
