@@ -33,7 +33,8 @@ target_include_directories(jetswarm_dashboard_access PUBLIC ${CMAKE_CURRENT_SOUR
 target_link_libraries(jetswarm_dashboard_access PUBLIC jetswarm::result)
 jetswarm_target(jetswarm_dashboard_access)
 
-add_library(jetswarm_dashboard STATIC src/validate.cpp src/live_state.cpp src/server.cpp
+add_library(jetswarm_dashboard STATIC src/validate.cpp src/live_state.cpp src/server.cpp src/door.cpp src/fd_stream.cpp
+                                      src/connection_threads.cpp
                                       ${CMAKE_CURRENT_BINARY_DIR}/assets.cpp)
 add_library(jetswarm::dashboard ALIAS jetswarm_dashboard)
 target_include_directories(jetswarm_dashboard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

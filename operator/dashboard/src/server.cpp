@@ -3,18 +3,16 @@
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 
-#include <netinet/in.h>
-#include <pthread.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <chrono>
-#include <condition_variable>
-#include <deque>
-#include <functional>
-#include <mutex>
 #include <nlohmann/json.hpp>
 
+#include "connection_threads.hpp"
+#include "door.hpp"
+#include "fd_stream.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/dashboard/assets.hpp"
 #include "jetswarm/model/control_config.hpp"
@@ -37,79 +35,6 @@ void reply_error(httplib::Response& res, int status, const std::string& message)
   reply_json(res, status, {{"error", message}});
 }
 
-// httplib's task queue with one thread per open connection, up to `max_threads` (then connections
-// wait in order). httplib's fixed pool let idle or slow connections (each holding a worker for its
-// read timeout) queue the e-stop behind them: 200 idle connections delayed it 53.8 s. Threads are
-// made on demand with small stacks and end after a few idle seconds.
-class ConnectionThreads : public httplib::TaskQueue {
- public:
-  explicit ConnectionThreads(std::size_t max_threads) : max_threads_(max_threads) {}
-  ~ConnectionThreads() override { shutdown(); }
-  ConnectionThreads(const ConnectionThreads&) = delete;
-  ConnectionThreads& operator=(const ConnectionThreads&) = delete;
-
-  void enqueue(std::function<void()> fn) override {
-    std::unique_lock lock(mutex_);
-    jobs_.push_back(std::move(fn));
-    if (jobs_.size() <= idle_) {  // an idle thread for each waiting connection (woken, not yet running)
-      cond_.notify_one();
-      return;
-    }
-    if (threads_ >= max_threads_) return;  // the next thread to finish takes it
-    pthread_attr_t attr;
-    pthread_attr_init(&attr);
-    pthread_attr_setstacksize(&attr, 1024 * 1024);  // httplib's buffers and std::regex: well within 1 MiB
-    pthread_attr_setdetachstate(&attr, PTHREAD_CREATE_DETACHED);
-    pthread_t thread;
-    if (pthread_create(&thread, &attr, &ConnectionThreads::run, this) == 0) {
-      ++threads_;
-    } else if (threads_ == 0) {
-      spdlog::error("cannot start a connection thread: a connection waits");
-    }
-    pthread_attr_destroy(&attr);
-  }
-
-  void shutdown() override {
-    std::unique_lock lock(mutex_);
-    stopping_ = true;
-    cond_.notify_all();
-    done_.wait(lock, [this] { return threads_ == 0; });
-  }
-
- private:
-  static void* run(void* self) {
-    static_cast<ConnectionThreads*>(self)->work();
-    return nullptr;
-  }
-  void work() {
-    std::unique_lock lock(mutex_);
-    for (;;) {
-      if (jobs_.empty()) {
-        ++idle_;
-        const bool woken =
-            cond_.wait_for(lock, std::chrono::seconds(5), [this] { return !jobs_.empty() || stopping_; });
-        --idle_;
-        if (!woken || jobs_.empty()) break;  // idle for 5 s, or stopping with nothing left
-      }
-      auto fn = std::move(jobs_.front());
-      jobs_.pop_front();
-      lock.unlock();
-      fn();
-      lock.lock();
-    }
-    if (--threads_ == 0) done_.notify_all();
-  }
-
-  const std::size_t max_threads_;
-  std::mutex mutex_;
-  std::condition_variable cond_;
-  std::condition_variable done_;
-  std::deque<std::function<void()>> jobs_;
-  std::size_t threads_ = 0;
-  std::size_t idle_ = 0;
-  bool stopping_ = false;
-};
-
 // Room for `connections` sockets (and the process's others) in the soft descriptor limit.
 void raise_fd_limit(std::size_t connections) {
   rlimit r{};
@@ -122,36 +47,29 @@ void raise_fd_limit(std::size_t connections) {
                  connections);
 }
 
-// httplib 0.11 listens with a backlog of 5 (compiled into Debian's library): a burst of connections,
-// or an accept thread kept off the CPU for a moment, overflows it, and each SYN dropped costs its
-// client a 1 s retransmission (the e-stop's too). Linux takes a second listen() on a listening socket
-// as a new backlog: find our socket by its port and give it room for every connection we serve.
-void widen_backlog(int port, int backlog) {
-  for (int fd = 0; fd < 1024; ++fd) {
-    int listening = 0;
-    socklen_t len = sizeof listening;
-    if (getsockopt(fd, SOL_SOCKET, SO_ACCEPTCONN, &listening, &len) != 0 || listening == 0) continue;
-    sockaddr_storage a{};
-    socklen_t alen = sizeof a;
-    if (getsockname(fd, reinterpret_cast<sockaddr*>(&a), &alen) != 0) continue;
-    int bound = -1;
-    if (a.ss_family == AF_INET) bound = ntohs(reinterpret_cast<const sockaddr_in*>(&a)->sin_port);
-    if (a.ss_family == AF_INET6) bound = ntohs(reinterpret_cast<const sockaddr_in6*>(&a)->sin6_port);
-    if (bound == port) {
-      if (listen(fd, backlog) != 0) spdlog::warn("cannot widen the listen backlog to {}", backlog);
-      return;
-    }
-  }
-  spdlog::warn("listening socket for port {} not found: the listen backlog stays at httplib's 5", port);
-}
-
 constexpr std::size_t kMaxCommandBody = 64 * 1024;  // a command body; the e-stop reads none
 constexpr std::size_t kMaxReadBody = 1024 * 1024;   // what httplib reads at all (then 413)
+constexpr auto kReadTimeout = 2s;                   // a request's next bytes, once it has started
+constexpr auto kWriteTimeout = 2s;
+constexpr std::size_t kEstopLane = 4;  // e-stop requests served at once, their threads always ready
+
+// httplib's server without its accept loop (the door accepts): parses, routes and answers one request.
+class HttpServer : public httplib::Server {
+ public:
+  void serve_one(httplib::Stream& stream) {
+    bool closed = false;
+    process_request(stream, /*close_connection=*/true, closed, nullptr);
+  }
+};
 
 }  // namespace
 
 struct Server::Impl {
-  httplib::Server http;
+  HttpServer http;
+  std::unique_ptr<Door> door;
+  // Two sets of threads: the e-stop's lane never waits behind the connections served in the other.
+  std::unique_ptr<ConnectionThreads> estop_lane;
+  std::unique_ptr<ConnectionThreads> others;
   zmq::context_t ctx{1};
   std::unique_ptr<bus::Subscriber> sub;
   std::unique_ptr<bus::Publisher> pub;
@@ -175,12 +93,6 @@ jetswarm::Result<> Server::start() {
   auto& http = impl_->http;
   const auto connections = static_cast<std::size_t>(options_.max_connections);
   raise_fd_limit(connections);
-  http.new_task_queue = [connections] { return new ConnectionThreads(connections); };
-  // One request per connection: an idle keep-alive connection would hold a thread for seconds.
-  http.set_keep_alive_max_count(1);
-  http.set_keep_alive_timeout(2);  // how long a connection may send nothing at all (httplib's default: 5 s)
-  http.set_read_timeout(2, 0);
-  http.set_write_timeout(2, 0);
   http.set_payload_max_length(kMaxReadBody);  // commands have their own, smaller limit (below)
 
   // The e-stop is sent as soon as its request line and headers are in, before any body is read
@@ -333,16 +245,12 @@ jetswarm::Result<> Server::start() {
     if (res.body.empty()) reply_error(res, res.status, res.status == 404 ? "no such page or endpoint" : "error");
   });
 
-  if (options_.port == 0) {
-    port_ = http.bind_to_any_port(options_.host);
-    if (port_ <= 0) return R::failure("cannot listen on " + options_.host + " (any port)");
-  } else {
-    if (!http.bind_to_port(options_.host, options_.port))
-      return R::failure("cannot listen on " + options_.host + ":" + std::to_string(options_.port) +
-                        " (address in use, or not an address of this host)");
-    port_ = options_.port;
-  }
-  widen_backlog(port_, options_.max_connections);
+  // One request per connection (the door closes a connection silent for 2 s, and a thread is
+  // only held while a request is read and answered).
+  auto door = Door::open({options_.host, options_.port, connections, 2.0});
+  if (!door) return R::failure(door.error());
+  impl_->door = std::move(door).value();
+  port_ = impl_->door->port();
   // Made here, so that a bad endpoint is an error for the caller; the bus thread owns them from now on.
   try {
     bus::SocketOptions so;
@@ -358,8 +266,27 @@ jetswarm::Result<> Server::start() {
                       options_.backend + ")");
   }
   bus_thread_ = std::thread([this] { bus_loop(); });
-  http_thread_ = std::thread([this] { impl_->http.listen_after_bind(); });
+  impl_->estop_lane = std::make_unique<ConnectionThreads>(kEstopLane, kEstopLane);
+  impl_->others = std::make_unique<ConnectionThreads>(connections, 0);
+  http_thread_ = std::thread([this] { serve_connections(); });
   return {};
+}
+
+void Server::serve_connections() {
+  auto serve = [this](int fd) {
+    {
+      FdStream stream(fd, kReadTimeout, kWriteTimeout);
+      impl_->http.serve_one(stream);
+    }
+    shutdown(fd, SHUT_RDWR);
+    close(fd);
+    impl_->door->closed();
+  };
+  impl_->door->run([this, serve](int fd) { impl_->estop_lane->enqueue([serve, fd] { serve(fd); }); },
+                   [this, serve](int fd) { impl_->others->enqueue([serve, fd] { serve(fd); }); });
+  // Stopped: the requests being served end (streams see stopping_), then their threads.
+  impl_->estop_lane->shutdown();
+  impl_->others->shutdown();
 }
 
 void Server::bus_loop() {
@@ -384,7 +311,7 @@ void Server::bus_loop() {
 void Server::stop() {
   if (stopping_.exchange(true)) return;
   live_.stop();
-  impl_->http.stop();
+  if (impl_->door) impl_->door->stop();
 }
 
 void Server::wait() {

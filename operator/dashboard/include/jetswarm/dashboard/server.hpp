@@ -1,7 +1,8 @@
 // swarm-dashboard's server: a bus client (states, poses, obstacles, commands, broker stats in; the
 // operator's commands out) and an HTTP server for the page, its live event stream and the command
-// endpoints. Each open connection has a thread of its own (up to `max_connections`), so neither open
-// streams nor idle or slow connections can hold up a request; the e-stop is sent the moment its
+// endpoints. One thread accepts every connection at once and holds the silent ones without a thread;
+// a connection that has sent a request gets a thread of its own, an e-stop one from a lane of its own,
+// so neither idle, slow nor streaming connections can hold up the e-stop, which is sent the moment its
 // headers are in, whatever its body. A stream beyond `max_streams` gets 503.
 #pragma once
 
@@ -24,7 +25,7 @@ struct ServerOptions {
   int port = 8080;  // 0: any free port (port() tells which)
   AccessPolicy access;
   int max_streams = 8;
-  int max_connections = 1024;  // connections served at once (a thread each); more wait their turn
+  int max_connections = 1024;  // open at once; beyond it the longest-silent one is closed (none silent: refused)
   double stream_hz = 30.0;     // the most snapshots a second one stream gets
   Limits limits;
   LiveOptions live;
@@ -52,6 +53,7 @@ class Server {
  private:
   struct Impl;
   void bus_loop();
+  void serve_connections();
   ServerOptions options_;
   LiveState live_;
   delivery::CommandTracker tracker_;
