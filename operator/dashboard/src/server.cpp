@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "connection_threads.hpp"
@@ -52,10 +53,18 @@ constexpr std::size_t kMaxReadBody = 1024 * 1024;   // what httplib reads at all
 constexpr auto kReadTimeout = 2s;                   // a request's next bytes, once it has started
 constexpr auto kWriteTimeout = 2s;
 constexpr std::size_t kEstopLane = 4;  // e-stop requests served at once, their threads always ready
+// The other connections' threads yield the CPU to the e-stop's lane and to the bus thread that sends
+// it: 170 requests answered at once behind a burst held the e-stop 40-84 ms at equal priority.
+constexpr int kOthersNice = 10;
 
 // httplib's server without its accept loop (the door accepts): parses, routes and answers one request.
 class HttpServer : public httplib::Server {
  public:
+  // httplib ends a chunked response (a live stream) once its listening socket is invalid: a value no
+  // descriptor can have stands for the door's while it serves (httplib only compares it, as we never
+  // call its listen() or stop()).
+  HttpServer() { svr_sock_ = std::numeric_limits<int>::max(); }
+  void stop_streams() { svr_sock_ = INVALID_SOCKET; }
   void serve_one(httplib::Stream& stream) {
     bool closed = false;
     process_request(stream, /*close_connection=*/true, closed, nullptr);
@@ -267,7 +276,7 @@ jetswarm::Result<> Server::start() {
   }
   bus_thread_ = std::thread([this] { bus_loop(); });
   impl_->estop_lane = std::make_unique<ConnectionThreads>(kEstopLane, kEstopLane);
-  impl_->others = std::make_unique<ConnectionThreads>(connections, 0);
+  impl_->others = std::make_unique<ConnectionThreads>(connections, 0, kOthersNice);
   http_thread_ = std::thread([this] { serve_connections(); });
   return {};
 }
@@ -311,6 +320,7 @@ void Server::bus_loop() {
 void Server::stop() {
   if (stopping_.exchange(true)) return;
   live_.stop();
+  impl_->http.stop_streams();
   if (impl_->door) impl_->door->stop();
 }
 
