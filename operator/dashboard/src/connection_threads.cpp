@@ -2,13 +2,15 @@
 
 #include <pthread.h>
 #include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <chrono>
 
 namespace jetswarm::dashboard {
 
-ConnectionThreads::ConnectionThreads(std::size_t max_threads, std::size_t kept)
-    : max_threads_(std::max(max_threads, kept)), kept_(kept) {
+ConnectionThreads::ConnectionThreads(std::size_t max_threads, std::size_t kept, int nice)
+    : max_threads_(std::max(max_threads, kept)), kept_(kept), nice_(nice) {
   std::unique_lock lock(mutex_);
   for (std::size_t i = 0; i < kept_; ++i) {
     ++threads_;
@@ -85,6 +87,9 @@ void* ConnectionThreads::run(void* self) {
 }
 
 void ConnectionThreads::work() {
+  // Linux's nice is per thread; raising it needs no privilege.
+  if (nice_ != 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), nice_) != 0)
+    spdlog::debug("cannot set a connection thread's nice to {}", nice_);
   std::unique_lock lock(mutex_);
   --starting_;
   for (;;) {

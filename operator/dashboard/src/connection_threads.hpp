@@ -16,8 +16,8 @@ namespace jetswarm::dashboard {
 class ConnectionThreads {
  public:
   /// `kept` threads are made now and never end (a lane that must answer at once); the others end
-  /// after 5 idle seconds.
-  ConnectionThreads(std::size_t max_threads, std::size_t kept);
+  /// after 5 idle seconds. Each runs at `nice` (0: the process's own; higher: yields the CPU to it).
+  ConnectionThreads(std::size_t max_threads, std::size_t kept, int nice = 0);
   ~ConnectionThreads();
   ConnectionThreads(const ConnectionThreads&) = delete;
   ConnectionThreads& operator=(const ConnectionThreads&) = delete;
@@ -35,6 +35,7 @@ class ConnectionThreads {
 
   const std::size_t max_threads_;
   const std::size_t kept_;
+  const int nice_;
   std::mutex mutex_;
   std::condition_variable jobs_ready_;
   std::condition_variable spawn_;
