@@ -11,6 +11,17 @@ add_jetswarm_test(test_dashboard_http SOURCES test_http.cpp
                   LIBS jetswarm::dashboard jetswarm::time jetswarm::test_support nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
                   LABELS dashboard TIMEOUT 120)
 
+# The e-stop through real swarm-dashboard and swarm-broker processes with 500 idle connections open:
+# its point is a latency bound (200 ms), so the release stage runs it, alone (system).
+if(TARGET swarm-broker AND TARGET swarm-dashboard)
+  add_jetswarm_test(test_dashboard_estop_crowd SOURCES test_estop_crowd.cpp
+                    LIBS jetswarm::bus jetswarm::time jetswarm::test_support nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
+                    LABELS "system;release-only" TIMEOUT 60)
+  target_compile_definitions(test_dashboard_estop_crowd PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>"
+                                                               SWARM_DASHBOARD_PATH="$<TARGET_FILE:swarm-dashboard>")
+  add_dependencies(test_dashboard_estop_crowd swarm-broker swarm-dashboard)
+endif()
+
 # In chromium (Debian's /usr/bin/chromium, driven by playwright-core installed from npm into
 # <build>/node/dashboard at test time) against the whole system; screenshots in this build dir.
 find_program(JETSWARM_NODE node)
