@@ -201,9 +201,10 @@ TEST_CASE(
     CHECK(crowd.waiting() >= crowd.unanswered());
     std::printf("ESTOP_CROWD|trial %d|%s|on the bus %.1f ms|answered %.1f ms\n", trial,
                 trial % 2 == 0 ? "right behind the burst" : "300 ms after it", on_bus_s * 1000.0, answered_s * 1000.0);
-    // The requirement itself, 200 ms: measured at most about 10 ms at a load average of 10 on this
-    // 2-core machine, a 20-fold margin; the design it replaces took 0.9-1.3 s here (a thread was made
-    // for each connection ahead of the e-stop's), which this bound cannot pass.
+    // The requirement itself, 200 ms: measured at most 69 ms (median 16 ms) right behind the burst at
+    // a load average of 12 on this 2-core machine, a 3-fold margin at that load (the release stage runs
+    // system tests alone); the design it replaces took 0.4-1.3 s here (a thread was made for each
+    // connection ahead of the e-stop's), which this bound cannot pass.
     CHECK(on_bus_s < 0.2);
     worst_s = std::max(worst_s, on_bus_s);
   }

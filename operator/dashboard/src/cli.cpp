@@ -83,8 +83,9 @@ void add_dashboard_options(CLI::App& app, CliContext& ctx) {
   app.add_option("--max-streams", o.max_streams, "open live views allowed at once (more get 503)")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
-  app.add_option("--max-connections", o.max_connections,
-                 "connections served at once, a thread each (idle ones close after 2 s)")
+  app.add_option(
+         "--max-connections", o.max_connections,
+         "connections open at once; at the limit the longest-silent one is closed (silent ones close after 2 s)")
       ->check(CLI::Range(16, 65536))
       ->capture_default_str();
   add_number(app, "--stream-hz", o.stream_hz, "most updates a second per live view", 1.0, 60.0);
