@@ -96,8 +96,9 @@ struct Fixture {
   std::unique_ptr<dashboard::Server> server;
   std::unique_ptr<httplib::Client> http;
 
-  explicit Fixture(bool protect_watch = false) {
+  explicit Fixture(bool protect_watch = false, int max_connections = 1024) {
     dashboard::ServerOptions o;
+    o.max_connections = max_connections;
     o.frontend = swarm.frontend();
     o.backend = swarm.backend();
     o.port = 0;
@@ -464,6 +465,34 @@ TEST_CASE(
       "request's headers arrive)|%.4f s\n",
       answered_s);
   std::fflush(stdout);
+}
+
+TEST_CASE(
+    "at --max-connections the longest-silent connection is closed to make room: an e-stop gets past 16 idle ones") {
+  Fixture f(false, 16);
+  std::vector<int> idle;
+  for (int i = 0; i < 16; ++i) {
+    const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(f.server->port()));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    idle.push_back(fd);
+    std::this_thread::sleep_for(5ms);  // accepted in this order: the first is the longest silent
+  }
+  std::this_thread::sleep_for(100ms);
+  auto r = f.post("/api/estop", "", {});
+  REQUIRE(r);
+  CHECK(r->status == 202);
+  auto closed = [](int fd) {
+    pollfd p{fd, POLLIN, 0};
+    char c;
+    return poll(&p, 1, 500) == 1 && recv(fd, &c, 1, MSG_DONTWAIT) == 0;
+  };
+  CHECK(closed(idle.front()));  // made room for the e-stop's connection
+  CHECK_FALSE(closed(idle.back()));
+  for (int fd : idle) close(fd);
 }
 
 TEST_CASE("a dashboard e-stop with a body over 64 KiB got 413 and was not sent: the body is ignored, the e-stop sent") {
