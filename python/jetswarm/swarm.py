@@ -20,6 +20,7 @@ import zmq.utils.z85
 
 from jetswarm import fusion as fu
 from jetswarm import messages as m
+from jetswarm.checks import Limits, Refused
 
 DEFAULT_FRONTEND = "tcp://127.0.0.1:5555"  # bus::kDefaultFrontend
 DEFAULT_BACKEND = "tcp://127.0.0.1:5556"  # bus::kDefaultBackend
@@ -28,21 +29,6 @@ REPEAT_EVERY_S = 0.5  # swarmctl's repeat interval
 ESTOP_REPEAT_EVERY_S = 0.1  # a robot that missed an e-stop copy stops soon
 COMMAND_REPEAT_FOR_S = 60.0  # how long an unconfirmed command keeps being republished
 HWM = 1000  # bus::SocketOptions' default high-water marks
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Bounds on what an operator may send: the C++ checks::Limits (operator/dashboard/checks), which swarmctl
-    and the dashboard apply; a unit test checks that they agree."""
-
-    max_coordinate_m: float = 1000.0
-    max_speed_mps: float = 1.0
-    max_spacing_m: float = 5.0
-    max_waypoints: int = 1000
-
-
-class Refused(ValueError):
-    """A command refused before it was sent (what swarmctl refuses with exit code 2)."""
 
 
 class NotConfirmed(TimeoutError):

@@ -24,6 +24,21 @@ add_test(NAME "python: fusion of several cameras gives the C++ rule's outputs (s
 set_tests_properties("python: fusion of several cameras gives the C++ rule's outputs (shared vectors)" PROPERTIES
   TIMEOUT 60 ENVIRONMENT "${py_env}")
 
+# The bounds the operator's C++ checks apply, printed for test_checks.py (the Python API's table must equal them).
+if(TARGET jetswarm_command_checks)
+  find_package(nlohmann_json REQUIRED)
+  add_executable(checks_table checks_table.cpp)
+  target_link_libraries(checks_table PRIVATE jetswarm::command_checks jetswarm::model jetswarm::geometry
+                                             nlohmann_json::nlohmann_json)
+  jetswarm_target(checks_table)
+endif()
+if(TARGET swarm-broker AND TARGET checks_table)
+  add_test(NAME "python: argument checks refuse bad input by name, with the C++ checks' bounds"
+    COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_checks.py)
+  set_tests_properties("python: argument checks refuse bad input by name, with the C++ checks' bounds" PROPERTIES
+    TIMEOUT 60 LABELS "system;release-only" ENVIRONMENT "${py_env}")  # starts a broker: run alone
+endif()
+
 if(TARGET swarm-broker AND TARGET bus_interop_peer)
   add_test(NAME "python: codec round trips and C++ interop through swarm-broker"
     COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_codec.py)

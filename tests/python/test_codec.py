@@ -2,7 +2,7 @@
 """The Python API's encoding against the C++ side (ctest "python: ..."; pytest, /usr/bin/python3).
 
 - round trips of every command through encode/decode, and the decoder's refusals;
-- the operator bounds and mode names agree with the C++ (checks::Limits, bus::to_string(Mode));
+- the mode names agree with the C++ (bus::to_string(Mode)); the operator bounds: test_checks.py;
 - through a real swarm-broker: every command the Python encodes is latched and replayed by the broker, which
   caches only what the C++ decoder (bus::decode_message) accepts, and an invalid one is not; the C++
   bus_interop_peer's poses decode, and it receives a goal the Python API sends;
@@ -97,14 +97,6 @@ class Codec(unittest.TestCase):
         self.assertIsNone(m.refuse_group_name("red_1-a"))
         self.assertIsNotNone(m.refuse_group_name("red team"))
         self.assertIsNotNone(m.refuse_group_name("x" * 33))
-
-    def test_limits_agree_with_the_cpp_operator_checks(self):
-        header = read("operator/dashboard/checks/include/jetswarm/checks/commands.hpp")
-        limits = jetswarm.Limits()
-        for name in ("max_coordinate_m", "max_speed_mps", "max_spacing_m", "max_waypoints"):
-            found = re.search(rf"\b{name} = ([0-9.]+);", header)
-            self.assertIsNotNone(found, f"{name} not in checks::Limits")
-            self.assertEqual(float(found.group(1)), float(getattr(limits, name)), name)
 
     def test_mode_names_agree_with_the_cpp(self):
         codec = read("shared/bus/codec.cpp")
