@@ -9,15 +9,16 @@ expected robot's state echoes their ``seq``, like operator/delivery's CommandTra
 from __future__ import annotations
 
 import collections
-import math
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Iterable, Iterator, Optional, Sequence, Union
 
 import zmq
 import zmq.utils.z85
 
+from jetswarm import checks as ck
 from jetswarm import fusion as fu
 from jetswarm import messages as m
 from jetswarm.checks import Limits, Refused
@@ -196,7 +197,7 @@ class Command:
         or at once when the command was superseded or no robot it addresses was heard. The command keeps
         being republished after a timeout (until COMMAND_REPEAT_FOR_S)."""
         p = self._p
-        deadline = time.monotonic() + timeout_s
+        deadline = time.monotonic() + ck.timeout("confirmed", "timeout_s", timeout_s)
         with self._swarm._changed:
             while p.status == "pending" and time.monotonic() < deadline:
                 self._swarm._changed.wait(min(0.05, max(0.0, deadline - time.monotonic())))
@@ -295,9 +296,11 @@ class Swarm:
 
     def __init__(self, frontend: str = DEFAULT_FRONTEND, backend: str = DEFAULT_BACKEND,
                  curve: Optional[CurveKeys] = None, limits: Limits = Limits()):
-        self.frontend = frontend
-        self.backend = backend
-        self.limits = limits
+        self.frontend = ck.endpoints("connect", "frontend", frontend)
+        self.backend = ck.endpoints("connect", "backend", backend)
+        if curve is not None and not isinstance(curve, CurveKeys):
+            raise Refused(f"connect: 'curve' must be a jetswarm.CurveKeys or None, got {curve!r}")
+        self.limits = ck.limits("connect", limits)
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
         self._closed = False
@@ -507,16 +510,18 @@ class Swarm:
         """Camera frames from now on as they arrive, each robot's pose fused with the other cameras' (as ``poses()``:
         one pose per robot, never two); a slow reader gets the newest (latest-wins, no backlog); ends
         when no frame arrives for ``timeout_s`` (None: never) or the connection closes."""
-        return self._pose_feed.iterate(self, timeout_s)
+        return self._pose_feed.iterate(self, ck.timeout("iter_poses", "timeout_s", timeout_s, none_means="never"))
 
     def states(self, max_age_s: Optional[float] = None) -> dict[int, m.State]:
         """Each robot's newest state, by id; with ``max_age_s``, only robots heard that recently."""
+        max_age_s = ck.timeout("states", "max_age_s", max_age_s, none_means="any age")
         now = time.monotonic()
         with self._lock:
             return {i: s for i, (s, t) in self._states.items() if max_age_s is None or now - t <= max_age_s}
 
     def state(self, robot: int) -> Optional[m.State]:
         """Robot ``robot``'s newest state, or None."""
+        robot = ck.robot_id("state", "robot", robot)
         with self._lock:
             entry = self._states.get(robot)
             return entry[0] if entry else None
@@ -524,7 +529,7 @@ class Swarm:
     def iter_states(self, timeout_s: Optional[float] = None) -> Iterator[m.State]:
         """Every robot's states from now on in arrival order (a reader 4096 behind loses the oldest); ends when
         none arrives for ``timeout_s`` (None: never) or the connection closes."""
-        return self._state_feed.iterate(self, timeout_s)
+        return self._state_feed.iterate(self, ck.timeout("iter_states", "timeout_s", timeout_s, none_means="never"))
 
     def obstacles(self) -> Optional[m.Obstacles]:
         """The current obstacle list (latched by the broker: known soon after connecting), every camera's list merged
@@ -540,6 +545,7 @@ class Swarm:
 
     def robots(self, max_age_s: float = DISCOVER_S) -> list[int]:
         """The ids of the robots heard (a state or a pose) within ``max_age_s``."""
+        max_age_s = ck.timeout("robots", "max_age_s", max_age_s)
         now = time.monotonic()
         with self._lock:
             ids = {i for i, (_, t) in self._states.items() if now - t <= max_age_s}
@@ -556,15 +562,18 @@ class Swarm:
         """Waits until robot ``robot`` (an id, several ids, or None: every robot heard within 1 s when it is
         called) reports ``mode`` (a name of jetswarm.MODES, e.g. ``goal_reached``, ``formation``); returns their
         states. Only states that arrive after the call count. Raises WaitTimeout with each robot's last mode."""
-        if mode not in m.MODE_VALUES:
-            raise ValueError(f"unknown mode '{mode}': one of {', '.join(m.MODE_VALUES)}")
+        what = "wait_for"
+        ck.mode(what, mode)
+        timeout_s = ck.timeout(what, "timeout_s", timeout_s)
+        if robot is not None:
+            robot = ck.one_or_more_robots(what, "robot", robot)
         if robot is None:
             self._discovered()
             ids = sorted(self.states(max_age_s=DISCOVER_S))
             if not ids:
                 raise WaitTimeout("wait_for: no robot heard", {})
         else:
-            ids = [robot] if isinstance(robot, int) else list(robot)
+            ids = list(dict.fromkeys(robot))
         deadline = time.monotonic() + timeout_s
         reached: dict[int, m.State] = {}
         last: dict[int, Optional[str]] = {i: None for i in ids}
@@ -627,35 +636,31 @@ class Swarm:
             self._changed.notify_all()
         return Command(self, p)
 
-    def _check_xy(self, what: str, x_m: float, y_m: float) -> None:
-        c = self.limits.max_coordinate_m
-        for name, v in (("x_m", x_m), ("y_m", y_m)):
-            if not (math.isfinite(v) and -c <= v <= c):
-                raise Refused(f"{what}: '{name}' = {v} not in [{-c:g}, {c:g}]")
-
-    def _check_speed(self, what: str, speed_mps: float) -> None:
-        if not (math.isfinite(speed_mps) and 0.0 < speed_mps <= self.limits.max_speed_mps):
-            raise Refused(f"{what}: 'speed_mps' = {speed_mps} not in (0, {self.limits.max_speed_mps:g}]")
-
-    @staticmethod
-    def _check_group(what: str, group: str) -> None:
-        if why := m.refuse_group_name(group):
-            raise Refused(f"{what}: group: {why}")
-
     def formation(self, preset: str = "", leader: int = 1, spacing_m: float = 0.3, group: str = "",
                   members: Sequence[int] = (), followers: Sequence[m.FollowerSpec] = (),
                   robots: Optional[Sequence[int]] = None) -> Command:
         """Sets a formation: a ``preset`` (``triangle``, ``horizontal_line``, ``vertical_line``, ``abreast``,
-        ``column``, ``wedge``) laid over the leader and ``members`` (in the default group without members:
-        every robot in poses), ``spacing_m`` apart; or explicit ``followers``. It defines ``group``.
+        ``column``, ``wedge``, ``grid``, ``circle``) laid over the leader and ``members`` (in the default group
+        without members: every robot in poses), ``spacing_m`` apart; or explicit ``followers``. It defines
+        ``group``.
 
         Expected to confirm: the robots it names (or, for a default-group preset without members, every robot
-        heard), unless ``robots`` is given. Refused here (Refused): a bad group name, both or neither of preset
-        and followers, members with followers, repeats, spacing outside (0, 5] m, a leader or member not heard
-        on the bus. A preset the robots cannot lay (an unknown name, a shape that does not apply) is refused by
-        the robots themselves: their last error is named when it is not confirmed."""
+        heard), unless ``robots`` is given. Refused here (Refused, naming the argument): any argument of the wrong
+        type, a bad group name, an unknown preset, both or neither of preset and followers, members with
+        followers, repeats, spacing outside (0, 5] m, a follower's fields (law, leaders, separations in (0, 5] m,
+        a finite psi_rad, frame, side), a leader or member not heard on the bus. A preset shape that does not
+        apply to the robots is refused by the robots themselves: their error is named when it is not confirmed."""
         what = "formation"
-        self._check_group(what, group)
+        preset = ck.preset(what, preset)
+        leader = ck.robot_id(what, "leader", leader)
+        group = ck.group(what, group)
+        members = ck.robot_ids(what, "members", members)
+        if not ck.is_sequence(followers):
+            raise Refused(f"{what}: 'followers' must be a sequence of jetswarm.FollowerSpec, got {followers!r}")
+        followers = [ck.follower(what, f"followers[{k}]", f, self.limits)
+                     for k, f in enumerate(ck.bounded_list(what, "followers", followers, ck.MAX_ROBOTS,
+                                                           "a sequence of jetswarm.FollowerSpec"))]
+        robots = ck.robot_ids(what, "robots", robots, none_ok=True)
         if bool(preset) == bool(followers):
             raise Refused(f"{what}: give either a preset (with spacing_m) or followers")
         if members and not preset:
@@ -663,55 +668,52 @@ class Swarm:
         ids = [leader, *members] if preset else [leader, *(f.id for f in followers)]
         if len(set(ids)) != len(ids):
             raise Refused(f"{what}: a robot is named twice (or a member is the leader): {ids}")
-        if any(not 0 <= i <= 65535 for i in ids):
-            raise Refused(f"{what}: robot ids are 0..65535: {ids}")
-        if preset and not (math.isfinite(spacing_m) and 0.0 < spacing_m <= self.limits.max_spacing_m):
-            raise Refused(f"{what}: 'spacing_m' = {spacing_m} not in (0, {self.limits.max_spacing_m:g}]")
+        if preset:
+            spacing_m = ck.number(what, "spacing_m", spacing_m, 0.0, self.limits.max_spacing_m, lo_open=True)
         self._discovered()
         known = set(self.robots())
         for i in ids:
             if i not in known:
                 raise Refused(f"{what}: unknown robot {i} (no state or pose heard from it)")
         cmd = m.FormationCmd(leader_id=leader, preset=preset, spacing_m=spacing_m if preset else 0.0,
-                             followers=list(followers), group=group, members=list(members))
+                             followers=followers, group=group, members=members)
         return self._submit(cmd, robots)
 
     def goal(self, x_m: float, y_m: float, speed_mps: float = 0.1, group: str = "",
              robots: Optional[Sequence[int]] = None) -> Command:
         """Sends the group's leader to (x_m, y_m), floor frame, at ``speed_mps`` (in (0, 1] m/s, swarmctl's
         bound). Expected to confirm: every robot whose state shows ``group`` (send its formation first)."""
-        self._check_group("goal", group)
-        self._check_xy("goal", x_m, y_m)
-        self._check_speed("goal", speed_mps)
-        return self._submit(m.GoalCmd(float(x_m), float(y_m), float(speed_mps), group), robots)
+        what = "goal"
+        c = self.limits.max_coordinate_m
+        x_m = ck.number(what, "x_m", x_m, -c, c)
+        y_m = ck.number(what, "y_m", y_m, -c, c)
+        speed_mps = ck.number(what, "speed_mps", speed_mps, 0.0, self.limits.max_speed_mps, lo_open=True)
+        group = ck.group(what, group)
+        robots = ck.robot_ids(what, "robots", robots, none_ok=True)
+        return self._submit(m.GoalCmd(x_m, y_m, speed_mps, group), robots)
 
     def path(self, points: Iterable[tuple[float, float]], speed_mps: float = 0.1, group: str = "",
              robots: Optional[Sequence[int]] = None) -> Command:
         """Sends the group's leader along ``points`` [(x_m, y_m), ...] (1 to 1000 waypoints) at ``speed_mps``."""
-        pts = [(float(x), float(y)) for x, y in points]
-        self._check_group("path", group)
-        if not pts:
-            raise Refused("path: 'waypoints' must be non-empty")
-        if len(pts) > self.limits.max_waypoints:
-            raise Refused(f"path: at most {self.limits.max_waypoints} waypoints")
-        for k, (x, y) in enumerate(pts):
-            self._check_xy(f"path: waypoints[{k}]", x, y)
-        self._check_speed("path", speed_mps)
-        return self._submit(m.PathCmd(pts, float(speed_mps), group), robots)
+        what = "path"
+        pts = ck.points(what, "points", points, self.limits)
+        speed_mps = ck.number(what, "speed_mps", speed_mps, 0.0, self.limits.max_speed_mps, lo_open=True)
+        group = ck.group(what, group)
+        robots = ck.robot_ids(what, "robots", robots, none_ok=True)
+        return self._submit(m.PathCmd(pts, speed_mps, group), robots)
 
     def params(self, values: Optional[dict[str, float]] = None, group: str = "",
                robots: Optional[Sequence[int]] = None, **kwargs: float) -> Command:
-        """Sets live control parameters, e.g. ``params({"tracking.k1": 1.5})`` or ``params(k_l_per_s=1.5)``: the
-        complete set of overrides. Values must be finite; keys and ranges are checked by the robots, which
-        report a refusal in their last error (named when the command is not confirmed)."""
-        values = {**(values or {}), **kwargs}
-        self._check_group("params", group)
-        if not values:
-            raise Refused("params: give at least one key=value")
-        for k, v in values.items():
-            if not k or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise Refused(f"params: '{k}={v}' is not key=number")
-        return self._submit(m.ParamsCmd({k: float(v) for k, v in values.items()}, group), robots)
+        """Sets live control parameters, e.g. ``params({"k_l_per_s": 1.5})`` or ``params(k_l_per_s=1.5)``: the
+        complete set of overrides. Keys and ranges are jetswarm.checks.LIVE_PARAMS (the robots' live keys):
+        anything else is refused here, as swarmctl refuses it."""
+        what = "params"
+        if values is not None and not isinstance(values, Mapping):
+            raise Refused(f"{what}: 'values' must be a dict of key: number, got {values!r}")
+        values = ck.live_params(what, {**(values or {}), **kwargs})
+        group = ck.group(what, group)
+        robots = ck.robot_ids(what, "robots", robots, none_ok=True)
+        return self._submit(m.ParamsCmd(values, group), robots)
 
     def estop(self, robots: Optional[Sequence[int]] = None) -> Command:
         """Stops every robot now (latched until resume()); republished every 0.1 s until every robot echoes."""

@@ -2,21 +2,35 @@
 """The Python API's argument checks (python/jetswarm/checks.py; ctest "python: argument checks ...").
 
 - the checks table is the C++ one: checks_table (tests/python/checks_table.cpp) prints checks::Limits, the
-  protocol's bounds, the live-parameter table and the preset names, and each must equal the Python's.
+  protocol's bounds, the live-parameter table and the preset names, and each must equal the Python's;
+- every public method refuses a wrong type, a non-finite number, an over-long string or a timeout that would never
+  end with jetswarm.Refused naming the argument, at once, and nothing refused reaches the broker.
 
-Environment: JETSWARM_BUILD = the build directory (tests/python/checks_table); PYTHONPATH = python/.
+Environment: JETSWARM_BUILD = the build directory (swarm-broker, tests/python/checks_table); PYTHONPATH = python/.
 """
 import json
 import os
 import subprocess
+import sys
+import time
 import unittest
 from dataclasses import fields
 
+import zmq
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import procs  # noqa: E402
+
+import jetswarm  # noqa: E402
 from jetswarm import checks  # noqa: E402
 
 TOP = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 BUILD = os.environ.get("JETSWARM_BUILD", os.path.join(TOP, "build"))
+BROKER = os.path.join(BUILD, "broker", "swarm-broker")
 CHECKS_TABLE = os.path.join(BUILD, "tests", "python", "checks_table")
+NAN = float("nan")
+INF = float("inf")
+QUICK_S = 0.5  # "at once": a refusal comes before any wait (the shortest wait in the API is 1 s of discovery)
 
 
 class Table(unittest.TestCase):
@@ -43,6 +57,231 @@ class Table(unittest.TestCase):
         self.assertEqual((checks.MAX_ROBOTS, checks.MAX_STRING_LENGTH, checks.MAX_GROUP_NAME_LENGTH),
                          (p["max_robots"], p["max_string_length"], p["max_group_name_length"]))
         self.assertEqual(checks.MAX_PSI_RAD, p["max_psi_rad"])
+
+
+class WithBroker(unittest.TestCase):
+    """One swarm-broker for the class (nothing a test here sends is confirmed or latched on purpose)."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.broker, cls.frontend, cls.backend = procs.start_broker(BROKER)
+
+    @classmethod
+    def tearDownClass(cls):
+        procs.stop_all([cls.broker])
+
+    def setUp(self):
+        self.swarm = jetswarm.connect(self.frontend, self.backend)
+        self.addCleanup(self.swarm.close)
+
+    def assertRefusedNaming(self, call, what, argument):
+        """call() raises Refused within QUICK_S, its message starting with `what:` and naming `argument`."""
+        start = time.monotonic()
+        with self.assertRaises(jetswarm.Refused) as e:
+            call()
+        elapsed = time.monotonic() - start
+        message = str(e.exception)
+        self.assertTrue(message.startswith(f"{what}: "), message)
+        self.assertIn(f"'{argument}'", message)
+        self.assertLess(elapsed, QUICK_S, message)
+        return message
+
+
+class WrongTypes(WithBroker):
+    def test_goal_refuses_each_argument_of_the_wrong_type(self):
+        s = self.swarm
+        cases = [
+            ("x_m", lambda: s.goal("1", 1.0)), ("x_m", lambda: s.goal(True, 1.0)), ("y_m", lambda: s.goal(1.0, None)),
+            ("speed_mps", lambda: s.goal(1.0, 1.0, speed_mps="fast")), ("group", lambda: s.goal(1.0, 1.0, group=3)),
+            ("robots", lambda: s.goal(1.0, 1.0, robots=5)), ("robots", lambda: s.goal(1.0, 1.0, robots="12")),
+            ("robots[1]", lambda: s.goal(1.0, 1.0, robots=[1, 2.0])),
+        ]
+        for argument, call in cases:
+            with self.subTest(argument):
+                self.assertRefusedNaming(call, "goal", argument)
+        message = self.assertRefusedNaming(lambda: s.goal(1.0, 1.0, speed_mps="fast"), "goal", "speed_mps")
+        self.assertEqual(message, "goal: 'speed_mps' must be a finite number in (0, 1], got 'fast'")
+
+    def test_path_refuses_each_argument_of_the_wrong_type(self):
+        s = self.swarm
+        cases = [
+            ("points", lambda: s.path(5)), ("points", lambda: s.path("1,2")), ("points", lambda: s.path({1: 2})),
+            ("points[0]", lambda: s.path([(1.0,)])), ("points[1]", lambda: s.path([(1.0, 2.0), (1.0, 2.0, 3.0)])),
+            ("points[0]", lambda: s.path([1.0, 2.0])), ("points[0].x_m", lambda: s.path([("a", 1.0)])),
+            ("points[0].y_m", lambda: s.path([(1.0, None)])),
+            ("speed_mps", lambda: s.path([(1.0, 1.0)], speed_mps=[0.1])),
+            ("group", lambda: s.path([(1.0, 1.0)], group=b"red")),
+            ("robots", lambda: s.path([(1.0, 1.0)], robots={"a": 1})),
+        ]
+        for argument, call in cases:
+            with self.subTest(argument):
+                self.assertRefusedNaming(call, "path", argument)
+
+    def test_params_refuses_each_argument_of_the_wrong_type(self):
+        s = self.swarm
+        cases = [
+            ("values", lambda: s.params([("k_l_per_s", 1.0)])), ("key", lambda: s.params({3: 1.0})),
+            ("k_l_per_s", lambda: s.params({"k_l_per_s": "1.5"})), ("k_l_per_s", lambda: s.params(k_l_per_s=None)),
+            ("group", lambda: s.params(k_l_per_s=1.5, group=1.0)),
+            ("robots", lambda: s.params(k_l_per_s=1.5, robots=3)),
+        ]
+        for argument, call in cases:
+            with self.subTest(argument):
+                self.assertRefusedNaming(call, "params", argument)
+
+    def test_formation_refuses_each_argument_of_the_wrong_type(self):
+        s = self.swarm
+        spec = jetswarm.FollowerSpec(2, "lpsi", [1], [0.3])
+        cases = [
+            ("preset", lambda: s.formation(3)), ("leader", lambda: s.formation("wedge", leader="1")),
+            ("leader", lambda: s.formation("wedge", leader=70000)),
+            ("spacing_m", lambda: s.formation("wedge", spacing_m="0.3")),
+            ("group", lambda: s.formation("wedge", group=None)),
+            ("members", lambda: s.formation("wedge", members=2)),
+            ("members[1]", lambda: s.formation("wedge", members=[2, "3"])),
+            ("followers", lambda: s.formation(followers=spec)),
+            ("followers[0]", lambda: s.formation(followers=[(2, "lpsi", [1], [0.3])])),
+            ("followers[0].id", lambda: s.formation(followers=[jetswarm.FollowerSpec("2", "lpsi", [1], [0.3])])),
+            ("robots", lambda: s.formation("wedge", robots=1)),
+        ]
+        for argument, call in cases:
+            with self.subTest(argument):
+                self.assertRefusedNaming(call, "formation", argument)
+
+    def test_reads_and_waits_refuse_each_argument_of_the_wrong_type(self):
+        s = self.swarm
+        cases = [
+            ("wait_for", "mode", lambda: s.wait_for(3)), ("wait_for", "mode", lambda: s.wait_for("flying")),
+            ("wait_for", "robot", lambda: s.wait_for("goal_reached", robot="1")),
+            ("wait_for", "robot", lambda: s.wait_for("goal_reached", robot=[])),
+            ("wait_for", "timeout_s", lambda: s.wait_for("goal_reached", robot=1, timeout_s="5")),
+            ("state", "robot", lambda: s.state("1")), ("states", "max_age_s", lambda: s.states(max_age_s="1")),
+            ("robots", "max_age_s", lambda: s.robots(max_age_s=None)),
+            ("iter_poses", "timeout_s", lambda: s.iter_poses(timeout_s="1")),
+            ("iter_states", "timeout_s", lambda: s.iter_states(timeout_s=[1])),
+            ("connect", "frontend", lambda: jetswarm.connect(5555, self.backend)),
+            ("connect", "limits", lambda: jetswarm.connect(self.frontend, self.backend, limits={"max_speed_mps": 1})),
+            ("connect", "limits.max_speed_mps",
+             lambda: jetswarm.connect(self.frontend, self.backend, limits=jetswarm.Limits(max_speed_mps=NAN))),
+        ]
+        for what, argument, call in cases:
+            with self.subTest(f"{what} {argument}"):
+                self.assertRefusedNaming(call, what, argument)
+
+
+class BadValues(WithBroker):
+    def test_nan_in_a_follower_spec_is_refused(self):
+        s = self.swarm
+        ok = jetswarm.FollowerSpec(2, "lpsi", [1], [0.3])
+        cases = [
+            ("followers[0].l_m[0]", [jetswarm.FollowerSpec(2, "lpsi", [1], [NAN])]),
+            ("followers[0].psi_rad", [jetswarm.FollowerSpec(2, "lpsi", [1], [0.3], psi_rad=NAN)]),
+            ("followers[0].psi_rad", [jetswarm.FollowerSpec(2, "ll", [1, 3], [0.3, 0.3], psi_rad=NAN)]),
+            ("followers[1].l_m[1]", [ok, jetswarm.FollowerSpec(3, "ll", [1, 2], [0.3, INF])]),
+        ]
+        for argument, followers in cases:
+            with self.subTest(argument):
+                self.assertRefusedNaming(lambda: s.formation(leader=1, followers=followers), "formation", argument)
+
+    def test_a_follower_spec_of_the_wrong_shape_is_refused(self):
+        s = self.swarm
+        cases = [
+            ("followers[0].law", jetswarm.FollowerSpec(2, "lp", [1], [0.3])),
+            ("followers[0].leaders", jetswarm.FollowerSpec(2, "ll", [1], [0.3, 0.3])),
+            ("followers[0].l_m", jetswarm.FollowerSpec(2, "lpsi", [1], [0.3, 0.3])),
+            ("followers[0].l_m[0]", jetswarm.FollowerSpec(2, "lpsi", [1], [6.0])),  # beyond max_spacing_m
+            ("followers[0].frame", jetswarm.FollowerSpec(2, "lpsi", [1], [0.3], frame="robot")),
+            ("followers[0].side", jetswarm.FollowerSpec(2, "ll", [1, 3], [0.3, 0.3], side=0)),
+        ]
+        for argument, spec in cases:
+            with self.subTest(argument):
+                self.assertRefusedNaming(lambda: s.formation(leader=1, followers=[spec]), "formation", argument)
+
+    def test_an_over_long_group_name_is_refused(self):
+        s = self.swarm
+        long_group = "g" * (checks.MAX_GROUP_NAME_LENGTH + 1)
+        cases = [
+            ("goal", lambda: s.goal(1.0, 1.0, group=long_group)),
+            ("path", lambda: s.path([(1.0, 1.0)], group=long_group)),
+            ("params", lambda: s.params(k_l_per_s=1.5, group=long_group)),
+            ("formation", lambda: s.formation("wedge", group=long_group, members=[2])),
+            ("goal", lambda: s.goal(1.0, 1.0, group="é" * 17)),  # 34 bytes in 17 characters
+        ]
+        for what, call in cases:
+            with self.subTest(what):
+                self.assertRefusedNaming(call, what, "group")
+
+    def test_an_over_long_parameter_key_is_refused(self):
+        key = "k" * (checks.MAX_STRING_LENGTH + 1)
+        message = self.assertRefusedNaming(lambda: self.swarm.params({key: 1.0}), "params", "key")
+        self.assertIn(f"{checks.MAX_STRING_LENGTH + 1} bytes long, at most {checks.MAX_STRING_LENGTH}", message)
+
+    def test_an_over_long_preset_name_is_refused(self):
+        preset = "w" * (checks.MAX_STRING_LENGTH + 1)
+        self.assertRefusedNaming(lambda: self.swarm.formation(preset), "formation", "preset")
+
+    def test_an_unknown_preset_is_refused(self):
+        message = self.assertRefusedNaming(lambda: self.swarm.formation("vee"), "formation", "preset")
+        self.assertIn("wedge", message)  # the known ones are listed
+
+    def test_an_unknown_parameter_or_one_out_of_range_is_refused(self):
+        s = self.swarm
+        message = self.assertRefusedNaming(lambda: s.params({"no_such_gain": 1.0}), "params", "no_such_gain")
+        self.assertIn("k_l_per_s", message)
+        message = self.assertRefusedNaming(lambda: s.params(k_l_per_s=20.0), "params", "k_l_per_s")
+        self.assertEqual(message, "params: 'k_l_per_s' must be a finite number in (0, 10] 1/s, got 20.0")
+        self.assertRefusedNaming(lambda: s.params(ki_l_per_s2=NAN), "params", "ki_l_per_s2")
+
+    def test_an_endless_points_iterator_is_refused_without_reading_it(self):
+        def endless():
+            while True:
+                yield (1.0, 1.0)
+        self.assertRefusedNaming(lambda: self.swarm.path(endless()), "path", "points")
+
+    def test_a_refused_command_is_never_published(self):
+        s = self.swarm
+        for call in (lambda: s.goal(NAN, 1.0), lambda: s.path([(1.0, "x")]), lambda: s.params({"k" * 2000: 1.0}),
+                     lambda: s.formation(leader=1, followers=[jetswarm.FollowerSpec(2, "lpsi", [1], [NAN])])):
+            with self.assertRaises(jetswarm.Refused):
+                call()
+        time.sleep(0.2)  # the bus thread's next rounds: anything queued would go out now
+        ctx = zmq.Context()
+        try:
+            sub = ctx.socket(zmq.SUB)
+            sub.setsockopt(zmq.LINGER, 0)
+            sub.connect(self.backend)
+            for topic in ("cmd/goal", "cmd/path", "cmd/params", "cmd/formation"):  # a started broker serves an e-stop
+                sub.setsockopt(zmq.SUBSCRIBE, topic.encode())
+            # A latched command is replayed to a new subscriber at once; 0.5 s is ample on loopback.
+            self.assertEqual(sub.poll(500), 0, "a refused command reached the broker")
+        finally:
+            ctx.destroy(linger=0)
+
+
+class Timeouts(WithBroker):
+    def test_wait_for_with_a_nan_timeout_is_refused_at_once(self):
+        for robot in (1, None):  # None would first listen for 1 s to discover the robots
+            with self.subTest(robot=robot):
+                self.assertRefusedNaming(lambda: self.swarm.wait_for("goal_reached", robot=robot, timeout_s=NAN),
+                                         "wait_for", "timeout_s")
+
+    def test_wait_for_with_a_negative_or_infinite_timeout_is_refused_at_once(self):
+        for t in (-1.0, INF):
+            with self.subTest(timeout_s=t):
+                self.assertRefusedNaming(lambda: self.swarm.wait_for("goal_reached", robot=1, timeout_s=t),
+                                         "wait_for", "timeout_s")
+
+    def test_iter_states_with_a_nan_timeout_is_refused_at_once(self):
+        for t in (NAN, -1.0, INF):
+            with self.subTest(timeout_s=t):
+                self.assertRefusedNaming(lambda: self.swarm.iter_states(timeout_s=t), "iter_states", "timeout_s")
+
+    def test_iter_poses_with_a_nan_timeout_is_refused_at_once(self):
+        self.assertRefusedNaming(lambda: self.swarm.iter_poses(timeout_s=NAN), "iter_poses", "timeout_s")
+
+    def test_a_nan_max_age_is_refused(self):
+        self.assertRefusedNaming(lambda: self.swarm.states(max_age_s=NAN), "states", "max_age_s")
+        self.assertRefusedNaming(lambda: self.swarm.robots(max_age_s=NAN), "robots", "max_age_s")
 
 
 if __name__ == "__main__":

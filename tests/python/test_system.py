@@ -85,12 +85,17 @@ class System(unittest.TestCase):
             print(f"goal reached {time.monotonic() - start:.1f} s after the second resume at "
                   f"({reached[1].x_m:.2f}, {reached[1].y_m:.2f})")
             self.assertLess(abs(reached[1].x_m - 2.0) + abs(reached[1].y_m - 1.0), 0.2)
-            # Params: a live gain is echoed by all; an unknown key is refused by every robot, which says why.
+            # Params: a live gain is echoed by all; an unknown key is refused before it is sent, as swarmctl does.
             self.assertEqual(swarm.params(k_l_per_s=1.5).confirmed(10).expected, [1, 2, 3])
+            with self.assertRaises(jetswarm.Refused):
+                swarm.params({"no_such_gain": 1.0})
+            # A preset shape that does not apply is the robots' to refuse: NotConfirmed quotes their refusal of it.
+            triangle = swarm.formation("triangle", leader=1, spacing_m=0.3, members=[2])  # needs 3 robots
             with self.assertRaises(jetswarm.NotConfirmed) as refused:
-                swarm.params({"no_such_gain": 1.0}).confirmed(3)
-            self.assertEqual(sorted(refused.exception.missing), [1, 2, 3])
-            self.assertTrue(all("refused" in why for why in refused.exception.missing.values()), str(refused.exception))
+                triangle.confirmed(3)
+            self.assertEqual(sorted(refused.exception.missing), [1, 2])
+            self.assertTrue(all(why.startswith(f"cmd/formation {triangle.seq} refused")
+                                for why in refused.exception.missing.values()), str(refused.exception))
             # Groups (PROTOCOL.md 4a): a formation defines group red; red's goal is for the robots showing red.
             red = swarm.formation("wedge", leader=1, spacing_m=0.3, group="red", members=[2]).confirmed(10)
             self.assertEqual(red.expected, [1, 2])
