@@ -9,6 +9,8 @@ expected robot's state echoes their ``seq``, like operator/delivery's CommandTra
 from __future__ import annotations
 
 import collections
+import math
+import re
 import threading
 import time
 from collections.abc import Mapping
@@ -34,7 +36,9 @@ HWM = 1000  # bus::SocketOptions' default high-water marks
 
 class NotConfirmed(TimeoutError):
     """A command that not every addressed robot echoed in time. ``missing`` maps each robot that did not echo to
-    why (its last error, or ``no state heard``); ``seq`` and ``topic`` name the command."""
+    why: the errors it reported after this command was issued (or that name it), ``did not echo`` (with its last
+    error, said to be older than the command, when it had only such), or ``no state heard``; ``seq`` and ``topic``
+    name the command."""
 
     def __init__(self, message: str, topic: str, seq: int, missing: dict[int, str]):
         super().__init__(message)
@@ -154,11 +158,26 @@ class _Pending:
         self.next_publish_s = now_s + (ESTOP_REPEAT_EVERY_S if self.topic == m.ESTOP_TOPIC else REPEAT_EVERY_S)
         return True
 
-    def missing(self) -> dict[int, str]:
+    def missing(self, error_since: dict[int, dict[str, list]]) -> dict[int, str]:
+        """Why each expected robot did not echo. Of its last error (parts joined by "; ", one per source) only the
+        parts first heard after this command was issued, or naming it ("cmd/params SEQ refused: ..."), are quoted:
+        an older one is said to be older (``error_since``: Swarm._note_errors)."""
         out = {}
         for id_ in sorted(self.expected - self.confirmed):
-            out[id_] = self.last_error.get(id_) or ("no state heard" if id_ not in self.heard else "did not echo")
+            error = self.last_error.get(id_)
+            if not error:
+                out[id_] = "no state heard" if id_ not in self.heard else "did not echo"
+                continue
+            since = error_since.get(id_, {})
+            new = [e for e in error.split("; ") if self._about_this(e, since.get(e, (-math.inf,))[0])]
+            out[id_] = "; ".join(new) if new else f"did not echo (its last error is older than this command: {error})"
         return out
+
+    def _about_this(self, error: str, first_heard_s: float) -> bool:
+        named = re.match(r"(cmd/\w+) (\d+) ", error)  # a robot names the command it refuses
+        if named and named.group(1) == self.topic:
+            return int(named.group(2)) == self.seq
+        return first_heard_s >= self.created_s
 
 
 class Command:
@@ -202,7 +221,7 @@ class Command:
             while p.status == "pending" and time.monotonic() < deadline:
                 self._swarm._changed.wait(min(0.05, max(0.0, deadline - time.monotonic())))
             status = p.status
-            missing = p.missing()
+            missing = p.missing(self._swarm._error_since)
         if status == "confirmed":
             return self
         what = f"{p.topic} seq {p.seq}"
@@ -313,6 +332,7 @@ class Swarm:
         self._obstacles: Optional[m.Obstacles] = None
         self._estop: Optional[m.EstopCmd] = None
         self._states: dict[int, tuple[m.State, float]] = {}
+        self._error_since: dict[int, dict[str, list]] = {}  # robot -> error part -> [first heard, still reported]
         self._pose_ids: dict[int, float] = {}
         self._pending: list[_Pending] = []
         self._last_seq = 0
@@ -445,6 +465,7 @@ class Swarm:
             now = time.monotonic()
             with self._changed:
                 if isinstance(msg, m.State):
+                    self._note_errors(msg, now)
                     self._states[msg.id] = (msg, now)
                     for p in self._pending:
                         if p.status == "pending":
@@ -464,6 +485,24 @@ class Swarm:
                 elif isinstance(msg, m.EstopCmd):
                     self._estop = msg
                 self._changed.notify_all()
+
+    def _note_errors(self, s: m.State, now: float) -> None:
+        """When each part of a robot's last_error was first heard (since it last appeared), for NotConfirmed: the
+        parts of the first state heard from a robot count as older than any command. A part no longer reported
+        keeps its time (a command pending since then may still quote it) until it reappears."""
+        known = self._error_since.get(s.id)
+        first = known is None
+        if first:
+            known = self._error_since[s.id] = {}
+        parts = set(s.last_error.split("; ")) if s.last_error else set()
+        for part in parts:
+            if part not in known or not known[part][1]:
+                known[part] = [-math.inf if first else now, True]
+        for part, entry in known.items():
+            entry[1] = part in parts
+        if len(known) > 64:  # a robot whose errors keep changing: forget the ones it no longer reports
+            for part in [p for p, (_, current) in known.items() if not current]:
+                del known[part]
 
     def _union(self, newest: m.Poses, now: float) -> m.Poses:
         """``newest`` (a fused frame) with the robots only the other cameras' newest fused frames hold (those heard

@@ -4,7 +4,9 @@
 - the checks table is the C++ one: checks_table (tests/python/checks_table.cpp) prints checks::Limits, the
   protocol's bounds, the live-parameter table and the preset names, and each must equal the Python's;
 - every public method refuses a wrong type, a non-finite number, an over-long string or a timeout that would never
-  end with jetswarm.Refused naming the argument, at once, and nothing refused reaches the broker.
+  end with jetswarm.Refused naming the argument, at once, and nothing refused reaches the broker;
+- NotConfirmed quotes only errors a robot reported after the command was issued (fake robots publish states
+  through a real swarm-broker).
 
 Environment: JETSWARM_BUILD = the build directory (swarm-broker, tests/python/checks_table); PYTHONPATH = python/.
 """
@@ -12,10 +14,12 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 import unittest
 from dataclasses import fields
 
+import flatbuffers
 import zmq
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -23,6 +27,7 @@ import procs  # noqa: E402
 
 import jetswarm  # noqa: E402
 from jetswarm import checks  # noqa: E402
+from jetswarm.wire import Pose2 as WPose2, ProtocolVersion as WVersion, State as WState  # noqa: E402
 
 TOP = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 BUILD = os.environ.get("JETSWARM_BUILD", os.path.join(TOP, "build"))
@@ -282,6 +287,100 @@ class Timeouts(WithBroker):
     def test_a_nan_max_age_is_refused(self):
         self.assertRefusedNaming(lambda: self.swarm.states(max_age_s=NAN), "states", "max_age_s")
         self.assertRefusedNaming(lambda: self.swarm.robots(max_age_s=NAN), "robots", "max_age_s")
+
+
+def state_payload(id_, last_error):
+    """A robot's state/<id>/ as swarm-fw writes it: idle, echoing no command, with `last_error`."""
+    b = flatbuffers.Builder(128)
+    err = b.CreateString(last_error)
+    WState.Start(b)
+    WState.AddProtocol(b, WVersion.CreateProtocolVersion(b, jetswarm.PROTOCOL_MAJOR, jetswarm.PROTOCOL_MINOR))
+    WState.AddId(b, id_)
+    WState.AddStampS(b, time.monotonic())
+    WState.AddPose(b, WPose2.CreatePose2(b, 1.0, 1.0, 0.0))
+    WState.AddLastError(b, err)
+    WState.AddInGroup(b, True)
+    b.Finish(WState.End(b))
+    return bytes(b.Output())
+
+
+class FakeRobots:
+    """Robots that publish a state every 20 ms through the broker and never echo a command; errors[id] is each
+    one's last_error, changed by the test while they run."""
+
+    def __init__(self, frontend, errors):
+        self.errors = dict(errors)
+        self._ctx = zmq.Context()
+        self._pub = self._ctx.socket(zmq.PUB)
+        self._pub.setsockopt(zmq.LINGER, 0)
+        self._pub.connect(frontend)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            for id_, error in list(self.errors.items()):
+                self._pub.send_multipart([f"state/{id_}/".encode(), state_payload(id_, error)])
+            self._stop.wait(0.02)
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self._ctx.destroy(linger=0)
+
+
+class NotConfirmedErrors(WithBroker):
+    OLD_REFUSAL = "cmd/params 5 refused: unknown parameter 'x' (known: k_l_per_s)"
+
+    def start_robots(self, errors):
+        robots = FakeRobots(self.frontend, errors)
+        self.addCleanup(robots.close)
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and len(self.swarm.states()) < len(errors):
+            time.sleep(0.02)
+        self.assertEqual(sorted(self.swarm.states()), sorted(errors), "the fake robots' states within 5 s")
+        return robots
+
+    def test_not_confirmed_does_not_quote_an_error_from_before_the_command(self):
+        # Robot 1's error was in the first state heard from it; robot 2's came later, before the command.
+        robots = self.start_robots({1: self.OLD_REFUSAL, 2: ""})
+        robots.errors[2] = "i2c: write to 0x60 failed"
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and not self.swarm.state(2).last_error:
+            time.sleep(0.02)
+        cmd = self.swarm.goal(1.0, 1.0, robots=[1, 2])
+        with self.assertRaises(jetswarm.NotConfirmed) as e:
+            cmd.confirmed(0.3)
+        self.assertEqual(e.exception.missing, {
+            1: f"did not echo (its last error is older than this command: {self.OLD_REFUSAL})",
+            2: "did not echo (its last error is older than this command: i2c: write to 0x60 failed)",
+        })
+
+    def test_not_confirmed_quotes_an_error_reported_after_the_command(self):
+        robots = self.start_robots({3: "", 4: self.OLD_REFUSAL})
+        cmd = self.swarm.goal(1.0, 1.0, robots=[3, 4])
+        robots.errors[3] = "i2c: write to 0x60 failed"
+        robots.errors[4] = f"cmd/goal {cmd.seq} refused: test; {self.OLD_REFUSAL}"  # a new part beside the old one
+        with self.assertRaises(jetswarm.NotConfirmed) as e:
+            cmd.confirmed(1.0)
+        self.assertEqual(e.exception.missing, {3: "i2c: write to 0x60 failed", 4: f"cmd/goal {cmd.seq} refused: test"})
+        self.assertIn("3 (i2c: write to 0x60 failed)", str(e.exception))
+
+    def test_not_confirmed_does_not_quote_a_refusal_of_an_earlier_command_heard_after_it(self):
+        robots = self.start_robots({5: ""})
+        cmd = self.swarm.params(k_l_per_s=1.5, robots=[5])
+        robots.errors[5] = f"cmd/params {cmd.seq - 1} refused: k_l_per_s = 20 not in (0, 10] 1/s"
+        time.sleep(0.2)  # heard after the command, but it names the one before
+        with self.assertRaises(jetswarm.NotConfirmed) as e:
+            cmd.confirmed(0.3)
+        self.assertTrue(e.exception.missing[5].startswith("did not echo (its last error is older"), e.exception.missing)
+
+    def test_confirmed_with_a_nan_timeout_is_refused_at_once(self):
+        cmd = self.swarm.goal(1.0, 1.0, robots=[9])
+        for t in (NAN, -1.0, INF):
+            with self.subTest(timeout_s=t):
+                self.assertRefusedNaming(lambda: cmd.confirmed(t), "confirmed", "timeout_s")
 
 
 if __name__ == "__main__":
