@@ -76,6 +76,16 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool)
 
 
+def _as_float(v: Any) -> float:
+    """``v`` as a float, NaN when it is not a real number or beyond a float (an int of 400 digits)."""
+    if not _is_number(v):
+        return math.nan
+    try:
+        return float(v)
+    except (OverflowError, ValueError, TypeError):
+        return math.nan
+
+
 def _is_int(v: Any) -> bool:
     return isinstance(v, numbers.Integral) and not isinstance(v, bool)
 
@@ -94,10 +104,9 @@ def number(what: str, name: str, v: Any, lo: float, hi: float = math.inf, lo_ope
            unit: str = "") -> float:
     """``v`` as a float when it is a real number (not a bool), finite and within [lo, hi] (open at lo when
     ``lo_open``); otherwise Refused naming ``name``."""
-    if _is_number(v):
-        f = float(v)
-        if math.isfinite(f) and (f > lo if lo_open else f >= lo) and f <= hi:
-            return f
+    f = _as_float(v)
+    if math.isfinite(f) and (f > lo if lo_open else f >= lo) and f <= hi:
+        return f
     suffix = f" {unit}" if unit else ""
     raise Refused(f"{what}: '{name}' must be a finite number {_range_text(lo, hi, lo_open)}{suffix}, got {_got(v)}")
 
@@ -107,8 +116,9 @@ def timeout(what: str, name: str, v: Any, none_means: Optional[str] = None) -> O
     ``none_means`` says what None does."""
     if v is None and none_means is not None:
         return None
-    if _is_number(v) and math.isfinite(float(v)) and float(v) >= 0:
-        return float(v)
+    f = _as_float(v)
+    if math.isfinite(f) and f >= 0:
+        return f
     alternative = f" or None ({none_means})" if none_means is not None else ""
     raise Refused(f"{what}: '{name}' must be a finite number of seconds >= 0{alternative}, got {_got(v)}")
 
@@ -153,7 +163,10 @@ def one_or_more_robots(what: str, name: str, v: Any) -> list[int]:
 def text(what: str, name: str, v: Any, max_bytes: int = MAX_STRING_LENGTH) -> str:
     if not isinstance(v, str):
         raise Refused(f"{what}: '{name}' must be a string, got {_got(v)}")
-    n = len(v.encode())
+    try:
+        n = len(v.encode())
+    except UnicodeEncodeError:
+        raise Refused(f"{what}: '{name}' is not UTF-8 text (a lone surrogate), got {_got(v)}") from None
     if n > max_bytes:
         raise Refused(f"{what}: '{name}' is {n} bytes long, at most {max_bytes}")
     return v

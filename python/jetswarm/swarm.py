@@ -693,7 +693,8 @@ class Swarm:
         preset = ck.preset(what, preset)
         leader = ck.robot_id(what, "leader", leader)
         group = ck.group(what, group)
-        members = ck.robot_ids(what, "members", members)
+        members = ck.robot_ids(what, "members", () if members is None else members)
+        followers = () if followers is None else followers
         if not ck.is_sequence(followers):
             raise Refused(f"{what}: 'followers' must be a sequence of jetswarm.FollowerSpec, got {followers!r}")
         followers = [ck.follower(what, f"followers[{k}]", f, self.limits)

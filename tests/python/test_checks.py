@@ -97,6 +97,8 @@ class WrongTypes(WithBroker):
         s = self.swarm
         cases = [
             ("x_m", lambda: s.goal("1", 1.0)), ("x_m", lambda: s.goal(True, 1.0)), ("y_m", lambda: s.goal(1.0, None)),
+            ("y_m", lambda: s.goal(1.0, 10**400)),  # float() of it overflows
+            ("group", lambda: s.goal(1.0, 1.0, group="\ud800")),  # not encodable as UTF-8
             ("speed_mps", lambda: s.goal(1.0, 1.0, speed_mps="fast")), ("group", lambda: s.goal(1.0, 1.0, group=3)),
             ("robots", lambda: s.goal(1.0, 1.0, robots=5)), ("robots", lambda: s.goal(1.0, 1.0, robots="12")),
             ("robots[1]", lambda: s.goal(1.0, 1.0, robots=[1, 2.0])),
