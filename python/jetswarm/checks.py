@@ -63,8 +63,8 @@ MAX_STRING_LENGTH = 1024  # bus::kMaxStringLength, bytes: parameter keys, preset
 MAX_GROUP_NAME_LENGTH = m.MAX_GROUP_NAME_LENGTH  # bus::kMaxGroupNameLength, bytes
 MAX_PSI_RAD = 2 * math.pi  # |psi_rad| of an explicit follower, as the decoder takes it
 MAX_ROBOT_ID = 65535  # ids are uint16 on the wire
-LAWS = ("lpsi", "ll")
-BEARING_FRAMES = ("leader", "world")
+LAWS = tuple(m._LAWS)  # a FollowerSpec's law and frame by the names the encoder writes
+BEARING_FRAMES = tuple(m._FRAMES)
 
 
 def _got(v: Any) -> str:

@@ -3,6 +3,7 @@
 // API's table (python/jetswarm/checks.py) with it, so the two cannot drift.
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "jetswarm/bus/messages.hpp"
@@ -20,7 +21,8 @@ int main() {
                    {"max_spacing_m", limits.max_spacing_m},
                    {"max_waypoints", limits.max_waypoints},
                    {"offset_d_m", limits.offset_d_m}};
-  out["protocol"] = {{"max_robots", bus::kMaxRobots},
+  out["protocol"] = {{"max_robot_id", std::numeric_limits<decltype(bus::RobotPose::id)>::max()},
+                     {"max_robots", bus::kMaxRobots},
                      {"max_string_length", bus::kMaxStringLength},
                      {"max_group_name_length", bus::kMaxGroupNameLength},
                      {"max_psi_rad", 2.0 * kPi}};

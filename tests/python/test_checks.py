@@ -59,8 +59,9 @@ class Table(unittest.TestCase):
 
     def test_protocol_bounds_are_the_decoders(self):
         p = self.cpp["protocol"]
-        self.assertEqual((checks.MAX_ROBOTS, checks.MAX_STRING_LENGTH, checks.MAX_GROUP_NAME_LENGTH),
-                         (p["max_robots"], p["max_string_length"], p["max_group_name_length"]))
+        self.assertEqual((checks.MAX_ROBOT_ID, checks.MAX_ROBOTS, checks.MAX_STRING_LENGTH,
+                          checks.MAX_GROUP_NAME_LENGTH),
+                         (p["max_robot_id"], p["max_robots"], p["max_string_length"], p["max_group_name_length"]))
         self.assertEqual(checks.MAX_PSI_RAD, p["max_psi_rad"])
 
 
