@@ -4,12 +4,12 @@
 #pragma once
 
 #include <cstdint>
-#include <deque>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "jetswarm/bus/clock_sync.hpp"
 #include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/control/robot.hpp"
@@ -18,34 +18,8 @@
 
 namespace jetswarm::fw {
 
-/// Maps the camera PC's capture timestamps into this robot's monotonic clock.
-/// `shared`: the same clock (one host: swarm-sim world, tests). `estimate`: offset = the smallest
-/// (arrival - capture) over a sliding window, which absorbs the smallest network latency (a few ms).
-/// Outliers are refused: a sample whose offset is more than kOutlierBound_s from the median of the last
-/// kMedianSamples offsets never enters the window (one pose stamped 1 h ahead must not make every pose
-/// look 1 h old for the whole window), and samples the median has left behind are dropped, so a real
-/// clock step (the camera PC restarted) is followed once half the recent samples agree on it.
-class ClockSync {
- public:
-  enum class Mode { shared, estimate };
-  static constexpr std::size_t kMedianSamples = 15;  // half a second of poses at 30 Hz
-  static constexpr double kOutlierBound_s = 0.25;    // also: how far in the future a shared stamp may be
-  explicit ClockSync(Mode mode = Mode::shared, double window_s = 10.0) : mode_(mode), window_s_(window_s) {}
-  /// Records one capture stamp that arrived at local time now_s. False for an outlier: the caller
-  /// ignores that message's poses.
-  bool observe(double capture_remote_s, double now_s);
-  double to_local(double remote_s) const;
-  std::optional<double> offset_s() const;
-  Mode mode() const { return mode_; }
-  std::uint64_t outliers() const { return outliers_; }
-
- private:
-  Mode mode_;
-  double window_s_;
-  std::deque<std::pair<double, double>> samples_;  // (arrival, arrival - capture), offsets increasing
-  std::deque<double> recent_;                      // the newest offsets, outliers included
-  std::uint64_t outliers_ = 0;
-};
+/// The per-camera clock offset (bus/clock_sync.hpp: shared with the viewers).
+using ClockSync = bus::ClockSync;
 
 struct RobotAppConfig {
   int id = 1;
