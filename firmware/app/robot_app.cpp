@@ -58,8 +58,10 @@ void RobotApp::take_pose(const bus::RobotPose& r, std::uint16_t camera, double c
   // One pose per robot however many cameras see it: this sighting fused with the other cameras' recent ones,
   // stamped with their weighted capture time (one camera: the sighting as it is). Flagged lost: nothing new
   // (keep the last pose and let it age).
+  const auto refused_before = fusion_.disagreements_total();
   const auto fused = fusion_.take(camera, r, capture);
-  if (!fused) return;
+  if (fusion_.disagreements_total() != refused_before) log_disagreement(r.id, camera);
+  if (!fused || fused->pose.lost) return;  // disagreeing cameras, none chosen: as a lost sighting
   const control::PoseStamped stamped{{fused->pose.x_m, fused->pose.y_m, fused->pose.heading_rad},
                                      fused->capture_time_s};
   if (r.id == config_.id) {
@@ -79,6 +81,17 @@ void RobotApp::take_pose(const bus::RobotPose& r, std::uint16_t camera, double c
   auto& n = neighbours_[r.id];
   n.id = r.id;
   n.pose = stamped;
+}
+
+void RobotApp::log_disagreement(int robot, std::uint16_t camera) const {
+  // Rate-limited as the clock outliers: the 1st, 101st, ... refusal, with every camera's count so far.
+  if (fusion_.disagreements_total() % 100 != 1) return;
+  std::string counts;
+  for (const auto& [cam, n] : fusion_.disagreements()) counts += fmt::format(" camera {}: {}", cam, n);
+  spdlog::warn(
+      "robot {}: cameras' sightings more than {:.2f} m (+ motion) apart, camera {}'s frame: not blended "
+      "(refused so far:{})",
+      robot, bus::kDisagree_m, camera, counts);
 }
 
 double RobotApp::needed_radius_m() const {

@@ -5,8 +5,54 @@
 
 namespace jetswarm::bus {
 
+namespace {
+
+// Whether two (position, stamp) pairs of one robot can both be right: the fusion header's gate.
+bool agree(const RobotPose& a, double a_s, const RobotPose& b, double b_s) {
+  const double allowed = kDisagree_m + kMaxSightingSpeed_mps * std::abs(a_s - b_s);
+  return std::hypot(a.x_m - b.x_m, a.y_m - b.y_m) <= allowed;
+}
+
+template <class Sightings>
+bool consistent(const Sightings& live) {
+  for (std::size_t i = 0; i < live.size(); ++i)
+    for (std::size_t j = i + 1; j < live.size(); ++j)
+      if (!agree(live[i]->pose, live[i]->capture_s, live[j]->pose, live[j]->capture_s)) return false;
+  return true;
+}
+
+// The quality-weighted mean of pose and stamp; `r` gives the fields not fused.
+template <class Sightings>
+FusedPose blend(const Sightings& live, const RobotPose& r) {
+  double newest = -1e300;
+  for (const auto* s : live) newest = std::max(newest, s->capture_s);
+  double w_sum = 0.0, x = 0.0, y = 0.0, c = 0.0, sn = 0.0, t = 0.0, best = 0.0;
+  for (const auto* s : live) {
+    const double w = std::max(s->pose.quality, kMinFuseWeight);
+    w_sum += w;
+    x += w * s->pose.x_m;
+    y += w * s->pose.y_m;
+    c += w * std::cos(s->pose.heading_rad);
+    sn += w * std::sin(s->pose.heading_rad);
+    t += w * (s->capture_s - newest);  // relative: no precision lost on large stamps
+    best = std::max(best, s->pose.quality);
+  }
+  FusedPose f;
+  f.pose = r;
+  f.pose.x_m = x / w_sum;
+  f.pose.y_m = y / w_sum;
+  f.pose.heading_rad = std::atan2(sn, c);
+  f.pose.quality = best;
+  f.capture_time_s = newest + t / w_sum;
+  f.cameras = static_cast<int>(live.size());
+  return f;
+}
+
+}  // namespace
+
 std::optional<FusedPose> PoseFusion::take(std::uint16_t camera, const RobotPose& r, double capture_s) {
-  auto& seen = robots_[r.id];
+  auto& robot = robots_[r.id];
+  auto& seen = robot.seen;
   const auto mine = std::find_if(seen.begin(), seen.end(), [&](const Sighting& s) { return s.camera == camera; });
   if (r.lost) {
     if (mine != seen.end()) seen.erase(mine);
@@ -16,37 +62,49 @@ std::optional<FusedPose> PoseFusion::take(std::uint16_t camera, const RobotPose&
     *mine = {camera, r, capture_s};
   else
     seen.push_back({camera, r, capture_s});
-  if (seen.size() == 1) return FusedPose{r, capture_s, 1};  // one camera: its pose, unchanged
+  if (seen.size() == 1) return robot.last = FusedPose{r, capture_s, 1};  // one camera: its pose, unchanged
+  const auto within = live(robot);
+  if (consistent(within)) return robot.last = blend(within, r);
+  return choose(robot, within, r);
+}
+
+std::vector<PoseFusion::Sighting*> PoseFusion::live(Robot& robot) const {
   double newest = -1e300;
-  for (const auto& s : seen) newest = std::max(newest, s.capture_s);
-  double w_sum = 0.0, x = 0.0, y = 0.0, c = 0.0, sn = 0.0, t = 0.0, best = 0.0;
-  int n = 0;
-  for (const auto& s : seen) {
-    if (newest - s.capture_s > window_s_) continue;
-    const double w = std::max(s.pose.quality, kMinFuseWeight);
-    w_sum += w;
-    x += w * s.pose.x_m;
-    y += w * s.pose.y_m;
-    c += w * std::cos(s.pose.heading_rad);
-    sn += w * std::sin(s.pose.heading_rad);
-    t += w * (s.capture_s - newest);  // relative: no precision lost on large stamps
-    best = std::max(best, s.pose.quality);
-    ++n;
+  for (const auto& s : robot.seen) newest = std::max(newest, s.capture_s);
+  std::vector<Sighting*> within;
+  for (auto& s : robot.seen)
+    if (newest - s.capture_s <= window_s_) within.push_back(&s);
+  return within;
+}
+
+std::optional<FusedPose> PoseFusion::choose(Robot& robot, const std::vector<Sighting*>& live, const RobotPose& r) {
+  // Keep what agrees with where the robot was: a camera that just started disagreeing loses to the history.
+  std::vector<Sighting*> kept;
+  if (robot.last)
+    for (auto* s : live)
+      if (agree(s->pose, s->capture_s, robot.last->pose, robot.last->capture_time_s)) kept.push_back(s);
+  if (kept.empty() || kept.size() == live.size() || !consistent(kept)) {
+    for (auto* s : live) refuse(*s);
+    FusedPose lost = robot.last.value_or(FusedPose{r, live.front()->capture_s, 0});
+    lost.pose.lost = true;
+    lost.cameras = 0;
+    return lost;
   }
-  FusedPose f;
-  f.pose = r;
-  f.pose.x_m = x / w_sum;
-  f.pose.y_m = y / w_sum;
-  f.pose.heading_rad = std::atan2(sn, c);
-  f.pose.quality = best;
-  f.capture_time_s = newest + t / w_sum;
-  f.cameras = n;
-  return f;
+  for (auto* s : live)
+    if (std::find(kept.begin(), kept.end(), s) == kept.end()) refuse(*s);
+  return robot.last = blend(kept, r);
+}
+
+void PoseFusion::refuse(Sighting& s) {
+  if (s.refused) return;
+  s.refused = true;
+  ++disagreements_[s.camera];
+  ++disagreements_total_;
 }
 
 std::size_t PoseFusion::cameras_of(std::uint16_t id) const {
   const auto it = robots_.find(id);
-  return it == robots_.end() ? 0 : it->second.size();
+  return it == robots_.end() ? 0 : it->second.seen.size();
 }
 
 std::vector<FusedPose> FrameFusion::take(const Poses& frame) {

@@ -132,63 +132,128 @@ TEST_CASE("fusion: each camera's obstacle list replaces only its own") {
   CHECK(f.take({1.3, {}, 1}).empty());
 }
 
+TEST_CASE("fusion: two cameras 0.5 m apart on one robot are gated, counted and not blended") {
+  // Camera 0 sees robot 1 at x 1.00, camera 1 (calibration off) at 1.50, 13 ms later. Blended they gave 1.24 with
+  // these qualities: a place neither camera saw. Camera 0 saw it first, so its sighting agrees with the
+  // previous fused pose and is kept; camera 1's is refused and counted, each sighting once.
+  FrameFusion fusion;
+  for (int k = 0; k < 10; ++k) {
+    const double t = 30.0 + k / 30.0;
+    const double x = 1.0 + 0.003 * k;  // driving at 0.09 m/s: the motion allowance is not what gates
+    Poses cam0{static_cast<std::uint64_t>(k), t, {seen(1, x, 1.0, 0.0, 1.0)}, 0};
+    Poses cam1{static_cast<std::uint64_t>(k), t + 0.013, {seen(1, x + 0.5, 1.0, 0.0, 0.9)}, 1};
+    for (const auto& frame : {cam0, cam1}) {
+      const auto out = fusion.take(frame);
+      REQUIRE(out.size() == 1);
+      CHECK_FALSE(out[0].pose.lost);
+      CHECK(out[0].cameras == 1);
+      CHECK(out[0].pose.x_m == doctest::Approx(x).epsilon(1e-12));  // camera 0's, never a mean
+    }
+  }
+  CHECK(fusion.poses().disagreements().size() == 1);
+  CHECK(fusion.poses().disagreements().at(1) == 10);
+  CHECK(fusion.poses().disagreements_total() == 10);
+}
+
+TEST_CASE("fusion: sightings 90 mm apart at one stamp still blend, 200 mm apart do not (the gate is 0.1 m)") {
+  PoseFusion f;
+  REQUIRE(f.take(0, seen(3, 1.0, 1.0, 0.0, 1.0), 1.0));
+  const auto p = f.take(1, seen(3, 1.09, 1.0, 0.0, 1.0), 1.0);
+  REQUIRE(p);
+  CHECK(p->cameras == 2);
+  CHECK(p->pose.x_m == doctest::Approx(1.045));
+  CHECK(f.disagreements_total() == 0);
+  const auto q = f.take(1, seen(3, 1.2, 1.0, 0.0, 1.0), 1.0);
+  REQUIRE(q);
+  CHECK(q->cameras == 1);
+  CHECK(q->pose.x_m == 1.0);  // camera 0's: it agrees with the previous fused pose (1.045)
+  CHECK(f.disagreements_total() == 1);
+}
+
+namespace {
+
+Poses frame_of(const nlohmann::json& fj) {
+  Poses frame;
+  frame.camera_id = fj["camera_id"].get<std::uint16_t>();
+  frame.capture_time_s = fj["capture_time_s"].get<double>();
+  for (const auto& r : fj["robots"])
+    frame.robots.push_back(seen(r["id"].get<std::uint16_t>(), r["x_m"].get<double>(), r["y_m"].get<double>(),
+                                r["heading_rad"].get<double>(), r["quality"].get<double>(), r["lost"].get<bool>()));
+  return frame;
+}
+
+constexpr double kTol = 1e-9;
+
+void check_fused(const std::vector<FusedPose>& got, const nlohmann::json& want) {
+  REQUIRE(got.size() == want.size());
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    CAPTURE(i);
+    CHECK(got[i].pose.id == want[i]["id"].get<int>());
+    CHECK(got[i].pose.x_m == doctest::Approx(want[i]["x_m"].get<double>()).epsilon(kTol));
+    CHECK(got[i].pose.y_m == doctest::Approx(want[i]["y_m"].get<double>()).epsilon(kTol));
+    CHECK(got[i].pose.heading_rad == doctest::Approx(want[i]["heading_rad"].get<double>()).epsilon(kTol));
+    CHECK(got[i].pose.quality == doctest::Approx(want[i]["quality"].get<double>()).epsilon(kTol));
+    CHECK(got[i].pose.lost == want[i]["lost"].get<bool>());
+    CHECK(got[i].capture_time_s == doctest::Approx(want[i]["capture_time_s"].get<double>()).epsilon(kTol));
+    CHECK(got[i].cameras == want[i]["cameras"].get<int>());
+  }
+}
+
+void check_disagreements(const FrameFusion& fusion, const nlohmann::json& want) {
+  std::vector<std::pair<int, std::uint64_t>> got;
+  for (const auto& [cam, n] : fusion.poses().disagreements()) got.emplace_back(cam, n);
+  std::vector<std::pair<int, std::uint64_t>> expected;
+  for (const auto& e : want) expected.emplace_back(e[0].get<int>(), e[1].get<std::uint64_t>());
+  CHECK(got == expected);
+}
+
+void check_pose_case(const nlohmann::json& c) {
+  CAPTURE(c["name"].get<std::string>());
+  FrameFusion fusion;
+  REQUIRE(c["frames"].size() == c["fused"].size());
+  for (std::size_t k = 0; k < c["frames"].size(); ++k) {
+    CAPTURE(k);
+    check_fused(fusion.take(frame_of(c["frames"][k])), c["fused"][k]);
+    if (c.contains("disagreements")) check_disagreements(fusion, c["disagreements"][k]);
+  }
+}
+
+void check_obstacle_case(const nlohmann::json& c) {
+  CAPTURE(c["name"].get<std::string>());
+  ObstacleFusion fusion;
+  REQUIRE(c["lists"].size() == c["merged"].size());
+  for (std::size_t k = 0; k < c["lists"].size(); ++k) {
+    CAPTURE(k);
+    Obstacles o;
+    o.camera_id = c["lists"][k]["camera_id"].get<std::uint16_t>();
+    for (const auto& x : c["lists"][k]["circles"])
+      o.circles.push_back({x[0].get<double>(), x[1].get<double>(), x[2].get<double>()});
+    const auto& got = fusion.take(o);
+    const auto& want = c["merged"][k];
+    REQUIRE(got.size() == want.size());
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      CAPTURE(i);
+      CHECK(got[i].x_m == doctest::Approx(want[i][0].get<double>()).epsilon(kTol));
+      CHECK(got[i].y_m == doctest::Approx(want[i][1].get<double>()).epsilon(kTol));
+      CHECK(got[i].radius_m == doctest::Approx(want[i][2].get<double>()).epsilon(kTol));
+    }
+  }
+}
+
+nlohmann::json vectors() {
+  std::ifstream in(FUSION_VECTORS_PATH);
+  REQUIRE(in);
+  return nlohmann::json::parse(in);
+}
+
+}  // namespace
+
 // The Python API's port (python/jetswarm/fusion.py) is checked against the same file (tests/python/test_fusion.py):
 // both implementations give these outputs for these inputs, so they agree.
 TEST_CASE("fusion: the shared test vectors (fusion_vectors.json) give the fused poses and obstacles they list") {
-  std::ifstream in(FUSION_VECTORS_PATH);
-  REQUIRE(in);
-  const auto vectors = nlohmann::json::parse(in);
-  constexpr double kTol = 1e-9;
-  REQUIRE(vectors["pose_cases"].size() >= 4);
-  for (const auto& c : vectors["pose_cases"]) {
-    CAPTURE(c["name"].get<std::string>());
-    FrameFusion fusion;
-    REQUIRE(c["frames"].size() == c["fused"].size());
-    for (std::size_t k = 0; k < c["frames"].size(); ++k) {
-      CAPTURE(k);
-      const auto& fj = c["frames"][k];
-      Poses frame;
-      frame.camera_id = fj["camera_id"].get<std::uint16_t>();
-      frame.capture_time_s = fj["capture_time_s"].get<double>();
-      for (const auto& r : fj["robots"])
-        frame.robots.push_back(seen(r["id"].get<std::uint16_t>(), r["x_m"].get<double>(), r["y_m"].get<double>(),
-                                    r["heading_rad"].get<double>(), r["quality"].get<double>(), r["lost"].get<bool>()));
-      const auto got = fusion.take(frame);
-      const auto& want = c["fused"][k];
-      REQUIRE(got.size() == want.size());
-      for (std::size_t i = 0; i < got.size(); ++i) {
-        CAPTURE(i);
-        CHECK(got[i].pose.id == want[i]["id"].get<int>());
-        CHECK(got[i].pose.x_m == doctest::Approx(want[i]["x_m"].get<double>()).epsilon(kTol));
-        CHECK(got[i].pose.y_m == doctest::Approx(want[i]["y_m"].get<double>()).epsilon(kTol));
-        CHECK(got[i].pose.heading_rad == doctest::Approx(want[i]["heading_rad"].get<double>()).epsilon(kTol));
-        CHECK(got[i].pose.quality == doctest::Approx(want[i]["quality"].get<double>()).epsilon(kTol));
-        CHECK(got[i].pose.lost == want[i]["lost"].get<bool>());
-        CHECK(got[i].capture_time_s == doctest::Approx(want[i]["capture_time_s"].get<double>()).epsilon(kTol));
-        CHECK(got[i].cameras == want[i]["cameras"].get<int>());
-      }
-    }
-  }
-  REQUIRE(vectors["obstacle_cases"].size() >= 2);
-  for (const auto& c : vectors["obstacle_cases"]) {
-    CAPTURE(c["name"].get<std::string>());
-    ObstacleFusion fusion;
-    REQUIRE(c["lists"].size() == c["merged"].size());
-    for (std::size_t k = 0; k < c["lists"].size(); ++k) {
-      CAPTURE(k);
-      Obstacles o;
-      o.camera_id = c["lists"][k]["camera_id"].get<std::uint16_t>();
-      for (const auto& x : c["lists"][k]["circles"])
-        o.circles.push_back({x[0].get<double>(), x[1].get<double>(), x[2].get<double>()});
-      const auto& got = fusion.take(o);
-      const auto& want = c["merged"][k];
-      REQUIRE(got.size() == want.size());
-      for (std::size_t i = 0; i < got.size(); ++i) {
-        CAPTURE(i);
-        CHECK(got[i].x_m == doctest::Approx(want[i][0].get<double>()).epsilon(kTol));
-        CHECK(got[i].y_m == doctest::Approx(want[i][1].get<double>()).epsilon(kTol));
-        CHECK(got[i].radius_m == doctest::Approx(want[i][2].get<double>()).epsilon(kTol));
-      }
-    }
-  }
+  const auto v = vectors();
+  REQUIRE(v["pose_cases"].size() >= 6);
+  for (const auto& c : v["pose_cases"]) check_pose_case(c);
+  REQUIRE(v["obstacle_cases"].size() >= 2);
+  for (const auto& c : v["obstacle_cases"]) check_obstacle_case(c);
 }

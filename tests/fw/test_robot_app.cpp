@@ -271,6 +271,44 @@ TEST_CASE(
       longest_stale);
 }
 
+// issue 30 item 5: two cameras' sightings 0.5 m apart were blended into a pose neither saw, with no warning.
+TEST_CASE("two cameras 0.5 m apart on one robot are gated, counted and not blended: the robot drives on camera 0's") {
+  RobotApp app(RobotAppConfig{});
+  app.on_message(column(1, 1), 0.0);
+  app.on_message(bus::GoalCmd{1, 1.0, 0.0, 0.1}, 0.0);
+  resume(app, 0.0);
+  app.on_message(poses_at(-0.005, {pose(1, 0, 0, 0)}), 0.0);  // a pose before the first step: no start-up stop
+  double stopped_since = -1.0, longest_stop = 0.0, worst_y = 0.0;
+  int frame = 0;
+  for (int k = 1; k <= 150; ++k) {  // 3 s at 50 Hz; each camera a frame every 33 ms, camera 1's 13 ms later
+    const double now = 0.02 * k;
+    while (0.033 * (frame + 1) <= now) {
+      ++frame;
+      const double t = 0.033 * frame;
+      auto cam0 = poses_at(t - 0.005, {pose(1, 0, 0, 0)});
+      auto cam1 = poses_at(t + 0.008, {pose(1, 0, 0.5, 0)});  // its calibration 0.5 m off in y
+      cam1.camera_id = 1;
+      app.on_message(cam0, t);
+      app.on_message(cam1, t + 0.013);
+    }
+    const auto s = app.step(now);
+    worst_y = std::max(worst_y, std::abs(s.state.pose.y_m));
+    const bool stopped = s.output.wheels.left_mps == 0.0 && s.output.wheels.right_mps == 0.0;
+    if (stopped && stopped_since < 0) stopped_since = now;
+    if (!stopped) stopped_since = -1.0;
+    if (stopped_since >= 0) longest_stop = std::max(longest_stop, now - stopped_since + 0.02);
+  }
+  CHECK(worst_y < 0.01);  // camera 0's pose (predicted 40 ms at most, heading 0): the mean was 0.25 m off
+  CHECK_FALSE(app.camera_disagreements().contains(0));
+  REQUIRE(app.camera_disagreements().contains(1));
+  CHECK(app.camera_disagreements().at(1) >= 80);  // each of camera 1's ~90 frames once
+  CHECK(longest_stop < 0.1);                      // driving on: a refused sighting is not a stale pose
+  std::printf(
+      "FAULT_ROW|two cameras 0.5 m apart on one robot (driving)|nothing should: the sighting that agrees with the "
+      "last fused pose is used, the other refused and counted (longest stop)|%.3f s\n",
+      longest_stop);
+}
+
 TEST_CASE("clock offset: a real clock step (the camera PC restarted) is followed once the median agrees") {
   ClockSync c(ClockSync::Mode::estimate);
   for (int k = 0; k < 30; ++k) CHECK(c.observe(100.0 + 0.033 * k, 0.033 * k + 0.005));

@@ -27,7 +27,7 @@ class SharedVectors(unittest.TestCase):
             cls.vectors = json.load(f)
 
     def test_poses_fuse_as_the_cpp_rule_does(self):
-        self.assertGreaterEqual(len(self.vectors["pose_cases"]), 4)
+        self.assertGreaterEqual(len(self.vectors["pose_cases"]), 6)
         for case in self.vectors["pose_cases"]:
             fusion = fu.FrameFusion()
             self.assertEqual(len(case["frames"]), len(case["fused"]))
@@ -43,6 +43,23 @@ class SharedVectors(unittest.TestCase):
                         self.assertTrue(close(f.capture_time_s, w["capture_time_s"]))
                         self.assertEqual(f.pose.lost, w["lost"])
                         self.assertEqual(f.cameras, w["cameras"])
+                    if "disagreements" in case:
+                        self.assertEqual(sorted([c, n] for c, n in fusion.disagreements.items()),
+                                         case["disagreements"][k])
+
+    def test_two_cameras_0_5_m_apart_on_one_robot_are_gated_counted_and_not_blended(self):
+        # The vectors' case of that name, by the rule: camera 1's sightings 0.5 m from camera 0's are refused and
+        # counted; every output is camera 0's pose, never the 1.24 m their mean would be.
+        case = next(c for c in self.vectors["pose_cases"] if c["name"].startswith("two cameras 0.5 m apart"))
+        fusion = fu.FrameFusion()
+        for k, frame in enumerate(case["frames"]):
+            got = fusion.take(m.Poses(k, frame["capture_time_s"], tuple(m.RobotPose(**r) for r in frame["robots"]),
+                                      frame["camera_id"]))
+            one = next(f for f in got if f.pose.id == 1)
+            self.assertFalse(one.pose.lost)
+            self.assertEqual(one.cameras, 1)
+            self.assertLess(one.pose.x_m, 1.01, one)  # camera 0's x (1.000, 1.005)
+        self.assertEqual(fusion.disagreements, {1: 2})
 
     def test_obstacles_merge_as_the_cpp_rule_does(self):
         self.assertGreaterEqual(len(self.vectors["obstacle_cases"]), 2)
@@ -59,7 +76,8 @@ class SharedVectors(unittest.TestCase):
         with open(os.path.join(TOP, "shared", "bus", "include", "jetswarm", "bus", "fusion.hpp")) as f:
             header = f.read()
         for name, value in (("kFuseWindow_s", fu.FUSE_WINDOW_S), ("kMinFuseWeight", fu.MIN_FUSE_WEIGHT),
-                            ("kObstacleMerge_m", fu.OBSTACLE_MERGE_M)):
+                            ("kObstacleMerge_m", fu.OBSTACLE_MERGE_M), ("kDisagree_m", fu.DISAGREE_M),
+                            ("kMaxSightingSpeed_mps", fu.MAX_SIGHTING_SPEED_MPS)):
             with self.subTest(name=name):
                 self.assertIn(f"{name} = {value!r};", header.replace("1e-3", "0.001"))
 

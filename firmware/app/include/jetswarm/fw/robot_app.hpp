@@ -73,6 +73,8 @@ class RobotApp {
   /// The group the last formation naming this robot made it a member of; nullopt: in no group.
   const std::optional<std::string>& group() const { return group_; }
   std::uint64_t rejected_pose_jumps() const { return rejected_jumps_; }
+  /// Each camera's sightings refused because another camera saw the robot elsewhere (bus/fusion.hpp).
+  const std::map<std::uint16_t, std::uint64_t>& camera_disagreements() const { return fusion_.disagreements(); }
   /// The robots whose states this one uses: its formation's and those whose poses it read last (their
   /// applied twists feed the law and the filter's prediction), sorted; empty until a poses is read
   /// (then every robot's may matter). The run loop subscribes to these robots' state/<id>/ only.
@@ -87,6 +89,7 @@ class RobotApp {
  private:
   void on_estop(const bus::EstopCmd& cmd);
   void take_pose(const bus::RobotPose& r, std::uint16_t camera, double capture, double now_s);
+  void log_disagreement(int robot, std::uint16_t camera) const;
   ClockSync& clock_for(std::uint16_t camera);
   bool needs_pose(int id, double x_m, double y_m, const std::optional<Vec2>& self_in_message) const;
   void forget_unseen(double now_s);
