@@ -9,6 +9,8 @@ expected robot's state echoes their ``seq``, like operator/delivery's CommandTra
 from __future__ import annotations
 
 import collections
+import dataclasses
+import logging
 import math
 import threading
 import time
@@ -18,11 +20,13 @@ from typing import Iterable, Iterator, Optional, Sequence, Union
 import zmq
 import zmq.utils.z85
 
+from jetswarm import clock_sync as cs
 from jetswarm import fusion as fu
 from jetswarm import messages as m
 
 DEFAULT_FRONTEND = "tcp://127.0.0.1:5555"  # bus::kDefaultFrontend
 DEFAULT_BACKEND = "tcp://127.0.0.1:5556"  # bus::kDefaultBackend
+_log = logging.getLogger("jetswarm")
 DISCOVER_S = 1.0  # without robots=: every robot heard this long is expected (swarmctl's kDiscoverS)
 REPEAT_EVERY_S = 0.5  # swarmctl's repeat interval
 ESTOP_REPEAT_EVERY_S = 0.1  # a robot that missed an e-stop copy stops soon
@@ -304,6 +308,15 @@ class _Reader:
             pass
 
 
+@dataclass(frozen=True)
+class CameraHealth:
+    """One camera as this connection sees it (Swarm.cameras)."""
+
+    clock_offset_s: Optional[float]  # added to its stamps to get this PC's monotonic clock (None: none yet)
+    clock_outliers: int  # its frames refused: stamped far from its recent offset
+    disagreements: int  # its sightings refused: another camera saw that robot elsewhere at the same time
+
+
 class Swarm:
     """A connection to the swarm; use ``jetswarm.connect(...)`` (a context manager)."""
 
@@ -319,6 +332,7 @@ class Swarm:
         self._poses: Optional[m.Poses] = None
         # Several cameras (docs/ARCHITECTURE.md): one pose per robot and one entry per obstacle, by the C++ rule.
         self._frame_fusion = fu.FrameFusion()
+        self._clocks = cs.CameraClocks()  # each camera's stamps on this clock first, as the robots map them
         self._camera_frames: dict[int, tuple[m.Poses, float]] = {}  # camera -> (its newest frame fused, arrival)
         self._obstacle_fusion = fu.ObstacleFusion()
         self._obstacles: Optional[m.Obstacles] = None
@@ -462,19 +476,42 @@ class Swarm:
                             p.on_state(msg)
                     self._state_feed.push(msg)
                 elif isinstance(msg, m.Poses):
-                    frame = m.Poses(msg.frame_seq, msg.capture_time_s,
-                                    tuple(f.pose for f in self._frame_fusion.take(msg)), msg.camera_id)
-                    self._camera_frames[msg.camera_id] = (frame, now)
-                    self._poses = self._union(frame, now)
-                    for r in msg.robots:
-                        self._pose_ids[r.id] = now
-                    self._pose_feed.push(frame)
+                    self._take_poses(msg, now)
                 elif isinstance(msg, m.Obstacles):
                     circles = self._obstacle_fusion.take(msg)
                     self._obstacles = m.Obstacles(msg.stamp_s, tuple(circles), msg.camera_id)
                 elif isinstance(msg, m.EstopCmd):
                     self._estop = msg
                 self._changed.notify_all()
+
+    def _take_poses(self, msg: m.Poses, now: float) -> None:
+        """One camera frame, fused (under the lock). Its stamp is mapped to this clock for fusion only (a camera 1 h
+        ahead would otherwise hold the other cameras' sightings out of the window); a frame the camera's clock
+        refuses as an outlier is not fused, as the robots refuse it. The frame handed out keeps the camera's stamp."""
+        for r in msg.robots:
+            self._pose_ids[r.id] = now
+        local = self._clocks.to_local(msg.camera_id, msg.capture_time_s, now)
+        if local is None:
+            self._log_rate_limited(self._clocks.clocks[msg.camera_id].outliers, "poses of camera %d stamped %.3f "
+                                   "refused: far from the camera's recent clock offset", msg.camera_id,
+                                   msg.capture_time_s)
+            return
+        refused_before = sum(self._frame_fusion.disagreements.values())
+        fused = self._frame_fusion.take(dataclasses.replace(msg, capture_time_s=local))
+        refused = sum(self._frame_fusion.disagreements.values())
+        if refused != refused_before:
+            self._log_rate_limited(refused, "camera %d's frame: sightings of one robot more than %.2f m (+ motion) "
+                                   "apart, not blended (refused so far: %s)", msg.camera_id, fu.DISAGREE_M,
+                                   self._frame_fusion.disagreements)
+        frame = m.Poses(msg.frame_seq, msg.capture_time_s, tuple(f.pose for f in fused), msg.camera_id)
+        self._camera_frames[msg.camera_id] = (frame, now)
+        self._poses = self._union(frame, now)
+        self._pose_feed.push(frame)
+
+    @staticmethod
+    def _log_rate_limited(count: int, fmt: str, *args) -> None:
+        if count % 100 == 1:  # the 1st, 101st, ...: as the robots log them
+            _log.warning(fmt + " (%d so far)", *args, count)
 
     def _union(self, newest: m.Poses, now: float) -> m.Poses:
         """``newest`` (a fused frame) with the robots only the other cameras' newest fused frames hold (those heard
@@ -559,6 +596,14 @@ class Swarm:
             ids = {i for i, (_, t) in self._states.items() if now - t <= max_age_s}
             ids |= {i for i, t in self._pose_ids.items() if now - t <= max_age_s}
         return sorted(ids)
+
+    def cameras(self) -> dict[int, CameraHealth]:
+        """Each camera heard, by id: its clock offset on this PC's clock, the frames its clock refused, and the
+        sightings fusion refused because another camera saw the robot elsewhere (docs/ARCHITECTURE.md)."""
+        with self._lock:
+            disagree = self._frame_fusion.disagreements
+            return {cam: CameraHealth(c.offset_s(), c.outliers, disagree.get(cam, 0))
+                    for cam, c in sorted(self._clocks.clocks.items())}
 
     def rejections(self) -> dict[str, int]:
         """Messages received and rejected, by reason (PROTOCOL.md section 5)."""

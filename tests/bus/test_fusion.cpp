@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <vector>
 
+#include "jetswarm/bus/clock_sync.hpp"
 #include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
 
@@ -240,6 +241,19 @@ void check_obstacle_case(const nlohmann::json& c) {
   }
 }
 
+void check_clock_case(const nlohmann::json& c) {
+  CAPTURE(c["name"].get<std::string>());
+  ClockSync clock(c["mode"] == "estimate" ? ClockSync::Mode::estimate : ClockSync::Mode::shared);
+  for (std::size_t k = 0; k < c["samples"].size(); ++k) {
+    CAPTURE(k);
+    const auto& sample = c["samples"][k];
+    CHECK(clock.observe(sample[0].get<double>(), sample[1].get<double>()) == c["accepted"][k].get<bool>());
+    const auto& want = c["offset_s"][k];
+    REQUIRE(clock.offset_s().has_value() == !want.is_null());
+    if (!want.is_null()) CHECK(*clock.offset_s() == doctest::Approx(want.get<double>()).epsilon(kTol));
+  }
+}
+
 nlohmann::json vectors() {
   std::ifstream in(FUSION_VECTORS_PATH);
   REQUIRE(in);
@@ -256,4 +270,12 @@ TEST_CASE("fusion: the shared test vectors (fusion_vectors.json) give the fused 
   for (const auto& c : v["pose_cases"]) check_pose_case(c);
   REQUIRE(v["obstacle_cases"].size() >= 2);
   for (const auto& c : v["obstacle_cases"]) check_obstacle_case(c);
+}
+
+// The viewers' clocks are the robots' (bus/clock_sync.hpp); the Python port (python/jetswarm/clock_sync.py) checks
+// the same cases.
+TEST_CASE("clock sync: the shared test vectors (fusion_vectors.json clock_cases) give the answers they list") {
+  const auto v = vectors();
+  REQUIRE(v["clock_cases"].size() >= 2);
+  for (const auto& c : v["clock_cases"]) check_clock_case(c);
 }

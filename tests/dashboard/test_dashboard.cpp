@@ -3,6 +3,7 @@
 #define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 #include "jetswarm/dashboard/access.hpp"
@@ -316,6 +317,33 @@ TEST_CASE("live state with two cameras: one pose per robot, never flagged lost w
   live.apply(bus::Obstacles{11.0, {{3.0, 1.0, 0.2}}, 0}, 11.0);
   live.apply(bus::Obstacles{11.0, {{3.02, 1.0, 0.2}}, 1}, 11.0);
   CHECK(json::parse(*live.snapshot(11.1).json)["obstacles"].size() == 1);
+}
+
+TEST_CASE("live state: a camera 1 h ahead does not move the robot's pose, and a disagreeing camera is counted") {
+  LiveState live;
+  // Cameras 0 and 1 (its PC clock 1 h ahead) see robot 1 at x 1.50; then camera 1 hangs and the robot drives to
+  // x 1.00 in camera 0's frames. On raw stamps camera 1's last sighting stayed the newest: the page showed 1.50,
+  // 0.5 m wrong.
+  for (int k = 0; k < 40; ++k) {
+    const double now = 10.0 + 0.033 * k;
+    const double x = k < 10 ? 1.50 : std::max(1.00, 1.50 - 0.02 * (k - 9));  // 0.6 m/s
+    live.apply(bus::Poses{static_cast<std::uint64_t>(k), now - 0.005, {{1, x, 2.0, 0.0, 1.0, false}}, 0}, now);
+    if (k < 10)
+      live.apply(bus::Poses{static_cast<std::uint64_t>(k), now + 3600.0, {{1, x, 2.0, 0.0, 1.0, false}}, 1}, now);
+  }
+  json j = json::parse(*live.snapshot(11.5).json);
+  CHECK(j["robots"][0]["pose"]["x_m"].get<double>() == doctest::Approx(1.00));
+  REQUIRE(j["cameras"].size() == 2);
+  CHECK(j["cameras"][1]["clock_offset_s"].get<double>() == doctest::Approx(-3600.0));
+  CHECK(j["cameras"][0]["disagreements"].get<int>() == 0);
+  CHECK(j["cameras"][1]["disagreements"].get<int>() == 0);
+  // Robot 2 seen 0.5 m apart by the two cameras: camera 1 (seen second) is refused and counted, not blended.
+  live.apply(bus::Poses{40, 11.5, {{2, 3.0, 1.0, 0.0, 1.0, false}}, 0}, 11.505);
+  live.apply(bus::Poses{40, 11.51 + 3600.0, {{2, 3.5, 1.0, 0.0, 1.0, false}}, 1}, 11.515);
+  j = json::parse(*live.snapshot(11.6).json);
+  CHECK(j["robots"][1]["pose"]["x_m"].get<double>() == doctest::Approx(3.0));
+  CHECK(j["cameras"][0]["disagreements"].get<int>() == 0);
+  CHECK(j["cameras"][1]["disagreements"].get<int>() == 1);
 }
 
 TEST_CASE("live state with a standby pair: each broker's stats apart, by its broker_id, not alternating") {

@@ -223,6 +223,28 @@ class ThroughTheBroker(unittest.TestCase):
             self.assertEqual((circles[1].x_m, circles[1].radius_m), (3.0, 0.1))
             self.assertEqual(swarm.rejections(), {})
 
+    def test_a_camera_1_h_ahead_does_not_move_the_robots_pose_in_the_python_api(self):
+        # bus_interop_peer publish-camera-ahead: cameras 0 and 1 (1 h ahead) see robot 1 at x 1.50, then camera 1
+        # hangs and camera 0 sees it at 1.00 (frame_seq > 50). On raw stamps camera 1's last sighting stayed the
+        # newest for an hour: the API showed 1.50, 0.5 m wrong, where the robots (per-camera clocks) had 1.00.
+        with jetswarm.connect(self.frontend, self.backend) as swarm:
+            self.procs.append(subprocess.Popen([PEER, "publish-camera-ahead", self.frontend, "20"]))
+            cameras, after = set(), []
+            for frame in swarm.iter_poses(timeout_s=10):
+                cameras.add(frame.camera_id)
+                if frame.frame_seq > 55:
+                    after.append(frame)
+                if len(after) >= 5:
+                    break
+            self.assertEqual(cameras, {0, 1}, "camera 1's frames before it hung")
+            self.assertEqual(len(after), 5, "camera 0's frames after camera 1 hung, within 10 s")
+            for f in after:
+                self.assertTrue(math.isclose(f.by_id()[1].x_m, 1.00), f)
+            self.assertTrue(math.isclose(swarm.poses().by_id()[1].x_m, 1.00), swarm.poses())
+            health = swarm.cameras()
+            self.assertLess(abs(health[1].clock_offset_s + 3600.0), 1.0, health)  # loopback latency: well under 1 s
+            self.assertEqual(health[1].disagreements, 0, health)
+
     def test_api_refuses_what_swarmctl_refuses(self):
         with jetswarm.connect(self.frontend, self.backend) as swarm:
             for call in (lambda: swarm.goal(1, 1, speed_mps=0.0), lambda: swarm.goal(1, 1, speed_mps=2.0),

@@ -1,13 +1,14 @@
 #!/usr/bin/python3
-"""The Python API's fusion (python/jetswarm/fusion.py) against the C++ rule (bus/fusion.hpp): both give the outputs
-tests/bus/fusion_vectors.json lists for its inputs (the C++ side: tests/bus/test_fusion.cpp). What the API hands
-out from two cameras of a real C++ publisher: test_codec.py.
+"""The Python API's fusion (python/jetswarm/fusion.py) and camera clocks (clock_sync.py) against the C++ rules
+(bus/fusion.hpp, bus/clock_sync.hpp): both give the outputs tests/bus/fusion_vectors.json lists for its inputs (the
+C++ side: tests/bus/test_fusion.cpp). What the API hands out from two cameras of a real C++ publisher: test_codec.py.
 """
 import json
 import math
 import os
 import unittest
 
+from jetswarm import clock_sync as cs
 from jetswarm import fusion as fu
 from jetswarm import messages as m
 
@@ -61,6 +62,19 @@ class SharedVectors(unittest.TestCase):
             self.assertLess(one.pose.x_m, 1.01, one)  # camera 0's x (1.000, 1.005)
         self.assertEqual(fusion.disagreements, {1: 2})
 
+    def test_clocks_map_as_the_cpp_clock_sync_does(self):
+        self.assertGreaterEqual(len(self.vectors["clock_cases"]), 2)
+        for case in self.vectors["clock_cases"]:
+            clock = cs.ClockSync(case["mode"])
+            for k, ((capture, now), accepted, offset) in enumerate(
+                    zip(case["samples"], case["accepted"], case["offset_s"])):
+                with self.subTest(case=case["name"], sample=k):
+                    self.assertEqual(clock.observe(capture, now), accepted)
+                    got = clock.offset_s()
+                    self.assertEqual(got is None, offset is None)
+                    if offset is not None:
+                        self.assertTrue(close(got, offset), (got, offset))
+
     def test_obstacles_merge_as_the_cpp_rule_does(self):
         self.assertGreaterEqual(len(self.vectors["obstacle_cases"]), 2)
         for case in self.vectors["obstacle_cases"]:
@@ -80,6 +94,11 @@ class SharedVectors(unittest.TestCase):
                             ("kMaxSightingSpeed_mps", fu.MAX_SIGHTING_SPEED_MPS)):
             with self.subTest(name=name):
                 self.assertIn(f"{name} = {value!r};", header.replace("1e-3", "0.001"))
+        with open(os.path.join(TOP, "shared", "bus", "include", "jetswarm", "bus", "clock_sync.hpp")) as f:
+            header = f.read()
+        for name, value in (("kMedianSamples", cs.MEDIAN_SAMPLES), ("kOutlierBound_s", cs.OUTLIER_BOUND_S)):
+            with self.subTest(name=name):
+                self.assertIn(f"{name} = {value!r};", header)
 
 
 if __name__ == "__main__":

@@ -7,10 +7,13 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <map>
 #include <mutex>
 #include <set>
+#include <string>
 #include <thread>
 
 #include "jetswarm/bus/client.hpp"
@@ -79,6 +82,11 @@ class Bus {
     std::lock_guard lock(mutex_);
     frames_ = std::move(frames);
   }
+  // Camera `camera`'s PC clock runs `ahead_s` ahead of this one: its frames' stamps.
+  void set_clock_ahead(std::uint16_t camera, double ahead_s) {
+    std::lock_guard lock(mutex_);
+    clock_ahead_s_[camera] = ahead_s;
+  }
 
  private:
   void run() {
@@ -125,14 +133,16 @@ class Bus {
       }
       if (monotonic_s() >= next_poses_s) {
         std::vector<bus::Poses> frames;
+        std::map<std::uint16_t, double> ahead;
         {
           std::lock_guard lock(mutex_);
           frames = frames_;
+          ahead = clock_ahead_s_;
         }
         ++frame_seq;
         for (auto& f : frames) {
           f.frame_seq = frame_seq;
-          f.capture_time_s = monotonic_s();
+          f.capture_time_s = monotonic_s() + (ahead.contains(f.camera_id) ? ahead[f.camera_id] : 0.0);
           state_pub.publish(f);
         }
         next_poses_s = monotonic_s() + 0.05;
@@ -153,6 +163,7 @@ class Bus {
   mutable std::mutex mutex_;
   std::vector<Seen> seen_;
   std::vector<bus::Poses> frames_;
+  std::map<std::uint16_t, double> clock_ahead_s_;
   std::atomic<bool> live_{false};
   std::atomic<bool> stop_{false};
   std::thread thread_;
@@ -377,6 +388,26 @@ TEST_CASE("swarmctl formation --assign nearest: each member takes the slot where
   CHECK(bus.swarmctl({"formation", "abreast", "--assign", "closest"}) == 2);
 }
 
+namespace {
+
+// watch's last table: each robot id's lines.
+std::map<int, std::vector<std::string>> last_table(const std::string& out) {
+  std::map<int, std::vector<std::string>> lines;
+  const auto last = out.rfind("---- ");
+  if (last == std::string::npos) return lines;
+  std::size_t at = out.find('\n', last);
+  while (at != std::string::npos && at + 1 < out.size()) {
+    const std::size_t end = out.find('\n', at + 1);
+    const std::string line = out.substr(at + 1, end - at - 1);
+    int id = 0;
+    if (std::sscanf(line.c_str(), "%d", &id) == 1) lines[id].push_back(line);
+    at = end;
+  }
+  return lines;
+}
+
+}  // namespace
+
 TEST_CASE("swarmctl watch: two cameras' poses of one robot are one fused line, as the robots and the dashboard fuse") {
   Bus bus;
   // Robot 1 in the overlap: camera 0 sees it at x 1.00 (quality 1), camera 1 at x 1.06 (quality 0.5, near its
@@ -394,25 +425,53 @@ TEST_CASE("swarmctl watch: two cameras' poses of one robot are one fused line, a
   const std::string& out = bus.last_stdout;
   const auto last = out.rfind("---- ");
   REQUIRE(last != std::string::npos);
-  std::map<int, std::vector<std::string>> lines;  // id -> its lines in the last table
-  std::size_t at = out.find('\n', last);
-  while (at != std::string::npos && at + 1 < out.size()) {
-    const std::size_t end = out.find('\n', at + 1);
-    const std::string line = out.substr(at + 1, end - at - 1);
-    int id = 0;
-    if (std::sscanf(line.c_str(), "%d", &id) == 1) lines[id].push_back(line);
-    at = end;
-  }
+  const auto lines = last_table(out);
   INFO(out.substr(last));
-  REQUIRE(lines[1].size() == 1);
-  REQUIRE(lines[2].size() == 1);
+  REQUIRE(lines.at(1).size() == 1);
+  REQUIRE(lines.at(2).size() == 1);
   double x = 0, y = 0, hdg = 0;
   int cams = 0;
-  REQUIRE(std::sscanf(lines[1][0].c_str(), "%*d %lf %lf %lf %d", &x, &y, &hdg, &cams) == 4);
+  REQUIRE(std::sscanf(lines.at(1)[0].c_str(), "%*d %lf %lf %lf %d", &x, &y, &hdg, &cams) == 4);
   CHECK(x == doctest::Approx(1.020).epsilon(0.0005));  // printed to the mm
   CHECK(y == doctest::Approx(0.500).epsilon(0.0005));
   CHECK(cams == 2);
-  REQUIRE(std::sscanf(lines[2][0].c_str(), "%*d %lf %lf %lf %d", &x, &y, &hdg, &cams) == 4);
+  REQUIRE(std::sscanf(lines.at(2)[0].c_str(), "%*d %lf %lf %lf %d", &x, &y, &hdg, &cams) == 4);
   CHECK(x == doctest::Approx(2.000).epsilon(0.0005));  // one camera: its pose, unchanged
   CHECK(cams == 1);
+}
+
+TEST_CASE("swarmctl watch: a camera 1 h ahead does not move the robot's pose") {
+  // Cameras 0 and 1 see robot 1 at x 1.50; camera 1's PC clock is 1 h ahead. Then camera 1 hangs (no frames) and
+  // the robot is at x 1.00 in camera 0's. On raw stamps camera 1's last sighting stays the newest for an hour and
+  // watch printed x 1.50, 0.5 m wrong, while the robots (per-camera clock offsets) used camera 0's 1.00.
+  Bus bus;
+  bus.set_clock_ahead(1, 3600.0);
+  bus::Poses cam0;
+  cam0.camera_id = 0;
+  cam0.robots = {{1, 1.50, 0.50, 0.0, 1.0, false}};
+  bus::Poses cam1 = cam0;
+  cam1.camera_id = 1;
+  bus.set_frames({cam0, cam1});
+  std::thread hang([&] {
+    std::this_thread::sleep_for(1200ms);  // watch has heard both (checked below: camera 1's line)
+    cam0.robots[0].x_m = 1.00;
+    bus.set_frames({cam0});
+  });
+  const int rc = bus.swarmctl({"watch", "--duration", "3"});
+  hang.join();
+  CHECK_MESSAGE(rc == 0, bus.last_stderr);
+  const std::string& out = bus.last_stdout;
+  INFO(out.substr(out.rfind("---- ") == std::string::npos ? 0 : out.rfind("---- ")));
+  const auto lines = last_table(out);
+  REQUIRE(lines.contains(1));
+  double x = 0, y = 0, hdg = 0;
+  int cams = 0;
+  REQUIRE(std::sscanf(lines.at(1)[0].c_str(), "%*d %lf %lf %lf %d", &x, &y, &hdg, &cams) == 4);
+  CHECK(x == doctest::Approx(1.000).epsilon(0.0005));
+  CHECK(cams == 1);
+  // Camera 1 was heard, its offset estimated: about -3600 s (plus the loopback latency, far under 1 s).
+  const auto cam1_line = out.rfind("camera 1: clock offset ");
+  REQUIRE(cam1_line != std::string::npos);
+  const double offset_s = std::stod(out.substr(cam1_line + std::strlen("camera 1: clock offset ")));
+  CHECK(std::abs(offset_s + 3600.0) < 1.0);
 }

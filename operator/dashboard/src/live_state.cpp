@@ -67,6 +67,21 @@ json formation_json(const bus::FormationCmd& cmd, const std::vector<int>& seen, 
   return f;
 }
 
+// Each camera heard: its clock offset on the dashboard's clock, frames refused by it, and sightings fusion refused
+// because another camera saw the robot elsewhere (bus/clock_sync.hpp, bus/fusion.hpp).
+json cameras_json(const bus::CameraClocks& clocks, const bus::PoseFusion& fusion) {
+  json cameras = json::array();
+  for (const auto& [cam, clock] : clocks.clocks()) {
+    const auto refused = fusion.disagreements().find(cam);
+    const auto offset = clock.offset_s();
+    cameras.push_back({{"id", cam},
+                       {"clock_offset_s", offset ? json(*offset) : json(nullptr)},
+                       {"clock_outliers", clock.outliers()},
+                       {"disagreements", refused == fusion.disagreements().end() ? 0 : refused->second}});
+  }
+  return cameras;
+}
+
 }  // namespace
 
 double next_stream_deadline(double deadline_s, double start_s, double period_s) {
@@ -79,14 +94,7 @@ void LiveState::apply(const bus::Message& message, double now_s) {
   {
     std::lock_guard lock(mutex_);
     if (const auto* p = std::get_if<bus::Poses>(&message)) {
-      // One pose per robot however many cameras see it (bus/fusion.hpp); a robot this camera lost but another
-      // sees is not touched by this frame.
-      for (const auto& f : fusion_.take(*p)) {
-        auto& e = robots_[f.pose.id];
-        e.pose = f.pose;
-        e.pose_rx_s = now_s;
-      }
-      poses_ = *p;
+      take_poses(*p, now_s);
     } else if (const auto* s = std::get_if<bus::RobotState>(&message)) {
       auto& e = robots_[s->id];
       e.state = *s;
@@ -205,6 +213,23 @@ std::uint64_t LiveState::messages_applied() const {
   return applied_;
 }
 
+void LiveState::take_poses(const bus::Poses& p, double now_s) {
+  poses_ = p;
+  // Stamps on this clock first, per camera as the robots map them: a camera 1 h ahead would otherwise hold every
+  // other camera's sightings out of the fusion window (its outliers the robots refuse: not fused here either).
+  const auto local = clocks_.to_local(p.camera_id, p.capture_time_s, now_s);
+  if (!local) return;
+  bus::Poses frame = p;
+  frame.capture_time_s = *local;
+  // One pose per robot however many cameras see it (bus/fusion.hpp); a robot this camera lost but another
+  // sees is not touched by this frame.
+  for (const auto& f : fusion_.take(frame)) {
+    auto& e = robots_[f.pose.id];
+    e.pose = f.pose;
+    e.pose_rx_s = now_s;
+  }
+}
+
 std::string LiveState::make_json(double now_s) const {
   json j;
   j["t_s"] = now_s;
@@ -312,6 +337,7 @@ std::string LiveState::make_json(double now_s) const {
       j["broker"] = j["brokers"].back();
     }
   }
+  j["cameras"] = cameras_json(clocks_, fusion_.poses());
   j["commands"] = json::parse(commands_json_, nullptr, false);
   // A robot's last_error is free text: never let a byte that is not UTF-8 break the stream.
   return j.dump(-1, ' ', false, json::error_handler_t::replace);

@@ -6,6 +6,7 @@
 #include <map>
 #include <set>
 
+#include "jetswarm/bus/clock_sync.hpp"
 #include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/geometry.hpp"
@@ -21,6 +22,27 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
+// The frame on this PC's clock for fusion (the robots' per-camera offset: bus/clock_sync.hpp), nullopt for an
+// outlier the robots refuse too: a camera 1 h ahead would otherwise hold every other camera out of the window.
+std::optional<bus::Poses> on_local_clock(bus::CameraClocks& clocks, const bus::Poses& p) {
+  const auto local = clocks.to_local(p.camera_id, p.capture_time_s, monotonic_s());
+  if (!local) return std::nullopt;
+  bus::Poses frame = p;
+  frame.capture_time_s = *local;
+  return frame;
+}
+
+// One line per camera heard: its clock offset and the sightings fusion refused (a camera that disagrees).
+void print_cameras(const bus::CameraClocks& clocks, const bus::PoseFusion& fusion) {
+  for (const auto& [cam, clock] : clocks.clocks()) {
+    const auto refused = fusion.disagreements().find(cam);
+    std::printf("camera %u: clock offset %+.3f s, %llu frames refused (clock), %llu sightings refused (disagree)\n",
+                static_cast<unsigned>(cam), clock.offset_s().value_or(kNaN),
+                static_cast<unsigned long long>(clock.outliers()),
+                static_cast<unsigned long long>(refused == fusion.disagreements().end() ? 0 : refused->second));
+  }
+}
+
 }  // namespace
 
 int watch(const Options& o, std::optional<double> duration_s) {
@@ -31,6 +53,7 @@ int watch(const Options& o, std::optional<double> duration_s) {
   std::map<int, std::pair<bus::RobotState, double>> states;  // state, arrival
   // One pose per robot however many cameras see it: the robots' and the dashboard's rule (bus/fusion.hpp).
   bus::FrameFusion fusion;
+  bus::CameraClocks clocks;
   std::map<int, std::pair<bus::FusedPose, double>> poses;  // fused pose, arrival
   const double start = monotonic_s();
   double next_print = start;
@@ -38,7 +61,8 @@ int watch(const Options& o, std::optional<double> duration_s) {
     if (auto r = sub.receive(50ms)) {
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) states[s->id] = {*s, monotonic_s()};
       if (const auto* p = std::get_if<bus::Poses>(&r->message))
-        for (const auto& f : fusion.take(*p)) poses[f.pose.id] = {f, monotonic_s()};
+        if (const auto frame = on_local_clock(clocks, *p))
+          for (const auto& f : fusion.take(*frame)) poses[f.pose.id] = {f, monotonic_s()};
     }
     if (monotonic_s() < next_print) continue;
     next_print = monotonic_s() + 0.5;
@@ -60,6 +84,7 @@ int watch(const Options& o, std::optional<double> duration_s) {
                   st != states.end() ? st->second.first.pose_age_s : kNaN, state_age > 1e8 ? kNaN : state_age,
                   lost ? "LOST" : "ok");
     }
+    print_cameras(clocks, fusion.poses());
     std::fflush(stdout);
   }
   return kExitOk;

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "jetswarm/bus/clock_sync.hpp"
 #include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
 
@@ -76,6 +77,7 @@ class LiveState {
     double state_rx_s = 0.0;
   };
   std::string make_json(double now_s) const;
+  void take_poses(const bus::Poses& p, double now_s);
 
   LiveOptions options_;
   mutable std::mutex mutex_;
@@ -87,6 +89,7 @@ class LiveState {
   std::optional<bus::Poses> poses_;
   std::optional<bus::Obstacles> obstacles_;  // every camera's list merged (circles), the last one's stamp
   bus::FrameFusion fusion_;                  // several cameras: one pose per robot, as the robots fuse them
+  bus::CameraClocks clocks_;                 // ... after each camera's stamps are mapped to this clock, as theirs
   bus::ObstacleFusion obstacle_fusion_;
   // Each group's newest formation and task (a group's command never hides another's); the newest of
   // all as well, for "formation", "goal", "path" and "task" (the page before groups, swarmctl users).
