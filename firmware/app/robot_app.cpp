@@ -8,41 +8,6 @@
 
 namespace jetswarm::fw {
 
-bool ClockSync::observe(double capture_remote_s, double now_s) {
-  if (mode_ == Mode::shared) {
-    // One clock: a stamp from the future is wrong (a pose from then would never go stale).
-    const bool ok = capture_remote_s <= now_s + kOutlierBound_s;
-    if (!ok) ++outliers_;
-    return ok;
-  }
-  const double offset = now_s - capture_remote_s;
-  recent_.push_back(offset);
-  if (recent_.size() > kMedianSamples) recent_.pop_front();
-  std::vector<double> sorted(recent_.begin(), recent_.end());
-  const auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
-  std::nth_element(sorted.begin(), mid, sorted.end());
-  const double median = *mid;
-  // Samples the median has left behind (an outlier that came first, the clock before a step) go.
-  std::erase_if(samples_, [&](const auto& s) { return std::abs(s.second - median) > kOutlierBound_s; });
-  if (std::abs(offset - median) > kOutlierBound_s) {
-    ++outliers_;
-    return false;
-  }
-  // Monotonic deque of minima over the window: O(1) amortised.
-  while (!samples_.empty() && samples_.back().second >= offset) samples_.pop_back();
-  samples_.emplace_back(now_s, offset);
-  while (samples_.size() > 1 && samples_.front().first < now_s - window_s_) samples_.pop_front();
-  return true;
-}
-
-std::optional<double> ClockSync::offset_s() const {
-  if (mode_ == Mode::shared) return 0.0;
-  if (samples_.empty()) return std::nullopt;
-  return samples_.front().second;
-}
-
-double ClockSync::to_local(double remote_s) const { return remote_s + offset_s().value_or(0.0); }
-
 RobotApp::RobotApp(RobotAppConfig config)
     : config_(std::move(config)),
       controller_(config_.id, config_.control.robot, config_.control.leader, config_.control.gains) {
@@ -148,8 +113,10 @@ void RobotApp::take_pose(const bus::RobotPose& r, std::uint16_t camera, double c
   // One pose per robot however many cameras see it: this sighting fused with the other cameras' recent ones,
   // stamped with their weighted capture time (one camera: the sighting as it is). Flagged lost: nothing new
   // (keep the last pose and let it age).
+  const auto refused_before = fusion_.disagreements_total();
   const auto fused = fusion_.take(camera, r, capture);
-  if (!fused) return;
+  if (fusion_.disagreements_total() != refused_before) log_disagreement(r.id, camera);
+  if (!fused || fused->pose.lost) return;  // disagreeing cameras, none chosen: as a lost sighting
   const control::PoseStamped stamped{{fused->pose.x_m, fused->pose.y_m, fused->pose.heading_rad},
                                      fused->capture_time_s};
   if (r.id == config_.id) {
@@ -169,6 +136,17 @@ void RobotApp::take_pose(const bus::RobotPose& r, std::uint16_t camera, double c
   auto& n = neighbours_[r.id];
   n.id = r.id;
   n.pose = stamped;
+}
+
+void RobotApp::log_disagreement(int robot, std::uint16_t camera) const {
+  // Rate-limited as the clock outliers: the 1st, 101st, ... refusal, with every camera's count so far.
+  if (fusion_.disagreements_total() % 100 != 1) return;
+  std::string counts;
+  for (const auto& [cam, n] : fusion_.disagreements()) counts += fmt::format(" camera {}: {}", cam, n);
+  spdlog::warn(
+      "robot {}: cameras' sightings more than {:.2f} m (+ motion) apart, camera {}'s frame: not blended "
+      "(refused so far:{})",
+      robot, bus::kDisagree_m, camera, counts);
 }
 
 double RobotApp::needed_radius_m() const {

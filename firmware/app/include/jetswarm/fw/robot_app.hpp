@@ -4,12 +4,12 @@
 #pragma once
 
 #include <cstdint>
-#include <deque>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "jetswarm/bus/clock_sync.hpp"
 #include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/bus/fusion.hpp"
 #include "jetswarm/bus/messages.hpp"
@@ -19,34 +19,8 @@
 
 namespace jetswarm::fw {
 
-/// Maps the camera PC's capture timestamps into this robot's monotonic clock.
-/// `shared`: the same clock (one host: swarm-sim world, tests). `estimate`: offset = the smallest
-/// (arrival - capture) over a sliding window, which absorbs the smallest network latency (a few ms).
-/// Outliers are refused: a sample whose offset is more than kOutlierBound_s from the median of the last
-/// kMedianSamples offsets never enters the window (one pose stamped 1 h ahead must not make every pose
-/// look 1 h old for the whole window), and samples the median has left behind are dropped, so a real
-/// clock step (the camera PC restarted) is followed once half the recent samples agree on it.
-class ClockSync {
- public:
-  enum class Mode { shared, estimate };
-  static constexpr std::size_t kMedianSamples = 15;  // half a second of poses at 30 Hz
-  static constexpr double kOutlierBound_s = 0.25;    // also: how far in the future a shared stamp may be
-  explicit ClockSync(Mode mode = Mode::shared, double window_s = 10.0) : mode_(mode), window_s_(window_s) {}
-  /// Records one capture stamp that arrived at local time now_s. False for an outlier: the caller
-  /// ignores that message's poses.
-  bool observe(double capture_remote_s, double now_s);
-  double to_local(double remote_s) const;
-  std::optional<double> offset_s() const;
-  Mode mode() const { return mode_; }
-  std::uint64_t outliers() const { return outliers_; }
-
- private:
-  Mode mode_;
-  double window_s_;
-  std::deque<std::pair<double, double>> samples_;  // (arrival, arrival - capture), offsets increasing
-  std::deque<double> recent_;                      // the newest offsets, outliers included
-  std::uint64_t outliers_ = 0;
-};
+/// The per-camera clock offset (bus/clock_sync.hpp: shared with the viewers).
+using ClockSync = bus::ClockSync;
 
 struct RobotAppConfig {
   int id = 1;
@@ -103,6 +77,8 @@ class RobotApp {
   /// The group the last formation naming this robot made it a member of; nullopt: in no group.
   const std::optional<std::string>& group() const { return group_; }
   std::uint64_t rejected_pose_jumps() const { return rejected_jumps_; }
+  /// Each camera's sightings refused because another camera saw the robot elsewhere (bus/fusion.hpp).
+  const std::map<std::uint16_t, std::uint64_t>& camera_disagreements() const { return fusion_.disagreements(); }
   /// The robots whose states this one uses: its formation's and those whose poses it read last (their
   /// applied twists feed the law and the filter's prediction), sorted; empty until a poses is read
   /// (then every robot's may matter). The run loop subscribes to these robots' state/<id>/ only.
@@ -126,6 +102,7 @@ class RobotApp {
   bool obstacle_cull_due() const;
   void cull_obstacles();
   void take_pose(const bus::RobotPose& r, std::uint16_t camera, double capture, double now_s);
+  void log_disagreement(int robot, std::uint16_t camera) const;
   ClockSync& clock_for(std::uint16_t camera);
   bool needs_pose(int id, double x_m, double y_m, const std::optional<Vec2>& self_in_message) const;
   void forget_unseen(double now_s);
