@@ -473,6 +473,8 @@ class Swarm:
         64 of its source (the C++ DuplicateFilter's rule; at most 512 sources, the oldest forgotten)."""
         if self._seen is None:
             return False
+        if isinstance(msg, m.EstopCmd):
+            return False  # never a copy (PROTOCOL.md 4b): merged every time, as the C++ has no key for it
         if isinstance(msg, m.Poses):
             seq = (msg.frame_seq, msg.capture_time_s)
         elif isinstance(msg, (m.State, m.Obstacles)):
@@ -841,12 +843,14 @@ class Swarm:
     def estop(self, robots: Optional[Sequence[int]] = None) -> Command:
         """Stops every robot now: published at once, whatever is heard, and republished every 0.1 s until every
         robot echoes it. Latched until a resume() names it (PROTOCOL.md 4b)."""
+        robots = ck.robot_ids("estop", "robots", robots, none_ok=True)
         return self._submit(m.EstopCmd([m.new_engage_id()]), robots)
 
     def resume(self, robots: Optional[Sequence[int]] = None) -> Command:
         """Releases the e-stop: names every engage seen in force (in the robots' states, each robot's own start
         engage among them, and in the brokers' e-stop words) once the connection has listened DISCOVER_S. An
         e-stop pressed after this call, or a robot that restarts, still holds: resume() again."""
+        robots = ck.robot_ids("resume", "robots", robots, none_ok=True)
         self._discovered()
         with self._lock:
             ids = set(self._estop_latch.active)

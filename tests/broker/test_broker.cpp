@@ -1169,15 +1169,17 @@ TEST_CASE("two subscribers that never read grew the broker to 408 MB: its RSS st
     }
   }
   const auto t_end = std::chrono::steady_clock::now() + 3s;
-  while (got < 150 && std::chrono::steady_clock::now() < t_end) take(100ms);
+  constexpr std::uint64_t kStates = 4000 / 20;
+  while (got < kStates && std::chrono::steady_clock::now() < t_end) take(100ms);
   const long during_kib = b.proc.rss_kib();
   stalled.clear();
   // Handed back after they closed (it stayed resident): by the broker's next stats tick (1 s) after they left.
   for (int i = 0; i < 30 && b.proc.rss_kib() - before_kib > 16 * 1024; ++i) std::this_thread::sleep_for(100ms);
   const long after_kib = b.proc.rss_kib();
   MESSAGE("broker RSS " << before_kib << " KiB -> " << during_kib << " KiB with two stalled subscribers -> "
-                        << after_kib << " KiB after they closed; the reader got " << got << " of 150 states");
-  CHECK(got == 150);  // the other subscriber missed nothing
+                        << after_kib << " KiB after they closed; the reader got " << got << " of " << kStates
+                        << " states");
+  CHECK(got == kStates);  // the other subscriber missed nothing
   // Two subscribers' bound (62.5 MiB each) and 16 MiB of allocator slack; without it, 240 MB stayed queued.
   CHECK(during_kib - before_kib < (2 * 64 + 16) * 1024);
   CHECK(after_kib - before_kib < 16 * 1024);

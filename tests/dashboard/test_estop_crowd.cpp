@@ -65,7 +65,7 @@ class EstopWatch {
       auto r = sub_.receive(10ms);
       if (!r) continue;
       const double at_s = monotonic_s();
-      if (const auto* e = std::get_if<bus::EstopCmd>(&r->message); e && e->engaged) {
+      if (const auto* e = std::get_if<bus::EstopCmd>(&r->message); e && e->engaged()) {
         std::lock_guard lock(mutex_);
         seen_.emplace_back(at_s, e->seq);
       }

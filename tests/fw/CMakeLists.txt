@@ -15,3 +15,11 @@ if(TARGET swarm-fw AND TARGET swarm-broker)
                                                      SWARM_FW_PATH="$<TARGET_FILE:swarm-fw>")
   add_dependencies(test_fw_process swarm-broker swarm-fw)
 endif()
+
+# The e-stop across a standby pair (issue 30): two swarm-broker processes, the firmware's RobotApp as the robot.
+if(TARGET swarm-broker)
+  add_jetswarm_test(test_estop_order SOURCES test_estop_order.cpp LIBS jetswarm::fw_app jetswarm::bus jetswarm::time
+                    jetswarm::test_support LABELS system TIMEOUT 120)
+  target_compile_definitions(test_estop_order PRIVATE SWARM_BROKER_PATH="$<TARGET_FILE:swarm-broker>")
+  add_dependencies(test_estop_order swarm-broker)
+endif()

@@ -44,8 +44,8 @@ COMMANDS = [
     m.GoalCmd(1.0, 2.0, 0.1, "red", 7),
     m.PathCmd([(1.0, 2.0), (3.0, -4.5)], 0.2, "", 8),
     m.ParamsCmd({"tracking.k1": 1.5, "k_l_per_s": 2.0}, "blue_1", 9),
-    m.EstopCmd(False, 10),
-    m.EstopCmd(True, 11),
+    m.EstopCmd([], [5, 0xFFFFFFFFFFFFFFFF], 10),
+    m.EstopCmd([0x1234567890ABCDEF], [], 11),
 ]
 
 
@@ -74,13 +74,13 @@ class Codec(unittest.TestCase):
     def test_estop_writes_engaged_even_when_true(self):
         # A reader that sees no field takes the default (true), but the C++ encoder always writes it.
         from jetswarm.wire import EstopCmd as WEstop
-        _, payload = m.encode(m.EstopCmd(True, 1))
+        _, payload = m.encode(m.EstopCmd([7], [], 1))
         t = WEstop.EstopCmd.GetRootAs(payload, 0)
         self.assertNotEqual(t._tab.Offset(8), 0, "engaged not written")
 
     def test_decoder_refuses_what_receivers_must(self):
         cases = [
-            ("cmd/goal", goal_with_version(3), "wrong_major_version"),
+            ("cmd/goal", goal_with_version(4), "wrong_major_version"),
             ("cmd/goal", b"\x01\x02", "corrupt"),
             ("cmd/nothing", goal_with_version(2), "unknown_topic"),
             ("state/07/", b"", "unknown_topic"),
@@ -305,7 +305,9 @@ class SeveralBrokers(unittest.TestCase):
         procs.stop_all(self.procs)
         self.ctx.destroy(linger=0)
 
-    def test_each_message_through_two_brokers_is_taken_once(self):
+    def test_an_estop_word_through_two_brokers_is_taken_from_each_never_dropped_as_a_copy(self):
+        # PROTOCOL.md 4b: e-stop words have no duplicate key (merging one twice is harmless; dropping a re-sent
+        # engage let robots drive on). Both brokers' copies reach the API, and its view merges them.
         with jetswarm.connect(frontend=f"{self.fa},{self.fb}", backend=f"{self.ba},{self.bb}") as swarm:
             taken, dropped = {}, [0]
             real = swarm._duplicate
@@ -314,7 +316,7 @@ class SeveralBrokers(unittest.TestCase):
                 dup = real(topic, msg)
                 if dup:
                     dropped[0] += 1
-                elif isinstance(msg, m.EstopCmd):
+                elif isinstance(msg, m.EstopCmd) and msg.seq >= 1000:  # not a broker's own word (seq 1)
                     taken[msg.seq] = taken.get(msg.seq, 0) + 1
                 return dup
 
@@ -323,23 +325,23 @@ class SeveralBrokers(unittest.TestCase):
             pub.setsockopt(zmq.LINGER, 0)
             pub.connect(self.fa)
             pub.connect(self.fb)
-            seq = 0
+            seq = 1000
             deadline = time.monotonic() + 10
-            while dropped[0] == 0:  # until both brokers deliver
+            while 2 not in taken.values():  # until both brokers deliver
                 self.assertLess(time.monotonic(), deadline)
                 seq += 1
-                pub.send_multipart(m.encode(m.EstopCmd(engaged=True, seq=seq)))
+                pub.send_multipart(m.encode(m.EstopCmd([seq], [], seq)))
                 time.sleep(0.02)
             first = seq + 1
             for seq in range(first, first + 50):
-                pub.send_multipart(m.encode(m.EstopCmd(engaged=True, seq=seq)))
+                pub.send_multipart(m.encode(m.EstopCmd([seq], [], seq)))
                 time.sleep(0.002)
             deadline = time.monotonic() + 5
-            while len([s for s in taken if s >= first]) < 50 and time.monotonic() < deadline:
+            while sum(taken.get(s, 0) for s in range(first, first + 50)) < 100 and time.monotonic() < deadline:
                 time.sleep(0.05)
-            time.sleep(0.3)  # the slower broker's copies
-            self.assertEqual([taken.get(s, 0) for s in range(first, first + 50)], [1] * 50)
-            self.assertGreaterEqual(dropped[0], 40)
+            self.assertEqual([taken.get(s, 0) for s in range(first, first + 50)], [2] * 50)
+            self.assertEqual(dropped[0], 0)
+            self.assertTrue(swarm.estop_state().engaged)
             pub.close()
 
 

@@ -111,8 +111,8 @@ class System(unittest.TestCase):
             self.assertEqual(swarm.rejections(), {})
 
     def test_a_restarted_robot_waits_for_a_new_resume_and_takes_the_apis_next_one(self):
-        # PROTOCOL.md section 4: a robot that restarts comes up e-stopped and takes the broker's replay (the last
-        # resume) as the past; the API's seqs are wall-clock ms, so its next resume is new to it.
+        # PROTOCOL.md 4b: a robot that restarts comes up e-stopped by an engage of its own, which the broker's
+        # replay of the last resume does not name; the API's next resume names it.
         self.start(CI_SCENARIO)
         with jetswarm.connect(self.frontend, self.backend) as swarm:
             self.wait_for_robots(swarm, 3)
@@ -127,7 +127,7 @@ class System(unittest.TestCase):
             self.assertEqual(back.mode, "estop")
             time.sleep(1.0)  # it has heard the broker's replay of the first resume by now: still e-stopped
             self.assertEqual(swarm.state(3).mode, "estop", "a restarted robot drove off on the old resume")
-            self.assertNotEqual(back.estop_seq, first.seq)
+            self.assertTrue(swarm.state(3).estop_engages, "its own start engage, which the next resume names")
             second = swarm.resume().confirmed(10)
             self.assertEqual(second.expected, [1, 2, 3])
             self.assertGreater(second.seq, first.seq + 1)

@@ -305,8 +305,11 @@ std::string LiveState::make_json(double now_s) const {
                      {"goal", t.goal ? goal_json(*t.goal) : json(nullptr)},
                      {"path", t.path ? path_json(*t.path) : json(nullptr)}});
   j["tasks"] = tasks;
-  j["estop"] = estop_ ? json{{"seq", estop_->seq}, {"engaged", estop_->engaged()}, {"engages", estop_->engages.size()}}
-                      : json(nullptr);
+  // Engaged while any engage is in force in the brokers' words or a robot's state (docs/PROTOCOL.md 4b): the last
+  // word heard may be a resume that left robots stopped.
+  const auto in_force = engages_.in_force();
+  j["estop"] =
+      estop_ ? json{{"seq", estop_->seq}, {"engaged", !in_force.empty()}, {"engages", in_force.size()}} : json(nullptr);
   if (params_) {
     json p = json::object();
     for (const auto& kv : params_->params) p[kv.key] = kv.value;
