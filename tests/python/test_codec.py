@@ -116,6 +116,41 @@ class ThroughTheBroker(unittest.TestCase):
         procs.stop_all(self.procs)
         self.ctx.destroy(linger=0)
 
+    def latched_estop(self) -> m.EstopCmd:
+        """The broker's latched e-stop word, as a new subscriber gets it."""
+        sub = self.ctx.socket(zmq.SUB)
+        sub.setsockopt(zmq.LINGER, 0)
+        sub.connect(self.backend)
+        sub.setsockopt(zmq.SUBSCRIBE, m.ESTOP_TOPIC.encode())
+        try:
+            if not sub.poll(2000):
+                self.fail("no latched e-stop word within 2 s")
+            topic, payload = sub.recv_multipart()
+            return m.decode(topic.decode(), payload)
+        finally:
+            sub.close()
+
+    def test_an_estop_with_no_robot_heard_is_published_at_once_and_latched_by_the_broker(self):
+        # issue 30 item 3: estop() with no robot heard ended as no_robots and was never published, so the broker's
+        # latched e-stop did not change (robots rebooting would come up to a word without this engage).
+        with jetswarm.connect(self.frontend, self.backend) as swarm:
+            swarm._discovered()  # its discovery is over: nothing heard
+            sent = swarm.estop()
+            engage = sent._p.cmd.engages[0]
+            deadline = time.monotonic() + 5
+            while engage not in self.latched_estop().engages:
+                self.assertLess(time.monotonic(), deadline, "the e-stop never reached the broker")
+                time.sleep(0.05)
+            self.assertEqual(sent.status, "no_robots")  # reported: nobody answered
+            with self.assertRaises(jetswarm.NotConfirmed):
+                sent.confirmed(0.5)
+            # A resume names what is in force (the broker's power-up engage and this one), and is latched too.
+            swarm.resume()
+            deadline = time.monotonic() + 5
+            while self.latched_estop().engaged:
+                self.assertLess(time.monotonic(), deadline, "the resume never released the broker's word")
+                time.sleep(0.05)
+
     def publish_until_latched(self, topic, payload, want_seq, timeout_s=5.0):
         """Publishes [topic, payload]; then a new subscriber gets the broker's latched copies: want_seq when
         it is among them, else the newest one's seq."""
