@@ -305,11 +305,12 @@ std::string LiveState::make_json(double now_s) const {
                      {"goal", t.goal ? goal_json(*t.goal) : json(nullptr)},
                      {"path", t.path ? path_json(*t.path) : json(nullptr)}});
   j["tasks"] = tasks;
-  // Engaged while any engage is in force in the brokers' words or a robot's state (docs/PROTOCOL.md 4b): the last
-  // word heard may be a resume that left robots stopped.
-  const auto in_force = engages_.in_force();
-  j["estop"] =
-      estop_ ? json{{"seq", estop_->seq}, {"engaged", !in_force.empty()}, {"engages", in_force.size()}} : json(nullptr);
+  // Engaged while an engage is in force in the brokers' merged words or in a live robot's state (docs/PROTOCOL.md
+  // 4b): the last word heard may be a resume that left robots stopped. A robot that went silent does not count.
+  std::size_t in_force = engages_.brokers_in_force();
+  for (const auto& [id, e] : robots_)
+    if (e.state && now_s - e.state_rx_s < options_.link_lost_after_s) in_force += e.state->estop_engages.size();
+  j["estop"] = estop_ ? json{{"seq", estop_->seq}, {"engaged", in_force > 0}, {"engages", in_force}} : json(nullptr);
   if (params_) {
     json p = json::object();
     for (const auto& kv : params_->params) p[kv.key] = kv.value;

@@ -22,6 +22,8 @@ class EngagesSeen {
   /// The resume that releases them (seq 0: the tracker assigns it).
   bus::EstopCmd resume() const { return {0, {}, in_force()}; }
   std::size_t robots_heard() const { return robots_.size(); }
+  /// How many engages the brokers' words hold in force.
+  std::size_t brokers_in_force() const { return brokers_.active().size(); }
 
  private:
   std::map<int, std::vector<bus::EngageId>> robots_;
