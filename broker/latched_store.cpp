@@ -44,7 +44,7 @@ Result<LatchedEntries> load_latched(const std::string& path) {
     return Result<LatchedEntries>::failure(path + ": not a swarm-broker state file, or truncated" + hint);
   const auto* state = flatbuffers::GetRoot<w::LatchedState>(data);
   // A 1.x or 2.x broker's file still loads: 3.0 decodes their entries (1.x: the default group's; a 2.x e-stop
-  // release is dropped at load, so such a broker starts engaged).
+  // release is dropped at load: it names no engage).
   if (const auto major = state->protocol()->major_version();
       major < bus::kOldestReadableMajor || major > bus::kProtocolMajor)
     return Result<LatchedEntries>::failure(path + ": written by protocol major version " +
