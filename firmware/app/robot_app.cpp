@@ -262,8 +262,14 @@ std::vector<int> RobotApp::known_robots() const {
   return ids;  // std::map: sorted
 }
 
+void RobotApp::on_bus_connected() {
+  if (!estop_word_due_) spdlog::info("bus connection made: stopped until a cmd/estop word comes");
+  estop_word_due_ = true;
+}
+
 void RobotApp::on_estop(const bus::EstopCmd& e) {
   echoed_.estop = e.seq;
+  estop_word_due_ = false;
   if (!estop_latch_.merge(e) || estop_latch_.engaged() == estop_) return;
   estop_ = estop_latch_.engaged();
   if (estop_)
@@ -465,7 +471,7 @@ RobotApp::Step RobotApp::step(double now_s) {
   in.self = self_;
   in.neighbours = neighbour_list_;
   in.obstacles = obstacles_;
-  in.estop = estop_;
+  in.estop = estop();
 
   Step out;
   out.output = controller_.step(in);

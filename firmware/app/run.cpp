@@ -86,6 +86,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   // the loop spent most of its CPU in ZeroMQ's poll and wake-ups (docs/PERFORMANCE.md, "100 robots").
   bus::Subscriber sub(context, cfg.backend, options);
   for (std::string_view t : {bus::kPosesTopic, bus::kObstaclesTopic, bus::kCommandPrefix}) sub.subscribe(t);
+  sub.watch_connections();  // a broker back: stopped until its e-stop word (RobotApp::on_bus_connected)
   // And of the states only those of the robots it uses (RobotApp::state_ids_used: its formation and the
   // robots near enough to constrain it): every robot's at 100 robots made the broker send each state to
   // every robot (N squared). Until the first poses, and whenever it reads every entry, all of them.
@@ -139,6 +140,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     }
     const double now = monotonic_s();
     bool new_pose = false;
+    if (latest.after_connection) app.on_bus_connected();
     for (const auto& e : latest) app.on_message(e.message, now);
     // Poses are read in place, only the entries this robot uses: the newest that is valid (a refused one
     // is counted, and the one before it is tried, as poll_latest keeps the newest valid of a topic).

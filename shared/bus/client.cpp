@@ -65,9 +65,18 @@ bool Publisher::publish(const Message& message) {
 std::string Publisher::endpoint() const { return endpoint_; }
 
 Subscriber::Subscriber(zmq::context_t& context, const std::string& endpoint, const SocketOptions& options)
-    : socket_(context, zmq::socket_type::sub) {
+    : context_(context), socket_(context, zmq::socket_type::sub) {
   apply_options(socket_, options);
   if (attach(socket_, endpoint, options.bind, endpoint_) > 1) duplicates_.emplace();
+}
+
+void Subscriber::watch_connections() {
+  if (!watch_) watch_ = std::make_unique<ConnectionWatch>(context_, socket_);
+}
+
+bool Subscriber::connection_made() {
+  if (watch_ && watch_->made()) connection_pending_ = true;
+  return connection_pending_;
 }
 
 void Subscriber::subscribe(std::string_view prefix) { socket_.set(zmq::sockopt::subscribe, prefix); }
@@ -77,11 +86,15 @@ std::string Subscriber::endpoint() const { return endpoint_; }
 
 std::optional<Subscriber::Raw> Subscriber::read_one(bool wait, std::chrono::milliseconds timeout) {
   Raw raw;
+  // Before each read, so that a message read next did not come over a connection not yet seen; one made
+  // during a batch (no wait) ends it there.
+  if (connection_made() && !wait) return std::nullopt;
   // Try first, poll only when nothing is queued: under load that saves a poll per message.
   if (!socket_.recv(raw.topic, zmq::recv_flags::dontwait)) {
     if (!wait) return std::nullopt;
     zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
     if (zmq::poll(&item, 1, timeout) == 0) return std::nullopt;
+    (void)connection_made();
     if (!socket_.recv(raw.topic, zmq::recv_flags::dontwait)) return std::nullopt;
   }
   bool bad = false;
@@ -208,6 +221,10 @@ Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::string_vi
   bool wait = true;
   for (std::size_t i = 0; i < max_drain; ++i) {
     auto one = read_one(wait, timeout);
+    if (wait) {  // the batch's first read: a connection made before it is this batch's; one made later, the next's
+      latest.after_connection = connection_pending_;
+      connection_pending_ = false;
+    }
     if (!one) break;
     wait = false;  // after the first message only take what is already queued
     if (one->topic.size() == 0 && one->payload.size() == 0) continue;

@@ -1,6 +1,7 @@
 // Publisher and Subscriber over real ZeroMQ sockets on loopback, linked directly (no broker).
 #include <doctest/doctest.h>
 
+#include <memory>
 #include <thread>
 
 #include "jetswarm/bus/client.hpp"
@@ -136,4 +137,37 @@ TEST_CASE("receive returns nothing after its timeout when nobody publishes") {
   const auto waited = std::chrono::steady_clock::now() - t0;
   CHECK(waited >= 45ms);
   CHECK(waited < 1s);
+}
+
+TEST_CASE("watch_connections: a batch after a publisher came back is flagged, and none of its messages comes first") {
+  zmq::context_t ctx;
+  auto pub = std::make_unique<Publisher>(ctx, "tcp://127.0.0.1:*", SocketOptions::bound());
+  const std::string endpoint = pub->endpoint();
+  Subscriber sub(ctx, endpoint);
+  sub.watch_connections();
+  sub.subscribe(kEstopTopic);
+  // The first connection: made before or after watch_connections(), it is not what this checks.
+  REQUIRE(publish_until_received(*pub, sub, EstopCmd{1, {7}, {}}));
+  for (int i = 0; i < 5; ++i) (void)sub.poll_latest(10ms);
+
+  // Steady: nothing is flagged.
+  for (int i = 0; i < 5; ++i) {
+    pub->publish(EstopCmd{2, {7}, {}});
+    CHECK_FALSE(sub.poll_latest(50ms).after_connection);
+  }
+
+  // The publisher goes and comes back on the same port; every batch up to its first message is looked at.
+  pub.reset();
+  std::this_thread::sleep_for(50ms);
+  pub = std::make_unique<Publisher>(ctx, endpoint, SocketOptions::bound());
+  bool flagged = false;
+  bool got = false;
+  for (int i = 0; i < 200 && !got; ++i) {
+    pub->publish(EstopCmd{3, {8}, {}});
+    const Latest batch = sub.poll_latest(20ms);
+    flagged = flagged || batch.after_connection;
+    got = find<EstopCmd>(batch, kEstopTopic) != nullptr;
+  }
+  REQUIRE(got);
+  CHECK(flagged);  // at that batch or before: the robot stopped before it read anything the new one sent
 }

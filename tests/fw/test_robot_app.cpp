@@ -832,3 +832,29 @@ TEST_CASE("several camera PCs: each camera's clock offset is estimated on its ow
     }
   }
 }
+
+// The e-stop matrix (tests/python/estop_matrix.py) saw it: a broker started alone serves its power-up engage,
+// but a robot that reconnected took the poses it forwarded first and drove 30 ms before the replayed engage.
+TEST_CASE("a bus connection made: the robot stops until the next cmd/estop word, which then decides") {
+  RobotApp app = driving_leader(0.0);
+  app.on_message(poses_at(0.1, {pose(1, 0.01, 0, 0)}), 0.1);
+  REQUIRE(app.step(0.1).state.mode == bus::Mode::going_to_goal);
+  app.on_bus_connected();  // a broker came back
+  app.on_message(poses_at(0.2, {pose(1, 0.02, 0, 0)}), 0.2);  // its poses, before its replay
+  auto s = app.step(0.2);
+  CHECK(app.estop());
+  CHECK(s.state.mode == bus::Mode::estop);
+  CHECK(s.output.wheels.left_mps == 0.0);
+  CHECK(s.output.wheels.right_mps == 0.0);
+  CHECK(s.state.estop_engages.empty());  // no engage holds it: a resume is not what it waits for
+  SUBCASE("its replay holds the release this robot had: it drives on") {
+    app.on_message(bus::EstopCmd{2, {}, {0xB007}}, 0.22);
+    CHECK(app.step(0.23).state.mode == bus::Mode::going_to_goal);
+  }
+  SUBCASE("its replay is a power-up engage: stopped until a resume names it") {
+    app.on_message(test::engage(3, 0xF00D), 0.22);
+    CHECK(app.step(0.23).state.mode == bus::Mode::estop);
+    app.on_message(test::release(4, {0xF00D}), 0.3);
+    CHECK(app.step(0.31).state.mode == bus::Mode::going_to_goal);
+  }
+}

@@ -67,7 +67,12 @@ class RobotApp {
   std::string last_error() const;
   void set_battery(std::optional<double> volts) { battery_v_ = volts; }
 
-  bool estop() const { return estop_; }
+  bool estop() const { return estop_ || estop_word_due_; }
+  /// The bus made a connection (a broker came back): stopped until the next cmd/estop word, which every
+  /// broker replays to a new subscriber. Poses over the new connection can come before it (the broker
+  /// forwards at once, replays on its next turn): measured, a robot drove 30 ms on a restarted broker's
+  /// poses before the engage it serves.
+  void on_bus_connected();
   /// The e-stop as merged so far: the engages in force (its own start engage until a resume names it).
   const bus::EstopLatch& estop_latch() const { return estop_latch_; }
   /// The robots poses named in the last forget_robot_s, sorted: a formation preset's members.
@@ -142,6 +147,7 @@ class RobotApp {
   // any broker is merged (docs/PROTOCOL.md 4b), so no replay, copy or release of another engage does.
   bus::EstopLatch estop_latch_;
   bool estop_ = true;
+  bool estop_word_due_ = true;  // no cmd/estop word heard since the bus last connected (on_bus_connected)
   int stalls_logged_ = 0;  // the safety filter's deadlocks (and infeasible stalls) logged so far
   int infeasible_stalls_logged_ = 0;
   bus::CommandSeqs echoed_;

@@ -6,12 +6,14 @@
 #include <chrono>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 #include <zmq.hpp>
 
+#include "jetswarm/bus/connection_watch.hpp"
 #include "jetswarm/bus/duplicates.hpp"
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/bus/rejections.hpp"
@@ -105,6 +107,10 @@ class Latest {
   /// The newest message under `topic`, of any group; nullptr when none.
   const Message* find(std::string_view topic) const;
 
+  /// With Subscriber::watch_connections(): this batch came after a connection was made (a broker came
+  /// back); everything in it may have come over the new connection. A batch never spans a connection.
+  bool after_connection = false;
+
  private:
   void compact() const;
   mutable std::vector<Entry> entries_;
@@ -160,12 +166,20 @@ class Subscriber {
   std::string endpoint() const;
   zmq::socket_t& socket() { return socket_; }
 
+  /// From now on poll_latest() tells which batches follow a new connection (Latest::after_connection)
+  /// and ends a batch where one was made. A robot waits for its brokers' e-stop word after each.
+  void watch_connections();
+
  private:
   std::optional<Raw> read_one(bool wait, std::chrono::milliseconds timeout);
+  bool connection_made();
+  zmq::context_t& context_;
   zmq::socket_t socket_;
   std::string endpoint_;
   RejectionLog rejections_{"bus subscriber"};
   std::optional<DuplicateFilter> duplicates_;  // with more than one endpoint
+  std::unique_ptr<ConnectionWatch> watch_;     // after socket_: stopped before it closes
+  bool connection_pending_ = false;            // made, not yet reported by a batch
 };
 
 /// Applies HWMs, reconnect intervals and CURVE client keys to a socket (for code that makes its
