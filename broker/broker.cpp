@@ -764,6 +764,22 @@ void Broker::Impl::start_estop(bool from_peer) {
   store_estop();
 }
 
+namespace {
+// A state file this broker cannot read: kept for a person to look at (renamed), and the broker starts without
+// it, as after a power-up (its e-stop engaged unless the peer answers): a standby pair gets its second broker
+// back (systemd restarts it, and it would only fail again); nothing the file held is served or lost.
+Result<LatchedEntries> set_aside(const std::string& path, const Error& why) {
+  std::error_code ec;
+  std::filesystem::rename(path, unreadable_path(path), ec);
+  if (ec)
+    return Result<LatchedEntries>::failure(why.message + "; and it cannot be moved aside to " + unreadable_path(path) +
+                                           ": " + ec.message() + " (move or delete it)");
+  spdlog::error("{}: moved to {}; starting without it, e-stop engaged unless the peer answers", why.message,
+                unreadable_path(path));
+  return LatchedEntries{};
+}
+}  // namespace
+
 Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
   using R = Result<std::unique_ptr<Broker>>;
   auto impl = std::make_unique<Impl>();
@@ -771,6 +787,7 @@ Result<std::unique_ptr<Broker>> Broker::create(const BrokerConfig& config) {
   try {
     if (config.state_file) {
       auto loaded = load_latched(*config.state_file);
+      if (!loaded && loaded.error().code == kMalformedStateFile) loaded = set_aside(*config.state_file, loaded.error());
       if (!loaded) return R::failure(loaded.error());
       std::size_t kept = 0;
       // In the file's order, its arrival order: each entry is the newest of its (topic, group) so far.

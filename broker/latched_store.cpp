@@ -39,16 +39,16 @@ Result<LatchedEntries> load_latched(const std::string& path) {
   std::memcpy(const_cast<std::uint64_t*>(aligned.data()), bytes.data(), bytes.size());
   const auto* data = reinterpret_cast<const std::uint8_t*>(aligned.data());
   flatbuffers::Verifier verifier(data, bytes.size());
-  const std::string hint = " (delete it to start with an empty cache; the e-stop is served engaged anyway)";
   if (bytes.size() < 8 || !verifier.VerifyBuffer<w::LatchedState>(nullptr))
-    return Result<LatchedEntries>::failure(path + ": not a swarm-broker state file, or truncated" + hint);
+    return Result<LatchedEntries>::failure(path + ": not a swarm-broker state file, or truncated", kMalformedStateFile);
   const auto* state = flatbuffers::GetRoot<w::LatchedState>(data);
   // A 1.x or 2.x broker's file still loads: 3.0 decodes their entries (1.x: the default group's; a 2.x e-stop
   // release is dropped at load: it names no engage).
   if (const auto major = state->protocol()->major_version();
       major < bus::kOldestReadableMajor || major > bus::kProtocolMajor)
-    return Result<LatchedEntries>::failure(path + ": written by protocol major version " +
-                                           std::to_string(state->protocol()->major_version()) + hint);
+    return Result<LatchedEntries>::failure(
+        path + ": written by protocol major version " + std::to_string(state->protocol()->major_version()),
+        kMalformedStateFile);
   LatchedEntries latched;
   if (state->entries()) {
     latched.reserve(state->entries()->size());

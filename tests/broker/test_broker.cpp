@@ -254,15 +254,28 @@ TEST_CASE("a broker restarted quickly (a crash) serves the e-stop as it was set:
   CHECK(std::get<EstopCmd>(r->message).seq == 12);
 }
 
-TEST_CASE("a malformed state file stops the broker with a message naming the file") {
+// The e-stop matrix (tests/python/estop_matrix.py) saw a standby broker with a corrupt file never come back: it
+// refused to start, and systemd's restarts only failed again.
+TEST_CASE("a malformed state file is moved aside: the broker starts without it, its e-stop engaged") {
   TempDir dir;
   const auto path = (dir.path / "broker.state").string();
   std::ofstream(path) << "this is not a flatbuffer at all";
+  const auto lo = jetswarm::broker::load_latched(path);
+  REQUIRE_FALSE(lo.ok());
+  CHECK(lo.error().code == jetswarm::broker::kMalformedStateFile);
+  CHECK(lo.error().message.find(path) != std::string::npos);
+
   auto config = loopback();
   config.state_file = path;
-  const auto b = Broker::create(config);
-  REQUIRE_FALSE(b.ok());
-  CHECK(b.error().message.find(path) != std::string::npos);
+  config.estop_resume_window = std::chrono::seconds(30);  // a recent file would be trusted: this one is not
+  RunningBroker b(config);
+  std::ifstream kept(jetswarm::broker::unreadable_path(path));
+  std::string bytes((std::istreambuf_iterator<char>(kept)), std::istreambuf_iterator<char>());
+  CHECK(bytes == "this is not a flatbuffer at all");  // nothing lost: a person can look at it
+  Subscriber robot = b.subscriber({kEstopTopic});
+  const auto r = receive_until(robot, [](const Received& m) { return m.topic == "cmd/estop"; });
+  REQUIRE(r);
+  CHECK(std::get<EstopCmd>(r->message).engaged());
 }
 
 TEST_CASE("save_latched writes atomically and load_latched reads back the same bytes") {

@@ -76,8 +76,12 @@ using LatchedEntries = std::vector<LatchedEntry>;
 const LatchedEntry* find_latched(const LatchedEntries& entries, std::string_view topic);
 
 /// Reads a state file (entries in the file's order: arrival order). A missing file is an empty
-/// cache; an unreadable or malformed one is an error naming the file.
+/// cache; an unreadable or malformed one is an error naming the file (malformed: code kMalformedStateFile).
 jetswarm::Result<LatchedEntries> load_latched(const std::string& path);
+/// load_latched's code for a file that is not a state file this broker reads (truncated, corrupt, another
+/// major): the broker moves it aside (unreadable_path) and starts without it, its e-stop engaged.
+inline constexpr int kMalformedStateFile = 1;
+inline std::string unreadable_path(const std::string& path) { return path + ".unreadable"; }
 /// Writes atomically: a temporary file in the same directory, fsync, rename over `path`.
 jetswarm::Result<> save_latched(const std::string& path, const LatchedEntries& latched);
 
