@@ -839,7 +839,7 @@ TEST_CASE("a bus connection made: the robot stops until the next cmd/estop word,
   RobotApp app = driving_leader(0.0);
   app.on_message(poses_at(0.1, {pose(1, 0.01, 0, 0)}), 0.1);
   REQUIRE(app.step(0.1).state.mode == bus::Mode::going_to_goal);
-  app.on_bus_connected();  // a broker came back
+  app.on_bus_connected();                                     // a broker came back
   app.on_message(poses_at(0.2, {pose(1, 0.02, 0, 0)}), 0.2);  // its poses, before its replay
   auto s = app.step(0.2);
   CHECK(app.estop());

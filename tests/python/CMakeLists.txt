@@ -62,3 +62,14 @@ set -e; d=$(mktemp -d); trap 'rm -rf \"$d\"' EXIT; cp -r '${PROJECT_SOURCE_DIR}/
 cd \"$d\"; PYTHONPATH=\"$d/site\" /usr/bin/python3 -c 'import jetswarm, jetswarm.wire.State; print(jetswarm.__file__, jetswarm.MODES[4])'")
 set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
   ENVIRONMENT "PIP_ROOT_USER_ACTION=ignore")
+
+# The e-stop matrix (issue 30): two brokers, the world, three swarm-fw, and swarmctl, the Python API and the
+# dashboard as operators with clocks an hour off (faketime), through every pair of the factors' levels
+# (tests/python/estop_matrix.py --help). Release only: its cases are waits on real processes; the sanitizer
+# stage runs the e-stop's own tests (test_estop_order, test_estop_latch) and the broker's under ASan.
+if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw AND TARGET swarmctl AND TARGET swarm-dashboard)
+  add_test(NAME "e-stop matrix: two brokers killed and powered up in every order, files kept deleted or corrupt, operators 1 h off, robots restarted"
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/estop_matrix.py --cases ci)
+  set_tests_properties("e-stop matrix: two brokers killed and powered up in every order, files kept deleted or corrupt, operators 1 h off, robots restarted" PROPERTIES
+    TIMEOUT 900 LABELS "system;release-only" ENVIRONMENT "${py_env}" SKIP_RETURN_CODE 77)
+endif()

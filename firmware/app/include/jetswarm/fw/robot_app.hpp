@@ -148,7 +148,7 @@ class RobotApp {
   bus::EstopLatch estop_latch_;
   bool estop_ = true;
   bool estop_word_due_ = true;  // no cmd/estop word heard since the bus last connected (on_bus_connected)
-  int stalls_logged_ = 0;  // the safety filter's deadlocks (and infeasible stalls) logged so far
+  int stalls_logged_ = 0;       // the safety filter's deadlocks (and infeasible stalls) logged so far
   int infeasible_stalls_logged_ = 0;
   bus::CommandSeqs echoed_;
   bool have_formation_ = false;
