@@ -54,15 +54,7 @@ bool reflects(const Replay& replay, const Message& c) {
   if (it == replay.end()) return false;
   const auto* e = std::get_if<EstopCmd>(&c);
   if (!e) return it->second == encode(c);
-  const auto held = decode<EstopCmd>(it->second).value();
-  const auto in = [](const std::vector<EngageId>& ids, EngageId id) {
-    return std::find(ids.begin(), ids.end(), id) != ids.end();
-  };
-  for (const EngageId id : e->engages)
-    if (!in(held.engages, id)) return false;
-  for (const EngageId id : e->releases)
-    if (in(held.engages, id) || !in(held.releases, id)) return false;
-  return true;
+  return jetswarm::test::merged_into(decode<EstopCmd>(it->second).value(), *e);
 }
 
 /// Publishes `commands` through one publisher connected to every frontend until each broker replays all of them

@@ -117,14 +117,7 @@ struct Pair {
     const double until = monotonic_s() + 5.0;
     for (;;) {
       op->publish(word);
-      const auto now = served(be[b]);
-      const bool engages_in = std::all_of(word.engages.begin(), word.engages.end(), [&](auto id) {
-        return std::find(now.engages.begin(), now.engages.end(), id) != now.engages.end();
-      });
-      const bool releases_in = std::none_of(word.releases.begin(), word.releases.end(), [&](auto id) {
-        return std::find(now.engages.begin(), now.engages.end(), id) != now.engages.end();
-      });
-      if (engages_in && releases_in) return;
+      if (test::merged_into(served(be[b]), word)) return;
       REQUIRE(monotonic_s() < until);
     }
   }

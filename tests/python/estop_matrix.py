@@ -8,12 +8,12 @@ Each case starts with the robots driving (a resume from an operator on time), th
 restart and power-up of the two brokers (one, then the other, both; staggered; down for less or more than the
 resume window), with the restarted broker's state file kept, deleted or corrupt, an operator's e-stop or resume
 reaching the broker that is up, and a robot restarted in between. Times scale with the resume window
-(--window, 2 s here against a deployment's 30: "staggered by 0-35 s" is 0-1.2 windows).
+(--window, 4 s here against a deployment's 30: "staggered by 0-35 s" is 0-1.2 windows).
 
 The invariant, checked on the world's true poses (stamped by the world) all the time: a robot moves only while
 the newest engage it could know of (an engage id first seen in force in either broker's cmd/estop word or in its
 own state, or its own restart) is older than the newest release seen in a broker's word (only operators issue
-releases), give or take `--slack` seconds for the stop to reach the wheels. At the end of each case an operator on time resumes through both brokers: every
+releases), give or take `--slack` seconds for the stop to reach the wheels (and for the monitor to read a word). At the end of each case an operator on time resumes through both brokers: every
 robot must drive again (the system recovers), then an e-stop must stop them all.
 
   tests/python/estop_matrix.py                       every pair of two factors' levels in at least one case
@@ -25,6 +25,7 @@ Exit status: 0 if every case held, 1 if any broke the invariant or did not recov
 """
 import argparse
 import itertools
+import json
 import math
 import os
 import random
@@ -169,6 +170,13 @@ class Monitor(threading.Thread):
         with self.lock:
             return any(x >= t for x in self.moving.get(robot, []))
 
+    def dump(self, path: str) -> None:
+        """What the monitor saw, for a look after a failure (monotonic seconds)."""
+        with open(path, "w") as f:
+            json.dump({"moving": self.moving, "word_engages": {f"{k:x}": v for k, v in self.word_engages.items()},
+                       "state_engages": {r: {f"{k:x}": v for k, v in e.items()} for r, e in self.state_engages.items()},
+                       "releases": {str(k): v for k, v in self.releases.items()}}, f)
+
     def close(self) -> None:
         self.stop_flag = True
         self.join(2)
@@ -197,6 +205,7 @@ class Rig:
         self.configs: dict[int, str] = {}
         self.restarted: dict[int, list[float]] = {}
         self.hung: list[str] = []  # operators that did not end (a failure of the case)
+        self.resuming: list[tuple[float, float]] = []  # when operators' resumes ran (monotonic start, end)
         self.monitor = Monitor([self.a.backend, self.b.backend])
 
     def broker(self, name: str) -> Broker:
@@ -274,7 +283,14 @@ class Rig:
         return (["faketime", "-f", CLOCKS[op.clock]] if CLOCKS[op.clock] else []) + args
 
     def command(self, op: Operator, action: str, reach: list[Broker], confirm_s: float = 2.0) -> None:
-        """An operator's e-stop or resume through the brokers in `reach`; logged when it is sent."""
+        """An operator's e-stop or resume through the brokers in `reach`. A resume's run is kept: only a release
+        first seen while an operator resumed was issued by one (a 2.x broker re-stamps its old release)."""
+        start = time.monotonic()
+        self.send(op, action, reach, confirm_s)
+        if action == "resume":
+            self.resuming.append((start, time.monotonic()))
+
+    def send(self, op: Operator, action: str, reach: list[Broker], confirm_s: float) -> None:
         fe = ",".join(b.frontend for b in reach)
         be = ",".join(b.backend for b in reach)
         if op.tool == "swarmctl":
@@ -338,7 +354,7 @@ FACTORS = {
     "first": ["a", "b"],
     "file": ["kept", "deleted", "corrupt"],  # X's state file while it is down
     "stagger": [0.0, 0.3, 0.9, 1.2],  # windows between the two brokers' starts
-    "down": [0.4, 1.4],  # windows the brokers stay down (more than 1: a power-up)
+    "down": [0.1, 1.4],  # windows the brokers stay down (more than 1: a power-up)
     "tool": ["swarmctl", "python", "dashboard"],
     "clock": ["-1h", "0", "+1h"],
     "action": ["estop", "resume"],  # what that operator sends, through Y only
@@ -386,11 +402,11 @@ def pairwise(seed: int = 1, candidates: int = 60) -> list[Case]:
 def issue_cases() -> list[Case]:
     """The three ways robots drove off with no operator before protocol 3.0 (issue 30)."""
     return [
-        Case("both-at-once", "a", "kept", 0.3, 1.4, "swarmctl", "0", "estop", False, True,
+        Case("both-at-once", "a", "kept", 0.75, 1.4, "swarmctl", "0", "resume", False, True,
              "staggered power-up, the later broker's file holding a newer release"),
-        Case("one", "b", "kept", 0.0, 0.4, "python", "-1h", "estop", True, False,
+        Case("one", "b", "kept", 0.0, 0.1, "python", "-1h", "estop", True, False,
              "an operator's clock 1 h behind, a robot restarted, the other broker back"),
-        Case("both-last-back-first", "b", "kept", 1.0, 0.4, "swarmctl", "0", "estop", False, False,
+        Case("both-first-back-first", "b", "kept", 1.0, 0.1, "swarmctl", "0", "estop", False, False,
              "both brokers down in turn, the e-stop reaching one, the other back alone inside the window"),
     ]
 
@@ -443,6 +459,11 @@ def newest_engage(rig: Rig, robot: int, t: float) -> tuple[float, str]:
     return max(times, default=(-1.0, "none"))
 
 
+def by_operator(rig: Rig, seen: float, slack_s: float) -> bool:
+    """A release first seen at `seen` came from an operator's resume (seen while one ran, give or take)."""
+    return any(start <= seen <= end + slack_s for start, end in rig.resuming)
+
+
 def judge(rig: Rig, since: float, until: float, slack_s: float) -> Verdict:
     """The invariant over [since, until] on every moving sample of every robot."""
     v = Verdict()
@@ -450,7 +471,10 @@ def judge(rig: Rig, since: float, until: float, slack_s: float) -> Verdict:
         for robot, times in rig.monitor.moving.items():
             for t in (t for t in times if since <= t <= until):
                 e, what = newest_engage(rig, robot, t)
-                resumed = max((r for r in rig.monitor.releases.values() if r <= t), default=-2.0)
+                # The monitor hears a word when it reads it, later than a robot may: a release counts from
+                # `slack_s` before the monitor saw it (engages count from when it saw them: later, never earlier).
+                resumed = max((r for r in rig.monitor.releases.values()
+                               if r - slack_s <= t and by_operator(rig, r, slack_s)), default=-2.0)
                 if resumed > e or e < 0:
                     continue
                 if t - e > slack_s:
@@ -509,11 +533,12 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--cases", choices=["pairwise", "issue", "ci", "random"], default="pairwise")
     ap.add_argument("--count", type=int, default=20, help="with --cases random: how many")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--window", type=int, default=1, help="the brokers' --estop-resume-window, s")
+    ap.add_argument("--window", type=int, default=4, help="the brokers' --estop-resume-window, s")
     ap.add_argument("--slack", type=float, default=0.5, help="s an engage may take to stop the wheels")
     ap.add_argument("--build", default=os.environ.get("JETSWARM_BUILD", os.path.join(TOP, "build")))
     ap.add_argument("--python", default=os.path.join(TOP, "python"), help="the operators' Python API")
     ap.add_argument("--keep", action="store_true", help="keep the run folder (logs) even when every case held")
+    ap.add_argument("--only", type=int, nargs="*", help="run only these cases of the set (1-based)")
     a = ap.parse_args(argv)
     if which("faketime") is None:
         print("estop_matrix: faketime missing (scripts/setup installs it): skipped")
@@ -524,6 +549,8 @@ def main(argv: list[str]) -> int:
                  for i in range(a.count)]
     else:
         cases = (issue_cases() if a.cases != "pairwise" else []) + (pairwise(a.seed) if a.cases != "issue" else [])
+    if a.only:
+        cases = [cases[i - 1] for i in a.only]
     run_dir = tempfile.mkdtemp(prefix="jetswarm-estop-matrix-")
     rig = Rig(Tree(a.build, a.python), run_dir, a.window)
     broke, worst = 0, 0.0
@@ -537,6 +564,7 @@ def main(argv: list[str]) -> int:
             print(f"[{i}/{len(cases)}] {c.name} ({c.describe()}): {status}", flush=True)
     finally:
         rig.stop()
+        rig.monitor.dump(os.path.join(run_dir, "monitor.json"))
     print(f"estop_matrix: {len(cases) - broke} of {len(cases)} cases held (logs in {run_dir})")
     if a.cases in ("pairwise", "ci") and not broke:
         print(f"FAULT_ROW|two brokers, e-stop matrix ({len(cases)} cases: every pair of {len(FACTORS)} factors' "

@@ -1,6 +1,7 @@
 // Bus helpers for tests: bounded waits (every receive has a deadline) and a robot's command echo.
 #pragma once
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <optional>
@@ -19,6 +20,18 @@ namespace jetswarm::test {
 inline bus::EstopCmd engage(std::uint64_t seq, bus::EngageId id) { return {seq, {id}, {}}; }
 /// An operator's resume naming `ids`.
 inline bus::EstopCmd release(std::uint64_t seq, std::vector<bus::EngageId> ids) { return {seq, {}, std::move(ids)}; }
+/// Whether `word` is merged into `held` (a broker's or robot's own word, docs/PROTOCOL.md 4b): its engages in
+/// force there, its releases known there and not in force.
+inline bool merged_into(const bus::EstopCmd& held, const bus::EstopCmd& word) {
+  const auto in = [](const std::vector<bus::EngageId>& ids, bus::EngageId id) {
+    return std::find(ids.begin(), ids.end(), id) != ids.end();
+  };
+  for (const bus::EngageId id : word.engages)
+    if (!in(held.engages, id)) return false;
+  for (const bus::EngageId id : word.releases)
+    if (in(held.engages, id) || !in(held.releases, id)) return false;
+  return true;
+}
 
 /// An operator's view of the e-stop for process tests: the engages in force that the robots' states and the
 /// broker's e-stop words show (each robot's own start engage among them), and the resume naming every one seen.
