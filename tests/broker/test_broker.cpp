@@ -268,6 +268,7 @@ TEST_CASE("a malformed state file is moved aside: the broker starts without it, 
   auto config = loopback();
   config.state_file = path;
   config.estop_resume_window = std::chrono::seconds(30);  // a recent file would be trusted: this one is not
+  const auto started = std::chrono::steady_clock::now();
   RunningBroker b(config);
   std::ifstream kept(jetswarm::broker::unreadable_path(path));
   std::string bytes((std::istreambuf_iterator<char>(kept)), std::istreambuf_iterator<char>());
@@ -276,6 +277,11 @@ TEST_CASE("a malformed state file is moved aside: the broker starts without it, 
   const auto r = receive_until(robot, [](const Received& m) { return m.topic == "cmd/estop"; });
   REQUIRE(r);
   CHECK(std::get<EstopCmd>(r->message).engaged());
+  const std::chrono::duration<double> served = std::chrono::steady_clock::now() - started;
+  std::printf(
+      "FAULT_ROW|broker state file corrupt at start|not a stop: moved to FILE.unreadable, the broker starts "
+      "without it serving the e-stop engaged; start to the engaged word at a subscriber|%.3f s\n",
+      served.count());
 }
 
 TEST_CASE("save_latched writes atomically and load_latched reads back the same bytes") {
