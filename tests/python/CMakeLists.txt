@@ -54,14 +54,11 @@ if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
     TIMEOUT 600 LABELS "system;release-only" ENVIRONMENT "${py_env}")
 endif()
 
-# `pip install ./python` works with Debian's pip and setuptools, offline (from a copy: pip builds in the tree).
+# The install of README.md and docs/PYTHON.md, offline, in a fresh venv: imports, the project's version, nothing
+# written into the checkout.
 add_test(NAME "python: pip install of python/ imports"
-  COMMAND sh -c "{ /usr/bin/python3 -m pip --version && /usr/bin/python3 -c 'import setuptools'; } >/dev/null 2>&1 || { echo 'python3-pip or python3-setuptools missing: skipped'; exit 77; }; \
-set -e; d=$(mktemp -d); trap 'rm -rf \"$d\"' EXIT; cp -r '${PROJECT_SOURCE_DIR}/python' \"$d/src\"; \
-/usr/bin/python3 -m pip install --quiet --no-deps --no-build-isolation --no-index --target \"$d/site\" \"$d/src\"; \
-cd \"$d\"; PYTHONPATH=\"$d/site\" /usr/bin/python3 -c 'import jetswarm, jetswarm.wire.State; print(jetswarm.__file__, jetswarm.MODES[4])'")
-set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
-  ENVIRONMENT "PIP_ROOT_USER_ACTION=ignore")
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pip_install_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
+set_tests_properties("python: pip install of python/ imports" PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 
 # The e-stop matrix (issue 30): two brokers, the world, three swarm-fw, and swarmctl, the Python API and the
 # dashboard as operators with clocks an hour off (faketime), through every pair of the factors' levels
