@@ -39,9 +39,12 @@ target_include_directories(jetswarm_time INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/t
 
 # What every binary does at its edges: the stop signal (SIGINT/SIGTERM into one flag), the exit codes, and
 # parsing the command line and running its command (logging set up, errors into exit codes).
+# --version: jetswarm/version.hpp (kVersion) is generated from project()'s version, the one place it is written.
+configure_file(process/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/process_generated/jetswarm/version.hpp @ONLY)
 add_library(jetswarm_process STATIC process/stop_signal.cpp process/command_line.cpp)
 add_library(jetswarm::process ALIAS jetswarm_process)
-target_include_directories(jetswarm_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/process/include)
+target_include_directories(jetswarm_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/process/include
+                                                   ${CMAKE_CURRENT_BINARY_DIR}/process_generated)
 target_link_libraries(jetswarm_process PRIVATE jetswarm_config jetswarm_log)
 jetswarm_target(jetswarm_process)
 

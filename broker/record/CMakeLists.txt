@@ -22,7 +22,6 @@ jetswarm_target(jetswarm_record)
 add_library(jetswarm_record_cli STATIC cli.cpp)
 add_library(jetswarm::record_cli ALIAS jetswarm_record_cli)
 target_link_libraries(jetswarm_record_cli PUBLIC jetswarm::record CLI11::CLI11 PRIVATE jetswarm::log jetswarm::process)
-target_compile_definitions(jetswarm_record_cli PRIVATE JETSWARM_VERSION="${PROJECT_VERSION}")
 jetswarm_target(jetswarm_record_cli)
 
 add_executable(swarm-record main.cpp)

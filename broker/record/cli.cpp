@@ -6,6 +6,7 @@
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/log.hpp"
 #include "jetswarm/stop_signal.hpp"
+#include "jetswarm/version.hpp"
 
 namespace jetswarm::record {
 
@@ -14,7 +15,7 @@ RecordOptions record_options(const CliArgs& args) {
   if (args.duration_s > 0) options.duration_s = args.duration_s;
   options.writer.chunk_size_bytes = args.chunk_kib * 1024;
   options.writer.sync_each_chunk = args.sync;
-  options.writer.library = "jetswarm swarm-record " JETSWARM_VERSION;
+  options.writer.library = std::string("jetswarm swarm-record ") + kVersion;
   return options;
 }
 
@@ -42,7 +43,6 @@ void add_record_options(CLI::App& app, CliContext& ctx) {
       "--no-foxglove", [&a] { a.options.foxglove = false; },
       "record the raw topics only, without the Foxglove channels (/jetswarm/scene, /tf, ...: docs/FOXGLOVE.md)");
   app.add_flag("--sync", a.sync, "fdatasync after every chunk (survives a power cut; slower on SD cards)");
-  app.set_version_flag("--version", "swarm-record " JETSWARM_VERSION);
   ctx.action = [&ctx] {
     setup_logging("swarm-record", "warn");
     install_stop_signal_handlers();

@@ -11,7 +11,6 @@ jetswarm_target(jetswarm_fw_board)
 add_library(jetswarm_fw_cli STATIC bench.cpp cli.cpp)
 add_library(jetswarm::fw_cli ALIAS jetswarm_fw_cli)
 target_link_libraries(jetswarm_fw_cli PUBLIC jetswarm::fw_board jetswarm::log jetswarm::process CLI11::CLI11)
-target_compile_definitions(jetswarm_fw_cli PRIVATE JETSWARM_VERSION="${PROJECT_VERSION}")
 jetswarm_target(jetswarm_fw_cli)
 
 # A robot's config file: [robot], [bus], [board], and the tables of jetswarm::model's keys.

@@ -5,10 +5,7 @@
 
 #include "jetswarm/command_line.hpp"
 #include "jetswarm/fw/bench.hpp"
-
-#ifndef JETSWARM_VERSION
-#define JETSWARM_VERSION "unknown"
-#endif
+#include "jetswarm/version.hpp"
 
 namespace jetswarm::fw {
 
@@ -31,7 +28,7 @@ std::string version_string() {
 #else
   const std::string compiler = "unknown compiler";
 #endif
-  return std::string("swarm-fw ") + JETSWARM_VERSION + " (" + arch + ", " + compiler + ")";
+  return std::string("swarm-fw ") + kVersion + " (" + arch + ", " + compiler + ")";
 }
 
 CLI::Validator finite_number() {

@@ -117,6 +117,19 @@ TEST_CASE("run_command_line without an action runs the context's action") {
   CHECK(status == 42);
 }
 
+TEST_CASE("run_command_line gives every program --version: its file name and the project's version") {
+  struct Context {};
+  const char* argv[] = {"/usr/bin/swarm-test", "--version"};
+  CLI::App app{"test"};
+  Context context;
+  const int status =
+      jetswarm::run_command_line(2, argv, app, context, {[](CLI::App&, Context&) {}}, [](Context&) { return 9; });
+  CHECK(status == jetswarm::kExitOk);  // the version is printed and the action never runs
+  REQUIRE(app.get_version_ptr() != nullptr);
+  CHECK(jetswarm::version_line(argv[0]) == std::string("swarm-test ") + jetswarm::kVersion);
+  CHECK(std::string(jetswarm::kVersion).find('.') != std::string::npos);  // project()'s x.y.z
+}
+
 namespace {
 int run_command(const std::function<int()>& command, const std::string& log_level = "warn") {
   spdlog::drop("test");  // run_command registers the logger; each call makes it anew

@@ -64,7 +64,6 @@ TEST_CASE(
   CHECK(Record().parse({"--out", "r.mcap", "--chunk-kib", "0"}) == kExitBadInput);
   CHECK(Record().parse({"--out", "r.mcap", "--chunk-kib", "1048577"}) == kExitBadInput);
   CHECK(Record().parse({"--out", "r.mcap", "--progress", "-1"}) == kExitBadInput);
-  CHECK(Record().parse({"--version"}) == kExitOk);
 }
 
 // issue 30 item 8: nan passed PositiveNumber and then meant "no duration".

@@ -14,6 +14,7 @@
 #include <type_traits>
 
 #include "jetswarm/exit_code.hpp"
+#include "jetswarm/version.hpp"
 
 namespace jetswarm {
 
@@ -49,12 +50,20 @@ inline CLI::Validator finite_in(double min, double max) {
 template <class Context>
 using CommandLinePart = void (*)(CLI::App& app, Context& context);
 
-/// A binary's whole command line, so that its main is a list of parts: adds each part to app in order,
-/// parses argv (see parse_command_line), and unless that ends the program returns run(context).
+/// "NAME VERSION" for --version, NAME the program's file name (argv[0] without its folder).
+inline std::string version_line(const char* argv0) {
+  const std::string path = argv0 != nullptr ? argv0 : "jetswarm";
+  return path.substr(path.find_last_of('/') + 1) + " " + kVersion;
+}
+
+/// A binary's whole command line, so that its main is a list of parts: adds each part to app in order (and
+/// --version, unless a part set its own), parses argv (see parse_command_line), and unless that ends the
+/// program returns run(context).
 template <class Context, class Run>
 int run_command_line(int argc, const char* const* argv, CLI::App& app, Context& context,
                      std::initializer_list<std::type_identity_t<CommandLinePart<Context>>> parts, Run run) {
   for (const auto add : parts) add(app, context);
+  if (app.get_version_ptr() == nullptr && argc > 0) app.set_version_flag("--version", version_line(argv[0]));
   if (const auto done = parse_command_line(app, argc, argv)) return *done;
   return run(context);
 }
