@@ -22,6 +22,7 @@ option(JETSWARM_FIRMWARE_ONLY "Build only shared/ and firmware/ (the cross build
 option(JETSWARM_VISION "Build vision/ (swarm-vision, swarm-calibrate, swarm-sim --render)" ON)
 
 include(cmake/JetswarmWarnings.cmake)
+include(GNUInstallDirs)  # every program's install(TARGETS); the rest of the install: cmake/JetswarmInstall.cmake
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
@@ -49,3 +50,4 @@ add_subdirectory(tests)
 
 include(cmake/JetswarmLayers.cmake)
 jetswarm_check_layers()
+include(cmake/JetswarmInstall.cmake)  # units, configs, docs, and the Debian packages (CPack)

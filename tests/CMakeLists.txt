@@ -29,7 +29,7 @@ if(NOT JETSWARM_FIRMWARE_ONLY)
     add_jetswarm_test(test_sim_scale SOURCES sim/test_sim_scale.cpp LIBS jetswarm::sim LABELS "release-only" TIMEOUT 600)
   endif()
 endif()
-foreach(part model foxglove bus broker drivers fw calibration vision cross deploy system record scenario dashboard delivery swarmctl python demo)
+foreach(part model foxglove bus broker drivers fw calibration vision cross deploy system record scenario dashboard delivery swarmctl python install demo)
   if(JETSWARM_FIRMWARE_ONLY AND NOT part MATCHES "^(drivers|fw|cross|deploy)$")
     continue()  # a firmware-only (cross) build has only the firmware's tests
   endif()

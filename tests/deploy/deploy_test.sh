@@ -135,8 +135,9 @@ check "the config is installed; the old one kept as robot.toml.prev" \
   "cmp -s '$work/fleet/robot-1.toml' '$r/etc/jetswarm/robot.toml' && grep -q 'the old config' '$r/etc/jetswarm/robot.toml.prev'"
 check "the CurveZMQ keys are installed, the secret one not world-readable" \
   "cmp -s '$work/keys/robot-1.key' '$r/etc/jetswarm/keys/robot.key' && cmp -s '$work/keys/broker.pub' '$r/etc/jetswarm/keys/broker.pub' && [[ \$(stat -c %a '$r/etc/jetswarm/keys/robot.key') == 640 ]]"
-check "the units and the udev rule are installed as in scripts/systemd" \
-  "cmp -s '$src/scripts/systemd/swarm-fw.service' '$r/etc/systemd/system/swarm-fw.service' && cmp -s '$src/scripts/systemd/swarm-fw-motor-stop.service' '$r/etc/systemd/system/swarm-fw-motor-stop.service' && [[ -f '$r/etc/udev/rules.d/60-jetswarm-i2c.rules' ]]"
+unit_of() { sed 's|@CMAKE_INSTALL_FULL_BINDIR@|/usr/local/bin|g' "$src/scripts/systemd/$1.in"; }
+check "the units (scripts/systemd's, for /usr/local/bin) and the udev rule are installed" \
+  "cmp -s <(unit_of swarm-fw.service) '$r/etc/systemd/system/swarm-fw.service' && cmp -s <(unit_of swarm-fw-motor-stop.service) '$r/etc/systemd/system/swarm-fw-motor-stop.service' && [[ -f '$r/etc/udev/rules.d/60-jetswarm-i2c.rules' ]]"
 echo "--- $r/etc/systemd/system/swarm-fw.service:"
 grep -E '^(ExecStart|ExecStopPost|WatchdogSec|User)=' "$r/etc/systemd/system/swarm-fw.service"
 check "the unit stops the motors after every exit (ExecStopPost)" \
