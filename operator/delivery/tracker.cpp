@@ -141,6 +141,38 @@ std::vector<bus::Message> CommandTracker::due(double now_s) {
   return out;
 }
 
+namespace {
+
+// "cmd/params 7 refused: ..." names the command a robot refused (robot_app.cpp): its "cmd/params 7 ", or "".
+std::string named_command(const std::string& part) {
+  if (!part.starts_with("cmd/")) return {};
+  const auto space = part.find(' ');
+  if (space == std::string::npos) return {};
+  auto end = space + 1;
+  while (end < part.size() && part[end] >= '0' && part[end] <= '9') ++end;
+  if (end == space + 1 || part.compare(end, 8, " refused") != 0) return {};
+  return part.substr(0, end + 1);
+}
+
+// The parts of a robot's last_error (joined by "; ", one per source) that may explain why it did not echo this
+// command: all but the refusals of other commands. An earlier refusal of an unrelated command must never be
+// quoted as this one's.
+std::string errors_about(const std::string& last_error, const std::string& topic, std::uint64_t seq) {
+  const std::string mine = topic + " " + std::to_string(seq) + " ";
+  std::string out;
+  std::size_t start = 0;
+  while (start < last_error.size()) {
+    const auto end = std::min(last_error.find("; ", start), last_error.size());
+    const std::string part = last_error.substr(start, end - start);
+    const std::string named = named_command(part);
+    if (!part.empty() && (named.empty() || named == mine)) out += (out.empty() ? "" : "; ") + part;
+    start = end + 2;
+  }
+  return out;
+}
+
+}  // namespace
+
 void CommandTracker::on_state(const bus::RobotState& state) {
   std::lock_guard lock(mutex_);
   for (auto& e : entries_) {
@@ -159,8 +191,10 @@ void CommandTracker::on_state(const bus::RobotState& state) {
     } else if (echoed_seq(state, e.topic) == e.seq) {
       e.confirmed.insert(id);
       e.last_error.erase(id);
-    } else if (!state.last_error.empty()) {
-      e.last_error[id] = state.last_error;
+    } else if (auto why = errors_about(state.last_error, e.topic, e.seq); !why.empty()) {
+      e.last_error[id] = std::move(why);
+    } else {
+      e.last_error.erase(id);
     }
     if (!e.discover_until_s && e.confirmed.size() == e.expected.size()) {
       e.status = CommandStatus::confirmed;

@@ -15,6 +15,7 @@ from __future__ import annotations
 import itertools
 import math
 import numbers
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
 from typing import Any, Optional
@@ -273,8 +274,17 @@ def limits(what: str, v: Any) -> Limits:
     return v
 
 
+_ENDPOINT = re.compile(r"tcp://.+:([0-9]{1,5})|ipc://.+|inproc://.+")
+
+
 def endpoints(what: str, name: str, v: Any) -> str:
-    """A ZeroMQ endpoint, or several comma-separated."""
+    """A ZeroMQ endpoint, or several comma-separated: each tcp://HOST:PORT (or ipc://PATH, inproc://NAME), the rule
+    swarmctl's --frontend and --backend are checked with (bus::refuse_endpoints, shared/bus/endpoint.cpp)."""
     if not isinstance(v, str) or not v.strip(", "):
         raise Refused(f"{what}: '{name}' must be an endpoint string like 'tcp://127.0.0.1:5555', got {_got(v)}")
+    for e in (e.strip() for e in v.split(",")):
+        match = _ENDPOINT.fullmatch(e) if e else True
+        if not match or (match is not True and match.group(1) and not 1 <= int(match.group(1)) <= 65535):
+            raise Refused(f"{what}: '{name}': '{e}' is not an endpoint: expected tcp://HOST:PORT, e.g. "
+                          f"tcp://192.168.1.10:5555 (several brokers: a comma-separated list)")
     return v

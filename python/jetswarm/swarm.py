@@ -117,6 +117,10 @@ class EstopLatch:
         return bool(self.active)
 
 
+# "cmd/params 7 refused: ..." names the command a robot refused (firmware/app/robot_app.cpp).
+_NAMES_A_COMMAND = re.compile(r"(cmd/\w+) (\d+) refused")
+
+
 class _Pending:
     """One command in flight (operator/delivery's CommandTracker entry)."""
 
@@ -209,14 +213,21 @@ class _Pending:
                 out[id_] = "no state heard" if id_ not in self.heard else "did not echo"
                 continue
             since = error_since.get(id_, {})
-            new = [e for e in error.split("; ") if self._about_this(e, since.get(e, (-math.inf,))[0])]
-            out[id_] = "; ".join(new) if new else f"did not echo (its last error is older than this command: {error})"
+            parts = error.split("; ")
+            new = [e for e in parts if self._about_this(e, since.get(e, (-math.inf,))[0])]
+            older = [e for e in parts if e not in new and not _NAMES_A_COMMAND.match(e)]  # a fault, not a refusal
+            if new:
+                out[id_] = "; ".join(new)
+            elif older:
+                out[id_] = f"did not echo (its last error is older than this command: {'; '.join(older)})"
+            else:  # another command's refusal is never quoted as this one's
+                out[id_] = "did not echo (its last error is another command's refusal)"
         return out
 
     def _about_this(self, error: str, first_heard_s: float) -> bool:
-        named = re.match(r"(cmd/\w+) (\d+) ", error)  # a robot names the command it refuses
-        if named and named.group(1) == self.topic:
-            return int(named.group(2)) == self.seq
+        named = _NAMES_A_COMMAND.match(error)  # a robot names the command it refuses
+        if named:  # this command's refusal, never another's (however recent: the C++ tracker's rule too)
+            return named.group(1) == self.topic and int(named.group(2)) == self.seq
         return first_heard_s >= self.created_s
 
 
@@ -267,9 +278,17 @@ class Command:
         what = f"{p.topic} seq {p.seq}"
         if status == "no_robots":
             group = p.group()
+            with self._swarm._lock:
+                any_state = bool(self._swarm._states)
+            if not any_state:  # nothing at all on the backend: most likely the wrong address
+                raise NotConfirmed(f"{what}: no robot state heard from {self._swarm.backend} within {DISCOVER_S} s: is "
+                                   f"the broker address right? is swarm-broker running there, and are the robots on "
+                                   f"it?", p.topic, p.seq, {})
             if group is not None and not isinstance(p.cmd, m.FormationCmd):
-                raise NotConfirmed(f"{what}: no robot answered in group '{group}' within {DISCOVER_S} s (a robot "
-                                   f"joins a group when a formation names it)", p.topic, p.seq, {})
+                which = "the default group" if group == "" else f"group '{group}'"
+                raise NotConfirmed(f"{what}: no robot answered in {which} within {DISCOVER_S} s: robots are heard, "
+                                   f"none of them in it (a robot joins a group when a formation names it)", p.topic,
+                                   p.seq, {})
             raise NotConfirmed(f"{what}: no robot answered (is the broker running? robots?)", p.topic, p.seq, {})
         if status == "superseded":
             raise NotConfirmed(f"{what} superseded by a newer {p.topic} before every robot echoed it", p.topic,

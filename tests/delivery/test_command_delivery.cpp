@@ -160,3 +160,21 @@ TEST_CASE("groups: a group's goal discovers only that group's robots, and supers
   CHECK(discovers(bus::EstopCmd{}, state(3, std::nullopt)));
   CHECK_FALSE(discovers(bus::ParamsCmd{0, {}, "red"}, state(2, "blue")));
 }
+
+TEST_CASE("issue 34: a report quotes a robot's refusal of this command, never an earlier one of another command") {
+  CommandOptions o;
+  o.timeout_s = 5.0;
+  CommandTracker t(o);
+  const auto goal = t.submit(bus::GoalCmd{0, 1.0, 2.0, 0.1}, {1}, 0.0);
+  auto s = state(1);
+  // A formation refused long before, and a fault that is not a command's: only the fault may explain the goal.
+  s.last_error = "cmd/formation 3 refused: preset 'wedge' needs 2 followers; I2C write to 0x60 failed";
+  t.on_state(s);
+  CHECK(t.report(goal.seq)->last_error.at(1) == "I2C write to 0x60 failed");
+  s.last_error = "cmd/formation 3 refused: preset 'wedge' needs 2 followers";
+  t.on_state(s);
+  CHECK_FALSE(t.report(goal.seq)->last_error.contains(1));  // "did not echo", not the formation's refusal
+  s.last_error = "cmd/goal " + std::to_string(goal.seq) + " refused: outside the floor";
+  t.on_state(s);
+  CHECK(t.report(goal.seq)->last_error.at(1) == s.last_error);  // its own refusal is quoted
+}

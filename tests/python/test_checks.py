@@ -356,7 +356,7 @@ class NotConfirmedErrors(WithBroker):
         with self.assertRaises(jetswarm.NotConfirmed) as e:
             cmd.confirmed(0.3)
         self.assertEqual(e.exception.missing, {
-            1: f"did not echo (its last error is older than this command: {self.OLD_REFUSAL})",
+            1: "did not echo (its last error is another command's refusal)",  # issue 34: never quoted
             2: "did not echo (its last error is older than this command: i2c: write to 0x60 failed)",
         })
 
@@ -377,7 +377,7 @@ class NotConfirmedErrors(WithBroker):
         time.sleep(0.2)  # heard after the command, but it names the one before
         with self.assertRaises(jetswarm.NotConfirmed) as e:
             cmd.confirmed(0.3)
-        self.assertTrue(e.exception.missing[5].startswith("did not echo (its last error is older"), e.exception.missing)
+        self.assertEqual(e.exception.missing[5], "did not echo (its last error is another command's refusal)")
 
     def test_confirmed_with_a_nan_timeout_is_refused_at_once(self):
         cmd = self.swarm.goal(1.0, 1.0, robots=[9])
@@ -385,6 +385,35 @@ class NotConfirmedErrors(WithBroker):
             with self.subTest(timeout_s=t):
                 self.assertRefusedNaming(lambda: cmd.confirmed(t), "confirmed", "timeout_s")
 
+
+
+class Issue34Mistakes(WithBroker):
+    """A mistyped endpoint, preset, parameter or mode is refused at once; a wrong broker address says so."""
+
+    def test_a_malformed_endpoint_is_refused_at_once_naming_the_form(self):
+        for frontend, backend in (("localhost:5555", "tcp://127.0.0.1:5556"), ("tcp://127.0.0.1:5555", "tcp://127.0.0.1"),
+                                  ("tcp://127.0.0.1:5555,pc2:5555", "tcp://127.0.0.1:5556")):
+            with self.subTest(frontend=frontend, backend=backend):
+                start = time.monotonic()
+                with self.assertRaises(jetswarm.Refused) as e:
+                    jetswarm.connect(frontend, backend)
+                self.assertLess(time.monotonic() - start, QUICK_S)
+                self.assertIn("expected tcp://HOST:PORT", str(e.exception))
+
+    def test_a_mistyped_preset_parameter_or_mode_is_refused_at_once(self):
+        s = self.swarm
+        self.assertIn("triangle", self.assertRefusedNaming(lambda: s.formation("triangel"), "formation", "preset"))
+        self.assertIn("k_l_per_s", self.assertRefusedNaming(lambda: s.params(k_l=1.5), "params", "k_l"))
+        self.assertIn("goal_reached", self.assertRefusedNaming(lambda: s.wait_for("goal-reached"), "wait_for", "mode"))
+
+    def test_a_wrong_broker_address_says_no_robot_state_was_heard_from_it(self):
+        nowhere = "tcp://127.0.0.1:9"  # nothing listens there: a typo in the backend's address
+        with jetswarm.connect("tcp://127.0.0.1:8", nowhere) as swarm:
+            with self.assertRaises(jetswarm.NotConfirmed) as e:
+                swarm.goal(1.0, 1.0).confirmed(timeout_s=3)
+        self.assertIn(f"no robot state heard from {nowhere}", str(e.exception))
+        self.assertIn("is the broker address right", str(e.exception))
+        self.assertNotIn("group ''", str(e.exception))
 
 if __name__ == "__main__":
     unittest.main(verbosity=2)

@@ -217,7 +217,7 @@ class ThroughTheBroker(unittest.TestCase):
             self.assertTrue(out.startswith(f"goal {cmd.seq} 2.4 3.4 0.1"), out)
             with self.assertRaises(jetswarm.NotConfirmed) as e:  # no robot in the default group answers
                 cmd.confirmed(timeout_s=5)
-            self.assertIn("no robot answered", str(e.exception))
+            self.assertIn(f"no robot state heard from {self.backend}", str(e.exception))  # no robot at all
 
     def test_two_cameras_give_one_pose_per_robot_and_one_entry_per_obstacle(self):
         # The C++ publishes two cameras (bus_interop_peer publish-cameras): robot 1 at x 1.00 (quality 1) and 1.06

@@ -476,3 +476,52 @@ TEST_CASE("swarmctl watch: a camera 1 h ahead does not move the robot's pose") {
   const double offset_s = std::stod(out.substr(cam1_line + std::strlen("camera 1: clock offset ")));
   CHECK(std::abs(offset_s + 3600.0) < 1.0);
 }
+
+namespace {
+// swarmctl with `args` only, no broker: its exit code (nullopt after 10 s), stderr and how long it took.
+struct Ran {
+  std::optional<int> code;
+  std::string err;
+  double took_s;
+};
+Ran run_swarmctl(std::vector<std::string> args) {
+  args.insert(args.begin(), SWARMCTL_PATH);
+  const double start = monotonic_s();
+  test::Process proc(args);
+  const auto code = proc.wait_exit(10s);
+  return {code, proc.stderr_text(), monotonic_s() - start};
+}
+}  // namespace
+
+TEST_CASE("issue 34: a mistyped preset, gain or mode and a malformed endpoint are refused at once, exit 2, named") {
+  const std::vector<std::pair<std::vector<std::string>, std::string>> mistakes = {
+      {{"formation", "triangel", "--leader", "1"}, "unknown preset 'triangel' (known: triangle,"},
+      {{"params", "k_l=1.5"}, "unknown parameter 'k_l' (known: k_l_per_s"},
+      {{"wait", "--robot", "1", "--mode", "goal-reached"}, "unknown mode 'goal-reached' (known: idle,"},
+      {{"--frontend", "localhost:5555", "estop"}, "'localhost:5555' is not an endpoint: expected tcp://HOST:PORT"},
+      {{"--backend", "tcp://127.0.0.1", "watch"}, "expected tcp://HOST:PORT"},
+      {{"--frontend", "tcp://127.0.0.1:5555,pc2:5555", "resume"}, "'pc2:5555' is not an endpoint"},
+  };
+  for (const auto& [args, says] : mistakes) {
+    CAPTURE(args.front());
+    CAPTURE(args.back());
+    const auto r = run_swarmctl(args);
+    CHECK(r.code == std::optional<int>(2));
+    CHECK(r.took_s < 1.0);  // refused before any socket: no timeout waited out
+    CHECK_MESSAGE(r.err.find(says) != std::string::npos, r.err);
+  }
+}
+
+TEST_CASE("issue 34: a wrong broker address says no robot state was heard from it, not an empty group's message") {
+  // Nothing listens on this port: what a typo in the backend's address gives.
+  const std::string nowhere = "tcp://127.0.0.1:9";
+  const auto goal =
+      run_swarmctl({"--frontend", "tcp://127.0.0.1:8", "--backend", nowhere, "--timeout", "0.5", "goal", "1", "1"});
+  CHECK(goal.code == std::optional<int>(1));
+  CHECK_MESSAGE(goal.err.find("no robot state heard from " + nowhere) != std::string::npos, goal.err);
+  CHECK(goal.err.find("is the broker address right") != std::string::npos);
+  CHECK(goal.err.find("group ''") == std::string::npos);
+  const auto wait = run_swarmctl({"--backend", nowhere, "--timeout", "0.5", "wait", "--robot", "3"});
+  CHECK(wait.code == std::optional<int>(1));
+  CHECK_MESSAGE(wait.err.find("no state heard from robot 3 on " + nowhere) != std::string::npos, wait.err);
+}

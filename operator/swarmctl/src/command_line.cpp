@@ -1,5 +1,6 @@
 #include "jetswarm/swarmctl/command_line.hpp"
 
+#include "jetswarm/bus/messages.hpp"
 #include "jetswarm/checks/cli.hpp"
 #include "jetswarm/command_line.hpp"
 #include "jetswarm/model/formation_command.hpp"
@@ -24,6 +25,14 @@ Examples:
 
 namespace {
 
+// The modes a robot's state can show, by the names its state carries (bus::to_string: the schema's enum).
+std::vector<std::string> mode_names() {
+  std::vector<std::string> out;
+  for (int m = 0; m <= static_cast<int>(bus::Mode::estop); ++m)
+    out.emplace_back(bus::to_string(static_cast<bus::Mode>(m)));
+  return out;
+}
+
 // Makes `sub` the command to run when it is given.
 void runs(CLI::App* sub, Invocation& inv, std::function<int()> command) {
   sub->callback([&inv, command = std::move(command)] { inv.command = command; });
@@ -35,9 +44,11 @@ void define_command_line(CLI::App& app, Invocation& inv) {
   app.require_subcommand(1);
   Options& o = inv.options;
   app.add_option("--frontend", o.frontend,
-                 "the broker's frontend (commands are published there); several brokers: a comma-separated list");
+                 "the broker's frontend (commands are published there); several brokers: a comma-separated list")
+      ->check(checks::endpoints());
   app.add_option("--backend", o.backend,
-                 "the broker's backend (robot states are read there); several brokers: a comma-separated list");
+                 "the broker's backend (robot states are read there); several brokers: a comma-separated list")
+      ->check(checks::endpoints());
   app.add_option("--robots", o.robots, "robot ids that must confirm (default: every robot heard within 1 s)")
       ->delimiter(',');
   app.add_option("--timeout", o.timeout_s, "seconds to wait for confirmation")
@@ -48,9 +59,10 @@ void define_command_line(CLI::App& app, Invocation& inv) {
 
   auto* formation = app.add_subcommand("formation", "set the formation: a preset, or the one of a scenario file");
   FormationArgs& f = inv.formation;
-  std::string presets;
-  for (const char* p : model::preset_names()) presets += (presets.empty() ? "" : ", ") + std::string(p);
-  formation->add_option("preset", f.preset, "a preset: " + presets);
+  const std::vector<std::string> presets(model::preset_names().begin(), model::preset_names().end());
+  std::string presets_text;
+  for (const auto& p : presets) presets_text += (presets_text.empty() ? "" : ", ") + p;
+  formation->add_option("preset", f.preset, "a preset: " + presets_text)->check(checks::one_of("preset", presets));
   formation->add_option("--leader", f.leader_id, "the leader's robot id");
   formation->add_option("--spacing", f.spacing_m, "metres between neighbours")
       ->check(checks::finite_in(0.0, 1e9, true));
@@ -101,7 +113,8 @@ void define_command_line(CLI::App& app, Invocation& inv) {
 
   auto* wait = app.add_subcommand("wait", "wait until a robot reports a mode (e.g. goal_reached)");
   wait->add_option("--robot", inv.wait_robot, "robot id");
-  wait->add_option("--mode", inv.wait_mode, "the mode to wait for");
+  wait->add_option("--mode", inv.wait_mode, "the mode to wait for (a robot state's mode: idle, goal_reached, ...)")
+      ->check(checks::one_of("mode", mode_names()));
   runs(wait, inv, [&inv] { return wait_for(inv.options, inv.wait_robot, inv.wait_mode); });
 }
 

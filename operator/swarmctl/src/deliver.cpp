@@ -79,21 +79,27 @@ std::string ids_text(const std::vector<int>& ids) {
   return out;
 }
 
-int no_robot(const Options& o) {
-  std::fprintf(stderr, "swarmctl: no robot answered on %s within %.1f s (is the broker running? robots?)\n",
-               o.backend.c_str(), o.timeout_s);
+// Nothing at all heard on the backend: most likely the wrong address, so the message leads with it.
+int no_robot(const Options& o, double waited_s) {
+  std::fprintf(stderr,
+               "swarmctl: no robot state heard from %s within %.1f s: is the broker address right (--backend)? "
+               "is swarm-broker running there, and are the robots on it?\n",
+               o.backend.c_str(), waited_s);
   return kExitFailed;
 }
 
-int outcome(const Options& o, const delivery::CommandReport& r, const std::optional<std::string>& group) {
+int outcome(const Options& o, const delivery::CommandReport& r, const std::optional<std::string>& group,
+            bool any_state_heard) {
+  if (r.expected.empty() && !any_state_heard) return no_robot(o, o.timeout_s);
   if (r.expected.empty() && group && r.topic != bus::kFormationTopic) {
+    const std::string which = group->empty() ? "the default group" : "group '" + *group + "'";
     std::fprintf(stderr,
-                 "swarmctl: no robot answered in group '%s' on %s within %.1f s (a robot joins a group when a "
-                 "formation names it: swarmctl formation ... --group '%s')\n",
-                 group->c_str(), o.backend.c_str(), o.timeout_s, group->c_str());
+                 "swarmctl: no robot answered in %s on %s within %.1f s: robots are heard, none of them in it (a "
+                 "robot joins a group when a formation names it: swarmctl formation ... --group NAME)\n",
+                 which.c_str(), o.backend.c_str(), o.timeout_s);
     return kExitFailed;
   }
-  if (r.expected.empty()) return no_robot(o);
+  if (r.expected.empty()) return no_robot(o, o.timeout_s);
   std::string missing;
   for (int id : r.expected) {
     if (r.confirmed.count(id) != 0U) continue;
@@ -133,7 +139,7 @@ int deliver(const Options& o, bus::Message command, const RobotCheck& check_robo
     delivery::EngagesSeen seen;
     const auto heard = discover(sub, start_s + kDiscoverS, end_s, seen);
     if (expected.empty()) expected = heard;
-    if (expected.empty()) return no_robot(o);
+    if (expected.empty()) return no_robot(o, monotonic_s() - start_s);
     discover_until_s.reset();
     command = seen.resume();
     std::printf("resume names %zu engage(s) in force, from %zu robot(s) and the brokers\n",
@@ -143,7 +149,7 @@ int deliver(const Options& o, bus::Message command, const RobotCheck& check_robo
     if (discover_until_s) {
       delivery::EngagesSeen unused;
       expected = discover(sub, *discover_until_s, end_s, unused);
-      if (expected.empty()) return no_robot(o);
+      if (expected.empty()) return no_robot(o, monotonic_s() - start_s);
       if (monotonic_s() < *discover_until_s) {
         std::fprintf(stderr, "swarmctl: %s not sent: stopped before the robots were discovered\n",
                      bus::topic_of(command).c_str());
@@ -165,6 +171,7 @@ int deliver(const Options& o, bus::Message command, const RobotCheck& check_robo
   const bus::Message command_copy = command;
   const std::uint64_t seq = tracker.submit(std::move(command), expected, start_s, discover_until_s).seq;
   bool sent = false;
+  bool any_state_heard = false;  // from any robot, addressed or not: tells a wrong address from an empty group
   while (!stop_requested() && monotonic_s() < end_s && tracker.status(seq) == delivery::CommandStatus::pending) {
     if (link.ready()) {
       for (const auto& m : tracker.due(monotonic_s())) link.publish(m);
@@ -173,9 +180,12 @@ int deliver(const Options& o, bus::Message command, const RobotCheck& check_robo
     zmq::pollitem_t items[] = {{sub.socket().handle(), 0, ZMQ_POLLIN, 0}, {link.socket().handle(), 0, ZMQ_POLLIN, 0}};
     zmq::poll(items, 2, sent ? 20ms : 2ms);
     while (auto r = sub.receive(0ms))
-      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) tracker.on_state(*s);
+      if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
+        any_state_heard = true;
+        tracker.on_state(*s);
+      }
   }
-  return outcome(o, *tracker.report(seq), delivery::group_of(command_copy));
+  return outcome(o, *tracker.report(seq), delivery::group_of(command_copy), any_state_heard);
 }
 
 }  // namespace jetswarm::swarmctl

@@ -97,9 +97,11 @@ int wait_for(const Options& o, int robot, const std::string& mode) {
   const double start = monotonic_s();
   double next_report = start + 5.0;
   std::string last_mode = "(no state yet)";
+  bool heard = false;
   while (!stop_requested() && monotonic_s() - start < o.timeout_s) {
     if (auto r = sub.receive(100ms)) {
       if (const auto* s = std::get_if<bus::RobotState>(&r->message)) {
+        heard = true;
         last_mode = std::string(bus::to_string(s->mode));
         if (last_mode == mode) {
           std::printf("robot %d is %s after %.1f s\n", robot, mode.c_str(), monotonic_s() - start);
@@ -114,8 +116,14 @@ int wait_for(const Options& o, int robot, const std::string& mode) {
       next_report = monotonic_s() + 5.0;
     }
   }
-  std::fprintf(stderr, "swarmctl: robot %d not %s within %.0f s (last mode: %s)\n", robot, mode.c_str(), o.timeout_s,
-               last_mode.c_str());
+  if (!heard)
+    std::fprintf(stderr,
+                 "swarmctl: no state heard from robot %d on %s within %.0f s: is the broker address right "
+                 "(--backend)? is robot %d running and on that broker?\n",
+                 robot, o.backend.c_str(), o.timeout_s, robot);
+  else
+    std::fprintf(stderr, "swarmctl: robot %d not %s within %.0f s (last mode: %s)\n", robot, mode.c_str(), o.timeout_s,
+                 last_mode.c_str());
   return kExitFailed;
 }
 

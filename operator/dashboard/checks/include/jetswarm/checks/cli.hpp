@@ -6,6 +6,10 @@
 #include <cmath>
 #include <cstdlib>
 #include <string>
+#include <string_view>
+#include <vector>
+
+#include "jetswarm/bus/endpoint.hpp"
 
 namespace jetswarm::checks {
 
@@ -25,6 +29,25 @@ inline CLI::Validator finite_in(double lo, double hi, bool lo_open = false) {
         return {};
       },
       interval_text(lo, hi, lo_open));
+}
+
+/// A broker endpoint list (--frontend, --backend): refused at parse time naming the form expected, tcp://HOST:PORT.
+inline CLI::Validator endpoints() {
+  return CLI::Validator([](std::string& text) -> std::string { return bus::refuse_endpoints(text).value_or(""); },
+                        "tcp://HOST:PORT[,...]");
+}
+
+/// The option's value must be one of `names` (what the robots know: presets, modes); the refusal lists them.
+inline CLI::Validator one_of(const std::string& what, std::vector<std::string> names) {
+  std::string known;
+  for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+  return CLI::Validator(
+      [what, names = std::move(names), known](std::string& text) -> std::string {
+        for (const auto& n : names)
+          if (n == text) return {};
+        return "unknown " + what + " '" + text + "' (known: " + known + ")";
+      },
+      what);
 }
 
 }  // namespace jetswarm::checks
