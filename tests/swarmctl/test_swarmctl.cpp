@@ -327,6 +327,11 @@ TEST_CASE("swarm-dashboard took NaN for its number options: every one is refused
   }
   test::Process bad({SWARM_DASHBOARD_PATH, "--no-such-option"});
   CHECK(bad.wait_exit(10s) == std::optional<int>(2));  // CLI11's own code was 109
+  // issue 34: the endpoint's form is checked as swarmctl checks it.
+  test::Process no_scheme(
+      {SWARM_DASHBOARD_PATH, "--no-token", "--listen", "127.0.0.1:0", "--backend", "localhost:5556"});
+  CHECK(no_scheme.wait_exit(10s) == std::optional<int>(2));
+  CHECK(no_scheme.stderr_text().find("expected tcp://HOST:PORT") != std::string::npos);
 }
 
 TEST_CASE("swarmctl --group: the commands carry the group, a group's goal waits for that group's robots only") {

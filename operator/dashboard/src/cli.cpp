@@ -69,10 +69,12 @@ void add_dashboard_options(CLI::App& app, CliContext& ctx) {
   auto& o = a.server;
   app.add_option("--frontend", o.frontend,
                  "the broker's frontend (commands are published there); several brokers: a comma-separated list")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(checks::endpoints());
   app.add_option("--backend", o.backend,
                  "the broker's backend (everything shown is read there); several brokers: a comma-separated list")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(checks::endpoints());
   app.add_option("--listen", a.listen, "HOST:PORT to serve on; port 0 picks a free one")->capture_default_str();
   auto* tf = app.add_option("--token-file", a.token_file, "file whose first line is the access token");
   auto* tk = app.add_option("--token", a.token, "the access token itself (visible in ps: prefer --token-file)");
