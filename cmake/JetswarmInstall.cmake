@@ -66,6 +66,7 @@ set(CPACK_DEBIAN_PACKAGE_DEPENDS systemd)  # systemd-sysusers in postinst; the r
 set(CPACK_DEBIAN_COMPRESSION_TYPE gzip)  # xz takes most of the packaging time for about 30 % less
 if(CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR STREQUAL "aarch64")
   set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE arm64)  # the Jetsons' swarm-fw (dpkg would say the build PC's)
+  set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS OFF)       # static (docs/DEPLOY.md): it needs no library package
 endif()
 set(CPACK_DEBIAN_CAMERA-PC_PACKAGE_NAME jetswarm-camera-pc)
 set(CPACK_DEBIAN_CAMERA-PC_DESCRIPTION "jetswarm on the camera PC: broker, vision, recorder, dashboard, Foxglove server, swarmctl, simulator")
