@@ -134,6 +134,12 @@ struct Pipeline::Impl {
       const double tag_px = at ? cfg.tags.diameter_m * ppm_at(*at) : 16.0;
       coarse_scale = std::clamp(static_cast<int>(std::lround(tag_px / 8.0)), 2, 8);
     }
+    {
+      const cv::Point2d centre_px(camera.image_size.width / 2.0, camera.image_size.height / 2.0);
+      const auto at = mapper.to_floor(centre_px, cfg.tags.height_m);
+      // The image scale falls to about 0.65 of the centre's in the corners (distortion, tilt).
+      same_tag_px = std::max(1.0, 0.25 * cfg.tags.diameter_m * 0.65 * (at ? ppm_at(*at) : 0.0));
+    }
     grow_kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
     if (cfg.tracking.morph_kernel_px > 0)
       kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE,
@@ -325,18 +331,25 @@ struct Pipeline::Impl {
         cv::Point(static_cast<int>(std::ceil(x1 + margin_px)) + 1, static_cast<int>(std::ceil(y1 + margin_px)) + 1));
   }
 
-  // Greedy assignment, best score first: each robot at most once, each blob at most once.
+  // The tags already given to a robot in this frame, by tracking or acquisition: a blob serves at most
+  // one robot (DESIGN.md section 9, "Identity from colour tags"). Two tags are at least a tag's diameter
+  // apart, so a centroid within a quarter of it (the same blob refined in another window) is the same tag.
+  std::vector<cv::Point2d> used_px;
+  double same_tag_px = 1.0;
+  bool is_used(const cv::Point2d& p) const {
+    return std::any_of(used_px.begin(), used_px.end(),
+                       [&](const cv::Point2d& u) { return cv::norm(u - p) < same_tag_px; });
+  }
+
+  // Greedy assignment, best score first: each robot at most once, each blob at most once across the frame.
   void assign(std::vector<Candidate>& cands, std::vector<std::optional<Candidate>>& found) {
-    std::sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.score < b.score; });
-    std::vector<cv::Point2d> used;
-    const auto is_used = [&](cv::Point2d p) {
-      return std::any_of(used.begin(), used.end(), [&](cv::Point2d u) { return cv::norm(u - p) < 1.0; });
-    };
+    std::stable_sort(cands.begin(), cands.end(),
+                     [](const Candidate& a, const Candidate& b) { return a.score < b.score; });
     for (const auto& c : cands) {
       if (found[c.robot] || is_used(c.front_px) || is_used(c.back_px)) continue;
       found[c.robot] = c;
-      used.push_back(c.front_px);
-      used.push_back(c.back_px);
+      used_px.push_back(c.front_px);
+      used_px.push_back(c.back_px);
     }
   }
 
@@ -479,7 +492,7 @@ struct Pipeline::Impl {
         for (std::size_t b = 0; b < backs.size(); ++b) {
           const auto& pf = fl[a];
           const auto& pb = fl[fronts.size() + b];
-          if (!pf || !pb) continue;
+          if (!pf || !pb || is_used(fronts[a].centroid_px) || is_used(backs[b].centroid_px)) continue;
           // Coarse centroids are good to about a pixel of the reduced image: a looser spacing test.
           if (std::abs((*pf - *pb).norm() - cfg.tags.spacing_m) > 2.0 * cfg.tags.spacing_tolerance_m + s / ppm)
             continue;
@@ -705,6 +718,7 @@ struct Pipeline::Impl {
     out.frame_seq = ++seq;
     out.capture_time_s = now_s;
     windows.clear();
+    used_px.clear();
     ++stats.frames;
     const std::size_t n = cfg.robots.size();
     std::vector<std::optional<Candidate>> found(n);
