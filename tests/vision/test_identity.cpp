@@ -1,11 +1,12 @@
-// Every robot's identity beyond doubt (issue 32, item 1): a blob serves at most one robot in a frame,
-// tracking and acquisition together.
+// Every robot's identity beyond doubt (issue 32, items 1 and 2): a blob serves at most one robot in a
+// frame, tracking and acquisition together, and no two robots wear the same colour pair in either order.
 #include <doctest/doctest.h>
 
 #include <cmath>
 
 #include "jetswarm/vision/pipeline.hpp"
 #include "jetswarm/vision/render.hpp"
+#include "jetswarm/vision/tag_set.hpp"
 #include "scene.hpp"
 
 using namespace jetswarm;
@@ -119,4 +120,34 @@ TEST_CASE("a robot out of view gets no pose from other robots' tags, and is acqu
   REQUIRE(found_at >= 0);
   CHECK(found_at - 300 < period);
   CHECK(pipeline.stats().rejected_jumps == 0);
+}
+
+TEST_CASE("a reversed pair is refused at load, naming both robots") {
+  const auto r = parse_vision_config(
+      "[[robots]]\nid = 1\nfront = \"red\"\nback = \"blue\"\n[[robots]]\nid = 4\nfront = \"blue\"\nback = \"red\"\n",
+      "vision.toml");
+  REQUIRE_FALSE(r);
+  MESSAGE(r.error().message);
+  CHECK(r.error().message.find("vision.toml:") != std::string::npos);
+  CHECK(r.error().message.find("robot 1 wears red/blue, the reverse of blue/red") != std::string::npos);
+  CHECK(parse_vision_config(kSharedColours, "vision.toml"));  // sharing one colour is fine
+}
+
+TEST_CASE("the tag set tells apart one robot per unordered colour pair, or one per ArUco marker") {
+  // Built in: red, orange, yellow, green, cyan, blue, magenta; green kept for obstacles leaves 6: 15 pairs.
+  const auto six = tag_set_capacity(test::config());
+  CHECK(six.colors.size() == builtin_color_names().size() - 1);
+  CHECK(six.robots == six.colors.size() * (six.colors.size() - 1) / 2);
+  const auto all = tag_set_capacity(config_of(kSharedColours));  // no obstacle colour
+  CHECK(all.colors.size() == builtin_color_names().size());
+  CHECK(all.robots == all.colors.size() * (all.colors.size() - 1) / 2);
+  const auto pink = tag_set_capacity(config_of(
+      "[[colors]]\nname = \"pink\"\nhue = [160, 170]\n[[robots]]\nid = 1\nfront = \"pink\"\nback = \"red\"\n"));
+  CHECK(pink.robots == all.robots + all.colors.size());  // one more colour pairs with every other
+  const auto aruco = tag_set_capacity(config_of("[tags]\nkind = \"aruco\"\naruco_dictionary = \"DICT_4X4_100\"\n"));
+  CHECK(aruco.robots == 100);
+  const std::string line = describe_tag_set(test::config());
+  MESSAGE(line);
+  CHECK(line.find("up to " + std::to_string(six.robots) + " robots told apart") != std::string::npos);
+  CHECK(line.find("3 configured") != std::string::npos);
 }

@@ -277,6 +277,9 @@ TEST_CASE("swarm-vision check and tune take --config before or after the subcomm
     const auto line = check.read_line(1s);
     REQUIRE(line);
     CHECK(line->find("3 robots, camera 1280x720") != std::string::npos);
+    const auto tags = check.read_line(1s);
+    REQUIRE(tags);
+    CHECK(tags->find("up to 15 robots told apart") != std::string::npos);  // 6 colours but green: 15 pairs
   }
   // tune opens a window, which this machine cannot: a config without colours makes it stop in
   // tune() itself, which shows that the arguments were accepted in both orders.

@@ -15,6 +15,7 @@
 #include "jetswarm/vision/capture.hpp"
 #include "jetswarm/vision/cli.hpp"
 #include "jetswarm/vision/pipeline.hpp"
+#include "jetswarm/vision/tag_set.hpp"
 
 namespace jetswarm::vision {
 namespace {
@@ -362,6 +363,7 @@ int check(const VisionCliContext& o) {
   std::printf("%s: %zu robots, camera %dx%d (calibration error %.2f px), %.2f m above the floor at (%.2f, %.2f)\n",
               o.config_path.c_str(), setup->config.robots.size(), setup->camera.image_size.width,
               setup->camera.image_size.height, setup->camera.avg_reprojection_error_px, c[2], c[0], c[1]);
+  std::printf("%s\n", describe_tag_set(setup->config).c_str());
   return kExitOk;
 }
 
@@ -407,9 +409,10 @@ void add_tune_command(CLI::App& app, VisionCliContext& context) {
 }
 
 void add_check_command(CLI::App& app, VisionCliContext& context) {
-  app.add_subcommand("check", "load the config, calibration and floor files, print a summary")->callback([&context] {
-    context.command = VisionCommand::check;
-  });
+  app.add_subcommand(
+         "check",
+         "load the config, calibration and floor files, print a summary and how many robots the tag set tells apart")
+      ->callback([&context] { context.command = VisionCommand::check; });
 }
 
 void add_cameras_command(CLI::App& app, VisionCliContext& context) {

@@ -107,6 +107,23 @@ TagColor read_color(const ConfigNode& c) {
   return out;
 }
 
+// A robot's pair must differ from every other robot's in one frame: neither the same pair, nor the same
+// pair reversed (front/back and back/front look alike turned 180 degrees: DESIGN.md section 9).
+void check_pair_unique(const ConfigNode& r, const RobotTags& tags,
+                       std::map<std::pair<std::string, std::string>, std::uint16_t>& pairs) {
+  if (tags.front == tags.back) r.fail("back", "same colour as front: the heading would be ambiguous");
+  const std::string pair = tags.front + "/" + tags.back;
+  if (const auto it = pairs.find({tags.front, tags.back}); it != pairs.end())
+    r.fail("back",
+           "robot " + std::to_string(it->second) + " already wears " + pair + ": the ids could not be told apart");
+  if (const auto it = pairs.find({tags.back, tags.front}); it != pairs.end())
+    r.fail("back", "robot " + std::to_string(it->second) + " wears " + tags.back + "/" + tags.front +
+                       ", the reverse of " + pair +
+                       ": turned 180 degrees the two look the same in one frame, so their ids (and headings) "
+                       "could be swapped; give this robot a colour pair no other robot wears in either order");
+  pairs[{tags.front, tags.back}] = tags.id;
+}
+
 }  // namespace
 
 VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_dir) {
@@ -190,7 +207,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     }
   };
   std::set<std::uint16_t> ids;
-  std::set<std::pair<std::string, std::string>> pairs;
+  std::map<std::pair<std::string, std::string>, std::uint16_t> pairs;  // (front, back) -> the robot wearing it
   std::set<int> markers;
   for (const auto& r : root.optional_tables("robots")) {
     r.allow_only({"id", "front", "back", "aruco_id"});
@@ -202,10 +219,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
       tags.back = r.string("back");
       use_color(r, "front", tags.front);
       use_color(r, "back", tags.back);
-      if (tags.front == tags.back) r.fail("back", "same colour as front: the heading would be ambiguous");
-      if (!pairs.insert({tags.front, tags.back}).second)
-        r.fail("back",
-               "another robot already wears " + tags.front + "/" + tags.back + ": the ids could not be told apart");
+      check_pair_unique(r, tags, pairs);
     } else {
       tags.aruco_id = in_range(r, "aruco_id", r.integer("aruco_id"), 0, 999);
       if (!markers.insert(tags.aruco_id).second) r.fail("aruco_id", "marker used by another robot");
