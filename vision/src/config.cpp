@@ -167,7 +167,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
   }
   if (const auto t = root.find_table("tags")) {
     t->allow_only({"kind", "diameter_m", "spacing_m", "height_m", "angle_offset_deg", "center_ahead_m",
-                   "spacing_tolerance_m", "aruco_size_m", "aruco_dictionary"});
+                   "spacing_tolerance_m", "max_hidden_share", "aruco_size_m", "aruco_dictionary"});
     const std::string kind = t->string("kind", "color");
     if (kind == "color")
       cfg.tags.kind = TagKind::color;
@@ -181,6 +181,8 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     cfg.tags.angle_offset_rad = t->number("angle_offset_deg", 0.0) * kPi / 180.0;
     cfg.tags.center_ahead_m = t->number("center_ahead_m", cfg.tags.center_ahead_m);
     cfg.tags.spacing_tolerance_m = t->positive("spacing_tolerance_m", cfg.tags.spacing_tolerance_m);
+    cfg.tags.max_hidden_share = t->positive("max_hidden_share", cfg.tags.max_hidden_share);
+    if (cfg.tags.max_hidden_share >= 1.0) t->fail("max_hidden_share", "must be below 1 (a share of the tag)");
     cfg.tags.aruco_size_m = t->positive("aruco_size_m", cfg.tags.aruco_size_m);
     cfg.tags.aruco_dictionary = t->string("aruco_dictionary", cfg.tags.aruco_dictionary);
     if (cfg.tags.spacing_m < cfg.tags.diameter_m) t->fail("spacing_m", "below diameter_m: the two tags would overlap");

@@ -9,6 +9,8 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 
+#include "tag_visibility.hpp"
+
 namespace jetswarm::vision {
 
 bus::Poses FrameResult::poses_message() const {
@@ -74,7 +76,8 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 
 struct Blob {
   cv::Point2d centroid_px;  // full-resolution image coordinates
-  double area_px = 0.0;
+  double area_px = 0.0;     // of the binary mask (the size gate)
+  TagMoments moments;       // full resolution only: what of the tag is seen (tag_visibility.hpp)
 };
 
 struct Track {
@@ -186,9 +189,15 @@ struct Pipeline::Impl {
       // Image moments of the binary blob (paper eq 2): centroid = (m10 / m00, m01 / m00).
       const double* c = cc_centroids.ptr<double>(i);
       cv::Point2d centroid(c[0], c[1]);
-      if (!bgr_roi.empty()) centroid = refine(bgr_roi, hsv_roi, color.hsv, i, s, centroid);
+      TagMoments moments;
+      if (!bgr_roi.empty()) {
+        moments = refine(bgr_roi, hsv_roi, color.hsv, i, s);
+        if (moments.covered_px > 0.0) centroid = moments.centroid_px;
+      }
       out.push_back(
-          {{roi.x + centroid.x * scale + 0.5 * (scale - 1.0), roi.y + centroid.y * scale + 0.5 * (scale - 1.0)}, area});
+          {{roi.x + centroid.x * scale + 0.5 * (scale - 1.0), roi.y + centroid.y * scale + 0.5 * (scale - 1.0)},
+           area,
+           moments});
     }
   }
 
@@ -196,8 +205,10 @@ struct Pipeline::Impl {
   // degree of heading at 23 px tag spacing). Weighting by chroma (max - min of B, G, R), which is
   // linear in how much of a pixel the tag covers when the tag is blurred into a grey or dark
   // surround, uses the whole edge profile instead of one threshold crossing.
-  cv::Point2d refine(const cv::Mat& bgr_roi, const cv::Mat& hsv_roi, const HsvRange& range, int label, const int* st,
-                     cv::Point2d fallback) {
+  // The same weights give the tag's covered area and second moments (tag_visibility.hpp): a part hidden
+  // behind an obstacle has no chroma of the tag's hue.
+  std::vector<float> chroma_w;
+  TagMoments refine(const cv::Mat& bgr_roi, const cv::Mat& hsv_roi, const HsvRange& range, int label, const int* st) {
     constexpr int kGrow = 3;  // px: covers the blur (sigma up to 1.2 px) beyond the threshold boundary
     const cv::Rect box = cv::Rect(st[cv::CC_STAT_LEFT] - kGrow, st[cv::CC_STAT_TOP] - kGrow,
                                   st[cv::CC_STAT_WIDTH] + 2 * kGrow, st[cv::CC_STAT_HEIGHT] + 2 * kGrow) &
@@ -208,7 +219,8 @@ struct Pipeline::Impl {
     HsvRange wide = range;
     wide.hue_min = (range.hue_min + 180 - 6) % 180;
     wide.hue_max = (range.hue_max + 6) % 180;
-    double sw = 0.0, sx = 0.0, sy = 0.0;
+    MomentSums sums;
+    chroma_w.clear();
     for (int y = 0; y < box.height; ++y) {
       const auto* m = region.ptr<unsigned char>(y);
       const auto* b = bgr_roi.ptr<cv::Vec3b>(box.y + y) + box.x;
@@ -220,19 +232,27 @@ struct Pipeline::Impl {
         if (!hue_ok) continue;
         const int hi = std::max({b[x][0], b[x][1], b[x][2]});
         const int lo = std::min({b[x][0], b[x][1], b[x][2]});
-        const double w = std::max(0, hi - lo - kChromaFloor);
-        sw += w;
-        sx += w * (box.x + x);
-        sy += w * (box.y + y);
+        const int w = std::max(0, hi - lo - kChromaFloor);
+        if (w == 0) continue;
+        sums.add(w, box.x + x, box.y + y);
+        chroma_w.push_back(static_cast<float>(w));
       }
     }
-    if (sw <= 0.0) return fallback;
-    return {sx / sw, sy / sw};
+    return sums.moments(chroma_w, st[cv::CC_STAT_AREA]);
   }
   static constexpr int kChromaFloor = 25;  // grey-level chroma of noise on the grey floor and dark body
 
   // Robot pose from its two tag centres (paper eqs 3-6): midpoint, atan2 and the mounting offset.
-  std::optional<Candidate> pair(std::size_t robot, const Blob& front, const Blob& back, double expected_area_px) {
+  // The image's Jacobian at a floor point at tag height: pixels per metre along x (column 0) and y.
+  cv::Matx22d px_per_m(const Vec2& p) const {
+    const double e = tag_radius_m;
+    const double h = cfg.tags.height_m;
+    const cv::Point3d pts[3] = {{p.x(), p.y(), h}, {p.x() + e, p.y(), h}, {p.x(), p.y() + e, h}};
+    const auto px = mapper.to_pixels(pts);
+    return cv::Matx22d(px[1].x - px[0].x, px[2].x - px[0].x, px[1].y - px[0].y, px[2].y - px[0].y) * (1.0 / e);
+  }
+
+  std::optional<Candidate> pair(std::size_t robot, const Blob& front, const Blob& back) {
     const cv::Point2d px[2] = {front.centroid_px, back.centroid_px};
     const auto floor = mapper.to_floor(px, cfg.tags.height_m);
     if (!floor[0] || !floor[1]) return std::nullopt;
@@ -245,10 +265,15 @@ struct Pipeline::Impl {
     const Vec2 centre = 0.5 * (*floor[0] + *floor[1]) - cfg.tags.center_ahead_m * unit(c.pose.heading_rad);
     c.pose.x_m = centre.x();
     c.pose.y_m = centre.y();
-    const auto area_fit = [&](double a) { return std::min(a / expected_area_px, expected_area_px / a); };
-    c.quality = std::clamp((1.0 - spacing_error / cfg.tags.spacing_tolerance_m) *
-                               std::min(area_fit(front.area_px), area_fit(back.area_px)),
-                           0.0, 1.0);
+    // A tag hidden past max_hidden_share gives no pose (its centroid has moved toward the part seen).
+    const cv::Matx22d jf = px_per_m(*floor[0]), jb = px_per_m(*floor[1]);
+    const double whole =
+        std::max(covered_ratio(front.moments, jf, tag_radius_m), covered_ratio(back.moments, jb, tag_radius_m));
+    const double hidden = std::max(hidden_share(front.moments, jf, tag_radius_m, whole),
+                                   hidden_share(back.moments, jb, tag_radius_m, whole));
+    if (hidden > cfg.tags.max_hidden_share) return std::nullopt;
+    c.quality = std::clamp(
+        (1.0 - spacing_error / cfg.tags.spacing_tolerance_m) * (1.0 - hidden / cfg.tags.max_hidden_share), 0.0, 1.0);
     c.score = spacing_error / cfg.tags.spacing_tolerance_m;
     c.front_px = front.centroid_px;
     c.back_px = back.centroid_px;
@@ -308,7 +333,7 @@ struct Pipeline::Impl {
     blobs(hsv, roi, cfg.color(r.back), expected_area, 1.0, backs, bgr_roi);
     for (const auto& f : fronts)
       for (const auto& b : backs)
-        if (auto c = pair(robot, f, b, expected_area)) {
+        if (auto c = pair(robot, f, b)) {
           if (!plausible(tracks[robot], c->pose, now_s)) {
             ++stats.rejected_jumps;
             continue;
@@ -435,31 +460,42 @@ struct Pipeline::Impl {
       const auto best = static_cast<std::size_t>(std::max_element(votes.begin(), votes.end()) - votes.begin());
       const double full_area = area * static_cast<double>(s * s);
       const cv::Point2d centroid(box.x + mo.m10 / mo.m00, box.y + mo.m01 / mo.m00);
-      bool mixed = false;  // a second colour holds a fair share of the blob: two tags run together
-      for (std::size_t c = 0; c < votes.size(); ++c) mixed = mixed || (c != best && 7 * votes[c] >= area);
-      if (mixed || 2 * votes[best] < area ||
-          (full_area > 3.0 * expected_area && used_colors[best]->name != cfg.obstacles.color)) {
-        // Two tags run together at this scale (a robot near the image's corners, where distortion
-        // squeezes the gap between them): threshold colour by colour in this blob's box.
-        const cv::Rect offset(box.x * s, box.y * s, box.width * s, box.height * s);
-        std::vector<Blob> parts;
-        for (std::size_t c = 0; c < used_colors.size(); ++c) {
-          if (votes[c] == 0 || used_colors[c]->name == cfg.obstacles.color) continue;
-          blobs(blob_hsv, offset, *used_colors[c], 0.5 * expected_area, s, parts, cv::Mat(), false);
-          auto& dst = coarse_tags[used_colors[c]->name];
-          dst.insert(dst.end(), parts.begin(), parts.end());
-        }
-        continue;
+      bool mixed = false;      // a second colour holds a fair share of the blob: two tags run together
+      bool holds_tag = false;  // an obstacle's blob with a tag's worth of another colour: a tag against it
+      for (std::size_t c = 0; c < votes.size(); ++c) {
+        mixed = mixed || (c != best && 7 * votes[c] >= area);
+        holds_tag = holds_tag || (c != best && votes[c] * static_cast<double>(s * s) >= 0.15 * expected_area);
       }
       const TagColor& color = *used_colors[best];
+      const bool obstacle = color.name == cfg.obstacles.color;
       const cv::Point2d full(centroid.x * s + 0.5 * (s - 1.0), centroid.y * s + 0.5 * (s - 1.0));
-      if (color.name == cfg.obstacles.color) {
-        coarse_obstacles.push_back({tight, full});
+      if (obstacle) coarse_obstacles.push_back({tight, full});
+      if (mixed || 2 * votes[best] < area || (full_area > 3.0 * expected_area && !obstacle) ||
+          (obstacle && holds_tag)) {
+        // Two tags run together at this scale (a robot near the image's corners, where distortion
+        // squeezes the gap between them), or a tag partly behind an obstacle: threshold colour by
+        // colour in this blob's box.
+        split_by_color(box, votes, expected_area);
         continue;
       }
+      if (obstacle) continue;
       // Loose bounds: the image scale falls to about 0.65 of the centre's in the corners (distortion, tilt).
       if (full_area < 0.15 * expected_area || full_area > 3.0 * expected_area) continue;
-      coarse_tags[color.name].push_back({full, full_area});
+      coarse_tags[color.name].push_back({full, full_area, {}});
+    }
+  }
+
+  // The tag-coloured blobs in `box` of the reduced image (blob_hsv holds its HSV), for the colours that
+  // have votes there.
+  void split_by_color(const cv::Rect& box, const std::vector<int>& votes, double expected_area) {
+    const int s = coarse_scale;
+    const cv::Rect offset(box.x * s, box.y * s, box.width * s, box.height * s);
+    std::vector<Blob> parts;
+    for (std::size_t c = 0; c < used_colors.size(); ++c) {
+      if (votes[c] == 0 || used_colors[c]->name == cfg.obstacles.color) continue;
+      blobs(blob_hsv, offset, *used_colors[c], 0.5 * expected_area, s, parts, cv::Mat(), false);
+      auto& dst = coarse_tags[used_colors[c]->name];
+      dst.insert(dst.end(), parts.begin(), parts.end());
     }
   }
 

@@ -48,6 +48,19 @@ Plane make_plane(const cv::Matx33d& r, const cv::Vec3d& t, double height_m) {
   return {origin, au, av, au.cross(av)};
 }
 
+// Whether obstacle `ob` (a solid cylinder on the floor, its top at h) stands between the camera at `cam` and
+// the point `p` (floor frame): the ray's stretch below the top passes within the radius of the axis. Without
+// walls only the floating top disc hides.
+bool hides(const RenderedObstacle& ob, double h, bool walls, const cv::Vec3d& cam, const cv::Vec3d& p) {
+  if (h <= p[2] || cam[2] <= h) return false;
+  const double t = (cam[2] - h) / (cam[2] - p[2]);  // the ray from cam to p crosses z = h here
+  const Vec2 a(cam[0] + t * (p[0] - cam[0]) - ob.x_m, cam[1] + t * (p[1] - cam[1]) - ob.y_m);
+  const Vec2 ab = Vec2(p[0] - ob.x_m, p[1] - ob.y_m) - a;
+  const double l2 = ab.squaredNorm();
+  const double s = walls && l2 > 0.0 ? std::clamp(-a.dot(ab) / l2, 0.0, 1.0) : 0.0;
+  return (a + s * ab).squaredNorm() <= ob.radius_m * ob.radius_m;
+}
+
 }  // namespace
 
 struct Renderer::Impl {
@@ -282,6 +295,11 @@ cv::Mat Renderer::render(std::span<const RenderedRobot> robots, std::span<const 
              [&](double u, double v) -> std::optional<cv::Vec3f> {
                const Vec2 p(u, v);
                if ((p - centre_axle).squaredNorm() > body_r2) return std::nullopt;
+               // A taller obstacle between the camera and the top hides it (its colour, drawn first, shows).
+               for (const auto& ob : obstacles)
+                 if (hides(ob, ob.height_m >= 0.0 ? ob.height_m : o.obstacle_height_m, o.obstacle_walls,
+                           im.centre_floor, cv::Vec3d(u, v, o.tags.height_m)))
+                   return std::nullopt;
                if (!marker.empty()) {
                  // Marker x along the heading, y to the left: row 0 is the marker's top edge, at +y.
                  const Vec2 d = p - centre;

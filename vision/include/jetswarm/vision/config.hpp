@@ -65,6 +65,7 @@ struct TagGeometry {
   double angle_offset_rad = 0.0;       // heading = atan2(front - back) + offset (paper eq 6; pi/2 for side by side)
   double center_ahead_m = 0.0;         // the tags' midpoint lies this far ahead of the axle centre
   double spacing_tolerance_m = 0.012;  // a front/back pair whose spacing is off by more is no robot
+  double max_hidden_share = 0.25;      // a tag hidden by more (area or shape against the expected) is no robot
   double aruco_size_m = 0.06;          // ArUco marker side (black border included)
   std::string aruco_dictionary = "DICT_4X4_50";
 };

@@ -27,7 +27,8 @@ struct RenderedRobot {
 /// An obstacle to draw: a cylinder of the obstacle colour standing on the floor, its top at
 /// height_m, its side wall a darker shade of the same colour (seen in perspective: the wall shows on
 /// the side facing the point under the camera). RenderOptions::obstacle_walls = false draws only
-/// the top disc, floating (a marker on top of a post of another colour).
+/// the top disc, floating (a marker on top of a post of another colour). An obstacle taller than the
+/// robots' tops hides what of them lies behind it as seen from the camera.
 struct RenderedObstacle {
   double x_m = 0.0;
   double y_m = 0.0;
