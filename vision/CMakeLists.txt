@@ -15,7 +15,7 @@ target_link_libraries(jetswarm_vision
 jetswarm_target(jetswarm_vision)
 
 # The two command lines (options, checks and commands), so that tests reach them without a process.
-add_library(jetswarm_vision_cli STATIC src/cli_vision.cpp src/cli_calibrate.cpp)
+add_library(jetswarm_vision_cli STATIC src/cli_vision.cpp src/cli_calibrate.cpp src/display.cpp)
 add_library(jetswarm::vision_cli ALIAS jetswarm_vision_cli)
 target_link_libraries(jetswarm_vision_cli
   PUBLIC jetswarm::vision CLI11::CLI11

@@ -10,6 +10,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/test/process.hpp"
@@ -105,6 +106,22 @@ long summary_value(const std::string& line, const std::string& key) {
   return std::stol(line.substr(at + key.size() + 1));
 }
 
+// Sets (or, with nullptr, removes) an environment variable for the processes a test starts; restores it.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old;
+    value ? setenv(name, value, 1) : unsetenv(name);
+  }
+  ~ScopedEnv() { old_ ? setenv(name_, old_->c_str(), 1) : unsetenv(name_); }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  std::optional<std::string> old_;
+};
+
 }  // namespace
 
 TEST_CASE("swarm-vision publishes every frame's poses and the latched obstacles through swarm-broker") {
@@ -137,6 +154,7 @@ TEST_CASE("swarm-vision publishes every frame's poses and the latched obstacles 
   REQUIRE(summary);
   MESSAGE(*summary);
   CHECK(summary->starts_with("frames 45 "));
+  CHECK(summary_value(*summary, "latency_p50_ms") >= 0);  // a number: capture stamps on this host's clock
 
   // A late connection may lose the first frames (ZeroMQ's slow joiner), never later ones.
   REQUIRE(poses.size() >= count - 5);
@@ -294,6 +312,45 @@ TEST_CASE("swarm-vision check and tune take --config before or after the subcomm
   }
 }
 
+TEST_CASE("tune and --show say why and exit with 2 where no display can be reached") {
+  // Without a display HighGUI's backend aborted the program (exit 134) before a word of ours.
+  const auto dir = make_config_dir("no-display");
+  write_frame(dir, 0, cv::Mat(720, 1280, CV_8UC3, cv::Scalar(120, 120, 120)));
+  const std::string config = (dir / "vision.toml").string();
+  const ScopedEnv no_wayland("WAYLAND_DISPLAY", nullptr);
+  for (const char* display : {static_cast<const char*>(nullptr), ":9187"}) {  // unset; a server that is not there
+    CAPTURE((display ? display : "unset"));
+    const ScopedEnv env("DISPLAY", display);
+    for (const auto& argv : {std::vector<std::string>{SWARM_VISION_PATH, "tune", "--config", config},
+                             std::vector<std::string>{SWARM_VISION_PATH, "--config", config, "--show", "--no-pace"}}) {
+      CAPTURE(argv[1]);
+      Process vision(argv);
+      REQUIRE(vision.wait_exit(20s) == 2);
+      const auto err = vision.stderr_text();
+      MESSAGE(err);
+      CHECK(err.find(display ? "cannot open a window on DISPLAY=:9187" : "needs a display") != std::string::npos);
+      CHECK_FALSE(vision.read_line(100ms));  // stopped before the first frame: no summary line
+    }
+  }
+}
+
+TEST_CASE("a replay in which every frame is refused fails with 2 and says why") {
+  const auto dir = make_config_dir("all-refused");
+  for (int i = 0; i < 3; ++i) write_frame(dir, i, cv::Mat(700, 1000, CV_8UC3, cv::Scalar(120, 120, 120)));
+  jetswarm::test::BrokerProcess broker(SWARM_BROKER_PATH, {"--log-level", "warn"});
+  REQUIRE_FALSE(broker.frontend.empty());
+  Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend,
+                  "--no-pace", "--log-level", "warn"});
+  REQUIRE(vision.wait_exit(30s) == 2);
+  const auto summary = vision.read_line(1s);
+  REQUIRE(summary);
+  CHECK(summary_value(*summary, "frames") == 0);
+  CHECK(summary_value(*summary, "refused_frames") == 3);
+  const auto err = vision.stderr_text();
+  MESSAGE(err);
+  CHECK(err.find("every one of its 3 frames was refused") != std::string::npos);
+}
+
 TEST_CASE("a source that cannot be opened or read exits non-zero") {
   const auto dir = make_config_dir("sources");
   std::filesystem::create_directories(dir / "empty");
@@ -371,6 +428,11 @@ TEST_CASE("--poses-out scores a rendered replay against its truth, with the reco
   Process vision({SWARM_VISION_PATH, "--config", (dir / "vision.toml").string(), "--frontend", broker.frontend,
                   "--no-pace", "--poses-out", out.string(), "--recorded-stamps", "--log-level", "warn"});
   REQUIRE(vision.wait_exit(30s) == 0);
+  // The recording's stamps are not this host's clock: no latency can be told from them.
+  const auto summary = vision.read_line(1s);
+  REQUIRE(summary);
+  MESSAGE(*summary);
+  CHECK(summary->find("latency_p50_ms n/a latency_p99_ms n/a tracking_latency_p99_ms n/a") != std::string::npos);
   std::ifstream in(out);
   std::string line;
   int lines = 0;

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "display.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/log.hpp"
@@ -69,6 +70,35 @@ std::vector<double> since(const std::vector<double>& v, std::uint64_t first) {
   return {v.begin() + static_cast<std::ptrdiff_t>(std::min<std::uint64_t>(first, v.size())), v.end()};
 }
 
+// Capture stamp to publish. With --recorded-stamps the stamps are the recording's, not this host's
+// monotonic clock: the difference is the time since the recording, not a latency, and is not shown.
+struct Latencies {
+  const std::vector<double>& all_s;
+  const std::vector<double>& tracking_s;  // frames without a whole-frame search
+  bool recorded_stamps = false;
+};
+
+std::string ms_or_na(const Latencies& l, const std::vector<double>& v, double q) {
+  if (l.recorded_stamps) return "n/a";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3f", 1e3 * percentile(v, q));
+  return buf;
+}
+
+// One summary line on stdout (scripts and tests read it).
+void print_summary(std::uint64_t frames, const PipelineStats& st, const std::vector<double>& process_s,
+                   const Latencies& lat, const FrameSizeGate& gate) {
+  std::printf(
+      "frames %llu full_searches %llu detections %llu rejected_jumps %llu process_p50_ms %.3f latency_p50_ms %s "
+      "latency_p99_ms %s tracking_latency_p99_ms %s refused_frames %llu scaled_frames %llu\n",
+      static_cast<unsigned long long>(frames), static_cast<unsigned long long>(st.full_frame_searches),
+      static_cast<unsigned long long>(st.detections), static_cast<unsigned long long>(st.rejected_jumps),
+      1e3 * percentile(process_s, 0.5), ms_or_na(lat, lat.all_s, 0.5).c_str(), ms_or_na(lat, lat.all_s, 0.99).c_str(),
+      ms_or_na(lat, lat.tracking_s, 0.99).c_str(), static_cast<unsigned long long>(gate.refused()),
+      static_cast<unsigned long long>(gate.scaled()));
+  std::fflush(stdout);
+}
+
 // --show: robots with id and heading arrow, their trails, the search windows, obstacles with their
 // safety circles (obstacle + robot body) and the operator's goal.
 void draw(cv::Mat& img, const Pipeline& p, const FrameResult& r, std::map<std::uint16_t, std::deque<cv::Point>>& trails,
@@ -119,6 +149,12 @@ int run(const VisionCliContext& o) {
   if (!setup) return kExitBadInput;
   const auto& cfg = setup->config;
   if (cfg.robots.empty()) spdlog::warn("{}: no [[robots]]: only obstacles will be published", o.config_path);
+  if (o.show) {
+    if (const auto w = open_window("swarm-vision", "--show"); !w) {
+      std::fprintf(stderr, "swarm-vision: %s\n", w.error().message.c_str());
+      return kExitBadInput;
+    }
+  }
 
   zmq::context_t ctx(1);
   bus::Publisher pub(ctx, cfg.frontend);
@@ -218,12 +254,12 @@ int run(const VisionCliContext& o) {
       for (const auto& rp : r.poses) seen += rp.lost ? 0 : 1;
       const auto cs = capture.stats();
       spdlog::info(
-          "{:.1f} fps, {}/{} robots seen, process {:.2f} ms median, latency p99 {:.2f} ms (the last {:.0f} s), "
+          "{:.1f} fps, {}/{} robots seen, process {:.2f} ms median, latency p99 {} ms (the last {:.0f} s), "
           "{} full searches, {} dropped frames, {} camera reopens, {} frames refused",
           static_cast<double>(frames - frames_at_report) / (now - last_report), seen, r.poses.size(),
           1e3 * percentile(since(process_s, frames_at_report), 0.5),
-          1e3 * percentile(since(latencies_s, frames_at_report), 0.99), now - last_report,
-          pipeline->stats().full_frame_searches, cs.dropped, cs.reopens, gate.refused());
+          ms_or_na({latencies_s, window_latencies_s, o.recorded_stamps}, since(latencies_s, frames_at_report), 0.99),
+          now - last_report, pipeline->stats().full_frame_searches, cs.dropped, cs.reopens, gate.refused());
       last_report = now;
       frames_at_report = frames;
     }
@@ -239,18 +275,15 @@ int run(const VisionCliContext& o) {
   } else if (!jetswarm::stop_requested() && capture.finished() && capture.stats().frames == 0) {
     spdlog::error("{}: not one frame could be read (not an image or a video OpenCV can decode)", describe);
     exit_code = kExitBadInput;
+  } else if (!jetswarm::stop_requested() && capture.finished() && frames == 0) {
+    spdlog::error(
+        "{}: every one of its {} frames was refused (none has the calibration's aspect ratio, {}x{}): "
+        "nothing was detected",
+        describe, gate.refused(), setup->camera.image_size.width, setup->camera.image_size.height);
+    exit_code = kExitBadInput;
   }
-  const auto& st = pipeline ? pipeline->stats() : PipelineStats{};
-  // One summary line on stdout (scripts and tests read it).
-  std::printf(
-      "frames %llu full_searches %llu detections %llu rejected_jumps %llu process_p50_ms %.3f latency_p50_ms %.3f "
-      "latency_p99_ms %.3f tracking_latency_p99_ms %.3f refused_frames %llu scaled_frames %llu\n",
-      static_cast<unsigned long long>(frames), static_cast<unsigned long long>(st.full_frame_searches),
-      static_cast<unsigned long long>(st.detections), static_cast<unsigned long long>(st.rejected_jumps),
-      1e3 * percentile(process_s, 0.5), 1e3 * percentile(latencies_s, 0.5), 1e3 * percentile(latencies_s, 0.99),
-      1e3 * percentile(window_latencies_s, 0.99), static_cast<unsigned long long>(gate.refused()),
-      static_cast<unsigned long long>(gate.scaled()));
-  std::fflush(stdout);
+  const Latencies lat{latencies_s, window_latencies_s, o.recorded_stamps};
+  print_summary(frames, pipeline ? pipeline->stats() : PipelineStats{}, process_s, lat, gate);
   return exit_code;
 }
 
@@ -270,11 +303,14 @@ int tune(const VisionCliContext& o) {
   }
   std::vector<std::string> names;
   for (const auto& [name, c] : cfg.colors) names.push_back(name);
+  const std::string win = "swarm-vision tune (s: save, n: next colour, q: quit)";
+  if (const auto w = open_window(win, "tune"); !w) {
+    std::fprintf(stderr, "swarm-vision: %s\n", w.error().message.c_str());
+    return kExitBadInput;
+  }
   CaptureOptions copt;
   copt.loop = true;
   CaptureThread capture(make_source(cfg.camera), copt);
-  const std::string win = "swarm-vision tune (s: save, n: next colour, q: quit)";
-  cv::namedWindow(win, cv::WINDOW_NORMAL);
   int which = 0;
   int v[6] = {};
   const char* labels[6] = {"hue min", "hue max", "sat min", "sat max", "val min", "val max"};
