@@ -1,6 +1,7 @@
 #include "jetswarm/vision/pipeline.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -207,7 +208,6 @@ struct Pipeline::Impl {
   // surround, uses the whole edge profile instead of one threshold crossing.
   // The same weights give the tag's covered area and second moments (tag_visibility.hpp): a part hidden
   // behind an obstacle has no chroma of the tag's hue.
-  std::vector<float> chroma_w;
   TagMoments refine(const cv::Mat& bgr_roi, const cv::Mat& hsv_roi, const HsvRange& range, int label, const int* st) {
     constexpr int kGrow = 3;  // px: covers the blur (sigma up to 1.2 px) beyond the threshold boundary
     const cv::Rect box = cv::Rect(st[cv::CC_STAT_LEFT] - kGrow, st[cv::CC_STAT_TOP] - kGrow,
@@ -220,7 +220,7 @@ struct Pipeline::Impl {
     wide.hue_min = (range.hue_min + 180 - 6) % 180;
     wide.hue_max = (range.hue_max + 6) % 180;
     MomentSums sums;
-    chroma_w.clear();
+    sums.origin = cv::Point2d(box.x, box.y);
     for (int y = 0; y < box.height; ++y) {
       const auto* m = region.ptr<unsigned char>(y);
       const auto* b = bgr_roi.ptr<cv::Vec3b>(box.y + y) + box.x;
@@ -234,24 +234,29 @@ struct Pipeline::Impl {
         const int lo = std::min({b[x][0], b[x][1], b[x][2]});
         const int w = std::max(0, hi - lo - kChromaFloor);
         if (w == 0) continue;
-        sums.add(w, box.x + x, box.y + y);
-        chroma_w.push_back(static_cast<float>(w));
+        sums.add(w, x, y);
       }
     }
-    return sums.moments(chroma_w, st[cv::CC_STAT_AREA]);
+    return sums.moments(st[cv::CC_STAT_AREA]);
   }
   static constexpr int kChromaFloor = 25;  // grey-level chroma of noise on the grey floor and dark body
 
-  // Robot pose from its two tag centres (paper eqs 3-6): midpoint, atan2 and the mounting offset.
-  // The image's Jacobian at a floor point at tag height: pixels per metre along x (column 0) and y.
-  cv::Matx22d px_per_m(const Vec2& p) const {
+  // The image's Jacobian at two floor points at tag height (one projection for both): pixels per metre
+  // along x (column 0) and y.
+  std::array<cv::Matx22d, 2> px_per_m(const Vec2& a, const Vec2& b) const {
     const double e = tag_radius_m;
     const double h = cfg.tags.height_m;
-    const cv::Point3d pts[3] = {{p.x(), p.y(), h}, {p.x() + e, p.y(), h}, {p.x(), p.y() + e, h}};
+    const cv::Point3d pts[6] = {{a.x(), a.y(), h}, {a.x() + e, a.y(), h}, {a.x(), a.y() + e, h},
+                                {b.x(), b.y(), h}, {b.x() + e, b.y(), h}, {b.x(), b.y() + e, h}};
     const auto px = mapper.to_pixels(pts);
-    return cv::Matx22d(px[1].x - px[0].x, px[2].x - px[0].x, px[1].y - px[0].y, px[2].y - px[0].y) * (1.0 / e);
+    const auto at = [&](std::size_t k) {
+      return cv::Matx22d(px[k + 1].x - px[k].x, px[k + 2].x - px[k].x, px[k + 1].y - px[k].y, px[k + 2].y - px[k].y) *
+             (1.0 / e);
+    };
+    return {at(0), at(3)};
   }
 
+  // Robot pose from its two tag centres (paper eqs 3-6): midpoint, atan2 and the mounting offset.
   std::optional<Candidate> pair(std::size_t robot, const Blob& front, const Blob& back) {
     const cv::Point2d px[2] = {front.centroid_px, back.centroid_px};
     const auto floor = mapper.to_floor(px, cfg.tags.height_m);
@@ -266,7 +271,7 @@ struct Pipeline::Impl {
     c.pose.x_m = centre.x();
     c.pose.y_m = centre.y();
     // A tag hidden past max_hidden_share gives no pose (its centroid has moved toward the part seen).
-    const cv::Matx22d jf = px_per_m(*floor[0]), jb = px_per_m(*floor[1]);
+    const auto [jf, jb] = px_per_m(*floor[0], *floor[1]);
     const double whole =
         std::max(covered_ratio(front.moments, jf, tag_radius_m), covered_ratio(back.moments, jb, tag_radius_m));
     const double hidden = std::max(hidden_share(front.moments, jf, tag_radius_m, whole),

@@ -2,23 +2,27 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
-#include <numeric>
 
 #include "jetswarm/geometry.hpp"
 
 namespace jetswarm::vision {
 
-TagMoments MomentSums::moments(std::vector<float>& weights, int mask_px) const {
+TagMoments MomentSums::moments(int mask_px) const {
   TagMoments m;
-  if (w <= 0.0 || weights.empty()) return m;
-  const auto k =
-      static_cast<std::ptrdiff_t>(std::clamp<std::size_t>(static_cast<std::size_t>(mask_px) / 4, 1, weights.size()));
-  std::nth_element(weights.begin(), weights.begin() + (k - 1), weights.end(), std::greater<>());
-  const double full = std::accumulate(weights.begin(), weights.begin() + k, 0.0) / static_cast<double>(k);
-  m.centroid_px = {x / w, y / w};
-  m.spread_px2 = {xx / w - m.centroid_px.x * m.centroid_px.x, xy / w - m.centroid_px.x * m.centroid_px.y,
-                  yy / w - m.centroid_px.y * m.centroid_px.y};
+  if (w <= 0.0) return m;
+  // The mean of the largest `want` weights, from the top of the histogram down.
+  const int want = std::max(1, mask_px / 4);
+  int taken = 0;
+  double top = 0.0;
+  for (int v = 255; v > 0 && taken < want; --v) {
+    const int n = std::min(count[static_cast<std::size_t>(v)], want - taken);
+    taken += n;
+    top += static_cast<double>(n) * v;
+  }
+  const double full = taken > 0 ? top / taken : 0.0;
+  const cv::Point2d c(x / w, y / w);
+  m.centroid_px = origin + c;
+  m.spread_px2 = {xx / w - c.x * c.x, xy / w - c.x * c.y, yy / w - c.y * c.y};
   m.covered_px = full > 0.0 ? w / full : 0.0;
   return m;
 }

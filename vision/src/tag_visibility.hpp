@@ -3,8 +3,8 @@
 // toward the visible part: the pose is off while the binary blob's area alone may even look better.
 #pragma once
 
+#include <array>
 #include <opencv2/core.hpp>
-#include <vector>
 
 namespace jetswarm::vision {
 
@@ -16,20 +16,25 @@ struct TagMoments {
   cv::Vec3d spread_px2;     // weighted second central moments xx, xy, yy
 };
 
+/// Sums of integer chroma weights (0..255) at pixel coordinates relative to `origin`.
 struct MomentSums {
+  cv::Point2d origin;
   double w = 0.0, x = 0.0, y = 0.0, xx = 0.0, xy = 0.0, yy = 0.0;
-  void add(double weight, double px, double py) {
-    w += weight;
-    x += weight * px;
-    y += weight * py;
-    xx += weight * px * px;
-    xy += weight * px * py;
-    yy += weight * py * py;
+  std::array<int, 256> count{};  // pixels per weight
+  void add(int weight, int px, int py) {
+    const double fw = weight;
+    w += fw;
+    x += fw * px;
+    y += fw * py;
+    xx += fw * px * px;
+    xy += fw * px * py;
+    yy += fw * py * py;
+    ++count[static_cast<std::size_t>(weight)];
   }
-  /// `weights`: every pixel's weight (reordered here); `mask_px`: the binary blob's pixel count. A fully
-  /// covered pixel's weight is the mean of the largest quarter of mask_px weights (most of a blob's pixels
-  /// are inside the tag; the quarter keeps the fringe out and averages the noise).
-  TagMoments moments(std::vector<float>& weights, int mask_px) const;
+  /// `mask_px`: the binary blob's pixel count. A fully covered pixel's weight is the mean of the
+  /// largest quarter of mask_px weights (most of a blob's pixels are inside the tag; the quarter keeps
+  /// the fringe out and averages the noise).
+  TagMoments moments(int mask_px) const;
 };
 
 /// Blur spreads a tag's edge into pixels whose chroma is below the weights' floor: a whole tag under
