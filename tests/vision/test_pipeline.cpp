@@ -54,6 +54,7 @@ TEST_CASE("poses within 5 mm and 1 degree across the arena, with blur, noise and
   std::uniform_real_distribution<double> heading(-kPi, kPi);
   double worst_pos_m = 0.0;
   double worst_heading_deg = 0.0;
+  double worst_quality = 1.0;
   int frames = 0;
   // The robots' axle centres keep 0.10 m from the arena's edge (a body radius and a margin).
   const double xs[] = {0.10, 0.70, 1.25, 1.80, 2.40};
@@ -87,14 +88,17 @@ TEST_CASE("poses within 5 mm and 1 degree across the arena, with blur, noise and
           REQUIRE_FALSE(p.lost);
           worst_pos_m = std::max(worst_pos_m, std::hypot(p.x_m - truth.x_m, p.y_m - truth.y_m));
           worst_heading_deg = std::max(worst_heading_deg, heading_error_deg(p.heading_rad, truth.heading_rad));
+          worst_quality = std::min(worst_quality, p.quality);
         }
       }
     }
   }
   MESSAGE("worst position error " << worst_pos_m * 1000.0 << " mm, worst heading error " << worst_heading_deg
-                                  << " deg over " << frames << " frames");
+                                  << " deg over " << frames << " frames; lowest quality " << worst_quality);
   CHECK(worst_pos_m < 0.005);
   CHECK(worst_heading_deg < 1.0);
+  // Whole tags are not taken for hidden ones: quality 0.6 is an estimated 10 % hidden (max_hidden_share 0.25).
+  CHECK(worst_quality > 0.6);
 }
 
 TEST_CASE("without the tag-height correction the same robots would be off by centimetres (parallax)") {
