@@ -4,7 +4,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs videoio
 
 add_library(jetswarm_vision STATIC
   src/camera.cpp src/config.cpp src/render.cpp src/pipeline.cpp src/calibration.cpp src/capture.cpp
-  src/frame_stream.cpp src/tag_set.cpp src/tag_visibility.cpp)
+  src/frame_stream.cpp src/tag_set.cpp src/tag_visibility.cpp src/obstacle_bound.cpp)
 add_library(jetswarm::vision ALIAS jetswarm_vision)
 target_include_directories(jetswarm_vision PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # bus_wire: the generated schema code for the frame stream's header (frame_stream.cpp).

@@ -2,7 +2,7 @@
 # calibration on rendered chessboards, and swarm-vision publishing through a real swarm-broker.
 add_jetswarm_test(test_vision
   SOURCES test_main.cpp test_pipeline.cpp test_camera.cpp test_config.cpp test_capture.cpp test_cli.cpp
-          test_frame_stream.cpp test_occlusion.cpp test_identity.cpp
+          test_frame_stream.cpp test_occlusion.cpp test_identity.cpp test_obstacle_bound.cpp
   LIBS jetswarm::vision jetswarm::vision_cli jetswarm::process opencv_imgcodecs
   LABELS vision TIMEOUT 300)
 

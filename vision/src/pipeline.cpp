@@ -10,6 +10,9 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 
+#include <spdlog/spdlog.h>
+
+#include "jetswarm/vision/obstacle_bound.hpp"
 #include "tag_visibility.hpp"
 
 namespace jetswarm::vision {
@@ -680,6 +683,7 @@ struct Pipeline::Impl {
       if (!circle || circle->radius_m < cfg.obstacles.min_radius_m) continue;
       found.push_back(*circle);
     }
+    if (const std::size_t dropped = bound_obstacles(found)) warn_dropped(dropped);
     std::sort(found.begin(), found.end(), [](const bus::Circle& a, const bus::Circle& b) {
       return std::tie(a.x_m, a.y_m) < std::tie(b.x_m, b.y_m);
     });
@@ -688,6 +692,17 @@ struct Pipeline::Impl {
     obstacles_known = true;
   }
   bool obstacles_changed_ = false;
+
+  // At most one line in 10 s: a camera over a field of clutter sees it on every obstacle pass.
+  void warn_dropped(std::size_t dropped) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now - dropped_logged_ < std::chrono::seconds(10) && dropped_logged_ != std::chrono::steady_clock::time_point{})
+      return;
+    dropped_logged_ = now;
+    spdlog::warn("obstacles: {} seen, the {} largest published (robots accept at most {} a list); {} dropped",
+                 dropped + bus::kMaxObstacles, bus::kMaxObstacles, bus::kMaxObstacles, dropped);
+  }
+  std::chrono::steady_clock::time_point dropped_logged_{};
 
   bool same(const std::vector<bus::Circle>& a, const std::vector<bus::Circle>& b) const {
     if (a.size() != b.size()) return false;
