@@ -238,6 +238,7 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   j["infeasible_stall_recoveries"] = m.infeasible_stall_recoveries;
   j["longest_stall_s"] = m.longest_stall_s;
   j["longest_stall_robot"] = m.longest_stall_robot ? json(*m.longest_stall_robot) : json(nullptr);
+  j["leader_stalls"] = m.leader_stalls;
   j["safety_filter"] = sc.control.robot.safety.enabled;
   j["safety_distance_m"] = sc.control.robot.safety.safety_distance_m;
   j["simulated_s"] = m.simulated_s;

@@ -117,13 +117,16 @@ Result Simulator::run(const RunOptions& options) {
 
   // The floor and the camera: the same World that `swarm-sim world` runs behind the bus.
   World world(sc, 0.0);
+  // Every robot is uncalibrated on the sim board, as the robot configs `swarm-sim world` writes; its control
+  // knows the drive's exact-zero stop, as swarm-fw's does (firmware/app/run.cpp).
+  const drivers::WheelCalibration uncalibrated{};
+  control::RobotParams robot_params = sc.control.robot;
+  robot_params.wheel_stop_below_mps = uncalibrated.stop_below_mps;
   std::vector<RobotController> controllers;
   for (const auto& r : sc.robots) {
-    controllers.emplace_back(r.id, sc.control.robot, sc.control.leader, sc.control.gains);
+    controllers.emplace_back(r.id, robot_params, sc.control.leader, sc.control.gains);
     controllers.back().set_formation(control::Formation{-1, {}});  // not in a group: idle
   }
-  // Every robot is uncalibrated on the sim board, as the robot configs `swarm-sim world` writes.
-  const drivers::WheelCalibration uncalibrated{};
   // Each group's current formation (a formation of the leader alone when none is given).
   std::vector<control::Formation> formations;
   auto apply_formation = [&](std::size_t g, const control::Formation& f) {
@@ -172,6 +175,8 @@ Result Simulator::run(const RunOptions& options) {
   // Each robot's counts so far (a stopped step reports none, so the largest seen is the count).
   std::vector<int> deadlocks_of(n, 0);
   std::vector<int> infeasible_of(n, 0);
+  int leader_stalls = 0;
+  std::vector<int> stalls_of(n, 0);
   const auto steps = static_cast<long long>(std::ceil(sc.duration_s / dt));
   for (long long k = 0; k <= steps; ++k) {
     const double t = static_cast<double>(k) * dt;
@@ -236,6 +241,10 @@ Result Simulator::run(const RunOptions& options) {
         infeasible_stalls += outputs[i].safety.infeasible_stalls - infeasible_of[i];
         infeasible_of[i] = outputs[i].safety.infeasible_stalls;
       }
+      if (outputs[i].stalls > stalls_of[i]) {
+        leader_stalls += outputs[i].stalls - stalls_of[i];
+        stalls_of[i] = outputs[i].stalls;
+      }
       for (std::size_t g = 0; g < leader_of_group.size(); ++g)
         if (leader_of_group[g] == i && !goal_time[g] && outputs[i].mode == control::Mode::GoalReached) goal_time[g] = t;
     }
@@ -253,6 +262,7 @@ Result Simulator::run(const RunOptions& options) {
       for (std::size_t li : leader_of_group) s.leader_speed_mps.push_back(std::abs(world.twist(li).v_mps));
       s.deadlocks = deadlocks;
       s.infeasible_stalls = infeasible_stalls;
+      s.leader_stalls = leader_stalls;
       if (const auto& ref = outputs[leader_index].leader.reference) {
         s.reference = ref;
         s.tracking = control::tracking_error(truth[leader_index], ref->pose);
@@ -294,6 +304,7 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   m.simulated_s = samples.back().t_s;
   m.deadlock_recoveries = samples.back().deadlocks;
   m.infeasible_stall_recoveries = samples.back().infeasible_stalls;
+  m.leader_stalls = samples.back().leader_stalls;
 
   // Goals: every group's final task (after events) must be reached, from when that task was set: an
   // event that changes only a formation, or another group's task, does not move a group's goal time.
@@ -329,6 +340,15 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
       }
     } else if (err < 0.02) {
       reached_at = std::get<control::PolylineReference>(tasks[g]).duration_s();
+    } else {
+      // Late (slowed at a corner, or a detour): the leader drove to the path's end as to a goal and stopped
+      // there inside its tolerance as its camera sees it.
+      for (const auto& s : samples) {
+        if (s.t_s >= task_set_s[g] && s.robots[li].mode == control::Mode::GoalReached) {
+          reached_at = s.t_s;
+          break;
+        }
+      }
     }
     all_reached = all_reached && reached_at.has_value();
     pg.goal_reached = reached_at.has_value();

@@ -99,6 +99,8 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   }
   app_cfg.control.robot.max_wheel_speed_mps =
       std::min(app_cfg.control.robot.max_wheel_speed_mps, wheels.value()->max_wheel_speed_mps());
+  // What the drive sends as exact zero: control publishes what the wheels then perform (and turns above it).
+  app_cfg.control.robot.wheel_stop_below_mps = std::max(cfg.board.left.stop_below_mps, cfg.board.right.stop_below_mps);
   GuardedDrive guarded(*wheels.value());
   const StopOnTerminate stop_on_terminate(guarded);
   (void)guarded.stop();

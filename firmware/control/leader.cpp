@@ -2,6 +2,17 @@
 
 namespace jetswarm::control {
 
+namespace {
+
+// The reference of a line or path task at path time tau (nullopt for other tasks).
+std::optional<Reference> reference_at(const LeaderTask& task, double tau_s) {
+  if (const auto* line = std::get_if<LineReference>(&task)) return line->at(tau_s);
+  if (const auto* poly = std::get_if<PolylineReference>(&task)) return poly->at(tau_s);
+  return std::nullopt;
+}
+
+}  // namespace
+
 LeaderController::LeaderController(LeaderParams params) : params_(params), avoider_(params.avoidance) {}
 
 void LeaderController::set_task(LeaderTask task, double start_time_s) {
@@ -12,23 +23,27 @@ void LeaderController::set_task(LeaderTask task, double start_time_s) {
   away_since_s_.reset();
 }
 
-LeaderController::Output LeaderController::update(const Pose2& self, double time_s, std::span<const Circle> obstacles) {
-  Output out;
-  const double t = time_s - start_time_s_;
-  if (const auto* line = std::get_if<LineReference>(&task_)) {
-    out.reference = line->at(t);
-  } else if (const auto* poly = std::get_if<PolylineReference>(&task_)) {
-    out.reference = poly->at(t);
-  }
-  if (out.reference) {
+LeaderController::Output LeaderController::track(const Pose2& self, double time_s, std::span<const Circle> obstacles) {
+  const double tau = time_s - start_time_s_;
+  if (const auto* poly = std::get_if<PolylineReference>(&task_); poly && tau >= poly->duration_s()) {
+    // The path's end stands still, where Kanayama's law (every correction times v_r) cannot correct a
+    // heading or lateral error: a leader still away from it (a formation slowed at a corner) goes there as to a goal.
+    Output out = drive_to(self, poly->waypoints().back(), poly->speed_mps(), time_s, obstacles);
+    out.reference = poly->at(tau);
     out.error = tracking_error(self, out.reference->pose);
-    out.twist = kanayama(out.error, out.reference->twist, params_.tracking);
     return out;
   }
-  const auto* goal = std::get_if<GoalTask>(&task_);
-  if (goal == nullptr) return out;  // idle: stopped
+  Output out;
+  out.reference = reference_at(task_, tau);
+  out.error = tracking_error(self, out.reference->pose);
+  out.twist = kanayama(out.error, out.reference->twist, params_.tracking);
+  return out;
+}
 
-  const double distance = (goal->goal - self.position()).norm();
+LeaderController::Output LeaderController::drive_to(const Pose2& self, const Vec2& goal, double speed_mps,
+                                                    double time_s, std::span<const Circle> obstacles) {
+  Output out;
+  const double distance = (goal - self.position()).norm();
   if (reached_) {
     // Latched: released only when held beyond the release radius (pushed away), never by an outlier.
     const GoalGains& g = params_.goal;
@@ -45,17 +60,26 @@ LeaderController::Output LeaderController::update(const Pose2& self, double time
     reached_ = false;
     away_since_s_.reset();
   }
-  out.avoidance = avoider_.update(self, goal->goal, obstacles);
+  out.avoidance = avoider_.update(self, goal, obstacles);
   if (out.avoidance.unreachable) {
     out.unreachable = true;
     return out;  // stopped: the operator must change the goal
   }
-  const GoalCommand cmd = go_to_goal(self, out.avoidance.heading_rad, out.avoidance.curvature_per_m, distance,
-                                     goal->speed_mps, params_.goal);
+  const GoalCommand cmd =
+      go_to_goal(self, out.avoidance.heading_rad, out.avoidance.curvature_per_m, distance, speed_mps, params_.goal);
   reached_ = cmd.reached;
   out.goal_reached = cmd.reached;
   out.twist = cmd.twist;
   return out;
+}
+
+LeaderController::Output LeaderController::update(const Pose2& self, double time_s, std::span<const Circle> obstacles) {
+  if (std::holds_alternative<LineReference>(task_) || std::holds_alternative<PolylineReference>(task_))
+    return track(self, time_s, obstacles);
+  const auto* goal = std::get_if<GoalTask>(&task_);
+  if (goal == nullptr) return {};  // idle: stopped
+
+  return drive_to(self, goal->goal, goal->speed_mps, time_s, obstacles);
 }
 
 }  // namespace jetswarm::control

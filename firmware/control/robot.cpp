@@ -50,7 +50,8 @@ RobotController::RobotController(int id, RobotParams robot, LeaderParams leader,
       goal_gains_(leader.goal),
       gains_(gains),
       safety_(robot.safety),
-      bias_(robot.wheel_bias, robot.half_separation_m) {}
+      bias_(robot.wheel_bias, robot.half_separation_m),
+      stall_(robot.stall) {}
 
 void RobotController::set_leader_task(LeaderTask task, double start_time_s) {
   leader_.set_task(std::move(task), start_time_s);
@@ -166,6 +167,7 @@ RobotOutput RobotController::step(const RobotInput& in) {
     // The wheels get the command that performs `safe` by the bias estimate; the state publishes what they
     // perform (followers feed it forward, and the pose prediction integrates it).
     out.wheels = to_wheels(bias_.compensate(safe), robot_.half_separation_m, robot_.max_wheel_speed_mps);
+    out.wheels = drop_below_stop(out.wheels, robot_.wheel_stop_below_mps, robot_.half_separation_m);
     out.wheels.applied = bias_.performed(out.wheels.applied);
     out.wheel_bias_radpm = bias_.bias_radpm();
     remember(in.time_s, out.wheels.applied);
@@ -219,23 +221,40 @@ RobotOutput RobotController::step(const RobotInput& in) {
   if (!is_leader_) return finish(Mode::Idle, {});
 
   out.leader = leader_.update(out.estimate, in.time_s, in.obstacles);
-  if (std::abs(out.leader.twist.w_radps) > max_turn_radps_) {
-    // Slower on the same curvature: a wide formation's outer robots cannot swing faster.
-    const double k = max_turn_radps_ / std::abs(out.leader.twist.w_radps);
-    out.leader.twist = {out.leader.twist.v_mps * k, out.leader.twist.w_radps * k};
-    out.turn_limited = true;
-  }
-  Mode mode = Mode::Idle;
-  if (out.leader.reference) {
-    mode = Mode::Tracking;
-  } else if (out.leader.unreachable) {
-    mode = Mode::Unreachable;
-  } else if (out.leader.goal_reached) {
-    mode = Mode::GoalReached;
-  } else if (std::holds_alternative<GoalTask>(leader_.task())) {
-    mode = out.leader.avoidance.active ? Mode::Avoiding : Mode::GoingToGoal;
-  }
+  const Mode mode = leader_mode(out.leader);
+  out.stalled = stall_.update(in.time_s, in.self->pose, leader_should_move(mode, out.leader));
+  out.stalls = stall_.count();
+  // A wide formation's outer robots cannot swing faster; a stall lifts the limit to what the drive performs.
+  const TurnLimit limit{max_turn_radps_, robot_.turn_wheel_floor_factor * robot_.wheel_stop_below_mps,
+                        robot_.half_separation_m};
+  const LimitedTurn turn = limit_turn(out.leader.twist, limit, target_distance_m(out.estimate), out.stalled);
+  out.leader.twist = turn.twist;
+  out.turn_limited = turn.limited;
+  out.turn_on_arc = turn.on_arc;
   return finish(mode, out.leader.twist);
+}
+
+Mode RobotController::leader_mode(const LeaderController::Output& o) const {
+  if (o.unreachable) return Mode::Unreachable;
+  if (o.goal_reached) return Mode::GoalReached;
+  if (o.avoidance.active) return Mode::Avoiding;
+  if (o.reference) return Mode::Tracking;
+  if (std::holds_alternative<GoalTask>(leader_.task())) return Mode::GoingToGoal;
+  return Mode::Idle;
+}
+
+bool RobotController::leader_should_move(Mode mode, const LeaderController::Output& o) const {
+  if (mode == Mode::GoingToGoal || mode == Mode::Avoiding) return true;
+  if (mode != Mode::Tracking || !o.reference) return false;
+  // A reference at its end stands still: the leader should move only while it is away from it.
+  const GoalGains& g = leader_.params().goal;
+  const double away = std::hypot(o.error.along_m, o.error.lateral_m);
+  return o.reference->twist.v_mps != 0.0 || away > g.tolerance_m + g.release_margin_m;
+}
+
+double RobotController::target_distance_m(const Pose2& self) const {
+  if (const auto* goal = std::get_if<GoalTask>(&leader_.task())) return (goal->goal - self.position()).norm();
+  return std::numeric_limits<double>::infinity();  // a path goes on beyond the turn
 }
 
 }  // namespace jetswarm::control

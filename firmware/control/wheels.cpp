@@ -24,6 +24,14 @@ WheelCommand to_wheels(const Twist& cmd, double half_separation_m, double max_wh
   return out;
 }
 
+WheelCommand drop_below_stop(WheelCommand cmd, double stop_below_mps, double half_separation_m) {
+  if (std::abs(cmd.left_mps) >= stop_below_mps && std::abs(cmd.right_mps) >= stop_below_mps) return cmd;
+  if (std::abs(cmd.left_mps) < stop_below_mps) cmd.left_mps = 0.0;
+  if (std::abs(cmd.right_mps) < stop_below_mps) cmd.right_mps = 0.0;
+  cmd.applied = from_wheels(cmd.left_mps, cmd.right_mps, half_separation_m);
+  return cmd;
+}
+
 WheelBiasEstimator::WheelBiasEstimator(WheelBiasParams params, double half_separation_m)
     : params_(params), max_beta_(params.max_bias_fraction / half_separation_m) {}
 

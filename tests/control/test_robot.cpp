@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <vector>
 
 #include "jetswarm/control/robot.hpp"
@@ -103,7 +104,7 @@ TEST_CASE("a follower whose leader is lost re-attaches to the nearest live robot
   CHECK(out.mode == Mode::FormationFallback);
   REQUIRE(out.reattached_to.has_value());
   CHECK(*out.reattached_to == 1);
-  CHECK(out.wheels.applied.v_mps != 0.0);
+  CHECK(out.nominal.v_mps != 0.0);  // it drives (the wheels send a command this small as the drive's exact zero)
   // Its target is where the triangle puts it relative to robot 1 (the shape), not wherever it stands.
   const auto shape = formation_shape(f, 0.05);
   REQUIRE(out.target_point.has_value());
@@ -176,4 +177,89 @@ TEST_CASE("a wide formation's leader turns no faster than its outermost follower
   // Without followers nothing limits the leader's turn.
   RobotController alone(1, p, LeaderParams{}, FormationGains{});
   CHECK(std::isinf(alone.max_turn_radps()));
+}
+
+namespace {
+// A wedge's leader at the origin facing +x, stepped at 50 Hz by a camera that sees it wherever `at` says.
+struct TurningLeader {
+  RobotParams params;
+  RobotController c;
+  explicit TurningLeader(int n, Vec2 goal, RobotParams p = {}) : params(p), c(1, p, LeaderParams{}, FormationGains{}) {
+    c.set_formation(wedge_of(n));
+    c.set_leader_task(GoalTask{goal, 0.08}, 0.0);
+  }
+  RobotOutput step(double t_s, const Pose2& at) {
+    RobotInput in;
+    in.time_s = t_s;
+    in.self = PoseStamped{at, t_s};
+    return c.step(in);
+  }
+};
+}  // namespace
+
+TEST_CASE("a wide formation's leader turning in place drives an arc its wheels perform, at the formation's rate") {
+  // Issue 31: the turn limit of a 30-robot wedge (0.055 rad/s) asked +-2.9 mm/s of the wheels in place, below
+  // the drive's 5 mm/s stop: the leader never turned. On an arc its slower wheel runs at twice the stop.
+  TurningLeader l(30, {0.0, 4.0});
+  const double floor = l.params.turn_wheel_floor_factor * l.params.wheel_stop_below_mps;
+  const RobotOutput out = l.step(0.0, {0, 0, 0});
+  CHECK(out.turn_limited);
+  CHECK(out.turn_on_arc);
+  CHECK(std::min(std::abs(out.wheels.left_mps), std::abs(out.wheels.right_mps)) >= floor - 1e-9);
+  CHECK(out.wheels.left_mps > 0.0);  // forward, both wheels
+  CHECK(out.wheels.applied.w_radps == doctest::Approx(l.c.max_turn_radps()));
+  CHECK(out.wheels.applied.v_mps == doctest::Approx(l.c.max_turn_radps() * l.params.half_separation_m + floor));
+}
+
+TEST_CASE("a wide formation's leader turns in place near its goal: an arc could circle a goal beside it") {
+  TurningLeader l(30, {0.0, 0.3});  // the arc (radius 0.24 m) would pass around this goal
+  const double floor = l.params.turn_wheel_floor_factor * l.params.wheel_stop_below_mps;
+  const RobotOutput out = l.step(0.0, {0, 0, 0});
+  CHECK_FALSE(out.turn_on_arc);
+  CHECK(out.wheels.applied.v_mps == doctest::Approx(0.0).epsilon(1e-9));
+  CHECK(std::abs(out.wheels.left_mps) == doctest::Approx(floor));  // in place at a rate the drive performs
+  CHECK(out.wheels.right_mps == doctest::Approx(floor));
+}
+
+TEST_CASE("a leader whose camera sees no progress is stalled after stall_after_s, counted once, and recovers") {
+  TurningLeader l(30, {0.0, 4.0});
+  const double r = l.params.half_separation_m;
+  const double floor_radps = l.params.turn_wheel_floor_factor * l.params.wheel_stop_below_mps / r;
+  const double after = l.params.stall.after_s;
+  // The wheels turn but the camera sees the robot where it was (held, blocked): no progress.
+  RobotOutput out;
+  double t = 0.0;
+  for (; t < after - 0.1; t += 0.02) {
+    out = l.step(t, {0, 0, 0});
+    REQUIRE_FALSE(out.stalled);
+  }
+  for (; t < after + 0.5; t += 0.02) out = l.step(t, {0, 0, 0});
+  CHECK(out.stalled);
+  CHECK(out.stalls == 1);
+  // Recovering: the formation's limit is lifted to what the drive performs in place.
+  CHECK(std::abs(out.wheels.applied.w_radps) == doctest::Approx(floor_radps));
+  for (; t < 3.0 * after; t += 0.02) out = l.step(t, {0, 0, 0});
+  CHECK(out.stalls == 1);  // one stall, however long
+  // Progress (the camera sees it turn by 0.1 rad) ends the stall; a second one counts again.
+  out = l.step(t, {0, 0, 0.1});
+  CHECK_FALSE(out.stalled);
+  for (const double t0 = t; t < t0 + after + 0.5; t += 0.02) out = l.step(t, {0, 0, 0.1});
+  CHECK(out.stalls == 2);
+}
+
+TEST_CASE("camera noise is not progress, and a leader with nothing to do is never stalled") {
+  StallMonitor m;
+  std::mt19937 rng(7);
+  std::normal_distribution<double> xy(0.0, 0.005);
+  std::normal_distribution<double> heading(0.0, 0.5 * kPi / 180.0);
+  bool stalled = false;
+  for (double t = 0.0; t < 10.0; t += 1.0 / 30.0) stalled = m.update(t, {xy(rng), xy(rng), heading(rng)}, true);
+  CHECK(stalled);
+  CHECK(m.count() == 1);
+  StallMonitor idle;
+  for (double t = 0.0; t < 20.0; t += 0.1) CHECK_FALSE(idle.update(t, {0, 0, 0}, false));
+  // After a gap in the steps (stopped, stale) the wait starts afresh.
+  StallMonitor gap;
+  CHECK_FALSE(gap.update(0.0, {0, 0, 0}, true));
+  CHECK_FALSE(gap.update(4.0, {0, 0, 0}, true));
 }

@@ -35,6 +35,27 @@ TEST_CASE("non-finite commands stop the wheels") {
   CHECK(w.right_mps == 0.0);
 }
 
+TEST_CASE("a wheel asked less than the drive's stop is zero, and applied is what the wheels then perform") {
+  // Issue 31: a 30-robot wedge's leader turning in place asked +-2.9 mm/s, the drive sent exact zero (below
+  // 5 mm/s), and the state published the turn: the followers fed forward a turn that never happened.
+  const WheelCommand in_place = drop_below_stop(to_wheels({0.0, 0.048}, 0.06, 0.5), 0.005, 0.06);
+  CHECK(in_place.left_mps == 0.0);
+  CHECK(in_place.right_mps == 0.0);
+  CHECK(in_place.applied.v_mps == 0.0);
+  CHECK(in_place.applied.w_radps == 0.0);
+  // One wheel below: the robot pivots on the stopped wheel, and that is what is published.
+  const WheelCommand pivot = drop_below_stop(to_wheels({0.05, 0.8}, 0.06, 0.5), 0.005, 0.06);  // left 2 mm/s
+  CHECK(pivot.left_mps == 0.0);
+  CHECK(pivot.right_mps == doctest::Approx(0.098));
+  CHECK(pivot.applied.v_mps == doctest::Approx(0.049));
+  CHECK(pivot.applied.w_radps == doctest::Approx(0.098 / 0.12));
+  // Both at or above the stop: unchanged, to the last bit.
+  const WheelCommand driving = to_wheels({0.2, 1.0}, 0.06, 0.5);
+  const WheelCommand kept = drop_below_stop(driving, 0.005, 0.06);
+  CHECK(kept.applied.v_mps == driving.applied.v_mps);
+  CHECK(kept.applied.w_radps == driving.applied.w_radps);
+}
+
 namespace {
 // A robot whose wheels differ by `delta` (left 1 + delta, right 1 - delta, as the noisy scenarios' +-10 %),
 // driven by RobotController toward a far goal, seen by a 30 Hz camera with 60 ms latency and noise.

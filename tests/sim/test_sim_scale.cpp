@@ -11,8 +11,14 @@ using namespace jetswarm;
 using namespace jetswarm::sim;
 
 namespace {
-Metrics run(const std::string& name) {
-  return Simulator(load_scenario(std::string(JETSWARM_SOURCE_DIR) + "/scenarios/" + name)).run().metrics;
+Scenario scenario(const std::string& name) {
+  return load_scenario(std::string(JETSWARM_SOURCE_DIR) + "/scenarios/" + name);
+}
+Metrics run(const std::string& name) { return Simulator(scenario(name)).run().metrics; }
+Metrics run_seed(const std::string& name, std::uint64_t seed) {
+  Scenario sc = scenario(name);
+  sc.seed = seed;
+  return Simulator(sc).run().metrics;
 }
 }  // namespace
 
@@ -43,4 +49,53 @@ TEST_CASE("two groups of 50 crossing head-on: no collision, both goals reached, 
   CHECK(m.groups[1].goal_reached);
   CHECK(m.longest_stall_s < 5.0);  // measured 2.8 s
   CHECK(m.min_robot_separation_m >= 2.0 * 0.07);
+}
+
+// Issue 31 item 1: wide formations turning in place. The turn limit of a 30-robot wedge (0.055 rad/s) or column
+// (0.029 rad/s) asked the leader's wheels for 1.7-2.9 mm/s, below the drive's 5 mm/s stop: frozen for good.
+TEST_CASE("a 30-robot wedge sent to a goal 90 deg to its left turns on an arc and reaches it, seeds 1-3") {
+  for (const std::uint64_t seed : {1U, 2U, 3U}) {
+    const Metrics m = run_seed("turn_wedge30_goal_left.toml", seed);
+    INFO("seed " << seed << ": goal at " << m.time_to_goal_s.value_or(-1) << " s, max " << *m.formation_max_error_m);
+    CHECK(m.goal_reached);  // measured 79 s on seeds 1-5 (before: never moved in 300 s)
+    CHECK(*m.time_to_goal_s < 100.0);
+    CHECK(m.collisions == 0);
+    CHECK(m.longest_stall_s < 5.0);
+    CHECK(m.leader_stalls == 0);
+    CHECK(*m.formation_max_error_m < 0.10);  // measured 4.0-6.9 cm
+  }
+}
+
+TEST_CASE("a 30-robot column told to come back turns around and reaches the goal behind it, seeds 1-3") {
+  for (const std::uint64_t seed : {1U, 2U, 3U}) {
+    const Metrics m = run_seed("turn_column30_goal_behind.toml", seed);
+    INFO("seed " << seed << ": goal at " << m.time_to_goal_s.value_or(-1) << " s, max " << *m.formation_max_error_m);
+    CHECK(m.goal_reached);  // measured 148-149 s on seeds 1-5 (before: frozen for the whole 300 s)
+    CHECK(*m.time_to_goal_s < 180.0);
+    CHECK(m.collisions == 0);
+    CHECK(m.longest_stall_s < 5.0);
+    CHECK(*m.formation_max_error_m < 0.12);  // measured 5.1-7.9 cm
+  }
+}
+
+TEST_CASE("a 30-robot column on a path with a sharp 90 deg corner goes round it and reaches the path's end") {
+  for (const std::uint64_t seed : {1U, 2U}) {
+    const Metrics m = run_seed("turn_column30_sharp_corner.toml", seed);
+    INFO("seed " << seed << ": end at " << m.time_to_goal_s.value_or(-1) << " s, off by " << *m.final_goal_error_m);
+    CHECK(m.goal_reached);  // measured 75-128 s (before: stood 38 s at the corner, 3 m short at 200 s)
+    CHECK(*m.final_goal_error_m < 0.05);
+    CHECK(m.collisions == 0);
+    CHECK(m.longest_stall_s < 5.0);
+    CHECK(*m.formation_max_error_m < 0.20);  // measured 9.8-12 cm: the column's tail swings at the corner
+  }
+}
+
+TEST_CASE("with the arc turned off the frozen leader is detected: stalled, counted once, in the metrics") {
+  Scenario sc = scenario("turn_wedge30_goal_left.toml");
+  sc.control.robot.turn_wheel_floor_factor = 0.0;  // the turn as before issue 31 (no floor: no recovery either)
+  sc.duration_s = 30.0;
+  const Metrics m = Simulator(sc).run().metrics;
+  CHECK_FALSE(m.goal_reached);
+  CHECK(m.leader_stalls == 1);
+  CHECK(m.longest_stall_s > 20.0);
 }

@@ -40,6 +40,7 @@ struct Sample {
   std::vector<Follower> followers;  // every group's followers, in formation order
   int deadlocks = 0;                // deadlock recoveries so far, all robots
   int infeasible_stalls = 0;        // of those, from a stop with no safe command
+  int leader_stalls = 0;            // stalls the leaders detected so far (RobotOutput::stalls), all groups
 };
 
 struct Metrics {
@@ -79,6 +80,9 @@ struct Metrics {
   // follower whose group's leader moves. 0 when none did.
   double longest_stall_s = 0.0;
   std::optional<int> longest_stall_robot;
+  // Stalls the leaders' own controllers detected (a law that drives, a camera that sees no progress for
+  // stall_after_s), each recovered by lifting the formation's turn limit to what the drive performs.
+  int leader_stalls = 0;
   bool leader_unreachable = false;
   double simulated_s = 0.0;
   struct PerFollower {

@@ -51,6 +51,11 @@ class LeaderController {
   }
 
  private:
+  Output track(const Pose2& self, double time_s, std::span<const Circle> obstacles);
+  // To a goal by the polar law around obstacles, latched there (goal tasks, and a path's end).
+  Output drive_to(const Pose2& self, const Vec2& goal, double speed_mps, double time_s,
+                  std::span<const Circle> obstacles);
+
   LeaderParams params_;
   LeaderTask task_;
   double start_time_s_ = 0.0;

@@ -11,7 +11,7 @@ namespace jetswarm::control {
 
 /// An obstacle's body: a circle on the floor.
 struct Circle {
-  Vec2 center;
+  Vec2 center = Vec2::Zero();
   double radius_m = 0.0;
 };
 

@@ -12,6 +12,8 @@
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/control/leader.hpp"
 #include "jetswarm/control/safety.hpp"
+#include "jetswarm/control/stall.hpp"
+#include "jetswarm/control/turn_limit.hpp"
 #include "jetswarm/control/wheels.hpp"
 
 namespace jetswarm::control {
@@ -29,6 +31,13 @@ struct RobotParams {
   // ... and its go-to-goal gains shrink so that this heading error asks for that turn rate: camera noise
   // (0.5 deg) then asks for a small part of it, and the turn limit slows the leader only in real turns.
   double formation_full_turn_rad = 0.05;
+  // The drive sends exact zero for a wheel asked less than this (drivers::WheelCalibration::stop_below_mps:
+  // swarm-fw and swarm-sim copy their drive's here): the state publishes what the wheels then perform.
+  double wheel_stop_below_mps = 0.005;
+  // A leader turning at its formation's limit keeps a wheel at this multiple of that stop at least (it turns
+  // on an arc, not in place, when the limit is slower than that: turn_limit.hpp).
+  double turn_wheel_floor_factor = 2.0;
+  StallParams stall;           // a leader with a task that makes no progress (detected, counted, recovered)
   SafetyParams safety;         // the filter every command passes last
   WheelBiasParams wheel_bias;  // the online estimate of the wheels' left/right difference
 };
@@ -87,6 +96,9 @@ struct RobotOutput {
   Twist nominal;                     // the law's command before the filter
   double wheel_bias_radpm = 0.0;     // the wheel-bias estimate the wheel command compensates
   bool turn_limited = false;         // leader: the law's turn was slowed for the formation (curvature kept)
+  bool turn_on_arc = false;          // ... and, too slow for the drive in place, driven on an arc
+  bool stalled = false;              // leader: its law should move it and the camera sees no progress
+  int stalls = 0;                    // leader: stalls detected since start (each recovered by lifting the limit)
 };
 
 class RobotController {
@@ -125,12 +137,16 @@ class RobotController {
   bool is_leader_ = true;
   double max_turn_radps_ = std::numeric_limits<double>::infinity();
   bool fresh(const NeighbourInput& n, double now_s) const;
+  Mode leader_mode(const LeaderController::Output& o) const;
+  bool leader_should_move(Mode mode, const LeaderController::Output& o) const;
+  double target_distance_m(const Pose2& self) const;
 
   Formation formation_;
   std::optional<FollowerController> follower_;
   std::optional<FollowerController> reattached_;  // while a leader is lost
   SafetyFilter safety_;
   WheelBiasEstimator bias_;
+  StallMonitor stall_;
   std::vector<Pose2> others_;  // scratch: neighbours' predicted poses (capacity kept between steps)
   std::optional<double> last_step_s_;
   // Performed twists of the last steps, for predicting the pose through the camera latency, with the

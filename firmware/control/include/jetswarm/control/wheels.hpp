@@ -20,6 +20,11 @@ struct WheelCommand {
 /// Non-finite input gives a stopped command.
 WheelCommand to_wheels(const Twist& cmd, double half_separation_m, double max_wheel_speed_mps);
 
+/// The drive sends exact zero for a wheel asked less than stop_below_mps (drivers::WheelCalibration, DESIGN 5:
+/// below it the motor only whines): such a wheel is set to 0 and `applied` recomputed, so the state publishes
+/// what the wheels perform, not a turn that never happens (a formation's followers feed it forward).
+WheelCommand drop_below_stop(WheelCommand cmd, double stop_below_mps, double half_separation_m);
+
 /// Inverse of the mapping: the body twist performed by two wheel speeds.
 inline Twist from_wheels(double left_mps, double right_mps, double half_separation_m) {
   return {0.5 * (left_mps + right_mps), (right_mps - left_mps) / (2.0 * half_separation_m)};
