@@ -256,6 +256,7 @@ Footprint formation_footprint(const Formation& f, double d_m, double body_radius
     if (id == f.leader_id) continue;
     fp.left_m = std::max(fp.left_m, p.y() + body_radius_m);
     fp.right_m = std::max(fp.right_m, -p.y() + body_radius_m);
+    fp.behind_m = std::max(fp.behind_m, -p.x() + body_radius_m);
   }
   return fp;
 }

@@ -90,6 +90,7 @@ void RobotController::set_formation(const Formation& formation) {
     LimitCycleParams lc = leader_.params().avoidance;
     lc.footprint_left_m = fp.left_m;
     lc.footprint_right_m = fp.right_m;
+    lc.footprint_behind_m = fp.behind_m;
     leader_.set_avoidance(lc);
   }
 }

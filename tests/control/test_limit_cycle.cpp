@@ -232,3 +232,61 @@ TEST_CASE("two merged pairs whose enclosing circles are close but whose obstacle
   CHECK(merged[1].radius_m == doctest::Approx(0.55));
   CHECK(merge_obstacles(obs, 1.3).size() == 1);  // a wider formation cannot pass: one circle
 }
+
+namespace {
+struct PathRun {
+  double min_gap_m = 1e9;      // smallest distance of the leader to an obstacle's body
+  double final_error_m = 1e9;  // from the path's end
+  double delay_s = 0.0;        // how long the path's clock was held by the detour
+  bool avoided = false;        // the limit cycle was active at some step
+};
+
+PathRun drive_path(const PolylineReference& path, const std::vector<Circle>& obstacles, LimitCycleParams lc) {
+  LeaderParams params;
+  params.avoidance = lc;
+  LeaderController leader(params);
+  leader.set_task(path, 0.0);
+  Pose2 robot{path.waypoints().front().x(), path.waypoints().front().y(), 0.0};
+  PathRun run;
+  for (double t = 0.0; t < path.duration_s() + 60.0; t += 0.02) {
+    const auto out = leader.update(robot, t, obstacles);
+    run.avoided = run.avoided || out.avoidance.active;
+    robot = integrate_unicycle(robot, out.twist, 0.02);
+    for (const auto& o : obstacles)
+      run.min_gap_m = std::min(run.min_gap_m, (robot.position() - o.center).norm() - o.radius_m);
+  }
+  run.final_error_m = (robot.position() - path.waypoints().back()).norm();
+  run.delay_s = leader.path_delay_s();
+  return run;
+}
+}  // namespace
+
+TEST_CASE("a path leader goes around an obstacle on its path and rejoins the path past it") {
+  // Issue 31: line and path tasks returned the path law before any avoidance and drove through obstacles.
+  const PolylineReference path({{0.0, 0.0}, {6.0, 0.0}}, 0.1);
+  LimitCycleParams lc;
+  const PathRun run = drive_path(path, {{{3.0, 0.05}, 0.2}}, lc);
+  CHECK(run.avoided);
+  CHECK(run.min_gap_m >= lc.robot_radius_m + 0.9 * lc.delta_m);  // the orbit r_robot + delta, 10 % for its entry
+  CHECK(run.delay_s > 0.0);                                      // the path's clock waited for the detour
+  CHECK(run.final_error_m < 0.03);
+}
+
+TEST_CASE("a path leader keeps its formation's footprint off an obstacle, on the side it passes") {
+  const PolylineReference path({{0.0, 0.0}, {8.0, 0.0}}, 0.1);
+  LimitCycleParams lc;
+  lc.footprint_left_m = 0.8;  // a wedge's wing beyond the leader on each side
+  lc.footprint_right_m = 0.8;
+  const PathRun run = drive_path(path, {{{4.0, 0.1}, 0.2}}, lc);
+  CHECK(run.avoided);
+  CHECK(run.min_gap_m >= lc.robot_radius_m + 0.9 * lc.delta_m + lc.footprint_right_m);
+  CHECK(run.final_error_m < 0.03);
+}
+
+TEST_CASE("a path leader with no obstacle near its path tracks it as before, its clock never held") {
+  const PolylineReference path({{0.0, 0.0}, {3.0, 0.0}, {3.0, 3.0}}, 0.1, 0.5);
+  const PathRun run = drive_path(path, {{{1.5, 2.0}, 0.2}}, LimitCycleParams{});
+  CHECK_FALSE(run.avoided);
+  CHECK(run.delay_s == 0.0);
+  CHECK(run.final_error_m < 0.03);
+}

@@ -99,3 +99,19 @@ TEST_CASE("with the arc turned off the frozen leader is detected: stalled, count
   CHECK(m.leader_stalls == 1);
   CHECK(m.longest_stall_s > 20.0);
 }
+
+// Issue 31 item 2: a path leader drove through obstacles (the path law came before any avoidance).
+TEST_CASE("a 30-robot wedge on a path past an obstacle goes around it as a whole and rejoins the path") {
+  const Metrics m = run("path_wedge30_obstacle.toml");
+  MESSAGE("formation RMS " << *m.formation_rms_moving_error_m << ", max " << *m.formation_max_error_m
+                           << ", leader clearance " << m.min_leader_obstacle_clearance_m << ", any robot "
+                           << m.min_obstacle_clearance_m);
+  CHECK(m.goal_reached);
+  CHECK(*m.final_goal_error_m < 0.05);
+  CHECK(m.collisions == 0);
+  CHECK(m.min_leader_obstacle_clearance_m > 2.0);  // the wedge's footprint (2.2 m beside the leader) kept off
+  CHECK(m.min_obstacle_clearance_m > 0.15);        // measured 0.20 m (the limit cycle's r_robot + delta)
+  CHECK(*m.formation_rms_moving_error_m < 0.02);   // measured 1.1 cm (before: 21 cm)
+  CHECK(*m.formation_max_error_m < 0.25);          // measured 16 cm while it turns back (before: 3.4 m)
+  CHECK(m.longest_stall_s < 5.0);
+}

@@ -158,6 +158,7 @@ Result<Formation> formation_preset(const std::string& name, std::span<const int>
 struct Footprint {
   double left_m = 0.0;
   double right_m = 0.0;
+  double behind_m = 0.0;  // how far the rearmost body reaches behind the leader's axle
 };
 Footprint formation_footprint(const Formation& f, double d_m, double body_radius_m);
 

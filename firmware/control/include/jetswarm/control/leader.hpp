@@ -40,9 +40,14 @@ class LeaderController {
     bool goal_reached = false;
     bool unreachable = false;
   };
+  /// Line and path tasks avoid obstacles too: an obstacle on the way to a point ahead on the path (lookahead_m
+  /// past every orbit the path enters) is circled by the limit cycle, the formation's footprint included,
+  /// while the path's clock is held; once its nearest path point is past the orbits the leader rejoins there.
   Output update(const Pose2& self, double time_s, std::span<const Circle> obstacles);
 
   const LeaderTask& task() const { return task_; }
+  /// How far the path's clock is held back by detours around obstacles (0 for goal tasks).
+  double path_delay_s() const { return delay_s_; }
   const LeaderParams& params() const { return params_; }
   void set_goal_gains(const GoalGains& g) { params_.goal = g; }
   void set_avoidance(const LimitCycleParams& p) {
@@ -62,6 +67,13 @@ class LeaderController {
   LimitCycleAvoider avoider_;
   bool reached_ = false;
   std::optional<double> away_since_s_;  // latched at the goal, and since then beyond the release radius
+  // Path and line tasks: the reference runs at t - delay_s_. On a detour around obstacles the path's time is
+  // held at held_tau_s_ and the leader heads for the path point at target_tau_s_ until its nearest path point
+  // is past clear_tau_s_ (the end of the obstacles' orbits).
+  double delay_s_ = 0.0;
+  std::optional<double> held_tau_s_;
+  double clear_tau_s_ = 0.0;
+  double target_tau_s_ = 0.0;
 };
 
 }  // namespace jetswarm::control

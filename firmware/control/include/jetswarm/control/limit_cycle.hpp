@@ -31,6 +31,9 @@ struct LimitCycleParams {
   bool use_formation_footprint = true;
   double footprint_left_m = 0.0;
   double footprint_right_m = 0.0;
+  // ... and behind it: a path leader back from a detour rejoins its path only once this much more of the path
+  // is past the obstacle, so that turning back to it does not swing the formation's rear through the obstacle.
+  double footprint_behind_m = 0.0;
 };
 
 /// Obstacles the formation cannot pass between become their enclosing circle (DESIGN 3.2: without
