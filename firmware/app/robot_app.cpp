@@ -456,6 +456,21 @@ void RobotApp::log_stall(const control::SafetyFilter::Output& safety) {
   infeasible_stalls_logged_ = std::max(infeasible_stalls_logged_, safety.infeasible_stalls);
 }
 
+void RobotApp::log_leader_stall(const control::RobotOutput& out, double now_s) {
+  // One line per stall, at most one every kLeaderStallLogEvery_s: a stall that ends and comes back (a leader
+  // held by its neighbours) would otherwise log every stall_after_s; the next line counts what it skipped.
+  constexpr double kLeaderStallLogEvery_s = 30.0;
+  const int stalls = controller_.leader_stalls();
+  if (stalls <= leader_stalls_logged_) return;
+  if (leader_stall_logged_s_ && now_s - *leader_stall_logged_s_ < kLeaderStallLogEvery_s) return;
+  spdlog::warn(
+      "leader: stall {} ({} since the last line): its law drives it ({}) but the camera shows no progress for "
+      "{:.1f} s: turning at a rate its drive performs until it moves",
+      stalls, stalls - leader_stalls_logged_, control::to_string(out.mode), config_.control.robot.stall.after_s);
+  leader_stalls_logged_ = stalls;
+  leader_stall_logged_s_ = now_s;
+}
+
 RobotApp::Step RobotApp::step(double now_s) {
   if (obstacle_cull_due()) cull_obstacles();
   neighbour_list_.clear();
@@ -490,13 +505,16 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.group = group_;
   s.deadlock_recoveries = static_cast<std::uint32_t>(out.output.safety.deadlocks);
   log_stall(out.output.safety);
+  s.stalled = out.output.stalled;
+  s.leader_stalls = static_cast<std::uint32_t>(controller_.leader_stalls());
+  log_leader_stall(out.output, now_s);
 
   // What the others act on at once (a mode, a command confirmed, an error, the group) goes out at once. The
   // applied twist changes at nearly every step under camera noise: alone, it goes out at most at
   // state_max_rate_hz (as swarm-sim models the states): every state is a wake-up of each robot that uses it
   // (docs/PERFORMANCE.md, 100 robots).
   const bool changed = !last_state_ || last_state_->mode != s.mode || last_state_->last_error != s.last_error ||
-                       last_state_->echoed.formation != s.echoed.formation ||
+                       last_state_->stalled != s.stalled || last_state_->echoed.formation != s.echoed.formation ||
                        last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop ||
                        last_state_->group != s.group || last_state_->estop_engages != s.estop_engages;
   const bool twist_changed = last_state_ && (std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||

@@ -169,6 +169,8 @@ class State:
     group: str
     in_group: bool
     estop_engages: list[int] = field(default_factory=list)  # 3.0: engages holding it stopped (empty: released)
+    stalled: bool = False  # 3.1: a leader whose law drives it and whose camera shows no progress
+    leader_stalls: int = 0  # 3.1: its stalls since start
 
     def echoed_seq(self, topic: str) -> int:
         """The seq this state echoes for command topic ``topic``."""
@@ -540,6 +542,8 @@ def _decode_state(s, topic_id: int) -> State:
         in_group=bool(s.InGroup()) if major >= 2 else True,
         estop_engages=_engage_ids("estop_engages", s.EstopEngagesLength(), s.EstopEngages, MAX_ESTOP_ENGAGES)
         if major >= 3 else [],
+        stalled=bool(s.Stalled()),
+        leader_stalls=s.LeaderStalls(),
     )
 
 

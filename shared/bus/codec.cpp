@@ -326,6 +326,8 @@ struct Decoder<RobotState> {
     // A 1.x robot knows only the default group.
     if (t->protocol()->major_version() < 2 || t->in_group()) m.group = group_name(t->group(), {"group"});
     m.estop_engages = engage_ids(t->estop_engages(), kMaxEstopEngages, "estop_engages");
+    m.stalled = t->stalled();
+    m.leader_stalls = t->leader_stalls();
     return m;
   }
 };
@@ -695,7 +697,8 @@ Buffer encode(const RobotState& m) {
       m.loop_period_max_s, m.loop_overruns, m.echoed.formation, m.echoed.goal, m.echoed.path, m.echoed.params,
       m.echoed.estop, m.deadlock_recoveries, group, m.group.has_value(),
       m.estop_engages.empty() ? flatbuffers::Offset<flatbuffers::Vector<std::uint64_t>>()
-                              : fbb.CreateVector(m.estop_engages)));
+                              : fbb.CreateVector(m.estop_engages),
+      m.stalled, m.leader_stalls));
   return finish(fbb);
 }
 

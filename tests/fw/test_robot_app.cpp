@@ -556,6 +556,36 @@ TEST_CASE("an infeasible stall (another robot at the same pose) is logged once p
   CHECK(text.find("safety: stall 2 (infeasible 2): no safe command") != std::string::npos);
 }
 
+TEST_CASE("a leader the camera sees standing while its law drives is stalled in its state, logged once, on the wire") {
+  // Issue 31: a wide formation's leader froze (its turn below the drive's stop) with no flag, no log, no count.
+  std::ostringstream log;
+  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(log);
+  spdlog::default_logger()->sinks().push_back(sink);
+  RobotApp app = driving_leader(0.0);
+  const double after = RobotAppConfig{}.control.robot.stall.after_s;
+  bus::RobotState last;
+  bool stalled_early = false;
+  for (int k = 1; k <= 500; ++k) {  // 10 s at 50 Hz, the camera sees it where it started (blocked wheels)
+    const double t = 0.02 * k;
+    app.on_message(poses_at(t, {pose(1, 0, 0, 0)}), t);
+    last = app.step(t).state;
+    if (t < after - 0.1) stalled_early = stalled_early || last.stalled;
+  }
+  auto& sinks = spdlog::default_logger()->sinks();
+  sinks.erase(std::find(sinks.begin(), sinks.end(), sink));
+  const std::string text = log.str();
+  CHECK_FALSE(stalled_early);
+  CHECK(last.stalled);
+  CHECK(last.leader_stalls == 1);
+  CHECK(text.find("leader: stall 1 (1 since the last line)") != std::string::npos);
+  CHECK(text.find("leader: stall 2") == std::string::npos);
+  const auto buf = bus::encode(last);
+  const auto back = bus::decode<bus::RobotState>(bus::Bytes(buf.data(), buf.size()));
+  REQUIRE(back.ok());
+  CHECK(back.value().stalled);
+  CHECK(back.value().leader_stalls == 1);
+}
+
 TEST_CASE("cmd/path to a formation's leader rounds the corners to what the formation can follow") {
   RobotApp app(RobotAppConfig{});
   std::vector<bus::RobotPose> robots{pose(1, 0, 0, 0)};

@@ -3,4 +3,4 @@
 # namespace: wire
 
 class ProtocolMinor(object):
-    Current = 0
+    Current = 1

@@ -228,7 +228,21 @@ class State(object):
         o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(52))
         return o == 0
 
-def StateStart(builder): builder.StartObject(25)
+    # State
+    def Stalled(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(54))
+        if o != 0:
+            return bool(self._tab.Get(flatbuffers.number_types.BoolFlags, o + self._tab.Pos))
+        return False
+
+    # State
+    def LeaderStalls(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(56))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Uint32Flags, o + self._tab.Pos)
+        return 0
+
+def StateStart(builder): builder.StartObject(27)
 def Start(builder):
     return StateStart(builder)
 def StateAddProtocol(builder, protocol): builder.PrependStructSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(protocol), 0)
@@ -309,6 +323,12 @@ def AddEstopEngages(builder, estopEngages):
 def StateStartEstopEngagesVector(builder, numElems): return builder.StartVector(8, numElems, 8)
 def StartEstopEngagesVector(builder, numElems):
     return StateStartEstopEngagesVector(builder, numElems)
+def StateAddStalled(builder, stalled): builder.PrependBoolSlot(25, stalled, 0)
+def AddStalled(builder, stalled):
+    return StateAddStalled(builder, stalled)
+def StateAddLeaderStalls(builder, leaderStalls): builder.PrependUint32Slot(26, leaderStalls, 0)
+def AddLeaderStalls(builder, leaderStalls):
+    return StateAddLeaderStalls(builder, leaderStalls)
 def StateEnd(builder): return builder.EndObject()
 def End(builder):
     return StateEnd(builder)

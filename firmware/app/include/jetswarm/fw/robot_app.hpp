@@ -114,6 +114,7 @@ class RobotApp {
   void leave_group();
   void apply_params(const bus::ParamsCmd& cmd, double now_s);
   void log_stall(const control::SafetyFilter::Output& safety);
+  void log_leader_stall(const control::RobotOutput& out, double now_s);
 
   RobotAppConfig config_;
   control::RobotController controller_;
@@ -144,6 +145,8 @@ class RobotApp {
   bool estop_ = true;
   int stalls_logged_ = 0;  // the safety filter's deadlocks (and infeasible stalls) logged so far
   int infeasible_stalls_logged_ = 0;
+  int leader_stalls_logged_ = 0;  // the leader's own stalls (control::StallMonitor) logged so far
+  std::optional<double> leader_stall_logged_s_;
   bus::CommandSeqs echoed_;
   bool have_formation_ = false;
   double path_corner_radius_m_ = 0.0;  // cmd/path corners: the radius the formation this robot leads can follow

@@ -121,6 +121,8 @@ class RobotController {
   /// Leader: the fastest turn its formation allows (infinite without followers turning with it).
   double max_turn_radps() const { return max_turn_radps_; }
   const WheelBiasEstimator& wheel_bias() const { return bias_; }
+  /// Leader: stalls detected since start (RobotOutput::stalls, also while a step is stopped).
+  int leader_stalls() const { return stall_.count(); }
 
   RobotOutput step(const RobotInput& in);
 

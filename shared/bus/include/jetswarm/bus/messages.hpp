@@ -20,7 +20,7 @@ namespace jetswarm::bus {
 
 /// Protocol version written into every message (mirrors ProtocolMajor/ProtocolMinor in the schema).
 inline constexpr std::uint16_t kProtocolMajor = 3;
-inline constexpr std::uint16_t kProtocolMinor = 0;
+inline constexpr std::uint16_t kProtocolMinor = 1;
 /// The older major this reader still decodes (docs/PROTOCOL.md 5): 1.x commands read as the default group.
 inline constexpr std::uint16_t kOldestReadableMajor = 1;
 
@@ -145,6 +145,10 @@ struct RobotState {
   std::optional<std::string> group = std::nullopt;
   /// Since 3.0: the engages that hold the robot e-stopped (empty: released); what a resume must name.
   std::vector<EngageId> estop_engages = {};
+  /// Since 3.1: a leader whose law drives it and whose camera shows no progress (docs/CONTROL.md, "Stalls"),
+  /// and its stalls since start (a 3.0 state reads as false, 0).
+  bool stalled = false;
+  std::uint32_t leader_stalls = 0;
 };
 
 /// `wheels/<id>/`.
