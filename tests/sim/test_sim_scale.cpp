@@ -47,7 +47,7 @@ TEST_CASE("two groups of 50 crossing head-on: no collision, both goals reached, 
   REQUIRE(m.groups.size() == 2);
   CHECK(m.groups[0].goal_reached);
   CHECK(m.groups[1].goal_reached);
-  CHECK(m.longest_stall_s < 5.0);  // measured 2.8 s
+  CHECK(m.longest_stall_s < 5.0);  // measured 2.5 s (2.8 s before issue 31)
   CHECK(m.min_robot_separation_m >= 2.0 * 0.07);
 }
 
