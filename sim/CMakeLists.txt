@@ -4,7 +4,7 @@ find_package(nlohmann_json REQUIRED)
 # One floor for both modes (floor.cpp: the World); the robots on it send what swarm-fw's sim board
 # sends (drivers::sim_board_wheels, pure: no I2C is linked for it).
 add_subdirectory(scenario)
-add_library(jetswarm_sim STATIC floor.cpp simulator.cpp report.cpp)
+add_library(jetswarm_sim STATIC floor.cpp simulator.cpp stuck.cpp report.cpp)
 add_library(jetswarm::sim ALIAS jetswarm_sim)
 target_include_directories(jetswarm_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(jetswarm_sim PUBLIC jetswarm::scenario jetswarm::control jetswarm::config jetswarm::bus

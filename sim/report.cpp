@@ -239,6 +239,10 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   j["longest_stall_s"] = m.longest_stall_s;
   j["longest_stall_robot"] = m.longest_stall_robot ? json(*m.longest_stall_robot) : json(nullptr);
   j["leader_stalls"] = m.leader_stalls;
+  json stuck = json::array();
+  for (const auto& r : m.stuck_robots)
+    stuck.push_back({{"id", r.id}, {"from_s", r.from_s}, {"longest_s", r.longest_s}});
+  j["stuck_robots"] = stuck;
   j["safety_filter"] = sc.control.robot.safety.enabled;
   j["safety_distance_m"] = sc.control.robot.safety.safety_distance_m;
   j["simulated_s"] = m.simulated_s;

@@ -11,6 +11,7 @@
 
 #include "jetswarm/drivers/wheel_drive.hpp"
 #include "jetswarm/sim/floor.hpp"
+#include "jetswarm/sim/stuck.hpp"
 
 namespace jetswarm::sim {
 
@@ -305,6 +306,7 @@ Metrics compute_metrics(const Scenario& sc, const std::vector<Sample>& samples) 
   m.deadlock_recoveries = samples.back().deadlocks;
   m.infeasible_stall_recoveries = samples.back().infeasible_stalls;
   m.leader_stalls = samples.back().leader_stalls;
+  m.stuck_robots = stuck_followers(samples);
 
   // Goals: every group's final task (after events) must be reached, from when that task was set: an
   // event that changes only a formation, or another group's task, does not move a group's goal time.

@@ -8,6 +8,7 @@
 
 #include "jetswarm/config.hpp"
 #include "jetswarm/sim/simulator.hpp"
+#include "jetswarm/sim/stuck.hpp"
 #include "jetswarm/test/scenario_text.hpp"
 
 using namespace jetswarm;
@@ -736,4 +737,32 @@ TEST_CASE("an event's preset with assign = nearest gives out the slots by where 
   std::string top = text("");
   top.insert(top.find("spacing_m = 0.3\n") + 16, "assign = \"nearest\"\n");
   CHECK(error_of(top).find("only an [[events]] formation has it") != std::string::npos);
+}
+
+TEST_CASE("stuck followers: out of place without progress for 5 s, however they move, also after the leader stopped") {
+  // Issue 31 item 7: a follower spinning in place read as moving, and none was counted once the leader stopped.
+  auto sample = [](double t, double error_2, double error_3) {
+    Sample s;
+    s.t_s = t;
+    for (const auto& [id, error] : {std::pair{2, error_2}, std::pair{3, error_3}}) {
+      Sample::Follower f;
+      f.id = id;
+      f.error_m = error;
+      f.target = Vec2::Zero();
+      s.followers.push_back(f);
+    }
+    return s;
+  };
+  std::vector<Sample> samples;
+  // Robot 2 held 0.5 m from its place for 8 s (its leader stopped or not: the samples do not say);
+  // robot 3 starts 1 m out and closes in at 5 cm/s (progress), then sits at its place.
+  for (int k = 0; k <= 400; ++k) {
+    const double t = 0.02 * k;
+    samples.push_back(sample(t, 0.5 + 0.005 * std::sin(t), std::max(0.0, 1.0 - 0.05 * t)));
+  }
+  const auto stuck = stuck_followers(samples);
+  REQUIRE(stuck.size() == 1);
+  CHECK(stuck[0].id == 2);
+  CHECK(stuck[0].from_s == doctest::Approx(0.0));
+  CHECK(stuck[0].longest_s == doctest::Approx(8.0));
 }

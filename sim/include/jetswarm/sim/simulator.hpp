@@ -83,6 +83,14 @@ struct Metrics {
   // Stalls the leaders' own controllers detected (a law that drives, a camera that sees no progress for
   // stall_after_s), each recovered by lifting the formation's turn limit to what the drive performs.
   int leader_stalls = 0;
+  /// Followers out of their place (error > 0.10 m) whose error did not shrink 2 cm for more than 5 s, at any
+  /// time of the run (also after their leader stopped): each one's longest such time (sim/stuck.hpp).
+  struct StuckRobot {
+    int id = 0;
+    double from_s = 0.0;
+    double longest_s = 0.0;
+  };
+  std::vector<StuckRobot> stuck_robots;
   bool leader_unreachable = false;
   double simulated_s = 0.0;
   struct PerFollower {
