@@ -180,6 +180,26 @@ TEST_CASE("decode_message picks the payload by topic and checks the id in the to
   CHECK(topic_of(Message(sample_state())) == "state/7/");
 }
 
+TEST_CASE("a leader's stalls (3.1) survive the wire, and a 3.0 state, without them, reads as not stalled") {
+  RobotState st = sample_state();
+  st.stalled = true;
+  st.leader_stalls = 4;
+  const auto buf = encode(st);
+  const auto back = decode<RobotState>({buf.data(), buf.size()});
+  REQUIRE(back.ok());
+  CHECK(back.value().stalled);
+  CHECK(back.value().leader_stalls == 4);
+  // A 3.0 writer knows neither field.
+  flatbuffers::FlatBufferBuilder fbb;
+  const w::ProtocolVersion v30(3, 0);
+  const w::Pose2 pose(0.0, 0.0, 0.0);
+  fbb.Finish(w::CreateState(fbb, &v30, 7, 1.0, w::Mode_GoingToGoal, &pose));
+  const auto old = decode<RobotState>({fbb.GetBufferPointer(), fbb.GetSize()});
+  REQUIRE(old.ok());
+  CHECK_FALSE(old.value().stalled);
+  CHECK(old.value().leader_stalls == 0);
+}
+
 TEST_CASE("a half-written e-stop word (no engaged field, no ids) is refused: it never releases the robots") {
   flatbuffers::FlatBufferBuilder fbb;
   const w::ProtocolVersion v(kProtocolMajor, kProtocolMinor);
@@ -435,11 +455,11 @@ TEST_CASE("a 1.x message still decodes: its commands and states are the default 
   }
 }
 
-TEST_CASE("this writer's messages are 3.0, which a 1.x reader refuses with wrong_major_version") {
+TEST_CASE("this writer's messages are 3.1, which a 1.x reader refuses with wrong_major_version") {
   const auto buf = encode(GoalCmd{1, 1.0, 2.0, 0.1, "red"});
   const auto* t = flatbuffers::GetRoot<w::GoalCmd>(buf.data());
   CHECK(t->protocol()->major_version() == 3);
-  CHECK(t->protocol()->minor_version() == 0);
+  CHECK(t->protocol()->minor_version() == 1);
   // A 1.x reader applies exactly this check (codec.cpp before 2.0: major != 1 is refused); the major this
   // reader does not speak stands in for it here.
   flatbuffers::FlatBufferBuilder fbb;
