@@ -255,7 +255,10 @@ bool RobotController::leader_should_move(Mode mode, const LeaderController::Outp
 
 double RobotController::target_distance_m(const Pose2& self) const {
   if (const auto* goal = std::get_if<GoalTask>(&leader_.task())) return (goal->goal - self.position()).norm();
-  return std::numeric_limits<double>::infinity();  // a path goes on beyond the turn
+  // A path's end is driven to as a goal (leader.cpp), so an arc must not circle it either.
+  if (const auto* path = std::get_if<PolylineReference>(&leader_.task()))
+    return (path->waypoints().back() - self.position()).norm();
+  return std::numeric_limits<double>::infinity();  // a line goes on beyond any turn
 }
 
 }  // namespace jetswarm::control
