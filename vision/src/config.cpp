@@ -107,6 +107,23 @@ TagColor read_color(const ConfigNode& c) {
   return out;
 }
 
+// A robot's pair must differ from every other robot's in one frame: neither the same pair, nor the same
+// pair reversed (front/back and back/front look alike turned 180 degrees: DESIGN.md section 9).
+void check_pair_unique(const ConfigNode& r, const RobotTags& tags,
+                       std::map<std::pair<std::string, std::string>, std::uint16_t>& pairs) {
+  if (tags.front == tags.back) r.fail("back", "same colour as front: the heading would be ambiguous");
+  const std::string pair = tags.front + "/" + tags.back;
+  if (const auto it = pairs.find({tags.front, tags.back}); it != pairs.end())
+    r.fail("back",
+           "robot " + std::to_string(it->second) + " already wears " + pair + ": the ids could not be told apart");
+  if (const auto it = pairs.find({tags.back, tags.front}); it != pairs.end())
+    r.fail("back", "robot " + std::to_string(it->second) + " wears " + tags.back + "/" + tags.front +
+                       ", the reverse of " + pair +
+                       ": turned 180 degrees the two look the same in one frame, so their ids (and headings) "
+                       "could be swapped; give this robot a colour pair no other robot wears in either order");
+  pairs[{tags.front, tags.back}] = tags.id;
+}
+
 }  // namespace
 
 VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_dir) {
@@ -150,7 +167,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
   }
   if (const auto t = root.find_table("tags")) {
     t->allow_only({"kind", "diameter_m", "spacing_m", "height_m", "angle_offset_deg", "center_ahead_m",
-                   "spacing_tolerance_m", "aruco_size_m", "aruco_dictionary"});
+                   "spacing_tolerance_m", "max_hidden_share", "aruco_size_m", "aruco_dictionary"});
     const std::string kind = t->string("kind", "color");
     if (kind == "color")
       cfg.tags.kind = TagKind::color;
@@ -164,6 +181,8 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     cfg.tags.angle_offset_rad = t->number("angle_offset_deg", 0.0) * kPi / 180.0;
     cfg.tags.center_ahead_m = t->number("center_ahead_m", cfg.tags.center_ahead_m);
     cfg.tags.spacing_tolerance_m = t->positive("spacing_tolerance_m", cfg.tags.spacing_tolerance_m);
+    cfg.tags.max_hidden_share = t->positive("max_hidden_share", cfg.tags.max_hidden_share);
+    if (cfg.tags.max_hidden_share >= 1.0) t->fail("max_hidden_share", "must be below 1 (a share of the tag)");
     cfg.tags.aruco_size_m = t->positive("aruco_size_m", cfg.tags.aruco_size_m);
     cfg.tags.aruco_dictionary = t->string("aruco_dictionary", cfg.tags.aruco_dictionary);
     if (cfg.tags.spacing_m < cfg.tags.diameter_m) t->fail("spacing_m", "below diameter_m: the two tags would overlap");
@@ -190,7 +209,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
     }
   };
   std::set<std::uint16_t> ids;
-  std::set<std::pair<std::string, std::string>> pairs;
+  std::map<std::pair<std::string, std::string>, std::uint16_t> pairs;  // (front, back) -> the robot wearing it
   std::set<int> markers;
   for (const auto& r : root.optional_tables("robots")) {
     r.allow_only({"id", "front", "back", "aruco_id"});
@@ -202,10 +221,7 @@ VisionConfig vision_config_from(const ConfigNode& root, const std::string& base_
       tags.back = r.string("back");
       use_color(r, "front", tags.front);
       use_color(r, "back", tags.back);
-      if (tags.front == tags.back) r.fail("back", "same colour as front: the heading would be ambiguous");
-      if (!pairs.insert({tags.front, tags.back}).second)
-        r.fail("back",
-               "another robot already wears " + tags.front + "/" + tags.back + ": the ids could not be told apart");
+      check_pair_unique(r, tags, pairs);
     } else {
       tags.aruco_id = in_range(r, "aruco_id", r.integer("aruco_id"), 0, 999);
       if (!markers.insert(tags.aruco_id).second) r.fail("aruco_id", "marker used by another robot");
