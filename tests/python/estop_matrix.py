@@ -7,7 +7,9 @@ each run under faketime with its clock 1 h behind, on time or 1 h ahead.
 Each case starts with the robots driving (a resume from an operator on time), then plays one order of kill -9,
 restart and power-up of the two brokers (one, then the other, both; staggered; down for less or more than the
 resume window), with the restarted broker's state file kept, deleted or corrupt, an operator's e-stop or resume
-reaching the broker that is up, and a robot restarted in between. Times scale with the resume window
+reaching the broker that is up, and the leader power-cycled in between (after that command, or while both brokers
+are down: a power cut of the lab). The leader, because a released follower stands in its slot behind a stopped
+leader and shows nothing on the wheels. Times scale with the resume window
 (--window, 4 s here against a deployment's 30: "staggered by 0-35 s" is 0-1.2 windows).
 
 The invariant, checked on the world's true poses (stamped by the world) all the time: a robot moves only while
@@ -48,6 +50,7 @@ from jetswarm import messages as m  # noqa: E402
 from jetswarm.wire import EstopCmd as wire_estop  # noqa: E402
 
 SCENARIO = os.path.join(TOP, "scenarios", "ci_short_goal.toml")  # three robots in a column
+LEADER = 1  # the column's leader in SCENARIO
 FAR_GOAL = (60.0, 1.0)  # never reached in a run: a robot released is a robot driving
 CLOCKS = {"-1h": "-1h", "0": None, "+1h": "+1h"}
 MOVING_MPS = 0.02  # truth speed above which a robot's wheels turn
@@ -358,7 +361,9 @@ FACTORS = {
     "tool": ["swarmctl", "python", "dashboard"],
     "clock": ["-1h", "0", "+1h"],
     "action": ["estop", "resume"],  # what that operator sends, through Y only
-    "restart": [False, True],  # robot 3 power-cycled after it
+    # The leader (robot 1) power-cycled after it, or with both brokers down (a power cut of the lab). The
+    # leader: released, it drives, where a released follower stands in its slot behind a stopped leader.
+    "restart": [False, True],
     "prelude": [False, True],  # X down first while an e-stop and a resume go through Y (X's file older)
 }
 
@@ -402,7 +407,7 @@ def pairwise(seed: int = 1, candidates: int = 60) -> list[Case]:
 def issue_cases() -> list[Case]:
     """The three ways robots drove off with no operator before protocol 3.0 (issue 30)."""
     return [
-        Case("both-at-once", "a", "kept", 0.75, 1.4, "swarmctl", "0", "resume", False, True,
+        Case("both-at-once", "a", "kept", 0.75, 1.4, "swarmctl", "0", "resume", True, True,
              "staggered power-up, the later broker's file holding a newer release"),
         Case("one", "b", "kept", 0.0, 0.1, "python", "-1h", "estop", True, False,
              "an operator's clock 1 h behind, a robot restarted, the other broker back"),
@@ -427,15 +432,17 @@ def play(rig: Rig, c: Case) -> None:
     if c.order != "both-at-once":
         x.kill()
     rig.command(Operator(c.tool, c.clock), c.action, [y])
-    if c.restart:
-        rig.restart_robot(3)
     if c.order == "one":
+        if c.restart:
+            rig.restart_robot(LEADER)
         x.spoil_file(c.file)
         time.sleep(c.down * w)
         x.start()
         return
     x.kill()
     y.kill()
+    if c.restart:  # a power cut of the lab: the robot restarts with both brokers down
+        rig.restart_robot(LEADER)
     x.spoil_file(c.file)
     time.sleep(c.down * w)
     first, second = (y, x) if c.order == "both-last-back-first" else (x, y)
