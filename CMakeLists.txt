@@ -23,6 +23,7 @@ option(JETSWARM_VISION "Build vision/ (swarm-vision, swarm-calibrate, swarm-sim 
 
 include(cmake/JetswarmWarnings.cmake)
 include(GNUInstallDirs)  # every program's install(TARGETS); the rest of the install: cmake/JetswarmInstall.cmake
+include(cmake/JetswarmPrograms.cmake)  # jetswarm_program(): a program's install, man page and place in the list
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)

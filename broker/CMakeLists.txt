@@ -15,6 +15,6 @@ jetswarm_target(jetswarm_broker_cli)
 add_executable(swarm-broker main.cpp)
 target_link_libraries(swarm-broker PRIVATE jetswarm::broker_cli jetswarm::process)
 jetswarm_target(swarm-broker)
-install(TARGETS swarm-broker RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT camera-pc)
+jetswarm_program(swarm-broker camera-pc)
 
 add_subdirectory(record)

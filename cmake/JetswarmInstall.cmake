@@ -3,7 +3,8 @@
 #   camera-pc  jetswarm-camera-pc: swarm-broker, swarm-vision, swarm-calibrate, swarm-record, swarm-dashboard,
 #              swarm-foxglove, swarmctl, swarm-sim, their units, the service user, the docs and config examples
 #   robot      jetswarm-robot: swarm-fw, its two units, the udev rule for /dev/i2c-N, its user, robot.example.toml
-# Each program's install(TARGETS) is beside its add_executable, in the component above.
+# Each program's jetswarm_program() (cmake/JetswarmPrograms.cmake: install, man page) is beside its
+# add_executable, in the component above.
 include(GNUInstallDirs)
 
 # Relative to the prefix, like GNUInstallDirs' own: /usr/lib/systemd/system under the packages' /usr.

@@ -1,9 +1,6 @@
 # tests/install: `cmake --install` and the Debian packages (cmake/JetswarmInstall.cmake), from this build tree.
 # Both read the programs this tree built: run them after the build (as every test is).
-set(programs swarm-fw swarm-broker swarm-record swarm-dashboard swarm-foxglove swarmctl swarm-sim)
-if(JETSWARM_VISION)
-  list(APPEND programs swarm-vision swarm-calibrate)
-endif()
+get_property(programs GLOBAL PROPERTY JETSWARM_PROGRAMS)  # every jetswarm_program(), in this tree
 add_test(NAME "install: cmake --install into a prefix, every program runs --version there, the units name installed files"
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh prefix ${CMAKE_COMMAND} ${PROJECT_BINARY_DIR} ${PROJECT_VERSION} ${programs})
 set_tests_properties("install: cmake --install into a prefix, every program runs --version there, the units name installed files"

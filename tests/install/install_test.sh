@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The install of cmake/JetswarmInstall.cmake, checked from a build tree:
 #   install_test.sh prefix CMAKE BUILD_DIR VERSION PROGRAM...   cmake --install into a temporary prefix: every
-#       PROGRAM is in bin/ and prints "PROGRAM VERSION" for --version from there; every unit's binaries and
+#       PROGRAM is in bin/ and prints "PROGRAM VERSION" for --version from there, man reads its man page; every unit's binaries and
 #       config examples are installed; systemd-analyze verify accepts the units (where it runs)
 #   install_test.sh deb CMAKE BUILD_DIR VERSION PROGRAM...      cpack -G DEB: both packages, their control fields and
 #       contents, every PROGRAM in its package, the units naming /usr/bin (skipped, 77, without dpkg-deb)
@@ -14,6 +14,15 @@ trap 'rm -rf "$work"' EXIT
 fail=0
 check() { if eval "$2"; then echo "ok: $1"; else echo "FAIL: $1"; fail=1; fi; }
 
+# man_page PROG FILE: PROG's page is installed and man reads it: its NAME line names PROG with the first sentence
+# of its --help (not help2man's "manual page for"), its options are there.
+man_page() {
+  local text
+  text=$(MANWIDTH=200 man -l "$2" 2>/dev/null) || { check "$1: man -l $2 reads its man page" false; return; }
+  check "$1: its man page's NAME is '$1 - <what it does>'" "grep -A1 '^NAME' <<<\"\$text\" | grep -qE '^ +$1 - [a-z]' && ! grep -q 'manual page for' <<<\"\$text\""
+  check "$1: its man page lists --version" "grep -q -- '--version' <<<\"\$text\""
+}
+
 # The absolute paths a unit runs (ExecStart=, ExecStopPost=, also inside `/bin/sh -c '...'`).
 unit_binaries() { grep -hE '^Exec[A-Za-z]*=' "$@" | grep -oE "/[^ '\"]*/(swarm-[a-z-]+|swarmctl)" | sort -u; }
 
@@ -25,6 +34,7 @@ if [[ $mode == prefix ]]; then
   for prog in "${programs[@]}"; do
     check "$prog --version from $p/bin prints '$prog $version'" \
       "[[ \$('$p/bin/$prog' --version 2>&1 | head -1) == '$prog $version'* ]]"
+    man_page "$prog" "$p/share/man/man1/$prog.1.gz"
   done
   units=("$p"/lib/systemd/system/*.service)
   check "the units are installed: ${#units[@]} (broker, vision@, dashboard, foxglove, record, fw, fw-motor-stop)" \
@@ -79,5 +89,6 @@ for prog in "${programs[@]}"; do
   owner=jetswarm-camera-pc
   [[ $prog == swarm-fw ]] && owner=jetswarm-robot
   check "$prog is in $owner" "[[ -x '$work/root-$owner/usr/bin/$prog' ]]"
+  check "$prog's man page is in $owner" "[[ -f '$work/root-$owner/usr/share/man/man1/$prog.1.gz' ]]"
 done
 exit $fail
