@@ -31,6 +31,7 @@ jetswarm_target(jetswarm_robot_host)
 # and `calibrate`.
 add_library(jetswarm_fw_app STATIC
   robot_wheels.cpp
+  mode_log.cpp
   watchdog.cpp
   run.cpp
   supervise.cpp

@@ -12,6 +12,7 @@
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/fw/calibrate.hpp"
 #include "jetswarm/fw/latency_stats.hpp"
+#include "jetswarm/fw/mode_log.hpp"
 #include "jetswarm/fw/robot_wheels.hpp"
 #include "jetswarm/fw/sd_notify.hpp"
 #include "jetswarm/fw/state_interest.hpp"
@@ -99,6 +100,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   int exit_code = kExitOk;
   int i2c_failures = 0;
   bus::Mode last_mode = bus::Mode::idle;
+  ModeLog mode_log;
   LatencyStats latency_pose;
   LatencyStats latency_tick;
   std::uint64_t wakeups = 0;  // the loop's turns (each a poll), against its steps: no busy waiting
@@ -149,8 +151,8 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
 
     RobotApp::Step step = app.step(now);
     ++steps;
-    if (step.state.mode != last_mode) {  // every transition in the log, for operators and the fault tests
-      spdlog::info("mode {} -> {}", bus::to_string(last_mode), bus::to_string(step.state.mode));
+    if (step.state.mode != last_mode) {  // in the log for operators, repeats of a kind at most every 10 s
+      if (const auto line = mode_log.transition(last_mode, step.state.mode, now)) spdlog::info("{}", *line);
       last_mode = step.state.mode;
     }
     const auto& w = step.output.wheels;
