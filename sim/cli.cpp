@@ -11,6 +11,7 @@
 #include <memory>
 #include <vector>
 
+#include "jetswarm/command_line.hpp"
 #include "jetswarm/config.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/log.hpp"
@@ -45,8 +46,9 @@ int run_plotter(const std::string& dir) {
 
 // Writes the CSV and JSON files and (unless no_plots) the plots into out_dir; prints the metrics and
 // where the report is.
-int finish_report(const std::string& out_dir, const Scenario& scenario, const Result& result, bool no_plots) {
-  const std::string err = write_report(out_dir, scenario, result);
+int finish_report(const std::string& out_dir, const Scenario& scenario, const Result& result, bool no_plots,
+                  double csv_rate_hz) {
+  const std::string err = write_report(out_dir, scenario, result, csv_rate_hz);
   if (!err.empty()) {
     std::fprintf(stderr, "swarm-sim: %s\n", err.c_str());
     return kExitFailed;
@@ -61,6 +63,7 @@ struct RunArgs {
   std::string scenario_path;
   std::string out_dir;
   bool no_plots = false;
+  double csv_rate_hz = kDefaultCsvRateHz;
   std::optional<std::uint64_t> seed;
   std::optional<double> duration_s;
   std::string mcap;  // "": none
@@ -100,7 +103,7 @@ int run_scenario(const RunArgs& args) {
     }
     spdlog::info("{}: {} messages on the Foxglove channels (docs/FOXGLOVE.md)", args.mcap, written.value());
   }
-  return finish_report(args.out_dir, sc, result, args.no_plots);
+  return finish_report(args.out_dir, sc, result, args.no_plots, args.csv_rate_hz);
 }
 
 struct CheckArgs {
@@ -145,6 +148,7 @@ struct ReportArgs {
   std::string scenario_path;
   std::string out_dir;
   bool no_plots = false;
+  double csv_rate_hz = kDefaultCsvRateHz;
 };
 
 int report_recording(const ReportArgs& args) {
@@ -170,7 +174,14 @@ int report_recording(const ReportArgs& args) {
     spdlog::warn("{}: {}: per-group figures assume the scenario's groups", args.recording, m);
   spdlog::info("{}: {} messages, {} pose frames, {:.1f} s", args.recording, records.size(), r.samples.size(),
                r.metrics.simulated_s);
-  return finish_report(args.out_dir, sc, r, args.no_plots);
+  return finish_report(args.out_dir, sc, r, args.no_plots, args.csv_rate_hz);
+}
+
+void add_csv_rate_option(CLI::App& command, double& rate_hz) {
+  command
+      .add_option("--csv-rate", rate_hz,
+                  "rows a second in trajectories.csv (default 10; 0: one per control step; the metrics use every step)")
+      ->check(finite_in(0.0, 1000.0));
 }
 
 }  // namespace
@@ -192,8 +203,10 @@ void add_run_command(CLI::App& app, CliContext& ctx) {
   run->add_option("scenario", args->scenario_path, "scenario file (TOML, see docs/SCENARIOS.md)")->required();
   run->add_option("--out", args->out_dir, "report directory (created if missing)")->required();
   run->add_flag("--no-plots", args->no_plots, "write only the CSV and JSON files");
+  add_csv_rate_option(*run, args->csv_rate_hz);
   run->add_option("--seed", args->seed, "override the scenario's random seed");
-  run->add_option("--duration", args->duration_s, "override the scenario's duration_s")->check(CLI::PositiveNumber);
+  run->add_option("--duration", args->duration_s, "override the scenario's duration_s")
+      ->check(CLI::PositiveNumber & finite_in(0.0, 1e7));
   run->add_option("--mcap", args->mcap,
                   "also write the run as an MCAP file of Foxglove channels (scene, /tf, plots: docs/FOXGLOVE.md)");
   run->callback([&ctx, args] { ctx.action = [args] { return run_scenario(*args); }; });
@@ -260,6 +273,7 @@ void add_report_command(CLI::App& app, CliContext& ctx) {
       ->required();
   report->add_option("--out", args->out_dir, "report directory (created if missing)")->required();
   report->add_flag("--no-plots", args->no_plots, "write only the CSV and JSON files");
+  add_csv_rate_option(*report, args->csv_rate_hz);
   report->callback([&ctx, args] { ctx.action = [args] { return report_recording(*args); }; });
 }
 

@@ -87,7 +87,20 @@ std::vector<FollowerColumns> follower_columns(const Result& r) {
   return cols;
 }
 
-std::string trajectories_csv(const Scenario& sc, const Result& r) {
+// The samples trajectories.csv keeps at rate_hz (0: all): the first, then each one at least a period after the
+// last kept, and the last.
+std::vector<const Sample*> csv_rows(const std::vector<Sample>& samples, double rate_hz) {
+  std::vector<const Sample*> rows;
+  std::optional<double> next_s;
+  for (const auto& s : samples) {
+    if (rate_hz > 0.0 && next_s && s.t_s < *next_s - 1e-9 && &s != &samples.back()) continue;
+    rows.push_back(&s);
+    next_s = s.t_s + (rate_hz > 0.0 ? 1.0 / rate_hz : 0.0);
+  }
+  return rows;
+}
+
+std::string trajectories_csv(const Scenario& sc, const Result& r, double rate_hz) {
   const std::vector<FollowerColumns> cols = follower_columns(r);
   CsvText os;
   os << "t_s";
@@ -104,7 +117,8 @@ std::string trajectories_csv(const Scenario& sc, const Result& r) {
     if (c.psi) os << ',' << p << "psi_rad," << p << "psi_set_rad";
   }
   os << '\n';
-  for (const auto& s : r.samples) {
+  for (const Sample* row : csv_rows(r.samples, rate_hz)) {
+    const Sample& s = *row;
     os << s.t_s;
     for (const auto& rb : s.robots)
       os << ',' << rb.truth.x_m << ',' << rb.truth.y_m << ',' << rb.truth.heading_rad << ',' << rb.applied.v_mps << ','
@@ -268,14 +282,15 @@ std::string metrics_json(const Scenario& sc, const Metrics& m) {
   return j.dump(2) + "\n";
 }
 
-std::string write_report(const std::string& dir, const Scenario& sc, const Result& r) {
+std::string write_report(const std::string& dir, const Scenario& sc, const Result& r, double csv_rate_hz) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return "cannot create " + dir + ": " + ec.message();
   const std::filesystem::path d(dir);
-  for (const auto& [name, content] : {std::pair<const char*, std::string>{"trajectories.csv", trajectories_csv(sc, r)},
-                                      {"scene.json", scene_json(sc)},
-                                      {"metrics.json", metrics_json(sc, r.metrics)}}) {
+  for (const auto& [name, content] :
+       {std::pair<const char*, std::string>{"trajectories.csv", trajectories_csv(sc, r, csv_rate_hz)},
+        {"scene.json", scene_json(sc)},
+        {"metrics.json", metrics_json(sc, r.metrics)}}) {
     const std::string err = write_atomically(d / name, content);
     if (!err.empty()) return err;
   }

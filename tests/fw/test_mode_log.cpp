@@ -23,7 +23,8 @@ std::vector<std::string> flap(ModeLog& log, double from_s, double seconds) {
 
 }  // namespace
 
-TEST_CASE("63 612 mode-transition lines in 5 min at 100 robots: a kind repeats in the log at most every 10 s, counted") {
+TEST_CASE(
+    "63 612 mode-transition lines in 5 min at 100 robots: a kind repeats in the log at most every 10 s, counted") {
   ModeLog log(10.0);
   const auto lines = flap(log, 0.0, 300.0);  // 18 000 transitions
   CHECK(lines.size() == 60);                 // each of the two kinds once per 10 s
@@ -45,5 +46,6 @@ TEST_CASE("mode log: transitions into and out of the e-stop are always written, 
   CHECK(log.transition(Mode::formation, Mode::stale, 1.0).has_value());
   CHECK_FALSE(log.transition(Mode::formation, Mode::stale, 2.0).has_value());
   CHECK(log.transition(Mode::formation, Mode::formation_fallback, 2.0).has_value());
-  CHECK(log.transition(Mode::formation, Mode::stale, 11.0) == "mode formation -> stale (and 1 more since the last line of it, 10 s ago)");
+  CHECK(log.transition(Mode::formation, Mode::stale, 11.0) ==
+        "mode formation -> stale (and 1 more since the last line of it, 10 s ago)");
 }

@@ -27,6 +27,26 @@ for f in trajectories.csv metrics.json scene.json; do
 done
 check "metrics.json says the goal was reached" "grep -q '\"goal_reached\": true' '$work/c/metrics.json'"
 check "the report's location is printed" "grep -q 'report: ' '$work/c.log'"
+# trajectories.csv: 10 rows a second by default (a 100-robot run wrote 264-400 MB at the control rate), every
+# control step with --csv-rate 0; the metrics are the same either way (they use every step).
+sim_s=$(grep -o '"simulated_s": [0-9.]*' "$work/c/metrics.json" | grep -o '[0-9.]*$')
+rows=$(($(wc -l <"$work/c/trajectories.csv") - 1))
+check "trajectories.csv has about 10 rows a second by default ($rows rows, $sim_s s)" \
+  "awk -v r=$rows -v s=$sim_s 'BEGIN { exit !(r >= 10 * s - 1 && r <= 10 * s + 2) }'"
+"$sim" run "$src/scenarios/paper_c_leader_obstacle.toml" --out "$work/c0" --no-plots --csv-rate 0 >/dev/null 2>&1
+rows0=$(($(wc -l <"$work/c0/trajectories.csv") - 1))
+check "--csv-rate 0 writes a row per control step (50 Hz: $rows0 rows)" \
+  "awk -v r=$rows0 -v s=$sim_s 'BEGIN { exit !(r >= 50 * s - 1 && r <= 50 * s + 2) }'"
+check "the metrics do not depend on the CSV's rate" "cmp -s '$work/c/metrics.json' '$work/c0/metrics.json'"
+for bad in nan -1 1e9; do
+  "$sim" run "$src/scenarios/paper_c_leader_obstacle.toml" --out "$work/cbad" --no-plots --csv-rate "$bad" \
+    >/dev/null 2>"$work/cbad.err"
+  rc=$?
+  check "--csv-rate $bad exits 2 and names the option" "[[ $rc -eq 2 ]] && grep -q 'csv-rate' '$work/cbad.err'"
+done
+"$sim" run "$src/scenarios/paper_c_leader_obstacle.toml" --out "$work/dnan" --duration nan >/dev/null 2>"$work/dnan.err"
+rc=$?
+check "--duration nan exits 2 (NaN passes CLI11's PositiveNumber)" "[[ $rc -eq 2 ]] && [[ ! -e '$work/dnan' ]]"
 
 "$sim" check "$src"/scenarios/*.toml >"$work/check" 2>&1
 rc=$?
