@@ -70,3 +70,14 @@ if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw AND TARGET swarm
   set_tests_properties("e-stop matrix: two brokers killed and powered up in every order, files kept deleted or corrupt, operators 1 h off, robots restarted" PROPERTIES
     TIMEOUT 900 LABELS "system;release-only" ENVIRONMENT "${py_env}" SKIP_RETURN_CODE 77)
 endif()
+
+# A downlink too slow for the bus (issue 33 item 5): broker, world and swarmctl in one network namespace, three
+# swarm-fw in another, a veth pair between them capped by a tbf qdisc; the robots stop stale and drive again
+# when the cap is lifted (tests/python/capped_link.py --help). Needs root: skipped (77) without.
+if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw AND TARGET swarmctl)
+  set(capped_link "capped link: a downlink below the bus's rate stops every robot stale, and they drive again when it is lifted")
+  add_test(NAME "${capped_link}" COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/capped_link.py
+                                         --build ${PROJECT_BINARY_DIR})
+  set_tests_properties("${capped_link}" PROPERTIES TIMEOUT 120 LABELS "system;release-only" SKIP_RETURN_CODE 77
+                                                 ENVIRONMENT "${py_env}")
+endif()
