@@ -258,7 +258,8 @@ inline std::optional<double> log_time_of(const std::string& log, const std::stri
     int h = 0;
     int m = 0;
     double s = 0.0;
-    if (std::sscanf(log.c_str() + start, "%d:%d:%lf", &h, &m, &s) == 3) return h * 3600.0 + m * 60.0 + s;
+    // A line starts "YYYY-MM-DD HH:MM:SS.mmm" (shared/log/log.cpp); the day is today's.
+    if (std::sscanf(log.c_str() + start, "%*d-%*d-%*d %d:%d:%lf", &h, &m, &s) == 3) return h * 3600.0 + m * 60.0 + s;
   }
   return std::nullopt;
 }
