@@ -37,7 +37,7 @@ inline void flush_through(Publisher& pub, Subscriber& watcher, double sentinel) 
 }
 
 inline FormationCmd group_formation(std::uint64_t seq, const std::string& group, std::uint16_t leader,
-                             std::vector<std::uint16_t> members = {}) {
+                                    std::vector<std::uint16_t> members = {}) {
   FormationCmd f;
   f.seq = seq;
   f.leader_id = leader;
@@ -114,7 +114,6 @@ inline std::vector<GroupCommand> replay_of(const std::string& backend, std::size
   }
   return got;
 }
-
 
 }  // namespace broker_test
 

@@ -19,6 +19,7 @@
 #include <thread>
 #include <type_traits>
 
+#include "broker_commands.hpp"
 #include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/bus/curve.hpp"
@@ -26,7 +27,6 @@
 #include "jetswarm/test/process.hpp"
 #include "jetswarm/test/temp_dir.hpp"
 #include "jetswarm_generated.h"
-#include "broker_commands.hpp"
 #include "running_broker.hpp"
 
 using namespace jetswarm::bus;
