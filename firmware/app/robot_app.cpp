@@ -43,8 +43,7 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     forget_unseen(now_s);
   } else if (const auto* s = std::get_if<bus::RobotState>(&message)) {
     if (s->id == config_.id) return;
-    auto& n = neighbours_[s->id];
-    n.id = s->id;
+    auto& n = neighbour(s->id);
     n.applied = {s->v_mps, s->w_radps};
     n.state_time_s = now_s;  // the sender's clock is not ours: freshness is judged on arrival
   } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
@@ -115,8 +114,16 @@ void RobotApp::cull_obstacles() {
   for (const auto& c : bus::merge_obstacles(near_lists_)) obstacles_.push_back({{c.x_m, c.y_m}, c.radius_m});
 }
 
+control::NeighbourInput& RobotApp::neighbour(std::uint16_t id) {
+  const std::size_t before = neighbours_.size();
+  auto& n = *neighbours_.find_or_add(id);  // a uint16: always in the table's range
+  if (neighbours_.size() != before) n.id = id;
+  return n;
+}
+
 void RobotApp::take_pose(const bus::RobotPose& r, std::uint16_t camera, double capture, double now_s) {
-  last_seen_s_[r.id] = now_s;
+  Seen& seen = *seen_.find_or_add(r.id);  // a uint16: always in the table's range
+  seen.last_seen_s = now_s;
   // One pose per robot however many cameras see it: this sighting fused with the other cameras' recent ones,
   // stamped with their weighted capture time (one camera: the sighting as it is). Flagged lost: nothing new
   // (keep the last pose and let it age).
@@ -126,19 +133,17 @@ void RobotApp::take_pose(const bus::RobotPose& r, std::uint16_t camera, double c
   if (!fused || fused->pose.lost) return;  // disagreeing cameras, none chosen: as a lost sighting
   const control::PoseStamped stamped{{fused->pose.x_m, fused->pose.y_m, fused->pose.heading_rad},
                                      fused->capture_time_s};
-  auto& n = neighbours_[r.id];
-  n.id = r.id;
-  if (jumped(n, stamped)) return;
+  auto& n = neighbour(r.id);
+  if (jumped(n, seen.jumps_in_row, stamped)) return;
   if (r.id == config_.id) self_ = stamped;
   n.pose = stamped;
 }
 
-bool RobotApp::jumped(const control::NeighbourInput& last, const control::PoseStamped& p) {
+bool RobotApp::jumped(const control::NeighbourInput& last, int& in_row, const control::PoseStamped& p) {
   // Jumps larger than v dt + 3 sigma are refused (DESIGN 4), at most twice in a row (a jump seen three times
   // is real): the own pose at this robot's top speed, another robot's at twice it (what needed_radius_m
   // assumes of every robot). One wrong frame of a camera moves neither this robot nor what it steers by: a
   // follower drove a step towards its leader's 1 m jump (swarm-sim run, a camera fault injected).
-  int& in_row = jumps_in_row_[last.id];
   const bool own = last.id == config_.id;
   if (last.pose && in_row < 2) {
     const double dt = std::max(p.capture_time_s - last.pose->capture_time_s, 0.0);
@@ -218,8 +223,8 @@ Result<void, bus::DecodeError> RobotApp::on_poses(bus::PosesView& poses, double 
       continue;
     }
     const int id = poses.id(i);
-    last_seen_s_[id] = now_s;
-    if (const auto it = neighbours_.find(id); it != neighbours_.end()) it->second.pose.reset();
+    seen_.find_or_add(id)->last_seen_s = now_s;  // a uint16: always in the table's range
+    if (auto* n = neighbours_.find(id)) n->pose.reset();
   }
   kept_capture_s_ = capture;
   kept_camera_ = poses.camera_id();
@@ -230,9 +235,14 @@ Result<void, bus::DecodeError> RobotApp::on_poses(bus::PosesView& poses, double 
 }
 
 std::vector<int> RobotApp::state_ids_used() const {
-  std::vector<int> ids = formation_ids_;
-  for (const auto& [i, p] : needed_) ids.push_back(p.id);
-  std::sort(ids.begin(), ids.end());
+  // Called after every poses: the entries read come in the message's order, an id order as vision sends
+  // them, so a merge with the (sorted) formation's ids, not a sort of both.
+  std::vector<int> read;
+  read.reserve(needed_.size());
+  for (const auto& [i, p] : needed_) read.push_back(p.id);
+  if (!std::is_sorted(read.begin(), read.end())) std::sort(read.begin(), read.end());
+  std::vector<int> ids(read.size() + formation_ids_.size());
+  std::merge(read.begin(), read.end(), formation_ids_.begin(), formation_ids_.end(), ids.begin());
   ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
   std::erase(ids, config_.id);
   return ids;
@@ -246,7 +256,7 @@ void RobotApp::read_formation_poses() {
     if (!std::binary_search(formation_ids_.begin(), formation_ids_.end(), id) || id == config_.id) continue;
     if (std::any_of(needed_.begin(), needed_.end(), [&](const auto& e) { return e.first == i; })) continue;
     auto p = kept_poses_.pose(i);
-    if (!p || !last_seen_s_.contains(id)) continue;
+    if (!p || !seen_.contains(id)) continue;
     needed_.emplace_back(i, *p);
     take_pose(*p, kept_camera_, kept_capture_s_, kept_arrival_s_);
   }
@@ -255,27 +265,23 @@ void RobotApp::read_formation_poses() {
 void RobotApp::forget_unseen(double now_s) {
   // A robot no pose has mentioned for forget_robot_s is gone (or was a stray id): it leaves the preset
   // members and the neighbours, so it cannot take a formation slot or hold anyone back until a restart.
-  for (auto it = last_seen_s_.begin(); it != last_seen_s_.end();) {
-    if (now_s - it->second > config_.control.forget_robot_s) {
-      log_->info("robot {} not seen for {:.0f} s: forgotten", it->first, now_s - it->second);
-      neighbours_.erase(it->first);
-      jumps_in_row_.erase(it->first);
-      fusion_.forget(static_cast<std::uint16_t>(it->first));
-      it = last_seen_s_.erase(it);
-    } else {
-      ++it;
-    }
-  }
-  std::erase_if(neighbours_, [&](const auto& kv) {  // states alone, from robots no pose names
-    return !last_seen_s_.contains(kv.first) &&
-           (!kv.second.state_time_s || now_s - *kv.second.state_time_s > config_.control.forget_robot_s);
+  const double forget_s = config_.control.forget_robot_s;
+  seen_.erase_if([&](int id, const Seen& seen) {
+    if (now_s - seen.last_seen_s <= forget_s) return false;
+    log_->info("robot {} not seen for {:.0f} s: forgotten", id, now_s - seen.last_seen_s);
+    neighbours_.erase(id);
+    fusion_.forget(static_cast<std::uint16_t>(id));
+    return true;  // its jump count goes with it
+  });
+  neighbours_.erase_if([&](int id, const control::NeighbourInput& n) {  // states alone, from robots no pose names
+    return !seen_.contains(id) && (!n.state_time_s || now_s - *n.state_time_s > forget_s);
   });
 }
 
 std::vector<int> RobotApp::known_robots() const {
   std::vector<int> ids;
-  for (const auto& [id, t] : last_seen_s_) ids.push_back(id);
-  return ids;  // std::map: sorted
+  for (const std::uint16_t id : seen_.ids()) ids.push_back(id);
+  return ids;  // the table's order: sorted
 }
 
 void RobotApp::on_bus_connected() {
@@ -496,12 +502,10 @@ void RobotApp::log_leader_stall(const control::RobotOutput& out, double now_s) {
 
 RobotApp::Step RobotApp::step(double now_s) {
   if (obstacle_cull_due()) cull_obstacles();
-  neighbour_list_.clear();
-  for (const auto& [id, n] : neighbours_) neighbour_list_.push_back(n);
   control::RobotInput in;
   in.time_s = now_s;
   in.self = self_;
-  in.neighbours = neighbour_list_;
+  in.neighbours = neighbours_.values();  // in id order, as they lie
   in.obstacles = obstacles_;
   in.estop = estop();
 

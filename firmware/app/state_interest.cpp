@@ -10,19 +10,18 @@ const StateInterest::Change& StateInterest::update(const std::vector<int>& used,
     return change_;
   }
   for (int id : used) {
-    auto [it, fresh] = last_used_s_.try_emplace(id, now_s);
-    it->second = now_s;
+    const bool fresh = !last_used_s_.contains(id);
+    double* last_used = last_used_s_.find_or_add(id);
+    if (!last_used) continue;  // no robot id (outside uint16): no state/<id>/ to subscribe to
+    *last_used = now_s;
     if (fresh) change_.subscribe.push_back(id);
   }
   set_all(false);
-  for (auto it = last_used_s_.begin(); it != last_used_s_.end();) {
-    if (now_s - it->second > kLinger_s) {
-      change_.unsubscribe.push_back(it->first);
-      it = last_used_s_.erase(it);
-    } else {
-      ++it;
-    }
-  }
+  last_used_s_.erase_if([&](int id, double last_used) {
+    if (now_s - last_used <= kLinger_s) return false;
+    change_.unsubscribe.push_back(id);
+    return true;
+  });
   return change_;
 }
 

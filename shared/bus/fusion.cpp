@@ -51,7 +51,7 @@ FusedPose blend(const Sightings& live, const RobotPose& r) {
 }  // namespace
 
 std::optional<FusedPose> PoseFusion::take(std::uint16_t camera, const RobotPose& r, double capture_s) {
-  auto& robot = robots_[r.id];
+  auto& robot = *robots_.find_or_add(r.id);  // a uint16 id: always in the table's range
   auto& seen = robot.seen;
   const auto mine = std::find_if(seen.begin(), seen.end(), [&](const Sighting& s) { return s.camera == camera; });
   if (r.lost) {
@@ -103,8 +103,8 @@ void PoseFusion::refuse(Sighting& s) {
 }
 
 std::size_t PoseFusion::cameras_of(std::uint16_t id) const {
-  const auto it = robots_.find(id);
-  return it == robots_.end() ? 0 : it->second.seen.size();
+  const Robot* robot = robots_.find(id);
+  return robot ? robot->seen.size() : 0;
 }
 
 std::vector<FusedPose> FrameFusion::take(const Poses& frame) {

@@ -1,6 +1,6 @@
 # tests/bus: the codec and the client library over real sockets; the Python interop test; the
 # decoder fuzz target (clang + libFuzzer, bounded run).
-add_jetswarm_test(test_bus SOURCES test_codec.cpp test_client.cpp test_fusion.cpp test_duplicates.cpp test_estop_latch.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
+add_jetswarm_test(test_bus SOURCES test_codec.cpp test_client.cpp test_fusion.cpp test_duplicates.cpp test_estop_latch.cpp test_id_table.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
 find_package(nlohmann_json REQUIRED)
 # fusion_vectors.json: the fusion rule's inputs and outputs, read here and by the Python port's test (tests/python).
 target_compile_definitions(test_bus PRIVATE FUSION_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/fusion_vectors.json")

@@ -15,6 +15,7 @@
 #include "jetswarm/bus/clock_sync.hpp"
 #include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/bus/fusion.hpp"
+#include "jetswarm/bus/id_table.hpp"
 #include "jetswarm/bus/messages.hpp"
 #include "jetswarm/control/robot.hpp"
 #include "jetswarm/model/control_config.hpp"
@@ -117,7 +118,8 @@ class RobotApp {
   void cull_obstacles();
   void take_pose(const bus::RobotPose& r, std::uint16_t camera, double capture, double now_s);
   void log_disagreement(int robot, std::uint16_t camera) const;
-  bool jumped(const control::NeighbourInput& last, const control::PoseStamped& p);
+  bool jumped(const control::NeighbourInput& last, int& in_row, const control::PoseStamped& p);
+  control::NeighbourInput& neighbour(std::uint16_t id);
   ClockSync& clock_for(std::uint16_t camera);
   bool needs_pose(int id, double x_m, double y_m, const std::optional<Vec2>& self_in_message) const;
   void forget_unseen(double now_s);
@@ -148,11 +150,16 @@ class RobotApp {
   double footprint_m_ = 0.0;  // the formation's wider side (the leader's orbit grows by it)
   std::optional<double> obstacles_refused_logged_s_;
   std::uint64_t obstacles_refused_ = 0;
-  std::map<int, control::NeighbourInput> neighbours_;
-  std::vector<control::NeighbourInput> neighbour_list_;
+  // Per robot id (itself too), found in one step each: a `poses` entry read costs two lookups, not four
+  // tree walks (docs/PERFORMANCE.md, 100 robots); the neighbours go to control as they lie, in id order.
+  bus::IdTable<control::NeighbourInput> neighbours_;
+  struct Seen {
+    double last_seen_s = 0.0;  // local time a pose message last named it
+    int jumps_in_row = 0;      // its poses refused in a row by the jump gate
+  };
+  bus::IdTable<Seen> seen_;  // the robots poses named in the last forget_robot_s
   std::vector<control::Circle> obstacles_;
   std::optional<control::PoseStamped> self_;
-  std::map<int, int> jumps_in_row_;  // robot id -> its poses refused in a row by the jump gate
   std::uint64_t rejected_jumps_ = 0;
   std::uint64_t rejected_neighbour_jumps_ = 0;
   // Engaged at start by an engage of its own (a fresh id, in its state): only a resume that names it, which
@@ -185,8 +192,7 @@ class RobotApp {
   double kept_capture_s_ = 0.0;                                 // its capture time on this robot's clock
   std::uint16_t kept_camera_ = 0;                               // and its camera
   double kept_arrival_s_ = 0.0;                                 // and when it arrived
-  void read_formation_poses();         // the kept message's entries a new formation makes needed
-  std::map<int, double> last_seen_s_;  // robot id -> local time a pose message last named it
+  void read_formation_poses();  // the kept message's entries a new formation makes needed
   std::optional<double> last_publish_s_;
   std::optional<bus::RobotState> last_state_;
   double period_sum_s_ = 0.0;

@@ -5,8 +5,9 @@
 #pragma once
 
 #include <cstddef>
-#include <map>
 #include <vector>
+
+#include "jetswarm/bus/id_table.hpp"
 
 namespace jetswarm::fw {
 
@@ -30,12 +31,12 @@ class StateInterest {
   const Change& update(const std::vector<int>& used, std::size_t robots_in_poses, double now_s);
 
   bool all() const { return all_; }
-  bool wants(int id) const { return all_ || last_used_s_.count(id) != 0; }
+  bool wants(int id) const { return all_ || last_used_s_.contains(id); }
 
  private:
   void set_all(bool all);
   bool all_ = true;
-  std::map<int, double> last_used_s_;  // id -> when it was last used (subscribed while here)
+  bus::IdTable<double> last_used_s_;  // id -> when it was last used (subscribed while here)
   Change change_;
 };
 

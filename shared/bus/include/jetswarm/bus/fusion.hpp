@@ -27,6 +27,7 @@
 #include <span>
 #include <vector>
 
+#include "jetswarm/bus/id_table.hpp"
 #include "jetswarm/bus/messages.hpp"
 
 namespace jetswarm::bus {
@@ -85,7 +86,7 @@ class PoseFusion {
   std::optional<FusedPose> choose(Robot& robot, const std::vector<Sighting*>& live, const RobotPose& r);
   void refuse(Sighting& s);
   double window_s_;
-  std::map<std::uint16_t, Robot> robots_;
+  IdTable<Robot> robots_;  // a lookup per sighting: by id, not a tree walk
   std::map<std::uint16_t, std::uint64_t> disagreements_;
   std::uint64_t disagreements_total_ = 0;
 };
