@@ -131,10 +131,17 @@ double finite(double v, const Field& f) {
   return v;
 }
 
-double in_range(double v, double lo, double hi, const Field& f) {
+[[noreturn, gnu::cold, gnu::noinline]] void reject_range(double v, double lo, double hi, const Field& f) {
   finite(v, f);
-  if (v < lo || v > hi) reject(RejectReason::out_of_range, f, num(v) + " not in [" + num(lo) + ", " + num(hi) + "]");
-  return v;
+  reject(RejectReason::out_of_range, f, num(v) + " not in [" + num(lo) + ", " + num(hi) + "]");
+}
+
+// Inline with the check first: every entry of every `poses` a robot reads passes four (PERFORMANCE.md).
+// A value within finite bounds is finite; anything else is refused as before (not finite, then out of range).
+inline double in_range(double v, double lo, double hi, const Field& f) {
+  if (v >= lo && v <= hi) [[likely]]
+    return v;
+  reject_range(v, lo, hi, f);
 }
 
 double positive(double v, double hi, const Field& f) {
