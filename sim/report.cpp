@@ -58,6 +58,8 @@ class CsvText {
     return *this;
   }
   std::string str() && { return std::move(text_); }
+  std::size_t size() const { return text_.size(); }
+  void reserve(std::size_t bytes) { text_.reserve(bytes); }
 
  private:
   std::string text_;
@@ -104,7 +106,10 @@ std::string trajectories_csv(const Scenario& sc, const Result& r) {
     if (c.psi) os << ',' << p << "psi_rad," << p << "psi_set_rad";
   }
   os << '\n';
+  const std::size_t header = os.size();
   for (const auto& s : r.samples) {
+    // 95 MB at 100 robots: sized from the first row (an eighth more), not grown by doubling copies.
+    if (&s == r.samples.data() + 1) os.reserve(header + (os.size() - header) * r.samples.size() / 8 * 9);
     os << s.t_s;
     for (const auto& rb : s.robots)
       os << ',' << rb.truth.x_m << ',' << rb.truth.y_m << ',' << rb.truth.heading_rad << ',' << rb.applied.v_mps << ','
