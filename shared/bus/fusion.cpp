@@ -58,11 +58,22 @@ std::optional<FusedPose> PoseFusion::take(std::uint16_t camera, const RobotPose&
     if (mine != seen.end()) seen.erase(mine);
     return std::nullopt;
   }
-  if (mine != seen.end())
-    *mine = {camera, r, capture_s};
-  else
+  // Field by field into place: an aggregate temporary copied over was a third of this function at 100
+  // robots (partial overlaps of its stores and reloads).
+  if (mine != seen.end()) {
+    mine->pose = r;
+    mine->capture_s = capture_s;
+    mine->refused = false;
+  } else {
     seen.push_back({camera, r, capture_s});
-  if (seen.size() == 1) return robot.last = FusedPose{r, capture_s, 1};  // one camera: its pose, unchanged
+  }
+  if (seen.size() == 1) {  // one camera: its pose, unchanged
+    FusedPose& last = robot.last ? *robot.last : robot.last.emplace();
+    last.pose = r;
+    last.capture_time_s = capture_s;
+    last.cameras = 1;
+    return robot.last;
+  }
   const auto within = live(robot);
   if (consistent(within)) return robot.last = blend(within, r);
   return choose(robot, within, r);
