@@ -239,7 +239,7 @@ std::vector<EngageId> engage_ids(const flatbuffers::Vector<std::uint64_t>* v, st
   return ids;
 }
 
-RobotPose robot_pose(const w::RobotPose& p, std::string_view list, std::size_t i) {
+[[gnu::always_inline]] inline RobotPose robot_pose(const w::RobotPose& p, std::string_view list, std::size_t i) {
   RobotPose r;
   r.id = p.id();
   r.x_m = coordinate(p.x_m(), {"x_m", list, i});
