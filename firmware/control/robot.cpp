@@ -149,7 +149,7 @@ RobotOutput RobotController::step(const RobotInput& in) {
     Twist safe = cmd;
     const bool moving_mode = mode != Mode::Estop && mode != Mode::Stale && mode != Mode::Idle;
     if (moving_mode && robot_.safety.enabled) {
-      others_.clear();
+      other_points_.clear();
       for (const auto& n : in.neighbours) {
         if (n.id == id_ || !n.pose) continue;
         const double age = in.time_s - n.pose->capture_time_s;
@@ -160,9 +160,10 @@ RobotOutput RobotController::step(const RobotInput& in) {
         // Far robots cannot constrain this step: skipped before the (trigonometric) prediction. The
         // law's leaders are gathered above from all neighbours, whatever their distance.
         if (!may_constrain(out.estimate.position(), n.pose->pose.position(), motion, horizon, robot_.safety)) continue;
-        others_.push_back(integrate_unicycle(n.pose->pose, motion, horizon));
+        other_points_.push_back(
+            integrated_offset_point(n.pose->pose, motion, horizon, safety_.params().projection_d_m));
       }
-      out.safety = safety_.filter(out.estimate, cmd, others_, in.obstacles, in.time_s);
+      out.safety = safety_.filter_offset_points(out.estimate, cmd, other_points_, in.obstacles, in.time_s);
       safe = out.safety.twist;
     }
     // The wheels get the command that performs `safe` by the bias estimate; the state publishes what they

@@ -66,6 +66,14 @@ std::optional<Vec2> project_onto_half_planes(const Vec2& nominal, std::span<cons
 
 SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nominal, std::span<const Pose2> others,
                                           std::span<const Circle> obstacles, double time_s) {
+  other_points_.clear();
+  for (const auto& o : others) other_points_.push_back(o.offset_point(params_.projection_d_m));
+  return filter_offset_points(self, nominal, other_points_, obstacles, time_s);
+}
+
+SafetyFilter::Output SafetyFilter::filter_offset_points(const Pose2& self, const Twist& nominal,
+                                                        std::span<const Vec2> other_points,
+                                                        std::span<const Circle> obstacles, double time_s) {
   const SafetyParams& p = params_;
   const double d_m = p.projection_d_m;
   Output out;
@@ -77,7 +85,7 @@ SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nomina
   // Offset point P = p + d e(theta) and its velocity u = T(theta) (v, w): invertible for d > 0.
   const double c = std::cos(self.heading_rad);
   const double s = std::sin(self.heading_rad);
-  const Vec2 pt = self.offset_point(d_m);
+  const Vec2 pt = self.position() + d_m * Vec2(c, s);  // offset_point(d_m), its sincos once
   Vec2 u_nom(c * nominal.v_mps - d_m * s * nominal.w_radps, s * nominal.v_mps + d_m * c * nominal.w_radps);
 
   const bool recovering = recover_until_s_ && time_s < *recover_until_s_;
@@ -95,8 +103,8 @@ SafetyFilter::Output SafetyFilter::filter(const Pose2& self, const Twist& nomina
   // Never below two bodies, whatever the configuration says (check_safety_params refuses such a value).
   const double ds = offset_point_separation_m(p);
   const double cutoff = robot_cutoff_m(p);
-  for (const auto& o : others) {
-    const Vec2 diff = pt - o.offset_point(d_m);
+  for (const Vec2& q : other_points) {
+    const Vec2 diff = pt - q;
     if (diff.squaredNorm() > cutoff * cutoff) continue;
     const double h = diff.squaredNorm() - ds * ds;
     cs.push_back({-2.0 * diff, 0.5 * p.barrier_gain * h});

@@ -258,3 +258,21 @@ TEST_CASE("spatial culling keeps the law's leader: a follower 2 m behind its lea
   CHECK(out.mode == Mode::Formation);
   CHECK(out.wheels.applied.v_mps > 0.1);  // closing up on a leader 2.5 m ahead at 0.2 m/s
 }
+
+TEST_CASE("integrated_offset_point is integrate_unicycle's offset point bit for bit, on arcs, lines and wraps") {
+  // The filter's prediction of every robot near takes the shortcut: any difference would move a robot.
+  const double d_m = 0.05;
+  const std::vector<Pose2> starts{{0.3, -1.2, 0.4}, {-2.0, 0.7, 3.1}, {1.0, 1.0, -3.1}, {0.0, 0.0, kPi}};
+  const std::vector<Twist> twists{{0.2, 0.0}, {0.25, 1.5}, {-0.1, -2.0}, {0.3, 1e-10}, {0.0, 0.0}, {0.1, 40.0}};
+  for (const auto& p : starts)
+    for (const auto& u : twists)
+      for (double dt_s : {0.0, 0.02, 0.1, 0.35}) {
+        CAPTURE(p.heading_rad);
+        CAPTURE(u.w_radps);
+        CAPTURE(dt_s);
+        const Vec2 expected = integrate_unicycle(p, u, dt_s).offset_point(d_m);
+        const Vec2 got = integrated_offset_point(p, u, dt_s, d_m);
+        CHECK(got.x() == expected.x());  // exact: the same operations on the same values
+        CHECK(got.y() == expected.y());
+      }
+}

@@ -62,6 +62,20 @@ inline Pose2 integrate_unicycle(const Pose2& p, const Twist& u, double dt_s) {
   return out;
 }
 
+/// integrate_unicycle(p, u, dt_s).offset_point(d_m), bit for bit, with one sincos fewer on an arc: the end
+/// heading's cosine and sine are the arc's when no wrap moved it (the safety filter's prediction of every
+/// robot near; `sincos` was a tenth of `swarm-sim run` at 100 robots, docs/PERFORMANCE.md).
+inline Vec2 integrated_offset_point(const Pose2& p, const Twist& u, double dt_s, double d_m) {
+  const double dth = u.w_radps * dt_s;
+  const double end = p.heading_rad + dth;
+  if (std::abs(dth) < 1e-9 || wrap_angle(end) != end) return integrate_unicycle(p, u, dt_s).offset_point(d_m);
+  const double c = std::cos(end);
+  const double s = std::sin(end);
+  const double radius = u.v_mps / u.w_radps;
+  const Vec2 position(p.x_m + radius * (s - std::sin(p.heading_rad)), p.y_m - radius * (c - std::cos(p.heading_rad)));
+  return position + d_m * Vec2(c, s);
+}
+
 /// Distance from point p to the segment a-b, and the segment parameter t in [0, 1] of the closest point.
 struct SegmentDistance {
   double distance_m;

@@ -151,7 +151,7 @@ class RobotController {
   SafetyFilter safety_;
   WheelBiasEstimator bias_;
   StallMonitor stall_;
-  std::vector<Pose2> others_;  // scratch: neighbours' predicted poses (capacity kept between steps)
+  std::vector<Vec2> other_points_;  // scratch: neighbours' predicted offset points (capacity kept between steps)
   std::optional<double> last_step_s_;
   // Performed twists of the last steps, for predicting the pose through the camera latency, with the
   // distance and yaw performed before each (since the controller started), for the wheel-bias estimate.

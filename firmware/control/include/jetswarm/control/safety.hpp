@@ -86,6 +86,10 @@ class SafetyFilter {
   /// `others` are the other robots' axle-centre poses (predicted to now).
   Output filter(const Pose2& self, const Twist& nominal, std::span<const Pose2> others,
                 std::span<const Circle> obstacles, double time_s);
+  /// The same, given the others' offset points (`Pose2::offset_point(params().projection_d_m)`), as a caller
+  /// that predicts them computes them (integrated_offset_point).
+  Output filter_offset_points(const Pose2& self, const Twist& nominal, std::span<const Vec2> other_points,
+                              std::span<const Circle> obstacles, double time_s);
 
   const SafetyParams& params() const { return params_; }
 
@@ -96,6 +100,7 @@ class SafetyFilter {
   int deadlocks_ = 0;
   int infeasible_stalls_ = 0;
   std::vector<HalfPlane> constraints_;  // scratch (capacity kept between steps)
+  std::vector<Vec2> other_points_;      // scratch: filter()'s offset points of the others
 };
 
 /// Minimises |u - u_nominal| subject to a_k . u <= b_k (2-D, few constraints): the nominal point,
