@@ -40,13 +40,13 @@ class CsvText {
   CsvText& operator<<(double v) {
     char buf[32];
     const auto res = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
-    text_.append(buf, res.ptr);
+    text_.append(buf, static_cast<std::size_t>(res.ptr - buf));  // (pointer, size): not replace()'s path
     return *this;
   }
   CsvText& operator<<(int v) {
     char buf[16];
     const auto res = std::to_chars(buf, buf + sizeof buf, v);
-    text_.append(buf, res.ptr);
+    text_.append(buf, static_cast<std::size_t>(res.ptr - buf));  // (pointer, size): not replace()'s path
     return *this;
   }
   CsvText& operator<<(char c) {
@@ -59,6 +59,7 @@ class CsvText {
   }
   std::string str() && { return std::move(text_); }
   std::size_t size() const { return text_.size(); }
+  std::string_view view() const { return text_; }
   void reserve(std::size_t bytes) { text_.reserve(bytes); }
 
  private:
@@ -106,10 +107,11 @@ std::string trajectories_csv(const Scenario& sc, const Result& r) {
     if (c.psi) os << ',' << p << "psi_rad," << p << "psi_set_rad";
   }
   os << '\n';
-  const std::size_t header = os.size();
+  // 95 MB at 100 robots: sized for wide cells (%.9g: 16 characters at most) from the start, not grown by
+  // doubling copies (an estimate: a longer text just grows). Pages never written are never touched.
+  const auto columns = static_cast<std::size_t>(std::count(os.view().begin(), os.view().end(), ',')) + 1;
+  os.reserve(os.size() + r.samples.size() * columns * 17);
   for (const auto& s : r.samples) {
-    // 95 MB at 100 robots: sized from the first row (an eighth more), not grown by doubling copies.
-    if (&s == r.samples.data() + 1) os.reserve(header + (os.size() - header) * r.samples.size() / 8 * 9);
     os << s.t_s;
     for (const auto& rb : s.robots)
       os << ',' << rb.truth.x_m << ',' << rb.truth.y_m << ',' << rb.truth.heading_rad << ',' << rb.applied.v_mps << ','
