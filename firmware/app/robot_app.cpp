@@ -8,6 +8,18 @@
 
 namespace jetswarm::fw {
 
+namespace {
+
+// d.norm() > limit, bit for bit, without the square root when d lies well inside (most poses, at every entry
+// a robot reads): sqrt is correctly rounded and monotonic, so a squared norm below limit^2 by more than the
+// rounding of limit^2 has a norm of at most limit. Tiny, huge or NaN values take the root.
+bool longer_than(const Vec2& d, double limit) {
+  if (limit > 1e-150 && d.squaredNorm() < limit * limit * (1.0 - 1e-12)) return false;
+  return d.norm() > limit;
+}
+
+}  // namespace
+
 RobotApp::RobotApp(RobotAppConfig config)
     : config_(std::move(config)),
       log_(config_.logger ? config_.logger : spdlog::default_logger()),
@@ -148,7 +160,7 @@ bool RobotApp::jumped(const control::NeighbourInput& last, int& in_row, const co
   if (last.pose && in_row < 2) {
     const double dt = std::max(p.capture_time_s - last.pose->capture_time_s, 0.0);
     const double v = config_.control.robot.max_wheel_speed_mps * (own ? 1.0 : 2.0);
-    if ((p.pose.position() - last.pose->pose.position()).norm() > v * dt + 3.0 * config_.pose_gate_sigma_m) {
+    if (longer_than(p.pose.position() - last.pose->pose.position(), v * dt + 3.0 * config_.pose_gate_sigma_m)) {
       ++in_row;
       ++(own ? rejected_jumps_ : rejected_neighbour_jumps_);
       return true;
