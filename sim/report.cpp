@@ -40,13 +40,13 @@ class CsvText {
   CsvText& operator<<(double v) {
     char buf[32];
     const auto res = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
-    text_.append(buf, res.ptr);
+    text_.append(buf, static_cast<std::size_t>(res.ptr - buf));  // (pointer, size): not replace()'s path
     return *this;
   }
   CsvText& operator<<(int v) {
     char buf[16];
     const auto res = std::to_chars(buf, buf + sizeof buf, v);
-    text_.append(buf, res.ptr);
+    text_.append(buf, static_cast<std::size_t>(res.ptr - buf));  // (pointer, size): not replace()'s path
     return *this;
   }
   CsvText& operator<<(char c) {
@@ -58,6 +58,9 @@ class CsvText {
     return *this;
   }
   std::string str() && { return std::move(text_); }
+  std::size_t size() const { return text_.size(); }
+  std::string_view view() const { return text_; }
+  void reserve(std::size_t bytes) { text_.reserve(bytes); }
 
  private:
   std::string text_;
@@ -117,7 +120,12 @@ std::string trajectories_csv(const Scenario& sc, const Result& r, double rate_hz
     if (c.psi) os << ',' << p << "psi_rad," << p << "psi_set_rad";
   }
   os << '\n';
-  for (const Sample* row : csv_rows(r.samples, rate_hz)) {
+  // Sized for wide cells (%.9g: 16 characters at most) from the start, not grown by doubling copies (an
+  // estimate: a longer text just grows). Pages never written are never touched.
+  const std::vector<const Sample*> rows = csv_rows(r.samples, rate_hz);
+  const auto columns = static_cast<std::size_t>(std::count(os.view().begin(), os.view().end(), ',')) + 1;
+  os.reserve(os.size() + rows.size() * columns * 17);
+  for (const Sample* row : rows) {
     const Sample& s = *row;
     os << s.t_s;
     for (const auto& rb : s.robots)

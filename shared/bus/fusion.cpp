@@ -51,18 +51,29 @@ FusedPose blend(const Sightings& live, const RobotPose& r) {
 }  // namespace
 
 std::optional<FusedPose> PoseFusion::take(std::uint16_t camera, const RobotPose& r, double capture_s) {
-  auto& robot = robots_[r.id];
+  auto& robot = *robots_.find_or_add(r.id);  // a uint16 id: always in the table's range
   auto& seen = robot.seen;
   const auto mine = std::find_if(seen.begin(), seen.end(), [&](const Sighting& s) { return s.camera == camera; });
   if (r.lost) {
     if (mine != seen.end()) seen.erase(mine);
     return std::nullopt;
   }
-  if (mine != seen.end())
-    *mine = {camera, r, capture_s};
-  else
+  // Field by field into place: an aggregate temporary copied over was a third of this function at 100
+  // robots (partial overlaps of its stores and reloads).
+  if (mine != seen.end()) {
+    mine->pose = r;
+    mine->capture_s = capture_s;
+    mine->refused = false;
+  } else {
     seen.push_back({camera, r, capture_s});
-  if (seen.size() == 1) return robot.last = FusedPose{r, capture_s, 1};  // one camera: its pose, unchanged
+  }
+  if (seen.size() == 1) {  // one camera: its pose, unchanged
+    FusedPose& last = robot.last ? *robot.last : robot.last.emplace();
+    last.pose = r;
+    last.capture_time_s = capture_s;
+    last.cameras = 1;
+    return robot.last;
+  }
   const auto within = live(robot);
   if (consistent(within)) return robot.last = blend(within, r);
   return choose(robot, within, r);
@@ -103,8 +114,8 @@ void PoseFusion::refuse(Sighting& s) {
 }
 
 std::size_t PoseFusion::cameras_of(std::uint16_t id) const {
-  const auto it = robots_.find(id);
-  return it == robots_.end() ? 0 : it->second.seen.size();
+  const Robot* robot = robots_.find(id);
+  return robot ? robot->seen.size() : 0;
 }
 
 std::vector<FusedPose> FrameFusion::take(const Poses& frame) {
