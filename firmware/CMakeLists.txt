@@ -8,7 +8,8 @@ add_library(jetswarm_control STATIC
   control/robot.cpp
   control/safety.cpp
   control/stall.cpp
-  control/turn_limit.cpp)
+  control/turn_limit.cpp
+  control/right_of_way.cpp)
 add_library(jetswarm::control ALIAS jetswarm_control)
 target_include_directories(jetswarm_control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/control/include)
 target_link_libraries(jetswarm_control PUBLIC jetswarm::geometry jetswarm::result)

@@ -11,7 +11,7 @@ add_subdirectory(support)  # the helpers the tests below link (jetswarm::test_su
 add_jetswarm_test(test_control
   SOURCES control/test_main.cpp control/test_wheels.cpp control/test_tracking.cpp
           control/test_limit_cycle.cpp control/test_formation.cpp control/test_robot.cpp
-          control/test_safety.cpp
+          control/test_safety.cpp control/test_right_of_way.cpp
   LIBS jetswarm::control)
 add_jetswarm_test(test_config SOURCES config/test_config.cpp LIBS jetswarm::config)
 add_jetswarm_test(test_process SOURCES process/test_process.cpp LIBS jetswarm::process jetswarm::config jetswarm::log CLI11::CLI11)

@@ -47,6 +47,8 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     n.id = s->id;
     n.applied = {s->v_mps, s->w_radps};
     n.state_time_s = now_s;  // the sender's clock is not ours: freshness is judged on arrival
+    // Right of way between groups, as of this state (after this robot changes group, as of the next one).
+    n.right_of_way = group_ && s->group && control::has_right_of_way(*s->group, *group_);
   } else if (const auto* o = std::get_if<bus::Obstacles>(&message)) {
     take_obstacles(*o, now_s);
   } else if (const auto* f = std::get_if<bus::FormationCmd>(&message)) {
@@ -167,8 +169,11 @@ void RobotApp::log_disagreement(int robot, std::uint16_t camera) const {
 double RobotApp::needed_radius_m() const {
   const auto& robot = config_.control.robot;
   const double v = 2.0 * robot.max_wheel_speed_mps;  // margin: the wheel-bias estimate scales what is performed
-  return control::robot_cutoff_m(robot.safety) + 2.0 * robot.safety.projection_d_m +
-         v * (robot.max_prediction_s + robot.pose_timeout_s) + 0.05;
+  const double drift = v * (robot.max_prediction_s + robot.pose_timeout_s) + 0.05;
+  const double filter = control::robot_cutoff_m(robot.safety) + 2.0 * robot.safety.projection_d_m + drift;
+  // A group's leader also sees other groups' robots as far as it yields to them (right_of_way.hpp).
+  if (group_ && controller_.is_leader()) return std::max(filter, robot.yield.range_m + drift);
+  return filter;
 }
 
 bool RobotApp::needs_pose(int id, double x_m, double y_m, const std::optional<Vec2>& self_in_message) const {

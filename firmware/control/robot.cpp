@@ -85,8 +85,9 @@ void RobotController::set_formation(const Formation& formation) {
   GoalGains goal = goal_gains_;
   goal.k_alpha_per_s = std::min(goal.k_alpha_per_s, max_turn_radps_ / robot_.formation_full_turn_rad);
   leader_.set_goal_gains(goal);
+  footprint_ = formation_footprint(formation, robot_.offset_d_m, robot_.safety.body_radius_m);
   if (is_leader_ && leader_.params().avoidance.use_formation_footprint) {
-    const Footprint fp = formation_footprint(formation, robot_.offset_d_m, robot_.safety.body_radius_m);
+    const Footprint& fp = footprint_;
     LimitCycleParams lc = leader_.params().avoidance;
     lc.footprint_left_m = fp.left_m;
     lc.footprint_right_m = fp.right_m;
@@ -223,7 +224,20 @@ RobotOutput RobotController::step(const RobotInput& in) {
 
   out.leader = leader_.update(out.estimate, in.time_s, in.obstacles);
   const Mode mode = leader_mode(out.leader);
-  out.stalled = stall_.update(in.time_s, in.self->pose, leader_should_move(mode, out.leader));
+  // Another group with the right of way crossing ahead: slow down (curvature kept) so the formation meets its
+  // band only once it has crossed; below what the drive performs, hold (waiting is not a stall).
+  bool held = false;
+  if (out.leader.twist.v_mps > 0.0) {
+    const YieldLimit y = yield_to_groups(in, out.estimate, out.leader.twist.v_mps);
+    if (y.speed_mps < out.leader.twist.v_mps) {
+      out.yielding_to = y.yielding_to;
+      const double floor = robot_.turn_wheel_floor_factor * robot_.wheel_stop_below_mps;
+      const double scale = y.speed_mps < floor ? 0.0 : y.speed_mps / out.leader.twist.v_mps;
+      out.leader.twist = {out.leader.twist.v_mps * scale, out.leader.twist.w_radps * scale};
+      held = scale == 0.0;
+    }
+  }
+  out.stalled = stall_.update(in.time_s, in.self->pose, !held && leader_should_move(mode, out.leader));
   out.stalls = stall_.count();
   // A wide formation's outer robots cannot swing faster; a stall lifts the limit to what the drive performs.
   const TurnLimit limit{max_turn_radps_, robot_.turn_wheel_floor_factor * robot_.wheel_stop_below_mps,
@@ -233,6 +247,18 @@ RobotOutput RobotController::step(const RobotInput& in) {
   out.turn_limited = turn.limited;
   out.turn_on_arc = turn.on_arc;
   return finish(mode, out.leader.twist);
+}
+
+YieldLimit RobotController::yield_to_groups(const RobotInput& in, const Pose2& self, double speed_mps) {
+  if (!(robot_.yield.range_m > 0.0)) return {};
+  crossing_.clear();
+  for (const auto& n : in.neighbours) {
+    if (n.id == id_ || !n.right_of_way || !fresh(n, in.time_s)) continue;
+    const double horizon = std::clamp(in.time_s - n.pose->capture_time_s, 0.0, robot_.max_prediction_s);
+    const Pose2 p = integrate_unicycle(n.pose->pose, n.applied, horizon);
+    crossing_.push_back({n.id, p.position(), n.applied.v_mps * Vec2(std::cos(p.heading_rad), std::sin(p.heading_rad))});
+  }
+  return yield_limit(self, footprint_, robot_.safety.body_radius_m, speed_mps, crossing_, robot_.yield);
 }
 
 Mode RobotController::leader_mode(const LeaderController::Output& o) const {

@@ -50,7 +50,8 @@ class RobotApp {
   Result<void, bus::DecodeError> on_poses(bus::PosesView& poses, double now_s);
   /// Within this distance (m) of the own pose a neighbour's pose may constrain a step before the next
   /// `poses` comes (control's may_constrain, with the own pose up to pose_timeout_s old and every robot
-  /// at most at twice this robot's max_wheel_speed_mps); farther ones need not be read.
+  /// at most at twice this robot's max_wheel_speed_mps); farther ones need not be read. A group's leader reads
+  /// as far as it yields to other groups (yield_range_m).
   double needed_radius_m() const;
 
   struct Step {

@@ -11,6 +11,7 @@
 
 #include "jetswarm/control/formation.hpp"
 #include "jetswarm/control/leader.hpp"
+#include "jetswarm/control/right_of_way.hpp"
 #include "jetswarm/control/safety.hpp"
 #include "jetswarm/control/stall.hpp"
 #include "jetswarm/control/turn_limit.hpp"
@@ -40,6 +41,7 @@ struct RobotParams {
   StallParams stall;           // a leader with a task that makes no progress (detected, counted, recovered)
   SafetyParams safety;         // the filter every command passes last
   WheelBiasParams wheel_bias;  // the online estimate of the wheels' left/right difference
+  YieldParams yield;           // a leader meeting another group (right_of_way.hpp)
 };
 
 /// How far an obstacle's edge may be from the robot and still change a step: the limit cycle's look-ahead
@@ -74,6 +76,9 @@ struct NeighbourInput {
   std::optional<PoseStamped> pose;
   Twist applied;  // from its state message
   std::optional<double> state_time_s;
+  // Its group has the right of way over this robot's (has_right_of_way of the two groups' names, which the
+  // host compares: its state names its group); false when either is in no group or both in one.
+  bool right_of_way = false;
 };
 
 struct RobotInput {
@@ -99,6 +104,7 @@ struct RobotOutput {
   bool turn_on_arc = false;          // ... and, too slow for the drive in place, driven on an arc
   bool stalled = false;              // leader: its law should move it and the camera sees no progress
   int stalls = 0;                    // leader: stalls detected since start (each recovered by lifting the limit)
+  std::optional<int> yielding_to;    // leader: slowed (or held) for this robot of a group with the right of way
 };
 
 class RobotController {
@@ -145,13 +151,17 @@ class RobotController {
   bool leader_should_move(Mode mode, const LeaderController::Output& o) const;
   double target_distance_m(const Pose2& self) const;
 
+  YieldLimit yield_to_groups(const RobotInput& in, const Pose2& self, double speed_mps);
+
   Formation formation_;
+  Footprint footprint_;  // the formation's, as its leader sweeps it (right of way)
   std::optional<FollowerController> follower_;
   std::optional<FollowerController> reattached_;  // while a leader is lost
   SafetyFilter safety_;
   WheelBiasEstimator bias_;
   StallMonitor stall_;
-  std::vector<Pose2> others_;  // scratch: neighbours' predicted poses (capacity kept between steps)
+  std::vector<CrossingRobot> crossing_;  // scratch: other groups' robots with the right of way
+  std::vector<Pose2> others_;            // scratch: neighbours' predicted poses (capacity kept between steps)
   std::optional<double> last_step_s_;
   // Performed twists of the last steps, for predicting the pose through the camera latency, with the
   // distance and yaw performed before each (since the controller started), for the wheel-bias estimate.
