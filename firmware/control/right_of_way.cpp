@@ -5,6 +5,17 @@
 
 namespace jetswarm::control {
 
+bool comes_across(const Pose2& leader, const Footprint& fp, const CrossingRobot& r, const YieldParams& p) {
+  const double c = std::cos(leader.heading_rad);
+  const double s = std::sin(leader.heading_rad);
+  const Vec2 w = r.position_m - leader.position();
+  const double y = -s * w.x() + c * w.y();
+  const double uy = -s * r.velocity_mps.x() + c * r.velocity_mps.y();
+  const double speed = r.velocity_mps.norm();
+  if (!(speed >= p.min_speed_mps) || std::abs(uy) < std::sin(p.min_crossing_rad) * speed) return false;
+  return (y < -fp.right_m - p.margin_m && uy > 0.0) || (y > fp.left_m + p.margin_m && uy < 0.0);
+}
+
 YieldLimit yield_limit(const Pose2& leader, const Footprint& fp, double ahead_m, double speed_mps,
                        std::span<const CrossingRobot> priority, const YieldParams& p) {
   YieldLimit out;
@@ -36,10 +47,10 @@ YieldLimit yield_limit(const Pose2& leader, const Footprint& fp, double ahead_m,
     const double x_out = rel.x() + u.x() * t_out;
     const double band_lo = std::min(x_in, x_out) - p.margin_m;
     const double band_hi = std::max(x_in, x_out) + p.margin_m;
-    if (band_hi < tail) continue;                   // it crosses behind the formation
-    if (tail + v0 * t_in > band_hi) continue;       // the formation will have passed before it comes
-    const double gap = band_lo - front;             // how far the front is from the band
-    if (gap < -p.margin_m) continue;                // already in it: drive on and clear it
+    if (band_hi < tail) continue;                     // it crosses behind the formation
+    if (tail + v0 * t_in > band_hi) continue;         // the formation will have passed before it comes
+    const double gap = band_lo - front;               // how far the front is from the band
+    if (gap < -p.margin_m) continue;                  // already in it: drive on and clear it
     const double limit = std::max(gap, 0.0) / t_out;  // front reaches band_lo at t_out at the latest
     if (limit < out.speed_mps) {
       out.speed_mps = limit;

@@ -252,12 +252,22 @@ RobotOutput RobotController::step(const RobotInput& in) {
 YieldLimit RobotController::yield_to_groups(const RobotInput& in, const Pose2& self, double speed_mps) {
   if (!(robot_.yield.range_m > 0.0)) return {};
   crossing_.clear();
+  const double range2 = robot_.yield.range_m * robot_.yield.range_m;
   for (const auto& n : in.neighbours) {
     if (n.id == id_ || !n.right_of_way || !fresh(n, in.time_s)) continue;
+    if (!((n.pose->pose.position() - self.position()).squaredNorm() <= range2)) continue;
     const double horizon = std::clamp(in.time_s - n.pose->capture_time_s, 0.0, robot_.max_prediction_s);
     const Pose2 p = integrate_unicycle(n.pose->pose, n.applied, horizon);
-    crossing_.push_back({n.id, p.position(), n.applied.v_mps * Vec2(std::cos(p.heading_rad), std::sin(p.heading_rad))});
+    const CrossingRobot r{n.id, p.position(), n.applied.v_mps * Vec2(std::cos(p.heading_rad), std::sin(p.heading_rad))};
+    // Classified once, when it comes into range (right_of_way.hpp, comes_across); forgotten once out of it.
+    // A robot standing still is classified once it moves (a held group may start across the path).
+    if (!comes_across_.contains(n.id) && !(r.velocity_mps.norm() >= robot_.yield.min_speed_mps)) continue;
+    auto [it, first] = comes_across_.try_emplace(n.id, Classified{false, in.time_s});
+    if (first) it->second.across = comes_across(self, footprint_, r, robot_.yield);
+    it->second.seen_s = in.time_s;
+    if (it->second.across) crossing_.push_back(r);
   }
+  std::erase_if(comes_across_, [&](const auto& kv) { return kv.second.seen_s != in.time_s; });
   return yield_limit(self, footprint_, robot_.safety.body_radius_m, speed_mps, crossing_, robot_.yield);
 }
 

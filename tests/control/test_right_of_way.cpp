@@ -16,9 +16,16 @@ constexpr Footprint kGrid{0.8, 0.8, 1.5};
 constexpr double kFront = 0.07;  // the leader's body
 constexpr double kSpeed = 0.1;
 
+// The figures below are worked out for a 0.3 m margin (round numbers), whatever the default.
+YieldParams margin_0_3() {
+  YieldParams p;
+  p.margin_m = 0.3;
+  return p;
+}
+
 YieldLimit limit_for(const CrossingRobot& r) {
   const std::array<CrossingRobot, 1> one{r};
-  return yield_limit({0.0, 0.0, 0.0}, kGrid, kFront, kSpeed, one, YieldParams{});
+  return yield_limit({0.0, 0.0, 0.0}, kGrid, kFront, kSpeed, one, margin_0_3());
 }
 }  // namespace
 
@@ -70,12 +77,8 @@ TEST_CASE("robots the leader need not wait for set no limit") {
   SUBCASE("head-on: slowing does not let it past") {
     CHECK_FALSE(limit_for({7, {3.0, 0.0}, {-0.08, 0.0}}).yielding_to);
   }
-  SUBCASE("moving away from the path") {
-    CHECK_FALSE(limit_for({7, {2.0, -3.0}, {0.0, -0.08}}).yielding_to);
-  }
-  SUBCASE("beyond the range") {
-    CHECK_FALSE(limit_for({7, {2.0, -9.0}, {0.0, 0.08}}).yielding_to);
-  }
+  SUBCASE("moving away from the path") { CHECK_FALSE(limit_for({7, {2.0, -3.0}, {0.0, -0.08}}).yielding_to); }
+  SUBCASE("beyond the range") { CHECK_FALSE(limit_for({7, {2.0, -9.0}, {0.0, 0.08}}).yielding_to); }
   SUBCASE("the front has entered its band deeper than the margin: the formation drives on and clears it") {
     CHECK_FALSE(limit_for({7, {-0.4, -1.2}, {0.0, 0.08}}).yielding_to);
   }
@@ -119,7 +122,8 @@ TEST_CASE("two leaders meeting at a crossing in lock step: exactly one yields, w
 TEST_CASE("a robot without the right of way is never yielded to, and yield_range_m = 0 switches the rule off") {
   RobotParams off;
   off.yield.range_m = 0.0;
-  for (const auto& [right_of_way, params] : std::vector<std::pair<bool, RobotParams>>{{false, RobotParams{}}, {true, off}}) {
+  for (const auto& [right_of_way, params] :
+       std::vector<std::pair<bool, RobotParams>>{{false, RobotParams{}}, {true, off}}) {
     RobotController c(2, params, LeaderParams{}, FormationGains{});
     c.set_formation(Formation{2, {}});
     c.set_leader_task(GoalTask{{3.0, 0.0}, 0.08}, 0.0);
@@ -131,4 +135,39 @@ TEST_CASE("a robot without the right of way is never yielded to, and yield_range
     in.neighbours = sees;
     CHECK_FALSE(c.step(in).yielding_to);
   }
+}
+
+TEST_CASE("a robot comes across the path only from outside the band, moving into it") {
+  const Pose2 leader{0.0, 0.0, 0.0};
+  const YieldParams p = margin_0_3();
+  CHECK(comes_across(leader, kGrid, {7, {2.0, -3.0}, {0.0, 0.08}}, p));         // from the right, northbound
+  CHECK(comes_across(leader, kGrid, {7, {2.0, 3.0}, {-0.04, -0.07}}, p));       // from the left, at 60 deg
+  CHECK_FALSE(comes_across(leader, kGrid, {7, {2.0, -3.0}, {0.0, -0.08}}, p));  // moving away
+  CHECK_FALSE(comes_across(leader, kGrid, {7, {6.0, 0.5}, {-0.08, 0.0}}, p));   // head-on, in the band
+  // A head-on robot deflected sideways by the filter is in the band when first seen: not across.
+  CHECK_FALSE(comes_across(leader, kGrid, {7, {1.0, 0.5}, {0.0, 0.08}}, p));
+  CHECK_FALSE(comes_across(leader, kGrid, {7, {2.0, -3.0}, {0.0, 0.0}}, p));  // standing still
+}
+
+TEST_CASE("two groups met head-on: neither leader slows, even for robots the filter deflects across its path") {
+  // Leader 2 (of the group without the right of way) eastbound; robot 1 first seen 5 m ahead westbound, then
+  // deflected: 1 m ahead, moving north across the band. Classified head-on when first seen, it stays so.
+  RobotController c(2, RobotParams{}, LeaderParams{}, FormationGains{});
+  c.set_formation(Formation{2, {}});
+  c.set_leader_task(GoalTask{{8.0, 0.0}, 0.08}, 0.0);
+  RobotInput in;
+  in.time_s = 1.0;
+  in.self = PoseStamped{{0.0, 0.0, 0.0}, 0.95};
+  std::array<NeighbourInput, 1> sees{NeighbourInput{1, PoseStamped{{5.0, 0.0, kPi}, 0.95}, {0.08, 0.0}, 0.95, true}};
+  in.neighbours = sees;
+  CHECK_FALSE(c.step(in).yielding_to);
+  in.time_s = 1.1;
+  in.self = PoseStamped{{0.0, 0.0, 0.0}, 1.05};
+  sees[0] = NeighbourInput{1, PoseStamped{{1.0, -1.0, kPi / 2.0}, 1.05}, {0.08, 0.0}, 1.05, true};
+  CHECK_FALSE(c.step(in).yielding_to);
+  // A controller that first sees it there, coming across from the right, yields.
+  RobotController fresh(2, RobotParams{}, LeaderParams{}, FormationGains{});
+  fresh.set_formation(Formation{2, {}});
+  fresh.set_leader_task(GoalTask{{8.0, 0.0}, 0.08}, 0.0);
+  CHECK(fresh.step(in).yielding_to == 1);
 }

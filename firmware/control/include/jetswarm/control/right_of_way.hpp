@@ -16,7 +16,7 @@ namespace jetswarm::control {
 struct YieldParams {
   double range_m = 8.0;            // other groups' robots within this of the leader are seen; 0 = off
   double horizon_s = 120.0;        // their straight-line motion is predicted this far ahead
-  double margin_m = 0.3;           // kept between the two formations' bodies, along and across the path
+  double margin_m = 0.15;          // kept between the two formations' bodies, along and across the path
   double min_speed_mps = 0.02;     // slower robots are not waited for (a stopped robot would be waited on forever)
   double min_crossing_rad = 0.35;  // robots moving within this of parallel to the path (head-on, overtaking) are left
                                    // to the filter: slowing does not let them past
@@ -38,6 +38,13 @@ struct YieldLimit {
   double speed_mps = std::numeric_limits<double>::infinity();  // the leader's forward speed may not exceed this
   std::optional<int> yielding_to;                              // the robot that sets the limit
 };
+
+/// Whether a robot first seen at `r` (in range) comes across the path of a leader at `leader` whose band is
+/// `fp` + margin wide: outside the band and moving into it, not within min_crossing_rad of parallel. A robot
+/// first seen in the band (a group met head-on, or one overtaken) is not: slowing does not let it past, and
+/// its robots, deflected by the filter, would hold the leader while they pass through its formation. The
+/// leader decides once per robot (while it stays in range), so a deflected robot never changes class.
+bool comes_across(const Pose2& leader, const Footprint& fp, const CrossingRobot& r, const YieldParams& p);
 
 /// The speed a leader at `leader` (its formation's footprint `fp` behind and beside it, its front `ahead_m`
 /// in front of its axle) may drive at, forward on its heading at up to `speed_mps`, so that none of

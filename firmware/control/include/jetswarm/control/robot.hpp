@@ -5,6 +5,7 @@
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <optional>
 #include <span>
 #include <vector>
@@ -161,7 +162,12 @@ class RobotController {
   WheelBiasEstimator bias_;
   StallMonitor stall_;
   std::vector<CrossingRobot> crossing_;  // scratch: other groups' robots with the right of way
-  std::vector<Pose2> others_;            // scratch: neighbours' predicted poses (capacity kept between steps)
+  struct Classified {
+    bool across;  // it came across the path when first seen in range
+    double seen_s;
+  };
+  std::map<int, Classified> comes_across_;  // ... in range, by id
+  std::vector<Pose2> others_;               // scratch: neighbours' predicted poses (capacity kept between steps)
   std::optional<double> last_step_s_;
   // Performed twists of the last steps, for predicting the pose through the camera latency, with the
   // distance and yaw performed before each (since the controller started), for the wheel-bias estimate.
