@@ -834,9 +834,9 @@ TEST_CASE("poses read in place: a robot's control output equals the full decode'
       }
     }
     CHECK(full.known_robots() == part.known_robots());
-    // It read its own group (25) and the robots near it, not all 100 (robot 60 passes through group 0; robot 1,
-    // group 0's leader, reads as far as yield_range_m, 8 m: group 1 too).
-    CHECK(read_max <= (id == 60 || id == 1 ? 50U : 30U));
+    // It read its own group (25) and the robots near it, not all 100 (robot 60 passes through group 0). Robot 1,
+    // group 0's leader, reads as far as yield_range_m (8 m): group 1 (5.4-6.6 m away) and robot 60 too, not group 2.
+    CHECK(read_max <= (id == 1 ? 51U : id == 60 ? 50U : 30U));
     CHECK(read_max >= 25);
     // The states it uses (the run loop subscribes to these only): its formation's and its near robots'.
     const auto used = part.state_ids_used();
