@@ -85,8 +85,9 @@ void RobotController::set_formation(const Formation& formation) {
   GoalGains goal = goal_gains_;
   goal.k_alpha_per_s = std::min(goal.k_alpha_per_s, max_turn_radps_ / robot_.formation_full_turn_rad);
   leader_.set_goal_gains(goal);
+  footprint_ = formation_footprint(formation, robot_.offset_d_m, robot_.safety.body_radius_m);
   if (is_leader_ && leader_.params().avoidance.use_formation_footprint) {
-    const Footprint fp = formation_footprint(formation, robot_.offset_d_m, robot_.safety.body_radius_m);
+    const Footprint& fp = footprint_;
     LimitCycleParams lc = leader_.params().avoidance;
     lc.footprint_left_m = fp.left_m;
     lc.footprint_right_m = fp.right_m;
@@ -224,7 +225,20 @@ RobotOutput RobotController::step(const RobotInput& in) {
 
   out.leader = leader_.update(out.estimate, in.time_s, in.obstacles);
   const Mode mode = leader_mode(out.leader);
-  out.stalled = stall_.update(in.time_s, in.self->pose, leader_should_move(mode, out.leader));
+  // Another group with the right of way crossing ahead: slow down (curvature kept) so the formation meets its
+  // band only once it has crossed; below what the drive performs, hold (waiting is not a stall).
+  bool held = false;
+  if (out.leader.twist.v_mps > 0.0) {
+    const YieldLimit y = yield_to_groups(in, out.estimate, out.leader.twist.v_mps);
+    if (y.speed_mps < out.leader.twist.v_mps) {
+      out.yielding_to = y.yielding_to;
+      const double floor = robot_.turn_wheel_floor_factor * robot_.wheel_stop_below_mps;
+      const double scale = y.speed_mps < floor ? 0.0 : y.speed_mps / out.leader.twist.v_mps;
+      out.leader.twist = {out.leader.twist.v_mps * scale, out.leader.twist.w_radps * scale};
+      held = scale == 0.0;
+    }
+  }
+  out.stalled = stall_.update(in.time_s, in.self->pose, !held && leader_should_move(mode, out.leader));
   out.stalls = stall_.count();
   // A wide formation's outer robots cannot swing faster; a stall lifts the limit to what the drive performs.
   const TurnLimit limit{max_turn_radps_, robot_.turn_wheel_floor_factor * robot_.wheel_stop_below_mps,
@@ -234,6 +248,28 @@ RobotOutput RobotController::step(const RobotInput& in) {
   out.turn_limited = turn.limited;
   out.turn_on_arc = turn.on_arc;
   return finish(mode, out.leader.twist);
+}
+
+YieldLimit RobotController::yield_to_groups(const RobotInput& in, const Pose2& self, double speed_mps) {
+  if (!(robot_.yield.range_m > 0.0)) return {};
+  crossing_.clear();
+  const double range2 = robot_.yield.range_m * robot_.yield.range_m;
+  for (const auto& n : in.neighbours) {
+    if (n.id == id_ || !n.right_of_way || !fresh(n, in.time_s)) continue;
+    if (!((n.pose->pose.position() - self.position()).squaredNorm() <= range2)) continue;
+    const double horizon = std::clamp(in.time_s - n.pose->capture_time_s, 0.0, robot_.max_prediction_s);
+    const Pose2 p = integrate_unicycle(n.pose->pose, n.applied, horizon);
+    const CrossingRobot r{n.id, p.position(), n.applied.v_mps * Vec2(std::cos(p.heading_rad), std::sin(p.heading_rad))};
+    // Classified once, when it comes into range (right_of_way.hpp, comes_across); forgotten once out of it.
+    // A robot standing still is classified once it moves (a held group may start across the path).
+    if (!comes_across_.contains(n.id) && !(r.velocity_mps.norm() >= robot_.yield.min_speed_mps)) continue;
+    auto [it, first] = comes_across_.try_emplace(n.id, Classified{false, in.time_s});
+    if (first) it->second.across = comes_across(self, footprint_, r, robot_.yield);
+    it->second.seen_s = in.time_s;
+    if (it->second.across) crossing_.push_back(r);
+  }
+  std::erase_if(comes_across_, [&](const auto& kv) { return kv.second.seen_s != in.time_s; });
+  return yield_limit(self, footprint_, robot_.safety.body_radius_m, speed_mps, crossing_, robot_.yield);
 }
 
 Mode RobotController::leader_mode(const LeaderController::Output& o) const {
