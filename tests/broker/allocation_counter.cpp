@@ -1,5 +1,5 @@
-// operator new replaced for test_broker: counts the allocations made on one thread (test_broker.cpp sets
-// it to the broker's thread around a stretch of forwarding). In its own file: GCC's mismatched-new-delete
+// operator new replaced for test_broker: counts the allocations made on one thread (test_broker_commands.cpp
+// sets it to the broker's thread around a stretch of forwarding). In its own file: GCC's mismatched-new-delete
 // check misreads a replaced operator inlined beside the standard containers. Every form that a delete
 // below frees is replaced, the nothrow and array ones too: libzmq allocates with new (std::nothrow), and
 // AddressSanitizer aborts when its own new meets this file's free (alloc-dealloc-mismatch).
