@@ -10,6 +10,13 @@ function(add_jetswarm_test name)
     JETSWARM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     JETSWARM_BINARY_DIR="${PROJECT_BINARY_DIR}")
   jetswarm_target(${name})
+  if(JETSWARM_SANITIZE AND "release-only" IN_LIST T_LABELS)
+    # The sanitizer stage never runs a release-only test (scripts/test: -LE release-only): not built there, and
+    # not listed (a test from an executable never built would fail as NOT_BUILT). The target stays defined
+    # for the callers' target_compile_definitions and add_dependencies.
+    set_target_properties(${name} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+    return()
+  endif()
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 120)
   endif()
