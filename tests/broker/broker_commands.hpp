@@ -1,5 +1,5 @@
-// What several of the broker's test files share: commands a replay shows, and publishing through a broker
-// until it has handled what came before (one publisher's messages arrive in order).
+// What the broker's test files share: the names they use (`using namespace broker_test`), commands a replay shows, and
+// publishing through a broker until it has handled what came before (one publisher's messages arrive in order).
 #pragma once
 
 #include <doctest/doctest.h>
@@ -13,15 +13,25 @@
 #include <variant>
 #include <vector>
 
+#include "jetswarm/broker/broker.hpp"
 #include "jetswarm/bus/client.hpp"
 #include "jetswarm/test/bus.hpp"
+#include "jetswarm/test/temp_dir.hpp"
+#include "running_broker.hpp"
 
 namespace broker_test {
 
 using namespace jetswarm::bus;
 using namespace std::chrono_literals;
+using jetswarm::broker::Broker;
+using jetswarm::broker::BrokerConfig;
+using jetswarm::broker::find_latched;
+using jetswarm::test::loopback;
+using jetswarm::test::loopback_with_state_in;
 using jetswarm::test::publish_until_received;
 using jetswarm::test::receive_until;
+using jetswarm::test::RunningBroker;
+using jetswarm::test::TempDir;
 
 inline bool is_goal(const Received& r, std::uint64_t seq) {
   const auto* g = std::get_if<GoalCmd>(&r.message);

@@ -31,20 +31,8 @@
 #include "jetswarm_generated.h"
 #include "running_broker.hpp"
 
-using namespace jetswarm::bus;
-using namespace std::chrono_literals;
-using jetswarm::broker::Broker;
-using jetswarm::broker::BrokerConfig;
-using jetswarm::broker::find_latched;
-using jetswarm::test::loopback;
-using jetswarm::test::loopback_with_state_in;
-using jetswarm::test::publish_until_received;
-using jetswarm::test::receive_until;
-using jetswarm::test::RunningBroker;
-using jetswarm::test::TempDir;
+using namespace broker_test;  // the bus, chrono literals and the broker fixtures (broker_commands.hpp)
 namespace fs = std::filesystem;
-
-using namespace broker_test;
 
 namespace {
 /// A running broker whose cache holds `goal`: a watcher on cmd/goal has received it, and the broker
