@@ -33,11 +33,10 @@ std::string_view group_of(const bus::Message& m) {
   return std::visit(
       [](const auto& cmd) -> std::string_view {
         using T = std::decay_t<decltype(cmd)>;
-        if constexpr (std::is_same_v<T, bus::FormationCmd> || std::is_same_v<T, bus::GoalCmd> ||
-                      std::is_same_v<T, bus::PathCmd> || std::is_same_v<T, bus::ParamsCmd>)
-          return std::string_view(cmd.group);
-        else if constexpr (std::is_same_v<T, bus::Obstacles>)
+        if constexpr (std::is_same_v<T, bus::Obstacles>)
           return std::string_view(kCameraKeys.text[cmd.camera_id].data());  // decode bounds camera_id
+        else if constexpr (requires { cmd.seq; cmd.group; })
+          return std::string_view(cmd.group);  // a group command (bus::command_group)
         else
           return {};
       },

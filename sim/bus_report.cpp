@@ -23,6 +23,8 @@ control::Mode from_bus(bus::Mode m) {
     case bus::Mode::formation_fallback: return control::Mode::FormationFallback;
     case bus::Mode::stale: return control::Mode::Stale;
     case bus::Mode::estop: return control::Mode::Estop;
+    case bus::Mode::external: return control::Mode::External;
+    case bus::Mode::external_waiting: return control::Mode::ExternalWaiting;
   }
   return control::Mode::Idle;
 }

@@ -72,6 +72,13 @@ void RobotApp::on_message(const bus::Message& message, double now_s) {
     on_group_command(params->group, message, now_s);
   } else if (const auto* e = std::get_if<bus::EstopCmd>(&message)) {
     on_estop(*e);
+  } else if (const auto* x = std::get_if<bus::ExternalCmd>(&message)) {
+    on_external(*x, now_s);
+  } else if (const auto* v = std::get_if<bus::VelocityCmd>(&message)) {
+    bus::VelocityFor mine{v->source, v->seq, v->stamp_s, v->kind, std::nullopt};
+    for (const auto& entry : v->entries)
+      if (entry.id == config_.id) mine.entry = entry;
+    on_velocity(mine, now_s);
   }
 }
 
@@ -311,8 +318,10 @@ void RobotApp::on_estop(const bus::EstopCmd& e) {
   estop_word_due_ = false;
   if (!estop_latch_.merge(e) || estop_latch_.engaged() == estop_) return;
   estop_ = estop_latch_.engaged();
-  if (estop_)
+  if (estop_) {
     log_->warn("e-stop ENGAGED (seq {}, {} engage(s) in force)", e.seq, estop_latch_.active().size());
+    end_external("the e-stop");  // after the resume a user's script must ask again (docs/PROTOCOL.md 4c)
+  }
   else
     log_->warn("e-stop released (resume seq {})", e.seq);
 }
@@ -334,13 +343,15 @@ void RobotApp::on_formation(const bus::FormationCmd& f, double now_s) {
   // Latched commands are replayed (resubscription, broker restart): the same seq again is a no-op.
   // A lower seq is a new command (a restarted operator tool), so only equality is skipped.
   if (have_formation_ && f.seq == echoed_.formation && group_ == f.group) return;
+  if (external_ && external_->group == f.group) end_external("a cmd/formation");
   const bool joins = group_ != f.group;
   apply_formation(f);
   if (joins && group_ == f.group)
     if (const auto it = group_commands_.find(f.group); it != group_commands_.end()) {
       const GroupCommands kept = it->second;  // a copy: applying may not touch the map, but be sure
       if (kept.params) apply_group_command(*kept.params, now_s);
-      if (kept.task) apply_group_command(*kept.task, now_s);
+      // A group's external task is joined by its own command only (it names its members), never by a formation.
+      if (kept.task && !std::holds_alternative<bus::ExternalCmd>(*kept.task)) apply_group_command(*kept.task, now_s);
     }
 }
 
@@ -358,13 +369,17 @@ void RobotApp::on_group_command(const std::string& group, const bus::Message& m,
 }
 
 void RobotApp::apply_group_command(const bus::Message& message, double now_s) {
-  if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
+  if (const auto* x = std::get_if<bus::ExternalCmd>(&message)) {
+    apply_external(*x);
+  } else if (const auto* g = std::get_if<bus::GoalCmd>(&message)) {
     if (have_task_ && g->seq == echoed_.goal) return;
+    end_external("a cmd/goal");
     controller_.set_leader_task(control::GoalTask{{g->x_m, g->y_m}, g->speed_mps}, now_s);
     echoed_.goal = g->seq;
     have_task_ = true;
   } else if (const auto* path = std::get_if<bus::PathCmd>(&message)) {
     if (have_task_ && path->seq == echoed_.path) return;
+    end_external("a cmd/path");
     have_task_ = true;
     std::vector<Vec2> wps;
     if (self_) wps.push_back(self_->pose.position());  // start from where the robot is
@@ -383,7 +398,84 @@ void RobotApp::apply_group_command(const bus::Message& message, double now_s) {
 
 bool RobotApp::in_group(const std::string& group) const { return group_ && *group_ == group; }
 
+void RobotApp::on_external(const bus::ExternalCmd& cmd, double now_s) {
+  // Like a formation it names its members: one that names this robot makes it a member of cmd.group; one for
+  // this robot's group without it leaves it in no group (idle).
+  const bool named = std::find(cmd.members.begin(), cmd.members.end(), config_.id) != cmd.members.end();
+  if (!named) {
+    if (in_group(cmd.group)) {
+      log_->info("cmd/external {} of group '{}' leaves this robot out: in no group now (idle)", cmd.seq, cmd.group);
+      leave_group();
+      echoed_.external = cmd.seq;
+    }
+    return;
+  }
+  if (!in_group(cmd.group)) {
+    if (group_) log_->info("group '{}' -> '{}'", *group_, cmd.group);
+    leave_group();
+    group_ = cmd.group;
+  }
+  on_group_command(cmd.group, bus::Message(cmd), now_s);  // kept as the group's newest task
+}
+
+void RobotApp::apply_external(const bus::ExternalCmd& cmd) {
+  const auto key = std::make_pair(cmd.group, cmd.seq);
+  if ((external_ && external_->seq == cmd.seq && external_->group == cmd.group) || external_ended_ == key) return;
+  // Never entered while e-stopped (a restarted robot hears the latched word before any resume): the group's
+  // task is then none, and the script asks again after the resume. Not echoed, so its sender is not told yes.
+  controller_.set_leader_task(std::monostate{}, 0.0);
+  have_task_ = false;
+  if (estop()) {
+    log_->warn("cmd/external {} of group '{}' not entered: e-stopped (send it again after the resume)", cmd.seq,
+               cmd.group);
+    external_ended_ = key;
+    return;
+  }
+  control::ExternalParams p;
+  p.command_timeout_s = cmd.command_timeout_s;
+  p.si_offset_m = cmd.si_offset_m;
+  controller_.set_external(p);
+  external_ = cmd;
+  velocity_.reset();
+  echoed_.external = cmd.seq;
+  log_->info("external task of group '{}' (seq {}): applying cmd/velocity, timeout {:.2f} s", cmd.group, cmd.seq,
+             cmd.command_timeout_s);
+}
+
+void RobotApp::end_external(const char* why) {
+  if (!external_) return;
+  log_->info("external task of group '{}' (seq {}) ended by {}", external_->group, external_->seq, why);
+  external_ended_ = std::make_pair(external_->group, external_->seq);
+  external_.reset();
+  velocity_.reset();
+  controller_.set_external(std::nullopt);
+}
+
+void RobotApp::on_velocity(const bus::VelocityFor& step, double now_s) {
+  if (!external_ || !step.entry) return;
+  if (step.source != velocity_source_) {  // a new sender (or the script restarted): its seqs and clock are its own
+    velocity_source_ = step.source;
+    velocity_seq_ = 0;
+    velocity_clock_ = ClockSync(ClockSync::Mode::estimate);
+  }
+  const bool reordered = step.seq <= velocity_seq_;
+  const bool outlier = !reordered && !velocity_clock_.observe(step.stamp_s, now_s);
+  const bool delayed = !reordered && !outlier && now_s - velocity_clock_.to_local(step.stamp_s) > external_->command_timeout_s;
+  if (reordered || outlier || delayed) {
+    if (velocity_dropped_++ % 100 == 0)
+      log_->warn("cmd/velocity step {} of source {:016x} dropped: {} ({} so far)", step.seq, step.source,
+                 reordered ? "not newer than the last applied" : outlier ? "its stamp is off the sender's clock"
+                                                                         : "delayed beyond the command timeout",
+                 velocity_dropped_);
+    return;
+  }
+  velocity_seq_ = step.seq;
+  velocity_ = control::ExternalCommand{step.kind == bus::VelocityKind::single_integrator, step.entry->a, step.entry->b,
+                                       now_s};
+}
+
 void RobotApp::leave_group() {
+  end_external("leaving the group");
   controller_.set_formation(control::Formation{-1, {}});
   formation_ids_.clear();
   controller_.set_leader_task(std::monostate{}, 0.0);  // another group's goal is not this robot's
@@ -525,6 +617,7 @@ RobotApp::Step RobotApp::step(double now_s) {
   in.neighbours = neighbours_.values();  // in id order, as they lie
   in.obstacles = obstacles_;
   in.estop = estop();
+  in.external = velocity_;
 
   Step out;
   out.output = controller_.step(in);
@@ -552,6 +645,8 @@ RobotApp::Step RobotApp::step(double now_s) {
   s.stalled = out.output.stalled;
   s.leader_stalls = static_cast<std::uint32_t>(controller_.leader_stalls());
   log_leader_stall(out.output, now_s);
+  s.velocity_seq = external_ ? velocity_seq_ : 0;
+  if (external_ && velocity_) s.command_age_s = std::max(now_s - velocity_->received_s, 0.0);
 
   // What the others act on at once (a mode, a command confirmed, an error, the group) goes out at once. The
   // applied twist changes at nearly every step under camera noise: alone, it goes out at most at
@@ -560,6 +655,7 @@ RobotApp::Step RobotApp::step(double now_s) {
   const bool changed = !last_state_ || last_state_->mode != s.mode || last_state_->last_error != s.last_error ||
                        last_state_->stalled != s.stalled || last_state_->echoed.formation != s.echoed.formation ||
                        last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop ||
+                       last_state_->echoed.external != s.echoed.external ||
                        last_state_->group != s.group || last_state_->estop_engages != s.estop_engages;
   const bool twist_changed = last_state_ && (std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
                                              std::abs(last_state_->w_radps - s.w_radps) > 1e-4);

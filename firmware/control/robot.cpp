@@ -25,6 +25,8 @@ const char* to_string(Mode m) {
     case Mode::FormationFallback: return "formation_fallback";
     case Mode::Stale: return "stale";
     case Mode::Estop: return "estop";
+    case Mode::External: return "external";
+    case Mode::ExternalWaiting: return "external_waiting";
   }
   return "unknown";
 }
@@ -52,6 +54,35 @@ RobotController::RobotController(int id, RobotParams robot, LeaderParams leader,
       safety_(robot.safety),
       bias_(robot.wheel_bias, robot.half_separation_m),
       stall_(robot.stall) {}
+
+Twist single_integrator_to_unicycle(const Pose2& pose, double vx, double vy, double offset_m) {
+  const double c = std::cos(pose.heading_rad);
+  const double s = std::sin(pose.heading_rad);
+  return {c * vx + s * vy, (-s * vx + c * vy) / offset_m};
+}
+
+void RobotController::set_external(std::optional<ExternalParams> external) {
+  external_ = external;
+  external_twist_ = {};
+}
+
+std::pair<Mode, Twist> RobotController::external_step(const RobotInput& in, const Pose2& self, double dt) {
+  const auto& cmd = in.external;
+  const double age = cmd ? in.time_s - cmd->received_s : 0.0;
+  if (!cmd || !(age <= external_->command_timeout_s) || age < -external_->command_timeout_s) {
+    external_twist_ = {};
+    return {Mode::ExternalWaiting, {}};
+  }
+  const Twist want =
+      cmd->single_integrator ? single_integrator_to_unicycle(self, cmd->a, cmd->b, external_->si_offset_m)
+                             : Twist{cmd->a, cmd->b};
+  // Acceleration limits from the command applied last (the first step after a stop starts from rest).
+  const double dv = external_->max_accel_mps2 * dt;
+  const double dw = external_->max_ang_accel_radps2 * dt;
+  external_twist_ = {std::clamp(want.v_mps, external_twist_.v_mps - dv, external_twist_.v_mps + dv),
+                     std::clamp(want.w_radps, external_twist_.w_radps - dw, external_twist_.w_radps + dw)};
+  return {Mode::External, external_twist_};
+}
 
 void RobotController::set_leader_task(LeaderTask task, double start_time_s) {
   leader_.set_task(std::move(task), start_time_s);
@@ -148,7 +179,8 @@ RobotOutput RobotController::step(const RobotInput& in) {
     out.mode = mode;
     out.nominal = cmd;
     Twist safe = cmd;
-    const bool moving_mode = mode != Mode::Estop && mode != Mode::Stale && mode != Mode::Idle;
+    const bool moving_mode =
+        mode != Mode::Estop && mode != Mode::Stale && mode != Mode::Idle && mode != Mode::ExternalWaiting;
     if (moving_mode && robot_.safety.enabled) {
       other_points_.clear();
       for (const auto& n : in.neighbours) {
@@ -177,12 +209,21 @@ RobotOutput RobotController::step(const RobotInput& in) {
     return out;
   };
 
+  // The e-stop and a stale own pose stop every task, the external one too (and its acceleration starts from 0).
+  if (in.estop || !in.self) external_twist_ = {};
   if (in.estop) return finish(Mode::Estop, {});
   if (!in.self) return finish(Mode::Stale, {});
   out.pose_age_s = in.time_s - in.self->capture_time_s;
-  if (out.pose_age_s > robot_.pose_timeout_s || out.pose_age_s < -robot_.pose_timeout_s) return finish(Mode::Stale, {});
+  if (out.pose_age_s > robot_.pose_timeout_s || out.pose_age_s < -robot_.pose_timeout_s) {
+    external_twist_ = {};
+    return finish(Mode::Stale, {});
+  }
   learn_wheel_bias(*in.self);
   out.estimate = predict_self(*in.self, in.time_s);
+  if (external_) {
+    const auto [mode, twist] = external_step(in, out.estimate, dt);
+    return finish(mode, twist);
+  }
 
   if (follower_) {
     std::array<LeaderState, 2> leaders{};

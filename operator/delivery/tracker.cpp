@@ -11,24 +11,21 @@ std::uint64_t echoed_seq(const bus::RobotState& state, std::string_view topic) {
   if (topic == bus::kGoalTopic) return state.echoed.goal;
   if (topic == bus::kPathTopic) return state.echoed.path;
   if (topic == bus::kParamsTopic) return state.echoed.params;
+  if (topic == bus::kExternalTopic) return state.echoed.external;
   return state.echoed.estop;
 }
 
 std::optional<std::string> group_of(const bus::Message& m) {
-  return std::visit(
-      [](const auto& c) -> std::optional<std::string> {
-        if constexpr (requires { c.group; })
-          return c.group;
-        else
-          return std::nullopt;
-      },
-      m);
+  const std::string* g = bus::command_group(m);
+  return g ? std::optional<std::string>(*g) : std::nullopt;
 }
 
 bool discovers(const bus::Message& command, const bus::RobotState& state) {
-  // A goal, path or params command is for the robots its group has; a formation defines its group, so
-  // every robot may take part (a preset without members is laid over all); the e-stop is everyone's.
-  if (std::holds_alternative<bus::FormationCmd>(command) || std::holds_alternative<bus::EstopCmd>(command)) return true;
+  // A goal, path or params command is for the robots its group has; a formation (or an external task)
+  // defines its group, so every robot may take part (a preset without members is laid over all); the e-stop is everyone's.
+  if (std::holds_alternative<bus::FormationCmd>(command) || std::holds_alternative<bus::EstopCmd>(command) ||
+      std::holds_alternative<bus::ExternalCmd>(command))
+    return true;  // cmd/external, like a formation, names its members
   const auto group = group_of(command);
   return !group || state.group == group;
 }

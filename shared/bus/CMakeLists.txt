@@ -27,7 +27,7 @@ add_custom_command(
 add_custom_target(jetswarm_bus_schema DEPENDS
   ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h ${JETSWARM_BUS_BFBS})
 
-add_library(jetswarm_bus STATIC topics.cpp codec.cpp rejections.cpp client.cpp curve.cpp fusion.cpp clock_sync.cpp duplicates.cpp
+add_library(jetswarm_bus STATIC topics.cpp codec.cpp codec_encode.cpp codec_external.cpp rejections.cpp client.cpp curve.cpp fusion.cpp clock_sync.cpp duplicates.cpp
   endpoint.cpp estop_latch.cpp connection_watch.cpp)
 add_library(jetswarm::bus ALIAS jetswarm_bus)
 add_dependencies(jetswarm_bus jetswarm_bus_schema)

@@ -153,16 +153,8 @@ namespace {
 
 // The group a group command names; "" for every other message.
 std::string_view group_of(const Message& m) {
-  return std::visit(
-      [](const auto& c) -> std::string_view {
-        using T = std::decay_t<decltype(c)>;
-        if constexpr (std::is_same_v<T, FormationCmd> || std::is_same_v<T, GoalCmd> || std::is_same_v<T, PathCmd> ||
-                      std::is_same_v<T, ParamsCmd>)
-          return std::string_view(c.group);
-        else
-          return {};
-      },
-      m);
+  const std::string* g = command_group(m);
+  return g ? std::string_view(*g) : std::string_view();
 }
 
 std::string latest_key(std::string_view topic, std::string_view group) {

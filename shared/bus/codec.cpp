@@ -1,22 +1,15 @@
 // Encode/decode between the structs control code uses and the FlatBuffers wire format. Decoding
 // order: verifier (bounds, offsets, required fields), major version, then every value's range.
-#include <flatbuffers/flatbuffers.h>
-
-#include <cmath>
-#include <cstdio>
-#include <cstring>
 #include <set>
 
-#include "jetswarm/bus/messages.hpp"
-#include "jetswarm_generated.h"
+#include "codec_checks.hpp"
 
 namespace jetswarm::bus {
 
-namespace w = jetswarm::wire;
-
+using namespace codec;  // the checks (codec_checks.hpp) and the wire namespace `w`
 static_assert(kProtocolMajor == static_cast<std::uint16_t>(w::ProtocolMajor_Current), "schema and header disagree");
 static_assert(kProtocolMinor == static_cast<std::uint16_t>(w::ProtocolMinor_Current), "schema and header disagree");
-static_assert(static_cast<int>(w::Mode_MAX) == static_cast<int>(Mode::estop), "Mode enums disagree");
+static_assert(static_cast<int>(w::Mode_MAX) == static_cast<int>(Mode::external_waiting), "Mode enums disagree");
 static_assert(kRejectReasonCount == static_cast<std::size_t>(RejectReason::topic_mismatch) + 1);
 
 std::string_view to_string(Mode mode) {
@@ -31,6 +24,8 @@ std::string_view to_string(Mode mode) {
     case Mode::formation_fallback: return "formation_fallback";
     case Mode::stale: return "stale";
     case Mode::estop: return "estop";
+    case Mode::external: return "external";
+    case Mode::external_waiting: return "external_waiting";
   }
   return "?";
 }
@@ -72,188 +67,13 @@ std::string DecodeError::message() const {
   return m;
 }
 
-namespace {
+// Decoded in codec_external.cpp (their Decoder is defined there).
+extern template Decoded<ExternalCmd> decode<ExternalCmd>(Bytes);
+extern template Decoded<VelocityCmd> decode<VelocityCmd>(Bytes);
 
-// ---- encoding -----------------------------------------------------------------------------------
-
-const w::ProtocolVersion kVersion(kProtocolMajor, kProtocolMinor);
-
-Buffer finish(flatbuffers::FlatBufferBuilder& fbb) {
-  return Buffer(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
-}
-
-w::RobotPose to_wire(const RobotPose& p) { return w::RobotPose(p.x_m, p.y_m, p.heading_rad, p.quality, p.id, p.lost); }
-
-// ---- validation ---------------------------------------------------------------------------------
-
-// Internal only: thrown by the checks below and caught in decode(), so no exception leaves the codec.
-struct Rejected {
-  DecodeError error;
-};
-
-/// A field's path, built into a string only when a check fails.
-struct Field {
-  std::string_view name;
-  std::string_view list = {};
-  std::size_t index = 0;
-  std::string_view outer = {};  // for nested lists: "followers[1].l_m[0]"
-  std::size_t outer_index = 0;
-
-  std::string str() const {
-    std::string s;
-    if (!outer.empty()) s += std::string(outer) + "[" + std::to_string(outer_index) + "].";
-    if (!list.empty()) s += std::string(list) + "[" + std::to_string(index) + "]";
-    if (!list.empty() && !name.empty()) s += ".";
-    s += name;
-    return s;
-  }
-};
-
-[[noreturn]] void reject(RejectReason reason, const Field& f, std::string detail) {
-  throw Rejected{DecodeError{reason, f.str(), std::move(detail)}};
-}
-
-std::uint16_t checked_camera(std::uint16_t id) {
-  if (id >= kMaxCameras)
-    reject(RejectReason::out_of_range, {"camera_id"},
-           std::to_string(id) + " not in [0, " + std::to_string(kMaxCameras - 1) + "]");
-  return id;
-}
-
-std::string num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.9g", v);
-  return buf;
-}
-
-double finite(double v, const Field& f) {
-  if (!std::isfinite(v)) reject(RejectReason::not_finite, f, num(v));
-  return v;
-}
-
-[[noreturn, gnu::cold, gnu::noinline]] void reject_range(double v, double lo, double hi, const Field& f) {
-  finite(v, f);
-  reject(RejectReason::out_of_range, f, num(v) + " not in [" + num(lo) + ", " + num(hi) + "]");
-}
-
-// Inline with the check first: every entry of every `poses` a robot reads passes four (PERFORMANCE.md).
-// A value within finite bounds is finite; anything else is refused as before (not finite, then out of range).
-inline double in_range(double v, double lo, double hi, const Field& f) {
-  if (v >= lo && v <= hi) [[likely]]
-    return v;
-  reject_range(v, lo, hi, f);
-}
-
-double positive(double v, double hi, const Field& f) {
-  finite(v, f);
-  if (!(v > 0.0) || v > hi) reject(RejectReason::out_of_range, f, num(v) + " not in (0, " + num(hi) + "]");
-  return v;
-}
-
-double stamp(double v, const Field& f) { return in_range(v, 0.0, 1e12, f); }
-double coordinate(double v, const Field& f) { return in_range(v, -kMaxCoordinate_m, kMaxCoordinate_m, f); }
-// Headings may arrive unwrapped by at most one turn; decoding wraps them.
-double heading(double v, const Field& f) { return wrap_angle(in_range(v, -2.0 * kPi, 2.0 * kPi, f)); }
-double speed(double v, const Field& f) { return in_range(v, -kMaxSpeed_mps, kMaxSpeed_mps, f); }
-
-template <class V>
-std::size_t count(const V* v, std::size_t max, const Field& f) {
-  const std::size_t n = v ? v->size() : 0;
-  if (n > max) reject(RejectReason::out_of_range, f, std::to_string(n) + " elements, at most " + std::to_string(max));
-  return n;
-}
-
-std::string text(const flatbuffers::String* s, const Field& f) {
-  if (!s) return {};
-  if (s->size() > kMaxStringLength)
-    reject(RejectReason::out_of_range, f,
-           std::to_string(s->size()) + " bytes, at most " + std::to_string(kMaxStringLength));
-  return s->str();
-}
-
-template <class E>
-E enum_value(int raw, int max, const Field& f) {
-  if (raw < 0 || raw > max) reject(RejectReason::out_of_range, f, "unknown enum value " + std::to_string(raw));
-  return static_cast<E>(raw);
-}
-
-template <class Table>
-const Table* verified_root(Bytes payload, std::vector<std::uint64_t>& aligned) {
-  if (payload.size() < 8)  // root offset + vtable offset: nothing shorter can be a table
-    reject(RejectReason::corrupt, Field{""}, "payload of " + std::to_string(payload.size()) + " bytes is truncated");
-  const std::uint8_t* data = payload.data();
-  // FlatBuffers reads scalars in place; a ZeroMQ frame may sit at any address (small frames live
-  // inside zmq_msg_t), so copy to 8-byte aligned storage when needed.
-  if (reinterpret_cast<std::uintptr_t>(data) % alignof(std::uint64_t) != 0) {
-    aligned.resize((payload.size() + 7) / 8);
-    std::memcpy(aligned.data(), payload.data(), payload.size());
-    data = reinterpret_cast<const std::uint8_t*>(aligned.data());
-  }
-  flatbuffers::Verifier verifier(data, payload.size(), /*max_depth=*/16, /*max_tables=*/100000);
-  if (!verifier.VerifyBuffer<Table>(nullptr))
-    reject(RejectReason::corrupt, Field{""},
-           "flatbuffers verifier failed (truncated, corrupt or missing required field)");
-  const Table* t = flatbuffers::GetRoot<Table>(data);
-  const auto major = t->protocol()->major_version();
-  if (major < kOldestReadableMajor || major > kProtocolMajor)
-    reject(RejectReason::wrong_major_version, Field{"protocol.major_version"},
-           std::to_string(major) + ", this reader speaks " + std::to_string(kOldestReadableMajor) + ".x to " +
-               std::to_string(kProtocolMajor) + ".x");
-  return t;
-}
-
-/// A group name field (absent = "", the default group); 1.x messages have none.
-std::string group_name(const flatbuffers::String* s, const Field& f) {
-  std::string g = text(s, f);
-  if (auto why = refuse_group_name(g)) reject(RejectReason::out_of_range, f, *why);
-  return g;
-}
-
-// The verifier checks a vector of structs for bounds but not for the structs' own alignment, so
-// a crafted buffer can place 8-byte fields at 4-byte boundaries: copy each element out instead
-// of reading it in place (found by fuzz_decode).
-template <class S>
-S element(const flatbuffers::Vector<const S*>* v, std::size_t i) {
-  S s;
-  std::memcpy(static_cast<void*>(&s), v->Data() + i * sizeof(S), sizeof(S));
-  return s;
-}
-
-/// The same for a vector of doubles (fuzz_decode found an l_m vector at a 4-byte boundary).
-double element(const flatbuffers::Vector<double>* v, std::size_t i) {
-  double d;
-  std::memcpy(&d, v->Data() + i * sizeof(double), sizeof d);
-  return flatbuffers::EndianScalar(d);
-}
-
-/// A list of engage ids (3.0): each non-zero, at most `max`, read element by element (alignment, as above).
-std::vector<EngageId> engage_ids(const flatbuffers::Vector<std::uint64_t>* v, std::size_t max, std::string_view name) {
-  const std::size_t n = count(v, max, Field{name});
-  std::vector<EngageId> ids(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint64_t id;
-    std::memcpy(&id, v->Data() + i * sizeof id, sizeof id);
-    ids[i] = flatbuffers::EndianScalar(id);
-    if (ids[i] == 0) reject(RejectReason::out_of_range, {"", name, i}, "engage id 0 (ids are non-zero)");
-  }
-  return ids;
-}
-
-[[gnu::always_inline]] inline RobotPose robot_pose(const w::RobotPose& p, std::string_view list, std::size_t i) {
-  RobotPose r;
-  r.id = p.id();
-  r.x_m = coordinate(p.x_m(), {"x_m", list, i});
-  r.y_m = coordinate(p.y_m(), {"y_m", list, i});
-  r.heading_rad = heading(p.heading_rad(), {"heading_rad", list, i});
-  r.quality = in_range(p.quality(), 0.0, 1.0, {"quality", list, i});
-  r.lost = p.lost();
-  return r;
-}
+namespace codec {
 
 // ---- per-type decoders --------------------------------------------------------------------------
-
-template <class T>
-struct Decoder;
 
 template <>
 struct Decoder<Poses> {
@@ -328,13 +148,15 @@ struct Decoder<RobotState> {
     m.loop_period_mean_s = in_range(t->loop_period_mean_s(), 0.0, 1e6, {"loop_period_mean_s"});
     m.loop_period_max_s = in_range(t->loop_period_max_s(), 0.0, 1e6, {"loop_period_max_s"});
     m.loop_overruns = t->loop_overruns();
-    m.echoed = {t->formation_seq(), t->goal_seq(), t->path_seq(), t->params_seq(), t->estop_seq()};
+    m.echoed = {t->formation_seq(), t->goal_seq(), t->path_seq(), t->params_seq(), t->estop_seq(), t->external_seq()};
     m.deadlock_recoveries = t->deadlock_recoveries();
     // A 1.x robot knows only the default group.
     if (t->protocol()->major_version() < 2 || t->in_group()) m.group = group_name(t->group(), {"group"});
     m.estop_engages = engage_ids(t->estop_engages(), kMaxEstopEngages, "estop_engages");
     m.stalled = t->stalled();
     m.leader_stalls = t->leader_stalls();
+    m.velocity_seq = t->velocity_seq();
+    if (!std::isnan(t->command_age_s())) m.command_age_s = in_range(t->command_age_s(), 0.0, 1e12, {"command_age_s"});
     return m;
   }
 };
@@ -519,7 +341,7 @@ struct Decoder<BrokerStats> {
 };
 
 template <class T>
-Decoded<Message> as_message(Bytes payload) {
+Decoded<Message> as_message(Bytes payload) {  // codec_external.cpp's types are instantiated there (see below)
   auto d = decode<T>(payload);
   if (!d) return Decoded<Message>::failure(d.error());
   return Message(std::move(d).value());
@@ -531,17 +353,8 @@ Decoded<Message> mismatch(std::uint16_t topic_id, std::uint16_t payload_id) {
        "payload id " + std::to_string(payload_id) + " on the topic of robot " + std::to_string(topic_id)});
 }
 
-}  // namespace
+}  // namespace codec
 
-template <class T>
-Decoded<T> decode(Bytes payload) {
-  std::vector<std::uint64_t> aligned;
-  try {
-    return Decoder<T>::run(payload, aligned);
-  } catch (const Rejected& r) {
-    return Decoded<T>::failure(r.error);
-  }
-}
 
 // ---- poses read in place ------------------------------------------------------------------------
 
@@ -671,147 +484,10 @@ Decoded<Message> decode_message(std::string_view topic, Bytes payload) {
     case TopicKind::params: return as_message<ParamsCmd>(payload);
     case TopicKind::estop: return as_message<EstopCmd>(payload);
     case TopicKind::broker_stats: return as_message<BrokerStats>(payload);
+    case TopicKind::external: return as_message<ExternalCmd>(payload);
+    case TopicKind::velocity: return as_message<VelocityCmd>(payload);
   }
   return Decoded<Message>::failure({RejectReason::unknown_topic, "", "unhandled kind"});
-}
-
-// ---- encoders -----------------------------------------------------------------------------------
-
-Buffer encode(const Poses& m) {
-  flatbuffers::FlatBufferBuilder fbb(64 + 48 * m.robots.size());
-  std::vector<w::RobotPose> robots;
-  robots.reserve(m.robots.size());
-  for (const auto& r : m.robots) robots.push_back(to_wire(r));
-  const auto vec = fbb.CreateVectorOfStructs(robots);
-  fbb.Finish(w::CreatePoses(fbb, &kVersion, m.frame_seq, m.capture_time_s, vec, m.camera_id));
-  return finish(fbb);
-}
-
-Buffer encode(const SinglePose& m) {
-  flatbuffers::FlatBufferBuilder fbb(128);
-  const auto p = to_wire(m.pose);
-  fbb.Finish(w::CreateSinglePose(fbb, &kVersion, m.frame_seq, m.capture_time_s, &p, m.camera_id));
-  return finish(fbb);
-}
-
-Buffer encode(const Obstacles& m) {
-  flatbuffers::FlatBufferBuilder fbb(64 + 24 * m.circles.size());
-  std::vector<w::Circle> circles;
-  for (const auto& c : m.circles) circles.emplace_back(c.x_m, c.y_m, c.radius_m);
-  const auto vec = fbb.CreateVectorOfStructs(circles);
-  fbb.Finish(w::CreateObstacles(fbb, &kVersion, m.stamp_s, vec, m.camera_id));
-  return finish(fbb);
-}
-
-Buffer encode(const RobotState& m) {
-  flatbuffers::FlatBufferBuilder fbb(256);
-  const auto err = fbb.CreateString(m.last_error);
-  const auto fw = fbb.CreateString(m.firmware_version);
-  const w::Pose2 pose(m.pose.x_m, m.pose.y_m, m.pose.heading_rad);
-  const auto group = m.group ? fbb.CreateString(*m.group) : flatbuffers::Offset<flatbuffers::String>();
-  fbb.Finish(w::CreateState(
-      fbb, &kVersion, m.id, m.stamp_s, static_cast<w::Mode>(m.mode), &pose, m.v_mps, m.w_radps, m.left_mps, m.right_mps,
-      m.pose_age_s, m.battery_v.value_or(std::numeric_limits<double>::quiet_NaN()), err, fw, m.loop_period_mean_s,
-      m.loop_period_max_s, m.loop_overruns, m.echoed.formation, m.echoed.goal, m.echoed.path, m.echoed.params,
-      m.echoed.estop, m.deadlock_recoveries, group, m.group.has_value(),
-      m.estop_engages.empty() ? flatbuffers::Offset<flatbuffers::Vector<std::uint64_t>>()
-                              : fbb.CreateVector(m.estop_engages),
-      m.stalled, m.leader_stalls));
-  return finish(fbb);
-}
-
-Buffer encode(const Wheels& m) {
-  flatbuffers::FlatBufferBuilder fbb(96);
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  fbb.Finish(w::CreateWheels(fbb, &kVersion, m.id, m.stamp_s, m.left_mps, m.right_mps, m.left_duty.value_or(nan),
-                             m.right_duty.value_or(nan)));
-  return finish(fbb);
-}
-
-Buffer encode(const FormationCmd& m) {
-  flatbuffers::FlatBufferBuilder fbb(256);
-  std::vector<flatbuffers::Offset<w::FollowerSpec>> followers;
-  for (const auto& f : m.followers) {
-    const auto leaders = fbb.CreateVector(f.leaders);
-    const auto l = fbb.CreateVector(f.l_m);
-    followers.push_back(w::CreateFollowerSpec(fbb, f.id, static_cast<w::FormationLaw>(f.law), leaders, l, f.psi_rad,
-                                              static_cast<w::BearingFrame>(f.frame), f.side));
-  }
-  const auto preset = m.preset.empty() ? flatbuffers::Offset<flatbuffers::String>() : fbb.CreateString(m.preset);
-  const auto vec = fbb.CreateVector(followers);
-  const auto group = fbb.CreateString(m.group);
-  const auto members =
-      m.members.empty() ? flatbuffers::Offset<flatbuffers::Vector<std::uint16_t>>() : fbb.CreateVector(m.members);
-  fbb.Finish(w::CreateFormationCmd(fbb, &kVersion, m.seq, m.leader_id, preset, m.spacing_m, vec, group, members));
-  return finish(fbb);
-}
-
-Buffer encode(const GoalCmd& m) {
-  flatbuffers::FlatBufferBuilder fbb(96);
-  const auto group = fbb.CreateString(m.group);
-  fbb.Finish(w::CreateGoalCmd(fbb, &kVersion, m.seq, m.x_m, m.y_m, m.speed_mps, group));
-  return finish(fbb);
-}
-
-Buffer encode(const PathCmd& m) {
-  flatbuffers::FlatBufferBuilder fbb(64 + 16 * m.waypoints.size());
-  std::vector<w::Point2> pts;
-  for (const auto& p : m.waypoints) pts.emplace_back(p.x_m, p.y_m);
-  const auto vec = fbb.CreateVectorOfStructs(pts);
-  const auto group = fbb.CreateString(m.group);
-  fbb.Finish(w::CreatePathCmd(fbb, &kVersion, m.seq, vec, m.speed_mps, group, m.corner_radius_m.value_or(-1.0)));
-  return finish(fbb);
-}
-
-Buffer encode(const ParamsCmd& m) {
-  flatbuffers::FlatBufferBuilder fbb(128);
-  std::vector<flatbuffers::Offset<w::Param>> params;
-  for (const auto& p : m.params) params.push_back(w::CreateParam(fbb, fbb.CreateString(p.key), p.value));
-  const auto vec = fbb.CreateVector(params);
-  const auto group = fbb.CreateString(m.group);
-  fbb.Finish(w::CreateParamsCmd(fbb, &kVersion, m.seq, vec, group));
-  return finish(fbb);
-}
-
-EngageId legacy_engage_id(std::uint64_t seq) {
-  // splitmix64's finaliser: a 2.x seq (wall-clock ms) spread over 64 bits, | 1 so it is never 0.
-  std::uint64_t z = seq + 0x9E3779B97F4A7C15ull;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return (z ^ (z >> 31)) | 1u;
-}
-
-Buffer encode(const EstopCmd& m) {
-  flatbuffers::FlatBufferBuilder fbb(96 + 8 * (m.engages.size() + m.releases.size()));
-  // Written even when equal to the default, so a reader of an older schema without the default
-  // still sees the value.
-  fbb.ForceDefaults(true);
-  const auto engages = fbb.CreateVector(m.engages);
-  const auto releases = fbb.CreateVector(m.releases);
-  fbb.Finish(w::CreateEstopCmd(fbb, &kVersion, m.seq, m.engaged(), engages, releases));
-  return finish(fbb);
-}
-
-Buffer encode(const BrokerStats& m) {
-  flatbuffers::FlatBufferBuilder fbb(128 + 64 * m.topics.size() + 96 * m.subscriber_stats.size());
-  std::vector<flatbuffers::Offset<w::TopicStats>> topics;
-  for (const auto& t : m.topics)
-    topics.push_back(
-        w::CreateTopicStats(fbb, fbb.CreateString(t.topic), t.messages, t.bytes, t.messages_per_s, t.bytes_per_s));
-  const auto vec = fbb.CreateVector(topics);
-  const auto id = fbb.CreateString(m.broker_id);
-  std::vector<flatbuffers::Offset<w::SubscriberStats>> subs;
-  for (const auto& s : m.subscriber_stats)
-    subs.push_back(w::CreateSubscriberStats(fbb, s.connection, fbb.CreateString(s.address), fbb.CreateString(s.name),
-                                            s.subscriptions, s.messages, s.bytes, s.messages_per_s, s.bytes_per_s));
-  const auto subs_vec = fbb.CreateVector(subs);
-  fbb.Finish(
-      w::CreateBrokerStats(fbb, &kVersion, m.stamp_s, m.uptime_s, m.subscribers, m.publishers, vec, id, subs_vec));
-  return finish(fbb);
-}
-
-Buffer encode(const Message& m) {
-  return std::visit([](const auto& v) { return encode(v); }, m);
 }
 
 std::string topic_of(const Message& m) {
@@ -827,6 +503,8 @@ std::string topic_of(const Message& m) {
     std::string operator()(const ParamsCmd&) const { return std::string(kParamsTopic); }
     std::string operator()(const EstopCmd&) const { return std::string(kEstopTopic); }
     std::string operator()(const BrokerStats&) const { return std::string(kBrokerStatsTopic); }
+    std::string operator()(const ExternalCmd&) const { return std::string(kExternalTopic); }
+    std::string operator()(const VelocityCmd&) const { return std::string(kVelocityTopic); }
   };
   return std::visit(Visitor{}, m);
 }

@@ -152,6 +152,14 @@ std::optional<MessageKey> message_key(std::string_view topic, Bytes payload) {
     case TopicKind::goal: return command_key(t, topic, w::GoalCmd::VT_SEQ, w::GoalCmd::VT_GROUP);
     case TopicKind::path: return command_key(t, topic, w::PathCmd::VT_SEQ, w::PathCmd::VT_GROUP);
     case TopicKind::params: return command_key(t, topic, w::ParamsCmd::VT_SEQ, w::ParamsCmd::VT_GROUP);
+    case TopicKind::external: return command_key(t, topic, w::ExternalCmd::VT_SEQ, w::ExternalCmd::VT_GROUP);
+    case TopicKind::velocity: {
+      // One step of one sender: its source id mixed into the key (two scripts' seqs are unrelated).
+      const auto from = t.scalar<std::uint64_t>(w::VelocityCmd::VT_SOURCE, 0);
+      const auto seq = t.scalar<std::uint64_t>(w::VelocityCmd::VT_SEQ, 0);
+      if (!from || !seq) return std::nullopt;
+      return MessageKey{source ^ (*from * 0x9E3779B97F4A7C15ull), *seq};
+    }
   }
   return std::nullopt;
 }

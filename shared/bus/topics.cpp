@@ -40,6 +40,7 @@ std::optional<ParsedTopic> parse_topic(std::string_view topic) {
       {kFormationTopic, TopicKind::formation}, {kGoalTopic, TopicKind::goal},
       {kPathTopic, TopicKind::path},           {kParamsTopic, TopicKind::params},
       {kEstopTopic, TopicKind::estop},         {kBrokerStatsTopic, TopicKind::broker_stats},
+      {kExternalTopic, TopicKind::external},   {kVelocityTopic, TopicKind::velocity},
   };
   for (const auto& f : kFixed) {
     if (topic == f.name) return ParsedTopic{f.kind, std::nullopt};
@@ -59,6 +60,8 @@ std::optional<ParsedTopic> parse_topic(std::string_view topic) {
   return std::nullopt;
 }
 
-bool is_latched(std::string_view topic) { return topic.starts_with(kCommandPrefix) || topic == kObstaclesTopic; }
+bool is_latched(std::string_view topic) {
+  return (topic.starts_with(kCommandPrefix) && topic != kVelocityTopic) || topic == kObstaclesTopic;
+}
 
 }  // namespace jetswarm::bus

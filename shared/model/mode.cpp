@@ -14,6 +14,8 @@ bus::Mode to_bus(control::Mode m) {
     case control::Mode::FormationFallback: return bus::Mode::formation_fallback;
     case control::Mode::Stale: return bus::Mode::stale;
     case control::Mode::Estop: return bus::Mode::estop;
+    case control::Mode::External: return bus::Mode::external;
+    case control::Mode::ExternalWaiting: return bus::Mode::external_waiting;
   }
   return bus::Mode::idle;
 }

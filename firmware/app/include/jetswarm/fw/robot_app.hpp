@@ -43,6 +43,12 @@ class RobotApp {
 
   /// Takes in one decoded message that arrived at local time now_s.
   void on_message(const bus::Message& message, double now_s);
+  /// Takes in this robot's entry of one cmd/velocity step (bus::find_velocity) that arrived at now_s: applied in
+  /// the external task if newer than the last step of its source and not delayed beyond the command timeout
+  /// (the sender's stamp on this clock by a ClockSync estimate); else dropped (velocity_steps_dropped()).
+  void on_velocity(const bus::VelocityFor& step, double now_s);
+  /// cmd/velocity steps dropped as repeated, reordered or delayed (not counting steps outside the external task).
+  std::uint64_t velocity_steps_dropped() const { return velocity_dropped_; }
   /// Takes in one `poses` read in place, reading only the entries this robot uses (needs_pose()). An
   /// error, and nothing taken in, when one of those is malformed: the message is refused as
   /// decode<Poses> would refuse it. For the entries it uses, the same as on_message(decode<Poses>).
@@ -131,6 +137,9 @@ class RobotApp {
   bool in_group(const std::string& group) const;
   void leave_group();
   void apply_params(const bus::ParamsCmd& cmd, double now_s);
+  void on_external(const bus::ExternalCmd& cmd, double now_s);
+  void apply_external(const bus::ExternalCmd& cmd);
+  void end_external(const char* why);
   void log_stall(const control::SafetyFilter::Output& safety);
   void log_leader_stall(const control::RobotOutput& out, double now_s);
 
@@ -178,8 +187,17 @@ class RobotApp {
   double path_corner_radius_m_ = 0.0;  // cmd/path corners: the radius the formation this robot leads can follow
   bool have_task_ = false;
   bool have_params_ = false;
+  // The external task (a user's own controller, docs/PROTOCOL.md 4c): the cmd/external in force, the last one
+  // an e-stop or another task ended (its replay must not restart it), the newest step's entry and its source.
+  std::optional<bus::ExternalCmd> external_;
+  std::optional<std::pair<std::string, std::uint64_t>> external_ended_;  // (group, seq)
+  std::optional<control::ExternalCommand> velocity_;
+  std::uint64_t velocity_source_ = 0;
+  std::uint64_t velocity_seq_ = 0;
+  ClockSync velocity_clock_{ClockSync::Mode::estimate};
+  std::uint64_t velocity_dropped_ = 0;
   struct GroupCommands {
-    std::optional<bus::Message> task;    // the group's newest cmd/goal or cmd/path
+    std::optional<bus::Message> task;    // the group's newest cmd/goal, cmd/path or cmd/external
     std::optional<bus::Message> params;  // its newest cmd/params
   };
   static constexpr std::size_t kMaxRememberedGroups = bus::kMaxGroups;

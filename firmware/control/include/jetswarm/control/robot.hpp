@@ -62,8 +62,31 @@ enum class Mode : std::uint8_t {
   FormationFallback,  // follower, l-l handed over to l-psi
   Stale,              // stopped: own pose or a leader's data too old
   Estop,
+  External,         // applying a user's velocity command (through the safety filter)
+  ExternalWaiting,  // external task, no command within its timeout: stopped
 };
 const char* to_string(Mode m);
+
+/// The external task (docs/CONTROL.md, "A user's own controller"): a user's velocity commands, each applied
+/// through the safety filter, the wheel limits and these acceleration limits.
+struct ExternalParams {
+  double command_timeout_s = 0.3;       // no command received for this long: stop
+  double si_offset_m = 0.05;            // single integrator: the point this far ahead of the axle is moved
+  double max_accel_mps2 = 1.0;          // |dv/dt| of the command applied (a stop is never slowed by it)
+  double max_ang_accel_radps2 = 10.0;   // |dw/dt|
+};
+
+/// The newest velocity command for this robot, stamped with its arrival on the robot's clock.
+struct ExternalCommand {
+  bool single_integrator = false;  // (a, b) = (vx, vy) world frame of the offset point; else (v, w)
+  double a = 0.0;
+  double b = 0.0;
+  double received_s = 0.0;
+};
+
+/// The unicycle twist that moves the point `offset_m` ahead of the axle at world velocity (vx, vy): the near-
+/// identity map Robotarium's si_to_uni_dyn uses (v = e . u, w = (e_perp . u) / offset).
+Twist single_integrator_to_unicycle(const Pose2& pose, double vx, double vy, double offset_m);
 
 /// A pose as measured by the camera, stamped at capture.
 struct PoseStamped {
@@ -88,6 +111,7 @@ struct RobotInput {
   std::span<const NeighbourInput> neighbours;
   std::span<const Circle> obstacles;
   bool estop = false;
+  std::optional<ExternalCommand> external;  // the external task's newest command (ignored outside it)
 };
 
 struct RobotOutput {
@@ -115,6 +139,10 @@ class RobotController {
   int id() const { return id_; }
   /// Leader task (used when this robot is the formation's leader, or when there is no formation).
   void set_leader_task(LeaderTask task, double start_time_s);
+  /// The external task (a user's own controller) on, with its limits, or off (nullopt): while on, the robot
+  /// applies RobotInput::external whatever its formation role, and stops when none came within the timeout.
+  void set_external(std::optional<ExternalParams> external);
+  bool external() const { return external_.has_value(); }
   /// This robot's place in the formation: leader, follower, or not in it (idle). A formation change
   /// switches the role without a restart.
   void set_formation(const Formation& formation);
@@ -137,6 +165,7 @@ class RobotController {
 
  private:
   Pose2 predict_self(const PoseStamped& m, double now_s) const;
+  std::pair<Mode, Twist> external_step(const RobotInput& in, const Pose2& self, double dt);
   void remember(double time_s, const Twist& applied);
   void learn_wheel_bias(const PoseStamped& m);
 
@@ -169,6 +198,8 @@ class RobotController {
   };
   std::map<int, Classified> comes_across_;  // ... in range, by id
   std::optional<double> last_step_s_;
+  std::optional<ExternalParams> external_;
+  Twist external_twist_;  // the last external command applied (acceleration limits count from it)
   // Performed twists of the last steps, for predicting the pose through the camera latency, with the
   // distance and yaw performed before each (since the controller started), for the wheel-bias estimate.
   struct Applied {

@@ -20,7 +20,7 @@ namespace jetswarm::bus {
 
 /// Protocol version written into every message (mirrors ProtocolMajor/ProtocolMinor in the schema).
 inline constexpr std::uint16_t kProtocolMajor = 3;
-inline constexpr std::uint16_t kProtocolMinor = 2;
+inline constexpr std::uint16_t kProtocolMinor = 3;
 /// The older major this reader still decodes (docs/PROTOCOL.md 5): 1.x commands read as the default group.
 inline constexpr std::uint16_t kOldestReadableMajor = 1;
 
@@ -109,6 +109,8 @@ enum class Mode : std::uint8_t {
   formation_fallback,
   stale,
   estop,
+  external,          // 3.3: applying the newest cmd/velocity entry
+  external_waiting,  // 3.3: external task, no entry within its timeout: stopped
 };
 std::string_view to_string(Mode mode);
 
@@ -119,6 +121,7 @@ struct CommandSeqs {
   std::uint64_t path = 0;
   std::uint64_t params = 0;
   std::uint64_t estop = 0;
+  std::uint64_t external = 0;  // since 3.3
 };
 
 /// `state/<id>/`.
@@ -149,6 +152,10 @@ struct RobotState {
   /// and its stalls since start (a 3.0 state reads as false, 0).
   bool stalled = false;
   std::uint32_t leader_stalls = 0;
+  /// Since 3.3: the cmd/velocity step applied last (its seq; 0: none) and how long ago it arrived (this robot's
+  /// clock; nullopt: none since the external task began). The cmd/external echo is echoed.external.
+  std::uint64_t velocity_seq = 0;
+  std::optional<double> command_age_s = std::nullopt;
 };
 
 /// `wheels/<id>/`.
@@ -237,6 +244,48 @@ struct EstopCmd {
   bool engaged() const { return !engages.empty(); }
 };
 
+/// Since 3.3, `cmd/external` (latched per group): the group's task becomes applying cmd/velocity
+/// (docs/PROTOCOL.md 4c). At least one member; the bounds are the decoder's.
+struct ExternalCmd {
+  std::uint64_t seq = 0;
+  std::string group;
+  std::vector<std::uint16_t> members;
+  double command_timeout_s = 0.3;  // [kMinCommandTimeout_s, kMaxCommandTimeout_s]
+  double si_offset_m = 0.05;       // [0.01, 0.5]
+};
+inline constexpr double kMinCommandTimeout_s = 0.05;
+inline constexpr double kMaxCommandTimeout_s = 1.0;
+inline constexpr double kMinSiOffset_m = 0.01;
+inline constexpr double kMaxSiOffset_m = 0.5;
+
+enum class VelocityKind : std::uint8_t { unicycle, single_integrator };
+
+/// One robot's entry of a velocity step: unicycle (a = v m/s, b = w rad/s) or single integrator (a = vx, b = vy,
+/// m/s in the world frame, of the point si_offset_m ahead of the axle).
+struct VelocityEntry {
+  std::uint16_t id = 0;
+  double a = 0.0;
+  double b = 0.0;
+};
+
+/// Since 3.3, `cmd/velocity` (never latched): one step of a user's controller (docs/PROTOCOL.md 4c).
+struct VelocityCmd {
+  std::uint64_t source = 0;  // the sender's random id, non-zero
+  std::uint64_t seq = 0;     // +1 per step of the source
+  double stamp_s = 0.0;      // the sender's monotonic clock
+  VelocityKind kind = VelocityKind::unicycle;
+  std::vector<VelocityEntry> entries;  // ids unique
+};
+
+/// One robot's entry of a `cmd/velocity` payload, found in place (`find_velocity`).
+struct VelocityFor {
+  std::uint64_t source = 0;
+  std::uint64_t seq = 0;
+  double stamp_s = 0.0;
+  VelocityKind kind = VelocityKind::unicycle;
+  std::optional<VelocityEntry> entry;  // nullopt: the step has none for this robot
+};
+
 struct TopicStats {
   std::string topic;
   std::uint64_t messages = 0;
@@ -270,7 +319,17 @@ struct BrokerStats {
 
 /// Any decoded payload; the alternative matches the topic's TopicKind.
 using Message = std::variant<Poses, SinglePose, Obstacles, RobotState, Wheels, FormationCmd, GoalCmd, PathCmd,
-                             ParamsCmd, EstopCmd, BrokerStats>;
+                             ParamsCmd, EstopCmd, BrokerStats, ExternalCmd, VelocityCmd>;
+
+/// The group a group command names (cmd/formation, goal, path, params, external); nullptr for any other message.
+inline const std::string* command_group(const Message& m) {
+  return std::visit(
+      [](const auto& c) -> const std::string* {
+        if constexpr (requires { c.seq; c.group; }) return &c.group;  // a command (a state's group is optional)
+        return nullptr;
+      },
+      m);
+}
 
 // ---- errors -------------------------------------------------------------------------------------
 
@@ -311,6 +370,8 @@ Buffer encode(const PathCmd& m);
 Buffer encode(const ParamsCmd& m);
 Buffer encode(const EstopCmd& m);
 Buffer encode(const BrokerStats& m);
+Buffer encode(const ExternalCmd& m);
+Buffer encode(const VelocityCmd& m);
 /// Encodes whichever alternative `m` holds.
 Buffer encode(const Message& m);
 
@@ -320,6 +381,11 @@ Decoded<T> decode(Bytes payload);
 
 /// Decodes a payload by its topic, and checks that a per-robot topic's id matches the payload's.
 Decoded<Message> decode_message(std::string_view topic, Bytes payload);
+
+/// One robot's entry of a `cmd/velocity` payload read in place (a robot's: docs/PROTOCOL.md 4c). Checks the whole step's header (verifier, major version, source, stamp, count) and only `id`'s entry (its
+/// values, as decode<VelocityCmd> checks them); entries of other robots are never read. Duplicate ids are
+/// refused by decode<VelocityCmd>; this reader takes the first.
+Decoded<VelocityFor> find_velocity(Bytes payload, std::uint16_t id);
 
 /// A `poses` payload read in place, for a reader that needs a few of its entries (a robot: its own,
 /// its formation's, its near neighbours'; docs/PROTOCOL.md 5, "Reading part of `poses`"). `assign`

@@ -16,6 +16,10 @@ inline constexpr std::string_view kGoalTopic = "cmd/goal";
 inline constexpr std::string_view kPathTopic = "cmd/path";
 inline constexpr std::string_view kParamsTopic = "cmd/params";
 inline constexpr std::string_view kEstopTopic = "cmd/estop";
+/// Since 3.3: a group's task becomes a user's controller (latched per group), and that controller's steps (never
+/// latched: a step is worthless once the next exists).
+inline constexpr std::string_view kExternalTopic = "cmd/external";
+inline constexpr std::string_view kVelocityTopic = "cmd/velocity";
 inline constexpr std::string_view kBrokerStatsTopic = "stats/broker";
 /// Prefix of every operator command (subscribe to it to get all of them).
 inline constexpr std::string_view kCommandPrefix = "cmd/";
@@ -49,6 +53,8 @@ enum class TopicKind : std::uint8_t {
   params,
   estop,
   broker_stats,
+  external,
+  velocity,
 };
 
 struct ParsedTopic {
@@ -60,7 +66,7 @@ struct ParsedTopic {
 /// "state/1" without the trailing '/', and ids above 65535).
 std::optional<ParsedTopic> parse_topic(std::string_view topic);
 
-/// True for the topics the broker latches (replays to new subscribers): cmd/* and obstacles.
+/// True for the topics the broker latches (replays to new subscribers): cmd/* but cmd/velocity, and obstacles.
 bool is_latched(std::string_view topic);
 
 }  // namespace jetswarm::bus
