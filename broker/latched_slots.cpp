@@ -35,7 +35,10 @@ std::string_view group_of(const bus::Message& m) {
         using T = std::decay_t<decltype(cmd)>;
         if constexpr (std::is_same_v<T, bus::Obstacles>)
           return std::string_view(kCameraKeys.text[cmd.camera_id].data());  // decode bounds camera_id
-        else if constexpr (requires { cmd.seq; cmd.group; })
+        else if constexpr (requires {
+                             cmd.seq;
+                             cmd.group;
+                           })
           return std::string_view(cmd.group);  // a group command (bus::command_group)
         else
           return {};

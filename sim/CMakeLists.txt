@@ -4,7 +4,7 @@ find_package(nlohmann_json REQUIRED)
 # One floor for both modes (floor.cpp: the World); the robots on it are swarm-fw's RobotApp and send what
 # swarm-fw's sim board sends (drivers::sim_board_wheels, pure: no I2C is linked for it).
 add_subdirectory(scenario)
-add_library(jetswarm_sim STATIC floor.cpp robot_host.cpp simulator.cpp metrics.cpp stuck.cpp report.cpp)
+add_library(jetswarm_sim STATIC floor.cpp robot_host.cpp simulator.cpp lockstep.cpp metrics.cpp stuck.cpp report.cpp)
 add_library(jetswarm::sim ALIAS jetswarm_sim)
 target_include_directories(jetswarm_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(jetswarm_sim PUBLIC jetswarm::scenario jetswarm::control jetswarm::robot_host jetswarm::config jetswarm::bus
@@ -12,7 +12,7 @@ target_link_libraries(jetswarm_sim PUBLIC jetswarm::scenario jetswarm::control j
 jetswarm_target(jetswarm_sim)
 
 # World mode: the floor and the camera for real swarm-fw processes, over the bus.
-add_library(jetswarm_sim_world STATIC world.cpp bus_report.cpp cli.cpp foxglove_mcap.cpp)
+add_library(jetswarm_sim_world STATIC world.cpp bus_report.cpp cli.cpp lockstep_server.cpp foxglove_mcap.cpp)
 add_library(jetswarm::sim_world ALIAS jetswarm_sim_world)
 target_link_libraries(jetswarm_sim_world PUBLIC jetswarm::sim jetswarm::bus CLI11::CLI11 PRIVATE jetswarm::fw_config jetswarm::foxglove jetswarm::log jetswarm::mcap jetswarm::process jetswarm::time)
 target_compile_definitions(jetswarm_sim_world PRIVATE JETSWARM_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_run.py")

@@ -1,4 +1,5 @@
 #include "jetswarm/sim/cli.hpp"
+#include "jetswarm/sim/lockstep_server.hpp"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -258,6 +259,31 @@ void add_world_command(CLI::App& app, CliContext& ctx) {
       Scenario sc = load_scenario(args->scenario_path);
       apply_camera_overrides(sc, args->camera);
       return run_world(sc, args->options);
+    };
+  });
+}
+
+void add_lockstep_command(CLI::App& app, CliContext& ctx) {
+  auto* lockstep = app.add_subcommand(
+      "lockstep", "serve the simulator to a user's script, stepped by it (Python: jetswarm.simulate; docs/PYTHON.md)");
+  struct LockstepArgs {
+    std::string scenario_path;
+    std::string bind = "tcp://127.0.0.1:*";
+    std::optional<std::uint64_t> seed;
+    double idle_timeout_s = 600.0;
+  };
+  auto args = std::make_shared<LockstepArgs>();
+  lockstep->add_option("scenario", args->scenario_path, "scenario file: robots, start poses, camera, wheels, obstacles")
+      ->required();
+  lockstep->add_option("--bind", args->bind, "the REP socket's address (prints 'endpoint EP' once bound)");
+  lockstep->add_option("--seed", args->seed, "override the scenario's random seed");
+  lockstep->add_option("--idle-timeout", args->idle_timeout_s, "exit (status 1) after this long without a request, s")
+      ->check(finite_in(0.1, 1e6));
+  lockstep->callback([&ctx, args] {
+    ctx.action = [args] {
+      Scenario sc = load_scenario(args->scenario_path);
+      if (args->seed) sc.seed = *args->seed;
+      return serve_lockstep(sc, args->bind, args->idle_timeout_s);
     };
   });
 }

@@ -18,7 +18,7 @@ add_jetswarm_test(test_process SOURCES process/test_process.cpp LIBS jetswarm::p
 
 if(NOT JETSWARM_FIRMWARE_ONLY)
   if(TARGET jetswarm_sim)
-    add_jetswarm_test(test_sim SOURCES sim/test_sim.cpp sim/test_world_config.cpp sim/test_floor.cpp
+    add_jetswarm_test(test_sim SOURCES sim/test_sim.cpp sim/test_world_config.cpp sim/test_floor.cpp sim/test_lockstep.cpp
                       LIBS jetswarm::sim jetswarm::sim_world jetswarm::fw_config jetswarm::test_support TIMEOUT 600)
     if(TARGET jetswarm_vision)  # the rendered cameras' swarm-vision configs (test_world_config.cpp)
       target_link_libraries(test_sim PRIVATE jetswarm::vision)

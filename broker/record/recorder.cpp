@@ -30,6 +30,8 @@ std::string_view schema_name_for(std::string_view topic) {
     case bus::TopicKind::params: return "jetswarm.wire.ParamsCmd";
     case bus::TopicKind::estop: return "jetswarm.wire.EstopCmd";
     case bus::TopicKind::broker_stats: return "jetswarm.wire.BrokerStats";
+    case bus::TopicKind::external: return "jetswarm.wire.ExternalCmd";
+    case bus::TopicKind::velocity: return "jetswarm.wire.VelocityCmd";
   }
   return {};
 }

@@ -321,8 +321,7 @@ void RobotApp::on_estop(const bus::EstopCmd& e) {
   if (estop_) {
     log_->warn("e-stop ENGAGED (seq {}, {} engage(s) in force)", e.seq, estop_latch_.active().size());
     end_external("the e-stop");  // after the resume a user's script must ask again (docs/PROTOCOL.md 4c)
-  }
-  else
+  } else
     log_->warn("e-stop released (resume seq {})", e.seq);
 }
 
@@ -460,18 +459,20 @@ void RobotApp::on_velocity(const bus::VelocityFor& step, double now_s) {
   }
   const bool reordered = step.seq <= velocity_seq_;
   const bool outlier = !reordered && !velocity_clock_.observe(step.stamp_s, now_s);
-  const bool delayed = !reordered && !outlier && now_s - velocity_clock_.to_local(step.stamp_s) > external_->command_timeout_s;
+  const bool delayed =
+      !reordered && !outlier && now_s - velocity_clock_.to_local(step.stamp_s) > external_->command_timeout_s;
   if (reordered || outlier || delayed) {
     if (velocity_dropped_++ % 100 == 0)
       log_->warn("cmd/velocity step {} of source {:016x} dropped: {} ({} so far)", step.seq, step.source,
-                 reordered ? "not newer than the last applied" : outlier ? "its stamp is off the sender's clock"
-                                                                         : "delayed beyond the command timeout",
+                 reordered ? "not newer than the last applied"
+                 : outlier ? "its stamp is off the sender's clock"
+                           : "delayed beyond the command timeout",
                  velocity_dropped_);
     return;
   }
   velocity_seq_ = step.seq;
-  velocity_ = control::ExternalCommand{step.kind == bus::VelocityKind::single_integrator, step.entry->a, step.entry->b,
-                                       now_s};
+  velocity_ =
+      control::ExternalCommand{step.kind == bus::VelocityKind::single_integrator, step.entry->a, step.entry->b, now_s};
 }
 
 void RobotApp::leave_group() {
@@ -655,8 +656,8 @@ RobotApp::Step RobotApp::step(double now_s) {
   const bool changed = !last_state_ || last_state_->mode != s.mode || last_state_->last_error != s.last_error ||
                        last_state_->stalled != s.stalled || last_state_->echoed.formation != s.echoed.formation ||
                        last_state_->echoed.goal != s.echoed.goal || last_state_->echoed.estop != s.echoed.estop ||
-                       last_state_->echoed.external != s.echoed.external ||
-                       last_state_->group != s.group || last_state_->estop_engages != s.estop_engages;
+                       last_state_->echoed.external != s.echoed.external || last_state_->group != s.group ||
+                       last_state_->estop_engages != s.estop_engages;
   const bool twist_changed = last_state_ && (std::abs(last_state_->v_mps - s.v_mps) > 1e-4 ||
                                              std::abs(last_state_->w_radps - s.w_radps) > 1e-4);
   // 1 ms of slack: a 50 Hz loop's ticks never quite add up to the period in floating point.

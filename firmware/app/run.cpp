@@ -46,6 +46,20 @@ class StateSubscriptions {
   StateInterest interest_;  // every robot's until the first poses
 };
 
+/// This poll's cmd/velocity steps, newest first until one reads: only this robot's entry of it is read (in
+/// place); a refused step is counted as the subscriber counts its own refusals, and the one before it tried.
+void take_velocity(RobotApp& app, bus::Subscriber& sub, const std::vector<zmq::message_t>& raw, double now_s) {
+  for (auto it = raw.rbegin(); it != raw.rend(); ++it) {
+    const auto step = bus::find_velocity({static_cast<const std::uint8_t*>(it->data()), it->size()},
+                                         static_cast<std::uint16_t>(app.id()));
+    if (step) {
+      app.on_velocity(step.value(), now_s);
+      return;
+    }
+    sub.record_rejection(bus::kVelocityTopic, step.error());
+  }
+}
+
 }  // namespace
 
 int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optional<double> max_duration_s,
@@ -105,7 +119,9 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
   LatencyStats latency_tick;
   std::uint64_t wakeups = 0;  // the loop's turns (each a poll), against its steps: no busy waiting
   std::uint64_t steps = 0;
-  std::vector<zmq::message_t> raw_poses;  // this poll's poses payloads, oldest first
+  std::vector<zmq::message_t> raw_poses;     // this poll's poses payloads, oldest first
+  std::vector<zmq::message_t> raw_velocity;  // ... and cmd/velocity steps (its own entry read in place)
+  const bus::Subscriber::RawFeed raw_feeds[] = {{bus::kPosesTopic, &raw_poses}, {bus::kVelocityTopic, &raw_velocity}};
   bus::PosesView poses;
   while (!stop_requested()) {
     const double now0 = monotonic_s();
@@ -117,8 +133,9 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     ++wakeups;
     bus::Latest latest;
     raw_poses.clear();
+    raw_velocity.clear();
     try {
-      latest = sub.poll_latest(wait, bus::kPosesTopic, raw_poses);
+      latest = sub.poll_latest(wait, raw_feeds);
     } catch (const zmq::error_t& e) {
       if (e.num() != EINTR) throw;  // the motors stop on the way out (GuardedDrive)
       continue;                     // a signal: the loop condition sees the stop request
@@ -127,6 +144,7 @@ int run_robot(const RunConfig& cfg_in, const GlobalOptions& global, std::optiona
     bool new_pose = false;
     if (latest.after_connection) app.on_bus_connected();
     for (const auto& e : latest) app.on_message(e.message, now);
+    take_velocity(app, sub, raw_velocity, now);
     // Poses are read in place, only the entries this robot uses: the newest that is valid (a refused one
     // is counted, and the one before it is tried, as poll_latest keeps the newest valid of a topic).
     for (auto it = raw_poses.rbegin(); it != raw_poses.rend() && !new_pose; ++it) {

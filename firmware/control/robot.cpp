@@ -73,9 +73,9 @@ std::pair<Mode, Twist> RobotController::external_step(const RobotInput& in, cons
     external_twist_ = {};
     return {Mode::ExternalWaiting, {}};
   }
-  const Twist want =
-      cmd->single_integrator ? single_integrator_to_unicycle(self, cmd->a, cmd->b, external_->si_offset_m)
-                             : Twist{cmd->a, cmd->b};
+  const Twist want = cmd->single_integrator
+                         ? single_integrator_to_unicycle(self, cmd->a, cmd->b, external_->si_offset_m)
+                         : Twist{cmd->a, cmd->b};
   // Acceleration limits from the command applied last (the first step after a stop starts from rest).
   const double dv = external_->max_accel_mps2 * dt;
   const double dw = external_->max_ang_accel_radps2 * dt;

@@ -21,11 +21,12 @@ std::optional<std::string> group_of(const bus::Message& m) {
 }
 
 bool discovers(const bus::Message& command, const bus::RobotState& state) {
-  // A goal, path or params command is for the robots its group has; a formation (or an external task)
-  // defines its group, so every robot may take part (a preset without members is laid over all); the e-stop is everyone's.
-  if (std::holds_alternative<bus::FormationCmd>(command) || std::holds_alternative<bus::EstopCmd>(command) ||
-      std::holds_alternative<bus::ExternalCmd>(command))
-    return true;  // cmd/external, like a formation, names its members
+  // A goal, path or params command is for the robots its group has; a formation defines its group, so
+  // every robot may take part (a preset without members is laid over all); the e-stop is everyone's.
+  if (std::holds_alternative<bus::FormationCmd>(command) || std::holds_alternative<bus::EstopCmd>(command)) return true;
+  // cmd/external names its members, and only they echo it.
+  if (const auto* x = std::get_if<bus::ExternalCmd>(&command))
+    return std::find(x->members.begin(), x->members.end(), state.id) != x->members.end();
   const auto group = group_of(command);
   return !group || state.group == group;
 }

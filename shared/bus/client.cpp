@@ -1,5 +1,6 @@
 #include "jetswarm/bus/client.hpp"
 
+#include <algorithm>
 #include <type_traits>
 #include <variant>
 
@@ -209,6 +210,11 @@ Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::size_t ma
 
 Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::string_view raw_topic,
                                std::vector<zmq::message_t>& raw, std::size_t max_drain) {
+  const RawFeed feed{raw_topic, &raw};
+  return poll_latest(timeout, raw_topic.empty() ? std::span<const RawFeed>() : std::span(&feed, 1), max_drain);
+}
+
+Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::span<const RawFeed> raw, std::size_t max_drain) {
   Latest latest;
   bool wait = true;
   for (std::size_t i = 0; i < max_drain; ++i) {
@@ -221,8 +227,9 @@ Latest Subscriber::poll_latest(std::chrono::milliseconds timeout, std::string_vi
     wait = false;  // after the first message only take what is already queued
     if (one->topic.size() == 0 && one->payload.size() == 0) continue;
     const auto topic = one->topic.to_string_view();
-    if (!raw_topic.empty() && topic == raw_topic) {
-      raw.push_back(std::move(one->payload));
+    const auto feed = std::find_if(raw.begin(), raw.end(), [&](const RawFeed& f) { return f.topic == topic; });
+    if (feed != raw.end()) {
+      feed->into->push_back(std::move(one->payload));
       continue;
     }
     auto decoded = decode_message(topic, {static_cast<const std::uint8_t*>(one->payload.data()), one->payload.size()});

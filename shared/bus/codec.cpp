@@ -9,7 +9,7 @@ namespace jetswarm::bus {
 using namespace codec;  // the checks (codec_checks.hpp) and the wire namespace `w`
 static_assert(kProtocolMajor == static_cast<std::uint16_t>(w::ProtocolMajor_Current), "schema and header disagree");
 static_assert(kProtocolMinor == static_cast<std::uint16_t>(w::ProtocolMinor_Current), "schema and header disagree");
-static_assert(static_cast<int>(w::Mode_MAX) == static_cast<int>(Mode::external_waiting), "Mode enums disagree");
+static_assert(static_cast<int>(w::Mode_MAX) == static_cast<int>(kLastMode), "Mode enums disagree");
 static_assert(kRejectReasonCount == static_cast<std::size_t>(RejectReason::topic_mismatch) + 1);
 
 std::string_view to_string(Mode mode) {
@@ -354,7 +354,6 @@ Decoded<Message> mismatch(std::uint16_t topic_id, std::uint16_t payload_id) {
 }
 
 }  // namespace codec
-
 
 // ---- poses read in place ------------------------------------------------------------------------
 

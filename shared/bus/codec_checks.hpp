@@ -25,7 +25,9 @@ inline Buffer finish(flatbuffers::FlatBufferBuilder& fbb) {
   return Buffer(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
 }
 
-inline w::RobotPose to_wire(const RobotPose& p) { return w::RobotPose(p.x_m, p.y_m, p.heading_rad, p.quality, p.id, p.lost); }
+inline w::RobotPose to_wire(const RobotPose& p) {
+  return w::RobotPose(p.x_m, p.y_m, p.heading_rad, p.quality, p.id, p.lost);
+}
 
 // ---- validation ---------------------------------------------------------------------------------
 
@@ -170,7 +172,8 @@ inline double element(const flatbuffers::Vector<double>* v, std::size_t i) {
 }
 
 /// A list of engage ids (3.0): each non-zero, at most `max`, read element by element (alignment, as above).
-inline std::vector<EngageId> engage_ids(const flatbuffers::Vector<std::uint64_t>* v, std::size_t max, std::string_view name) {
+inline std::vector<EngageId> engage_ids(const flatbuffers::Vector<std::uint64_t>* v, std::size_t max,
+                                        std::string_view name) {
   const std::size_t n = count(v, max, Field{name});
   std::vector<EngageId> ids(n);
   for (std::size_t i = 0; i < n; ++i) {

@@ -48,8 +48,8 @@ struct Decoder<ExternalCmd> {
       seen[id] = true;
       m.members.push_back(id);
     }
-    m.command_timeout_s = in_range(t->command_timeout_s(), kMinCommandTimeout_s, kMaxCommandTimeout_s,
-                                   {"command_timeout_s"});
+    m.command_timeout_s =
+        in_range(t->command_timeout_s(), kMinCommandTimeout_s, kMaxCommandTimeout_s, {"command_timeout_s"});
     m.si_offset_m = in_range(t->si_offset_m(), kMinSiOffset_m, kMaxSiOffset_m, {"si_offset_m"});
     return m;
   }
@@ -68,7 +68,8 @@ struct Decoder<VelocityCmd> {
     std::vector<bool> seen(65536, false);
     for (std::size_t i = 0; i < n; ++i) {
       const auto e = element(t->entries(), i);
-      if (seen[e.id()]) reject(RejectReason::out_of_range, {"id", "entries", i}, "duplicate id " + std::to_string(e.id()));
+      if (seen[e.id()])
+        reject(RejectReason::out_of_range, {"id", "entries", i}, "duplicate id " + std::to_string(e.id()));
       seen[e.id()] = true;
       m.entries.push_back(velocity_entry(e, m.kind, i));
     }
@@ -114,7 +115,8 @@ Buffer encode(const VelocityCmd& m) {
   entries.reserve(m.entries.size());
   for (const auto& e : m.entries) entries.emplace_back(e.id, static_cast<float>(e.a), static_cast<float>(e.b));
   const auto vec = fbb.CreateVectorOfStructs(entries);
-  fbb.Finish(w::CreateVelocityCmd(fbb, &kVersion, m.source, m.seq, m.stamp_s, static_cast<w::VelocityKind>(m.kind), vec));
+  fbb.Finish(
+      w::CreateVelocityCmd(fbb, &kVersion, m.source, m.seq, m.stamp_s, static_cast<w::VelocityKind>(m.kind), vec));
   return finish(fbb);
 }
 

@@ -1,6 +1,6 @@
 # tests/bus: the codec and the client library over real sockets; the Python interop test; the
 # decoder fuzz target (clang + libFuzzer, bounded run).
-add_jetswarm_test(test_bus SOURCES test_codec.cpp test_client.cpp test_fusion.cpp test_duplicates.cpp test_estop_latch.cpp test_id_table.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
+add_jetswarm_test(test_bus SOURCES test_codec.cpp test_codec_external.cpp test_client.cpp test_fusion.cpp test_duplicates.cpp test_estop_latch.cpp test_id_table.cpp LIBS jetswarm::bus jetswarm::bus_wire jetswarm::test_support TIMEOUT 60)
 find_package(nlohmann_json REQUIRED)
 # fusion_vectors.json: the fusion rule's inputs and outputs, read here and by the Python port's test (tests/python).
 target_compile_definitions(test_bus PRIVATE FUSION_VECTORS_PATH="${CMAKE_CURRENT_SOURCE_DIR}/fusion_vectors.json")
@@ -30,16 +30,16 @@ set(fuzz_test "test_bus: fuzz the decoders (libFuzzer, 1000000 runs)")
 if(JETSWARM_CLANGXX)
   set(fuzz_bin ${CMAKE_CURRENT_BINARY_DIR}/fuzz_decode)
   set(bus_dir ${PROJECT_SOURCE_DIR}/shared/bus)
+  set(fuzz_codec ${bus_dir}/codec.cpp ${bus_dir}/codec_encode.cpp ${bus_dir}/codec_external.cpp ${bus_dir}/topics.cpp
+                 ${bus_dir}/duplicates.cpp)
   add_custom_command(
     OUTPUT ${fuzz_bin}
     COMMAND ${JETSWARM_CLANGXX} -std=c++20 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
             -I${bus_dir}/include -I${PROJECT_SOURCE_DIR}/shared/geometry/include
             -I${PROJECT_SOURCE_DIR}/shared/result/include -I${JETSWARM_BUS_GENERATED_DIR}
             -isystem /usr/include/eigen3
-            ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp
-            ${bus_dir}/duplicates.cpp -o ${fuzz_bin}
-    DEPENDS fuzz_decode.cpp ${bus_dir}/codec.cpp ${bus_dir}/topics.cpp ${bus_dir}/duplicates.cpp
-            ${bus_dir}/include/jetswarm/bus/messages.hpp ${bus_dir}/include/jetswarm/bus/duplicates.hpp
+            ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_decode.cpp ${fuzz_codec} -o ${fuzz_bin}
+    DEPENDS fuzz_decode.cpp ${fuzz_codec} ${bus_dir}/codec_checks.hpp ${bus_dir}/include/jetswarm/bus/messages.hpp ${bus_dir}/include/jetswarm/bus/duplicates.hpp
             ${PROJECT_SOURCE_DIR}/shared/result/include/jetswarm/result.hpp
             ${JETSWARM_BUS_GENERATED_DIR}/jetswarm_generated.h
     COMMENT "clang++ -fsanitize=fuzzer fuzz_decode")

@@ -12,8 +12,9 @@
 #include "jetswarm/bus/messages.hpp"
 
 namespace {
-constexpr const char* kTopics[] = {"poses",    "pose/1/",  "obstacles",  "state/1/",  "wheels/1/",    "cmd/formation",
-                                   "cmd/goal", "cmd/path", "cmd/params", "cmd/estop", "stats/broker", "cmd/unknown"};
+constexpr const char* kTopics[] = {"poses",         "pose/1/",      "obstacles",    "state/1/",   "wheels/1/",
+                                   "cmd/formation", "cmd/goal",     "cmd/path",     "cmd/params", "cmd/estop",
+                                   "stats/broker",  "cmd/external", "cmd/velocity", "cmd/unknown"};
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -32,6 +33,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             if (key->seq != m.seq) __builtin_trap();
         },
         decoded.value());
+  }
+  // cmd/velocity read in place for robot 1 agrees with the full decode's entry (a full decode implies the read).
+  if (decoded && topic == std::string_view("cmd/velocity")) {
+    const auto& v = std::get<jetswarm::bus::VelocityCmd>(decoded.value());
+    const auto mine = jetswarm::bus::find_velocity({data + 1, size - 1}, 1);
+    if (!mine || mine->seq != v.seq || mine->source != v.source) __builtin_trap();
+    for (const auto& e : v.entries)
+      if (e.id == 1 && (!mine->entry || mine->entry->a != e.a || mine->entry->b != e.b)) __builtin_trap();
   }
   if (decoded) {
     const auto again =

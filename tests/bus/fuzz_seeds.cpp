@@ -29,6 +29,8 @@ int main(int argc, char** argv) {
       ParamsCmd{1, {{"a.b", 1.0}}},
       EstopCmd{1, {0xE1}, {}},
       BrokerStats{1, 1, 1, 1, {{"poses", 1, 1, 1, 1}}},
+      ExternalCmd{1, "g", {1, 2}, 0.3, 0.05},
+      VelocityCmd{7, 1, 1.0, VelocityKind::unicycle, {{1, 0.1, 0.2}, {2, -0.1, 0.0}}},
   };
   int i = 0;
   for (const auto& m : seeds) {

@@ -455,11 +455,11 @@ TEST_CASE("a 1.x message still decodes: its commands and states are the default 
   }
 }
 
-TEST_CASE("this writer's messages are 3.2, which a 1.x reader refuses with wrong_major_version") {
+TEST_CASE("this writer's messages are 3.3, which a 1.x reader refuses with wrong_major_version") {
   const auto buf = encode(GoalCmd{1, 1.0, 2.0, 0.1, "red"});
   const auto* t = flatbuffers::GetRoot<w::GoalCmd>(buf.data());
   CHECK(t->protocol()->major_version() == 3);
-  CHECK(t->protocol()->minor_version() == 2);
+  CHECK(t->protocol()->minor_version() == 3);
   // A 1.x reader applies exactly this check (codec.cpp before 2.0: major != 1 is refused); the major this
   // reader does not speak stands in for it here.
   flatbuffers::FlatBufferBuilder fbb;

@@ -1,5 +1,5 @@
 # tests/fw: swarm-fw's config loader and the bench CLI as a user meets it (dry run, trace, exit codes).
-add_jetswarm_test(test_fw SOURCES test_robot_config.cpp test_sd_notify.cpp test_robot_app.cpp test_run_config.cpp test_mode_log.cpp
+add_jetswarm_test(test_fw SOURCES test_robot_config.cpp test_sd_notify.cpp test_robot_app.cpp test_run_config.cpp test_mode_log.cpp test_external.cpp
   LIBS jetswarm::fw_cli jetswarm::fw_app jetswarm::test_support LABELS fw)
 if(TARGET swarm-fw)
   add_test(NAME swarm_fw_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:swarm-fw>

@@ -96,11 +96,10 @@ void add_state(json& r, const bus::RobotState& s, double age_s, const LiveOption
   r["firmware_version"] = s.firmware_version;
   r["loop_period_max_s"] = s.loop_period_max_s;
   r["loop_overruns"] = s.loop_overruns;
-  r["echoed"] = {{"formation", s.echoed.formation},
-                 {"goal", s.echoed.goal},
-                 {"path", s.echoed.path},
-                 {"params", s.echoed.params},
-                 {"estop", s.echoed.estop}};
+  r["echoed"] = {{"formation", s.echoed.formation}, {"goal", s.echoed.goal},   {"path", s.echoed.path},
+                 {"params", s.echoed.params},       {"estop", s.echoed.estop}, {"external", s.echoed.external}};
+  // The external task (a user's own controller): how old its newest velocity step is (null: none, or not in it).
+  r["command_age_s"] = s.command_age_s ? json(*s.command_age_s) : json(nullptr);
 }
 
 }  // namespace

@@ -20,6 +20,7 @@ Examples:
   swarmctl formation wedge --group red --leader 4 --members 5,6
   swarmctl goal 2.0 1.0 --group red
   swarmctl resume            (robots start e-stopped)
+  swarmctl drive 3 0.1 0.5 --duration 2   (robot 3 under a user's velocity steps: v m/s, w rad/s)
   swarmctl estop
   swarmctl watch)";
 
@@ -28,7 +29,7 @@ namespace {
 // The modes a robot's state can show, by the names its state carries (bus::to_string: the schema's enum).
 std::vector<std::string> mode_names() {
   std::vector<std::string> out;
-  for (int m = 0; m <= static_cast<int>(bus::Mode::estop); ++m)
+  for (int m = 0; m <= static_cast<int>(bus::kLastMode); ++m)
     out.emplace_back(bus::to_string(static_cast<bus::Mode>(m)));
   return out;
 }
@@ -105,6 +106,23 @@ void define_command_line(CLI::App& app, Invocation& inv) {
   runs(app.add_subcommand("estop", "stop every robot now (latched until resume)"), inv,
        [&inv] { return send_estop(inv.options, true); });
   runs(app.add_subcommand("resume", "release the e-stop"), inv, [&inv] { return send_estop(inv.options, false); });
+
+  auto* drive = app.add_subcommand(
+      "drive",
+      "drive one robot by velocity steps (v m/s, w rad/s) through its safety filter: a test of the external task");
+  DriveArgs& d = inv.drive;
+  drive->add_option("robot", d.robot, "robot id")->required()->check(CLI::Range(0, 65535));
+  drive->add_option("v", d.v_mps, "linear velocity, m/s")
+      ->required()
+      ->check(checks::finite_in(-bus::kMaxSpeed_mps, bus::kMaxSpeed_mps));
+  drive->add_option("w", d.w_radps, "angular velocity, rad/s (CCW)")
+      ->required()
+      ->check(checks::finite_in(-bus::kMaxTurnRate_radps, bus::kMaxTurnRate_radps));
+  drive->add_option("--duration", d.duration_s, "seconds to drive, then zero steps")
+      ->check(checks::finite_in(0.0, 60.0));
+  drive->add_option("--rate", d.rate_hz, "steps a second")->check(checks::finite_in(1.0, 200.0));
+  drive->add_option("--group", d.group, "the group the robot joins for it (default: drive)");
+  runs(drive, inv, [&inv] { return send_drive(inv.options, inv.drive); });
 
   auto* watch_cmd = app.add_subcommand("watch", "print every robot's pose, mode and staleness live");
   watch_cmd->add_option("--duration", inv.watch_duration_s, "stop after this many seconds")

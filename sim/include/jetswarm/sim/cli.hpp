@@ -33,6 +33,7 @@ void add_run_command(CLI::App& app, CliContext& context);
 void add_check_command(CLI::App& app, CliContext& context);
 void add_world_command(CLI::App& app, CliContext& context);
 void add_report_command(CLI::App& app, CliContext& context);
+void add_lockstep_command(CLI::App& app, CliContext& context);
 
 /// Sets up logging and runs the action; a bad --log-level or a scenario's ConfigError is a message and
 /// exit status 2 (kExitBadInput).

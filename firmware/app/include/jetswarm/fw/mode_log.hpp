@@ -22,7 +22,7 @@ class ModeLog {
   std::optional<std::string> transition(bus::Mode from, bus::Mode to, double now_s);
 
  private:
-  static constexpr std::size_t kModes = static_cast<std::size_t>(bus::Mode::estop) + 1;
+  static constexpr std::size_t kModes = static_cast<std::size_t>(bus::kLastMode) + 1;
   struct Kind {
     std::optional<double> logged_s;  // when its last line was written
     unsigned repeats = 0;            // transitions of this kind since, not written

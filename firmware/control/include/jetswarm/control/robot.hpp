@@ -70,10 +70,10 @@ const char* to_string(Mode m);
 /// The external task (docs/CONTROL.md, "A user's own controller"): a user's velocity commands, each applied
 /// through the safety filter, the wheel limits and these acceleration limits.
 struct ExternalParams {
-  double command_timeout_s = 0.3;       // no command received for this long: stop
-  double si_offset_m = 0.05;            // single integrator: the point this far ahead of the axle is moved
-  double max_accel_mps2 = 1.0;          // |dv/dt| of the command applied (a stop is never slowed by it)
-  double max_ang_accel_radps2 = 10.0;   // |dw/dt|
+  double command_timeout_s = 0.3;      // no command received for this long: stop
+  double si_offset_m = 0.05;           // single integrator: the point this far ahead of the axle is moved
+  double max_accel_mps2 = 1.0;         // |dv/dt| of the command applied (a stop is never slowed by it)
+  double max_ang_accel_radps2 = 10.0;  // |dw/dt|
 };
 
 /// The newest velocity command for this robot, stamped with its arrival on the robot's clock.

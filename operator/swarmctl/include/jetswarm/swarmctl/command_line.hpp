@@ -18,6 +18,7 @@ struct Invocation {
   std::string log_level = "warn";
   FormationArgs formation;
   GoalArgs goal;
+  DriveArgs drive;
   std::vector<std::string> path_points;
   double path_speed_mps = 0.12;
   std::vector<std::string> param_pairs;

@@ -64,6 +64,18 @@ int send_goal(const Options& o, const GoalArgs& args);
 int send_path(const Options& o, const std::vector<std::string>& points, double speed_mps, const std::string& group);
 /// `pairs`: "key=value".
 int send_params(const Options& o, const std::vector<std::string>& pairs, const std::string& group);
+/// swarmctl drive: one robot under the external task (cmd/external, confirmed), then (v, w) streamed as
+/// cmd/velocity steps for duration_s at rate_hz, then zero steps for 0.2 s (docs/PROTOCOL.md 4c).
+struct DriveArgs {
+  int robot = 0;
+  double v_mps = 0.0;
+  double w_radps = 0.0;
+  double duration_s = 2.0;
+  double rate_hz = 30.0;
+  std::string group = "drive";
+};
+int send_drive(const Options& o, const DriveArgs& args);
+
 /// engaged = false: the resume.
 int send_estop(const Options& o, bool engaged);
 

@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -157,6 +158,12 @@ class Subscriber {
   /// the entries it needs) and to count with record_rejection() when it refuses one.
   Latest poll_latest(std::chrono::milliseconds timeout, std::string_view raw_topic, std::vector<zmq::message_t>& raw,
                      std::size_t max_drain = 100000);
+  /// The same for several raw topics, each into its own list (a robot: `poses` and `cmd/velocity`).
+  struct RawFeed {
+    std::string_view topic;
+    std::vector<zmq::message_t>* into;
+  };
+  Latest poll_latest(std::chrono::milliseconds timeout, std::span<const RawFeed> raw, std::size_t max_drain = 100000);
   /// Counts and logs a message the caller refused (as this subscriber's own refusals are).
   void record_rejection(std::string_view topic, const DecodeError& error) { rejections_.record(topic, error); }
 

@@ -113,6 +113,8 @@ enum class Mode : std::uint8_t {
   external_waiting,  // 3.3: external task, no entry within its timeout: stopped
 };
 std::string_view to_string(Mode mode);
+/// The last mode value (modes are 0 .. kLastMode): tables over every mode size themselves by it.
+inline constexpr Mode kLastMode = Mode::external_waiting;
 
 /// Command sequence numbers a robot echoes: the last of each command it applied.
 struct CommandSeqs {
@@ -325,7 +327,11 @@ using Message = std::variant<Poses, SinglePose, Obstacles, RobotState, Wheels, F
 inline const std::string* command_group(const Message& m) {
   return std::visit(
       [](const auto& c) -> const std::string* {
-        if constexpr (requires { c.seq; c.group; }) return &c.group;  // a command (a state's group is optional)
+        if constexpr (requires {
+                        c.seq;
+                        c.group;
+                      })
+          return &c.group;  // a command (a state's group is optional)
         return nullptr;
       },
       m);
@@ -382,9 +388,10 @@ Decoded<T> decode(Bytes payload);
 /// Decodes a payload by its topic, and checks that a per-robot topic's id matches the payload's.
 Decoded<Message> decode_message(std::string_view topic, Bytes payload);
 
-/// One robot's entry of a `cmd/velocity` payload read in place (a robot's: docs/PROTOCOL.md 4c). Checks the whole step's header (verifier, major version, source, stamp, count) and only `id`'s entry (its
-/// values, as decode<VelocityCmd> checks them); entries of other robots are never read. Duplicate ids are
-/// refused by decode<VelocityCmd>; this reader takes the first.
+/// One robot's entry of a `cmd/velocity` payload read in place (a robot's: docs/PROTOCOL.md 4c). Checks the whole
+/// step's header (verifier, major version, source, stamp, count) and only `id`'s entry (its values, as
+/// decode<VelocityCmd> checks them); entries of other robots are never read. Duplicate ids are refused by
+/// decode<VelocityCmd>; this reader takes the first.
 Decoded<VelocityFor> find_velocity(Bytes payload, std::uint16_t id);
 
 /// A `poses` payload read in place, for a reader that needs a few of its entries (a robot: its own,
