@@ -14,3 +14,5 @@ class Mode(object):
     FormationFallback = 7
     Stale = 8
     Estop = 9
+    External = 10
+    ExternalWaiting = 11

@@ -3,4 +3,4 @@
 # namespace: wire
 
 class ProtocolMinor(object):
-    Current = 2
+    Current = 3

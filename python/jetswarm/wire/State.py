@@ -242,7 +242,28 @@ class State(object):
             return self._tab.Get(flatbuffers.number_types.Uint32Flags, o + self._tab.Pos)
         return 0
 
-def StateStart(builder): builder.StartObject(27)
+    # State
+    def ExternalSeq(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(58))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Uint64Flags, o + self._tab.Pos)
+        return 0
+
+    # State
+    def VelocitySeq(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(60))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Uint64Flags, o + self._tab.Pos)
+        return 0
+
+    # State
+    def CommandAgeS(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(62))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Float64Flags, o + self._tab.Pos)
+        return float('nan')
+
+def StateStart(builder): builder.StartObject(30)
 def Start(builder):
     return StateStart(builder)
 def StateAddProtocol(builder, protocol): builder.PrependStructSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(protocol), 0)
@@ -329,6 +350,15 @@ def AddStalled(builder, stalled):
 def StateAddLeaderStalls(builder, leaderStalls): builder.PrependUint32Slot(26, leaderStalls, 0)
 def AddLeaderStalls(builder, leaderStalls):
     return StateAddLeaderStalls(builder, leaderStalls)
+def StateAddExternalSeq(builder, externalSeq): builder.PrependUint64Slot(27, externalSeq, 0)
+def AddExternalSeq(builder, externalSeq):
+    return StateAddExternalSeq(builder, externalSeq)
+def StateAddVelocitySeq(builder, velocitySeq): builder.PrependUint64Slot(28, velocitySeq, 0)
+def AddVelocitySeq(builder, velocitySeq):
+    return StateAddVelocitySeq(builder, velocitySeq)
+def StateAddCommandAgeS(builder, commandAgeS): builder.PrependFloat64Slot(29, commandAgeS, float('nan'))
+def AddCommandAgeS(builder, commandAgeS):
+    return StateAddCommandAgeS(builder, commandAgeS)
 def StateEnd(builder): return builder.EndObject()
 def End(builder):
     return StateEnd(builder)
