@@ -40,6 +40,16 @@ from jetswarm.wire import (
     SinglePose as _SinglePose,
     State as _State,
 )
+from jetswarm import messages_external as _x
+from jetswarm.messages_external import (  # noqa: F401 (re-exported: the 3.3 messages of a user's own controller)
+    EXTERNAL_TOPIC,
+    SINGLE_INTEGRATOR,
+    UNICYCLE,
+    VELOCITY_TOPIC,
+    ExternalCmd,
+    VelocityCmd,
+    VelocityEntry,
+)
 
 PROTOCOL_MAJOR: int = _ProtocolMajor.ProtocolMajor.Current
 PROTOCOL_MINOR: int = _ProtocolMinor.ProtocolMinor.Current
@@ -53,7 +63,7 @@ ESTOP_TOPIC = "cmd/estop"
 POSES_TOPIC = "poses"
 OBSTACLES_TOPIC = "obstacles"
 STATE_PREFIX = "state/"
-COMMAND_TOPICS = (FORMATION_TOPIC, GOAL_TOPIC, PATH_TOPIC, PARAMS_TOPIC, ESTOP_TOPIC)
+COMMAND_TOPICS = (FORMATION_TOPIC, GOAL_TOPIC, PATH_TOPIC, PARAMS_TOPIC, ESTOP_TOPIC, EXTERNAL_TOPIC, VELOCITY_TOPIC)
 
 MAX_GROUP_NAME_LENGTH = 32  # PROTOCOL.md 4a
 MAX_ROBOTS = 4096
@@ -171,6 +181,9 @@ class State:
     estop_engages: list[int] = field(default_factory=list)  # 3.0: engages holding it stopped (empty: released)
     stalled: bool = False  # 3.1: a leader whose law drives it and whose camera shows no progress
     leader_stalls: int = 0  # 3.1: its stalls since start
+    external_seq: int = 0  # 3.3: the cmd/external applied (its echo)
+    velocity_seq: int = 0  # 3.3: the cmd/velocity step applied last (0: none, or not in the external task)
+    command_age_s: Optional[float] = None  # 3.3: how long ago that step arrived (robot's clock); None: none yet
 
     def echoed_seq(self, topic: str) -> int:
         """The seq this state echoes for command topic ``topic``."""
@@ -180,6 +193,7 @@ class State:
             PATH_TOPIC: self.path_seq,
             PARAMS_TOPIC: self.params_seq,
             ESTOP_TOPIC: self.estop_seq,
+            EXTERNAL_TOPIC: self.external_seq,
         }[topic]
 
 
@@ -283,7 +297,7 @@ class EstopCmd:
         return bool(self.engages)
 
 
-Command = Union[FormationCmd, GoalCmd, PathCmd, ParamsCmd, EstopCmd]
+Command = Union[FormationCmd, GoalCmd, PathCmd, ParamsCmd, EstopCmd, ExternalCmd, VelocityCmd]
 Message = Union[Poses, Obstacles, State, RobotPose, Command]
 
 # ---- encoding ---------------------------------------------------------------------------------------------------
@@ -419,6 +433,10 @@ def encode(cmd: Command) -> tuple[bytes, bytes]:
         _EstopCmd.AddEngages(b, engages)
         _EstopCmd.AddReleases(b, releases)
         b.Finish(_EstopCmd.End(b))
+    elif isinstance(cmd, ExternalCmd):
+        _x.encode_external(b, cmd, _protocol, _string(b, cmd.group))
+    elif isinstance(cmd, VelocityCmd):
+        _x.encode_velocity(b, cmd, _protocol)
     else:
         raise TypeError(f"not a command: {cmd!r}")
     return cmd.topic.encode(), bytes(b.Output())
@@ -549,6 +567,9 @@ def _decode_state(s, topic_id: int) -> State:
         if major >= 3 else [],
         stalled=bool(s.Stalled()),
         leader_stalls=s.LeaderStalls(),
+        external_seq=s.ExternalSeq(),
+        velocity_seq=s.VelocitySeq(),
+        command_age_s=_x.command_age(s.CommandAgeS(), _in),
     )
 
 
@@ -666,6 +687,10 @@ def decode(topic: Union[str, bytes], payload: bytes) -> Message:
             return ParamsCmd(params, _group("group", p.Group()) if major >= 2 else "", p.Seq())
         if t == ESTOP_TOPIC:
             return _decode_estop(_EstopCmd.EstopCmd.GetRootAs(payload, 0))
+        if t == EXTERNAL_TOPIC:
+            return _x.decode_external(payload, _version, _in, _group, DecodeError)
+        if t == VELOCITY_TOPIC:
+            return _x.decode_velocity(payload, _version, _in, DecodeError)
     except DecodeError:
         raise
     except Exception as e:  # no verifier in Python's FlatBuffers: a corrupt buffer fails while it is read
@@ -675,6 +700,7 @@ def decode(topic: Union[str, bytes], payload: bytes) -> Message:
 
 __all__ = [
     "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MODES", "DecodeError", "RobotPose", "Poses", "Circle", "Obstacles", "State",
-    "FollowerSpec", "FormationCmd", "GoalCmd", "PathCmd", "ParamsCmd", "EstopCmd", "new_engage_id", "Command", "Message", "encode",
+    "FollowerSpec", "FormationCmd", "GoalCmd", "PathCmd", "ParamsCmd", "EstopCmd", "ExternalCmd", "VelocityCmd",
+    "VelocityEntry", "new_engage_id", "Command", "Message", "encode",
     "decode", "refuse_group_name",
 ]
