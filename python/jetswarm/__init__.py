@@ -16,6 +16,7 @@ from jetswarm.messages import (
     Circle,
     DecodeError,
     EstopCmd,
+    ExternalCmd,
     FollowerSpec,
     FormationCmd,
     GoalCmd,
@@ -25,9 +26,13 @@ from jetswarm.messages import (
     Poses,
     RobotPose,
     State,
+    VelocityCmd,
+    VelocityEntry,
     decode,
     encode,
 )
+from jetswarm import transforms
+from jetswarm.external import StepReport, StepStats
 from jetswarm.swarm import (
     Command,
     CurveKeys,
@@ -46,4 +51,5 @@ __all__ = [
     "connect", "Swarm", "Command", "CurveKeys", "Limits", "NotConfirmed", "Refused", "WaitTimeout", "read_key_file",
     "MODES", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "Circle", "DecodeError", "EstopCmd", "FollowerSpec", "FormationCmd",
     "GoalCmd", "Obstacles", "ParamsCmd", "PathCmd", "Poses", "RobotPose", "State", "decode", "encode",
+    "ExternalCmd", "VelocityCmd", "VelocityEntry", "StepReport", "StepStats", "transforms",
 ]

@@ -21,6 +21,7 @@ from dataclasses import dataclass, fields
 from typing import Any, Optional
 
 from jetswarm import messages as m
+from jetswarm import messages_external as mx
 
 
 class Refused(ValueError):
@@ -64,6 +65,13 @@ MAX_STRING_LENGTH = 1024  # bus::kMaxStringLength, bytes: parameter keys, preset
 MAX_GROUP_NAME_LENGTH = m.MAX_GROUP_NAME_LENGTH  # bus::kMaxGroupNameLength, bytes
 MAX_PSI_RAD = 2 * math.pi  # |psi_rad| of an explicit follower, as the decoder takes it
 MAX_ROBOT_ID = 65535  # ids are uint16 on the wire
+#: A user's own controller (3.3, docs/PROTOCOL.md 4c): the C++ decoder's bounds on cmd/external and cmd/velocity.
+MIN_COMMAND_TIMEOUT_S = mx.MIN_COMMAND_TIMEOUT_S
+MAX_COMMAND_TIMEOUT_S = mx.MAX_COMMAND_TIMEOUT_S
+MIN_SI_OFFSET_M = mx.MIN_SI_OFFSET_M
+MAX_SI_OFFSET_M = mx.MAX_SI_OFFSET_M
+MAX_VELOCITY_MPS = mx.MAX_SPEED_MPS  # |v|, |vx|, |vy| of a cmd/velocity entry
+MAX_TURN_RATE_RADPS = mx.MAX_TURN_RATE_RADPS  # |w| of a unicycle entry
 LAWS = tuple(m._LAWS)  # a FollowerSpec's law and frame by the names the encoder writes
 BEARING_FRAMES = tuple(m._FRAMES)
 
@@ -147,6 +155,27 @@ def robot_ids(what: str, name: str, v: Any, none_ok: bool = False) -> Optional[l
     shape = "a sequence of robot ids" + (" or None" if none_ok else "")
     items = bounded_list(what, name, v, MAX_ROBOTS, shape)
     return [robot_id(what, f"{name}[{k}]", i) for k, i in enumerate(items)]
+
+
+def unique_robot_ids(what: str, name: str, v: Any) -> list[int]:
+    """A non-empty sequence of distinct robot ids (at most MAX_ROBOTS)."""
+    ids = robot_ids(what, name, v)
+    if not ids:
+        raise Refused(f"{what}: '{name}' must name at least one robot")
+    seen: set[int] = set()
+    for k, i in enumerate(ids):
+        if i in seen:
+            raise Refused(f"{what}: '{name}[{k}]' repeats robot {i} (each robot once)")
+        seen.add(i)
+    return ids
+
+
+def numbers_of(what: str, name: str, v: Any, n: int, bound: float, unit: str = "") -> list[float]:
+    """Exactly ``n`` finite numbers (a sequence or a 1-D array), each within [-bound, bound]."""
+    items = bounded_list(what, name, v, MAX_ROBOTS, f"a sequence of {n} numbers")
+    if len(items) != n:
+        raise Refused(f"{what}: '{name}' has {len(items)} values, 'ids' {n}: one per robot")
+    return [number(what, f"{name}[{k}]", x, -bound, bound, unit=unit) for k, x in enumerate(items)]
 
 
 def one_or_more_robots(what: str, name: str, v: Any) -> list[int]:

@@ -24,6 +24,7 @@ import zmq.utils.z85
 
 from jetswarm import checks as ck
 from jetswarm import clock_sync as cs
+from jetswarm import external as ex
 from jetswarm import fusion as fu
 from jetswarm import messages as m
 from jetswarm.checks import Limits, Refused
@@ -132,6 +133,7 @@ class _Pending:
         self.confirmed: set[int] = set()
         self.heard: set[int] = set()
         self.last_error: dict[int, str] = {}
+        self.notes: dict[int, str] = {}  # why a robot cannot echo it, known here (missing() says it first)
         self.created_s = now_s
         self.next_publish_s = now_s
         self.discover_until_s = discover_until_s
@@ -148,7 +150,7 @@ class _Pending:
     def discovers(self, state: m.State) -> bool:
         # A goal, path or params command is for the robots its group has; a formation defines its group
         # (a preset without members is laid over all); the e-stop is everyone's (delivery::discovers).
-        if isinstance(self.cmd, (m.FormationCmd, m.EstopCmd)):
+        if isinstance(self.cmd, (m.FormationCmd, m.EstopCmd, m.ExternalCmd)):
             return True
         return state.group == self.group()
 
@@ -164,6 +166,10 @@ class _Pending:
         elif s.echoed_seq(self.topic) == self.seq:
             self.confirmed.add(s.id)
             self.last_error.pop(s.id, None)
+            self.notes.pop(s.id, None)
+        elif isinstance(self.cmd, m.ExternalCmd) and s.mode == "estop":
+            # The robot refuses it for good (it is never entered while e-stopped, nor on its replay after the resume).
+            self.notes[s.id] = "e-stopped: an external task is not entered while e-stopped (resume, then external())"
         elif s.last_error:
             self.last_error[s.id] = s.last_error
         self._settle()
@@ -208,6 +214,9 @@ class _Pending:
         an older one is said to be older (``error_since``: Swarm._note_errors)."""
         out = {}
         for id_ in sorted(self.expected - self.confirmed):
+            if id_ in self.notes:
+                out[id_] = self.notes[id_]
+                continue
             error = self.last_error.get(id_)
             if not error:
                 out[id_] = "no state heard" if id_ not in self.heard else "did not echo"
@@ -385,6 +394,7 @@ class Swarm:
         if curve is not None and not isinstance(curve, CurveKeys):
             raise Refused(f"connect: 'curve' must be a jetswarm.CurveKeys or None, got {curve!r}")
         self.limits = ck.limits("connect", limits)
+        self._curve = curve
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
         self._closed = False
@@ -430,6 +440,7 @@ class Swarm:
         self._connected_s = time.monotonic()
         self._thread = threading.Thread(target=self._run, name="jetswarm-bus", daemon=True)
         self._thread.start()
+        self._external = ex.External(self)
 
     def _socket(self, kind: int, curve: Optional[CurveKeys]) -> zmq.Socket:
         s = self._ctx.socket(kind)
@@ -755,6 +766,8 @@ class Swarm:
         expected: Optional[list[int]] = list(robots) if robots else None
         if expected is None and isinstance(cmd, m.FormationCmd) and cmd.group_members():
             expected = cmd.group_members()  # the robots it names: the group it defines
+        if expected is None and isinstance(cmd, m.ExternalCmd):
+            expected = list(cmd.members)  # likewise: every robot it names must echo it
         discover_until = None
         with self._changed:
             if self._closed:
@@ -881,6 +894,45 @@ class Swarm:
             for s, _ in self._states.values():
                 ids.update(s.estop_engages)
         return self._submit(m.EstopCmd([], sorted(ids)[:m.MAX_ESTOP_RELEASES]), robots)
+
+    # -- your own controller (jetswarm.external; docs/PYTHON.md "Your own controller") ---------------------------
+
+    def external(self, robots: Sequence[int], group: str = "ext", timeout_s: float = 0.3,
+                 si_offset_m: float = 0.05) -> Command:
+        """Puts ``robots`` (distinct ids, each heard on the bus) into ``group`` under your own controller: each then
+        applies its entry of the steps ``set_velocities``/``step`` send, through its own safety filter (neighbours,
+        obstacles, arena), wheel and acceleration limits. No step for ``timeout_s`` (in [0.05, 1]) stops a robot
+        (mode ``external_waiting``); a single-integrator step moves the point ``si_offset_m`` (in [0.01, 0.5] m)
+        ahead of its axle. Ended by the group's next formation, goal or path, and by an e-stop (after the resume,
+        call external() again); never entered while e-stopped. Confirmed when every robot named echoes it."""
+        return self._external.external(robots, group, timeout_s, si_offset_m)
+
+    def get_poses(self, ids: Optional[Sequence[int]] = None):
+        """The robots' poses as Robotarium's 3xN: rows x (m), y (m), heading (rad), one column per id in the order
+        of ``ids`` (default: the robots of the last external(), else every robot of the newest frame by id). A numpy
+        array where numpy is installed, else a list of three lists. A robot not in the newest frame (never seen, or
+        by no camera for 1 s) gets a NaN column; a ``lost`` one (not detected in this frame) its last pose."""
+        return self._external.get_poses(ids)
+
+    def set_velocities(self, ids: Sequence[int], v=None, w=None, *, vx=None, vy=None) -> None:
+        """Sets the next step: ``set_velocities(ids, v, w)`` (unicycle: v m/s, w rad/s), ``set_velocities(ids,
+        dxu)`` (Robotarium's 2xN: a v row, a w row) or ``set_velocities(ids, vx=..., vy=...)`` (single integrator:
+        world-frame m/s of the point si_offset_m ahead of each axle). One value per id, ids distinct; sequences or
+        numpy arrays. Checked before anything is sent (Refused, a ValueError, naming the argument): finite numbers,
+        |v|, |vx|, |vy| <= 10 m/s and |w| <= 100 rad/s (the protocol's bounds; the robots' wheel limits are lower).
+        The whole step is replaced: a robot not named gets no entry (its timeout stops it). Kept until the next
+        call: every step() resends it."""
+        self._external.set_velocities(ids, v, w, vx, vy)
+
+    def step(self, rate_hz: float = 30.0) -> "ex.StepReport":
+        """Sends the step set (ONE cmd/velocity message for every robot in it: a new seq, stamped with this PC's
+        monotonic clock), then sleeps to pace the caller's loop at ``rate_hz`` (in (0, 1000]). A call later than
+        the period allows is an overrun: not slept for, counted (step_stats()) and returned (late_s)."""
+        return self._external.step(rate_hz)
+
+    def step_stats(self) -> "ex.StepStats":
+        """The steps sent so far, the overruns and the worst lateness (s)."""
+        return self._external.stats()
 
 
 def connect(frontend: str = DEFAULT_FRONTEND, backend: str = DEFAULT_BACKEND, curve: Optional[CurveKeys] = None,

@@ -24,6 +24,13 @@ add_test(NAME "python: fusion of several cameras gives the C++ rule's outputs (s
 set_tests_properties("python: fusion of several cameras gives the C++ rule's outputs (shared vectors)" PROPERTIES
   TIMEOUT 60 ENVIRONMENT "${py_env}")
 
+# Your own controller without the C++: the transforms, every argument check of external/set_velocities/step/
+# get_poses, and what step() sends and how it paces (a socket bound where the broker's frontend would be).
+add_test(NAME "python: external control's checks, transforms and steps"
+  COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_external.py)
+set_tests_properties("python: external control's checks, transforms and steps" PROPERTIES
+  TIMEOUT 60 ENVIRONMENT "${py_env}")
+
 # The bounds the operator's C++ checks apply, printed for test_checks.py (the Python API's table must equal them).
 if(TARGET jetswarm_command_checks)
   find_package(nlohmann_json REQUIRED)

@@ -1,5 +1,5 @@
 // Prints, as JSON, every bound the operator's checks apply (checks::Limits' defaults, the protocol's bounds,
-// the live-parameter table, the preset names), read from the C++ itself: test_checks.py compares the Python
+// cmd/external's and cmd/velocity's, the live-parameter table, the preset names), read from the C++ itself: test_checks.py compares the Python
 // API's table (python/jetswarm/checks.py) with it, so the two cannot drift.
 #include <cmath>
 #include <cstdio>
@@ -26,6 +26,12 @@ int main() {
                      {"max_string_length", bus::kMaxStringLength},
                      {"max_group_name_length", bus::kMaxGroupNameLength},
                      {"max_psi_rad", 2.0 * kPi}};
+  out["external"] = {{"min_command_timeout_s", bus::kMinCommandTimeout_s},
+                     {"max_command_timeout_s", bus::kMaxCommandTimeout_s},
+                     {"min_si_offset_m", bus::kMinSiOffset_m},
+                     {"max_si_offset_m", bus::kMaxSiOffset_m},
+                     {"max_velocity_mps", bus::kMaxSpeed_mps},
+                     {"max_turn_rate_radps", bus::kMaxTurnRate_radps}};
   nlohmann::json live = nlohmann::json::object();
   for (const auto* k : model::live_keys())
     live[std::string(k->key)] = {{"unit", k->unit},

@@ -64,6 +64,14 @@ class Table(unittest.TestCase):
                          (p["max_robot_id"], p["max_robots"], p["max_string_length"], p["max_group_name_length"]))
         self.assertEqual(checks.MAX_PSI_RAD, p["max_psi_rad"])
 
+    def test_external_bounds_are_the_decoders(self):
+        # cmd/external's timeout and offset, and a cmd/velocity entry's values (Swarm.external, set_velocities)
+        self.assertEqual({"min_command_timeout_s": checks.MIN_COMMAND_TIMEOUT_S,
+                          "max_command_timeout_s": checks.MAX_COMMAND_TIMEOUT_S,
+                          "min_si_offset_m": checks.MIN_SI_OFFSET_M, "max_si_offset_m": checks.MAX_SI_OFFSET_M,
+                          "max_velocity_mps": checks.MAX_VELOCITY_MPS,
+                          "max_turn_rate_radps": checks.MAX_TURN_RATE_RADPS}, self.cpp["external"])
+
 
 class WithBroker(unittest.TestCase):
     """One swarm-broker for the class (nothing a test here sends is confirmed or latched on purpose)."""
