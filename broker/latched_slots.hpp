@@ -25,12 +25,13 @@ struct LatchedTopic {
   std::string_view name;
   std::size_t max_slots;  // 1: one message; more: one per group (or camera), the slot key from the payload
 };
-constexpr std::array<LatchedTopic, 6> kLatchedTopics = {{{bus::kObstaclesTopic, bus::kMaxCameras},
+constexpr std::array<LatchedTopic, 7> kLatchedTopics = {{{bus::kObstaclesTopic, bus::kMaxCameras},
                                                          {bus::kFormationTopic, bus::kMaxGroups},
                                                          {bus::kGoalTopic, bus::kMaxGroups},
                                                          {bus::kPathTopic, bus::kMaxGroups},
                                                          {bus::kParamsTopic, bus::kMaxGroups},
-                                                         {bus::kEstopTopic, 1}}};
+                                                         {bus::kEstopTopic, 1},
+                                                         {bus::kExternalTopic, bus::kMaxGroups}}};  // since 3.3
 constexpr std::size_t kEstopTopic = 5;
 static_assert(kLatchedTopics[kEstopTopic].name == bus::kEstopTopic);
 
