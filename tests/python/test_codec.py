@@ -6,6 +6,9 @@
 - through a real swarm-broker: every command the Python encodes is latched and replayed by the broker, which
   caches only what the C++ decoder (bus::decode_message) accepts, and an invalid one is not; the C++
   bus_interop_peer's poses decode, and it receives a goal the Python API sends;
+- 3.3: the C++ decodes the API's cmd/external and its steps (whole, and one robot's entry in place:
+  bus::find_velocity), and the C++'s cmd/external, cmd/velocity and states with external_seq, velocity_seq and
+  command_age_s decode in Python; both sides refuse the same malformed ones (the decoder cases here);
 - several cameras: the C++ peer's two cameras give one pose per robot and one entry per obstacle (the fusion rule
   itself against the C++: test_fusion.py);
 - CURVE: with the broker's and a listed client's keys the latched e-stop arrives; without them nothing does.
@@ -46,6 +49,16 @@ COMMANDS = [
     m.ParamsCmd({"tracking.k1": 1.5, "k_l_per_s": 2.0}, "blue_1", 9),
     m.EstopCmd([], [5, 0xFFFFFFFFFFFFFFFF], 10),
     m.EstopCmd([0x1234567890ABCDEF], [], 11),
+    m.ExternalCmd([3, 1, 2], "ext", 0.25, 0.125, 12),
+    m.ExternalCmd([7], "", seq=13),  # the default group, the default timeout and offset
+]
+# Never latched (a step is worthless once the next exists): round trips here, to the C++ through the broker below.
+# Values a float holds exactly (the entries are 32-bit floats on the wire).
+VELOCITY_STEPS = [
+    m.VelocityCmd(0xFFFFFFFFFFFFFFFF, 1, 123.5, m.UNICYCLE, [m.VelocityEntry(1, 0.5, -2.25),
+                                                              m.VelocityEntry(65535, -10.0, 100.0)]),
+    m.VelocityCmd(7, 2**64 - 1, 0.0, m.SINGLE_INTEGRATOR, [m.VelocityEntry(0, 0.125, -10.0)]),
+    m.VelocityCmd(9, 3, 1.0, m.UNICYCLE, []),
 ]
 
 
@@ -70,6 +83,56 @@ class Codec(unittest.TestCase):
             topic, payload = m.encode(cmd)
             self.assertEqual(topic, cmd.topic.encode())
             self.assertEqual(m.decode(topic, payload), cmd)
+
+    def test_every_velocity_step_round_trips(self):
+        for cmd in VELOCITY_STEPS:
+            topic, payload = m.encode(cmd)
+            self.assertEqual(topic, b"cmd/velocity")
+            self.assertEqual(m.decode(topic, payload), cmd)
+
+    def test_external_and_velocity_are_refused_as_the_cpp_decoder_refuses_them(self):
+        entry = m.VelocityEntry
+        cases = [
+            (m.ExternalCmd([], "ext"), "members: an external task needs at least one member"),
+            (m.ExternalCmd([1, 2, 1], "ext"), "members[2]: duplicate id 1"),
+            (m.ExternalCmd([1], "ext", command_timeout_s=0.04), "command_timeout_s"),
+            (m.ExternalCmd([1], "ext", command_timeout_s=float("nan")), "not_finite"),
+            (m.ExternalCmd([1], "ext", si_offset_m=0.51), "si_offset_m"),
+            (m.ExternalCmd([1], "a b"), "group"),
+            (m.VelocityCmd(0, 1, 1.0, m.UNICYCLE, [entry(1, 0.1, 0.0)]), "source: 0"),
+            (m.VelocityCmd(1, 1, -1.0, m.UNICYCLE, []), "stamp_s"),
+            (m.VelocityCmd(1, 1, 1.0, m.UNICYCLE, [entry(1, 0.1, 0.0), entry(1, 0.2, 0.0)]), "entries[1]: duplicate"),
+            (m.VelocityCmd(1, 1, 1.0, m.UNICYCLE, [entry(1, 10.5, 0.0)]), "entries[0].a"),
+            (m.VelocityCmd(1, 1, 1.0, m.UNICYCLE, [entry(1, 0.0, -101.0)]), "entries[0].b"),
+            (m.VelocityCmd(1, 1, 1.0, m.SINGLE_INTEGRATOR, [entry(1, 0.0, 50.0)]), "entries[0].b"),  # a speed: 10
+            (m.VelocityCmd(1, 1, 1.0, m.UNICYCLE, [entry(1, float("inf"), 0.0)]), "not_finite"),
+        ]
+        for cmd, why in cases:
+            with self.subTest(why), self.assertRaises(m.DecodeError) as e:
+                m.decode(*m.encode(cmd))
+            self.assertIn(why, str(e.exception))
+        from jetswarm.wire import VelocityCmd as WVelocity
+        b = flatbuffers.Builder(64)
+        WVelocity.Start(b)
+        WVelocity.AddProtocol(b, WVersion.CreateProtocolVersion(b, 3, 3))
+        WVelocity.AddSource(b, 1)
+        WVelocity.AddKind(b, 2)  # no such kind
+        b.Finish(WVelocity.End(b))
+        with self.assertRaises(m.DecodeError) as e:
+            m.decode("cmd/velocity", bytes(b.Output()))
+        self.assertIn("kind: unknown enum value 2", str(e.exception))
+
+    def test_external_writes_its_timeout_and_offset_even_at_their_defaults(self):
+        from jetswarm.wire import ExternalCmd as WExternal
+        t = WExternal.ExternalCmd.GetRootAs(m.encode(m.ExternalCmd([1]))[1], 0)
+        self.assertNotEqual(t._tab.Offset(12), 0, "command_timeout_s not written")
+        self.assertNotEqual(t._tab.Offset(14), 0, "si_offset_m not written")
+
+    def test_protocol_is_3_3_as_the_cpp(self):
+        hpp = read("shared/bus/include/jetswarm/bus/messages.hpp")
+        self.assertEqual((m.PROTOCOL_MAJOR, m.PROTOCOL_MINOR),
+                         tuple(int(re.search(rf"kProtocol{k} = (\d+);", hpp).group(1)) for k in ("Major", "Minor")))
+        self.assertEqual((m.PROTOCOL_MAJOR, m.PROTOCOL_MINOR), (3, 3))
 
     def test_estop_writes_engaged_even_when_true(self):
         # A reader that sees no field takes the default (true), but the C++ encoder always writes it.
@@ -218,6 +281,67 @@ class ThroughTheBroker(unittest.TestCase):
             with self.assertRaises(jetswarm.NotConfirmed) as e:  # no robot in the default group answers
                 cmd.confirmed(timeout_s=5)
             self.assertIn(f"no robot state heard from {self.backend}", str(e.exception))  # no robot at all
+
+    def test_cpp_decodes_the_apis_external_and_its_velocity_steps(self):
+        # cmd/external as the Python encodes it, decoded by the C++ (bus::decode<ExternalCmd>).
+        cmd = m.ExternalCmd([2, 5], "ext", 0.25, 0.125, int(time.time() * 1000))
+        expect = subprocess.Popen([PEER, "expect-external", self.backend, str(cmd.seq), "10"], stdout=subprocess.PIPE,
+                                  text=True)
+        self.procs.append(expect)
+        pub = self.ctx.socket(zmq.PUB)
+        pub.setsockopt(zmq.LINGER, 0)
+        pub.connect(self.frontend)
+        deadline = time.monotonic() + 12
+        while expect.poll() is None and time.monotonic() < deadline:
+            pub.send_multipart(list(m.encode(cmd)))  # latched: reaches it however late it subscribes
+            time.sleep(0.05)
+        pub.close()
+        out = expect.communicate(timeout=5)[0]
+        self.assertEqual(expect.returncode, 0, out)
+        self.assertEqual(out.strip(), f"external {cmd.seq} 'ext' members 2 5 timeout 0.25 offset 0.125")
+        # The API's own steps (set_velocities + step), decoded whole by the C++ and robot 5's entry read in place.
+        with jetswarm.connect(self.frontend, self.backend) as swarm:
+            expect = subprocess.Popen([PEER, "expect-velocity", self.backend, "5", "10"], stdout=subprocess.PIPE,
+                                      text=True)
+            self.procs.append(expect)
+            swarm.set_velocities([2, 5], vx=[0.5, -0.25], vy=[0.125, 4.0])
+            deadline = time.monotonic() + 12
+            while expect.poll() is None and time.monotonic() < deadline:
+                swarm.step(50)  # never latched: steps until the C++ subscriber is up and has one
+            out = expect.communicate(timeout=5)[0]
+            self.assertEqual(expect.returncode, 0, out)
+            source = swarm._external.source
+            got = re.fullmatch(r"velocity source (\d+) seq (\d+) stamp (\S+) kind 1 entries 2:0.5:0.125 5:-0.25:4 "
+                               r"\| find 5 -0.25:4\n", out)
+            self.assertIsNotNone(got, out)
+            self.assertEqual(int(got.group(1)), source)
+            self.assertTrue(1 <= int(got.group(2)) <= swarm.step_stats().steps)
+
+    def test_cpp_external_velocity_and_33_states_decode_in_python(self):
+        self.procs.append(subprocess.Popen([PEER, "publish-external", self.frontend, "20"]))
+        sub = self.ctx.socket(zmq.SUB)
+        sub.setsockopt(zmq.LINGER, 0)
+        sub.connect(self.backend)
+        for t in (m.EXTERNAL_TOPIC, m.VELOCITY_TOPIC, "state/4/", "state/5/"):
+            sub.setsockopt(zmq.SUBSCRIBE, t.encode())
+        got = {}
+        deadline = time.monotonic() + 10
+        while len(got) < 4 and time.monotonic() < deadline:
+            if sub.poll(200):
+                topic, payload = sub.recv_multipart()
+                got[topic.decode()] = m.decode(topic, payload)
+        sub.close()
+        self.assertEqual(sorted(got), sorted(["cmd/external", "cmd/velocity", "state/4/", "state/5/"]), got)
+        self.assertEqual(got["cmd/external"], m.ExternalCmd([3, 1], "ext", 0.25, 0.125, 77))
+        v = got["cmd/velocity"]
+        self.assertEqual((v.source, v.stamp_s, v.kind), (0xABCDEF0123456789, 100.25, m.SINGLE_INTEGRATOR))
+        self.assertGreaterEqual(v.seq, 1)
+        self.assertEqual(v.entries, [m.VelocityEntry(1, 0.5, -0.25), m.VelocityEntry(3, 0.125, 2.0)])
+        waiting, fresh = got["state/4/"], got["state/5/"]
+        self.assertEqual((waiting.mode, waiting.external_seq, waiting.velocity_seq, waiting.command_age_s),
+                         ("external_waiting", 77, 12, 0.375))
+        self.assertEqual(waiting.echoed_seq(m.EXTERNAL_TOPIC), 77)
+        self.assertEqual((fresh.mode, fresh.velocity_seq, fresh.command_age_s), ("external", 0, None))
 
     def test_two_cameras_give_one_pose_per_robot_and_one_entry_per_obstacle(self):
         # The C++ publishes two cameras (bus_interop_peer publish-cameras): robot 1 at x 1.00 (quality 1) and 1.06
