@@ -61,6 +61,15 @@ if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
     TIMEOUT 600 LABELS "system;release-only" ENVIRONMENT "${py_env}")
 endif()
 
+# Your own controller through the real processes (issue 36): broker, world, three swarm-fw on the sim board; a
+# velocity followed, the timeout, two robots head-on kept apart, the e-stop over a flood of steps (~25 s).
+if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
+  add_test(NAME "python: your own controller through broker, world and three swarm-fw"
+    COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_system_external.py)
+  set_tests_properties("python: your own controller through broker, world and three swarm-fw" PROPERTIES
+    TIMEOUT 180 LABELS "system;release-only" ENVIRONMENT "${py_env}")
+endif()
+
 # The install of README.md and docs/PYTHON.md, offline, in a fresh venv: imports, the project's version, nothing
 # written into the checkout.
 add_test(NAME "python: pip install of python/ imports"
