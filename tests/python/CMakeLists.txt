@@ -62,7 +62,8 @@ if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
 endif()
 
 # Your own controller through the real processes (issue 36): broker, world, three swarm-fw on the sim board; a
-# velocity followed, the timeout, two robots head-on kept apart, the e-stop over a flood of steps (~25 s).
+# velocity followed, the timeout, two robots head-on kept apart, the e-stop over a flood of steps; then the two
+# examples (external_head_on.py, rendezvous.py) against a fresh system (about 20 s in all).
 if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
   add_test(NAME "python: your own controller through broker, world and three swarm-fw"
     COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_system_external.py)

@@ -1,6 +1,6 @@
 // Prints, as JSON, every bound the operator's checks apply (checks::Limits' defaults, the protocol's bounds,
-// cmd/external's and cmd/velocity's, the live-parameter table, the preset names), read from the C++ itself: test_checks.py compares the Python
-// API's table (python/jetswarm/checks.py) with it, so the two cannot drift.
+// cmd/external's and cmd/velocity's, the live-parameter table, the preset names), read from the C++ itself:
+// test_checks.py compares the Python API's table (python/jetswarm/checks.py) with it, so the two cannot drift.
 #include <cmath>
 #include <cstdio>
 #include <limits>

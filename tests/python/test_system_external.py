@@ -3,7 +3,7 @@
 scenarios/python_external.toml (robots 1 and 2 face each other 1 m apart, robot 3 alone) and three swarm-fw on the
 sim board, driven by the Python API's external(), set_velocities() and step() at 30 Hz.
 
-One test, in four parts on the same processes (about 25 s):
+One test, in four parts on the same processes (about 10 s):
 (a) after external(), robot 3 commanded (v 0.1, w 0) reports mode external and that twist applied, and its true
     pose (sim/truth) advances at 0.1 m/s within 10 % (the world's nominal wheels, camera noise, the firmware's
     wheel-bias estimate);
@@ -15,10 +15,14 @@ One test, in four parts on the same processes (about 25 s):
 (d) a script floods cmd/velocity at 100 Hz; an e-stop stops every robot (mode estop, zero twist and wheels, by
     each robot's own stamps, within 1 s); after a resume every robot stays stopped while the flood goes on (the
     e-stop ended the external task: mode idle, zero speeds, true poses still); a new external() sets them driving.
+And the two examples (python/examples/external_head_on.py, rendezvous.py) against a fresh system: no contact,
+gathered.
 Environment: JETSWARM_BUILD, PYTHONPATH = python/. FAULT_ROW lines give the measured figures.
 """
 import math
 import os
+import re
+import subprocess
 import sys
 import tempfile
 import threading
@@ -234,6 +238,30 @@ class ExternalSystem(unittest.TestCase):
         for i in ids:
             moved = math.hypot(track[-1][1][i].x_m - track[0][1][i].x_m, track[-1][1][i].y_m - track[0][1][i].y_m)
             self.assertLess(moved, 0.005, f"robot {i} moved {moved:.3f} m after the resume without external()")
+
+
+class Examples(unittest.TestCase):
+    """python/examples/external_head_on.py and rendezvous.py against a fresh system, one after the other."""
+
+    def run_example(self, name, *args):
+        p = subprocess.run([sys.executable, os.path.join(TOP, "python", "examples", name), "--frontend", self.frontend,
+                            "--backend", self.backend, *args], capture_output=True, text=True, timeout=90,
+                           env={**os.environ, "PYTHONPATH": os.path.join(TOP, "python")})
+        print(f"--- {name}\n{p.stdout}{p.stderr}")
+        self.assertEqual(p.returncode, 0, f"{name} failed (logs in {self.run_dir})")
+        return p.stdout
+
+    def test_head_on_then_rendezvous(self):
+        self.run_dir = tempfile.mkdtemp(prefix="jetswarm-ext-examples-")
+        self.procs, self.frontend, self.backend = procs.start_system(BUILD, SCENARIO, self.run_dir)
+        self.addCleanup(procs.stop_all, self.procs)
+        out = self.run_example("external_head_on.py", "--robots", "1,2")
+        closest = float(re.search(r"closest centres ([0-9.]+) m", out).group(1))
+        self.assertGreaterEqual(closest, BODIES_M)
+        self.assertLess(closest, 0.5)  # they were driven at each other
+        self.assertIn("no contact", out)
+        out = self.run_example("rendezvous.py", "--radius", "0.25", "--seconds", "30")
+        self.assertIn("gathered", out)
 
 
 if __name__ == "__main__":
