@@ -92,7 +92,8 @@ class External:
         for i in robots:
             if i not in known:
                 raise Refused(f"{what}: unknown robot {i} (no state or pose heard from it)")
-        self._socket()  # connected now: the first step goes out to a connection already up
+        with self._lock:
+            self._socket()  # connected now: the first step goes out to a connection already up
         self._members = list(robots)
         return s._submit(m.ExternalCmd(robots, group, timeout_s, si_offset_m), None)
 

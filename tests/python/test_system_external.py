@@ -13,8 +13,10 @@ One test, in four parts on the same processes (about 10 s):
 (c) robots 1 and 2 commanded head-on at full speed (0.5 m/s each) for 3 s: their true centres come within 0.5 m
     (they did drive at each other) and never closer than 0.14 m (two bodies of 0.07 m);
 (d) a script floods cmd/velocity at 100 Hz; an e-stop stops every robot (mode estop, zero twist and wheels, by
-    each robot's own stamps, within 1 s); after a resume every robot stays stopped while the flood goes on (the
-    e-stop ended the external task: mode idle, zero speeds, true poses still); a new external() sets them driving.
+    each robot's own stamps, within 1 s); an external() sent while e-stopped is not confirmed, each robot named
+    "e-stopped"; after a resume every robot stays stopped while the flood goes on (the e-stop ended the external
+    task, and the one sent while e-stopped is not entered: mode idle, zero speeds, true poses still); a new
+    external() sets them driving.
 And the two examples (python/examples/external_head_on.py, rendezvous.py) against a fresh system: no contact,
 gathered.
 Environment: JETSWARM_BUILD, PYTHONPATH = python/. FAULT_ROW lines give the measured figures.
@@ -209,7 +211,14 @@ class ExternalSystem(unittest.TestCase):
         worst = max(stopped.values())
         print(f"FAULT_ROW|external: e-stop over a 100 Hz cmd/velocity flood|every robot estop at zero|{worst:.3f} s")
         self.assertLess(worst, 1.0)
+        # Never entered while e-stopped: not echoed, and NotConfirmed says why.
+        refused = swarm.external(ids, group="ext")
+        with self.assertRaises(jetswarm.NotConfirmed) as nope:
+            refused.confirmed(1.5)
+        self.assertEqual(sorted(nope.exception.missing), ids)
+        self.assertTrue(all(why.startswith("e-stopped") for why in nope.exception.missing.values()), nope.exception)
         swarm.resume().confirmed(10)
+        # Stopped still, the flood going on and that cmd/external republished and latched: it is not entered now.
         self.assert_stay_stopped(swarm, ids, 1.5)
         again = swarm.external(ids, group="ext").confirmed(10)  # the flood never stopped: they drive at once
         moving = swarm.wait_for("external", robot=ids, timeout_s=5)
