@@ -4,7 +4,8 @@ talks to C++ through a running swarm-broker.
 
 1. subscribes through the broker and decodes poses published by the C++ side;
 2. gets the latched e-stop (engaged) as a late joiner;
-3. publishes cmd/goal that a C++ subscriber receives.
+3. publishes cmd/goal that a C++ subscriber receives;
+4. (3.3) decodes the C++'s cmd/velocity, and publishes one the C++ reads whole and in place (bus::find_velocity).
 
 Run by ctest: /usr/bin/python3 test_interop.py BROKER PEER, PYTHONPATH = python/ (the checked-in flatc code).
 Every wait has a timeout; every process started is stopped in `finally`.
@@ -21,7 +22,8 @@ import zmq
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
 from procs import start_broker  # noqa: E402 (tests/python/procs.py: the broker on loopback, endpoints read back)
 
-from jetswarm.wire import BrokerStats, EstopCmd, GoalCmd, Poses, ProtocolMajor, ProtocolMinor, ProtocolVersion
+from jetswarm.wire import (BrokerStats, EstopCmd, GoalCmd, Poses, ProtocolMajor, ProtocolMinor, ProtocolVersion,
+                           VelocityCmd, VelocityEntry, VelocityKind)
 
 
 def fail(msg):
@@ -45,6 +47,24 @@ def goal_payload(seq, x_m, y_m, speed_mps):
     GoalCmd.AddYM(b, y_m)
     GoalCmd.AddSpeedMps(b, speed_mps)
     b.Finish(GoalCmd.End(b))
+    return bytes(b.Output())
+
+
+def velocity_payload(seq):
+    """A unicycle step for robots 7 and 3 (values a float holds exactly)."""
+    b = flatbuffers.Builder(64)
+    VelocityCmd.StartEntriesVector(b, 2)
+    for id_, a, c in reversed([(7, 0.25, -1.5), (3, -0.5, 0.75)]):
+        VelocityEntry.CreateVelocityEntry(b, id_, a, c)
+    entries = b.EndVector()
+    VelocityCmd.Start(b)
+    VelocityCmd.AddProtocol(b, ProtocolVersion.CreateProtocolVersion(b, ProtocolMajor.ProtocolMajor.Current,
+                                                                     ProtocolMinor.ProtocolMinor.Current))
+    VelocityCmd.AddSource(b, 42)
+    VelocityCmd.AddSeq(b, seq)
+    VelocityCmd.AddStampS(b, 7.5)
+    VelocityCmd.AddEntries(b, entries)
+    b.Finish(VelocityCmd.End(b))
     return bytes(b.Output())
 
 
@@ -110,6 +130,39 @@ def main():
         if expect.returncode != 0 or not out.startswith("goal 42 2.4 3.4 0.1"):
             fail(f"C++ subscriber did not get the goal (exit {expect.returncode}, output {out!r})")
         print("C++ received the goal Python published:", out.strip())
+
+        # 4. Protocol 3.3: the C++'s cmd/velocity decodes with the wire code (12-byte struct entries), and the C++
+        #    reads a cmd/velocity the wire code builds (whole, and robot 3's entry in place: bus::find_velocity).
+        publisher = subprocess.Popen([peer_path, "publish-external", frontend, "20"])
+        procs.append(publisher)
+        sub.setsockopt(zmq.SUBSCRIBE, b"cmd/velocity")
+        deadline = time.monotonic() + 10
+        step = None
+        while step is None and time.monotonic() < deadline:
+            m = recv(sub, 500)
+            if m and m[0] == b"cmd/velocity":
+                step = VelocityCmd.VelocityCmd.GetRootAs(m[1], 0)
+        if step is None:
+            fail("no cmd/velocity from the C++ publisher within 10 s")
+        entries = [(step.Entries(i).Id(), step.Entries(i).A(), step.Entries(i).B()) for i in range(step.EntriesLength())]
+        if (step.Source(), step.StampS(), step.Kind()) != (0xABCDEF0123456789, 100.25, VelocityKind.VelocityKind.SingleIntegrator) \
+                or entries != [(1, 0.5, -0.25), (3, 0.125, 2.0)]:
+            fail(f"cmd/velocity differs: {step.Source():x} {step.StampS()} {step.Kind()} {entries}")
+        print(f"python decoded the C++'s cmd/velocity step {step.Seq()}: {entries}")
+        publisher.terminate()  # its steps are not the ones the C++ subscriber below must read
+        publisher.wait(timeout=5)
+        expect = subprocess.Popen([peer_path, "expect-velocity", backend, "3", "10"], stdout=subprocess.PIPE, text=True)
+        procs.append(expect)
+        deadline = time.monotonic() + 12
+        seq = 0
+        while expect.poll() is None and time.monotonic() < deadline:
+            seq += 1
+            pub.send_multipart([b"cmd/velocity", velocity_payload(seq)])  # never latched: until it has one
+            time.sleep(0.05)
+        out = expect.communicate(timeout=5)[0]
+        if expect.returncode != 0 or " kind 0 entries 7:0.25:-1.5 3:-0.5:0.75 | find 3 -0.5:0.75" not in out:
+            fail(f"C++ subscriber did not read the step (exit {expect.returncode}, output {out!r})")
+        print("C++ read the step Python built:", out.strip())
 
         # Bonus: the broker's statistics decode too.
         sub.setsockopt(zmq.SUBSCRIBE, b"stats/broker")
