@@ -150,8 +150,10 @@ class _Pending:
     def discovers(self, state: m.State) -> bool:
         # A goal, path or params command is for the robots its group has; a formation defines its group
         # (a preset without members is laid over all); the e-stop is everyone's (delivery::discovers).
-        if isinstance(self.cmd, (m.FormationCmd, m.EstopCmd, m.ExternalCmd)):
+        if isinstance(self.cmd, (m.FormationCmd, m.EstopCmd)):
             return True
+        if isinstance(self.cmd, m.ExternalCmd):  # the robots it names, never one left out (it does not echo)
+            return state.id in self.cmd.members
         return state.group == self.group()
 
     def on_state(self, s: m.State) -> None:

@@ -144,8 +144,9 @@ def main():
                 step = VelocityCmd.VelocityCmd.GetRootAs(m[1], 0)
         if step is None:
             fail("no cmd/velocity from the C++ publisher within 10 s")
-        entries = [(step.Entries(i).Id(), step.Entries(i).A(), step.Entries(i).B()) for i in range(step.EntriesLength())]
-        if (step.Source(), step.StampS(), step.Kind()) != (0xABCDEF0123456789, 100.25, VelocityKind.VelocityKind.SingleIntegrator) \
+        entries = [(e.Id(), e.A(), e.B()) for e in (step.Entries(i) for i in range(step.EntriesLength()))]
+        header = (step.Source(), step.StampS(), step.Kind())
+        if header != (0xABCDEF0123456789, 100.25, VelocityKind.VelocityKind.SingleIntegrator) \
                 or entries != [(1, 0.5, -0.25), (3, 0.125, 2.0)]:
             fail(f"cmd/velocity differs: {step.Source():x} {step.StampS()} {step.Kind()} {entries}")
         print(f"python decoded the C++'s cmd/velocity step {step.Seq()}: {entries}")
