@@ -5,6 +5,7 @@
   out and lists in lists out (numpy hidden), and refuse NaN, wrong shapes and a bad offset by name;
 - set_velocities / step / external / get_poses refuse every wrong argument (type, NaN, infinity, lengths, repeated or
   out-of-range ids, the protocol's bounds) with Refused naming it, and nothing refused is sent;
+- the delivery tracker: every robot a cmd/external names must echo it (no other), an e-stopped one is named so;
 - what step() sends, read by an XSUB socket bound where the broker's frontend would be: one cmd/velocity per step with
   every entry, one non-zero source per Swarm (another Swarm: another), seq +1 per step, the monotonic stamp; and its
   pacing: a loop at 50 Hz takes 50 periods' time, a slow loop body counts overruns with its lateness.
@@ -283,6 +284,38 @@ class Checks(unittest.TestCase):
         s.step(50)  # after an overrun the schedule restarts from it: the next on-time step returns a period later
         self.assertGreaterEqual(time.monotonic() - t, 0.015)
         self.assertEqual(s.step_stats().overruns, after.overruns)
+
+
+def state(id_, mode="idle", external_seq=0, group="ext"):
+    """A robot's State with what the delivery tracker reads; the rest at rest."""
+    return m.State(id=id_, stamp_s=1.0, mode=mode, x_m=0.0, y_m=0.0, heading_rad=0.0, v_mps=0.0, w_radps=0.0,
+                   left_mps=0.0, right_mps=0.0, pose_age_s=0.0, battery_v=NAN, last_error="", firmware_version="",
+                   loop_period_mean_s=0.0, loop_period_max_s=0.0, loop_overruns=0, formation_seq=0, goal_seq=0,
+                   path_seq=0, params_seq=0, estop_seq=0, deadlock_recoveries=0, group=group, in_group=True,
+                   external_seq=external_seq)
+
+
+class Delivery(unittest.TestCase):
+    """cmd/external in the Python delivery tracker (swarm._Pending), as the C++ tracker counts a formation."""
+
+    def test_every_robot_named_must_echo_and_an_estopped_one_is_named_so(self):
+        from jetswarm.swarm import _Pending
+        cmd = m.ExternalCmd([1, 2], "ext", seq=500)
+        p = _Pending(cmd, list(cmd.members), 0.0, None)
+        p.on_state(state(1, "external_waiting", 500))
+        self.assertEqual(p.status, "pending")  # robot 2 has not echoed
+        p.on_state(state(2, "estop", 0))
+        self.assertEqual(p.missing({}), {2: "e-stopped: an external task is not entered while e-stopped (resume, "
+                                            "then external())"})
+        p.on_state(state(2, "external_waiting", 500))
+        self.assertEqual(p.status, "confirmed")
+
+    def test_discovery_expects_only_the_robots_it_names(self):
+        from jetswarm.swarm import _Pending
+        p = _Pending(m.ExternalCmd([1], "ext", seq=7), None, 0.0, discover_until_s=1.0)
+        for s in (state(1), state(2, group="ext"), state(3, group="")):
+            p.on_state(s)
+        self.assertEqual(p.expected, {1})
 
 
 if __name__ == "__main__":
