@@ -24,6 +24,13 @@ add_test(NAME "python: fusion of several cameras gives the C++ rule's outputs (s
 set_tests_properties("python: fusion of several cameras gives the C++ rule's outputs (shared vectors)" PROPERTIES
   TIMEOUT 60 ENVIRONMENT "${py_env}")
 
+# Your own controller without the C++: the transforms, every argument check of external/set_velocities/step/
+# get_poses, and what step() sends and how it paces (a socket bound where the broker's frontend would be).
+add_test(NAME "python: external control's checks, transforms and steps"
+  COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_external.py)
+set_tests_properties("python: external control's checks, transforms and steps" PROPERTIES
+  TIMEOUT 60 ENVIRONMENT "${py_env}")
+
 # The bounds the operator's C++ checks apply, printed for test_checks.py (the Python API's table must equal them).
 if(TARGET jetswarm_command_checks)
   find_package(nlohmann_json REQUIRED)
@@ -52,6 +59,16 @@ if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
     COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_system.py)
   set_tests_properties("python: end to end with broker, world and three swarm-fw" PROPERTIES
     TIMEOUT 600 LABELS "system;release-only" ENVIRONMENT "${py_env}")
+endif()
+
+# Your own controller through the real processes (issue 36): broker, world, three swarm-fw on the sim board; a
+# velocity followed, the timeout, two robots head-on kept apart, the e-stop over a flood of steps; then the two
+# examples (external_head_on.py, rendezvous.py) against a fresh system (about 20 s in all).
+if(TARGET swarm-broker AND TARGET swarm-sim AND TARGET swarm-fw)
+  add_test(NAME "python: your own controller through broker, world and three swarm-fw"
+    COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_system_external.py)
+  set_tests_properties("python: your own controller through broker, world and three swarm-fw" PROPERTIES
+    TIMEOUT 180 LABELS "system;release-only" ENVIRONMENT "${py_env}")
 endif()
 
 # The install of README.md and docs/PYTHON.md, offline, in a fresh venv: imports, the project's version, nothing
