@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <nlohmann/json.hpp>
 
+#include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/dashboard/access.hpp"
 #include "jetswarm/dashboard/live_state.hpp"
 #include "jetswarm/dashboard/validate.hpp"
@@ -192,6 +193,40 @@ TEST_CASE("live state coalesces: a burst of messages is one new version, the sna
   // The same version is served from the cache: every stream shares one string.
   CHECK(live.snapshot(11.0).json == snap.json);
   CHECK(live.messages_applied() == 1000);
+}
+
+TEST_CASE("live state: the e-stop word's version moves only when the word changes, and a waiting stream wakes for it") {
+  LiveState live;
+  const auto w0 = live.estop_word(10.0);
+  CHECK(w0.json == "null");  // no e-stop word heard yet
+  bus::RobotState s;
+  s.id = 1;
+  live.apply(s, 10.0);
+  CHECK(live.estop_word(10.0).version == w0.version);  // a state without an engage changes nothing
+  const StreamVersions seen{live.version(), w0.version};
+  const auto engage = bus::new_engage_id();
+  live.apply(bus::EstopCmd{5, {engage}, {}}, 10.1);
+  // A stream waiting for the e-stop only (between two snapshots) wakes for it.
+  const auto woke = live.wait_newer(seen, 0.5, /*state_too=*/false);
+  CHECK(woke.estop > w0.version);
+  const auto w1 = live.estop_word(10.1);
+  const json j1 = json::parse(w1.json);
+  CHECK(j1["engaged"] == true);
+  CHECK(j1["seq"] == 5);
+  CHECK(j1["version"] == w1.version);
+  // Repeats of the same word (the broker's, every 0.2 s) and other states: the same version.
+  live.apply(bus::EstopCmd{5, {engage}, {}}, 10.3);
+  live.apply(s, 10.3);
+  CHECK(live.estop_word(10.3).version == w1.version);
+  // The snapshot holds the same word, with its version.
+  const auto snap = live.snapshot(10.3);
+  CHECK(snap.estop.version == w1.version);
+  CHECK(json::parse(*snap.json)["estop"] == j1);
+  // Released: a new version, engaged false.
+  live.apply(bus::EstopCmd{6, {}, {engage}}, 10.4);
+  const auto w2 = live.estop_word(10.4);
+  CHECK(w2.version > w1.version);
+  CHECK(json::parse(w2.json)["engaged"] == false);
 }
 
 TEST_CASE("live state: link age, battery unknown as null, set points and distances of the formation") {

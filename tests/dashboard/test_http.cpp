@@ -6,6 +6,7 @@
 
 // Eigen (through the bus) before httplib.h: its <resolv.h> defines a macro `_res` that breaks Eigen.
 #include "jetswarm/bus/client.hpp"
+#include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/dashboard/server.hpp"
 #include "jetswarm/test/bus.hpp"
 #include "jetswarm/time.hpp"
@@ -58,6 +59,11 @@ class FakeSwarm {
     std::lock_guard lock(mutex_);
     received_.clear();
   }
+  // Published on the backend from the swarm's thread (its socket's), as a broker would pass it on.
+  void inject(bus::Message m) {
+    std::lock_guard lock(mutex_);
+    injected_.push_back(std::move(m));
+  }
   std::atomic<bool> echo{true};
 
  private:
@@ -69,6 +75,11 @@ class FakeSwarm {
         received_.push_back(r->message);
         if (!echo) continue;
         test::echo_seq(echoed, r->message);
+      }
+      {
+        std::lock_guard lock(mutex_);
+        for (const auto& m : injected_) states_.publish(m);
+        injected_.clear();
       }
       for (int id : {1, 2, 3}) {
         bus::RobotState s;
@@ -87,6 +98,7 @@ class FakeSwarm {
   bus::Subscriber commands_;
   mutable std::mutex mutex_;
   std::vector<bus::Message> received_;
+  std::vector<bus::Message> injected_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };
@@ -96,8 +108,9 @@ struct Fixture {
   std::unique_ptr<dashboard::Server> server;
   std::unique_ptr<httplib::Client> http;
 
-  explicit Fixture(bool protect_watch = false, int max_connections = 1024) {
+  explicit Fixture(bool protect_watch = false, int max_connections = 1024, double stream_hz = 30.0) {
     dashboard::ServerOptions o;
+    o.stream_hz = stream_hz;
     o.max_connections = max_connections;
     o.frontend = swarm.frontend();
     o.backend = swarm.backend();
@@ -406,6 +419,89 @@ TEST_CASE(
   REQUIRE(r);
   CHECK(r->status == 202);
   CHECK(monotonic_s() - t0 < 0.5);
+}
+
+// The events of an event stream's text: [type ("message" for a snapshot), data], in order; the comments dropped.
+std::vector<std::pair<std::string, json>> stream_events(const std::string& text) {
+  std::vector<std::pair<std::string, json>> out;
+  std::size_t at = text.find("\r\n\r\n");  // after the headers; chunk sizes are lines without a colon
+  std::string type = "message";
+  while (at != std::string::npos && at < text.size()) {
+    const std::size_t end = text.find('\n', at);
+    if (end == std::string::npos) break;
+    std::string line = text.substr(at, end - at);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.starts_with("event: ")) type = line.substr(7);
+    if (line.starts_with("data: ")) {
+      json data = json::parse(line.substr(6), nullptr, false);
+      if (!data.is_discarded()) out.emplace_back(type, std::move(data));  // not one cut off by the read's end
+      type = "message";
+    }
+    at = end + 1;
+  }
+  return out;
+}
+
+// The e-stop word's "engaged" in an e-stop event or in a snapshot; null when it holds none.
+json engaged_in(const std::pair<std::string, json>& event) {
+  const json& word = event.first == "estop" ? event.second : event.second.value("estop", json(nullptr));
+  return word.is_object() ? word.value("engaged", json(nullptr)) : json(nullptr);
+}
+
+TEST_CASE("the stream: a new e-stop word goes out at once in an event of its own, ahead of every snapshot holding it") {
+  // One snapshot a second: an e-stop that waited for the next one would wait up to a second.
+  Fixture f(false, 1024, 1.0);
+  RawStream stream(f.server->port());
+  std::string text = stream.read_for(1.2);
+  const auto before = stream_events(text);
+  REQUIRE_FALSE(before.empty());
+  CHECK(before.back().first == "message");
+  CHECK(before.back().second["estop"].is_null());  // no e-stop word heard yet
+
+  const auto engage = bus::new_engage_id();
+  const double t0 = monotonic_s();
+  f.swarm.inject(bus::EstopCmd{7, {engage}, {}});  // a broker's word: engaged
+  double estop_after_s = -1.0;
+  while (monotonic_s() - t0 < 3.0 && estop_after_s < 0) {
+    text += stream.read_for(0.01);
+    if (text.find("event: estop") != std::string::npos) estop_after_s = monotonic_s() - t0;
+  }
+  text += stream.read_for(1.5);  // and the next snapshots
+  MESSAGE("the e-stop event " << estop_after_s << " s after the word was published (snapshots at 1 Hz)");
+  const auto events = stream_events(text);
+  // The first event to hold the engaged word is the e-stop's own, and every snapshot from then on agrees.
+  std::size_t first_engaged = events.size();
+  for (std::size_t i = 0; i < events.size() && first_engaged == events.size(); ++i) {
+    if (engaged_in(events[i]) == true) first_engaged = i;
+  }
+  REQUIRE(first_engaged < events.size());
+  CHECK(events[first_engaged].first == "estop");
+  const json& word = events[first_engaged].second;
+  CHECK(word["seq"] == 7);
+  CHECK(word["engages"] == 1);
+  std::size_t snapshots_after = 0;
+  for (std::size_t i = first_engaged + 1; i < events.size(); ++i)
+    if (events[i].first == "message") {
+      ++snapshots_after;
+      CHECK(engaged_in(events[i]) == true);
+      // The page keeps the newer word by this version, whichever way it came.
+      CHECK(events[i].second["estop"].value("version", 0U) >= word["version"].get<std::uint64_t>());
+    }
+  CHECK(snapshots_after >= 1);
+
+  // The release: the next word, again first in an event of its own.
+  f.swarm.inject(bus::EstopCmd{8, {}, {engage}});
+  std::string rest;
+  for (int k = 0; k < 300 && rest.find("event: estop") == std::string::npos; ++k) rest += stream.read_for(0.01);
+  const auto released = stream_events("\r\n\r\n" + rest);
+  REQUIRE_FALSE(released.empty());
+  std::size_t first_released = released.size();
+  for (std::size_t i = 0; i < released.size() && first_released == released.size(); ++i) {
+    if (engaged_in(released[i]) == false) first_released = i;
+  }
+  REQUIRE(first_released < released.size());
+  CHECK(released[first_released].first == "estop");
+  CHECK(released[first_released].second["version"].get<std::uint64_t>() > word["version"].get<std::uint64_t>());
 }
 
 TEST_CASE("with --protect-watch the stream and state need the token (also as ?token= for EventSource)") {

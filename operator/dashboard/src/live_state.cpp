@@ -156,6 +156,7 @@ void LiveState::apply(const bus::Message& message, double now_s) {
     } else {
       return;  // not shown
     }
+    refresh_estop(now_s);
     ++version_;
     ++applied_;
   }
@@ -179,9 +180,42 @@ std::uint64_t LiveState::version() const {
 
 Snapshot LiveState::snapshot(double now_s) {
   std::lock_guard lock(mutex_);
+  if (refresh_estop(now_s)) ++version_;  // a robot gone silent can end an e-stop in force
   if (!cached_.json || cached_.version != version_)
-    cached_ = {version_, std::make_shared<const std::string>(make_json(now_s))};
+    cached_ = {version_, std::make_shared<const std::string>(make_json(now_s)), estop_word_};
   return cached_;
+}
+
+EstopWord LiveState::estop_word(double now_s) {
+  std::lock_guard lock(mutex_);
+  if (refresh_estop(now_s)) ++version_;
+  return estop_word_;
+}
+
+// Engaged while an engage is in force in the brokers' merged words or in a live robot's state (docs/PROTOCOL.md
+// 4b): the last word heard may be a resume that left robots stopped. A robot that went silent does not count.
+bool LiveState::refresh_estop(double now_s) {
+  std::string body = "null";
+  if (estop_) {
+    std::size_t in_force = engages_.brokers_in_force();
+    for (const auto& [id, e] : robots_)
+      if (e.state && now_s - e.state_rx_s < options_.link_lost_after_s) in_force += e.state->estop_engages.size();
+    body = json{{"seq", estop_->seq}, {"engaged", in_force > 0}, {"engages", in_force}}.dump();
+  }
+  if (body == estop_body_) return false;
+  estop_body_ = std::move(body);
+  json word = json::parse(estop_body_);
+  if (word.is_object()) word["version"] = estop_word_.version + 1;
+  estop_word_ = {estop_word_.version + 1, word.dump()};
+  return true;
+}
+
+StreamVersions LiveState::wait_newer(StreamVersions after, double timeout_s, bool state_too) {
+  std::unique_lock lock(mutex_);
+  changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] {
+    return stopped_ || estop_word_.version > after.estop || (state_too && version_ > after.state);
+  });
+  return {version_, estop_word_.version};
 }
 
 std::uint64_t LiveState::wait_newer(std::uint64_t after, double timeout_s) {
@@ -272,7 +306,7 @@ std::string LiveState::make_json(double now_s) const {
     for (const auto& c : obstacles_->circles)
       obstacles.push_back({{"x_m", c.x_m}, {"y_m", c.y_m}, {"radius_m", c.radius_m}});
   j["obstacles"] = obstacles;
-  add_commands(j, now_s, seen, pose_of);
+  add_commands(j, seen, pose_of);
   add_brokers(j, now_s);
   j["cameras"] = cameras_json(clocks_, fusion_.poses());
   j["commands"] = json::parse(commands_json_, nullptr, false);
@@ -306,8 +340,7 @@ void LiveState::add_robots(json& j, double now_s, std::vector<int>& seen, std::m
 }
 
 // The commands as last seen: goal, path, tasks, e-stop, params and formations.
-void LiveState::add_commands(json& j, double now_s, const std::vector<int>& seen,
-                             const std::map<int, Pose2>& pose_of) const {
+void LiveState::add_commands(json& j, const std::vector<int>& seen, const std::map<int, Pose2>& pose_of) const {
   // The newest goal and path of all, and each group's own ("tasks", by group name).
   j["goal"] = goal_ ? goal_json(*goal_) : json(nullptr);
   j["path"] = path_ ? path_json(*path_) : json(nullptr);
@@ -319,12 +352,7 @@ void LiveState::add_commands(json& j, double now_s, const std::vector<int>& seen
                      {"goal", t.goal ? goal_json(*t.goal) : json(nullptr)},
                      {"path", t.path ? path_json(*t.path) : json(nullptr)}});
   j["tasks"] = tasks;
-  // Engaged while an engage is in force in the brokers' merged words or in a live robot's state (docs/PROTOCOL.md
-  // 4b): the last word heard may be a resume that left robots stopped. A robot that went silent does not count.
-  std::size_t in_force = engages_.brokers_in_force();
-  for (const auto& [id, e] : robots_)
-    if (e.state && now_s - e.state_rx_s < options_.link_lost_after_s) in_force += e.state->estop_engages.size();
-  j["estop"] = estop_ ? json{{"seq", estop_->seq}, {"engaged", in_force > 0}, {"engages", in_force}} : json(nullptr);
+  j["estop"] = json::parse(estop_word_.json);  // brought up to date by snapshot() (refresh_estop)
   if (params_) {
     json p = json::object();
     for (const auto& kv : params_->params) p[kv.key] = kv.value;

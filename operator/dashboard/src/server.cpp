@@ -7,6 +7,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -191,23 +192,42 @@ void Server::add_watch_routes() {
     res.set_header("Cache-Control", "no-store");
     res.set_header("X-Accel-Buffering", "no");
     const double period_s = 1.0 / options_.stream_hz;
-    auto last_version = std::make_shared<std::uint64_t>(0);
+    auto sent = std::make_shared<StreamVersions>();
     auto deadline_s = std::make_shared<double>(monotonic_s());
     res.set_chunked_content_provider(
         "text/event-stream",
-        [this, period_s, last_version, deadline_s](std::size_t /*offset*/, httplib::DataSink& sink) {
+        [this, period_s, sent, deadline_s](std::size_t /*offset*/, httplib::DataSink& sink) {
           if (stopping_.load()) return false;
-          // Pace first, then take the newest: whatever arrived meanwhile is coalesced into one snapshot.
+          // A new e-stop word goes out at once, on its own (`event: estop`, a few dozen bytes), never
+          // behind the pace of the snapshots (issue 34: a page behind on 100-robot snapshots showed
+          // the e-stop 9 s late). Until the grid's next step nothing else wakes the stream.
+          const auto estop_event = [this, sent](double now_s) {
+            const EstopWord w = live_.estop_word(now_s);
+            sent->estop = w.version;
+            return "event: estop\ndata: " + w.json + "\n\n";
+          };
           const double wait_s = *deadline_s - monotonic_s();
-          if (wait_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
-          const std::uint64_t v = live_.wait_newer(*last_version, 1.0);
+          StreamVersions seen = live_.wait_newer(*sent, std::max(0.0, wait_s), /*state_too=*/false);
+          if (stopping_.load()) return false;
+          if (seen.estop > sent->estop) {
+            const std::string event = estop_event(monotonic_s());
+            return sink.write(event.data(), event.size());
+          }
+          // Then the newest snapshot: whatever arrived meanwhile is coalesced into one.
+          seen = live_.wait_newer(*sent, 1.0, /*state_too=*/true);
           if (stopping_.load()) return false;
           const double start_s = monotonic_s();
           std::string event;
-          if (v > *last_version) {
-            const auto snap = live_.snapshot(monotonic_s());
-            *last_version = snap.version;
-            event = "data: " + *snap.json + "\n\n";
+          if (seen.state > sent->state) {
+            const auto snap = live_.snapshot(start_s);
+            // The word this snapshot holds goes first when it is new: an e-stop is never first seen
+            // in a snapshot, the page's slow path.
+            if (snap.estop.version > sent->estop) event = estop_event(start_s);
+            sent->state = snap.version;
+            event += "data: " + *snap.json + "\n\n";
+          } else if (seen.estop > sent->estop) {
+            event = estop_event(start_s);  // the snapshot on the next call (its deadline has passed)
+            return sink.write(event.data(), event.size());
           } else {
             event = ": idle\n\n";  // a comment: keeps proxies open and finds a closed browser
           }

@@ -35,10 +35,26 @@ struct LiveOptions {
 /// starts again from that send (no burst to catch up).
 double next_stream_deadline(double deadline_s, double start_s, double period_s);
 
-/// One snapshot and the version of the state it was made from.
+/// The e-stop's word as the page shows it: `{"seq", "engaged", "engages", "version"}`, or `null` before any
+/// e-stop word was heard. Its version is bumped only when the word changes, so that a stream can send it
+/// the moment it changes, on its own and ahead of the next snapshot (and the page can tell the newer of
+/// the word in an event and the one in a snapshot).
+struct EstopWord {
+  std::uint64_t version = 0;
+  std::string json = "null";
+};
+
+/// One snapshot and the version of the state it was made from, with the e-stop word it holds.
 struct Snapshot {
   std::uint64_t version = 0;
   std::shared_ptr<const std::string> json;
+  EstopWord estop;
+};
+
+/// What a stream has sent (or waits to be newer than): the state's version and the e-stop word's.
+struct StreamVersions {
+  std::uint64_t state = 0;
+  std::uint64_t estop = 0;
 };
 
 class LiveState {
@@ -56,6 +72,11 @@ class LiveState {
   Snapshot snapshot(double now_s);
   /// Waits until version() > `after` or `timeout_s` passed or stop() was called; the version then.
   std::uint64_t wait_newer(std::uint64_t after, double timeout_s);
+  /// Waits until the e-stop word is newer than `after.estop` or (with `state_too`) the state is newer
+  /// than `after.state`, or `timeout_s` passed, or stop(); both versions then.
+  StreamVersions wait_newer(StreamVersions after, double timeout_s, bool state_too);
+  /// The e-stop word now.
+  EstopWord estop_word(double now_s);
   /// Wakes every waiter for good (server shutdown).
   void stop();
   bool stopped() const;
@@ -84,10 +105,11 @@ class LiveState {
   // make_json's parts: the robots (filling `seen` with those a camera sees, `pose_of` with every pose
   // known), the commands last seen, the brokers' stats.
   void add_robots(nlohmann::json& j, double now_s, std::vector<int>& seen, std::map<int, Pose2>& pose_of) const;
-  void add_commands(nlohmann::json& j, double now_s, const std::vector<int>& seen,
-                    const std::map<int, Pose2>& pose_of) const;
+  void add_commands(nlohmann::json& j, const std::vector<int>& seen, const std::map<int, Pose2>& pose_of) const;
   void add_brokers(nlohmann::json& j, double now_s) const;
   void take_poses(const bus::Poses& p, double now_s);
+  // The e-stop word brought up to date (under the lock): true when it changed.
+  bool refresh_estop(double now_s);
 
   LiveOptions options_;
   mutable std::mutex mutex_;
@@ -124,6 +146,8 @@ class LiveState {
   };
   std::map<std::string, BrokerSeen> brokers_;
   std::string commands_json_ = "[]";
+  std::string estop_body_ = "null";  // the word without its version: what a change is judged on
+  EstopWord estop_word_;
   Snapshot cached_;
 };
 
