@@ -2,10 +2,11 @@
 // system the C++ harness started. Prints "mark <what>" as it acts (the harness checks the bus at
 // those moments) and "FAIL <why>" before exiting 1.
 //   node browser_test.mjs URL TOKEN SCREENSHOT_DIR NODE_PREFIX (where playwright-core is installed) [scale]
-// Without `scale`: three robots (a click sets the goal, space e-stops, resume restarts). With it: the
-// 100-robot world; the page makes groups east (1-50) and west (51-100) and gives each its goal; ten
-// robots run swarm-fw (1-5, 51-55; the harness kills robot 3): the draw time, the table by group and
-// fault, zoom and pan.
+// Without `scale`: three robots (a Shift+click sets the goal, space e-stops, resume restarts). With it:
+// the 100-robot world; the page makes groups east (1-50) and west (51-100) and gives each its goal; ten
+// robots run swarm-fw (1-5, 51-54, 57; the harness kills robot 3): the draw time, the table by group and
+// fault, ids on the map, robot 57 found by search, a click selecting a robot, zoom and pan, the redraw
+// on resize, the e-stop shown ahead of queued snapshots.
 import { mkdtempSync, rmSync } from 'node:fs';
 import { loadavg, tmpdir } from 'node:os';
 import { join } from 'node:path';
@@ -46,8 +47,9 @@ async function allMove(page, m, ms) {
 }
 
 // Clicks a goal ahead-left of the leader (1.4-1.6 m, clear of obstacles, on the map) for the group in
-// the Group field; returns it, as sent. `leader`: the formation's newest leader unless given.
-async function clickGoal(page, leader) {
+// the Group field; returns it, as sent. `leader`: the formation's newest leader unless given. A plain
+// click selects a robot: the goal is a Shift+click, or (`goalMode`) a click with "goal" ticked.
+async function clickGoal(page, leader, goalMode = false) {
   const s = await page.evaluate(() => window.jetswarm.snapshot());
   const L = s.robots.find((r) => r.id === (leader ?? s.formation.leader_id)).pose;
   const box = await page.locator('#map').boundingBox();
@@ -64,11 +66,22 @@ async function clickGoal(page, leader) {
         [g, cx, cy] = [p, x, y];
     }
   if (!g) fail('no point near the leader is on the map to click');
-  await page.mouse.click(cx, cy);
+  if (goalMode) {
+    await page.check('#goal-mode');
+    await page.mouse.click(cx, cy);
+    await page.uncheck('#goal-mode');
+  } else {
+    await page.keyboard.down('Shift');
+    await page.mouse.click(cx, cy);
+    await page.keyboard.up('Shift');
+  }
   const sent = await until(page, 'the clicked goal shows as the current goal', 15000, (before) => {
     const now = window.jetswarm.snapshot();
     return now.goal && now.task === 'goal' && now.goal.seq !== before ? now.goal : null;
-  }, s.goal ? s.goal.seq : null);
+  }, s.goal ? s.goal.seq : null).catch(async (e) => {
+    const said = await page.evaluate(() => [document.querySelector('#message').textContent, window.jetswarm.map.selected]);
+    fail(`${e.message}; the page says "${said[0]}", selected ${said[1]}, clicked at ${cx.toFixed(0)}, ${cy.toFixed(0)}`);
+  });
   return [g, sent];
 }
 
@@ -85,7 +98,7 @@ async function demo(page) {
   });
   log(`brokers: ${header}`);
 
-  // 2. A click on the map sets the goal: ahead-left of the leader, far enough that it is still on its
+  // 2. A Shift+click on the map sets the goal: ahead-left of the leader, far enough that it is still on its
   // way when the e-stop comes (a robot at its goal would not move again on resume).
   const s0 = await page.evaluate(() => window.jetswarm.snapshot());
   const leaderId = s0.formation.leader_id;
@@ -185,8 +198,9 @@ async function scale(page) {
   });
   log(`formation card: ${card}`);
   if (!card.startsWith('west now: grid, 0.30 m, leader 51, 50 robots') || !card.includes('also: east')) fail('the Formation card is not west\'s');
-  // 3. Each group's goal, clicked on the map with its group selected.
-  const [, goalWest] = await clickGoal(page, 51);
+  // 3. Each group's goal, clicked on the map with its group selected: west's with "goal" ticked, east's
+  // with Shift+click.
+  const [, goalWest] = await clickGoal(page, 51, true);
   log(`mark goal-west ${goalWest.seq}`);
   await selectGroup(page, 'east');
   const [, goalEast] = await clickGoal(page, 1);
@@ -240,24 +254,106 @@ async function scale(page) {
   });
   log(`drawn: ${JSON.stringify(drawn)}`);
   if (drawn.length !== 7 || !drawn.every(([, ok]) => ok)) fail('robots not drawn on the map');
+  // 6. Ids at the fitted view: written where they fit (a crowd gets some), no two labels overlapping.
+  const labels = await page.evaluate(() => { window.jetswarm.map.draw(); return window.jetswarm.map.labelled; });
+  const overlapping = labels.filter((a, i) => labels.some((b, j) => j > i && a.x0 < b.x1 && b.x0 < a.x1 && a.y0 < b.y1 && b.y0 < a.y1));
+  log(`fitted: ${labels.length} ids written of ${N}, ${overlapping.length} overlapping`);
+  if (!labels.length) fail('no robot id written on the map at 100 robots');
+  if (overlapping.length) fail(`labels overlap: ${JSON.stringify(overlapping.slice(0, 3))}`);
+
+  // 7. Find robot 57 by its id: its ring on the map (in view, zoomed until the ids fit), its id written,
+  // the selection line, its row highlighted and scrolled into view in its (opened) group.
+  await page.fill('#find', '57');
+  await page.press('#find', 'Enter');
+  const found = await until(page, 'robot 57 found: ringed, its row shown', 5000, () => {
+    const { map } = window.jetswarm;
+    map.draw();
+    const h = map.haloOf();
+    const tr = document.querySelector('#robots tr[data-robot-id="57"]');
+    if (!h || !tr || tr.hidden) return null;
+    // The ring's pixels: 16 points around it in the halo's colour (labels or a heading may cover a few).
+    const ctx = map.canvas.getContext('2d');
+    let ring = 0;
+    for (let k = 0; k < 16; ++k) {
+      const a = (k * Math.PI) / 8;
+      const d = ctx.getImageData(Math.round(h.x + h.r * Math.cos(a)), Math.round(h.y + h.r * Math.sin(a)), 1, 1).data;
+      if (d[0] > 200 && d[1] < 120 && d[2] > 190) ++ring;  // #ff3df2
+    }
+    const onCanvas = h.x > 0 && h.y > 0 && h.x < map.canvas.width && h.y < map.canvas.height;
+    const box = tr.getBoundingClientRect();
+    const group = document.querySelector(`#robots tr[data-group-row="${tr.dataset.group ? `g:${tr.dataset.group}` : 'none'}"]`);
+    const onScreen = map.labelled.map((l) => l.id);
+    const inView = map.snap.robots.filter((r) => {
+      if (!r.pose) return false;
+      const [px, py] = map.toPx(r.pose.x_m, r.pose.y_m);
+      return px > 20 && py > 20 && px < map.canvas.width - 20 && py < map.canvas.height - 20;
+    }).map((r) => r.id);
+    return { selected: map.selected, ring, onCanvas, manual: !!map.manual, scale: map.view.scale,
+      labelled57: onScreen.includes(57), inView: inView.length, labelledInView: inView.filter((id) => onScreen.includes(id)).length,
+      info: document.querySelector('#selection').textContent, infoHidden: document.querySelector('#selection').classList.contains('empty'),
+      rowSelected: tr.classList.contains('selected'), rowInViewport: box.top >= 0 && box.bottom <= window.innerHeight,
+      group: tr.dataset.group, groupOpen: group && group.dataset.expanded === 'true' };
+  });
+  log(`found 57: ${JSON.stringify(found)}`);
+  if (found.selected !== 57 || found.ring < 8 || !found.onCanvas) fail('robot 57 is not ringed on the map');
+  if (!found.labelled57) fail("robot 57's id is not written on the map");
+  if (found.labelledInView < 0.8 * found.inView) fail(`zoomed to 57, only ${found.labelledInView} of the ${found.inView} robots in view have their id`);
+  if (found.infoHidden || !found.info.startsWith('robot 57 · group west · mode ')) fail(`the selection line says "${found.info}"`);
+  if (!found.rowSelected || !found.rowInViewport || !found.groupOpen) fail("robot 57's row is not highlighted, in view, in its opened group");
+  await page.screenshot({ path: join(shots, 'dashboard-100-find.png') });
+
+  // 8. A click on the map selects the robot nearest it (within a few pixels) and sends no goal; a click
+  // on bare floor selects nothing.
+  const goalSeq = () => { const g = window.jetswarm.snapshot().goal; return g ? g.seq : null; };
+  const goalBefore = await page.evaluate(goalSeq);
+  await page.click('#fit');
+  const at52 = await page.evaluate(() => {
+    const { map } = window.jetswarm;
+    const r = map.snap.robots.find((x) => x.id === 52);
+    return map.worldToClient(r.pose.x_m, r.pose.y_m);
+  });
+  await page.mouse.click(at52[0] + 3, at52[1] - 2);
+  const picked = await page.evaluate(() => ({ selected: window.jetswarm.map.selected, info: document.querySelector('#selection').textContent }));
+  log(`clicked beside 52: ${JSON.stringify(picked)}`);
+  if (picked.selected !== 52 || !picked.info.startsWith('robot 52 · group west')) fail('a click beside robot 52 did not select it');
+  const bare = await page.evaluate(() => {
+    const { map } = window.jetswarm;
+    const r = map.canvas.getBoundingClientRect();
+    for (let y = r.top + 30; y < r.bottom - 30; y += 15)
+      for (let x = r.left + 30; x < r.right - 30; x += 15) if (!map.robotAt(x, y, 20)) return [x, y];
+    return null;
+  });
+  if (!bare) fail('no bare floor on the map to click');
+  await page.mouse.click(bare[0], bare[1]);
+  if ((await page.evaluate(() => window.jetswarm.map.selected)) !== null) fail('a click on bare floor kept a robot selected');
+  await sleep(700);  // a goal the clicks sent would show by now
+  if ((await page.evaluate(goalSeq)) !== goalBefore) fail('a plain click on the map sent a goal');
+  // 57 again (for the screenshot), by search, at the fitted view.
+  await page.fill('#find', '57');
+  await page.press('#find', 'Enter');
+  await page.click('#fit');
+  await sleep(300);
   await page.screenshot({ path: join(shots, 'dashboard-100.png'), fullPage: true });
 
-  // 6. Zoom about the cursor, pan by dragging (no goal sent by it), Fit shows everything again.
+  // 9. Zoom about the cursor, pan by dragging (no goal sent by it), Fit shows everything again.
   const box = await page.locator('#map').boundingBox();
   const [cx, cy] = [box.x + box.width * 0.4, box.y + box.height * 0.5];
   const view = () => ({ ...window.jetswarm.map.view, manual: !!window.jetswarm.map.manual });
+  // A first notch makes the view the operator's: the fitted view follows the robots as they drive out
+  // of the bounds (they were shrunk by Fit), which would move the point under the cursor by itself.
+  await page.mouse.move(cx, cy);
+  await page.mouse.wheel(0, -200);
+  await sleep(50);
   const v0 = await page.evaluate(view);
   const under0 = await page.evaluate(([x, y]) => window.jetswarm.map.clientToWorld(x, y), [cx, cy]);
-  await page.mouse.move(cx, cy);
-  for (let k = 0; k < 4; ++k) { await page.mouse.wheel(0, -200); await sleep(50); }
+  for (let k = 0; k < 3; ++k) { await page.mouse.wheel(0, -200); await sleep(50); }
   const v1 = await page.evaluate(view);
   const under1 = await page.evaluate(([x, y]) => window.jetswarm.map.clientToWorld(x, y), [cx, cy]);
   const slip = Math.hypot(under1[0] - under0[0], under1[1] - under0[1]);
   log(`wheel: scale ${v0.scale.toFixed(1)} -> ${v1.scale.toFixed(1)} px/m, the point under the cursor moved ${(slip * 1000).toFixed(1)} mm`);
   if (!(v1.scale > v0.scale * 1.5) || !v1.manual) fail('the wheel did not zoom in');
   if (slip > 0.01) fail('the wheel did not zoom about the cursor');
-  const goalSeq = () => { const g = window.jetswarm.snapshot().goal; return g ? g.seq : null; };
-  const goalBefore = await page.evaluate(goalSeq);
+  const goalBefore2 = await page.evaluate(goalSeq);
   await page.mouse.down();
   for (let k = 1; k <= 10; ++k) await page.mouse.move(cx + 12 * k, cy + 8 * k);
   await page.mouse.up();
@@ -266,7 +362,7 @@ async function scale(page) {
   log(`drag 120, 80 px: the origin moved ${((v2.ox - v1.ox) / dpr).toFixed(1)}, ${((v2.oy - v1.oy) / dpr).toFixed(1)} px`);
   if (Math.abs((v2.ox - v1.ox) / dpr - 120) > 2 || Math.abs((v2.oy - v1.oy) / dpr - 80) > 2) fail('the drag did not pan the map');
   await sleep(700);  // a goal the drag sent would show by now
-  if ((await page.evaluate(goalSeq)) !== goalBefore) fail('the drag sent a goal');
+  if ((await page.evaluate(goalSeq)) !== goalBefore2) fail('the drag sent a goal');
   const inView = () => {
     const { map } = window.jetswarm;
     const r = map.canvas.getBoundingClientRect();
@@ -283,18 +379,88 @@ async function scale(page) {
   log(`robots on the map: ${zoomedIn} zoomed in, ${fitted} after Fit (scale ${v3.scale.toFixed(1)} px/m)`);
   if (v3.manual || fitted !== `${N}/${N}` || zoomedIn === fitted) fail('Fit did not show every robot again');
   await page.screenshot({ path: join(shots, 'dashboard-100-zoom.png') });
+
+  // 10. A window resize: the map is drawn again at its new size at once, never left blank. An observer
+  // made after the map's runs right after its resize, before the browser paints: it reads the canvas
+  // there (no draw of its own) and counts drawn pixels under the robots.
+  await page.evaluate(() => {
+    const { map } = window.jetswarm;
+    window.resizeSeen = [];
+    new ResizeObserver(() => {
+      const ctx = map.canvas.getContext('2d');
+      let drawn = 0, robots = 0;
+      for (const r of map.snap.robots) {
+        if (!r.pose) continue;
+        const [px, py] = map.toPx(r.pose.x_m, r.pose.y_m);
+        if (px < 0 || py < 0 || px >= map.canvas.width || py >= map.canvas.height) continue;
+        ++robots;
+        const d = ctx.getImageData(Math.round(px), Math.round(py), 1, 1).data;
+        if (d[0] + d[1] + d[2] > 3 * 0x20) ++drawn;
+      }
+      window.resizeSeen.push({ width: map.canvas.width, css: Math.round(map.canvas.getBoundingClientRect().width * (window.devicePixelRatio || 1)), robots, drawn });
+    }).observe(map.canvas);
+  });
+  await page.setViewportSize({ width: 1100, height: 760 });
+  const resized = await until(page, 'the map observed at its new size', 5000, () =>
+    window.resizeSeen.find((x) => x.width === x.css && x.width < 1000) || null);
+  log(`resized: ${JSON.stringify(resized)}`);
+  if (!(resized.robots >= 50 && resized.drawn >= 0.9 * resized.robots)) fail('the map is blank (robots not drawn) right after a resize');
+  await page.setViewportSize({ width: 1400, height: 900 });
+
+  // 11. The e-stop's state on the page: in an event of its own, shown as it arrives. Its time from the
+  // request to the header (a figure for docs/PERFORMANCE.md, not asserted) ...
+  const base = url.replace(/\/$/, '');
+  await fetch(`${base}/api/config`);  // node's fetch loaded and warm: its first call alone takes 100+ ms here
+  const estopAt = async () => {
+    const t0 = Date.now();
+    const r = await fetch(`${base}/api/estop`, { method: 'POST', body: '{}' });
+    if (r.status !== 202) fail(`POST /api/estop answered ${r.status}`);
+    return t0;
+  };
+  const shownAfter = async (t0, engaged, what) => until(page, what, 5000, ([t, e]) =>
+    window.jetswarm.perf.estops.find((x) => x.at >= t && x.engaged === e) || null, [t0, engaged]);
+  const t1 = await estopAt();
+  const first = await shownAfter(t1, true, 'the e-stop engaged in the header');
+  log(`DASHBOARD_ESTOP|idle page|${first.at - t1} ms from the request to the header|via ${first.via}|load ${loadavg()[0].toFixed(1)}`);
+  const tResume = Date.now();
+  await page.click('#resume');
+  await shownAfter(tResume, false, 'running again after resume');
+  // ... and with the page busy for 2 s (a loaded machine, a slow page) while snapshots queue and the
+  // e-stop is pressed: once free, the page shows the e-stop before it takes in any queued snapshot
+  // (one, already scheduled, at most), and takes in only the newest of the queued ones.
+  const busy = page.evaluate(() => {
+    const p = window.jetswarm.perf;
+    const before = { received: p.received, handled: p.handled };
+    const t = performance.now();
+    while (performance.now() - t < 2000);  // the page's one thread, held
+    return { ...before, receivedAtEnd: p.received, handledAtEnd: p.handled, freeAt: Date.now() };
+  });
+  await sleep(500);
+  const t2 = await estopAt();
+  const held = await busy;
+  const second = await shownAfter(t2, true, 'the e-stop engaged in the header after the busy page');
+  const after = await page.evaluate(() => ({ received: window.jetswarm.perf.received, handled: window.jetswarm.perf.handled,
+    skips: window.jetswarm.perf.skips.slice(-40) }));
+  log(`busy page: ${JSON.stringify(held)}; e-stop shown ${second.at - held.freeAt} ms after it was free, via ${second.via}, ` +
+    `${second.handled - held.handledAtEnd} snapshot(s) taken in before; then ${JSON.stringify(after)}`);
+  log(`DASHBOARD_ESTOP|page busy 2 s|${second.at - held.freeAt} ms from the page free to the header|via ${second.via}|load ${loadavg()[0].toFixed(1)}`);
+  if (second.via !== 'event') fail('the e-stop was first shown from a snapshot, not its own event');
+  if (second.handled - held.handledAtEnd > 1) fail(`the page took in ${second.handled - held.handledAtEnd} queued snapshots before showing the e-stop`);
+  if (!(Math.max(...after.skips) >= 10)) fail('the page did not skip the snapshots queued while it was busy (latest wins)');
+  await page.click('#resume');
 }
 
 const profile = mkdtempSync(join(tmpdir(), 'jetswarm-chromium-'));
 let context;
-// Our own bound, below the harness's 150 s: close chromium ourselves rather than be SIGKILLed and
-// leave it running.
+// Our own bound, below the harness's (150 s, 200 s at scale): close chromium ourselves rather than be
+// SIGKILLed and leave it running.
+const boundS = mode === 'scale' ? 180 : 120;
 const watchdog = setTimeout(async () => {
-  log('FAIL the browser script ran over 120 s');
+  log(`FAIL the browser script ran over ${boundS} s`);
   if (context) await context.close().catch(() => {});
   rmSync(profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });  // chromium may still be writing
   process.exit(1);
-}, 120000);
+}, boundS * 1000);
 try {
   context = await chromium.launchPersistentContext(profile, {
     executablePath: '/usr/bin/chromium',

@@ -198,14 +198,16 @@ TEST_CASE(
 }
 
 TEST_CASE(
-    "in chromium at 100 robots: the frame time, the table by group and fault, zoom and pan, each group commanded") {
-  // The 100-robot world (scale_100_crossing: two grids of 50); ten robots run swarm-fw (1-5 and
-  // 51-55: a hundred firmware processes saturate this 2-core machine today, load average 25, and the
-  // page then got fewer than 100 snapshots in 30 s); the other 90 are poses only. The page makes the
-  // groups (east 1-50, west 51-100) and gives each its goal; robot 3 is killed once its state shows
-  // it in east, so the page must show a lost robot, sorted first.
+    "in chromium at 100 robots: the frame time, the table by group and fault, ids on the map, robot 57 found by "
+    "search, a click selects, Shift+click and goal mode send goals, zoom and pan, redraw on resize, the e-stop ahead "
+    "of queued snapshots, each group commanded") {
+  // The 100-robot world (scale_100_crossing: two grids of 50); ten robots run swarm-fw (1-5, 51-54
+  // and 57, the robot the page finds by its id: a hundred firmware processes saturate this 2-core machine today, load
+  // average 25, and the page then got fewer than 100 snapshots in 30 s); the other 90 are poses only. The page makes
+  // the groups (east 1-50, west 51-100) and gives each its goal; robot 3 is killed once its state shows it in east, so
+  // the page must show a lost robot, sorted first.
   const std::string scenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/scale_100_crossing.toml";
-  Rig rig(scenario, {1, 2, 3, 4, 5, 51, 52, 53, 54, 55}, 100);
+  Rig rig(scenario, {1, 2, 3, 4, 5, 51, 52, 53, 54, 57}, 100);
   bool killed = false;
   const auto exit_code = rig.run_browser({"scale"}, 200.0, [&] {
     if (killed) return;

@@ -1,6 +1,7 @@
 // The dashboard page: one live event stream in, the operator's commands out (fetch, JSON). The map
-// and plots redraw on animation frames from the newest snapshot; the stream is already coalesced
-// by the server.
+// and plots redraw on animation frames from the newest snapshot. The stream is coalesced by the
+// server, and again here: a page behind (a busy or loaded machine) takes only the newest snapshot
+// that arrived, and the e-stop's word comes in an event of its own, shown the moment it arrives.
 import { ArenaMap, groupLabel, formations, tasks } from './map.js';
 import { DistancePlots } from './plots.js';
 import { RobotTable } from './table.js';
@@ -13,6 +14,9 @@ const table = new RobotTable($('robots').tBodies[0]);
 // each stream message (parse, table, cards), as [start, ms]; summary(sinceMs) gives percentiles.
 const perf = {
   draws: [], messages: [],
+  received: 0, handled: 0,  // snapshots that arrived, and those taken in (the rest: skipped, older)
+  skips: [],                // per snapshot taken in: how many older ones it replaced
+  estops: [],               // each e-stop word shown: {at (Date.now()), via ('event'|'snapshot'), version, engaged, handled}
   note(list, t0) { list.push([t0, performance.now() - t0]); if (list.length > 4000) list.splice(0, 2000); },
   summary(since = 0) {
     const stats = (list) => {
@@ -80,10 +84,11 @@ document.addEventListener('keydown', (e) => {
 document.addEventListener('keyup', (e) => { if (e.code === 'Space' || e.key === ' ') { e.preventDefault(); e.stopPropagation(); } }, true);
 $('resume').addEventListener('click', () => post('/api/resume', {}));
 
-// ---- map: click for the goal, or collect waypoints for a path ------------------------------------
+// ---- map: a click selects the robot under it; Shift+click (or goal mode) sends the goal; path mode
+// collects waypoints -------------------------------------------------------------------------------
 const canvas = $('map');
 canvas.addEventListener('click', (e) => {
-  if (map.wasDrag()) return;  // the end of a pan, not a goal
+  if (map.wasDrag()) return;  // the end of a pan, not a click
   const [x, y] = map.clientToWorld(e.clientX, e.clientY);
   const p = [+x.toFixed(3), +y.toFixed(3)];
   if ($('path-mode').checked) {
@@ -91,12 +96,57 @@ canvas.addEventListener('click', (e) => {
     $('path-send').disabled = $('path-clear').disabled = false;
     return;
   }
-  post('/api/goal', { x_m: p[0], y_m: p[1], speed_mps: +$('g-speed').value, group: group() });
+  if (e.shiftKey || $('goal-mode').checked) {
+    post('/api/goal', { x_m: p[0], y_m: p[1], speed_mps: +$('g-speed').value, group: group() });
+    return;
+  }
+  const r = map.robotAt(e.clientX, e.clientY);
+  select(r ? r.id : null);
+  if (!r) say('no robot there · Shift+click (or tick "goal") sends the leader to a point');
 });
 canvas.addEventListener('mousemove', (e) => {
   const [x, y] = map.clientToWorld(e.clientX, e.clientY);
-  $('cursor').textContent = `x ${x.toFixed(2)} m, y ${y.toFixed(2)} m — click to ${$('path-mode').checked ? 'add a waypoint' : `send ${groupName(group())}'s leader there`} · wheel: zoom, drag: pan`;
+  const goal = `send ${groupName(group())}'s leader there`;
+  $('cursor').textContent = `x ${x.toFixed(2)} m, y ${y.toFixed(2)} m — ${$('path-mode').checked ? 'click: add a waypoint'
+    : $('goal-mode').checked ? `click: ${goal}` : `click: select a robot, Shift+click: ${goal}`} · wheel: zoom, drag: pan`;
 });
+
+// ---- the selected robot: clicked on the map or in the table, or found by id ------------------------
+function select(id, { show = false } = {}) {
+  map.selected = id;
+  if (id != null) {
+    table.select(id);
+    if (show) map.showRobot(id);
+  } else {
+    table.select(null);
+  }
+  showSelection();
+}
+function showSelection() {
+  const id = map.selected;
+  const r = id != null && snap ? snap.robots.find((x) => x.id === id) : null;
+  const el = $('selection');
+  el.classList.toggle('empty', id == null);
+  el.dataset.robotId = id ?? '';
+  setText(el, id == null ? '' : r
+    ? `robot ${r.id} · group ${groupName(r.group)} · mode ${r.mode || '—'} · link ${r.link}${r.last_error ? ` · ${r.last_error}` : ''}`
+    : `robot ${id}: not on the bus`);
+}
+table.onSelect = (id) => select(id, { show: true });
+function find() {
+  const text = $('find').value.trim();
+  if (text === '') { select(null); return; }
+  const id = Number(text);
+  if (!Number.isInteger(id) || !snap || !snap.robots.some((r) => r.id === id)) {
+    $('find').classList.add('bad');
+    say(`no robot ${text} heard on the bus`, true);
+    return;
+  }
+  $('find').classList.remove('bad');
+  select(id, { show: true });
+}
+$('find').addEventListener('keydown', (e) => { if (e.key === 'Enter') { e.preventDefault(); find(); } });
+$('find').addEventListener('change', find);
 $('path-send').addEventListener('click', async () => {
   const r = await post('/api/path', { waypoints: map.pathDraft, speed_mps: +$('g-speed').value, group: group() });
   if (r.ok) { map.pathDraft = []; $('path-send').disabled = $('path-clear').disabled = true; }
@@ -125,12 +175,31 @@ function connect() {
   if (source) source.close();
   const q = config.watch_protected && token() ? `?token=${encodeURIComponent(token())}` : '';
   source = new EventSource(`/api/stream${q}`);
-  source.onmessage = (e) => handle(e.data);
+  // Latest wins: a snapshot that arrives while one waits to be taken in replaces it (the taking in, 5-10 ms
+  // at 100 robots, once per turn of the event loop, however many arrived), so a page that fell behind is
+  // current again at its next turn instead of working through a queue of old states (issue 34: 9 s).
+  source.onmessage = (e) => {
+    ++perf.received;
+    if (pending == null) setTimeout(takeNewest, 0); else ++pendingSkipped;
+    pending = e.data;
+  };
+  source.addEventListener('estop', (e) => showEstop(JSON.parse(e.data), 'event'));
   source.onerror = () => { setBadge($('link'), 'bad', 'reconnecting'); };
+}
+
+let pending = null, pendingSkipped = 0;
+function takeNewest() {
+  const text = pending;
+  pending = null;
+  if (text == null) return;
+  perf.skips.push(pendingSkipped); if (perf.skips.length > 4000) perf.skips.splice(0, 2000);
+  pendingSkipped = 0;
+  handle(text);
 }
 
 // One stream message: the snapshot taken in, the table and cards brought up to date.
 function handle(text) {
+  ++perf.handled;
   const t0 = performance.now();
   snap = JSON.parse(text);
   lastMessageAt = t0;
@@ -153,11 +222,7 @@ const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&l
 
 function render(s) {
   setBadge($('link'), 'ok', `live · ${s.robots.length} robot(s)`);
-  const e = s.estop;
-  if (!e) setBadge($('estop-state'), 'warn', 'e-stop unknown');
-  else if (e.engaged) setBadge($('estop-state'), 'bad', 'E-STOP ENGAGED');
-  else setBadge($('estop-state'), 'ok', 'running');
-  document.body.classList.toggle('estopped', !!(e && e.engaged));
+  showEstop(s.estop, 'snapshot');
   // Each broker apart (a standby pair: two, by the broker_id of its stats); one silent for 3 s says so.
   const brokers = s.brokers || (s.broker ? [s.broker] : []);
   setText($('broker'), brokers.length
@@ -182,6 +247,7 @@ function render(s) {
   plots.group = group();
 
   table.update(s, groups);
+  showSelection();
   // The selected group's formation and task (each group keeps its own; docs/PROTOCOL.md 4a).
   const g = group();
   const f = formations(s).find((x) => (x.group ?? '') === g);
@@ -221,6 +287,21 @@ function render(s) {
   if (html !== render.commands) { $('commands').innerHTML = html; render.commands = html; }
 }
 
+// The e-stop's word, from its own event or from a snapshot, whichever is newer (by its version): an older
+// snapshot taken in after the event never puts the header back.
+let estopShown = -1;
+function showEstop(e, via) {
+  const version = e ? e.version ?? 0 : 0;
+  if (version < estopShown || (version === estopShown && via === 'snapshot')) return;
+  estopShown = version;
+  if (!e) setBadge($('estop-state'), 'warn', 'e-stop unknown');
+  else if (e.engaged) setBadge($('estop-state'), 'bad', 'E-STOP ENGAGED');
+  else setBadge($('estop-state'), 'ok', 'running');
+  document.body.classList.toggle('estopped', !!(e && e.engaged));
+  perf.estops.push({ at: Date.now(), via, version, engaged: !!(e && e.engaged), handled: perf.handled });
+  if (perf.estops.length > 100) perf.estops.shift();
+}
+
 // Text set only when it changed: no layout work for an unchanged line.
 function setText(el, text) { if (el.textContent !== text) el.textContent = text; }
 
@@ -250,5 +331,5 @@ async function start() {
 }
 
 // For tests and the console: the map's coordinate transform and the newest snapshot.
-window.jetswarm = { map, table, snapshot: () => snap, estop, perf, handle };
+window.jetswarm = { map, table, snapshot: () => snap, estop, perf, handle, select };
 start();

@@ -5,6 +5,11 @@ const GROUP_COLOURS = ['#4fc3f7', '#ff8a65', '#aed581', '#ba68c8', '#ffd54f', '#
 export const groupColour = (group, groups) =>
   group == null ? '#666666' : GROUP_COLOURS[Math.max(0, groups.indexOf(group)) % GROUP_COLOURS.length];
 export const robotColour = (id) => ROBOT_COLOURS[((id % ROBOT_COLOURS.length) + ROBOT_COLOURS.length) % ROBOT_COLOURS.length];
+// The one colour a robot has on the page, map and table alike: its group's when two or more groups are
+// on the bus (`groups`: their names, sorted), else its own by id.
+export const robotColourIn = (id, group, groups) => (groups.length > 1 ? groupColour(group, groups) : robotColour(id));
+// The ring around the selected (clicked or searched) robot: a colour no robot, group or mark has.
+export const HALO_COLOUR = '#ff3df2';
 
 const BODY_RADIUS_M = 0.07;  // a JetBot
 export const groupLabel = (g) => (g == null ? 'none' : g === '' ? 'default' : g);
@@ -25,6 +30,8 @@ export class ArenaMap {
     this.manual = null;       // the operator's zoom and pan ({scale, ox, oy}); null: fitted to the bounds
     this.group = null;        // the selected group (its formation drawn brighter)
     this.drag = null;         // {x, y, moved} while a button is down on the map
+    this.selected = null;     // the robot id clicked or searched for: ringed, its id always written
+    this.labelled = [];       // the ids written in the last draw, with their boxes (canvas px): for the tests
     new ResizeObserver(() => this.resize()).observe(canvas);
     this.resize();
     // Wheel: zoom about the cursor (the point under it stays put). Drag: pan; a drag is not a click.
@@ -73,6 +80,9 @@ export class ArenaMap {
     this.canvas.width = Math.max(1, Math.round(r.width * dpr));
     this.canvas.height = Math.max(1, Math.round(r.height * dpr));
     this.dpr = dpr;
+    // Setting the size clears the canvas, and the observer runs after this frame's draw: draw now, or
+    // the map stays blank until the next animation frame (none in a hidden window).
+    this.draw();
   }
 
   // Fit: the operator's zoom and pan dropped, the bounds shrunk to what is there now.
@@ -167,8 +177,7 @@ export class ArenaMap {
 
     // Drawn in batches, one path per colour: 100 robots are a handful of strokes, not hundreds.
     const groups = this.groups || [];
-    const byGroup = groups.length > 1;
-    const colourOf = (id, group) => (byGroup ? groupColour(group, groups) : robotColour(id));
+    const colourOf = (id, group) => robotColourIn(id, group, groups);
     const groupOf = new Map(snap.robots.map((r) => [r.id, r.group]));
     const trails = new Map();  // colour -> [trail]
     for (const [id, t] of this.trails) {
@@ -206,7 +215,7 @@ export class ArenaMap {
       const rad = Math.max(BODY_RADIUS_M * s, 5 * dpr);
       const rings = new Map();  // colour -> set points
       for (const p of f.setpoints) {
-        const c = byGroup ? groupColour(f.group, groups) : robotColour(p.id);
+        const c = robotColourIn(p.id, f.group, groups);
         if (!rings.has(c)) rings.set(c, []);
         rings.get(c).push(p);
       }
@@ -317,16 +326,119 @@ export class ArenaMap {
         ctx.moveTo(px, py); ctx.lineTo(px + Math.cos(hd) * rad * 1.8, py - Math.sin(hd) * rad * 1.8);
       }
       ctx.strokeStyle = '#ffffff'; ctx.lineWidth = 2.5 * dpr; ctx.stroke();
-      // Ids where there is room for them (zoomed in, or few robots); leaders always.
-      ctx.fillStyle = '#ffffff'; ctx.font = `700 ${13 * dpr}px system-ui, sans-serif`;
-      const room = list.length <= 30 || BODY_RADIUS_M * s >= 10 * dpr;
-      for (const r of robots) {
-        const isLeader = leaders.has(r.id);
-        if (!room && !isLeader) continue;
-        const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
-        ctx.fillText(isLeader ? `${r.id} L` : `${r.id}`, px + rad + 4 * dpr, py + rad + 12 * dpr);
-      }
     }
     ctx.globalAlpha = 1;
+    const selected = onScreen.find((r) => r.id === this.selected);
+    if (selected) this.halo(selected, rad);
+    this.labels(onScreen, leaders, rad);
+  }
+
+  // The selected robot's ring: two circles in a colour nothing else has, over its neighbours.
+  halo(r, rad) {
+    const { ctx, dpr } = this;
+    const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
+    ctx.beginPath(); ctx.arc(px, py, rad + 9 * dpr, 0, 2 * Math.PI);
+    ctx.strokeStyle = HALO_COLOUR; ctx.lineWidth = 3.5 * dpr; ctx.stroke();
+    ctx.beginPath(); ctx.arc(px, py, rad + 15 * dpr, 0, 2 * Math.PI);
+    ctx.globalAlpha = 0.6; ctx.lineWidth = 1.5 * dpr; ctx.stroke(); ctx.globalAlpha = 1;
+  }
+  // Where the halo is (canvas px), for the tests: null when the selected robot is not drawn.
+  haloOf() {
+    const r = this.snap && this.snap.robots.find((x) => x.id === this.selected && x.pose);
+    if (!r) return null;
+    const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
+    return { x: px, y: py, r: Math.max(BODY_RADIUS_M * this.view.scale, 7 * this.dpr) + 9 * this.dpr };
+  }
+
+  // Ids where they fit on screen, whatever the number of robots: each label takes the first of four
+  // places beside its robot that overlaps no label written and no other robot's body; the selected
+  // robot first (written in any case), then the leaders, then by id. Zoomed out, a crowd gets some
+  // labels; zoomed in far enough, every robot its own.
+  labels(robots, leaders, rad) {
+    const { ctx, dpr } = this;
+    const px = new Map(robots.map((r) => [r.id, this.toPx(r.pose.x_m, r.pose.y_m)]));
+    const size = 12 * dpr, pad = 2 * dpr;
+    ctx.font = `700 ${size}px system-ui, sans-serif`;
+    const rank = (r) => (r.id === this.selected ? 0 : leaders.has(r.id) ? 1 : 2);
+    const order = [...robots].sort((a, b) => rank(a) - rank(b) || a.id - b.id);
+    // The bodies, on a grid of cells (a label is checked against the robots near it only).
+    const cell = Math.max(32 * dpr, 4 * rad);
+    const grid = new Map();
+    const cellKey = (x, y) => `${Math.floor(x / cell)},${Math.floor(y / cell)}`;
+    for (const r of robots) {
+      const [x, y] = px.get(r.id), k = cellKey(x, y);
+      if (!grid.has(k)) grid.set(k, []);
+      grid.get(k).push([r.id, x, y]);
+    }
+    const placed = [];
+    const overlaps = (b, id) => {
+      for (const p of placed) if (b.x0 < p.x1 && p.x0 < b.x1 && b.y0 < p.y1 && p.y0 < b.y1) return true;
+      const cx0 = Math.floor(b.x0 / cell) - 1, cx1 = Math.floor(b.x1 / cell) + 1;
+      const cy0 = Math.floor(b.y0 / cell) - 1, cy1 = Math.floor(b.y1 / cell) + 1;
+      for (let i = cx0; i <= cx1; ++i) for (let j = cy0; j <= cy1; ++j)
+        for (const [other, x, y] of grid.get(`${i},${j}`) || [])
+          if (other !== id && b.x0 < x + rad && x - rad < b.x1 && b.y0 < y + rad && y - rad < b.y1) return true;
+      return false;
+    };
+    this.labelled = [];
+    for (const r of order) {
+      const [x, y] = px.get(r.id);
+      const text = leaders.has(r.id) ? `${r.id} L` : `${r.id}`;
+      const w = ctx.measureText(text).width + 2 * pad, h = size + 2 * pad;
+      const d = rad * 0.75 + 2 * dpr;  // beside the body's corner, clear of its outline
+      const spots = [[x + d, y + d], [x + d, y - d - h], [x - d - w, y + d], [x - d - w, y - d - h]];
+      let box = null;
+      for (const [x0, y0] of spots) {
+        const b = { x0, y0, x1: x0 + w, y1: y0 + h };
+        if (!overlaps(b, r.id)) { box = b; break; }
+      }
+      if (!box && r.id === this.selected) box = { x0: spots[0][0], y0: spots[0][1], x1: spots[0][0] + w, y1: spots[0][1] + h };
+      if (!box) continue;
+      placed.push(box);
+      this.labelled.push({ id: r.id, ...box });
+      ctx.fillStyle = r.id === this.selected ? HALO_COLOUR : 'rgba(13,16,20,0.7)';
+      ctx.fillRect(box.x0, box.y0, w, h);
+      ctx.fillStyle = r.id === this.selected ? '#000000' : '#ffffff';
+      ctx.fillText(text, box.x0 + pad, box.y1 - pad - 0.15 * size);
+    }
+  }
+
+  // The robot drawn nearest the client point, within `slack_px` (CSS px) of its body; null if none.
+  robotAt(clientX, clientY, slack_px = 6) {
+    if (!this.snap) return null;
+    const r0 = this.canvas.getBoundingClientRect();
+    const x = (clientX - r0.left) * this.dpr, y = (clientY - r0.top) * this.dpr;
+    const reach = Math.max(BODY_RADIUS_M * this.view.scale, 7 * this.dpr) + slack_px * this.dpr;
+    let best = null, bestD = Infinity;
+    for (const r of this.snap.robots) {
+      if (!r.pose) continue;
+      const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
+      const d = Math.hypot(px - x, py - y);
+      if (d <= reach && d < bestD) { best = r; bestD = d; }
+    }
+    return best;
+  }
+
+  // Brings robot `id` into view: centred when it is off screen (or at the edge), and zoomed in until
+  // its nearest neighbour is 48 CSS px away (room for both ids); the view is then the operator's (Fit undoes it).
+  showRobot(id) {
+    const r = this.snap && this.snap.robots.find((x) => x.id === id && x.pose);
+    if (!r) return false;
+    this.layout();
+    const v = this.view, dpr = this.dpr;
+    let nearest = Infinity;
+    for (const o of this.snap.robots)
+      if (o.pose && o.id !== id) nearest = Math.min(nearest, Math.hypot(o.pose.x_m - r.pose.x_m, o.pose.y_m - r.pose.y_m));
+    const want = isFinite(nearest) && nearest > 1e-3 ? (48 * dpr) / nearest : v.scale;
+    const scale = Math.max(2, Math.min(5000, Math.max(v.scale, want)));
+    const [px, py] = this.toPx(r.pose.x_m, r.pose.y_m);
+    const m = 40 * dpr, w = this.canvas.width, h = this.canvas.height;
+    const off = px < m || px > w - m || py < m || py > h - m;
+    if (!off && scale === v.scale) return true;
+    // Zoomed about the robot (it stays where it is) when on screen, else centred.
+    const [cx, cy] = off ? [w / 2, h / 2] : [px, py];
+    this.manual = { scale, ox: cx - scale * r.pose.x_m, oy: cy + scale * r.pose.y_m };
+    this.view = { ...this.manual };
+    return true;
   }
 }

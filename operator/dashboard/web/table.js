@@ -1,7 +1,7 @@
 // The robots table at swarm scale: a row per group (count, worst fault; click to expand or collapse)
 // over its robots' rows, faulted and stale first. Rows are made once per robot and updated in place,
 // cell by cell, only where the text changed: 100 robots at 30 Hz are no 100 rows rebuilt per frame.
-import { robotColour, groupColour, groupLabel, formations } from './map.js';
+import { robotColourIn, groupColour, groupLabel, formations } from './map.js';
 
 const COLUMNS = 10;
 const fmt = (v, digits = 2) => (v == null || !isFinite(v) ? '—' : v.toFixed(digits));
@@ -31,13 +31,31 @@ export class RobotTable {
     this.order = '';
     this.empty = null;
     this.last = null;
+    this.selected = null;        // the robot found or clicked: its row highlighted, its group open
+    this.onSelect = null;        // called with a robot's id when its row is clicked
     tbody.addEventListener('click', (e) => {
+      const robot = e.target.closest('tr[data-robot-id]');
+      if (robot && this.onSelect) { this.onSelect(+robot.dataset.robotId); return; }
       const tr = e.target.closest('tr[data-group-row]');
       if (!tr) return;
       const key = tr.dataset.groupRow;
       this.expanded.set(key, !this.isExpanded(key));
       if (this.last) this.update(...this.last);
     });
+  }
+
+  // Robot `id` selected: its group opened, its row highlighted and scrolled into view (null: none).
+  select(id) {
+    const prev = this.rows.get(this.selected);
+    if (prev) prev.tr.classList.remove('selected');
+    this.selected = id;
+    const row = this.rows.get(id);
+    if (!row || !this.last) return false;
+    this.expanded.set(groupKey(this.last[0].robots.find((r) => r.id === id)?.group ?? null), true);
+    this.update(...this.last);
+    row.tr.classList.add('selected');
+    row.tr.scrollIntoView({ block: 'nearest' });
+    return true;
   }
 
   // Few robots: every group open; many: collapsed until clicked.
@@ -125,7 +143,7 @@ export class RobotTable {
     if (!open) return row.tr;  // its cells are brought up to date when it is shown
     const link = r.link === 'ok' ? 'ok' : r.link === 'stale' ? 'warn' : 'bad';
     const html = [
-      `<span class="dot" style="background:${robotColour(r.id)}"></span>${r.id}${isLeader ? ' <b title="leader">L</b>' : ''}`,
+      `<span class="dot" style="background:${robotColourIn(r.id, r.group, groups)}"></span>${r.id}${isLeader ? ' <b title="leader">L</b>' : ''}`,
       `<span class="dot" style="background:${groupColour(r.group, groups)}"></span>${esc(groupLabel(r.group))}`,
       `<span class="mode ${esc(r.mode || '')}">${esc(r.mode || '—')}</span>`,
       `${p ? `${fmt(p.x_m)}, ${fmt(p.y_m)}` : '—'}${r.lost ? ' <span class="muted">(lost)</span>' : ''}`,
