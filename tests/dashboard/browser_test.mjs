@@ -415,6 +415,7 @@ async function scale(page) {
     const t0 = Date.now();
     const r = await fetch(`${base}/api/estop`, { method: 'POST', body: '{}' });
     if (r.status !== 202) fail(`POST /api/estop answered ${r.status}`);
+    log(`e-stop answered in ${Date.now() - t0} ms`);
     return t0;
   };
   const shownAfter = async (t0, engaged, what) => until(page, what, 5000, ([t, e]) =>

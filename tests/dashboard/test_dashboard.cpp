@@ -4,13 +4,17 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <fstream>
 #include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
 
 #include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/dashboard/access.hpp"
 #include "jetswarm/dashboard/live_state.hpp"
 #include "jetswarm/dashboard/validate.hpp"
 #include "jetswarm/model/control_config.hpp"
+#include "jetswarm/model/formation_command.hpp"
 
 using namespace jetswarm;
 using namespace jetswarm::dashboard;
@@ -227,6 +231,24 @@ TEST_CASE("live state: the e-stop word's version moves only when the word change
   const auto w2 = live.estop_word(10.4);
   CHECK(w2.version > w1.version);
   CHECK(json::parse(w2.json)["engaged"] == false);
+}
+
+TEST_CASE("docs/DASHBOARD.md's preset list is the firmware's table, the one /api/config sends the page") {
+  std::ifstream in(std::string(JETSWARM_SOURCE_DIR) + "/docs/DASHBOARD.md");
+  REQUIRE(in);
+  std::stringstream text;
+  text << in.rdbuf();
+  const std::string doc = text.str();
+  const auto from = doc.find("<!-- presets -->"), to = doc.find("<!-- /presets -->");
+  REQUIRE(from != std::string::npos);
+  REQUIRE(to != std::string::npos);
+  const std::string list = doc.substr(from, to - from);
+  std::vector<std::string> documented;
+  const std::regex name("`([a-z_]+)`");
+  for (auto it = std::sregex_iterator(list.begin(), list.end(), name); it != std::sregex_iterator(); ++it)
+    documented.push_back((*it)[1]);
+  const std::vector<std::string> table(model::preset_names().begin(), model::preset_names().end());
+  CHECK(documented == table);
 }
 
 TEST_CASE("live state: link age, battery unknown as null, set points and distances of the formation") {
