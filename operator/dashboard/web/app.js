@@ -50,6 +50,12 @@ function say(text, error = false) {
   say.timer = setTimeout(() => { m.className = 'message'; m.textContent = ''; }, error ? 8000 : 4000);
 }
 
+function unsay() {
+  clearTimeout(say.timer);
+  $('message').className = 'message';
+  $('message').textContent = '';
+}
+
 async function post(path, body) {
   const headers = { 'Content-Type': 'application/json' };
   if (token()) headers.Authorization = `Bearer ${token()}`;
@@ -143,6 +149,7 @@ function find() {
     return;
   }
   $('find').classList.remove('bad');
+  unsay();  // an earlier hint or error is not about this robot
   select(id, { show: true });
 }
 $('find').addEventListener('keydown', (e) => { if (e.key === 'Enter') { e.preventDefault(); find(); } });
