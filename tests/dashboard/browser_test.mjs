@@ -405,6 +405,18 @@ async function scale(page) {
     window.resizeSeen.find((x) => x.width === x.css && x.width < 1000) || null);
   log(`resized: ${JSON.stringify(resized)}`);
   if (!(resized.robots >= 50 && resized.drawn >= 0.9 * resized.robots)) fail('the map is blank (robots not drawn) right after a resize');
+  // And it stays drawn: half a second later, read as it is (no draw of the test's own).
+  await sleep(500);
+  const later = await page.evaluate(() => {
+    const { map } = window.jetswarm;
+    const ctx = map.canvas.getContext('2d');
+    const inside = map.snap.robots.filter((r) => r.pose).map((r) => map.toPx(r.pose.x_m, r.pose.y_m))
+      .filter(([px, py]) => px >= 0 && py >= 0 && px < map.canvas.width && py < map.canvas.height);
+    const drawn = inside.filter(([px, py]) => { const d = ctx.getImageData(Math.round(px), Math.round(py), 1, 1).data; return d[0] + d[1] + d[2] > 3 * 0x20; });
+    return { robots: inside.length, drawn: drawn.length };
+  });
+  log(`0.5 s after the resize: ${JSON.stringify(later)}`);
+  if (!(later.robots >= 50 && later.drawn >= 0.9 * later.robots)) fail('the map is blank (robots not drawn) 0.5 s after a resize');
   await page.setViewportSize({ width: 1400, height: 900 });
 
   // 11. The e-stop's state on the page: in an event of its own, shown as it arrives. Its time from the
