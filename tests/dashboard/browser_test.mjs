@@ -373,6 +373,21 @@ async function scale(page) {
     }).length + '/' + robots.length;
   };
   const zoomedIn = await page.evaluate(inView);
+  // Zoomed in and panned away from it, robot 57 found again: brought back into view, centred.
+  const where57 = () => {
+    const { map } = window.jetswarm;
+    const r = map.snap.robots.find((x) => x.id === 57);
+    const [px, py] = map.toPx(r.pose.x_m, r.pose.y_m);
+    return { x: px / map.canvas.width, y: py / map.canvas.height };
+  };
+  const away = await page.evaluate(where57);
+  await page.fill('#find', '57');
+  await page.press('#find', 'Enter');
+  const back = await page.evaluate(where57);
+  log(`57 found again: at ${away.x.toFixed(2)}, ${away.y.toFixed(2)} of the map before, ${back.x.toFixed(2)}, ${back.y.toFixed(2)} after`);
+  // (zoomed 2.5x about a point between the two groups, 57 is off the map: else this checks nothing)
+  if (!(away.x < 0 || away.x > 1 || away.y < 0 || away.y > 1)) fail('robot 57 is on the map before it is found again: the centring is not exercised');
+  if (Math.abs(back.x - 0.5) > 0.05 || Math.abs(back.y - 0.5) > 0.05) fail('robot 57, off the map, was not centred when found');
   await page.click('#fit');
   const v3 = await page.evaluate(view);
   const fitted = await page.evaluate(inView);

@@ -275,8 +275,8 @@ function render(s) {
   const t = tasks(s).find((x) => (x.group ?? '') === g);
   setText($('g-now'), t && t.task === 'path' && t.path
     ? `${groupName(g)} path: ${t.path.waypoints.length} waypoint(s) at ${fmt(t.path.speed_mps)} m/s`
-    : t && t.goal ? `${groupName(g)} goal (${fmt(t.goal.x_m)}, ${fmt(t.goal.y_m)}) m at ${fmt(t.goal.speed_mps)} m/s · click the map to move it`
-      : `no goal for ${groupName(g)} · click the map to set one`);
+    : t && t.goal ? `${groupName(g)} goal (${fmt(t.goal.x_m)}, ${fmt(t.goal.y_m)}) m at ${fmt(t.goal.speed_mps)} m/s · Shift+click the map to move it`
+      : `no goal for ${groupName(g)} · Shift+click the map to set one`);
   setText($('p-now'), s.params ? `sent: ${Object.entries(s.params.values).map(([k, v]) => `${k}=${v}`).join(', ')}` : '');
 
   // commands and their per-robot confirmation: a chip per robot for a few, else a count and the
