@@ -160,7 +160,8 @@ struct Rig {
 }  // namespace
 
 TEST_CASE(
-    "in chromium: three robots move on the map, a Shift+click sets the goal, space e-stops, resume restarts, the header "
+    "in chromium: three robots move on the map, a Shift+click sets the goal, space e-stops, resume restarts, the "
+    "header "
     "shows each of two brokers") {
   const std::string scenario = std::string(JETSWARM_SOURCE_DIR) + "/scenarios/demo_swarm_obstacle.toml";
   Rig rig(scenario, {1, 2, 3}, 3, true);
