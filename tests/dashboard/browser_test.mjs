@@ -453,14 +453,15 @@ async function scale(page) {
   const tResume = Date.now();
   await page.click('#resume');
   await shownAfter(tResume, false, 'running again after resume');
-  // ... and with the page busy for 2 s (a loaded machine, a slow page) while snapshots queue and the
+  // ... and with the page busy for 1.5 s (a loaded machine, a slow page; under the server's 2 s write
+  // timeout, beyond which a stream whose reader is stuck is closed) while snapshots queue and the
   // e-stop is pressed: once free, the page shows the e-stop before it takes in any queued snapshot
   // (one, already scheduled, at most), and takes in only the newest of the queued ones.
   const busy = page.evaluate(() => {
     const p = window.jetswarm.perf;
     const before = { received: p.received, handled: p.handled };
     const t = performance.now();
-    while (performance.now() - t < 2000);  // the page's one thread, held
+    while (performance.now() - t < 1500);  // the page's one thread, held
     return { ...before, receivedAtEnd: p.received, handledAtEnd: p.handled, freeAt: Date.now() };
   });
   await sleep(500);
@@ -471,7 +472,7 @@ async function scale(page) {
     skips: window.jetswarm.perf.skips.slice(-40) }));
   log(`busy page: ${JSON.stringify(held)}; e-stop shown ${second.at - held.freeAt} ms after it was free, via ${second.via}, ` +
     `${second.handled - held.handledAtEnd} snapshot(s) taken in before; then ${JSON.stringify(after)}`);
-  log(`DASHBOARD_ESTOP|page busy 2 s|${second.at - held.freeAt} ms from the page free to the header|via ${second.via}|load ${loadavg()[0].toFixed(1)}`);
+  log(`DASHBOARD_ESTOP|page busy 1.5 s|${second.at - held.freeAt} ms from the page free to the header|via ${second.via}|load ${loadavg()[0].toFixed(1)}`);
   if (second.via !== 'event') fail('the e-stop was first shown from a snapshot, not its own event');
   if (second.handled - held.handledAtEnd > 1) fail(`the page took in ${second.handled - held.handledAtEnd} queued snapshots before showing the e-stop`);
   if (!(Math.max(...after.skips) >= 10)) fail('the page did not skip the snapshots queued while it was busy (latest wins)');

@@ -364,7 +364,8 @@ export class ArenaMap {
     // The bodies, on a grid of cells (a label is checked against the robots near it only).
     const cell = Math.max(32 * dpr, 4 * rad);
     const grid = new Map();
-    const cellKey = (x, y) => `${Math.floor(x / cell)},${Math.floor(y / cell)}`;
+    const key = (i, j) => i * 100003 + j;  // a number, not a string: no allocation per look-up
+    const cellKey = (x, y) => key(Math.floor(x / cell), Math.floor(y / cell));
     for (const r of robots) {
       const [x, y] = px.get(r.id), k = cellKey(x, y);
       if (!grid.has(k)) grid.set(k, []);
@@ -376,7 +377,7 @@ export class ArenaMap {
       const cx0 = Math.floor(b.x0 / cell) - 1, cx1 = Math.floor(b.x1 / cell) + 1;
       const cy0 = Math.floor(b.y0 / cell) - 1, cy1 = Math.floor(b.y1 / cell) + 1;
       for (let i = cx0; i <= cx1; ++i) for (let j = cy0; j <= cy1; ++j)
-        for (const [other, x, y] of grid.get(`${i},${j}`) || [])
+        for (const [other, x, y] of grid.get(key(i, j)) || [])
           if (other !== id && b.x0 < x + rad && x - rad < b.x1 && b.y0 < y + rad && y - rad < b.y1) return true;
       return false;
     };
@@ -384,7 +385,9 @@ export class ArenaMap {
     for (const r of order) {
       const [x, y] = px.get(r.id);
       const text = leaders.has(r.id) ? `${r.id} L` : `${r.id}`;
-      const w = ctx.measureText(text).width + 2 * pad, h = size + 2 * pad;
+      if (this.labelFont !== ctx.font) { this.labelFont = ctx.font; this.labelWidths = new Map(); }
+      if (!this.labelWidths.has(text)) this.labelWidths.set(text, ctx.measureText(text).width);  // once per text
+      const w = this.labelWidths.get(text) + 2 * pad, h = size + 2 * pad;
       const d = rad * 0.75 + 2 * dpr;  // beside the body's corner, clear of its outline
       const spots = [[x + d, y + d], [x + d, y - d - h], [x - d - w, y + d], [x - d - w, y - d - h]];
       let box = null;
@@ -395,11 +398,18 @@ export class ArenaMap {
       if (!box && r.id === this.selected) box = { x0: spots[0][0], y0: spots[0][1], x1: spots[0][0] + w, y1: spots[0][1] + h };
       if (!box) continue;
       placed.push(box);
-      this.labelled.push({ id: r.id, ...box });
-      ctx.fillStyle = r.id === this.selected ? HALO_COLOUR : 'rgba(13,16,20,0.7)';
-      ctx.fillRect(box.x0, box.y0, w, h);
-      ctx.fillStyle = r.id === this.selected ? '#000000' : '#ffffff';
-      ctx.fillText(text, box.x0 + pad, box.y1 - pad - 0.15 * size);
+      this.labelled.push({ id: r.id, text, selected: r.id === this.selected, ...box });
+    }
+    // Drawn in batches: the plates in one path, then the texts (the selected one's in the halo's colour).
+    ctx.beginPath();
+    for (const b of this.labelled) if (!b.selected) ctx.rect(b.x0, b.y0, b.x1 - b.x0, b.y1 - b.y0);
+    ctx.fillStyle = 'rgba(13,16,20,0.7)'; ctx.fill();
+    ctx.fillStyle = '#ffffff';
+    for (const b of this.labelled) if (!b.selected) ctx.fillText(b.text, b.x0 + pad, b.y1 - pad - 0.15 * size);
+    for (const b of this.labelled) {
+      if (!b.selected) continue;
+      ctx.fillStyle = HALO_COLOUR; ctx.fillRect(b.x0, b.y0, b.x1 - b.x0, b.y1 - b.y0);
+      ctx.fillStyle = '#000000'; ctx.fillText(b.text, b.x0 + pad, b.y1 - pad - 0.15 * size);
     }
   }
 
