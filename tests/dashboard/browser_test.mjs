@@ -301,6 +301,28 @@ async function scale(page) {
   if (found.infoHidden || !found.info.startsWith('robot 57 · group west · mode ')) fail(`the selection line says "${found.info}"`);
   if (!found.rowSelected || !found.rowInViewport || !found.groupOpen) fail("robot 57's row is not highlighted, in view, in its opened group");
   await page.screenshot({ path: join(shots, 'dashboard-100-find.png') });
+  // One colour per robot: the dot in each shown row is the colour of its body on the map (read off the
+  // body, on the side away from its heading line).
+  const colours = await page.evaluate(() => {
+    const { map } = window.jetswarm;
+    map.draw();
+    const ctx = map.canvas.getContext('2d');
+    const rad = Math.max(0.07 * map.view.scale, 7 * map.dpr);
+    return [...document.querySelectorAll('#robots tbody tr[data-robot-id]')].filter((tr) => !tr.hidden).map((tr) => {
+      const id = +tr.dataset.robotId;
+      const r = map.snap.robots.find((x) => x.id === id);
+      const [px, py] = map.toPx(r.pose.x_m, r.pose.y_m);
+      const h = r.pose.heading_rad;
+      const d = ctx.getImageData(Math.round(px - 0.5 * rad * Math.cos(h)), Math.round(py + 0.5 * rad * Math.sin(h)), 1, 1).data;
+      const dot = getComputedStyle(tr.querySelector('td .dot')).backgroundColor.match(/\d+/g).map(Number);
+      const inView = px > 0 && py > 0 && px < map.canvas.width && py < map.canvas.height;
+      return { id, inView, map: [d[0], d[1], d[2]], table: dot.slice(0, 3) };
+    });
+  });
+  const differ = colours.filter((c) => c.inView && c.map.some((v, k) => Math.abs(v - c.table[k]) > 8));
+  log(`colours (map vs table): ${JSON.stringify(colours.map((c) => [c.id, c.inView, c.map.join(','), c.table.join(',')]))}`);
+  if (colours.filter((c) => c.inView).length < 2) fail('fewer than two shown robots in view to compare colours');
+  if (differ.length) fail(`a robot's colour differs between the map and the table: ${JSON.stringify(differ)}`);
 
   // 8. A click on the map selects the robot nearest it (within a few pixels) and sends no goal; a click
   // on bare floor selects nothing.
