@@ -34,8 +34,9 @@ void Lockstep::physics_step(double t, Published& out) {
     const auto& last = robots_.last(i);
     const auto& w = last.output.wheels;
     const bool finite = std::isfinite(w.left_mps) && std::isfinite(w.right_mps);
-    const auto sent = drivers::sim_board_wheels(finite ? w.left_mps : 0.0, finite ? w.right_mps : 0.0,
-                                                scenario_.control.robot.max_wheel_speed_mps, uncalibrated, uncalibrated);
+    const auto sent =
+        drivers::sim_board_wheels(finite ? w.left_mps : 0.0, finite ? w.right_mps : 0.0,
+                                  scenario_.control.robot.max_wheel_speed_mps, uncalibrated, uncalibrated);
     world_.set_wheel_duties(scenario_.robots[i].id, sent.left_duty, sent.right_duty, t);
     if (last.publish_state) newest_[i] = last.state;
   }
@@ -49,7 +50,9 @@ Lockstep::Published Lockstep::advance(const std::vector<bus::Message>& messages,
   Published out;
   for (auto& s : newest_) s.reset();
   const double rate = scenario_.timing.physics_rate_hz;
-  const long long end = step_ + std::max(1LL, std::llround(std::clamp(duration_s, 0.0, 60.0) * rate));
+  // Periods that are no whole number of physics steps (1/30 s at 1 kHz) still add up: 60 of them are 2 s exactly.
+  target_s_ += std::clamp(duration_s, 0.0, 60.0);
+  const long long end = std::max(step_ + 1, std::llround(target_s_ * rate));
   for (; step_ < end; ++step_) {
     const double t = static_cast<double>(step_) / rate;
     physics_step(t, out);

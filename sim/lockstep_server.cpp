@@ -23,7 +23,8 @@ namespace {
 
 std::string text(const zmq::message_t& m) { return {static_cast<const char*>(m.data()), m.size()}; }
 
-void send_all(zmq::socket_t& s, const std::vector<std::string>& head, const std::vector<std::pair<std::string, bus::Buffer>>& pairs) {
+void send_all(zmq::socket_t& s, const std::vector<std::string>& head,
+              const std::vector<std::pair<std::string, bus::Buffer>>& pairs) {
   const std::size_t frames = head.size() + 2 * pairs.size();
   std::size_t sent = 0;
   const auto flag = [&] { return ++sent < frames ? zmq::send_flags::sndmore : zmq::send_flags::none; };
@@ -49,7 +50,7 @@ std::string time_text(double t) {
 
 // One "step" request's reply (or the reason it is refused).
 Result<std::vector<std::pair<std::string, bus::Buffer>>, std::string> step(Lockstep& sim,
-                                                                          std::vector<zmq::message_t>& req) {
+                                                                           std::vector<zmq::message_t>& req) {
   if (req.size() < 2 || req.size() % 2 != 0) return std::string("expected [step, DURATION_S, (TOPIC, PAYLOAD)*]");
   const auto duration = parse_duration(text(req[1]));
   if (!duration) return "duration '" + text(req[1]) + "' is not a number of seconds in (0, 60]";

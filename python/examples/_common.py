@@ -13,7 +13,20 @@ def parser(description: str) -> argparse.ArgumentParser:
     p.add_argument("--frontend", default="tcp://127.0.0.1:5555", help="the broker's frontend (commands)")
     p.add_argument("--backend", default="tcp://127.0.0.1:5556", help="the broker's backend (poses, states)")
     p.add_argument("--confirm-timeout", type=float, default=10.0, help="seconds each command may take to confirm")
+    p.add_argument("--simulate", metavar="SCENARIO",
+                   help="run in the lock-step simulator on this scenario file instead (jetswarm.simulate): the same "
+                        "script, much faster than real time; --frontend/--backend are then unused")
+    p.add_argument("--seed", type=int, default=1, help="with --simulate: the random seed")
     return p
+
+
+def open_swarm(a):
+    """The connect line: the live swarm at --frontend/--backend, or the lock-step simulator with --simulate."""
+    import jetswarm
+
+    if a.simulate:
+        return jetswarm.simulate(a.simulate, seed=a.seed)
+    return jetswarm.connect(a.frontend, a.backend)
 
 
 def xy(text: str) -> tuple[float, float]:

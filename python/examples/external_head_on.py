@@ -8,10 +8,11 @@ each other for --seconds, as a buggy script would. Prints the closest distance b
 saw and how many steps the robots applied less than commanded (the safety filter's interventions, from their
 states). Exit 0 when they never came closer than two bodies (--bodies, 0.14 m), 1 otherwise. Against scripts/demo:
     scripts/demo --scenario scenarios/python_external.toml --keep-running
+In the lock-step simulator, the same script: --simulate scenarios/python_external.toml
 """
 import math
 
-from _common import parser, run
+from _common import open_swarm, parser, run
 
 import jetswarm
 
@@ -64,7 +65,7 @@ def main() -> int:
     ids = [int(i) for i in a.robots.split(",")]
     if len(ids) != 2:
         raise SystemExit("--robots: give exactly two ids")
-    with jetswarm.connect(a.frontend, a.backend) as swarm:
+    with open_swarm(a) as swarm:
         swarm.resume().confirmed(a.confirm_timeout)
         swarm.external(ids, group="head_on").confirmed(a.confirm_timeout)
         face_each_other(swarm, ids)

@@ -8,10 +8,11 @@ is the consensus law u_i = gain * sum over j of (x_j - x_i) (the points --offset
 Their safety filters keep them apart, so they gather in a cluster rather than one point. Ends when every robot is
 within --radius of the robots' centroid, or after --seconds. Exit 0 when gathered, 1 otherwise. Against scripts/demo:
     scripts/demo --scenario scenarios/python_external.toml --keep-running
+In the lock-step simulator, the same script: --simulate scenarios/python_external.toml
 """
 import math
 
-from _common import parser, run
+from _common import open_swarm, parser, run
 
 import jetswarm
 from jetswarm import transforms
@@ -50,7 +51,7 @@ def main() -> int:
     p.add_argument("--radius", type=float, default=0.25, help="m from the centroid that counts as gathered")
     p.add_argument("--seconds", type=float, default=60.0, help="give up after this long")
     a = p.parse_args()
-    with jetswarm.connect(a.frontend, a.backend) as swarm:
+    with open_swarm(a) as swarm:
         ids = [int(i) for i in a.robots.split(",")] if a.robots else None
         swarm.resume().confirmed(a.confirm_timeout)
         ids = ids or swarm.robots()

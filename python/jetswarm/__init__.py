@@ -44,11 +44,12 @@ from jetswarm.swarm import (
     connect,
     read_key_file,
 )
+from jetswarm.simulate import SimSwarm, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "connect", "Swarm", "Command", "CurveKeys", "Limits", "NotConfirmed", "Refused", "WaitTimeout", "read_key_file",
+    "connect", "simulate", "SimSwarm", "Swarm", "Command", "CurveKeys", "Limits", "NotConfirmed", "Refused", "WaitTimeout", "read_key_file",
     "MODES", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "Circle", "DecodeError", "EstopCmd", "FollowerSpec", "FormationCmd",
     "GoalCmd", "Obstacles", "ParamsCmd", "PathCmd", "Poses", "RobotPose", "State", "decode", "encode",
     "ExternalCmd", "VelocityCmd", "VelocityEntry", "StepReport", "StepStats", "transforms",

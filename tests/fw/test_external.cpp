@@ -118,9 +118,10 @@ TEST_CASE("external task: no step within command_timeout_s (0.3 s) stops the rob
   CHECK(s.state.v_mps == 0.0);
   CHECK(s.output.wheels.left_mps == 0.0);
   CHECK(s.output.wheels.right_mps == 0.0);
-  std::printf("FAULT_ROW|a user's script stops sending cmd/velocity (hung, killed, link lost)|the robot's own "
-              "command timeout (0.3 s default; mode external_waiting), simulated clock, 50 Hz loop|%.3f s\n",
-              stopped_s);
+  std::printf(
+      "FAULT_ROW|a user's script stops sending cmd/velocity (hung, killed, link lost)|the robot's own "
+      "command timeout (0.3 s default; mode external_waiting), simulated clock, 50 Hz loop|%.3f s\n",
+      stopped_s);
 }
 
 TEST_CASE("external task: a step not newer than the last of its source is dropped, a new source starts afresh") {
@@ -142,7 +143,9 @@ TEST_CASE("external task: a step delayed in a queue beyond the timeout (by its s
   double t = 1.0;
   RobotApp app = external_robot(t);
   // Stamps on the sender's clock (1000 s ahead); steps arrive 1 ms after they are sent.
-  for (std::uint64_t k = 1; k <= 10; ++k) app.on_message(step_cmd(k, 1000.0 + t + 0.02 * static_cast<double>(k), {{1, 0.1, 0}}), t + 0.02 * static_cast<double>(k) + 0.001);
+  for (std::uint64_t k = 1; k <= 10; ++k)
+    app.on_message(step_cmd(k, 1000.0 + t + 0.02 * static_cast<double>(k), {{1, 0.1, 0}}),
+                   t + 0.02 * static_cast<double>(k) + 0.001);
   CHECK(app.velocity_steps_dropped() == 0);
   // Step 11, sent at 1000 + 1.22, arrives 0.5 s late.
   app.on_message(step_cmd(11, 1000.0 + t + 0.22, {{1, 0.3, 0}}), t + 0.72);
@@ -180,8 +183,10 @@ TEST_CASE("external task: the e-stop wins over a flood of steps, ends the task, 
   const double engaged_s = t;
   auto s = drive(app, t, 0.02, 0.3, 0.0, seq);  // the script floods on
   CHECK(s.output.wheels.left_mps == 0.0);
-  std::printf("FAULT_ROW|e-stop engaged while a user's script floods cmd/velocity|the latch, at the next control step (the "
-              "external task ends), simulated clock|%.3f s\n", t - 0.02 - engaged_s);
+  std::printf(
+      "FAULT_ROW|e-stop engaged while a user's script floods cmd/velocity|the latch, at the next control step (the "
+      "external task ends), simulated clock|%.3f s\n",
+      t - 0.02 - engaged_s);
   s = drive(app, t, 0.2, 0.3, 0.0, seq);
   CHECK(s.state.mode == bus::Mode::estop);
   CHECK(s.output.wheels.left_mps == 0.0);
@@ -275,8 +280,10 @@ TEST_CASE("external task: two robots driven head-on at full speed are kept apart
       app->on_message(v, t);
       const auto s = app->step(t);
       (app == &a ? v1 : v2) = s.state.v_mps;
-      if (app == &a) b.on_message(s.state, t);
-      else a.on_message(s.state, t);
+      if (app == &a)
+        b.on_message(s.state, t);
+      else
+        a.on_message(s.state, t);
     }
     x1 += v1 * 0.02;
     x2 -= v2 * 0.02;

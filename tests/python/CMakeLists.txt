@@ -31,6 +31,14 @@ add_test(NAME "python: external control's checks, transforms and steps"
 set_tests_properties("python: external control's checks, transforms and steps" PROPERTIES
   TIMEOUT 60 ENVIRONMENT "${py_env}")
 
+# The lock-step simulator from Python: jetswarm.simulate over swarm-sim lockstep, and the examples in it.
+if(TARGET swarm-sim)
+  add_test(NAME "python: the lock-step simulator runs a user's controller and the examples, deterministically"
+    COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/test_lockstep.py)
+  set_tests_properties("python: the lock-step simulator runs a user's controller and the examples, deterministically"
+    PROPERTIES TIMEOUT 300 LABELS "release-only" ENVIRONMENT "${py_env}")
+endif()
+
 # The bounds the operator's C++ checks apply, printed for test_checks.py (the Python API's table must equal them).
 if(TARGET jetswarm_command_checks)
   find_package(nlohmann_json REQUIRED)

@@ -19,7 +19,8 @@ seed = 3
 duration_s = 60.0
 body_radius_m = 0.07
 [camera]
-noise_xy_m = )" + std::to_string(noise_xy_m) + R"(
+noise_xy_m = )" + std::to_string(noise_xy_m) +
+                            R"(
 [[robots]]
 id = 1
 start = [1.0, 1.0, 0.0]
@@ -44,7 +45,8 @@ bus::ExternalCmd external(std::vector<std::uint16_t> ids) {
 }
 
 bus::VelocityCmd both(std::uint64_t seq, double v) {
-  return bus::VelocityCmd{0x5EED, seq, 0.02 * static_cast<double>(seq), bus::VelocityKind::unicycle, {{1, v, 0.0}, {2, v, 0.0}}};
+  return bus::VelocityCmd{
+      0x5EED, seq, 0.02 * static_cast<double>(seq), bus::VelocityKind::unicycle, {{1, v, 0.0}, {2, v, 0.0}}};
 }
 
 double gap_m(const bus::Poses& truth) {
@@ -59,7 +61,9 @@ TEST_CASE("lockstep: a robot in the external task follows its steps, time advanc
   CHECK(out.time_s == doctest::Approx(0.5));
   std::optional<bus::RobotState> newest_1;  // a state goes out on a change or at its rate: not in every period
   for (std::uint64_t k = 1; k <= 100; ++k) {
-    out = sim.advance({bus::VelocityCmd{0x5EED, k, 0.02 * static_cast<double>(k), bus::VelocityKind::unicycle, {{1, 0.1, 0.0}}}}, 0.02);
+    out = sim.advance(
+        {bus::VelocityCmd{0x5EED, k, 0.02 * static_cast<double>(k), bus::VelocityKind::unicycle, {{1, 0.1, 0.0}}}},
+        0.02);
     for (const auto& s : out.states)
       if (s.id == 1) newest_1 = s;
   }
@@ -107,7 +111,9 @@ TEST_CASE("lockstep: with no step the robots stop after the timeout, a message t
   Lockstep sim(head_on());
   (void)sim.advance({external({1})}, 0.5);
   for (std::uint64_t k = 1; k <= 25; ++k)
-    (void)sim.advance({bus::VelocityCmd{0x5EED, k, 0.02 * static_cast<double>(k), bus::VelocityKind::unicycle, {{1, 0.2, 0.0}}}}, 0.02);
+    (void)sim.advance(
+        {bus::VelocityCmd{0x5EED, k, 0.02 * static_cast<double>(k), bus::VelocityKind::unicycle, {{1, 0.2, 0.0}}}},
+        0.02);
   auto out = sim.advance({}, 0.5);
   bool waiting = false;
   for (const auto& s : out.states) waiting = waiting || (s.id == 1 && s.mode == bus::Mode::external_waiting);

@@ -289,6 +289,35 @@ std::vector<double> copies_of_first(const std::vector<Seen>& seen) {
 
 }  // namespace
 
+TEST_CASE("swarmctl drive: the robot's external task confirmed, then its (v, w) streamed as steps, then zero") {
+  Bus bus;
+  CHECK(bus.swarmctl({"--timeout", "5", "drive", "1", "0.15", "-0.5", "--duration", "0.5", "--rate", "40"}) == 0);
+  const auto seen = bus.seen();
+  const auto external = std::find_if(seen.begin(), seen.end(),
+                                     [](const Seen& x) { return std::holds_alternative<bus::ExternalCmd>(x.message); });
+  REQUIRE(external != seen.end());
+  CHECK(std::get<bus::ExternalCmd>(external->message).members == std::vector<std::uint16_t>{1});
+  std::vector<bus::VelocityCmd> steps;
+  for (const auto& x : seen)
+    if (const auto* v = std::get_if<bus::VelocityCmd>(&x.message)) {
+      CHECK(x.at_s >= external->at_s);  // no step before the task is entered
+      steps.push_back(*v);
+    }
+  // 0.5 s at 40 Hz then 0.2 s of zero: about 28 steps (a loaded machine sends fewer, never more than 30).
+  REQUIRE(steps.size() >= 10);
+  CHECK(steps.size() <= 30);
+  for (std::size_t k = 1; k < steps.size(); ++k) {
+    CHECK(steps[k].seq == steps[k - 1].seq + 1);
+    CHECK(steps[k].source == steps[0].source);
+  }
+  REQUIRE(steps.front().entries.size() == 1);
+  CHECK(steps.front().entries[0].id == 1);
+  CHECK(steps.front().entries[0].a == doctest::Approx(0.15).epsilon(1e-6));
+  CHECK(steps.front().entries[0].b == doctest::Approx(-0.5).epsilon(1e-6));
+  CHECK(steps.back().entries[0].a == 0.0);  // it ends with zero steps: the robot stops at once, not by its timeout
+  CHECK(bus.swarmctl({"drive", "1", "20", "0"}) == 2);  // 20 m/s: refused before anything is sent
+}
+
 TEST_CASE("a command whose first copies are lost is republished until the robot echoes it, exit 0") {
   Bus bus(2);  // robot 1 acts on the third copy of each command only
   CHECK(bus.swarmctl({"--robots", "1", "--timeout", "5", "goal", "1.5", "2"}) == 0);

@@ -17,10 +17,18 @@ export function fault(r) {
   if (r.lost) return [3, 'camera lost'];
   if (r.last_error) return [2, 'error'];
   if (r.mode === 'estop') return [1, 'e-stop'];
+  if (r.mode === 'external_waiting') return [1, 'no command'];  // its script's steps stopped: it stands
   return [0, 'ok'];
 }
 
 const groupKey = (g) => (g == null ? 'none' : `g:${g}`);
+
+// The external task (a user's own controller): how old the robot's newest velocity step is.
+function commandAge(r) {
+  if (r.command_age_s === null || r.command_age_s === undefined) return '';
+  const late = r.command_age_s > 0.2;
+  return ` <span class="${late ? 'muted warn' : 'muted'}" title="age of its newest cmd/velocity step">cmd ${fmt(r.command_age_s, 2)} s</span>`;
+}
 
 export class RobotTable {
   constructor(tbody) {
@@ -145,7 +153,7 @@ export class RobotTable {
     const html = [
       `<span class="dot" style="background:${robotColourIn(r.id, r.group, groups)}"></span>${r.id}${isLeader ? ' <b title="leader">L</b>' : ''}`,
       `<span class="dot" style="background:${groupColour(r.group, groups)}"></span>${esc(groupLabel(r.group))}`,
-      `<span class="mode ${esc(r.mode || '')}">${esc(r.mode || '—')}</span>`,
+      `<span class="mode ${esc(r.mode || '')}">${esc(r.mode || '—')}</span>${commandAge(r)}`,
       `${p ? `${fmt(p.x_m)}, ${fmt(p.y_m)}` : '—'}${r.lost ? ' <span class="muted">(lost)</span>' : ''}`,
       p ? `${fmt((p.heading_rad * 180) / Math.PI, 0)}°` : '—',
       fmt(r.v_mps, 3),

@@ -66,7 +66,8 @@ int send_drive(const Options& o, const DriveArgs& a) {
   cmd.members = {static_cast<std::uint16_t>(a.robot)};
   if (const int rc = deliver(to, cmd); rc != kExitOk) return rc;
   if (!stream(o, a)) {
-    std::fprintf(stderr, "swarmctl drive: no link to the broker at %s within %.1f s\n", o.frontend.c_str(), o.timeout_s);
+    std::fprintf(stderr, "swarmctl drive: no link to the broker at %s within %.1f s\n", o.frontend.c_str(),
+                 o.timeout_s);
     return kExitFailed;
   }
   return kExitOk;

@@ -21,10 +21,10 @@ class Lockstep {
   explicit Lockstep(const Scenario& scenario);
 
   struct Published {
-    double time_s = 0.0;                 // simulated time after the advance
-    std::optional<bus::Poses> poses;     // the newest camera frame delivered in the advance
+    double time_s = 0.0;                  // simulated time after the advance
+    std::optional<bus::Poses> poses;      // the newest camera frame delivered in the advance
     std::vector<bus::RobotState> states;  // each robot's newest state published in it (robots that published)
-    bus::Poses truth;                    // every robot's true pose at time_s
+    bus::Poses truth;                     // every robot's true pose at time_s
   };
   /// Delivers `messages` to every robot now (each through the codec, as the broker forwards it: false in
   /// `refused` for one the robots' decoder refuses), then advances by duration_s (> 0, at most 60 s).
@@ -39,7 +39,8 @@ class Lockstep {
   World world_;
   RobotHost robots_;
   double time_s_ = 0.0;
-  long long step_ = 0;  // physics steps done: time is step_ / physics_rate_hz, never a sum of rounded periods
+  long long step_ = 0;     // physics steps done: time is step_ / physics_rate_hz, never a sum of rounded periods
+  double target_s_ = 0.0;  // the sum of the durations asked: each advance ends at the physics step nearest it
   std::vector<std::optional<bus::RobotState>> newest_;  // scratch: per robot, in the advance
 };
 

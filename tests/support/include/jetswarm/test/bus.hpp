@@ -93,6 +93,7 @@ inline void echo_seq(bus::CommandSeqs& echoed, const bus::Message& m) {
         if constexpr (std::is_same_v<T, bus::FormationCmd>) echoed.formation = c.seq;
         if constexpr (std::is_same_v<T, bus::ParamsCmd>) echoed.params = c.seq;
         if constexpr (std::is_same_v<T, bus::PathCmd>) echoed.path = c.seq;
+        if constexpr (std::is_same_v<T, bus::ExternalCmd>) echoed.external = c.seq;
       },
       m);
 }
