@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import struct
 from dataclasses import dataclass, field
 from typing import Optional, Sequence, Union
 
@@ -503,6 +504,31 @@ def _robot_pose(where: str, r) -> RobotPose:
     )
 
 
+_POSE_ENTRY = struct.Struct("<ddddH?5x")  # wire RobotPose: 4 doubles, id, lost, padding: 40 bytes (the schema's)
+_POSES_ROBOTS_SLOT = 10  # Poses.robots' vtable slot (the generated Poses.Robots reads it)
+
+
+def _robot_poses(p, n: int) -> tuple:
+    """The entries of a Poses table, unpacked in one pass over the vector's bytes (a struct per 40 bytes; 100
+    robots a frame at 30 Hz: the accessor per field took most of a Python reader's time), checked as
+    _robot_pose checks one; a vector cut short fails as the accessors would."""
+    if n == 0:
+        return ()
+    start = p._tab.Vector(flatbuffers.number_types.UOffsetTFlags.py_type(p._tab.Offset(_POSES_ROBOTS_SLOT)))
+    raw = bytes(p._tab.Bytes[start:start + _POSE_ENTRY.size * n])
+    if len(raw) != _POSE_ENTRY.size * n:
+        raise DecodeError("corrupt", f"robots: {n} entries do not fit the payload")
+    out = []
+    for i, (x, y, heading, quality, id_, lost) in enumerate(_POSE_ENTRY.iter_unpack(raw)):
+        if not (-MAX_COORDINATE_M <= x <= MAX_COORDINATE_M and -MAX_COORDINATE_M <= y <= MAX_COORDINATE_M
+                and -2 * math.pi <= heading <= 2 * math.pi and 0.0 <= quality <= 1.0):
+            out.append(_robot_pose(f"robots[{i}]", p.Robots(i)))  # raises, naming the field
+            continue
+        w = math.remainder(heading, 2 * math.pi)
+        out.append(RobotPose(id_, x, y, math.pi if w == -math.pi else w, quality, lost))
+    return tuple(out)
+
+
 MAX_CAMERAS = 64  # bus::kMaxCameras
 
 
@@ -517,7 +543,7 @@ def _decode_poses(p) -> Poses:
     n = p.RobotsLength()
     if n > MAX_ROBOTS:
         raise DecodeError("out_of_range", f"robots: {n}, at most {MAX_ROBOTS}")
-    robots = tuple(_robot_pose(f"robots[{i}]", p.Robots(i)) for i in range(n))
+    robots = _robot_poses(p, n)
     if len({r.id for r in robots}) != n:
         raise DecodeError("out_of_range", "robots: duplicate ids")
     return Poses(p.FrameSeq(), _in("capture_time_s", p.CaptureTimeS(), 0.0, 1e12), robots, _camera(p.CameraId()))

@@ -5,6 +5,7 @@ C++ decoder's bounds; ``jetswarm.messages`` re-exports everything here and dispa
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -93,12 +94,19 @@ def encode_external(b: flatbuffers.Builder, cmd: ExternalCmd, protocol, group: i
     b.Finish(_ExternalCmd.End(b))
 
 
+_ENTRY = struct.Struct("<H2xff")  # wire VelocityEntry: 12 bytes
+
+
 def encode_velocity(b: flatbuffers.Builder, cmd: VelocityCmd, protocol) -> None:
     if cmd.kind not in _KINDS:
         raise ValueError(f"cmd/velocity: kind must be one of {sorted(_KINDS)}, got {cmd.kind!r}")
-    _VelocityCmd.StartEntriesVector(b, len(cmd.entries))
-    for e in reversed(cmd.entries):
-        _VelocityEntry.CreateVelocityEntry(b, e.id, e.a, e.b)
+    # The entries' bytes packed at once (12 a robot: id, 2 padding bytes, two floats; the generated struct's layout)
+    # and placed as the vector's body: the builder's per-field prepends took 1.5 ms a step at 100 robots.
+    n = len(cmd.entries)
+    packed = b"".join(_ENTRY.pack(e.id, e.a, e.b) for e in cmd.entries)
+    _VelocityCmd.StartEntriesVector(b, n)
+    b.head = b.head - len(packed)
+    b.Bytes[b.head:b.head + len(packed)] = packed
     entries = b.EndVector()
     _VelocityCmd.Start(b)
     _VelocityCmd.AddProtocol(b, protocol(b))

@@ -154,9 +154,12 @@ class SimSwarm:
         self._velocity_seq = 0
         self._step: Optional[tuple[str, list]] = None
         self._members: list[int] = []
+        self._raw_poses: Optional[bytes] = None
         self._poses: Optional[m.Poses] = None
+        self._raw_truth: Optional[bytes] = None
         self._truth: Optional[m.Poses] = None
-        self._states: dict[int, m.State] = {}
+        self._raw_states: dict[bytes, bytes] = {}  # topic -> newest payload, not decoded yet
+        self._states_decoded: dict[int, m.State] = {}
         self._steps = 0
         self._advance(FIRST_FRAMES_S, [])
 
@@ -174,21 +177,38 @@ class SimSwarm:
         if reply[0] != b"ok":
             raise RuntimeError(f"swarm-sim lockstep: {reply[-1].decode(errors='replace')}")
         self.time_s = float(reply[1])
+        # Kept as they came and decoded when asked for (a step of 100 robots brings ~50 states a script rarely reads:
+        # decoding them all was 80 % of a step's time).
         for topic, payload in zip(reply[2::2], reply[3::2]):
             if topic == b"sim/truth":
-                self._truth = m.decode(m.POSES_TOPIC, payload)
-                continue
-            msg = m.decode(topic, payload)
-            if isinstance(msg, m.Poses):
-                self._poses = msg
-            elif isinstance(msg, m.State):
-                self._states[msg.id] = msg
+                self._raw_truth, self._truth = payload, None
+            elif topic == m.POSES_TOPIC.encode():
+                self._raw_poses, self._poses = payload, None
+            elif topic.startswith(m.STATE_PREFIX.encode()):
+                self._raw_states[topic] = payload
 
     def _command(self, cmd, expected: list[int]) -> SimCommand:
         self._seq += 1
         cmd.seq = self._seq
         self._advance(1.0 / 30.0, [cmd])
         return SimCommand(self, cmd, expected)
+
+    @property
+    def _states(self) -> dict[int, m.State]:
+        for topic, payload in self._raw_states.items():
+            st = m.decode(topic, payload)
+            self._states_decoded[st.id] = st
+        self._raw_states.clear()
+        return self._states_decoded
+
+    def _frame(self, truth: bool) -> Optional[m.Poses]:
+        if truth:
+            if self._truth is None and self._raw_truth is not None:
+                self._truth = m.decode(m.POSES_TOPIC, self._raw_truth)
+            return self._truth
+        if self._poses is None and self._raw_poses is not None:
+            self._poses = m.decode(m.POSES_TOPIC, self._raw_poses)
+        return self._poses
 
     # -- what Swarm has ------------------------------------------------------------------------------------------
 
@@ -200,11 +220,15 @@ class SimSwarm:
         return dict(self._states)
 
     def state(self, robot: int) -> Optional[m.State]:
-        return self._states.get(robot)
+        raw = self._raw_states.pop(m.STATE_PREFIX.encode() + str(robot).encode() + b"/", None)
+        if raw is not None:
+            st = m.decode(m.STATE_PREFIX + f"{robot}/", raw)
+            self._states_decoded[st.id] = st
+        return self._states_decoded.get(robot)
 
     def poses(self) -> Optional[m.Poses]:
         """The newest camera frame the robots were given (noise and latency as the scenario's camera)."""
-        return self._poses
+        return self._frame(truth=False)
 
     def resume(self, robots: Optional[Sequence[int]] = None) -> SimCommand:
         """Releases the engages the robots' states show (the simulation starts released)."""
@@ -232,11 +256,11 @@ class SimSwarm:
 
     def get_poses(self, ids: Optional[Sequence[int]] = None):
         """3xN (x, y, heading) of the newest camera frame, as Swarm.get_poses (NaN columns for robots not in it)."""
-        return self._columns("get_poses", self._poses, ids)
+        return self._columns("get_poses", self._frame(truth=False), ids)
 
     def get_truth(self, ids: Optional[Sequence[int]] = None):
         """3xN of the world's true poses now (the simulator's alone: a real lab has only the camera's)."""
-        return self._columns("get_truth", self._truth, ids)
+        return self._columns("get_truth", self._frame(truth=True), ids)
 
     def _columns(self, what: str, frame: Optional[m.Poses], ids: Any):
         by_id = frame.by_id() if frame is not None else {}
