@@ -19,7 +19,8 @@ One test, in four parts on the same processes (about 10 s):
     external() sets them driving.
 And the two examples (python/examples/external_head_on.py, rendezvous.py) against a fresh system: no contact,
 gathered.
-Environment: JETSWARM_BUILD, PYTHONPATH = python/. FAULT_ROW lines give the measured figures.
+Environment: JETSWARM_BUILD, PYTHONPATH = python/. FAULT_ROW lines (scripts/bench-faults) give the two stop times;
+the speed and the closest distance are printed as MEASURED lines.
 """
 import math
 import os
@@ -168,13 +169,14 @@ class ExternalSystem(unittest.TestCase):
         self.assertGreater(len(track), 10, "sim/truth frames while robot 3 drove")
         (t0, r0), (t1, r1) = track[0], track[-1]
         speed = math.hypot(r1[3].x_m - r0[3].x_m, r1[3].y_m - r0[3].y_m) / (t1 - t0)
-        print(f"FAULT_ROW|external: robot 3 commanded 0.1 m/s|true speed|{speed:.4f} m/s")
+        print(f"MEASURED external: robot 3 commanded 0.1 m/s: true speed {speed:.4f} m/s")
         self.assertAlmostEqual(speed, 0.1, delta=0.01)
         self.assertAlmostEqual(r1[3].y_m, 1.6, delta=0.02)  # straight on
         # (b) no step: stopped within the bound, not before the timeout
         self.assertIsNotNone(waiting, "robot 3 never reported external_waiting after the last step")
         after = waiting.stamp_s - last
-        print(f"FAULT_ROW|external: the script stops stepping|robot 3 external_waiting at zero speed|{after:.3f} s")
+        print(f"FAULT_ROW|a user's script stops stepping (real processes)|the robot's command timeout: external_waiting at "
+              f"zero speed|{after:.3f} s")
         self.assertEqual((waiting.v_mps, waiting.w_radps, waiting.left_mps, waiting.right_mps), (0, 0, 0, 0))
         self.assertLessEqual(after, STOP_BOUND_S + MARGIN_S)
         self.assertGreaterEqual(after, TIMEOUT_S - 0.05)
@@ -186,7 +188,7 @@ class ExternalSystem(unittest.TestCase):
         self.assertGreater(len(frames), 30, "sim/truth frames of the head-on run")
         gaps = [math.hypot(r[1].x_m - r[2].x_m, r[1].y_m - r[2].y_m) for _, r in frames]
         closest = min(gaps)
-        print(f"FAULT_ROW|external: robots 1 and 2 head-on at 0.5 m/s|closest centres (bodies 0.14 m)|{closest:.3f} m")
+        print(f"MEASURED external: robots 1 and 2 head-on at 0.5 m/s: closest centres {closest:.3f} m (bodies 0.14 m)")
         self.assertLess(closest, 0.5, "they never drove at each other")
         self.assertGreaterEqual(closest, BODIES_M)
         time.sleep(TIMEOUT_S + 0.2)  # both external_waiting again
@@ -209,7 +211,8 @@ class ExternalSystem(unittest.TestCase):
         e.confirmed(5)
         self.assertEqual(sorted(stopped), ids, f"not every robot stopped under the flood: {stopped}")
         worst = max(stopped.values())
-        print(f"FAULT_ROW|external: e-stop over a 100 Hz cmd/velocity flood|every robot estop at zero|{worst:.3f} s")
+        print(f"FAULT_ROW|e-stop over a 100 Hz cmd/velocity flood (real processes)|the latch: every robot estop at zero, "
+              f"the external task ended|{worst:.3f} s")
         self.assertLess(worst, 1.0)
         # Never entered while e-stopped: not echoed, and NotConfirmed says why.
         refused = swarm.external(ids, group="ext")
