@@ -281,6 +281,22 @@ TEST_CASE("live state: link age, battery unknown as null, set points and distanc
   CHECK(d[0]["l_m"].get<double>() == doctest::Approx(0.25));  // offset point of 2 at -0.25
 }
 
+TEST_CASE("live state: a robot in the external task shows its mode and its newest step's age, null outside it") {
+  LiveState live(LiveOptions{});
+  auto s1 = state(1, 0.0, 0.0, 0.0);
+  s1.mode = bus::Mode::external;
+  s1.command_age_s = 0.03;
+  s1.echoed.external = 9;
+  live.apply(s1, 100.0);
+  live.apply(state(2, 1.0, 0.0, 0.0), 100.0);
+  const json j = json::parse(*live.snapshot(100.1).json);
+  const auto& r1 = j["robots"][0];
+  CHECK(r1["mode"] == "external");
+  CHECK(r1["command_age_s"].get<double>() == doctest::Approx(0.03));
+  CHECK(r1["echoed"]["external"] == 9);
+  CHECK(j["robots"][1]["command_age_s"].is_null());
+}
+
 TEST_CASE("the snapshot kept only the last formation heard: each group's newest formation, goal and path stay") {
   LiveState live;
   bus::Poses p;
