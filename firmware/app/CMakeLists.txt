@@ -21,7 +21,7 @@ jetswarm_target(jetswarm_fw_config)
 
 # The robot host: RobotApp (bus messages -> control::RobotController -> state), when it steps and whose
 # states it takes. No sockets, clock or I2C: swarm-fw's loop and `swarm-sim run` both host it.
-add_library(jetswarm_robot_host STATIC robot_app.cpp state_interest.cpp)
+add_library(jetswarm_robot_host STATIC robot_app.cpp robot_app_external.cpp state_interest.cpp)
 add_library(jetswarm::robot_host ALIAS jetswarm_robot_host)
 target_include_directories(jetswarm_robot_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(jetswarm_robot_host PUBLIC jetswarm::model jetswarm::control jetswarm::bus)
