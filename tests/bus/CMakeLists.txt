@@ -21,6 +21,11 @@ endif()
 
 # Fuzzing the decoders: libFuzzer needs clang, while the main build uses g++, so the fuzz binary
 # is compiled by a custom command from the codec's own sources (which need no ZeroMQ or spdlog).
+# The fuzzer is built by clang with its own ASan and UBSan, whichever tree builds it: the sanitizer tree has no
+# second copy to build or run (it ran the same 60 s twice in scripts/test).
+if(JETSWARM_SANITIZE)
+  return()
+endif()
 add_executable(bus_fuzz_seeds fuzz_seeds.cpp)
 target_link_libraries(bus_fuzz_seeds PRIVATE jetswarm::bus)
 jetswarm_target(bus_fuzz_seeds)
