@@ -16,6 +16,7 @@ namespace jetswarm::record {
 using jetswarm::Result;
 
 std::string_view schema_name_for(std::string_view topic) {
+  if (topic == bus::kSimTruthTopic) return "jetswarm.wire.Poses";  // the simulator's truth: a Poses payload
   const auto parsed = bus::parse_topic(topic);
   if (!parsed) return {};
   switch (parsed->kind) {

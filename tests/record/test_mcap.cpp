@@ -313,7 +313,7 @@ TEST_CASE("empty recording: a closed file with no messages is valid and complete
   CHECK(r.value().problem().empty());
 }
 
-TEST_CASE("recorder: topics of docs/PROTOCOL.md map to their root tables, others to no schema") {
+TEST_CASE("recorder: topics of docs/PROTOCOL.md and sim/truth map to their root tables, others to no schema") {
   CHECK(record::schema_name_for("poses") == "jetswarm.wire.Poses");
   CHECK(record::schema_name_for("pose/3/") == "jetswarm.wire.SinglePose");
   CHECK(record::schema_name_for("obstacles") == "jetswarm.wire.Obstacles");
@@ -325,6 +325,9 @@ TEST_CASE("recorder: topics of docs/PROTOCOL.md map to their root tables, others
   CHECK(record::schema_name_for("cmd/params") == "jetswarm.wire.ParamsCmd");
   CHECK(record::schema_name_for("cmd/estop") == "jetswarm.wire.EstopCmd");
   CHECK(record::schema_name_for("stats/broker") == "jetswarm.wire.BrokerStats");
+  CHECK(record::schema_name_for("cmd/external") == "jetswarm.wire.ExternalCmd");
+  CHECK(record::schema_name_for("cmd/velocity") == "jetswarm.wire.VelocityCmd");
+  CHECK(record::schema_name_for("sim/truth") == "jetswarm.wire.Poses");  // Foxglove decodes it (issue 34 item 5)
   CHECK(record::schema_name_for("state/01/").empty());
   CHECK(record::schema_name_for("test/other").empty());
 }

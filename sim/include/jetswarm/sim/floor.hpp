@@ -19,7 +19,7 @@ namespace jetswarm::sim {
 double motor_speed_mps(double duty, double gain, double dead_band_duty, double max_mps);
 
 /// The simulator-only topic with the true poses (a `Poses` payload) at each capture.
-inline constexpr std::string_view kTruthTopic = "sim/truth";
+inline constexpr std::string_view kTruthTopic = bus::kSimTruthTopic;
 
 class World {
  public:

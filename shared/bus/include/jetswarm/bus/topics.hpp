@@ -21,6 +21,8 @@ inline constexpr std::string_view kEstopTopic = "cmd/estop";
 inline constexpr std::string_view kExternalTopic = "cmd/external";
 inline constexpr std::string_view kVelocityTopic = "cmd/velocity";
 inline constexpr std::string_view kBrokerStatsTopic = "stats/broker";
+/// Simulator-only (docs/PROTOCOL.md 11): the world's true poses (a `Poses` payload); never on a lab's bus.
+inline constexpr std::string_view kSimTruthTopic = "sim/truth";
 /// Prefix of every operator command (subscribe to it to get all of them).
 inline constexpr std::string_view kCommandPrefix = "cmd/";
 /// Prefixes of the per-robot topics, without the id (subscribe to them to get every robot).
