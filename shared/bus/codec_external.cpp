@@ -1,5 +1,7 @@
 // The 3.3 messages of a user's own controller (docs/PROTOCOL.md 4c): cmd/external, which puts a group under it, and
 // cmd/velocity, its steps, which a robot reads in place for its own entry.
+#include <set>
+
 #include "codec_checks.hpp"
 
 namespace jetswarm::bus {
@@ -41,11 +43,11 @@ struct Decoder<ExternalCmd> {
     m.group = group_name(t->group(), {"group"});
     const std::size_t n = count(t->members(), kMaxRobots, {"members"});
     if (n == 0) reject(RejectReason::out_of_range, {"members"}, "an external task needs at least one member");
-    std::vector<bool> seen(65536, false);
+    std::set<std::uint16_t> seen;
     for (std::size_t i = 0; i < n; ++i) {
       const std::uint16_t id = t->members()->Get(static_cast<flatbuffers::uoffset_t>(i));
-      if (seen[id]) reject(RejectReason::out_of_range, {"", "members", i}, "duplicate id " + std::to_string(id));
-      seen[id] = true;
+      if (!seen.insert(id).second)
+        reject(RejectReason::out_of_range, {"", "members", i}, "duplicate id " + std::to_string(id));
       m.members.push_back(id);
     }
     m.command_timeout_s =
@@ -65,12 +67,11 @@ struct Decoder<VelocityCmd> {
     m.stamp_s = stamp(t->stamp_s(), {"stamp_s"});
     m.kind = velocity_kind(t->kind());
     const std::size_t n = count(t->entries(), kMaxRobots, {"entries"});
-    std::vector<bool> seen(65536, false);
+    std::set<std::uint16_t> seen;  // as decode<Poses> checks its ids
     for (std::size_t i = 0; i < n; ++i) {
       const auto e = element(t->entries(), i);
-      if (seen[e.id()])
+      if (!seen.insert(e.id()).second)
         reject(RejectReason::out_of_range, {"id", "entries", i}, "duplicate id " + std::to_string(e.id()));
-      seen[e.id()] = true;
       m.entries.push_back(velocity_entry(e, m.kind, i));
     }
     return m;
