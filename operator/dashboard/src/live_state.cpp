@@ -194,18 +194,22 @@ EstopWord LiveState::estop_word(double now_s) {
 // Engaged while an engage is in force in the brokers' merged words or in a live robot's state (docs/PROTOCOL.md
 // 4b): the last word heard may be a resume that left robots stopped. A robot that went silent does not count.
 bool LiveState::refresh_estop(double now_s) {
-  std::string body = "null";
+  std::optional<EstopValues> values;
   if (estop_) {
     std::size_t in_force = engages_.brokers_in_force();
     for (const auto& [id, e] : robots_)
       if (e.state && now_s - e.state_rx_s < options_.link_lost_after_s) in_force += e.state->estop_engages.size();
-    body = json{{"seq", estop_->seq}, {"engaged", in_force > 0}, {"engages", in_force}}.dump();
+    values = EstopValues{estop_->seq, in_force};
   }
-  if (body == estop_body_) return false;
-  estop_body_ = std::move(body);
-  json word = json::parse(estop_body_);
-  if (word.is_object()) word["version"] = estop_word_.version + 1;
-  estop_word_ = {estop_word_.version + 1, word.dump()};
+  if (values == estop_values_) return false;
+  estop_values_ = values;
+  const std::uint64_t version = estop_word_.version + 1;
+  const json word = values ? json{{"seq", values->seq},
+                                  {"engaged", values->engages > 0},
+                                  {"engages", values->engages},
+                                  {"version", version}}
+                           : json(nullptr);
+  estop_word_ = {version, word.dump()};
   return true;
 }
 

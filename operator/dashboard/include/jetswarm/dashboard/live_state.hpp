@@ -146,7 +146,14 @@ class LiveState {
   };
   std::map<std::string, BrokerSeen> brokers_;
   std::string commands_json_ = "[]";
-  std::string estop_body_ = "null";  // the word without its version: what a change is judged on
+  // The word's values as last sent (nullopt: no e-stop word heard): what a change is judged on, compared before
+  // any JSON is made (refresh_estop runs on every message).
+  struct EstopValues {
+    std::uint64_t seq = 0;
+    std::size_t engages = 0;
+    bool operator==(const EstopValues&) const = default;
+  };
+  std::optional<EstopValues> estop_values_;
   EstopWord estop_word_;
   Snapshot cached_;
 };
