@@ -10,7 +10,6 @@ resume).
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 from dataclasses import dataclass
@@ -58,7 +57,44 @@ class StepStats:
 
 def new_source_id() -> int:
     """A sender's id for cmd/velocity: 64 random bits, never 0 (a robot compares seqs within one source)."""
-    return int.from_bytes(os.urandom(8), "little") or 1
+    return m.random_id()
+
+
+def pose_columns(what: str, frame: Optional[m.Poses], ids: Any, default_ids: list[int]):
+    """Robotarium's 3xN of ``frame`` in the order of ``ids`` (None: ``default_ids``, else the frame's by id); NaN
+    columns for robots not in it. A numpy array where numpy is installed, else a list of three lists."""
+    by_id = frame.by_id() if frame is not None else {}
+    ids = (default_ids or sorted(by_id)) if ids is None else ck.robot_ids(what, "ids", ids)
+    rows: list[list[float]] = [[], [], []]
+    for i in ids:
+        r = by_id.get(i)
+        pose = (r.x_m, r.y_m, r.heading_rad) if r is not None else (math.nan,) * 3
+        for row, v in zip(rows, pose):
+            row.append(v)
+    if _np is not None:
+        return _np.array(rows, dtype=float).reshape(3, len(ids))
+    return rows
+
+
+def checked_external(robots: Any, group: Any, timeout_s: Any, si_offset_m: Any) -> m.ExternalCmd:
+    """external()'s arguments checked (Refused, naming the argument) into its cmd/external (seq 0)."""
+    what = "external"
+    robots = ck.unique_robot_ids(what, "robots", robots)
+    group = ck.group(what, group)
+    timeout_s = ck.number(what, "timeout_s", timeout_s, ck.MIN_COMMAND_TIMEOUT_S, ck.MAX_COMMAND_TIMEOUT_S, unit="s")
+    si_offset_m = ck.number(what, "si_offset_m", si_offset_m, ck.MIN_SI_OFFSET_M, ck.MAX_SI_OFFSET_M, unit="m")
+    return m.ExternalCmd(robots, group, timeout_s, si_offset_m)
+
+
+def checked_step(ids: Any, v: Any, w: Any, vx: Any, vy: Any) -> tuple[str, list[m.VelocityEntry]]:
+    """set_velocities' arguments checked (Refused, naming the argument) into a step: (kind, entries)."""
+    what = "set_velocities"
+    ids = ck.unique_robot_ids(what, "ids", ids)
+    kind, a_name, b_name, a, b = External._kind(what, v, w, vx, vy)
+    b_bound = ck.MAX_TURN_RATE_RADPS if kind == m.UNICYCLE else ck.MAX_VELOCITY_MPS
+    a = ck.numbers_of(what, a_name, a, len(ids), ck.MAX_VELOCITY_MPS, "m/s")
+    b = ck.numbers_of(what, b_name, b, len(ids), b_bound, "rad/s" if kind == m.UNICYCLE else "m/s")
+    return kind, [m.VelocityEntry(i, x, y) for i, x, y in zip(ids, a, b)]
 
 
 class External:
@@ -81,11 +117,8 @@ class External:
 
     def external(self, robots: Any, group: Any, timeout_s: Any, si_offset_m: Any) -> "Command":
         what = "external"
-        robots = ck.unique_robot_ids(what, "robots", robots)
-        group = ck.group(what, group)
-        timeout_s = ck.number(what, "timeout_s", timeout_s, ck.MIN_COMMAND_TIMEOUT_S, ck.MAX_COMMAND_TIMEOUT_S,
-                              unit="s")
-        si_offset_m = ck.number(what, "si_offset_m", si_offset_m, ck.MIN_SI_OFFSET_M, ck.MAX_SI_OFFSET_M, unit="m")
+        cmd = checked_external(robots, group, timeout_s, si_offset_m)
+        robots = list(cmd.members)
         s = self._swarm
         s._discovered()
         known = set(s.robots())
@@ -95,41 +128,20 @@ class External:
         with self._lock:
             self._socket()  # connected now: the first step goes out to a connection already up
         self._members = list(robots)
-        return s._submit(m.ExternalCmd(robots, group, timeout_s, si_offset_m), None)
+        return s._submit(cmd, None)
 
     # -- poses ----------------------------------------------------------------------------------------------------
 
     def get_poses(self, ids: Any):
         """3xN (x, y, heading) in the order of ``ids``; NaN columns for robots not in the newest frame."""
-        what = "get_poses"
-        frame = self._swarm.poses()
-        by_id = frame.by_id() if frame is not None else {}
-        if ids is None:
-            ids = self._members or sorted(by_id)
-        else:
-            ids = ck.robot_ids(what, "ids", ids)
-        rows: list[list[float]] = [[], [], []]
-        for i in ids:
-            r = by_id.get(i)
-            pose = (r.x_m, r.y_m, r.heading_rad) if r is not None else (math.nan,) * 3
-            for row, v in zip(rows, pose):
-                row.append(v)
-        if _np is not None:
-            return _np.array(rows, dtype=float).reshape(3, len(ids))
-        return rows
+        return pose_columns("get_poses", self._swarm.poses(), ids, self._members)
 
     # -- cmd/velocity ---------------------------------------------------------------------------------------------
 
     def set_velocities(self, ids: Any, v: Any, w: Any, vx: Any, vy: Any) -> None:
-        what = "set_velocities"
-        ids = ck.unique_robot_ids(what, "ids", ids)
-        kind, a_name, b_name, a, b = self._kind(what, v, w, vx, vy)
-        b_bound = ck.MAX_TURN_RATE_RADPS if kind == m.UNICYCLE else ck.MAX_VELOCITY_MPS
-        a = ck.numbers_of(what, a_name, a, len(ids), ck.MAX_VELOCITY_MPS, "m/s")
-        b = ck.numbers_of(what, b_name, b, len(ids), b_bound, "rad/s" if kind == m.UNICYCLE else "m/s")
-        entries = [m.VelocityEntry(i, x, y) for i, x, y in zip(ids, a, b)]
+        step = checked_step(ids, v, w, vx, vy)
         with self._lock:
-            self._step = (kind, entries)
+            self._step = step
 
     @staticmethod
     def _kind(what: str, v: Any, w: Any, vx: Any, vy: Any) -> tuple[str, str, str, Any, Any]:

@@ -21,19 +21,14 @@ import os
 import shutil
 import subprocess
 import tempfile
-from typing import Any, Optional, Sequence
+from typing import Optional, Sequence
 
 import zmq
 
 from jetswarm import checks as ck
 from jetswarm import messages as m
-from jetswarm.external import External, StepReport, StepStats, new_source_id
+from jetswarm.external import StepReport, StepStats, checked_external, checked_step, new_source_id, pose_columns
 from jetswarm.swarm import NotConfirmed
-
-try:
-    import numpy as _np
-except ImportError:  # pragma: no cover - the plain-list path is tested by hiding numpy
-    _np = None
 
 REPLY_TIMEOUT_S = 60.0  # one request: at most 60 s of simulated time, far faster than that in real time
 FIRST_FRAMES_S = 0.5  # simulated before the first call returns: the camera's first frames and the robots' states
@@ -243,44 +238,24 @@ class SimSwarm:
     def external(self, robots: Sequence[int], group: str = "ext", timeout_s: float = 0.3,
                  si_offset_m: float = 0.05) -> SimCommand:
         """As Swarm.external: ``robots`` join ``group`` under the script's steps (docs/PROTOCOL.md 4c)."""
-        what = "external"
-        robots = ck.unique_robot_ids(what, "robots", robots)
-        group = ck.group(what, group)
-        timeout_s = ck.number(what, "timeout_s", timeout_s, ck.MIN_COMMAND_TIMEOUT_S, ck.MAX_COMMAND_TIMEOUT_S, unit="s")
-        si_offset_m = ck.number(what, "si_offset_m", si_offset_m, ck.MIN_SI_OFFSET_M, ck.MAX_SI_OFFSET_M, unit="m")
-        unknown = [i for i in robots if i not in self._states]
+        cmd = checked_external(robots, group, timeout_s, si_offset_m)
+        unknown = [i for i in cmd.members if i not in self._states]
         if unknown:
-            raise ck.Refused(f"{what}: unknown robot(s) {unknown} (not in the simulation)")
-        self._members = list(robots)
-        return self._command(m.ExternalCmd(robots, group, timeout_s, si_offset_m), list(robots))
+            raise ck.Refused(f"external: unknown robot(s) {unknown} (not in the simulation)")
+        self._members = list(cmd.members)
+        return self._command(cmd, list(cmd.members))
 
     def get_poses(self, ids: Optional[Sequence[int]] = None):
         """3xN (x, y, heading) of the newest camera frame, as Swarm.get_poses (NaN columns for robots not in it)."""
-        return self._columns("get_poses", self._frame(truth=False), ids)
+        return pose_columns("get_poses", self._frame(truth=False), ids, self._members)
 
     def get_truth(self, ids: Optional[Sequence[int]] = None):
         """3xN of the world's true poses now (the simulator's alone: a real lab has only the camera's)."""
-        return self._columns("get_truth", self._frame(truth=True), ids)
-
-    def _columns(self, what: str, frame: Optional[m.Poses], ids: Any):
-        by_id = frame.by_id() if frame is not None else {}
-        ids = (self._members or sorted(by_id)) if ids is None else ck.robot_ids(what, "ids", ids)
-        rows: list[list[float]] = [[], [], []]
-        for i in ids:
-            r = by_id.get(i)
-            for row, v in zip(rows, (r.x_m, r.y_m, r.heading_rad) if r is not None else (math.nan,) * 3):
-                row.append(v)
-        return _np.array(rows, dtype=float).reshape(3, len(ids)) if _np is not None else rows
+        return pose_columns("get_truth", self._frame(truth=True), ids, self._members)
 
     def set_velocities(self, ids: Sequence[int], v=None, w=None, *, vx=None, vy=None) -> None:
         """As Swarm.set_velocities: (ids, v, w), (ids, dxu) or (ids, vx=, vy=), checked before anything is sent."""
-        what = "set_velocities"
-        ids = ck.unique_robot_ids(what, "ids", ids)
-        kind, a_name, b_name, a, b = External._kind(what, v, w, vx, vy)
-        b_bound = ck.MAX_TURN_RATE_RADPS if kind == m.UNICYCLE else ck.MAX_VELOCITY_MPS
-        a = ck.numbers_of(what, a_name, a, len(ids), ck.MAX_VELOCITY_MPS, "m/s")
-        b = ck.numbers_of(what, b_name, b, len(ids), b_bound, "rad/s" if kind == m.UNICYCLE else "m/s")
-        self._step = (kind, [m.VelocityEntry(i, x, y) for i, x, y in zip(ids, a, b)])
+        self._step = checked_step(ids, v, w, vx, vy)
 
     def step(self, rate_hz: float = 30.0) -> StepReport:
         """Sends the step set and advances the simulation by one period (1 / rate_hz): never late, never sleeps."""

@@ -31,9 +31,9 @@ EngageId summary_of(const std::vector<EngageId>& sorted) {
 
 }  // namespace
 
-EngageId new_engage_id() {
+std::uint64_t random_id() {
   std::random_device entropy;
-  const EngageId id = (static_cast<std::uint64_t>(entropy()) << 32) ^ entropy();
+  const std::uint64_t id = (static_cast<std::uint64_t>(entropy()) << 32) ^ entropy();
   return id == 0 ? 1 : id;
 }
 

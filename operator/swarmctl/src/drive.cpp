@@ -2,10 +2,10 @@
 // streams its (v, w) as cmd/velocity steps for a while, then zero steps: the robot stops, and stays in the task.
 #include <chrono>
 #include <cstdio>
-#include <random>
 #include <thread>
 
 #include "command_link.hpp"
+#include "jetswarm/bus/estop_latch.hpp"
 #include "jetswarm/exit_code.hpp"
 #include "jetswarm/stop_signal.hpp"
 #include "jetswarm/swarmctl/commands.hpp"
@@ -20,12 +20,6 @@ int bad_input(const std::string& problem) {
   return kExitBadInput;
 }
 
-std::uint64_t new_source_id() {
-  std::random_device rd;
-  const std::uint64_t id = (static_cast<std::uint64_t>(rd()) << 32U) ^ rd();
-  return id == 0 ? 1 : id;
-}
-
 // Streams `v`, `w` for `duration_s` at `rate_hz`, then zero for 0.2 s; false when the broker's link never came up.
 bool stream(const Options& o, const DriveArgs& a) {
   zmq::context_t ctx(1);
@@ -35,7 +29,7 @@ bool stream(const Options& o, const DriveArgs& a) {
     if (stop_requested() || monotonic_s() - start > o.timeout_s) return false;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  bus::VelocityCmd step{new_source_id(), 0, 0.0, bus::VelocityKind::unicycle, {}};
+  bus::VelocityCmd step{bus::random_id(), 0, 0.0, bus::VelocityKind::unicycle, {}};
   const auto id = static_cast<std::uint16_t>(a.robot);
   const double period = 1.0 / a.rate_hz;
   const double begin = monotonic_s();

@@ -13,9 +13,10 @@
 
 namespace jetswarm::bus {
 
-/// A fresh engage id from the system's entropy (never 0): what an operator's engage, a broker's power-up and
-/// a robot's start name.
-EngageId new_engage_id();
+/// 64 bits from the system's entropy, never 0: an engage id, a cmd/velocity step's source.
+std::uint64_t random_id();
+/// A fresh engage id (random_id): what an operator's engage, a broker's power-up and a robot's start name.
+inline EngageId new_engage_id() { return random_id(); }
 
 class EstopLatch {
  public:
