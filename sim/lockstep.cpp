@@ -1,24 +1,12 @@
 #include "jetswarm/sim/lockstep.hpp"
 
+#include <algorithm>
 #include <cmath>
-
-#include "jetswarm/drivers/wheel_drive.hpp"
 
 namespace jetswarm::sim {
 
-namespace {
-
-// As swarm-sim run (simulator.cpp): the scenario's control keys, the sim board's exact-zero stop.
-model::ControlConfig robot_control(const Scenario& sc) {
-  model::ControlConfig c = sc.control;
-  c.robot.wheel_stop_below_mps = drivers::WheelCalibration{}.stop_below_mps;
-  return c;
-}
-
-}  // namespace
-
 Lockstep::Lockstep(const Scenario& scenario)
-    : scenario_(scenario), world_(scenario_, 0.0), robots_(scenario_, robot_control(scenario_)) {
+    : scenario_(scenario), world_(scenario_, 0.0), robots_(scenario_, RobotHost::sim_board_control(scenario_)) {
   newest_.resize(robots_.size());
   (void)robots_.deliver_to_all(world_.obstacles(0.0), 0.0);
   (void)robots_.deliver_to_all(robots_.resume_all(), 0.0);
@@ -29,16 +17,10 @@ void Lockstep::physics_step(double t, Published& out) {
     (void)robots_.deliver_poses(f.measured, t);
     out.poses = std::move(f.measured);
   }
-  const drivers::WheelCalibration uncalibrated{};
   for (const std::size_t i : robots_.step(t)) {
-    const auto& last = robots_.last(i);
-    const auto& w = last.output.wheels;
-    const bool finite = std::isfinite(w.left_mps) && std::isfinite(w.right_mps);
-    const auto sent =
-        drivers::sim_board_wheels(finite ? w.left_mps : 0.0, finite ? w.right_mps : 0.0,
-                                  scenario_.control.robot.max_wheel_speed_mps, uncalibrated, uncalibrated);
-    world_.set_wheel_duties(scenario_.robots[i].id, sent.left_duty, sent.right_duty, t);
-    if (last.publish_state) newest_[i] = last.state;
+    const auto sent = robots_.board_duties(i, scenario_.control.robot.max_wheel_speed_mps);
+    world_.set_wheel_duties(scenario_.robots[i].id, sent.left, sent.right, t);
+    if (robots_.last(i).publish_state) newest_[i] = robots_.last(i).state;
   }
 }
 

@@ -2,6 +2,10 @@
 
 #include <spdlog/spdlog.h>
 
+#include <cmath>
+
+#include "jetswarm/drivers/wheel_drive.hpp"
+
 namespace jetswarm::sim {
 
 namespace {
@@ -18,6 +22,21 @@ std::optional<bus::Message> through_codec(const bus::Message& message) {
 }
 
 }  // namespace
+
+model::ControlConfig RobotHost::sim_board_control(const Scenario& sc) {
+  model::ControlConfig c = sc.control;
+  c.robot.wheel_stop_below_mps = drivers::WheelCalibration{}.stop_below_mps;
+  return c;
+}
+
+RobotHost::Duties RobotHost::board_duties(std::size_t i, double max_wheel_speed_mps) const {
+  const drivers::WheelCalibration uncalibrated{};
+  const auto& w = robots_[i].last.output.wheels;
+  const bool finite = std::isfinite(w.left_mps) && std::isfinite(w.right_mps);
+  const auto sent = drivers::sim_board_wheels(finite ? w.left_mps : 0.0, finite ? w.right_mps : 0.0,
+                                              max_wheel_speed_mps, uncalibrated, uncalibrated);
+  return {sent.left_duty, sent.right_duty};
+}
 
 RobotHost::RobotHost(const Scenario& sc, const model::ControlConfig& control) : bus_delay_s_(sc.timing.bus_delay_s) {
   // The robots' own lines (each one's start engage, formation role, release: 300 at 100 robots) only when

@@ -5,7 +5,6 @@
 #include <functional>
 #include <map>
 
-#include "jetswarm/drivers/wheel_drive.hpp"
 #include "jetswarm/model/formation_command.hpp"
 #include "jetswarm/sim/floor.hpp"
 #include "jetswarm/sim/robot_host.hpp"
@@ -69,7 +68,11 @@ namespace {
 class Run {
  public:
   Run(const Scenario& sc, const RunOptions& options)
-      : sc_(sc), options_(options), world_(sc, 0.0), robots_(sc, robot_control(sc)), record_{period(sc), 0.0} {
+      : sc_(sc),
+        options_(options),
+        world_(sc, 0.0),
+        robots_(sc, RobotHost::sim_board_control(sc)),
+        record_{period(sc), 0.0} {
     const std::size_t n = sc.robots.size();
     int max_id = 0;
     for (const auto& r : sc.robots) max_id = std::max(max_id, r.id);
@@ -91,13 +94,6 @@ class Run {
 
  private:
   static double period(const Scenario& sc) { return 1.0 / sc.control.rate_hz; }
-  // What a robot on the sim board runs: the scenario's control keys, its drive's exact-zero stop (every
-  // robot is uncalibrated on the sim board, as the robot configs `swarm-sim world` writes).
-  static model::ControlConfig robot_control(const Scenario& sc) {
-    model::ControlConfig c = sc.control;
-    c.robot.wheel_stop_below_mps = drivers::WheelCalibration{}.stop_below_mps;
-    return c;
-  }
   void start();
   void operator_events(double t);
   void send(bus::Message m, double t);
@@ -202,15 +198,11 @@ void Run::count(std::size_t i, const control::RobotOutput& out, double t) {
 // The robots whose loop steps now; what each sends the sim board, the world's motor model turns into
 // wheel speeds.
 void Run::control_step(double t) {
-  const drivers::WheelCalibration uncalibrated{};
   for (const std::size_t i : robots_.step(t)) {
     const control::RobotOutput& out = robots_.last(i).output;
     wheels_[i] = out.wheels;
-    // A non-finite command goes as a stop, as swarm-fw's loop sends it (run.cpp).
-    const bool finite = std::isfinite(out.wheels.left_mps) && std::isfinite(out.wheels.right_mps);
-    const auto sent = drivers::sim_board_wheels(finite ? out.wheels.left_mps : 0.0, finite ? out.wheels.right_mps : 0.0,
-                                                sc_.control.robot.max_wheel_speed_mps, uncalibrated, uncalibrated);
-    world_.set_wheel_duties(sc_.robots[i].id, sent.left_duty, sent.right_duty, t);
+    const auto sent = robots_.board_duties(i, sc_.control.robot.max_wheel_speed_mps);
+    world_.set_wheel_duties(sc_.robots[i].id, sent.left, sent.right, t);
     count(i, out, t);
   }
 }

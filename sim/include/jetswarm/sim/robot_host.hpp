@@ -20,6 +20,17 @@ namespace jetswarm::sim {
 
 class RobotHost {
  public:
+  /// What a robot on the sim board runs: the scenario's control keys, its drive's exact-zero stop (every robot is
+  /// uncalibrated on the sim board, as the robot configs `swarm-sim world` writes). `swarm-sim run` and lockstep.
+  static model::ControlConfig sim_board_control(const Scenario& sc);
+  struct Duties {
+    double left = 0.0;
+    double right = 0.0;
+  };
+  /// Robot i's last wheel command as its sim board sends it to the world's motor model (uncalibrated duties of
+  /// at most max_wheel_speed_mps); a non-finite command as a stop, as swarm-fw's loop sends it (run.cpp).
+  Duties board_duties(std::size_t i, double max_wheel_speed_mps) const;
+
   /// Every robot of the scenario with its control configuration `control` (swarm-fw's config), its loop
   /// phase spread over one period (robots are not synchronised), e-stopped by its start engage.
   RobotHost(const Scenario& sc, const model::ControlConfig& control);
